@@ -1,0 +1,204 @@
+//! The in-memory disparity map and binary mask: the one place that knows how "no ground truth"
+//! is represented.
+//!
+//! Every codec converts its own convention (KITTI's raw 0, Middlebury's and ETH3D's `inf`, an 8-bit
+//! map's 0) into [`DisparityMap::INVALID`] on decode and back on encode, so no other module ever
+//! sees a format's sentinel.
+
+use crate::error::{Error, Result};
+
+/// A dense, row-major `f32` disparity map in pixels; a pixel without ground truth holds
+/// [`DisparityMap::INVALID`].
+///
+/// Construction canonicalises every non-finite value (NaN, -inf) to `INVALID`, so "valid" is
+/// exactly `is_finite()`. `+inf` was chosen because it is what Middlebury and ETH3D ground truth
+/// already use, so a map written back as PFM is read correctly by the official SDKs.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DisparityMap {
+    width: usize,
+    height: usize,
+    data: Vec<f32>,
+}
+
+impl DisparityMap {
+    /// The value of a pixel without ground truth.
+    pub const INVALID: f32 = f32::INFINITY;
+
+    /// Builds a map from row-major values, canonicalising non-finite values to
+    /// [`Self::INVALID`]. Fails unless `data.len() == width * height` and both are positive.
+    pub fn new(width: usize, height: usize, mut data: Vec<f32>) -> Result<Self> {
+        check_len("disparity", width, height, data.len())?;
+        for v in &mut data {
+            if !v.is_finite() {
+                *v = Self::INVALID;
+            }
+        }
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
+    }
+
+    /// A map of `width x height` pixels all set to `value`.
+    pub fn filled(width: usize, height: usize, value: f32) -> Self {
+        let v = if value.is_finite() {
+            value
+        } else {
+            Self::INVALID
+        };
+        Self {
+            width,
+            height,
+            data: vec![v; width * height],
+        }
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Row-major values.
+    pub fn data(&self) -> &[f32] {
+        &self.data
+    }
+
+    /// Consumes the map and returns its row-major values.
+    pub fn into_data(self) -> Vec<f32> {
+        self.data
+    }
+
+    /// The value at column `x`, row `y` (may be [`Self::INVALID`]).
+    #[inline]
+    pub fn get(&self, x: usize, y: usize) -> f32 {
+        self.data[y * self.width + x]
+    }
+
+    /// The value at column `x`, row `y` when it is valid.
+    #[inline]
+    pub fn valid(&self, x: usize, y: usize) -> Option<f32> {
+        let v = self.get(x, y);
+        v.is_finite().then_some(v)
+    }
+
+    /// Sets the value at column `x`, row `y`; a non-finite value marks the pixel invalid.
+    #[inline]
+    pub fn set(&mut self, x: usize, y: usize, v: f32) {
+        self.data[y * self.width + x] = if v.is_finite() { v } else { Self::INVALID };
+    }
+
+    /// Row `y` as a slice.
+    pub fn row(&self, y: usize) -> &[f32] {
+        &self.data[y * self.width..(y + 1) * self.width]
+    }
+
+    /// Whether a stored value means "ground truth present".
+    #[inline]
+    pub fn is_valid_value(v: f32) -> bool {
+        v.is_finite()
+    }
+
+    /// Number of pixels with ground truth.
+    pub fn valid_count(&self) -> usize {
+        self.data.iter().filter(|v| v.is_finite()).count()
+    }
+
+    /// The validity mask (true = ground truth present).
+    pub fn validity(&self) -> Mask {
+        Mask {
+            width: self.width,
+            height: self.height,
+            data: self.data.iter().map(|v| v.is_finite()).collect(),
+        }
+    }
+}
+
+/// A dense, row-major binary mask (for occlusion: true = occluded; for validity: true = valid).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Mask {
+    width: usize,
+    height: usize,
+    data: Vec<bool>,
+}
+
+impl Mask {
+    /// Builds a mask; fails unless `data.len() == width * height` and both are positive.
+    pub fn new(width: usize, height: usize, data: Vec<bool>) -> Result<Self> {
+        check_len("mask", width, height, data.len())?;
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Row-major values.
+    pub fn data(&self) -> &[bool] {
+        &self.data
+    }
+
+    /// The value at column `x`, row `y`.
+    #[inline]
+    pub fn get(&self, x: usize, y: usize) -> bool {
+        self.data[y * self.width + x]
+    }
+
+    /// Number of true pixels.
+    pub fn count(&self) -> usize {
+        self.data.iter().filter(|&&b| b).count()
+    }
+}
+
+pub(crate) fn check_len(what: &'static str, width: usize, height: usize, len: usize) -> Result<()> {
+    if width == 0 || height == 0 {
+        return Err(Error::config(
+            what,
+            format!("dimensions must be positive, got {width}x{height}"),
+        ));
+    }
+    match width.checked_mul(height) {
+        Some(n) if n == len => Ok(()),
+        _ => Err(Error::config(
+            what,
+            format!("{width}x{height} needs {} values, got {len}", width.saturating_mul(height)),
+        )),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn canonicalises_non_finite_values() {
+        let m = DisparityMap::new(2, 2, vec![1.0, f32::NAN, f32::NEG_INFINITY, 2.5]).unwrap();
+        assert_eq!(m.data()[1], DisparityMap::INVALID);
+        assert_eq!(m.data()[2], DisparityMap::INVALID);
+        assert_eq!(m.valid_count(), 2);
+        assert_eq!(m.valid(1, 1), Some(2.5));
+        assert_eq!(m.valid(1, 0), None);
+    }
+
+    #[test]
+    fn refuses_inconsistent_lengths() {
+        let e = DisparityMap::new(3, 2, vec![0.0; 5]).unwrap_err();
+        assert!(e.to_string().contains("3x2 needs 6 values, got 5"), "{e}");
+        assert!(Mask::new(0, 2, vec![]).is_err());
+    }
+}

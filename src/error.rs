@@ -1,0 +1,126 @@
+//! The library's one error type, split by who is at fault.
+//!
+//! Codecs work on byte slices and do not know file names; the file-level functions in
+//! [`crate::formats`] attach the path with [`Error::at`], so every message a user sees names the
+//! file and the offending value ("left.pfm: pfm: scale must be non-zero, got 0").
+
+use std::fmt;
+use std::path::{Path, PathBuf};
+
+/// Result alias used throughout the library.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+/// Who is at fault for an [`Error`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum ErrorKind {
+    /// Reading or writing the file system failed.
+    Io,
+    /// The input bytes are not a valid file of the expected format.
+    Decode,
+    /// The value cannot be written in the requested format (e.g. a disparity of 300 into KITTI PNG).
+    Encode,
+    /// The input declares sizes beyond the configured [`crate::Limits`].
+    Limit,
+    /// The caller asked for something inconsistent (a bad option, a missing scale factor).
+    Config,
+}
+
+/// An error with the file it concerns (when known) and a message naming the offending value.
+#[derive(Debug)]
+pub struct Error {
+    kind: ErrorKind,
+    path: Option<PathBuf>,
+    /// Short format or subsystem tag, e.g. `"pfm"`, `"kitti-png"`.
+    context: &'static str,
+    message: String,
+    source: Option<std::io::Error>,
+}
+
+impl Error {
+    /// A decode error for format `context`.
+    pub fn decode(context: &'static str, message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Decode, context, message)
+    }
+
+    /// An encode error for format `context`.
+    pub fn encode(context: &'static str, message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Encode, context, message)
+    }
+
+    /// A limit error for format `context`.
+    pub fn limit(context: &'static str, message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Limit, context, message)
+    }
+
+    /// A configuration error.
+    pub fn config(context: &'static str, message: impl Into<String>) -> Self {
+        Self::new(ErrorKind::Config, context, message)
+    }
+
+    /// An I/O error on `path`.
+    pub fn io(path: &Path, source: std::io::Error) -> Self {
+        Self {
+            kind: ErrorKind::Io,
+            path: Some(path.to_path_buf()),
+            context: "io",
+            message: source.to_string(),
+            source: Some(source),
+        }
+    }
+
+    fn new(kind: ErrorKind, context: &'static str, message: impl Into<String>) -> Self {
+        Self {
+            kind,
+            path: None,
+            context,
+            message: message.into(),
+            source: None,
+        }
+    }
+
+    /// Attaches the file this error concerns, unless one is already attached.
+    #[must_use]
+    pub fn at(mut self, path: &Path) -> Self {
+        if self.path.is_none() {
+            self.path = Some(path.to_path_buf());
+        }
+        self
+    }
+
+    /// Who is at fault.
+    pub fn kind(&self) -> ErrorKind {
+        self.kind
+    }
+
+    /// The file this error concerns, when known.
+    pub fn path(&self) -> Option<&Path> {
+        self.path.as_deref()
+    }
+
+    /// The message without the path and format prefix.
+    pub fn message(&self) -> &str {
+        &self.message
+    }
+}
+
+impl fmt::Display for Error {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        if let Some(p) = &self.path {
+            write!(f, "{}: ", p.display())?;
+        }
+        if self.kind == ErrorKind::Io {
+            f.write_str(&self.message)
+        } else {
+            write!(f, "{}: {}", self.context, self.message)
+        }
+    }
+}
+
+impl std::error::Error for Error {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        self.source
+            .as_ref()
+            .map(|e| e as &(dyn std::error::Error + 'static))
+    }
+}

@@ -1,0 +1,116 @@
+//! OpenEXR disparity maps: one `f32` (or `f16`) channel, rows top to bottom.
+//!
+//! A file with several channels is refused with the list of channel names, so an RGB render is
+//! never silently taken for a disparity map. Dimensions are checked against [`Limits`] from the
+//! header before the pixels are decoded.
+
+use std::io::Cursor;
+
+use crate::disparity::DisparityMap;
+use crate::error::{Error as GoatError, Result};
+use crate::limits::Limits;
+
+const CTX: &str = "exr";
+
+/// Decodes a single-channel EXR as disparity (non-finite samples become invalid).
+pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
+    use exr::prelude::*;
+    if bytes.get(..4) != Some(&[0x76, 0x2f, 0x31, 0x01][..]) {
+        return Err(GoatError::decode(CTX, "not an OpenEXR file (bad magic)"));
+    }
+    let meta = exr::meta::MetaData::read_from_buffered(Cursor::new(bytes), false)
+        .map_err(|e| GoatError::decode(CTX, format!("invalid header: {e}")))?;
+    let header = meta
+        .headers
+        .first()
+        .ok_or_else(|| GoatError::decode(CTX, "file has no layer"))?;
+    let size = header.layer_size;
+    limits.check(CTX, size.0 as u64, size.1 as u64, 1, 4)?;
+    let names: Vec<String> = header
+        .channels
+        .list
+        .iter()
+        .map(|c| c.name.to_string())
+        .collect();
+    if names.len() != 1 {
+        return Err(GoatError::decode(
+            CTX,
+            format!(
+                "expected one channel, got {}: {}",
+                names.len(),
+                names.join(", ")
+            ),
+        ));
+    }
+    // The exr crate is not hardened against every hostile file; a panic inside it must still
+    // come out as an error naming the file, never abort a batch run.
+    let read = std::panic::catch_unwind(|| {
+        read()
+            .no_deep_data()
+            .largest_resolution_level()
+            .all_channels()
+            .first_valid_layer()
+            .all_attributes()
+            .from_buffered(Cursor::new(bytes))
+    })
+    .map_err(|_| GoatError::decode(CTX, "decoder panicked on malformed data"))?
+    .map_err(|e| GoatError::decode(CTX, format!("invalid data: {e}")))?;
+    let layer = read.layer_data;
+    let (w, h) = (layer.size.0, layer.size.1);
+    let channel = &layer.channel_data.list[0];
+    let data: Vec<f32> = match &channel.sample_data {
+        FlatSamples::F32(v) => v.clone(),
+        FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
+        FlatSamples::U32(_) => {
+            return Err(GoatError::decode(
+                CTX,
+                format!("channel {} holds u32 samples, expected float", channel.name),
+            ))
+        }
+    };
+    DisparityMap::new(w, h, data)
+}
+
+/// Encodes a disparity map as a single-channel (`Y`) `f32` EXR, losslessly compressed; invalid
+/// pixels are written as `+inf`.
+pub fn encode(map: &DisparityMap) -> Result<Vec<u8>> {
+    use exr::prelude::*;
+    let channel = AnyChannel::new("Y", FlatSamples::F32(map.data().to_vec()));
+    let layer = Layer::new(
+        (map.width(), map.height()),
+        LayerAttributes::named("disparity"),
+        Encoding::FAST_LOSSLESS,
+        AnyChannels::sort(SmallVec::from_vec(vec![channel])),
+    );
+    let mut out = Cursor::new(Vec::new());
+    Image::from_layer(layer)
+        .write()
+        .to_buffered(&mut out)
+        .map_err(|e| GoatError::encode(CTX, format!("{e}")))?;
+    Ok(out.into_inner())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn round_trip_keeps_values_and_invalid() {
+        let data: Vec<f32> = (0..35).map(|i| i as f32 * 0.37).collect();
+        let mut m = DisparityMap::new(7, 5, data).unwrap();
+        m.set(3, 2, f32::INFINITY);
+        let back = decode(&encode(&m).unwrap(), &Limits::default()).unwrap();
+        assert_eq!(back, m);
+    }
+
+    #[test]
+    fn bad_magic_and_truncation() {
+        let e = decode(b"nope", &Limits::default()).unwrap_err();
+        assert!(e.message().contains("bad magic"), "{e}");
+        let m = DisparityMap::filled(16, 16, 1.0);
+        let bytes = encode(&m).unwrap();
+        for cut in [8, 40, bytes.len() / 2, bytes.len() - 1] {
+            assert!(decode(&bytes[..cut], &Limits::default()).is_err(), "cut {cut}");
+        }
+    }
+}

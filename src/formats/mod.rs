@@ -1,0 +1,393 @@
+//! Codecs for every disparity, mask and image format of the field, and format detection.
+//!
+//! Each submodule converts between bytes and the canonical in-memory types
+//! ([`crate::DisparityMap`], [`crate::Mask`], [`crate::LabelMap`]); a format's own sentinel for
+//! "no ground truth" never leaves its module. The file-level functions here pick the codec (by
+//! magic bytes, then extension, unless the caller names the format) and attach the path to every
+//! error.
+//!
+//! | format | module | read | write |
+//! |---|---|---|---|
+//! | PFM `Pf`/`PF` (SceneFlow, Middlebury, ETH3D) | [`pfm`] | yes | yes |
+//! | KITTI 16-bit PNG (v/256, 0 = invalid) | [`kitti`] | yes | yes |
+//! | scaled 8-bit PNG/PGM (Middlebury 2001-2006) | [`scaled`] | yes | yes |
+//! | Middlebury masks and `calib.txt` | [`middlebury`] | yes | yes |
+//! | Falling Things depth PNG | [`falling_things`] | yes | yes |
+//! | OpenEXR single channel | [`exr`] | yes | yes |
+//! | NumPy `.npy` (float maps, bool masks) | [`npy`] | yes | yes |
+//! | PNG 8/16-bit, JPEG, PPM images | [`image`] | yes | yes |
+
+pub mod exr;
+pub mod falling_things;
+pub mod image;
+pub mod kitti;
+pub mod middlebury;
+pub mod npy;
+pub mod pfm;
+mod png_io;
+pub mod scaled;
+
+use std::path::Path;
+
+use serde::Serialize;
+
+use crate::disparity::DisparityMap;
+use crate::error::{Error, Result};
+use crate::io;
+use crate::limits::Limits;
+
+/// What a file's first bytes say it is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum FileKind {
+    /// Portable Float Map.
+    Pfm,
+    /// PNG, with its stored bit depth and colour type (0 grey, 2 RGB, 3 palette, 4 grey+alpha,
+    /// 6 RGBA).
+    Png {
+        /// Bits per sample.
+        bit_depth: u8,
+        /// PNG colour type code.
+        color_type: u8,
+    },
+    /// Binary PGM (`P5`).
+    Pgm,
+    /// Binary PPM (`P6`).
+    Ppm,
+    /// JPEG.
+    Jpeg,
+    /// OpenEXR.
+    Exr,
+    /// NumPy `.npy`.
+    Npy,
+}
+
+/// Detects a file's kind from its magic bytes.
+pub fn detect(bytes: &[u8]) -> Option<FileKind> {
+    let b = bytes;
+    if (b.starts_with(b"Pf") || b.starts_with(b"PF")) && b.get(2).is_some_and(u8::is_ascii_whitespace) {
+        return Some(FileKind::Pfm);
+    }
+    if let Some((_, _, bit_depth, color_type)) = png_io::peek(b) {
+        return Some(FileKind::Png {
+            bit_depth,
+            color_type,
+        });
+    }
+    if b.starts_with(b"\x89PNG") {
+        return Some(FileKind::Png {
+            bit_depth: 0,
+            color_type: 0,
+        });
+    }
+    if b.starts_with(b"P5") {
+        return Some(FileKind::Pgm);
+    }
+    if b.starts_with(b"P6") {
+        return Some(FileKind::Ppm);
+    }
+    if b.starts_with(&[0xff, 0xd8, 0xff]) {
+        return Some(FileKind::Jpeg);
+    }
+    if b.starts_with(&[0x76, 0x2f, 0x31, 0x01]) {
+        return Some(FileKind::Exr);
+    }
+    if b.starts_with(b"\x93NUMPY") {
+        return Some(FileKind::Npy);
+    }
+    None
+}
+
+/// A disparity encoding, with the parameters the file itself does not carry.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[serde(rename_all = "kebab-case", tag = "format")]
+pub enum DisparityFormat {
+    /// PFM (invalid = `+inf`).
+    Pfm,
+    /// KITTI 16-bit PNG.
+    KittiPng,
+    /// 8-bit PNG with `d = v / scale`.
+    ScaledPng {
+        /// Levels per pixel of disparity.
+        scale: f32,
+    },
+    /// 8-bit binary PGM with `d = v / scale`.
+    ScaledPgm {
+        /// Levels per pixel of disparity.
+        scale: f32,
+    },
+    /// Falling Things depth PNG.
+    FallingThingsDepth {
+        /// Focal length in pixels.
+        fx: f64,
+    },
+    /// OpenEXR, one float channel.
+    Exr,
+    /// NumPy float32 `.npy`.
+    Npy,
+}
+
+impl DisparityFormat {
+    /// A short name for reports.
+    pub fn name(&self) -> &'static str {
+        match self {
+            Self::Pfm => "pfm",
+            Self::KittiPng => "kitti-png",
+            Self::ScaledPng { .. } => "scaled-png",
+            Self::ScaledPgm { .. } => "scaled-pgm",
+            Self::FallingThingsDepth { .. } => "falling-things-depth",
+            Self::Exr => "exr",
+            Self::Npy => "npy",
+        }
+    }
+}
+
+/// How to read a disparity file.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ReadOptions {
+    /// Limits for every allocation.
+    pub limits: Limits,
+    /// Force this format instead of detecting it.
+    pub format: Option<DisparityFormat>,
+    /// Scale factor for 8-bit maps (needed when such a file is detected).
+    pub scale: Option<f32>,
+    /// Treat 16-bit PNGs as Falling Things depth with this focal length.
+    pub fx: Option<f64>,
+    /// What to do with a colour `PF` file.
+    pub pfm_color: pfm::ColorPolicy,
+}
+
+fn by_extension(path: &Path) -> Option<&'static str> {
+    let ext = path.extension()?.to_str()?.to_ascii_lowercase();
+    Some(match ext.as_str() {
+        "pfm" => "pfm",
+        "png" => "png",
+        "pgm" => "pgm",
+        "exr" => "exr",
+        "npy" => "npy",
+        _ => return None,
+    })
+}
+
+/// Chooses the disparity format of `bytes` (magic first, then the extension of `path`).
+pub fn resolve_format(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result<DisparityFormat> {
+    if let Some(f) = opts.format {
+        return Ok(f);
+    }
+    let need_scale = |what: &str| {
+        opts.scale
+            .ok_or_else(|| {
+                Error::config(
+                    "disparity",
+                    format!("{what} holds scaled 8-bit disparity and needs a scale factor (Middlebury v2: the first line of info.txt; 2003: 4; 2005/2006: 3)"),
+                )
+            })
+    };
+    Ok(match detect(bytes) {
+        Some(FileKind::Pfm) => DisparityFormat::Pfm,
+        Some(FileKind::Exr) => DisparityFormat::Exr,
+        Some(FileKind::Npy) => DisparityFormat::Npy,
+        Some(FileKind::Png { bit_depth: 16, .. }) => match opts.fx {
+            Some(fx) => DisparityFormat::FallingThingsDepth { fx },
+            None => DisparityFormat::KittiPng,
+        },
+        Some(FileKind::Png { .. }) => DisparityFormat::ScaledPng {
+            scale: need_scale("an 8-bit PNG")?,
+        },
+        Some(FileKind::Pgm) => DisparityFormat::ScaledPgm {
+            scale: need_scale("a PGM")?,
+        },
+        Some(k @ (FileKind::Jpeg | FileKind::Ppm)) => {
+            return Err(Error::decode(
+                "disparity",
+                format!("file is a {k:?} image, not a disparity map"),
+            ))
+        }
+        None => match by_extension(path) {
+            Some("pfm") => DisparityFormat::Pfm,
+            Some("png") => DisparityFormat::KittiPng,
+            Some("pgm") => DisparityFormat::ScaledPgm {
+                scale: opts.scale.unwrap_or(1.0),
+            },
+            Some("exr") => DisparityFormat::Exr,
+            Some("npy") => DisparityFormat::Npy,
+            _ => {
+                let head: String = bytes
+                    .iter()
+                    .take(8)
+                    .map(|b| format!("{b:02x}"))
+                    .collect();
+                return Err(Error::decode(
+                    "disparity",
+                    format!("unrecognised format (first bytes {head})"),
+                ));
+            }
+        },
+    })
+}
+
+/// Decodes disparity bytes in a known format.
+pub fn decode_disparity(bytes: &[u8], format: DisparityFormat, opts: &ReadOptions) -> Result<DisparityMap> {
+    let l = &opts.limits;
+    match format {
+        DisparityFormat::Pfm => pfm::decode_disparity(bytes, l, opts.pfm_color),
+        DisparityFormat::KittiPng => kitti::decode(bytes, l),
+        DisparityFormat::ScaledPng { scale } | DisparityFormat::ScaledPgm { scale } => {
+            scaled::decode(bytes, scale, l)
+        }
+        DisparityFormat::FallingThingsDepth { fx } => falling_things::decode(bytes, fx, l),
+        DisparityFormat::Exr => exr::decode(bytes, l),
+        DisparityFormat::Npy => npy::decode_disparity(bytes, l),
+    }
+}
+
+/// Reads a disparity file of any supported format; returns the map and the format used.
+pub fn read_disparity(path: &Path, opts: &ReadOptions) -> Result<(DisparityMap, DisparityFormat)> {
+    let bytes = io::read_file(path)?;
+    let format = resolve_format(&bytes, path, opts).map_err(|e| e.at(path))?;
+    let map = decode_disparity(&bytes, format, opts).map_err(|e| e.at(path))?;
+    Ok((map, format))
+}
+
+/// How to write a disparity file.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct WriteOptions {
+    /// Force this format instead of choosing it from the extension.
+    pub format: Option<DisparityFormat>,
+    /// Scale for `.pgm` or 8-bit `.png` output (a `.png` with a scale is written as scaled 8-bit).
+    pub scale: Option<f32>,
+    /// What KITTI PNG does with a disparity of 256 or more.
+    pub kitti_overflow: kitti::Overflow,
+}
+
+/// Chooses the output format for `path` (by extension unless forced).
+pub fn output_format(path: &Path, opts: &WriteOptions) -> Result<DisparityFormat> {
+    if let Some(f) = opts.format {
+        return Ok(f);
+    }
+    Ok(match (by_extension(path), opts.scale) {
+        (Some("pfm"), _) => DisparityFormat::Pfm,
+        (Some("png"), None) => DisparityFormat::KittiPng,
+        (Some("png"), Some(scale)) => DisparityFormat::ScaledPng { scale },
+        (Some("pgm"), Some(scale)) => DisparityFormat::ScaledPgm { scale },
+        (Some("pgm"), None) => {
+            return Err(Error::config("disparity", "writing a .pgm disparity needs a scale factor").at(path))
+        }
+        (Some("exr"), _) => DisparityFormat::Exr,
+        (Some("npy"), _) => DisparityFormat::Npy,
+        _ => {
+            return Err(Error::config(
+                "disparity",
+                "unknown output extension; use .pfm, .png (KITTI), .pgm, .exr or .npy",
+            )
+            .at(path))
+        }
+    })
+}
+
+/// Encodes a disparity map in `format`.
+pub fn encode_disparity(map: &DisparityMap, format: DisparityFormat, opts: &WriteOptions) -> Result<Vec<u8>> {
+    match format {
+        DisparityFormat::Pfm => pfm::encode_disparity(map),
+        DisparityFormat::KittiPng => kitti::encode(map, opts.kitti_overflow),
+        DisparityFormat::ScaledPng { scale } => scaled::encode_png(map, scale),
+        DisparityFormat::ScaledPgm { scale } => scaled::encode_pgm(map, scale),
+        DisparityFormat::FallingThingsDepth { fx } => falling_things::encode(map, fx),
+        DisparityFormat::Exr => exr::encode(map),
+        DisparityFormat::Npy => npy::encode_disparity(map),
+    }
+}
+
+/// Writes a disparity map atomically; returns the format used.
+pub fn write_disparity(path: &Path, map: &DisparityMap, opts: &WriteOptions) -> Result<DisparityFormat> {
+    let format = output_format(path, opts)?;
+    let bytes = encode_disparity(map, format, opts).map_err(|e| e.at(path))?;
+    io::write_atomic(path, &bytes)?;
+    Ok(format)
+}
+
+/// Reads an image file (PNG, JPEG, PPM/PGM).
+pub fn read_image(path: &Path, limits: &Limits) -> Result<image::DynamicImage> {
+    let bytes = io::read_file(path)?;
+    image::decode(&bytes, limits).map_err(|e| e.at(path))
+}
+
+/// Writes an image atomically, choosing the encoding from the extension.
+pub fn write_image(path: &Path, img: &image::DynamicImage) -> Result<()> {
+    let enc = match by_extension(path) {
+        Some("png") => image::ImageEncoding::Png,
+        Some("pgm") => image::ImageEncoding::Pnm,
+        _ => match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+            Some("jpg" | "jpeg") => image::ImageEncoding::Jpeg,
+            Some("ppm") => image::ImageEncoding::Pnm,
+            _ => {
+                return Err(Error::config("image", "unknown image extension; use .png, .jpg or .ppm").at(path))
+            }
+        },
+    };
+    let bytes = image::encode(img, enc).map_err(|e| e.at(path))?;
+    io::write_atomic(path, &bytes)
+}
+
+/// Reads a Middlebury-style mask PNG (255 visible, 128 occluded, 0 unknown).
+pub fn read_middlebury_mask(path: &Path, limits: &Limits) -> Result<crate::LabelMap> {
+    let bytes = io::read_file(path)?;
+    middlebury::decode_mask(&bytes, limits).map_err(|e| e.at(path))
+}
+
+/// Reads any 8-bit grey PNG or PGM (palette PNGs decode to their grey levels) as raw levels:
+/// width, height, row-major values.
+pub fn read_grey8(path: &Path, limits: &Limits) -> Result<(usize, usize, Vec<u8>)> {
+    let bytes = io::read_file(path)?;
+    let g = scaled::decode_grey(&bytes, limits, "grey8").map_err(|e| e.at(path))?;
+    Ok((g.width, g.height, g.data))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn detection_by_magic_and_extension() {
+        let map = DisparityMap::filled(3, 2, 4.25);
+        let dir = tempfile::tempdir().unwrap();
+        for (name, fmt) in [
+            ("a.pfm", "pfm"),
+            ("a.png", "kitti-png"),
+            ("a.exr", "exr"),
+            ("a.npy", "npy"),
+        ] {
+            let p = dir.path().join(name);
+            write_disparity(&p, &map, &WriteOptions::default()).unwrap();
+            // Renamed to a misleading extension: magic bytes still win.
+            let q = dir.path().join(format!("{name}.bin"));
+            std::fs::rename(&p, &q).unwrap();
+            let (back, f) = read_disparity(&q, &ReadOptions::default()).unwrap();
+            assert_eq!(f.name(), fmt);
+            assert_eq!(back, map);
+        }
+    }
+
+    #[test]
+    fn eight_bit_png_needs_a_scale() {
+        let map = DisparityMap::filled(2, 2, 4.0);
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("gt.png");
+        let w = WriteOptions { scale: Some(8.0), ..Default::default() };
+        write_disparity(&p, &map, &w).unwrap();
+        let e = read_disparity(&p, &ReadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("gt.png"), "{e}");
+        assert!(e.to_string().contains("needs a scale factor"), "{e}");
+        let r = ReadOptions { scale: Some(8.0), ..Default::default() };
+        assert_eq!(read_disparity(&p, &r).unwrap().0, map);
+    }
+
+    #[test]
+    fn unknown_bytes_with_pfm_extension_get_the_pfm_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.pfm");
+        std::fs::write(&p, b"hello world").unwrap();
+        let e = read_disparity(&p, &ReadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("x.pfm: pfm: bad magic"), "{e}");
+    }
+}

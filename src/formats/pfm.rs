@@ -1,0 +1,378 @@
+//! Portable Float Map (`Pf` grey, `PF` colour), as written by SceneFlow, Middlebury and ETH3D.
+//!
+//! Layout: `P[fF]`, whitespace, width, whitespace, height, whitespace, scale, exactly one
+//! whitespace byte, then `4·W·H·C` bytes of `f32` with rows stored **bottom to top**. The scale's
+//! sign gives the byte order (negative = little-endian); its magnitude carries no meaning for
+//! disparity (Middlebury writes `-0.003922`) and is ignored. Tokens may be separated by any
+//! whitespace run: SceneFlow writes `Pf \n960 540 \n-1.0\n`.
+//!
+//! Checks run cheapest first and all before allocating: magic, the numeric tokens, dimensions
+//! against [`Limits`], then an exact payload length (a truncated SceneFlow download is reported
+//! with the expected and actual byte counts).
+
+use crate::disparity::DisparityMap;
+use crate::error::{Error, Result};
+use crate::limits::Limits;
+
+const CTX: &str = "pfm";
+/// Longest header we accept: generous for any real writer, small enough to bound the scan.
+const MAX_HEADER: usize = 256;
+
+/// A decoded PFM with its raw samples (non-finite values preserved), rows top to bottom.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PfmImage {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// 1 for `Pf`, 3 for `PF`.
+    pub channels: usize,
+    /// Row-major, channel-interleaved samples, top row first.
+    pub data: Vec<f32>,
+}
+
+/// What to do with a 3-channel `PF` file when a disparity map is wanted.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ColorPolicy {
+    /// Refuse it (the default: a colour PFM is rarely a disparity map).
+    #[default]
+    Error,
+    /// Take channel 0 as the disparity.
+    FirstChannel,
+}
+
+/// The parsed header.
+#[derive(Debug, Clone, Copy)]
+struct Header {
+    width: usize,
+    height: usize,
+    channels: usize,
+    little_endian: bool,
+    payload_offset: usize,
+}
+
+fn is_ws(b: u8) -> bool {
+    matches!(b, b' ' | b'\t' | b'\n' | b'\r' | 0x0b | 0x0c)
+}
+
+/// Reads one whitespace-delimited token starting at `*pos` (skipping leading whitespace).
+fn token<'a>(bytes: &'a [u8], pos: &mut usize, what: &str) -> Result<&'a [u8]> {
+    while *pos < bytes.len() && is_ws(bytes[*pos]) {
+        *pos += 1;
+    }
+    let start = *pos;
+    while *pos < bytes.len() && !is_ws(bytes[*pos]) && *pos - start < 64 {
+        *pos += 1;
+    }
+    if start == *pos {
+        return Err(Error::decode(
+            CTX,
+            format!("header ends before the {what} (file has {} bytes)", bytes.len()),
+        ));
+    }
+    if *pos >= bytes.len() {
+        return Err(Error::decode(
+            CTX,
+            format!("header ends inside the {what} (file has {} bytes)", bytes.len()),
+        ));
+    }
+    Ok(&bytes[start..*pos])
+}
+
+fn parse_dim(tok: &[u8], what: &str) -> Result<u64> {
+    let s = String::from_utf8_lossy(tok);
+    if !tok.iter().all(u8::is_ascii_digit) {
+        return Err(Error::decode(
+            CTX,
+            format!("{what} must be a positive integer, got {s:?}"),
+        ));
+    }
+    s.parse::<u64>()
+        .map_err(|_| Error::decode(CTX, format!("{what} is too large: {s}")))
+}
+
+fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header> {
+    let channels = match bytes.get(..2) {
+        Some(b"Pf") => 1,
+        Some(b"PF") => 3,
+        Some(m) => {
+            return Err(Error::decode(
+                CTX,
+                format!("bad magic {:?}, expected \"Pf\" or \"PF\"", String::from_utf8_lossy(m)),
+            ))
+        }
+        None => {
+            return Err(Error::decode(
+                CTX,
+                format!("file too short for a header ({} bytes)", bytes.len()),
+            ))
+        }
+    };
+    let head = &bytes[..bytes.len().min(MAX_HEADER)];
+    if head.len() < 3 || !is_ws(head[2]) {
+        return Err(Error::decode(CTX, "magic must be followed by whitespace"));
+    }
+    let mut pos = 2;
+    let w = parse_dim(token(head, &mut pos, "width")?, "width")?;
+    let h = parse_dim(token(head, &mut pos, "height")?, "height")?;
+    let scale_tok = token(head, &mut pos, "scale")?;
+    let scale_str = String::from_utf8_lossy(scale_tok);
+    let scale: f64 = scale_str
+        .parse()
+        .map_err(|_| Error::decode(CTX, format!("scale must be a number, got {scale_str:?}")))?;
+    if !scale.is_finite() || scale == 0.0 {
+        return Err(Error::decode(
+            CTX,
+            format!("scale must be finite and non-zero, got {scale_str}"),
+        ));
+    }
+    // `token` guarantees head[pos] is the single whitespace byte that ends the header.
+    let payload_offset = pos + 1;
+    limits.check(CTX, w, h, channels as u64, 4)?;
+    Ok(Header {
+        width: w as usize,
+        height: h as usize,
+        channels,
+        little_endian: scale < 0.0,
+        payload_offset,
+    })
+}
+
+/// Decodes a PFM file's bytes, keeping every sample (NaN and inf included) exactly.
+pub fn decode(bytes: &[u8], limits: &Limits) -> Result<PfmImage> {
+    let h = parse_header(bytes, limits)?;
+    let row_len = h.width * h.channels;
+    let expected = row_len * h.height * 4;
+    let actual = bytes.len() - h.payload_offset;
+    if actual != expected {
+        let what = if actual < expected {
+            "truncated"
+        } else {
+            "trailing bytes"
+        };
+        return Err(Error::decode(
+            CTX,
+            format!(
+                "{what}: header says {}x{}x{} so the payload must be {expected} bytes, got {actual}",
+                h.width, h.height, h.channels
+            ),
+        ));
+    }
+    let payload = &bytes[h.payload_offset..];
+    let mut data = Vec::new();
+    data.try_reserve_exact(row_len * h.height)
+        .map_err(|_| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
+    // Rows are stored bottom to top: walk the file's rows in reverse.
+    for src in payload.chunks_exact(row_len * 4).rev() {
+        let words = src.chunks_exact(4).map(|b| [b[0], b[1], b[2], b[3]]);
+        if h.little_endian {
+            data.extend(words.map(f32::from_le_bytes));
+        } else {
+            data.extend(words.map(f32::from_be_bytes));
+        }
+    }
+    Ok(PfmImage {
+        width: h.width,
+        height: h.height,
+        channels: h.channels,
+        data,
+    })
+}
+
+/// Encodes samples as a little-endian PFM (scale `-1`), rows bottom to top.
+pub fn encode(img: &PfmImage) -> Result<Vec<u8>> {
+    encode_samples(img.width, img.height, img.channels, &img.data)
+}
+
+fn encode_samples(width: usize, height: usize, channels: usize, data: &[f32]) -> Result<Vec<u8>> {
+    let magic = match channels {
+        1 => "Pf",
+        3 => "PF",
+        c => {
+            return Err(Error::encode(
+                CTX,
+                format!("PFM holds 1 or 3 channels, got {c}"),
+            ))
+        }
+    };
+    let row_len = width * channels;
+    if row_len * height != data.len() || data.is_empty() {
+        return Err(Error::encode(
+            CTX,
+            format!(
+                "{width}x{height}x{channels} needs {} samples, got {}",
+                row_len * height,
+                data.len()
+            ),
+        ));
+    }
+    let header = format!("{magic}\n{width} {height}\n-1\n");
+    let mut out = Vec::with_capacity(header.len() + data.len() * 4);
+    out.extend_from_slice(header.as_bytes());
+    for row in data.chunks_exact(row_len).rev() {
+        for v in row {
+            out.extend_from_slice(&v.to_le_bytes());
+        }
+    }
+    Ok(out)
+}
+
+/// Decodes a PFM as a disparity map (non-finite samples become [`DisparityMap::INVALID`]).
+pub fn decode_disparity(bytes: &[u8], limits: &Limits, color: ColorPolicy) -> Result<DisparityMap> {
+    let img = decode(bytes, limits)?;
+    let data = match (img.channels, color) {
+        (1, _) => img.data,
+        (_, ColorPolicy::FirstChannel) => img.data.iter().step_by(img.channels).copied().collect(),
+        (c, ColorPolicy::Error) => {
+            return Err(Error::decode(
+                CTX,
+                format!("colour PFM (PF, {c} channels) is not a disparity map; allow it to take channel 0"),
+            ))
+        }
+    };
+    DisparityMap::new(img.width, img.height, data)
+}
+
+/// Encodes a disparity map as a single-channel PFM; invalid pixels are written as `+inf`, as in
+/// Middlebury and ETH3D ground truth.
+pub fn encode_disparity(map: &DisparityMap) -> Result<Vec<u8>> {
+    encode_samples(map.width(), map.height(), 1, map.data())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::ErrorKind;
+    use proptest::prelude::*;
+
+    fn le(vals: &[f32]) -> Vec<u8> {
+        vals.iter().flat_map(|v| v.to_le_bytes()).collect()
+    }
+
+    #[test]
+    fn reads_sceneflow_header_with_trailing_spaces_and_flips_rows() {
+        let mut b = b"Pf \n2 2 \n-1.0\n".to_vec();
+        b.extend(le(&[1.0, 2.0, 3.0, 4.0])); // bottom row first
+        let img = decode(&b, &Limits::default()).unwrap();
+        assert_eq!((img.width, img.height, img.channels), (2, 2, 1));
+        assert_eq!(img.data, vec![3.0, 4.0, 1.0, 2.0]);
+    }
+
+    #[test]
+    fn ignores_scale_magnitude_and_honours_big_endian() {
+        let mut b = b"Pf\n1 1\n0.003922\n".to_vec();
+        b.extend(7.5f32.to_be_bytes());
+        assert_eq!(decode(&b, &Limits::default()).unwrap().data, vec![7.5]);
+        let mut b = b"Pf\n1 1\n-0.003922\n".to_vec();
+        b.extend(7.5f32.to_le_bytes());
+        assert_eq!(decode(&b, &Limits::default()).unwrap().data, vec![7.5]);
+    }
+
+    #[test]
+    fn truncated_payload_names_expected_and_actual_bytes() {
+        let mut b = b"Pf\n3 2\n-1\n".to_vec();
+        b.extend(le(&[0.0; 5]));
+        let e = decode(&b, &Limits::default()).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Decode);
+        assert!(e.message().contains("truncated"), "{e}");
+        assert!(e.message().contains("24 bytes, got 20"), "{e}");
+    }
+
+    #[test]
+    fn trailing_bytes_are_refused() {
+        let mut b = b"Pf\n1 1\n-1\n".to_vec();
+        b.extend(le(&[0.0, 0.0]));
+        let e = decode(&b, &Limits::default()).unwrap_err();
+        assert!(e.message().contains("trailing bytes"), "{e}");
+    }
+
+    #[test]
+    fn bad_magic() {
+        let e = decode(b"P6\n1 1\n255\n...", &Limits::default()).unwrap_err();
+        assert!(e.message().contains("bad magic \"P6\""), "{e}");
+        assert!(decode(b"P", &Limits::default()).is_err());
+        assert!(decode(b"Pfx1 1 -1\n0000", &Limits::default()).is_err());
+    }
+
+    #[test]
+    fn zero_and_non_numeric_scale() {
+        let e = decode(b"Pf\n1 1\n0\n\0\0\0\0", &Limits::default()).unwrap_err();
+        assert!(e.message().contains("non-zero, got 0"), "{e}");
+        let e = decode(b"Pf\n1 1\nabc\n\0\0\0\0", &Limits::default()).unwrap_err();
+        assert!(e.message().contains("got \"abc\""), "{e}");
+        let e = decode(b"Pf\n1 1\nnan\n\0\0\0\0", &Limits::default()).unwrap_err();
+        assert!(e.message().contains("finite"), "{e}");
+    }
+
+    #[test]
+    fn non_numeric_and_negative_dimensions() {
+        let e = decode(b"Pf\n-1 1\n-1\n\0\0\0\0", &Limits::default()).unwrap_err();
+        assert!(e.message().contains("width must be a positive integer, got \"-1\""), "{e}");
+        let e = decode(b"Pf\n1 x\n-1\n\0\0\0\0", &Limits::default()).unwrap_err();
+        assert!(e.message().contains("height"), "{e}");
+        let e = decode(b"Pf\n0 1\n-1\n", &Limits::default()).unwrap_err();
+        assert!(e.message().contains("positive"), "{e}");
+    }
+
+    #[test]
+    fn huge_dimensions_fail_before_allocating() {
+        let e = decode(b"Pf\n4000000000 4000000000\n-1\n", &Limits::default()).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Limit);
+        let e = decode(b"Pf\n99999999999999999999999 1\n-1\n", &Limits::default()).unwrap_err();
+        assert!(e.message().contains("too large"), "{e}");
+        let e = decode(b"Pf\n20000 20000\n-1\n", &Limits::default()).unwrap_err();
+        assert_eq!(e.kind(), ErrorKind::Limit, "{e}");
+    }
+
+    #[test]
+    fn header_cut_short() {
+        for b in [&b"Pf\n"[..], b"Pf\n12", b"Pf\n12 12\n-1"] {
+            let e = decode(b, &Limits::default()).unwrap_err();
+            assert!(e.message().contains("header ends"), "{e}");
+        }
+    }
+
+    #[test]
+    fn colour_pfm_policy() {
+        let mut b = b"PF\n1 1\n-1\n".to_vec();
+        b.extend(le(&[5.0, 6.0, 7.0]));
+        let e = decode_disparity(&b, &Limits::default(), ColorPolicy::Error).unwrap_err();
+        assert!(e.message().contains("colour PFM"), "{e}");
+        let d = decode_disparity(&b, &Limits::default(), ColorPolicy::FirstChannel).unwrap();
+        assert_eq!(d.data(), &[5.0]);
+    }
+
+    #[test]
+    fn inf_and_nan_survive_a_round_trip() {
+        let img = PfmImage {
+            width: 3,
+            height: 1,
+            channels: 1,
+            data: vec![f32::INFINITY, f32::NAN, -f32::INFINITY],
+        };
+        let back = decode(&encode(&img).unwrap(), &Limits::default()).unwrap();
+        assert_eq!(back.data[0], f32::INFINITY);
+        assert!(back.data[1].is_nan());
+        assert_eq!(back.data[2], f32::NEG_INFINITY);
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(64))]
+        #[test]
+        fn round_trip(w in 1usize..20, h in 1usize..20, c in prop::sample::select(vec![1usize, 3]),
+                      seed in any::<u64>()) {
+            let mut s = seed;
+            let data: Vec<f32> = (0..w * h * c).map(|_| {
+                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                f32::from_bits((s >> 32) as u32)
+            }).collect();
+            let img = PfmImage { width: w, height: h, channels: c, data };
+            let back = decode(&encode(&img).unwrap(), &Limits::default()).unwrap();
+            prop_assert_eq!(back.width, w);
+            prop_assert_eq!(back.height, h);
+            let a: Vec<u32> = img.data.iter().map(|v| v.to_bits()).collect();
+            let b: Vec<u32> = back.data.iter().map(|v| v.to_bits()).collect();
+            prop_assert_eq!(a, b);
+        }
+    }
+}

@@ -1,0 +1,182 @@
+//! Grey PNG decoding and encoding shared by the KITTI, scaled-8-bit, mask and depth codecs.
+//!
+//! The `png` crate is used directly (not through `image`) because these codecs must know the
+//! stored bit depth and colour type exactly: an 8-bit PNG where KITTI's 16-bit one is expected is
+//! an error, and a palette mask must decode to its grey levels, not its indices.
+
+use std::io::Cursor;
+
+use crate::error::{Error, Result};
+use crate::limits::Limits;
+
+/// A decoded grey image.
+pub(crate) struct Grey<T> {
+    pub width: usize,
+    pub height: usize,
+    pub data: Vec<T>,
+}
+
+fn png_err(ctx: &'static str, e: png::DecodingError) -> Error {
+    Error::decode(ctx, format!("invalid PNG: {e}"))
+}
+
+fn reader<'a>(
+    bytes: &'a [u8],
+    limits: &Limits,
+    ctx: &'static str,
+    transform: png::Transformations,
+) -> Result<png::Reader<Cursor<&'a [u8]>>> {
+    if bytes.get(..8) != Some(&b"\x89PNG\r\n\x1a\n"[..]) {
+        return Err(Error::decode(ctx, "not a PNG file (bad signature)"));
+    }
+    let budget = usize::try_from(limits.max_alloc).unwrap_or(usize::MAX);
+    let mut dec = png::Decoder::new_with_limits(Cursor::new(bytes), png::Limits { bytes: budget });
+    dec.set_transformations(transform);
+    let r = dec.read_info().map_err(|e| png_err(ctx, e))?;
+    let info = r.info();
+    limits.check(ctx, u64::from(info.width), u64::from(info.height), 1, 1)?;
+    Ok(r)
+}
+
+fn read_frame(r: &mut png::Reader<Cursor<&[u8]>>, ctx: &'static str) -> Result<Vec<u8>> {
+    let size = r
+        .output_buffer_size()
+        .ok_or_else(|| Error::limit(ctx, "decoded image size overflows"))?;
+    let mut buf = Vec::new();
+    buf.try_reserve_exact(size)
+        .map_err(|_| Error::limit(ctx, format!("cannot allocate {size} bytes")))?;
+    buf.resize(size, 0);
+    let out = r.next_frame(&mut buf).map_err(|e| png_err(ctx, e))?;
+    buf.truncate(out.buffer_size());
+    Ok(buf)
+}
+
+fn describe(color: png::ColorType, depth: png::BitDepth) -> String {
+    format!("{}-bit {:?}", depth as u8, color)
+}
+
+/// Decodes a single-channel 16-bit PNG (big-endian samples) into `u16`s; anything else is an
+/// error naming what the file holds.
+pub(crate) fn decode_grey16(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u16>> {
+    let mut r = reader(bytes, limits, ctx, png::Transformations::IDENTITY)?;
+    let (color, depth) = (r.info().color_type, r.info().bit_depth);
+    if color != png::ColorType::Grayscale || depth != png::BitDepth::Sixteen {
+        return Err(Error::decode(
+            ctx,
+            format!("expected a 16-bit grey PNG, got {}", describe(color, depth)),
+        ));
+    }
+    let (w, h) = (r.info().width as usize, r.info().height as usize);
+    let raw = read_frame(&mut r, ctx)?;
+    let data = raw
+        .chunks_exact(2)
+        .map(|b| u16::from_be_bytes([b[0], b[1]]))
+        .collect::<Vec<_>>();
+    Ok(Grey {
+        width: w,
+        height: h,
+        data,
+    })
+}
+
+/// Decodes an 8-bit-or-less grey image: grey (1-8 bit, scaled to 0-255 as the PNG spec says),
+/// grey+alpha (alpha dropped), palette or RGB whose colours are grey. A 16-bit file or a real
+/// colour is an error.
+pub(crate) fn decode_grey8(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u8>> {
+    let mut r = reader(bytes, limits, ctx, png::Transformations::EXPAND)?;
+    let (color, depth) = (r.info().color_type, r.info().bit_depth);
+    if depth == png::BitDepth::Sixteen {
+        return Err(Error::decode(
+            ctx,
+            format!("expected an 8-bit PNG, got {}", describe(color, depth)),
+        ));
+    }
+    let (w, h) = (r.info().width as usize, r.info().height as usize);
+    let (out_color, _) = r.output_color_type();
+    let raw = read_frame(&mut r, ctx)?;
+    let channels = out_color.samples();
+    let data: Vec<u8> = match out_color {
+        png::ColorType::Grayscale => raw,
+        png::ColorType::GrayscaleAlpha => raw.chunks_exact(2).map(|p| p[0]).collect(),
+        png::ColorType::Rgb | png::ColorType::Rgba => {
+            let mut out = Vec::with_capacity(w * h);
+            for (i, p) in raw.chunks_exact(channels).enumerate() {
+                if p[0] != p[1] || p[1] != p[2] {
+                    return Err(Error::decode(
+                        ctx,
+                        format!(
+                            "expected grey levels, but pixel ({}, {}) has colour ({}, {}, {})",
+                            i % w,
+                            i / w,
+                            p[0],
+                            p[1],
+                            p[2]
+                        ),
+                    ));
+                }
+                out.push(p[0]);
+            }
+            out
+        }
+        png::ColorType::Indexed => {
+            return Err(Error::decode(ctx, "palette was not expanded"));
+        }
+    };
+    Ok(Grey {
+        width: w,
+        height: h,
+        data,
+    })
+}
+
+fn encoder<'a>(
+    out: &'a mut Vec<u8>,
+    w: usize,
+    h: usize,
+    depth: png::BitDepth,
+    ctx: &'static str,
+) -> Result<png::Writer<&'a mut Vec<u8>>> {
+    let (w32, h32) = match (u32::try_from(w), u32::try_from(h)) {
+        (Ok(a), Ok(b)) => (a, b),
+        _ => return Err(Error::encode(ctx, format!("{w}x{h} is too large for PNG"))),
+    };
+    let mut enc = png::Encoder::new(out, w32, h32);
+    enc.set_color(png::ColorType::Grayscale);
+    enc.set_depth(depth);
+    enc.set_compression(png::Compression::Fast);
+    enc.write_header()
+        .map_err(|e| Error::encode(ctx, format!("PNG header: {e}")))
+}
+
+/// Encodes `u16` grey samples as a 16-bit grey PNG.
+pub(crate) fn encode_grey16(w: usize, h: usize, data: &[u16], ctx: &'static str) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    let raw: Vec<u8> = data.iter().flat_map(|v| v.to_be_bytes()).collect();
+    let mut wr = encoder(&mut out, w, h, png::BitDepth::Sixteen, ctx)?;
+    wr.write_image_data(&raw)
+        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
+    wr.finish()
+        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
+    Ok(out)
+}
+
+/// Encodes `u8` grey samples as an 8-bit grey PNG.
+pub(crate) fn encode_grey8(w: usize, h: usize, data: &[u8], ctx: &'static str) -> Result<Vec<u8>> {
+    let mut out = Vec::new();
+    let mut wr = encoder(&mut out, w, h, png::BitDepth::Eight, ctx)?;
+    wr.write_image_data(data)
+        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
+    wr.finish()
+        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
+    Ok(out)
+}
+
+/// Width, height, bit depth and colour type from a PNG's IHDR, without decoding.
+pub(crate) fn peek(bytes: &[u8]) -> Option<(u32, u32, u8, u8)> {
+    if bytes.len() < 29 || &bytes[..8] != b"\x89PNG\r\n\x1a\n" || &bytes[12..16] != b"IHDR" {
+        return None;
+    }
+    let w = u32::from_be_bytes(bytes[16..20].try_into().ok()?);
+    let h = u32::from_be_bytes(bytes[20..24].try_into().ok()?);
+    Some((w, h, bytes[24], bytes[25]))
+}

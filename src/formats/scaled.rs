@@ -1,0 +1,207 @@
+//! Scaled 8-bit disparity maps (Middlebury 2001-2006: `groundtruth.png`, `disp2.pgm`,
+//! `disp1.png`): `d = v / scale`, `v = 0` means unknown.
+//!
+//! The scale is not stored in the file: Middlebury v2 gives it on the first line of `info.txt`
+//! (tsukuba 16, venus 8), the 2003 sets use 4 for quarter size, the 2005/2006 sets 3 for third
+//! size. PNG (including palette PNGs, decoded to their grey levels) and binary PGM (`P5`) are read.
+
+use super::png_io::{self, Grey};
+use crate::disparity::DisparityMap;
+use crate::error::{Error, Result};
+use crate::limits::Limits;
+
+const CTX: &str = "scaled-8bit";
+
+fn check_scale(scale: f32) -> Result<()> {
+    if !(scale.is_finite() && scale > 0.0) {
+        return Err(Error::config(
+            CTX,
+            format!("scale factor must be positive, got {scale}"),
+        ));
+    }
+    Ok(())
+}
+
+/// Decodes 8-bit grey samples from a PNG or a binary PGM.
+pub(crate) fn decode_grey(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u8>> {
+    if bytes.starts_with(b"P5") {
+        decode_pgm(bytes, limits, ctx)
+    } else {
+        png_io::decode_grey8(bytes, limits, ctx)
+    }
+}
+
+/// Decodes an 8-bit disparity PNG or PGM with the given scale factor.
+pub fn decode(bytes: &[u8], scale: f32, limits: &Limits) -> Result<DisparityMap> {
+    check_scale(scale)?;
+    let g = decode_grey(bytes, limits, CTX)?;
+    let data = g
+        .data
+        .iter()
+        .map(|&v| {
+            if v == 0 {
+                DisparityMap::INVALID
+            } else {
+                f32::from(v) / scale
+            }
+        })
+        .collect();
+    DisparityMap::new(g.width, g.height, data)
+}
+
+/// The 8-bit values the encoder stores: `round(d·scale)`, at least 1 for a valid pixel (as KITTI's
+/// writer does, so a valid zero is not read back as unknown), 0 for invalid. A value above 255 or
+/// a negative disparity is an error naming the pixel.
+pub fn to_levels(map: &DisparityMap, scale: f32) -> Result<Vec<u8>> {
+    check_scale(scale)?;
+    let w = map.width();
+    map.data()
+        .iter()
+        .enumerate()
+        .map(|(i, &d)| {
+            if !d.is_finite() {
+                return Ok(0);
+            }
+            let v = (d * scale).round();
+            if !(0.0..=255.0).contains(&v) {
+                return Err(Error::encode(
+                    CTX,
+                    format!(
+                        "disparity {d} at ({}, {}) does not fit 8 bits at scale {scale} (range 0 to {})",
+                        i % w,
+                        i / w,
+                        255.0 / scale
+                    ),
+                ));
+            }
+            Ok((v as u8).max(1))
+        })
+        .collect()
+}
+
+/// Encodes a disparity map as an 8-bit grey PNG with the given scale.
+pub fn encode_png(map: &DisparityMap, scale: f32) -> Result<Vec<u8>> {
+    let levels = to_levels(map, scale)?;
+    png_io::encode_grey8(map.width(), map.height(), &levels, CTX)
+}
+
+/// Encodes a disparity map as a binary PGM (`P5`, maxval 255) with the given scale.
+pub fn encode_pgm(map: &DisparityMap, scale: f32) -> Result<Vec<u8>> {
+    let levels = to_levels(map, scale)?;
+    let mut out = format!("P5\n{} {}\n255\n", map.width(), map.height()).into_bytes();
+    out.extend_from_slice(&levels);
+    Ok(out)
+}
+
+/// Binary PGM (`P5`) with `#` comments and maxval up to 255.
+fn decode_pgm(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u8>> {
+    let mut pos = 2;
+    let mut fields = [0u64; 3];
+    for (i, name) in ["width", "height", "maxval"].iter().enumerate() {
+        loop {
+            while pos < bytes.len() && bytes[pos].is_ascii_whitespace() {
+                pos += 1;
+            }
+            if pos < bytes.len() && bytes[pos] == b'#' {
+                while pos < bytes.len() && bytes[pos] != b'\n' {
+                    pos += 1;
+                }
+            } else {
+                break;
+            }
+        }
+        let start = pos;
+        while pos < bytes.len() && bytes[pos].is_ascii_digit() && pos - start < 20 {
+            pos += 1;
+        }
+        let tok = String::from_utf8_lossy(&bytes[start..pos]);
+        fields[i] = tok.parse().map_err(|_| {
+            Error::decode(
+                ctx,
+                format!(
+                    "PGM {name} must be a positive integer, got {:?}",
+                    String::from_utf8_lossy(&bytes[start..bytes.len().min(start + 8)])
+                ),
+            )
+        })?;
+    }
+    if pos >= bytes.len() || !bytes[pos].is_ascii_whitespace() {
+        return Err(Error::decode(ctx, "PGM header must end with one whitespace byte"));
+    }
+    pos += 1;
+    let [w, h, maxval] = fields;
+    if maxval == 0 || maxval > 255 {
+        return Err(Error::decode(
+            ctx,
+            format!("expected an 8-bit PGM (maxval 1 to 255), got maxval {maxval}"),
+        ));
+    }
+    let n = limits.check(ctx, w, h, 1, 1)?;
+    let payload = &bytes[pos..];
+    if payload.len() != n {
+        return Err(Error::decode(
+            ctx,
+            format!(
+                "PGM payload for {w}x{h} must be {n} bytes, got {}",
+                payload.len()
+            ),
+        ));
+    }
+    Ok(Grey {
+        width: w as usize,
+        height: h as usize,
+        data: payload.to_vec(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn pgm_with_comment_reads() {
+        let b = b"P5\n# made by hand\n2 1\n255\n\x00\x40";
+        let m = decode(b, 4.0, &Limits::default()).unwrap();
+        assert_eq!(m.valid(0, 0), None);
+        assert_eq!(m.valid(1, 0), Some(16.0));
+    }
+
+    #[test]
+    fn pgm_errors() {
+        let e = decode(b"P5\n2 1\n65535\n\0\0\0\0", 4.0, &Limits::default()).unwrap_err();
+        assert!(e.message().contains("maxval 65535"), "{e}");
+        let e = decode(b"P5\n2 2\n255\n\0", 4.0, &Limits::default()).unwrap_err();
+        assert!(e.message().contains("must be 4 bytes, got 1"), "{e}");
+        let e = decode(b"P5\nxx 2\n255\n\0", 4.0, &Limits::default()).unwrap_err();
+        assert!(e.message().contains("width"), "{e}");
+    }
+
+    #[test]
+    fn scale_must_be_positive() {
+        let e = decode(b"P5\n1 1\n255\n\x01", 0.0, &Limits::default()).unwrap_err();
+        assert!(e.message().contains("got 0"), "{e}");
+    }
+
+    #[test]
+    fn encode_refuses_values_beyond_8_bits() {
+        let m = DisparityMap::new(1, 1, vec![70.0]).unwrap();
+        let e = encode_png(&m, 4.0).unwrap_err();
+        assert!(e.message().contains("disparity 70 at (0, 0)"), "{e}");
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        #[test]
+        fn round_trip(levels in prop::collection::vec(any::<u8>(), 12), scale in 1u8..17) {
+            let scale = f32::from(scale);
+            let data: Vec<f32> = levels.iter()
+                .map(|&v| if v == 0 { f32::INFINITY } else { f32::from(v) / scale }).collect();
+            let m = DisparityMap::new(4, 3, data).unwrap();
+            for bytes in [encode_png(&m, scale).unwrap(), encode_pgm(&m, scale).unwrap()] {
+                let back = decode(&bytes, scale, &Limits::default()).unwrap();
+                prop_assert_eq!(&back, &m);
+            }
+        }
+    }
+}

@@ -1,0 +1,121 @@
+//! Per-pixel occlusion labels and the masks derived from them.
+//!
+//! A label says what happens to a pixel's match in the other view. Binary occlusion masks and
+//! Middlebury-style masks (255 visible, 128 occluded, 0 unknown) are both views of a
+//! [`LabelMap`], so the conventions can never drift apart.
+
+use crate::disparity::{check_len, Mask};
+use crate::error::Result;
+
+/// What happens to a pixel's match in the other view.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+#[repr(u8)]
+pub enum Label {
+    /// No ground truth at this pixel.
+    Unknown = 0,
+    /// The match is seen in the other view.
+    Visible = 1,
+    /// The match falls inside the other image but a nearer surface hides it.
+    Occluded = 2,
+    /// The match falls outside the other image.
+    OutOfView = 3,
+}
+
+impl Label {
+    /// Middlebury `mask0nocc.png` grey level: 255 visible, 128 occluded or out of view, 0 unknown.
+    pub fn middlebury_level(self) -> u8 {
+        match self {
+            Label::Visible => 255,
+            Label::Occluded | Label::OutOfView => 128,
+            Label::Unknown => 0,
+        }
+    }
+
+    /// The grey level of goat-synth's label PNGs: 255 visible, 128 occluded, 64 out of view,
+    /// 0 unknown. Distinct from Middlebury's so the two kinds of occlusion can be told apart.
+    pub fn label_level(self) -> u8 {
+        match self {
+            Label::Visible => 255,
+            Label::Occluded => 128,
+            Label::OutOfView => 64,
+            Label::Unknown => 0,
+        }
+    }
+
+    /// Inverse of [`Label::label_level`].
+    pub fn from_label_level(v: u8) -> Option<Self> {
+        Some(match v {
+            255 => Label::Visible,
+            128 => Label::Occluded,
+            64 => Label::OutOfView,
+            0 => Label::Unknown,
+            _ => return None,
+        })
+    }
+
+    /// Whether the match is not seen in the other view (occluded or out of view).
+    pub fn is_occluded(self) -> bool {
+        matches!(self, Label::Occluded | Label::OutOfView)
+    }
+}
+
+/// A dense, row-major map of [`Label`]s.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct LabelMap {
+    width: usize,
+    height: usize,
+    data: Vec<Label>,
+}
+
+impl LabelMap {
+    /// Builds a label map; fails unless `data.len() == width * height`.
+    pub fn new(width: usize, height: usize, data: Vec<Label>) -> Result<Self> {
+        check_len("labels", width, height, data.len())?;
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> usize {
+        self.width
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> usize {
+        self.height
+    }
+
+    /// Row-major labels.
+    pub fn data(&self) -> &[Label] {
+        &self.data
+    }
+
+    /// The label at column `x`, row `y`.
+    pub fn get(&self, x: usize, y: usize) -> Label {
+        self.data[y * self.width + x]
+    }
+
+    /// Number of pixels with label `l`.
+    pub fn count(&self, l: Label) -> usize {
+        self.data.iter().filter(|&&v| v == l).count()
+    }
+
+    /// Binary occlusion mask: true where the match is occluded or out of view.
+    pub fn occlusion_mask(&self) -> Mask {
+        let data = self.data.iter().map(|l| l.is_occluded()).collect();
+        Mask::new(self.width, self.height, data).expect("same dimensions")
+    }
+
+    /// Middlebury grey levels (255 visible, 128 occluded, 0 unknown), row-major.
+    pub fn middlebury_levels(&self) -> Vec<u8> {
+        self.data.iter().map(|l| l.middlebury_level()).collect()
+    }
+
+    /// goat-synth label grey levels (see [`Label::label_level`]), row-major.
+    pub fn label_levels(&self) -> Vec<u8> {
+        self.data.iter().map(|l| l.label_level()).collect()
+    }
+}
