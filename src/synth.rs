@@ -238,8 +238,8 @@ impl Scene {
         });
         let n = rng.int(config.min_objects as i64, config.max_objects as i64) as usize;
         for _ in 0..n {
-            let sw = rng.range(0.08, 0.35) * w;
-            let sh = rng.range(0.1, 0.45) * h;
+            let sw = rng.range(0.12, 0.4) * w;
+            let sh = rng.range(0.15, 0.5) * h;
             let cx = rng.range(-0.05, 1.05) * w;
             let cy = rng.range(0.1, 0.9) * h;
             let shape = if rng.chance(0.5) {
@@ -400,9 +400,9 @@ impl Scene {
     fn shade(&self, s: usize, u: f64, v: f64) -> ::image::Rgb<u8> {
         let surf = &self.surfaces[s];
         let seed = surf.texture_seed;
-        let t = 0.55 * value_noise(seed, u / 23.0, v / 23.0)
-            + 0.3 * value_noise(seed ^ 1, u / 7.0, v / 7.0)
-            + 0.15 * value_noise(seed ^ 2, u / 2.7, v / 2.7);
+        let t = 0.4 * value_noise(seed, u / 23.0, v / 23.0)
+            + 0.35 * value_noise(seed ^ 1, u / 7.0, v / 7.0)
+            + 0.25 * value_noise(seed ^ 2, u / 2.7, v / 2.7);
         let tint = value_noise(seed ^ 3, u / 41.0, v / 41.0);
         let mut rgb = [0u8; 3];
         for (k, out) in rgb.iter_mut().enumerate() {

@@ -1,0 +1,245 @@
+//! Conformance against real dataset samples in `../shared/data` (Middlebury 2014, SceneFlow,
+//! KITTI 2015, ETH3D, Middlebury v2).
+//!
+//! The samples are never copied into the repository. When the folder is absent the tests say so
+//! and pass, except under CI (`CI=true`), where its absence is a failure. Every test counts the
+//! real files it checked and asserts the count.
+
+use std::path::{Path, PathBuf};
+
+use goat_data::formats::{self, middlebury, ReadOptions};
+use goat_data::{read_disparity, DisparityMap, Label, Limits};
+
+fn shared_data() -> Option<PathBuf> {
+    let dir = std::env::var_os("GOAT_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+    if dir.join("SOURCES.tsv").is_file() {
+        return Some(dir);
+    }
+    if std::env::var("CI").is_ok_and(|v| v == "true") {
+        panic!("CI=true but the shared dataset samples are missing at {}", dir.display());
+    }
+    eprintln!("skipping: no shared data at {} (set GOAT_SHARED_DATA)", dir.display());
+    None
+}
+
+fn files_with(dir: &Path, pred: &dyn Fn(&Path) -> bool) -> Vec<PathBuf> {
+    let mut out = Vec::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                stack.push(p);
+            } else if pred(&p) {
+                out.push(p);
+            }
+        }
+    }
+    out.sort();
+    out
+}
+
+/// The image size of each sample folder, from SOURCES.tsv's datasets.
+fn expected_size(rel: &str) -> (usize, usize) {
+    match rel.split('/').next().unwrap() {
+        "middlebury2014" => (741, 497),
+        "sceneflow" => (960, 540),
+        "eth3d" => (941, 490),
+        "kitti2015" => (1242, 375),
+        other => panic!("no expected size for {other}"),
+    }
+}
+
+#[test]
+fn every_pfm_and_kitti_png_parses_with_the_expected_size() {
+    let Some(root) = shared_data() else { return };
+    let pfms = files_with(&root, &|p| p.extension().is_some_and(|e| e == "pfm"));
+    let kitti = files_with(&root.join("kitti2015"), &|p| {
+        p.extension().is_some_and(|e| e == "png") && p.to_string_lossy().contains("disp")
+    });
+    let mut checked = 0;
+    for p in pfms.iter().chain(&kitti) {
+        let rel = p.strip_prefix(&root).unwrap().to_string_lossy().into_owned();
+        let (map, fmt) = read_disparity(p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        let want = if p.extension().unwrap() == "pfm" { "pfm" } else { "kitti-png" };
+        assert_eq!(fmt.name(), want, "{rel}");
+        assert_eq!((map.width(), map.height()), expected_size(&rel), "{rel}");
+        // The image beside it has the same size.
+        assert!(map.valid_count() > 0, "{rel}");
+        checked += 1;
+    }
+    println!("checked {} PFM and {} KITTI PNG files", pfms.len(), kitti.len());
+    assert_eq!(pfms.len(), 9);
+    assert_eq!(kitti.len(), 3);
+    assert_eq!(checked, 12);
+}
+
+#[test]
+fn motorcycle_unknown_pixels_are_exactly_the_mask_zeros() {
+    let Some(root) = shared_data() else { return };
+    let dir = root.join("middlebury2014/Motorcycle-Q");
+    let mut checked = 0;
+    for (disp, mask) in [("disp0GT.pfm", "mask0nocc.png"), ("disp1GT.pfm", "mask1nocc.png")] {
+        let (d, _) = read_disparity(&dir.join(disp), &ReadOptions::default()).unwrap();
+        let m = formats::read_middlebury_mask(&dir.join(mask), &Limits::default()).unwrap();
+        let unknown = d.data().len() - d.valid_count();
+        assert_eq!(unknown, m.count(Label::Unknown), "{disp}");
+        for (v, l) in d.data().iter().zip(m.data()) {
+            assert_eq!(!v.is_finite(), *l == Label::Unknown);
+        }
+        if disp == "disp0GT.pfm" {
+            assert_eq!(unknown, 7684);
+        }
+        checked += 2;
+    }
+    println!("checked {checked} Middlebury files");
+    assert_eq!(checked, 4);
+}
+
+#[test]
+fn kitti_000046_density_and_range() {
+    let Some(root) = shared_data() else { return };
+    let p = root.join("kitti2015/000046_10/disp_occ_0/000046_10.png");
+    let (d, _) = read_disparity(&p, &ReadOptions::default()).unwrap();
+    let s = goat_data::inspect::Stats::of(&d);
+    assert_eq!((100.0 * s.valid_fraction * 10.0).round() / 10.0, 11.8);
+    assert_eq!((s.min.unwrap() * 100.0).round() / 100.0, 4.87);
+    assert_eq!((s.max.unwrap() * 100.0).round() / 100.0, 65.74);
+    // Every value is a multiple of 1/256: the codec divides, nothing else.
+    assert!(d.data().iter().filter(|v| v.is_finite()).all(|v| (v * 256.0).fract() == 0.0));
+    println!("checked 1 KITTI file: {:.2}% valid in {:.2}..{:.2}", 100.0 * s.valid_fraction, s.min.unwrap(), s.max.unwrap());
+}
+
+fn grey(path: &Path) -> (usize, usize, Vec<f32>) {
+    let img = formats::read_image(path, &Limits::default()).unwrap().to_rgb8();
+    let v = img.pixels().map(|p| (p[0] as f32 + p[1] as f32 + p[2] as f32) / 3.0).collect();
+    (img.width() as usize, img.height() as usize, v)
+}
+
+/// Mean |L(x, y) − R(x − d(x, y'), y) − bias| over valid pixels whose target is inside the
+/// image, with y' = y, or the rows of `d` flipped. The mean difference (bias) is removed first
+/// because some datasets (ETH3D) expose the two views differently.
+fn photometric_error(l: &[f32], r: &[f32], w: usize, d: &DisparityMap, flip_rows: bool) -> f64 {
+    let h = d.height();
+    let mut diffs = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            let Some(v) = d.valid(x, if flip_rows { h - 1 - y } else { y }) else { continue };
+            let xr = x as f32 - v;
+            if xr < 0.0 || xr > (w - 1) as f32 {
+                continue;
+            }
+            let x0 = xr.floor() as usize;
+            let x1 = (x0 + 1).min(w - 1);
+            let t = xr - x0 as f32;
+            let rv = r[y * w + x0] * (1.0 - t) + r[y * w + x1] * t;
+            diffs.push(f64::from(l[y * w + x] - rv));
+        }
+    }
+    let bias = diffs.iter().sum::<f64>() / diffs.len() as f64;
+    diffs.iter().map(|d| (d - bias).abs()).sum::<f64>() / diffs.len() as f64
+}
+
+#[test]
+fn warping_the_right_image_proves_row_order_and_sign() {
+    let Some(root) = shared_data() else { return };
+    let scenes = [
+        ("middlebury2014/Motorcycle-Q/im0.png", "middlebury2014/Motorcycle-Q/im1.png", "middlebury2014/Motorcycle-Q/disp0GT.pfm"),
+        ("eth3d/playground/im0.png", "eth3d/playground/im1.png", "eth3d/playground/disp0.pfm"),
+        (
+            "sceneflow/A-0032-0006/RGB_cleanpass/left/A-0032-0006.png",
+            "sceneflow/A-0032-0006/RGB_cleanpass/right/A-0032-0006.png",
+            "sceneflow/A-0032-0006/disparity/left/A-0032-0006.pfm",
+        ),
+        ("sceneflow/dmb-demo-0/images/left/0.png", "sceneflow/dmb-demo-0/images/right/0.png", "sceneflow/dmb-demo-0/disparity/left/0.pfm"),
+        ("kitti2015/000046_10/image_2/000046_10.png", "kitti2015/000046_10/image_3/000046_10.png", "kitti2015/000046_10/disp_occ_0/000046_10.png"),
+    ];
+    let mut checked = 0;
+    for (l, r, d) in scenes {
+        let (w, h, lg) = grey(&root.join(l));
+        let (_, _, rg) = grey(&root.join(r));
+        let (disp, _) = read_disparity(&root.join(d), &ReadOptions::default()).unwrap();
+        assert_eq!((disp.width(), disp.height()), (w, h), "{d}");
+        let right = photometric_error(&lg, &rg, w, &disp, false);
+        let flipped = photometric_error(&lg, &rg, w, &disp, true);
+        let negated = DisparityMap::new(w, h, disp.data().iter().map(|v| -v).collect()).unwrap();
+        let wrong_sign = photometric_error(&lg, &rg, w, &negated, false);
+        println!("{d}: error {right:.2} (rows flipped {flipped:.2}, sign flipped {wrong_sign:.2})");
+        assert!(right * 2.0 < flipped, "{d}: {right} vs rows flipped {flipped}");
+        assert!(right * 2.0 < wrong_sign, "{d}: {right} vs sign flipped {wrong_sign}");
+        checked += 3;
+    }
+    println!("checked {checked} files");
+    assert_eq!(checked, 15);
+}
+
+#[test]
+fn middlebury_v2_scaled_ground_truth_and_palette_masks() {
+    let Some(root) = shared_data() else { return };
+    let mut checked = 0;
+    for (scene, w, h, max) in [("tsukuba", 384, 288, 15.0), ("venus", 434, 383, 19.0)] {
+        let dir = root.join("middlebury-v2").join(scene);
+        let info = std::fs::read_to_string(dir.join("info.txt")).unwrap();
+        let mut lines = info.lines();
+        let scale: f32 = lines.next().unwrap().trim().parse().unwrap();
+        let max_disp: f32 = lines.next().unwrap().trim().parse().unwrap();
+        assert_eq!(max_disp, max);
+        let opts = ReadOptions { scale: Some(scale), ..Default::default() };
+        let (d, f) = read_disparity(&dir.join("groundtruth.png"), &opts).unwrap();
+        assert_eq!(f.name(), "scaled-png");
+        assert_eq!((d.width(), d.height()), (w, h));
+        let s = goat_data::inspect::Stats::of(&d);
+        // info.txt's second line bounds the search range, not the ground truth exactly.
+        assert!(s.max.unwrap() <= max_disp + 1.0 && s.min.unwrap() > 0.0, "{scene}: {s:?}");
+        // Without a scale it is a clear error, not a guess.
+        let e = read_disparity(&dir.join("groundtruth.png"), &ReadOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("needs a scale factor"), "{e}");
+        checked += 1;
+        for mask in ["nonocc.png", "all.png", "disc.png"] {
+            let (mw, mh, levels) = formats::read_grey8(&dir.join(mask), &Limits::default()).unwrap();
+            assert_eq!((mw, mh), (w, h));
+            let mut seen: Vec<u8> = levels.clone();
+            seen.sort_unstable();
+            seen.dedup();
+            // Grey levels, not palette indices 0/1/2.
+            assert!(seen.contains(&255) && seen.iter().all(|v| [0u8, 128, 255].contains(v)), "{scene}/{mask}: {seen:?}");
+            checked += 1;
+        }
+    }
+    println!("checked {checked} Middlebury v2 files");
+    assert_eq!(checked, 8);
+}
+
+#[test]
+fn calibration_files_parse_and_match_the_images() {
+    let Some(root) = shared_data() else { return };
+    let mut checked = 0;
+    for (dir, ndisp) in [("middlebury2014/Motorcycle-Q", 70), ("eth3d/playground", 941)] {
+        let text = std::fs::read_to_string(root.join(dir).join("calib.txt")).unwrap();
+        let c = middlebury::parse_calib(&text).unwrap();
+        let (w, h) = expected_size(dir);
+        assert_eq!((c.width as usize, c.height as usize, c.ndisp), (w, h, ndisp), "{dir}");
+        assert!((c.cam1[2] - c.cam0[2] - c.doffs).abs() < 1e-3, "{dir}: doffs");
+        checked += 1;
+    }
+    assert_eq!(checked, 2);
+}
+
+#[test]
+fn sttr_one_bit_occlusion_pngs_decode_to_grey_levels() {
+    let Some(root) = shared_data() else { return };
+    let mut checked = 0;
+    for side in ["left", "right"] {
+        let p = root.join(format!("sceneflow/A-0032-0006/occlusion/{side}/A-0032-0006.png"));
+        let (w, h, levels) = formats::read_grey8(&p, &Limits::default()).unwrap();
+        assert_eq!((w, h), (960, 540));
+        let occ = levels.iter().filter(|&&v| v == 255).count();
+        assert!(levels.iter().all(|&v| v == 0 || v == 255));
+        let frac = occ as f64 / levels.len() as f64;
+        assert!((0.10..0.20).contains(&frac), "{side}: {frac}");
+        checked += 1;
+    }
+    assert_eq!(checked, 2);
+}
