@@ -1,1 +1,58 @@
-fn main(){}
+//! Codec throughput: PFM decode and encode at 960x540 (SceneFlow), KITTI PNG decode at 1242x375,
+//! next to a plain copy of the same bytes as the memory-speed baseline PFM decode should approach.
+
+use criterion::{criterion_group, criterion_main, Criterion, Throughput};
+use goat_data::formats::{kitti, pfm};
+use goat_data::synth::{sparsify_like_lidar, Scene, SynthConfig};
+use goat_data::{DisparityMap, Limits};
+use std::hint::black_box;
+
+fn scene_map(w: usize, h: usize) -> DisparityMap {
+    let cfg = SynthConfig {
+        width: w,
+        height: h,
+        seed: 1,
+        max_disparity: 120.0,
+        ..Default::default()
+    };
+    Scene::random(&cfg, 0).render().disp_left
+}
+
+fn bench(c: &mut Criterion) {
+    let map = scene_map(960, 540);
+    let bytes = pfm::encode_disparity(&map).unwrap();
+    let mut g = c.benchmark_group("pfm-960x540");
+    g.throughput(Throughput::Bytes(bytes.len() as u64));
+    g.bench_function("baseline-copy", |b| b.iter(|| black_box(bytes.to_vec())));
+    g.bench_function("decode", |b| {
+        b.iter(|| {
+            pfm::decode_disparity(black_box(&bytes), &Limits::default(), Default::default())
+                .unwrap()
+        })
+    });
+    g.bench_function("encode", |b| {
+        b.iter(|| pfm::encode_disparity(black_box(&map)).unwrap())
+    });
+    g.finish();
+
+    let dense = scene_map(1242, 375);
+    let sparse = sparsify_like_lidar(&dense, 3);
+    let png = kitti::encode(&sparse, kitti::Overflow::Error).unwrap();
+    let mut g = c.benchmark_group("kitti-png-1242x375");
+    // Throughput in decoded bytes (2 per pixel), the figure comparable across files.
+    g.throughput(Throughput::Bytes((1242 * 375 * 2) as u64));
+    g.bench_function("decode", |b| {
+        b.iter(|| kitti::decode(black_box(&png), &Limits::default()).unwrap())
+    });
+    g.bench_function("encode", |b| {
+        b.iter(|| kitti::encode(black_box(&sparse), kitti::Overflow::Error).unwrap())
+    });
+    g.finish();
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().sample_size(30).measurement_time(std::time::Duration::from_secs(3));
+    targets = bench
+}
+criterion_main!(benches);

@@ -40,6 +40,17 @@ impl DisparityMap {
         })
     }
 
+    /// Builds a map from values a codec has already canonicalised (no second pass over memory).
+    pub(crate) fn from_canonical(width: usize, height: usize, data: Vec<f32>) -> Result<Self> {
+        check_len("disparity", width, height, data.len())?;
+        debug_assert!(data.iter().all(|v| v.is_finite() || *v == Self::INVALID));
+        Ok(Self {
+            width,
+            height,
+            data,
+        })
+    }
+
     /// A map of `width x height` pixels all set to `value`.
     pub fn filled(width: usize, height: usize, value: f32) -> Self {
         let v = if value.is_finite() {
@@ -176,7 +187,10 @@ pub(crate) fn check_len(what: &'static str, width: usize, height: usize, len: us
         Some(n) if n == len => Ok(()),
         _ => Err(Error::config(
             what,
-            format!("{width}x{height} needs {} values, got {len}", width.saturating_mul(height)),
+            format!(
+                "{width}x{height} needs {} values, got {len}",
+                width.saturating_mul(height)
+            ),
         )),
     }
 }

@@ -154,12 +154,20 @@ mod tests {
     fn warns_on_negated_subset_and_beyond_width() {
         let m = DisparityMap::new(4, 1, vec![-1.0, -2.5, f32::INFINITY, -3.0]).unwrap();
         let s = Stats::of(&m);
-        assert_eq!((s.valid, s.negative, s.min, s.max), (3, 3, Some(-3.0), Some(-1.0)));
+        assert_eq!(
+            (s.valid, s.negative, s.min, s.max),
+            (3, 3, Some(-3.0), Some(-1.0))
+        );
         let w = s.warnings();
         assert!(w[0].contains("negated"), "{w:?}");
         let m = DisparityMap::new(4, 1, vec![1.0, 2.0, 4.0, 9.0]).unwrap();
         let w = Stats::of(&m).warnings();
-        assert!(w.len() == 1 && w[0].contains("2 disparities are at or beyond the image width 4"), "{w:?}");
-        assert!(Stats::of(&DisparityMap::filled(2, 2, f32::NAN)).warnings()[0].contains("no pixel"));
+        assert!(
+            w.len() == 1 && w[0].contains("2 disparities are at or beyond the image width 4"),
+            "{w:?}"
+        );
+        assert!(
+            Stats::of(&DisparityMap::filled(2, 2, f32::NAN)).warnings()[0].contains("no pixel")
+        );
     }
 }

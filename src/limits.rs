@@ -117,7 +117,10 @@ mod tests {
     #[test]
     fn refuses_zero_huge_and_overflowing_sizes() {
         let l = Limits::default();
-        assert_eq!(l.check("t", 0, 5, 1, 4).unwrap_err().kind(), ErrorKind::Decode);
+        assert_eq!(
+            l.check("t", 0, 5, 1, 4).unwrap_err().kind(),
+            ErrorKind::Decode
+        );
         assert_eq!(
             l.check("t", 40_000, 5, 1, 4).unwrap_err().kind(),
             ErrorKind::Limit
@@ -126,7 +129,9 @@ mod tests {
             .check("t", u64::from(u32::MAX), u64::from(u32::MAX), 3, 4)
             .unwrap_err();
         assert!(e.to_string().contains("overflows"), "{e}");
-        let e = Limits::with_max_alloc(1000).check("t", 100, 100, 1, 4).unwrap_err();
+        let e = Limits::with_max_alloc(1000)
+            .check("t", 100, 100, 1, 4)
+            .unwrap_err();
         assert!(e.to_string().contains("40000 bytes"), "{e}");
     }
 }

@@ -66,8 +66,18 @@ mod tests {
 
     #[test]
     fn deterministic_and_key_sensitive() {
-        let a: Vec<u64> = (0..4).map({ let mut r = Rng::new(7); move |_| r.next_u64() }).collect();
-        let b: Vec<u64> = (0..4).map({ let mut r = Rng::new(7); move |_| r.next_u64() }).collect();
+        let a: Vec<u64> = (0..4)
+            .map({
+                let mut r = Rng::new(7);
+                move |_| r.next_u64()
+            })
+            .collect();
+        let b: Vec<u64> = (0..4)
+            .map({
+                let mut r = Rng::new(7);
+                move |_| r.next_u64()
+            })
+            .collect();
         assert_eq!(a, b);
         assert_ne!(derive_seed(1, "scene-0"), derive_seed(1, "scene-1"));
         assert_ne!(derive_seed(1, "scene-0"), derive_seed(2, "scene-0"));

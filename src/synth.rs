@@ -225,11 +225,20 @@ impl Scene {
         let maxd = config.max_disparity;
         let mut surfaces = Vec::new();
         // Background: far, slightly slanted, nearer towards the bottom like a ground plane.
-        let bg = Plane {
+        let mut bg = Plane {
             a: rng.range(0.03, 0.08) * maxd + rng.unit(),
             b: rng.range(-0.01, 0.01),
             c: rng.range(0.0, 0.12) * maxd / h,
         };
+        // Keep the background at least 1 px of disparity everywhere in view (and a margin
+        // beyond, where out-of-view targets are evaluated): a tilt must not make it negative.
+        let bg_min = [(-maxd, 0.0), (w + maxd, 0.0), (-maxd, h), (w + maxd, h)]
+            .iter()
+            .map(|&(x, y)| bg.at(x, y))
+            .fold(f64::INFINITY, f64::min);
+        if bg_min < 1.0 {
+            bg.a += 1.0 - bg_min;
+        }
         surfaces.push(Surface {
             plane: bg,
             shape: Shape::Everywhere,
@@ -262,11 +271,7 @@ impl Scene {
             } else {
                 (rng.range(-0.12, 0.12), rng.range(-0.08, 0.08))
             };
-            let mut plane = Plane {
-                a: 0.0,
-                b,
-                c,
-            };
+            let mut plane = Plane { a: 0.0, b, c };
             // Place the object so that its disparity over its bounding box lies between the
             // background's (plus a margin) and the maximum.
             let (x0, y0, x1, y1) = shape.bbox(w, h);
@@ -415,7 +420,11 @@ impl Scene {
 }
 
 fn random_color(rng: &mut Rng) -> [f64; 3] {
-    [rng.range(0.15, 0.95), rng.range(0.15, 0.95), rng.range(0.15, 0.95)]
+    [
+        rng.range(0.15, 0.95),
+        rng.range(0.15, 0.95),
+        rng.range(0.15, 0.95),
+    ]
 }
 
 fn srgb_encode(l: f64) -> f64 {
@@ -488,9 +497,15 @@ impl Layout {
         match self {
             Layout::Sceneflow => {
                 let mut v = Vec::new();
-                for (dir, ext) in [("frames_cleanpass", "png"), ("disparity", "pfm"), ("labels", "png")] {
+                for (dir, ext) in [
+                    ("frames_cleanpass", "png"),
+                    ("disparity", "pfm"),
+                    ("labels", "png"),
+                ] {
                     for side in ["left", "right"] {
-                        v.push(p(format!("sceneflow/{dir}/TRAIN/A/0000/{side}/{i:04}.{ext}")));
+                        v.push(p(format!(
+                            "sceneflow/{dir}/TRAIN/A/0000/{side}/{i:04}.{ext}"
+                        )));
                     }
                 }
                 v
@@ -550,7 +565,13 @@ fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
 }
 
 /// Writes scene `i` in every requested layout under `out`.
-fn write_scene(out: &Path, cfg: &SynthConfig, i: u64, layouts: &[Layout], overwrite: bool) -> Result<SceneSummary> {
+fn write_scene(
+    out: &Path,
+    cfg: &SynthConfig,
+    i: u64,
+    layouts: &[Layout],
+    overwrite: bool,
+) -> Result<SceneSummary> {
     let scene = Scene::random(cfg, i);
     let skipped = !overwrite
         && layouts
@@ -563,8 +584,16 @@ fn write_scene(out: &Path, cfg: &SynthConfig, i: u64, layouts: &[Layout], overwr
         index: i,
         objects: scene.surfaces.len() - 1,
         disparity_range: [
-            r.disp_left.data().iter().cloned().fold(f32::INFINITY, f32::min),
-            r.disp_left.data().iter().cloned().fold(f32::NEG_INFINITY, f32::max),
+            r.disp_left
+                .data()
+                .iter()
+                .cloned()
+                .fold(f32::INFINITY, f32::min),
+            r.disp_left
+                .data()
+                .iter()
+                .cloned()
+                .fold(f32::NEG_INFINITY, f32::max),
         ],
         occluded_left: r.labels_left.count(Label::Occluded) as f64 / n,
         out_of_view_left: r.labels_left.count(Label::OutOfView) as f64 / n,
@@ -594,7 +623,8 @@ fn write_scene(out: &Path, cfg: &SynthConfig, i: u64, layouts: &[Layout], overwr
             Layout::Kitti => {
                 write_png(&f[0], &r.left)?;
                 write_png(&f[1], &r.right)?;
-                let sparse = sparsify_like_lidar(&r.disp_left, derive_seed(cfg.seed, &format!("lidar/{i}")));
+                let sparse =
+                    sparsify_like_lidar(&r.disp_left, derive_seed(cfg.seed, &format!("lidar/{i}")));
                 let mut noc = sparse.clone();
                 for y in 0..cfg.height {
                     for x in 0..cfg.width {
@@ -710,13 +740,38 @@ mod tests {
 
     #[test]
     fn disparities_are_positive_bounded_and_non_integer() {
+        // The small test size and the default (demo) size: a tilted background must stay
+        // positive across the whole width.
+        let default = SynthConfig {
+            seed: 7,
+            ..Default::default()
+        };
+        for i in 0..16 {
+            let r = Scene::random(&default, i).render();
+            let min = r
+                .disp_left
+                .data()
+                .iter()
+                .chain(r.disp_right.data())
+                .cloned()
+                .fold(f32::INFINITY, f32::min);
+            assert!(min >= 0.99, "scene {i}: {min}");
+        }
         let cfg = small();
         for i in 0..8 {
             let r = Scene::random(&cfg, i).render();
             for &d in r.disp_left.data().iter().chain(r.disp_right.data()) {
-                assert!(d > 0.0 && f64::from(d) <= cfg.max_disparity + 1e-3, "scene {i}: {d}");
+                assert!(
+                    d > 0.0 && f64::from(d) <= cfg.max_disparity + 1e-3,
+                    "scene {i}: {d}"
+                );
             }
-            let frac = r.disp_left.data().iter().filter(|d| d.fract() != 0.0).count();
+            let frac = r
+                .disp_left
+                .data()
+                .iter()
+                .filter(|d| d.fract() != 0.0)
+                .count();
             assert!(frac > r.disp_left.data().len() / 2, "scene {i}");
         }
     }
@@ -772,7 +827,10 @@ mod tests {
                 let yf = y as f64;
                 let mut fine = vec![(usize::MAX, f64::NEG_INFINITY); w * K];
                 for (si, s) in scene.surfaces.iter().enumerate() {
-                    let (lo, hi) = (-(cfg.max_disparity as i64) - 2, w as i64 + cfg.max_disparity as i64 + 2);
+                    let (lo, hi) = (
+                        -(cfg.max_disparity as i64) - 2,
+                        w as i64 + cfg.max_disparity as i64 + 2,
+                    );
                     for j in (lo * 2 * K as i64)..(hi * 2 * K as i64) {
                         let xl = j as f64 / (2 * K) as f64;
                         if !s.shape.contains(xl, yf) {
@@ -789,7 +847,10 @@ mod tests {
                         }
                     }
                 }
-                assert!(fine.iter().all(|c| c.0 != usize::MAX), "a hole in the splatted row");
+                assert!(
+                    fine.iter().all(|c| c.0 != usize::MAX),
+                    "a hole in the splatted row"
+                );
                 for x in 0..w {
                     let label = r.labels_left.get(x, y);
                     if label == Label::OutOfView {
@@ -798,21 +859,34 @@ mod tests {
                     let xr = x as f64 - f64::from(r.disp_left.get(x, y));
                     let j = (((xr + 0.5) * K as f64).floor() as usize).min(w * K - 1);
                     let s = r.surface_left[y * w + x] as usize;
-                    let brute = if fine[j].0 == s { Label::Visible } else { Label::Occluded };
+                    let brute = if fine[j].0 == s {
+                        Label::Visible
+                    } else {
+                        Label::Occluded
+                    };
                     checked += 1;
                     occluded += usize::from(label == Label::Occluded);
                     if brute != label {
                         let near_edge = (j > 0 && fine[j - 1].0 != fine[j].0)
                             || (j + 1 < w * K && fine[j + 1].0 != fine[j].0);
-                        assert!(near_edge, "scene {i} ({x},{y}): exact {label:?}, brute force {brute:?}");
+                        assert!(
+                            near_edge,
+                            "scene {i} ({x},{y}): exact {label:?}, brute force {brute:?}"
+                        );
                         ambiguous += 1;
                     }
                 }
             }
         }
         assert!(checked > 80_000, "{checked}");
-        assert!(occluded > checked / 50, "scenes must contain real occlusions: {occluded}");
-        assert!(ambiguous * 1000 < checked, "{ambiguous} of {checked} near an edge");
+        assert!(
+            occluded > checked / 50,
+            "scenes must contain real occlusions: {occluded}"
+        );
+        assert!(
+            ambiguous * 1000 < checked,
+            "{ambiguous} of {checked} near an edge"
+        );
     }
 
     #[test]

@@ -8,27 +8,48 @@ use goat_data::{read_disparity, DisparityMap, ErrorKind};
 
 /// Every file in `tests/bad/` with a piece of the message it must produce.
 const EXPECTED: &[(&str, &str)] = &[
-    ("pfm-truncated.pfm", "truncated: header says 4x4x1 so the payload must be 64 bytes, got 40"),
+    (
+        "pfm-truncated.pfm",
+        "truncated: header says 4x4x1 so the payload must be 64 bytes, got 40",
+    ),
     ("pfm-trailing-bytes.pfm", "trailing bytes"),
     ("pfm-bad-magic.pfm", "bad magic \"PX\""),
-    ("pfm-zero-scale.pfm", "scale must be finite and non-zero, got 0"),
-    ("pfm-nonnumeric-scale.pfm", "scale must be a number, got \"abc\""),
+    (
+        "pfm-zero-scale.pfm",
+        "scale must be finite and non-zero, got 0",
+    ),
+    (
+        "pfm-nonnumeric-scale.pfm",
+        "scale must be a number, got \"abc\"",
+    ),
     ("pfm-huge-dimensions.pfm", "exceed the limit"),
     ("pfm-overflow-dimensions.pfm", "width is too large"),
-    ("pfm-negative-width.pfm", "width must be a positive integer, got \"-2\""),
+    (
+        "pfm-negative-width.pfm",
+        "width must be a positive integer, got \"-2\"",
+    ),
     ("pfm-empty.pfm", "file too short for a header (0 bytes)"),
     ("pfm-header-only.pfm", "header ends before the scale"),
     ("pfm-color-as-disparity.pfm", "colour PFM"),
-    ("kitti-8bit.png", "expected a 16-bit grey PNG, got 8-bit Grayscale"),
+    (
+        "kitti-8bit.png",
+        "expected a 16-bit grey PNG, got 8-bit Grayscale",
+    ),
     ("kitti-truncated.png", "invalid PNG"),
     ("kitti-bad-crc.png", "invalid PNG"),
-    ("kitti-rgb16.png", "expected a 16-bit grey PNG, got 16-bit Rgb"),
+    (
+        "kitti-rgb16.png",
+        "expected a 16-bit grey PNG, got 16-bit Rgb",
+    ),
     ("kitti-huge-dimensions.png", "exceed the limit"),
     ("exr-truncated.exr", "exr: invalid header"),
     ("npy-bad-header.npy", "header has no descr"),
     ("npy-huge-shape.npy", "exceed the limit"),
     ("npy-truncated.npy", "npy:"),
-    ("pgm-truncated.pgm", "PGM payload for 4x4 must be 16 bytes, got 2"),
+    (
+        "pgm-truncated.pgm",
+        "PGM payload for 4x4 must be 16 bytes, got 2",
+    ),
     ("unknown-format.dat", "unrecognised format"),
     ("jpeg-not-disparity.pfm", "not a disparity map"),
 ];
@@ -42,7 +63,12 @@ fn every_hostile_file_fails_with_a_clear_error() {
     let mut checked = 0;
     let mut names: Vec<String> = std::fs::read_dir(bad_dir())
         .expect("tests/bad exists")
-        .map(|e| e.expect("readable entry").file_name().to_string_lossy().into_owned())
+        .map(|e| {
+            e.expect("readable entry")
+                .file_name()
+                .to_string_lossy()
+                .into_owned()
+        })
         .filter(|n| n != "README.md")
         .collect();
     names.sort();
@@ -67,22 +93,38 @@ fn every_hostile_file_fails_with_a_clear_error() {
             opts
         };
         let err = match read_disparity(&path, &opts) {
-            Ok((m, f)) => panic!("{name}: decoded as {} {}x{}", f.name(), m.width(), m.height()),
+            Ok((m, f)) => panic!(
+                "{name}: decoded as {} {}x{}",
+                f.name(),
+                m.width(),
+                m.height()
+            ),
             Err(e) => e,
         };
         let msg = err.to_string();
-        assert!(msg.contains(name.as_str()), "{name}: message does not name the file: {msg}");
+        assert!(
+            msg.contains(name.as_str()),
+            "{name}: message does not name the file: {msg}"
+        );
         assert!(msg.contains(want), "{name}: expected {want:?} in {msg:?}");
         checked += 1;
     }
     println!("checked {checked} hostile files");
-    assert_eq!(checked, EXPECTED.len(), "every expectation must have its file");
+    assert_eq!(
+        checked,
+        EXPECTED.len(),
+        "every expectation must have its file"
+    );
     assert_eq!(checked, 23);
 }
 
 #[test]
 fn huge_headers_are_limit_errors_not_allocations() {
-    for name in ["pfm-huge-dimensions.pfm", "kitti-huge-dimensions.png", "npy-huge-shape.npy"] {
+    for name in [
+        "pfm-huge-dimensions.pfm",
+        "kitti-huge-dimensions.png",
+        "npy-huge-shape.npy",
+    ] {
         let e = read_disparity(&bad_dir().join(name), &ReadOptions::default()).unwrap_err();
         assert_eq!(e.kind(), ErrorKind::Limit, "{name}: {e}");
     }
@@ -96,7 +138,10 @@ fn truncated_valid_files_never_panic() {
     let map = DisparityMap::new(40, 30, data).unwrap();
     let files: Vec<(&str, Vec<u8>)> = vec![
         ("pfm", formats::pfm::encode_disparity(&map).unwrap()),
-        ("kitti", kitti::encode(&map, kitti::Overflow::Error).unwrap()),
+        (
+            "kitti",
+            kitti::encode(&map, kitti::Overflow::Error).unwrap(),
+        ),
         ("exr", formats::exr::encode(&map).unwrap()),
         ("npy", formats::npy::encode_disparity(&map).unwrap()),
         ("scaled", formats::scaled::encode_png(&map, 4.0).unwrap()),

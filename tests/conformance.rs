@@ -18,9 +18,15 @@ fn shared_data() -> Option<PathBuf> {
         return Some(dir);
     }
     if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!("CI=true but the shared dataset samples are missing at {}", dir.display());
+        panic!(
+            "CI=true but the shared dataset samples are missing at {}",
+            dir.display()
+        );
     }
-    eprintln!("skipping: no shared data at {} (set GOAT_SHARED_DATA)", dir.display());
+    eprintln!(
+        "skipping: no shared data at {} (set GOAT_SHARED_DATA)",
+        dir.display()
+    );
     None
 }
 
@@ -61,16 +67,29 @@ fn every_pfm_and_kitti_png_parses_with_the_expected_size() {
     });
     let mut checked = 0;
     for p in pfms.iter().chain(&kitti) {
-        let rel = p.strip_prefix(&root).unwrap().to_string_lossy().into_owned();
-        let (map, fmt) = read_disparity(p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
-        let want = if p.extension().unwrap() == "pfm" { "pfm" } else { "kitti-png" };
+        let rel = p
+            .strip_prefix(&root)
+            .unwrap()
+            .to_string_lossy()
+            .into_owned();
+        let (map, fmt) =
+            read_disparity(p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+        let want = if p.extension().unwrap() == "pfm" {
+            "pfm"
+        } else {
+            "kitti-png"
+        };
         assert_eq!(fmt.name(), want, "{rel}");
         assert_eq!((map.width(), map.height()), expected_size(&rel), "{rel}");
         // The image beside it has the same size.
         assert!(map.valid_count() > 0, "{rel}");
         checked += 1;
     }
-    println!("checked {} PFM and {} KITTI PNG files", pfms.len(), kitti.len());
+    println!(
+        "checked {} PFM and {} KITTI PNG files",
+        pfms.len(),
+        kitti.len()
+    );
     assert_eq!(pfms.len(), 9);
     assert_eq!(kitti.len(), 3);
     assert_eq!(checked, 12);
@@ -81,7 +100,10 @@ fn motorcycle_unknown_pixels_are_exactly_the_mask_zeros() {
     let Some(root) = shared_data() else { return };
     let dir = root.join("middlebury2014/Motorcycle-Q");
     let mut checked = 0;
-    for (disp, mask) in [("disp0GT.pfm", "mask0nocc.png"), ("disp1GT.pfm", "mask1nocc.png")] {
+    for (disp, mask) in [
+        ("disp0GT.pfm", "mask0nocc.png"),
+        ("disp1GT.pfm", "mask1nocc.png"),
+    ] {
         let (d, _) = read_disparity(&dir.join(disp), &ReadOptions::default()).unwrap();
         let m = formats::read_middlebury_mask(&dir.join(mask), &Limits::default()).unwrap();
         let unknown = d.data().len() - d.valid_count();
@@ -108,13 +130,27 @@ fn kitti_000046_density_and_range() {
     assert_eq!((s.min.unwrap() * 100.0).round() / 100.0, 4.87);
     assert_eq!((s.max.unwrap() * 100.0).round() / 100.0, 65.74);
     // Every value is a multiple of 1/256: the codec divides, nothing else.
-    assert!(d.data().iter().filter(|v| v.is_finite()).all(|v| (v * 256.0).fract() == 0.0));
-    println!("checked 1 KITTI file: {:.2}% valid in {:.2}..{:.2}", 100.0 * s.valid_fraction, s.min.unwrap(), s.max.unwrap());
+    assert!(d
+        .data()
+        .iter()
+        .filter(|v| v.is_finite())
+        .all(|v| (v * 256.0).fract() == 0.0));
+    println!(
+        "checked 1 KITTI file: {:.2}% valid in {:.2}..{:.2}",
+        100.0 * s.valid_fraction,
+        s.min.unwrap(),
+        s.max.unwrap()
+    );
 }
 
 fn grey(path: &Path) -> (usize, usize, Vec<f32>) {
-    let img = formats::read_image(path, &Limits::default()).unwrap().to_rgb8();
-    let v = img.pixels().map(|p| (p[0] as f32 + p[1] as f32 + p[2] as f32) / 3.0).collect();
+    let img = formats::read_image(path, &Limits::default())
+        .unwrap()
+        .to_rgb8();
+    let v = img
+        .pixels()
+        .map(|p| (p[0] as f32 + p[1] as f32 + p[2] as f32) / 3.0)
+        .collect();
     (img.width() as usize, img.height() as usize, v)
 }
 
@@ -126,7 +162,9 @@ fn photometric_error(l: &[f32], r: &[f32], w: usize, d: &DisparityMap, flip_rows
     let mut diffs = Vec::new();
     for y in 0..h {
         for x in 0..w {
-            let Some(v) = d.valid(x, if flip_rows { h - 1 - y } else { y }) else { continue };
+            let Some(v) = d.valid(x, if flip_rows { h - 1 - y } else { y }) else {
+                continue;
+            };
             let xr = x as f32 - v;
             if xr < 0.0 || xr > (w - 1) as f32 {
                 continue;
@@ -146,15 +184,31 @@ fn photometric_error(l: &[f32], r: &[f32], w: usize, d: &DisparityMap, flip_rows
 fn warping_the_right_image_proves_row_order_and_sign() {
     let Some(root) = shared_data() else { return };
     let scenes = [
-        ("middlebury2014/Motorcycle-Q/im0.png", "middlebury2014/Motorcycle-Q/im1.png", "middlebury2014/Motorcycle-Q/disp0GT.pfm"),
-        ("eth3d/playground/im0.png", "eth3d/playground/im1.png", "eth3d/playground/disp0.pfm"),
+        (
+            "middlebury2014/Motorcycle-Q/im0.png",
+            "middlebury2014/Motorcycle-Q/im1.png",
+            "middlebury2014/Motorcycle-Q/disp0GT.pfm",
+        ),
+        (
+            "eth3d/playground/im0.png",
+            "eth3d/playground/im1.png",
+            "eth3d/playground/disp0.pfm",
+        ),
         (
             "sceneflow/A-0032-0006/RGB_cleanpass/left/A-0032-0006.png",
             "sceneflow/A-0032-0006/RGB_cleanpass/right/A-0032-0006.png",
             "sceneflow/A-0032-0006/disparity/left/A-0032-0006.pfm",
         ),
-        ("sceneflow/dmb-demo-0/images/left/0.png", "sceneflow/dmb-demo-0/images/right/0.png", "sceneflow/dmb-demo-0/disparity/left/0.pfm"),
-        ("kitti2015/000046_10/image_2/000046_10.png", "kitti2015/000046_10/image_3/000046_10.png", "kitti2015/000046_10/disp_occ_0/000046_10.png"),
+        (
+            "sceneflow/dmb-demo-0/images/left/0.png",
+            "sceneflow/dmb-demo-0/images/right/0.png",
+            "sceneflow/dmb-demo-0/disparity/left/0.pfm",
+        ),
+        (
+            "kitti2015/000046_10/image_2/000046_10.png",
+            "kitti2015/000046_10/image_3/000046_10.png",
+            "kitti2015/000046_10/disp_occ_0/000046_10.png",
+        ),
     ];
     let mut checked = 0;
     for (l, r, d) in scenes {
@@ -167,8 +221,14 @@ fn warping_the_right_image_proves_row_order_and_sign() {
         let negated = DisparityMap::new(w, h, disp.data().iter().map(|v| -v).collect()).unwrap();
         let wrong_sign = photometric_error(&lg, &rg, w, &negated, false);
         println!("{d}: error {right:.2} (rows flipped {flipped:.2}, sign flipped {wrong_sign:.2})");
-        assert!(right * 2.0 < flipped, "{d}: {right} vs rows flipped {flipped}");
-        assert!(right * 2.0 < wrong_sign, "{d}: {right} vs sign flipped {wrong_sign}");
+        assert!(
+            right * 2.0 < flipped,
+            "{d}: {right} vs rows flipped {flipped}"
+        );
+        assert!(
+            right * 2.0 < wrong_sign,
+            "{d}: {right} vs sign flipped {wrong_sign}"
+        );
         checked += 3;
     }
     println!("checked {checked} files");
@@ -186,25 +246,35 @@ fn middlebury_v2_scaled_ground_truth_and_palette_masks() {
         let scale: f32 = lines.next().unwrap().trim().parse().unwrap();
         let max_disp: f32 = lines.next().unwrap().trim().parse().unwrap();
         assert_eq!(max_disp, max);
-        let opts = ReadOptions { scale: Some(scale), ..Default::default() };
+        let opts = ReadOptions {
+            scale: Some(scale),
+            ..Default::default()
+        };
         let (d, f) = read_disparity(&dir.join("groundtruth.png"), &opts).unwrap();
         assert_eq!(f.name(), "scaled-png");
         assert_eq!((d.width(), d.height()), (w, h));
         let s = goat_data::inspect::Stats::of(&d);
         // info.txt's second line bounds the search range, not the ground truth exactly.
-        assert!(s.max.unwrap() <= max_disp + 1.0 && s.min.unwrap() > 0.0, "{scene}: {s:?}");
+        assert!(
+            s.max.unwrap() <= max_disp + 1.0 && s.min.unwrap() > 0.0,
+            "{scene}: {s:?}"
+        );
         // Without a scale it is a clear error, not a guess.
         let e = read_disparity(&dir.join("groundtruth.png"), &ReadOptions::default()).unwrap_err();
         assert!(e.to_string().contains("needs a scale factor"), "{e}");
         checked += 1;
         for mask in ["nonocc.png", "all.png", "disc.png"] {
-            let (mw, mh, levels) = formats::read_grey8(&dir.join(mask), &Limits::default()).unwrap();
+            let (mw, mh, levels) =
+                formats::read_grey8(&dir.join(mask), &Limits::default()).unwrap();
             assert_eq!((mw, mh), (w, h));
             let mut seen: Vec<u8> = levels.clone();
             seen.sort_unstable();
             seen.dedup();
             // Grey levels, not palette indices 0/1/2.
-            assert!(seen.contains(&255) && seen.iter().all(|v| [0u8, 128, 255].contains(v)), "{scene}/{mask}: {seen:?}");
+            assert!(
+                seen.contains(&255) && seen.iter().all(|v| [0u8, 128, 255].contains(v)),
+                "{scene}/{mask}: {seen:?}"
+            );
             checked += 1;
         }
     }
@@ -216,12 +286,22 @@ fn middlebury_v2_scaled_ground_truth_and_palette_masks() {
 fn calibration_files_parse_and_match_the_images() {
     let Some(root) = shared_data() else { return };
     let mut checked = 0;
-    for (dir, ndisp) in [("middlebury2014/Motorcycle-Q", 70), ("eth3d/playground", 941)] {
+    for (dir, ndisp) in [
+        ("middlebury2014/Motorcycle-Q", 70),
+        ("eth3d/playground", 941),
+    ] {
         let text = std::fs::read_to_string(root.join(dir).join("calib.txt")).unwrap();
         let c = middlebury::parse_calib(&text).unwrap();
         let (w, h) = expected_size(dir);
-        assert_eq!((c.width as usize, c.height as usize, c.ndisp), (w, h, ndisp), "{dir}");
-        assert!((c.cam1[2] - c.cam0[2] - c.doffs).abs() < 1e-3, "{dir}: doffs");
+        assert_eq!(
+            (c.width as usize, c.height as usize, c.ndisp),
+            (w, h, ndisp),
+            "{dir}"
+        );
+        assert!(
+            (c.cam1[2] - c.cam0[2] - c.doffs).abs() < 1e-3,
+            "{dir}: doffs"
+        );
         checked += 1;
     }
     assert_eq!(checked, 2);
@@ -232,7 +312,9 @@ fn sttr_one_bit_occlusion_pngs_decode_to_grey_levels() {
     let Some(root) = shared_data() else { return };
     let mut checked = 0;
     for side in ["left", "right"] {
-        let p = root.join(format!("sceneflow/A-0032-0006/occlusion/{side}/A-0032-0006.png"));
+        let p = root.join(format!(
+            "sceneflow/A-0032-0006/occlusion/{side}/A-0032-0006.png"
+        ));
         let (w, h, levels) = formats::read_grey8(&p, &Limits::default()).unwrap();
         assert_eq!((w, h), (960, 540));
         let occ = levels.iter().filter(|&&v| v == 255).count();

@@ -146,7 +146,10 @@ fn run(args: Args) -> Result<u8, String> {
             "files": reports,
             "errors": errors.iter().map(|(p, e)| serde_json::json!({"path": p, "error": e})).collect::<Vec<_>>(),
         });
-        println!("{}", serde_json::to_string_pretty(&doc).expect("serialisable"));
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&doc).expect("serialisable")
+        );
     }
     let warned = reports.iter().any(|r| !r.warnings.is_empty());
     Ok(if !errors.is_empty() || (args.fail_on_warning && warned) {

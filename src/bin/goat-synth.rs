@@ -84,12 +84,23 @@ fn run(args: Args) -> goat_data::Result<u8> {
         .collect();
     let share = WorkerShare::new(args.worker, args.workers)?;
     let bar = progress(args.count, args.quiet);
-    let report = write_dataset(&args.out, &cfg, args.count, &layouts, share, args.overwrite, &bar)?;
+    let report = write_dataset(
+        &args.out,
+        &cfg,
+        args.count,
+        &layouts,
+        share,
+        args.overwrite,
+        &bar,
+    )?;
     for (i, e) in &report.failures {
         print_error("goat-synth", &format!("scene {i}: {e}"));
     }
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&report).expect("serialisable"));
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("serialisable")
+        );
     } else {
         let kept = report.scenes.iter().filter(|s| s.skipped).count();
         let occ: f64 = report.scenes.iter().map(|s| s.occluded_left).sum::<f64>()
@@ -105,7 +116,10 @@ fn run(args: Args) -> goat_data::Result<u8> {
             layouts.iter().map(|l| format!("{l:?}").to_lowercase()).collect::<Vec<_>>().join(", "),
             args.out.display()
         );
-        println!("goat-synth: mean occluded fraction (left view) {:.2}%", 100.0 * occ);
+        println!(
+            "goat-synth: mean occluded fraction (left view) {:.2}%",
+            100.0 * occ
+        );
     }
     Ok(if report.failures.is_empty() {
         EXIT_OK

@@ -110,7 +110,10 @@ mod tests {
         let m = DisparityMap::filled(16, 16, 1.0);
         let bytes = encode(&m).unwrap();
         for cut in [8, 40, bytes.len() / 2, bytes.len() - 1] {
-            assert!(decode(&bytes[..cut], &Limits::default()).is_err(), "cut {cut}");
+            assert!(
+                decode(&bytes[..cut], &Limits::default()).is_err(),
+                "cut {cut}"
+            );
         }
     }
 }

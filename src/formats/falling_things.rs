@@ -49,7 +49,10 @@ pub fn parse_camera_fx(json: &str) -> Result<f64> {
     if !(fx.is_finite() && fx > 0.0) {
         return Err(Error::decode(
             CTX,
-            format!("camera {:?} has fx {fx}, expected a positive number", cam.name),
+            format!(
+                "camera {:?} has fx {fx}, expected a positive number",
+                cam.name
+            ),
         ));
     }
     Ok(fx)
@@ -139,6 +142,9 @@ mod tests {
         let e = parse_camera_fx(r#"{"camera_settings": []}"#).unwrap_err();
         assert!(e.message().contains("no camera"), "{e}");
         let m = DisparityMap::new(1, 1, vec![0.0]).unwrap();
-        assert!(encode(&m, 768.0).unwrap_err().message().contains("disparity 0 at (0, 0)"));
+        assert!(encode(&m, 768.0)
+            .unwrap_err()
+            .message()
+            .contains("disparity 0 at (0, 0)"));
     }
 }

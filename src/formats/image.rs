@@ -72,7 +72,11 @@ mod tests {
         }
         let g16 = ImageBuffer::from_fn(4, 4, |x, y| Luma([(x * 16000 + y) as u16]));
         let img = DynamicImage::ImageLuma16(g16);
-        let back = decode(&encode(&img, ImageEncoding::Png).unwrap(), &Limits::default()).unwrap();
+        let back = decode(
+            &encode(&img, ImageEncoding::Png).unwrap(),
+            &Limits::default(),
+        )
+        .unwrap();
         assert_eq!(back, img);
     }
 
@@ -82,9 +86,14 @@ mod tests {
         let bytes = encode(&DynamicImage::ImageRgb8(rgb), ImageEncoding::Jpeg).unwrap();
         let back = decode(&bytes, &Limits::default()).unwrap();
         assert_eq!((back.width(), back.height()), (32, 16));
-        let mut tight = Limits::default();
-        tight.max_width = 8;
-        assert_eq!(decode(&bytes, &tight).unwrap_err().kind(), crate::ErrorKind::Limit);
+        let tight = Limits {
+            max_width: 8,
+            ..Default::default()
+        };
+        assert_eq!(
+            decode(&bytes, &tight).unwrap_err().kind(),
+            crate::ErrorKind::Limit
+        );
         assert!(decode(b"garbage", &Limits::default()).is_err());
     }
 }

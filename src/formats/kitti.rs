@@ -111,14 +111,21 @@ mod tests {
         assert!(e.message().contains("disparity 256 at (1, 0)"), "{e}");
         assert_eq!(to_raw(&m, Overflow::Clamp).unwrap(), vec![256, 65535]);
         let m = DisparityMap::new(1, 1, vec![-2.0]).unwrap();
-        assert!(encode(&m, Overflow::Clamp).unwrap_err().message().contains("negative"));
+        assert!(encode(&m, Overflow::Clamp)
+            .unwrap_err()
+            .message()
+            .contains("negative"));
     }
 
     #[test]
     fn eight_bit_png_is_refused() {
         let png8 = png_io::encode_grey8(2, 2, &[0, 1, 2, 3], "t").unwrap();
         let e = decode(&png8, &Limits::default()).unwrap_err();
-        assert!(e.message().contains("expected a 16-bit grey PNG, got 8-bit Grayscale"), "{e}");
+        assert!(
+            e.message()
+                .contains("expected a 16-bit grey PNG, got 8-bit Grayscale"),
+            "{e}"
+        );
     }
 
     #[test]
@@ -126,7 +133,10 @@ mod tests {
         let m = DisparityMap::filled(64, 64, 3.0);
         let bytes = encode(&m, Overflow::Error).unwrap();
         for cut in [4, 20, 40, bytes.len() - 13] {
-            assert!(decode(&bytes[..cut], &Limits::default()).is_err(), "cut at {cut}");
+            assert!(
+                decode(&bytes[..cut], &Limits::default()).is_err(),
+                "cut at {cut}"
+            );
         }
     }
 

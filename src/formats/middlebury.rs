@@ -112,7 +112,10 @@ pub fn parse_calib(text: &str) -> Result<Calib> {
             continue;
         }
         let (k, v) = line.split_once('=').ok_or_else(|| {
-            Error::decode(CALIB, format!("line {}: expected key=value, got {line:?}", n + 1))
+            Error::decode(
+                CALIB,
+                format!("line {}: expected key=value, got {line:?}", n + 1),
+            )
         })?;
         map.insert(k.trim().to_string(), v.trim().to_string());
     }
@@ -139,7 +142,10 @@ pub fn parse_calib(text: &str) -> Result<Calib> {
         width: int("width")?,
         height: int("height")?,
         ndisp: int("ndisp")?,
-        isint: map.contains_key("isint").then(|| int("isint")).transpose()?,
+        isint: map
+            .contains_key("isint")
+            .then(|| int("isint"))
+            .transpose()?,
         vmin: opt_num("vmin")?,
         vmax: opt_num("vmax")?,
         dyavg: opt_num("dyavg")?,
@@ -168,7 +174,12 @@ pub fn format_calib(c: &Calib) -> String {
     if let Some(v) = c.isint {
         s += &format!("isint={v}\n");
     }
-    for (k, v) in [("vmin", c.vmin), ("vmax", c.vmax), ("dyavg", c.dyavg), ("dymax", c.dymax)] {
+    for (k, v) in [
+        ("vmin", c.vmin),
+        ("vmax", c.vmax),
+        ("dyavg", c.dyavg),
+        ("dymax", c.dymax),
+    ] {
         if let Some(v) = v {
             s += &format!("{k}={v}\n");
         }
@@ -185,7 +196,10 @@ mod tests {
     #[test]
     fn calib_round_trip() {
         let c = parse_calib(MOTORCYCLE_Q).unwrap();
-        assert_eq!((c.width, c.height, c.ndisp, c.isint), (741, 497, 70, Some(0)));
+        assert_eq!(
+            (c.width, c.height, c.ndisp, c.isint),
+            (741, 497, 70, Some(0))
+        );
         assert_eq!(c.vmax, Some(63.0));
         assert!((c.cam1[2] - c.cam0[2] - c.doffs).abs() < 1e-9);
         assert_eq!(parse_calib(&format_calib(&c)).unwrap(), c);
@@ -204,7 +218,10 @@ mod tests {
     #[test]
     fn mask_round_trip_and_foreign_levels() {
         let l = LabelMap::new(3, 1, vec![Label::Visible, Label::Occluded, Label::Unknown]).unwrap();
-        assert_eq!(decode_mask(&encode_mask(&l).unwrap(), &Limits::default()).unwrap(), l);
+        assert_eq!(
+            decode_mask(&encode_mask(&l).unwrap(), &Limits::default()).unwrap(),
+            l
+        );
         let bad = png_io::encode_grey8(2, 1, &[255, 1], "t").unwrap();
         let e = decode_mask(&bad, &Limits::default()).unwrap_err();
         assert!(e.message().contains("pixel (1, 0) has level 1"), "{e}");

@@ -65,7 +65,9 @@ pub enum FileKind {
 /// Detects a file's kind from its magic bytes.
 pub fn detect(bytes: &[u8]) -> Option<FileKind> {
     let b = bytes;
-    if (b.starts_with(b"Pf") || b.starts_with(b"PF")) && b.get(2).is_some_and(u8::is_ascii_whitespace) {
+    if (b.starts_with(b"Pf") || b.starts_with(b"PF"))
+        && b.get(2).is_some_and(u8::is_ascii_whitespace)
+    {
         return Some(FileKind::Pfm);
     }
     if let Some((_, _, bit_depth, color_type)) = png_io::peek(b) {
@@ -212,11 +214,7 @@ pub fn resolve_format(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result<D
             Some("exr") => DisparityFormat::Exr,
             Some("npy") => DisparityFormat::Npy,
             _ => {
-                let head: String = bytes
-                    .iter()
-                    .take(8)
-                    .map(|b| format!("{b:02x}"))
-                    .collect();
+                let head: String = bytes.iter().take(8).map(|b| format!("{b:02x}")).collect();
                 return Err(Error::decode(
                     "disparity",
                     format!("unrecognised format (first bytes {head})"),
@@ -227,7 +225,11 @@ pub fn resolve_format(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result<D
 }
 
 /// Decodes disparity bytes in a known format.
-pub fn decode_disparity(bytes: &[u8], format: DisparityFormat, opts: &ReadOptions) -> Result<DisparityMap> {
+pub fn decode_disparity(
+    bytes: &[u8],
+    format: DisparityFormat,
+    opts: &ReadOptions,
+) -> Result<DisparityMap> {
     let l = &opts.limits;
     match format {
         DisparityFormat::Pfm => pfm::decode_disparity(bytes, l, opts.pfm_color),
@@ -271,7 +273,10 @@ pub fn output_format(path: &Path, opts: &WriteOptions) -> Result<DisparityFormat
         (Some("png"), Some(scale)) => DisparityFormat::ScaledPng { scale },
         (Some("pgm"), Some(scale)) => DisparityFormat::ScaledPgm { scale },
         (Some("pgm"), None) => {
-            return Err(Error::config("disparity", "writing a .pgm disparity needs a scale factor").at(path))
+            return Err(
+                Error::config("disparity", "writing a .pgm disparity needs a scale factor")
+                    .at(path),
+            )
         }
         (Some("exr"), _) => DisparityFormat::Exr,
         (Some("npy"), _) => DisparityFormat::Npy,
@@ -286,7 +291,11 @@ pub fn output_format(path: &Path, opts: &WriteOptions) -> Result<DisparityFormat
 }
 
 /// Encodes a disparity map in `format`.
-pub fn encode_disparity(map: &DisparityMap, format: DisparityFormat, opts: &WriteOptions) -> Result<Vec<u8>> {
+pub fn encode_disparity(
+    map: &DisparityMap,
+    format: DisparityFormat,
+    opts: &WriteOptions,
+) -> Result<Vec<u8>> {
     match format {
         DisparityFormat::Pfm => pfm::encode_disparity(map),
         DisparityFormat::KittiPng => kitti::encode(map, opts.kitti_overflow),
@@ -299,7 +308,11 @@ pub fn encode_disparity(map: &DisparityMap, format: DisparityFormat, opts: &Writ
 }
 
 /// Writes a disparity map atomically; returns the format used.
-pub fn write_disparity(path: &Path, map: &DisparityMap, opts: &WriteOptions) -> Result<DisparityFormat> {
+pub fn write_disparity(
+    path: &Path,
+    map: &DisparityMap,
+    opts: &WriteOptions,
+) -> Result<DisparityFormat> {
     let format = output_format(path, opts)?;
     let bytes = encode_disparity(map, format, opts).map_err(|e| e.at(path))?;
     io::write_atomic(path, &bytes)?;
@@ -317,11 +330,20 @@ pub fn write_image(path: &Path, img: &image::DynamicImage) -> Result<()> {
     let enc = match by_extension(path) {
         Some("png") => image::ImageEncoding::Png,
         Some("pgm") => image::ImageEncoding::Pnm,
-        _ => match path.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        _ => match path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
             Some("jpg" | "jpeg") => image::ImageEncoding::Jpeg,
             Some("ppm") => image::ImageEncoding::Pnm,
             _ => {
-                return Err(Error::config("image", "unknown image extension; use .png, .jpg or .ppm").at(path))
+                return Err(Error::config(
+                    "image",
+                    "unknown image extension; use .png, .jpg or .ppm",
+                )
+                .at(path))
             }
         },
     };
@@ -373,12 +395,18 @@ mod tests {
         let map = DisparityMap::filled(2, 2, 4.0);
         let dir = tempfile::tempdir().unwrap();
         let p = dir.path().join("gt.png");
-        let w = WriteOptions { scale: Some(8.0), ..Default::default() };
+        let w = WriteOptions {
+            scale: Some(8.0),
+            ..Default::default()
+        };
         write_disparity(&p, &map, &w).unwrap();
         let e = read_disparity(&p, &ReadOptions::default()).unwrap_err();
         assert!(e.to_string().contains("gt.png"), "{e}");
         assert!(e.to_string().contains("needs a scale factor"), "{e}");
-        let r = ReadOptions { scale: Some(8.0), ..Default::default() };
+        let r = ReadOptions {
+            scale: Some(8.0),
+            ..Default::default()
+        };
         assert_eq!(read_disparity(&p, &r).unwrap().0, map);
     }
 

@@ -27,7 +27,9 @@ fn peek_header(bytes: &[u8]) -> Result<NpyHeader> {
     }
     let (len, start): (Option<usize>, usize) = match bytes.get(6) {
         Some(1) => (
-            bytes.get(8..10).map(|b| u16::from_le_bytes([b[0], b[1]]) as usize),
+            bytes
+                .get(8..10)
+                .map(|b| u16::from_le_bytes([b[0], b[1]]) as usize),
             10,
         ),
         Some(2) | Some(3) => (

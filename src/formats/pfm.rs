@@ -67,13 +67,19 @@ fn token<'a>(bytes: &'a [u8], pos: &mut usize, what: &str) -> Result<&'a [u8]> {
     if start == *pos {
         return Err(Error::decode(
             CTX,
-            format!("header ends before the {what} (file has {} bytes)", bytes.len()),
+            format!(
+                "header ends before the {what} (file has {} bytes)",
+                bytes.len()
+            ),
         ));
     }
     if *pos >= bytes.len() {
         return Err(Error::decode(
             CTX,
-            format!("header ends inside the {what} (file has {} bytes)", bytes.len()),
+            format!(
+                "header ends inside the {what} (file has {} bytes)",
+                bytes.len()
+            ),
         ));
     }
     Ok(&bytes[start..*pos])
@@ -98,7 +104,10 @@ fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header> {
         Some(m) => {
             return Err(Error::decode(
                 CTX,
-                format!("bad magic {:?}, expected \"Pf\" or \"PF\"", String::from_utf8_lossy(m)),
+                format!(
+                    "bad magic {:?}, expected \"Pf\" or \"PF\"",
+                    String::from_utf8_lossy(m)
+                ),
             ))
         }
         None => {
@@ -140,6 +149,12 @@ fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header> {
 
 /// Decodes a PFM file's bytes, keeping every sample (NaN and inf included) exactly.
 pub fn decode(bytes: &[u8], limits: &Limits) -> Result<PfmImage> {
+    decode_with(bytes, limits, |v| v)
+}
+
+/// Decodes with `map` applied to every sample in the same pass (one pass over memory matters:
+/// decoding is a byte-order copy, so a second pass would double its cost).
+fn decode_with(bytes: &[u8], limits: &Limits, map: impl Fn(f32) -> f32 + Copy) -> Result<PfmImage> {
     let h = parse_header(bytes, limits)?;
     let row_len = h.width * h.channels;
     let expected = row_len * h.height * 4;
@@ -162,13 +177,16 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<PfmImage> {
     let mut data = Vec::new();
     data.try_reserve_exact(row_len * h.height)
         .map_err(|_| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
-    // Rows are stored bottom to top: walk the file's rows in reverse.
-    for src in payload.chunks_exact(row_len * 4).rev() {
-        let words = src.chunks_exact(4).map(|b| [b[0], b[1], b[2], b[3]]);
+    data.resize(row_len * h.height, 0f32);
+    // Rows are stored bottom to top: the file's last row is the image's first. The inner loops
+    // are plain zips over fixed-size chunks so they compile to vector byte shuffles.
+    let src_rows = payload.chunks_exact(row_len * 4).rev();
+    for (dst, src) in data.chunks_exact_mut(row_len).zip(src_rows) {
+        let words = dst.iter_mut().zip(src.chunks_exact(4));
         if h.little_endian {
-            data.extend(words.map(f32::from_le_bytes));
+            words.for_each(|(d, b)| *d = map(f32::from_le_bytes([b[0], b[1], b[2], b[3]])));
         } else {
-            data.extend(words.map(f32::from_be_bytes));
+            words.for_each(|(d, b)| *d = map(f32::from_be_bytes([b[0], b[1], b[2], b[3]])));
         }
     }
     Ok(PfmImage {
@@ -207,11 +225,12 @@ fn encode_samples(width: usize, height: usize, channels: usize, data: &[f32]) ->
         ));
     }
     let header = format!("{magic}\n{width} {height}\n-1\n");
-    let mut out = Vec::with_capacity(header.len() + data.len() * 4);
-    out.extend_from_slice(header.as_bytes());
-    for row in data.chunks_exact(row_len).rev() {
-        for v in row {
-            out.extend_from_slice(&v.to_le_bytes());
+    let mut out = vec![0u8; header.len() + data.len() * 4];
+    out[..header.len()].copy_from_slice(header.as_bytes());
+    let dst_rows = out[header.len()..].chunks_exact_mut(row_len * 4);
+    for (dst, src) in dst_rows.zip(data.chunks_exact(row_len).rev()) {
+        for (d, v) in dst.chunks_exact_mut(4).zip(src) {
+            d.copy_from_slice(&v.to_le_bytes());
         }
     }
     Ok(out)
@@ -219,18 +238,23 @@ fn encode_samples(width: usize, height: usize, channels: usize, data: &[f32]) ->
 
 /// Decodes a PFM as a disparity map (non-finite samples become [`DisparityMap::INVALID`]).
 pub fn decode_disparity(bytes: &[u8], limits: &Limits, color: ColorPolicy) -> Result<DisparityMap> {
-    let img = decode(bytes, limits)?;
+    let canonical = |v: f32| {
+        if v.is_finite() {
+            v
+        } else {
+            DisparityMap::INVALID
+        }
+    };
+    let img = decode_with(bytes, limits, canonical)?;
     let data = match (img.channels, color) {
         (1, _) => img.data,
         (_, ColorPolicy::FirstChannel) => img.data.iter().step_by(img.channels).copied().collect(),
         (c, ColorPolicy::Error) => {
-            return Err(Error::decode(
-                CTX,
-                format!("colour PFM (PF, {c} channels) is not a disparity map; allow it to take channel 0"),
-            ))
+            let msg = format!("colour PFM (PF, {c} channels) is not a disparity map");
+            return Err(Error::decode(CTX, msg + "; allow it to take channel 0"));
         }
     };
-    DisparityMap::new(img.width, img.height, data)
+    DisparityMap::from_canonical(img.width, img.height, data)
 }
 
 /// Encodes a disparity map as a single-channel PFM; invalid pixels are written as `+inf`, as in
@@ -307,7 +331,11 @@ mod tests {
     #[test]
     fn non_numeric_and_negative_dimensions() {
         let e = decode(b"Pf\n-1 1\n-1\n\0\0\0\0", &Limits::default()).unwrap_err();
-        assert!(e.message().contains("width must be a positive integer, got \"-1\""), "{e}");
+        assert!(
+            e.message()
+                .contains("width must be a positive integer, got \"-1\""),
+            "{e}"
+        );
         let e = decode(b"Pf\n1 x\n-1\n\0\0\0\0", &Limits::default()).unwrap_err();
         assert!(e.message().contains("height"), "{e}");
         let e = decode(b"Pf\n0 1\n-1\n", &Limits::default()).unwrap_err();

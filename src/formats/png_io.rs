@@ -149,7 +149,12 @@ fn encoder<'a>(
 }
 
 /// Encodes `u16` grey samples as a 16-bit grey PNG.
-pub(crate) fn encode_grey16(w: usize, h: usize, data: &[u16], ctx: &'static str) -> Result<Vec<u8>> {
+pub(crate) fn encode_grey16(
+    w: usize,
+    h: usize,
+    data: &[u16],
+    ctx: &'static str,
+) -> Result<Vec<u8>> {
     let mut out = Vec::new();
     let raw: Vec<u8> = data.iter().flat_map(|v| v.to_be_bytes()).collect();
     let mut wr = encoder(&mut out, w, h, png::BitDepth::Sixteen, ctx)?;

@@ -126,7 +126,10 @@ fn decode_pgm(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u
         })?;
     }
     if pos >= bytes.len() || !bytes[pos].is_ascii_whitespace() {
-        return Err(Error::decode(ctx, "PGM header must end with one whitespace byte"));
+        return Err(Error::decode(
+            ctx,
+            "PGM header must end with one whitespace byte",
+        ));
     }
     pos += 1;
     let [w, h, maxval] = fields;

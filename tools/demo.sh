@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# The main job end to end on built-in data: synthesize stereo scenes with exact ground truth in
+# SceneFlow, KITTI and Middlebury layouts, inspect them, convert between formats and render colour
+# previews. Output goes to demo-out/ (override with GOAT_DEMO_OUT). Safe to rerun: finished
+# scenes are kept.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+out="${GOAT_DEMO_OUT:-demo-out}"
+
+cargo build --release --quiet --bins
+bin=target/release
+
+echo "== 1. synthesize 4 scenes (640x360, seed 7) into $out/"
+"$bin/goat-synth" --out "$out" --count 4 --seed 7
+
+echo
+echo "== 2. inspect the exact SceneFlow-style PFM and the LiDAR-sparse KITTI-style PNG"
+"$bin/goat-inspect" \
+  "$out/sceneflow/disparity/TRAIN/A/0000/left/0000.pfm" \
+  "$out/kitti/training/disp_occ_0/000000_10.png" \
+  "$out/middlebury/training/Synth0000/disp0GT.pfm"
+
+echo
+echo "== 3. convert PFM -> NPY, EXR and KITTI PNG, then read them back"
+mkdir -p "$out/converted"
+for ext in npy exr png; do
+  "$bin/goat-inspect" --convert "$out/converted/0000.$ext" \
+    "$out/sceneflow/disparity/TRAIN/A/0000/left/0000.pfm" > /dev/null
+done
+"$bin/goat-inspect" "$out"/converted/0000.{npy,exr,png}
+
+echo
+echo "== 4. colour previews (KITTI devkit colour map, invalid = black)"
+"$bin/goat-inspect" --colorize "$out/preview/{stem}.png" --color-max 96 \
+  "$out/sceneflow/disparity/TRAIN/A/0000/left/0000.pfm" \
+  "$out/kitti/training/disp_occ_0/000001_10.png" > /dev/null
+ls -1 "$out/preview"
+
+echo
+echo "demo: done. Dataset in $out/ (summary: $out/goat-synth.json)"
