@@ -225,3 +225,43 @@ fn inspect_batch_reports_bad_files_keeps_going_and_exits_1() {
     assert_eq!(out.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&out.stderr).contains("{stem}"));
 }
+
+#[test]
+fn inspect_reads_falling_things_depth_with_camera_settings_and_shares_files() {
+    let tmp = tempfile::tempdir().unwrap();
+    let settings = tmp.path().join("_camera_settings.json");
+    std::fs::write(
+        &settings,
+        r#"{"camera_settings": [{"name": "Left", "intrinsic_settings": {"fx": 768.1605834960938}}]}"#,
+    )
+    .unwrap();
+    // A depth of 1 m everywhere (10000 units of 0.1 mm) is 46.09 px of disparity.
+    let depth = DisparityMap::filled(6, 4, (768.160_583_5_f64 * 0.06) as f32);
+    let png = tmp.path().join("000000.left.depth.png");
+    let bytes = goat_data::formats::falling_things::encode(&depth, 768.1605834960938).unwrap();
+    std::fs::write(&png, bytes).unwrap();
+    let out = run(bin("goat-inspect")
+        .arg(&png)
+        .arg("--camera-settings")
+        .arg(&settings)
+        .arg("--json"));
+    assert_eq!(out.status.code(), Some(0));
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["files"][0]["format"]["format"], "falling-things-depth");
+    let max = doc["files"][0]["max"].as_f64().unwrap();
+    assert!((max - 46.0896).abs() < 1e-3, "{max}");
+
+    let other = tmp.path().join("other.pfm");
+    goat_data::write_disparity(&other, &depth, &Default::default()).unwrap();
+    let out = run(bin("goat-inspect").arg(&png).arg(&other).args([
+        "--worker",
+        "1",
+        "--workers",
+        "2",
+        "--json",
+    ]));
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let files = doc["files"].as_array().unwrap();
+    assert_eq!(files.len(), 1);
+    assert!(files[0]["path"].as_str().unwrap().ends_with("other.pfm"));
+}

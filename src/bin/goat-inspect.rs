@@ -4,10 +4,11 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use goat_data::cli::{print_error, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{print_error, WorkerShare, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::formats::{self, kitti, pfm, DisparityFormat, ReadOptions, WriteOptions};
 use goat_data::inspect::{inspect_file, FileReport};
 use goat_data::{colormap, Limits};
+use rayon::prelude::*;
 
 /// Report format, size, valid fraction and range of disparity files (PFM, KITTI PNG, scaled
 /// 8-bit PNG/PGM, Falling Things depth, EXR, NPY), warn about suspicious content, render them in
@@ -39,8 +40,11 @@ struct Args {
     #[arg(long, value_name = "S")]
     scale: Option<f32>,
     /// Read 16-bit PNGs as Falling Things depth with this focal length in pixels.
-    #[arg(long, value_name = "FX")]
+    #[arg(long, value_name = "FX", conflicts_with = "camera_settings")]
     fx: Option<f64>,
+    /// Read 16-bit PNGs as Falling Things depth, with fx from this `_camera_settings.json`.
+    #[arg(long, value_name = "JSON")]
+    camera_settings: Option<PathBuf>,
     /// Take channel 0 of a colour (PF) PFM instead of refusing it.
     #[arg(long)]
     pfm_first_channel: bool,
@@ -54,6 +58,12 @@ struct Args {
     /// Exit 1 when any file has a warning (for CI).
     #[arg(long)]
     fail_on_warning: bool,
+    /// This process's share of the files: those with index % workers == worker.
+    #[arg(long, default_value_t = 0, value_name = "I")]
+    worker: u64,
+    /// Number of processes sharing the files.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    workers: u64,
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum)]
@@ -76,7 +86,14 @@ fn target(template: &str, input: &Path, many: bool) -> Result<PathBuf, String> {
     Ok(PathBuf::from(template.replace("{stem}", &stem)))
 }
 
-fn run(args: Args) -> Result<u8, String> {
+fn run(mut args: Args) -> Result<u8, String> {
+    if let Some(p) = &args.camera_settings {
+        let text = goat_data::io::read_text(p).map_err(|e| e.to_string())?;
+        let fx =
+            formats::falling_things::parse_camera_fx(&text).map_err(|e| e.at(p).to_string())?;
+        args.fx = Some(fx);
+    }
+    let share = WorkerShare::new(args.worker, args.workers).map_err(|e| e.to_string())?;
     let format = match args.format {
         None => None,
         Some(InFormat::Pfm) => Some(DisparityFormat::Pfm),
@@ -111,10 +128,15 @@ fn run(args: Args) -> Result<u8, String> {
         },
     };
     let many = args.files.len() > 1;
-    let mut reports: Vec<FileReport> = Vec::new();
-    let mut errors: Vec<(PathBuf, String)> = Vec::new();
-    for file in &args.files {
-        let outcome = (|| -> Result<FileReport, String> {
+    let files: Vec<&PathBuf> = (0u64..)
+        .zip(&args.files)
+        .filter(|(i, _)| share.includes(*i))
+        .map(|(_, f)| f)
+        .collect();
+    // Files are read in parallel; results come back in input order so the report is stable.
+    let outcomes: Vec<Result<FileReport, String>> = files
+        .par_iter()
+        .map(|file| {
             let (report, map) = inspect_file(file, &read).map_err(|e| e.to_string())?;
             if let Some(t) = &args.colorize {
                 let out = target(t, file, many)?;
@@ -127,7 +149,11 @@ fn run(args: Args) -> Result<u8, String> {
                 formats::write_disparity(&out, &map, &write).map_err(|e| e.to_string())?;
             }
             Ok(report)
-        })();
+        })
+        .collect();
+    let mut reports: Vec<FileReport> = Vec::new();
+    let mut errors: Vec<(PathBuf, String)> = Vec::new();
+    for (file, outcome) in files.into_iter().zip(outcomes) {
         match outcome {
             Ok(r) => {
                 if !args.json {

@@ -93,6 +93,21 @@ pub fn encode(map: &DisparityMap) -> Result<Vec<u8>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(24))]
+        #[test]
+        fn round_trip(w in 1usize..24, h in 1usize..24, seed in any::<u64>()) {
+            let mut s = seed;
+            let data: Vec<f32> = (0..w * h).map(|_| {
+                s = crate::rng::mix(s);
+                if s % 11 == 0 { f32::INFINITY } else { (s >> 40) as f32 / 1024.0 - 300.0 }
+            }).collect();
+            let m = DisparityMap::new(w, h, data).unwrap();
+            prop_assert_eq!(decode(&encode(&m).unwrap(), &Limits::default()).unwrap(), m);
+        }
+    }
 
     #[test]
     fn round_trip_keeps_values_and_invalid() {

@@ -118,6 +118,20 @@ pub fn encode(map: &DisparityMap, fx: f64) -> Result<Vec<u8>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        #[test]
+        fn raw_depth_round_trip(raw in prop::collection::vec(any::<u16>(), 12)) {
+            // Depth -> disparity -> depth gives back the stored units exactly.
+            let png = png_io::encode_grey16(4, 3, &raw, "t").unwrap();
+            let fx = 768.1605834960938;
+            let d = decode(&png, fx, &Limits::default()).unwrap();
+            let again = png_io::decode_grey16(&encode(&d, fx).unwrap(), &Limits::default(), "t").unwrap();
+            prop_assert_eq!(again.data, raw);
+        }
+    }
 
     const SETTINGS: &str = r#"{"camera_settings": [{"name": "Left", "horizontal_fov": 64,
         "intrinsic_settings": {"resX": 960, "resY": 540, "fx": 768.1605834960938,

@@ -190,6 +190,21 @@ pub fn format_calib(c: &Calib) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(32))]
+        #[test]
+        fn mask_round_trip(w in 1usize..20, h in 1usize..20, seed in any::<u64>()) {
+            let mut s = seed;
+            let labels: Vec<Label> = (0..w * h).map(|_| {
+                s = crate::rng::mix(s);
+                [Label::Visible, Label::Occluded, Label::Unknown][(s % 3) as usize]
+            }).collect();
+            let l = LabelMap::new(w, h, labels).unwrap();
+            prop_assert_eq!(decode_mask(&encode_mask(&l).unwrap(), &Limits::default()).unwrap(), l);
+        }
+    }
 
     const MOTORCYCLE_Q: &str = "cam0=[995.819 0 294.182; 0 995.819 254.006; 0 0 1]\ncam1=[995.819 0 326.96; 0 995.819 254.006; 0 0 1]\ndoffs=32.778\nbaseline=193.001\nwidth=741\nheight=497\nndisp=70\nisint=0\nvmin=8\nvmax=63\ndyavg=0\ndymax=0\n";
 
