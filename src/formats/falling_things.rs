@@ -70,18 +70,7 @@ pub fn decode(bytes: &[u8], fx: f64, limits: &Limits) -> Result<DisparityMap> {
     check_fx(fx)?;
     let g = png_io::decode_grey16(bytes, limits, CTX)?;
     let k = fx * BASELINE_M * UNITS_PER_M;
-    let data = g
-        .data
-        .iter()
-        .map(|&v| {
-            if v == 0 {
-                DisparityMap::INVALID
-            } else {
-                (k / f64::from(v)) as f32
-            }
-        })
-        .collect();
-    DisparityMap::new(g.width, g.height, data)
+    g.to_disparity(|v| (k / f64::from(v)) as f32)
 }
 
 /// Encodes disparity as a depth PNG (`v = round(fx · 600 / d)`); a depth beyond 6.5535 m or a

@@ -28,18 +28,7 @@ pub enum Overflow {
 /// Decodes a KITTI disparity PNG. An 8-bit or colour PNG is an error.
 pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
     let g = png_io::decode_grey16(bytes, limits, CTX)?;
-    let data = g
-        .data
-        .iter()
-        .map(|&v| {
-            if v == 0 {
-                DisparityMap::INVALID
-            } else {
-                f32::from(v) / 256.0
-            }
-        })
-        .collect();
-    DisparityMap::new(g.width, g.height, data)
+    g.to_disparity(|v| f32::from(v) / 256.0)
 }
 
 /// The raw 16-bit values the encoder would store (0 = no ground truth).

@@ -6,6 +6,7 @@
 
 use std::io::Cursor;
 
+use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::limits::Limits;
 
@@ -14,6 +15,26 @@ pub(crate) struct Grey<T> {
     pub width: usize,
     pub height: usize,
     pub data: Vec<T>,
+}
+
+impl<T: Copy + Default + PartialEq> Grey<T> {
+    /// Disparity from stored levels where level 0 means "no ground truth" (KITTI, Middlebury
+    /// 8-bit maps, Falling Things depth): `to_disparity` maps every other level.
+    pub fn to_disparity(&self, to_disparity: impl Fn(T) -> f32) -> Result<DisparityMap> {
+        let zero = T::default();
+        let data = self
+            .data
+            .iter()
+            .map(|&v| {
+                if v == zero {
+                    DisparityMap::INVALID
+                } else {
+                    to_disparity(v)
+                }
+            })
+            .collect();
+        DisparityMap::new(self.width, self.height, data)
+    }
 }
 
 fn png_err(ctx: &'static str, e: png::DecodingError) -> Error {

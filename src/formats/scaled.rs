@@ -35,18 +35,7 @@ pub(crate) fn decode_grey(bytes: &[u8], limits: &Limits, ctx: &'static str) -> R
 pub fn decode(bytes: &[u8], scale: f32, limits: &Limits) -> Result<DisparityMap> {
     check_scale(scale)?;
     let g = decode_grey(bytes, limits, CTX)?;
-    let data = g
-        .data
-        .iter()
-        .map(|&v| {
-            if v == 0 {
-                DisparityMap::INVALID
-            } else {
-                f32::from(v) / scale
-            }
-        })
-        .collect();
-    DisparityMap::new(g.width, g.height, data)
+    g.to_disparity(|v| f32::from(v) / scale)
 }
 
 /// The 8-bit values the encoder stores: `round(d·scale)`, at least 1 for a valid pixel (as KITTI's
