@@ -1,0 +1,297 @@
+//! Left-right consistency checks: per-pixel occlusion [`Label`]s from disparity in both views.
+//!
+//! For a left pixel with disparity `d_L`, its match in the right view is at `x − d_L`; the right
+//! view is the mirror (`x + d_R`), computed directly rather than by flipping, because the two are
+//! not symmetric under truncation and boundary rules (flipping gives IoU 0.93 against STTR's
+//! right masks). Each step is an explicit knob of [`LrCheck`]; the named [`Convention`]s are
+//! presets that reproduce published masks bit for bit:
+//!
+//! - [`Convention::Middlebury`]: target column rounded half away from zero; occluded when the
+//!   target is outside the image, has no ground truth, or `|d_L − d_R(target)| ≥ 1`. Reproduces
+//!   Middlebury 2014's `mask0nocc.png` and `mask1nocc.png`.
+//! - [`Convention::Sttr`]: STTR's `find_occ_mask`, which GOAT copied and trained with: truncation,
+//!   `|Δ| > 1`, out of view when `x − d ≤ 0` (left) or `x + d ≥ W` (right), and pixels whose own
+//!   or target disparity is `≤ 0` (or missing) not occluded. Reproduces the SceneFlow masks STTR
+//!   ships.
+
+use serde::{Deserialize, Serialize};
+
+use crate::disparity::DisparityMap;
+use crate::error::{Error, Result};
+use crate::labels::{Label, LabelMap};
+
+/// How the target column is turned into a sample of the other view's disparity.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Rounding {
+    /// Nearest column, halves away from zero.
+    Round,
+    /// Truncation toward zero (numpy's `astype(int)`; floor for the positive columns in view).
+    Floor,
+    /// Linear interpolation between the two neighbouring columns (both must have ground truth).
+    Bilinear,
+}
+
+/// When a target counts as outside the other image.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Boundary {
+    /// The sampled column(s) must lie in `0..W` after rounding.
+    Columns,
+    /// STTR's rule on the unrounded target: left `x − d ≤ 0`, right `x + d ≥ W`.
+    Sttr,
+}
+
+/// What a target without ground truth means.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum UnknownTarget {
+    /// The pixel is occluded (Middlebury).
+    Occluded,
+    /// Nothing can be said: the pixel is [`Label::Unknown`] (STTR: not occluded).
+    Unknown,
+}
+
+/// Every knob of a left-right check.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct LrCheck {
+    /// Largest consistent disparity difference, in pixels.
+    pub threshold: f32,
+    /// Whether a difference equal to the threshold is already inconsistent (`≥`) or not (`>`).
+    pub inclusive: bool,
+    /// How the target column is sampled.
+    pub rounding: Rounding,
+    /// When a target is outside the other view.
+    pub boundary: Boundary,
+    /// What a target without ground truth means.
+    pub unknown_target: UnknownTarget,
+    /// Treat disparities `≤ 0` as "no ground truth" (STTR's and KITTI's convention).
+    pub nonpositive_is_unknown: bool,
+}
+
+/// Named presets of [`LrCheck`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Convention {
+    /// Reproduces Middlebury 2014's official `mask0nocc.png` / `mask1nocc.png`.
+    Middlebury,
+    /// Reproduces STTR's (and GOAT's) `find_occ_mask`.
+    Sttr,
+}
+
+impl Convention {
+    /// The knobs of this preset.
+    pub fn check(self) -> LrCheck {
+        match self {
+            Convention::Middlebury => LrCheck {
+                threshold: 1.0,
+                inclusive: true,
+                rounding: Rounding::Round,
+                boundary: Boundary::Columns,
+                unknown_target: UnknownTarget::Occluded,
+                nonpositive_is_unknown: false,
+            },
+            Convention::Sttr => LrCheck {
+                threshold: 1.0,
+                inclusive: false,
+                rounding: Rounding::Floor,
+                boundary: Boundary::Sttr,
+                unknown_target: UnknownTarget::Unknown,
+                nonpositive_is_unknown: true,
+            },
+        }
+    }
+
+    /// The preset's name.
+    pub fn name(self) -> &'static str {
+        match self {
+            Convention::Middlebury => "middlebury",
+            Convention::Sttr => "sttr",
+        }
+    }
+}
+
+/// Which view is being labelled.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Side {
+    Left,
+    Right,
+}
+
+impl LrCheck {
+    /// Labels of the left view and of the right view.
+    pub fn run(&self, left: &DisparityMap, right: &DisparityMap) -> Result<(LabelMap, LabelMap)> {
+        if (left.width(), left.height()) != (right.width(), right.height()) {
+            return Err(Error::config(
+                "lr-check",
+                format!(
+                    "left disparity is {}x{} but right is {}x{}",
+                    left.width(),
+                    left.height(),
+                    right.width(),
+                    right.height()
+                ),
+            ));
+        }
+        Ok((
+            self.label(left, right, Side::Left),
+            self.label(right, left, Side::Right),
+        ))
+    }
+
+    /// Labels of the left view only.
+    pub fn run_left(&self, left: &DisparityMap, right: &DisparityMap) -> Result<LabelMap> {
+        self.run(left, right).map(|(l, _)| l)
+    }
+
+    #[inline]
+    fn known(&self, v: f32) -> Option<f32> {
+        (v.is_finite() && !(self.nonpositive_is_unknown && v <= 0.0)).then_some(v)
+    }
+
+    /// Labels the view `src`, matching into `dst`.
+    fn label(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
+        let (w, h) = (src.width(), src.height());
+        let wf = w as f64;
+        let mut out = Vec::with_capacity(w * h);
+        for y in 0..h {
+            let srow = src.row(y);
+            let drow = dst.row(y);
+            for (x, &raw) in srow.iter().enumerate() {
+                let xf = x as f64;
+                let d = self.known(raw);
+                // STTR decides "out of view" before looking at validity: a missing disparity is
+                // 0 there, so column 0 of the left view is out of view whatever its value.
+                let d_for_bounds = f64::from(d.unwrap_or(0.0));
+                let target = match side {
+                    Side::Left => xf - d_for_bounds,
+                    Side::Right => xf + d_for_bounds,
+                };
+                if self.boundary == Boundary::Sttr {
+                    let out_of_view = match side {
+                        Side::Left => target <= 0.0,
+                        Side::Right => target >= wf,
+                    };
+                    if out_of_view {
+                        out.push(Label::OutOfView);
+                        continue;
+                    }
+                }
+                let Some(d) = d else {
+                    out.push(Label::Unknown);
+                    continue;
+                };
+                let label = match self.sample(drow, target, w) {
+                    Sample::OutOfView => Label::OutOfView,
+                    Sample::Unknown => match self.unknown_target {
+                        UnknownTarget::Occluded => Label::Occluded,
+                        UnknownTarget::Unknown => Label::Unknown,
+                    },
+                    Sample::Value(other) => {
+                        let delta = (d - other).abs();
+                        let bad = if self.inclusive {
+                            delta >= self.threshold
+                        } else {
+                            delta > self.threshold
+                        };
+                        if bad {
+                            Label::Occluded
+                        } else {
+                            Label::Visible
+                        }
+                    }
+                };
+                out.push(label);
+            }
+        }
+        LabelMap::new(w, h, out).expect("same dimensions")
+    }
+
+    #[inline]
+    fn sample(&self, row: &[f32], t: f64, w: usize) -> Sample {
+        let col = |c: f64| -> Option<usize> { (c >= 0.0 && c < w as f64).then_some(c as usize) };
+        match self.rounding {
+            Rounding::Round | Rounding::Floor => {
+                let c = if self.rounding == Rounding::Round {
+                    t.round()
+                } else {
+                    t.trunc()
+                };
+                match col(c) {
+                    None => Sample::OutOfView,
+                    Some(i) => self.known(row[i]).map_or(Sample::Unknown, Sample::Value),
+                }
+            }
+            Rounding::Bilinear => {
+                let (c0, c1) = (t.floor(), t.ceil());
+                match (col(c0), col(c1)) {
+                    (Some(i0), Some(i1)) => match (self.known(row[i0]), self.known(row[i1])) {
+                        (Some(a), Some(b)) => {
+                            let f = (t - c0) as f32;
+                            Sample::Value(a * (1.0 - f) + b * f)
+                        }
+                        _ => Sample::Unknown,
+                    },
+                    _ => Sample::OutOfView,
+                }
+            }
+        }
+    }
+}
+
+enum Sample {
+    OutOfView,
+    Unknown,
+    Value(f32),
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn map(w: usize, rows: &[&[f32]]) -> DisparityMap {
+        DisparityMap::new(w, rows.len(), rows.iter().flat_map(|r| r.iter().copied()).collect()).unwrap()
+    }
+
+    #[test]
+    fn shifted_square_occludes_the_background_it_covers() {
+        // Background at 1 px, a square of 3 px at columns 4..6 of the left view. In the right view
+        // the square sits at columns 1..3; the background left of it (left columns 2..3) is hidden.
+        let inf = f32::INFINITY;
+        let l = map(8, &[&[1.0, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0, 1.0]]);
+        let r = map(8, &[&[1.0, 3.0, 3.0, 3.0, 1.0, 1.0, 1.0, 1.0]]);
+        let (ll, lr) = Convention::Middlebury.check().run(&l, &r).unwrap();
+        use Label::*;
+        assert_eq!(ll.data(), &[OutOfView, Visible, Occluded, Occluded, Visible, Visible, Visible, Visible]);
+        assert_eq!(lr.data(), &[Visible, Visible, Visible, Visible, Occluded, Occluded, Visible, OutOfView]);
+        // A target with no ground truth is occluded for Middlebury, unknown for STTR.
+        let r2 = map(8, &[&[1.0, 3.0, 3.0, 3.0, 1.0, 1.0, inf, 1.0]]);
+        assert_eq!(Convention::Middlebury.check().run_left(&l, &r2).unwrap().get(7, 0), Occluded);
+        assert_eq!(Convention::Sttr.check().run_left(&l, &r2).unwrap().get(7, 0), Unknown);
+    }
+
+    #[test]
+    fn threshold_inclusiveness_and_rounding() {
+        let l = map(4, &[&[0.0, 0.0, 1.5, 0.0]]);
+        let r = map(4, &[&[2.5, 0.5, 0.0, 0.0]]);
+        // x=2, d=1.5 -> target 0.5: rounds to 1 (d_R 0.5, |Δ| = 1) or truncates to 0 (2.5, |Δ| = 1).
+        let mut c = Convention::Middlebury.check();
+        assert_eq!(c.run_left(&l, &r).unwrap().get(2, 0), Label::Occluded);
+        c.inclusive = false;
+        assert_eq!(c.run_left(&l, &r).unwrap().get(2, 0), Label::Visible);
+        c.rounding = Rounding::Bilinear; // 2.5·0.5 + 0.5·0.5 = 1.5: consistent
+        assert_eq!(c.run_left(&l, &r).unwrap().get(2, 0), Label::Visible);
+    }
+
+    #[test]
+    fn sttr_boundaries_and_nonpositive_disparities() {
+        let l = map(4, &[&[0.0, 1.0, 0.0, -1.0]]);
+        let r = map(4, &[&[1.0, 0.0, 3.5, 0.0]]);
+        let (ll, lr) = Convention::Sttr.check().run(&l, &r).unwrap();
+        // Left column 0 with d = 0: x − d = 0 ≤ 0 is out of view in STTR; x=1, d=1 too.
+        assert_eq!(ll.data(), &[Label::OutOfView, Label::OutOfView, Label::Unknown, Label::Unknown]);
+        // Right x=2, d=3.5: 5.5 ≥ 4 is out of view; d ≤ 0 pixels are unknown.
+        assert_eq!(lr.data(), &[Label::Visible, Label::Unknown, Label::OutOfView, Label::Unknown]);
+        assert!(Convention::Sttr.check().run(&l, &map(3, &[&[0.0, 0.0, 0.0]])).is_err());
+    }
+}

@@ -1,0 +1,72 @@
+//! The left-right check against published occlusion masks in `../shared/data`: Middlebury 2014
+//! Motorcycle-Q (`mask0nocc.png`, `mask1nocc.png`) and STTR's SceneFlow A-0032-0006 masks, with
+//! 0 differing pixels each. Under CI (`CI=true`) missing data is a failure.
+
+use std::path::{Path, PathBuf};
+
+use goat_data::formats::{self, ReadOptions};
+use goat_data::{read_disparity, Convention, Limits, Rounding};
+
+fn shared_data() -> Option<PathBuf> {
+    let dir = std::env::var_os("GOAT_SHARED_DATA")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+    if dir.join("SOURCES.tsv").is_file() {
+        return Some(dir);
+    }
+    assert!(std::env::var("CI").map_or(true, |v| v != "true"), "CI=true but {} is missing", dir.display());
+    eprintln!("skipping: no shared data at {}", dir.display());
+    None
+}
+
+fn disp(p: &Path) -> goat_data::DisparityMap {
+    read_disparity(p, &ReadOptions::default()).unwrap().0
+}
+
+#[test]
+fn middlebury_convention_reproduces_motorcycle_masks_exactly() {
+    let Some(root) = shared_data() else { return };
+    let dir = root.join("middlebury2014/Motorcycle-Q");
+    let (l, r) = (disp(&dir.join("disp0GT.pfm")), disp(&dir.join("disp1GT.pfm")));
+    let (ll, lr) = Convention::Middlebury.check().run(&l, &r).unwrap();
+    let mut checked = 0;
+    for (labels, mask) in [(&ll, "mask0nocc.png"), (&lr, "mask1nocc.png")] {
+        let (w, h, official) = formats::read_grey8(&dir.join(mask), &Limits::default()).unwrap();
+        assert_eq!((w, h), (741, 497));
+        let ours = labels.middlebury_levels();
+        let diff = ours.iter().zip(&official).filter(|(a, b)| a != b).count();
+        println!("{mask}: {diff} of {} pixels differ", official.len());
+        assert_eq!(diff, 0, "{mask}");
+        checked += official.len();
+    }
+    // A knob changed away from the preset measurably breaks the match (the test can fail).
+    let mut floor = Convention::Middlebury.check();
+    floor.rounding = Rounding::Floor;
+    let (w, _, official) = formats::read_grey8(&dir.join("mask0nocc.png"), &Limits::default()).unwrap();
+    let off = floor.run_left(&l, &r).unwrap().middlebury_levels();
+    assert!(off.iter().zip(&official).filter(|(a, b)| a != b).count() > w);
+    println!("checked {checked} pixels in 2 official masks");
+    assert_eq!(checked, 2 * 368_277);
+}
+
+#[test]
+fn sttr_convention_reproduces_sceneflow_masks_bit_for_bit() {
+    let Some(root) = shared_data() else { return };
+    let dir = root.join("sceneflow/A-0032-0006");
+    let l = disp(&dir.join("disparity/left/A-0032-0006.pfm"));
+    let r = disp(&dir.join("disparity/right/A-0032-0006.pfm"));
+    let (ll, lr) = Convention::Sttr.check().run(&l, &r).unwrap();
+    let mut checked = 0;
+    for (labels, side) in [(&ll, "left"), (&lr, "right")] {
+        let p = dir.join(format!("occlusion/{side}/A-0032-0006.png"));
+        let (_, _, official) = formats::read_grey8(&p, &Limits::default()).unwrap();
+        let ours = labels.occlusion_mask();
+        let diff = ours.data().iter().zip(&official).filter(|(a, b)| **a != (**b != 0)).count();
+        let occ = ours.count() as f64 / official.len() as f64;
+        println!("{side}: {diff} of {} pixels differ; {:.2}% occluded", official.len(), 100.0 * occ);
+        assert_eq!(diff, 0, "{side}");
+        checked += official.len();
+    }
+    println!("checked {checked} pixels in 2 STTR masks");
+    assert_eq!(checked, 2 * 518_400);
+}
