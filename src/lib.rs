@@ -44,9 +44,11 @@ mod error;
 pub mod formats;
 pub mod inspect;
 pub mod io;
-mod occlusion;
 mod labels;
 mod limits;
+pub mod occgen;
+mod occlusion;
+pub mod pairs;
 pub mod rng;
 pub mod synth;
 

@@ -250,7 +250,12 @@ mod tests {
     use super::*;
 
     fn map(w: usize, rows: &[&[f32]]) -> DisparityMap {
-        DisparityMap::new(w, rows.len(), rows.iter().flat_map(|r| r.iter().copied()).collect()).unwrap()
+        DisparityMap::new(
+            w,
+            rows.len(),
+            rows.iter().flat_map(|r| r.iter().copied()).collect(),
+        )
+        .unwrap()
     }
 
     #[test]
@@ -262,12 +267,32 @@ mod tests {
         let r = map(8, &[&[1.0, 3.0, 3.0, 3.0, 1.0, 1.0, 1.0, 1.0]]);
         let (ll, lr) = Convention::Middlebury.check().run(&l, &r).unwrap();
         use Label::*;
-        assert_eq!(ll.data(), &[OutOfView, Visible, Occluded, Occluded, Visible, Visible, Visible, Visible]);
-        assert_eq!(lr.data(), &[Visible, Visible, Visible, Visible, Occluded, Occluded, Visible, OutOfView]);
+        assert_eq!(
+            ll.data(),
+            &[OutOfView, Visible, Occluded, Occluded, Visible, Visible, Visible, Visible]
+        );
+        assert_eq!(
+            lr.data(),
+            &[Visible, Visible, Visible, Visible, Occluded, Occluded, Visible, OutOfView]
+        );
         // A target with no ground truth is occluded for Middlebury, unknown for STTR.
         let r2 = map(8, &[&[1.0, 3.0, 3.0, 3.0, 1.0, 1.0, inf, 1.0]]);
-        assert_eq!(Convention::Middlebury.check().run_left(&l, &r2).unwrap().get(7, 0), Occluded);
-        assert_eq!(Convention::Sttr.check().run_left(&l, &r2).unwrap().get(7, 0), Unknown);
+        assert_eq!(
+            Convention::Middlebury
+                .check()
+                .run_left(&l, &r2)
+                .unwrap()
+                .get(7, 0),
+            Occluded
+        );
+        assert_eq!(
+            Convention::Sttr
+                .check()
+                .run_left(&l, &r2)
+                .unwrap()
+                .get(7, 0),
+            Unknown
+        );
     }
 
     #[test]
@@ -289,9 +314,28 @@ mod tests {
         let r = map(4, &[&[1.0, 0.0, 3.5, 0.0]]);
         let (ll, lr) = Convention::Sttr.check().run(&l, &r).unwrap();
         // Left column 0 with d = 0: x − d = 0 ≤ 0 is out of view in STTR; x=1, d=1 too.
-        assert_eq!(ll.data(), &[Label::OutOfView, Label::OutOfView, Label::Unknown, Label::Unknown]);
+        assert_eq!(
+            ll.data(),
+            &[
+                Label::OutOfView,
+                Label::OutOfView,
+                Label::Unknown,
+                Label::Unknown
+            ]
+        );
         // Right x=2, d=3.5: 5.5 ≥ 4 is out of view; d ≤ 0 pixels are unknown.
-        assert_eq!(lr.data(), &[Label::Visible, Label::Unknown, Label::OutOfView, Label::Unknown]);
-        assert!(Convention::Sttr.check().run(&l, &map(3, &[&[0.0, 0.0, 0.0]])).is_err());
+        assert_eq!(
+            lr.data(),
+            &[
+                Label::Visible,
+                Label::Unknown,
+                Label::OutOfView,
+                Label::Unknown
+            ]
+        );
+        assert!(Convention::Sttr
+            .check()
+            .run(&l, &map(3, &[&[0.0, 0.0, 0.0]]))
+            .is_err());
     }
 }

@@ -14,7 +14,11 @@ fn shared_data() -> Option<PathBuf> {
     if dir.join("SOURCES.tsv").is_file() {
         return Some(dir);
     }
-    assert!(std::env::var("CI").map_or(true, |v| v != "true"), "CI=true but {} is missing", dir.display());
+    assert!(
+        std::env::var("CI").map_or(true, |v| v != "true"),
+        "CI=true but {} is missing",
+        dir.display()
+    );
     eprintln!("skipping: no shared data at {}", dir.display());
     None
 }
@@ -27,7 +31,10 @@ fn disp(p: &Path) -> goat_data::DisparityMap {
 fn middlebury_convention_reproduces_motorcycle_masks_exactly() {
     let Some(root) = shared_data() else { return };
     let dir = root.join("middlebury2014/Motorcycle-Q");
-    let (l, r) = (disp(&dir.join("disp0GT.pfm")), disp(&dir.join("disp1GT.pfm")));
+    let (l, r) = (
+        disp(&dir.join("disp0GT.pfm")),
+        disp(&dir.join("disp1GT.pfm")),
+    );
     let (ll, lr) = Convention::Middlebury.check().run(&l, &r).unwrap();
     let mut checked = 0;
     for (labels, mask) in [(&ll, "mask0nocc.png"), (&lr, "mask1nocc.png")] {
@@ -42,7 +49,8 @@ fn middlebury_convention_reproduces_motorcycle_masks_exactly() {
     // A knob changed away from the preset measurably breaks the match (the test can fail).
     let mut floor = Convention::Middlebury.check();
     floor.rounding = Rounding::Floor;
-    let (w, _, official) = formats::read_grey8(&dir.join("mask0nocc.png"), &Limits::default()).unwrap();
+    let (w, _, official) =
+        formats::read_grey8(&dir.join("mask0nocc.png"), &Limits::default()).unwrap();
     let off = floor.run_left(&l, &r).unwrap().middlebury_levels();
     assert!(off.iter().zip(&official).filter(|(a, b)| a != b).count() > w);
     println!("checked {checked} pixels in 2 official masks");
@@ -61,9 +69,18 @@ fn sttr_convention_reproduces_sceneflow_masks_bit_for_bit() {
         let p = dir.join(format!("occlusion/{side}/A-0032-0006.png"));
         let (_, _, official) = formats::read_grey8(&p, &Limits::default()).unwrap();
         let ours = labels.occlusion_mask();
-        let diff = ours.data().iter().zip(&official).filter(|(a, b)| **a != (**b != 0)).count();
+        let diff = ours
+            .data()
+            .iter()
+            .zip(&official)
+            .filter(|(a, b)| **a != (**b != 0))
+            .count();
         let occ = ours.count() as f64 / official.len() as f64;
-        println!("{side}: {diff} of {} pixels differ; {:.2}% occluded", official.len(), 100.0 * occ);
+        println!(
+            "{side}: {diff} of {} pixels differ; {:.2}% occluded",
+            official.len(),
+            100.0 * occ
+        );
         assert_eq!(diff, 0, "{side}");
         checked += official.len();
     }

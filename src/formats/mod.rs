@@ -357,6 +357,11 @@ pub fn read_middlebury_mask(path: &Path, limits: &Limits) -> Result<crate::Label
     middlebury::decode_mask(&bytes, limits).map_err(|e| e.at(path))
 }
 
+/// Encodes a binary mask as a 1-bit PNG (true = white), like STTR's occlusion PNGs.
+pub fn encode_mask_png(mask: &crate::Mask) -> Result<Vec<u8>> {
+    png_io::encode_bits(mask.width(), mask.height(), mask.data(), "mask-png")
+}
+
 /// Reads any 8-bit grey PNG or PGM (palette PNGs decode to their grey levels) as raw levels:
 /// width, height, row-major values.
 pub fn read_grey8(path: &Path, limits: &Limits) -> Result<(usize, usize, Vec<u8>)> {

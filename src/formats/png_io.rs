@@ -197,6 +197,28 @@ pub(crate) fn encode_grey8(w: usize, h: usize, data: &[u8], ctx: &'static str) -
     Ok(out)
 }
 
+/// Encodes a binary mask as a 1-bit grey PNG (true = 1, shown white), the format of STTR's
+/// SceneFlow occlusion masks. Bits are packed most significant first, each row padded to a byte.
+pub(crate) fn encode_bits(w: usize, h: usize, data: &[bool], ctx: &'static str) -> Result<Vec<u8>> {
+    let stride = w.div_ceil(8);
+    let mut packed = vec![0u8; stride * h];
+    for (row, bits) in packed.chunks_exact_mut(stride).zip(data.chunks_exact(w)) {
+        for (byte, eight) in row.iter_mut().zip(bits.chunks(8)) {
+            *byte = eight
+                .iter()
+                .enumerate()
+                .fold(0u8, |acc, (i, &b)| acc | (u8::from(b) << (7 - i)));
+        }
+    }
+    let mut out = Vec::new();
+    let mut wr = encoder(&mut out, w, h, png::BitDepth::One, ctx)?;
+    wr.write_image_data(&packed)
+        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
+    wr.finish()
+        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
+    Ok(out)
+}
+
 /// Width, height, bit depth and colour type from a PNG's IHDR, without decoding.
 pub(crate) fn peek(bytes: &[u8]) -> Option<(u32, u32, u8, u8)> {
     if bytes.len() < 29 || &bytes[..8] != b"\x89PNG\r\n\x1a\n" || &bytes[12..16] != b"IHDR" {

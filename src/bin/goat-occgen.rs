@@ -1,0 +1,202 @@
+//! goat-occgen: occlusion ground truth for stereo datasets.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
+use goat_data::cli::{print_error, progress, WorkerShare, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
+use goat_data::pairs::{discover, from_list, PairLayout};
+use goat_data::{Convention, ReadOptions, Rounding};
+
+/// Build occlusion masks for stereo datasets.
+#[derive(Parser, Debug)]
+#[command(version, max_term_width = 100)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Dense occlusion masks from a left-right consistency check, for datasets with disparity
+    /// for both views (SceneFlow, Middlebury, goat-synth output, or a list of pairs).
+    Lr(LrArgs),
+}
+
+#[derive(ClapArgs, Debug)]
+struct LrArgs {
+    /// Dataset root (never written to).
+    #[arg(value_name = "ROOT")]
+    root: PathBuf,
+    /// Output directory; masks mirror the dataset's relative paths below it.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Which layouts to look for under ROOT.
+    #[arg(long, value_enum, default_value = "auto")]
+    layout: LayoutArg,
+    /// Read frames from this list instead (`LEFT_DISP RIGHT_DISP [LEFT_IMG RIGHT_IMG]` per line,
+    /// relative to ROOT).
+    #[arg(long, value_name = "FILE")]
+    pairs: Option<PathBuf>,
+    /// Named preset: `middlebury` reproduces Middlebury 2014's mask0nocc/mask1nocc; `sttr`
+    /// reproduces the SceneFlow masks GOAT and STTR trained with.
+    #[arg(long, value_enum, default_value = "middlebury")]
+    convention: ConventionArg,
+    /// Override the preset's consistency threshold in pixels.
+    #[arg(long, value_name = "PX")]
+    threshold: Option<f32>,
+    /// Override the preset's sampling of the target column.
+    #[arg(long, value_enum)]
+    rounding: Option<RoundingArg>,
+    /// Output formats (comma-separated): npy (bool, GOAT), png (1-bit, STTR), middlebury
+    /// (255 visible / 128 occluded / 0 unknown).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [FormatArg::Npy, FormatArg::Png])]
+    format: Vec<FormatArg>,
+    /// SceneFlow image directory to prefer in the GOAT list (e.g. frames_finalpass).
+    #[arg(long, value_name = "DIR")]
+    pass: Option<String>,
+    /// Scale of 8-bit Middlebury 2003-2006 maps (default: 4 for .pgm, 3 for .png).
+    #[arg(long, value_name = "S")]
+    scale: Option<f32>,
+    /// Recompute frames that an earlier run with the same parameters finished.
+    #[arg(long)]
+    overwrite: bool,
+    /// This process's share of the frames (Slurm: $SLURM_ARRAY_TASK_ID).
+    #[arg(long, default_value_t = 0, value_name = "I")]
+    worker: u64,
+    /// Number of processes sharing the frames.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    workers: u64,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum LayoutArg {
+    Auto,
+    Sceneflow,
+    Middlebury,
+    MiddleburyScaled,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum ConventionArg {
+    Middlebury,
+    Sttr,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum RoundingArg {
+    Round,
+    Floor,
+    Bilinear,
+}
+
+#[derive(Copy, Clone, Debug, PartialEq, ValueEnum)]
+enum FormatArg {
+    Npy,
+    Png,
+    Middlebury,
+}
+
+fn lr(a: LrArgs) -> goat_data::Result<u8> {
+    let convention = match a.convention {
+        ConventionArg::Middlebury => Convention::Middlebury,
+        ConventionArg::Sttr => Convention::Sttr,
+    };
+    let mut check = convention.check();
+    if let Some(t) = a.threshold {
+        check.threshold = t;
+    }
+    if let Some(r) = a.rounding {
+        check.rounding = match r {
+            RoundingArg::Round => Rounding::Round,
+            RoundingArg::Floor => Rounding::Floor,
+            RoundingArg::Bilinear => Rounding::Bilinear,
+        };
+    }
+    let outputs = OutputFormats {
+        npy: a.format.contains(&FormatArg::Npy),
+        png: a.format.contains(&FormatArg::Png),
+        middlebury: a.format.contains(&FormatArg::Middlebury),
+    };
+    let (pairs, errors) = match &a.pairs {
+        Some(list) => {
+            let text = goat_data::io::read_text(list)?;
+            (from_list(&a.root, list, &text)?, Vec::new())
+        }
+        None => {
+            let layout = match a.layout {
+                LayoutArg::Auto => PairLayout::Auto,
+                LayoutArg::Sceneflow => PairLayout::Sceneflow,
+                LayoutArg::Middlebury => PairLayout::Middlebury,
+                LayoutArg::MiddleburyScaled => PairLayout::MiddleburyScaled,
+            };
+            discover(&a.root, layout, a.pass.as_deref(), a.scale)?
+        }
+    };
+    if pairs.is_empty() && errors.is_empty() {
+        return Err(goat_data::Error::config(
+            "occgen",
+            "no frame with disparity for both views found (try --layout or --pairs)",
+        )
+        .at(&a.root));
+    }
+    let opts = LrOptions {
+        check,
+        convention: convention.name().to_string(),
+        outputs,
+        read: ReadOptions {
+            scale: a.scale,
+            ..Default::default()
+        },
+        share: WorkerShare::new(a.worker, a.workers)?,
+        overwrite: a.overwrite,
+    };
+    let bar = progress(pairs.len() as u64, a.quiet);
+    let report = run_lr(&a.root, &a.out, &pairs, errors, &opts, &bar)?;
+    for e in &report.errors {
+        print_error("goat-occgen", e);
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("serialisable")
+        );
+    } else {
+        println!(
+            "goat-occgen lr: {} frames ({} of this share): {} written, {} already done, {} failed; convention {} (threshold {}, {:?})",
+            report.frames, report.assigned, report.written, report.skipped, report.failed,
+            report.convention, report.check.threshold, report.check.rounding
+        );
+        if let Some(s) = report.occluded_left {
+            println!("goat-occgen lr: occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
+        }
+        if let Some(p) = &report.goat_list {
+            println!("goat-occgen lr: GOAT file list {}", p.display());
+        }
+    }
+    Ok(if report.failed == 0 {
+        EXIT_OK
+    } else {
+        EXIT_PROBLEMS
+    })
+}
+
+fn main() -> ExitCode {
+    let r = match Cli::parse().command {
+        Command::Lr(a) => lr(a),
+    };
+    match r {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            print_error("goat-occgen", &e);
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
+}

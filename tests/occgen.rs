@@ -1,0 +1,267 @@
+//! goat-occgen lr: agreement with goat-synth's exact labels, and the batch tool's guarantees
+//! (determinism at any thread count, resume after an interruption, bad frames reported).
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use goat_data::synth::{Scene, SynthConfig};
+use goat_data::{Convention, Label};
+
+/// The rule tested: for a left pixel whose target `t = x − d` has no surface edge in the right
+/// view within one column of `round(t)` (the question is then decidable from pixel-centre
+/// ground truth), the Middlebury check must agree with the renderer's exact label:
+/// exact Visible ⇒ Visible; exact Occluded with an occluder at least 1.5 px nearer ⇒ Occluded;
+/// exact OutOfView ⇒ OutOfView.
+#[test]
+fn check_agrees_with_exact_labels_wherever_decidable() {
+    let cfg = SynthConfig {
+        width: 320,
+        height: 180,
+        seed: 5,
+        max_disparity: 60.0,
+        ..Default::default()
+    };
+    let (w, h) = (cfg.width, cfg.height);
+    let (mut total, mut decidable, mut agree) = (0usize, 0usize, 0usize);
+    let mut per_label = [0usize; 4];
+    for i in 0..12 {
+        let scene = Scene::random(&cfg, i);
+        let r = scene.render();
+        let (ll, _) = Convention::Middlebury
+            .check()
+            .run(&r.disp_left, &r.disp_right)
+            .unwrap();
+        for y in 0..h {
+            for x in 0..w {
+                total += 1;
+                let exact = r.labels_left.get(x, y);
+                let (_, d) = scene.left_winner(x as f64, y as f64);
+                let t = x as f64 - d;
+                let c = t.round() as i64;
+                let decid = match exact {
+                    Label::OutOfView => {
+                        (t + 0.5).abs() > 1e-6 && (t - (w as f64 - 0.5)).abs() > 1e-6
+                    }
+                    _ => {
+                        let ids: Vec<u8> = (c - 1..=c + 1)
+                            .filter(|&j| j >= 0 && j < w as i64)
+                            .map(|j| r.surface_right[y * w + j as usize])
+                            .collect();
+                        let no_edge = ids.len() == 3 && ids.iter().all(|&s| s == ids[0]);
+                        no_edge
+                            && (exact == Label::Visible
+                                || scene.right_winner(t, y as f64).1 - d >= 1.5)
+                    }
+                };
+                if !decid {
+                    continue;
+                }
+                decidable += 1;
+                per_label[exact as usize] += 1;
+                let got = ll.get(x, y);
+                assert_eq!(got, exact, "scene {i} ({x},{y}) t={t}");
+                agree += 1;
+            }
+        }
+    }
+    let frac = decidable as f64 / total as f64;
+    println!(
+        "decidable {decidable} of {total} pixels ({:.2}%), agreement {agree}/{decidable}; visible {}, occluded {}, out of view {}",
+        100.0 * frac,
+        per_label[Label::Visible as usize],
+        per_label[Label::Occluded as usize],
+        per_label[Label::OutOfView as usize]
+    );
+    assert!(frac > 0.95, "{frac}");
+    assert!(per_label[Label::Occluded as usize] > 10_000);
+    assert!(per_label[Label::OutOfView as usize] > 1_000);
+}
+
+fn bin(name: &str) -> Command {
+    Command::new(match name {
+        "goat-synth" => env!("CARGO_BIN_EXE_goat-synth"),
+        "goat-occgen" => env!("CARGO_BIN_EXE_goat-occgen"),
+        _ => unreachable!(),
+    })
+}
+
+fn run(cmd: &mut Command) -> Output {
+    let out = cmd.output().expect("binary runs");
+    eprintln!(
+        "{}{}",
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut out: Vec<_> = walkdir::WalkDir::new(dir)
+        .into_iter()
+        .map(|e| e.unwrap())
+        .filter(|e| e.file_type().is_file())
+        .filter(|e| {
+            let n = e.file_name().to_string_lossy();
+            // Summaries hold timings, journals their order of completion, and GOAT lists the
+            // output directory's name: everything else must be byte-identical.
+            !n.ends_with(".json") && !n.starts_with("done-") && !n.ends_with(".list")
+        })
+        .map(|e| {
+            (
+                e.path().strip_prefix(dir).unwrap().to_path_buf(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect();
+    out.sort();
+    out
+}
+
+fn dataset(dir: &Path) {
+    let out = run(bin("goat-synth")
+        .args([
+            "--out",
+            dir.to_str().unwrap(),
+            "--count",
+            "6",
+            "--width",
+            "160",
+        ])
+        .args([
+            "--height",
+            "96",
+            "--max-disparity",
+            "40",
+            "--layout",
+            "sceneflow,middlebury",
+        ]));
+    assert_eq!(out.status.code(), Some(0));
+}
+
+fn occgen(root: &Path, out: &Path, threads: &str, extra: &[&str]) -> Output {
+    run(bin("goat-occgen")
+        .env("RAYON_NUM_THREADS", threads)
+        .args([
+            "lr",
+            root.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--format",
+            "npy,png,middlebury",
+        ])
+        .args(extra))
+}
+
+#[test]
+fn deterministic_resumable_and_reports_bad_frames() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("ds");
+    dataset(&root);
+    let a = tmp.path().join("a");
+    let out = occgen(&root, &a, "1", &[]);
+    assert_eq!(out.status.code(), Some(0));
+    assert!(
+        String::from_utf8_lossy(&out.stdout).contains("12 frames (12 of this share): 12 written")
+    );
+    let ta = tree(&a);
+    assert_eq!(ta.len(), 12 * 2 * 3, "3 files per view");
+    let list = std::fs::read_to_string(a.join("goat-occgen.list")).unwrap();
+    assert_eq!(list.lines().count(), 12);
+    for line in list.lines() {
+        let cols: Vec<&str> = line.split(' ').collect();
+        assert_eq!(cols.len(), 6);
+        for c in cols {
+            assert!(
+                root.join(c).is_file(),
+                "{c} must resolve from the dataset root"
+            );
+        }
+    }
+    // The npy masks decode as bool arrays of the right size.
+    let m = goat_data::formats::npy::decode_mask(
+        &std::fs::read(a.join("sceneflow/occlusion/TRAIN/A/0000/left/0000.npy")).unwrap(),
+        &Default::default(),
+    )
+    .unwrap();
+    assert_eq!((m.width(), m.height()), (160, 96));
+    assert!(m.count() > 0);
+
+    // Two threads: the same bytes.
+    let b = tmp.path().join("b");
+    assert_eq!(occgen(&root, &b, "2", &[]).status.code(), Some(0));
+    assert!(tree(&b) == ta);
+
+    // An interrupted run: the journal lost its last frames (and one line was cut mid-write).
+    let journal = std::fs::read_dir(b.join(".goat-occgen"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let kept: Vec<&str> = text.lines().take(5).collect();
+    std::fs::write(&journal, format!("{}\nsceneflow/disp", kept.join("\n"))).unwrap();
+    let out = occgen(&root, &b, "2", &[]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("7 written, 5 already done"));
+    let tb = tree(&b);
+    let differ: Vec<_> = tb
+        .iter()
+        .zip(&ta)
+        .filter(|(x, y)| x != y)
+        .map(|(x, _)| x.0.clone())
+        .collect();
+    assert!(
+        tb.len() == ta.len() && differ.is_empty(),
+        "a resumed run ends with the uninterrupted run's bytes: {differ:?}"
+    );
+    // The same parameters again: nothing to do. Other parameters: everything again.
+    assert!(String::from_utf8_lossy(&occgen(&root, &b, "2", &[]).stdout)
+        .contains("0 written, 12 already done"));
+    let out = occgen(&root, &b, "2", &["--convention", "sttr"]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("12 written, 0 already done"));
+
+    // Bad frames: a truncated PFM and a size mismatch are reported; the rest is written; exit 1.
+    let bad = root.join("sceneflow/disparity/TRAIN/A/0000/left/0002.pfm");
+    let bytes = std::fs::read(&bad).unwrap();
+    std::fs::write(&bad, &bytes[..bytes.len() - 100]).unwrap();
+    let small = goat_data::DisparityMap::filled(80, 96, 5.0);
+    let mis = root.join("middlebury/training/Synth0004/disp1GT.pfm");
+    goat_data::write_disparity(&mis, &small, &Default::default()).unwrap();
+    let c = tmp.path().join("c");
+    let out = occgen(&root, &c, "2", &[]);
+    assert_eq!(out.status.code(), Some(1));
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("0002.pfm: pfm: truncated"), "{stderr}");
+    assert!(
+        stderr.contains("is 160x96 but the right one")
+            && stderr.contains("Synth0004/disp1GT.pfm) is 80x96"),
+        "{stderr}"
+    );
+    assert!(String::from_utf8_lossy(&out.stdout).contains("10 written, 0 already done, 2 failed"));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(c.join("goat-occgen.json")).unwrap()).unwrap();
+    assert_eq!(summary["failed"], 2);
+    assert_eq!(summary["errors"].as_array().unwrap().len(), 2);
+    // Inputs are never modified.
+    assert_eq!(std::fs::read(&bad).unwrap().len(), bytes.len() - 100);
+}
+
+#[test]
+fn workers_split_the_frames_disjointly() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("ds");
+    dataset(&root);
+    let one = tmp.path().join("one");
+    assert_eq!(occgen(&root, &one, "2", &[]).status.code(), Some(0));
+    let many = tmp.path().join("many");
+    for w in ["0", "1", "2"] {
+        assert_eq!(
+            occgen(&root, &many, "1", &["--worker", w, "--workers", "3"])
+                .status
+                .code(),
+            Some(0)
+        );
+    }
+    assert!(tree(&many) == tree(&one));
+    assert!(many.join("goat-occgen.2-of-3.list").is_file());
+}
