@@ -12,6 +12,9 @@
 //!   and `calib.txt`, Falling Things depth, EXR, NPY and RGB images. [`read_disparity`] detects
 //!   the format by magic bytes, then extension.
 //! - [`synth`] renders procedural stereo scenes with exact left/right disparity and occlusion.
+//! - [`LrCheck`] is the left-right consistency check, with named [`Convention`]s that reproduce
+//!   published masks bit for bit; [`pairs`] finds frames with disparity for both views in
+//!   dataset layouts, and [`occgen`] runs the check over a dataset (`goat-occgen lr`).
 //! - [`inspect`] summarises a disparity file and warns about suspicious content; [`colormap`]
 //!   renders a map for viewing.
 //! - [`cli`] holds what the binaries share: exit codes, worker shares, progress bars.

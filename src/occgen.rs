@@ -26,7 +26,7 @@ use crate::cli::WorkerShare;
 use crate::error::{Error, Result};
 use crate::formats::{self, middlebury, npy, ReadOptions};
 use crate::io::write_atomic;
-use crate::labels::{Label, LabelMap};
+use crate::labels::LabelMap;
 use crate::occlusion::LrCheck;
 use crate::pairs::{relative_path, DisparityPair};
 
@@ -150,11 +150,8 @@ pub fn params_hash(check: &LrCheck, outputs: &OutputFormats) -> String {
     format!("{:016x}", crate::rng::derive_seed(0, &text))
 }
 
-fn occluded_fraction(l: &LabelMap) -> f64 {
-    (l.count(Label::Occluded) + l.count(Label::OutOfView)) as f64 / l.data().len() as f64
-}
-
-fn write_view(out: &Path, stem: &Path, labels: &LabelMap, formats_: &OutputFormats) -> Result<()> {
+/// Writes one view's files; returns its occluded fraction (occluded or out of view).
+fn write_view(out: &Path, stem: &Path, labels: &LabelMap, formats_: &OutputFormats) -> Result<f64> {
     let base = out.join(stem);
     let with = |suffix: &str| PathBuf::from(format!("{}{suffix}", base.display()));
     let mask = labels.occlusion_mask();
@@ -167,7 +164,7 @@ fn write_view(out: &Path, stem: &Path, labels: &LabelMap, formats_: &OutputForma
     if formats_.middlebury {
         write_atomic(&with(".nocc.png"), &middlebury::encode_mask(labels)?)?;
     }
-    Ok(())
+    Ok(mask.count() as f64 / mask.data().len() as f64)
 }
 
 fn elapsed_ns(t: Instant) -> u64 {
@@ -210,10 +207,10 @@ fn process(
     let (ll, lr) = opts.check.run(&l, &r)?;
     timers.check_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
     let t = Instant::now();
-    write_view(out, &pair.out_left, &ll, &opts.outputs)?;
-    write_view(out, &pair.out_right, &lr, &opts.outputs)?;
+    let fl = write_view(out, &pair.out_left, &ll, &opts.outputs)?;
+    let fr = write_view(out, &pair.out_right, &lr, &opts.outputs)?;
     timers.encode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
-    Ok((occluded_fraction(&ll), occluded_fraction(&lr)))
+    Ok((fl, fr))
 }
 
 fn journal_dir(out: &Path) -> PathBuf {

@@ -145,63 +145,112 @@ impl LrCheck {
     }
 
     #[inline]
+    fn consistency(&self, a: f32, b: f32) -> Label {
+        let delta = (a - b).abs();
+        if (self.inclusive && delta >= self.threshold) || delta > self.threshold {
+            Label::Occluded
+        } else {
+            Label::Visible
+        }
+    }
+
+    #[inline]
     fn known(&self, v: f32) -> Option<f32> {
         (v.is_finite() && !(self.nonpositive_is_unknown && v <= 0.0)).then_some(v)
     }
 
-    /// Labels the view `src`, matching into `dst`.
+    /// Labels the view `src`, matching into `dst`. The knobs that shape the per-pixel control
+    /// flow become const parameters, so each combination compiles to its own branch-light loop
+    /// (a generic loop re-reading the knobs cost 5 ns a pixel, more than reading the PFMs).
     fn label(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
+        const ROUND: u8 = 0;
+        const FLOOR: u8 = 1;
+        const BILINEAR: u8 = 2;
+        let sttr = self.boundary == Boundary::Sttr;
+        let left = side == Side::Left;
+        macro_rules! go {
+            ($($r:ident, $rv:expr;)*) => {
+                match self.rounding {
+                    $(
+                        $r => match (sttr, left) {
+                            (true, true) => self.label_with::<$rv, true, true>(src, dst),
+                            (true, false) => self.label_with::<$rv, true, false>(src, dst),
+                            (false, true) => self.label_with::<$rv, false, true>(src, dst),
+                            (false, false) => self.label_with::<$rv, false, false>(src, dst),
+                        },
+                    )*
+                }
+            };
+        }
+        use Rounding::*;
+        go! { Round, ROUND; Floor, FLOOR; Bilinear, BILINEAR; }
+    }
+
+    fn label_with<const ROUNDING: u8, const STTR: bool, const LEFT: bool>(
+        &self,
+        src: &DisparityMap,
+        dst: &DisparityMap,
+    ) -> LabelMap {
         let (w, h) = (src.width(), src.height());
         let wf = w as f64;
-        let mut out = Vec::with_capacity(w * h);
+        let threshold = self.threshold;
+        let inclusive = self.inclusive;
+        let nonpositive = self.nonpositive_is_unknown;
+        let unknown_target = match self.unknown_target {
+            UnknownTarget::Occluded => Label::Occluded,
+            UnknownTarget::Unknown => Label::Unknown,
+        };
+        let known = |v: f32| v.is_finite() && !(nonpositive && v <= 0.0);
+        let mut out = vec![Label::Unknown; w * h];
         for y in 0..h {
             let srow = src.row(y);
             let drow = dst.row(y);
-            for (x, &raw) in srow.iter().enumerate() {
-                let xf = x as f64;
-                let d = self.known(raw);
-                // STTR decides "out of view" before looking at validity: a missing disparity is
-                // 0 there, so column 0 of the left view is out of view whatever its value.
-                let d_for_bounds = f64::from(d.unwrap_or(0.0));
-                let target = match side {
-                    Side::Left => xf - d_for_bounds,
-                    Side::Right => xf + d_for_bounds,
+            let orow = &mut out[y * w..(y + 1) * w];
+            // A running float column avoids a usize -> f64 conversion per pixel.
+            let mut xf = -1.0f64;
+            for (&raw, o) in srow.iter().zip(orow.iter_mut()) {
+                xf += 1.0;
+                let valid = known(raw);
+                // STTR decides "out of view" before looking at validity: a missing disparity
+                // is 0 there, so column 0 of the left view is out of view whatever its value.
+                let d = if valid { raw } else { 0.0 };
+                let target = if LEFT {
+                    xf - f64::from(d)
+                } else {
+                    xf + f64::from(d)
                 };
-                if self.boundary == Boundary::Sttr {
-                    let out_of_view = match side {
-                        Side::Left => target <= 0.0,
-                        Side::Right => target >= wf,
-                    };
-                    if out_of_view {
-                        out.push(Label::OutOfView);
-                        continue;
-                    }
-                }
-                let Some(d) = d else {
-                    out.push(Label::Unknown);
-                    continue;
-                };
-                let label = match self.sample(drow, target, w) {
-                    Sample::OutOfView => Label::OutOfView,
-                    Sample::Unknown => match self.unknown_target {
-                        UnknownTarget::Occluded => Label::Occluded,
-                        UnknownTarget::Unknown => Label::Unknown,
-                    },
-                    Sample::Value(other) => {
-                        let delta = (d - other).abs();
-                        let bad = if self.inclusive {
-                            delta >= self.threshold
-                        } else {
-                            delta > self.threshold
-                        };
-                        if bad {
-                            Label::Occluded
-                        } else {
-                            Label::Visible
+                let sttr_out = STTR && (if LEFT { target <= 0.0 } else { target >= wf });
+                if ROUNDING == 2 {
+                    *o = if sttr_out {
+                        Label::OutOfView
+                    } else if !valid {
+                        Label::Unknown
+                    } else {
+                        match self.sample(drow, target, w) {
+                            Sample::OutOfView => Label::OutOfView,
+                            Sample::Unknown => unknown_target,
+                            Sample::Value(v) => self.consistency(raw, v),
                         }
-                    }
+                    };
+                    continue;
+                }
+                // Every condition is computed and the label selected at the end, so the loop
+                // has no data-dependent branches (they cost more than the arithmetic).
+                let c = if ROUNDING == 0 {
+                    round_half_away(target)
+                } else {
+                    target as i64 // truncation toward zero, like numpy's astype(int)
                 };
-                out.push(label);
+                let in_cols = c >= 0 && c < w as i64;
+                let v = drow[if in_cols { c as usize } else { 0 }];
+                let v_known = known(v);
+                let delta = (raw - v).abs();
+                let bad = (inclusive && delta >= threshold) || delta > threshold;
+                let consistent = if bad { Label::Occluded } else { Label::Visible };
+                let matched = if v_known { consistent } else { unknown_target };
+                let inside = if in_cols { matched } else { Label::OutOfView };
+                let own = if valid { inside } else { Label::Unknown };
+                *o = if sttr_out { Label::OutOfView } else { own };
             }
         }
         LabelMap::new(w, h, out).expect("same dimensions")
@@ -209,33 +258,52 @@ impl LrCheck {
 
     #[inline]
     fn sample(&self, row: &[f32], t: f64, w: usize) -> Sample {
-        let col = |c: f64| -> Option<usize> { (c >= 0.0 && c < w as f64).then_some(c as usize) };
-        match self.rounding {
-            Rounding::Round | Rounding::Floor => {
-                let c = if self.rounding == Rounding::Round {
-                    t.round()
-                } else {
-                    t.trunc()
-                };
-                match col(c) {
-                    None => Sample::OutOfView,
-                    Some(i) => self.known(row[i]).map_or(Sample::Unknown, Sample::Value),
-                }
-            }
+        let col = |c: i64| -> Option<usize> { (c >= 0 && c < w as i64).then_some(c as usize) };
+        let c = match self.rounding {
+            Rounding::Round => round_half_away(t),
+            Rounding::Floor => t as i64, // `as` truncates toward zero, like numpy's astype(int)
             Rounding::Bilinear => {
-                let (c0, c1) = (t.floor(), t.ceil());
-                match (col(c0), col(c1)) {
+                let c0 = floor(t);
+                let c1 = if c0 as f64 == t { c0 } else { c0 + 1 };
+                return match (col(c0), col(c1)) {
                     (Some(i0), Some(i1)) => match (self.known(row[i0]), self.known(row[i1])) {
                         (Some(a), Some(b)) => {
-                            let f = (t - c0) as f32;
+                            let f = (t - c0 as f64) as f32;
                             Sample::Value(a * (1.0 - f) + b * f)
                         }
                         _ => Sample::Unknown,
                     },
                     _ => Sample::OutOfView,
-                }
+                };
             }
+        };
+        match col(c) {
+            None => Sample::OutOfView,
+            Some(i) => self.known(row[i]).map_or(Sample::Unknown, Sample::Value),
         }
+    }
+}
+
+/// `t.round()` (halves away from zero) without a libm call: baseline x86-64 has no rounding
+/// instruction, and `f64::round` in the per-pixel loop cost more than everything else together.
+/// Exact for targets `x ± d` (an integer and an `f32`), whose `t ± 0.5` is representable.
+#[inline]
+fn round_half_away(t: f64) -> i64 {
+    if t >= 0.0 {
+        (t + 0.5) as i64
+    } else {
+        -((-t + 0.5) as i64)
+    }
+}
+
+/// `t.floor()` without a libm call.
+#[inline]
+fn floor(t: f64) -> i64 {
+    let i = t as i64;
+    if i as f64 > t {
+        i - 1
+    } else {
+        i
     }
 }
 
@@ -248,6 +316,29 @@ enum Sample {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn integer_rounding_matches_std() {
+        for k in -3000..3000 {
+            for d in [
+                0.0f32,
+                0.5,
+                0.25,
+                0.499_999_97,
+                0.500_000_06,
+                0.75,
+                1.0 / 3.0,
+                37.123_45,
+            ] {
+                let t = f64::from(k) * 0.37 - f64::from(d);
+                let t2 = f64::from(k) - f64::from(d); // the shape of real targets
+                for v in [t, t2] {
+                    assert_eq!(round_half_away(v), v.round() as i64, "{v}");
+                    assert_eq!(floor(v), v.floor() as i64, "{v}");
+                }
+            }
+        }
+    }
 
     fn map(w: usize, rows: &[&[f32]]) -> DisparityMap {
         DisparityMap::new(

@@ -9,32 +9,38 @@ out="${GOAT_DEMO_OUT:-demo-out}"
 
 cargo build --release --quiet --bins
 bin=target/release
+ds="$out/dataset"
 
-echo "== 1. synthesize 4 scenes (640x360, seed 7) into $out/"
-"$bin/goat-synth" --out "$out" --count 4 --seed 7
+echo "== 1. synthesize 4 scenes (640x360, seed 7) into $ds/"
+"$bin/goat-synth" --out "$ds" --count 4 --seed 7
 
 echo
 echo "== 2. inspect the exact SceneFlow-style PFM and the LiDAR-sparse KITTI-style PNG"
 "$bin/goat-inspect" \
-  "$out/sceneflow/disparity/TRAIN/A/0000/left/0000.pfm" \
-  "$out/kitti/training/disp_occ_0/000000_10.png" \
-  "$out/middlebury/training/Synth0000/disp0GT.pfm"
+  "$ds/sceneflow/disparity/TRAIN/A/0000/left/0000.pfm" \
+  "$ds/kitti/training/disp_occ_0/000000_10.png" \
+  "$ds/middlebury/training/Synth0000/disp0GT.pfm"
 
 echo
 echo "== 3. convert PFM -> NPY, EXR and KITTI PNG, then read them back"
 mkdir -p "$out/converted"
 for ext in npy exr png; do
   "$bin/goat-inspect" --convert "$out/converted/0000.$ext" \
-    "$out/sceneflow/disparity/TRAIN/A/0000/left/0000.pfm" > /dev/null
+    "$ds/sceneflow/disparity/TRAIN/A/0000/left/0000.pfm" > /dev/null
 done
 "$bin/goat-inspect" "$out"/converted/0000.{npy,exr,png}
 
 echo
 echo "== 4. colour previews (KITTI devkit colour map, invalid = black)"
 "$bin/goat-inspect" --colorize "$out/preview/{stem}.png" --color-max 96 \
-  "$out/sceneflow/disparity/TRAIN/A/0000/left/0000.pfm" \
-  "$out/kitti/training/disp_occ_0/000001_10.png" > /dev/null
+  "$ds/sceneflow/disparity/TRAIN/A/0000/left/0000.pfm" \
+  "$ds/kitti/training/disp_occ_0/000001_10.png" > /dev/null
 ls -1 "$out/preview"
 
 echo
-echo "demo: done. Dataset in $out/ (summary: $out/goat-synth.json)"
+echo "== 5. occlusion masks by left-right check (STTR/GOAT convention), GOAT file list"
+"$bin/goat-occgen" lr "$ds" --out "$out/occlusion" --convention sttr --format npy,png,middlebury
+head -n 2 "$out/occlusion/goat-occgen.list"
+
+echo
+echo "demo: done. Dataset in $ds/ (summary: $ds/goat-synth.json), masks in $out/occlusion/"

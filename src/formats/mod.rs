@@ -245,10 +245,11 @@ pub fn decode_disparity(
 
 /// Reads a disparity file of any supported format; returns the map and the format used.
 pub fn read_disparity(path: &Path, opts: &ReadOptions) -> Result<(DisparityMap, DisparityFormat)> {
-    let bytes = io::read_file(path)?;
-    let format = resolve_format(&bytes, path, opts).map_err(|e| e.at(path))?;
-    let map = decode_disparity(&bytes, format, opts).map_err(|e| e.at(path))?;
-    Ok((map, format))
+    io::with_file_bytes(path, |bytes| {
+        let format = resolve_format(bytes, path, opts).map_err(|e| e.at(path))?;
+        let map = decode_disparity(bytes, format, opts).map_err(|e| e.at(path))?;
+        Ok((map, format))
+    })
 }
 
 /// How to write a disparity file.

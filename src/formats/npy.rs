@@ -7,7 +7,7 @@
 use std::io::Cursor;
 
 use ndarray::Array2;
-use ndarray_npy::{ReadNpyExt, WriteNpyExt};
+use ndarray_npy::ReadNpyExt;
 
 use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
@@ -124,11 +124,10 @@ pub fn decode_disparity(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
 /// Encodes a disparity map as a little-endian `float32` array `(H, W)`; invalid pixels are
 /// `+inf` (the value [`DisparityMap::INVALID`]).
 pub fn encode_disparity(map: &DisparityMap) -> Result<Vec<u8>> {
-    let a = Array2::from_shape_vec((map.height(), map.width()), map.data().to_vec())
-        .map_err(|e| Error::encode(CTX, e.to_string()))?;
-    let mut out = Vec::new();
-    a.write_npy(&mut out)
-        .map_err(|e| Error::encode(CTX, e.to_string()))?;
+    let mut out = preamble("<f4", map.height(), map.width());
+    for v in map.data() {
+        out.extend_from_slice(&v.to_le_bytes());
+    }
     Ok(out)
 }
 
@@ -152,13 +151,26 @@ pub fn decode_mask(bytes: &[u8], limits: &Limits) -> Result<Mask> {
     Mask::new(w, hh, data)
 }
 
-/// Encodes a mask as a `bool` array `(H, W)`.
+/// The `.npy` v1.0 preamble for a C-order array: magic, version, header length and the header
+/// dict padded with spaces to a multiple of 64 bytes, as numpy writes it.
+fn preamble(descr: &str, h: usize, w: usize) -> Vec<u8> {
+    let dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({h}, {w}), }}");
+    let unpadded = 10 + dict.len() + 1;
+    let total = unpadded.div_ceil(64) * 64;
+    let mut out = Vec::with_capacity(total + w * h * 4);
+    out.extend_from_slice(b"\x93NUMPY\x01\x00");
+    out.extend_from_slice(&((total - 10) as u16).to_le_bytes());
+    out.extend_from_slice(dict.as_bytes());
+    out.resize(total - 1, b' ');
+    out.push(b'\n');
+    out
+}
+
+/// Encodes a mask as a `bool` array `(H, W)`. Written directly (one byte per pixel after the
+/// preamble) because it sits on `goat-occgen`'s per-frame hot path.
 pub fn encode_mask(mask: &Mask) -> Result<Vec<u8>> {
-    let a = Array2::from_shape_vec((mask.height(), mask.width()), mask.data().to_vec())
-        .map_err(|e| Error::encode(CTX, e.to_string()))?;
-    let mut out = Vec::new();
-    a.write_npy(&mut out)
-        .map_err(|e| Error::encode(CTX, e.to_string()))?;
+    let mut out = preamble("|b1", mask.height(), mask.width());
+    out.extend(mask.data().iter().map(|&b| u8::from(b)));
     Ok(out)
 }
 
@@ -182,11 +194,32 @@ mod tests {
         let m = Mask::new(2, 1, vec![true, false]).unwrap();
         let e = decode_disparity(&encode_mask(&m).unwrap(), &Limits::default()).unwrap_err();
         assert!(e.message().contains("got dtype \"|b1\""), "{e}");
+        use ndarray_npy::WriteNpyExt;
         let a = ndarray::Array1::<f32>::zeros(4);
         let mut b = Vec::new();
         a.write_npy(&mut b).unwrap();
         let e = decode_disparity(&b, &Limits::default()).unwrap_err();
         assert!(e.message().contains("2-D"), "{e}");
+    }
+
+    #[test]
+    fn our_encoder_writes_what_ndarray_npy_writes() {
+        use ndarray_npy::WriteNpyExt;
+        let m = Mask::new(3, 2, vec![true, false, true, true, false, false]).unwrap();
+        let a = Array2::from_shape_vec((2, 3), m.data().to_vec()).unwrap();
+        let mut theirs = Vec::new();
+        a.write_npy(&mut theirs).unwrap();
+        let ours = encode_mask(&m).unwrap();
+        assert_eq!(ours.len() % 64, theirs.len() % 64);
+        assert_eq!(&ours[ours.len() - 6..], &theirs[theirs.len() - 6..]);
+        assert_eq!(decode_mask(&ours, &Limits::default()).unwrap(), m);
+        let d = DisparityMap::new(2, 1, vec![1.5, f32::INFINITY]).unwrap();
+        let b = Array2::from_shape_vec((1, 2), d.data().to_vec()).unwrap();
+        let mut theirs = Vec::new();
+        b.write_npy(&mut theirs).unwrap();
+        let ours = encode_disparity(&d).unwrap();
+        assert_eq!(&ours[ours.len() - 8..], &theirs[theirs.len() - 8..]);
+        assert_eq!(ours[..10], theirs[..10]);
     }
 
     proptest! {

@@ -177,16 +177,14 @@ fn decode_with(bytes: &[u8], limits: &Limits, map: impl Fn(f32) -> f32 + Copy) -
     let mut data = Vec::new();
     data.try_reserve_exact(row_len * h.height)
         .map_err(|_| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
-    data.resize(row_len * h.height, 0f32);
-    // Rows are stored bottom to top: the file's last row is the image's first. The inner loops
-    // are plain zips over fixed-size chunks so they compile to vector byte shuffles.
-    let src_rows = payload.chunks_exact(row_len * 4).rev();
-    for (dst, src) in data.chunks_exact_mut(row_len).zip(src_rows) {
-        let words = dst.iter_mut().zip(src.chunks_exact(4));
+    // Rows are stored bottom to top: the file's last row is the image's first. Extending from
+    // exact-size chunk iterators writes each value once (no zero-fill pass) and vectorises.
+    for src in payload.chunks_exact(row_len * 4).rev() {
+        let words = src.chunks_exact(4).map(|b| [b[0], b[1], b[2], b[3]]);
         if h.little_endian {
-            words.for_each(|(d, b)| *d = map(f32::from_le_bytes([b[0], b[1], b[2], b[3]])));
+            data.extend(words.map(|b| map(f32::from_le_bytes(b))));
         } else {
-            words.for_each(|(d, b)| *d = map(f32::from_be_bytes([b[0], b[1], b[2], b[3]])));
+            data.extend(words.map(|b| map(f32::from_be_bytes(b))));
         }
     }
     Ok(PfmImage {

@@ -1,0 +1,107 @@
+//! The whole per-frame job of `goat-occgen lr` on 960x540 SceneFlow-size frames: read both
+//! PFMs, run the check, write both views as `.npy` and PNG. Reports frames/s on one and two
+//! threads, the split between decode, check and encode, and the peak memory over 1,000 frames.
+//!
+//! Run with `cargo bench --bench occgen`. The frames come from goat-synth (40 distinct scenes,
+//! cycled to 1,000 frames with distinct outputs).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use goat_data::cli::WorkerShare;
+use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
+use goat_data::pairs::{discover, DisparityPair, PairLayout};
+use goat_data::synth::{write_dataset, Layout, SynthConfig};
+use goat_data::Convention;
+
+fn peak_rss_mb() -> f64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status
+        .lines()
+        .find(|l| l.starts_with("VmHWM:"))
+        .and_then(|l| l.split_whitespace().nth(1))
+        .and_then(|v| v.parse::<f64>().ok())
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn frames(root: &Path, distinct: usize, total: usize) -> Vec<DisparityPair> {
+    let cfg = SynthConfig {
+        width: 960,
+        height: 540,
+        seed: 3,
+        max_disparity: 160.0,
+        ..Default::default()
+    };
+    let bar = indicatif::ProgressBar::hidden();
+    write_dataset(
+        root,
+        &cfg,
+        distinct as u64,
+        &[Layout::Sceneflow],
+        WorkerShare::default(),
+        false,
+        &bar,
+    )
+    .unwrap();
+    let (pairs, errors) = discover(root, PairLayout::Sceneflow, None, None).unwrap();
+    assert!(errors.is_empty() && pairs.len() == distinct);
+    (0..total)
+        .map(|i| {
+            let mut p = pairs[i % distinct].clone();
+            p.key = format!("frame{i:05}");
+            p.out_left = PathBuf::from(format!("bench/{i:05}/left"));
+            p.out_right = PathBuf::from(format!("bench/{i:05}/right"));
+            p
+        })
+        .collect()
+}
+
+fn main() {
+    // `cargo bench` passes --bench; `cargo test --benches` passes nothing: keep that quick.
+    let full = std::env::args().any(|a| a == "--bench");
+    let (distinct, total) = if full { (40, 1000) } else { (2, 4) };
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("data");
+    let pairs = frames(&root, distinct, total);
+    println!("goat-occgen lr: {total} frames of 960x540 ({distinct} distinct), writing .npy + 1-bit PNG per view");
+    println!(
+        "{:>8} {:>10} {:>12} {:>12} {:>12} {:>10}",
+        "threads", "frames/s", "decode ms", "check ms", "encode ms", "peak MB"
+    );
+    for threads in [1, 2] {
+        let out = tmp.path().join(format!("out{threads}"));
+        let opts = LrOptions {
+            check: Convention::Sttr.check(),
+            convention: "sttr".into(),
+            outputs: OutputFormats {
+                npy: true,
+                png: true,
+                middlebury: false,
+            },
+            read: Default::default(),
+            share: WorkerShare::default(),
+            overwrite: true,
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let bar = indicatif::ProgressBar::hidden();
+        let t = Instant::now();
+        let report = pool
+            .install(|| run_lr(&root, &out, &pairs, Vec::new(), &opts, &bar))
+            .unwrap();
+        let secs = t.elapsed().as_secs_f64();
+        assert_eq!(report.written, total);
+        let per = |s: f64| 1000.0 * s / total as f64;
+        println!(
+            "{threads:>8} {:>10.1} {:>12.2} {:>12.2} {:>12.2} {:>10.1}",
+            total as f64 / secs,
+            per(report.seconds.decode),
+            per(report.seconds.check),
+            per(report.seconds.encode),
+            peak_rss_mb()
+        );
+        std::fs::remove_dir_all(&out).unwrap();
+    }
+}
