@@ -49,6 +49,7 @@ pub mod inspect;
 pub mod io;
 mod labels;
 mod limits;
+pub mod metrics;
 pub mod occgen;
 mod occlusion;
 pub mod pairs;
