@@ -44,6 +44,7 @@ pub mod cli;
 pub mod colormap;
 mod disparity;
 mod error;
+pub mod eval;
 pub mod formats;
 pub mod inspect;
 pub mod io;
@@ -53,6 +54,7 @@ pub mod metrics;
 pub mod occgen;
 mod occlusion;
 pub mod pairs;
+pub mod report;
 pub mod rng;
 pub mod synth;
 

@@ -83,7 +83,12 @@ impl DisparityErrors {
     }
 
     /// Adds a frame: every pixel with ground truth where `region` (if any) is true.
-    pub fn add(&mut self, pred: &DisparityMap, gt: &DisparityMap, region: Option<&Mask>) -> Result<()> {
+    pub fn add(
+        &mut self,
+        pred: &DisparityMap,
+        gt: &DisparityMap,
+        region: Option<&Mask>,
+    ) -> Result<()> {
         same_size(pred, gt, "disparity errors")?;
         check_mask(region, gt, "region mask")?;
         for (i, (&p, &g)) in pred.data().iter().zip(gt.data()).enumerate() {
@@ -273,7 +278,11 @@ pub fn is_d1_outlier(est: f32, gt: f32) -> bool {
 
 /// KITTI 2015 D1 of `est` against `gt` (evaluate `disp_occ_0` for "All", `disp_noc_0` for
 /// "Noc"); `foreground` marks the object map's non-zero pixels.
-pub fn kitti2015_d1(est: &DisparityMap, gt: &DisparityMap, foreground: Option<&Mask>) -> Result<KittiD1> {
+pub fn kitti2015_d1(
+    est: &DisparityMap,
+    gt: &DisparityMap,
+    foreground: Option<&Mask>,
+) -> Result<KittiD1> {
     same_size(est, gt, "KITTI D1")?;
     check_mask(foreground, gt, "object map")?;
     let ipol = interpolate_background(est);
@@ -441,7 +450,10 @@ pub fn middlebury(
         ));
     }
     if mask.is_some_and(|m| m.len() != w * h) {
-        return Err(Error::config("metrics", "mask must have the ground truth's size"));
+        return Err(Error::config(
+            "metrics",
+            "mask must have the ground truth's size",
+        ));
     }
     let s = scale as f32;
     let maxd = s * opts.max_disp;
@@ -552,7 +564,10 @@ impl OcclusionScores {
     /// classes' intersections over both unions, summed before dividing (for comparison with
     /// tables that used STTR's `compute_iou`).
     pub fn sttr_pooled_iou(&self) -> Option<f64> {
-        Self::ratio(self.tp + self.tn, 2 * (self.fp + self.fn_) + self.tp + self.tn)
+        Self::ratio(
+            self.tp + self.tn,
+            2 * (self.fp + self.fn_) + self.tp + self.tn,
+        )
     }
 }
 
@@ -617,13 +632,43 @@ mod tests {
         let est = m(3, &[5.0, INF, 5.0]);
         let fg = Mask::new(3, 1, vec![false, true, false]).unwrap();
         let d1 = kitti2015_d1(&est, &gt, Some(&fg)).unwrap();
-        assert_eq!(d1.all, Counts { errors: 1, pixels: 3 });
-        assert_eq!(d1.fg, Counts { errors: 1, pixels: 1 });
-        assert_eq!(d1.bg, Counts { errors: 0, pixels: 2 });
-        assert_eq!(d1.all_result, Counts { errors: 0, pixels: 2 });
+        assert_eq!(
+            d1.all,
+            Counts {
+                errors: 1,
+                pixels: 3
+            }
+        );
+        assert_eq!(
+            d1.fg,
+            Counts {
+                errors: 1,
+                pixels: 1
+            }
+        );
+        assert_eq!(
+            d1.bg,
+            Counts {
+                errors: 0,
+                pixels: 2
+            }
+        );
+        assert_eq!(
+            d1.all_result,
+            Counts {
+                errors: 0,
+                pixels: 2
+            }
+        );
         assert!((d1.density() - 2.0 / 3.0).abs() < 1e-12);
         let k12 = kitti2012(&est, &gt).unwrap();
-        assert_eq!(k12.out[0], Counts { errors: 1, pixels: 3 });
+        assert_eq!(
+            k12.out[0],
+            Counts {
+                errors: 1,
+                pixels: 3
+            }
+        );
         assert_eq!(k12.avg(), Some(5.0));
     }
 
@@ -632,13 +677,26 @@ mod tests {
         // Half-resolution prediction: upsampled by nearest lookup and doubled.
         let gt = m(4, &[10.0, 10.0, 20.0, INF, 10.0, 10.0, 20.0, 100.0]);
         let est = m(2, &[5.0, 11.0]);
-        let opts = MiddleburyOptions { bad_threshold: 1.0, max_disp: 30.0, round: false };
+        let opts = MiddleburyOptions {
+            bad_threshold: 1.0,
+            max_disp: 30.0,
+            round: false,
+        };
         let r = middlebury(&est, &gt, None, &opts).unwrap();
         // Pixel values: 10, 10, 22, -, 10, 10, 22, 22 (vs 100: error 78, bad).
         assert_eq!((r.n, r.invalid, r.bad), (7, 0, 3));
         assert_eq!(r.avg_err(), Some((2.0 + 2.0 + 78.0) / 7.0));
         // Clipping to maxdisp·scale: with max 10 (20 at GT resolution), 22 becomes 20.
-        let r = middlebury(&est, &gt, None, &MiddleburyOptions { max_disp: 10.0, ..opts }).unwrap();
+        let r = middlebury(
+            &est,
+            &gt,
+            None,
+            &MiddleburyOptions {
+                max_disp: 10.0,
+                ..opts
+            },
+        )
+        .unwrap();
         assert_eq!(r.bad, 1);
         // Only mask level 255 is evaluated; invalid predictions are counted.
         let est = m(2, &[INF, 11.0]);

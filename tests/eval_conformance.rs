@@ -17,7 +17,11 @@ fn shared_data() -> Option<PathBuf> {
     if dir.join("SOURCES.tsv").is_file() {
         return Some(dir);
     }
-    assert!(std::env::var("CI").map_or(true, |v| v != "true"), "CI=true but {} is missing", dir.display());
+    assert!(
+        std::env::var("CI").map_or(true, |v| v != "true"),
+        "CI=true but {} is missing",
+        dir.display()
+    );
     eprintln!("skipping: no shared data at {}", dir.display());
     None
 }
@@ -30,12 +34,33 @@ fn kitti_devkit_demo_d1_matches_the_devkit_definition() {
     let (gt, _) = read_disparity(&dir.join("disp_gt.png"), &ReadOptions::default()).unwrap();
     // The demo has no object map: every pixel is background, so foreground has no pixel.
     let d1 = kitti2015_d1(&est, &gt, None).unwrap();
-    println!("D1-bg {:?} D1-fg {:?} D1-all {:?}", d1.bg.percent(), d1.fg.percent(), d1.all.percent());
-    assert_eq!(d1.all, Counts { errors: 15164, pixels: 111_326 });
+    println!(
+        "D1-bg {:?} D1-fg {:?} D1-all {:?}",
+        d1.bg.percent(),
+        d1.fg.percent(),
+        d1.all.percent()
+    );
+    assert_eq!(
+        d1.all,
+        Counts {
+            errors: 15164,
+            pixels: 111_326
+        }
+    );
     assert_eq!(d1.bg, d1.all);
     assert_eq!(d1.fg, Counts::default());
-    assert_eq!(d1.fg.percent(), None, "no foreground pixels in the demo: reported as none");
-    assert_eq!(d1.all_result, Counts { errors: 14967, pixels: 111_127 });
+    assert_eq!(
+        d1.fg.percent(),
+        None,
+        "no foreground pixels in the demo: reported as none"
+    );
+    assert_eq!(
+        d1.all_result,
+        Counts {
+            errors: 14967,
+            pixels: 111_127
+        }
+    );
     assert!((d1.density() - 0.998212).abs() < 1e-6);
     assert!((d1.all.percent().unwrap() - 13.6213).abs() < 1e-4);
     println!("checked 2 KITTI files");
@@ -57,7 +82,11 @@ fn motorcycle_evaldisp_all_and_nonocc() {
             }
         }
     }
-    let opts = MiddleburyOptions { bad_threshold: 2.0, max_disp: 70.0, round: false };
+    let opts = MiddleburyOptions {
+        bad_threshold: 2.0,
+        max_disp: 70.0,
+        round: false,
+    };
     let all = middlebury(&pred, &gt, None, &opts).unwrap();
     let noc = middlebury(&pred, &gt, Some(&mask), &opts).unwrap();
     println!("all {all:?}\nnonocc {noc:?}");

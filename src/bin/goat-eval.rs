@@ -1,0 +1,254 @@
+//! goat-eval: disparity and occlusion metrics that follow the benchmarks' evaluation code.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
+use goat_data::cli::{print_error, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::eval::{evaluate, pair_directories, Benchmark, EvalOptions, Frame};
+use goat_data::metrics::OcclusionScores;
+use goat_data::report::{Format, Table};
+use goat_data::{formats, Limits, Mask, ReadOptions};
+
+/// Evaluate stereo predictions with the field's metrics: EPE and bad-x, KITTI 2015 D1, KITTI 2012
+/// Out-x, Middlebury evaldisp, occlusion precision/recall/IoU.
+#[derive(Parser, Debug)]
+#[command(version, max_term_width = 100)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Disparity metrics of a prediction (file or directory) against ground truth.
+    Disp(DispArgs),
+    /// Occlusion metrics of a predicted mask against a ground-truth mask.
+    Occ(OccArgs),
+}
+
+#[derive(ClapArgs, Debug)]
+struct DispArgs {
+    /// Predicted disparity: a file, or a directory matched to GT by relative path and stem.
+    pred: PathBuf,
+    /// Ground-truth disparity: a file or a directory.
+    gt: PathBuf,
+    /// Which benchmark's rules to apply.
+    #[arg(long, value_enum, default_value = "generic")]
+    benchmark: BenchmarkArg,
+    /// Non-occluded region: Middlebury mask0nocc.png (255 = non-occluded), KITTI disp_noc_0
+    /// (its valid pixels), or a bool .npy occlusion mask; a directory in directory mode.
+    #[arg(long, value_name = "FILE|DIR")]
+    region: Option<PathBuf>,
+    /// KITTI object map (non-zero = foreground) for D1-fg; a directory in directory mode.
+    #[arg(long, value_name = "FILE|DIR")]
+    obj_map: Option<PathBuf>,
+    /// Bad-pixel thresholds in pixels (default: 1,3 generic; 2 Middlebury).
+    #[arg(long, value_delimiter = ',', value_name = "PX")]
+    bad: Vec<f32>,
+    /// Middlebury: maximum disparity at the prediction's resolution (calib.txt ndisp).
+    #[arg(long, default_value_t = 99_999.0, value_name = "PX")]
+    max_disp: f32,
+    /// Middlebury: round predictions to integers first.
+    #[arg(long)]
+    round: bool,
+    /// Scale of 8-bit disparity inputs (d = v / scale).
+    #[arg(long, value_name = "S")]
+    scale: Option<f32>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "table")]
+    format: FormatArg,
+}
+
+#[derive(ClapArgs, Debug)]
+struct OccArgs {
+    /// Predicted occlusion mask: bool .npy (true = occluded) or PNG (non-zero = occluded).
+    pred: PathBuf,
+    /// Ground-truth occlusion mask, in the same encodings; a Middlebury mask's 0 pixels count as
+    /// "no ground truth".
+    gt: PathBuf,
+    /// Ground-truth disparity whose invalid pixels are excluded.
+    #[arg(long, value_name = "FILE")]
+    valid: Option<PathBuf>,
+    /// Output format.
+    #[arg(long, value_enum, default_value = "table")]
+    format: FormatArg,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum BenchmarkArg {
+    Generic,
+    Kitti2015,
+    Kitti2012,
+    Middlebury,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum FormatArg {
+    Table,
+    Json,
+    Csv,
+    Markdown,
+}
+
+impl FormatArg {
+    fn format(self) -> Format {
+        match self {
+            FormatArg::Table => Format::Text,
+            FormatArg::Json => Format::Json,
+            FormatArg::Csv => Format::Csv,
+            FormatArg::Markdown => Format::Markdown,
+        }
+    }
+}
+
+fn print(table: &Table, f: FormatArg) {
+    let mut out = std::io::stdout().lock();
+    // A closed pipe (`| head`) is not an error.
+    let _ = out.write_all(&table.render(f.format()));
+}
+
+fn disp(a: DispArgs) -> goat_data::Result<u8> {
+    let benchmark = match a.benchmark {
+        BenchmarkArg::Generic => Benchmark::Generic,
+        BenchmarkArg::Kitti2015 => Benchmark::Kitti2015,
+        BenchmarkArg::Kitti2012 => Benchmark::Kitti2012,
+        BenchmarkArg::Middlebury => Benchmark::Middlebury,
+    };
+    let bad = if !a.bad.is_empty() {
+        a.bad.clone()
+    } else if benchmark == Benchmark::Middlebury {
+        vec![2.0]
+    } else {
+        vec![1.0, 3.0]
+    };
+    let opts = EvalOptions {
+        benchmark,
+        bad,
+        max_disp: a.max_disp,
+        round: a.round,
+        read: ReadOptions {
+            scale: a.scale,
+            ..Default::default()
+        },
+    };
+    let (frames, mut errors) = if a.gt.is_dir() {
+        pair_directories(&a.pred, &a.gt, a.region.as_deref(), a.obj_map.as_deref())?
+    } else {
+        let name =
+            a.gt.file_stem()
+                .unwrap_or_default()
+                .to_string_lossy()
+                .into_owned();
+        let frame = Frame {
+            name,
+            pred: a.pred.clone(),
+            gt: a.gt.clone(),
+            region: a.region.clone(),
+            obj_map: a.obj_map.clone(),
+        };
+        (vec![frame], Vec::new())
+    };
+    let (table, eval_errors) = evaluate(&frames, &opts);
+    errors.extend(eval_errors);
+    for e in &errors {
+        print_error("goat-eval", e);
+    }
+    if table.rows.is_empty() {
+        return Err(goat_data::Error::config(
+            "eval",
+            "no frame could be evaluated",
+        ));
+    }
+    print(&table, a.format);
+    Ok(if errors.is_empty() {
+        EXIT_OK
+    } else {
+        EXIT_PROBLEMS
+    })
+}
+
+/// Reads an occlusion mask (true = occluded) and the pixels it says nothing about.
+fn read_occ(path: &std::path::Path) -> goat_data::Result<(Mask, Option<Mask>)> {
+    let bytes = goat_data::io::read_file(path)?;
+    let l = Limits::default();
+    if bytes.starts_with(b"\x93NUMPY") {
+        return Ok((
+            formats::npy::decode_mask(&bytes, &l).map_err(|e| e.at(path))?,
+            None,
+        ));
+    }
+    let (w, h, levels) = formats::read_grey8(path, &l)?;
+    let middlebury =
+        levels.iter().all(|&v| v == 0 || v == 128 || v == 255) && levels.contains(&128);
+    if middlebury {
+        let occ = levels.iter().map(|&v| v == 128).collect();
+        let known = levels.iter().map(|&v| v != 0).collect();
+        return Ok((Mask::new(w, h, occ)?, Some(Mask::new(w, h, known)?)));
+    }
+    Ok((
+        Mask::new(w, h, levels.iter().map(|&v| v != 0).collect())?,
+        None,
+    ))
+}
+
+fn occ(a: OccArgs) -> goat_data::Result<u8> {
+    let (pred, _) = read_occ(&a.pred)?;
+    let (truth, known) = read_occ(&a.gt)?;
+    let mut valid = known;
+    if let Some(p) = &a.valid {
+        let (d, _) = goat_data::read_disparity(p, &ReadOptions::default())?;
+        let v = d.validity();
+        valid = Some(match valid {
+            Some(k) => Mask::new(
+                v.width(),
+                v.height(),
+                v.data()
+                    .iter()
+                    .zip(k.data())
+                    .map(|(a, b)| *a && *b)
+                    .collect(),
+            )?,
+            None => v,
+        });
+    }
+    let s = OcclusionScores::of(&pred, &truth, valid.as_ref()).map_err(|e| e.at(&a.pred))?;
+    let mut t = Table::new(&[
+        "precision",
+        "recall",
+        "iou-occ",
+        "iou-noc",
+        "miou",
+        "sttr-iou",
+        "pixels",
+    ]);
+    t.push(
+        a.pred.file_stem().unwrap_or_default().to_string_lossy(),
+        vec![
+            s.precision(),
+            s.recall(),
+            s.iou_occluded(),
+            s.iou_visible(),
+            s.mean_iou(),
+            s.sttr_pooled_iou(),
+            Some((s.tp + s.fp + s.fn_ + s.tn) as f64),
+        ],
+    );
+    print(&t, a.format);
+    Ok(EXIT_OK)
+}
+
+fn main() -> ExitCode {
+    let r = match Cli::parse().command {
+        Command::Disp(a) => disp(a),
+        Command::Occ(a) => occ(a),
+    };
+    match r {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            print_error("goat-eval", &e);
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
+}
