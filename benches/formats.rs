@@ -48,6 +48,32 @@ fn bench(c: &mut Criterion) {
         b.iter(|| kitti::encode(black_box(&sparse), kitti::Overflow::Error).unwrap())
     });
     g.finish();
+
+    // Metrics of a dense prediction (with 0.5% holes to interpolate) against the sparse ground
+    // truth, next to decoding the two PNGs they would come from.
+    let mut pred = dense.clone();
+    for i in (0..1242 * 375).step_by(200) {
+        pred.set(i % 1242, i / 1242, f32::INFINITY);
+    }
+    let pred_png = kitti::encode(&pred, kitti::Overflow::Error).unwrap();
+    let mut g = c.benchmark_group("metrics-1242x375");
+    g.bench_function("baseline-decode-two-pngs", |b| {
+        b.iter(|| {
+            kitti::decode(black_box(&png), &Limits::default()).unwrap();
+            kitti::decode(black_box(&pred_png), &Limits::default()).unwrap()
+        })
+    });
+    g.bench_function("kitti2015-d1", |b| {
+        b.iter(|| goat_data::metrics::kitti2015_d1(black_box(&pred), &sparse, None).unwrap())
+    });
+    g.bench_function("epe-bad1-bad3", |b| {
+        b.iter(|| {
+            let mut e = goat_data::metrics::DisparityErrors::new(&[1.0, 3.0]);
+            e.add(black_box(&pred), &sparse, None).unwrap();
+            e
+        })
+    });
+    g.finish();
 }
 
 criterion_group! {

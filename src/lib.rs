@@ -15,6 +15,8 @@
 //! - [`LrCheck`] is the left-right consistency check, with named [`Convention`]s that reproduce
 //!   published masks bit for bit; [`pairs`] finds frames with disparity for both views in
 //!   dataset layouts, and [`occgen`] runs the check over a dataset (`goat-occgen lr`).
+//! - [`metrics`] implements the benchmarks' metrics (KITTI devkit, MiddEval3 `evaldisp`,
+//!   occlusion IoU) and [`eval`] applies them to files (`goat-eval`); [`report`] renders tables.
 //! - [`inspect`] summarises a disparity file and warns about suspicious content; [`colormap`]
 //!   renders a map for viewing.
 //! - [`cli`] holds what the binaries share: exit codes, worker shares, progress bars.
