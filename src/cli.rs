@@ -52,6 +52,25 @@ impl WorkerShare {
     }
 }
 
+/// The `--worker I --workers N` flags, flattened into every batch tool's arguments.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct ShareArgs {
+    /// This process's share of the work: items with index % workers == worker (Slurm:
+    /// $SLURM_ARRAY_TASK_ID; Kubernetes Indexed Job: $JOB_COMPLETION_INDEX).
+    #[arg(long, default_value_t = 0, value_name = "I")]
+    pub worker: u64,
+    /// Number of processes sharing the work.
+    #[arg(long, default_value_t = 1, value_name = "N")]
+    pub workers: u64,
+}
+
+impl ShareArgs {
+    /// The validated share.
+    pub fn share(&self) -> crate::Result<WorkerShare> {
+        WorkerShare::new(self.worker, self.workers)
+    }
+}
+
 /// A progress bar drawn on stderr only when stderr is a terminal and `quiet` is off.
 pub fn progress(len: u64, quiet: bool) -> ProgressBar {
     if quiet || !std::io::stderr().is_terminal() {

@@ -1,5 +1,9 @@
 //! End-to-end tests of the binaries: exit codes, reports, conversion, determinism, resume.
 
+mod common;
+
+use common::run;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -11,12 +15,6 @@ fn bin(name: &str) -> Command {
         "goat-inspect" => env!("CARGO_BIN_EXE_goat-inspect"),
         _ => unreachable!(),
     })
-}
-
-fn run(cmd: &mut Command) -> Output {
-    let out = cmd.output().expect("binary runs");
-    eprintln!("{}", String::from_utf8_lossy(&out.stderr));
-    out
 }
 
 /// Runs goat-synth on a small dataset; `extra` flags replace the defaults of the same name.

@@ -5,30 +5,13 @@
 //! and pass, except under CI (`CI=true`), where its absence is a failure. Every test counts the
 //! real files it checked and asserts the count.
 
+mod common;
+
+use common::shared_data;
 use std::path::{Path, PathBuf};
 
 use goat_data::formats::{self, middlebury, ReadOptions};
 use goat_data::{read_disparity, DisparityMap, Label, Limits};
-
-fn shared_data() -> Option<PathBuf> {
-    let dir = std::env::var_os("GOAT_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
-    if dir.join("SOURCES.tsv").is_file() {
-        return Some(dir);
-    }
-    if std::env::var("CI").is_ok_and(|v| v == "true") {
-        panic!(
-            "CI=true but the shared dataset samples are missing at {}",
-            dir.display()
-        );
-    }
-    eprintln!(
-        "skipping: no shared data at {} (set GOAT_SHARED_DATA)",
-        dir.display()
-    );
-    None
-}
 
 fn files_with(dir: &Path, pred: &dyn Fn(&Path) -> bool) -> Vec<PathBuf> {
     let mut out = Vec::new();

@@ -1,20 +1,14 @@
 //! goat-eval end to end on goat-synth data: exact predictions score perfectly, known
 //! perturbations score as computed by hand, directory mode reports missing predictions.
 
+mod common;
+
+use common::run;
+
 use std::path::Path;
 use std::process::{Command, Output};
 
 use goat_data::{read_disparity, write_disparity, DisparityMap, ReadOptions};
-
-fn run(cmd: &mut Command) -> Output {
-    let out = cmd.output().expect("binary runs");
-    eprintln!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
-}
 
 fn eval(args: &[&str]) -> Output {
     run(Command::new(env!("CARGO_BIN_EXE_goat-eval")).args(args))

@@ -4,27 +4,13 @@
 //! `tools/reference/middlebury_evaldisp.py`, plain transcriptions of the KITTI devkit's and the
 //! MiddEval3 SDK's definitions (see each script's docstring), run on the same files.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::shared_data;
 
 use goat_data::formats::{self, ReadOptions};
 use goat_data::metrics::{kitti2015_d1, middlebury, Counts, MiddleburyOptions};
 use goat_data::{read_disparity, DisparityMap, Limits};
-
-fn shared_data() -> Option<PathBuf> {
-    let dir = std::env::var_os("GOAT_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
-    if dir.join("SOURCES.tsv").is_file() {
-        return Some(dir);
-    }
-    assert!(
-        std::env::var("CI").map_or(true, |v| v != "true"),
-        "CI=true but {} is missing",
-        dir.display()
-    );
-    eprintln!("skipping: no shared data at {}", dir.display());
-    None
-}
 
 #[test]
 fn kitti_devkit_demo_d1_matches_the_devkit_definition() {

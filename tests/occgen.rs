@@ -1,6 +1,10 @@
 //! goat-occgen lr: agreement with goat-synth's exact labels, and the batch tool's guarantees
 //! (determinism at any thread count, resume after an interruption, bad frames reported).
 
+mod common;
+
+use common::run;
+
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -83,16 +87,6 @@ fn bin(name: &str) -> Command {
         "goat-occgen" => env!("CARGO_BIN_EXE_goat-occgen"),
         _ => unreachable!(),
     })
-}
-
-fn run(cmd: &mut Command) -> Output {
-    let out = cmd.output().expect("binary runs");
-    eprintln!(
-        "{}{}",
-        String::from_utf8_lossy(&out.stdout),
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
 }
 
 fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {

@@ -2,26 +2,13 @@
 //! Motorcycle-Q (`mask0nocc.png`, `mask1nocc.png`) and STTR's SceneFlow A-0032-0006 masks, with
 //! 0 differing pixels each. Under CI (`CI=true`) missing data is a failure.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use common::shared_data;
+use std::path::Path;
 
 use goat_data::formats::{self, ReadOptions};
 use goat_data::{read_disparity, Convention, Limits, Rounding};
-
-fn shared_data() -> Option<PathBuf> {
-    let dir = std::env::var_os("GOAT_SHARED_DATA")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
-    if dir.join("SOURCES.tsv").is_file() {
-        return Some(dir);
-    }
-    assert!(
-        std::env::var("CI").map_or(true, |v| v != "true"),
-        "CI=true but {} is missing",
-        dir.display()
-    );
-    eprintln!("skipping: no shared data at {}", dir.display());
-    None
-}
 
 fn disp(p: &Path) -> goat_data::DisparityMap {
     read_disparity(p, &ReadOptions::default()).unwrap().0

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use goat_data::cli::{print_error, WorkerShare, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{print_error, ShareArgs, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::formats::{self, kitti, pfm, DisparityFormat, ReadOptions, WriteOptions};
 use goat_data::inspect::{inspect_file, FileReport};
 use goat_data::{colormap, Limits};
@@ -58,12 +58,8 @@ struct Args {
     /// Exit 1 when any file has a warning (for CI).
     #[arg(long)]
     fail_on_warning: bool,
-    /// This process's share of the files: those with index % workers == worker.
-    #[arg(long, default_value_t = 0, value_name = "I")]
-    worker: u64,
-    /// Number of processes sharing the files.
-    #[arg(long, default_value_t = 1, value_name = "N")]
-    workers: u64,
+    #[command(flatten)]
+    share: ShareArgs,
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum)]
@@ -93,7 +89,7 @@ fn run(mut args: Args) -> Result<u8, String> {
             formats::falling_things::parse_camera_fx(&text).map_err(|e| e.at(p).to_string())?;
         args.fx = Some(fx);
     }
-    let share = WorkerShare::new(args.worker, args.workers).map_err(|e| e.to_string())?;
+    let share = args.share.share().map_err(|e| e.to_string())?;
     let format = match args.format {
         None => None,
         Some(InFormat::Pfm) => Some(DisparityFormat::Pfm),

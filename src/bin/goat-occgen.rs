@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
-use goat_data::cli::{print_error, progress, WorkerShare, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{print_error, progress, ShareArgs, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
 use goat_data::pairs::{discover, from_list, PairLayout};
 use goat_data::{Convention, ReadOptions, Rounding};
@@ -62,12 +62,8 @@ struct LrArgs {
     /// Recompute frames that an earlier run with the same parameters finished.
     #[arg(long)]
     overwrite: bool,
-    /// This process's share of the frames (Slurm: $SLURM_ARRAY_TASK_ID).
-    #[arg(long, default_value_t = 0, value_name = "I")]
-    worker: u64,
-    /// Number of processes sharing the frames.
-    #[arg(long, default_value_t = 1, value_name = "N")]
-    workers: u64,
+    #[command(flatten)]
+    share: ShareArgs,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -155,7 +151,7 @@ fn lr(a: LrArgs) -> goat_data::Result<u8> {
             scale: a.scale,
             ..Default::default()
         },
-        share: WorkerShare::new(a.worker, a.workers)?,
+        share: a.share.share()?,
         overwrite: a.overwrite,
     };
     let bar = progress(pairs.len() as u64, a.quiet);

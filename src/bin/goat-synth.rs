@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use goat_data::cli::{print_error, progress, WorkerShare, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{print_error, progress, ShareArgs, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
 
 /// Render synthetic rectified stereo scenes (textured background and slanted or fronto-parallel
@@ -43,12 +43,8 @@ struct Args {
     /// Rewrite scenes whose files already exist (default: keep them, so a rerun resumes).
     #[arg(long)]
     overwrite: bool,
-    /// This process's index for a share of the scenes (Slurm: $SLURM_ARRAY_TASK_ID).
-    #[arg(long, default_value_t = 0, value_name = "I")]
-    worker: u64,
-    /// Number of processes sharing the scenes.
-    #[arg(long, default_value_t = 1, value_name = "N")]
-    workers: u64,
+    #[command(flatten)]
+    share: ShareArgs,
     /// Print the run summary as JSON.
     #[arg(long)]
     json: bool,
@@ -82,7 +78,7 @@ fn run(args: Args) -> goat_data::Result<u8> {
             LayoutArg::Middlebury => Layout::Middlebury,
         })
         .collect();
-    let share = WorkerShare::new(args.worker, args.workers)?;
+    let share = args.share.share()?;
     let bar = progress(args.count, args.quiet);
     let report = write_dataset(
         &args.out,
