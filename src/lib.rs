@@ -42,6 +42,7 @@
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
+pub mod augment;
 pub mod cli;
 pub mod colormap;
 mod disparity;

@@ -1,0 +1,77 @@
+//! goat-augment end to end: the preview page links only images that exist and decode, the
+//! preview is reproducible, and `stats` prints usable LAB statistics.
+
+mod common;
+
+use std::process::Command;
+
+use common::run;
+
+#[test]
+fn preview_page_links_decodable_images_and_is_reproducible() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
+        "--out",
+        ds.to_str().unwrap(),
+        "--count",
+        "2",
+        "--layout",
+        "sceneflow",
+    ]));
+    assert_eq!(out.status.code(), Some(0));
+    let preview = |dir: &std::path::Path| {
+        run(Command::new(env!("CARGO_BIN_EXE_goat-augment")).args([
+            "preview",
+            ds.to_str().unwrap(),
+            "--out",
+            dir.to_str().unwrap(),
+            "--variants",
+            "3",
+            "--seed",
+            "5",
+        ]))
+    };
+    let a = tmp.path().join("a");
+    assert_eq!(preview(&a).status.code(), Some(0));
+    let html = std::fs::read_to_string(a.join("index.html")).unwrap();
+    let srcs: Vec<&str> = html
+        .split("src=\"")
+        .skip(1)
+        .map(|s| &s[..s.find('"').unwrap()])
+        .collect();
+    // 2 samples x 4 variants x (left, right, disparity, occlusion) + the contact sheet.
+    assert_eq!(srcs.len(), 2 * 4 * 4 + 1, "{srcs:?}");
+    for s in &srcs {
+        assert!(
+            !s.contains('/') && !s.starts_with("http"),
+            "links stay local: {s}"
+        );
+        let img = image::open(a.join(s)).unwrap_or_else(|e| panic!("{s}: {e}"));
+        assert!(img.width() > 0);
+    }
+    assert!(
+        html.contains("chromatic"),
+        "captions carry the drawn parameters"
+    );
+    let b = tmp.path().join("b");
+    assert_eq!(preview(&b).status.code(), Some(0));
+    for s in &srcs {
+        assert_eq!(
+            std::fs::read(a.join(s)).unwrap(),
+            std::fs::read(b.join(s)).unwrap(),
+            "{s}"
+        );
+    }
+    // Stats of the synthetic images, usable as a lab_transfer target.
+    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-augment")).args([
+        "stats",
+        ds.join("sceneflow/frames_cleanpass").to_str().unwrap(),
+    ]));
+    assert_eq!(out.status.code(), Some(0));
+    let stats: goat_data::augment::LabStats = serde_json::from_slice(&out.stdout).unwrap();
+    assert!(
+        stats.mean[0] > 0.0 && stats.mean[0] < 100.0 && stats.std[0] > 1.0,
+        "{stats:?}"
+    );
+}
