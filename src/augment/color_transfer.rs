@@ -101,9 +101,9 @@ impl LabSums {
     pub fn add(&mut self, img: &RgbImage) {
         for p in img.pixels() {
             let lab = srgb_to_lab(p.0);
-            for k in 0..3 {
-                self.sum[k] += lab[k];
-                self.sq[k] += lab[k] * lab[k];
+            for ((s, q), v) in self.sum.iter_mut().zip(&mut self.sq).zip(lab) {
+                *s += v;
+                *q += v * v;
             }
             self.n += 1.0;
         }
