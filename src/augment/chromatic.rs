@@ -25,18 +25,17 @@ fn clamp_u8(v: f32) -> u8 {
 /// brightened image, then gamma.
 pub fn apply_chromatic(img: &mut RgbImage, f: ChromaticFactors) {
     let bright: [u8; 256] = std::array::from_fn(|v| clamp_u8(v as f32 * f.brightness));
-    // Mean luma (ITU-R 601, as PIL's "L" mode) of the brightened image.
+    // Mean luma (ITU-R 601 weights, as PIL's "L" mode) of the brightened image, from the
+    // per-channel sums so the pass over the pixels is three table loads and adds.
     let n = (img.width() as u64 * img.height() as u64).max(1);
-    let mut sum = 0u64;
-    for p in img.pixels() {
-        let (r, g, b) = (
-            bright[p[0] as usize] as u64,
-            bright[p[1] as usize] as u64,
-            bright[p[2] as usize] as u64,
-        );
-        sum += (r * 299 + g * 587 + b * 114) / 1000;
+    let mut sums = [0u64; 3];
+    for p in img.as_raw().chunks_exact(3) {
+        sums[0] += u64::from(bright[p[0] as usize]);
+        sums[1] += u64::from(bright[p[1] as usize]);
+        sums[2] += u64::from(bright[p[2] as usize]);
     }
-    let mean = sum as f32 / n as f32;
+    let mean = (0.299 * sums[0] as f64 + 0.587 * sums[1] as f64 + 0.114 * sums[2] as f64) as f32
+        / n as f32;
     let lut: [u8; 256] = std::array::from_fn(|v| {
         let b = f32::from(bright[v]);
         let c = clamp_u8(mean + (b - mean) * f.contrast);

@@ -1,7 +1,7 @@
 //! Geometric ops on whole samples: flips, crops, the swap-flip, and the right image's vertical
 //! offset. Disparity and masks are only ever moved, never resampled.
 
-use ::image::{Rgb, RgbImage};
+use ::image::RgbImage;
 
 use super::StereoSample;
 use crate::disparity::{DisparityMap, Mask};
@@ -20,7 +20,11 @@ fn map_mask(m: &Mask, f: impl Fn(&[bool], usize, usize) -> (usize, usize, Vec<bo
 }
 
 fn flip_rows<T: Copy>(v: &[T], w: usize, h: usize) -> (usize, usize, Vec<T>) {
-    (w, h, v.chunks_exact(w).rev().flatten().copied().collect())
+    let mut out = Vec::with_capacity(v.len());
+    for row in v.chunks_exact(w).rev() {
+        out.extend_from_slice(row);
+    }
+    (w, h, out)
 }
 
 fn flip_cols<T: Copy>(v: &[T], w: usize, h: usize) -> (usize, usize, Vec<T>) {
@@ -42,14 +46,17 @@ fn crop_rows<T: Copy>(
     cw: usize,
     ch: usize,
 ) -> (usize, usize, Vec<T>) {
-    let data = v
-        .chunks_exact(w)
-        .skip(y0)
-        .take(ch)
-        .flat_map(|r| &r[x0..x0 + cw])
-        .copied()
-        .collect();
-    (cw, ch, data)
+    let mut out = Vec::with_capacity(cw * ch);
+    for row in v.chunks_exact(w).skip(y0).take(ch) {
+        out.extend_from_slice(&row[x0..x0 + cw]);
+    }
+    (cw, ch, out)
+}
+
+fn crop_image(img: &RgbImage, x0: usize, y0: usize, cw: usize, ch: usize) -> RgbImage {
+    let w = img.width() as usize;
+    let (_, _, data) = crop_rows(img.as_raw(), w * 3, x0 * 3, y0, cw * 3, ch);
+    RgbImage::from_raw(cw as u32, ch as u32, data).expect("size")
 }
 
 /// Flips every piece upside down (images, disparities, masks together).
@@ -66,10 +73,8 @@ pub fn vertical_flip(s: &mut StereoSample) {
 
 /// Crops every piece to `cw x ch` at `(x0, y0)` (caller checks bounds).
 pub fn crop(s: &mut StereoSample, x0: usize, y0: usize, cw: usize, ch: usize) {
-    s.left =
-        ::image::imageops::crop_imm(&s.left, x0 as u32, y0 as u32, cw as u32, ch as u32).to_image();
-    s.right = ::image::imageops::crop_imm(&s.right, x0 as u32, y0 as u32, cw as u32, ch as u32)
-        .to_image();
+    s.left = crop_image(&s.left, x0, y0, cw, ch);
+    s.right = crop_image(&s.right, x0, y0, cw, ch);
     for d in [&mut s.disp_left, &mut s.disp_right].into_iter().flatten() {
         *d = map_disp(d, |v, w, _| crop_rows(v, w, x0, y0, cw, ch));
     }
@@ -95,27 +100,56 @@ pub fn swap_flip(s: &mut StereoSample) {
 }
 
 /// The image moved by `dy` rows (content at row `y + dy` lands on row `y`), bilinear between
-/// rows, borders replicated. An integer `dy` moves rows exactly.
+/// rows, borders replicated. An integer `dy` moves rows exactly. Rows are blended as whole
+/// slices with 8-bit fixed-point weights (rounded to 1/256 of a pixel), which vectorises.
 pub fn vertical_offset(img: &RgbImage, dy: f32) -> RgbImage {
-    let (w, h) = (img.width(), img.height());
+    let mut out = img.clone();
+    vertical_offset_in_place(&mut out, dy);
+    out
+}
+
+/// [`vertical_offset`] without a second buffer: rows are produced in the order that reads only
+/// rows not yet overwritten (top down for a downward read, bottom up otherwise).
+pub fn vertical_offset_in_place(img: &mut RgbImage, dy: f32) {
+    let (w, h) = (img.width() as usize, img.height() as usize);
     let base = dy.floor();
-    let t = dy - base;
-    let base = base as i64;
-    let row = |y: i64| y.clamp(0, h as i64 - 1) as u32;
-    let mut out = RgbImage::new(w, h);
-    for y in 0..h {
-        let (y0, y1) = (row(y as i64 + base), row(y as i64 + base + 1));
-        for x in 0..w {
-            let (a, b) = (img.get_pixel(x, y0), img.get_pixel(x, y1));
-            let px = std::array::from_fn(|k| {
-                if t == 0.0 {
-                    a[k]
-                } else {
-                    (f32::from(a[k]) * (1.0 - t) + f32::from(b[k]) * t).round() as u8
-                }
-            });
-            out.put_pixel(x, y, Rgb(px));
+    let wb = ((dy - base) * 256.0).round() as u32; // weight of the lower row, 0..=256
+    let (base, wb) = if wb == 256 {
+        (base as i64 + 1, 0)
+    } else {
+        (base as i64, wb)
+    };
+    let stride = w * 3;
+    let buf: &mut [u8] = img.as_mut();
+    let clamp = |y: i64| y.clamp(0, h as i64 - 1) as usize;
+    let mut scratch = vec![0u8; stride];
+    let mut produce = |y: usize, buf: &mut [u8]| {
+        let (ya, yb) = (clamp(y as i64 + base), clamp(y as i64 + base + 1));
+        if wb == 0 {
+            if ya != y {
+                buf.copy_within(ya * stride..(ya + 1) * stride, y * stride);
+            }
+            return;
+        }
+        let wa = 256 - wb;
+        {
+            let (a, b) = (
+                &buf[ya * stride..(ya + 1) * stride],
+                &buf[yb * stride..(yb + 1) * stride],
+            );
+            for ((d, &x), &z) in scratch.iter_mut().zip(a).zip(b) {
+                *d = ((u32::from(x) * wa + u32::from(z) * wb + 128) >> 8) as u8;
+            }
+        }
+        buf[y * stride..(y + 1) * stride].copy_from_slice(&scratch);
+    };
+    if base >= 0 {
+        for y in 0..h {
+            produce(y, buf);
+        }
+    } else {
+        for y in (0..h).rev() {
+            produce(y, buf);
         }
     }
-    out
 }

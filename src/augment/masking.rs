@@ -34,10 +34,10 @@ impl MaskRect {
 pub fn mask_right(s: &mut StereoSample, rects: &[MaskRect], update_occlusion: bool) -> usize {
     let n = (s.right.width() as u64 * s.right.height() as u64).max(1);
     let mut sum = [0u64; 3];
-    for p in s.right.pixels() {
-        for k in 0..3 {
-            sum[k] += u64::from(p[k]);
-        }
+    for p in s.right.as_raw().chunks_exact(3) {
+        sum[0] += u64::from(p[0]);
+        sum[1] += u64::from(p[1]);
+        sum[2] += u64::from(p[2]);
     }
     let mean = ::image::Rgb(sum.map(|v| ((v as f64 / n as f64).round()) as u8));
     for r in rects {
@@ -51,7 +51,12 @@ pub fn mask_right(s: &mut StereoSample, rects: &[MaskRect], update_occlusion: bo
     if let (true, Some(d), Some(occ)) = (update_occlusion, &s.disp_left, &s.occ_left) {
         let (w, h) = (d.width(), d.height());
         let mut data = occ.data().to_vec();
-        for y in 0..h {
+        // Only rows a rectangle covers can change.
+        let rows = rects.iter().flat_map(|r| r.y0..(r.y0 + r.height).min(h));
+        let mut rows: Vec<usize> = rows.collect();
+        rows.sort_unstable();
+        rows.dedup();
+        for y in rows {
             for x in 0..w {
                 let Some(v) = d.valid(x, y) else { continue };
                 let target = (x as f64 - f64::from(v)).round() as i64;

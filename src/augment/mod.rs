@@ -348,9 +348,19 @@ impl Pipeline {
         run_seed: u64,
         key: &str,
     ) -> Result<(StereoSample, Vec<Value>)> {
+        self.apply_owned(sample.clone(), run_seed, key)
+    }
+
+    /// [`Pipeline::apply`] on a sample the caller no longer needs (no copy of the input).
+    pub fn apply_owned(
+        &self,
+        sample: StereoSample,
+        run_seed: u64,
+        key: &str,
+    ) -> Result<(StereoSample, Vec<Value>)> {
         sample.check()?;
         let mut rng = Rng::new(derive_seed(run_seed, &format!("augment/{key}")));
-        let mut s = sample.clone();
+        let mut s = sample;
         let mut log = Vec::with_capacity(self.ops.len());
         for op in &self.ops {
             log.push(apply_op(op, &mut s, &mut rng)?);
@@ -398,7 +408,7 @@ fn apply_op(op: &Op, s: &mut StereoSample, rng: &mut Rng) -> Result<Value> {
                 return Ok(json!({"op": "vertical_offset", "applied": false}));
             }
             let dy = draw(rng, range) as f32;
-            s.right = vertical_offset(&s.right, dy);
+            geometry::vertical_offset_in_place(&mut s.right, dy);
             json!({"op": "vertical_offset", "applied": true, "dy": dy})
         }
         Op::VerticalFlip { prob } => {

@@ -1,0 +1,54 @@
+//! GOAT's full augmentation chain on 960x540 pairs (chromatic with 20% asymmetric draws,
+//! right-image y-offset p=0.5, vertical flip p=0.09, asymmetric masking p=0.5 with the occlusion
+//! update, crop 320x640) on one thread, in pairs per second. The baseline is
+//! `tools/bench/augment_opencv_baseline.py` (the same chain in the numpy + OpenCV + PIL style of
+//! the augmentors GOAT borrowed from), run on the same machine.
+
+use std::time::Instant;
+
+use goat_data::augment::{goat_pipeline, StereoSample};
+use goat_data::synth::{Scene, SynthConfig};
+
+fn main() {
+    let full = std::env::args().any(|a| a == "--bench");
+    let (distinct, rounds) = if full { (8, 25) } else { (1, 1) };
+    let cfg = SynthConfig {
+        width: 960,
+        height: 540,
+        seed: 3,
+        max_disparity: 160.0,
+        ..Default::default()
+    };
+    let samples: Vec<StereoSample> = (0..distinct)
+        .map(|i| {
+            let r = Scene::random(&cfg, i).render();
+            StereoSample {
+                occ_left: Some(r.labels_left.occlusion_mask()),
+                occ_right: Some(r.labels_right.occlusion_mask()),
+                left: r.left,
+                right: r.right,
+                disp_left: Some(r.disp_left),
+                disp_right: Some(r.disp_right),
+            }
+        })
+        .collect();
+    let p = goat_pipeline();
+    // Samples arrive owned (freshly decoded) in a loader; copying them is not augmentation work.
+    let mut secs = 0.0;
+    let mut n = 0;
+    for round in 0..rounds {
+        for (i, s) in samples.iter().enumerate() {
+            let owned = s.clone();
+            let t = Instant::now();
+            let (out, _) = p.apply_owned(owned, 0, &format!("{round}/{i}")).unwrap();
+            secs += t.elapsed().as_secs_f64();
+            std::hint::black_box(out);
+            n += 1;
+        }
+    }
+    println!(
+        "goat-augment GOAT chain, 960x540, 1 thread: {n} pairs, {:.1} pairs/s ({:.2} ms/pair)",
+        n as f64 / secs,
+        1000.0 * secs / n as f64
+    );
+}
