@@ -338,6 +338,64 @@ pub fn from_list(root: &Path, list: &Path, text: &str) -> Result<Vec<DisparityPa
     Ok(pairs)
 }
 
+/// A frame with left-view ground truth only (KITTI 2012/2015), paths relative to the root.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LeftOnlyFrame {
+    /// Stable key (the left image's relative path without extension).
+    pub key: String,
+    /// Left image.
+    pub left_image: PathBuf,
+    /// Right image.
+    pub right_image: PathBuf,
+    /// Left disparity.
+    pub disp: PathBuf,
+}
+
+/// KITTI layouts: (left images, right images, left disparity) directory names.
+const KITTI_DIRS: [(&str, &str, &str); 2] = [
+    ("image_2", "image_3", "disp_occ_0"),
+    ("colored_0", "colored_1", "disp_occ"),
+];
+
+/// Finds KITTI 2015 (`image_2`, `image_3`, `disp_occ_0`) and KITTI 2012 (`colored_0`,
+/// `colored_1`, `disp_occ`) frames below `root`, sorted by key; frames without their right image
+/// or ground truth are left out.
+pub fn discover_kitti(root: &Path) -> Result<Vec<LeftOnlyFrame>> {
+    if !root.is_dir() {
+        return Err(Error::config("pairs", "dataset root is not a directory").at(root));
+    }
+    let mut out = Vec::new();
+    for entry in walkdir::WalkDir::new(root)
+        .sort_by_file_name()
+        .into_iter()
+        .flatten()
+    {
+        let p = entry.path();
+        if !entry.file_type().is_file() || p.extension().is_none_or(|e| e != "png") {
+            continue;
+        }
+        let r = rel(root, p);
+        for (l, rr, d) in KITTI_DIRS {
+            if r.parent().and_then(Path::file_name).is_some_and(|n| n == l) {
+                let right = replace_component(&r, l, rr);
+                let disp = replace_component(&r, l, d);
+                if let (Some(right), Some(disp)) = (right, disp) {
+                    if root.join(&right).is_file() && root.join(&disp).is_file() {
+                        out.push(LeftOnlyFrame {
+                            key: stem_key(&r),
+                            left_image: r.clone(),
+                            right_image: right,
+                            disp,
+                        });
+                    }
+                }
+            }
+        }
+    }
+    out.sort_by(|a, b| a.key.cmp(&b.key));
+    Ok(out)
+}
+
 /// `path` relative to `base` (both absolute), with `..` where needed.
 pub fn relative_path(path: &Path, base: &Path) -> PathBuf {
     let p: Vec<Component> = path.components().collect();
@@ -414,6 +472,34 @@ mod tests {
         assert_eq!(pairs[3].scale, Some(4.0));
         let (only_mb, _) = discover(r, PairLayout::Middlebury, None, None).unwrap();
         assert_eq!(only_mb.len(), 1);
+    }
+
+    #[test]
+    fn finds_kitti_frames_with_their_right_image_and_ground_truth() {
+        let t = tempfile::tempdir().unwrap();
+        let r = t.path();
+        for f in [
+            "training/image_2/000000_10.png",
+            "training/image_3/000000_10.png",
+            "training/disp_occ_0/000000_10.png",
+            "training/image_2/000001_10.png", // no right image
+            "training/disp_occ_0/000001_10.png",
+            "k12/colored_0/000005_10.png",
+            "k12/colored_1/000005_10.png",
+            "k12/disp_occ/000005_10.png",
+        ] {
+            touch(r, f);
+        }
+        let frames = discover_kitti(r).unwrap();
+        let keys: Vec<&str> = frames.iter().map(|f| f.key.as_str()).collect();
+        assert_eq!(
+            keys,
+            ["k12/colored_0/000005_10", "training/image_2/000000_10"]
+        );
+        assert_eq!(
+            frames[1].disp,
+            Path::new("training/disp_occ_0/000000_10.png")
+        );
     }
 
     #[test]

@@ -43,4 +43,8 @@ echo "== 5. occlusion masks by left-right check (STTR/GOAT convention), GOAT fil
 head -n 2 "$out/occlusion/goat-occgen.list"
 
 echo
-echo "demo: done. Dataset in $ds/ (summary: $ds/goat-synth.json), masks in $out/occlusion/"
+echo "== 6. augmentation preview (GOAT chain, 3 variants per sample)"
+"$bin/goat-augment" preview "$ds" --out "$out/augment-preview" --variants 3 --limit 3 --seed 7
+
+echo
+echo "demo: done. Dataset in $ds/ (summary: $ds/goat-synth.json), masks in $out/occlusion/, preview $out/augment-preview/index.html"

@@ -7,7 +7,7 @@ use clap::{Args as ClapArgs, Parser, Subcommand};
 use goat_data::augment::preview::{write_preview, PreviewSample};
 use goat_data::augment::{goat_pipeline, LabSums, Pipeline, StereoSample};
 use goat_data::cli::{print_error, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
-use goat_data::pairs::{discover, PairLayout};
+use goat_data::pairs::{discover, discover_kitti, PairLayout};
 use goat_data::{formats, Convention, Limits, ReadOptions};
 use rayon::prelude::*;
 
@@ -31,7 +31,8 @@ enum Command {
 
 #[derive(ClapArgs, Debug)]
 struct PreviewArgs {
-    /// Dataset root with both-view disparity (SceneFlow, Middlebury, goat-synth).
+    /// Dataset root: KITTI 2012/2015, or a layout with both-view disparity (SceneFlow,
+    /// Middlebury, goat-synth).
     #[arg(value_name = "ROOT", required_unless_present = "left")]
     root: Option<PathBuf>,
     /// Explicit left image (instead of ROOT).
@@ -113,11 +114,30 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
             sample: load(l, r, a.disp.as_deref(), a.disp_right.as_deref())?,
         });
     } else if let Some(root) = &a.root {
+        // Left-only ground truth (KITTI) first, then both-view layouts.
+        for f in discover_kitti(root)?.iter().take(a.limit) {
+            let j = |q: &Path| root.join(q);
+            match load(
+                &j(&f.left_image),
+                &j(&f.right_image),
+                Some(&j(&f.disp)),
+                None,
+            ) {
+                Ok(s) => samples.push(PreviewSample {
+                    key: f.key.clone(),
+                    sample: s,
+                }),
+                Err(e) => {
+                    print_error("goat-augment", &e);
+                    failures += 1;
+                }
+            }
+        }
         let (pairs, _) = discover(root, PairLayout::Auto, None, None)?;
         for p in pairs
             .iter()
             .filter(|p| p.left_image.is_some() && p.right_image.is_some())
-            .take(a.limit)
+            .take(a.limit.saturating_sub(samples.len()))
         {
             let j = |q: &Path| root.join(q);
             match load(
