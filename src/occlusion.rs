@@ -211,9 +211,10 @@ impl LrCheck {
             for (&raw, o) in srow.iter().zip(orow.iter_mut()) {
                 xf += 1.0;
                 let valid = known(raw);
-                // STTR decides "out of view" before looking at validity: a missing disparity
-                // is 0 there, so column 0 of the left view is out of view whatever its value.
-                let d = if valid { raw } else { 0.0 };
+                // STTR decides "out of view" from the raw value before looking at validity (a
+                // missing disparity is 0 there, so column 0 of the left view is out of view;
+                // a negative one moves the target right, into view).
+                let d = if raw.is_finite() { raw } else { 0.0 };
                 let target = if LEFT {
                     xf - f64::from(d)
                 } else {
@@ -316,6 +317,69 @@ enum Sample {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn sttr_preset_equals_a_transcription_of_the_numpy_rule() {
+        // The STTR preset against a direct f64 transcription of STTR's numpy rule, on random
+        // maps with missing, zero, negative and integer disparities.
+        let mut s = 0x1234u64;
+        let mut next = || {
+            s = crate::rng::mix(s);
+            s
+        };
+        for _ in 0..50 {
+            let w = 1 + (next() % 40) as usize;
+            let h = 1 + (next() % 4) as usize;
+            let mut gen = || {
+                (0..w * h)
+                    .map(|_| match next() % 10 {
+                        0 => f32::INFINITY,
+                        1 => 0.0,
+                        2 => -((next() % 5) as f32),
+                        3 => (next() % 8) as f32, // integers: the ceil/floor edge
+                        _ => (next() % 4000) as f32 / 97.0,
+                    })
+                    .collect::<Vec<f32>>()
+            };
+            let l = DisparityMap::new(w, h, gen()).unwrap();
+            let r = DisparityMap::new(w, h, gen()).unwrap();
+            let (fl, fr) = Convention::Sttr.check().run(&l, &r).unwrap();
+            let (rl, rr) = sttr_reference(&l, &r);
+            assert_eq!(fl.occlusion_mask().data(), &rl[..]);
+            assert_eq!(fr.occlusion_mask().data(), &rr[..]);
+        }
+    }
+
+    /// STTR's `find_occ_mask` written out in `f64` like its numpy original.
+    fn sttr_reference(l: &DisparityMap, r: &DisparityMap) -> (Vec<bool>, Vec<bool>) {
+        let w = l.width();
+        let z = |v: f32| if v.is_finite() { v } else { 0.0 };
+        let mut ol = Vec::new();
+        let mut or = Vec::new();
+        for y in 0..l.height() {
+            for x in 0..w {
+                // (numpy would index past the row for a negative disparity near the right edge;
+                // its result is masked out by `d <= 0` anyway, so it is not looked up here.)
+                let dl = z(l.get(x, y));
+                let t = x as f64 - f64::from(dl);
+                let oob = t <= 0.0;
+                let wrong = !oob && dl > 0.0 && {
+                    let sel = z(r.get(t as usize, y));
+                    (sel - dl).abs() > 1.0 && sel > 0.0
+                };
+                ol.push(wrong || oob);
+                let dr = z(r.get(x, y));
+                let t = x as f64 + f64::from(dr);
+                let oob = t >= w as f64;
+                let wrong = !oob && dr > 0.0 && {
+                    let sel = z(l.get(t as usize, y));
+                    (sel - dr).abs() > 1.0 && sel > 0.0
+                };
+                or.push(wrong || oob);
+            }
+        }
+        (ol, or)
+    }
 
     #[test]
     fn integer_rounding_matches_std() {
