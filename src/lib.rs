@@ -52,7 +52,9 @@ pub mod formats;
 pub mod inspect;
 pub mod io;
 mod labels;
+pub mod layout;
 mod limits;
+pub mod manifest;
 pub mod metrics;
 pub mod occgen;
 mod occlusion;
@@ -60,6 +62,7 @@ pub mod pairs;
 pub mod report;
 pub mod rng;
 pub mod synth;
+pub mod validate;
 
 pub use disparity::{DisparityMap, Mask};
 pub use error::{Error, ErrorKind, Result};

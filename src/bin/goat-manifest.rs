@@ -1,0 +1,116 @@
+//! goat-manifest: write a dataset's manifest, and compare it with a public split.
+
+use std::io::Write;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args as ClapArgs, Parser, Subcommand};
+use goat_data::cli::{print_error, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::{layout, manifest};
+
+/// Dataset manifests (JSON Lines, one sample a line) for every goat-* tool.
+#[derive(Parser, Debug)]
+#[command(version, max_term_width = 100)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Detect the layouts under ROOT and write the manifest (stdout, or --out), sorted by key.
+    Scan(ScanArgs),
+    /// Compare a manifest with a committed split manifest (manifests/*.jsonl): missing and extra
+    /// samples. Exits 1 when they differ.
+    Check(CheckArgs),
+}
+
+#[derive(ClapArgs, Debug)]
+struct ScanArgs {
+    /// Dataset root; paths in the manifest are relative to it.
+    root: PathBuf,
+    /// Write here instead of stdout (atomically).
+    #[arg(long, value_name = "FILE")]
+    out: Option<PathBuf>,
+    /// Keep only samples of this dataset (e.g. kitti2015).
+    #[arg(long)]
+    dataset: Option<String>,
+}
+
+#[derive(ClapArgs, Debug)]
+struct CheckArgs {
+    /// A manifest from `goat-manifest scan`.
+    manifest: PathBuf,
+    /// The split to compare with.
+    #[arg(long, value_name = "FILE")]
+    split: PathBuf,
+    /// Print the result as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+fn scan(a: ScanArgs) -> goat_data::Result<u8> {
+    let mut entries = layout::scan(&a.root)?;
+    if let Some(d) = &a.dataset {
+        entries.retain(|e| &e.dataset == d);
+    }
+    match &a.out {
+        Some(p) => manifest::write(p, &entries)?,
+        None => {
+            let _ = std::io::stdout()
+                .lock()
+                .write_all(manifest::render(&entries).as_bytes());
+        }
+    }
+    eprintln!(
+        "goat-manifest: {} samples under {}",
+        entries.len(),
+        a.root.display()
+    );
+    Ok(EXIT_OK)
+}
+
+fn check(a: CheckArgs) -> goat_data::Result<u8> {
+    let scan = manifest::read(&a.manifest)?;
+    let split = manifest::read(&a.split)?;
+    let c = manifest::check_split(&scan, &split);
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&c).expect("serialisable")
+        );
+    } else {
+        for k in &c.missing {
+            println!("missing: {k}");
+        }
+        for k in &c.extra {
+            println!("extra: {k}");
+        }
+        println!(
+            "goat-manifest check: {} of {} split samples found, {} missing, {} extra",
+            c.matched,
+            split.len(),
+            c.missing.len(),
+            c.extra.len()
+        );
+    }
+    Ok(if c.missing.is_empty() && c.extra.is_empty() {
+        EXIT_OK
+    } else {
+        EXIT_PROBLEMS
+    })
+}
+
+fn main() -> ExitCode {
+    let r = match Cli::parse().command {
+        Command::Scan(a) => scan(a),
+        Command::Check(a) => check(a),
+    };
+    match r {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            print_error("goat-manifest", &e);
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
+}

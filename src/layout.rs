@@ -1,0 +1,361 @@
+//! Dataset layouts: finding every sample of a dataset tree and describing it as manifest
+//! [`Entry`]s, in a stable (sorted) order.
+//!
+//! | dataset | recognised by | entry |
+//! |---|---|---|
+//! | SceneFlow (FlyingThings3D, Monkaa, Driving), goat-synth `sceneflow/` | `.../{frames,RGB}_{clean,final}pass/.../left/NAME.png` | right twin, `disparity/.../{left,right}/NAME.pfm` |
+//! | KITTI 2015 | `.../image_2/NNNNNN_10.png` | `image_3`, `disp_occ_0` |
+//! | KITTI 2012 | `.../colored_0/NNNNNN_10.png` | `colored_1`, `disp_occ` |
+//! | Middlebury 2014, MiddEval3, ETH3D, goat-synth `middlebury/` | `im0.png` + `im1.png` | `disp0GT.pfm`/`disp0.pfm`, `disp1GT.pfm`/`disp1.pfm`, `mask0nocc.png`, `calib.txt`; ETH3D's GT in `two_view_training_gt/` |
+//! | Middlebury 2005/2006 | `view1.png` + `view5.png` | `disp1.png`, `disp5.png` (scale 3; `Half` 2, `Full` 1) |
+//! | Middlebury 2003 | `im2.ppm` + `im6.ppm` | `disp2.pgm`, `disp6.pgm` (scale 4) |
+//! | Middlebury 2001 | `imL.png` + `imR.png` | `groundtruth.png` (scale from `info.txt`) |
+//! | Falling Things | `NNNNNN.left.jpg` + `.right.jpg` | `.left.depth.png`, fx from `_camera_settings.json` |
+//!
+//! A root holding `goat-synth.json` is goat-synth output: its datasets are named
+//! `goat-synth/sceneflow`, `goat-synth/kitti`, `goat-synth/middlebury`.
+
+use std::path::{Component, Path, PathBuf};
+
+use crate::error::{Error, Result};
+use crate::manifest::Entry;
+
+fn replace_component(p: &Path, from: &str, to: &str) -> Option<PathBuf> {
+    let comps: Vec<Component> = p.components().collect();
+    let i = comps.iter().rposition(|c| c.as_os_str() == from)?;
+    Some(
+        comps
+            .iter()
+            .enumerate()
+            .map(|(j, c)| {
+                if j == i {
+                    Path::new(to)
+                } else {
+                    Path::new(c.as_os_str())
+                }
+            })
+            .collect(),
+    )
+}
+
+fn has_component(p: &Path, name: &str) -> bool {
+    p.components().any(|c| c.as_os_str() == name)
+}
+
+/// Image directories of SceneFlow-style layouts (`images` is a generic name: it only counts
+/// when the left disparity exists).
+const PASSES: [&str; 5] = [
+    "frames_cleanpass",
+    "frames_finalpass",
+    "RGB_cleanpass",
+    "RGB_finalpass",
+    "images",
+];
+
+struct Scanner<'a> {
+    root: &'a Path,
+    synth: bool,
+}
+
+impl Scanner<'_> {
+    fn exists(&self, p: &Path) -> bool {
+        self.root.join(p).is_file()
+    }
+
+    fn some_if(&self, p: PathBuf) -> Option<PathBuf> {
+        self.exists(&p).then_some(p)
+    }
+
+    fn name(&self, plain: &str, synth: &str) -> String {
+        if self.synth {
+            format!("goat-synth/{synth}")
+        } else {
+            plain.to_string()
+        }
+    }
+
+    fn entry(&self, rel: &Path) -> Option<Entry> {
+        let file = rel.file_name()?.to_str()?;
+        let parent = rel.parent()?;
+        let pname = parent.file_name().and_then(|n| n.to_str()).unwrap_or("");
+        let dir = parent.to_path_buf();
+        // SceneFlow.
+        if pname == "left" && file.ends_with(".png") {
+            if let Some(pass) = PASSES.iter().find(|p| has_component(rel, p)) {
+                let right = replace_component(rel, "left", "right")?;
+                if !self.exists(&right) {
+                    return None;
+                }
+                let dataset = if has_component(rel, "TRAIN") || has_component(rel, "TEST") {
+                    "flyingthings3d"
+                } else if has_component(rel, "15mm_focallength")
+                    || has_component(rel, "35mm_focallength")
+                {
+                    "driving"
+                } else {
+                    "sceneflow"
+                };
+                let mut e = Entry::new(&self.name(dataset, "sceneflow"), rel.to_path_buf(), right);
+                e.split = ["TRAIN", "TEST"]
+                    .iter()
+                    .find(|s| has_component(rel, s))
+                    .map(|s| s.to_string());
+                // SceneFlow has disparity for both views: when either exists, both are expected
+                // (so a missing one is reported, not silently dropped).
+                let disp = replace_component(rel, pass, "disparity")?.with_extension("pfm");
+                let disp_right = replace_component(&disp, "left", "right")?;
+                if self.exists(&disp) || self.exists(&disp_right) {
+                    e.disp_left = Some(disp);
+                    e.disp_right = Some(disp_right);
+                } else if *pass == "images" {
+                    return None;
+                }
+                return Some(e);
+            }
+        }
+        // KITTI.
+        for (l, r, d, name) in [
+            ("image_2", "image_3", "disp_occ_0", "kitti2015"),
+            ("colored_0", "colored_1", "disp_occ", "kitti2012"),
+        ] {
+            if pname == l && file.ends_with("_10.png") {
+                let right = replace_component(rel, l, r)?;
+                if !self.exists(&right) {
+                    return None;
+                }
+                let mut e = Entry::new(&self.name(name, "kitti"), rel.to_path_buf(), right);
+                e.split = parent
+                    .parent()
+                    .and_then(|p| p.file_name())
+                    .map(|s| s.to_string_lossy().into_owned());
+                e.disp_left = self.some_if(replace_component(rel, l, d)?);
+                e.disp_format = e.disp_left.as_ref().map(|_| "kitti-png".to_string());
+                return Some(e);
+            }
+        }
+        let sib = |n: &str| dir.join(n);
+        match file {
+            "im0.png" if self.exists(&sib("im1.png")) => {
+                let lower = rel.to_string_lossy().to_ascii_lowercase();
+                let grand = parent
+                    .parent()
+                    .and_then(|p| p.file_name())
+                    .and_then(|n| n.to_str())
+                    .unwrap_or("");
+                let eth3d = lower.contains("eth3d") || grand.starts_with("two_view_");
+                let middeval = [
+                    "trainingF",
+                    "trainingH",
+                    "trainingQ",
+                    "testF",
+                    "testH",
+                    "testQ",
+                ]
+                .contains(&grand);
+                let dataset = if eth3d {
+                    "eth3d"
+                } else if middeval {
+                    "middeval3"
+                } else {
+                    "middlebury2014"
+                };
+                let mut e = Entry::new(
+                    &self.name(dataset, "middlebury"),
+                    rel.to_path_buf(),
+                    sib("im1.png"),
+                );
+                e.split = (grand.starts_with("two_view_") || middeval).then(|| grand.to_string());
+                // ETH3D keeps ground truth in a sibling tree.
+                let gt_dir = if grand.starts_with("two_view_") {
+                    replace_component(&dir, grand, &format!("{grand}_gt")).unwrap_or(dir.clone())
+                } else {
+                    dir.clone()
+                };
+                let first = |names: &[&str]| {
+                    names
+                        .iter()
+                        .map(|n| gt_dir.join(n))
+                        .find(|p| self.exists(p))
+                };
+                e.disp_left = first(&["disp0GT.pfm", "disp0.pfm"]);
+                e.disp_right = first(&["disp1GT.pfm", "disp1.pfm"]);
+                e.nocc_left = first(&["mask0nocc.png"]);
+                e.calib = self.some_if(sib("calib.txt"));
+                Some(e)
+            }
+            "view1.png" if self.exists(&sib("view5.png")) => {
+                let lower = rel.to_string_lossy().to_ascii_lowercase();
+                let scale = if lower.contains("full") {
+                    1.0
+                } else if lower.contains("half") {
+                    2.0
+                } else {
+                    3.0
+                };
+                let mut e = Entry::new("middlebury2005", rel.to_path_buf(), sib("view5.png"));
+                e.disp_left = self.some_if(sib("disp1.png"));
+                e.disp_right = self.some_if(sib("disp5.png"));
+                e.disp_format = e.disp_left.as_ref().map(|_| "scaled".to_string());
+                e.disp_scale = e.disp_left.as_ref().map(|_| scale);
+                Some(e)
+            }
+            "im2.ppm" if self.exists(&sib("im6.ppm")) => {
+                let mut e = Entry::new("middlebury2003", rel.to_path_buf(), sib("im6.ppm"));
+                e.disp_left = self.some_if(sib("disp2.pgm"));
+                e.disp_right = self.some_if(sib("disp6.pgm"));
+                e.disp_format = e.disp_left.as_ref().map(|_| "scaled".to_string());
+                e.disp_scale = e.disp_left.as_ref().map(|_| 4.0);
+                Some(e)
+            }
+            "imL.png" if self.exists(&sib("imR.png")) => {
+                let mut e = Entry::new("middlebury2001", rel.to_path_buf(), sib("imR.png"));
+                e.disp_left = self.some_if(sib("groundtruth.png"));
+                let info = std::fs::read_to_string(self.root.join(sib("info.txt"))).ok();
+                e.disp_scale =
+                    info.and_then(|t| t.lines().next().and_then(|l| l.trim().parse().ok()));
+                e.disp_format = e.disp_left.as_ref().map(|_| "scaled".to_string());
+                Some(e)
+            }
+            _ if file.ends_with(".left.jpg") => {
+                let stem = file.trim_end_matches(".left.jpg");
+                let right = sib(&format!("{stem}.right.jpg"));
+                if !self.exists(&right) {
+                    return None;
+                }
+                let mut e = Entry::new("fallingthings", rel.to_path_buf(), right);
+                e.disp_left = self.some_if(sib(&format!("{stem}.left.depth.png")));
+                e.disp_right = self.some_if(sib(&format!("{stem}.right.depth.png")));
+                e.calib = self.some_if(sib("_camera_settings.json"));
+                e.fx = e.calib.as_ref().and_then(|c| {
+                    let t = std::fs::read_to_string(self.root.join(c)).ok()?;
+                    crate::formats::falling_things::parse_camera_fx(&t).ok()
+                });
+                e.disp_format = Some("falling-things-depth".into());
+                Some(e)
+            }
+            _ => None,
+        }
+    }
+}
+
+/// Scans `root` for samples of every known layout, sorted by key.
+pub fn scan(root: &Path) -> Result<Vec<Entry>> {
+    if !root.is_dir() {
+        return Err(Error::config("layout", "dataset root is not a directory").at(root));
+    }
+    let scanner = Scanner {
+        root,
+        synth: root.join("goat-synth.json").is_file(),
+    };
+    let mut out = Vec::new();
+    for entry in walkdir::WalkDir::new(root).sort_by_file_name() {
+        let entry = entry.map_err(|e| {
+            let p = e
+                .path()
+                .map(Path::to_path_buf)
+                .unwrap_or_else(|| root.to_path_buf());
+            Error::config("layout", format!("cannot walk: {e}")).at(&p)
+        })?;
+        if !entry.file_type().is_file() {
+            continue;
+        }
+        let rel = entry.path().strip_prefix(root).unwrap_or(entry.path());
+        if let Some(e) = scanner.entry(rel) {
+            out.push(e);
+        }
+    }
+    out.sort_by(|a, b| a.key.cmp(&b.key));
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn touch(root: &Path, rel: &str) {
+        let p = root.join(rel);
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::write(p, b"x").unwrap();
+    }
+
+    #[test]
+    fn recognises_every_layout() {
+        let t = tempfile::tempdir().unwrap();
+        let r = t.path();
+        for f in [
+            "ft/frames_cleanpass/TRAIN/A/0000/left/0006.png",
+            "ft/frames_cleanpass/TRAIN/A/0000/right/0006.png",
+            "ft/disparity/TRAIN/A/0000/left/0006.pfm",
+            "ft/disparity/TRAIN/A/0000/right/0006.pfm",
+            "k15/training/image_2/000000_10.png",
+            "k15/training/image_2/000000_11.png",
+            "k15/training/image_3/000000_10.png",
+            "k15/training/disp_occ_0/000000_10.png",
+            "k12/training/colored_0/000003_10.png",
+            "k12/training/colored_1/000003_10.png",
+            "MiddEval3/trainingQ/Motorcycle/im0.png",
+            "MiddEval3/trainingQ/Motorcycle/im1.png",
+            "MiddEval3/trainingQ/Motorcycle/disp0GT.pfm",
+            "MiddEval3/trainingQ/Motorcycle/mask0nocc.png",
+            "MiddEval3/trainingQ/Motorcycle/calib.txt",
+            "eth/two_view_training/forest_1s/im0.png",
+            "eth/two_view_training/forest_1s/im1.png",
+            "eth/two_view_training_gt/forest_1s/disp0GT.pfm",
+            "2005/Art/view1.png",
+            "2005/Art/view5.png",
+            "2005/Art/disp1.png",
+            "2003/teddy/im2.ppm",
+            "2003/teddy/im6.ppm",
+            "2003/teddy/disp2.pgm",
+            "fat/kitchen_0/000000.left.jpg",
+            "fat/kitchen_0/000000.right.jpg",
+            "fat/kitchen_0/000000.left.depth.png",
+        ] {
+            touch(r, f);
+        }
+        std::fs::write(
+            r.join("fat/kitchen_0/_camera_settings.json"),
+            r#"{"camera_settings": [{"name": "Left", "intrinsic_settings": {"fx": 768.16}}]}"#,
+        )
+        .unwrap();
+        let entries = scan(r).unwrap();
+        let got: Vec<(&str, &str)> = entries
+            .iter()
+            .map(|e| (e.key.as_str(), e.dataset.as_str()))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                ("2003/teddy/im2", "middlebury2003"),
+                ("2005/Art/view1", "middlebury2005"),
+                ("MiddEval3/trainingQ/Motorcycle/im0", "middeval3"),
+                ("eth/two_view_training/forest_1s/im0", "eth3d"),
+                ("fat/kitchen_0/000000.left", "fallingthings"),
+                (
+                    "ft/frames_cleanpass/TRAIN/A/0000/left/0006",
+                    "flyingthings3d"
+                ),
+                ("k12/training/colored_0/000003_10", "kitti2012"),
+                ("k15/training/image_2/000000_10", "kitti2015"),
+            ]
+        );
+        let by = |k: &str| entries.iter().find(|e| e.key.starts_with(k)).unwrap();
+        assert_eq!(
+            by("eth").disp_left.as_deref(),
+            Some(Path::new("eth/two_view_training_gt/forest_1s/disp0GT.pfm"))
+        );
+        assert_eq!(
+            by("ft").disp_right.as_deref(),
+            Some(Path::new("ft/disparity/TRAIN/A/0000/right/0006.pfm"))
+        );
+        assert_eq!(by("ft").split.as_deref(), Some("TRAIN"));
+        assert_eq!(by("k15").split.as_deref(), Some("training"));
+        assert_eq!(by("k12").disp_left, None);
+        assert_eq!(by("2003").disp_scale, Some(4.0));
+        assert_eq!(by("fat").fx, Some(768.16));
+        assert_eq!(
+            by("MiddEval3").nocc_left.as_deref(),
+            Some(Path::new("MiddEval3/trainingQ/Motorcycle/mask0nocc.png"))
+        );
+    }
+}

@@ -1,0 +1,564 @@
+//! `goat-validate`: every problem of a dataset, not just the first, for CI.
+//!
+//! [`validate`] checks each manifest [`Entry`] in parallel (files present and readable, view
+//! sizes, disparity decoding and size, values, KITTI encoding, occlusion masks against their
+//! disparities) and then the dataset as a whole (duplicate keys, counts of known splits). Each
+//! finding is an [`Issue`] with a severity, a stable kind, the sample's key and file, and a
+//! message naming the offending value. [`Report`] renders as text, JSON or JUnit XML.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::disparity::DisparityMap;
+use crate::error::Error;
+use crate::formats::{self, DisparityFormat, FileKind, ReadOptions};
+use crate::inspect::Stats;
+use crate::manifest::Entry;
+use crate::occlusion::Convention;
+use crate::Limits;
+
+/// How bad an issue is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Severity {
+    /// Suspicious but usable (negative values, unexpected counts).
+    Warning,
+    /// The sample cannot be used as it is.
+    Error,
+}
+
+/// One finding.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Issue {
+    /// Severity.
+    pub severity: Severity,
+    /// Stable kind, e.g. `missing-file`, `pfm-length`, `all-negative`.
+    pub kind: &'static str,
+    /// The sample's key (None for dataset-level issues).
+    pub key: Option<String>,
+    /// The file concerned.
+    pub path: Option<PathBuf>,
+    /// What is wrong, with the offending value.
+    pub message: String,
+}
+
+/// Expected sample counts of public splits: (dataset, split, count).
+pub const KNOWN_COUNTS: [(&str, &str, usize); 10] = [
+    ("flyingthings3d", "TEST", 4370),
+    ("flyingthings3d", "TRAIN", 22390),
+    ("kitti2015", "training", 200),
+    ("kitti2015", "testing", 200),
+    ("kitti2012", "training", 194),
+    ("kitti2012", "testing", 195),
+    ("middeval3", "trainingF", 15),
+    ("middeval3", "trainingH", 15),
+    ("middeval3", "trainingQ", 15),
+    ("eth3d", "two_view_training", 27),
+];
+
+/// Datasets whose ground truth is dense (every pixel has a disparity).
+const DENSE: [&str; 4] = [
+    "flyingthings3d",
+    "driving",
+    "sceneflow",
+    "goat-synth/sceneflow",
+];
+
+/// Options of a validation.
+#[derive(Debug, Clone, Copy)]
+pub struct ValidateOptions {
+    /// Compare counts of known splits.
+    pub check_counts: bool,
+    /// Allocation limits.
+    pub limits: Limits,
+}
+
+impl Default for ValidateOptions {
+    fn default() -> Self {
+        Self {
+            check_counts: true,
+            limits: Limits::default(),
+        }
+    }
+}
+
+/// The outcome of a validation.
+#[derive(Debug, Clone, Serialize)]
+pub struct Report {
+    /// Samples checked.
+    pub samples: usize,
+    /// Files checked (present or not).
+    pub files: usize,
+    /// Errors found.
+    pub errors: usize,
+    /// Warnings found.
+    pub warnings: usize,
+    /// Every issue, samples in manifest order, then dataset-level ones.
+    pub issues: Vec<Issue>,
+    /// Sample counts per (dataset, split).
+    pub counts: BTreeMap<String, usize>,
+}
+
+struct Ctx<'a> {
+    key: &'a str,
+    out: Vec<Issue>,
+}
+
+impl Ctx<'_> {
+    fn push(
+        &mut self,
+        severity: Severity,
+        kind: &'static str,
+        path: Option<&Path>,
+        message: String,
+    ) {
+        self.out.push(Issue {
+            severity,
+            kind,
+            key: Some(self.key.to_string()),
+            path: path.map(Path::to_path_buf),
+            message,
+        });
+    }
+}
+
+fn image_size(path: &Path) -> std::result::Result<(u32, u32), String> {
+    let reader = ::image::ImageReader::open(path)
+        .and_then(|r| r.with_guessed_format())
+        .map_err(|e| e.to_string())?;
+    reader.into_dimensions().map_err(|e| e.to_string())
+}
+
+/// The kind of a disparity read error, for stable reporting.
+fn error_kind(e: &Error) -> &'static str {
+    let m = e.message();
+    if m.contains("truncated:") || m.contains("trailing bytes") {
+        "pfm-length"
+    } else if m.contains("expected a 16-bit grey PNG") {
+        "kitti-bit-depth"
+    } else {
+        "unreadable"
+    }
+}
+
+fn read_options(e: &Entry, limits: Limits) -> ReadOptions {
+    let format = match e.disp_format.as_deref() {
+        Some("scaled") => e
+            .disp_scale
+            .map(|scale| DisparityFormat::ScaledPng { scale }),
+        Some("falling-things-depth") => e.fx.map(|fx| DisparityFormat::FallingThingsDepth { fx }),
+        Some("kitti-png") => Some(DisparityFormat::KittiPng),
+        _ => None,
+    };
+    ReadOptions {
+        limits,
+        format,
+        scale: e.disp_scale,
+        ..Default::default()
+    }
+}
+
+fn read_mask(path: &Path, limits: &Limits) -> crate::Result<crate::Mask> {
+    let bytes = crate::io::read_file(path)?;
+    if formats::detect(&bytes) == Some(FileKind::Npy) {
+        return formats::npy::decode_mask(&bytes, limits).map_err(|e| e.at(path));
+    }
+    let (w, h, levels) = formats::read_grey8(path, limits)?;
+    crate::Mask::new(w, h, levels.iter().map(|&v| v != 0).collect())
+}
+
+fn check_values(c: &mut Ctx, e: &Entry, path: &Path, d: &DisparityMap) {
+    let s = Stats::of(d);
+    let n = s.width * s.height;
+    if s.valid == 0 {
+        c.push(
+            Severity::Error,
+            "no-ground-truth",
+            Some(path),
+            "no pixel has a valid disparity".into(),
+        );
+        return;
+    }
+    if s.negative == s.valid {
+        c.push(
+            Severity::Warning,
+            "all-negative",
+            Some(path),
+            format!(
+                "all {} disparities are negative (max {}): the SceneFlow DispNet/FlowNet2.0 \"subset\" stores them negated",
+                s.valid,
+                s.max.unwrap_or(0.0)
+            ),
+        );
+    } else if s.negative > 0 {
+        c.push(
+            Severity::Warning,
+            "negative",
+            Some(path),
+            format!(
+                "{} disparities are negative (min {})",
+                s.negative,
+                s.min.unwrap_or(0.0)
+            ),
+        );
+    }
+    if s.beyond_width > 0 {
+        c.push(
+            Severity::Warning,
+            "beyond-width",
+            Some(path),
+            format!(
+                "{} disparities are at or beyond the image width {} (max {})",
+                s.beyond_width,
+                s.width,
+                s.max.unwrap_or(0.0)
+            ),
+        );
+    }
+    if DENSE.contains(&e.dataset.as_str()) && s.valid < n {
+        c.push(
+            Severity::Warning,
+            "non-finite",
+            Some(path),
+            format!(
+                "{} of {n} pixels have no finite disparity in a dense dataset",
+                n - s.valid
+            ),
+        );
+    }
+    if e.dataset.contains("kitti") {
+        if !(0.03..=0.6).contains(&s.valid_fraction) {
+            c.push(
+                Severity::Warning,
+                "kitti-density",
+                Some(path),
+                format!(
+                    "{:.1}% of pixels valid; KITTI's LiDAR ground truth has about 10-40%",
+                    100.0 * s.valid_fraction
+                ),
+            );
+        }
+        if s.max.is_some_and(|m| m < 1.0) {
+            c.push(
+                Severity::Warning,
+                "kitti-scale",
+                Some(path),
+                format!(
+                    "largest disparity is {} px: values look divided by 256 once too often",
+                    s.max.unwrap_or(0.0)
+                ),
+            );
+        }
+    }
+}
+
+fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
+    let mut c = Ctx {
+        key: &e.key,
+        out: Vec::new(),
+    };
+    for (field, rel) in e.files() {
+        if !root.join(rel).is_file() {
+            c.push(
+                Severity::Error,
+                "missing-file",
+                Some(rel),
+                format!("{field} file does not exist"),
+            );
+        }
+    }
+    let size = |c: &mut Ctx, rel: &Path| match image_size(&root.join(rel)) {
+        Ok(s) => Some(s),
+        Err(m) => {
+            if root.join(rel).is_file() {
+                c.push(
+                    Severity::Error,
+                    "unreadable",
+                    Some(rel),
+                    format!("image header: {m}"),
+                );
+            }
+            None
+        }
+    };
+    let ls = size(&mut c, &e.left);
+    let rs = size(&mut c, &e.right);
+    if let (Some(a), Some(b)) = (ls, rs) {
+        if a != b {
+            c.push(
+                Severity::Error,
+                "image-size-mismatch",
+                Some(&e.right),
+                format!(
+                    "right image is {}x{} but the left is {}x{}",
+                    b.0, b.1, a.0, a.1
+                ),
+            );
+        }
+    }
+    let read = read_options(e, opts.limits);
+    let mut disps: [Option<DisparityMap>; 2] = [None, None];
+    // Both disparities are compared with the left image: the frame's size. (A wrong-size right
+    // image is its own issue, not a second one about its disparity.)
+    for (i, (rel, img)) in [(&e.disp_left, ls), (&e.disp_right, ls)]
+        .into_iter()
+        .enumerate()
+    {
+        let Some(rel) = rel else { continue };
+        if !root.join(rel).is_file() {
+            continue;
+        }
+        match formats::read_disparity(&root.join(rel), &read) {
+            Err(err) => c.push(
+                Severity::Error,
+                error_kind(&err),
+                Some(rel),
+                err.message().to_string(),
+            ),
+            Ok((d, _)) => {
+                if let Some((w, h)) = img {
+                    if (d.width(), d.height()) != (w as usize, h as usize) {
+                        c.push(
+                            Severity::Error,
+                            "disparity-size",
+                            Some(rel),
+                            format!(
+                                "disparity is {}x{} but its image is {w}x{h}",
+                                d.width(),
+                                d.height()
+                            ),
+                        );
+                        continue;
+                    }
+                }
+                check_values(&mut c, e, rel, &d);
+                disps[i] = Some(d);
+            }
+        }
+    }
+    // Occlusion masks recomputed with the convention they were made with.
+    let convention = match e.occ_convention.as_deref() {
+        Some("middlebury") => Some(Convention::Middlebury),
+        Some("sttr") => Some(Convention::Sttr),
+        Some(other) => {
+            c.push(
+                Severity::Error,
+                "unknown-convention",
+                None,
+                format!("occlusion convention {other:?} is not middlebury or sttr"),
+            );
+            None
+        }
+        None => None,
+    };
+    if let (Some(conv), [Some(dl), Some(dr)]) = (convention, &disps) {
+        if let Ok((ll, lr)) = conv.check().run(dl, dr) {
+            for (rel, labels) in [(&e.occ_left, ll), (&e.occ_right, lr)] {
+                let Some(rel) = rel else { continue };
+                if !root.join(rel).is_file() {
+                    continue;
+                }
+                match read_mask(&root.join(rel), &opts.limits) {
+                    Err(err) => c.push(
+                        Severity::Error,
+                        "unreadable",
+                        Some(rel),
+                        err.message().to_string(),
+                    ),
+                    Ok(m) if (m.width(), m.height()) != (labels.width(), labels.height()) => c
+                        .push(
+                            Severity::Error,
+                            "occlusion-size",
+                            Some(rel),
+                            format!(
+                                "mask is {}x{} but the disparity is {}x{}",
+                                m.width(),
+                                m.height(),
+                                labels.width(),
+                                labels.height()
+                            ),
+                        ),
+                    Ok(m) => {
+                        let want = labels.occlusion_mask();
+                        let diff = m
+                            .data()
+                            .iter()
+                            .zip(want.data())
+                            .filter(|(a, b)| a != b)
+                            .count();
+                        if diff > 0 {
+                            c.push(
+                                Severity::Error,
+                                "occlusion-mismatch",
+                                Some(rel),
+                                format!(
+                                    "{diff} pixels disagree with the {} check of the disparities",
+                                    conv.name()
+                                ),
+                            );
+                        }
+                    }
+                }
+            }
+        }
+    }
+    c.out
+}
+
+/// Validates `entries` (paths relative to `root`).
+pub fn validate(root: &Path, entries: &[Entry], opts: &ValidateOptions) -> Report {
+    let per: Vec<Vec<Issue>> = entries
+        .par_iter()
+        .map(|e| check_entry(root, e, opts))
+        .collect();
+    let mut issues: Vec<Issue> = per.into_iter().flatten().collect();
+    let mut seen: HashMap<&str, usize> = HashMap::new();
+    for e in entries {
+        *seen.entry(e.key.as_str()).or_default() += 1;
+    }
+    let mut dups: Vec<(&str, usize)> = seen.into_iter().filter(|(_, n)| *n > 1).collect();
+    dups.sort();
+    for (k, n) in dups {
+        issues.push(Issue {
+            severity: Severity::Error,
+            kind: "duplicate-key",
+            key: Some(k.to_string()),
+            path: None,
+            message: format!("key appears {n} times"),
+        });
+    }
+    let mut counts: BTreeMap<String, usize> = BTreeMap::new();
+    for e in entries {
+        *counts
+            .entry(format!(
+                "{}/{}",
+                e.dataset,
+                e.split.as_deref().unwrap_or("-")
+            ))
+            .or_default() += 1;
+    }
+    if opts.check_counts {
+        for (ds, split, want) in KNOWN_COUNTS {
+            if let Some(&got) = counts.get(&format!("{ds}/{split}")) {
+                if got != want {
+                    issues.push(Issue {
+                        severity: Severity::Warning,
+                        kind: "count",
+                        key: None,
+                        path: None,
+                        message: format!(
+                            "{ds} {split} has {got} samples; the public split has {want}"
+                        ),
+                    });
+                }
+            }
+        }
+    }
+    let files = entries.iter().map(|e| e.files().len()).sum();
+    Report {
+        samples: entries.len(),
+        files,
+        errors: issues
+            .iter()
+            .filter(|i| i.severity == Severity::Error)
+            .count(),
+        warnings: issues
+            .iter()
+            .filter(|i| i.severity == Severity::Warning)
+            .count(),
+        issues,
+        counts,
+    }
+}
+
+fn xml(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+        .replace('"', "&quot;")
+}
+
+impl Report {
+    /// A human summary.
+    pub fn render_text(&self) -> String {
+        let mut s = String::new();
+        for i in &self.issues {
+            let sev = match i.severity {
+                Severity::Error => "error",
+                Severity::Warning => "warning",
+            };
+            let place = match (&i.key, &i.path) {
+                (_, Some(p)) => format!("{}: ", p.display()),
+                (Some(k), None) => format!("{k}: "),
+                _ => String::new(),
+            };
+            s += &format!("{sev}[{}]: {place}{}\n", i.kind, i.message);
+        }
+        for (k, n) in &self.counts {
+            s += &format!("  {k}: {n} samples\n");
+        }
+        s += &format!(
+            "goat-validate: {} samples, {} files: {} errors, {} warnings\n",
+            self.samples, self.files, self.errors, self.warnings
+        );
+        s
+    }
+
+    /// JUnit XML: one test case per sample (failing on its issues at or above `fail_on`), plus
+    /// one for the dataset-level checks.
+    pub fn render_junit(&self, entries: &[Entry], fail_on: Severity) -> String {
+        let mut by_key: HashMap<Option<&str>, Vec<&Issue>> = HashMap::new();
+        for i in &self.issues {
+            by_key.entry(i.key.as_deref()).or_default().push(i);
+        }
+        let failing = |v: &[&Issue]| v.iter().filter(|i| i.severity >= fail_on).count();
+        let mut cases = String::new();
+        let mut failures = 0;
+        let mut case = |name: &str, issues: &[&Issue]| {
+            let f = failing(issues);
+            cases += &format!(
+                "    <testcase classname=\"goat-validate\" name=\"{}\">\n",
+                xml(name)
+            );
+            if f > 0 {
+                failures += 1;
+                let msg: Vec<String> = issues
+                    .iter()
+                    .filter(|i| i.severity >= fail_on)
+                    .map(|i| format!("[{}] {}", i.kind, i.message))
+                    .collect();
+                cases += &format!(
+                    "      <failure message=\"{}\">{}</failure>\n",
+                    xml(&msg[0]),
+                    xml(&msg.join("\n"))
+                );
+            }
+            let other: Vec<String> = issues
+                .iter()
+                .filter(|i| i.severity < fail_on)
+                .map(|i| format!("[{}] {}", i.kind, i.message))
+                .collect();
+            if !other.is_empty() {
+                cases += &format!(
+                    "      <system-out>{}</system-out>\n",
+                    xml(&other.join("\n"))
+                );
+            }
+            cases += "    </testcase>\n";
+        };
+        for e in entries {
+            case(
+                &e.key,
+                by_key.get(&Some(e.key.as_str())).map_or(&[][..], |v| v),
+            );
+        }
+        case("dataset", by_key.get(&None).map_or(&[][..], |v| v));
+        format!(
+            "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n  <testsuite name=\"goat-validate\" tests=\"{}\" failures=\"{failures}\">\n{cases}  </testsuite>\n</testsuites>\n",
+            entries.len() + 1
+        )
+    }
+}
