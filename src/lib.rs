@@ -61,6 +61,7 @@ mod occlusion;
 pub mod pairs;
 pub mod report;
 pub mod rng;
+pub mod shard;
 pub mod synth;
 pub mod validate;
 

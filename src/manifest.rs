@@ -99,6 +99,27 @@ impl Entry {
         }
     }
 
+    /// How to read this entry's disparity files.
+    pub fn read_options(&self, limits: crate::Limits) -> crate::ReadOptions {
+        use crate::DisparityFormat;
+        let format = match self.disp_format.as_deref() {
+            Some("scaled") => self
+                .disp_scale
+                .map(|scale| DisparityFormat::ScaledPng { scale }),
+            Some("falling-things-depth") => {
+                self.fx.map(|fx| DisparityFormat::FallingThingsDepth { fx })
+            }
+            Some("kitti-png") => Some(DisparityFormat::KittiPng),
+            _ => None,
+        };
+        crate::ReadOptions {
+            limits,
+            format,
+            scale: self.disp_scale,
+            ..Default::default()
+        }
+    }
+
     /// Every file the entry names, with the field's name.
     pub fn files(&self) -> Vec<(&'static str, &Path)> {
         let mut v: Vec<(&'static str, &Path)> = vec![("left", &self.left), ("right", &self.right)];

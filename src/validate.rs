@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::disparity::DisparityMap;
 use crate::error::Error;
-use crate::formats::{self, DisparityFormat, FileKind, ReadOptions};
+use crate::formats::{self, FileKind};
 use crate::inspect::Stats;
 use crate::manifest::Entry;
 use crate::occlusion::Convention;
@@ -144,24 +144,8 @@ fn error_kind(e: &Error) -> &'static str {
     }
 }
 
-fn read_options(e: &Entry, limits: Limits) -> ReadOptions {
-    let format = match e.disp_format.as_deref() {
-        Some("scaled") => e
-            .disp_scale
-            .map(|scale| DisparityFormat::ScaledPng { scale }),
-        Some("falling-things-depth") => e.fx.map(|fx| DisparityFormat::FallingThingsDepth { fx }),
-        Some("kitti-png") => Some(DisparityFormat::KittiPng),
-        _ => None,
-    };
-    ReadOptions {
-        limits,
-        format,
-        scale: e.disp_scale,
-        ..Default::default()
-    }
-}
-
-fn read_mask(path: &Path, limits: &Limits) -> crate::Result<crate::Mask> {
+/// Reads an occlusion mask: bool `.npy`, or a PNG whose non-zero pixels are occluded.
+pub fn read_mask(path: &Path, limits: &Limits) -> crate::Result<crate::Mask> {
     let bytes = crate::io::read_file(path)?;
     if formats::detect(&bytes) == Some(FileKind::Npy) {
         return formats::npy::decode_mask(&bytes, limits).map_err(|e| e.at(path));
@@ -299,7 +283,7 @@ fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
             );
         }
     }
-    let read = read_options(e, opts.limits);
+    let read = e.read_options(opts.limits);
     let mut disps: [Option<DisparityMap>; 2] = [None, None];
     // Both disparities are compared with the left image: the frame's size. (A wrong-size right
     // image is its own issue, not a second one about its disparity.)

@@ -8,7 +8,8 @@ use goat_data::cli::{print_error, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::validate::{validate, Severity, ValidateOptions};
 use goat_data::{layout, manifest};
 
-/// Check a dataset (a layout root, or a manifest with its root) and report every problem:
+/// Check a dataset (a layout root, or a manifest with its root) or a shard directory (one with
+/// index.json) and report every problem:
 /// missing or unreadable files, truncated PFMs, size mismatches, negative or out-of-range
 /// disparities, KITTI encoding mistakes, duplicate keys, unexpected split counts, occlusion masks
 /// that disagree with their disparities.
@@ -41,6 +42,24 @@ enum FailOn {
 }
 
 fn run(a: Args) -> goat_data::Result<u8> {
+    // A shard directory: check its shards against index.json.
+    if a.manifest.is_none() && a.root.join("index.json").is_file() {
+        let (index, problems) = goat_data::shard::verify(&a.root)?;
+        for p in &problems {
+            println!("error[shard]: {p}");
+        }
+        println!(
+            "goat-validate: {} shards, {} samples: {} errors, 0 warnings",
+            index.shards.len(),
+            index.samples,
+            problems.len()
+        );
+        return Ok(if problems.is_empty() {
+            EXIT_OK
+        } else {
+            EXIT_PROBLEMS
+        });
+    }
     let entries = match &a.manifest {
         Some(m) => manifest::read(m)?,
         None => layout::scan(&a.root)?,

@@ -1,0 +1,195 @@
+//! goat-shards: WebDataset tar shards for training, resumable and partitionable.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
+use goat_data::augment::Pipeline;
+use goat_data::cli::{print_error, progress, ShareArgs, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::shard::{merge, verify, write_shards, ShardOptions};
+use goat_data::{layout, manifest, Convention};
+
+/// Pack stereo samples (images, disparities, occlusion masks, metadata) into WebDataset tar
+/// shards that PyTorch's `webdataset` reads with no custom code.
+#[derive(Parser, Debug)]
+#[command(version, max_term_width = 100)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand, Debug)]
+enum Command {
+    /// Write shards (this worker's share of them); a rerun skips complete shards.
+    Write(WriteArgs),
+    /// Write index.json from the stats files of all workers.
+    Merge(DirArgs),
+    /// List the shards of index.json.
+    Ls(DirArgs),
+    /// Check every shard: size, SHA-256, complete samples, decodable members.
+    Verify(DirArgs),
+}
+
+#[derive(ClapArgs, Debug)]
+struct WriteArgs {
+    /// Dataset root (scanned for known layouts, or the root of --manifest's paths).
+    root: PathBuf,
+    /// Take the samples from this manifest instead of scanning.
+    #[arg(long, value_name = "FILE")]
+    manifest: Option<PathBuf>,
+    /// Output directory.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// Shard name prefix.
+    #[arg(long, default_value = "shard")]
+    prefix: String,
+    /// Most samples per shard.
+    #[arg(long, default_value_t = 1000, value_name = "N")]
+    max_samples: usize,
+    /// Most bytes per shard (estimated from the source files' sizes).
+    #[arg(long, value_name = "BYTES")]
+    max_bytes: Option<u64>,
+    /// Augmentation pipeline JSON applied to every copy.
+    #[arg(long, value_name = "JSON")]
+    augment: Option<PathBuf>,
+    /// Copies per sample.
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    copies: usize,
+    /// Run seed of the augmentation.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Convention of occlusion masks computed from both-view disparity.
+    #[arg(long, value_enum, default_value = "sttr")]
+    convention: ConventionArg,
+    /// Rewrite complete shards.
+    #[arg(long)]
+    overwrite: bool,
+    #[command(flatten)]
+    share: ShareArgs,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(ClapArgs, Debug)]
+struct DirArgs {
+    /// Shard directory.
+    dir: PathBuf,
+    /// Shard name prefix.
+    #[arg(long, default_value = "shard")]
+    prefix: String,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum ConventionArg {
+    Sttr,
+    Middlebury,
+}
+
+fn write(a: WriteArgs) -> goat_data::Result<u8> {
+    let entries = match &a.manifest {
+        Some(m) => manifest::read(m)?,
+        None => layout::scan(&a.root)?,
+    };
+    if entries.is_empty() {
+        return Err(goat_data::Error::config("shards", "no sample found").at(&a.root));
+    }
+    let pipeline = a
+        .augment
+        .as_ref()
+        .map(|p| Pipeline::from_json(&goat_data::io::read_text(p)?).map_err(|e| e.at(p)))
+        .transpose()?;
+    if a.copies == 0 {
+        return Err(goat_data::Error::config(
+            "shards",
+            "--copies must be at least 1",
+        ));
+    }
+    let opts = ShardOptions {
+        prefix: a.prefix.clone(),
+        max_samples: a.max_samples.max(1),
+        max_bytes: a.max_bytes,
+        pipeline,
+        copies: a.copies,
+        seed: a.seed,
+        convention: match a.convention {
+            ConventionArg::Sttr => Convention::Sttr,
+            ConventionArg::Middlebury => Convention::Middlebury,
+        },
+        share: a.share.share()?,
+        overwrite: a.overwrite,
+    };
+    let bar = progress(0, a.quiet);
+    let r = write_shards(&a.root, &a.out, &entries, &opts, &bar)?;
+    for (k, e) in &r.failures {
+        print_error("goat-shards", &format!("sample {k} skipped: {e}"));
+    }
+    println!(
+        "goat-shards: {} shards planned; {} written, {} already complete; {} samples written, {} failed",
+        r.plan_shards,
+        r.written,
+        r.skipped,
+        r.samples,
+        r.failures.len()
+    );
+    Ok(if r.failures.is_empty() {
+        EXIT_OK
+    } else {
+        EXIT_PROBLEMS
+    })
+}
+
+fn main() -> ExitCode {
+    let r = match Cli::parse().command {
+        Command::Write(a) => write(a),
+        Command::Merge(a) => merge(&a.dir, &a.prefix).map(|i| {
+            println!(
+                "goat-shards: index.json lists {} shards, {} samples",
+                i.shards.len(),
+                i.samples
+            );
+            EXIT_OK
+        }),
+        Command::Ls(a) => verify_or_ls(&a, false),
+        Command::Verify(a) => verify_or_ls(&a, true),
+    };
+    match r {
+        Ok(code) => ExitCode::from(code),
+        Err(e) => {
+            print_error("goat-shards", &e);
+            ExitCode::from(EXIT_ERROR)
+        }
+    }
+}
+
+fn verify_or_ls(a: &DirArgs, check: bool) -> goat_data::Result<u8> {
+    if !check {
+        let text = goat_data::io::read_text(&a.dir.join("index.json"))?;
+        let index: goat_data::shard::Index = serde_json::from_str(&text).map_err(|e| {
+            goat_data::Error::decode("shards", e.to_string()).at(&a.dir.join("index.json"))
+        })?;
+        for s in &index.shards {
+            println!(
+                "{}  {:>6} samples  {:>12} bytes  {}",
+                s.name, s.samples, s.bytes, s.sha256
+            );
+        }
+        println!("{} shards, {} samples", index.shards.len(), index.samples);
+        return Ok(EXIT_OK);
+    }
+    let (index, problems) = verify(&a.dir)?;
+    for p in &problems {
+        print_error("goat-shards", p);
+    }
+    println!(
+        "goat-shards verify: {} shards, {} samples: {} problems",
+        index.shards.len(),
+        index.samples,
+        problems.len()
+    );
+    Ok(if problems.is_empty() {
+        EXIT_OK
+    } else {
+        EXIT_PROBLEMS
+    })
+}

@@ -1,0 +1,709 @@
+//! `goat-shards`: WebDataset tar shards that PyTorch's `webdataset` reads unchanged.
+//!
+//! A sample becomes adjacent members `KEY.left.png`, `KEY.right.png`, `KEY.disp.npy` (float32
+//! left disparity, **0.0 where there is no ground truth**), `KEY.valid.npy` (bool, written when
+//! any pixel lacks ground truth), `KEY.disp_right.npy`, `KEY.occ.npy` (bool, true = occluded)
+//! when known, and `KEY.json` (dataset, sources, size, convention, augmentation and seed). Keys
+//! have no dots (webdataset splits a member name at the first dot of its file name).
+//!
+//! The [`Plan`] (which sample goes in which shard) is a pure function of the manifest, the file
+//! sizes it names and the options, so `--worker I --workers N` processes write disjoint shards
+//! with no coordination. A shard is written under a temporary name, hashed while written, and
+//! renamed; its `.stats.json` is written after it and marks it complete, so a rerun skips
+//! complete shards and a killed run resumes. [`merge`] builds `index.json` from the stats files.
+//! Tar headers are fixed (mode 0644, mtime 0, no owner), so output bytes depend only on inputs,
+//! options and seed, at any thread count.
+
+use std::fs::File;
+use std::io::{BufWriter, Write};
+use std::path::{Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+use serde_json::{json, Value};
+use sha2::{Digest, Sha256};
+
+use crate::augment::{Pipeline, StereoSample};
+use crate::cli::WorkerShare;
+use crate::disparity::DisparityMap;
+use crate::error::{Error, Result};
+use crate::formats::{self, npy};
+use crate::io::{read_file, write_atomic};
+use crate::manifest::Entry;
+use crate::occlusion::Convention;
+use crate::Limits;
+
+/// Options of a shard run.
+#[derive(Debug, Clone)]
+pub struct ShardOptions {
+    /// Shard name prefix: shards are `{prefix}-{index:06}.tar`.
+    pub prefix: String,
+    /// Most samples per shard.
+    pub max_samples: usize,
+    /// Most (estimated, from the source files' sizes) bytes per shard.
+    pub max_bytes: Option<u64>,
+    /// Augmentation applied to every copy.
+    pub pipeline: Option<Pipeline>,
+    /// Copies per sample (each a reproducible variant when augmenting).
+    pub copies: usize,
+    /// Run seed of the augmentation.
+    pub seed: u64,
+    /// Convention of occlusion masks computed from both-view disparity (when the manifest names
+    /// no mask).
+    pub convention: Convention,
+    /// This process's share of the shards.
+    pub share: WorkerShare,
+    /// Rewrite shards that are complete.
+    pub overwrite: bool,
+}
+
+/// One planned sample: manifest entry and copy number.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Planned {
+    /// Index in the manifest.
+    pub entry: usize,
+    /// Copy number, from 0.
+    pub copy: usize,
+}
+
+/// Which samples go in which shard.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Plan {
+    /// Samples of each shard, in order.
+    pub shards: Vec<Vec<Planned>>,
+}
+
+/// Plans the shards: samples in manifest order (copies adjacent), a new shard when the count or
+/// the estimated size would pass its limit.
+pub fn plan(root: &Path, entries: &[Entry], opts: &ShardOptions) -> Plan {
+    let mut shards: Vec<Vec<Planned>> = Vec::new();
+    let mut cur: Vec<Planned> = Vec::new();
+    let mut bytes = 0u64;
+    for (i, e) in entries.iter().enumerate() {
+        let est: u64 = e
+            .files()
+            .iter()
+            .map(|(_, p)| std::fs::metadata(root.join(p)).map_or(0, |m| m.len()))
+            .sum();
+        for copy in 0..opts.copies.max(1) {
+            let full = cur.len() >= opts.max_samples.max(1)
+                || opts
+                    .max_bytes
+                    .is_some_and(|m| !cur.is_empty() && bytes + est > m);
+            if full {
+                shards.push(std::mem::take(&mut cur));
+                bytes = 0;
+            }
+            cur.push(Planned { entry: i, copy });
+            bytes += est;
+        }
+    }
+    if !cur.is_empty() {
+        shards.push(cur);
+    }
+    Plan { shards }
+}
+
+/// A shard's name.
+pub fn shard_name(prefix: &str, index: usize) -> String {
+    format!("{prefix}-{index:06}.tar")
+}
+
+fn stats_name(prefix: &str, index: usize) -> String {
+    format!("{prefix}-{index:06}.stats.json")
+}
+
+/// The webdataset key of a sample: the manifest key with dots replaced, plus the copy.
+pub fn sample_key(e: &Entry, copy: usize, copies: usize) -> String {
+    let k = e.key.replace('.', "_");
+    if copies > 1 {
+        format!("{k}_c{copy}")
+    } else {
+        k
+    }
+}
+
+/// What a shard's stats file records; its presence marks the shard complete.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShardStats {
+    /// Shard file name.
+    pub shard: String,
+    /// Shard index.
+    pub index: usize,
+    /// Shards in the whole plan.
+    pub plan_shards: usize,
+    /// Samples written.
+    pub samples: usize,
+    /// Bytes of the tar.
+    pub bytes: u64,
+    /// SHA-256 of the tar, hex.
+    pub sha256: String,
+    /// Samples left out, with the reason.
+    pub failures: Vec<(String, String)>,
+    /// Hash of the inputs and options (a rerun with other ones rewrites the shard).
+    pub params: String,
+}
+
+fn npy_disp(d: &DisparityMap) -> Result<(Vec<u8>, Option<Vec<u8>>)> {
+    // Shards store 0.0 for "no ground truth" (safe in losses), with the exact mask beside it.
+    let zeroed = DisparityMap::new(
+        d.width(),
+        d.height(),
+        d.data()
+            .iter()
+            .map(|&v| if v.is_finite() { v } else { 0.0 })
+            .collect(),
+    )?;
+    let bytes = npy::encode_disparity(&zeroed)?;
+    let valid = (d.valid_count() < d.data().len())
+        .then(|| npy::encode_mask(&d.validity()))
+        .transpose()?;
+    Ok((bytes, valid))
+}
+
+/// A sample's tar members: field name (`left.png`, `disp.npy`, ...) and bytes, in order.
+type Members = Vec<(String, Vec<u8>)>;
+
+/// Builds one sample's members (name suffix, bytes), in the order they are written.
+fn build_sample(root: &Path, e: &Entry, copy: usize, opts: &ShardOptions) -> Result<Members> {
+    let limits = Limits::default();
+    let read = e.read_options(limits);
+    let disp = |p: &Option<PathBuf>| {
+        p.as_ref()
+            .map(|p| formats::read_disparity(&root.join(p), &read).map(|(d, _)| d))
+            .transpose()
+    };
+    let (dl, dr) = (disp(&e.disp_left)?, disp(&e.disp_right)?);
+    let mask = |p: &Option<PathBuf>| {
+        p.as_ref()
+            .map(|p| crate::validate::read_mask(&root.join(p), &limits))
+            .transpose()
+    };
+    let (mut ol, mut or) = (mask(&e.occ_left)?, mask(&e.occ_right)?);
+    let mut convention = e.occ_convention.clone();
+    if ol.is_none() {
+        if let (Some(l), Some(r)) = (&dl, &dr) {
+            let (ll, lr) = opts
+                .convention
+                .check()
+                .run(l, r)
+                .map_err(|err| err.at(&root.join(&e.left)))?;
+            ol = Some(ll.occlusion_mask());
+            or = Some(lr.occlusion_mask());
+            convention = Some(opts.convention.name().to_string());
+        }
+    }
+    let left_bytes = read_file(&root.join(&e.left))?;
+    let right_bytes = read_file(&root.join(&e.right))?;
+    let is_png = |b: &[u8]| b.starts_with(b"\x89PNG");
+    let mut log = Value::Null;
+    let (left_png, right_png, dl, dr, ol, or, size) = match &opts.pipeline {
+        // Untouched PNGs are copied byte for byte.
+        None if is_png(&left_bytes) && is_png(&right_bytes) => {
+            let size = formats::image::decode(&left_bytes, &limits)
+                .map(|i| (i.width() as usize, i.height() as usize))
+                .map_err(|err| err.at(&root.join(&e.left)))?;
+            (left_bytes, right_bytes, dl, dr, ol, or, size)
+        }
+        pipeline => {
+            let l = formats::image::decode(&left_bytes, &limits)
+                .map_err(|err| err.at(&root.join(&e.left)))?
+                .to_rgb8();
+            let r = formats::image::decode(&right_bytes, &limits)
+                .map_err(|err| err.at(&root.join(&e.right)))?
+                .to_rgb8();
+            let mut s = StereoSample::new(l, r).map_err(|err| err.at(&root.join(&e.left)))?;
+            s.disp_left = dl;
+            s.disp_right = dr;
+            s.occ_left = ol;
+            s.occ_right = or;
+            s.check().map_err(|err| err.at(&root.join(&e.left)))?;
+            if let Some(p) = pipeline {
+                let (out, l) = p.apply_owned(s, opts.seed, &format!("{}/copy{copy}", e.key))?;
+                s = out;
+                log = Value::Array(l);
+            }
+            let enc = |img: &::image::RgbImage| {
+                formats::image::encode(
+                    &::image::DynamicImage::ImageRgb8(img.clone()),
+                    formats::image::ImageEncoding::Png,
+                )
+            };
+            let size = s.size();
+            (
+                enc(&s.left)?,
+                enc(&s.right)?,
+                s.disp_left,
+                s.disp_right,
+                s.occ_left,
+                s.occ_right,
+                size,
+            )
+        }
+    };
+    let mut members = vec![
+        ("left.png".to_string(), left_png),
+        ("right.png".to_string(), right_png),
+    ];
+    if let Some(d) = &dl {
+        if (d.width(), d.height()) != size {
+            return Err(Error::config(
+                "shard",
+                format!(
+                    "disparity is {}x{} but the image is {}x{}",
+                    d.width(),
+                    d.height(),
+                    size.0,
+                    size.1
+                ),
+            )
+            .at(&root.join(&e.left)));
+        }
+        let (bytes, valid) = npy_disp(d)?;
+        members.push(("disp.npy".into(), bytes));
+        if let Some(v) = valid {
+            members.push(("valid.npy".into(), v));
+        }
+    }
+    if let Some(d) = &dr {
+        members.push(("disp_right.npy".into(), npy_disp(d)?.0));
+    }
+    if let Some(m) = &ol {
+        members.push(("occ.npy".into(), npy::encode_mask(m)?));
+    }
+    if let Some(m) = &or {
+        members.push(("occ_right.npy".into(), npy::encode_mask(m)?));
+    }
+    let meta = json!({
+        "key": e.key,
+        "dataset": e.dataset,
+        "split": e.split,
+        "source": {"left": e.left, "right": e.right, "disp_left": e.disp_left, "disp_right": e.disp_right, "occ_left": e.occ_left, "occ_right": e.occ_right},
+        "width": size.0,
+        "height": size.1,
+        "occlusion_convention": convention,
+        "no_ground_truth_value": 0.0,
+        "copy": copy,
+        "seed": opts.seed,
+        "augmentation": log,
+    });
+    members.push((
+        "json".into(),
+        serde_json::to_vec(&meta).expect("serialisable"),
+    ));
+    Ok(members)
+}
+
+/// A writer that hashes what passes through it.
+struct HashingWriter<W: Write> {
+    inner: W,
+    hash: Sha256,
+    bytes: u64,
+}
+
+impl<W: Write> Write for HashingWriter<W> {
+    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
+        let n = self.inner.write(buf)?;
+        self.hash.update(&buf[..n]);
+        self.bytes += n as u64;
+        Ok(n)
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        self.inner.flush()
+    }
+}
+
+fn tar_header(size: u64) -> tar::Header {
+    let mut h = tar::Header::new_gnu();
+    h.set_mode(0o644);
+    h.set_mtime(0);
+    h.set_uid(0);
+    h.set_gid(0);
+    h.set_size(size);
+    h.set_entry_type(tar::EntryType::Regular);
+    h
+}
+
+/// Writes shard `index` (its samples built in parallel) and then its stats file.
+fn write_shard(
+    root: &Path,
+    out: &Path,
+    entries: &[Entry],
+    plan: &Plan,
+    index: usize,
+    opts: &ShardOptions,
+    params: &str,
+) -> Result<ShardStats> {
+    let samples = &plan.shards[index];
+    let built: Vec<(String, Result<Members>)> = samples
+        .par_iter()
+        .map(|p| {
+            let e = &entries[p.entry];
+            (
+                sample_key(e, p.copy, opts.copies),
+                build_sample(root, e, p.copy, opts),
+            )
+        })
+        .collect();
+    let name = shard_name(&opts.prefix, index);
+    let final_path = out.join(&name);
+    let tmp = out.join(format!(".{name}.{}.tmp", std::process::id()));
+    let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
+    let mut builder = tar::Builder::new(HashingWriter {
+        inner: BufWriter::new(file),
+        hash: Sha256::new(),
+        bytes: 0,
+    });
+    let mut failures = Vec::new();
+    let mut written = 0;
+    for (key, r) in built {
+        match r {
+            Ok(members) => {
+                for (suffix, bytes) in members {
+                    let mut h = tar_header(bytes.len() as u64);
+                    builder
+                        .append_data(&mut h, format!("{key}.{suffix}"), bytes.as_slice())
+                        .map_err(|e| Error::io(&tmp, e))?;
+                }
+                written += 1;
+            }
+            Err(e) => failures.push((key, e.to_string())),
+        }
+    }
+    let mut w = builder.into_inner().map_err(|e| Error::io(&tmp, e))?;
+    w.flush().map_err(|e| Error::io(&tmp, e))?;
+    let (hash, bytes) = (w.hash.clone().finalize(), w.bytes);
+    drop(w);
+    // Fault injection for the resume test: hold the finished temporary shard before renaming it,
+    // so a test can kill the process mid-shard at a known point.
+    if let Some(ms) = std::env::var("GOAT_SHARDS_HOLD_MS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+    {
+        std::thread::sleep(std::time::Duration::from_millis(ms));
+    }
+    std::fs::rename(&tmp, &final_path).map_err(|e| Error::io(&final_path, e))?;
+    let stats = ShardStats {
+        shard: name,
+        index,
+        plan_shards: plan.shards.len(),
+        samples: written,
+        bytes,
+        sha256: hash.iter().map(|b| format!("{b:02x}")).collect(),
+        failures,
+        params: params.to_string(),
+    };
+    write_atomic(
+        &out.join(stats_name(&opts.prefix, index)),
+        &serde_json::to_vec_pretty(&stats).expect("serialisable"),
+    )?;
+    Ok(stats)
+}
+
+/// The outcome of [`write_shards`].
+#[derive(Debug, Clone, Serialize)]
+pub struct ShardReport {
+    /// Shards in the plan.
+    pub plan_shards: usize,
+    /// Shards of this worker written now.
+    pub written: usize,
+    /// Shards of this worker already complete.
+    pub skipped: usize,
+    /// Samples written now.
+    pub samples: usize,
+    /// Samples that failed, with the reason.
+    pub failures: Vec<(String, String)>,
+}
+
+fn params_hash(entries: &[Entry], opts: &ShardOptions) -> String {
+    let text = serde_json::to_string(&(
+        env!("CARGO_PKG_VERSION"),
+        crate::manifest::render(entries),
+        &opts.prefix,
+        opts.max_samples,
+        opts.max_bytes,
+        &opts.pipeline,
+        opts.copies,
+        opts.seed,
+        opts.convention,
+    ))
+    .expect("serialisable");
+    format!("{:016x}", crate::rng::derive_seed(0, &text))
+}
+
+fn read_stats(path: &Path) -> Option<ShardStats> {
+    serde_json::from_slice(&std::fs::read(path).ok()?).ok()
+}
+
+/// Writes this worker's shards of the plan under `out`, skipping complete ones (same
+/// parameters) unless `overwrite`; with one worker also writes `index.json`.
+pub fn write_shards(
+    root: &Path,
+    out: &Path,
+    entries: &[Entry],
+    opts: &ShardOptions,
+    progress: &indicatif::ProgressBar,
+) -> Result<ShardReport> {
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    // A killed run leaves its temporary shard behind: remove this process's predecessors' (the
+    // temporary names never collide with complete shards).
+    for e in std::fs::read_dir(out)
+        .map_err(|e| Error::io(out, e))?
+        .flatten()
+    {
+        let n = e.file_name().to_string_lossy().into_owned();
+        if n.starts_with(&format!(".{}-", opts.prefix)) && n.ends_with(".tmp") {
+            let _ = std::fs::remove_file(e.path());
+        }
+    }
+    let plan = plan(root, entries, opts);
+    let params = params_hash(entries, opts);
+    let mine: Vec<usize> = (0..plan.shards.len())
+        .filter(|&i| opts.share.includes(i as u64))
+        .collect();
+    progress.set_length(mine.len() as u64);
+    let mut report = ShardReport {
+        plan_shards: plan.shards.len(),
+        written: 0,
+        skipped: 0,
+        samples: 0,
+        failures: Vec::new(),
+    };
+    for i in mine {
+        let done = !opts.overwrite
+            && out.join(shard_name(&opts.prefix, i)).is_file()
+            && read_stats(&out.join(stats_name(&opts.prefix, i)))
+                .is_some_and(|s| s.params == params);
+        if done {
+            report.skipped += 1;
+        } else {
+            let s = write_shard(root, out, entries, &plan, i, opts, &params)?;
+            report.written += 1;
+            report.samples += s.samples;
+            report.failures.extend(s.failures);
+        }
+        progress.inc(1);
+    }
+    progress.finish_and_clear();
+    if opts.share.workers == 1 {
+        merge(out, &opts.prefix)?;
+    }
+    Ok(report)
+}
+
+/// `index.json`: every shard with its sample count, bytes and SHA-256.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Index {
+    /// Shards, in order.
+    pub shards: Vec<IndexEntry>,
+    /// Samples in all shards.
+    pub samples: usize,
+    /// Parameters hash shared by all shards.
+    pub params: String,
+}
+
+/// One shard of the index.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct IndexEntry {
+    /// File name.
+    pub name: String,
+    /// Samples.
+    pub samples: usize,
+    /// Bytes.
+    pub bytes: u64,
+    /// SHA-256, hex.
+    pub sha256: String,
+}
+
+/// Builds `index.json` from the stats files under `out`; fails naming the missing shards when
+/// the plan is incomplete or the stats disagree on parameters.
+pub fn merge(out: &Path, prefix: &str) -> Result<Index> {
+    let mut stats: Vec<ShardStats> = Vec::new();
+    let pattern = format!("{prefix}-");
+    for e in std::fs::read_dir(out)
+        .map_err(|e| Error::io(out, e))?
+        .flatten()
+    {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with(&pattern) && name.ends_with(".stats.json") {
+            stats
+                .push(read_stats(&e.path()).ok_or_else(|| {
+                    Error::decode("shard", "unreadable stats file").at(&e.path())
+                })?);
+        }
+    }
+    stats.sort_by_key(|s| s.index);
+    let Some(first) = stats.first() else {
+        return Err(Error::config("shard", format!("no {prefix}-*.stats.json file")).at(out));
+    };
+    let (plan_shards, params) = (first.plan_shards, first.params.clone());
+    if let Some(s) = stats
+        .iter()
+        .find(|s| s.params != params || s.plan_shards != plan_shards)
+    {
+        return Err(Error::config(
+            "shard",
+            format!(
+                "{} was written with other inputs or options than {}",
+                s.shard, first.shard
+            ),
+        )
+        .at(out));
+    }
+    let have: std::collections::HashSet<usize> = stats.iter().map(|s| s.index).collect();
+    let missing: Vec<String> = (0..plan_shards)
+        .filter(|i| !have.contains(i))
+        .map(|i| shard_name(prefix, i))
+        .collect();
+    if !missing.is_empty() {
+        return Err(Error::config(
+            "shard",
+            format!(
+                "{} of {plan_shards} shards are not complete: {}",
+                missing.len(),
+                missing.join(", ")
+            ),
+        )
+        .at(out));
+    }
+    let index = Index {
+        samples: stats.iter().map(|s| s.samples).sum(),
+        shards: stats
+            .iter()
+            .map(|s| IndexEntry {
+                name: s.shard.clone(),
+                samples: s.samples,
+                bytes: s.bytes,
+                sha256: s.sha256.clone(),
+            })
+            .collect(),
+        params,
+    };
+    write_atomic(
+        &out.join("index.json"),
+        &serde_json::to_vec_pretty(&index).expect("serialisable"),
+    )?;
+    Ok(index)
+}
+
+/// Checks a shard directory: every shard of `index.json` exists with its size and SHA-256, every
+/// sample has its images and metadata, every member decodes. Returns one message per problem.
+pub fn verify(dir: &Path) -> Result<(Index, Vec<String>)> {
+    let index: Index =
+        serde_json::from_slice(&read_file(&dir.join("index.json"))?).map_err(|e| {
+            Error::decode("shard", format!("index.json: {e}")).at(&dir.join("index.json"))
+        })?;
+    let problems: Vec<Vec<String>> = index
+        .shards
+        .par_iter()
+        .map(|s| verify_shard(dir, s))
+        .collect();
+    Ok((index, problems.into_iter().flatten().collect()))
+}
+
+fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<String> {
+    let mut out = Vec::new();
+    let path = dir.join(&s.name);
+    let bytes = match std::fs::read(&path) {
+        Ok(b) => b,
+        Err(e) => return vec![format!("{}: {e}", s.name)],
+    };
+    if bytes.len() as u64 != s.bytes {
+        out.push(format!(
+            "{}: {} bytes, index says {}",
+            s.name,
+            bytes.len(),
+            s.bytes
+        ));
+    }
+    let sha: String = Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect();
+    if sha != s.sha256 {
+        out.push(format!(
+            "{}: sha256 {sha} does not match index.json's {}",
+            s.name, s.sha256
+        ));
+    }
+    let mut archive = tar::Archive::new(bytes.as_slice());
+    let entries = match archive.entries() {
+        Ok(e) => e,
+        Err(e) => return vec![format!("{}: not a tar: {e}", s.name)],
+    };
+    let limits = Limits::default();
+    let mut samples: Vec<(String, Vec<String>)> = Vec::new();
+    for entry in entries {
+        let mut entry = match entry {
+            Ok(e) => e,
+            Err(e) => {
+                out.push(format!("{}: broken tar entry: {e}", s.name));
+                break;
+            }
+        };
+        let name = entry
+            .path()
+            .map(|p| p.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let (dirpart, file) = name
+            .rsplit_once('/')
+            .map_or(("", name.as_str()), |(a, b)| (a, b));
+        let Some((stem, field)) = file.split_once('.') else {
+            out.push(format!("{}: member {name} has no field", s.name));
+            continue;
+        };
+        let key = if dirpart.is_empty() {
+            stem.to_string()
+        } else {
+            format!("{dirpart}/{stem}")
+        };
+        let mut data = Vec::new();
+        if let Err(e) = std::io::Read::read_to_end(&mut entry, &mut data) {
+            out.push(format!("{}: {name}: {e}", s.name));
+            continue;
+        }
+        let ok: std::result::Result<(), String> = match field {
+            "left.png" | "right.png" => formats::image::decode(&data, &limits)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
+            "disp.npy" | "disp_right.npy" => npy::decode_disparity(&data, &limits)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
+            "occ.npy" | "occ_right.npy" | "valid.npy" => npy::decode_mask(&data, &limits)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
+            "json" => serde_json::from_slice::<Value>(&data)
+                .map(|_| ())
+                .map_err(|e| e.to_string()),
+            other => Err(format!("unknown field {other:?}")),
+        };
+        if let Err(e) = ok {
+            out.push(format!("{}: {name}: {e}", s.name));
+        }
+        match samples.last_mut() {
+            Some((k, fields)) if *k == key => fields.push(field.to_string()),
+            _ => {
+                if samples.iter().any(|(k, _)| *k == key) {
+                    out.push(format!("{}: members of {key} are not adjacent", s.name));
+                }
+                samples.push((key, vec![field.to_string()]));
+            }
+        }
+    }
+    for (k, fields) in &samples {
+        for need in ["left.png", "right.png", "json"] {
+            if !fields.iter().any(|f| f == need) {
+                out.push(format!("{}: sample {k} has no {need}", s.name));
+            }
+        }
+    }
+    if samples.len() != s.samples {
+        out.push(format!(
+            "{}: {} samples, index says {}",
+            s.name,
+            samples.len(),
+            s.samples
+        ));
+    }
+    out
+}

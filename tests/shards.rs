@@ -1,0 +1,252 @@
+//! goat-shards end to end: byte-determinism at any thread count and across workers, resume after
+//! a kill mid-shard, bad samples, augmented copies, verification, and reading with Python's
+//! `webdataset` (no custom handlers).
+
+mod common;
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use common::run;
+
+fn synth(dir: &Path, count: &str) {
+    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
+        "--out",
+        dir.to_str().unwrap(),
+        "--count",
+        count,
+        "--width",
+        "160",
+        "--height",
+        "96",
+        "--max-disparity",
+        "40",
+    ]));
+    assert_eq!(out.status.code(), Some(0));
+}
+
+fn shards(root: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_goat-shards"));
+    c.args([
+        "write",
+        root.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ])
+    .args(extra);
+    if !extra.contains(&"--max-samples") {
+        c.args(["--max-samples", "4"]);
+    }
+    c
+}
+
+/// Tars and the index, by name.
+fn outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.ends_with(".tar") || n == "index.json")
+        .map(|n| (n.clone(), std::fs::read(dir.join(&n)).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+#[test]
+fn deterministic_across_threads_and_workers() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("ds");
+    synth(&root, "5");
+    let a = tmp.path().join("a");
+    let out = run(shards(&root, &a, &[]).env("RAYON_NUM_THREADS", "1"));
+    assert_eq!(out.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&out.stdout).contains("4 shards planned; 4 written"));
+    let ta = outputs(&a);
+    assert_eq!(ta.len(), 5);
+    let b = tmp.path().join("b");
+    assert_eq!(
+        run(shards(&root, &b, &[]).env("RAYON_NUM_THREADS", "2"))
+            .status
+            .code(),
+        Some(0)
+    );
+    assert!(outputs(&b) == ta, "1 and 2 threads give the same bytes");
+    let c = tmp.path().join("c");
+    for w in ["0", "1", "2"] {
+        assert_eq!(
+            run(&mut shards(&root, &c, &["--worker", w, "--workers", "3"]))
+                .status
+                .code(),
+            Some(0)
+        );
+    }
+    assert!(
+        !c.join("index.json").exists(),
+        "workers leave the index to merge"
+    );
+    let m =
+        run(Command::new(env!("CARGO_BIN_EXE_goat-shards")).args(["merge", c.to_str().unwrap()]));
+    assert_eq!(m.status.code(), Some(0));
+    assert!(
+        outputs(&c) == ta,
+        "3 worker processes write exactly what one does"
+    );
+    // Untouched PNGs are copied byte for byte: the first member is the source file.
+    let tar = std::fs::read(a.join("shard-000000.tar")).unwrap();
+    let src = std::fs::read(root.join("kitti/training/image_2/000000_10.png")).unwrap();
+    assert_eq!(&tar[512..512 + src.len()], &src[..]);
+    // Verification passes, and catches a flipped byte.
+    let v =
+        run(Command::new(env!("CARGO_BIN_EXE_goat-shards")).args(["verify", a.to_str().unwrap()]));
+    assert_eq!(v.status.code(), Some(0));
+    let mut bad = tar.clone();
+    bad[2000] ^= 0xff;
+    std::fs::write(a.join("shard-000000.tar"), bad).unwrap();
+    let v = run(Command::new(env!("CARGO_BIN_EXE_goat-validate")).arg(&a));
+    assert_eq!(v.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&v.stdout).contains("does not match index.json"));
+}
+
+#[test]
+fn a_killed_run_resumes_to_the_same_bytes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("ds");
+    synth(&root, "3");
+    let whole = tmp.path().join("whole");
+    assert_eq!(
+        run(&mut shards(&root, &whole, &["--max-samples", "1"]))
+            .status
+            .code(),
+        Some(0)
+    );
+    let want = outputs(&whole);
+    assert_eq!(want.len(), 10);
+    // Kill while shard 2 is written but not yet renamed.
+    let out = tmp.path().join("killed");
+    let mut child = shards(&root, &out, &["--max-samples", "1"])
+        .env("GOAT_SHARDS_HOLD_MS", "400")
+        .spawn()
+        .unwrap();
+    let t = Instant::now();
+    while !out.join("shard-000002.stats.json").exists() && t.elapsed() < Duration::from_secs(30) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    std::thread::sleep(Duration::from_millis(150));
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let names: Vec<PathBuf> = std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    assert!(
+        names.iter().any(|p| p.to_string_lossy().ends_with(".tmp")),
+        "killed mid-shard: {names:?}"
+    );
+    assert!(!out.join("shard-000003.tar").exists());
+    let r = run(&mut shards(&root, &out, &["--max-samples", "1"]));
+    assert_eq!(r.status.code(), Some(0));
+    assert!(
+        String::from_utf8_lossy(&r.stdout).contains("6 written, 3 already complete"),
+        "{}",
+        String::from_utf8_lossy(&r.stdout)
+    );
+    assert!(
+        outputs(&out) == want,
+        "the resumed run ends with the uninterrupted run's bytes"
+    );
+    assert!(!std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .any(|e| e.file_name().to_string_lossy().ends_with(".tmp")));
+}
+
+#[test]
+fn bad_samples_are_reported_and_copies_are_augmented() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("ds");
+    synth(&root, "2");
+    let p = root.join("sceneflow/disparity/TRAIN/A/0000/left/0001.pfm");
+    let b = std::fs::read(&p).unwrap();
+    std::fs::write(&p, &b[..b.len() - 10]).unwrap();
+    let out = tmp.path().join("o");
+    let r = run(&mut shards(&root, &out, &[]));
+    assert_eq!(r.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&r.stderr).contains("0001.pfm: pfm: truncated"));
+    let stats: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("shard-000001.stats.json")).unwrap())
+            .unwrap();
+    assert_eq!(stats["failures"].as_array().unwrap().len(), 1);
+    std::fs::write(&p, &b).unwrap();
+
+    let pipeline = tmp.path().join("p.json");
+    std::fs::write(&pipeline, r#"{"ops": [{"op": "chromatic", "asymmetric_prob": 0.5}, {"op": "random_crop", "size": [64, 128]}]}"#).unwrap();
+    let aug = tmp.path().join("aug");
+    let args = [
+        "--augment",
+        pipeline.to_str().unwrap(),
+        "--copies",
+        "2",
+        "--seed",
+        "3",
+        "--max-samples",
+        "100",
+    ];
+    assert_eq!(run(&mut shards(&root, &aug, &args)).status.code(), Some(0));
+    let aug2 = tmp.path().join("aug2");
+    assert_eq!(run(&mut shards(&root, &aug2, &args)).status.code(), Some(0));
+    assert!(outputs(&aug) == outputs(&aug2));
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(aug.join("index.json")).unwrap()).unwrap();
+    assert_eq!(index["samples"], 2 * 6);
+    let tar = std::fs::read(aug.join("shard-000000.tar")).unwrap();
+    let text = String::from_utf8_lossy(&tar);
+    assert!(text.contains("000000_10_c0.left.png") && text.contains("000000_10_c1.json"));
+    assert!(text.contains("\"op\":\"random_crop\""));
+    let v = run(
+        Command::new(env!("CARGO_BIN_EXE_goat-shards")).args(["verify", aug.to_str().unwrap()])
+    );
+    assert_eq!(v.status.code(), Some(0));
+}
+
+/// Python with `webdataset`, `numpy` and `pillow` (installed by tools/test.sh into target/pydeps).
+fn python_with_webdataset() -> Option<Command> {
+    let deps = std::env::var_os("GOAT_PYDEPS")
+        .map(PathBuf::from)
+        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/pydeps"));
+    let mut c = Command::new("python3");
+    c.env("PYTHONPATH", &deps);
+    let ok = Command::new("python3")
+        .env("PYTHONPATH", &deps)
+        .args(["-c", "import webdataset, numpy, PIL"])
+        .status()
+        .is_ok_and(|s| s.success());
+    if ok {
+        return Some(c);
+    }
+    assert!(
+        std::env::var("CI").map_or(true, |v| v != "true"),
+        "CI=true but webdataset is not importable from {}",
+        deps.display()
+    );
+    eprintln!("skipping: python3 with webdataset not found (tools/test.sh installs it into target/pydeps)");
+    None
+}
+
+#[test]
+fn pytorch_webdataset_reads_the_shards_unchanged() {
+    let Some(mut py) = python_with_webdataset() else {
+        return;
+    };
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("ds");
+    synth(&root, "3");
+    let out = tmp.path().join("o");
+    assert_eq!(run(&mut shards(&root, &out, &[])).status.code(), Some(0));
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_shards.py");
+    let r = run(py.arg(script).arg(&out).arg(&root));
+    assert_eq!(r.status.code(), Some(0));
+    assert!(String::from_utf8_lossy(&r.stdout).contains("checked 9 samples"));
+}
