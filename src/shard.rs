@@ -146,15 +146,13 @@ pub struct ShardStats {
 
 fn npy_disp(d: &DisparityMap) -> Result<(Vec<u8>, Option<Vec<u8>>)> {
     // Shards store 0.0 for "no ground truth" (safe in losses), with the exact mask beside it.
-    let zeroed = DisparityMap::new(
-        d.width(),
-        d.height(),
-        d.data()
-            .iter()
-            .map(|&v| if v.is_finite() { v } else { 0.0 })
-            .collect(),
-    )?;
-    let bytes = npy::encode_disparity(&zeroed)?;
+    let bytes = npy::encode_f32_with(d.width(), d.height(), d.data(), |v| {
+        if v.is_finite() {
+            v
+        } else {
+            0.0
+        }
+    });
     let valid = (d.valid_count() < d.data().len())
         .then(|| npy::encode_mask(&d.validity()))
         .transpose()?;
@@ -200,9 +198,15 @@ fn build_sample(root: &Path, e: &Entry, copy: usize, opts: &ShardOptions) -> Res
     let (left_png, right_png, dl, dr, ol, or, size) = match &opts.pipeline {
         // Untouched PNGs are copied byte for byte.
         None if is_png(&left_bytes) && is_png(&right_bytes) => {
-            let size = formats::image::decode(&left_bytes, &limits)
-                .map(|i| (i.width() as usize, i.height() as usize))
-                .map_err(|err| err.at(&root.join(&e.left)))?;
+            // The size from the header; the pixels are not needed (the bytes are copied).
+            let size = ::image::ImageReader::new(std::io::Cursor::new(&left_bytes))
+                .with_guessed_format()
+                .ok()
+                .and_then(|r| r.into_dimensions().ok())
+                .map(|(w, h)| (w as usize, h as usize))
+                .ok_or_else(|| {
+                    Error::decode("image", "unreadable PNG header").at(&root.join(&e.left))
+                })?;
             (left_bytes, right_bytes, dl, dr, ol, or, size)
         }
         pipeline => {

@@ -124,11 +124,28 @@ pub fn decode_disparity(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
 /// Encodes a disparity map as a little-endian `float32` array `(H, W)`; invalid pixels are
 /// `+inf` (the value [`DisparityMap::INVALID`]).
 pub fn encode_disparity(map: &DisparityMap) -> Result<Vec<u8>> {
-    let mut out = preamble("<f4", map.height(), map.width());
-    for v in map.data() {
-        out.extend_from_slice(&v.to_le_bytes());
+    Ok(encode_f32_with(
+        map.width(),
+        map.height(),
+        map.data(),
+        |v| v,
+    ))
+}
+
+/// Encodes `(H, W)` float32 values, mapping each through `f` on the way (one pass, no copy).
+pub fn encode_f32_with(
+    width: usize,
+    height: usize,
+    data: &[f32],
+    f: impl Fn(f32) -> f32,
+) -> Vec<u8> {
+    let mut out = preamble("<f4", height, width);
+    let start = out.len();
+    out.resize(start + data.len() * 4, 0);
+    for (dst, &v) in out[start..].chunks_exact_mut(4).zip(data) {
+        dst.copy_from_slice(&f(v).to_le_bytes());
     }
-    Ok(out)
+    out
 }
 
 /// Decodes a `bool` (or `uint8`, non-zero = true) array of shape `(H, W)` as a mask.

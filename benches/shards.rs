@@ -1,0 +1,82 @@
+//! End to end from a SceneFlow-layout dataset on disk to shards: read the PNG pair, decode both
+//! PFMs, compute both occlusion masks (STTR rule), encode `.npy`, write the tar. Samples/s and
+//! MB/s of shard output on one and two threads. The baseline is
+//! `tools/bench/shards_python_baseline.py` (numpy PFM reader, the STTR rule in numpy,
+//! `webdataset.ShardWriter`) on the same frames.
+
+use std::time::Instant;
+
+use goat_data::cli::WorkerShare;
+use goat_data::shard::{write_shards, ShardOptions};
+use goat_data::synth::{write_dataset, Layout, SynthConfig};
+use goat_data::Convention;
+
+fn main() {
+    let full = std::env::args().any(|a| a == "--bench");
+    let count = if full { 40 } else { 2 };
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("data");
+    let cfg = SynthConfig {
+        width: 960,
+        height: 540,
+        seed: 3,
+        max_disparity: 160.0,
+        ..Default::default()
+    };
+    let bar = indicatif::ProgressBar::hidden();
+    write_dataset(
+        &root,
+        &cfg,
+        count,
+        &[Layout::Sceneflow],
+        WorkerShare::default(),
+        false,
+        &bar,
+    )
+    .unwrap();
+    let entries = goat_data::layout::scan(&root).unwrap();
+    println!(
+        "goat-shards: {} SceneFlow-layout samples of 960x540 -> shards of 10",
+        entries.len()
+    );
+    for threads in [1, 2] {
+        let out = tmp.path().join(format!("out{threads}"));
+        let opts = ShardOptions {
+            prefix: "shard".into(),
+            max_samples: 10,
+            max_bytes: None,
+            pipeline: None,
+            copies: 1,
+            seed: 0,
+            convention: Convention::Sttr,
+            share: WorkerShare::default(),
+            overwrite: true,
+        };
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let t = Instant::now();
+        let r = pool
+            .install(|| write_shards(&root, &out, &entries, &opts, &bar))
+            .unwrap();
+        let secs = t.elapsed().as_secs_f64();
+        let bytes: u64 = std::fs::read_dir(&out)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tar"))
+            .map(|e| e.metadata().unwrap().len())
+            .sum();
+        println!(
+            "{threads} thread(s): {:.1} samples/s, {:.0} MB/s of shards ({} samples, {:.1} MB)",
+            r.samples as f64 / secs,
+            bytes as f64 / 1e6 / secs,
+            r.samples,
+            bytes as f64 / 1e6
+        );
+    }
+    if full {
+        println!("frames kept for the baseline: {}", root.display());
+        std::mem::forget(tmp);
+    }
+}
