@@ -458,6 +458,35 @@ pub fn validate(root: &Path, entries: &[Entry], opts: &ValidateOptions) -> Repor
     }
 }
 
+/// Validates a shard directory (one with `index.json`): see [`crate::shard::verify`]. Each
+/// problem is an error of kind `shard`; the "samples" are the shards.
+pub fn validate_shards(dir: &Path) -> crate::Result<Report> {
+    let (index, problems) = crate::shard::verify(dir)?;
+    let issues: Vec<Issue> = problems
+        .into_iter()
+        .map(|p| {
+            let (shard, msg) = p.split_once(": ").map_or((None, p.clone()), |(a, b)| {
+                (Some(a.to_string()), b.to_string())
+            });
+            Issue {
+                severity: Severity::Error,
+                kind: "shard",
+                key: shard,
+                path: None,
+                message: msg,
+            }
+        })
+        .collect();
+    Ok(Report {
+        samples: index.samples,
+        files: index.shards.len() + 1,
+        errors: issues.len(),
+        warnings: 0,
+        issues,
+        counts: BTreeMap::new(),
+    })
+}
+
 fn xml(s: &str) -> String {
     s.replace('&', "&amp;")
         .replace('<', "&lt;")

@@ -32,9 +32,41 @@ struct ScanArgs {
     /// Write here instead of stdout (atomically).
     #[arg(long, value_name = "FILE")]
     out: Option<PathBuf>,
-    /// Keep only samples of this dataset (e.g. kitti2015).
+    /// Keep only samples of this dataset (e.g. kitti2015, flyingthings3d, goat-synth/kitti).
     #[arg(long)]
     dataset: Option<String>,
+    /// Keep only samples of this layout family instead of every detected one.
+    #[arg(long, value_enum)]
+    layout: Option<LayoutArg>,
+}
+
+#[derive(Copy, Clone, Debug, clap::ValueEnum)]
+enum LayoutArg {
+    Sceneflow,
+    Kitti,
+    Middlebury,
+    Eth3d,
+    Fallingthings,
+    GoatSynth,
+}
+
+impl LayoutArg {
+    fn matches(self, dataset: &str) -> bool {
+        match self {
+            LayoutArg::Sceneflow => [
+                "flyingthings3d",
+                "driving",
+                "sceneflow",
+                "goat-synth/sceneflow",
+            ]
+            .contains(&dataset),
+            LayoutArg::Kitti => dataset.contains("kitti"),
+            LayoutArg::Middlebury => dataset.contains("middlebury") || dataset == "middeval3",
+            LayoutArg::Eth3d => dataset == "eth3d",
+            LayoutArg::Fallingthings => dataset == "fallingthings",
+            LayoutArg::GoatSynth => dataset.starts_with("goat-synth/"),
+        }
+    }
 }
 
 #[derive(ClapArgs, Debug)]
@@ -53,6 +85,9 @@ fn scan(a: ScanArgs) -> goat_data::Result<u8> {
     let mut entries = layout::scan(&a.root)?;
     if let Some(d) = &a.dataset {
         entries.retain(|e| &e.dataset == d);
+    }
+    if let Some(l) = a.layout {
+        entries.retain(|e| l.matches(&e.dataset));
     }
     match &a.out {
         Some(p) => manifest::write(p, &entries)?,

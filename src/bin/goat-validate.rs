@@ -43,39 +43,46 @@ enum FailOn {
 
 fn run(a: Args) -> goat_data::Result<u8> {
     // A shard directory: check its shards against index.json.
-    if a.manifest.is_none() && a.root.join("index.json").is_file() {
-        let (index, problems) = goat_data::shard::verify(&a.root)?;
-        for p in &problems {
-            println!("error[shard]: {p}");
+    let shard_dir = a.manifest.is_none() && a.root.join("index.json").is_file();
+    let (report, entries) = if shard_dir {
+        let report = goat_data::validate::validate_shards(&a.root)?;
+        // JUnit cases are the shards of the index.
+        let index: goat_data::shard::Index = serde_json::from_str(&goat_data::io::read_text(
+            &a.root.join("index.json"),
+        )?)
+        .map_err(|e| {
+            goat_data::Error::decode("shards", e.to_string()).at(&a.root.join("index.json"))
+        })?;
+        let names: Vec<goat_data::manifest::Entry> = index
+            .shards
+            .into_iter()
+            .map(|s| s.name)
+            .map(|k| {
+                let mut e =
+                    goat_data::manifest::Entry::new("shards", k.clone().into(), k.clone().into());
+                e.key = k;
+                e
+            })
+            .collect();
+        (report, names)
+    } else {
+        let entries = match &a.manifest {
+            Some(m) => manifest::read(m)?,
+            None => layout::scan(&a.root)?,
+        };
+        if entries.is_empty() {
+            return Err(goat_data::Error::config(
+                "validate",
+                "no sample found (no known layout under the root)",
+            )
+            .at(&a.root));
         }
-        println!(
-            "goat-validate: {} shards, {} samples: {} errors, 0 warnings",
-            index.shards.len(),
-            index.samples,
-            problems.len()
-        );
-        return Ok(if problems.is_empty() {
-            EXIT_OK
-        } else {
-            EXIT_PROBLEMS
-        });
-    }
-    let entries = match &a.manifest {
-        Some(m) => manifest::read(m)?,
-        None => layout::scan(&a.root)?,
+        let opts = ValidateOptions {
+            check_counts: !a.no_counts,
+            ..Default::default()
+        };
+        (validate(&a.root, &entries, &opts), entries)
     };
-    if entries.is_empty() {
-        return Err(goat_data::Error::config(
-            "validate",
-            "no sample found (no known layout under the root)",
-        )
-        .at(&a.root));
-    }
-    let opts = ValidateOptions {
-        check_counts: !a.no_counts,
-        ..Default::default()
-    };
-    let report = validate(&a.root, &entries, &opts);
     let fail_on = match a.fail_on {
         FailOn::Error => Severity::Error,
         FailOn::Warning => Severity::Warning,
