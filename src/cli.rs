@@ -84,6 +84,20 @@ pub fn progress(len: u64, quiet: bool) -> ProgressBar {
     bar
 }
 
+/// Turns a binary's result into its exit code, printing an error once (exit 2).
+pub fn exit_code<E: std::fmt::Display>(
+    tool: &str,
+    result: Result<u8, E>,
+) -> std::process::ExitCode {
+    match result {
+        Ok(code) => std::process::ExitCode::from(code),
+        Err(e) => {
+            print_error(tool, &e);
+            std::process::ExitCode::from(EXIT_ERROR)
+        }
+    }
+}
+
 /// Prints an error once to stderr, prefixed with the tool name.
 pub fn print_error(tool: &str, err: &dyn std::fmt::Display) {
     eprintln!("{tool}: error: {err}");

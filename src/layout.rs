@@ -15,28 +15,11 @@
 //! A root holding `goat-synth.json` is goat-synth output: its datasets are named
 //! `goat-synth/sceneflow`, `goat-synth/kitti`, `goat-synth/middlebury`.
 
-use std::path::{Component, Path, PathBuf};
+use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
 use crate::manifest::Entry;
-
-fn replace_component(p: &Path, from: &str, to: &str) -> Option<PathBuf> {
-    let comps: Vec<Component> = p.components().collect();
-    let i = comps.iter().rposition(|c| c.as_os_str() == from)?;
-    Some(
-        comps
-            .iter()
-            .enumerate()
-            .map(|(j, c)| {
-                if j == i {
-                    Path::new(to)
-                } else {
-                    Path::new(c.as_os_str())
-                }
-            })
-            .collect(),
-    )
-}
+use crate::pairs::replace_component;
 
 fn has_component(p: &Path, name: &str) -> bool {
     p.components().any(|c| c.as_os_str() == name)

@@ -58,7 +58,7 @@ fn stem_key(p: &Path) -> String {
 }
 
 /// Replaces the last path component equal to `from` with `to`.
-fn replace_component(p: &Path, from: &str, to: &str) -> Option<PathBuf> {
+pub(crate) fn replace_component(p: &Path, from: &str, to: &str) -> Option<PathBuf> {
     let comps: Vec<Component> = p.components().collect();
     let i = comps.iter().rposition(|c| c.as_os_str() == from)?;
     let mut out = PathBuf::new();

@@ -105,7 +105,10 @@ fn deterministic_across_threads_and_workers() {
     bad[2000] ^= 0xff;
     std::fs::write(a.join("shard-000000.tar"), bad).unwrap();
     let junit = tmp.path().join("junit.xml");
-    let v = run(Command::new(env!("CARGO_BIN_EXE_goat-validate")).arg(&a).arg("--junit").arg(&junit));
+    let v = run(Command::new(env!("CARGO_BIN_EXE_goat-validate"))
+        .arg(&a)
+        .arg("--junit")
+        .arg(&junit));
     assert_eq!(v.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&v.stdout).contains("error[shard]: shard-000000.tar: sha256"));
     assert!(String::from_utf8_lossy(&v.stdout).contains("does not match index.json"));

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use goat_data::augment::preview::{write_preview, PreviewSample};
 use goat_data::augment::{goat_pipeline, LabSums, Pipeline, StereoSample};
-use goat_data::cli::{print_error, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{exit_code, print_error, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::pairs::{discover, discover_kitti, PairLayout};
 use goat_data::{formats, Convention, Limits, ReadOptions};
 use rayon::prelude::*;
@@ -239,11 +239,5 @@ fn main() -> ExitCode {
         Command::Preview(a) => preview(a),
         Command::Stats(a) => stats(a),
     };
-    match r {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            print_error("goat-augment", &e);
-            ExitCode::from(EXIT_ERROR)
-        }
-    }
+    exit_code("goat-augment", r)
 }

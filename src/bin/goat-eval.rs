@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
-use goat_data::cli::{print_error, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{exit_code, print_error, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::eval::{evaluate, pair_directories, Benchmark, EvalOptions, Frame};
 use goat_data::metrics::OcclusionScores;
 use goat_data::report::{Format, Table};
@@ -244,11 +244,5 @@ fn main() -> ExitCode {
         Command::Disp(a) => disp(a),
         Command::Occ(a) => occ(a),
     };
-    match r {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            print_error("goat-eval", &e);
-            ExitCode::from(EXIT_ERROR)
-        }
-    }
+    exit_code("goat-eval", r)
 }

@@ -4,7 +4,7 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use goat_data::cli::{print_error, ShareArgs, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{exit_code, print_error, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::formats::{self, kitti, pfm, DisparityFormat, ReadOptions, WriteOptions};
 use goat_data::inspect::{inspect_file, FileReport};
 use goat_data::{colormap, Limits};
@@ -182,11 +182,5 @@ fn run(mut args: Args) -> Result<u8, String> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            print_error("goat-inspect", &e);
-            ExitCode::from(EXIT_ERROR)
-        }
-    }
+    exit_code("goat-inspect", run(Args::parse()))
 }

@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand};
-use goat_data::cli::{print_error, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{exit_code, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::{layout, manifest};
 
 /// Dataset manifests (JSON Lines, one sample a line) for every goat-* tool.
@@ -141,11 +141,5 @@ fn main() -> ExitCode {
         Command::Scan(a) => scan(a),
         Command::Check(a) => check(a),
     };
-    match r {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            print_error("goat-manifest", &e);
-            ExitCode::from(EXIT_ERROR)
-        }
-    }
+    exit_code("goat-manifest", r)
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
-use goat_data::cli::{print_error, progress, ShareArgs, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{exit_code, print_error, progress, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
 use goat_data::pairs::{discover, from_list, PairLayout};
 use goat_data::{Convention, ReadOptions, Rounding};
@@ -188,11 +188,5 @@ fn main() -> ExitCode {
     let r = match Cli::parse().command {
         Command::Lr(a) => lr(a),
     };
-    match r {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            print_error("goat-occgen", &e);
-            ExitCode::from(EXIT_ERROR)
-        }
-    }
+    exit_code("goat-occgen", r)
 }

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use goat_data::augment::Pipeline;
-use goat_data::cli::{print_error, progress, ShareArgs, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{exit_code, print_error, progress, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::shard::{merge, verify, write_shards, ShardOptions};
 use goat_data::{layout, manifest, Convention};
 
@@ -153,13 +153,7 @@ fn main() -> ExitCode {
         Command::Ls(a) => verify_or_ls(&a, false),
         Command::Verify(a) => verify_or_ls(&a, true),
     };
-    match r {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            print_error("goat-shards", &e);
-            ExitCode::from(EXIT_ERROR)
-        }
-    }
+    exit_code("goat-shards", r)
 }
 
 fn verify_or_ls(a: &DirArgs, check: bool) -> goat_data::Result<u8> {

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use goat_data::cli::{print_error, progress, ShareArgs, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{exit_code, print_error, progress, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
 
 /// Render synthetic rectified stereo scenes (textured background and slanted or fronto-parallel
@@ -125,11 +125,5 @@ fn run(args: Args) -> goat_data::Result<u8> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            print_error("goat-synth", &e);
-            ExitCode::from(EXIT_ERROR)
-        }
-    }
+    exit_code("goat-synth", run(Args::parse()))
 }

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use goat_data::cli::{print_error, EXIT_ERROR, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{exit_code, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::validate::{validate, Severity, ValidateOptions};
 use goat_data::{layout, manifest};
 
@@ -103,11 +103,5 @@ fn run(a: Args) -> goat_data::Result<u8> {
 }
 
 fn main() -> ExitCode {
-    match run(Args::parse()) {
-        Ok(code) => ExitCode::from(code),
-        Err(e) => {
-            print_error("goat-validate", &e);
-            ExitCode::from(EXIT_ERROR)
-        }
-    }
+    exit_code("goat-validate", run(Args::parse()))
 }
