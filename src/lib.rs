@@ -15,6 +15,10 @@
 //! - [`LrCheck`] is the left-right consistency check, with named [`Convention`]s that reproduce
 //!   published masks bit for bit; [`pairs`] finds frames with disparity for both views in
 //!   dataset layouts, and [`occgen`] runs the check over a dataset (`goat-occgen lr`).
+//! - [`manifest`] is the JSON Lines sample list every tool shares, [`layout`] builds it from a
+//!   dataset tree, and [`validate`] reports every problem of a dataset or shard directory.
+//! - [`augment`] applies GOAT's augmentations to whole samples; [`shard`] writes WebDataset tar
+//!   shards.
 //! - [`metrics`] implements the benchmarks' metrics (KITTI devkit, MiddEval3 `evaldisp`,
 //!   occlusion IoU) and [`eval`] applies them to files (`goat-eval`); [`report`] renders tables.
 //! - [`inspect`] summarises a disparity file and warns about suspicious content; [`colormap`]
