@@ -396,6 +396,37 @@ pub fn discover_kitti(root: &Path) -> Result<Vec<LeftOnlyFrame>> {
     Ok(out)
 }
 
+/// Pairs from manifest entries that have disparity for both views (others are left out).
+/// Outputs mirror the disparity paths (`disparity/` becomes `occlusion/`, `NAME.pfm` the stem
+/// `NAME`), as discovery does.
+pub fn from_manifest(entries: &[crate::manifest::Entry]) -> Vec<DisparityPair> {
+    entries
+        .iter()
+        .filter_map(|e| {
+            let (l, r) = (e.disp_left.clone()?, e.disp_right.clone()?);
+            let stem = |p: &Path| {
+                replace_component(p, "disparity", "occlusion")
+                    .unwrap_or_else(|| p.to_path_buf())
+                    .with_extension("")
+            };
+            let (out_left, mut out_right) = (stem(&l), stem(&r));
+            if out_right == out_left {
+                out_right = PathBuf::from(format!("{}.right", out_right.display()));
+            }
+            Some(DisparityPair {
+                key: e.key.clone(),
+                left_image: Some(e.left.clone()),
+                right_image: Some(e.right.clone()),
+                left: l,
+                right: r,
+                out_left,
+                out_right,
+                scale: e.disp_scale,
+            })
+        })
+        .collect()
+}
+
 /// `path` relative to `base` (both absolute), with `..` where needed.
 pub fn relative_path(path: &Path, base: &Path) -> PathBuf {
     let p: Vec<Component> = path.components().collect();

@@ -63,6 +63,35 @@ fn preview_page_links_decodable_images_and_is_reproducible() {
             "{s}"
         );
     }
+    // Samples from a manifest preview too (keyed by the manifest's keys).
+    let m = tmp.path().join("m.jsonl");
+    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
+        "scan",
+        ds.to_str().unwrap(),
+        "--out",
+        m.to_str().unwrap(),
+    ]));
+    assert_eq!(out.status.code(), Some(0));
+    let c = tmp.path().join("c");
+    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-augment")).args([
+        "preview",
+        ds.to_str().unwrap(),
+        "--manifest",
+        m.to_str().unwrap(),
+        "--out",
+        c.to_str().unwrap(),
+        "--variants",
+        "3",
+        "--seed",
+        "5",
+    ]));
+    assert_eq!(out.status.code(), Some(0));
+    let html_c = std::fs::read_to_string(c.join("index.html")).unwrap();
+    assert!(
+        html_c.contains("sceneflow/frames_cleanpass/TRAIN/A/0000/left/0000"),
+        "manifest keys are used"
+    );
+    assert!(html_c.matches("src=\"").count() > 2 * 4 * 3);
     // Stats of the synthetic images, usable as a lab_transfer target.
     let out = run(Command::new(env!("CARGO_BIN_EXE_goat-augment")).args([
         "stats",

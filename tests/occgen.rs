@@ -259,3 +259,37 @@ fn workers_split_the_frames_disjointly() {
     assert!(tree(&many) == tree(&one));
     assert!(many.join("goat-occgen.2-of-3.list").is_file());
 }
+
+#[test]
+fn a_manifest_gives_the_same_masks_as_discovery() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("ds");
+    dataset(&root);
+    let m = tmp.path().join("m.jsonl");
+    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
+        "scan",
+        root.to_str().unwrap(),
+        "--out",
+        m.to_str().unwrap(),
+        "--layout",
+        "sceneflow",
+    ]));
+    assert_eq!(out.status.code(), Some(0));
+    let a = tmp.path().join("a");
+    assert_eq!(
+        occgen(&root, &a, "2", &["--layout", "sceneflow"])
+            .status
+            .code(),
+        Some(0)
+    );
+    let b = tmp.path().join("b");
+    assert_eq!(
+        occgen(&root, &b, "2", &["--manifest", m.to_str().unwrap()])
+            .status
+            .code(),
+        Some(0)
+    );
+    let (ta, tb) = (tree(&a), tree(&b));
+    assert_eq!(ta.len(), 6 * 2 * 3);
+    assert!(ta == tb);
+}

@@ -35,6 +35,9 @@ struct PreviewArgs {
     /// Middlebury, goat-synth).
     #[arg(value_name = "ROOT", required_unless_present = "left")]
     root: Option<PathBuf>,
+    /// Take the samples from this manifest (paths relative to ROOT).
+    #[arg(long, value_name = "FILE", requires = "root")]
+    manifest: Option<PathBuf>,
     /// Explicit left image (instead of ROOT).
     #[arg(long, requires = "right")]
     left: Option<PathBuf>,
@@ -77,13 +80,14 @@ fn load(
     right: &Path,
     disp: Option<&Path>,
     disp_right: Option<&Path>,
+    opts: &ReadOptions,
 ) -> goat_data::Result<StereoSample> {
     let l = Limits::default();
     let mut s = StereoSample::new(
         formats::read_image(left, &l)?.to_rgb8(),
         formats::read_image(right, &l)?.to_rgb8(),
     )?;
-    let read = |p: &Path| goat_data::read_disparity(p, &ReadOptions::default()).map(|(d, _)| d);
+    let read = |p: &Path| goat_data::read_disparity(p, opts).map(|(d, _)| d);
     s.disp_left = disp.map(read).transpose()?;
     s.disp_right = disp_right.map(read).transpose()?;
     // Occlusion for the overlay: the left-right check where both views have disparity.
@@ -111,8 +115,39 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
             .into_owned();
         samples.push(PreviewSample {
             key,
-            sample: load(l, r, a.disp.as_deref(), a.disp_right.as_deref())?,
+            sample: load(
+                l,
+                r,
+                a.disp.as_deref(),
+                a.disp_right.as_deref(),
+                &ReadOptions::default(),
+            )?,
         });
+    } else if let (Some(root), Some(m)) = (&a.root, &a.manifest) {
+        for e in goat_data::manifest::read(m)?.iter().take(a.limit) {
+            let j = |q: &Path| root.join(q);
+            let (dl, dr) = (
+                e.disp_left.as_ref().map(|p| j(p)),
+                e.disp_right.as_ref().map(|p| j(p)),
+            );
+            let opts = e.read_options(Limits::default());
+            match load(
+                &j(&e.left),
+                &j(&e.right),
+                dl.as_deref(),
+                dr.as_deref(),
+                &opts,
+            ) {
+                Ok(s) => samples.push(PreviewSample {
+                    key: e.key.clone(),
+                    sample: s,
+                }),
+                Err(err) => {
+                    print_error("goat-augment", &err);
+                    failures += 1;
+                }
+            }
+        }
     } else if let Some(root) = &a.root {
         // Left-only ground truth (KITTI) first, then both-view layouts.
         for f in discover_kitti(root)?.iter().take(a.limit) {
@@ -122,6 +157,7 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
                 &j(&f.right_image),
                 Some(&j(&f.disp)),
                 None,
+                &ReadOptions::default(),
             ) {
                 Ok(s) => samples.push(PreviewSample {
                     key: f.key.clone(),
@@ -145,6 +181,10 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
                 &j(p.right_image.as_ref().expect("filtered")),
                 Some(&j(&p.left)),
                 Some(&j(&p.right)),
+                &ReadOptions {
+                    scale: p.scale,
+                    ..Default::default()
+                },
             ) {
                 Ok(s) => samples.push(PreviewSample {
                     key: p.key.clone(),

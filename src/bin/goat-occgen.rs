@@ -37,8 +37,11 @@ struct LrArgs {
     layout: LayoutArg,
     /// Read frames from this list instead (`LEFT_DISP RIGHT_DISP [LEFT_IMG RIGHT_IMG]` per line,
     /// relative to ROOT).
-    #[arg(long, value_name = "FILE")]
+    #[arg(long, value_name = "FILE", conflicts_with = "manifest")]
     pairs: Option<PathBuf>,
+    /// Read frames from a goat-manifest manifest (entries with both disparities).
+    #[arg(long, value_name = "FILE")]
+    manifest: Option<PathBuf>,
     /// Named preset: `middlebury` reproduces Middlebury 2014's mask0nocc/mask1nocc; `sttr`
     /// reproduces the SceneFlow masks GOAT and STTR trained with.
     #[arg(long, value_enum, default_value = "middlebury")]
@@ -121,12 +124,16 @@ fn lr(a: LrArgs) -> goat_data::Result<u8> {
         png: a.format.contains(&FormatArg::Png),
         middlebury: a.format.contains(&FormatArg::Middlebury),
     };
-    let (pairs, errors) = match &a.pairs {
-        Some(list) => {
+    let (pairs, errors) = match (&a.pairs, &a.manifest) {
+        (_, Some(m)) => (
+            goat_data::pairs::from_manifest(&goat_data::manifest::read(m)?),
+            Vec::new(),
+        ),
+        (Some(list), None) => {
             let text = goat_data::io::read_text(list)?;
             (from_list(&a.root, list, &text)?, Vec::new())
         }
-        None => {
+        (None, None) => {
             let layout = match a.layout {
                 LayoutArg::Auto => PairLayout::Auto,
                 LayoutArg::Sceneflow => PairLayout::Sceneflow,
