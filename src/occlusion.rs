@@ -160,8 +160,9 @@ impl LrCheck {
     }
 
     /// Labels the view `src`, matching into `dst`. The knobs that shape the per-pixel control
-    /// flow become const parameters, so each combination compiles to its own branch-light loop
-    /// (a generic loop re-reading the knobs cost 5 ns a pixel, more than reading the PFMs).
+    /// flow become const parameters, so each combination compiles to its own loop without
+    /// per-pixel tests of the knobs. (Measured: about 2.6 ms per 960x540 view either way on the
+    /// development machine; the remaining cost is the gather and the selects, see the README.)
     fn label(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
         const ROUND: u8 = 0;
         const FLOOR: u8 = 1;
@@ -236,7 +237,7 @@ impl LrCheck {
                     continue;
                 }
                 // Every condition is computed and the label selected at the end, so the loop
-                // has no data-dependent branches (they cost more than the arithmetic).
+                // has no data-dependent branches.
                 let c = if ROUNDING == 0 {
                     round_half_away(target)
                 } else {
