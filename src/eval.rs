@@ -394,6 +394,40 @@ pub fn evaluate(frames: &[Frame], opts: &EvalOptions) -> (Table, Vec<String>) {
 
 const DISPARITY_EXTENSIONS: [&str; 5] = ["pfm", "png", "npy", "exr", "pgm"];
 
+/// Frames from a manifest: each entry with a left disparity is evaluated against the prediction
+/// `pred_dir/KEY.{pfm,png,npy,exr,pgm}`; its `nocc_left` mask (if any) is the region. Entries
+/// without a prediction are error items; entries without ground truth are skipped.
+pub fn frames_from_manifest(
+    pred_dir: &Path,
+    root: &Path,
+    entries: &[crate::manifest::Entry],
+) -> (Vec<Frame>, Vec<String>) {
+    let mut frames = Vec::new();
+    let mut errors = Vec::new();
+    for e in entries {
+        let Some(gt) = &e.disp_left else { continue };
+        let pred = DISPARITY_EXTENSIONS
+            .iter()
+            .map(|x| pred_dir.join(format!("{}.{x}", e.key)))
+            .find(|p| p.is_file());
+        match pred {
+            Some(pred) => frames.push(Frame {
+                name: e.key.clone(),
+                pred,
+                gt: root.join(gt),
+                region: e.nocc_left.as_ref().map(|p| root.join(p)),
+                obj_map: None,
+            }),
+            None => errors.push(format!(
+                "{}: no prediction in {}",
+                e.key,
+                pred_dir.display()
+            )),
+        }
+    }
+    (frames, errors)
+}
+
 /// Pairs the files of a prediction directory with those of a ground-truth directory by their
 /// relative path without extension (`000000_10.png` with `000000_10.pfm`, say); `region_dir`
 /// and `obj_dir` are matched the same way. A ground-truth file with no prediction is an error

@@ -192,3 +192,53 @@ fn middlebury_and_occlusion_on_synthetic_scenes() {
     let out = eval(&["disp", &gt, &s(&scene.join("missing.pfm"))]);
     assert_eq!(out.status.code(), Some(2));
 }
+
+#[test]
+fn evaluates_the_samples_of_a_manifest() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    dataset(&ds);
+    let s = |p: &Path| p.to_str().unwrap().to_string();
+    let m = tmp.path().join("m.jsonl");
+    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
+        "scan",
+        &s(&ds),
+        "--out",
+        &s(&m),
+        "--layout",
+        "middlebury",
+    ]));
+    assert_eq!(out.status.code(), Some(0));
+    // Predictions named by key: the ground truth itself for two scenes, none for the third.
+    let pred = tmp.path().join("pred");
+    for i in 0..2 {
+        let key = format!("middlebury/training/Synth{i:04}/im0");
+        let gt = ds.join(format!("middlebury/training/Synth{i:04}/disp0GT.pfm"));
+        let dst = pred.join(format!("{key}.pfm"));
+        std::fs::create_dir_all(dst.parent().unwrap()).unwrap();
+        std::fs::copy(gt, dst).unwrap();
+    }
+    let out = eval(&[
+        "disp",
+        &s(&pred),
+        &s(&ds),
+        "--manifest",
+        &s(&m),
+        "--benchmark",
+        "middlebury",
+        "--format",
+        "json",
+    ]);
+    assert_eq!(out.status.code(), Some(1), "one sample has no prediction");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("Synth0002/im0: no prediction"));
+    let doc = json(&out);
+    let rows = doc["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 3, "two frames and the pooled row");
+    for r in rows {
+        assert_eq!(r["bad2-all"], 0.0);
+        assert_eq!(
+            r["bad2-nonocc"], 0.0,
+            "the manifest's mask0nocc is the region"
+        );
+    }
+}

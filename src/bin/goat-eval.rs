@@ -32,8 +32,12 @@ enum Command {
 struct DispArgs {
     /// Predicted disparity: a file, or a directory matched to GT by relative path and stem.
     pred: PathBuf,
-    /// Ground-truth disparity: a file or a directory.
+    /// Ground-truth disparity: a file or a directory; with --manifest, the dataset root.
     gt: PathBuf,
+    /// Evaluate the manifest's samples: ground truth `disp_left` (and region `nocc_left`) from
+    /// it, predictions at `PRED/KEY.pfm` (or .png, .npy, .exr).
+    #[arg(long, value_name = "FILE")]
+    manifest: Option<PathBuf>,
     /// Which benchmark's rules to apply.
     #[arg(long, value_enum, default_value = "generic")]
     benchmark: BenchmarkArg,
@@ -133,7 +137,10 @@ fn disp(a: DispArgs) -> goat_data::Result<u8> {
             ..Default::default()
         },
     };
-    let (frames, mut errors) = if a.gt.is_dir() {
+    let (frames, mut errors) = if let Some(m) = &a.manifest {
+        let entries = goat_data::manifest::read(m)?;
+        goat_data::eval::frames_from_manifest(&a.pred, &a.gt, &entries)
+    } else if a.gt.is_dir() {
         pair_directories(&a.pred, &a.gt, a.region.as_deref(), a.obj_map.as_deref())?
     } else {
         let name =
