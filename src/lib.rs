@@ -67,6 +67,8 @@ pub mod report;
 pub mod rng;
 pub mod shard;
 pub mod synth;
+#[cfg(test)]
+mod testutil;
 pub mod validate;
 
 pub use disparity::{DisparityMap, Mask};

@@ -445,12 +445,7 @@ pub fn relative_path(path: &Path, base: &Path) -> PathBuf {
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    fn touch(root: &Path, rel: &str) {
-        let p = root.join(rel);
-        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
-        std::fs::write(p, b"x").unwrap();
-    }
+    use crate::testutil::touch;
 
     #[test]
     fn finds_sceneflow_and_middlebury_pairs_in_stable_order() {
