@@ -263,3 +263,35 @@ fn inspect_reads_falling_things_depth_with_camera_settings_and_shares_files() {
     assert_eq!(files.len(), 1);
     assert!(files[0]["path"].as_str().unwrap().ends_with("other.pfm"));
 }
+
+#[test]
+fn every_binary_documents_its_flags() {
+    // Every command sets clap's `help_expected`, so a debug build (this test's) panics on any
+    // argument without a help line; --help exercises every subcommand.
+    let bins: [(&str, &[&str]); 8] = [
+        (env!("CARGO_BIN_EXE_goat-synth"), &[]),
+        (env!("CARGO_BIN_EXE_goat-inspect"), &[]),
+        (env!("CARGO_BIN_EXE_goat-occgen"), &["lr"]),
+        (env!("CARGO_BIN_EXE_goat-eval"), &["disp", "occ"]),
+        (env!("CARGO_BIN_EXE_goat-augment"), &["preview", "stats"]),
+        (env!("CARGO_BIN_EXE_goat-manifest"), &["scan", "check"]),
+        (env!("CARGO_BIN_EXE_goat-validate"), &[]),
+        (
+            env!("CARGO_BIN_EXE_goat-shards"),
+            &["write", "merge", "ls", "verify"],
+        ),
+    ];
+    let mut checked = 0;
+    for (bin, subs) in bins {
+        let mut cmds: Vec<Vec<&str>> = vec![vec!["--help"]];
+        cmds.extend(subs.iter().map(|s| vec![*s, "--help"]));
+        for args in cmds {
+            let out = Command::new(bin).args(&args).output().unwrap();
+            let text = String::from_utf8_lossy(&out.stdout);
+            assert_eq!(out.status.code(), Some(0), "{bin} {args:?}");
+            assert!(text.contains("Usage:"), "{bin} {args:?}: {text}");
+            checked += 1;
+        }
+    }
+    assert_eq!(checked, 8 + 11);
+}

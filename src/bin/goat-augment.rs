@@ -14,7 +14,7 @@ use rayon::prelude::*;
 /// Apply GOAT's training augmentations reproducibly: preview a pipeline on samples, or measure
 /// the LAB statistics of real images as a colour-transfer target.
 #[derive(Parser, Debug)]
-#[command(version, max_term_width = 100)]
+#[command(version, max_term_width = 100, help_expected = true)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

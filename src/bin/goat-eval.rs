@@ -14,7 +14,7 @@ use goat_data::{formats, Limits, Mask, ReadOptions};
 /// Evaluate stereo predictions with the field's metrics: EPE and bad-x, KITTI 2015 D1, KITTI 2012
 /// Out-x, Middlebury evaldisp, occlusion precision/recall/IoU.
 #[derive(Parser, Debug)]
-#[command(version, max_term_width = 100)]
+#[command(version, max_term_width = 100, help_expected = true)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -14,7 +14,7 @@ use rayon::prelude::*;
 /// 8-bit PNG/PGM, Falling Things depth, EXR, NPY), warn about suspicious content, render them in
 /// colour and convert between formats.
 #[derive(Parser, Debug)]
-#[command(version, max_term_width = 100)]
+#[command(version, max_term_width = 100, help_expected = true)]
 struct Args {
     /// Disparity files to inspect.
     #[arg(required = true, value_name = "FILE")]

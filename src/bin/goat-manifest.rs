@@ -10,7 +10,7 @@ use goat_data::{layout, manifest};
 
 /// Dataset manifests (JSON Lines, one sample a line) for every goat-* tool.
 #[derive(Parser, Debug)]
-#[command(version, max_term_width = 100)]
+#[command(version, max_term_width = 100, help_expected = true)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -11,7 +11,7 @@ use goat_data::{Convention, ReadOptions, Rounding};
 
 /// Build occlusion masks for stereo datasets.
 #[derive(Parser, Debug)]
-#[command(version, max_term_width = 100)]
+#[command(version, max_term_width = 100, help_expected = true)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -12,7 +12,7 @@ use goat_data::{layout, manifest, Convention};
 /// Pack stereo samples (images, disparities, occlusion masks, metadata) into WebDataset tar
 /// shards that PyTorch's `webdataset` reads with no custom code.
 #[derive(Parser, Debug)]
-#[command(version, max_term_width = 100)]
+#[command(version, max_term_width = 100, help_expected = true)]
 struct Cli {
     #[command(subcommand)]
     command: Command,

@@ -11,7 +11,7 @@ use goat_data::synth::{write_dataset, Layout, SynthConfig};
 /// objects) with exact left and right disparity and exact occlusion labels, and write them in
 /// SceneFlow, KITTI and Middlebury layouts. Deterministic per seed; reruns keep finished scenes.
 #[derive(Parser, Debug)]
-#[command(version, max_term_width = 100)]
+#[command(version, max_term_width = 100, help_expected = true)]
 struct Args {
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR")]

@@ -14,7 +14,7 @@ use goat_data::{layout, manifest};
 /// disparities, KITTI encoding mistakes, duplicate keys, unexpected split counts, occlusion masks
 /// that disagree with their disparities.
 #[derive(Parser, Debug)]
-#[command(version, max_term_width = 100)]
+#[command(version, max_term_width = 100, help_expected = true)]
 struct Args {
     /// Dataset root (scanned for known layouts, or the root of --manifest's paths).
     root: PathBuf,
