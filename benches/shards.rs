@@ -49,6 +49,7 @@ fn main() {
             copies: 1,
             seed: 0,
             convention: Convention::Sttr,
+            gzip: false,
             share: WorkerShare::default(),
             overwrite: true,
         };

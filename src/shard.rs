@@ -51,6 +51,8 @@ pub struct ShardOptions {
     /// Convention of occlusion masks computed from both-view disparity (when the manifest names
     /// no mask).
     pub convention: Convention,
+    /// Write `.tar.gz` shards instead of plain `.tar`.
+    pub gzip: bool,
     /// This process's share of the shards.
     pub share: WorkerShare,
     /// Rewrite shards that are complete.
@@ -105,8 +107,8 @@ pub fn plan(root: &Path, entries: &[Entry], opts: &ShardOptions) -> Plan {
 }
 
 /// A shard's name.
-pub fn shard_name(prefix: &str, index: usize) -> String {
-    format!("{prefix}-{index:06}.tar")
+pub fn shard_name(prefix: &str, index: usize, gzip: bool) -> String {
+    format!("{prefix}-{index:06}.tar{}", if gzip { ".gz" } else { "" })
 }
 
 fn stats_name(prefix: &str, index: usize) -> String {
@@ -328,6 +330,28 @@ fn tar_header(size: u64) -> tar::Header {
     h
 }
 
+/// Appends the samples that were built, in order; returns how many, and the failures.
+fn append_samples<W: Write>(
+    builder: &mut tar::Builder<W>,
+    built: Vec<(String, Result<Members>)>,
+) -> std::io::Result<(usize, Vec<(String, String)>)> {
+    let mut failures = Vec::new();
+    let mut written = 0;
+    for (key, r) in built {
+        match r {
+            Ok(members) => {
+                for (suffix, bytes) in members {
+                    let mut h = tar_header(bytes.len() as u64);
+                    builder.append_data(&mut h, format!("{key}.{suffix}"), bytes.as_slice())?;
+                }
+                written += 1;
+            }
+            Err(e) => failures.push((key, e.to_string())),
+        }
+    }
+    Ok((written, failures))
+}
+
 /// Writes shard `index` (its samples built in parallel) and then its stats file.
 fn write_shard(
     root: &Path,
@@ -349,33 +373,32 @@ fn write_shard(
             )
         })
         .collect();
-    let name = shard_name(&opts.prefix, index);
+    let name = shard_name(&opts.prefix, index, opts.gzip);
     let final_path = out.join(&name);
     let tmp = out.join(format!(".{name}.{}.tmp", std::process::id()));
     let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    let mut builder = tar::Builder::new(HashingWriter {
+    let sink = HashingWriter {
         inner: BufWriter::new(file),
         hash: Sha256::new(),
         bytes: 0,
-    });
-    let mut failures = Vec::new();
-    let mut written = 0;
-    for (key, r) in built {
-        match r {
-            Ok(members) => {
-                for (suffix, bytes) in members {
-                    let mut h = tar_header(bytes.len() as u64);
-                    builder
-                        .append_data(&mut h, format!("{key}.{suffix}"), bytes.as_slice())
-                        .map_err(|e| Error::io(&tmp, e))?;
-                }
-                written += 1;
-            }
-            Err(e) => failures.push((key, e.to_string())),
-        }
-    }
-    let mut w = builder.into_inner().map_err(|e| Error::io(&tmp, e))?;
-    w.flush().map_err(|e| Error::io(&tmp, e))?;
+    };
+    let io = |e: std::io::Error| Error::io(&tmp, e);
+    // The hash is of the file's bytes: after compression when gzipped.
+    let (mut w, written, failures) = if opts.gzip {
+        // flate2's header carries no time or name, so compressed bytes are deterministic too.
+        let mut builder = tar::Builder::new(flate2::write::GzEncoder::new(
+            sink,
+            flate2::Compression::fast(),
+        ));
+        let (written, failures) = append_samples(&mut builder, built).map_err(io)?;
+        let gz = builder.into_inner().map_err(io)?;
+        (gz.finish().map_err(io)?, written, failures)
+    } else {
+        let mut builder = tar::Builder::new(sink);
+        let (written, failures) = append_samples(&mut builder, built).map_err(io)?;
+        (builder.into_inner().map_err(io)?, written, failures)
+    };
+    w.flush().map_err(io)?;
     let (hash, bytes) = (w.hash.clone().finalize(), w.bytes);
     drop(w);
     // Fault injection for the resume test: hold the finished temporary shard before renaming it,
@@ -430,6 +453,7 @@ fn params_hash(entries: &[Entry], opts: &ShardOptions) -> String {
         opts.copies,
         opts.seed,
         opts.convention,
+        opts.gzip,
     ))
     .expect("serialisable");
     format!("{:016x}", crate::rng::derive_seed(0, &text))
@@ -475,7 +499,7 @@ pub fn write_shards(
     };
     for i in mine {
         let done = !opts.overwrite
-            && out.join(shard_name(&opts.prefix, i)).is_file()
+            && out.join(shard_name(&opts.prefix, i, opts.gzip)).is_file()
             && read_stats(&out.join(stats_name(&opts.prefix, i)))
                 .is_some_and(|s| s.params == params);
         if done {
@@ -557,7 +581,7 @@ pub fn merge(out: &Path, prefix: &str) -> Result<Index> {
     let have: std::collections::HashSet<usize> = stats.iter().map(|s| s.index).collect();
     let missing: Vec<String> = (0..plan_shards)
         .filter(|i| !have.contains(i))
-        .map(|i| shard_name(prefix, i))
+        .map(|i| format!("{prefix}-{i:06}"))
         .collect();
     if !missing.is_empty() {
         return Err(Error::config(
@@ -630,7 +654,18 @@ fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<String> {
             s.name, s.sha256
         ));
     }
-    let mut archive = tar::Archive::new(bytes.as_slice());
+    let tar_bytes = if s.name.ends_with(".gz") {
+        let mut d = Vec::new();
+        if let Err(e) =
+            std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(bytes.as_slice()), &mut d)
+        {
+            return vec![format!("{}: not gzip: {e}", s.name)];
+        }
+        d
+    } else {
+        bytes
+    };
+    let mut archive = tar::Archive::new(tar_bytes.as_slice());
     let entries = match archive.entries() {
         Ok(e) => e,
         Err(e) => return vec![format!("{}: not a tar: {e}", s.name)],

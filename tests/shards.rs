@@ -47,7 +47,7 @@ fn outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
         .unwrap()
         .flatten()
         .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".tar") || n == "index.json")
+        .filter(|n| n.ends_with(".tar") || n.ends_with(".tar.gz") || n == "index.json")
         .map(|n| (n.clone(), std::fs::read(dir.join(&n)).unwrap()))
         .collect();
     v.sort();

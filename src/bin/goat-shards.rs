@@ -61,6 +61,9 @@ struct WriteArgs {
     /// Convention of occlusion masks computed from both-view disparity.
     #[arg(long, value_enum, default_value = "sttr")]
     convention: ConventionArg,
+    /// Write gzip-compressed `.tar.gz` shards (webdataset reads them too).
+    #[arg(long)]
+    gzip: bool,
     /// Rewrite complete shards.
     #[arg(long)]
     overwrite: bool,
@@ -116,6 +119,7 @@ fn write(a: WriteArgs) -> goat_data::Result<u8> {
             ConventionArg::Sttr => Convention::Sttr,
             ConventionArg::Middlebury => Convention::Middlebury,
         },
+        gzip: a.gzip,
         share: a.share.share()?,
         overwrite: a.overwrite,
     };
