@@ -47,4 +47,24 @@ echo "== 6. augmentation preview (GOAT chain, 3 variants per sample)"
 "$bin/goat-augment" preview "$ds" --out "$out/augment-preview" --variants 3 --limit 3 --seed 7
 
 echo
-echo "demo: done. Dataset in $ds/ (summary: $ds/goat-synth.json), masks in $out/occlusion/, preview $out/augment-preview/index.html"
+echo "== 7. manifest of the dataset, and validation (JUnit report for CI)"
+"$bin/goat-manifest" scan "$ds" --out "$out/dataset.jsonl"
+"$bin/goat-validate" "$ds" --manifest "$out/dataset.jsonl" --junit "$out/validate.xml" | tail -n 1
+
+echo
+echo "== 8. WebDataset shards (occlusion by the STTR rule), verified"
+"$bin/goat-shards" write "$ds" --manifest "$out/dataset.jsonl" --out "$out/shards" --max-samples 4 --quiet
+"$bin/goat-shards" verify "$out/shards"
+
+echo
+echo "== 9. evaluation: the exact dense disparity scored as a prediction on the KITTI-style ground truth"
+mkdir -p "$out/pred"
+for i in 0 1 2 3; do
+  "$bin/goat-inspect" --convert "$out/pred/00000${i}_10.pfm" \
+    "$ds/sceneflow/disparity/TRAIN/A/0000/left/000${i}.pfm" > /dev/null
+done
+"$bin/goat-eval" disp "$out/pred" "$ds/kitti/training/disp_occ_0" --benchmark kitti2015 \
+  --region "$ds/kitti/training/disp_noc_0"
+
+echo
+echo "demo: done. Dataset in $ds/ (summary: $ds/goat-synth.json), masks in $out/occlusion/, preview $out/augment-preview/index.html, shards $out/shards/"
