@@ -20,17 +20,7 @@ fn main() {
         ..Default::default()
     };
     let samples: Vec<StereoSample> = (0..distinct)
-        .map(|i| {
-            let r = Scene::random(&cfg, i).render();
-            StereoSample {
-                occ_left: Some(r.labels_left.occlusion_mask()),
-                occ_right: Some(r.labels_right.occlusion_mask()),
-                left: r.left,
-                right: r.right,
-                disp_left: Some(r.disp_left),
-                disp_right: Some(r.disp_right),
-            }
-        })
+        .map(|i| StereoSample::from(Scene::random(&cfg, i).render()))
         .collect();
     let p = goat_pipeline();
     // Samples arrive owned (freshly decoded) in a loader; copying them is not augmentation work.

@@ -101,6 +101,31 @@ fn load_region(path: &Path, opts: &ReadOptions) -> Result<Region> {
     Ok(region)
 }
 
+/// Reads an occlusion mask for scoring: bool `.npy` (true = occluded), a Middlebury mask
+/// (128 occluded; its 0 pixels are returned as "no ground truth"), or any other grey PNG
+/// (non-zero = occluded). Returns the mask and, for Middlebury masks, the known pixels.
+pub fn read_occlusion(path: &Path, limits: &crate::Limits) -> Result<(Mask, Option<Mask>)> {
+    let bytes = io::read_file(path)?;
+    if formats::detect(&bytes) == Some(FileKind::Npy) {
+        return Ok((
+            formats::npy::decode_mask(&bytes, limits).map_err(|e| e.at(path))?,
+            None,
+        ));
+    }
+    let (w, h, levels) = formats::read_grey8(path, limits)?;
+    let middlebury =
+        levels.contains(&128) && levels.iter().all(|&v| v == 0 || v == 128 || v == 255);
+    if middlebury {
+        let occ = levels.iter().map(|&v| v == 128).collect();
+        let known = levels.iter().map(|&v| v != 0).collect();
+        return Ok((Mask::new(w, h, occ)?, Some(Mask::new(w, h, known)?)));
+    }
+    Ok((
+        Mask::new(w, h, levels.iter().map(|&v| v != 0).collect())?,
+        None,
+    ))
+}
+
 fn load_obj_map(path: &Path, opts: &ReadOptions) -> Result<Mask> {
     let (w, h, levels) = formats::read_grey8(path, &opts.limits)?;
     Mask::new(w, h, levels.iter().map(|&v| v != 0).collect())

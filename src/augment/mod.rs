@@ -107,6 +107,20 @@ impl StereoSample {
     }
 }
 
+impl From<crate::synth::Rendered> for StereoSample {
+    /// A goat-synth scene as a sample, with its exact disparities and occlusion masks.
+    fn from(r: crate::synth::Rendered) -> Self {
+        Self {
+            occ_left: Some(r.labels_left.occlusion_mask()),
+            occ_right: Some(r.labels_right.occlusion_mask()),
+            left: r.left,
+            right: r.right,
+            disp_left: Some(r.disp_left),
+            disp_right: Some(r.disp_right),
+        }
+    }
+}
+
 /// A closed range `[lo, hi]` to draw from uniformly.
 pub type Range = [f64; 2];
 

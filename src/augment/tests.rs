@@ -10,15 +10,7 @@ fn synth_sample(i: u64) -> StereoSample {
         max_disparity: 40.0,
         ..Default::default()
     };
-    let r = Scene::random(&cfg, i).render();
-    StereoSample {
-        occ_left: Some(r.labels_left.occlusion_mask()),
-        occ_right: Some(r.labels_right.occlusion_mask()),
-        left: r.left,
-        right: r.right,
-        disp_left: Some(r.disp_left),
-        disp_right: Some(r.disp_right),
-    }
+    StereoSample::from(Scene::random(&cfg, i).render())
 }
 
 #[test]

@@ -6,10 +6,10 @@ use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use goat_data::cli::{exit_code, print_error, EXIT_OK, EXIT_PROBLEMS};
-use goat_data::eval::{evaluate, pair_directories, Benchmark, EvalOptions, Frame};
+use goat_data::eval::{evaluate, pair_directories, read_occlusion, Benchmark, EvalOptions, Frame};
 use goat_data::metrics::OcclusionScores;
 use goat_data::report::{Format, Table};
-use goat_data::{formats, Limits, Mask, ReadOptions};
+use goat_data::{Limits, Mask, ReadOptions};
 
 /// Evaluate stereo predictions with the field's metrics: EPE and bad-x, KITTI 2015 D1, KITTI 2012
 /// Out-x, Middlebury evaldisp, occlusion precision/recall/IoU.
@@ -176,33 +176,9 @@ fn disp(a: DispArgs) -> goat_data::Result<u8> {
     })
 }
 
-/// Reads an occlusion mask (true = occluded) and the pixels it says nothing about.
-fn read_occ(path: &std::path::Path) -> goat_data::Result<(Mask, Option<Mask>)> {
-    let bytes = goat_data::io::read_file(path)?;
-    let l = Limits::default();
-    if bytes.starts_with(b"\x93NUMPY") {
-        return Ok((
-            formats::npy::decode_mask(&bytes, &l).map_err(|e| e.at(path))?,
-            None,
-        ));
-    }
-    let (w, h, levels) = formats::read_grey8(path, &l)?;
-    let middlebury =
-        levels.iter().all(|&v| v == 0 || v == 128 || v == 255) && levels.contains(&128);
-    if middlebury {
-        let occ = levels.iter().map(|&v| v == 128).collect();
-        let known = levels.iter().map(|&v| v != 0).collect();
-        return Ok((Mask::new(w, h, occ)?, Some(Mask::new(w, h, known)?)));
-    }
-    Ok((
-        Mask::new(w, h, levels.iter().map(|&v| v != 0).collect())?,
-        None,
-    ))
-}
-
 fn occ(a: OccArgs) -> goat_data::Result<u8> {
-    let (pred, _) = read_occ(&a.pred)?;
-    let (truth, known) = read_occ(&a.gt)?;
+    let (pred, _) = read_occlusion(&a.pred, &Limits::default())?;
+    let (truth, known) = read_occlusion(&a.gt, &Limits::default())?;
     let mut valid = known;
     if let Some(p) = &a.valid {
         let (d, _) = goat_data::read_disparity(p, &ReadOptions::default())?;
