@@ -88,7 +88,7 @@ pub struct FractionStats {
 }
 
 impl FractionStats {
-    fn of(v: &[f64]) -> Option<Self> {
+    pub(crate) fn of(v: &[f64]) -> Option<Self> {
         (!v.is_empty()).then(|| Self {
             mean: v.iter().sum::<f64>() / v.len() as f64,
             min: v.iter().cloned().fold(f64::INFINITY, f64::min),
@@ -151,7 +151,7 @@ pub fn params_hash(check: &LrCheck, outputs: &OutputFormats) -> String {
 }
 
 /// Writes one view's files; returns its occluded fraction (occluded or out of view).
-fn write_view(out: &Path, stem: &Path, labels: &LabelMap, formats_: &OutputFormats) -> Result<f64> {
+pub(crate) fn write_view(out: &Path, stem: &Path, labels: &LabelMap, formats_: &OutputFormats) -> Result<f64> {
     let base = out.join(stem);
     let with = |suffix: &str| PathBuf::from(format!("{}{suffix}", base.display()));
     let mask = labels.occlusion_mask();
@@ -167,7 +167,7 @@ fn write_view(out: &Path, stem: &Path, labels: &LabelMap, formats_: &OutputForma
     Ok(mask.count() as f64 / mask.data().len() as f64)
 }
 
-fn elapsed_ns(t: Instant) -> u64 {
+pub(crate) fn elapsed_ns(t: Instant) -> u64 {
     t.elapsed().as_nanos() as u64
 }
 
@@ -217,22 +217,88 @@ fn journal_dir(out: &Path) -> PathBuf {
     out.join(".goat-occgen")
 }
 
-fn read_journals(out: &Path, hash: &str) -> HashSet<String> {
-    let mut done = HashSet::new();
-    let Ok(entries) = std::fs::read_dir(journal_dir(out)) else {
-        return done;
-    };
-    for e in entries.flatten() {
-        let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with(&format!("done-{hash}-")) {
-            if let Ok(text) = std::fs::read_to_string(e.path()) {
-                // Only complete lines count: a line cut by a kill has no newline yet.
-                let complete = text.rsplit_once('\n').map_or("", |(a, _)| a);
-                done.extend(complete.lines().map(str::to_string));
+/// The resume journal of one worker: which frames are done for one set of parameters.
+///
+/// Lines are appended after a frame's files are all in place; only complete lines count, so
+/// a line cut by a kill is ignored and the frame recomputed.
+pub(crate) struct Journal {
+    done: HashSet<String>,
+    file: Mutex<std::fs::File>,
+}
+
+impl Journal {
+    /// Opens (creating) the journal for `hash` and `share` under `out`; `overwrite` forgets
+    /// what earlier runs finished.
+    pub(crate) fn open(out: &Path, hash: &str, share: WorkerShare, overwrite: bool) -> Result<Self> {
+        let mut done = HashSet::new();
+        if !overwrite {
+            if let Ok(entries) = std::fs::read_dir(journal_dir(out)) {
+                for e in entries.flatten() {
+                    let name = e.file_name().to_string_lossy().into_owned();
+                    if name.starts_with(&format!("done-{hash}-")) {
+                        if let Ok(text) = std::fs::read_to_string(e.path()) {
+                            let complete = text.rsplit_once('\n').map_or("", |(a, _)| a);
+                            done.extend(complete.lines().map(str::to_string));
+                        }
+                    }
+                }
             }
         }
+        std::fs::create_dir_all(journal_dir(out)).map_err(|e| Error::io(out, e))?;
+        let path = journal_dir(out).join(format!(
+            "done-{hash}-{}-of-{}.txt",
+            share.worker, share.workers
+        ));
+        let mut file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        // A kill can leave a line without its newline; end it so the next key starts cleanly.
+        let previous = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
+        if previous.last().is_some_and(|&b| b != b'\n') {
+            file.write_all(b"\n").map_err(|e| Error::io(&path, e))?;
+        }
+        Ok(Self {
+            done,
+            file: Mutex::new(file),
+        })
     }
-    done
+
+    /// Whether `key` was finished by an earlier run.
+    pub(crate) fn is_done(&self, key: &str) -> bool {
+        self.done.contains(key)
+    }
+
+    /// Records `key` as finished. A failed write only costs a recomputation on the next run.
+    pub(crate) fn record(&self, key: &str) {
+        let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
+        let _ = writeln!(f, "{key}");
+    }
+}
+
+/// Refuses an output directory that is the dataset root; returns both canonical paths.
+pub(crate) fn check_out_dir(root: &Path, out: &Path) -> Result<(PathBuf, PathBuf)> {
+    let root_abs = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    let out_abs = std::fs::canonicalize(out).map_err(|e| Error::io(out, e))?;
+    if out_abs == root_abs {
+        return Err(Error::config(
+            "occgen",
+            "--out must not be the dataset root (inputs are never written to)",
+        )
+        .at(out));
+    }
+    Ok((root_abs, out_abs))
+}
+
+/// The suffix of per-worker summary files (`""` for a single worker, `.I-of-N` otherwise).
+pub(crate) fn share_suffix(share: WorkerShare) -> String {
+    if share.workers == 1 {
+        String::new()
+    } else {
+        format!(".{}-of-{}", share.worker, share.workers)
+    }
 }
 
 /// Runs the check over `pairs` (found under `root`), writing under `out`. Bad frames are reported
@@ -246,60 +312,27 @@ pub fn run_lr(
     opts: &LrOptions,
     progress: &indicatif::ProgressBar,
 ) -> Result<LrReport> {
-    let root_abs = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let out_abs = std::fs::canonicalize(out).map_err(|e| Error::io(out, e))?;
-    if out_abs == root_abs {
-        return Err(Error::config(
-            "occgen",
-            "--out must not be the dataset root (inputs are never written to)",
-        )
-        .at(out));
-    }
+    let (root_abs, out_abs) = check_out_dir(root, out)?;
     let hash = params_hash(&opts.check, &opts.outputs);
-    let done = if opts.overwrite {
-        HashSet::new()
-    } else {
-        read_journals(out, &hash)
-    };
     let share = opts.share;
     let mine: Vec<(usize, &DisparityPair)> = pairs
         .iter()
         .enumerate()
         .filter(|(i, _)| share.includes(*i as u64))
         .collect();
-    std::fs::create_dir_all(journal_dir(out)).map_err(|e| Error::io(out, e))?;
-    let journal_path = journal_dir(out).join(format!(
-        "done-{hash}-{}-of-{}.txt",
-        share.worker, share.workers
-    ));
-    let mut journal_file = OpenOptions::new()
-        .create(true)
-        .append(true)
-        .open(&journal_path)
-        .map_err(|e| Error::io(&journal_path, e))?;
-    // A kill can leave a line without its newline; end it so the next key starts cleanly.
-    let previous = std::fs::read(&journal_path).map_err(|e| Error::io(&journal_path, e))?;
-    if previous.last().is_some_and(|&b| b != b'\n') {
-        journal_file
-            .write_all(b"\n")
-            .map_err(|e| Error::io(&journal_path, e))?;
-    }
-    let journal = Mutex::new(journal_file);
+    let journal = Journal::open(out, &hash, share, opts.overwrite)?;
     let timers = Timers::default();
     progress.set_length(mine.len() as u64);
     // Per frame: None = skipped, Some(Ok(fractions)), Some(Err(message)).
     let results: Vec<Option<std::result::Result<(f64, f64), String>>> = mine
         .par_iter()
         .map(|(_, pair)| {
-            let r = if done.contains(&pair.key) {
+            let r = if journal.is_done(&pair.key) {
                 None
             } else {
                 let r = process(root, out, pair, opts, &timers).map_err(|e| e.to_string());
                 if r.is_ok() {
-                    let mut j = journal.lock().expect("journal lock");
-                    // A failed journal write only costs a recomputation on the next run.
-                    let _ = writeln!(j, "{}", pair.key);
+                    journal.record(&pair.key);
                 }
                 Some(r)
             };
@@ -327,11 +360,7 @@ pub fn run_lr(
 
     // GOAT's list: `left.png right.png dispL.pfm dispR.pfm occL.npy occR.npy`, relative to the
     // dataset root, for every frame of this share that is done (now or before).
-    let suffix = if share.workers == 1 {
-        String::new()
-    } else {
-        format!(".{}-of-{}", share.worker, share.workers)
-    };
+    let suffix = share_suffix(share);
     let mut list_missing_images = 0;
     let goat_list = if opts.outputs.npy {
         let mut text = String::new();

@@ -7,7 +7,9 @@ use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use goat_data::cli::{exit_code, print_error, progress, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
 use goat_data::pairs::{discover, from_list, PairLayout};
-use goat_data::{Convention, ReadOptions, Rounding};
+use goat_data::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
+use goat_data::model::{LoadOptions, ModelSpec, OnnxModel, Provider};
+use goat_data::{Convention, LrCheck, ReadOptions, Rounding};
 
 /// Build occlusion masks for stereo datasets.
 #[derive(Parser, Debug)]
@@ -22,6 +24,81 @@ enum Command {
     /// Dense occlusion masks from a left-right consistency check, for datasets with disparity
     /// for both views (SceneFlow, Middlebury, goat-synth output, or a list of pairs).
     Lr(LrArgs),
+    /// Pseudo occlusion masks by flipped inference through a stereo ONNX model, for datasets
+    /// with ground truth for the left view only (KITTI, Middlebury, ETH3D) or none.
+    Flip(FlipArgs),
+}
+
+#[derive(ClapArgs, Debug)]
+struct FlipArgs {
+    /// Dataset root (never written to).
+    #[arg(value_name = "ROOT")]
+    root: PathBuf,
+    /// Output directory; outputs mirror the images' relative paths below it.
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// The stereo model (default: the bundled models/goat-matcher.onnx).
+    #[arg(long, value_name = "FILE")]
+    model: Option<PathBuf>,
+    /// How to feed the model: a built-in spec (goat-matcher, goat, raft-stereo, igev,
+    /// crestereo, hitnet) or a JSON file; default: the spec in the model's metadata.
+    #[arg(long, value_name = "NAME|FILE")]
+    spec: Option<String>,
+    /// Execution provider; cuda needs the onnxruntime-gpu wheel and never falls back silently.
+    #[arg(long, value_enum, default_value = "cpu")]
+    provider: ProviderArg,
+    /// The ONNX Runtime library (default: ORT_DYLIB_PATH, .ort/, python3's onnxruntime).
+    #[arg(long, value_name = "FILE")]
+    ort_lib: Option<PathBuf>,
+    /// ONNX Runtime intra-op threads per session (default: the spec's, else 1).
+    #[arg(long, value_name = "N")]
+    threads: Option<usize>,
+    /// Model sessions run at once (2 lets both passes of a pair run concurrently).
+    #[arg(long, value_name = "N", default_value_t = 2)]
+    sessions: usize,
+    /// Read frames from this list (`LEFT RIGHT [LEFT_GT]` per line, relative to ROOT).
+    #[arg(long, value_name = "FILE", conflicts_with = "manifest")]
+    pairs: Option<PathBuf>,
+    /// Read frames from a goat-manifest manifest (default: scan ROOT's layout).
+    #[arg(long, value_name = "FILE")]
+    manifest: Option<PathBuf>,
+    #[command(flatten)]
+    check: CheckArgs,
+    /// Pseudo-disparity file format.
+    #[arg(long, value_enum, default_value = "pfm")]
+    disp_format: DispFormatArg,
+    /// Occluded pixels of the pseudo disparities: background fill or as predicted.
+    #[arg(long, value_enum, default_value = "background")]
+    fill: FillArg,
+    /// Recompute frames that an earlier run with the same parameters finished.
+    #[arg(long)]
+    overwrite: bool,
+    #[command(flatten)]
+    share: ShareArgs,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    quiet: bool,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum ProviderArg {
+    Cpu,
+    Cuda,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum DispFormatArg {
+    Pfm,
+    KittiPng,
+}
+
+#[derive(Copy, Clone, Debug, ValueEnum)]
+enum FillArg {
+    Background,
+    None,
 }
 
 #[derive(ClapArgs, Debug)]
@@ -42,20 +119,8 @@ struct LrArgs {
     /// Read frames from a goat-manifest manifest (entries with both disparities).
     #[arg(long, value_name = "FILE")]
     manifest: Option<PathBuf>,
-    /// Named preset: `middlebury` reproduces Middlebury 2014's mask0nocc/mask1nocc; `sttr`
-    /// reproduces the SceneFlow masks GOAT and STTR trained with.
-    #[arg(long, value_enum, default_value = "middlebury")]
-    convention: ConventionArg,
-    /// Override the preset's consistency threshold in pixels.
-    #[arg(long, value_name = "PX")]
-    threshold: Option<f32>,
-    /// Override the preset's sampling of the target column.
-    #[arg(long, value_enum)]
-    rounding: Option<RoundingArg>,
-    /// Output formats (comma-separated): npy (bool, GOAT), png (1-bit, STTR), middlebury
-    /// (255 visible / 128 occluded / 0 unknown).
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [FormatArg::Npy, FormatArg::Png])]
-    format: Vec<FormatArg>,
+    #[command(flatten)]
+    check: CheckArgs,
     /// SceneFlow image directory to prefer in the GOAT list (e.g. frames_finalpass).
     #[arg(long, value_name = "DIR")]
     pass: Option<String>,
@@ -73,6 +138,51 @@ struct LrArgs {
     /// No progress bar.
     #[arg(long, short)]
     quiet: bool,
+}
+
+/// The left-right check and the mask files, shared by `lr` and `flip`.
+#[derive(ClapArgs, Debug)]
+struct CheckArgs {
+    /// Named preset: `middlebury` reproduces Middlebury 2014's mask0nocc/mask1nocc; `sttr`
+    /// reproduces the SceneFlow masks GOAT and STTR trained with.
+    #[arg(long, value_enum, default_value = "middlebury")]
+    convention: ConventionArg,
+    /// Override the preset's consistency threshold in pixels.
+    #[arg(long, value_name = "PX")]
+    threshold: Option<f32>,
+    /// Override the preset's sampling of the target column.
+    #[arg(long, value_enum)]
+    rounding: Option<RoundingArg>,
+    /// Mask formats (comma-separated): npy (bool, GOAT), png (1-bit, STTR), middlebury
+    /// (255 visible / 128 occluded / 0 unknown).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [FormatArg::Npy, FormatArg::Png])]
+    format: Vec<FormatArg>,
+}
+
+impl CheckArgs {
+    fn resolve(&self) -> (Convention, LrCheck, OutputFormats) {
+        let convention = match self.convention {
+            ConventionArg::Middlebury => Convention::Middlebury,
+            ConventionArg::Sttr => Convention::Sttr,
+        };
+        let mut check = convention.check();
+        if let Some(t) = self.threshold {
+            check.threshold = t;
+        }
+        if let Some(r) = self.rounding {
+            check.rounding = match r {
+                RoundingArg::Round => Rounding::Round,
+                RoundingArg::Floor => Rounding::Floor,
+                RoundingArg::Bilinear => Rounding::Bilinear,
+            };
+        }
+        let outputs = OutputFormats {
+            npy: self.format.contains(&FormatArg::Npy),
+            png: self.format.contains(&FormatArg::Png),
+            middlebury: self.format.contains(&FormatArg::Middlebury),
+        };
+        (convention, check, outputs)
+    }
 }
 
 #[derive(Copy, Clone, Debug, ValueEnum)]
@@ -104,26 +214,7 @@ enum FormatArg {
 }
 
 fn lr(a: LrArgs) -> goat_data::Result<u8> {
-    let convention = match a.convention {
-        ConventionArg::Middlebury => Convention::Middlebury,
-        ConventionArg::Sttr => Convention::Sttr,
-    };
-    let mut check = convention.check();
-    if let Some(t) = a.threshold {
-        check.threshold = t;
-    }
-    if let Some(r) = a.rounding {
-        check.rounding = match r {
-            RoundingArg::Round => Rounding::Round,
-            RoundingArg::Floor => Rounding::Floor,
-            RoundingArg::Bilinear => Rounding::Bilinear,
-        };
-    }
-    let outputs = OutputFormats {
-        npy: a.format.contains(&FormatArg::Npy),
-        png: a.format.contains(&FormatArg::Png),
-        middlebury: a.format.contains(&FormatArg::Middlebury),
-    };
+    let (convention, check, outputs) = a.check.resolve();
     let (pairs, errors) = match (&a.pairs, &a.manifest) {
         (_, Some(m)) => (
             goat_data::pairs::from_manifest(&goat_data::manifest::read(m)?),
@@ -191,9 +282,93 @@ fn lr(a: LrArgs) -> goat_data::Result<u8> {
     })
 }
 
+fn flip(a: FlipArgs) -> goat_data::Result<u8> {
+    let (convention, check, outputs) = a.check.resolve();
+    let pairs = match (&a.pairs, &a.manifest) {
+        (_, Some(m)) => ImagePair::from_manifest(&goat_data::manifest::read(m)?),
+        (Some(list), None) => ImagePair::from_list(list, &goat_data::io::read_text(list)?)?,
+        (None, None) => ImagePair::from_manifest(&goat_data::layout::scan(&a.root)?),
+    };
+    if pairs.is_empty() {
+        return Err(goat_data::Error::config(
+            "occgen",
+            "no stereo pair found (try --pairs or --manifest)",
+        )
+        .at(&a.root));
+    }
+    let model_path = match &a.model {
+        Some(p) => p.clone(),
+        None => goat_data::model::default_model_path()?,
+    };
+    let load = LoadOptions {
+        spec: a.spec.as_deref().map(ModelSpec::load).transpose()?,
+        provider: match a.provider {
+            ProviderArg::Cpu => Provider::Cpu,
+            ProviderArg::Cuda => Provider::Cuda,
+        },
+        ort_lib: a.ort_lib.clone(),
+        sessions: a.sessions,
+        threads: a.threads,
+    };
+    let model = OnnxModel::load(&model_path, &load)?;
+    let digest = goat_data::model::file_digest(&model_path)?;
+    let opts = FlipOptions {
+        check,
+        convention: convention.name().to_string(),
+        outputs,
+        disparity: match a.disp_format {
+            DispFormatArg::Pfm => DispFormat::Pfm,
+            DispFormatArg::KittiPng => DispFormat::KittiPng,
+        },
+        fill: match a.fill {
+            FillArg::Background => Fill::Background,
+            FillArg::None => Fill::None,
+        },
+        share: a.share.share()?,
+        overwrite: a.overwrite,
+        limits: Default::default(),
+    };
+    let bar = progress(pairs.len() as u64, a.quiet);
+    let report = run_flip(&model, &digest, &a.root, &a.out, &pairs, &opts, &bar)?;
+    for e in &report.errors {
+        print_error("goat-occgen", e);
+    }
+    if a.json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(&report).expect("serialisable")
+        );
+    } else {
+        println!(
+            "goat-occgen flip: {} frames ({} of this share): {} written, {} already done, {} failed; model {}; convention {}",
+            report.frames, report.assigned, report.written, report.skipped, report.failed,
+            model_path.display(), report.convention
+        );
+        if let Some(s) = report.occluded_left {
+            println!("goat-occgen flip: pseudo-occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
+        }
+        for g in &report.agreement {
+            println!("goat-occgen flip: {}: pseudo left disparity vs ground truth: bad-3 {:.2}%, EPE {:.3} px over {} pixels", g.key, g.bad3, g.epe, g.pixels);
+        }
+        let t = report.seconds;
+        if report.written > 0 {
+            println!("goat-occgen flip: {:.2} s per frame ({:.2} s in the model, overhead {:.1}%)", t.frames / report.written as f64, t.model / report.written as f64, t.overhead_percent);
+        }
+        if let Some(p) = &report.goat_list {
+            println!("goat-occgen flip: GOAT file list {}", p.display());
+        }
+    }
+    Ok(if report.failed == 0 {
+        EXIT_OK
+    } else {
+        EXIT_PROBLEMS
+    })
+}
+
 fn main() -> ExitCode {
     let r = match Cli::parse().command {
         Command::Lr(a) => lr(a),
+        Command::Flip(a) => flip(a),
     };
     exit_code("goat-occgen", r)
 }

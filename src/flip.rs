@@ -1,0 +1,609 @@
+//! `goat-occgen flip`: pseudo occlusion ground truth by flipped inference through a stereo model.
+//!
+//! Where only the left view has ground truth (KITTI, much of Middlebury), there is nothing for
+//! the left-right check to compare with. GOAT's recipe (`../shared/REFERENCE.md` §0.4):
+//! d_L = M(L, R); flip both images horizontally and swap them, so flip(R) is the new left and
+//! flip(L) the new right; d_R = flip(M(flip(R), flip(L))); then the [`LrCheck`] of
+//! `goat-occgen lr` (any convention) gives the pseudo occlusion of both views.
+//!
+//! Per frame ([`process_frame`]): decode the pair, run both passes concurrently
+//! ([`flipped_inference`]), check, fill the occluded pixels of the pseudo disparities with the
+//! background ([`fill_background`], the usual post-processing of a left-right check), write
+//! everything under a temporary name and rename, and journal the frame. Frames run in
+//! parallel, so decoding and writing overlap inference. Where the frame has (sparse) left ground
+//! truth, the pseudo left disparity is scored against it (bad-3, EPE): the user's signal of
+//! pseudo-label quality.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use image::RgbImage;
+use rayon::prelude::*;
+use serde::Serialize;
+
+use crate::cli::WorkerShare;
+use crate::disparity::DisparityMap;
+use crate::error::{Error, Result};
+use crate::formats::{self, kitti, npy, pfm, ReadOptions};
+use crate::io::write_atomic;
+use crate::labels::{Label, LabelMap};
+use crate::limits::Limits;
+use crate::model::{Prediction, StereoModel};
+use crate::occgen::{
+    check_out_dir, elapsed_ns, params_hash, share_suffix, write_view, FractionStats, Journal,
+    OutputFormats,
+};
+use crate::occlusion::LrCheck;
+use crate::pairs::relative_path;
+
+/// A frame for flipped inference, paths relative to the dataset root.
+#[derive(Debug, Clone, Serialize)]
+pub struct ImagePair {
+    /// Stable key (journal, summary).
+    pub key: String,
+    /// Left image.
+    pub left: PathBuf,
+    /// Right image.
+    pub right: PathBuf,
+    /// Left-view ground truth, when the dataset has it (scored, never required).
+    pub gt: Option<PathBuf>,
+    /// How to read `gt` (scale of 8-bit maps).
+    #[serde(skip)]
+    pub gt_read: ReadOptions,
+}
+
+impl ImagePair {
+    /// Frames from manifest entries (every entry has both images).
+    pub fn from_manifest(entries: &[crate::manifest::Entry]) -> Vec<Self> {
+        entries
+            .iter()
+            .map(|e| ImagePair {
+                key: e.key.clone(),
+                left: e.left.clone(),
+                right: e.right.clone(),
+                gt: e.disp_left.clone(),
+                gt_read: e.read_options(Limits::default()),
+            })
+            .collect()
+    }
+
+    /// Frames from a list file: `LEFT RIGHT [LEFT_GT]` per line, relative to the root; `#`
+    /// starts a comment.
+    pub fn from_list(list: &Path, text: &str) -> Result<Vec<Self>> {
+        let mut out = Vec::new();
+        for (i, line) in text.lines().enumerate() {
+            let line = line.split('#').next().unwrap_or("").trim();
+            if line.is_empty() {
+                continue;
+            }
+            let f: Vec<&str> = line.split_whitespace().collect();
+            if !(2..=3).contains(&f.len()) {
+                return Err(Error::config(
+                    "pairs",
+                    format!(
+                        "line {}: expected `LEFT RIGHT [LEFT_GT]`, got {} fields: {line:?}",
+                        i + 1,
+                        f.len()
+                    ),
+                )
+                .at(list));
+            }
+            let left = PathBuf::from(f[0]);
+            out.push(ImagePair {
+                key: left.with_extension("").to_string_lossy().into_owned(),
+                right: PathBuf::from(f[1]),
+                gt: f.get(2).map(PathBuf::from),
+                left,
+                gt_read: ReadOptions::default(),
+            });
+        }
+        Ok(out)
+    }
+
+    /// Output stems (relative to `--out`) of the left and right view: the image paths without
+    /// their extension, so outputs mirror the dataset.
+    pub fn out_stems(&self) -> (PathBuf, PathBuf) {
+        let l = self.left.with_extension("");
+        let mut r = self.right.with_extension("");
+        if r == l {
+            r = PathBuf::from(format!("{}.right", r.display()));
+        }
+        (l, r)
+    }
+}
+
+/// Mirrors an image left to right.
+pub fn flip_image(img: &RgbImage) -> RgbImage {
+    image::imageops::flip_horizontal(img)
+}
+
+/// Mirrors a map left to right (disparity values unchanged: the flipped pair's "left" disparity
+/// is the right view's, measured the same way).
+pub fn flip_map(map: &DisparityMap) -> DisparityMap {
+    let w = map.width();
+    let mut data = Vec::with_capacity(map.data().len());
+    for y in 0..map.height() {
+        data.extend(map.row(y).iter().rev());
+    }
+    DisparityMap::new(w, map.height(), data).expect("same size")
+}
+
+fn flip_plane(v: &[f32], w: usize) -> Vec<f32> {
+    v.chunks(w).flat_map(|r| r.iter().rev().copied()).collect()
+}
+
+/// Both views of a pair from one model.
+#[derive(Debug, Clone, PartialEq)]
+pub struct FlipPrediction {
+    /// M(L, R).
+    pub left: Prediction,
+    /// flip(M(flip(R), flip(L))): the right view's disparity and occlusion.
+    pub right: Prediction,
+}
+
+/// Runs the direct and the flipped pass concurrently.
+pub fn flipped_inference(
+    model: &dyn StereoModel,
+    left: &RgbImage,
+    right: &RgbImage,
+) -> Result<FlipPrediction> {
+    let (l, r) = rayon::join(
+        || model.predict(left, right),
+        || {
+            let (fr, fl) = (flip_image(right), flip_image(left));
+            model.predict(&fr, &fl).map(|p| Prediction {
+                occlusion: p.occlusion.as_ref().map(|o| flip_plane(o, p.disparity.width())),
+                disparity: flip_map(&p.disparity),
+            })
+        },
+    );
+    Ok(FlipPrediction {
+        left: l?,
+        right: r?,
+    })
+}
+
+/// How occluded pixels of the pseudo disparities are written.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Fill {
+    /// As the model predicted them.
+    None,
+    /// Replaced by the background: the smaller of the nearest consistent disparities to the left
+    /// and right on the same row (an occluded pixel belongs to the farther surface).
+    #[default]
+    Background,
+}
+
+/// Replaces occluded and out-of-view pixels of `d` by the background disparity along the row;
+/// a row with no consistent pixel is left as predicted.
+pub fn fill_background(d: &DisparityMap, labels: &LabelMap) -> DisparityMap {
+    let (w, h) = (d.width(), d.height());
+    let mut out = d.data().to_vec();
+    let mut left_val = vec![f32::INFINITY; w];
+    for y in 0..h {
+        let row = d.row(y);
+        let lab = &labels.data()[y * w..(y + 1) * w];
+        let good = |x: usize| lab[x] == Label::Visible && row[x].is_finite();
+        let mut last = f32::INFINITY;
+        for x in 0..w {
+            if good(x) {
+                last = row[x];
+            }
+            left_val[x] = last;
+        }
+        let mut next = f32::INFINITY;
+        for x in (0..w).rev() {
+            if good(x) {
+                next = row[x];
+                continue;
+            }
+            if lab[x].is_occluded() {
+                let v = left_val[x].min(next);
+                if v.is_finite() {
+                    out[y * w + x] = v;
+                }
+            }
+        }
+    }
+    DisparityMap::new(w, h, out).expect("same size")
+}
+
+/// Agreement of a pseudo left disparity with sparse ground truth.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Agreement {
+    /// The frame.
+    pub key: String,
+    /// Ground-truth pixels compared.
+    pub pixels: u64,
+    /// Percentage with |error| > 3 px.
+    pub bad3: f64,
+    /// Mean absolute error in pixels.
+    pub epe: f64,
+}
+
+/// Scores `est` against `gt` over pixels where both are valid.
+pub fn agreement(key: &str, est: &DisparityMap, gt: &DisparityMap) -> Agreement {
+    let (mut n, mut bad, mut sum) = (0u64, 0u64, 0f64);
+    for (e, g) in est.data().iter().zip(gt.data()) {
+        if g.is_finite() && e.is_finite() {
+            let err = (e - g).abs();
+            n += 1;
+            bad += (err > 3.0) as u64;
+            sum += err as f64;
+        }
+    }
+    let pct = |v: u64| if n == 0 { 0.0 } else { 100.0 * v as f64 / n as f64 };
+    Agreement {
+        key: key.to_string(),
+        pixels: n,
+        bad3: pct(bad),
+        epe: if n == 0 { 0.0 } else { sum / n as f64 },
+    }
+}
+
+/// How pseudo disparities are written.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DispFormat {
+    /// `STEM.disp.pfm`, float32.
+    #[default]
+    Pfm,
+    /// `STEM.disp.png`, KITTI 16-bit (value/256; above 255.99 px clamps).
+    KittiPng,
+}
+
+impl DispFormat {
+    fn ext(self) -> &'static str {
+        match self {
+            DispFormat::Pfm => "disp.pfm",
+            DispFormat::KittiPng => "disp.png",
+        }
+    }
+
+    fn encode(self, d: &DisparityMap) -> Result<Vec<u8>> {
+        match self {
+            DispFormat::Pfm => pfm::encode_disparity(d),
+            DispFormat::KittiPng => kitti::encode(d, kitti::Overflow::Clamp),
+        }
+    }
+}
+
+/// Options of a flip run.
+#[derive(Debug, Clone)]
+pub struct FlipOptions {
+    /// The check's knobs.
+    pub check: LrCheck,
+    /// The convention the knobs came from.
+    pub convention: String,
+    /// Mask files to write.
+    pub outputs: OutputFormats,
+    /// Pseudo-disparity file format.
+    pub disparity: DispFormat,
+    /// What occluded pseudo-disparity pixels hold.
+    pub fill: Fill,
+    /// This process's share of the frames.
+    pub share: WorkerShare,
+    /// Recompute frames the journal lists as done.
+    pub overwrite: bool,
+    /// Limits for decoding images.
+    pub limits: Limits,
+}
+
+#[derive(Debug, Default)]
+struct Timers {
+    decode_ns: AtomicU64,
+    model_ns: AtomicU64,
+    check_ns: AtomicU64,
+    encode_ns: AtomicU64,
+    frame_ns: AtomicU64,
+}
+
+/// Seconds per stage, summed over frames.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct FlipTimings {
+    /// Reading and decoding images and ground truth.
+    pub decode: f64,
+    /// Both model passes (wall time of the pair of passes).
+    pub model: f64,
+    /// Left-right check and fill.
+    pub check: f64,
+    /// Encoding and writing outputs.
+    pub encode: f64,
+    /// Whole frames.
+    pub frames: f64,
+    /// Share of frame time spent outside the model, in percent.
+    pub overhead_percent: f64,
+}
+
+/// The JSON summary of a flip run (`goat-occgen-flip.json`).
+#[derive(Debug, Clone, Serialize)]
+pub struct FlipReport {
+    /// Frames found (all workers).
+    pub frames: usize,
+    /// Frames of this worker's share.
+    pub assigned: usize,
+    /// Frames computed in this run.
+    pub written: usize,
+    /// Frames skipped because the journal lists them as done with these parameters.
+    pub skipped: usize,
+    /// Frames that failed.
+    pub failed: usize,
+    /// The model: file, spec, provider, runtime.
+    pub model: serde_json::Value,
+    /// The convention name.
+    pub convention: String,
+    /// The knobs actually used.
+    pub check: LrCheck,
+    /// Mask formats.
+    pub outputs: OutputFormats,
+    /// Pseudo-disparity format.
+    pub disparity: DispFormat,
+    /// Fill of occluded pseudo-disparity pixels.
+    pub fill: Fill,
+    /// Hash of the parameters (names the journal).
+    pub params_hash: String,
+    /// Pseudo-occluded fraction of the left views written in this run.
+    pub occluded_left: Option<FractionStats>,
+    /// Pseudo-occluded fraction of the right views.
+    pub occluded_right: Option<FractionStats>,
+    /// Per-frame agreement of the pseudo left disparity with ground truth, where it exists.
+    pub agreement: Vec<Agreement>,
+    /// Pixel-weighted bad-3 over all scored frames.
+    pub agreement_bad3: Option<f64>,
+    /// Pixel-weighted EPE over all scored frames.
+    pub agreement_epe: Option<f64>,
+    /// Time split.
+    pub seconds: FlipTimings,
+    /// Errors, one per bad frame (the first 1000).
+    pub errors: Vec<String>,
+    /// The GOAT-style file list written, if any.
+    pub goat_list: Option<PathBuf>,
+}
+
+/// What one frame produced.
+struct FrameResult {
+    occluded: (f64, f64),
+    agreement: Option<Agreement>,
+}
+
+fn rgb(path: &Path, limits: &Limits) -> Result<RgbImage> {
+    Ok(formats::read_image(path, limits)?.to_rgb8())
+}
+
+fn with_suffix(base: &Path, suffix: &str) -> PathBuf {
+    PathBuf::from(format!("{}.{suffix}", base.display()))
+}
+
+fn check_sizes(root: &Path, pair: &ImagePair, l: &RgbImage, r: &RgbImage) -> Result<()> {
+    if l.dimensions() != r.dimensions() {
+        return Err(Error::config(
+            "flip",
+            format!(
+                "left image is {}x{} but the right one ({}) is {}x{}",
+                l.width(),
+                l.height(),
+                root.join(&pair.right).display(),
+                r.width(),
+                r.height()
+            ),
+        )
+        .at(&root.join(&pair.left)));
+    }
+    Ok(())
+}
+
+fn run_frame(
+    model: &dyn StereoModel,
+    root: &Path,
+    out: &Path,
+    pair: &ImagePair,
+    opts: &FlipOptions,
+    timers: &Timers,
+) -> Result<FrameResult> {
+    let t_frame = Instant::now();
+    let t = Instant::now();
+    let l = rgb(&root.join(&pair.left), &opts.limits)?;
+    let r = rgb(&root.join(&pair.right), &opts.limits)?;
+    check_sizes(root, pair, &l, &r)?;
+    let gt = match &pair.gt {
+        Some(p) => Some(formats::read_disparity(&root.join(p), &pair.gt_read)?.0),
+        None => None,
+    };
+    timers.decode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
+
+    let t = Instant::now();
+    let pred = flipped_inference(model, &l, &r).map_err(|e| e.at(&root.join(&pair.left)))?;
+    drop((l, r));
+    timers.model_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
+
+    let t = Instant::now();
+    let (ll, lr) = opts.check.run(&pred.left.disparity, &pred.right.disparity)?;
+    let (dl, dr) = match opts.fill {
+        Fill::None => (pred.left.disparity.clone(), pred.right.disparity.clone()),
+        Fill::Background => (
+            fill_background(&pred.left.disparity, &ll),
+            fill_background(&pred.right.disparity, &lr),
+        ),
+    };
+    let agreement = gt.as_ref().map(|g| agreement(&pair.key, &dl, g));
+    if let Some(g) = &gt {
+        if (g.width(), g.height()) != (dl.width(), dl.height()) {
+            return Err(Error::config(
+                "flip",
+                format!(
+                    "ground truth is {}x{} but the images are {}x{}",
+                    g.width(),
+                    g.height(),
+                    dl.width(),
+                    dl.height()
+                ),
+            )
+            .at(&root.join(pair.gt.as_ref().expect("gt path"))));
+        }
+    }
+    timers.check_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
+
+    let t = Instant::now();
+    let (sl, sr) = pair.out_stems();
+    let (bl, br) = (out.join(&sl), out.join(&sr));
+    write_atomic(&with_suffix(&bl, opts.disparity.ext()), &opts.disparity.encode(&dl)?)?;
+    write_atomic(&with_suffix(&br, opts.disparity.ext()), &opts.disparity.encode(&dr)?)?;
+    let fl = write_view(out, &with_suffix(&sl, "occ"), &ll, &opts.outputs)?;
+    let fr = write_view(out, &with_suffix(&sr, "occ"), &lr, &opts.outputs)?;
+    for (p, base) in [(&pred.left, &bl), (&pred.right, &br)] {
+        if let Some(o) = &p.occlusion {
+            let (w, h) = (p.disparity.width(), p.disparity.height());
+            write_atomic(
+                &with_suffix(base, "model_occ.npy"),
+                &npy::encode_f32_with(w, h, o, |v| v),
+            )?;
+        }
+    }
+    timers.encode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
+    timers.frame_ns.fetch_add(elapsed_ns(t_frame), Ordering::Relaxed);
+    Ok(FrameResult {
+        occluded: (fl, fr),
+        agreement,
+    })
+}
+
+/// A stable hash of everything that changes a flip run's outputs.
+pub fn flip_params_hash(model: &serde_json::Value, model_digest: &str, opts: &FlipOptions) -> String {
+    let extra = serde_json::to_string(&(model.get("spec"), model_digest, opts.disparity, opts.fill))
+        .expect("serialisable");
+    let base = params_hash(&opts.check, &opts.outputs);
+    format!("{:016x}", crate::rng::derive_seed(0, &format!("{base}{extra}")))
+}
+
+/// Runs flipped inference over `pairs` (under `root`), writing under `out`. `model_digest`
+/// identifies the model's bytes (so a new model recomputes everything). Bad frames are reported
+/// and the others go on; the summary is written to `out/goat-occgen-flip.json` and returned.
+pub fn run_flip(
+    model: &dyn StereoModel,
+    model_digest: &str,
+    root: &Path,
+    out: &Path,
+    pairs: &[ImagePair],
+    opts: &FlipOptions,
+    progress: &indicatif::ProgressBar,
+) -> Result<FlipReport> {
+    let (root_abs, out_abs) = check_out_dir(root, out)?;
+    let described = model.describe();
+    let hash = flip_params_hash(&described, model_digest, opts);
+    let share = opts.share;
+    let mine: Vec<&ImagePair> = pairs
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| share.includes(*i as u64))
+        .map(|(_, p)| p)
+        .collect();
+    let journal = Journal::open(out, &hash, share, opts.overwrite)?;
+    let timers = Timers::default();
+    progress.set_length(mine.len() as u64);
+    let results: Vec<Option<std::result::Result<FrameResult, String>>> = mine
+        .par_iter()
+        .map(|pair| {
+            let r = if journal.is_done(&pair.key) {
+                None
+            } else {
+                let r = run_frame(model, root, out, pair, opts, &timers).map_err(|e| e.to_string());
+                if r.is_ok() {
+                    journal.record(&pair.key);
+                }
+                Some(r)
+            };
+            progress.inc(1);
+            r
+        })
+        .collect();
+    progress.finish_and_clear();
+
+    let (mut fl, mut fr, mut errors, mut agree) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
+    let mut skipped = 0;
+    for r in &results {
+        match r {
+            None => skipped += 1,
+            Some(Ok(f)) => {
+                fl.push(f.occluded.0);
+                fr.push(f.occluded.1);
+                agree.extend(f.agreement.clone());
+            }
+            Some(Err(e)) => errors.push(e.clone()),
+        }
+    }
+    let failed = errors.len();
+    errors.truncate(1000);
+    let pixels: u64 = agree.iter().map(|a| a.pixels).sum();
+    let weighted = |f: fn(&Agreement) -> f64| {
+        (pixels > 0).then(|| agree.iter().map(|a| f(a) * a.pixels as f64).sum::<f64>() / pixels as f64)
+    };
+
+    // GOAT's list: `left right dispL dispR occL.npy occR.npy`, relative to the dataset root.
+    let suffix = share_suffix(share);
+    let goat_list = if opts.outputs.npy {
+        let mut text = String::new();
+        for (pair, r) in mine.iter().zip(&results) {
+            if matches!(r, Some(Err(_))) {
+                continue;
+            }
+            let (sl, sr) = pair.out_stems();
+            let rel = |stem: &Path, suffix: &str| {
+                relative_path(&with_suffix(&out_abs.join(stem), suffix), &root_abs)
+            };
+            text += &format!(
+                "{} {} {} {} {} {}\n",
+                pair.left.display(),
+                pair.right.display(),
+                rel(&sl, opts.disparity.ext()).display(),
+                rel(&sr, opts.disparity.ext()).display(),
+                rel(&sl, "occ.npy").display(),
+                rel(&sr, "occ.npy").display()
+            );
+        }
+        let p = out.join(format!("goat-occgen-flip{suffix}.list"));
+        write_atomic(&p, text.as_bytes())?;
+        Some(p)
+    } else {
+        None
+    };
+    let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
+    let (model_s, frame_s) = (secs(&timers.model_ns), secs(&timers.frame_ns));
+    let report = FlipReport {
+        frames: pairs.len(),
+        assigned: mine.len(),
+        written: fl.len(),
+        skipped,
+        failed,
+        model: described,
+        convention: opts.convention.clone(),
+        check: opts.check,
+        outputs: opts.outputs,
+        disparity: opts.disparity,
+        fill: opts.fill,
+        params_hash: hash,
+        occluded_left: FractionStats::of(&fl),
+        occluded_right: FractionStats::of(&fr),
+        agreement_bad3: weighted(|a| a.bad3),
+        agreement_epe: weighted(|a| a.epe),
+        agreement: agree,
+        seconds: FlipTimings {
+            decode: secs(&timers.decode_ns),
+            model: model_s,
+            check: secs(&timers.check_ns),
+            encode: secs(&timers.encode_ns),
+            frames: frame_s,
+            overhead_percent: if frame_s > 0.0 {
+                100.0 * (1.0 - model_s / frame_s)
+            } else {
+                0.0
+            },
+        },
+        errors,
+        goat_list,
+    };
+    let json = serde_json::to_vec_pretty(&report).expect("serialisable");
+    write_atomic(&out.join(format!("goat-occgen-flip{suffix}.json")), &json)?;
+    Ok(report)
+}

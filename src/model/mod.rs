@@ -1,0 +1,79 @@
+//! Stereo models: the interface the flip pipeline runs, and its ONNX Runtime implementation.
+//!
+//! - [`StereoModel`] is "give me the left disparity of this pair" (plus an optional occlusion
+//!   map). The pipeline in [`crate::flip`] only sees this trait, so tests drive it with exact
+//!   stand-ins and users with any ONNX export.
+//! - [`spec`] describes how a particular export is fed and read ([`ModelSpec`]);
+//!   [`adapter`] turns images into its tensors and its outputs back into maps.
+//! - [`runtime`] finds and loads the ONNX Runtime library (`load-dynamic`: nothing is linked at
+//!   build time); [`onnx`] runs a model file through it ([`OnnxModel`]).
+
+pub mod adapter;
+pub mod onnx;
+pub mod runtime;
+pub mod spec;
+
+use image::RgbImage;
+
+use crate::disparity::DisparityMap;
+use crate::error::Result;
+
+pub use onnx::{LoadOptions, OnnxModel};
+pub use runtime::Provider;
+pub use spec::{ModelSpec, METADATA_KEY};
+
+/// What a model says about the left view of a pair.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Prediction {
+    /// Disparity of the left view, in pixels (positive: the match is to the left).
+    pub disparity: DisparityMap,
+    /// Occlusion probability of each left pixel (1 = not seen by the right view), when the model
+    /// has such an output; row-major, same size as the disparity.
+    pub occlusion: Option<Vec<f32>>,
+}
+
+/// A stereo model: the left view's disparity of a rectified pair.
+///
+/// Implementations must be callable from several threads at once; the two passes of flipped
+/// inference run concurrently.
+pub trait StereoModel: Sync {
+    /// Predicts the left view's disparity of (`left`, `right`), both the same size.
+    fn predict(&self, left: &RgbImage, right: &RgbImage) -> Result<Prediction>;
+
+    /// Whether predictions carry an occlusion map.
+    fn has_occlusion(&self) -> bool;
+
+    /// A short description for summaries (model file, spec, provider).
+    fn describe(&self) -> serde_json::Value;
+}
+
+/// The bundled model's file name inside `models/`.
+pub const DEFAULT_MODEL: &str = "goat-matcher.onnx";
+
+/// The bundled model: `models/goat-matcher.onnx` beside the executable's project (any ancestor
+/// of the executable) or below the working directory's ancestors.
+pub fn default_model_path() -> Result<std::path::PathBuf> {
+    let exe = std::env::current_exe()
+        .ok()
+        .and_then(|e| e.parent().map(std::path::Path::to_path_buf));
+    let cwd = std::env::current_dir().ok();
+    for dir in [exe, cwd].into_iter().flatten() {
+        for d in dir.ancestors() {
+            let p = d.join("models").join(DEFAULT_MODEL);
+            if p.is_file() {
+                return Ok(p);
+            }
+        }
+    }
+    Err(crate::Error::config(
+        "model",
+        format!("the bundled models/{DEFAULT_MODEL} was not found beside the executable or the working directory; pass --model FILE"),
+    ))
+}
+
+/// SHA-256 of a model file, hex: identifies the model in resume journals and summaries.
+pub fn file_digest(path: &std::path::Path) -> Result<String> {
+    use sha2::{Digest, Sha256};
+    let bytes = crate::io::read_file(path)?;
+    Ok(Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
+}

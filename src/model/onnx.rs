@@ -1,0 +1,293 @@
+//! [`OnnxModel`]: a stereo ONNX model run by ONNX Runtime, fed and read through its spec.
+//!
+//! Loading resolves the spec (given, or from the file's metadata), opens a small pool of
+//! sessions (`run` needs exclusive access, and the two passes of flipped inference run at the
+//! same time), and checks the model's inputs and outputs against the spec; a mismatch is an
+//! error that lists what the model actually has.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+
+use image::RgbImage;
+use ort::session::Session;
+use ort::value::Tensor;
+
+use crate::disparity::DisparityMap;
+use crate::error::{Error, Result};
+use crate::model::adapter::{input_tensors, read_map, Geometry, MapKind};
+use crate::model::runtime::{environment, Provider};
+use crate::model::spec::{ModelSpec, Port, METADATA_KEY};
+use crate::model::{Prediction, StereoModel};
+
+/// How to load a model.
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    /// The spec; `None` reads it from the model's metadata ([`METADATA_KEY`]).
+    pub spec: Option<ModelSpec>,
+    /// Execution provider.
+    pub provider: Provider,
+    /// The ONNX Runtime library (else the documented search order).
+    pub ort_lib: Option<PathBuf>,
+    /// Sessions in the pool (at least 1; 2 lets both passes of a pair run at once).
+    pub sessions: usize,
+    /// Intra-op threads per session, overriding the spec.
+    pub threads: Option<usize>,
+}
+
+/// A loaded stereo model.
+pub struct OnnxModel {
+    path: PathBuf,
+    spec: ModelSpec,
+    spec_source: &'static str,
+    provider: Provider,
+    library: PathBuf,
+    sessions: Vec<Mutex<Session>>,
+    next: AtomicUsize,
+    input_names: Vec<String>,
+    disparity_output: String,
+    occlusion_output: Option<String>,
+}
+
+impl std::fmt::Debug for OnnxModel {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("OnnxModel")
+            .field("path", &self.path)
+            .field("spec", &self.spec)
+            .finish_non_exhaustive()
+    }
+}
+
+fn ort_err(path: &Path, what: &str, e: impl std::fmt::Display) -> Error {
+    Error::config("onnx", format!("{what}: {e}")).at(path)
+}
+
+/// "left: float32[1,3,H,W], right: ..." for error messages.
+fn describe_outlets(outlets: &[ort::value::Outlet]) -> String {
+    outlets
+        .iter()
+        .enumerate()
+        .map(|(i, o)| format!("#{i} `{}` {}", o.name(), o.dtype()))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn resolve(port: &Port, outlets: &[ort::value::Outlet], what: &str, path: &Path) -> Result<String> {
+    let found = match port {
+        Port::Index(i) => outlets.get(*i).map(|o| o.name().to_string()),
+        Port::Name(n) => outlets.iter().find(|o| o.name() == n).map(|o| o.name().to_string()),
+    };
+    found.ok_or_else(|| {
+        Error::config(
+            "onnx",
+            format!(
+                "the spec's {what} {port} is not in the model; the model has {}",
+                describe_outlets(outlets)
+            ),
+        )
+        .at(path)
+    })
+}
+
+impl OnnxModel {
+    /// Loads `path` with `opts`.
+    pub fn load(path: &Path, opts: &LoadOptions) -> Result<Self> {
+        let (library, env) = environment(opts.ort_lib.as_deref())?;
+        let bytes = crate::io::read_file(path)?;
+        let n = opts.sessions.max(1);
+        let mut sessions = Vec::with_capacity(n);
+        let mut spec_and_source: Option<(ModelSpec, &'static str)> =
+            opts.spec.clone().map(|s| (s, "given"));
+        for _ in 0..n {
+            let threads = opts
+                .threads
+                .or(spec_and_source.as_ref().and_then(|(s, _)| s.threads))
+                .unwrap_or(1);
+            let mut builder = Session::builder(env).map_err(|e| ort_err(path, "session", e))?;
+            builder = builder
+                .with_intra_threads(threads)
+                .map_err(|e| ort_err(path, "threads", e))?;
+            if opts.provider == Provider::Cuda {
+                builder = cuda(builder, path)?;
+            }
+            let session = builder
+                .commit_from_memory(&bytes)
+                .map_err(|e| ort_err(path, "cannot load the model", e))?;
+            if spec_and_source.is_none() {
+                let meta = session
+                    .metadata()
+                    .map_err(|e| ort_err(path, "metadata", e))?;
+                let Some(json) = meta.custom(METADATA_KEY) else {
+                    return Err(Error::config(
+                        "onnx",
+                        format!(
+                            "the model has no `{METADATA_KEY}` metadata; pass --spec NAME|FILE (built-in: {})",
+                            ModelSpec::builtin_names().join(", ")
+                        ),
+                    )
+                    .at(path));
+                };
+                let spec = ModelSpec::from_json(&json, &format!("{} metadata", path.display()))?;
+                spec_and_source = Some((spec, "metadata"));
+            }
+            sessions.push(session);
+        }
+        let (spec, spec_source) = spec_and_source.expect("resolved above");
+        let first = &sessions[0];
+        let ports = spec.inputs.ports();
+        if first.inputs().len() != ports.len() {
+            return Err(Error::config(
+                "onnx",
+                format!(
+                    "the spec feeds {} input(s) but the model has {}: {}",
+                    ports.len(),
+                    first.inputs().len(),
+                    describe_outlets(first.inputs())
+                ),
+            )
+            .at(path));
+        }
+        let input_names = ports
+            .iter()
+            .map(|p| resolve(p, first.inputs(), "input", path))
+            .collect::<Result<Vec<_>>>()?;
+        let disparity_output = resolve(&spec.disparity.output, first.outputs(), "output", path)?;
+        let occlusion_output = spec
+            .occlusion
+            .as_ref()
+            .map(|o| resolve(&o.output, first.outputs(), "occlusion output", path))
+            .transpose()?;
+        Ok(Self {
+            path: path.to_path_buf(),
+            spec,
+            spec_source,
+            provider: opts.provider,
+            library: library.clone(),
+            sessions: sessions.into_iter().map(Mutex::new).collect(),
+            next: AtomicUsize::new(0),
+            input_names,
+            disparity_output,
+            occlusion_output,
+        })
+    }
+
+    /// The spec in use.
+    pub fn spec(&self) -> &ModelSpec {
+        &self.spec
+    }
+
+    /// The ONNX Runtime library that was loaded.
+    pub fn library(&self) -> &Path {
+        &self.library
+    }
+}
+
+fn cuda(
+    builder: ort::session::builder::SessionBuilder,
+    path: &Path,
+) -> Result<ort::session::builder::SessionBuilder> {
+    use ort::ep::ExecutionProvider;
+    let unavailable = |why: String| {
+        Error::config(
+            "onnx",
+            format!(
+                "--provider cuda: the CUDA execution provider is unavailable ({why}); install the \
+                 onnxruntime-gpu wheel (`bash tools/setup_ort.sh --gpu`) on a machine with CUDA 12 \
+                 and cuDNN 9, or use --provider cpu"
+            ),
+        )
+        .at(path)
+    };
+    match ort::ep::CUDA::is_available() {
+        Ok(true) => {}
+        Ok(false) => return Err(unavailable("this ONNX Runtime build has no CUDA support".into())),
+        Err(e) => return Err(unavailable(e.to_string())),
+    }
+    builder
+        .with_execution_providers([ort::ep::CUDA::default().build().error_on_failure()])
+        .map_err(|e| unavailable(e.to_string()))
+}
+
+fn extract(
+    outputs: &ort::session::SessionOutputs<'_>,
+    name: &str,
+    path: &Path,
+) -> Result<(Vec<usize>, Vec<f32>)> {
+    let value = outputs
+        .get(name)
+        .ok_or_else(|| ort_err(path, "run", format!("output `{name}` missing")))?;
+    let (shape, data) = value
+        .try_extract_tensor::<f32>()
+        .map_err(|e| ort_err(path, &format!("output `{name}` is not a float32 tensor"), e))?;
+    Ok((shape.iter().map(|&d| d.max(0) as usize).collect(), data.to_vec()))
+}
+
+impl StereoModel for OnnxModel {
+    fn predict(&self, left: &RgbImage, right: &RgbImage) -> Result<Prediction> {
+        let (w, h) = (left.width() as usize, left.height() as usize);
+        if (right.width() as usize, right.height() as usize) != (w, h) {
+            return Err(Error::config(
+                "onnx",
+                format!(
+                    "left image is {w}x{h} but the right one is {}x{}",
+                    right.width(),
+                    right.height()
+                ),
+            ));
+        }
+        let g = Geometry::plan(&self.spec.size, w, h)?;
+        let tensors = input_tensors(&self.spec, &g, left, right);
+        let mut inputs = Vec::with_capacity(tensors.len());
+        for (name, (shape, data)) in self.input_names.iter().zip(tensors) {
+            let t = Tensor::from_array((shape, data))
+                .map_err(|e| ort_err(&self.path, "input tensor", e))?;
+            inputs.push((name.as_str(), t));
+        }
+        let slot = self.next.fetch_add(1, Ordering::Relaxed) % self.sessions.len();
+        let mut session = self.sessions[slot].lock().unwrap_or_else(|p| p.into_inner());
+        let outputs = session.run(inputs).map_err(|e| {
+            ort_err(
+                &self.path,
+                &format!("inference failed at model input {}x{}", g.model_width, g.model_height),
+                e,
+            )
+        })?;
+        let (shape, data) = extract(&outputs, &self.disparity_output, &self.path)?;
+        let d = &self.spec.disparity;
+        let disp = read_map(&shape, &data, d.channel, MapKind::Disparity(d.sign), &g)
+            .map_err(|e| e.at(&self.path))?;
+        let occlusion = match (&self.occlusion_output, &self.spec.occlusion) {
+            (Some(name), Some(o)) => {
+                let (shape, data) = extract(&outputs, name, &self.path)?;
+                Some(read_map(&shape, &data, o.channel, MapKind::Occlusion, &g).map_err(|e| e.at(&self.path))?)
+            }
+            _ => None,
+        };
+        drop(outputs);
+        drop(session);
+        // Non-finite predictions become "no disparity" rather than poisoning the check.
+        let disp: Vec<f32> = disp
+            .into_iter()
+            .map(|v| if v.is_finite() { v } else { DisparityMap::INVALID })
+            .collect();
+        Ok(Prediction {
+            disparity: DisparityMap::new(w, h, disp)?,
+            occlusion,
+        })
+    }
+
+    fn has_occlusion(&self) -> bool {
+        self.occlusion_output.is_some()
+    }
+
+    fn describe(&self) -> serde_json::Value {
+        serde_json::json!({
+            "file": self.path,
+            "spec": self.spec,
+            "spec_source": self.spec_source,
+            "provider": self.provider,
+            "onnxruntime": self.library,
+            "sessions": self.sessions.len(),
+        })
+    }
+}

@@ -1,0 +1,471 @@
+#!/usr/bin/env python3
+"""Generate models/goat-matcher.onnx: a training-free stereo matcher written purely as an ONNX graph.
+
+No learned weights: every constant below is a fixed operator (census kernels, box filters, SGM
+penalties). The graph has the interface of a GOAT export, so `goat-occgen flip` runs it exactly as it
+runs a trained network:
+
+    inputs   left, right      float32 [1, 3, H, W], RGB, 0-255, H and W multiples of 8
+    outputs  disparity        float32 [1, 1, H, W], positive, in input pixels
+             occlusion        float32 [1, 1, H, W], 0..1, 1 = left pixel not seen by the right view
+
+Design (see ../shared/REFERENCE.md §9.4 for the measurements that led to it):
+  1. grey, half resolution (2x2 average);
+  2. 7x7 ternary census as one Conv with fixed +-1 kernels and a Clip (48 channels);
+  3. matching cost by one block-banded batched MatMul (blocks of B pixels against 2B candidates)
+     and a pad/reshape "skew" to an [h, w, D] volume with disparity on the last axis (ORT's
+     reductions over the last axis are the fast ones);
+  4. 3x3 box aggregation, then 4-path semi-global matching, one `Scan` per direction, with the
+     second penalty lowered across intensity edges;
+  5. winner-take-all with parabola sub-pixel, x2 upsampling, and a full-resolution refinement that
+     re-evaluates d-1, d, d+1 with a 5x5 census;
+  6. occlusion in the spirit of GOAT's PDO: a softmax over each right pixel's candidates gives the
+     attention mass every left pixel receives; occlusion = 1 - mass.
+
+The output is byte-deterministic: run it twice and compare (tests/default_model.rs does).
+Usage: python3 tools/make_default_model.py [OUT]   (default models/goat-matcher.onnx)
+"""
+
+import json
+import sys
+
+import numpy as np
+import onnx
+from onnx import TensorProto, helper, numpy_helper
+
+OPSET = 17
+D = 128  # disparities searched at half resolution (0..255 at full resolution)
+B = 128  # block width of the banded MatMul; must be >= D - 1
+CENSUS_RADIUS = 3  # 7x7 at half resolution
+REFINE_RADIUS = 2  # 5x5 at full resolution
+TERNARY = 3.0  # grey levels (0-255) below which a census difference counts as "equal"
+BIG = 1.0e4  # cost of impossible candidates
+P1 = 6.0
+P2 = 36.0
+P2_EDGE = 24.0  # grey step at which P2 is halved
+SOFTMAX_T = 4.0  # temperature of the occlusion attention, in cost units
+BOX = 3  # side of the cost aggregation window at half resolution
+REFINE = True  # full-resolution refinement (else x2 upsampling)
+MEDIAN = 0  # side of a median filter on the half-resolution disparity (0 = none)
+REFINE_BOX = 3
+UPSAMPLE = "nearest"  # how half-resolution disparity is brought to full resolution
+
+SPEC = {
+    "name": "goat-matcher",
+    "inputs": {"kind": "pair", "left": "left", "right": "right"},
+    "color": "rgb",
+    "range": "0-255",
+    "size": {"policy": "pad", "multiple": 8, "mode": "replicate", "where": "bottom-right"},
+    "disparity": {"output": "disparity", "channel": 0, "sign": 1.0},
+    "occlusion": {"output": "occlusion", "channel": 0},
+    "threads": 1,
+}
+
+
+class Graph:
+    """A small builder: every node gets a unique, readable name so the file is stable."""
+
+    def __init__(self):
+        self.nodes = []
+        self.inits = []
+        self.count = 0
+
+    def name(self, hint):
+        self.count += 1
+        return f"{hint}_{self.count}"
+
+    def const(self, value, dtype=np.float32, hint="c"):
+        name = self.name(hint)
+        self.inits.append(numpy_helper.from_array(np.asarray(value, dtype=dtype), name))
+        return name
+
+    def i64(self, *values):
+        return self.const(np.array(values, dtype=np.int64), np.int64, "i")
+
+    def op(self, op_type, inputs, hint=None, n_out=1, **attrs):
+        outs = [self.name(hint or op_type.lower()) for _ in range(n_out)]
+        self.nodes.append(helper.make_node(op_type, inputs, outs, name=outs[0] + "_node", **attrs))
+        return outs[0] if n_out == 1 else outs
+
+
+def census_kernels(radius):
+    size = 2 * radius + 1
+    kernels = []
+    for dy in range(size):
+        for dx in range(size):
+            if dy == radius and dx == radius:
+                continue
+            k = np.zeros((size, size), np.float32)
+            k[dy, dx] = 1.0
+            k[radius, radius] = -1.0
+            kernels.append(k)
+    return np.stack(kernels)[:, None, :, :]
+
+
+def census(g, grey, radius):
+    """Soft ternary census [1, C, h, w] of a grey image [1, 1, h, w]."""
+    pad = g.op("Pad", [grey, g.i64(0, 0, radius, radius, 0, 0, radius, radius)], mode="edge")
+    diff = g.op("Conv", [pad, g.const(census_kernels(radius))])
+    scaled = g.op("Mul", [diff, g.const(1.0 / TERNARY)])
+    return g.op("Clip", [scaled, g.const(-1.0), g.const(1.0)], hint="census")
+
+
+def grey_of(g, image):
+    weights = np.array([0.299, 0.587, 0.114], np.float32).reshape(1, 3, 1, 1)
+    return g.op("Conv", [image, g.const(weights)], hint="grey")
+
+
+def cost_volume(g, fl, fr, channels, wp):
+    """Cost [h, wp, D] (disparity reversed on the last axis: index D-1-d) from census features.
+
+    fl, fr: [1, C, h, wp] with wp a multiple of B. Left block k (pixels kB..kB+B-1) is matched
+    against right pixels kB-B..kB+B-1 (right features padded by B zeros on the left) with one
+    MatMul per (row, block); the band d = 0..D-1 is then cut out by a skew.
+    """
+    c = channels
+    # left [h, nb, B, C]
+    l3 = g.op("Squeeze", [fl, g.i64(0)])  # [C, h, wp]
+    lt = g.op("Transpose", [l3], perm=[1, 2, 0])  # [h, wp, C]
+    lb = g.op("Reshape", [lt, g.i64(0, -1, B, c)])  # [h, nb, B, C]
+    # right [h, nb, C, 2B]
+    r3 = g.op("Squeeze", [fr, g.i64(0)])
+    rt = g.op("Transpose", [r3], perm=[1, 0, 2])  # [h, C, wp]
+    rp = g.op("Pad", [rt, g.i64(0, 0, B, 0, 0, 0)])  # [h, C, wp + B]
+    rb = g.op("Reshape", [rp, g.i64(0, c, -1, B)])  # [h, C, nb+1, B]
+    r_lo = g.op("Slice", [rb, g.i64(0), g.i64(-1), g.i64(2)])
+    r_hi = g.op("Slice", [rb, g.i64(1), g.i64(2**62), g.i64(2)])
+    rc = g.op("Concat", [r_lo, r_hi], axis=3)  # [h, C, nb, 2B]
+    rcb = g.op("Transpose", [rc], perm=[0, 2, 1, 3])  # [h, nb, C, 2B]
+    corr = g.op("MatMul", [lb, rcb])  # [h, nb, B, 2B]; column j <-> disparity B + i - j
+    # skew: out[i, e] = corr[i, i + (B - D + 1) + e], e = D-1-d
+    flat = g.op("Reshape", [corr, g.i64(0, 0, -1)])  # [h, nb, 2B*B]
+    padded = g.op("Pad", [flat, g.i64(0, 0, 0, 0, 0, B)])  # [h, nb, B*(2B+1)]
+    rows = g.op("Reshape", [padded, g.i64(0, 0, B, 2 * B + 1)])
+    band = g.op("Slice", [rows, g.i64(B - D + 1), g.i64(B + 1), g.i64(3)])  # [h, nb, B, D]
+    vol = g.op("Reshape", [band, g.i64(0, -1, D)])  # [h, wp, D]
+    # cost = (C - corr) / 2: a Hamming distance for hard ternary codes
+    cost = g.op("Sub", [g.const(float(c)), vol])
+    cost = g.op("Mul", [cost, g.const(0.5)], hint="cost")
+    # candidates left of the image (x - d < 0) are impossible
+    return cost
+
+
+def invalid_left_penalty(g, wp_len):
+    """[1, wp, D] penalty: BIG where x - d < 0 (d = D-1-e)."""
+    xs = g.op("Range", [g.const(0, np.int64), g.op("Squeeze", [wp_len]), g.const(1, np.int64)])  # [wp]
+    xf = g.op("Cast", [xs], to=TensorProto.FLOAT)
+    xcol = g.op("Unsqueeze", [xf, g.i64(1)])  # [wp, 1]
+    d_rev = np.arange(D - 1, -1, -1, dtype=np.float32).reshape(1, D)
+    gap = g.op("Sub", [xcol, g.const(d_rev)])  # x - d
+    neg = g.op("Less", [gap, g.const(0.0)])
+    pen = g.op("Where", [neg, g.const(BIG), g.const(0.0)])
+    return g.op("Unsqueeze", [pen, g.i64(0)])
+
+
+def box3(g, vol):
+    """3x3 spatial mean of [h, w, D]: as a [D, 1, h, w] image batch through AveragePool."""
+    t = g.op("Transpose", [vol], perm=[2, 0, 1])
+    t4 = g.op("Unsqueeze", [t, g.i64(1)])
+    r = BOX // 2
+    padded = g.op("Pad", [t4, g.i64(0, 0, r, r, 0, 0, r, r)], mode="edge")
+    pooled = g.op("AveragePool", [padded], kernel_shape=[BOX, BOX], strides=[1, 1])
+    s = g.op("Squeeze", [pooled, g.i64(1)])
+    return g.op("Transpose", [s], perm=[1, 2, 0])
+
+
+def sgm_body(name):
+    """Scan body: state L_prev [N, D]; inputs cost [N, D], p2 [N, 1]; output L [N, D]."""
+    b = Graph()
+    b.count = 0
+    prev = "prev"
+    cost = "cost"
+    p2 = "p2"
+    mn = b.op("ReduceMin", [prev], axes=[1], keepdims=1)  # [N, 1]
+    big = b.const(np.full((1, 1), BIG, np.float32))
+    n_rows = None
+    del n_rows
+    # shifted by one disparity on either side, with BIG at the ends
+    left = b.op("Slice", [prev, b.i64(1), b.i64(D), b.i64(1)])  # prev[:, 1:]
+    right = b.op("Slice", [prev, b.i64(0), b.i64(D - 1), b.i64(1)])  # prev[:, :-1]
+    shape_col = b.op("Shape", [mn])
+    bigcol = b.op("Expand", [big, shape_col])
+    sh_a = b.op("Concat", [left, bigcol], axis=1)
+    sh_b = b.op("Concat", [bigcol, right], axis=1)
+    m1 = b.op("Min", [sh_a, sh_b])
+    m1 = b.op("Add", [m1, b.const(P1)])
+    jump = b.op("Add", [mn, p2])
+    best = b.op("Min", [prev, m1, jump])
+    norm = b.op("Sub", [best, mn])
+    out = b.op("Add", [cost, norm])
+    out_state = b.op("Identity", [out], hint="state")
+    out_scan = b.op("Identity", [out], hint="path")
+    graph = helper.make_graph(
+        b.nodes,
+        name,
+        [
+            helper.make_tensor_value_info(prev, TensorProto.FLOAT, ["N", D]),
+            helper.make_tensor_value_info(cost, TensorProto.FLOAT, ["N", D]),
+            helper.make_tensor_value_info(p2, TensorProto.FLOAT, ["N", 1]),
+        ],
+        [
+            helper.make_tensor_value_info(out_state, TensorProto.FLOAT, ["N", D]),
+            helper.make_tensor_value_info(out_scan, TensorProto.FLOAT, ["N", D]),
+        ],
+        initializer=b.inits,
+    )
+    return graph
+
+
+def sgm_path(g, vol, p2map, axis, reverse, tag):
+    """One SGM direction along `axis` (0 = rows, 1 = columns) of vol [h, w, D]."""
+    other = 1 - axis
+    # initial state: zeros [N, D] where N = size of the other axis
+    shape = g.op("Shape", [vol])
+    n = g.op("Gather", [shape, g.i64(other)], axis=0)
+    init_shape = g.op("Concat", [n, g.i64(D)], axis=0)
+    init = g.op("ConstantOfShape", [init_shape], value=helper.make_tensor("z", TensorProto.FLOAT, [1], [0.0]))
+    direction = [1 if reverse else 0, 1 if reverse else 0]
+    _, path = g.op(
+        "Scan",
+        [init, vol, p2map],
+        hint=f"sgm_{tag}",
+        n_out=2,
+        body=sgm_body(f"sgm_body_{tag}"),
+        num_scan_inputs=2,
+        scan_input_axes=[axis, axis],
+        scan_input_directions=direction,
+        scan_output_axes=[axis],
+        scan_output_directions=[1 if reverse else 0],
+    )
+    return path
+
+
+def edge_p2(g, grey_hw, axis):
+    """Per-pixel P2 [h, w, 1] lowered where the grey level jumps along `axis`."""
+    if axis == 1:
+        pad = g.op("Pad", [grey_hw, g.i64(0, 1, 0, 0)], mode="edge")
+        prev = g.op("Slice", [pad, g.i64(0), g.i64(-1), g.i64(1)])
+    else:
+        pad = g.op("Pad", [grey_hw, g.i64(1, 0, 0, 0)], mode="edge")
+        prev = g.op("Slice", [pad, g.i64(0), g.i64(-1), g.i64(0)])
+    step = g.op("Abs", [g.op("Sub", [grey_hw, prev])])
+    denom = g.op("Add", [g.const(1.0), g.op("Mul", [step, g.const(1.0 / P2_EDGE)])])
+    p2 = g.op("Div", [g.const(P2), denom])
+    p2 = g.op("Max", [p2, g.const(P1 + 1.0)])
+    return g.op("Unsqueeze", [p2, g.i64(2)])
+
+
+def subpixel_wta(g, vol):
+    """Winner-take-all with parabola fit over the reversed last axis -> disparity [h, w]."""
+    idx = g.op("ArgMin", [vol], axis=2, keepdims=1)  # [h, w, 1] int64
+    lo = g.op("Clip", [g.op("Sub", [idx, g.const(1, np.int64)]), g.const(0, np.int64), g.const(D - 1, np.int64)])
+    hi = g.op("Clip", [g.op("Add", [idx, g.const(1, np.int64)]), g.const(0, np.int64), g.const(D - 1, np.int64)])
+    c0 = g.op("GatherElements", [vol, idx], axis=2)
+    cm = g.op("GatherElements", [vol, lo], axis=2)
+    cp = g.op("GatherElements", [vol, hi], axis=2)
+    offset = parabola(g, cm, c0, cp)  # in e units
+    e = g.op("Add", [g.op("Cast", [idx], to=TensorProto.FLOAT), offset])
+    d = g.op("Sub", [g.const(float(D - 1)), e])
+    return g.op("Squeeze", [d, g.i64(2)])
+
+
+def parabola(g, cm, c0, cp):
+    """Sub-pixel offset of the minimum of a parabola through (-1, cm), (0, c0), (1, cp)."""
+    num = g.op("Sub", [cm, cp])
+    den = g.op("Add", [g.op("Sub", [cm, g.op("Mul", [c0, g.const(2.0)])]), cp])
+    den = g.op("Max", [den, g.const(1e-3)])
+    off = g.op("Div", [num, g.op("Mul", [den, g.const(2.0)])])
+    return g.op("Clip", [off, g.const(-0.5), g.const(0.5)])
+
+
+def occlusion_mass(g, vol, wp_len):
+    """1 - attention mass each left pixel receives from a softmax over right pixels' candidates.
+
+    vol [h, wp, D] reversed (e = D-1-d). Right pixel x' sees left candidates x' + d: the volume is
+    sheared to the right view, soft-maxed over d, and sheared back.
+    """
+    # un-reverse to natural disparity order on the last axis, then [h, D, wp]
+    nat = g.op("Slice", [vol, g.i64(-1), g.i64(-(2**62)), g.i64(2), g.i64(-1)])
+    t = g.op("Transpose", [nat], perm=[0, 2, 1])  # [h, D, wp]: (d, x)
+    # shear: R(d, x') = t(d, x' + d). Pad D columns of BIG on the right, view with stride +1.
+    tp = g.op("Pad", [t, g.i64(0, 0, 0, 0, 0, D), g.const(BIG)])  # [h, D, wp + D]
+    flat = g.op("Reshape", [tp, g.i64(0, -1)])
+    flatp = g.op("Pad", [flat, g.i64(0, 0, 0, D), g.const(BIG)])
+    w2 = g.op("Add", [wp_len, g.i64(D + 1)])
+    rs_shape = g.op("Concat", [g.i64(0, D), w2], axis=0)
+    rs = g.op("Reshape", [flatp, rs_shape])  # [h, D, wp + D + 1]
+    sheared = g.op("Slice", [rs, g.i64(0), wp_len, g.i64(2)])  # [h, D, wp]: (d, x')
+    logits = g.op("Mul", [sheared, g.const(-1.0 / SOFTMAX_T)])
+    lt = g.op("Transpose", [logits], perm=[0, 2, 1])  # [h, wp, D]
+    prob = g.op("Softmax", [lt], axis=2)
+    pt = g.op("Transpose", [prob], perm=[0, 2, 1])  # [h, D, wp]: P(d | x')
+    # back to left pixels: Q(d, x) = P(d, x - d). Pad D zeros on the left, view with stride -1.
+    pl = g.op("Pad", [pt, g.i64(0, 0, D, 0, 0, 0)])  # [h, D, wp + D]
+    flat2 = g.op("Reshape", [pl, g.i64(0, -1)])
+    tail = g.op("Slice", [flat2, g.i64(D), g.i64(2**62), g.i64(1)])
+    w3 = g.op("Add", [wp_len, g.i64(D - 1)])
+    rs2_shape = g.op("Concat", [g.i64(0, D), w3], axis=0)
+    rs2 = g.op("Reshape", [tail, rs2_shape])  # [h, D, wp + D - 1]
+    q = g.op("Slice", [rs2, g.i64(0), wp_len, g.i64(2)])  # [h, D, wp]
+    mass = g.op("ReduceSum", [q, g.i64(1)], keepdims=0)  # [h, wp]
+    occ = g.op("Sub", [g.const(1.0), mass])
+    return g.op("Clip", [occ, g.const(0.0), g.const(1.0)])
+
+
+def refine(g, left, right, disp_half, H, W):
+    """Full-resolution d-1, d, d+1 re-evaluation with a 5x5 census; returns disparity [1,1,H,W]."""
+    gl = grey_of(g, left)
+    gr = grey_of(g, right)
+    fl = census(g, gl, REFINE_RADIUS)  # [1, C, H, W]
+    fr = census(g, gr, REFINE_RADIUS)
+    c = (2 * REFINE_RADIUS + 1) ** 2 - 1
+    up = g.op("Resize", [disp_half, "", g.const([1.0, 1.0, 2.0, 2.0])], mode="nearest")
+    up = g.op("Mul", [up, g.const(2.0)])  # [1, 1, H, W]
+    base = g.op("Floor", [g.op("Add", [up, g.const(0.5)])])
+    w_scalar = g.op("Squeeze", [g.op("Cast", [W], to=TensorProto.FLOAT)])
+    xs = g.op("Range", [g.const(0.0), w_scalar, g.const(1.0)])
+    costs = []
+    for k in (-1, 0, 1):
+        dk = g.op("Add", [base, g.const(float(k))])
+        xr = g.op("Sub", [xs, dk])  # [1, 1, H, W]
+        wmax = g.op("Sub", [g.op("Cast", [W], to=TensorProto.FLOAT), g.const(1.0)])
+        xr = g.op("Max", [g.op("Min", [xr, wmax]), g.const(0.0)])
+        xi = g.op("Cast", [xr], to=TensorProto.INT64)
+        shape = g.op("Shape", [fr])
+        xi = g.op("Expand", [xi, shape])  # [1, C, H, W]
+        fs = g.op("GatherElements", [fr, xi], axis=3)
+        corr = g.op("ReduceSum", [g.op("Mul", [fl, fs]), g.i64(1)], keepdims=1)
+        cost = g.op("Mul", [g.op("Sub", [g.const(float(c)), corr]), g.const(0.5)])
+        # 3x3 mean keeps the refinement from chasing noise
+        rb = REFINE_BOX // 2
+        cost = g.op("Pad", [cost, g.i64(0, 0, rb, rb, 0, 0, rb, rb)], mode="edge")
+        cost = g.op("AveragePool", [cost], kernel_shape=[REFINE_BOX, REFINE_BOX], strides=[1, 1])
+        costs.append(cost)
+    cm, c0, cp = costs
+    # pick the best of the three, then fit a parabola around the centre when it is the best
+    off = parabola(g, cm, c0, cp)
+    better_m = g.op("And", [g.op("Less", [cm, c0]), g.op("LessOrEqual", [cm, cp])])
+    better_p = g.op("And", [g.op("Less", [cp, c0]), g.op("Less", [cp, cm])])
+    step = g.op("Where", [better_m, g.const(-1.0), g.op("Where", [better_p, g.const(1.0), off])])
+    # disparity grows as x_right shrinks: offsets are in d units already (d + k)
+    d = g.op("Add", [base, step])
+    return g.op("Max", [d, g.const(0.0)])
+
+
+def median(g, img, size):
+    """size x size median of [h, w] through TopK over the stacked shifted copies (last axis)."""
+    r = size // 2
+    padded = g.op("Pad", [img, g.i64(r, r, r, r)], mode="edge")
+    shape = g.op("Shape", [img])
+    h = g.op("Gather", [shape, g.i64(0)], axis=0)
+    w = g.op("Gather", [shape, g.i64(1)], axis=0)
+    shifted = []
+    for dy in range(size):
+        for dx in range(size):
+            starts = g.i64(dy, dx)
+            ends = g.op("Concat", [g.op("Add", [h, g.i64(dy)]), g.op("Add", [w, g.i64(dx)])], axis=0)
+            sl = g.op("Slice", [padded, starts, ends, g.i64(0, 1)])
+            shifted.append(g.op("Unsqueeze", [sl, g.i64(2)]))
+    stack = g.op("Concat", shifted, axis=2)  # [h, w, size*size]
+    k = size * size // 2 + 1
+    vals, _ = g.op("TopK", [stack, g.i64(k)], n_out=2, axis=2, largest=1, sorted=1)
+    mid = g.op("Slice", [vals, g.i64(k - 1), g.i64(k), g.i64(2)])
+    return g.op("Squeeze", [mid, g.i64(2)])
+
+
+def build():
+    g = Graph()
+    left, right = "left", "right"
+    shape = g.op("Shape", [left])
+    H = g.op("Gather", [shape, g.i64(2)], axis=0)  # [1]
+    W = g.op("Gather", [shape, g.i64(3)], axis=0)
+
+    gl = grey_of(g, left)
+    gr = grey_of(g, right)
+    hl = g.op("AveragePool", [gl], kernel_shape=[2, 2], strides=[2, 2])  # [1, 1, h, w]
+    hr = g.op("AveragePool", [gr], kernel_shape=[2, 2], strides=[2, 2])
+    # pad half-res width to a multiple of B (replicate), cropped again after matching
+    hshape = g.op("Shape", [hl])
+    w = g.op("Gather", [hshape, g.i64(3)], axis=0)
+    extra = g.op("Mod", [g.op("Sub", [g.i64(B), g.op("Mod", [w, g.i64(B)])]), g.i64(B)])
+    pads = g.op("Concat", [g.i64(0, 0, 0, 0, 0, 0, 0), extra], axis=0)
+    hlp = g.op("Pad", [hl, pads], mode="edge")
+    hrp = g.op("Pad", [hr, pads], mode="edge")
+    wp = g.op("Add", [w, extra])
+
+    fl = census(g, hlp, CENSUS_RADIUS)
+    fr = census(g, hrp, CENSUS_RADIUS)
+    channels = (2 * CENSUS_RADIUS + 1) ** 2 - 1
+    cost = cost_volume(g, fl, fr, channels, wp)
+    cost = g.op("Add", [cost, invalid_left_penalty(g, wp)])
+    agg = box3(g, cost)
+
+    grey_hw = g.op("Squeeze", [hlp, g.i64(0, 1)])  # [h, wp]
+    p2x = edge_p2(g, grey_hw, 1)
+    p2y = edge_p2(g, grey_hw, 0)
+    paths = [
+        sgm_path(g, agg, p2x, 1, False, "lr"),
+        sgm_path(g, agg, p2x, 1, True, "rl"),
+        sgm_path(g, agg, p2y, 0, False, "tb"),
+        sgm_path(g, agg, p2y, 0, True, "bt"),
+    ]
+    total = g.op("Sum", paths, hint="sgm_sum")
+    d_half = subpixel_wta(g, total)  # [h, wp]
+    d_half = g.op("Slice", [d_half, g.i64(0), w, g.i64(1)])
+    if MEDIAN:
+        d_half = median(g, d_half, MEDIAN)
+    d_half4 = g.op("Unsqueeze", [d_half, g.i64(0, 1)])  # [1, 1, h, w]
+
+    occ_half = occlusion_mass(g, g.op("Mul", [total, g.const(0.25)]), wp)
+    occ_half = g.op("Slice", [occ_half, g.i64(0), w, g.i64(1)])
+    occ_half4 = g.op("Unsqueeze", [occ_half, g.i64(0, 1)])
+    occ = g.op("Resize", [occ_half4, "", g.const([1.0, 1.0, 2.0, 2.0])], mode="nearest")
+
+    if REFINE:
+        disp = refine(g, left, right, d_half4, H, W)
+    else:
+        disp = g.op("Resize", [d_half4, "", g.const([1.0, 1.0, 2.0, 2.0])], mode=UPSAMPLE)
+        disp = g.op("Mul", [disp, g.const(2.0)])
+    g.nodes.append(helper.make_node("Identity", [disp], ["disparity"], name="disparity_out"))
+    g.nodes.append(helper.make_node("Identity", [occ], ["occlusion"], name="occlusion_out"))
+
+    graph = helper.make_graph(
+        g.nodes,
+        "goat_matcher",
+        [
+            helper.make_tensor_value_info("left", TensorProto.FLOAT, [1, 3, "H", "W"]),
+            helper.make_tensor_value_info("right", TensorProto.FLOAT, [1, 3, "H", "W"]),
+        ],
+        [
+            helper.make_tensor_value_info("disparity", TensorProto.FLOAT, [1, 1, "H", "W"]),
+            helper.make_tensor_value_info("occlusion", TensorProto.FLOAT, [1, 1, "H", "W"]),
+        ],
+        initializer=g.inits,
+    )
+    model = helper.make_model(
+        graph,
+        opset_imports=[helper.make_opsetid("", OPSET)],
+        producer_name="goat-data tools/make_default_model.py",
+        producer_version="1",
+        ir_version=8,
+    )
+    model.doc_string = "Training-free census + SGM stereo matcher (no learned weights)."
+    helper.set_model_props(model, {"goat_data.spec": json.dumps(SPEC, sort_keys=True)})
+    onnx.checker.check_model(model)
+    return model
+
+
+def main():
+    out = sys.argv[1] if len(sys.argv) > 1 else "models/goat-matcher.onnx"
+    model = build()
+    data = model.SerializeToString(deterministic=True)
+    with open(out + ".tmp", "wb") as f:
+        f.write(data)
+    import os
+
+    os.replace(out + ".tmp", out)
+    print(f"wrote {out}: {len(data)} bytes, {len(model.graph.node)} nodes")
+
+
+if __name__ == "__main__":
+    main()
