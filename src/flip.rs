@@ -607,3 +607,109 @@ pub fn run_flip(
     write_atomic(&out.join(format!("goat-occgen-flip{suffix}.json")), &json)?;
     Ok(report)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::{Scene, SynthConfig};
+    use crate::Convention;
+
+    /// A stand-in model that knows the exact answer for the inputs it was built with: the left
+    /// disparity for (L, R), and the mirrored right disparity for (flip R, flip L).
+    struct Oracle {
+        answers: Vec<(RgbImage, DisparityMap)>,
+    }
+
+    impl StereoModel for Oracle {
+        fn predict(&self, left: &RgbImage, _right: &RgbImage) -> Result<Prediction> {
+            let (_, d) = self
+                .answers
+                .iter()
+                .find(|(img, _)| img == left)
+                .ok_or_else(|| Error::config("oracle", "unknown input"))?;
+            Ok(Prediction {
+                disparity: d.clone(),
+                occlusion: None,
+            })
+        }
+        fn has_occlusion(&self) -> bool {
+            false
+        }
+        fn describe(&self) -> serde_json::Value {
+            serde_json::json!("oracle")
+        }
+    }
+
+    #[test]
+    fn flipped_inference_of_exact_disparities_gives_the_lr_masks() {
+        let cfg = SynthConfig {
+            width: 200,
+            height: 120,
+            seed: 11,
+            max_disparity: 40.0,
+            ..Default::default()
+        };
+        let mut occluded = 0;
+        for i in 0..4 {
+            let r = Scene::random(&cfg, i).render();
+            let oracle = Oracle {
+                answers: vec![
+                    (r.left.clone(), r.disp_left.clone()),
+                    (flip_image(&r.right), flip_map(&r.disp_right)),
+                ],
+            };
+            let p = flipped_inference(&oracle, &r.left, &r.right).unwrap();
+            assert_eq!(p.left.disparity, r.disp_left);
+            assert_eq!(p.right.disparity, r.disp_right);
+            for conv in [Convention::Middlebury, Convention::Sttr] {
+                let check = conv.check();
+                let got = check.run(&p.left.disparity, &p.right.disparity).unwrap();
+                let want = check.run(&r.disp_left, &r.disp_right).unwrap();
+                assert_eq!(got, want);
+                occluded += want.0.occlusion_mask().count();
+            }
+        }
+        assert!(occluded > 1000, "scenes have occlusions to check: {occluded}");
+    }
+
+    #[test]
+    fn flips_are_involutions() {
+        let d = DisparityMap::new(3, 2, vec![1.0, 2.0, 3.0, 4.0, f32::INFINITY, 6.0]).unwrap();
+        assert_eq!(flip_map(&d).data(), &[3.0, 2.0, 1.0, 6.0, f32::INFINITY, 4.0]);
+        assert_eq!(flip_map(&flip_map(&d)), d);
+        let img = RgbImage::from_fn(3, 1, |x, _| image::Rgb([x as u8, 0, 0]));
+        assert_eq!(flip_image(&img).get_pixel(0, 0)[0], 2);
+    }
+
+    #[test]
+    fn background_fill_takes_the_farther_neighbour() {
+        use Label::*;
+        let d = DisparityMap::new(6, 1, vec![5.0, 20.0, 19.0, 9.0, 8.0, 30.0]).unwrap();
+        let labels =
+            LabelMap::new(6, 1, vec![Visible, Occluded, OutOfView, Visible, Unknown, Occluded])
+                .unwrap();
+        let f = fill_background(&d, &labels);
+        // 1 and 2 lie between 5 and 9: the background is 5. Unknown stays; 5 has only 9 left.
+        assert_eq!(f.data(), &[5.0, 5.0, 5.0, 9.0, 8.0, 9.0]);
+    }
+
+    #[test]
+    fn agreement_counts_valid_pixels_only() {
+        let est = DisparityMap::new(4, 1, vec![1.0, 5.0, 3.0, 2.0]).unwrap();
+        let gt = DisparityMap::new(4, 1, vec![1.5, 1.0, f32::INFINITY, 2.0]).unwrap();
+        let a = agreement("k", &est, &gt);
+        assert_eq!(a.pixels, 3);
+        assert!((a.bad3 - 100.0 / 3.0).abs() < 1e-9);
+        assert!((a.epe - 4.5 / 3.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn list_files_parse_and_name_bad_lines() {
+        let l = ImagePair::from_list(Path::new("l.txt"), "a/im0.png a/im1.png a/gt.pfm\n# c\nb/0.png b/1.png\n").unwrap();
+        assert_eq!(l.len(), 2);
+        assert_eq!(l[0].gt.as_deref(), Some(Path::new("a/gt.pfm")));
+        assert_eq!(l[1].out_stems(), (PathBuf::from("b/0"), PathBuf::from("b/1")));
+        let e = ImagePair::from_list(Path::new("l.txt"), "only-one\n").unwrap_err();
+        assert!(e.to_string().contains("l.txt: pairs: line 1: expected `LEFT RIGHT [LEFT_GT]`, got 1 fields"), "{e}");
+    }
+}

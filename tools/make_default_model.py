@@ -11,18 +11,21 @@ runs a trained network:
 
 Design (see ../shared/REFERENCE.md §9.4 for the measurements that led to it):
   1. grey, half resolution (2x2 average);
-  2. 7x7 ternary census as one Conv with fixed +-1 kernels and a Clip (48 channels);
+  2. 5x5 soft ternary census as one Conv with fixed +-1 kernels and a Clip (24 channels);
   3. matching cost by one block-banded batched MatMul (blocks of B pixels against 2B candidates)
      and a pad/reshape "skew" to an [h, w, D] volume with disparity on the last axis (ORT's
      reductions over the last axis are the fast ones);
-  4. 3x3 box aggregation, then 4-path semi-global matching, one `Scan` per direction, with the
-     second penalty lowered across intensity edges;
-  5. winner-take-all with parabola sub-pixel, x2 upsampling, and a full-resolution refinement that
-     re-evaluates d-1, d, d+1 with a 5x5 census;
+  4. 4-path semi-global matching, one `Scan` per direction, with the second penalty lowered
+     across intensity edges;
+  5. winner-take-all with parabola sub-pixel, a 5x5 median, x2 nearest upsampling;
   6. occlusion in the spirit of GOAT's PDO: a softmax over each right pixel's candidates gives the
      attention mass every left pixel receives; occlusion = 1 - mass.
 
-The output is byte-deterministic: run it twice and compare (tests/default_model.rs does).
+Parameters were chosen by flipped inference + the left-right check on ../shared/data
+(Middlebury Motorcycle-Q, KITTI 000046_10). Measured worse there and left out: 3x3 or 5x5 box
+aggregation, a 7x7 or 9x9 census, a full-resolution d-1/d/d+1 refinement, bilinear upsampling.
+
+The file is byte-deterministic: tests/default_model.rs regenerates it and compares bytes.
 Usage: python3 tools/make_default_model.py [OUT]   (default models/goat-matcher.onnx)
 """
 
@@ -36,19 +39,14 @@ from onnx import TensorProto, helper, numpy_helper
 OPSET = 17
 D = 128  # disparities searched at half resolution (0..255 at full resolution)
 B = 128  # block width of the banded MatMul; must be >= D - 1
-CENSUS_RADIUS = 3  # 7x7 at half resolution
-REFINE_RADIUS = 2  # 5x5 at full resolution
-TERNARY = 3.0  # grey levels (0-255) below which a census difference counts as "equal"
+CENSUS_RADIUS = 2  # 5x5 census at half resolution (7x7 fattened object borders more)
+TERNARY = 1.0  # grey levels (0-255) over which a census comparison ramps from -1 to +1
 BIG = 1.0e4  # cost of impossible candidates
-P1 = 6.0
-P2 = 36.0
-P2_EDGE = 24.0  # grey step at which P2 is halved
+P1 = 16.0  # SGM penalty for a one-disparity step
+P2 = 100.0  # SGM penalty for a larger jump, lowered across intensity edges:
+P2_EDGE = 8.0  # grey step at which P2 is halved
+MEDIAN = 5  # median filter on the half-resolution disparity (removes SGM streaks and specks)
 SOFTMAX_T = 4.0  # temperature of the occlusion attention, in cost units
-BOX = 3  # side of the cost aggregation window at half resolution
-REFINE = True  # full-resolution refinement (else x2 upsampling)
-MEDIAN = 0  # side of a median filter on the half-resolution disparity (0 = none)
-REFINE_BOX = 3
-UPSAMPLE = "nearest"  # how half-resolution disparity is brought to full resolution
 
 SPEC = {
     "name": "goat-matcher",
@@ -162,54 +160,35 @@ def invalid_left_penalty(g, wp_len):
     return g.op("Unsqueeze", [pen, g.i64(0)])
 
 
-def box3(g, vol):
-    """3x3 spatial mean of [h, w, D]: as a [D, 1, h, w] image batch through AveragePool."""
-    t = g.op("Transpose", [vol], perm=[2, 0, 1])
-    t4 = g.op("Unsqueeze", [t, g.i64(1)])
-    r = BOX // 2
-    padded = g.op("Pad", [t4, g.i64(0, 0, r, r, 0, 0, r, r)], mode="edge")
-    pooled = g.op("AveragePool", [padded], kernel_shape=[BOX, BOX], strides=[1, 1])
-    s = g.op("Squeeze", [pooled, g.i64(1)])
-    return g.op("Transpose", [s], perm=[1, 2, 0])
-
-
 def sgm_body(name):
-    """Scan body: state L_prev [N, D]; inputs cost [N, D], p2 [N, 1]; output L [N, D]."""
+    """Scan body: state L_prev [N, 1, D]; inputs cost [N, 1, D], p2 [N, 1, 1]; output L.
+
+    L = cost + min(L_prev, min(L_prev[d-1], L_prev[d+1]) + P1, min(L_prev) + P2) - min(L_prev).
+    The neighbour minimum is a 3-wide MaxPool of -L_prev: it includes L_prev[d] itself, which
+    changes nothing (L_prev[d] + P1 > L_prev[d]) and saves the shifted copies.
+    """
     b = Graph()
-    b.count = 0
-    prev = "prev"
-    cost = "cost"
-    p2 = "p2"
-    mn = b.op("ReduceMin", [prev], axes=[1], keepdims=1)  # [N, 1]
-    big = b.const(np.full((1, 1), BIG, np.float32))
-    n_rows = None
-    del n_rows
-    # shifted by one disparity on either side, with BIG at the ends
-    left = b.op("Slice", [prev, b.i64(1), b.i64(D), b.i64(1)])  # prev[:, 1:]
-    right = b.op("Slice", [prev, b.i64(0), b.i64(D - 1), b.i64(1)])  # prev[:, :-1]
-    shape_col = b.op("Shape", [mn])
-    bigcol = b.op("Expand", [big, shape_col])
-    sh_a = b.op("Concat", [left, bigcol], axis=1)
-    sh_b = b.op("Concat", [bigcol, right], axis=1)
-    m1 = b.op("Min", [sh_a, sh_b])
-    m1 = b.op("Add", [m1, b.const(P1)])
+    prev, cost, p2 = "prev", "cost", "p2"
+    mn = b.op("ReduceMin", [prev], axes=[2], keepdims=1)  # [N, 1, 1]
+    neg = b.op("Neg", [prev])
+    mx = b.op("MaxPool", [neg], kernel_shape=[3], pads=[1, 1], strides=[1])
+    m1 = b.op("Sub", [b.const(P1), mx])
     jump = b.op("Add", [mn, p2])
     best = b.op("Min", [prev, m1, jump])
-    norm = b.op("Sub", [best, mn])
-    out = b.op("Add", [cost, norm])
-    out_state = b.op("Identity", [out], hint="state")
+    base = b.op("Sub", [cost, mn])
+    out = b.op("Add", [base, best], hint="state")
     out_scan = b.op("Identity", [out], hint="path")
     graph = helper.make_graph(
         b.nodes,
         name,
         [
-            helper.make_tensor_value_info(prev, TensorProto.FLOAT, ["N", D]),
-            helper.make_tensor_value_info(cost, TensorProto.FLOAT, ["N", D]),
-            helper.make_tensor_value_info(p2, TensorProto.FLOAT, ["N", 1]),
+            helper.make_tensor_value_info(prev, TensorProto.FLOAT, ["N", 1, D]),
+            helper.make_tensor_value_info(cost, TensorProto.FLOAT, ["N", 1, D]),
+            helper.make_tensor_value_info(p2, TensorProto.FLOAT, ["N", 1, 1]),
         ],
         [
-            helper.make_tensor_value_info(out_state, TensorProto.FLOAT, ["N", D]),
-            helper.make_tensor_value_info(out_scan, TensorProto.FLOAT, ["N", D]),
+            helper.make_tensor_value_info(out, TensorProto.FLOAT, ["N", 1, D]),
+            helper.make_tensor_value_info(out_scan, TensorProto.FLOAT, ["N", 1, D]),
         ],
         initializer=b.inits,
     )
@@ -222,7 +201,7 @@ def sgm_path(g, vol, p2map, axis, reverse, tag):
     # initial state: zeros [N, D] where N = size of the other axis
     shape = g.op("Shape", [vol])
     n = g.op("Gather", [shape, g.i64(other)], axis=0)
-    init_shape = g.op("Concat", [n, g.i64(D)], axis=0)
+    init_shape = g.op("Concat", [n, g.i64(1, D)], axis=0)
     init = g.op("ConstantOfShape", [init_shape], value=helper.make_tensor("z", TensorProto.FLOAT, [1], [0.0]))
     direction = [1 if reverse else 0, 1 if reverse else 0]
     _, path = g.op(
@@ -252,7 +231,7 @@ def edge_p2(g, grey_hw, axis):
     denom = g.op("Add", [g.const(1.0), g.op("Mul", [step, g.const(1.0 / P2_EDGE)])])
     p2 = g.op("Div", [g.const(P2), denom])
     p2 = g.op("Max", [p2, g.const(P1 + 1.0)])
-    return g.op("Unsqueeze", [p2, g.i64(2)])
+    return g.op("Unsqueeze", [p2, g.i64(2, 3)])
 
 
 def subpixel_wta(g, vol):
@@ -312,46 +291,6 @@ def occlusion_mass(g, vol, wp_len):
     return g.op("Clip", [occ, g.const(0.0), g.const(1.0)])
 
 
-def refine(g, left, right, disp_half, H, W):
-    """Full-resolution d-1, d, d+1 re-evaluation with a 5x5 census; returns disparity [1,1,H,W]."""
-    gl = grey_of(g, left)
-    gr = grey_of(g, right)
-    fl = census(g, gl, REFINE_RADIUS)  # [1, C, H, W]
-    fr = census(g, gr, REFINE_RADIUS)
-    c = (2 * REFINE_RADIUS + 1) ** 2 - 1
-    up = g.op("Resize", [disp_half, "", g.const([1.0, 1.0, 2.0, 2.0])], mode="nearest")
-    up = g.op("Mul", [up, g.const(2.0)])  # [1, 1, H, W]
-    base = g.op("Floor", [g.op("Add", [up, g.const(0.5)])])
-    w_scalar = g.op("Squeeze", [g.op("Cast", [W], to=TensorProto.FLOAT)])
-    xs = g.op("Range", [g.const(0.0), w_scalar, g.const(1.0)])
-    costs = []
-    for k in (-1, 0, 1):
-        dk = g.op("Add", [base, g.const(float(k))])
-        xr = g.op("Sub", [xs, dk])  # [1, 1, H, W]
-        wmax = g.op("Sub", [g.op("Cast", [W], to=TensorProto.FLOAT), g.const(1.0)])
-        xr = g.op("Max", [g.op("Min", [xr, wmax]), g.const(0.0)])
-        xi = g.op("Cast", [xr], to=TensorProto.INT64)
-        shape = g.op("Shape", [fr])
-        xi = g.op("Expand", [xi, shape])  # [1, C, H, W]
-        fs = g.op("GatherElements", [fr, xi], axis=3)
-        corr = g.op("ReduceSum", [g.op("Mul", [fl, fs]), g.i64(1)], keepdims=1)
-        cost = g.op("Mul", [g.op("Sub", [g.const(float(c)), corr]), g.const(0.5)])
-        # 3x3 mean keeps the refinement from chasing noise
-        rb = REFINE_BOX // 2
-        cost = g.op("Pad", [cost, g.i64(0, 0, rb, rb, 0, 0, rb, rb)], mode="edge")
-        cost = g.op("AveragePool", [cost], kernel_shape=[REFINE_BOX, REFINE_BOX], strides=[1, 1])
-        costs.append(cost)
-    cm, c0, cp = costs
-    # pick the best of the three, then fit a parabola around the centre when it is the best
-    off = parabola(g, cm, c0, cp)
-    better_m = g.op("And", [g.op("Less", [cm, c0]), g.op("LessOrEqual", [cm, cp])])
-    better_p = g.op("And", [g.op("Less", [cp, c0]), g.op("Less", [cp, cm])])
-    step = g.op("Where", [better_m, g.const(-1.0), g.op("Where", [better_p, g.const(1.0), off])])
-    # disparity grows as x_right shrinks: offsets are in d units already (d + k)
-    d = g.op("Add", [base, step])
-    return g.op("Max", [d, g.const(0.0)])
-
-
 def median(g, img, size):
     """size x size median of [h, w] through TopK over the stacked shifted copies (last axis)."""
     r = size // 2
@@ -376,9 +315,6 @@ def median(g, img, size):
 def build():
     g = Graph()
     left, right = "left", "right"
-    shape = g.op("Shape", [left])
-    H = g.op("Gather", [shape, g.i64(2)], axis=0)  # [1]
-    W = g.op("Gather", [shape, g.i64(3)], axis=0)
 
     gl = grey_of(g, left)
     gr = grey_of(g, right)
@@ -398,18 +334,19 @@ def build():
     channels = (2 * CENSUS_RADIUS + 1) ** 2 - 1
     cost = cost_volume(g, fl, fr, channels, wp)
     cost = g.op("Add", [cost, invalid_left_penalty(g, wp)])
-    agg = box3(g, cost)
+    agg = cost
 
     grey_hw = g.op("Squeeze", [hlp, g.i64(0, 1)])  # [h, wp]
     p2x = edge_p2(g, grey_hw, 1)
     p2y = edge_p2(g, grey_hw, 0)
+    agg4 = g.op("Unsqueeze", [agg, g.i64(2)])  # [h, wp, 1, D]
     paths = [
-        sgm_path(g, agg, p2x, 1, False, "lr"),
-        sgm_path(g, agg, p2x, 1, True, "rl"),
-        sgm_path(g, agg, p2y, 0, False, "tb"),
-        sgm_path(g, agg, p2y, 0, True, "bt"),
+        sgm_path(g, agg4, p2x, 1, False, "lr"),
+        sgm_path(g, agg4, p2x, 1, True, "rl"),
+        sgm_path(g, agg4, p2y, 0, False, "tb"),
+        sgm_path(g, agg4, p2y, 0, True, "bt"),
     ]
-    total = g.op("Sum", paths, hint="sgm_sum")
+    total = g.op("Squeeze", [g.op("Sum", paths, hint="sgm_sum"), g.i64(2)])
     d_half = subpixel_wta(g, total)  # [h, wp]
     d_half = g.op("Slice", [d_half, g.i64(0), w, g.i64(1)])
     if MEDIAN:
@@ -421,11 +358,8 @@ def build():
     occ_half4 = g.op("Unsqueeze", [occ_half, g.i64(0, 1)])
     occ = g.op("Resize", [occ_half4, "", g.const([1.0, 1.0, 2.0, 2.0])], mode="nearest")
 
-    if REFINE:
-        disp = refine(g, left, right, d_half4, H, W)
-    else:
-        disp = g.op("Resize", [d_half4, "", g.const([1.0, 1.0, 2.0, 2.0])], mode=UPSAMPLE)
-        disp = g.op("Mul", [disp, g.const(2.0)])
+    disp = g.op("Resize", [d_half4, "", g.const([1.0, 1.0, 2.0, 2.0])], mode="nearest")
+    disp = g.op("Mul", [disp, g.const(2.0)])
     g.nodes.append(helper.make_node("Identity", [disp], ["disparity"], name="disparity_out"))
     g.nodes.append(helper.make_node("Identity", [occ], ["occlusion"], name="occlusion_out"))
 

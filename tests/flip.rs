@@ -1,0 +1,272 @@
+//! goat-occgen flip: the pipeline's geometry with an exact stand-in model, and the command end to
+//! end with the bundled model (determinism, resume, bad frames, clear errors).
+
+mod common;
+
+use common::run;
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+use goat_data::flip::{
+    flip_image, flip_map, run_flip, DispFormat, Fill, FlipOptions, ImagePair,
+};
+use goat_data::model::{Prediction, StereoModel};
+use goat_data::occgen::OutputFormats;
+use goat_data::{formats, Convention, DisparityMap, ReadOptions};
+
+fn synth(dir: &Path, count: u32, width: u32, height: u32) {
+    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
+        "--out",
+        dir.to_str().unwrap(),
+        "--count",
+        &count.to_string(),
+        "--width",
+        &width.to_string(),
+        "--height",
+        &height.to_string(),
+        "--max-disparity",
+        "40",
+        "-q",
+    ]));
+    assert_eq!(out.status.code(), Some(0));
+}
+
+/// Knows the exact answer for the images it was built with.
+struct Oracle {
+    answers: Vec<(image::RgbImage, DisparityMap)>,
+}
+
+impl StereoModel for Oracle {
+    fn predict(&self, left: &image::RgbImage, _: &image::RgbImage) -> goat_data::Result<Prediction> {
+        let d = self
+            .answers
+            .iter()
+            .find(|(i, _)| i == left)
+            .map(|(_, d)| d.clone())
+            .expect("an input the oracle knows");
+        Ok(Prediction {
+            disparity: d,
+            occlusion: None,
+        })
+    }
+    fn has_occlusion(&self) -> bool {
+        false
+    }
+    fn describe(&self) -> serde_json::Value {
+        serde_json::json!({"spec": "oracle"})
+    }
+}
+
+fn read_mask(p: &Path) -> goat_data::Mask {
+    formats::npy::decode_mask(&std::fs::read(p).unwrap(), &Default::default()).unwrap()
+}
+
+/// Feeding the exact disparities of goat-synth scenes through the whole pipeline (files in,
+/// files out) yields exactly the masks of `goat-occgen lr` on the same scenes.
+#[test]
+fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    synth(&ds, 3, 200, 120);
+    let root = ds.join("middlebury");
+    let entries = goat_data::layout::scan(&root).unwrap();
+    assert_eq!(entries.len(), 3);
+    let mut answers = Vec::new();
+    for e in &entries {
+        let img = |p: &PathBuf| formats::read_image(&root.join(p), &Default::default()).unwrap().to_rgb8();
+        let disp = |p: &Option<PathBuf>| {
+            formats::read_disparity(&root.join(p.as_ref().unwrap()), &ReadOptions::default())
+                .unwrap()
+                .0
+        };
+        answers.push((img(&e.left), disp(&e.disp_left)));
+        answers.push((flip_image(&img(&e.right)), flip_map(&disp(&e.disp_right))));
+    }
+    let oracle = Oracle { answers };
+    let pairs = ImagePair::from_manifest(&entries);
+    for conv in [Convention::Middlebury, Convention::Sttr] {
+        let out = tmp.path().join(format!("flip-{}", conv.name()));
+        let opts = FlipOptions {
+            check: conv.check(),
+            convention: conv.name().into(),
+            outputs: OutputFormats::default(),
+            disparity: DispFormat::Pfm,
+            fill: Fill::None,
+            share: Default::default(),
+            overwrite: false,
+            limits: Default::default(),
+        };
+        let bar = indicatif::ProgressBar::hidden();
+        let report = run_flip(&oracle, "oracle", &root, &out, &pairs, &opts, &bar).unwrap();
+        assert_eq!((report.written, report.failed), (3, 0), "{:?}", report.errors);
+        // The same frames through goat-occgen lr.
+        let lr_out = tmp.path().join(format!("lr-{}", conv.name()));
+        let lr = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args([
+            "lr",
+            root.to_str().unwrap(),
+            "--out",
+            lr_out.to_str().unwrap(),
+            "--convention",
+            conv.name(),
+            "-q",
+        ]));
+        assert_eq!(lr.status.code(), Some(0));
+        let (lr_pairs, _) =
+            goat_data::pairs::discover(&root, goat_data::pairs::PairLayout::Auto, None, None).unwrap();
+        let mut occluded = 0;
+        for (p, q) in pairs.iter().zip(&lr_pairs) {
+            let (sl, sr) = p.out_stems();
+            for (flip_stem, lr_stem) in [(sl, &q.out_left), (sr, &q.out_right)] {
+                let a = read_mask(&out.join(format!("{}.occ.npy", flip_stem.display())));
+                let b = read_mask(&lr_out.join(format!("{}.npy", lr_stem.display())));
+                assert_eq!(a, b, "{}", flip_stem.display());
+                occluded += a.count();
+            }
+            // With no fill the pseudo disparity is the exact disparity.
+            let (d, _) = formats::read_disparity(&out.join(format!("{}.disp.pfm", p.out_stems().0.display())), &ReadOptions::default()).unwrap();
+            let (g, _) = formats::read_disparity(&root.join(p.gt.as_ref().unwrap()), &ReadOptions::default()).unwrap();
+            assert_eq!(d, g);
+        }
+        assert!(occluded > 1000, "{occluded} occluded pixels compared");
+        // Ground truth is present: agreement is perfect.
+        assert_eq!(report.agreement.len(), 3);
+        assert!(report.agreement.iter().all(|a| a.bad3 == 0.0 && a.epe == 0.0));
+    }
+}
+
+fn occgen(args: &[&str]) -> Output {
+    run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args))
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut v: Vec<(PathBuf, Vec<u8>)> = walkdir::WalkDir::new(dir)
+        .sort_by_file_name()
+        .into_iter()
+        .flatten()
+        .filter(|e| e.file_type().is_file())
+        .filter(|e| !e.path().to_string_lossy().contains(".goat-occgen"))
+        .filter(|e| e.path().extension().is_some_and(|x| x != "json" && x != "list"))
+        .map(|e| (e.path().strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(e.path()).unwrap()))
+        .collect();
+    v.sort();
+    v
+}
+
+/// The bundled model end to end: outputs for both views, agreement with KITTI-style ground
+/// truth, byte-identical outputs at 1 and 2 threads, and a rerun that resumes.
+#[test]
+fn bundled_model_end_to_end_is_deterministic_and_resumes() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    synth(&ds, 2, 256, 128);
+    let kitti = ds.join("kitti");
+    let out1 = tmp.path().join("a/out");
+    let o = Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
+        .args(["flip", kitti.to_str().unwrap(), "--out", out1.to_str().unwrap(), "--json", "-q"])
+        .env("RAYON_NUM_THREADS", "1")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(report["written"], 2);
+    assert_eq!(report["model"]["spec_source"], "metadata");
+    assert_eq!(report["agreement"].as_array().unwrap().len(), 2);
+    let bad3 = report["agreement_bad3"].as_f64().unwrap();
+    // goat-synth scenes are richly textured: the matcher must get almost everything right.
+    assert!(bad3 < 10.0, "bad-3 {bad3}");
+    for f in [
+        "training/image_2/000000_10.disp.pfm",
+        "training/image_3/000000_10.disp.pfm",
+        "training/image_2/000000_10.occ.npy",
+        "training/image_3/000000_10.occ.png",
+        "training/image_2/000001_10.model_occ.npy",
+        "goat-occgen-flip.list",
+    ] {
+        assert!(out1.join(f).is_file(), "{f}");
+    }
+    let list = std::fs::read_to_string(out1.join("goat-occgen-flip.list")).unwrap();
+    assert_eq!(list.lines().count(), 2);
+    assert!(list.starts_with("training/image_2/000000_10.png training/image_3/000000_10.png "), "{list}");
+
+    let out2 = tmp.path().join("b/out");
+    let o = Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
+        .args(["flip", kitti.to_str().unwrap(), "--out", out2.to_str().unwrap(), "-q"])
+        .env("RAYON_NUM_THREADS", "2")
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let (a, b) = (tree(&out1), tree(&out2));
+    assert!(a.len() >= 12, "{} files", a.len());
+    let names = |t: &[(PathBuf, Vec<u8>)]| t.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>();
+    assert_eq!(names(&a), names(&b));
+    for ((p, x), (_, y)) in a.iter().zip(&b) {
+        assert!(x == y, "{}: 1 and 2 threads give different bytes", p.display());
+    }
+
+    let list2 = std::fs::read_to_string(out2.join("goat-occgen-flip.list")).unwrap();
+    assert_eq!(list.replace("/a/out/", "/b/out/"), list2);
+
+    // Rerun: everything is already done.
+    let o = occgen(&["flip", kitti.to_str().unwrap(), "--out", out1.to_str().unwrap(), "--json", "-q"]);
+    let again: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((again["written"].as_u64(), again["skipped"].as_u64()), (Some(0), Some(2)));
+    assert!(tree(&out1) == a, "a rerun changed no file");
+}
+
+#[test]
+fn a_bad_frame_is_reported_and_the_others_go_on() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    synth(&ds, 1, 128, 96);
+    let root = ds.join("kitti/training");
+    let bad = root.join("image_2/broken.png");
+    let good = std::fs::read(root.join("image_2/000000_10.png")).unwrap();
+    std::fs::write(&bad, &good[..good.len() / 2]).unwrap();
+    let list = tmp.path().join("pairs.txt");
+    std::fs::write(&list, "image_2/broken.png image_3/000000_10.png\nimage_2/000000_10.png image_3/000000_10.png disp_occ_0/000000_10.png\n").unwrap();
+    let out = tmp.path().join("out");
+    let o = occgen(&["flip", root.to_str().unwrap(), "--out", out.to_str().unwrap(), "--pairs", list.to_str().unwrap(), "-q"]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(stderr(&o).contains("broken.png"), "{}", stderr(&o));
+    assert!(out.join("image_2/000000_10.occ.npy").is_file());
+    assert!(!out.join("image_2/broken.occ.npy").exists());
+}
+
+#[test]
+fn mismatched_specs_and_missing_runtimes_are_clear_errors() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    synth(&ds, 1, 128, 96);
+    let kitti = ds.join("kitti");
+    let out = tmp.path().join("out");
+    let args = |extra: &[&str]| {
+        let mut v = vec!["flip", kitti.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
+        v.extend_from_slice(extra);
+        v.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    // HITNet's spec feeds one 6-channel input; the bundled model has two.
+    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--spec", "hitnet"])));
+    assert_eq!(o.status.code(), Some(2));
+    let e = stderr(&o);
+    assert!(e.contains("the spec feeds 1 input(s) but the model has 2: #0 `left`"), "{e}");
+    // An output the model does not have.
+    let spec = tmp.path().join("spec.json");
+    std::fs::write(&spec, r#"{"inputs":{"kind":"pair","left":"left","right":"right"},"disparity":{"output":"flow"}}"#).unwrap();
+    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--spec", spec.to_str().unwrap()])));
+    let e = stderr(&o);
+    assert!(e.contains("the spec's output `flow` is not in the model; the model has #0 `disparity`"), "{e}");
+    // No runtime library where the user pointed.
+    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--ort-lib", "/nonexistent/libonnxruntime.so"])));
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("tools/setup_ort.sh"), "{}", stderr(&o));
+    // The CPU wheel has no CUDA provider: an error, never a silent fall-back.
+    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--provider", "cuda"])));
+    if o.status.code() != Some(0) {
+        assert!(stderr(&o).contains("onnxruntime-gpu"), "{}", stderr(&o));
+    }
+}
