@@ -153,7 +153,10 @@ pub fn flipped_inference(
         || {
             let (fr, fl) = (flip_image(right), flip_image(left));
             model.predict(&fr, &fl).map(|p| Prediction {
-                occlusion: p.occlusion.as_ref().map(|o| flip_plane(o, p.disparity.width())),
+                occlusion: p
+                    .occlusion
+                    .as_ref()
+                    .map(|o| flip_plane(o, p.disparity.width())),
                 disparity: flip_map(&p.disparity),
             })
         },
@@ -234,7 +237,13 @@ pub fn agreement(key: &str, est: &DisparityMap, gt: &DisparityMap) -> Agreement 
             sum += err as f64;
         }
     }
-    let pct = |v: u64| if n == 0 { 0.0 } else { 100.0 * v as f64 / n as f64 };
+    let pct = |v: u64| {
+        if n == 0 {
+            0.0
+        } else {
+            100.0 * v as f64 / n as f64
+        }
+    };
     Agreement {
         key: key.to_string(),
         pixels: n,
@@ -419,7 +428,9 @@ fn run_frame(
     timers.model_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
 
     let t = Instant::now();
-    let (ll, lr) = opts.check.run(&pred.left.disparity, &pred.right.disparity)?;
+    let (ll, lr) = opts
+        .check
+        .run(&pred.left.disparity, &pred.right.disparity)?;
     let (dl, dr) = match opts.fill {
         Fill::None => (pred.left.disparity.clone(), pred.right.disparity.clone()),
         Fill::Background => (
@@ -448,8 +459,14 @@ fn run_frame(
     let t = Instant::now();
     let (sl, sr) = pair.out_stems();
     let (bl, br) = (out.join(&sl), out.join(&sr));
-    write_atomic(&with_suffix(&bl, opts.disparity.ext()), &opts.disparity.encode(&dl)?)?;
-    write_atomic(&with_suffix(&br, opts.disparity.ext()), &opts.disparity.encode(&dr)?)?;
+    write_atomic(
+        &with_suffix(&bl, opts.disparity.ext()),
+        &opts.disparity.encode(&dl)?,
+    )?;
+    write_atomic(
+        &with_suffix(&br, opts.disparity.ext()),
+        &opts.disparity.encode(&dr)?,
+    )?;
     let fl = write_view(out, &with_suffix(&sl, "occ"), &ll, &opts.outputs)?;
     let fr = write_view(out, &with_suffix(&sr, "occ"), &lr, &opts.outputs)?;
     for (p, base) in [(&pred.left, &bl), (&pred.right, &br)] {
@@ -462,7 +479,9 @@ fn run_frame(
         }
     }
     timers.encode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
-    timers.frame_ns.fetch_add(elapsed_ns(t_frame), Ordering::Relaxed);
+    timers
+        .frame_ns
+        .fetch_add(elapsed_ns(t_frame), Ordering::Relaxed);
     Ok(FrameResult {
         occluded: (fl, fr),
         agreement,
@@ -470,11 +489,19 @@ fn run_frame(
 }
 
 /// A stable hash of everything that changes a flip run's outputs.
-pub fn flip_params_hash(model: &serde_json::Value, model_digest: &str, opts: &FlipOptions) -> String {
-    let extra = serde_json::to_string(&(model.get("spec"), model_digest, opts.disparity, opts.fill))
-        .expect("serialisable");
+pub fn flip_params_hash(
+    model: &serde_json::Value,
+    model_digest: &str,
+    opts: &FlipOptions,
+) -> String {
+    let extra =
+        serde_json::to_string(&(model.get("spec"), model_digest, opts.disparity, opts.fill))
+            .expect("serialisable");
     let base = params_hash(&opts.check, &opts.outputs);
-    format!("{:016x}", crate::rng::derive_seed(0, &format!("{base}{extra}")))
+    format!(
+        "{:016x}",
+        crate::rng::derive_seed(0, &format!("{base}{extra}"))
+    )
 }
 
 /// Runs flipped inference over `pairs` (under `root`), writing under `out`. `model_digest`
@@ -537,7 +564,8 @@ pub fn run_flip(
     errors.truncate(1000);
     let pixels: u64 = agree.iter().map(|a| a.pixels).sum();
     let weighted = |f: fn(&Agreement) -> f64| {
-        (pixels > 0).then(|| agree.iter().map(|a| f(a) * a.pixels as f64).sum::<f64>() / pixels as f64)
+        (pixels > 0)
+            .then(|| agree.iter().map(|a| f(a) * a.pixels as f64).sum::<f64>() / pixels as f64)
     };
 
     // GOAT's list: `left right dispL dispR occL.npy occR.npy`, relative to the dataset root.
@@ -669,13 +697,19 @@ mod tests {
                 occluded += want.0.occlusion_mask().count();
             }
         }
-        assert!(occluded > 1000, "scenes have occlusions to check: {occluded}");
+        assert!(
+            occluded > 1000,
+            "scenes have occlusions to check: {occluded}"
+        );
     }
 
     #[test]
     fn flips_are_involutions() {
         let d = DisparityMap::new(3, 2, vec![1.0, 2.0, 3.0, 4.0, f32::INFINITY, 6.0]).unwrap();
-        assert_eq!(flip_map(&d).data(), &[3.0, 2.0, 1.0, 6.0, f32::INFINITY, 4.0]);
+        assert_eq!(
+            flip_map(&d).data(),
+            &[3.0, 2.0, 1.0, 6.0, f32::INFINITY, 4.0]
+        );
         assert_eq!(flip_map(&flip_map(&d)), d);
         let img = RgbImage::from_fn(3, 1, |x, _| image::Rgb([x as u8, 0, 0]));
         assert_eq!(flip_image(&img).get_pixel(0, 0)[0], 2);
@@ -685,9 +719,12 @@ mod tests {
     fn background_fill_takes_the_farther_neighbour() {
         use Label::*;
         let d = DisparityMap::new(6, 1, vec![5.0, 20.0, 19.0, 9.0, 8.0, 30.0]).unwrap();
-        let labels =
-            LabelMap::new(6, 1, vec![Visible, Occluded, OutOfView, Visible, Unknown, Occluded])
-                .unwrap();
+        let labels = LabelMap::new(
+            6,
+            1,
+            vec![Visible, Occluded, OutOfView, Visible, Unknown, Occluded],
+        )
+        .unwrap();
         let f = fill_background(&d, &labels);
         // 1 and 2 lie between 5 and 9: the background is 5. Unknown stays; 5 has only 9 left.
         assert_eq!(f.data(), &[5.0, 5.0, 5.0, 9.0, 8.0, 9.0]);
@@ -705,11 +742,22 @@ mod tests {
 
     #[test]
     fn list_files_parse_and_name_bad_lines() {
-        let l = ImagePair::from_list(Path::new("l.txt"), "a/im0.png a/im1.png a/gt.pfm\n# c\nb/0.png b/1.png\n").unwrap();
+        let l = ImagePair::from_list(
+            Path::new("l.txt"),
+            "a/im0.png a/im1.png a/gt.pfm\n# c\nb/0.png b/1.png\n",
+        )
+        .unwrap();
         assert_eq!(l.len(), 2);
         assert_eq!(l[0].gt.as_deref(), Some(Path::new("a/gt.pfm")));
-        assert_eq!(l[1].out_stems(), (PathBuf::from("b/0"), PathBuf::from("b/1")));
+        assert_eq!(
+            l[1].out_stems(),
+            (PathBuf::from("b/0"), PathBuf::from("b/1"))
+        );
         let e = ImagePair::from_list(Path::new("l.txt"), "only-one\n").unwrap_err();
-        assert!(e.to_string().contains("l.txt: pairs: line 1: expected `LEFT RIGHT [LEFT_GT]`, got 1 fields"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("l.txt: pairs: line 1: expected `LEFT RIGHT [LEFT_GT]`, got 1 fields"),
+            "{e}"
+        );
     }
 }

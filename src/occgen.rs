@@ -151,7 +151,12 @@ pub fn params_hash(check: &LrCheck, outputs: &OutputFormats) -> String {
 }
 
 /// Writes one view's files; returns its occluded fraction (occluded or out of view).
-pub(crate) fn write_view(out: &Path, stem: &Path, labels: &LabelMap, formats_: &OutputFormats) -> Result<f64> {
+pub(crate) fn write_view(
+    out: &Path,
+    stem: &Path,
+    labels: &LabelMap,
+    formats_: &OutputFormats,
+) -> Result<f64> {
     let base = out.join(stem);
     let with = |suffix: &str| PathBuf::from(format!("{}{suffix}", base.display()));
     let mask = labels.occlusion_mask();
@@ -229,7 +234,12 @@ pub(crate) struct Journal {
 impl Journal {
     /// Opens (creating) the journal for `hash` and `share` under `out`; `overwrite` forgets
     /// what earlier runs finished.
-    pub(crate) fn open(out: &Path, hash: &str, share: WorkerShare, overwrite: bool) -> Result<Self> {
+    pub(crate) fn open(
+        out: &Path,
+        hash: &str,
+        share: WorkerShare,
+        overwrite: bool,
+    ) -> Result<Self> {
         let mut done = HashSet::new();
         if !overwrite {
             if let Ok(entries) = std::fs::read_dir(journal_dir(out)) {

@@ -8,9 +8,7 @@ use common::run;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use goat_data::flip::{
-    flip_image, flip_map, run_flip, DispFormat, Fill, FlipOptions, ImagePair,
-};
+use goat_data::flip::{flip_image, flip_map, run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::model::{Prediction, StereoModel};
 use goat_data::occgen::OutputFormats;
 use goat_data::{formats, Convention, DisparityMap, ReadOptions};
@@ -38,7 +36,11 @@ struct Oracle {
 }
 
 impl StereoModel for Oracle {
-    fn predict(&self, left: &image::RgbImage, _: &image::RgbImage) -> goat_data::Result<Prediction> {
+    fn predict(
+        &self,
+        left: &image::RgbImage,
+        _: &image::RgbImage,
+    ) -> goat_data::Result<Prediction> {
         let d = self
             .answers
             .iter()
@@ -74,7 +76,11 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
     assert_eq!(entries.len(), 3);
     let mut answers = Vec::new();
     for e in &entries {
-        let img = |p: &PathBuf| formats::read_image(&root.join(p), &Default::default()).unwrap().to_rgb8();
+        let img = |p: &PathBuf| {
+            formats::read_image(&root.join(p), &Default::default())
+                .unwrap()
+                .to_rgb8()
+        };
         let disp = |p: &Option<PathBuf>| {
             formats::read_disparity(&root.join(p.as_ref().unwrap()), &ReadOptions::default())
                 .unwrap()
@@ -99,7 +105,12 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
         };
         let bar = indicatif::ProgressBar::hidden();
         let report = run_flip(&oracle, "oracle", &root, &out, &pairs, &opts, &bar).unwrap();
-        assert_eq!((report.written, report.failed), (3, 0), "{:?}", report.errors);
+        assert_eq!(
+            (report.written, report.failed),
+            (3, 0),
+            "{:?}",
+            report.errors
+        );
         // The same frames through goat-occgen lr.
         let lr_out = tmp.path().join(format!("lr-{}", conv.name()));
         let lr = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args([
@@ -113,7 +124,8 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
         ]));
         assert_eq!(lr.status.code(), Some(0));
         let (lr_pairs, _) =
-            goat_data::pairs::discover(&root, goat_data::pairs::PairLayout::Auto, None, None).unwrap();
+            goat_data::pairs::discover(&root, goat_data::pairs::PairLayout::Auto, None, None)
+                .unwrap();
         let mut occluded = 0;
         for (p, q) in pairs.iter().zip(&lr_pairs) {
             let (sl, sr) = p.out_stems();
@@ -124,14 +136,25 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
                 occluded += a.count();
             }
             // With no fill the pseudo disparity is the exact disparity.
-            let (d, _) = formats::read_disparity(&out.join(format!("{}.disp.pfm", p.out_stems().0.display())), &ReadOptions::default()).unwrap();
-            let (g, _) = formats::read_disparity(&root.join(p.gt.as_ref().unwrap()), &ReadOptions::default()).unwrap();
+            let (d, _) = formats::read_disparity(
+                &out.join(format!("{}.disp.pfm", p.out_stems().0.display())),
+                &ReadOptions::default(),
+            )
+            .unwrap();
+            let (g, _) = formats::read_disparity(
+                &root.join(p.gt.as_ref().unwrap()),
+                &ReadOptions::default(),
+            )
+            .unwrap();
             assert_eq!(d, g);
         }
         assert!(occluded > 1000, "{occluded} occluded pixels compared");
         // Ground truth is present: agreement is perfect.
         assert_eq!(report.agreement.len(), 3);
-        assert!(report.agreement.iter().all(|a| a.bad3 == 0.0 && a.epe == 0.0));
+        assert!(report
+            .agreement
+            .iter()
+            .all(|a| a.bad3 == 0.0 && a.epe == 0.0));
     }
 }
 
@@ -150,8 +173,17 @@ fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
         .flatten()
         .filter(|e| e.file_type().is_file())
         .filter(|e| !e.path().to_string_lossy().contains(".goat-occgen"))
-        .filter(|e| e.path().extension().is_some_and(|x| x != "json" && x != "list"))
-        .map(|e| (e.path().strip_prefix(dir).unwrap().to_path_buf(), std::fs::read(e.path()).unwrap()))
+        .filter(|e| {
+            e.path()
+                .extension()
+                .is_some_and(|x| x != "json" && x != "list")
+        })
+        .map(|e| {
+            (
+                e.path().strip_prefix(dir).unwrap().to_path_buf(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
         .collect();
     v.sort();
     v
@@ -167,7 +199,14 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
     let kitti = ds.join("kitti");
     let out1 = tmp.path().join("a/out");
     let o = Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
-        .args(["flip", kitti.to_str().unwrap(), "--out", out1.to_str().unwrap(), "--json", "-q"])
+        .args([
+            "flip",
+            kitti.to_str().unwrap(),
+            "--out",
+            out1.to_str().unwrap(),
+            "--json",
+            "-q",
+        ])
         .env("RAYON_NUM_THREADS", "1")
         .output()
         .unwrap();
@@ -191,11 +230,20 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
     }
     let list = std::fs::read_to_string(out1.join("goat-occgen-flip.list")).unwrap();
     assert_eq!(list.lines().count(), 2);
-    assert!(list.starts_with("training/image_2/000000_10.png training/image_3/000000_10.png "), "{list}");
+    assert!(
+        list.starts_with("training/image_2/000000_10.png training/image_3/000000_10.png "),
+        "{list}"
+    );
 
     let out2 = tmp.path().join("b/out");
     let o = Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
-        .args(["flip", kitti.to_str().unwrap(), "--out", out2.to_str().unwrap(), "-q"])
+        .args([
+            "flip",
+            kitti.to_str().unwrap(),
+            "--out",
+            out2.to_str().unwrap(),
+            "-q",
+        ])
         .env("RAYON_NUM_THREADS", "2")
         .output()
         .unwrap();
@@ -205,16 +253,30 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
     let names = |t: &[(PathBuf, Vec<u8>)]| t.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>();
     assert_eq!(names(&a), names(&b));
     for ((p, x), (_, y)) in a.iter().zip(&b) {
-        assert!(x == y, "{}: 1 and 2 threads give different bytes", p.display());
+        assert!(
+            x == y,
+            "{}: 1 and 2 threads give different bytes",
+            p.display()
+        );
     }
 
     let list2 = std::fs::read_to_string(out2.join("goat-occgen-flip.list")).unwrap();
     assert_eq!(list.replace("/a/out/", "/b/out/"), list2);
 
     // Rerun: everything is already done.
-    let o = occgen(&["flip", kitti.to_str().unwrap(), "--out", out1.to_str().unwrap(), "--json", "-q"]);
+    let o = occgen(&[
+        "flip",
+        kitti.to_str().unwrap(),
+        "--out",
+        out1.to_str().unwrap(),
+        "--json",
+        "-q",
+    ]);
     let again: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!((again["written"].as_u64(), again["skipped"].as_u64()), (Some(0), Some(2)));
+    assert_eq!(
+        (again["written"].as_u64(), again["skipped"].as_u64()),
+        (Some(0), Some(2))
+    );
     assert!(tree(&out1) == a, "a rerun changed no file");
 }
 
@@ -230,7 +292,15 @@ fn a_bad_frame_is_reported_and_the_others_go_on() {
     let list = tmp.path().join("pairs.txt");
     std::fs::write(&list, "image_2/broken.png image_3/000000_10.png\nimage_2/000000_10.png image_3/000000_10.png disp_occ_0/000000_10.png\n").unwrap();
     let out = tmp.path().join("out");
-    let o = occgen(&["flip", root.to_str().unwrap(), "--out", out.to_str().unwrap(), "--pairs", list.to_str().unwrap(), "-q"]);
+    let o = occgen(&[
+        "flip",
+        root.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--pairs",
+        list.to_str().unwrap(),
+        "-q",
+    ]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("broken.png"), "{}", stderr(&o));
     assert!(out.join("image_2/000000_10.occ.npy").is_file());
@@ -245,7 +315,13 @@ fn mismatched_specs_and_missing_runtimes_are_clear_errors() {
     let kitti = ds.join("kitti");
     let out = tmp.path().join("out");
     let args = |extra: &[&str]| {
-        let mut v = vec!["flip", kitti.to_str().unwrap(), "--out", out.to_str().unwrap(), "-q"];
+        let mut v = vec![
+            "flip",
+            kitti.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "-q",
+        ];
         v.extend_from_slice(extra);
         v.into_iter().map(String::from).collect::<Vec<_>>()
     };
@@ -253,19 +329,32 @@ fn mismatched_specs_and_missing_runtimes_are_clear_errors() {
     let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--spec", "hitnet"])));
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
-    assert!(e.contains("the spec feeds 1 input(s) but the model has 2: #0 `left`"), "{e}");
+    assert!(
+        e.contains("the spec feeds 1 input(s) but the model has 2: #0 `left`"),
+        "{e}"
+    );
     // An output the model does not have.
     let spec = tmp.path().join("spec.json");
-    std::fs::write(&spec, r#"{"inputs":{"kind":"pair","left":"left","right":"right"},"disparity":{"output":"flow"}}"#).unwrap();
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--spec", spec.to_str().unwrap()])));
+    std::fs::write(
+        &spec,
+        r#"{"inputs":{"kind":"pair","left":"left","right":"right"},"disparity":{"output":"flow"}}"#,
+    )
+    .unwrap();
+    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
+        .args(args(&["--spec", spec.to_str().unwrap()])));
     let e = stderr(&o);
-    assert!(e.contains("the spec's output `flow` is not in the model; the model has #0 `disparity`"), "{e}");
+    assert!(
+        e.contains("the spec's output `flow` is not in the model; the model has #0 `disparity`"),
+        "{e}"
+    );
     // No runtime library where the user pointed.
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--ort-lib", "/nonexistent/libonnxruntime.so"])));
+    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
+        .args(args(&["--ort-lib", "/nonexistent/libonnxruntime.so"])));
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("tools/setup_ort.sh"), "{}", stderr(&o));
     // The CPU wheel has no CUDA provider: an error, never a silent fall-back.
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--provider", "cuda"])));
+    let o =
+        run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--provider", "cuda"])));
     if o.status.code() != Some(0) {
         assert!(stderr(&o).contains("onnxruntime-gpu"), "{}", stderr(&o));
     }

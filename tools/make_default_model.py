@@ -17,7 +17,7 @@ Design (see ../shared/REFERENCE.md §9.4 for the measurements that led to it):
      reductions over the last axis are the fast ones);
   4. 4-path semi-global matching, one `Scan` per direction, with the second penalty lowered
      across intensity edges;
-  5. winner-take-all with parabola sub-pixel, a 5x5 median, x2 nearest upsampling;
+  5. winner-take-all with an equiangular (V) sub-pixel fit, a 5x5 median, x2 nearest upsampling;
   6. occlusion in the spirit of GOAT's PDO: a softmax over each right pixel's candidates gives the
      attention mass every left pixel receives; occlusion = 1 - mass.
 
@@ -37,15 +37,16 @@ import onnx
 from onnx import TensorProto, helper, numpy_helper
 
 OPSET = 17
-D = 128  # disparities searched at half resolution (0..255 at full resolution)
-B = 128  # block width of the banded MatMul; must be >= D - 1
+D = 96  # disparities searched at half resolution: 0..191 at full resolution, GOAT's maxdisp 192
+B = 96  # block width of the banded MatMul; must be >= D - 1
 CENSUS_RADIUS = 2  # 5x5 census at half resolution (7x7 fattened object borders more)
 TERNARY = 1.0  # grey levels (0-255) over which a census comparison ramps from -1 to +1
 BIG = 1.0e4  # cost of impossible candidates
 P1 = 16.0  # SGM penalty for a one-disparity step
 P2 = 100.0  # SGM penalty for a larger jump, lowered across intensity edges:
-P2_EDGE = 8.0  # grey step at which P2 is halved
+P2_EDGE = 6.0  # grey step at which P2 is halved
 MEDIAN = 5  # median filter on the half-resolution disparity (removes SGM streaks and specks)
+SUBPIXEL = "equiangular"  # V-shaped fit (suits census costs; parabola: IoU 0.450 vs 0.471)
 SOFTMAX_T = 4.0  # temperature of the occlusion attention, in cost units
 
 SPEC = {
@@ -125,6 +126,10 @@ def cost_volume(g, fl, fr, channels, wp):
     l3 = g.op("Squeeze", [fl, g.i64(0)])  # [C, h, wp]
     lt = g.op("Transpose", [l3], perm=[1, 2, 0])  # [h, wp, C]
     lb = g.op("Reshape", [lt, g.i64(0, -1, B, c)])  # [h, nb, B, C]
+    # cost = (C - corr) / 2 is a Hamming distance for hard ternary codes. Every later stage is
+    # invariant to a constant offset of the cost, so -corr / 2 is used: the -1/2 goes into the
+    # (small) left features instead of two passes over the (large) volume.
+    lb = g.op("Mul", [lb, g.const(-0.5)])
     # right [h, nb, C, 2B]
     r3 = g.op("Squeeze", [fr, g.i64(0)])
     rt = g.op("Transpose", [r3], perm=[1, 0, 2])  # [h, C, wp]
@@ -135,17 +140,17 @@ def cost_volume(g, fl, fr, channels, wp):
     rc = g.op("Concat", [r_lo, r_hi], axis=3)  # [h, C, nb, 2B]
     rcb = g.op("Transpose", [rc], perm=[0, 2, 1, 3])  # [h, nb, C, 2B]
     corr = g.op("MatMul", [lb, rcb])  # [h, nb, B, 2B]; column j <-> disparity B + i - j
-    # skew: out[i, e] = corr[i, i + (B - D + 1) + e], e = D-1-d
+    # skew: out[i, e] = corr[i, i + (B - D + 1) + e], e = D-1-d, as one Gather over each
+    # block's flattened [B, 2B] (flat index i (2B + 1) + B - D + 1 + e); the indices are
+    # constants that ORT folds at load time, and no padded copy of the volume is made.
     flat = g.op("Reshape", [corr, g.i64(0, 0, -1)])  # [h, nb, 2B*B]
-    padded = g.op("Pad", [flat, g.i64(0, 0, 0, 0, 0, B)])  # [h, nb, B*(2B+1)]
-    rows = g.op("Reshape", [padded, g.i64(0, 0, B, 2 * B + 1)])
-    band = g.op("Slice", [rows, g.i64(B - D + 1), g.i64(B + 1), g.i64(3)])  # [h, nb, B, D]
-    vol = g.op("Reshape", [band, g.i64(0, -1, D)])  # [h, wp, D]
-    # cost = (C - corr) / 2: a Hamming distance for hard ternary codes
-    cost = g.op("Sub", [g.const(float(c)), vol])
-    cost = g.op("Mul", [cost, g.const(0.5)], hint="cost")
-    # candidates left of the image (x - d < 0) are impossible
-    return cost
+    i_rows = g.op("Range", [g.const(0, np.int64), g.const(B, np.int64), g.const(1, np.int64)])
+    e_cols = g.op("Range", [g.const(0, np.int64), g.const(D, np.int64), g.const(1, np.int64)])
+    starts = g.op("Add", [g.op("Mul", [i_rows, g.const(2 * B + 1, np.int64)]), g.const(B - D + 1, np.int64)])
+    index = g.op("Add", [g.op("Unsqueeze", [starts, g.i64(1)]), g.op("Unsqueeze", [e_cols, g.i64(0)])])
+    index = g.op("Reshape", [index, g.i64(-1)])  # [B * D]
+    band = g.op("Gather", [flat, index], axis=2)  # [h, nb, B * D]
+    return g.op("Reshape", [band, g.i64(0, -1, D)], hint="cost")  # [h, wp, D]
 
 
 def invalid_left_penalty(g, wp_len):
@@ -242,7 +247,7 @@ def subpixel_wta(g, vol):
     c0 = g.op("GatherElements", [vol, idx], axis=2)
     cm = g.op("GatherElements", [vol, lo], axis=2)
     cp = g.op("GatherElements", [vol, hi], axis=2)
-    offset = parabola(g, cm, c0, cp)  # in e units
+    offset = parabola(g, cm, c0, cp) if SUBPIXEL == "parabola" else equiangular(g, cm, c0, cp)
     e = g.op("Add", [g.op("Cast", [idx], to=TensorProto.FLOAT), offset])
     d = g.op("Sub", [g.const(float(D - 1)), e])
     return g.op("Squeeze", [d, g.i64(2)])
@@ -254,6 +259,15 @@ def parabola(g, cm, c0, cp):
     den = g.op("Add", [g.op("Sub", [cm, g.op("Mul", [c0, g.const(2.0)])]), cp])
     den = g.op("Max", [den, g.const(1e-3)])
     off = g.op("Div", [num, g.op("Mul", [den, g.const(2.0)])])
+    return g.op("Clip", [off, g.const(-0.5), g.const(0.5)])
+
+
+def equiangular(g, cm, c0, cp):
+    """Sub-pixel offset of the minimum of a symmetric V through (-1, cm), (0, c0), (1, cp)."""
+    num = g.op("Sub", [cm, cp])
+    slope = g.op("Max", [g.op("Sub", [cm, c0]), g.op("Sub", [cp, c0])])
+    slope = g.op("Max", [slope, g.const(1e-3)])
+    off = g.op("Div", [num, g.op("Mul", [slope, g.const(2.0)])])
     return g.op("Clip", [off, g.const(-0.5), g.const(0.5)])
 
 
@@ -340,23 +354,23 @@ def build():
     p2x = edge_p2(g, grey_hw, 1)
     p2y = edge_p2(g, grey_hw, 0)
     agg4 = g.op("Unsqueeze", [agg, g.i64(2)])  # [h, wp, 1, D]
-    paths = [
-        sgm_path(g, agg4, p2x, 1, False, "lr"),
-        sgm_path(g, agg4, p2x, 1, True, "rl"),
-        sgm_path(g, agg4, p2y, 0, False, "tb"),
-        sgm_path(g, agg4, p2y, 0, True, "bt"),
-    ]
-    total = g.op("Squeeze", [g.op("Sum", paths, hint="sgm_sum"), g.i64(2)])
+    # Paths are summed as they come, so at most two path volumes are alive at once (memory).
+    total = sgm_path(g, agg4, p2x, 1, False, "lr")
+    for axis, reverse, tag, p2 in [(1, True, "rl", p2x), (0, False, "tb", p2y), (0, True, "bt", p2y)]:
+        total = g.op("Add", [total, sgm_path(g, agg4, p2, axis, reverse, tag)], hint="sgm_sum")
+    total = g.op("Squeeze", [total, g.i64(2)])
     d_half = subpixel_wta(g, total)  # [h, wp]
     d_half = g.op("Slice", [d_half, g.i64(0), w, g.i64(1)])
     if MEDIAN:
         d_half = median(g, d_half, MEDIAN)
     d_half4 = g.op("Unsqueeze", [d_half, g.i64(0, 1)])  # [1, 1, h, w]
 
-    occ_half = occlusion_mass(g, g.op("Mul", [total, g.const(0.25)]), wp)
+    # Occlusion on every other row (half the time and memory of that part; it is upsampled).
+    rows = g.op("Slice", [total, g.i64(0), g.i64(2**62), g.i64(0), g.i64(2)])
+    occ_half = occlusion_mass(g, g.op("Mul", [rows, g.const(0.25)]), wp)
     occ_half = g.op("Slice", [occ_half, g.i64(0), w, g.i64(1)])
     occ_half4 = g.op("Unsqueeze", [occ_half, g.i64(0, 1)])
-    occ = g.op("Resize", [occ_half4, "", g.const([1.0, 1.0, 2.0, 2.0])], mode="nearest")
+    occ = g.op("Resize", [occ_half4, "", g.const([1.0, 1.0, 4.0, 2.0])], mode="nearest")
 
     disp = g.op("Resize", [d_half4, "", g.const([1.0, 1.0, 2.0, 2.0])], mode="nearest")
     disp = g.op("Mul", [disp, g.const(2.0)])

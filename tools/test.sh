@@ -10,9 +10,13 @@ echo "== cargo clippy --all-targets -- -D warnings"
 cargo clippy --all-targets --quiet -- -D warnings
 echo "== cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --quiet
-echo "== Python packages for the WebDataset read-back test (into target/pydeps)"
-if ! PYTHONPATH=target/pydeps python3 -c "import webdataset, numpy, PIL" 2>/dev/null; then
-  python3 -m pip install --quiet --disable-pip-version-check --target target/pydeps webdataset numpy pillow
+echo "== Python packages for the WebDataset read-back and model regeneration tests (into target/pydeps)"
+# onnx is pinned: the bundled model's bytes are compared with a fresh generation.
+if ! PYTHONPATH=target/pydeps python3 -c "import webdataset, numpy, PIL, onnx; assert onnx.__version__ == '1.23.2'" 2>/dev/null; then
+  python3 -m pip install --quiet --disable-pip-version-check --target target/pydeps \
+    webdataset numpy pillow onnx==1.23.2 protobuf==7.37.0
 fi
+echo "== ONNX Runtime (into .ort/)"
+bash tools/setup_ort.sh
 echo "== cargo test"
 cargo test --all-features

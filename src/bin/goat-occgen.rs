@@ -5,10 +5,10 @@ use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use goat_data::cli::{exit_code, print_error, progress, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
-use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
-use goat_data::pairs::{discover, from_list, PairLayout};
 use goat_data::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::model::{LoadOptions, ModelSpec, OnnxModel, Provider};
+use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
+use goat_data::pairs::{discover, from_list, PairLayout};
 use goat_data::{Convention, LrCheck, ReadOptions, Rounding};
 
 /// Build occlusion masks for stereo datasets.
@@ -352,7 +352,12 @@ fn flip(a: FlipArgs) -> goat_data::Result<u8> {
         }
         let t = report.seconds;
         if report.written > 0 {
-            println!("goat-occgen flip: {:.2} s per frame ({:.2} s in the model, overhead {:.1}%)", t.frames / report.written as f64, t.model / report.written as f64, t.overhead_percent);
+            println!(
+                "goat-occgen flip: {:.2} s per frame ({:.2} s in the model, overhead {:.1}%)",
+                t.frames / report.written as f64,
+                t.model / report.written as f64,
+                t.overhead_percent
+            );
         }
         if let Some(p) = &report.goat_list {
             println!("goat-occgen flip: GOAT file list {}", p.display());

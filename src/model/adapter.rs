@@ -178,7 +178,9 @@ fn planes(img: &RgbImage, color: Color, range: Range) -> Vec<Vec<f32>> {
         Color::Bgr => vec![channel(2), channel(1), channel(0)],
         Color::Grey => vec![(0..n)
             .map(|i| {
-                0.299 * raw[3 * i] as f32 + 0.587 * raw[3 * i + 1] as f32 + 0.114 * raw[3 * i + 2] as f32
+                0.299 * raw[3 * i] as f32
+                    + 0.587 * raw[3 * i + 1] as f32
+                    + 0.114 * raw[3 * i + 2] as f32
             })
             .collect()],
     };
@@ -205,13 +207,7 @@ fn planes(img: &RgbImage, color: Color, range: Range) -> Vec<Vec<f32>> {
 }
 
 /// One image as `[C, model_h, model_w]` values placed per `g` (resized to `size` first).
-fn place(
-    img: &RgbImage,
-    spec: &ModelSpec,
-    g: &Geometry,
-    size: (usize, usize),
-    out: &mut Vec<f32>,
-) {
+fn place(img: &RgbImage, spec: &ModelSpec, g: &Geometry, size: (usize, usize), out: &mut Vec<f32>) {
     let (iw, ih) = (img.width() as usize, img.height() as usize);
     let (sw, sh) = size;
     let (mw, mh, ox, oy) = if size == (g.scaled_width, g.scaled_height) {
@@ -311,17 +307,18 @@ pub fn read_map(
     g: &Geometry,
 ) -> Result<Vec<f32>> {
     let what = kind.name();
-    let dims: Vec<usize> = match shape.len() {
-        2 => vec![1, shape[0], shape[1]],
-        3 => shape.to_vec(),
-        4 if shape[0] == 1 => shape[1..].to_vec(),
-        _ => {
-            return Err(Error::config(
+    let dims: Vec<usize> =
+        match shape.len() {
+            2 => vec![1, shape[0], shape[1]],
+            3 => shape.to_vec(),
+            4 if shape[0] == 1 => shape[1..].to_vec(),
+            _ => return Err(Error::config(
                 "model",
-                format!("{what} output has shape {shape:?}; expected [1, C, H, W], [C, H, W] or [H, W]"),
-            ))
-        }
-    };
+                format!(
+                    "{what} output has shape {shape:?}; expected [1, C, H, W], [C, H, W] or [H, W]"
+                ),
+            )),
+        };
     let (c, h, w) = (dims[0], dims[1], dims[2]);
     if channel >= c {
         return Err(Error::config(
@@ -340,7 +337,10 @@ pub fn read_map(
     if data.len() < c * w * h {
         return Err(Error::config(
             "model",
-            format!("{what} output holds {} values for shape {shape:?}", data.len()),
+            format!(
+                "{what} output holds {} values for shape {shape:?}",
+                data.len()
+            ),
         ));
     }
     let plane = &data[channel * w * h..(channel + 1) * w * h];
@@ -375,9 +375,23 @@ mod tests {
 
     #[test]
     fn pad_placements() {
-        let p = |w: &str| Geometry::plan(&spec(&format!(r#"{{"policy":"pad","multiple":32,"where":"{w}"}}"#), "").size, 1242, 375).unwrap();
+        let p = |w: &str| {
+            Geometry::plan(
+                &spec(
+                    &format!(r#"{{"policy":"pad","multiple":32,"where":"{w}"}}"#),
+                    "",
+                )
+                .size,
+                1242,
+                375,
+            )
+            .unwrap()
+        };
         let g = p("centre");
-        assert_eq!((g.model_width, g.model_height, g.offset_x, g.offset_y), (1248, 384, 3, 4));
+        assert_eq!(
+            (g.model_width, g.model_height, g.offset_x, g.offset_y),
+            (1248, 384, 3, 4)
+        );
         let g = p("bottom-right");
         assert_eq!((g.offset_x, g.offset_y), (0, 0));
         let g = p("top-left");
@@ -392,16 +406,25 @@ mod tests {
         let g = Geometry::plan(&s.size, 960, 540).unwrap();
         assert_eq!((g.model_width, g.model_height), (960, 544));
         let g = Geometry::plan(&s.size, 2000, 1000).unwrap();
-        assert!(g.model_width <= 1280 && g.model_width % 16 == 0 && g.model_height % 16 == 0, "{g:?}");
+        assert!(
+            g.model_width <= 1280 && g.model_width % 16 == 0 && g.model_height % 16 == 0,
+            "{g:?}"
+        );
         assert!(g.resized());
     }
 
     #[test]
     fn padding_values_and_crop_round_trip() {
-        let s = spec(r#"{"policy":"pad","multiple":4,"mode":"zero","where":"centre"}"#, r#","range":"0-1""#);
+        let s = spec(
+            r#"{"policy":"pad","multiple":4,"mode":"zero","where":"centre"}"#,
+            r#","range":"0-1""#,
+        );
         let img = RgbImage::from_fn(3, 2, |x, y| image::Rgb([(10 * x + y) as u8, 0, 255]));
         let g = Geometry::plan(&s.size, 3, 2).unwrap();
-        assert_eq!((g.model_width, g.model_height, g.offset_x, g.offset_y), (4, 4, 0, 1));
+        assert_eq!(
+            (g.model_width, g.model_height, g.offset_x, g.offset_y),
+            (4, 4, 0, 1)
+        );
         let t = input_tensors(&s, &g, &img, &img);
         assert_eq!(t[0].0, vec![1, 3, 4, 4]);
         let red = &t[0].1[..16];
@@ -409,8 +432,10 @@ mod tests {
         assert_eq!(red[4 + 1], 10.0 / 255.0); // image (1, 0)
         assert_eq!(red[4 + 3], 0.0); // padded column
         assert_eq!(t[0].1[32 + 4], 1.0); // blue plane
-        // An output that is the input's x coordinate reads back as the image's own x.
-        let out: Vec<f32> = (0..16).map(|i| (i % 4) as f32 - g.offset_x as f32).collect();
+                                         // An output that is the input's x coordinate reads back as the image's own x.
+        let out: Vec<f32> = (0..16)
+            .map(|i| (i % 4) as f32 - g.offset_x as f32)
+            .collect();
         let back = read_map(&[1, 1, 4, 4], &out, 0, MapKind::Disparity(1.0), &g).unwrap();
         assert_eq!(back, vec![0.0, 1.0, 2.0, 0.0, 1.0, 2.0]);
     }
@@ -432,7 +457,11 @@ mod tests {
         let s = spec(r#"{"policy":"none"}"#, "");
         let g = Geometry::plan(&s.size, 4, 4).unwrap();
         let e = read_map(&[1, 1, 3, 4], &[0.0; 12], 0, MapKind::Disparity(1.0), &g).unwrap_err();
-        assert!(e.to_string().contains("disparity output is 4x3 but the model input was 4x4"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("disparity output is 4x3 but the model input was 4x4"),
+            "{e}"
+        );
         let e = read_map(&[1, 2, 4, 4], &[0.0; 32], 2, MapKind::Disparity(1.0), &g).unwrap_err();
         assert!(e.to_string().contains("2 channel(s)"), "{e}");
         let e = read_map(&[2, 1, 4, 4], &[0.0; 32], 0, MapKind::Disparity(1.0), &g).unwrap_err();
@@ -441,7 +470,10 @@ mod tests {
 
     #[test]
     fn bgr_imagenet_uses_each_colours_statistics() {
-        let s = spec(r#"{"policy":"none"}"#, r#","color":"bgr","range":"imagenet""#);
+        let s = spec(
+            r#"{"policy":"none"}"#,
+            r#","color":"bgr","range":"imagenet""#,
+        );
         let img = RgbImage::from_pixel(1, 1, image::Rgb([255, 0, 0]));
         let g = Geometry::plan(&s.size, 1, 1).unwrap();
         let t = input_tensors(&s, &g, &img, &img);
@@ -456,7 +488,15 @@ mod tests {
         let img = RgbImage::new(64, 48);
         let g = Geometry::plan(&q.size, 64, 48).unwrap();
         let t = input_tensors(&q, &g, &img, &img);
-        assert_eq!(t.iter().map(|t| t.0.clone()).collect::<Vec<_>>(), vec![vec![1, 3, 240, 320], vec![1, 3, 240, 320], vec![1, 3, 480, 640], vec![1, 3, 480, 640]]);
+        assert_eq!(
+            t.iter().map(|t| t.0.clone()).collect::<Vec<_>>(),
+            vec![
+                vec![1, 3, 240, 320],
+                vec![1, 3, 240, 320],
+                vec![1, 3, 480, 640],
+                vec![1, 3, 480, 640]
+            ]
+        );
         let h = ModelSpec::builtin("hitnet").unwrap();
         let t = input_tensors(&h, &g, &img, &img);
         assert_eq!(t[0].0, vec![1, 6, 480, 640]);

@@ -75,5 +75,8 @@ pub fn default_model_path() -> Result<std::path::PathBuf> {
 pub fn file_digest(path: &std::path::Path) -> Result<String> {
     use sha2::{Digest, Sha256};
     let bytes = crate::io::read_file(path)?;
-    Ok(Sha256::digest(&bytes).iter().map(|b| format!("{b:02x}")).collect())
+    Ok(Sha256::digest(&bytes)
+        .iter()
+        .map(|b| format!("{b:02x}"))
+        .collect())
 }

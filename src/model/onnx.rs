@@ -75,7 +75,10 @@ fn describe_outlets(outlets: &[ort::value::Outlet]) -> String {
 fn resolve(port: &Port, outlets: &[ort::value::Outlet], what: &str, path: &Path) -> Result<String> {
     let found = match port {
         Port::Index(i) => outlets.get(*i).map(|o| o.name().to_string()),
-        Port::Name(n) => outlets.iter().find(|o| o.name() == n).map(|o| o.name().to_string()),
+        Port::Name(n) => outlets
+            .iter()
+            .find(|o| o.name() == n)
+            .map(|o| o.name().to_string()),
     };
     found.ok_or_else(|| {
         Error::config(
@@ -104,9 +107,13 @@ impl OnnxModel {
                 .or(spec_and_source.as_ref().and_then(|(s, _)| s.threads))
                 .unwrap_or(1);
             let mut builder = Session::builder(env).map_err(|e| ort_err(path, "session", e))?;
+            // ORT's memory pattern pre-plans one block for the whole run: for the bundled model
+            // that raised the peak of a KITTI pass from ~560 MB to ~890 MB and ran slower.
             builder = builder
                 .with_intra_threads(threads)
-                .map_err(|e| ort_err(path, "threads", e))?;
+                .map_err(|e| ort_err(path, "threads", e))?
+                .with_memory_pattern(false)
+                .map_err(|e| ort_err(path, "memory pattern", e))?;
             if opts.provider == Provider::Cuda {
                 builder = cuda(builder, path)?;
             }
@@ -200,7 +207,11 @@ fn cuda(
     };
     match ort::ep::CUDA::is_available() {
         Ok(true) => {}
-        Ok(false) => return Err(unavailable("this ONNX Runtime build has no CUDA support".into())),
+        Ok(false) => {
+            return Err(unavailable(
+                "this ONNX Runtime build has no CUDA support".into(),
+            ))
+        }
         Err(e) => return Err(unavailable(e.to_string())),
     }
     builder
@@ -219,7 +230,10 @@ fn extract(
     let (shape, data) = value
         .try_extract_tensor::<f32>()
         .map_err(|e| ort_err(path, &format!("output `{name}` is not a float32 tensor"), e))?;
-    Ok((shape.iter().map(|&d| d.max(0) as usize).collect(), data.to_vec()))
+    Ok((
+        shape.iter().map(|&d| d.max(0) as usize).collect(),
+        data.to_vec(),
+    ))
 }
 
 impl StereoModel for OnnxModel {
@@ -244,11 +258,16 @@ impl StereoModel for OnnxModel {
             inputs.push((name.as_str(), t));
         }
         let slot = self.next.fetch_add(1, Ordering::Relaxed) % self.sessions.len();
-        let mut session = self.sessions[slot].lock().unwrap_or_else(|p| p.into_inner());
+        let mut session = self.sessions[slot]
+            .lock()
+            .unwrap_or_else(|p| p.into_inner());
         let outputs = session.run(inputs).map_err(|e| {
             ort_err(
                 &self.path,
-                &format!("inference failed at model input {}x{}", g.model_width, g.model_height),
+                &format!(
+                    "inference failed at model input {}x{}",
+                    g.model_width, g.model_height
+                ),
                 e,
             )
         })?;
@@ -259,7 +278,10 @@ impl StereoModel for OnnxModel {
         let occlusion = match (&self.occlusion_output, &self.spec.occlusion) {
             (Some(name), Some(o)) => {
                 let (shape, data) = extract(&outputs, name, &self.path)?;
-                Some(read_map(&shape, &data, o.channel, MapKind::Occlusion, &g).map_err(|e| e.at(&self.path))?)
+                Some(
+                    read_map(&shape, &data, o.channel, MapKind::Occlusion, &g)
+                        .map_err(|e| e.at(&self.path))?,
+                )
             }
             _ => None,
         };
@@ -268,7 +290,13 @@ impl StereoModel for OnnxModel {
         // Non-finite predictions become "no disparity" rather than poisoning the check.
         let disp: Vec<f32> = disp
             .into_iter()
-            .map(|v| if v.is_finite() { v } else { DisparityMap::INVALID })
+            .map(|v| {
+                if v.is_finite() {
+                    v
+                } else {
+                    DisparityMap::INVALID
+                }
+            })
             .collect();
         Ok(Prediction {
             disparity: DisparityMap::new(w, h, disp)?,

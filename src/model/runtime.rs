@@ -126,18 +126,24 @@ pub fn find_library(explicit: Option<&Path>) -> Result<PathBuf> {
     })
 }
 
-static ENVIRONMENT: OnceLock<std::result::Result<(PathBuf, ort::environment::Environment), String>> =
-    OnceLock::new();
+static ENVIRONMENT: OnceLock<
+    std::result::Result<(PathBuf, ort::environment::Environment), String>,
+> = OnceLock::new();
 
 /// Loads the runtime (once per process) and returns its environment and library path.
 ///
 /// The first call decides the library; later calls with another path get the first one (ONNX
 /// Runtime cannot be loaded twice into a process).
-pub fn environment(explicit: Option<&Path>) -> Result<&'static (PathBuf, ort::environment::Environment)> {
+pub fn environment(
+    explicit: Option<&Path>,
+) -> Result<&'static (PathBuf, ort::environment::Environment)> {
     let r = ENVIRONMENT.get_or_init(|| {
         let path = find_library(explicit).map_err(|e| e.to_string())?;
         let builder = ort::init_from(&path).map_err(|e| {
-            format!("onnxruntime: cannot load {}: {e}; {INSTALL_HINT}", path.display())
+            format!(
+                "onnxruntime: cannot load {}: {e}; {INSTALL_HINT}",
+                path.display()
+            )
         })?;
         let env = builder
             .with_name("goat-data")
@@ -145,6 +151,10 @@ pub fn environment(explicit: Option<&Path>) -> Result<&'static (PathBuf, ort::en
             .map_err(|e| format!("onnxruntime: {}: {e}", path.display()))?;
         Ok((path, env))
     });
-    r.as_ref()
-        .map_err(|m| Error::config("onnxruntime", m.trim_start_matches("onnxruntime: ").to_string()))
+    r.as_ref().map_err(|m| {
+        Error::config(
+            "onnxruntime",
+            m.trim_start_matches("onnxruntime: ").to_string(),
+        )
+    })
 }

@@ -414,12 +414,19 @@ mod tests {
     #[test]
     fn bad_specs_name_the_field() {
         let e = ModelSpec::from_json(r#"{"inputs":{"kind":"pair","left":"a","right":"b"},"disparity":{"output":0},"size":{"policy":"pad","multiple":0}}"#, "x.json").unwrap_err();
-        assert!(e.to_string().contains("x.json: size.multiple must be at least 1, got 0"), "{e}");
+        assert!(
+            e.to_string()
+                .contains("x.json: size.multiple must be at least 1, got 0"),
+            "{e}"
+        );
         let e = ModelSpec::from_json(r#"{"inputs":{"kind":"pair","left":"a","right":"b"},"disparity":{"output":0},"colour":"rgb"}"#, "y.json").unwrap_err();
         assert!(e.to_string().contains("unknown field `colour`"), "{e}");
         let e = ModelSpec::from_json(r#"{"inputs":{"kind":"pair","left":"a","right":"b"},"disparity":{"output":0},"range":"0-100"}"#, "z").unwrap_err();
         assert!(e.to_string().contains("0-100"), "{e}");
         let e = ModelSpec::load("no-such-spec").unwrap_err();
-        assert!(e.to_string().contains("goat-matcher, goat, raft-stereo"), "{e}");
+        assert!(
+            e.to_string().contains("goat-matcher, goat, raft-stereo"),
+            "{e}"
+        );
     }
 }
