@@ -6,7 +6,7 @@
 //! flip(L) the new right; d_R = flip(M(flip(R), flip(L))); then the [`LrCheck`] of
 //! `goat-occgen lr` (any convention) gives the pseudo occlusion of both views.
 //!
-//! Per frame ([`process_frame`]): decode the pair, run both passes concurrently
+//! Per frame: decode the pair, run both passes concurrently
 //! ([`flipped_inference`]), check, fill the occluded pixels of the pseudo disparities with the
 //! background ([`fill_background`], the usual post-processing of a left-right check), write
 //! everything under a temporary name and rename, and journal the frame. Frames run in

@@ -401,7 +401,7 @@ mod tests {
 
     #[test]
     fn resize_to_multiple_with_cap_matches_goat_eval() {
-        // GOAT's own evaluation: 540x960 becomes 576x960 (multiple of 16).
+        // 540x960 rounds up to 544x960 (multiple of 16; GOAT's own eval resizes to 576x960).
         let s = spec(r#"{"policy":"resize","multiple":16,"max_side":1280}"#, "");
         let g = Geometry::plan(&s.size, 960, 540).unwrap();
         assert_eq!((g.model_width, g.model_height), (960, 544));
