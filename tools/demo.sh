@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # The main job end to end on built-in data: synthesize stereo scenes with exact ground truth in
-# SceneFlow, KITTI and Middlebury layouts, inspect them, convert between formats and render colour
-# previews. Output goes to demo-out/ (override with GOAT_DEMO_OUT). Safe to rerun: finished
+# SceneFlow, KITTI and Middlebury layouts, inspect and convert them, build occlusion masks (left-right
+# check, and flipped inference through the bundled ONNX model), augment, validate, shard, evaluate. Output goes to demo-out/ (override with GOAT_DEMO_OUT). Safe to rerun: finished
 # scenes are kept.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -67,4 +67,12 @@ done
   --region "$ds/kitti/training/disp_noc_0"
 
 echo
-echo "demo: done. Dataset in $ds/ (summary: $ds/goat-synth.json), masks in $out/occlusion/, preview $out/augment-preview/index.html, shards $out/shards/"
+echo "== 10. pseudo occlusion by flipped inference (bundled ONNX matcher) on the KITTI-style scenes,"
+echo "       scored against the synthetic truth (which flipped inference never sees)"
+bash tools/setup_ort.sh
+"$bin/goat-occgen" flip "$ds/kitti" --out "$out/flip"
+"$bin/goat-eval" occ "$out/flip/training/image_2/000000_10.occ.npy" \
+  "$ds/middlebury/training/Synth0000/mask0nocc.png"
+
+echo
+echo "demo: done. Dataset in $ds/ (summary: $ds/goat-synth.json), masks in $out/occlusion/ and $out/flip/, preview $out/augment-preview/index.html, shards $out/shards/"

@@ -307,18 +307,19 @@ pub fn read_map(
     g: &Geometry,
 ) -> Result<Vec<f32>> {
     let what = kind.name();
-    let dims: Vec<usize> =
-        match shape.len() {
-            2 => vec![1, shape[0], shape[1]],
-            3 => shape.to_vec(),
-            4 if shape[0] == 1 => shape[1..].to_vec(),
-            _ => return Err(Error::config(
+    let dims: Vec<usize> = match shape.len() {
+        2 => vec![1, shape[0], shape[1]],
+        3 => shape.to_vec(),
+        4 if shape[0] == 1 => shape[1..].to_vec(),
+        _ => {
+            return Err(Error::config(
                 "model",
                 format!(
                     "{what} output has shape {shape:?}; expected [1, C, H, W], [C, H, W] or [H, W]"
                 ),
-            )),
-        };
+            ))
+        }
+    };
     let (c, h, w) = (dims[0], dims[1], dims[2]);
     if channel >= c {
         return Err(Error::config(
