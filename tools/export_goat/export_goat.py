@@ -71,12 +71,6 @@ def parse_size(text, what):
 
 
 def import_goat(checkout):
-    missing = [m for m in GOAT_MODULES if not os.path.isfile(os.path.join(checkout, m))]
-    if missing:
-        raise ExportError(
-            f"{checkout} is not a GOAT checkout (github.com/Magicboomliu/GOAT): missing "
-            + ", ".join(missing)
-        )
     sys.path.insert(0, os.path.abspath(checkout))
     try:
         from goat.models.networks.Methods import GOAT_T as goat_t_module
@@ -88,8 +82,14 @@ def import_goat(checkout):
     return goat_t_module, PAMBlock, pam_estimation, transformer
 
 
-def apply_patches(torch, F, PAMBlock, pam_estimation, transformer):
-    """The three runtime patches (module attributes only; the checkout is not touched)."""
+PATCHES = ("band", "scale", "roll")
+
+
+def apply_patches(torch, F, PAMBlock, pam_estimation, transformer, skip=()):
+    """The three runtime patches (module attributes only; the checkout is not touched).
+
+    `skip` leaves some out: a diagnostic that shows what each one is for.
+    """
 
     def band(w, device, upper):
         # tril(x, -k) keeps i - j >= k; x - tril(x, -k) keeps i - j < k (and the mirror for triu),
@@ -114,7 +114,8 @@ def apply_patches(torch, F, PAMBlock, pam_estimation, transformer):
         l2r = torch.triu(l2r) + cost[1]
         return x_left + x_left, x_right + x_right, (r2l, l2r)
 
-    PAMBlock.PABV2.forward = pabv2_forward
+    if "band" not in skip:
+        PAMBlock.PABV2.forward = pabv2_forward
 
     original_regression = pam_estimation.DisparityOcclusionRegression.forward
 
@@ -138,7 +139,8 @@ def apply_patches(torch, F, PAMBlock, pam_estimation, transformer):
         return disp, occlusion
 
     regression_forward.original = original_regression
-    pam_estimation.DisparityOcclusionRegression.forward = regression_forward
+    if "scale" not in skip:
+        pam_estimation.DisparityOcclusionRegression.forward = regression_forward
 
     split_feature, merge_splits = transformer.split_feature, transformer.merge_splits
 
@@ -177,7 +179,8 @@ def apply_patches(torch, F, PAMBlock, pam_estimation, transformer):
             out = roll(out, shift_size_h, shift_size_w)
         return out.view(b, -1, c)
 
-    transformer.single_head_split_window_attention = window_attention
+    if "roll" not in skip:
+        transformer.single_head_split_window_attention = window_attention
 
 
 def load_checkpoint(torch, net, path):
@@ -215,7 +218,11 @@ def main():
     ap.add_argument("--trace-size", default="320x640", help="HxW the graph is traced at (multiples of 16)")
     ap.add_argument("--verify-sizes", default="256x512,384x1248", help="HxW sizes to verify at, other than the trace size")
     ap.add_argument("--opset", type=int, default=17)
+    ap.add_argument("--p99-tolerance", type=float, default=0.01,
+                    help="largest accepted 99th percentile of |ONNX - PyTorch| disparity, px")
     ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--skip-patch", action="append", default=[], choices=PATCHES,
+                    help="diagnostic: leave a runtime patch out (the verification then shows why it exists)")
     args = ap.parse_args()
     try:
         run(args)
@@ -234,14 +241,23 @@ def run(args):
     if args.iters < 1:
         raise ExportError(f"--iters must be at least 1, got {args.iters}")
 
-    import numpy as np
-    import onnx
-    import onnxruntime as ort
-    import torch
-    import torch.nn.functional as F
+    missing = [m for m in GOAT_MODULES if not os.path.isfile(os.path.join(args.goat, m))]
+    if missing:
+        raise ExportError(
+            f"{args.goat} is not a GOAT checkout (github.com/Magicboomliu/GOAT): missing "
+            + ", ".join(missing)
+        )
+    try:
+        import numpy as np
+        import onnx
+        import onnxruntime as ort
+        import torch
+        import torch.nn.functional as F
+    except ImportError as e:
+        raise ExportError(f"{e.name} is not installed: python3 -m pip install -r {HERE}/requirements.txt")
 
     goat_t_module, PAMBlock, pam_estimation, transformer = import_goat(args.goat)
-    apply_patches(torch, F, PAMBlock, pam_estimation, transformer)
+    apply_patches(torch, F, PAMBlock, pam_estimation, transformer, skip=args.skip_patch)
     torch.manual_seed(args.seed)
     net = goat_t_module.GOAT_T(radius=3, num_levels=4, sample_points=4, dropout=0, refine_type="g", up_scale=3)
     origin = "random weights"
@@ -295,9 +311,11 @@ def run(args):
         worst = max(worst, p99)
         if got_d.shape != want_d.shape:
             raise ExportError(f"{h}x{w}: ONNX output {got_d.shape} but PyTorch {want_d.shape}")
-    if worst >= 0.01:
+    if worst >= args.p99_tolerance:
         os.remove(tmp)
-        raise ExportError(f"verification failed: p99 disparity difference {worst:.3g} px >= 0.01 px")
+        raise ExportError(
+            f"verification failed: p99 disparity difference {worst:.3g} px >= {args.p99_tolerance} px"
+        )
 
     model = onnx.load(tmp)
     goat_spec.stamp(model, goat_spec.goat_spec(iters=args.iters))
