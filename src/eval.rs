@@ -101,16 +101,26 @@ fn load_region(path: &Path, opts: &ReadOptions) -> Result<Region> {
     Ok(region)
 }
 
-/// Reads an occlusion mask for scoring: bool `.npy` (true = occluded), a Middlebury mask
-/// (128 occluded; its 0 pixels are returned as "no ground truth"), or any other grey PNG
-/// (non-zero = occluded). Returns the mask and, for Middlebury masks, the known pixels.
+/// Reads an occlusion mask for scoring: bool `.npy` (true = occluded), a float `.npy` of
+/// occlusion probabilities (a model's output, `goat-occgen flip`'s `model_occ.npy`: occluded
+/// where > 0.5), a Middlebury mask (128 occluded; its 0 pixels are returned as "no ground
+/// truth"), or any other grey PNG (non-zero = occluded). Returns the mask and, for Middlebury
+/// masks, the known pixels.
 pub fn read_occlusion(path: &Path, limits: &crate::Limits) -> Result<(Mask, Option<Mask>)> {
     let bytes = io::read_file(path)?;
     if formats::detect(&bytes) == Some(FileKind::Npy) {
-        return Ok((
-            formats::npy::decode_mask(&bytes, limits).map_err(|e| e.at(path))?,
-            None,
-        ));
+        let mask = match formats::npy::decode_mask(&bytes, limits) {
+            Ok(m) => m,
+            Err(mask_err) => match formats::npy::decode_disparity(&bytes, limits) {
+                Ok(p) => Mask::new(
+                    p.width(),
+                    p.height(),
+                    p.data().iter().map(|&v| v.is_finite() && v > 0.5).collect(),
+                )?,
+                Err(_) => return Err(mask_err.at(path)),
+            },
+        };
+        return Ok((mask, None));
     }
     let (w, h, levels) = formats::read_grey8(path, limits)?;
     let middlebury =
@@ -508,4 +518,24 @@ pub fn pair_directories(
         });
     }
     Ok((frames, errors))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn float_npy_occlusion_is_thresholded_at_one_half() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = tmp.path().join("model_occ.npy");
+        let probs = [0.1f32, 0.5, 0.51, 0.9, f32::NAN, 1.0];
+        std::fs::write(&p, formats::npy::encode_f32_with(3, 2, &probs, |v| v)).unwrap();
+        let (m, known) = read_occlusion(&p, &Default::default()).unwrap();
+        assert_eq!(m.data(), &[false, false, true, true, false, true]);
+        assert!(known.is_none());
+        let bad = tmp.path().join("i.npy");
+        std::fs::write(&bad, b"\x93NUMPY\x01\x00v\x00{'descr': '<i8', 'fortran_order': False, 'shape': (1, 1), }                                                           \n\x00\x00\x00\x00\x00\x00\x00\x00").unwrap();
+        let e = read_occlusion(&bad, &Default::default()).unwrap_err();
+        assert!(e.to_string().contains("i.npy"), "{e}");
+    }
 }

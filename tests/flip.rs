@@ -379,7 +379,14 @@ fn resizing_specs_rescale_disparity_and_metadata_matches_the_builtin_spec() {
     .unwrap();
     let run_with = |out: &str, extra: &[&str]| -> serde_json::Value {
         let out = tmp.path().join(out);
-        let mut args = vec!["flip", kitti.to_str().unwrap(), "--out", out.to_str().unwrap(), "--json", "-q"];
+        let mut args = vec![
+            "flip",
+            kitti.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--json",
+            "-q",
+        ];
         args.extend_from_slice(extra);
         let o = occgen(&args);
         assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
@@ -388,13 +395,28 @@ fn resizing_specs_rescale_disparity_and_metadata_matches_the_builtin_spec() {
     let full = run_with("full", &[]);
     let half = run_with("half", &["--spec", spec.to_str().unwrap()]);
     let builtin = goat_data::model::ModelSpec::builtin("goat-matcher").unwrap();
-    assert_eq!(full["model"]["spec"], serde_json::to_value(&builtin).unwrap());
+    assert_eq!(
+        full["model"]["spec"],
+        serde_json::to_value(&builtin).unwrap()
+    );
     assert_eq!(half["model"]["spec_source"], "given");
-    let (f, h) = (full["agreement_bad3"].as_f64().unwrap(), half["agreement_bad3"].as_f64().unwrap());
+    let (f, h) = (
+        full["agreement_bad3"].as_f64().unwrap(),
+        half["agreement_bad3"].as_f64().unwrap(),
+    );
     let epe = half["agreement_epe"].as_f64().unwrap();
     eprintln!("bad-3 full size {f:.2} %, half size {h:.2} % (EPE {epe:.2} px)");
-    assert!(h < 30.0 && epe < 4.0, "half-size run: bad-3 {h:.2} %, EPE {epe:.2}");
+    assert!(
+        h < 30.0 && epe < 4.0,
+        "half-size run: bad-3 {h:.2} %, EPE {epe:.2}"
+    );
     // The half-size spec has no occlusion output: no model_occ file.
-    assert!(!tmp.path().join("half/training/image_2/000000_10.model_occ.npy").exists());
-    assert!(tmp.path().join("full/training/image_2/000000_10.model_occ.npy").exists());
+    assert!(!tmp
+        .path()
+        .join("half/training/image_2/000000_10.model_occ.npy")
+        .exists());
+    assert!(tmp
+        .path()
+        .join("full/training/image_2/000000_10.model_occ.npy")
+        .exists());
 }
