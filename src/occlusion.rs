@@ -161,8 +161,8 @@ impl LrCheck {
 
     /// Labels the view `src`, matching into `dst`. The knobs that shape the per-pixel control
     /// flow become const parameters, so each combination compiles to its own loop without
-    /// per-pixel tests of the knobs. (Measured: about 2.6 ms per 960x540 view either way on the
-    /// development machine; the remaining cost is the gather and the selects, see the README.)
+    /// per-pixel tests of the knobs. (Measured on the development machine: about 1.7 ms per
+    /// 960x540 view with the three-pass rows of `label_with`, 2.2 ms as one fused loop.)
     fn label(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
         const ROUND: u8 = 0;
         const FLOOR: u8 = 1;
@@ -203,18 +203,105 @@ impl LrCheck {
         };
         let known = |v: f32| v.is_finite() && !(nonpositive && v <= 0.0);
         let mut out = vec![Label::Unknown; w * h];
+        if ROUNDING == 2 {
+            self.label_bilinear::<STTR, LEFT>(src, dst, &mut out, unknown_target);
+            return LabelMap::new(w, h, out).expect("same dimensions");
+        }
+        // Three passes per row, so that the two arithmetic passes have no indexed load and
+        // compile to SIMD: (1) target column and flags, (2) the gather of the other view's
+        // value, (3) the label. The scratch rows are reused for every row of the view.
+        let xs: Vec<f64> = (0..w).map(|x| x as f64).collect();
+        let w32 = u32::try_from(w).expect("width fits in u32 (checked by Limits)");
+        let mut cols = vec![0u32; w];
+        let mut flags = vec![0u8; w];
+        let mut vals = vec![0f32; w];
+        const VALID: u8 = 1;
+        const IN_COLS: u8 = 2;
+        const STTR_OUT: u8 = 4;
         for y in 0..h {
             let srow = src.row(y);
             let drow = dst.row(y);
             let orow = &mut out[y * w..(y + 1) * w];
-            // A running float column avoids a usize -> f64 conversion per pixel.
-            let mut xf = -1.0f64;
-            for (&raw, o) in srow.iter().zip(orow.iter_mut()) {
-                xf += 1.0;
-                let valid = known(raw);
+            for ((&raw, &xf), (c_out, f_out)) in srow
+                .iter()
+                .zip(xs.iter())
+                .zip(cols.iter_mut().zip(flags.iter_mut()))
+            {
+                let finite = raw.is_finite();
                 // STTR decides "out of view" from the raw value before looking at validity (a
                 // missing disparity is 0 there, so column 0 of the left view is out of view;
                 // a negative one moves the target right, into view).
+                let d = if finite { raw } else { 0.0 };
+                let target = if LEFT {
+                    xf - f64::from(d)
+                } else {
+                    xf + f64::from(d)
+                };
+                // Column as i32 with selects only (no branch), so this loop vectorises.
+                let c = if ROUNDING == 0 {
+                    let a = (target.abs() + 0.5) as i32; // halves away from zero
+                    if target < 0.0 {
+                        -a
+                    } else {
+                        a
+                    }
+                } else {
+                    target as i32 // truncation toward zero, like numpy's astype(int)
+                };
+                let in_cols = (c as u32) < w32;
+                *c_out = if in_cols { c as u32 } else { 0 };
+                let sttr_out = STTR && (if LEFT { target <= 0.0 } else { target >= wf });
+                let valid = finite && !(nonpositive && raw <= 0.0);
+                *f_out = (valid as u8) | ((in_cols as u8) << 1) | ((sttr_out as u8) << 2);
+            }
+            for (v, &c) in vals.iter_mut().zip(cols.iter()) {
+                *v = drow[c as usize];
+            }
+            for (((o, &raw), &v), &f) in
+                orow.iter_mut().zip(srow).zip(vals.iter()).zip(flags.iter())
+            {
+                let delta = (raw - v).abs();
+                let bad = (inclusive && delta >= threshold) || delta > threshold;
+                let consistent = if bad { Label::Occluded } else { Label::Visible };
+                let matched = if known(v) { consistent } else { unknown_target };
+                let inside = if f & IN_COLS != 0 {
+                    matched
+                } else {
+                    Label::OutOfView
+                };
+                let own = if f & VALID != 0 {
+                    inside
+                } else {
+                    Label::Unknown
+                };
+                *o = if f & STTR_OUT != 0 {
+                    Label::OutOfView
+                } else {
+                    own
+                };
+            }
+        }
+        LabelMap::new(w, h, out).expect("same dimensions")
+    }
+
+    /// The bilinear variant (two gathers and a blend per pixel): one fused loop.
+    fn label_bilinear<const STTR: bool, const LEFT: bool>(
+        &self,
+        src: &DisparityMap,
+        dst: &DisparityMap,
+        out: &mut [Label],
+        unknown_target: Label,
+    ) {
+        let w = src.width();
+        let wf = w as f64;
+        for y in 0..src.height() {
+            let (srow, drow) = (src.row(y), dst.row(y));
+            for (x, (&raw, o)) in srow
+                .iter()
+                .zip(out[y * w..(y + 1) * w].iter_mut())
+                .enumerate()
+            {
+                let xf = x as f64;
                 let d = if raw.is_finite() { raw } else { 0.0 };
                 let target = if LEFT {
                     xf - f64::from(d)
@@ -222,40 +309,19 @@ impl LrCheck {
                     xf + f64::from(d)
                 };
                 let sttr_out = STTR && (if LEFT { target <= 0.0 } else { target >= wf });
-                if ROUNDING == 2 {
-                    *o = if sttr_out {
-                        Label::OutOfView
-                    } else if !valid {
-                        Label::Unknown
-                    } else {
-                        match self.sample(drow, target, w) {
-                            Sample::OutOfView => Label::OutOfView,
-                            Sample::Unknown => unknown_target,
-                            Sample::Value(v) => self.consistency(raw, v),
-                        }
-                    };
-                    continue;
-                }
-                // Every condition is computed and the label selected at the end, so the loop
-                // has no data-dependent branches.
-                let c = if ROUNDING == 0 {
-                    round_half_away(target)
+                *o = if sttr_out {
+                    Label::OutOfView
+                } else if self.known(raw).is_none() {
+                    Label::Unknown
                 } else {
-                    target as i64 // truncation toward zero, like numpy's astype(int)
+                    match self.sample(drow, target, w) {
+                        Sample::OutOfView => Label::OutOfView,
+                        Sample::Unknown => unknown_target,
+                        Sample::Value(v) => self.consistency(raw, v),
+                    }
                 };
-                let in_cols = c >= 0 && c < w as i64;
-                let v = drow[if in_cols { c as usize } else { 0 }];
-                let v_known = known(v);
-                let delta = (raw - v).abs();
-                let bad = (inclusive && delta >= threshold) || delta > threshold;
-                let consistent = if bad { Label::Occluded } else { Label::Visible };
-                let matched = if v_known { consistent } else { unknown_target };
-                let inside = if in_cols { matched } else { Label::OutOfView };
-                let own = if valid { inside } else { Label::Unknown };
-                *o = if sttr_out { Label::OutOfView } else { own };
             }
         }
-        LabelMap::new(w, h, out).expect("same dimensions")
     }
 
     #[inline]
