@@ -158,3 +158,36 @@ pub fn environment(
         )
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_project_ort_directory_is_found_from_below() {
+        let tmp = tempfile::tempdir().unwrap();
+        let capi = tmp.path().join(".ort/onnxruntime/capi");
+        std::fs::create_dir_all(&capi).unwrap();
+        let deep = tmp.path().join("target/release");
+        std::fs::create_dir_all(&deep).unwrap();
+        assert_eq!(project_ort(&deep), None, "no library yet");
+        std::fs::write(capi.join("libonnxruntime_providers_shared.so"), b"").unwrap();
+        std::fs::write(capi.join(format!("{}.1.32.0", lib_names()[0])), b"").unwrap();
+        let found = project_ort(&deep).unwrap();
+        assert_eq!(
+            found.file_name().unwrap().to_string_lossy(),
+            format!("{}.1.32.0", lib_names()[0])
+        );
+    }
+
+    #[test]
+    fn an_explicit_path_that_is_not_a_file_names_the_install_command() {
+        let e = find_library(Some(Path::new("/no/such/libonnxruntime.so"))).unwrap_err();
+        let m = e.to_string();
+        assert!(
+            m.contains("/no/such/libonnxruntime.so is not a file"),
+            "{m}"
+        );
+        assert!(m.contains("tools/setup_ort.sh"), "{m}");
+    }
+}
