@@ -83,8 +83,9 @@ fn python_package() -> Option<PathBuf> {
 /// Where the runtime library is, in the documented order, with the places tried on failure.
 pub fn find_library(explicit: Option<&Path>) -> Result<PathBuf> {
     if let Some(p) = explicit {
+        // Absolute, so that ort never resolves it against the executable's directory.
         return if p.is_file() {
-            Ok(p.to_path_buf())
+            std::fs::canonicalize(p).map_err(|e| Error::io(p, e))
         } else {
             Err(Error::config(
                 "onnxruntime",
@@ -95,7 +96,7 @@ pub fn find_library(explicit: Option<&Path>) -> Result<PathBuf> {
     if let Some(p) = std::env::var_os("ORT_DYLIB_PATH") {
         let p = PathBuf::from(p);
         return if p.is_file() {
-            Ok(p)
+            std::fs::canonicalize(&p).map_err(|e| Error::io(&p, e))
         } else {
             Err(Error::config(
                 "onnxruntime",
