@@ -54,7 +54,7 @@ SPEC = {
     "inputs": {"kind": "pair", "left": "left", "right": "right"},
     "color": "rgb",
     "range": "0-255",
-    "size": {"policy": "pad", "multiple": 8, "mode": "replicate", "where": "bottom-right"},
+    "size": {"policy": "pad", "multiple": 8, "mode": "replicate", "where": "bottom-right", "max_pixels": 2000000},
     "disparity": {"output": "disparity", "channel": 0, "sign": 1.0},
     "occlusion": {"output": "occlusion", "channel": 0},
     "threads": 1,

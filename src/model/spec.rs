@@ -259,7 +259,7 @@ const BUILTIN: [(&str, &str); 6] = [
         "goat-matcher",
         r#"{"name":"goat-matcher","inputs":{"kind":"pair","left":"left","right":"right"},
             "color":"rgb","range":"0-255",
-            "size":{"policy":"pad","multiple":8,"mode":"replicate","where":"bottom-right"},
+            "size":{"policy":"pad","multiple":8,"mode":"replicate","where":"bottom-right","max_pixels":2000000},
             "disparity":{"output":"disparity"},"occlusion":{"output":"occlusion"},"threads":1}"#,
     ),
     (
