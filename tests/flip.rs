@@ -420,3 +420,68 @@ fn resizing_specs_rescale_disparity_and_metadata_matches_the_builtin_spec() {
         .join("full/training/image_2/000000_10.model_occ.npy")
         .exists());
 }
+
+/// KITTI 2012's layout (`colored_0`, `colored_1`, `disp_occ`) is found by scanning, and a
+/// goat-manifest manifest drives the same run.
+#[test]
+fn kitti2012_layout_and_manifest_inputs() {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    synth(&ds, 1, 160, 96);
+    let k15 = ds.join("kitti/training");
+    let k12 = tmp.path().join("kitti2012/training");
+    for (from, to) in [
+        ("image_2", "colored_0"),
+        ("image_3", "colored_1"),
+        ("disp_occ_0", "disp_occ"),
+    ] {
+        std::fs::create_dir_all(k12.join(to)).unwrap();
+        std::fs::copy(
+            k15.join(from).join("000000_10.png"),
+            k12.join(to).join("000000_10.png"),
+        )
+        .unwrap();
+    }
+    let root = tmp.path().join("kitti2012");
+    let out = tmp.path().join("out12");
+    let o = occgen(&[
+        "flip",
+        root.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--json",
+        "-q",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["written"], 1);
+    assert_eq!(
+        r["agreement"].as_array().unwrap().len(),
+        1,
+        "disp_occ is scored"
+    );
+    assert!(out.join("training/colored_1/000000_10.occ.npy").is_file());
+
+    let manifest = tmp.path().join("m.jsonl");
+    let m = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
+        "scan",
+        root.to_str().unwrap(),
+        "--out",
+        manifest.to_str().unwrap(),
+    ]));
+    assert_eq!(m.status.code(), Some(0));
+    let out_m = tmp.path().join("outm");
+    let o = occgen(&[
+        "flip",
+        root.to_str().unwrap(),
+        "--out",
+        out_m.to_str().unwrap(),
+        "--manifest",
+        manifest.to_str().unwrap(),
+        "-q",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let a = std::fs::read(out.join("training/colored_0/000000_10.occ.npy")).unwrap();
+    let b = std::fs::read(out_m.join("training/colored_0/000000_10.occ.npy")).unwrap();
+    assert!(a == b, "scan and manifest give the same mask");
+}
