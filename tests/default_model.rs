@@ -3,7 +3,7 @@
 
 mod common;
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::Command;
 
 use goat_data::eval::read_occlusion;
@@ -53,27 +53,6 @@ fn regenerating_the_bundled_model_gives_the_same_bytes() {
     );
 }
 
-fn flip(root: &Path, out: &Path) -> serde_json::Value {
-    let o = Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
-        .args([
-            "flip",
-            root.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--json",
-            "-q",
-        ])
-        .output()
-        .unwrap();
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).unwrap()
-}
-
 /// The quality targets, flipped inference + the default (Middlebury) convention:
 /// Motorcycle-Q occluded-class IoU vs mask0nocc >= 0.45 and bad-2 <= 12 %; KITTI 000046_10
 /// bad-3 vs disp_occ_0 <= 6 %.
@@ -87,7 +66,7 @@ fn bundled_model_reaches_the_quality_targets_on_real_data() {
 
     // Middlebury 2014 Motorcycle-Q.
     let out = tmp.path().join("mb");
-    let report = flip(&data.join("middlebury2014"), &out);
+    let report = common::flip_json(&data.join("middlebury2014"), &out, &[], &[]);
     assert_eq!(report["written"], 1);
     let scene = data.join("middlebury2014/Motorcycle-Q");
     let (pred, _) =
@@ -118,7 +97,7 @@ fn bundled_model_reaches_the_quality_targets_on_real_data() {
 
     // KITTI 2015 000046_10 (sparse LiDAR ground truth; the summary scores it).
     let out = tmp.path().join("kitti");
-    let report = flip(&data.join("kitti2015/000046_10"), &out);
+    let report = common::flip_json(&data.join("kitti2015/000046_10"), &out, &[], &[]);
     let agreement = report["agreement"].as_array().unwrap();
     assert_eq!(agreement.len(), 1);
     let bad3 = agreement[0]["bad3"].as_f64().unwrap();
@@ -130,7 +109,7 @@ fn bundled_model_reaches_the_quality_targets_on_real_data() {
 
     // ETH3D playground: no target, but it must run and agree far better than chance.
     let out = tmp.path().join("eth3d");
-    let report = flip(&data.join("eth3d"), &out);
+    let report = common::flip_json(&data.join("eth3d"), &out, &[], &[]);
     let bad3 = report["agreement"][0]["bad3"].as_f64().unwrap();
     files += 3;
     eprintln!("ETH3D playground: bad-3 {bad3:.2} %");

@@ -3,7 +3,7 @@
 
 mod common;
 
-use common::run;
+use common::{flip, flip_json, run};
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
@@ -158,10 +158,6 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
     }
 }
 
-fn occgen(args: &[&str]) -> Output {
-    run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args))
-}
-
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -198,20 +194,7 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
     synth(&ds, 2, 256, 128);
     let kitti = ds.join("kitti");
     let out1 = tmp.path().join("a/out");
-    let o = Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
-        .args([
-            "flip",
-            kitti.to_str().unwrap(),
-            "--out",
-            out1.to_str().unwrap(),
-            "--json",
-            "-q",
-        ])
-        .env("RAYON_NUM_THREADS", "1")
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let report = flip_json(&kitti, &out1, &[], &[("RAYON_NUM_THREADS", "1")]);
     assert_eq!(report["written"], 2);
     assert_eq!(report["model"]["spec_source"], "metadata");
     assert_eq!(report["agreement"].as_array().unwrap().len(), 2);
@@ -236,18 +219,7 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
     );
 
     let out2 = tmp.path().join("b/out");
-    let o = Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
-        .args([
-            "flip",
-            kitti.to_str().unwrap(),
-            "--out",
-            out2.to_str().unwrap(),
-            "-q",
-        ])
-        .env("RAYON_NUM_THREADS", "2")
-        .output()
-        .unwrap();
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    flip_json(&kitti, &out2, &[], &[("RAYON_NUM_THREADS", "2")]);
     let (a, b) = (tree(&out1), tree(&out2));
     assert!(a.len() >= 12, "{} files", a.len());
     let names = |t: &[(PathBuf, Vec<u8>)]| t.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>();
@@ -264,15 +236,7 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
     assert_eq!(list.replace("/a/out/", "/b/out/"), list2);
 
     // Rerun: everything is already done.
-    let o = occgen(&[
-        "flip",
-        kitti.to_str().unwrap(),
-        "--out",
-        out1.to_str().unwrap(),
-        "--json",
-        "-q",
-    ]);
-    let again: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let again = flip_json(&kitti, &out1, &[], &[]);
     assert_eq!(
         (again["written"].as_u64(), again["skipped"].as_u64()),
         (Some(0), Some(2))
@@ -292,15 +256,7 @@ fn a_bad_frame_is_reported_and_the_others_go_on() {
     let list = tmp.path().join("pairs.txt");
     std::fs::write(&list, "image_2/broken.png image_3/000000_10.png\nimage_2/000000_10.png image_3/000000_10.png disp_occ_0/000000_10.png\n").unwrap();
     let out = tmp.path().join("out");
-    let o = occgen(&[
-        "flip",
-        root.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--pairs",
-        list.to_str().unwrap(),
-        "-q",
-    ]);
+    let o = flip(&root, &out, &["--pairs", list.to_str().unwrap()], &[]);
     assert_eq!(o.status.code(), Some(1));
     assert!(stderr(&o).contains("broken.png"), "{}", stderr(&o));
     assert!(out.join("image_2/000000_10.occ.npy").is_file());
@@ -314,19 +270,8 @@ fn mismatched_specs_and_missing_runtimes_are_clear_errors() {
     synth(&ds, 1, 128, 96);
     let kitti = ds.join("kitti");
     let out = tmp.path().join("out");
-    let args = |extra: &[&str]| {
-        let mut v = vec![
-            "flip",
-            kitti.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "-q",
-        ];
-        v.extend_from_slice(extra);
-        v.into_iter().map(String::from).collect::<Vec<_>>()
-    };
     // HITNet's spec feeds one 6-channel input; the bundled model has two.
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--spec", "hitnet"])));
+    let o = flip(&kitti, &out, &["--spec", "hitnet"], &[]);
     assert_eq!(o.status.code(), Some(2));
     let e = stderr(&o);
     assert!(
@@ -340,21 +285,23 @@ fn mismatched_specs_and_missing_runtimes_are_clear_errors() {
         r#"{"inputs":{"kind":"pair","left":"left","right":"right"},"disparity":{"output":"flow"}}"#,
     )
     .unwrap();
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
-        .args(args(&["--spec", spec.to_str().unwrap()])));
+    let o = flip(&kitti, &out, &["--spec", spec.to_str().unwrap()], &[]);
     let e = stderr(&o);
     assert!(
         e.contains("the spec's output `flow` is not in the model; the model has #0 `disparity`"),
         "{e}"
     );
     // No runtime library where the user pointed.
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
-        .args(args(&["--ort-lib", "/nonexistent/libonnxruntime.so"])));
+    let o = flip(
+        &kitti,
+        &out,
+        &["--ort-lib", "/nonexistent/libonnxruntime.so"],
+        &[],
+    );
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("tools/setup_ort.sh"), "{}", stderr(&o));
     // The CPU wheel has no CUDA provider: an error, never a silent fall-back.
-    let o =
-        run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args(args(&["--provider", "cuda"])));
+    let o = flip(&kitti, &out, &["--provider", "cuda"], &[]);
     if o.status.code() != Some(0) {
         assert!(stderr(&o).contains("onnxruntime-gpu"), "{}", stderr(&o));
     }
@@ -377,23 +324,13 @@ fn resizing_specs_rescale_disparity_and_metadata_matches_the_builtin_spec() {
             "size":{"policy":"resize","fixed":[96,160]},"disparity":{"output":"disparity"}}"#,
     )
     .unwrap();
-    let run_with = |out: &str, extra: &[&str]| -> serde_json::Value {
-        let out = tmp.path().join(out);
-        let mut args = vec![
-            "flip",
-            kitti.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--json",
-            "-q",
-        ];
-        args.extend_from_slice(extra);
-        let o = occgen(&args);
-        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-        serde_json::from_slice(&o.stdout).unwrap()
-    };
-    let full = run_with("full", &[]);
-    let half = run_with("half", &["--spec", spec.to_str().unwrap()]);
+    let full = flip_json(&kitti, &tmp.path().join("full"), &[], &[]);
+    let half = flip_json(
+        &kitti,
+        &tmp.path().join("half"),
+        &["--spec", spec.to_str().unwrap()],
+        &[],
+    );
     let builtin = goat_data::model::ModelSpec::builtin("goat-matcher").unwrap();
     assert_eq!(
         full["model"]["spec"],
@@ -444,16 +381,7 @@ fn kitti2012_layout_and_manifest_inputs() {
     }
     let root = tmp.path().join("kitti2012");
     let out = tmp.path().join("out12");
-    let o = occgen(&[
-        "flip",
-        root.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-        "--json",
-        "-q",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = flip_json(&root, &out, &[], &[]);
     assert_eq!(r["written"], 1);
     assert_eq!(
         r["agreement"].as_array().unwrap().len(),
@@ -471,16 +399,12 @@ fn kitti2012_layout_and_manifest_inputs() {
     ]));
     assert_eq!(m.status.code(), Some(0));
     let out_m = tmp.path().join("outm");
-    let o = occgen(&[
-        "flip",
-        root.to_str().unwrap(),
-        "--out",
-        out_m.to_str().unwrap(),
-        "--manifest",
-        manifest.to_str().unwrap(),
-        "-q",
-    ]);
-    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    flip_json(
+        &root,
+        &out_m,
+        &["--manifest", manifest.to_str().unwrap()],
+        &[],
+    );
     let a = std::fs::read(out.join("training/colored_0/000000_10.occ.npy")).unwrap();
     let b = std::fs::read(out_m.join("training/colored_0/000000_10.occ.npy")).unwrap();
     assert!(a == b, "scan and manifest give the same mask");

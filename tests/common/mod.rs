@@ -35,3 +35,37 @@ pub fn run(cmd: &mut Command) -> Output {
     );
     out
 }
+
+/// Runs `goat-occgen flip ROOT --out OUT -q EXTRA...` with `env` set, echoing its output.
+pub fn flip(root: &Path, out: &Path, extra: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut cmd = Command::new(env!("CARGO_BIN_EXE_goat-occgen"));
+    cmd.arg("flip")
+        .arg(root)
+        .arg("--out")
+        .arg(out)
+        .arg("-q")
+        .args(extra);
+    for (k, v) in env {
+        cmd.env(k, v);
+    }
+    run(&mut cmd)
+}
+
+/// `flip` with `--json`: asserts exit status 0 and returns the summary.
+pub fn flip_json(
+    root: &Path,
+    out: &Path,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> serde_json::Value {
+    let mut args = vec!["--json"];
+    args.extend_from_slice(extra);
+    let o = flip(root, out, &args, env);
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    serde_json::from_slice(&o.stdout).expect("JSON summary on stdout")
+}
