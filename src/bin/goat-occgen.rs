@@ -254,32 +254,52 @@ fn lr(a: LrArgs) -> goat_data::Result<u8> {
     };
     let bar = progress(pairs.len() as u64, a.quiet);
     let report = run_lr(&a.root, &a.out, &pairs, errors, &opts, &bar)?;
-    for e in &report.errors {
-        print_error("goat-occgen", e);
-    }
-    if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).expect("serialisable")
-        );
-    } else {
-        println!(
+    Ok(finish(
+        &report,
+        &report.errors,
+        report.failed,
+        a.json,
+        || {
+            println!(
             "goat-occgen lr: {} frames ({} of this share): {} written, {} already done, {} failed; convention {} (threshold {}, {:?})",
             report.frames, report.assigned, report.written, report.skipped, report.failed,
             report.convention, report.check.threshold, report.check.rounding
         );
-        if let Some(s) = report.occluded_left {
-            println!("goat-occgen lr: occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
-        }
-        if let Some(p) = &report.goat_list {
-            println!("goat-occgen lr: GOAT file list {}", p.display());
-        }
+            if let Some(s) = report.occluded_left {
+                println!("goat-occgen lr: occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
+            }
+            if let Some(p) = &report.goat_list {
+                println!("goat-occgen lr: GOAT file list {}", p.display());
+            }
+        },
+    ))
+}
+
+/// Prints a batch run's errors (stderr) and its summary (stdout: JSON, or `text`), and returns
+/// the exit code: 0, or 1 when any frame failed.
+fn finish<R: serde::Serialize>(
+    report: &R,
+    errors: &[String],
+    failed: usize,
+    json: bool,
+    text: impl FnOnce(),
+) -> u8 {
+    for e in errors {
+        print_error("goat-occgen", e);
     }
-    Ok(if report.failed == 0 {
+    if json {
+        println!(
+            "{}",
+            serde_json::to_string_pretty(report).expect("serialisable")
+        );
+    } else {
+        text();
+    }
+    if failed == 0 {
         EXIT_OK
     } else {
         EXIT_PROBLEMS
-    })
+    }
 }
 
 fn flip(a: FlipArgs) -> goat_data::Result<u8> {
@@ -330,44 +350,37 @@ fn flip(a: FlipArgs) -> goat_data::Result<u8> {
     };
     let bar = progress(pairs.len() as u64, a.quiet);
     let report = run_flip(&model, &digest, &a.root, &a.out, &pairs, &opts, &bar)?;
-    for e in &report.errors {
-        print_error("goat-occgen", e);
-    }
-    if a.json {
-        println!(
-            "{}",
-            serde_json::to_string_pretty(&report).expect("serialisable")
-        );
-    } else {
-        println!(
+    Ok(finish(
+        &report,
+        &report.errors,
+        report.failed,
+        a.json,
+        || {
+            println!(
             "goat-occgen flip: {} frames ({} of this share): {} written, {} already done, {} failed; model {}; convention {}",
             report.frames, report.assigned, report.written, report.skipped, report.failed,
             model_path.display(), report.convention
         );
-        if let Some(s) = report.occluded_left {
-            println!("goat-occgen flip: pseudo-occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
-        }
-        for g in &report.agreement {
-            println!("goat-occgen flip: {}: pseudo left disparity vs ground truth: bad-3 {:.2}%, EPE {:.3} px over {} pixels", g.key, g.bad3, g.epe, g.pixels);
-        }
-        let t = report.seconds;
-        if report.written > 0 {
-            println!(
-                "goat-occgen flip: {:.2} s per frame ({:.2} s in the model, overhead {:.1}%)",
-                t.frames / report.written as f64,
-                t.model / report.written as f64,
-                t.overhead_percent
-            );
-        }
-        if let Some(p) = &report.goat_list {
-            println!("goat-occgen flip: GOAT file list {}", p.display());
-        }
-    }
-    Ok(if report.failed == 0 {
-        EXIT_OK
-    } else {
-        EXIT_PROBLEMS
-    })
+            if let Some(s) = report.occluded_left {
+                println!("goat-occgen flip: pseudo-occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
+            }
+            for g in &report.agreement {
+                println!("goat-occgen flip: {}: pseudo left disparity vs ground truth: bad-3 {:.2}%, EPE {:.3} px over {} pixels", g.key, g.bad3, g.epe, g.pixels);
+            }
+            let t = report.seconds;
+            if report.written > 0 {
+                println!(
+                    "goat-occgen flip: {:.2} s per frame ({:.2} s in the model, overhead {:.1}%)",
+                    t.frames / report.written as f64,
+                    t.model / report.written as f64,
+                    t.overhead_percent
+                );
+            }
+            if let Some(p) = &report.goat_list {
+                println!("goat-occgen flip: GOAT file list {}", p.display());
+            }
+        },
+    ))
 }
 
 fn main() -> ExitCode {
