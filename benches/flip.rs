@@ -5,6 +5,9 @@
 //! Run with `cargo bench --bench flip` (needs the ONNX Runtime library: `bash tools/setup_ort.sh`).
 //! The pair is KITTI 2015 000046_10 from `../shared/data` when present, else a goat-synth scene.
 
+mod common;
+use common::peak_rss_mb;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -12,16 +15,6 @@ use goat_data::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::model::{default_model_path, file_digest, LoadOptions, OnnxModel};
 use goat_data::occgen::OutputFormats;
 use goat_data::Convention;
-
-fn peak_rss_mb() -> f64 {
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    status
-        .lines()
-        .find(|l| l.starts_with("VmHWM:"))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|v| v.parse::<f64>().ok())
-        .map_or(f64::NAN, |kb| kb / 1024.0)
-}
 
 fn pair(tmp: &Path) -> (PathBuf, ImagePair) {
     let shared = Path::new(env!("CARGO_MANIFEST_DIR")).join("../shared/data/kitti2015/000046_10");

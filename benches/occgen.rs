@@ -5,6 +5,9 @@
 //! Run with `cargo bench --bench occgen`. The frames come from goat-synth (40 distinct scenes,
 //! cycled to 1,000 frames with distinct outputs).
 
+mod common;
+use common::peak_rss_mb;
+
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -13,16 +16,6 @@ use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
 use goat_data::pairs::{discover, DisparityPair, PairLayout};
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
 use goat_data::Convention;
-
-fn peak_rss_mb() -> f64 {
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    status
-        .lines()
-        .find(|l| l.starts_with("VmHWM:"))
-        .and_then(|l| l.split_whitespace().nth(1))
-        .and_then(|v| v.parse::<f64>().ok())
-        .map_or(f64::NAN, |kb| kb / 1024.0)
-}
 
 fn frames(root: &Path, distinct: usize, total: usize) -> Vec<DisparityPair> {
     let cfg = SynthConfig {
