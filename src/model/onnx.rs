@@ -97,15 +97,7 @@ impl OnnxModel {
     pub fn load(path: &Path, opts: &LoadOptions) -> Result<Self> {
         let (library, env) = environment(opts.ort_lib.as_deref())?;
         let bytes = crate::io::read_file(path)?;
-        let n = opts.sessions.max(1);
-        let mut sessions = Vec::with_capacity(n);
-        let mut spec_and_source: Option<(ModelSpec, &'static str)> =
-            opts.spec.clone().map(|s| (s, "given"));
-        for _ in 0..n {
-            let threads = opts
-                .threads
-                .or(spec_and_source.as_ref().and_then(|(s, _)| s.threads))
-                .unwrap_or(1);
+        let open = |threads: usize| -> Result<Session> {
             let mut builder = Session::builder(env).map_err(|e| ort_err(path, "session", e))?;
             // ORT's memory pattern pre-plans one block for the whole run: for the bundled model
             // that raised the peak of a KITTI pass from ~560 MB to ~890 MB and ran slower.
@@ -117,30 +109,24 @@ impl OnnxModel {
             if opts.provider == Provider::Cuda {
                 builder = cuda(builder, path)?;
             }
-            let session = builder
+            builder
                 .commit_from_memory(&bytes)
-                .map_err(|e| ort_err(path, "cannot load the model", e))?;
-            if spec_and_source.is_none() {
-                let meta = session
-                    .metadata()
-                    .map_err(|e| ort_err(path, "metadata", e))?;
-                let Some(json) = meta.custom(METADATA_KEY) else {
-                    return Err(Error::config(
-                        "onnx",
-                        format!(
-                            "the model has no `{METADATA_KEY}` metadata; pass --spec NAME|FILE (built-in: {})",
-                            ModelSpec::builtin_names().join(", ")
-                        ),
-                    )
-                    .at(path));
-                };
-                let spec = ModelSpec::from_json(&json, &format!("{} metadata", path.display()))?;
-                spec_and_source = Some((spec, "metadata"));
-            }
-            sessions.push(session);
+                .map_err(|e| ort_err(path, "cannot load the model", e))
+        };
+        let threads_for =
+            |spec: Option<&ModelSpec>| opts.threads.or(spec.and_then(|s| s.threads)).unwrap_or(1);
+        // The first session also tells the spec when it comes from the metadata; it is reopened
+        // if that spec asks for another thread count.
+        let first_threads = threads_for(opts.spec.as_ref());
+        let mut first = open(first_threads)?;
+        let (spec, spec_source) = match &opts.spec {
+            Some(s) => (s.clone(), "given"),
+            None => (metadata_spec(&first, path)?, "metadata"),
+        };
+        let threads = threads_for(Some(&spec));
+        if threads != first_threads {
+            first = open(threads)?;
         }
-        let (spec, spec_source) = spec_and_source.expect("resolved above");
-        let first = &sessions[0];
         let ports = spec.inputs.ports();
         if first.inputs().len() != ports.len() {
             return Err(Error::config(
@@ -164,6 +150,11 @@ impl OnnxModel {
             .as_ref()
             .map(|o| resolve(&o.output, first.outputs(), "occlusion output", path))
             .transpose()?;
+        // More sessions only once the model is known to fit its spec.
+        let mut sessions = vec![first];
+        for _ in 1..opts.sessions.max(1) {
+            sessions.push(open(threads)?);
+        }
         Ok(Self {
             path: path.to_path_buf(),
             spec,
@@ -187,6 +178,24 @@ impl OnnxModel {
     pub fn library(&self) -> &Path {
         &self.library
     }
+}
+
+/// The spec stored in the model's metadata under [`METADATA_KEY`].
+fn metadata_spec(session: &Session, path: &Path) -> Result<ModelSpec> {
+    let meta = session
+        .metadata()
+        .map_err(|e| ort_err(path, "metadata", e))?;
+    let Some(json) = meta.custom(METADATA_KEY) else {
+        return Err(Error::config(
+            "onnx",
+            format!(
+                "the model has no `{METADATA_KEY}` metadata; pass --spec NAME|FILE (built-in: {})",
+                ModelSpec::builtin_names().join(", ")
+            ),
+        )
+        .at(path));
+    };
+    ModelSpec::from_json(&json, &format!("{} metadata", path.display()))
 }
 
 fn cuda(
