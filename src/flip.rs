@@ -417,7 +417,24 @@ fn run_frame(
     let r = rgb(&root.join(&pair.right), &opts.limits)?;
     check_sizes(root, pair, &l, &r)?;
     let gt = match &pair.gt {
-        Some(p) => Some(formats::read_disparity(&root.join(p), &pair.gt_read)?.0),
+        Some(p) => {
+            let g = formats::read_disparity(&root.join(p), &pair.gt_read)?.0;
+            // Checked before inference, which is where the time goes.
+            if (g.width() as u32, g.height() as u32) != l.dimensions() {
+                return Err(Error::config(
+                    "flip",
+                    format!(
+                        "ground truth is {}x{} but the images are {}x{}",
+                        g.width(),
+                        g.height(),
+                        l.width(),
+                        l.height()
+                    ),
+                )
+                .at(&root.join(p)));
+            }
+            Some(g)
+        }
         None => None,
     };
     timers.decode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
@@ -428,32 +445,16 @@ fn run_frame(
     timers.model_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
 
     let t = Instant::now();
-    let (ll, lr) = opts
-        .check
-        .run(&pred.left.disparity, &pred.right.disparity)?;
+    let FlipPrediction { left, right } = pred;
+    let (ll, lr) = opts.check.run(&left.disparity, &right.disparity)?;
     let (dl, dr) = match opts.fill {
-        Fill::None => (pred.left.disparity.clone(), pred.right.disparity.clone()),
+        Fill::None => (left.disparity, right.disparity),
         Fill::Background => (
-            fill_background(&pred.left.disparity, &ll),
-            fill_background(&pred.right.disparity, &lr),
+            fill_background(&left.disparity, &ll),
+            fill_background(&right.disparity, &lr),
         ),
     };
     let agreement = gt.as_ref().map(|g| agreement(&pair.key, &dl, g));
-    if let Some(g) = &gt {
-        if (g.width(), g.height()) != (dl.width(), dl.height()) {
-            return Err(Error::config(
-                "flip",
-                format!(
-                    "ground truth is {}x{} but the images are {}x{}",
-                    g.width(),
-                    g.height(),
-                    dl.width(),
-                    dl.height()
-                ),
-            )
-            .at(&root.join(pair.gt.as_ref().expect("gt path"))));
-        }
-    }
     timers.check_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
 
     let t = Instant::now();
@@ -469,9 +470,9 @@ fn run_frame(
     )?;
     let fl = write_view(out, &with_suffix(&sl, "occ"), &ll, &opts.outputs)?;
     let fr = write_view(out, &with_suffix(&sr, "occ"), &lr, &opts.outputs)?;
-    for (p, base) in [(&pred.left, &bl), (&pred.right, &br)] {
-        if let Some(o) = &p.occlusion {
-            let (w, h) = (p.disparity.width(), p.disparity.height());
+    for (occlusion, base) in [(&left.occlusion, &bl), (&right.occlusion, &br)] {
+        if let Some(o) = occlusion {
+            let (w, h) = (dl.width(), dl.height());
             write_atomic(
                 &with_suffix(base, "model_occ.npy"),
                 &npy::encode_f32_with(w, h, o, |v| v),
