@@ -5,6 +5,8 @@
 //! back to the image's own size, undoing the padding and rescaling disparity by the width ratio.
 //! Pure functions with no ONNX Runtime in sight, so every policy is unit-tested.
 
+use std::borrow::Cow;
+
 use image::RgbImage;
 
 use crate::error::{Error, Result};
@@ -135,10 +137,11 @@ impl Geometry {
     }
 }
 
-/// Bilinear resize of a single-channel plane, pixel centres aligned (`align_corners=False`).
-pub fn resize_plane(src: &[f32], sw: usize, sh: usize, dw: usize, dh: usize) -> Vec<f32> {
+/// Bilinear resize of a single-channel plane, pixel centres aligned (`align_corners=False`);
+/// borrowed unchanged when the size already matches (the common case: no copy).
+pub fn resize_plane(src: &[f32], sw: usize, sh: usize, dw: usize, dh: usize) -> Cow<'_, [f32]> {
     if (sw, sh) == (dw, dh) {
-        return src.to_vec();
+        return Cow::Borrowed(src);
     }
     let axis = |d: usize, s: usize| -> Vec<(usize, usize, f32)> {
         let scale = s as f64 / d as f64;
@@ -162,7 +165,7 @@ pub fn resize_plane(src: &[f32], sw: usize, sh: usize, dw: usize, dh: usize) -> 
             out.push(top + (bottom - top) * fy);
         }
     }
-    out
+    Cow::Owned(out)
 }
 
 const IMAGENET_MEAN: [f32; 3] = [0.485, 0.456, 0.406];
@@ -351,7 +354,10 @@ pub fn read_map(
         let row = (y + g.offset_y) * mw + g.offset_x;
         crop.extend_from_slice(&full[row..row + g.scaled_width]);
     }
-    let mut back = resize_plane(&crop, g.scaled_width, g.scaled_height, g.width, g.height);
+    let mut back = match resize_plane(&crop, g.scaled_width, g.scaled_height, g.width, g.height) {
+        Cow::Borrowed(_) => crop,
+        Cow::Owned(v) => v,
+    };
     if let MapKind::Disparity(sign) = kind {
         let f = sign * (mw as f32 / w as f32) * (g.width as f32 / g.scaled_width as f32);
         if f != 1.0 {
