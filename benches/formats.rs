@@ -1,13 +1,14 @@
 //! Codec throughput: PFM decode and encode at 960x540 (SceneFlow), KITTI PNG decode at 1242x375,
-//! next to a plain copy of the same bytes as the memory-speed baseline PFM decode should approach.
+//! next to a plain copy of the same bytes as the memory-speed baseline PFM decode should approach;
+//! the left-right check and the encoders of its masks at 960x540.
 
 use criterion::{criterion_group, criterion_main, Criterion, Throughput};
-use goat_data::formats::{kitti, pfm};
+use goat_data::formats::{kitti, npy, pfm};
 use goat_data::synth::{sparsify_like_lidar, Scene, SynthConfig};
-use goat_data::{DisparityMap, Limits};
+use goat_data::{Convention, DisparityMap, Limits};
 use std::hint::black_box;
 
-fn scene_map(w: usize, h: usize) -> DisparityMap {
+fn scene(w: usize, h: usize) -> (DisparityMap, DisparityMap) {
     let cfg = SynthConfig {
         width: w,
         height: h,
@@ -15,7 +16,12 @@ fn scene_map(w: usize, h: usize) -> DisparityMap {
         max_disparity: 120.0,
         ..Default::default()
     };
-    Scene::random(&cfg, 0).render().disp_left
+    let r = Scene::random(&cfg, 0).render();
+    (r.disp_left, r.disp_right)
+}
+
+fn scene_map(w: usize, h: usize) -> DisparityMap {
+    scene(w, h).0
 }
 
 fn bench(c: &mut Criterion) {
@@ -32,6 +38,26 @@ fn bench(c: &mut Criterion) {
     });
     g.bench_function("encode", |b| {
         b.iter(|| pfm::encode_disparity(black_box(&map)).unwrap())
+    });
+    g.finish();
+
+    // The left-right check of both views (the core of goat-occgen lr), and the encoders of its
+    // outputs; throughput in pixels of one view.
+    let (left, right) = scene(960, 540);
+    let mut g = c.benchmark_group("lr-check-960x540");
+    g.throughput(Throughput::Elements((960 * 540) as u64));
+    for conv in [Convention::Sttr, Convention::Middlebury] {
+        let check = conv.check();
+        g.bench_function(format!("{}-both-views", conv.name()), |b| {
+            b.iter(|| check.run(black_box(&left), black_box(&right)).unwrap())
+        });
+    }
+    let labels = Convention::Sttr.check().run_left(&left, &right).unwrap();
+    g.bench_function("mask-npy", |b| {
+        b.iter(|| npy::encode_mask(&black_box(&labels).occlusion_mask()).unwrap())
+    });
+    g.bench_function("mask-png", |b| {
+        b.iter(|| goat_data::formats::encode_mask_png(&black_box(&labels).occlusion_mask()))
     });
     g.finish();
 

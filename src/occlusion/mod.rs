@@ -20,6 +20,8 @@ use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::labels::{Label, LabelMap};
 
+mod rows;
+
 /// How the target column is turned into a sample of the other view's disparity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -159,133 +161,56 @@ impl LrCheck {
         (v.is_finite() && !(self.nonpositive_is_unknown && v <= 0.0)).then_some(v)
     }
 
-    /// Labels the view `src`, matching into `dst`. The knobs that shape the per-pixel control
-    /// flow become const parameters, so each combination compiles to its own loop without
-    /// per-pixel tests of the knobs. (Measured on the development machine: about 1.7 ms per
-    /// 960x540 view with the three-pass rows of `label_with`, 2.2 ms as one fused loop.)
+    /// Labels the view `src`, matching into `dst`. The integer roundings go to the vectorised
+    /// kernel of [`rows`], with the knobs that shape its control flow as const parameters (one
+    /// loop per combination, no per-pixel tests of the knobs); bilinear sampling and views
+    /// wider than [`rows::MAX_WIDTH`] take the scalar `f64` path.
     fn label(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
-        const ROUND: u8 = 0;
-        const FLOOR: u8 = 1;
-        const BILINEAR: u8 = 2;
-        let sttr = self.boundary == Boundary::Sttr;
-        let left = side == Side::Left;
-        macro_rules! go {
-            ($($r:ident, $rv:expr;)*) => {
-                match self.rounding {
-                    $(
-                        $r => match (sttr, left) {
-                            (true, true) => self.label_with::<$rv, true, true>(src, dst),
-                            (true, false) => self.label_with::<$rv, true, false>(src, dst),
-                            (false, true) => self.label_with::<$rv, false, true>(src, dst),
-                            (false, false) => self.label_with::<$rv, false, false>(src, dst),
-                        },
-                    )*
-                }
-            };
-        }
-        use Rounding::*;
-        go! { Round, ROUND; Floor, FLOOR; Bilinear, BILINEAR; }
-    }
-
-    fn label_with<const ROUNDING: u8, const STTR: bool, const LEFT: bool>(
-        &self,
-        src: &DisparityMap,
-        dst: &DisparityMap,
-    ) -> LabelMap {
         let (w, h) = (src.width(), src.height());
-        let wf = w as f64;
-        let threshold = self.threshold;
-        let inclusive = self.inclusive;
-        let nonpositive = self.nonpositive_is_unknown;
         let unknown_target = match self.unknown_target {
             UnknownTarget::Occluded => Label::Occluded,
             UnknownTarget::Unknown => Label::Unknown,
         };
-        let known = |v: f32| v.is_finite() && !(nonpositive && v <= 0.0);
         let mut out = vec![Label::Unknown; w * h];
-        if ROUNDING == 2 {
-            self.label_bilinear::<STTR, LEFT>(src, dst, &mut out, unknown_target);
+        let sttr = self.boundary == Boundary::Sttr;
+        let left = side == Side::Left;
+        if self.rounding == Rounding::Bilinear || w > rows::MAX_WIDTH {
+            match (sttr, left) {
+                (true, true) => self.label_scalar::<true, true>(src, dst, &mut out, unknown_target),
+                (true, false) => self.label_scalar::<true, false>(src, dst, &mut out, unknown_target),
+                (false, true) => self.label_scalar::<false, true>(src, dst, &mut out, unknown_target),
+                (false, false) => {
+                    self.label_scalar::<false, false>(src, dst, &mut out, unknown_target)
+                }
+            }
             return LabelMap::new(w, h, out).expect("same dimensions");
         }
-        // Three passes per row, so that the two arithmetic passes have no indexed load and
-        // compile to SIMD: (1) target column and flags, (2) the gather of the other view's
-        // value, (3) the label. The scratch rows are reused for every row of the view.
-        let xs: Vec<f64> = (0..w).map(|x| x as f64).collect();
-        let w32 = u32::try_from(w).expect("width fits in u32 (checked by Limits)");
-        let mut cols = vec![0u32; w];
-        let mut flags = vec![0u8; w];
-        let mut vals = vec![0f32; w];
-        const VALID: u8 = 1;
-        const IN_COLS: u8 = 2;
-        const STTR_OUT: u8 = 4;
-        for y in 0..h {
-            let srow = src.row(y);
-            let drow = dst.row(y);
-            let orow = &mut out[y * w..(y + 1) * w];
-            for ((&raw, &xf), (c_out, f_out)) in srow
-                .iter()
-                .zip(xs.iter())
-                .zip(cols.iter_mut().zip(flags.iter_mut()))
-            {
-                let finite = raw.is_finite();
-                // STTR decides "out of view" from the raw value before looking at validity (a
-                // missing disparity is 0 there, so column 0 of the left view is out of view;
-                // a negative one moves the target right, into view).
-                let d = if finite { raw } else { 0.0 };
-                let target = if LEFT {
-                    xf - f64::from(d)
-                } else {
-                    xf + f64::from(d)
-                };
-                // Column as i32 with selects only (no branch), so this loop vectorises.
-                let c = if ROUNDING == 0 {
-                    let a = (target.abs() + 0.5) as i32; // halves away from zero
-                    if target < 0.0 {
-                        -a
-                    } else {
-                        a
-                    }
-                } else {
-                    target as i32 // truncation toward zero, like numpy's astype(int)
-                };
-                let in_cols = (c as u32) < w32;
-                *c_out = if in_cols { c as u32 } else { 0 };
-                let sttr_out = STTR && (if LEFT { target <= 0.0 } else { target >= wf });
-                let valid = finite && !(nonpositive && raw <= 0.0);
-                *f_out = (valid as u8) | ((in_cols as u8) << 1) | ((sttr_out as u8) << 2);
-            }
-            for (v, &c) in vals.iter_mut().zip(cols.iter()) {
-                *v = drow[c as usize];
-            }
-            for (((o, &raw), &v), &f) in
-                orow.iter_mut().zip(srow).zip(vals.iter()).zip(flags.iter())
-            {
-                let delta = (raw - v).abs();
-                let bad = (inclusive && delta >= threshold) || delta > threshold;
-                let consistent = if bad { Label::Occluded } else { Label::Visible };
-                let matched = if known(v) { consistent } else { unknown_target };
-                let inside = if f & IN_COLS != 0 {
-                    matched
-                } else {
-                    Label::OutOfView
-                };
-                let own = if f & VALID != 0 {
-                    inside
-                } else {
-                    Label::Unknown
-                };
-                *o = if f & STTR_OUT != 0 {
-                    Label::OutOfView
-                } else {
-                    own
-                };
-            }
+        let knobs = rows::Knobs {
+            threshold: self.threshold,
+            inclusive: self.inclusive,
+            nonpositive_is_unknown: self.nonpositive_is_unknown,
+            unknown_target,
+        };
+        let round = self.rounding == Rounding::Round;
+        let (s, d) = (src.data(), dst.data());
+        macro_rules! go {
+            ($($r:literal, $st:literal, $l:literal;)*) => {
+                match (round, sttr, left) {
+                    $(($r, $st, $l) => rows::label_view::<$r, $st, $l>(s, d, w, knobs, &mut out),)*
+                }
+            };
+        }
+        go! {
+            true, true, true; true, true, false; true, false, true; true, false, false;
+            false, true, true; false, true, false; false, false, true; false, false, false;
         }
         LabelMap::new(w, h, out).expect("same dimensions")
     }
 
-    /// The bilinear variant (two gathers and a blend per pixel): one fused loop.
-    fn label_bilinear<const STTR: bool, const LEFT: bool>(
+    /// The scalar path, in `f64` like the numpy originals: bilinear sampling (two gathers and a
+    /// blend per pixel), very wide views, and the reference the kernel of [`rows`] is tested
+    /// against.
+    fn label_scalar<const STTR: bool, const LEFT: bool>(
         &self,
         src: &DisparityMap,
         dst: &DisparityMap,
@@ -384,6 +309,83 @@ enum Sample {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// Disparities at every edge of the kernel's arithmetic: missing, signed zeros, integers
+    /// (ceil = floor), exact halves and their neighbours one ulp away (rounding ties), values
+    /// near the width (boundary rules), tiny, huge (clamped) and ordinary fractions.
+    fn edge_disparity(next: &mut impl FnMut() -> u64, w: usize) -> f32 {
+        let k = (next() % (w as u64 + 4)) as f32 - 2.0;
+        let half = k + 0.5;
+        match next() % 16 {
+            0 => f32::INFINITY,
+            1 => 0.0,
+            2 => -0.0,
+            3 => k,
+            4 => -k,
+            5 => half,
+            6 => -half,
+            7 => f32::from_bits(half.to_bits() + 1),
+            8 => f32::from_bits(half.to_bits() - 1),
+            9 => f32::from_bits(k.abs().to_bits() + 1),
+            10 => [1e-8, -1e-8, 1e-30, 0.499_999_97, 0.500_000_06][(next() % 5) as usize],
+            11 => [1e30, -1e30, 5e6, -5e6, 4_194_305.0, f32::MAX][(next() % 6) as usize],
+            12 => -((next() % 4000) as f32 / 97.0),
+            _ => (next() % 4000) as f32 / 97.0,
+        }
+    }
+
+    #[test]
+    fn vector_kernel_equals_the_scalar_f64_path() {
+        // Every knob combination the kernel compiles, against the scalar path on the same maps.
+        let mut s = 0x5eedu64;
+        let mut next = || {
+            s = crate::rng::mix(s);
+            s
+        };
+        let mut compared = 0usize;
+        for case in 0..400 {
+            let w = 1 + (next() % 70) as usize;
+            let h = 1 + (next() % 3) as usize;
+            let mut gen = || (0..w * h).map(|_| edge_disparity(&mut next, w)).collect::<Vec<_>>();
+            let l = DisparityMap::new(w, h, gen()).unwrap();
+            let r = DisparityMap::new(w, h, gen()).unwrap();
+            let check = LrCheck {
+                threshold: [1.0, 0.5, 3.0][case % 3],
+                inclusive: case % 2 == 0,
+                rounding: [Rounding::Round, Rounding::Floor][(case / 2) % 2],
+                boundary: [Boundary::Columns, Boundary::Sttr][(case / 4) % 2],
+                unknown_target: [UnknownTarget::Occluded, UnknownTarget::Unknown][(case / 8) % 2],
+                nonpositive_is_unknown: (case / 16) % 2 == 0,
+            };
+            let unknown = match check.unknown_target {
+                UnknownTarget::Occluded => Label::Occluded,
+                UnknownTarget::Unknown => Label::Unknown,
+            };
+            for (src, dst, side) in [(&l, &r, Side::Left), (&r, &l, Side::Right)] {
+                let fast = check.label(src, dst, side);
+                let mut slow = vec![Label::Unknown; w * h];
+                match (check.boundary == Boundary::Sttr, side == Side::Left) {
+                    (true, true) => check.label_scalar::<true, true>(src, dst, &mut slow, unknown),
+                    (true, false) => check.label_scalar::<true, false>(src, dst, &mut slow, unknown),
+                    (false, true) => check.label_scalar::<false, true>(src, dst, &mut slow, unknown),
+                    (false, false) => {
+                        check.label_scalar::<false, false>(src, dst, &mut slow, unknown)
+                    }
+                }
+                for (i, (a, b)) in fast.data().iter().zip(&slow).enumerate() {
+                    assert_eq!(
+                        a,
+                        b,
+                        "{check:?} {side:?} pixel {i} of {w}x{h}: d = {}, other row {:?}",
+                        src.data()[i],
+                        &dst.data()[(i / w) * w..(i / w + 1) * w]
+                    );
+                }
+                compared += w * h;
+            }
+        }
+        assert!(compared > 20_000, "{compared}");
+    }
 
     #[test]
     fn sttr_preset_equals_a_transcription_of_the_numpy_rule() {
