@@ -203,20 +203,35 @@ pub(crate) fn encode_bits(w: usize, h: usize, data: &[bool], ctx: &'static str) 
     let stride = w.div_ceil(8);
     let mut packed = vec![0u8; stride * h];
     for (row, bits) in packed.chunks_exact_mut(stride).zip(data.chunks_exact(w)) {
-        for (byte, eight) in row.iter_mut().zip(bits.chunks(8)) {
-            *byte = eight
-                .iter()
-                .enumerate()
-                .fold(0u8, |acc, (i, &b)| acc | (u8::from(b) << (7 - i)));
+        let full = bits.chunks_exact(8);
+        let tail = full.remainder();
+        for (byte, eight) in row.iter_mut().zip(full) {
+            *byte = pack8(std::array::from_fn(|i| u8::from(eight[i])));
+        }
+        if !tail.is_empty() {
+            row[stride - 1] = pack8(std::array::from_fn(|i| {
+                tail.get(i).map_or(0, |&b| b.into())
+            }));
         }
     }
     let mut out = Vec::new();
     let mut wr = encoder(&mut out, w, h, png::BitDepth::One, ctx)?;
+    // Filters work on whole bytes, which mix eight pixels here; on bilevel masks they cost more
+    // than they save (libpng's advice for bit depths below 8 is no filtering, too).
+    wr.set_filter(png::Filter::NoFilter);
     wr.write_image_data(&packed)
         .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
     wr.finish()
         .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
     Ok(out)
+}
+
+/// Eight 0/1 bytes as one byte, the first in the most significant bit: one multiply gathers
+/// the eight low bits (byte `i` of the big-endian word lands on bit `7 − i` of the top byte;
+/// no two partial products overlap, so nothing carries).
+#[inline]
+fn pack8(bits: [u8; 8]) -> u8 {
+    (u64::from_be_bytes(bits).wrapping_mul(0x0102_0408_1020_4080) >> 56) as u8
 }
 
 /// Width, height, bit depth and colour type from a PNG's IHDR, without decoding.
@@ -227,4 +242,36 @@ pub(crate) fn peek(bytes: &[u8]) -> Option<(u32, u32, u8, u8)> {
     let w = u32::from_be_bytes(bytes[16..20].try_into().ok()?);
     let h = u32::from_be_bytes(bytes[20..24].try_into().ok()?);
     Some((w, h, bytes[24], bytes[25]))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn pack8_puts_the_first_pixel_in_the_top_bit() {
+        for byte in 0..=255u8 {
+            let bits: [u8; 8] = std::array::from_fn(|i| (byte >> (7 - i)) & 1);
+            assert_eq!(pack8(bits), byte);
+        }
+    }
+
+    #[test]
+    fn one_bit_masks_round_trip_at_every_row_padding() {
+        let mut s = 7u64;
+        for w in 1..=19 {
+            let h = 3;
+            let data: Vec<bool> = (0..w * h)
+                .map(|_| {
+                    s = crate::rng::mix(s);
+                    s % 3 == 0
+                })
+                .collect();
+            let png = encode_bits(w, h, &data, "test").unwrap();
+            let grey = decode_grey8(&png, &Limits::default(), "test").unwrap();
+            let back: Vec<bool> = grey.data.iter().map(|&v| v == 255).collect();
+            assert!(grey.data.iter().all(|&v| v == 0 || v == 255));
+            assert_eq!(back, data, "width {w}");
+        }
+    }
 }

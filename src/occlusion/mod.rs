@@ -177,8 +177,12 @@ impl LrCheck {
         if self.rounding == Rounding::Bilinear || w > rows::MAX_WIDTH {
             match (sttr, left) {
                 (true, true) => self.label_scalar::<true, true>(src, dst, &mut out, unknown_target),
-                (true, false) => self.label_scalar::<true, false>(src, dst, &mut out, unknown_target),
-                (false, true) => self.label_scalar::<false, true>(src, dst, &mut out, unknown_target),
+                (true, false) => {
+                    self.label_scalar::<true, false>(src, dst, &mut out, unknown_target)
+                }
+                (false, true) => {
+                    self.label_scalar::<false, true>(src, dst, &mut out, unknown_target)
+                }
                 (false, false) => {
                     self.label_scalar::<false, false>(src, dst, &mut out, unknown_target)
                 }
@@ -312,11 +316,22 @@ mod tests {
 
     /// Disparities at every edge of the kernel's arithmetic: missing, signed zeros, integers
     /// (ceil = floor), exact halves and their neighbours one ulp away (rounding ties), values
-    /// near the width (boundary rules), tiny, huge (clamped) and ordinary fractions.
+    /// near the width (boundary rules), tiny ones around what `f64` absorbs next to a column,
+    /// huge (clamped) and ordinary fractions.
     fn edge_disparity(next: &mut impl FnMut() -> u64, w: usize) -> f32 {
         let k = (next() % (w as u64 + 4)) as f32 - 2.0;
         let half = k + 0.5;
-        match next() % 16 {
+        // Shifts around the largest one f64 absorbs next to some column (`x − δ` rounding to x).
+        let absorbed = rows::f64_absorbs(1 + (next() % w as u64) as usize);
+        let near = [
+            absorbed,
+            2.0 * absorbed,
+            0.5 * absorbed,
+            f32::from_bits(absorbed.to_bits() + 1),
+        ][(next() % 4) as usize];
+        match next() % 18 {
+            16 => near,
+            17 => -near,
             0 => f32::INFINITY,
             1 => 0.0,
             2 => -0.0,
@@ -346,7 +361,11 @@ mod tests {
         for case in 0..400 {
             let w = 1 + (next() % 70) as usize;
             let h = 1 + (next() % 3) as usize;
-            let mut gen = || (0..w * h).map(|_| edge_disparity(&mut next, w)).collect::<Vec<_>>();
+            let mut gen = || {
+                (0..w * h)
+                    .map(|_| edge_disparity(&mut next, w))
+                    .collect::<Vec<_>>()
+            };
             let l = DisparityMap::new(w, h, gen()).unwrap();
             let r = DisparityMap::new(w, h, gen()).unwrap();
             let check = LrCheck {
@@ -366,8 +385,12 @@ mod tests {
                 let mut slow = vec![Label::Unknown; w * h];
                 match (check.boundary == Boundary::Sttr, side == Side::Left) {
                     (true, true) => check.label_scalar::<true, true>(src, dst, &mut slow, unknown),
-                    (true, false) => check.label_scalar::<true, false>(src, dst, &mut slow, unknown),
-                    (false, true) => check.label_scalar::<false, true>(src, dst, &mut slow, unknown),
+                    (true, false) => {
+                        check.label_scalar::<true, false>(src, dst, &mut slow, unknown)
+                    }
+                    (false, true) => {
+                        check.label_scalar::<false, true>(src, dst, &mut slow, unknown)
+                    }
                     (false, false) => {
                         check.label_scalar::<false, false>(src, dst, &mut slow, unknown)
                     }

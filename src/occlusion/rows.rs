@@ -1,35 +1,53 @@
 //! The per-view kernel of the integer-rounding checks (`round`, `floor`), vectorised.
 //!
-//! The target column is `x ∓ d` in `f64`, rounded, exactly as numpy computes it (`linspace` is
-//! `float64`; for tiny `d`, `x − d` rounds to `x` in `f64`, so an exact-real formulation would
-//! disagree with the published masks). The straightforward `f64 as i32` does not vectorise:
-//! Rust's conversion saturates, and that one step made the check about 3.3 ns per pixel, two
-//! thirds of `goat-occgen lr`. Here every step is a select or arithmetic on `f64` lanes:
+//! The reference target column is `x ∓ d` computed in `f64` and rounded, as numpy does it
+//! (`linspace` is `float64`). The straightforward `f64 as i32` does not vectorise (Rust's
+//! conversion saturates): that one step made the check about 3.3 ns per pixel, two thirds of
+//! `goat-occgen lr`. This kernel gets the same columns from integer identities, every step an
+//! exact `f32` operation or a select, so it runs on 16 lanes of AVX-512:
 //!
-//! - `floor(a)` for `0 ≤ a < 2⁵¹` is `r = (a + M) − M` with `M = 1.5·2⁵²` (round to nearest),
-//!   minus one where `r > a`; truncation and "halves away from zero" are `floor` of `|t|` and
-//!   of `|t| + ½`, with the sign put back;
-//! - targets are clamped to ±2⁴⁰ first (anything beyond is out of view either way);
-//! - the column becomes an index through the low bits of `c + 2⁵²` (no float-to-int
-//!   conversion).
+//! - `floor(x − d) = x − ceil(d)` and `floor(x + d) = x + floor(d)` for an integer `x`;
+//!   truncation and "halves away from zero" mirror at zero, so a target `< 0` takes the other
+//!   rounding of `d`;
+//! - `floor`/`ceil` of an `f32` come from `(d + M) − M` with `M = 1.5·2²³` (round to nearest),
+//!   exact for `|d| ≤ 2²²`; larger disparities are clamped (out of view either way for widths
+//!   up to [`MAX_WIDTH`]);
+//! - halves: `ceil(d − ½) = ceil(d) − [ceil(d) − ½ ≥ d]`, `floor(d + ½) = floor(d) +
+//!   [floor(d) + ½ ≤ d]`, whose `± ½` are exact for such integers;
+//! - where `f64` itself rounds: `x − d` is exact in `f64` except for tiny `d`, and the only
+//!   case that changes a column is `x − d` rounding up to `x` (a positive `d` at most half an
+//!   `f64` ulp below `x`, see [`f64_absorbs`]); such a `d` counts as 0, as it does in numpy;
+//! - the column becomes an index through the bits of `c + 2²³` (no float-to-int conversion).
 //!
 //! [`multiversion`] compiles the kernel for AVX-512, AVX2 and SSE4.1 and picks one at run time
-//! (the baseline x86-64 build is SSE2). The scalar path in the parent module stays the
+//! (the baseline x86-64 build is SSE2). The scalar `f64` path in the parent module stays the
 //! reference: a property test compares the two on edge-case disparities for every knob.
 
 use multiversion::multiversion;
 
 use crate::labels::Label;
 
-/// Widest view this kernel handles; wider ones take the scalar path.
-pub(super) const MAX_WIDTH: usize = 1 << 30;
+/// Widest view this kernel handles exactly; wider ones take the scalar `f64` path.
+pub(super) const MAX_WIDTH: usize = 1 << 20;
 
-/// `1.5·2⁵²`: adding it to an `f64` of magnitude ≤ 2⁵¹ rounds it to an integer.
-const ROUNDER: f64 = 6_755_399_441_055_744.0;
-/// Targets are clamped to ±2⁴⁰, well inside [`ROUNDER`]'s exact range.
-const CLAMP: f64 = 1_099_511_627_776.0;
-/// `2⁵²`: for `0 ≤ c < 2³²` the low 32 bits of `c + 2⁵²` are `c`.
-const INDEX_BIAS: f64 = 4_503_599_627_370_496.0;
+/// `1.5·2²³`: adding it to an `f32` of magnitude ≤ 2²² rounds it to an integer (ties to even).
+const ROUNDER: f32 = 12_582_912.0;
+/// Disparities are clamped to ±2²², where [`ROUNDER`] is exact.
+const CLAMP: f32 = 4_194_304.0;
+/// `2²³`: for `0 ≤ c < 2²³` the low 23 bits of `c + 2²³` are `c`.
+const INDEX_BIAS: f32 = 8_388_608.0;
+
+/// The largest `δ > 0` for which `f64` rounds `x − δ` to `x` (0 for `x = 0`, where `−δ` is
+/// exact). Below `x ∈ [2ᵏ, 2ᵏ⁺¹)` the `f64` spacing is `2ᵏ⁻⁵²` (`2ᵏ⁻⁵³` when `x = 2ᵏ`), and a
+/// tie at half of it goes to `x`, whose mantissa is even.
+pub(super) fn f64_absorbs(x: usize) -> f32 {
+    if x == 0 {
+        return 0.0;
+    }
+    let k = x.ilog2() as i32;
+    let exp = if x.is_power_of_two() { k - 54 } else { k - 53 };
+    2f32.powi(exp)
+}
 
 const VALID: u8 = 1;
 const IN_COLS: u8 = 2;
@@ -44,12 +62,26 @@ pub(super) struct Knobs {
     pub unknown_target: Label,
 }
 
-/// `floor(a)` for `0 ≤ a ≤ 2⁵¹` with selects only.
 #[inline(always)]
-fn floor_nonnegative(a: f64) -> f64 {
-    let r = (a + ROUNDER) - ROUNDER;
-    if r > a {
+fn round_even(v: f32) -> f32 {
+    (v + ROUNDER) - ROUNDER
+}
+
+#[inline(always)]
+fn floor(v: f32) -> f32 {
+    let r = round_even(v);
+    if r > v {
         r - 1.0
+    } else {
+        r
+    }
+}
+
+#[inline(always)]
+fn ceil(v: f32) -> f32 {
+    let r = round_even(v);
+    if r < v {
+        r + 1.0
     } else {
         r
     }
@@ -72,7 +104,7 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
     out: &mut [Label],
 ) {
     debug_assert!(w <= MAX_WIDTH && src.len() == dst.len() && src.len() == out.len());
-    let wf = w as f64;
+    let wf = w as f32;
     let Knobs {
         threshold,
         inclusive,
@@ -82,7 +114,8 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
     // Three passes per row, so that the two arithmetic passes have no indexed load and
     // vectorise: (1) target column and flags, (2) the gather of the other view's value, (3)
     // the label. The scratch rows are reused for every row of the view.
-    let xs: Vec<f64> = (0..w).map(|x| x as f64).collect();
+    let xs: Vec<f32> = (0..w).map(|x| x as f32).collect();
+    let absorbed: Vec<f32> = (0..w).map(f64_absorbs).collect();
     let mut cols = vec![0u32; w];
     let mut flags = vec![0u8; w];
     let mut vals = vec![0f32; w];
@@ -91,33 +124,59 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
         .zip(dst.chunks_exact(w))
         .zip(out.chunks_exact_mut(w))
     {
-        for ((&raw, &x), (c_out, f_out)) in srow
+        for (((&raw, &x), &tiny), (c_out, f_out)) in srow
             .iter()
             .zip(&xs)
+            .zip(&absorbed)
             .zip(cols.iter_mut().zip(flags.iter_mut()))
         {
             let finite = raw.is_finite();
             // STTR decides "out of view" from the raw value before looking at validity (a
             // missing disparity is 0 there, so column 0 of the left view is out of view; a
             // negative one moves the target right, into view).
-            let d = f64::from(if finite { raw } else { 0.0 });
-            let target = if LEFT { x - d } else { x + d };
-            let t = if target > CLAMP {
+            let d = if finite { raw } else { 0.0 };
+            let d = if d > CLAMP {
                 CLAMP
-            } else if target < -CLAMP {
+            } else if d < -CLAMP {
                 -CLAMP
             } else {
-                target
+                d
             };
-            // Truncation toward zero (numpy's astype(int)) or halves away from zero: both are
-            // floor of the magnitude, mirrored at zero.
-            let magnitude = if ROUND { t.abs() + 0.5 } else { t.abs() };
-            let f = floor_nonnegative(magnitude);
-            let c = if t < 0.0 { -f } else { f };
+            // A shift toward column 0 too small for f64 to represent next to x.
+            let toward = if LEFT { d } else { -d };
+            let dc = if toward > 0.0 && toward <= tiny {
+                0.0
+            } else {
+                d
+            };
+            // `up` rounds d up, `down` rounds it down; x − up / x + down are the rounded
+            // targets when the target is ≥ 0, x − down / x + up when it is < 0.
+            let (up, down) = if ROUND {
+                let k = ceil(dc);
+                let f = floor(dc);
+                (
+                    if k - 0.5 >= dc { k - 1.0 } else { k },
+                    if f + 0.5 <= dc { f + 1.0 } else { f },
+                )
+            } else {
+                (ceil(dc), floor(dc))
+            };
+            let c = if LEFT {
+                if dc <= x {
+                    x - up
+                } else {
+                    x - down
+                }
+            } else if dc >= -x {
+                x + down
+            } else {
+                x + up
+            };
             let in_cols = c >= 0.0 && c < wf;
             let index = if in_cols { c } else { 0.0 };
-            *c_out = (index + INDEX_BIAS).to_bits() as u32;
-            let sttr_out = STTR && (if LEFT { target <= 0.0 } else { target >= wf });
+            *c_out = (index + INDEX_BIAS).to_bits() & 0x7f_ffff;
+            // The unrounded target `x − d ≤ 0` / `x + d ≥ W`, compared exactly.
+            let sttr_out = STTR && (if LEFT { d >= x } else { d >= wf - x });
             let valid = finite && !(nonpositive && raw <= 0.0);
             *f_out = (valid as u8) | ((in_cols as u8) << 1) | ((sttr_out as u8) << 2);
         }
