@@ -135,13 +135,7 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
             // missing disparity is 0 there, so column 0 of the left view is out of view; a
             // negative one moves the target right, into view).
             let d = if finite { raw } else { 0.0 };
-            let d = if d > CLAMP {
-                CLAMP
-            } else if d < -CLAMP {
-                -CLAMP
-            } else {
-                d
-            };
+            let d = d.clamp(-CLAMP, CLAMP); // d is finite here, so no NaN rule is involved
             // A shift toward column 0 too small for f64 to represent next to x.
             let toward = if LEFT { d } else { -d };
             let dc = if toward > 0.0 && toward <= tiny {
