@@ -172,7 +172,12 @@ impl Mask {
 
     /// Number of true pixels.
     pub fn count(&self) -> usize {
-        self.data.iter().filter(|&&b| b).count()
+        // Sums of narrow lanes vectorise (`filter().count()` compiled to a byte-at-a-time
+        // loop); chunks keep each `u32` partial sum from overflowing.
+        self.data
+            .chunks(1 << 24)
+            .map(|c| c.iter().map(|&b| u32::from(b)).sum::<u32>() as usize)
+            .sum()
     }
 }
 

@@ -177,18 +177,19 @@ fn decode_with(bytes: &[u8], limits: &Limits, map: impl Fn(f32) -> f32 + Copy) -
     let mut data = Vec::new();
     data.try_reserve_exact(row_len * h.height)
         .map_err(|_| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
-    // Rows are stored bottom to top: the file's last row is the image's first. Writing into a
-    // zeroed buffer through zipped slices vectorises (about 4x faster than extending from a
-    // mapped chunk iterator, which stayed scalar: 0.46 -> ~0.1 ms for a 960x540 map).
-    data.resize(row_len * h.height, 0.0);
-    let rows = data.chunks_exact_mut(row_len);
-    for (dst, src) in rows.zip(payload.chunks_exact(row_len * 4).rev()) {
-        let words = dst.iter_mut().zip(src.chunks_exact(4));
+    // Rows are stored bottom to top: the file's last row is the image's first. Each row is
+    // converted into a scratch row (zipped slices vectorise; extending from a mapped chunk
+    // iterator stayed scalar, 4x slower) and appended, so the image is written once and never
+    // zero-filled first.
+    let mut row = vec![0f32; row_len];
+    for src in payload.chunks_exact(row_len * 4).rev() {
+        let words = row.iter_mut().zip(src.chunks_exact(4));
         if h.little_endian {
             words.for_each(|(d, b)| *d = map(f32::from_le_bytes([b[0], b[1], b[2], b[3]])));
         } else {
             words.for_each(|(d, b)| *d = map(f32::from_be_bytes([b[0], b[1], b[2], b[3]])));
         }
+        data.extend_from_slice(&row);
     }
     Ok(PfmImage {
         width: h.width,

@@ -10,8 +10,8 @@
 //!   truncation and "halves away from zero" mirror at zero, so a target `< 0` takes the other
 //!   rounding of `d`;
 //! - `floor`/`ceil` of an `f32` come from `(d + M) − M` with `M = 1.5·2²³` (round to nearest),
-//!   exact for `|d| ≤ 2²²`; larger disparities are clamped (out of view either way for widths
-//!   up to [`MAX_WIDTH`]);
+//!   exact for `|d| ≤ 2²²`; beyond that the rounding can be off by a few units, which cannot
+//!   bring a target back into view for widths up to [`MAX_WIDTH`] (so no clamp is needed);
 //! - halves: `ceil(d − ½) = ceil(d) − [ceil(d) − ½ ≥ d]`, `floor(d + ½) = floor(d) +
 //!   [floor(d) + ½ ≤ d]`, whose `± ½` are exact for such integers;
 //! - where `f64` itself rounds: `x − d` is exact in `f64` except for tiny `d`, and the only
@@ -32,8 +32,6 @@ pub(super) const MAX_WIDTH: usize = 1 << 20;
 
 /// `1.5·2²³`: adding it to an `f32` of magnitude ≤ 2²² rounds it to an integer (ties to even).
 const ROUNDER: f32 = 12_582_912.0;
-/// Disparities are clamped to ±2²², where [`ROUNDER`] is exact.
-const CLAMP: f32 = 4_194_304.0;
 /// `2²³`: for `0 ≤ c < 2²³` the low 23 bits of `c + 2²³` are `c`.
 const INDEX_BIAS: f32 = 8_388_608.0;
 
@@ -135,7 +133,6 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
             // missing disparity is 0 there, so column 0 of the left view is out of view; a
             // negative one moves the target right, into view).
             let d = if finite { raw } else { 0.0 };
-            let d = d.clamp(-CLAMP, CLAMP); // d is finite here, so no NaN rule is involved
             // A shift toward column 0 too small for f64 to represent next to x.
             let toward = if LEFT { d } else { -d };
             let dc = if toward > 0.0 && toward <= tiny {
