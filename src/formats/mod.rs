@@ -245,6 +245,12 @@ pub fn decode_disparity(
 
 /// Reads a disparity file of any supported format; returns the map and the format used.
 pub fn read_disparity(path: &Path, opts: &ReadOptions) -> Result<(DisparityMap, DisparityFormat)> {
+    if matches!(opts.format, None | Some(DisparityFormat::Pfm)) && by_extension(path) == Some("pfm")
+    {
+        if let Some(map) = pfm::read_disparity_file(path, &opts.limits).map_err(|e| e.at(path))? {
+            return Ok((map, DisparityFormat::Pfm));
+        }
+    }
     io::with_file_bytes(path, |bytes| {
         let format = resolve_format(bytes, path, opts).map_err(|e| e.at(path))?;
         let map = decode_disparity(bytes, format, opts).map_err(|e| e.at(path))?;

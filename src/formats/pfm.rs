@@ -259,6 +259,77 @@ pub fn decode_disparity(bytes: &[u8], limits: &Limits, color: ColorPolicy) -> Re
     DisparityMap::from_canonical(img.width, img.height, data)
 }
 
+/// Reads a single-channel PFM file as a disparity map, the payload going straight from the file
+/// into the map's storage: one kernel copy, then one in-place pass that flips the rows, fixes
+/// the byte order and canonicalises non-finite values, instead of a byte buffer and a
+/// converting copy (about 0.1 ms of 0.4 per 960x540 map). Returns `None` for anything else a
+/// `.pfm` path may hold (colour `PF`, a header this cannot parse), which the caller decodes
+/// the general way so that its errors are the general ones. Same results as
+/// [`decode_disparity`] in every case.
+pub(crate) fn read_disparity_file(
+    path: &std::path::Path,
+    limits: &Limits,
+) -> Result<Option<DisparityMap>> {
+    use std::io::Read;
+    let io_err = |e| Error::io(path, e);
+    let mut file = std::fs::File::open(path).map_err(io_err)?;
+    let len = file.metadata().map_err(io_err)?.len();
+    let mut head = [0u8; MAX_HEADER];
+    let mut got = 0;
+    while got < head.len() {
+        match file.read(&mut head[got..]).map_err(io_err)? {
+            0 => break,
+            n => got += n,
+        }
+    }
+    let h = match parse_header(&head[..got], limits) {
+        Ok(h) if h.channels == 1 => h,
+        _ => return Ok(None),
+    };
+    let n = h.width * h.height;
+    let expected = n as u64 * 4;
+    if len.checked_sub(h.payload_offset as u64) != Some(expected) {
+        return Ok(None); // truncated or trailing bytes: the general path words the error
+    }
+    let mut data = Vec::new();
+    data.try_reserve_exact(n)
+        .map_err(|_| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
+    data.resize(n, 0f32);
+    let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut data);
+    let early = &head[h.payload_offset..got];
+    bytes[..early.len()].copy_from_slice(early);
+    file.read_exact(&mut bytes[early.len()..])
+        .map_err(|e| Error::decode(CTX, format!("file shrank while being read: {e}")).at(path))?;
+    let fix = |v: f32| {
+        let v = if h.little_endian {
+            f32::from_bits(u32::from_le(v.to_bits()))
+        } else {
+            f32::from_bits(u32::from_be(v.to_bits()))
+        };
+        if v.is_finite() {
+            v
+        } else {
+            DisparityMap::INVALID
+        }
+    };
+    // Rows are stored bottom to top: swap row y with row h-1-y, fixing both on the way.
+    let w = h.width;
+    let (top, bottom) = data.split_at_mut(w * (h.height / 2));
+    let (middle, bottom) = bottom.split_at_mut(w * (h.height % 2));
+    for (a, b) in top
+        .chunks_exact_mut(w)
+        .zip(bottom.chunks_exact_mut(w).rev())
+    {
+        for (x, y) in a.iter_mut().zip(b.iter_mut()) {
+            let (fx, fy) = (fix(*y), fix(*x));
+            *x = fx;
+            *y = fy;
+        }
+    }
+    middle.iter_mut().for_each(|v| *v = fix(*v));
+    DisparityMap::from_canonical(h.width, h.height, data).map(Some)
+}
+
 /// Encodes a disparity map as a single-channel PFM; invalid pixels are written as `+inf`, as in
 /// Middlebury and ETH3D ground truth.
 pub fn encode_disparity(map: &DisparityMap) -> Result<Vec<u8>> {
@@ -282,6 +353,65 @@ mod tests {
         let img = decode(&b, &Limits::default()).unwrap();
         assert_eq!((img.width, img.height, img.channels), (2, 2, 1));
         assert_eq!(img.data, vec![3.0, 4.0, 1.0, 2.0]);
+    }
+
+    #[test]
+    fn reading_a_file_equals_decoding_its_bytes() {
+        // The direct file path against the byte decoder: both byte orders, odd and even
+        // heights, non-finite samples, headers longer than the first read; and the files it
+        // hands back to the general path (colour, truncated, trailing bytes, not a PFM).
+        let dir = tempfile::tempdir().unwrap();
+        let limits = Limits::default();
+        let mut direct = 0;
+        for (case, (w, h)) in [(1, 1), (3, 2), (5, 3), (64, 7), (2, 90)]
+            .into_iter()
+            .enumerate()
+        {
+            for big in [false, true] {
+                let vals: Vec<f32> = (0..w * h)
+                    .map(|i| match i % 7 {
+                        0 => f32::NAN,
+                        1 => f32::NEG_INFINITY,
+                        2 => f32::INFINITY,
+                        _ => i as f32 * 0.37 - 3.0,
+                    })
+                    .collect();
+                let pad = " ".repeat(case * 40); // up to 160 spaces: payload starts late
+                let scale = if big { "1.0" } else { "-1.0" };
+                let mut b = format!("Pf{pad}\n{w} {h}\n{scale}\n").into_bytes();
+                for v in &vals {
+                    b.extend(if big {
+                        v.to_be_bytes()
+                    } else {
+                        v.to_le_bytes()
+                    });
+                }
+                let p = dir.path().join(format!("{case}-{big}.pfm"));
+                std::fs::write(&p, &b).unwrap();
+                let want = decode_disparity(&b, &limits, ColorPolicy::Error).unwrap();
+                let got = read_disparity_file(&p, &limits).unwrap().unwrap();
+                assert_eq!(got, want, "{w}x{h} big-endian {big}");
+                direct += 1;
+            }
+        }
+        assert_eq!(direct, 10);
+        let mut colour = b"PF\n1 1\n-1\n".to_vec();
+        colour.extend([0u8; 12]);
+        let mut trailing = b"Pf\n1 1\n-1\n".to_vec();
+        trailing.extend([0u8; 5]);
+        for (name, bytes) in [
+            ("colour", colour),
+            ("truncated", b"Pf\n2 2\n-1\n\0\0\0\0".to_vec()),
+            ("trailing", trailing),
+            ("png", b"\x89PNG\r\n\x1a\n".to_vec()),
+        ] {
+            let p = dir.path().join(format!("{name}.pfm"));
+            std::fs::write(&p, bytes).unwrap();
+            assert!(
+                read_disparity_file(&p, &limits).unwrap().is_none(),
+                "{name}"
+            );
+        }
     }
 
     #[test]
