@@ -6,6 +6,9 @@
 
 use std::time::Instant;
 
+mod common;
+use common::peak_rss_mb;
+
 use goat_data::cli::WorkerShare;
 use goat_data::shard::{write_shards, ShardOptions};
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
@@ -69,15 +72,21 @@ fn main() {
             .map(|e| e.metadata().unwrap().len())
             .sum();
         println!(
-            "{threads} thread(s): {:.1} samples/s, {:.0} MB/s of shards ({} samples, {:.1} MB)",
+            "{threads} thread(s): {:.1} samples/s, {:.0} MB/s of shards ({} samples, {:.1} MB), peak {:.0} MB",
             r.samples as f64 / secs,
             bytes as f64 / 1e6 / secs,
             r.samples,
-            bytes as f64 / 1e6
+            bytes as f64 / 1e6,
+            peak_rss_mb()
         );
+        std::fs::remove_dir_all(&out).unwrap();
     }
-    if full {
+    // The frames are ~200 MB: kept (for the Python baseline) only when asked, since on tmpfs
+    // every kept copy is memory. The same frames come from
+    // `goat-synth --count 40 --width 960 --height 540 --max-disparity 160 --layout sceneflow
+    // --seed 3 --out DIR`.
+    if full && std::env::var_os("GOAT_BENCH_KEEP_FRAMES").is_some() {
         println!("frames kept for the baseline: {}", root.display());
-        std::mem::forget(tmp);
+        let _ = tmp.keep();
     }
 }

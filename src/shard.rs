@@ -352,7 +352,34 @@ fn append_samples<W: Write>(
     Ok((written, failures))
 }
 
-/// Writes shard `index` (its samples built in parallel) and then its stats file.
+/// Builds a shard's samples in batches and appends each batch while the next one is being
+/// built, so the tar writing and hashing (sequential: one SHA-256 per shard) overlap the
+/// parallel building instead of following it; only two batches are in memory, not the whole
+/// shard. With one thread this is the plain sequence; the member order is the plan's either way.
+fn append_pipelined<W: Write + Send>(
+    builder: &mut tar::Builder<W>,
+    samples: &[Planned],
+    build: &(dyn Fn(&Planned) -> (String, Result<Members>) + Sync),
+) -> std::io::Result<(usize, Vec<(String, String)>)> {
+    let batch = 2 * rayon::current_num_threads();
+    let build_batch = |b: &[Planned]| b.par_iter().map(build).collect::<Vec<_>>();
+    let mut batches = samples.chunks(batch);
+    let mut pending = batches.next().map(build_batch);
+    let (mut written, mut failures) = (0, Vec::new());
+    while let Some(ready) = pending.take() {
+        let next = batches.next();
+        let (built, appended) =
+            rayon::join(|| next.map(build_batch), || append_samples(builder, ready));
+        let (w, f) = appended?;
+        written += w;
+        failures.extend(f);
+        pending = built;
+    }
+    Ok((written, failures))
+}
+
+/// Writes shard `index` (its samples built in parallel, see
+/// [`append_pipelined`]) and then its stats file.
 fn write_shard(
     root: &Path,
     out: &Path,
@@ -362,17 +389,14 @@ fn write_shard(
     opts: &ShardOptions,
     params: &str,
 ) -> Result<ShardStats> {
+    let build = |p: &Planned| {
+        let e = &entries[p.entry];
+        (
+            sample_key(e, p.copy, opts.copies),
+            build_sample(root, e, p.copy, opts),
+        )
+    };
     let samples = &plan.shards[index];
-    let built: Vec<(String, Result<Members>)> = samples
-        .par_iter()
-        .map(|p| {
-            let e = &entries[p.entry];
-            (
-                sample_key(e, p.copy, opts.copies),
-                build_sample(root, e, p.copy, opts),
-            )
-        })
-        .collect();
     let name = shard_name(&opts.prefix, index, opts.gzip);
     let final_path = out.join(&name);
     let tmp = out.join(format!(".{name}.{}.tmp", std::process::id()));
@@ -390,12 +414,12 @@ fn write_shard(
             sink,
             flate2::Compression::fast(),
         ));
-        let (written, failures) = append_samples(&mut builder, built).map_err(io)?;
+        let (written, failures) = append_pipelined(&mut builder, samples, &build).map_err(io)?;
         let gz = builder.into_inner().map_err(io)?;
         (gz.finish().map_err(io)?, written, failures)
     } else {
         let mut builder = tar::Builder::new(sink);
-        let (written, failures) = append_samples(&mut builder, built).map_err(io)?;
+        let (written, failures) = append_pipelined(&mut builder, samples, &build).map_err(io)?;
         (builder.into_inner().map_err(io)?, written, failures)
     };
     w.flush().map_err(io)?;
