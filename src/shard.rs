@@ -402,7 +402,9 @@ fn write_shard(
     let tmp = out.join(format!(".{name}.{}.tmp", std::process::id()));
     let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
     let sink = HashingWriter {
-        inner: BufWriter::new(file),
+        // `tar` copies member data through an 8 KiB buffer; a large buffer here turns those
+        // pieces into 1 MiB writes instead of one system call per 8 KiB.
+        inner: BufWriter::with_capacity(1 << 20, file),
         hash: Sha256::new(),
         bytes: 0,
     };
