@@ -22,6 +22,39 @@ pub fn read_text(path: &Path) -> Result<String> {
 thread_local! {
     /// One read buffer per thread, reused across files.
     static READ_BUFFER: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
+    /// Sample storage of maps a batch job has finished with, for the next frame's maps.
+    static SAMPLE_POOL: std::cell::RefCell<Vec<Vec<f32>>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// Most buffers [`recycle_samples`] keeps per thread (a frame holds two maps).
+const POOL_SIZE: usize = 4;
+
+/// A sample buffer of `len` values for a decoder to fill completely: recycled from this
+/// thread's pool when one of that length is there (its stale values are all overwritten), else
+/// newly allocated. Reuse saves the zero-fill and the page faults of a fresh multi-megabyte
+/// allocation per map (about 6% of `goat-occgen lr`, measured).
+pub(crate) fn sample_buffer(len: usize) -> Option<Vec<f32>> {
+    let reused = SAMPLE_POOL.with(|p| {
+        let mut pool = p.borrow_mut();
+        let i = pool.iter().position(|v| v.len() == len)?;
+        Some(pool.swap_remove(i))
+    });
+    reused.or_else(|| {
+        let mut v = Vec::new();
+        v.try_reserve_exact(len).ok()?;
+        v.resize(len, 0.0);
+        Some(v)
+    })
+}
+
+/// Gives a map's storage back for [`sample_buffer`] to reuse on this thread.
+pub fn recycle_samples(v: Vec<f32>) {
+    SAMPLE_POOL.with(|p| {
+        let mut pool = p.borrow_mut();
+        if pool.len() < POOL_SIZE {
+            pool.push(v);
+        }
+    });
 }
 
 /// Reads a whole file into a per-thread buffer that is reused from call to call, and passes its

@@ -210,6 +210,8 @@ fn process(
     }
     let t = Instant::now();
     let (ll, lr) = opts.check.run(&l, &r)?;
+    crate::io::recycle_samples(l.into_data());
+    crate::io::recycle_samples(r.into_data());
     timers.check_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
     let t = Instant::now();
     let fl = write_view(out, &pair.out_left, &ll, &opts.outputs)?;

@@ -297,6 +297,9 @@ fn build_sample(root: &Path, e: &Entry, copy: usize, opts: &ShardOptions) -> Res
         "json".into(),
         serde_json::to_vec(&meta).expect("serialisable"),
     ));
+    for d in [dl, dr].into_iter().flatten() {
+        crate::io::recycle_samples(d.into_data());
+    }
     Ok(members)
 }
 

@@ -291,10 +291,8 @@ pub(crate) fn read_disparity_file(
     if len.checked_sub(h.payload_offset as u64) != Some(expected) {
         return Ok(None); // truncated or trailing bytes: the general path words the error
     }
-    let mut data = Vec::new();
-    data.try_reserve_exact(n)
-        .map_err(|_| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
-    data.resize(n, 0f32);
+    let mut data = crate::io::sample_buffer(n)
+        .ok_or_else(|| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
     let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut data);
     let early = &head[h.payload_offset..got];
     bytes[..early.len()].copy_from_slice(early);

@@ -44,7 +44,7 @@ pub(super) fn f64_absorbs(x: usize) -> f32 {
     }
     let k = x.ilog2() as i32;
     let exp = if x.is_power_of_two() { k - 54 } else { k - 53 };
-    2f32.powi(exp)
+    f32::from_bits(((exp + 127) as u32) << 23) // 2^exp, a normal f32 for widths up to 2^20
 }
 
 const VALID: u8 = 1;
