@@ -172,13 +172,16 @@ impl Mask {
 
     /// Number of true pixels.
     pub fn count(&self) -> usize {
-        // Sums of narrow lanes vectorise (`filter().count()` compiled to a byte-at-a-time
-        // loop); chunks keep each `u32` partial sum from overflowing.
-        self.data
-            .chunks(1 << 24)
-            .map(|c| c.iter().map(|&b| u32::from(b)).sum::<u32>() as usize)
-            .sum()
+        count_ones(bytemuck::cast_slice(&self.data)) // bool is one byte, 0 or 1
     }
+}
+
+/// The number of 1s among 0/1 bytes. Sums of narrow lanes vectorise (`filter().count()`
+/// compiled to a byte-at-a-time loop); chunks keep each `u32` partial sum from overflowing.
+pub(crate) fn count_ones(bits: &[u8]) -> usize {
+    bits.chunks(1 << 24)
+        .map(|c| c.iter().map(|&b| u32::from(b)).sum::<u32>() as usize)
+        .sum()
 }
 
 pub(crate) fn check_len(what: &'static str, width: usize, height: usize, len: usize) -> Result<()> {

@@ -24,7 +24,7 @@ use serde::Serialize;
 
 use crate::cli::WorkerShare;
 use crate::error::{Error, Result};
-use crate::formats::{self, middlebury, npy, ReadOptions};
+use crate::formats::{self, middlebury, ReadOptions};
 use crate::io::write_atomic;
 use crate::labels::LabelMap;
 use crate::occlusion::LrCheck;
@@ -159,17 +159,17 @@ pub(crate) fn write_view(
 ) -> Result<f64> {
     let base = out.join(stem);
     let with = |suffix: &str| PathBuf::from(format!("{}{suffix}", base.display()));
-    let mask = labels.occlusion_mask();
+    let (npy_bytes, png, occluded) = formats::encode_occlusion(labels, formats_.png)?;
     if formats_.npy {
-        write_atomic(&with(".npy"), &npy::encode_mask(&mask)?)?;
+        write_atomic(&with(".npy"), &npy_bytes)?;
     }
-    if formats_.png {
-        write_atomic(&with(".png"), &formats::encode_mask_png(&mask)?)?;
+    if let Some(png) = png {
+        write_atomic(&with(".png"), &png)?;
     }
     if formats_.middlebury {
         write_atomic(&with(".nocc.png"), &middlebury::encode_mask(labels)?)?;
     }
-    Ok(mask.count() as f64 / mask.data().len() as f64)
+    Ok(occluded as f64 / labels.data().len() as f64)
 }
 
 pub(crate) fn elapsed_ns(t: Instant) -> u64 {

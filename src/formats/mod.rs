@@ -366,7 +366,27 @@ pub fn read_middlebury_mask(path: &Path, limits: &Limits) -> Result<crate::Label
 
 /// Encodes a binary mask as a 1-bit PNG (true = white), like STTR's occlusion PNGs.
 pub fn encode_mask_png(mask: &crate::Mask) -> Result<Vec<u8>> {
-    png_io::encode_bits(mask.width(), mask.height(), mask.data(), "mask-png")
+    let bits = bytemuck::cast_slice(mask.data()); // bool is one byte, 0 or 1
+    png_io::encode_bits(mask.width(), mask.height(), bits, "mask-png")
+}
+
+/// Encodes the occlusion mask of `labels` (occluded or out of view) as a `|b1` `.npy` and, when
+/// `png`, as a 1-bit PNG too; also returns the number of occluded pixels. One pass over the
+/// labels writes the `.npy` payload, which the PNG is then packed from (no `Mask` in between).
+pub fn encode_occlusion(
+    labels: &crate::LabelMap,
+    png: bool,
+) -> Result<(Vec<u8>, Option<Vec<u8>>, usize)> {
+    let (w, h) = (labels.width(), labels.height());
+    let mut bytes = npy::mask_preamble(h, w);
+    let start = bytes.len();
+    bytes.extend(labels.data().iter().map(|l| u8::from(l.is_occluded())));
+    let payload = &bytes[start..];
+    let count = crate::disparity::count_ones(payload);
+    let png = png
+        .then(|| png_io::encode_bits(w, h, payload, "mask-png"))
+        .transpose()?;
+    Ok((bytes, png, count))
 }
 
 /// Reads any 8-bit grey PNG or PGM (palette PNGs decode to their grey levels) as raw levels:
@@ -380,6 +400,24 @@ pub fn read_grey8(path: &Path, limits: &Limits) -> Result<(usize, usize, Vec<u8>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn occlusion_encoding_equals_the_mask_encoders() {
+        use crate::Label::*;
+        let labels = [
+            Unknown, Visible, Occluded, OutOfView, Visible, Occluded, Visible,
+        ];
+        for w in [1usize, 7, 8, 9, 17] {
+            let data: Vec<_> = (0..w * 3).map(|i| labels[(i * 5 + i / 3) % 7]).collect();
+            let l = crate::LabelMap::new(w, 3, data).unwrap();
+            let mask = l.occlusion_mask();
+            let (npy_bytes, png, count) = encode_occlusion(&l, true).unwrap();
+            assert_eq!(npy_bytes, npy::encode_mask(&mask).unwrap());
+            assert_eq!(png.unwrap(), encode_mask_png(&mask).unwrap());
+            assert_eq!(count, mask.count());
+            assert!(encode_occlusion(&l, false).unwrap().1.is_none());
+        }
+    }
 
     #[test]
     fn detection_by_magic_and_extension() {

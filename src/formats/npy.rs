@@ -186,9 +186,14 @@ fn preamble(descr: &str, h: usize, w: usize) -> Vec<u8> {
 /// Encodes a mask as a `bool` array `(H, W)`. Written directly (one byte per pixel after the
 /// preamble) because it sits on `goat-occgen`'s per-frame hot path.
 pub fn encode_mask(mask: &Mask) -> Result<Vec<u8>> {
-    let mut out = preamble("|b1", mask.height(), mask.width());
-    out.extend(mask.data().iter().map(|&b| u8::from(b)));
+    let mut out = mask_preamble(mask.height(), mask.width());
+    out.extend_from_slice(bytemuck::cast_slice(mask.data())); // bool is one byte, 0 or 1
     Ok(out)
+}
+
+/// The header of an `h x w` `|b1` array; its payload is one 0/1 byte per value, row-major.
+pub(crate) fn mask_preamble(h: usize, w: usize) -> Vec<u8> {
+    preamble("|b1", h, w)
 }
 
 #[cfg(test)]

@@ -198,20 +198,19 @@ pub(crate) fn encode_grey8(w: usize, h: usize, data: &[u8], ctx: &'static str) -
 }
 
 /// Encodes a binary mask as a 1-bit grey PNG (true = 1, shown white), the format of STTR's
-/// SceneFlow occlusion masks. Bits are packed most significant first, each row padded to a byte.
-pub(crate) fn encode_bits(w: usize, h: usize, data: &[bool], ctx: &'static str) -> Result<Vec<u8>> {
+/// SceneFlow occlusion masks, from one 0/1 byte per pixel (a `bool` slice cast, or the payload
+/// of a `|b1` `.npy`). Bits are packed most significant first, each row padded to a byte.
+pub(crate) fn encode_bits(w: usize, h: usize, data: &[u8], ctx: &'static str) -> Result<Vec<u8>> {
     let stride = w.div_ceil(8);
     let mut packed = vec![0u8; stride * h];
     for (row, bits) in packed.chunks_exact_mut(stride).zip(data.chunks_exact(w)) {
         let full = bits.chunks_exact(8);
         let tail = full.remainder();
         for (byte, eight) in row.iter_mut().zip(full) {
-            *byte = pack8(std::array::from_fn(|i| u8::from(eight[i])));
+            *byte = pack8(eight.try_into().expect("chunks of 8"));
         }
         if !tail.is_empty() {
-            row[stride - 1] = pack8(std::array::from_fn(|i| {
-                tail.get(i).map_or(0, |&b| b.into())
-            }));
+            row[stride - 1] = pack8(std::array::from_fn(|i| tail.get(i).copied().unwrap_or(0)));
         }
     }
     let mut out = Vec::new();
@@ -267,7 +266,7 @@ mod tests {
                     s % 3 == 0
                 })
                 .collect();
-            let png = encode_bits(w, h, &data, "test").unwrap();
+            let png = encode_bits(w, h, bytemuck::cast_slice(&data), "test").unwrap();
             let grey = decode_grey8(&png, &Limits::default(), "test").unwrap();
             let back: Vec<bool> = grey.data.iter().map(|&v| v == 255).collect();
             assert!(grey.data.iter().all(|&v| v == 0 || v == 255));
