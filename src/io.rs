@@ -48,7 +48,7 @@ pub(crate) fn sample_buffer(len: usize) -> Option<Vec<f32>> {
 }
 
 /// Gives a map's storage back for [`sample_buffer`] to reuse on this thread.
-pub fn recycle_samples(v: Vec<f32>) {
+pub(crate) fn recycle_samples(v: Vec<f32>) {
     SAMPLE_POOL.with(|p| {
         let mut pool = p.borrow_mut();
         if pool.len() < POOL_SIZE {

@@ -23,9 +23,11 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::cli::WorkerShare;
+use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
+use crate::formats::pfm::StoredPfm;
 use crate::formats::{self, middlebury, ReadOptions};
-use crate::io::write_atomic;
+use crate::io::{recycle_samples, write_atomic};
 use crate::labels::LabelMap;
 use crate::occlusion::LrCheck;
 use crate::pairs::{relative_path, DisparityPair};
@@ -176,6 +178,76 @@ pub(crate) fn elapsed_ns(t: Instant) -> u64 {
     t.elapsed().as_nanos() as u64
 }
 
+/// A frame's two disparities as read. PFM pairs in this machine's byte order are checked as
+/// the files store them (bottom row first, non-finite values as they are), which spares a
+/// flipping and canonicalising pass over both maps (about 5% of `goat-occgen lr`, measured);
+/// anything else is read into canonical maps.
+enum FramePair {
+    Stored(StoredPfm, StoredPfm),
+    Maps(DisparityMap, DisparityMap),
+}
+
+impl FramePair {
+    fn read(lp: &Path, rp: &Path, read: &ReadOptions) -> Result<Self> {
+        if let Some((l, r)) = Self::stored(lp, rp, read)? {
+            return Ok(Self::Stored(l, r));
+        }
+        let (l, _) = formats::read_disparity(lp, read)?;
+        let (r, _) = formats::read_disparity(rp, read)?;
+        Ok(Self::Maps(l, r))
+    }
+
+    /// Both files as stored, when both are single-channel PFMs in this machine's byte order
+    /// and nothing forces another format.
+    fn stored(lp: &Path, rp: &Path, read: &ReadOptions) -> Result<Option<(StoredPfm, StoredPfm)>> {
+        let is_pfm = |p: &Path| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("pfm"));
+        let forced = !matches!(read.format, None | Some(formats::DisparityFormat::Pfm));
+        if forced || !is_pfm(lp) || !is_pfm(rp) {
+            return Ok(None);
+        }
+        let stored = |p: &Path| {
+            formats::pfm::read_stored(p, &read.limits)
+                .map_err(|e| e.at(p))
+                .map(|s| s.filter(|s| s.native))
+        };
+        let Some(l) = stored(lp)? else {
+            return Ok(None);
+        };
+        let Some(r) = stored(rp)? else {
+            recycle_samples(l.data);
+            return Ok(None);
+        };
+        Ok(Some((l, r)))
+    }
+
+    fn sizes(&self) -> ((usize, usize), (usize, usize)) {
+        match self {
+            Self::Stored(l, r) => ((l.width, l.height), (r.width, r.height)),
+            Self::Maps(l, r) => ((l.width(), l.height()), (r.width(), r.height())),
+        }
+    }
+
+    /// Labels of both views; the sample storage goes back to the pool for the next frame.
+    fn check(self, check: &LrCheck) -> Result<(LabelMap, LabelMap)> {
+        let (l, r) = match self {
+            Self::Stored(l, r) => match check.run_bottom_up(&l.data, &r.data, l.width) {
+                Some(labels) => {
+                    recycle_samples(l.data);
+                    recycle_samples(r.data);
+                    return Ok(labels);
+                }
+                // Knobs the kernel does not cover (bilinear sampling) need canonical maps.
+                None => (l.into_disparity()?, r.into_disparity()?),
+            },
+            Self::Maps(l, r) => (l, r),
+        };
+        let labels = check.run(&l, &r)?;
+        recycle_samples(l.into_data());
+        recycle_samples(r.into_data());
+        Ok(labels)
+    }
+}
+
 /// One frame: read, check, write. Returns the occluded fractions of both views.
 fn process(
     root: &Path,
@@ -191,27 +263,21 @@ fn process(
     };
     let lp = root.join(&pair.left);
     let rp = root.join(&pair.right);
-    let (l, _) = formats::read_disparity(&lp, &read)?;
-    let (r, _) = formats::read_disparity(&rp, &read)?;
+    let frame = FramePair::read(&lp, &rp, &read)?;
     timers.decode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
-    if (l.width(), l.height()) != (r.width(), r.height()) {
+    let ((lw, lh), (rw, rh)) = frame.sizes();
+    if (lw, lh) != (rw, rh) {
         return Err(Error::config(
             "occgen",
             format!(
-                "left disparity is {}x{} but the right one ({}) is {}x{}",
-                l.width(),
-                l.height(),
-                rp.display(),
-                r.width(),
-                r.height()
+                "left disparity is {lw}x{lh} but the right one ({}) is {rw}x{rh}",
+                rp.display()
             ),
         )
         .at(&lp));
     }
     let t = Instant::now();
-    let (ll, lr) = opts.check.run(&l, &r)?;
-    crate::io::recycle_samples(l.into_data());
-    crate::io::recycle_samples(r.into_data());
+    let (ll, lr) = frame.check(&opts.check)?;
     timers.check_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
     let t = Instant::now();
     let fl = write_view(out, &pair.out_left, &ll, &opts.outputs)?;

@@ -259,17 +259,25 @@ pub fn decode_disparity(bytes: &[u8], limits: &Limits, color: ColorPolicy) -> Re
     DisparityMap::from_canonical(img.width, img.height, data)
 }
 
-/// Reads a single-channel PFM file as a disparity map, the payload going straight from the file
-/// into the map's storage: one kernel copy, then one in-place pass that flips the rows, fixes
-/// the byte order and canonicalises non-finite values, instead of a byte buffer and a
-/// converting copy (about 0.1 ms of 0.4 per 960x540 map). Returns `None` for anything else a
-/// `.pfm` path may hold (colour `PF`, a header this cannot parse), which the caller decodes
-/// the general way so that its errors are the general ones. Same results as
-/// [`decode_disparity`] in every case.
-pub(crate) fn read_disparity_file(
-    path: &std::path::Path,
-    limits: &Limits,
-) -> Result<Option<DisparityMap>> {
+/// A single-channel PFM's samples as the file stores them: rows bottom to top, in the file's
+/// byte order, non-finite values untouched.
+pub(crate) struct StoredPfm {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Whether the file's byte order is this machine's, so `data` holds the true values.
+    pub native: bool,
+    /// `width * height` samples, the file's first row (the image's last) first.
+    pub data: Vec<f32>,
+}
+
+/// Reads a single-channel PFM file's payload straight into sample storage (one kernel copy, no
+/// byte buffer; the storage comes from [`crate::io::sample_buffer`]). Returns `None` for
+/// anything else a `.pfm` path may hold (colour `PF`, a header this cannot parse, a length that
+/// does not match), which callers decode the general way so that its errors are the general
+/// ones.
+pub(crate) fn read_stored(path: &std::path::Path, limits: &Limits) -> Result<Option<StoredPfm>> {
     use std::io::Read;
     let io_err = |e| Error::io(path, e);
     let mut file = std::fs::File::open(path).map_err(io_err)?;
@@ -298,34 +306,60 @@ pub(crate) fn read_disparity_file(
     bytes[..early.len()].copy_from_slice(early);
     file.read_exact(&mut bytes[early.len()..])
         .map_err(|e| Error::decode(CTX, format!("file shrank while being read: {e}")).at(path))?;
-    let fix = |v: f32| {
-        let v = if h.little_endian {
-            f32::from_bits(u32::from_le(v.to_bits()))
-        } else {
-            f32::from_bits(u32::from_be(v.to_bits()))
+    Ok(Some(StoredPfm {
+        width: h.width,
+        height: h.height,
+        native: h.little_endian == cfg!(target_endian = "little"),
+        data,
+    }))
+}
+
+impl StoredPfm {
+    /// The disparity map: one in-place pass flips the rows, fixes the byte order and
+    /// canonicalises non-finite values.
+    pub(crate) fn into_disparity(self) -> Result<DisparityMap> {
+        let native = self.native;
+        let fix = |v: f32| {
+            let v = if native {
+                v
+            } else {
+                f32::from_bits(v.to_bits().swap_bytes())
+            };
+            if v.is_finite() {
+                v
+            } else {
+                DisparityMap::INVALID
+            }
         };
-        if v.is_finite() {
-            v
-        } else {
-            DisparityMap::INVALID
+        let (w, h, mut data) = (self.width, self.height, self.data);
+        // Rows are stored bottom to top: swap row y with row h-1-y, fixing both on the way.
+        let (top, bottom) = data.split_at_mut(w * (h / 2));
+        let (middle, bottom) = bottom.split_at_mut(w * (h % 2));
+        for (a, b) in top
+            .chunks_exact_mut(w)
+            .zip(bottom.chunks_exact_mut(w).rev())
+        {
+            for (x, y) in a.iter_mut().zip(b.iter_mut()) {
+                let (fx, fy) = (fix(*y), fix(*x));
+                *x = fx;
+                *y = fy;
+            }
         }
-    };
-    // Rows are stored bottom to top: swap row y with row h-1-y, fixing both on the way.
-    let w = h.width;
-    let (top, bottom) = data.split_at_mut(w * (h.height / 2));
-    let (middle, bottom) = bottom.split_at_mut(w * (h.height % 2));
-    for (a, b) in top
-        .chunks_exact_mut(w)
-        .zip(bottom.chunks_exact_mut(w).rev())
-    {
-        for (x, y) in a.iter_mut().zip(b.iter_mut()) {
-            let (fx, fy) = (fix(*y), fix(*x));
-            *x = fx;
-            *y = fy;
-        }
+        middle.iter_mut().for_each(|v| *v = fix(*v));
+        DisparityMap::from_canonical(w, h, data)
     }
-    middle.iter_mut().for_each(|v| *v = fix(*v));
-    DisparityMap::from_canonical(h.width, h.height, data).map(Some)
+}
+
+/// Reads a single-channel PFM file as a disparity map through [`read_stored`] (about 0.1 ms of
+/// 0.4 saved per 960x540 map against reading bytes and converting). `None` as for
+/// [`read_stored`]; otherwise the same result as [`decode_disparity`] on the file's bytes.
+pub(crate) fn read_disparity_file(
+    path: &std::path::Path,
+    limits: &Limits,
+) -> Result<Option<DisparityMap>> {
+    read_stored(path, limits)?
+        .map(StoredPfm::into_disparity)
+        .transpose()
 }
 
 /// Encodes a disparity map as a single-channel PFM; invalid pixels are written as `+inf`, as in

@@ -54,6 +54,16 @@ pub enum UnknownTarget {
     Unknown,
 }
 
+impl UnknownTarget {
+    /// The label of a pixel whose target has no ground truth.
+    fn label(self) -> Label {
+        match self {
+            UnknownTarget::Occluded => Label::Occluded,
+            UnknownTarget::Unknown => Label::Unknown,
+        }
+    }
+}
+
 /// Every knob of a left-right check.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct LrCheck {
@@ -167,14 +177,11 @@ impl LrCheck {
     /// wider than [`rows::MAX_WIDTH`] take the scalar `f64` path.
     fn label(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
         let (w, h) = (src.width(), src.height());
-        let unknown_target = match self.unknown_target {
-            UnknownTarget::Occluded => Label::Occluded,
-            UnknownTarget::Unknown => Label::Unknown,
-        };
-        let mut out = vec![Label::Unknown; w * h];
-        let sttr = self.boundary == Boundary::Sttr;
-        let left = side == Side::Left;
         if self.rounding == Rounding::Bilinear || w > rows::MAX_WIDTH {
+            let unknown_target = self.unknown_target.label();
+            let mut out = vec![Label::Unknown; w * h];
+            let sttr = self.boundary == Boundary::Sttr;
+            let left = side == Side::Left;
             match (sttr, left) {
                 (true, true) => self.label_scalar::<true, true>(src, dst, &mut out, unknown_target),
                 (true, false) => {
@@ -189,18 +196,33 @@ impl LrCheck {
             }
             return LabelMap::new(w, h, out).expect("same dimensions");
         }
+        self.label_kernel(src.data(), dst.data(), w, side, false)
+    }
+
+    /// The vectorised kernel on one view; `bottom_up` for maps stored bottom row first.
+    fn label_kernel(
+        &self,
+        s: &[f32],
+        d: &[f32],
+        w: usize,
+        side: Side,
+        bottom_up: bool,
+    ) -> LabelMap {
+        let unknown_target = self.unknown_target.label();
         let knobs = rows::Knobs {
             threshold: self.threshold,
             inclusive: self.inclusive,
             nonpositive_is_unknown: self.nonpositive_is_unknown,
             unknown_target,
         };
+        let mut out = vec![Label::Unknown; s.len()];
         let round = self.rounding == Rounding::Round;
-        let (s, d) = (src.data(), dst.data());
+        let (sttr, left) = (self.boundary == Boundary::Sttr, side == Side::Left);
         macro_rules! go {
             ($($r:literal, $st:literal, $l:literal;)*) => {
                 match (round, sttr, left) {
-                    $(($r, $st, $l) => rows::label_view::<$r, $st, $l>(s, d, w, knobs, &mut out),)*
+                    $(($r, $st, $l) =>
+                        rows::label_view::<$r, $st, $l>(s, d, w, bottom_up, knobs, &mut out),)*
                 }
             };
         }
@@ -208,7 +230,33 @@ impl LrCheck {
             true, true, true; true, true, false; true, false, true; true, false, false;
             false, true, true; false, true, false; false, false, true; false, false, false;
         }
-        LabelMap::new(w, h, out).expect("same dimensions")
+        LabelMap::new(w, s.len() / w, out).expect("same dimensions")
+    }
+
+    /// Labels of both views from `w`-wide disparities stored bottom row first (a PFM file's
+    /// own order, any non-finite value meaning "no ground truth"), top row first like
+    /// [`Self::run`]. Spares goat-occgen a flipping and canonicalising pass over both maps.
+    /// `None` when the knobs need the scalar path (bilinear sampling, very wide views): convert
+    /// to [`DisparityMap`]s then.
+    pub(crate) fn run_bottom_up(
+        &self,
+        left: &[f32],
+        right: &[f32],
+        w: usize,
+    ) -> Option<(LabelMap, LabelMap)> {
+        if self.rounding == Rounding::Bilinear
+            || w == 0
+            || w > rows::MAX_WIDTH
+            || left.len() != right.len()
+            || left.len() % w != 0
+            || left.is_empty()
+        {
+            return None;
+        }
+        Some((
+            self.label_kernel(left, right, w, Side::Left, true),
+            self.label_kernel(right, left, w, Side::Right, true),
+        ))
     }
 
     /// The scalar path, in `f64` like the numpy originals: bilinear sampling (two gathers and a
@@ -350,6 +398,58 @@ mod tests {
     }
 
     #[test]
+    fn bottom_up_raw_rows_give_the_labels_of_the_canonical_maps() {
+        // As goat-occgen feeds PFM payloads: rows reversed, NaN and -inf left in place.
+        let mut s = 0xb0770u64;
+        let mut next = || {
+            s = crate::rng::mix(s);
+            s
+        };
+        for case in 0..40 {
+            let (w, h) = (1 + (next() % 50) as usize, 1 + (next() % 5) as usize);
+            let mut gen = || {
+                (0..w * h)
+                    .map(|_| match next() % 9 {
+                        0 => f32::NAN,
+                        1 => f32::NEG_INFINITY,
+                        _ => edge_disparity(&mut next, w),
+                    })
+                    .collect::<Vec<f32>>()
+            };
+            let (l, r) = (gen(), gen());
+            let stored = |v: &[f32]| {
+                v.chunks_exact(w)
+                    .rev()
+                    .flatten()
+                    .copied()
+                    .collect::<Vec<_>>()
+            };
+            for check in [
+                Convention::Sttr.check(),
+                Convention::Middlebury.check(),
+                LrCheck {
+                    rounding: Rounding::Floor,
+                    boundary: Boundary::Columns,
+                    ..Convention::Middlebury.check()
+                },
+            ] {
+                let maps = (
+                    DisparityMap::new(w, h, l.clone()).unwrap(),
+                    DisparityMap::new(w, h, r.clone()).unwrap(),
+                );
+                let want = check.run(&maps.0, &maps.1).unwrap();
+                let got = check.run_bottom_up(&stored(&l), &stored(&r), w).unwrap();
+                assert_eq!(got, want, "case {case} {check:?}");
+            }
+        }
+        let bilinear = LrCheck {
+            rounding: Rounding::Bilinear,
+            ..Convention::Middlebury.check()
+        };
+        assert!(bilinear.run_bottom_up(&[1.0], &[1.0], 1).is_none());
+    }
+
+    #[test]
     fn vector_kernel_equals_the_scalar_f64_path() {
         // Every knob combination the kernel compiles, against the scalar path on the same maps.
         let mut s = 0x5eedu64;
@@ -376,10 +476,7 @@ mod tests {
                 unknown_target: [UnknownTarget::Occluded, UnknownTarget::Unknown][(case / 8) % 2],
                 nonpositive_is_unknown: (case / 16) % 2 == 0,
             };
-            let unknown = match check.unknown_target {
-                UnknownTarget::Occluded => Label::Occluded,
-                UnknownTarget::Unknown => Label::Unknown,
-            };
+            let unknown = check.unknown_target.label();
             for (src, dst, side) in [(&l, &r, Side::Left), (&r, &l, Side::Right)] {
                 let fast = check.label(src, dst, side);
                 let mut slow = vec![Label::Unknown; w * h];

@@ -85,7 +85,9 @@ fn ceil(v: f32) -> f32 {
     }
 }
 
-/// Labels one view (`src`, matching into `dst`, both `w` wide, row-major) into `out`.
+/// Labels one view (`src`, matching into `dst`, both `w` wide, row-major, stored bottom row
+/// first when `bottom_up`; any non-finite value means "no ground truth") into `out`, top row
+/// first.
 ///
 /// `ROUND`: halves away from zero (else truncation toward zero); `STTR`: STTR's boundary rule
 /// on the unrounded target; `LEFT`: the target is `x − d` (else `x + d`).
@@ -98,6 +100,7 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
     src: &[f32],
     dst: &[f32],
     w: usize,
+    bottom_up: bool,
     knobs: Knobs,
     out: &mut [Label],
 ) {
@@ -117,11 +120,22 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
     let mut cols = vec![0u32; w];
     let mut flags = vec![0u8; w];
     let mut vals = vec![0f32; w];
-    for ((srow, drow), orow) in src
-        .chunks_exact(w)
-        .zip(dst.chunks_exact(w))
-        .zip(out.chunks_exact_mut(w))
-    {
+    // Maps stored bottom row first (a PFM's order) are read from the last row up, so `out` is
+    // top row first either way; the row iterator is behind a `dyn` so that one loop body serves
+    // both (one virtual call per row).
+    let rows = src.chunks_exact(w).zip(dst.chunks_exact(w));
+    let (mut forward, mut backward);
+    let rows: &mut dyn Iterator<Item = (&[f32], &[f32])> = if bottom_up {
+        backward = rows.rev();
+        &mut backward
+    } else {
+        forward = rows;
+        &mut forward
+    };
+    for ((srow, drow), orow) in rows.zip(out.chunks_exact_mut(w)) {
+        // Re-slicing to `w` restores what the `dyn` iterator hides: both rows are `w` long,
+        // which the gather's bounds reasoning below needs.
+        let (srow, drow) = (&srow[..w], &drow[..w]);
         for (((&raw, &x), &tiny), (c_out, f_out)) in srow
             .iter()
             .zip(&xs)
