@@ -6,7 +6,7 @@
 //! cycled to 1,000 frames with distinct outputs).
 
 mod common;
-use common::peak_rss_mb;
+use common::{peak_rss_mb, settle};
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -61,8 +61,11 @@ fn main() {
         "{:>8} {:>10} {:>12} {:>12} {:>12} {:>10}",
         "threads", "frames/s", "decode ms", "check ms", "encode ms", "peak MB"
     );
-    for threads in [1, 2] {
-        let out = tmp.path().join(format!("out{threads}"));
+    // A first, unreported pass: on a disk-backed filesystem the first tree of new files in a
+    // process paid ~2 ms per frame for the inode tables it had to read (measured); later runs
+    // reuse the inodes freed before them, as the numpy baseline's runs do.
+    for (threads, measured) in [(1, false), (1, true), (2, true)] {
+        let out = tmp.path().join(format!("out{threads}-{measured}"));
         let opts = LrOptions {
             check: Convention::Sttr.check(),
             convention: "sttr".into(),
@@ -80,6 +83,7 @@ fn main() {
             .build()
             .unwrap();
         let bar = indicatif::ProgressBar::hidden();
+        settle();
         let t = Instant::now();
         let report = pool
             .install(|| run_lr(&root, &out, &pairs, Vec::new(), &opts, &bar))
@@ -87,6 +91,10 @@ fn main() {
         let secs = t.elapsed().as_secs_f64();
         assert_eq!(report.written, total);
         let per = |s: f64| 1000.0 * s / total as f64;
+        if !measured {
+            std::fs::remove_dir_all(&out).unwrap();
+            continue;
+        }
         println!(
             "{threads:>8} {:>10.1} {:>12.2} {:>12.2} {:>12.2} {:>10.1}",
             total as f64 / secs,

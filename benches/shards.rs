@@ -7,7 +7,7 @@
 use std::time::Instant;
 
 mod common;
-use common::peak_rss_mb;
+use common::{peak_rss_mb, settle};
 
 use goat_data::cli::WorkerShare;
 use goat_data::shard::{write_shards, ShardOptions};
@@ -60,6 +60,7 @@ fn main() {
             .num_threads(threads)
             .build()
             .unwrap();
+        settle();
         let t = Instant::now();
         let r = pool
             .install(|| write_shards(&root, &out, &entries, &opts, &bar))
