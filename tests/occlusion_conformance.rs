@@ -1,6 +1,7 @@
 //! The left-right check against published occlusion masks in `../shared/data`: Middlebury 2014
 //! Motorcycle-Q (`mask0nocc.png`, `mask1nocc.png`) and STTR's SceneFlow A-0032-0006 masks, with
-//! 0 differing pixels each. Under CI (`CI=true`) missing data is a failure.
+//! 0 differing pixels each, in the library and through `goat-occgen lr`'s written files. Under CI
+//! (`CI=true`) missing data is a failure.
 
 mod common;
 
@@ -73,4 +74,54 @@ fn sttr_convention_reproduces_sceneflow_masks_bit_for_bit() {
     }
     println!("checked {checked} pixels in 2 STTR masks");
     assert_eq!(checked, 2 * 518_400);
+}
+
+#[test]
+fn goat_occgen_lr_writes_the_sceneflow_masks_bit_for_bit() {
+    // The batch job end to end on the real files: PFM payloads checked as stored (bottom row
+    // first), then the `.npy` and 1-bit PNG encoders, against STTR's published masks.
+    let Some(root) = shared_data() else { return };
+    let dir = root.join("sceneflow/A-0032-0006");
+    let tmp = tempfile::tempdir().unwrap();
+    let list = tmp.path().join("pairs.txt");
+    std::fs::write(
+        &list,
+        "disparity/left/A-0032-0006.pfm disparity/right/A-0032-0006.pfm\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let status = std::process::Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
+        .arg("lr")
+        .arg(&dir)
+        .arg("--pairs")
+        .arg(&list)
+        .args(["--convention", "sttr", "-q", "--out"])
+        .arg(&out)
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let mut checked = 0;
+    for side in ["left", "right"] {
+        let official = dir.join(format!("occlusion/{side}/A-0032-0006.png"));
+        let (_, _, official) = formats::read_grey8(&official, &Limits::default()).unwrap();
+        let stem = out.join(format!("disparity/{side}/A-0032-0006"));
+        let (npy, _) =
+            goat_data::eval::read_occlusion(&stem.with_extension("npy"), &Limits::default())
+                .unwrap();
+        let png = goat_data::validate::read_mask(&stem.with_extension("png"), &Limits::default())
+            .unwrap();
+        for (name, ours) in [("npy", &npy), ("png", &png)] {
+            let diff = ours
+                .data()
+                .iter()
+                .zip(&official)
+                .filter(|(a, b)| **a != (**b != 0))
+                .count();
+            println!("{side}.{name}: {diff} of {} pixels differ", official.len());
+            assert_eq!(diff, 0, "{side}.{name}");
+            checked += official.len();
+        }
+    }
+    println!("checked {checked} pixels in 2 files x 2 formats");
+    assert_eq!(checked, 4 * 518_400);
 }
