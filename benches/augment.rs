@@ -7,18 +7,15 @@
 use std::time::Instant;
 
 use goat_data::augment::{goat_pipeline, StereoSample};
-use goat_data::synth::{Scene, SynthConfig};
+use goat_data::synth::Scene;
+
+mod common;
+use common::sceneflow_config;
 
 fn main() {
     let full = std::env::args().any(|a| a == "--bench");
     let (distinct, rounds) = if full { (8, 25) } else { (1, 1) };
-    let cfg = SynthConfig {
-        width: 960,
-        height: 540,
-        seed: 3,
-        max_disparity: 160.0,
-        ..Default::default()
-    };
+    let cfg = sceneflow_config();
     let samples: Vec<StereoSample> = (0..distinct)
         .map(|i| StereoSample::from(Scene::random(&cfg, i).render()))
         .collect();

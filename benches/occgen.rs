@@ -6,7 +6,7 @@
 //! cycled to 1,000 frames with distinct outputs).
 
 mod common;
-use common::{peak_rss_mb, settle};
+use common::{peak_rss_mb, settle, write_sceneflow_frames};
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -14,28 +14,10 @@ use std::time::Instant;
 use goat_data::cli::WorkerShare;
 use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
 use goat_data::pairs::{discover, DisparityPair, PairLayout};
-use goat_data::synth::{write_dataset, Layout, SynthConfig};
 use goat_data::Convention;
 
 fn frames(root: &Path, distinct: usize, total: usize) -> Vec<DisparityPair> {
-    let cfg = SynthConfig {
-        width: 960,
-        height: 540,
-        seed: 3,
-        max_disparity: 160.0,
-        ..Default::default()
-    };
-    let bar = indicatif::ProgressBar::hidden();
-    write_dataset(
-        root,
-        &cfg,
-        distinct as u64,
-        &[Layout::Sceneflow],
-        WorkerShare::default(),
-        false,
-        &bar,
-    )
-    .unwrap();
+    write_sceneflow_frames(root, distinct as u64);
     let (pairs, errors) = discover(root, PairLayout::Sceneflow, None, None).unwrap();
     assert!(errors.is_empty() && pairs.len() == distinct);
     (0..total)

@@ -7,11 +7,10 @@
 use std::time::Instant;
 
 mod common;
-use common::{peak_rss_mb, settle};
+use common::{peak_rss_mb, settle, write_sceneflow_frames};
 
 use goat_data::cli::WorkerShare;
 use goat_data::shard::{write_shards, ShardOptions};
-use goat_data::synth::{write_dataset, Layout, SynthConfig};
 use goat_data::Convention;
 
 fn main() {
@@ -19,24 +18,8 @@ fn main() {
     let count = if full { 40 } else { 2 };
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("data");
-    let cfg = SynthConfig {
-        width: 960,
-        height: 540,
-        seed: 3,
-        max_disparity: 160.0,
-        ..Default::default()
-    };
+    write_sceneflow_frames(&root, count);
     let bar = indicatif::ProgressBar::hidden();
-    write_dataset(
-        &root,
-        &cfg,
-        count,
-        &[Layout::Sceneflow],
-        WorkerShare::default(),
-        false,
-        &bar,
-    )
-    .unwrap();
     let entries = goat_data::layout::scan(&root).unwrap();
     println!(
         "goat-shards: {} SceneFlow-layout samples of 960x540 -> shards of 10",

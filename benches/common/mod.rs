@@ -1,4 +1,39 @@
 //! Helpers shared by the benches.
+// Each bench compiles this module on its own and uses a subset of it.
+#![allow(dead_code)]
+
+use std::path::Path;
+
+use goat_data::cli::WorkerShare;
+use goat_data::synth::{write_dataset, Layout, SynthConfig};
+
+/// The goat-synth scenes of the SceneFlow-size benches (960x540, seed 3, disparities up to
+/// 160 px); the Python baselines are run on the same frames (`goat-synth --width 960 --height
+/// 540 --max-disparity 160 --seed 3`).
+pub fn sceneflow_config() -> SynthConfig {
+    SynthConfig {
+        width: 960,
+        height: 540,
+        seed: 3,
+        max_disparity: 160.0,
+        ..Default::default()
+    }
+}
+
+/// Writes `count` of those scenes under `root` in the SceneFlow layout.
+pub fn write_sceneflow_frames(root: &Path, count: u64) {
+    let bar = indicatif::ProgressBar::hidden();
+    write_dataset(
+        root,
+        &sceneflow_config(),
+        count,
+        &[Layout::Sceneflow],
+        WorkerShare::default(),
+        false,
+        &bar,
+    )
+    .unwrap();
+}
 
 /// Peak resident memory of this process so far (Linux `VmHWM`), in MB; NaN elsewhere.
 pub fn peak_rss_mb() -> f64 {
@@ -15,7 +50,6 @@ pub fn peak_rss_mb() -> f64 {
 /// not pay for the disk writes of the frames generated before it, or of the previous run: on a
 /// disk-backed filesystem that write-back slowed the first run's writes 3-4x (measured). A
 /// no-op where there is no `sync` command.
-#[allow(dead_code)] // not every bench writes to disk before timing
 pub fn settle() {
     let _ = std::process::Command::new("sync").status();
 }
