@@ -200,9 +200,7 @@ impl FramePair {
     /// Both files as stored, when both are single-channel PFMs in this machine's byte order
     /// and nothing forces another format.
     fn stored(lp: &Path, rp: &Path, read: &ReadOptions) -> Result<Option<(StoredPfm, StoredPfm)>> {
-        let is_pfm = |p: &Path| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("pfm"));
-        let forced = !matches!(read.format, None | Some(formats::DisparityFormat::Pfm));
-        if forced || !is_pfm(lp) || !is_pfm(rp) {
+        if !formats::reads_as_pfm(lp, read) || !formats::reads_as_pfm(rp, read) {
             return Ok(None);
         }
         let stored = |p: &Path| {

@@ -243,10 +243,15 @@ pub fn decode_disparity(
     }
 }
 
+/// Whether `path` is a `.pfm` that nothing forces to another format: such files take the
+/// direct path of [`pfm::read_disparity_file`] (which hands anything else back).
+pub(crate) fn reads_as_pfm(path: &Path, opts: &ReadOptions) -> bool {
+    matches!(opts.format, None | Some(DisparityFormat::Pfm)) && by_extension(path) == Some("pfm")
+}
+
 /// Reads a disparity file of any supported format; returns the map and the format used.
 pub fn read_disparity(path: &Path, opts: &ReadOptions) -> Result<(DisparityMap, DisparityFormat)> {
-    if matches!(opts.format, None | Some(DisparityFormat::Pfm)) && by_extension(path) == Some("pfm")
-    {
+    if reads_as_pfm(path, opts) {
         if let Some(map) = pfm::read_disparity_file(path, &opts.limits).map_err(|e| e.at(path))? {
             return Ok((map, DisparityFormat::Pfm));
         }
