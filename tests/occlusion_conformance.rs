@@ -15,6 +15,21 @@ fn disp(p: &Path) -> goat_data::DisparityMap {
     read_disparity(p, &ReadOptions::default()).unwrap().0
 }
 
+/// STTR's published mask of one view of A-0032-0006 (grey levels, 0 = not occluded).
+fn sttr_mask(dir: &Path, side: &str) -> Vec<u8> {
+    let p = dir.join(format!("occlusion/{side}/A-0032-0006.png"));
+    formats::read_grey8(&p, &Limits::default()).unwrap().2
+}
+
+/// Pixels where `ours` and a published 0/non-0 mask disagree.
+fn differing(ours: &goat_data::Mask, official: &[u8]) -> usize {
+    ours.data()
+        .iter()
+        .zip(official)
+        .filter(|(a, b)| **a != (**b != 0))
+        .count()
+}
+
 #[test]
 fn middlebury_convention_reproduces_motorcycle_masks_exactly() {
     let Some(root) = shared_data() else { return };
@@ -54,15 +69,9 @@ fn sttr_convention_reproduces_sceneflow_masks_bit_for_bit() {
     let (ll, lr) = Convention::Sttr.check().run(&l, &r).unwrap();
     let mut checked = 0;
     for (labels, side) in [(&ll, "left"), (&lr, "right")] {
-        let p = dir.join(format!("occlusion/{side}/A-0032-0006.png"));
-        let (_, _, official) = formats::read_grey8(&p, &Limits::default()).unwrap();
+        let official = sttr_mask(&dir, side);
         let ours = labels.occlusion_mask();
-        let diff = ours
-            .data()
-            .iter()
-            .zip(&official)
-            .filter(|(a, b)| **a != (**b != 0))
-            .count();
+        let diff = differing(&ours, &official);
         let occ = ours.count() as f64 / official.len() as f64;
         println!(
             "{side}: {diff} of {} pixels differ; {:.2}% occluded",
@@ -102,8 +111,7 @@ fn goat_occgen_lr_writes_the_sceneflow_masks_bit_for_bit() {
     assert!(status.success());
     let mut checked = 0;
     for side in ["left", "right"] {
-        let official = dir.join(format!("occlusion/{side}/A-0032-0006.png"));
-        let (_, _, official) = formats::read_grey8(&official, &Limits::default()).unwrap();
+        let official = sttr_mask(&dir, side);
         let stem = out.join(format!("disparity/{side}/A-0032-0006"));
         let (npy, _) =
             goat_data::eval::read_occlusion(&stem.with_extension("npy"), &Limits::default())
@@ -111,12 +119,7 @@ fn goat_occgen_lr_writes_the_sceneflow_masks_bit_for_bit() {
         let png = goat_data::validate::read_mask(&stem.with_extension("png"), &Limits::default())
             .unwrap();
         for (name, ours) in [("npy", &npy), ("png", &png)] {
-            let diff = ours
-                .data()
-                .iter()
-                .zip(&official)
-                .filter(|(a, b)| **a != (**b != 0))
-                .count();
+            let diff = differing(ours, &official);
             println!("{side}.{name}: {diff} of {} pixels differ", official.len());
             assert_eq!(diff, 0, "{side}.{name}");
             checked += official.len();
