@@ -29,15 +29,24 @@ impl DisparityMap {
     pub fn new(width: usize, height: usize, mut data: Vec<f32>) -> Result<Self> {
         check_len("disparity", width, height, data.len())?;
         for v in &mut data {
-            if !v.is_finite() {
-                *v = Self::INVALID;
-            }
+            *v = Self::canonical(*v);
         }
         Ok(Self {
             width,
             height,
             data,
         })
+    }
+
+    /// `v`, or [`Self::INVALID`] where it is not finite: the one representation of "no ground
+    /// truth", for codecs that canonicalise as they decode.
+    #[inline]
+    pub(crate) fn canonical(v: f32) -> f32 {
+        if v.is_finite() {
+            v
+        } else {
+            Self::INVALID
+        }
     }
 
     /// Builds a map from values a codec has already canonicalised (no second pass over memory).
@@ -53,11 +62,7 @@ impl DisparityMap {
 
     /// A map of `width x height` pixels all set to `value`.
     pub fn filled(width: usize, height: usize, value: f32) -> Self {
-        let v = if value.is_finite() {
-            value
-        } else {
-            Self::INVALID
-        };
+        let v = Self::canonical(value);
         Self {
             width,
             height,

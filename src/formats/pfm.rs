@@ -240,14 +240,7 @@ fn encode_samples(width: usize, height: usize, channels: usize, data: &[f32]) ->
 
 /// Decodes a PFM as a disparity map (non-finite samples become [`DisparityMap::INVALID`]).
 pub fn decode_disparity(bytes: &[u8], limits: &Limits, color: ColorPolicy) -> Result<DisparityMap> {
-    let canonical = |v: f32| {
-        if v.is_finite() {
-            v
-        } else {
-            DisparityMap::INVALID
-        }
-    };
-    let img = decode_with(bytes, limits, canonical)?;
+    let img = decode_with(bytes, limits, DisparityMap::canonical)?;
     let data = match (img.channels, color) {
         (1, _) => img.data,
         (_, ColorPolicy::FirstChannel) => img.data.iter().step_by(img.channels).copied().collect(),
@@ -325,11 +318,7 @@ impl StoredPfm {
             } else {
                 f32::from_bits(v.to_bits().swap_bytes())
             };
-            if v.is_finite() {
-                v
-            } else {
-                DisparityMap::INVALID
-            }
+            DisparityMap::canonical(v)
         };
         let (w, h, mut data) = (self.width, self.height, self.data);
         // Rows are stored bottom to top: swap row y with row h-1-y, fixing both on the way.

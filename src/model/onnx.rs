@@ -297,16 +297,7 @@ impl StereoModel for OnnxModel {
         drop(outputs);
         drop(session);
         // Non-finite predictions become "no disparity" rather than poisoning the check.
-        let disp: Vec<f32> = disp
-            .into_iter()
-            .map(|v| {
-                if v.is_finite() {
-                    v
-                } else {
-                    DisparityMap::INVALID
-                }
-            })
-            .collect();
+        let disp: Vec<f32> = disp.into_iter().map(DisparityMap::canonical).collect();
         Ok(Prediction {
             disparity: DisparityMap::new(w, h, disp)?,
             occlusion,
