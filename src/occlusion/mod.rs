@@ -176,27 +176,26 @@ impl LrCheck {
     /// loop per combination, no per-pixel tests of the knobs); bilinear sampling and views
     /// wider than [`rows::MAX_WIDTH`] take the scalar `f64` path.
     fn label(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
-        let (w, h) = (src.width(), src.height());
+        let w = src.width();
         if self.rounding == Rounding::Bilinear || w > rows::MAX_WIDTH {
-            let unknown_target = self.unknown_target.label();
-            let mut out = vec![Label::Unknown; w * h];
-            let sttr = self.boundary == Boundary::Sttr;
-            let left = side == Side::Left;
-            match (sttr, left) {
-                (true, true) => self.label_scalar::<true, true>(src, dst, &mut out, unknown_target),
-                (true, false) => {
-                    self.label_scalar::<true, false>(src, dst, &mut out, unknown_target)
-                }
-                (false, true) => {
-                    self.label_scalar::<false, true>(src, dst, &mut out, unknown_target)
-                }
-                (false, false) => {
-                    self.label_scalar::<false, false>(src, dst, &mut out, unknown_target)
-                }
-            }
-            return LabelMap::new(w, h, out).expect("same dimensions");
+            return self.label_scalar_view(src, dst, side);
         }
         self.label_kernel(src.data(), dst.data(), w, side, false)
+    }
+
+    /// The scalar path on one view, its boundary and side made const parameters.
+    fn label_scalar_view(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
+        let (w, h) = (src.width(), src.height());
+        let unknown_target = self.unknown_target.label();
+        let mut out = vec![Label::Unknown; w * h];
+        let o = &mut out;
+        match (self.boundary == Boundary::Sttr, side == Side::Left) {
+            (true, true) => self.label_scalar::<true, true>(src, dst, o, unknown_target),
+            (true, false) => self.label_scalar::<true, false>(src, dst, o, unknown_target),
+            (false, true) => self.label_scalar::<false, true>(src, dst, o, unknown_target),
+            (false, false) => self.label_scalar::<false, false>(src, dst, o, unknown_target),
+        }
+        LabelMap::new(w, h, out).expect("same dimensions")
     }
 
     /// The vectorised kernel on one view; `bottom_up` for maps stored bottom row first.
@@ -476,23 +475,10 @@ mod tests {
                 unknown_target: [UnknownTarget::Occluded, UnknownTarget::Unknown][(case / 8) % 2],
                 nonpositive_is_unknown: (case / 16) % 2 == 0,
             };
-            let unknown = check.unknown_target.label();
             for (src, dst, side) in [(&l, &r, Side::Left), (&r, &l, Side::Right)] {
                 let fast = check.label(src, dst, side);
-                let mut slow = vec![Label::Unknown; w * h];
-                match (check.boundary == Boundary::Sttr, side == Side::Left) {
-                    (true, true) => check.label_scalar::<true, true>(src, dst, &mut slow, unknown),
-                    (true, false) => {
-                        check.label_scalar::<true, false>(src, dst, &mut slow, unknown)
-                    }
-                    (false, true) => {
-                        check.label_scalar::<false, true>(src, dst, &mut slow, unknown)
-                    }
-                    (false, false) => {
-                        check.label_scalar::<false, false>(src, dst, &mut slow, unknown)
-                    }
-                }
-                for (i, (a, b)) in fast.data().iter().zip(&slow).enumerate() {
+                let slow = check.label_scalar_view(src, dst, side);
+                for (i, (a, b)) in fast.data().iter().zip(slow.data()).enumerate() {
                     assert_eq!(
                         a,
                         b,
