@@ -25,7 +25,7 @@ use serde::Serialize;
 use crate::cli::WorkerShare;
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
-use crate::formats::pfm::StoredPfm;
+use crate::formats::pfm::StoredRows;
 use crate::formats::{self, middlebury, ReadOptions};
 use crate::io::{recycle_samples, write_atomic};
 use crate::labels::LabelMap;
@@ -178,17 +178,17 @@ pub(crate) fn elapsed_ns(t: Instant) -> u64 {
     t.elapsed().as_nanos() as u64
 }
 
-/// A frame's two disparities as read. PFM pairs in this machine's byte order are checked as
-/// the files store them (bottom row first, non-finite values as they are), which spares a
-/// flipping and canonicalising pass over both maps (about 5% of `goat-occgen lr`, measured);
-/// anything else is read into canonical maps.
+/// A frame's two disparities, opened or read. Single-channel PFM pairs in this machine's byte
+/// order stream through the check in bands of rows as the files store them (bottom row first,
+/// non-finite values as they are): no whole map lands in memory, and no flipping or
+/// canonicalising pass runs over them. Anything else is read into canonical maps.
 enum FramePair {
-    Stored(StoredPfm, StoredPfm),
+    Stored(StoredRows, StoredRows),
     Maps(DisparityMap, DisparityMap),
 }
 
 impl FramePair {
-    fn read(lp: &Path, rp: &Path, read: &ReadOptions) -> Result<Self> {
+    fn open(lp: &Path, rp: &Path, read: &ReadOptions) -> Result<Self> {
         if let Some((l, r)) = Self::stored(lp, rp, read)? {
             return Ok(Self::Stored(l, r));
         }
@@ -197,22 +197,25 @@ impl FramePair {
         Ok(Self::Maps(l, r))
     }
 
-    /// Both files as stored, when both are single-channel PFMs in this machine's byte order
-    /// and nothing forces another format.
-    fn stored(lp: &Path, rp: &Path, read: &ReadOptions) -> Result<Option<(StoredPfm, StoredPfm)>> {
+    /// Both files opened as stored, when both are single-channel PFMs in this machine's byte
+    /// order and nothing forces another format.
+    fn stored(
+        lp: &Path,
+        rp: &Path,
+        read: &ReadOptions,
+    ) -> Result<Option<(StoredRows, StoredRows)>> {
         if !formats::reads_as_pfm(lp, read) || !formats::reads_as_pfm(rp, read) {
             return Ok(None);
         }
-        let stored = |p: &Path| {
-            formats::pfm::read_stored(p, &read.limits)
+        let open = |p: &Path| {
+            formats::pfm::StoredRows::open(p, &read.limits)
                 .map_err(|e| e.at(p))
                 .map(|s| s.filter(|s| s.native))
         };
-        let Some(l) = stored(lp)? else {
+        let Some(l) = open(lp)? else {
             return Ok(None);
         };
-        let Some(r) = stored(rp)? else {
-            recycle_samples(l.data);
+        let Some(r) = open(rp)? else {
             return Ok(None);
         };
         Ok(Some((l, r)))
@@ -225,18 +228,25 @@ impl FramePair {
         }
     }
 
-    /// Labels of both views; the sample storage goes back to the pool for the next frame.
-    fn check(self, check: &LrCheck) -> Result<(LabelMap, LabelMap)> {
+    /// Labels of both views. Streamed pairs are read on the way; the time that takes is added
+    /// to `read_ns`.
+    fn check(self, check: &LrCheck, read_ns: &mut u64) -> Result<(LabelMap, LabelMap)> {
         let (l, r) = match self {
-            Self::Stored(l, r) => match check.run_bottom_up(&l.data, &r.data, l.width) {
-                Some(labels) => {
-                    recycle_samples(l.data);
-                    recycle_samples(r.data);
-                    return Ok(labels);
-                }
-                // Knobs the kernel does not cover (bilinear sampling) need canonical maps.
-                None => (l.into_disparity()?, r.into_disparity()?),
-            },
+            Self::Stored(mut l, mut r) if check.kernel_covers(l.width) => {
+                let (w, h) = (l.width, l.height);
+                return check.run_bands_bottom_up(w, h, |bl, br| {
+                    let t = Instant::now();
+                    l.read_into(bl)?;
+                    r.read_into(br)?;
+                    *read_ns += elapsed_ns(t);
+                    Ok(())
+                });
+            }
+            // Knobs the kernel does not cover (bilinear sampling) need canonical maps.
+            Self::Stored(l, r) => (
+                l.read_all()?.into_disparity()?,
+                r.read_all()?.into_disparity()?,
+            ),
             Self::Maps(l, r) => (l, r),
         };
         let labels = check.run(&l, &r)?;
@@ -261,8 +271,8 @@ fn process(
     };
     let lp = root.join(&pair.left);
     let rp = root.join(&pair.right);
-    let frame = FramePair::read(&lp, &rp, &read)?;
-    timers.decode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
+    let frame = FramePair::open(&lp, &rp, &read)?;
+    let open_ns = elapsed_ns(t);
     let ((lw, lh), (rw, rh)) = frame.sizes();
     if (lw, lh) != (rw, rh) {
         return Err(Error::config(
@@ -275,8 +285,14 @@ fn process(
         .at(&lp));
     }
     let t = Instant::now();
-    let (ll, lr) = frame.check(&opts.check)?;
-    timers.check_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
+    let mut read_ns = 0;
+    let (ll, lr) = frame.check(&opts.check, &mut read_ns)?;
+    // A streamed pair is read inside the check; the split counts that time as decoding.
+    let check_ns = elapsed_ns(t).saturating_sub(read_ns);
+    timers
+        .decode_ns
+        .fetch_add(open_ns + read_ns, Ordering::Relaxed);
+    timers.check_ns.fetch_add(check_ns, Ordering::Relaxed);
     let t = Instant::now();
     let fl = write_view(out, &pair.out_left, &ll, &opts.outputs)?;
     let fr = write_view(out, &pair.out_right, &lr, &opts.outputs)?;

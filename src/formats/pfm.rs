@@ -265,46 +265,99 @@ pub(crate) struct StoredPfm {
     pub data: Vec<f32>,
 }
 
-/// Reads a single-channel PFM file's payload straight into sample storage (one kernel copy, no
-/// byte buffer; the storage comes from [`crate::io::sample_buffer`]). Returns `None` for
-/// anything else a `.pfm` path may hold (colour `PF`, a header this cannot parse, a length that
-/// does not match), which callers decode the general way so that its errors are the general
-/// ones.
-pub(crate) fn read_stored(path: &std::path::Path, limits: &Limits) -> Result<Option<StoredPfm>> {
-    use std::io::Read;
-    let io_err = |e| Error::io(path, e);
-    let mut file = std::fs::File::open(path).map_err(io_err)?;
-    let len = file.metadata().map_err(io_err)?.len();
-    let mut head = [0u8; MAX_HEADER];
-    let mut got = 0;
-    while got < head.len() {
-        match file.read(&mut head[got..]).map_err(io_err)? {
-            0 => break,
-            n => got += n,
+/// A single-channel PFM file opened for reading its rows in the file's order (bottom row of the
+/// image first), a band at a time: a batch job that consumes rows as they come keeps them in
+/// cache instead of landing a whole map in memory first and reading it back.
+pub(crate) struct StoredRows {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Whether the file's byte order is this machine's, so the samples read are the true values.
+    pub native: bool,
+    file: std::fs::File,
+    path: std::path::PathBuf,
+    /// Rows not read yet.
+    rows_left: usize,
+}
+
+impl StoredRows {
+    /// Opens `path` and parses its header. `None` for anything else a `.pfm` path may hold
+    /// (colour `PF`, a header this cannot parse, a length that does not match), which callers
+    /// decode the general way so that its errors are the general ones.
+    pub(crate) fn open(path: &std::path::Path, limits: &Limits) -> Result<Option<Self>> {
+        use std::io::{Read, Seek, SeekFrom};
+        let io_err = |e| Error::io(path, e);
+        let mut file = std::fs::File::open(path).map_err(io_err)?;
+        let len = file.metadata().map_err(io_err)?.len();
+        let mut head = [0u8; MAX_HEADER];
+        let mut got = 0;
+        while got < head.len() {
+            match file.read(&mut head[got..]).map_err(io_err)? {
+                0 => break,
+                n => got += n,
+            }
         }
+        let h = match parse_header(&head[..got], limits) {
+            Ok(h) if h.channels == 1 => h,
+            _ => return Ok(None),
+        };
+        let expected = (h.width * h.height) as u64 * 4;
+        if len.checked_sub(h.payload_offset as u64) != Some(expected) {
+            return Ok(None); // truncated or trailing bytes: the general path words the error
+        }
+        file.seek(SeekFrom::Start(h.payload_offset as u64))
+            .map_err(io_err)?;
+        Ok(Some(Self {
+            width: h.width,
+            height: h.height,
+            native: h.little_endian == cfg!(target_endian = "little"),
+            file,
+            path: path.to_path_buf(),
+            rows_left: h.height,
+        }))
     }
-    let h = match parse_header(&head[..got], limits) {
-        Ok(h) if h.channels == 1 => h,
-        _ => return Ok(None),
-    };
-    let n = h.width * h.height;
-    let expected = n as u64 * 4;
-    if len.checked_sub(h.payload_offset as u64) != Some(expected) {
-        return Ok(None); // truncated or trailing bytes: the general path words the error
+
+    /// Fills `rows` (a whole number of rows) with the next rows of the file, in its order.
+    pub(crate) fn read_into(&mut self, rows: &mut [f32]) -> Result<()> {
+        use std::io::Read;
+        let n = rows.len() / self.width.max(1);
+        if rows.len() % self.width.max(1) != 0 || n > self.rows_left {
+            return Err(
+                Error::decode(CTX, format!("{n} rows asked for, {} left", self.rows_left))
+                    .at(&self.path),
+            );
+        }
+        self.file
+            .read_exact(bytemuck::cast_slice_mut(rows))
+            .map_err(|e| {
+                Error::decode(CTX, format!("file shrank while being read: {e}")).at(&self.path)
+            })?;
+        self.rows_left -= n;
+        Ok(())
     }
-    let mut data = crate::io::sample_buffer(n)
-        .ok_or_else(|| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
-    let bytes: &mut [u8] = bytemuck::cast_slice_mut(&mut data);
-    let early = &head[h.payload_offset..got];
-    bytes[..early.len()].copy_from_slice(early);
-    file.read_exact(&mut bytes[early.len()..])
-        .map_err(|e| Error::decode(CTX, format!("file shrank while being read: {e}")).at(path))?;
-    Ok(Some(StoredPfm {
-        width: h.width,
-        height: h.height,
-        native: h.little_endian == cfg!(target_endian = "little"),
-        data,
-    }))
+
+    /// All the rows, in sample storage from [`crate::io::sample_buffer`].
+    pub(crate) fn read_all(mut self) -> Result<StoredPfm> {
+        let expected = self.width * self.height * 4;
+        let mut data = crate::io::sample_buffer(self.width * self.height)
+            .ok_or_else(|| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
+        self.read_into(&mut data)?;
+        Ok(StoredPfm {
+            width: self.width,
+            height: self.height,
+            native: self.native,
+            data,
+        })
+    }
+}
+
+/// Reads a single-channel PFM file's payload straight into sample storage (one kernel copy, no
+/// byte buffer). `None` as for [`StoredRows::open`].
+pub(crate) fn read_stored(path: &std::path::Path, limits: &Limits) -> Result<Option<StoredPfm>> {
+    StoredRows::open(path, limits)?
+        .map(StoredRows::read_all)
+        .transpose()
 }
 
 impl StoredPfm {

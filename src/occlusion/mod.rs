@@ -22,6 +22,10 @@ use crate::labels::{Label, LabelMap};
 
 mod rows;
 
+/// Samples per view in one band of [`LrCheck::run_bands_bottom_up`]: two views' bands, their
+/// labels and the kernel's scratch rows stay well inside a 2 MB L2 cache.
+const BAND_SAMPLES: usize = 32 * 1024;
+
 /// How the target column is turned into a sample of the other view's disparity.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -207,6 +211,21 @@ impl LrCheck {
         side: Side,
         bottom_up: bool,
     ) -> LabelMap {
+        let mut out = vec![Label::Unknown; s.len()];
+        self.label_kernel_into(s, d, w, side, bottom_up, &mut out);
+        LabelMap::new(w, s.len() / w, out).expect("same dimensions")
+    }
+
+    /// [`Self::label_kernel`] into `out` (as long as `s`), for a whole view or a band of rows.
+    fn label_kernel_into(
+        &self,
+        s: &[f32],
+        d: &[f32],
+        w: usize,
+        side: Side,
+        bottom_up: bool,
+        out: &mut [Label],
+    ) {
         let unknown_target = self.unknown_target.label();
         let knobs = rows::Knobs {
             threshold: self.threshold,
@@ -214,14 +233,13 @@ impl LrCheck {
             nonpositive_is_unknown: self.nonpositive_is_unknown,
             unknown_target,
         };
-        let mut out = vec![Label::Unknown; s.len()];
         let round = self.rounding == Rounding::Round;
         let (sttr, left) = (self.boundary == Boundary::Sttr, side == Side::Left);
         macro_rules! go {
             ($($r:literal, $st:literal, $l:literal;)*) => {
                 match (round, sttr, left) {
                     $(($r, $st, $l) =>
-                        rows::label_view::<$r, $st, $l>(s, d, w, bottom_up, knobs, &mut out),)*
+                        rows::label_view::<$r, $st, $l>(s, d, w, bottom_up, knobs, out),)*
                 }
             };
         }
@@ -229,32 +247,62 @@ impl LrCheck {
             true, true, true; true, true, false; true, false, true; true, false, false;
             false, true, true; false, true, false; false, false, true; false, false, false;
         }
-        LabelMap::new(w, s.len() / w, out).expect("same dimensions")
     }
 
-    /// Labels of both views from `w`-wide disparities stored bottom row first (a PFM file's
-    /// own order, any non-finite value meaning "no ground truth"), top row first like
-    /// [`Self::run`]. Spares goat-occgen a flipping and canonicalising pass over both maps.
-    /// `None` when the knobs need the scalar path (bilinear sampling, very wide views): convert
-    /// to [`DisparityMap`]s then.
-    pub(crate) fn run_bottom_up(
+    /// Whether the vectorised kernel covers these knobs for `w`-wide views (bilinear sampling
+    /// and very wide views need the scalar path on canonical maps).
+    pub(crate) fn kernel_covers(&self, w: usize) -> bool {
+        self.rounding != Rounding::Bilinear && w > 0 && w <= rows::MAX_WIDTH
+    }
+
+    /// Labels of both `w`x`h` views from disparities that arrive in bands of rows, bottom row
+    /// first (a PFM file's own order, any non-finite value meaning "no ground truth"); top row
+    /// first like [`Self::run`]. `fill(left, right)` puts the next rows of each view into its
+    /// buffer (a whole number of rows, the same for both).
+    ///
+    /// The check of a row needs only that row of both views, so a frame streams through bands
+    /// that stay in cache from being read to being checked: landing two whole 2 MB maps in
+    /// memory and reading them back cost more than the check itself. It also spares goat-occgen
+    /// a flipping and canonicalising pass over both maps. Call only where
+    /// [`Self::kernel_covers`] `w`.
+    pub(crate) fn run_bands_bottom_up(
         &self,
-        left: &[f32],
-        right: &[f32],
         w: usize,
-    ) -> Option<(LabelMap, LabelMap)> {
-        if self.rounding == Rounding::Bilinear
-            || w == 0
-            || w > rows::MAX_WIDTH
-            || left.len() != right.len()
-            || left.len() % w != 0
-            || left.is_empty()
-        {
-            return None;
+        h: usize,
+        fill: impl FnMut(&mut [f32], &mut [f32]) -> Result<()>,
+    ) -> Result<(LabelMap, LabelMap)> {
+        self.run_bands(w, h, BAND_SAMPLES / w.max(1), fill)
+    }
+
+    /// [`Self::run_bands_bottom_up`] in bands of `band` rows.
+    fn run_bands(
+        &self,
+        w: usize,
+        h: usize,
+        band: usize,
+        mut fill: impl FnMut(&mut [f32], &mut [f32]) -> Result<()>,
+    ) -> Result<(LabelMap, LabelMap)> {
+        assert!(
+            self.kernel_covers(w),
+            "the kernel does not cover these knobs"
+        );
+        let band = band.clamp(1, h.max(1));
+        let mut bufs = (vec![0f32; band * w], vec![0f32; band * w]);
+        let mut out = (vec![Label::Unknown; w * h], vec![Label::Unknown; w * h]);
+        let mut done = 0;
+        while done < h {
+            let k = band.min(h - done);
+            let (l, r) = (&mut bufs.0[..k * w], &mut bufs.1[..k * w]);
+            fill(l, r)?;
+            // File rows done..done+k are image rows h-done-k..h-done.
+            let rows = (h - done - k) * w..(h - done) * w;
+            self.label_kernel_into(l, r, w, Side::Left, true, &mut out.0[rows.clone()]);
+            self.label_kernel_into(r, l, w, Side::Right, true, &mut out.1[rows]);
+            done += k;
         }
-        Some((
-            self.label_kernel(left, right, w, Side::Left, true),
-            self.label_kernel(right, left, w, Side::Right, true),
+        Ok((
+            LabelMap::new(w, h, out.0).expect("same dimensions"),
+            LabelMap::new(w, h, out.1).expect("same dimensions"),
         ))
     }
 
@@ -437,15 +485,27 @@ mod tests {
                     DisparityMap::new(w, h, r.clone()).unwrap(),
                 );
                 let want = check.run(&maps.0, &maps.1).unwrap();
-                let got = check.run_bottom_up(&stored(&l), &stored(&r), w).unwrap();
-                assert_eq!(got, want, "case {case} {check:?}");
+                let (sl, sr) = (stored(&l), stored(&r));
+                // Bands of every height, the last one short.
+                for band in [1, 2, h] {
+                    let mut at = 0;
+                    let got = check
+                        .run_bands(w, h, band, |bl, br| {
+                            bl.copy_from_slice(&sl[at..at + bl.len()]);
+                            br.copy_from_slice(&sr[at..at + br.len()]);
+                            at += bl.len();
+                            Ok(())
+                        })
+                        .unwrap();
+                    assert_eq!(got, want, "case {case} {check:?} band {band}");
+                }
             }
         }
         let bilinear = LrCheck {
             rounding: Rounding::Bilinear,
             ..Convention::Middlebury.check()
         };
-        assert!(bilinear.run_bottom_up(&[1.0], &[1.0], 1).is_none());
+        assert!(!bilinear.kernel_covers(1));
     }
 
     #[test]

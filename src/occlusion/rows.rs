@@ -112,14 +112,13 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
         nonpositive_is_unknown: nonpositive,
         unknown_target,
     } = knobs;
-    // Three passes per row, so that the two arithmetic passes have no indexed load and
-    // vectorise: (1) target column and flags, (2) the gather of the other view's value, (3)
-    // the label. The scratch rows are reused for every row of the view.
+    // Two passes per row, each of which vectorises (one loop with the column arithmetic and
+    // the gather does not): (1) target column and flags, (2) the gather of the other view's
+    // value and the label. The scratch rows are reused for every row of the view.
     let xs: Vec<f32> = (0..w).map(|x| x as f32).collect();
     let absorbed: Vec<f32> = (0..w).map(f64_absorbs).collect();
     let mut cols = vec![0u32; w];
     let mut flags = vec![0u8; w];
-    let mut vals = vec![0f32; w];
     // Maps stored bottom row first (a PFM's order) are read from the last row up, so `out` is
     // top row first either way; the row iterator is behind a `dyn` so that one loop body serves
     // both (one virtual call per row).
@@ -147,12 +146,16 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
             // missing disparity is 0 there, so column 0 of the left view is out of view; a
             // negative one moves the target right, into view).
             let d = if finite { raw } else { 0.0 };
-            // A shift toward column 0 too small for f64 to represent next to x.
-            let toward = if LEFT { d } else { -d };
-            let dc = if toward > 0.0 && toward <= tiny {
-                0.0
-            } else {
+            // A shift toward column 0 too small for f64 to represent next to x counts as 0
+            // for truncation (see `f64_absorbs`): `d ∓ tiny` moves such a `d` to 0 or just past
+            // it and, `tiny` being under half an f32 ulp of any `|d| ≥ 1`, changes no other
+            // `floor`/`ceil`. Rounding to nearest is not affected by such shifts at all.
+            let dc = if ROUND {
                 d
+            } else if LEFT {
+                d - tiny
+            } else {
+                d + tiny
             };
             // `up` rounds d up, `down` rounds it down; x − up / x + down are the rounded
             // targets when the target is ≥ 0, x − down / x + up when it is < 0.
@@ -166,8 +169,9 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
             } else {
                 (ceil(dc), floor(dc))
             };
+            // A target left of column 0 is out of view under STTR's rule whatever its column.
             let c = if LEFT {
-                if dc <= x {
+                if STTR || dc <= x {
                     x - up
                 } else {
                     x - down
@@ -188,10 +192,8 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
         // Columns are < w by construction; `min` tells the compiler so, which removes the
         // bounds check and lets it use vector gathers where the CPU has them.
         let last = w - 1;
-        for (v, &c) in vals.iter_mut().zip(&cols) {
-            *v = drow[(c as usize).min(last)];
-        }
-        for (((o, &raw), &v), &f) in orow.iter_mut().zip(srow).zip(&vals).zip(&flags) {
+        for (((o, &raw), &c), &f) in orow.iter_mut().zip(srow).zip(&cols).zip(&flags) {
+            let v = drow[(c as usize).min(last)];
             let delta = (raw - v).abs();
             let bad = (inclusive && delta >= threshold) || delta > threshold;
             let consistent = if bad { Label::Occluded } else { Label::Visible };
