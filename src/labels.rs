@@ -8,6 +8,10 @@ use crate::disparity::{check_len, Mask};
 use crate::error::Result;
 
 /// What happens to a pixel's match in the other view.
+///
+/// The values are chosen so that bit 1 is set exactly for the labels that
+/// [`Label::is_occluded`]; `formats::encode_occlusion` turns eight labels at a time into mask
+/// bytes with that.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 #[repr(u8)]
 pub enum Label {
@@ -117,5 +121,22 @@ impl LabelMap {
     /// goat-synth label grey levels (see [`Label::label_level`]), row-major.
     pub fn label_levels(&self) -> Vec<u8> {
         self.data.iter().map(|l| l.label_level()).collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bit_one_of_a_label_is_whether_it_is_occluded() {
+        for l in [
+            Label::Unknown,
+            Label::Visible,
+            Label::Occluded,
+            Label::OutOfView,
+        ] {
+            assert_eq!((l as u8 >> 1) & 1 == 1, l.is_occluded(), "{l:?}");
+        }
     }
 }

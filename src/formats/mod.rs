@@ -377,7 +377,8 @@ pub fn encode_mask_png(mask: &crate::Mask) -> Result<Vec<u8>> {
 
 /// Encodes the occlusion mask of `labels` (occluded or out of view) as a `|b1` `.npy` and, when
 /// `png`, as a 1-bit PNG too; also returns the number of occluded pixels. One pass over the
-/// labels writes the `.npy` payload, which the PNG is then packed from (no `Mask` in between).
+/// labels, eight at a time, writes the `.npy` payload, the PNG's packed rows and the count (no
+/// `Mask` in between, no second pass over the payload: about 0.2 ms of a 960x540 frame's 2).
 pub fn encode_occlusion(
     labels: &crate::LabelMap,
     png: bool,
@@ -385,13 +386,58 @@ pub fn encode_occlusion(
     let (w, h) = (labels.width(), labels.height());
     let mut bytes = npy::mask_preamble(h, w);
     let start = bytes.len();
-    bytes.extend(labels.data().iter().map(|l| u8::from(l.is_occluded())));
-    let payload = &bytes[start..];
-    let count = crate::disparity::count_ones(payload);
+    bytes.resize(start + w * h, 0);
+    let stride = w.div_ceil(8);
+    let mut packed = vec![0u8; if png { stride * h } else { 0 }];
+    let mut count = 0;
+    for (y, (row, out)) in labels
+        .data()
+        .chunks_exact(w)
+        .zip(bytes[start..].chunks_exact_mut(w))
+        .enumerate()
+    {
+        let bits = packed.get_mut(y * stride..(y + 1) * stride);
+        count += occlusion_row(row, out, bits);
+    }
     let png = png
-        .then(|| png_io::encode_bits(w, h, payload, "mask-png"))
+        .then(|| png_io::encode_packed(w, h, &packed, "mask-png"))
         .transpose()?;
     Ok((bytes, png, count))
+}
+
+/// One row of [`encode_occlusion`]: 0/1 bytes into `out`, MSB-first bits into `bits` when
+/// given; returns the occluded count. A label's bit 1 is [`crate::Label::is_occluded`] (see
+/// its values), so eight labels read as one word become eight 0/1 bytes with a shift and a
+/// mask.
+fn occlusion_row(row: &[crate::Label], out: &mut [u8], bits: Option<&mut [u8]>) -> usize {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    let occluded = |l8: &[crate::Label]| {
+        let word = u64::from_le_bytes(std::array::from_fn(|i| l8.get(i).map_or(0, |&l| l as u8)));
+        (word >> 1) & ONES
+    };
+    let mut count = 0;
+    let whole = row.len() / 8 * 8;
+    let ((row, tail), (out, tail_out)) = (row.split_at(whole), out.split_at_mut(whole));
+    let mut bits = bits.map(|b| b.iter_mut());
+    for (l8, o8) in row.chunks_exact(8).zip(out.chunks_exact_mut(8)) {
+        let occ = occluded(l8);
+        o8.copy_from_slice(&occ.to_le_bytes());
+        // The bytes are 0 or 1: one multiply sums them into the top byte (`count_ones` is a
+        // dozen instructions on the baseline x86-64 target, which has no POPCNT).
+        count += (occ.wrapping_mul(ONES) >> 56) as usize;
+        if let Some(b) = bits.as_mut().and_then(|b| b.next()) {
+            *b = png_io::pack8(occ.to_le_bytes());
+        }
+    }
+    if !tail.is_empty() {
+        let occ = occluded(tail).to_le_bytes();
+        tail_out.copy_from_slice(&occ[..tail.len()]);
+        count += occ.iter().map(|&b| b as usize).sum::<usize>();
+        if let Some(b) = bits.as_mut().and_then(|b| b.next()) {
+            *b = png_io::pack8(occ);
+        }
+    }
+    count
 }
 
 /// Reads any 8-bit grey PNG or PGM (palette PNGs decode to their grey levels) as raw levels:

@@ -139,7 +139,7 @@ pub fn encode_f32_with(
     data: &[f32],
     f: impl Fn(f32) -> f32,
 ) -> Vec<u8> {
-    let mut out = preamble("<f4", height, width);
+    let mut out = preamble("<f4", height, width, 4);
     let start = out.len();
     out.resize(start + data.len() * 4, 0);
     for (dst, &v) in out[start..].chunks_exact_mut(4).zip(data) {
@@ -169,12 +169,13 @@ pub fn decode_mask(bytes: &[u8], limits: &Limits) -> Result<Mask> {
 }
 
 /// The `.npy` v1.0 preamble for a C-order array: magic, version, header length and the header
-/// dict padded with spaces to a multiple of 64 bytes, as numpy writes it.
-fn preamble(descr: &str, h: usize, w: usize) -> Vec<u8> {
+/// dict padded with spaces to a multiple of 64 bytes, as numpy writes it, for an `h x w` array
+/// of `descr`; the buffer has room for the payload of `item_size`-byte values.
+fn preamble(descr: &str, h: usize, w: usize, item_size: usize) -> Vec<u8> {
     let dict = format!("{{'descr': '{descr}', 'fortran_order': False, 'shape': ({h}, {w}), }}");
     let unpadded = 10 + dict.len() + 1;
     let total = unpadded.div_ceil(64) * 64;
-    let mut out = Vec::with_capacity(total + w * h * 4);
+    let mut out = Vec::with_capacity(total + w * h * item_size);
     out.extend_from_slice(b"\x93NUMPY\x01\x00");
     out.extend_from_slice(&((total - 10) as u16).to_le_bytes());
     out.extend_from_slice(dict.as_bytes());
@@ -193,7 +194,7 @@ pub fn encode_mask(mask: &Mask) -> Result<Vec<u8>> {
 
 /// The header of an `h x w` `|b1` array; its payload is one 0/1 byte per value, row-major.
 pub(crate) fn mask_preamble(h: usize, w: usize) -> Vec<u8> {
-    preamble("|b1", h, w)
+    preamble("|b1", h, w, 1)
 }
 
 #[cfg(test)]

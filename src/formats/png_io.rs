@@ -213,12 +213,23 @@ pub(crate) fn encode_bits(w: usize, h: usize, data: &[u8], ctx: &'static str) ->
             row[stride - 1] = pack8(std::array::from_fn(|i| tail.get(i).copied().unwrap_or(0)));
         }
     }
+    encode_packed(w, h, &packed, ctx)
+}
+
+/// Encodes rows already packed eight pixels a byte (MSB first, each row padded to a whole
+/// byte) as a 1-bit grey PNG.
+pub(crate) fn encode_packed(
+    w: usize,
+    h: usize,
+    packed: &[u8],
+    ctx: &'static str,
+) -> Result<Vec<u8>> {
     let mut out = Vec::new();
     let mut wr = encoder(&mut out, w, h, png::BitDepth::One, ctx)?;
     // Filters work on whole bytes, which mix eight pixels here; on bilevel masks they cost more
     // than they save (libpng's advice for bit depths below 8 is no filtering, too).
     wr.set_filter(png::Filter::NoFilter);
-    wr.write_image_data(&packed)
+    wr.write_image_data(packed)
         .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
     wr.finish()
         .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
@@ -229,7 +240,7 @@ pub(crate) fn encode_bits(w: usize, h: usize, data: &[u8], ctx: &'static str) ->
 /// the eight low bits (byte `i` of the big-endian word lands on bit `7 − i` of the top byte;
 /// no two partial products overlap, so nothing carries).
 #[inline]
-fn pack8(bits: [u8; 8]) -> u8 {
+pub(crate) fn pack8(bits: [u8; 8]) -> u8 {
     (u64::from_be_bytes(bits).wrapping_mul(0x0102_0408_1020_4080) >> 56) as u8
 }
 
