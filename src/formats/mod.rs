@@ -388,15 +388,15 @@ pub fn encode_occlusion(
     let start = bytes.len();
     bytes.resize(start + w * h, 0);
     let stride = w.div_ceil(8);
-    let mut packed = vec![0u8; if png { stride * h } else { 0 }];
+    // Packed even without a PNG to write: one loop shape for the compiler to vectorise.
+    let mut packed = vec![0u8; stride * h];
     let mut count = 0;
-    for (y, (row, out)) in labels
+    for ((row, out), bits) in labels
         .data()
         .chunks_exact(w)
         .zip(bytes[start..].chunks_exact_mut(w))
-        .enumerate()
+        .zip(packed.chunks_exact_mut(stride))
     {
-        let bits = packed.get_mut(y * stride..(y + 1) * stride);
         count += occlusion_row(row, out, bits);
     }
     let png = png
@@ -405,37 +405,41 @@ pub fn encode_occlusion(
     Ok((bytes, png, count))
 }
 
-/// One row of [`encode_occlusion`]: 0/1 bytes into `out`, MSB-first bits into `bits` when
-/// given; returns the occluded count. A label's bit 1 is [`crate::Label::is_occluded`] (see
-/// its values), so eight labels read as one word become eight 0/1 bytes with a shift and a
-/// mask.
-fn occlusion_row(row: &[crate::Label], out: &mut [u8], bits: Option<&mut [u8]>) -> usize {
+/// One row of [`encode_occlusion`]: 0/1 bytes into `out`, MSB-first bits into `bits`; returns
+/// the occluded count. A label's bit 1 is [`crate::Label::is_occluded`] (see its values), so
+/// eight labels read as one word become eight 0/1 bytes with a shift and a mask; a multiply
+/// sums them, another packs them. Compiled for AVX-512 and AVX2 too, where the loop runs on
+/// vector lanes.
+#[multiversion::multiversion(targets(
+    "x86_64+avx512f+avx512bw+avx512vl+avx512dq",
+    "x86_64+avx2+fma"
+))]
+fn occlusion_row(row: &[crate::Label], out: &mut [u8], bits: &mut [u8]) -> usize {
     const ONES: u64 = 0x0101_0101_0101_0101;
     let occluded = |l8: &[crate::Label]| {
         let word = u64::from_le_bytes(std::array::from_fn(|i| l8.get(i).map_or(0, |&l| l as u8)));
         (word >> 1) & ONES
     };
-    let mut count = 0;
     let whole = row.len() / 8 * 8;
     let ((row, tail), (out, tail_out)) = (row.split_at(whole), out.split_at_mut(whole));
-    let mut bits = bits.map(|b| b.iter_mut());
-    for (l8, o8) in row.chunks_exact(8).zip(out.chunks_exact_mut(8)) {
+    let mut count = 0;
+    for ((l8, o8), b) in row
+        .chunks_exact(8)
+        .zip(out.chunks_exact_mut(8))
+        .zip(bits.iter_mut())
+    {
         let occ = occluded(l8);
         o8.copy_from_slice(&occ.to_le_bytes());
         // The bytes are 0 or 1: one multiply sums them into the top byte (`count_ones` is a
         // dozen instructions on the baseline x86-64 target, which has no POPCNT).
         count += (occ.wrapping_mul(ONES) >> 56) as usize;
-        if let Some(b) = bits.as_mut().and_then(|b| b.next()) {
-            *b = png_io::pack8(occ.to_le_bytes());
-        }
+        *b = png_io::pack8(occ.to_le_bytes());
     }
     if !tail.is_empty() {
         let occ = occluded(tail).to_le_bytes();
         tail_out.copy_from_slice(&occ[..tail.len()]);
         count += occ.iter().map(|&b| b as usize).sum::<usize>();
-        if let Some(b) = bits.as_mut().and_then(|b| b.next()) {
-            *b = png_io::pack8(occ);
-        }
+        bits[whole / 8] = png_io::pack8(occ);
     }
     count
 }
