@@ -22,35 +22,61 @@ pub fn read_text(path: &Path) -> Result<String> {
 thread_local! {
     /// One read buffer per thread, reused across files.
     static READ_BUFFER: std::cell::RefCell<Vec<u8>> = const { std::cell::RefCell::new(Vec::new()) };
-    /// Sample storage of maps a batch job has finished with, for the next frame's maps.
-    static SAMPLE_POOL: std::cell::RefCell<Vec<Vec<f32>>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
-/// Most buffers [`recycle_samples`] keeps per thread (a frame holds two maps).
+/// Element types of the per-thread buffer pools of [`reused_buffer`] and [`recycle`]: sample
+/// storage of maps, label maps and encoded bytes, each with a pool of its own.
+pub(crate) trait Pooled: Copy + 'static {
+    /// Runs `f` on this thread's pool of `Self` buffers.
+    fn with_pool<R>(f: impl FnOnce(&mut Vec<Vec<Self>>) -> R) -> R;
+}
+
+macro_rules! pooled {
+    ($($t:ty => $pool:ident),* $(,)?) => {
+        thread_local! {
+            $(static $pool: std::cell::RefCell<Vec<Vec<$t>>> =
+                const { std::cell::RefCell::new(Vec::new()) };)*
+        }
+        $(impl Pooled for $t {
+            fn with_pool<R>(f: impl FnOnce(&mut Vec<Vec<Self>>) -> R) -> R {
+                $pool.with(|p| f(&mut p.borrow_mut()))
+            }
+        })*
+    };
+}
+
+pooled! {
+    f32 => SAMPLE_POOL,
+    u8 => BYTE_POOL,
+    crate::labels::Label => LABEL_POOL,
+}
+
+/// Most buffers [`recycle`] keeps per thread and type (a frame holds two maps, two label maps,
+/// and two views' encodings).
 const POOL_SIZE: usize = 4;
 
-/// A sample buffer of `len` values for a decoder to fill completely: recycled from this
-/// thread's pool when one of that length is there (its stale values are all overwritten), else
-/// newly allocated. Reuse saves the zero-fill and the page faults of a fresh multi-megabyte
-/// allocation per map (about 6% of `goat-occgen lr`, measured).
-pub(crate) fn sample_buffer(len: usize) -> Option<Vec<f32>> {
-    let reused = SAMPLE_POOL.with(|p| {
-        let mut pool = p.borrow_mut();
+/// A buffer of `len` values for a caller that overwrites all of them: recycled from this
+/// thread's pool when one of that length is there (its stale values stay until overwritten),
+/// else newly allocated and filled with `fill`. Batch jobs ask for buffers of the same sizes
+/// frame after frame; reuse saves the zero-fill and the page faults of fresh multi-megabyte
+/// allocations (about 6% of `goat-occgen lr` for the maps, measured). `None` if the
+/// allocation fails.
+pub(crate) fn reused_buffer<T: Pooled>(len: usize, fill: T) -> Option<Vec<T>> {
+    let reused = T::with_pool(|pool| {
         let i = pool.iter().position(|v| v.len() == len)?;
         Some(pool.swap_remove(i))
     });
     reused.or_else(|| {
         let mut v = Vec::new();
         v.try_reserve_exact(len).ok()?;
-        v.resize(len, 0.0);
+        v.resize(len, fill);
         Some(v)
     })
 }
 
-/// Gives a map's storage back for [`sample_buffer`] to reuse on this thread.
-pub(crate) fn recycle_samples(v: Vec<f32>) {
-    SAMPLE_POOL.with(|p| {
-        let mut pool = p.borrow_mut();
+/// Gives a buffer back for [`reused_buffer`] to hand out again on this thread.
+pub(crate) fn recycle<T: Pooled>(v: Vec<T>) {
+    T::with_pool(|pool| {
         if pool.len() < POOL_SIZE {
             pool.push(v);
         }

@@ -97,6 +97,11 @@ impl LabelMap {
         &self.data
     }
 
+    /// The labels, row-major, giving up the map.
+    pub fn into_data(self) -> Vec<Label> {
+        self.data
+    }
+
     /// The label at column `x`, row `y`.
     pub fn get(&self, x: usize, y: usize) -> Label {
         self.data[y * self.width + x]

@@ -27,7 +27,7 @@ use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::pfm::StoredRows;
 use crate::formats::{self, middlebury, ReadOptions};
-use crate::io::{recycle_samples, write_atomic};
+use crate::io::{recycle, write_atomic};
 use crate::labels::LabelMap;
 use crate::occlusion::LrCheck;
 use crate::pairs::{relative_path, DisparityPair};
@@ -171,6 +171,7 @@ pub(crate) fn write_view(
     if formats_.middlebury {
         write_atomic(&with(".nocc.png"), &middlebury::encode_mask(labels)?)?;
     }
+    recycle(npy_bytes);
     Ok(occluded as f64 / labels.data().len() as f64)
 }
 
@@ -250,8 +251,8 @@ impl FramePair {
             Self::Maps(l, r) => (l, r),
         };
         let labels = check.run(&l, &r)?;
-        recycle_samples(l.into_data());
-        recycle_samples(r.into_data());
+        recycle(l.into_data());
+        recycle(r.into_data());
         Ok(labels)
     }
 }
@@ -296,6 +297,8 @@ fn process(
     let t = Instant::now();
     let fl = write_view(out, &pair.out_left, &ll, &opts.outputs)?;
     let fr = write_view(out, &pair.out_right, &lr, &opts.outputs)?;
+    recycle(ll.into_data());
+    recycle(lr.into_data());
     timers.encode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
     Ok((fl, fr))
 }

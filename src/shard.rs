@@ -298,7 +298,7 @@ fn build_sample(root: &Path, e: &Entry, copy: usize, opts: &ShardOptions) -> Res
         serde_json::to_vec(&meta).expect("serialisable"),
     ));
     for d in [dl, dr].into_iter().flatten() {
-        crate::io::recycle_samples(d.into_data());
+        crate::io::recycle(d.into_data());
     }
     Ok(members)
 }

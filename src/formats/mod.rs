@@ -384,12 +384,19 @@ pub fn encode_occlusion(
     png: bool,
 ) -> Result<(Vec<u8>, Option<Vec<u8>>, usize)> {
     let (w, h) = (labels.width(), labels.height());
-    let mut bytes = npy::mask_preamble(h, w);
-    let start = bytes.len();
-    bytes.resize(start + w * h, 0);
+    let preamble = npy::mask_preamble(h, w);
+    let start = preamble.len();
+    // Both buffers are overwritten whole, so they can come from this thread's pool; callers
+    // may give `bytes` back with `io::recycle` once written.
+    let buffer = |len| {
+        io::reused_buffer(len, 0u8)
+            .ok_or_else(|| Error::limit("mask", format!("cannot allocate {len} bytes")))
+    };
+    let mut bytes = buffer(start + w * h)?;
+    bytes[..start].copy_from_slice(&preamble);
     let stride = w.div_ceil(8);
     // Packed even without a PNG to write: one loop shape for the compiler to vectorise.
-    let mut packed = vec![0u8; stride * h];
+    let mut packed = buffer(stride * h)?;
     let mut count = 0;
     for ((row, out), bits) in labels
         .data()
@@ -402,6 +409,7 @@ pub fn encode_occlusion(
     let png = png
         .then(|| png_io::encode_packed(w, h, &packed, "mask-png"))
         .transpose()?;
+    io::recycle(packed);
     Ok((bytes, png, count))
 }
 

@@ -337,10 +337,10 @@ impl StoredRows {
         Ok(())
     }
 
-    /// All the rows, in sample storage from [`crate::io::sample_buffer`].
+    /// All the rows, in sample storage from [`crate::io::reused_buffer`].
     pub(crate) fn read_all(mut self) -> Result<StoredPfm> {
         let expected = self.width * self.height * 4;
-        let mut data = crate::io::sample_buffer(self.width * self.height)
+        let mut data = crate::io::reused_buffer(self.width * self.height, 0.0)
             .ok_or_else(|| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
         self.read_into(&mut data)?;
         Ok(StoredPfm {

@@ -287,15 +287,20 @@ impl LrCheck {
             "the kernel does not cover these knobs"
         );
         let band = band.clamp(1, h.max(1));
-        // Band storage comes from (and goes back to) this thread's sample pool: a batch job
-        // reuses the same two buffers for every frame.
+        // Band storage comes from (and goes back to) this thread's pool, and so can the labels
+        // (see `LabelMap::into_data`): a batch job reuses the same buffers for every frame.
         let buffer = || {
-            crate::io::sample_buffer(band * w).ok_or_else(|| {
+            crate::io::reused_buffer(band * w, 0.0).ok_or_else(|| {
                 Error::limit("lr-check", format!("cannot allocate a band of {band}x{w}"))
             })
         };
         let mut bufs = (buffer()?, buffer()?);
-        let mut out = (vec![Label::Unknown; w * h], vec![Label::Unknown; w * h]);
+        let labels = || {
+            crate::io::reused_buffer(w * h, Label::Unknown).ok_or_else(|| {
+                Error::limit("lr-check", format!("cannot allocate labels for {w}x{h}"))
+            })
+        };
+        let mut out = (labels()?, labels()?);
         let mut done = 0;
         while done < h {
             let k = band.min(h - done);
@@ -307,8 +312,8 @@ impl LrCheck {
             self.label_kernel_into(r, l, w, Side::Right, true, &mut out.1[rows]);
             done += k;
         }
-        crate::io::recycle_samples(bufs.0);
-        crate::io::recycle_samples(bufs.1);
+        crate::io::recycle(bufs.0);
+        crate::io::recycle(bufs.1);
         Ok((
             LabelMap::new(w, h, out.0).expect("same dimensions"),
             LabelMap::new(w, h, out.1).expect("same dimensions"),
