@@ -378,7 +378,8 @@ pub fn encode_mask_png(mask: &crate::Mask) -> Result<Vec<u8>> {
 /// Encodes the occlusion mask of `labels` (occluded or out of view) as a `|b1` `.npy` and, when
 /// `png`, as a 1-bit PNG too; also returns the number of occluded pixels. One pass over the
 /// labels, eight at a time, writes the `.npy` payload, the PNG's packed rows and the count (no
-/// `Mask` in between, no second pass over the payload: about 0.2 ms of a 960x540 frame's 2).
+/// `Mask` in between, no second pass over the payload: profiled, a tenth of the check's time
+/// where the three passes it replaced took over a quarter).
 pub fn encode_occlusion(
     labels: &crate::LabelMap,
     png: bool,

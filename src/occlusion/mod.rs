@@ -181,10 +181,12 @@ impl LrCheck {
     /// wider than [`rows::MAX_WIDTH`] take the scalar `f64` path.
     fn label(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
         let w = src.width();
-        if self.rounding == Rounding::Bilinear || w > rows::MAX_WIDTH {
+        if !self.kernel_covers(w) {
             return self.label_scalar_view(src, dst, side);
         }
-        self.label_kernel(src.data(), dst.data(), w, side, false)
+        let mut out = vec![Label::Unknown; w * src.height()];
+        self.label_kernel(src.data(), dst.data(), w, side, false, &mut out);
+        LabelMap::new(w, src.height(), out).expect("same dimensions")
     }
 
     /// The scalar path on one view, its boundary and side made const parameters.
@@ -202,22 +204,9 @@ impl LrCheck {
         LabelMap::new(w, h, out).expect("same dimensions")
     }
 
-    /// The vectorised kernel on one view; `bottom_up` for maps stored bottom row first.
+    /// The vectorised kernel on one view or a band of its rows, into `out` (as long as `s`);
+    /// `bottom_up` for maps stored bottom row first.
     fn label_kernel(
-        &self,
-        s: &[f32],
-        d: &[f32],
-        w: usize,
-        side: Side,
-        bottom_up: bool,
-    ) -> LabelMap {
-        let mut out = vec![Label::Unknown; s.len()];
-        self.label_kernel_into(s, d, w, side, bottom_up, &mut out);
-        LabelMap::new(w, s.len() / w, out).expect("same dimensions")
-    }
-
-    /// [`Self::label_kernel`] into `out` (as long as `s`), for a whole view or a band of rows.
-    fn label_kernel_into(
         &self,
         s: &[f32],
         d: &[f32],
@@ -308,8 +297,8 @@ impl LrCheck {
             fill(l, r)?;
             // File rows done..done+k are image rows h-done-k..h-done.
             let rows = (h - done - k) * w..(h - done) * w;
-            self.label_kernel_into(l, r, w, Side::Left, true, &mut out.0[rows.clone()]);
-            self.label_kernel_into(r, l, w, Side::Right, true, &mut out.1[rows]);
+            self.label_kernel(l, r, w, Side::Left, true, &mut out.0[rows.clone()]);
+            self.label_kernel(r, l, w, Side::Right, true, &mut out.1[rows]);
             done += k;
         }
         crate::io::recycle(bufs.0);
