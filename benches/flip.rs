@@ -90,6 +90,7 @@ fn main() {
                 fill: Fill::Background,
                 share: Default::default(),
                 overwrite: true,
+                allow_outside_root: false,
                 limits: Default::default(),
             };
             let t = Instant::now();

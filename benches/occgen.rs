@@ -59,6 +59,7 @@ fn main() {
             read: Default::default(),
             share: WorkerShare::default(),
             overwrite: true,
+            allow_outside_root: false,
         };
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

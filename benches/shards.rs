@@ -38,6 +38,7 @@ fn main() {
             gzip: false,
             share: WorkerShare::default(),
             overwrite: true,
+            allow_outside_root: false,
         };
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)

@@ -1,8 +1,13 @@
 //! What every `goat-*` binary shares: the exit-code contract, worker shares for cluster array
-//! jobs, progress bars that only draw on a terminal, and error printing.
+//! jobs, progress bars that only draw on a terminal, error printing, writing to stdout (a reader
+//! that went away, as in `| head`, ends the run quietly), and parse-time checks of numeric flags.
 
-use std::io::IsTerminal;
+use std::ffi::OsStr;
+use std::io::{IsTerminal, Write};
+use std::marker::PhantomData;
+use std::str::FromStr;
 
+use clap::builder::TypedValueParser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 /// Exit code: everything ran and nothing was wrong.
@@ -57,10 +62,10 @@ impl WorkerShare {
 pub struct ShareArgs {
     /// This process's share of the work: items with index % workers == worker (Slurm:
     /// $SLURM_ARRAY_TASK_ID; Kubernetes Indexed Job: $JOB_COMPLETION_INDEX).
-    #[arg(long, default_value_t = 0, value_name = "I")]
+    #[arg(long, default_value_t = 0, value_name = "I", value_parser = whole_u64(), allow_negative_numbers = true)]
     pub worker: u64,
     /// Number of processes sharing the work.
-    #[arg(long, default_value_t = 1, value_name = "N")]
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = positive_u64(), allow_negative_numbers = true)]
     pub workers: u64,
 }
 
@@ -103,6 +108,216 @@ pub fn print_error(tool: &str, err: &dyn std::fmt::Display) {
     eprintln!("{tool}: error: {err}");
 }
 
+/// Runs `write` on the locked stdout and flushes it; the one place where the binaries write to
+/// stdout (through [`out!`](crate::out) and [`outln!`](crate::outln)).
+///
+/// A reader that has gone away (`goat-inspect ... | head`: `ErrorKind::BrokenPipe`) is a normal
+/// end, as in ripgrep: the process exits 0 at once, with nothing on stderr. Any other write error
+/// (a full disk, say) is printed once, prefixed with `tool`, and the process exits 2
+/// ([`EXIT_ERROR`]). Call it only once the run's work is done: either exit skips destructors.
+pub fn stdout_or_exit(tool: &str, write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) {
+    let mut out = std::io::stdout().lock();
+    let result = write(&mut out).and_then(|()| out.flush());
+    drop(out);
+    if let Err(e) = result {
+        if e.kind() == std::io::ErrorKind::BrokenPipe {
+            std::process::exit(i32::from(EXIT_OK));
+        }
+        print_error(tool, &format_args!("cannot write to stdout: {e}"));
+        std::process::exit(i32::from(EXIT_ERROR));
+    }
+}
+
+/// `print!` for the `goat-*` binaries: writes to stdout through [`cli::stdout_or_exit`]
+/// (a closed pipe exits 0 quietly, another write error exits 2 with one message) instead of
+/// panicking. Error messages name the binary being compiled (`CARGO_BIN_NAME`).
+///
+/// [`cli::stdout_or_exit`]: crate::cli::stdout_or_exit
+#[macro_export]
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::cli::stdout_or_exit(
+            ::core::option_env!("CARGO_BIN_NAME").unwrap_or("goat-data"),
+            |w| ::std::io::Write::write_fmt(w, ::core::format_args!($($arg)*)),
+        )
+    };
+}
+
+/// `println!` for the `goat-*` binaries: [`out!`](crate::out) and a newline, in one write call.
+#[macro_export]
+macro_rules! outln {
+    () => {
+        $crate::out!("\n")
+    };
+    ($($arg:tt)*) => {
+        $crate::cli::stdout_or_exit(
+            ::core::option_env!("CARGO_BIN_NAME").unwrap_or("goat-data"),
+            |w| {
+                ::std::io::Write::write_fmt(w, ::core::format_args!($($arg)*))?;
+                ::std::io::Write::write_all(w, b"\n")
+            },
+        )
+    };
+}
+
+/// A number type that a numeric flag can hold (the types the `goat-*` binaries use).
+pub trait FlagNumber: FromStr + Copy + Send + Sync + 'static {
+    /// Whether the type is an integer (the rules then speak of whole numbers).
+    const WHOLE: bool;
+    /// The value as `f64`, for the range checks (exact enough for a sign and finiteness).
+    fn to_f64(self) -> f64;
+}
+
+impl FlagNumber for f32 {
+    const WHOLE: bool = false;
+    fn to_f64(self) -> f64 {
+        f64::from(self)
+    }
+}
+
+impl FlagNumber for f64 {
+    const WHOLE: bool = false;
+    fn to_f64(self) -> f64 {
+        self
+    }
+}
+
+impl FlagNumber for u64 {
+    const WHOLE: bool = true;
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+impl FlagNumber for usize {
+    const WHOLE: bool = true;
+    fn to_f64(self) -> f64 {
+        self as f64
+    }
+}
+
+/// What a numeric flag accepts beyond parsing as its type. Floats must also be finite (no
+/// `nan`, `inf`, or literals that overflow to infinity).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NumberRule {
+    /// Zero or more.
+    NonNegative,
+    /// More than zero (for integers: at least 1).
+    Positive,
+}
+
+/// A clap value parser for a numeric flag: parses `T` and applies a [`NumberRule`], so that a
+/// bad value is a usage error (exit 2) naming the flag and the value, e.g. `invalid value 'nan'
+/// for '--threshold <PX>': --threshold must be a finite number >= 0, got nan`.
+#[derive(Debug)]
+pub struct NumberParser<T> {
+    rule: NumberRule,
+    number: PhantomData<fn() -> T>,
+}
+
+impl<T> Clone for NumberParser<T> {
+    fn clone(&self) -> Self {
+        *self
+    }
+}
+
+impl<T> Copy for NumberParser<T> {}
+
+impl<T: FlagNumber> NumberParser<T> {
+    /// A parser with this rule.
+    pub fn new(rule: NumberRule) -> Self {
+        Self {
+            rule,
+            number: PhantomData,
+        }
+    }
+
+    /// What the flag accepts, as in "--flag must be {expected}".
+    pub fn expected(&self) -> &'static str {
+        match (T::WHOLE, self.rule) {
+            (true, NumberRule::NonNegative) => "a whole number >= 0",
+            (true, NumberRule::Positive) => "a whole number >= 1",
+            (false, NumberRule::NonNegative) => "a finite number >= 0",
+            (false, NumberRule::Positive) => "a finite number > 0",
+        }
+    }
+
+    /// Parses and checks one value; the error is "{flag} must be {expected}, got {text}".
+    pub fn check(&self, flag: &str, text: &str) -> Result<T, String> {
+        let ok = |v: T| {
+            let x = v.to_f64();
+            x.is_finite()
+                && match self.rule {
+                    NumberRule::NonNegative => x >= 0.0,
+                    NumberRule::Positive => x > 0.0,
+                }
+        };
+        match text.parse::<T>() {
+            Ok(v) if ok(v) => Ok(v),
+            _ => Err(format!("{flag} must be {}, got {text}", self.expected())),
+        }
+    }
+}
+
+impl<T: FlagNumber> TypedValueParser for NumberParser<T> {
+    type Value = T;
+
+    fn parse_ref(
+        &self,
+        cmd: &clap::Command,
+        arg: Option<&clap::Arg>,
+        value: &OsStr,
+    ) -> Result<T, clap::Error> {
+        let flag = arg.map_or_else(
+            || "the value".to_string(),
+            |a| match a.get_long() {
+                Some(long) => format!("--{long}"),
+                None => a.get_id().to_string(),
+            },
+        );
+        let parser = *self;
+        // A closure parser gets clap's own error layout ("invalid value 'V' for '--flag <N>'")
+        // and exit code (2, a usage error).
+        let check = move |text: &str| parser.check(&flag, text);
+        check.parse_ref(cmd, arg, value)
+    }
+}
+
+/// `--flag` value parser: a finite `f32` >= 0 (thresholds in pixels).
+pub fn finite_non_negative_f32() -> NumberParser<f32> {
+    NumberParser::new(NumberRule::NonNegative)
+}
+
+/// `--flag` value parser: a finite `f32` > 0 (scales, maximum disparities).
+pub fn positive_f32() -> NumberParser<f32> {
+    NumberParser::new(NumberRule::Positive)
+}
+
+/// `--flag` value parser: a finite `f64` > 0 (focal lengths, maximum disparities).
+pub fn positive_f64() -> NumberParser<f64> {
+    NumberParser::new(NumberRule::Positive)
+}
+
+/// `--flag` value parser: a `usize` >= 1 (counts where zero is meaningless).
+pub fn positive_usize() -> NumberParser<usize> {
+    NumberParser::new(NumberRule::Positive)
+}
+
+/// `--flag` value parser: any `usize`, with the same message layout as the others.
+pub fn whole_usize() -> NumberParser<usize> {
+    NumberParser::new(NumberRule::NonNegative)
+}
+
+/// `--flag` value parser: a `u64` >= 1 (counts where zero is meaningless).
+pub fn positive_u64() -> NumberParser<u64> {
+    NumberParser::new(NumberRule::Positive)
+}
+
+/// `--flag` value parser: any `u64` (seeds, indices), with the same message layout as the others.
+pub fn whole_u64() -> NumberParser<u64> {
+    NumberParser::new(NumberRule::NonNegative)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -115,5 +330,36 @@ mod tests {
         }
         assert!(WorkerShare::new(3, 3).is_err());
         assert!(WorkerShare::new(0, 0).is_err());
+    }
+
+    #[test]
+    fn number_parsers_check_their_rule() {
+        let t = finite_non_negative_f32();
+        assert_eq!(t.check("--threshold", "0"), Ok(0.0));
+        assert_eq!(t.check("--threshold", "1.5"), Ok(1.5));
+        for bad in ["nan", "NaN", "inf", "-inf", "-1", "-0.5", "1e39", "", "one"] {
+            assert_eq!(
+                t.check("--threshold", bad),
+                Err(format!(
+                    "--threshold must be a finite number >= 0, got {bad}"
+                ))
+            );
+        }
+        assert_eq!(positive_f32().check("--scale", "4"), Ok(4.0));
+        assert!(positive_f32().check("--scale", "0").is_err());
+        assert!(positive_f64().check("--fx", "-0").is_err());
+        assert_eq!(positive_f64().check("--fx", "1e300"), Ok(1e300));
+        assert!(positive_f64().check("--fx", "1e309").is_err());
+        assert_eq!(positive_usize().check("--copies", "3"), Ok(3));
+        assert_eq!(
+            positive_usize().check("--copies", "0"),
+            Err("--copies must be a whole number >= 1, got 0".to_string())
+        );
+        assert!(positive_u64().check("--count", "1.0").is_err());
+        assert_eq!(whole_u64().check("--seed", "0"), Ok(0));
+        assert_eq!(
+            whole_usize().check("--limit", "-1"),
+            Err("--limit must be a whole number >= 0, got -1".to_string())
+        );
     }
 }

@@ -19,20 +19,18 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use image::RgbImage;
-use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use crate::cli::WorkerShare;
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, kitti, npy, pfm, ReadOptions};
-use crate::io::write_atomic;
 use crate::labels::{Label, LabelMap};
 use crate::limits::Limits;
 use crate::model::{Prediction, StereoModel};
 use crate::occgen::{
-    check_out_dir, elapsed_ns, params_hash, share_suffix, write_view, FractionStats, Journal,
-    OutputFormats,
+    check_outputs, elapsed_ns, list_line, params_hash, run_frames, share_suffix, with_suffix,
+    write_view, Dirs, FractionStats, Journal, Outcome, OutputFormats,
 };
 use crate::occlusion::LrCheck;
 use crate::pairs::relative_path;
@@ -214,7 +212,7 @@ pub fn fill_background(d: &DisparityMap, labels: &LabelMap) -> DisparityMap {
 }
 
 /// Agreement of a pseudo left disparity with sparse ground truth.
-#[derive(Debug, Clone, Serialize, PartialEq)]
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
 pub struct Agreement {
     /// The frame.
     pub key: String,
@@ -266,8 +264,8 @@ pub enum DispFormat {
 impl DispFormat {
     fn ext(self) -> &'static str {
         match self {
-            DispFormat::Pfm => "disp.pfm",
-            DispFormat::KittiPng => "disp.png",
+            DispFormat::Pfm => ".disp.pfm",
+            DispFormat::KittiPng => ".disp.png",
         }
     }
 
@@ -298,6 +296,8 @@ pub struct FlipOptions {
     pub overwrite: bool,
     /// Limits for decoding images.
     pub limits: Limits,
+    /// Let inputs named by a list or manifest resolve outside the dataset root.
+    pub allow_outside_root: bool,
 }
 
 #[derive(Debug, Default)]
@@ -326,17 +326,17 @@ pub struct FlipTimings {
     pub overhead_percent: f64,
 }
 
-/// The JSON summary of a flip run (`goat-occgen-flip.json`).
+/// The summary of a flip run, written to `goat-occgen-flip.json`: a function of the inputs,
+/// the model and the parameters only, so a resumed run writes the same bytes as an
+/// uninterrupted one.
 #[derive(Debug, Clone, Serialize)]
-pub struct FlipReport {
+pub struct FlipSummary {
     /// Frames found (all workers).
     pub frames: usize,
     /// Frames of this worker's share.
     pub assigned: usize,
-    /// Frames computed in this run.
-    pub written: usize,
-    /// Frames skipped because the journal lists them as done with these parameters.
-    pub skipped: usize,
+    /// Frames of this share that are done (now or by an earlier run).
+    pub done: usize,
     /// Frames that failed.
     pub failed: usize,
     /// The model: file, spec, provider, runtime.
@@ -353,7 +353,7 @@ pub struct FlipReport {
     pub fill: Fill,
     /// Hash of the parameters (names the journal).
     pub params_hash: String,
-    /// Pseudo-occluded fraction of the left views written in this run.
+    /// Pseudo-occluded fraction of the left views of every done frame.
     pub occluded_left: Option<FractionStats>,
     /// Pseudo-occluded fraction of the right views.
     pub occluded_right: Option<FractionStats>,
@@ -363,15 +363,38 @@ pub struct FlipReport {
     pub agreement_bad3: Option<f64>,
     /// Pixel-weighted EPE over all scored frames.
     pub agreement_epe: Option<f64>,
-    /// Time split.
-    pub seconds: FlipTimings,
-    /// Errors, one per bad frame (the first 1000).
+    /// Errors, one per bad frame and per name refused in the list (the first 1000).
     pub errors: Vec<String>,
-    /// The GOAT-style file list written, if any.
+    /// The GOAT-style file list written (its name under the output directory), if any.
     pub goat_list: Option<PathBuf>,
+    /// Frames left out of the list because a file name has white space in it.
+    pub list_refused: usize,
 }
 
-/// What one frame produced.
+/// What [`run_flip`] returns and `--json` prints: the summary and this invocation's counts
+/// and timings.
+#[derive(Debug, Clone, Serialize)]
+pub struct FlipReport {
+    /// The summary (also written to `goat-occgen-flip.json`).
+    #[serde(flatten)]
+    pub summary: FlipSummary,
+    /// Frames computed in this run.
+    pub written: usize,
+    /// Frames skipped because the journal lists them as done with these parameters.
+    pub skipped: usize,
+    /// Time split of this run.
+    pub seconds: FlipTimings,
+}
+
+impl std::ops::Deref for FlipReport {
+    type Target = FlipSummary;
+    fn deref(&self) -> &FlipSummary {
+        &self.summary
+    }
+}
+
+/// What one frame produced (journaled, so a resumed run's summary is a clean run's).
+#[derive(Serialize, Deserialize)]
 struct FrameResult {
     occluded: (f64, f64),
     agreement: Option<Agreement>,
@@ -381,21 +404,17 @@ fn rgb(path: &Path, limits: &Limits) -> Result<RgbImage> {
     Ok(formats::read_image(path, limits)?.to_rgb8())
 }
 
-fn with_suffix(base: &Path, suffix: &str) -> PathBuf {
-    PathBuf::from(format!("{}.{suffix}", base.display()))
-}
-
-fn check_sizes(root: &Path, pair: &ImagePair, l: &RgbImage, r: &RgbImage) -> Result<()> {
-    if l.dimensions() != r.dimensions() {
+fn size_mismatch(root: &Path, pair: &ImagePair, l: (u32, u32), r: (u32, u32)) -> Result<()> {
+    if l != r {
         return Err(Error::config(
             "flip",
             format!(
                 "left image is {}x{} but the right one ({}) is {}x{}",
-                l.width(),
-                l.height(),
+                l.0,
+                l.1,
                 root.join(&pair.right).display(),
-                r.width(),
-                r.height()
+                r.0,
+                r.1
             ),
         )
         .at(&root.join(&pair.left)));
@@ -405,20 +424,28 @@ fn check_sizes(root: &Path, pair: &ImagePair, l: &RgbImage, r: &RgbImage) -> Res
 
 fn run_frame(
     model: &dyn StereoModel,
-    root: &Path,
-    out: &Path,
+    dirs: &Dirs,
     pair: &ImagePair,
     opts: &FlipOptions,
     timers: &Timers,
-) -> Result<FrameResult> {
+) -> Result<(FrameResult, Vec<PathBuf>)> {
     let t_frame = Instant::now();
     let t = Instant::now();
-    let l = rgb(&root.join(&pair.left), &opts.limits)?;
-    let r = rgb(&root.join(&pair.right), &opts.limits)?;
-    check_sizes(root, pair, &l, &r)?;
+    let (root, out) = (&dirs.root, &dirs.out);
+    let (lp, rp) = (root.resolve(&pair.left)?, root.resolve(&pair.right)?);
+    // Sizes from the headers first: a pair that disagrees is refused before any pixel is
+    // decoded.
+    let (ls, rs) = (
+        formats::image_size(&lp, &opts.limits)?,
+        formats::image_size(&rp, &opts.limits)?,
+    );
+    size_mismatch(root.path(), pair, ls, rs)?;
+    let l = rgb(&lp, &opts.limits)?;
+    let r = rgb(&rp, &opts.limits)?;
+    size_mismatch(root.path(), pair, l.dimensions(), r.dimensions())?;
     let gt = match &pair.gt {
         Some(p) => {
-            let g = formats::read_disparity(&root.join(p), &pair.gt_read)?.0;
+            let g = formats::read_disparity(&root.resolve(p)?, &pair.gt_read)?.0;
             // Checked before inference, which is where the time goes.
             if (g.width() as u32, g.height() as u32) != l.dimensions() {
                 return Err(Error::config(
@@ -431,7 +458,7 @@ fn run_frame(
                         l.height()
                     ),
                 )
-                .at(&root.join(p)));
+                .at(&root.path().join(p)));
             }
             Some(g)
         }
@@ -440,7 +467,7 @@ fn run_frame(
     timers.decode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
 
     let t = Instant::now();
-    let pred = flipped_inference(model, &l, &r).map_err(|e| e.at(&root.join(&pair.left)))?;
+    let pred = flipped_inference(model, &l, &r).map_err(|e| e.at(&lp))?;
     drop((l, r));
     timers.model_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
 
@@ -458,35 +485,64 @@ fn run_frame(
     timers.check_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
 
     let t = Instant::now();
-    let (sl, sr) = pair.out_stems();
-    let (bl, br) = (out.join(&sl), out.join(&sr));
-    write_atomic(
-        &with_suffix(&bl, opts.disparity.ext()),
-        &opts.disparity.encode(&dl)?,
+    let (sl, sr) = dirs_stems(dirs, pair);
+    let mut files = Vec::new();
+    for (stem, d) in [(&sl, &dl), (&sr, &dr)] {
+        let p = with_suffix(stem, opts.disparity.ext());
+        out.write(&p, &opts.disparity.encode(d)?)?;
+        files.push(p);
+    }
+    let fl = write_view(
+        out,
+        &with_suffix(&sl, ".occ"),
+        &ll,
+        &opts.outputs,
+        &mut files,
     )?;
-    write_atomic(
-        &with_suffix(&br, opts.disparity.ext()),
-        &opts.disparity.encode(&dr)?,
+    let fr = write_view(
+        out,
+        &with_suffix(&sr, ".occ"),
+        &lr,
+        &opts.outputs,
+        &mut files,
     )?;
-    let fl = write_view(out, &with_suffix(&sl, "occ"), &ll, &opts.outputs)?;
-    let fr = write_view(out, &with_suffix(&sr, "occ"), &lr, &opts.outputs)?;
-    for (occlusion, base) in [(&left.occlusion, &bl), (&right.occlusion, &br)] {
+    for (occlusion, stem) in [(&left.occlusion, &sl), (&right.occlusion, &sr)] {
         if let Some(o) = occlusion {
             let (w, h) = (dl.width(), dl.height());
-            write_atomic(
-                &with_suffix(base, "model_occ.npy"),
-                &npy::encode_f32_with(w, h, o, |v| v),
-            )?;
+            let p = with_suffix(stem, ".model_occ.npy");
+            out.write(&p, &npy::encode_f32_with(w, h, o, |v| v))?;
+            files.push(p);
         }
     }
     timers.encode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
     timers
         .frame_ns
         .fetch_add(elapsed_ns(t_frame), Ordering::Relaxed);
-    Ok(FrameResult {
-        occluded: (fl, fr),
-        agreement,
-    })
+    Ok((
+        FrameResult {
+            occluded: (fl, fr),
+            agreement,
+        },
+        files,
+    ))
+}
+
+/// A frame's output stems under the output directory ([`ImagePair::out_stems`], made safe).
+fn dirs_stems(dirs: &Dirs, pair: &ImagePair) -> (PathBuf, PathBuf) {
+    let (l, r) = pair.out_stems();
+    (dirs.stem(&l), dirs.stem(&r))
+}
+
+/// Every file a frame may write, relative to the output directory.
+fn planned_files(dirs: &Dirs, pair: &ImagePair, opts: &FlipOptions) -> Vec<PathBuf> {
+    let (sl, sr) = dirs_stems(dirs, pair);
+    let mut v = Vec::new();
+    for s in [&sl, &sr] {
+        v.push(with_suffix(s, opts.disparity.ext()));
+        v.extend(opts.outputs.files(&with_suffix(s, ".occ")));
+        v.push(with_suffix(s, ".model_occ.npy"));
+    }
+    v
 }
 
 /// A stable hash of everything that changes a flip run's outputs.
@@ -517,52 +573,58 @@ pub fn run_flip(
     opts: &FlipOptions,
     progress: &indicatif::ProgressBar,
 ) -> Result<FlipReport> {
-    let (root_abs, out_abs) = check_out_dir(root, out)?;
+    let share = opts.share;
+    let dirs = Dirs::open(
+        root,
+        out,
+        "goat-occgen-flip",
+        share,
+        opts.allow_outside_root,
+    )?;
+    let planned: Vec<(&str, Vec<PathBuf>, Vec<PathBuf>)> = pairs
+        .iter()
+        .map(|p| {
+            let inputs = [Some(&p.left), Some(&p.right), p.gt.as_ref()]
+                .into_iter()
+                .flatten()
+                .cloned()
+                .collect();
+            (p.key.as_str(), inputs, planned_files(&dirs, p, opts))
+        })
+        .collect();
+    check_outputs(&dirs, &planned)?;
     let described = model.describe();
     let hash = flip_params_hash(&described, model_digest, opts);
-    let share = opts.share;
     let mine: Vec<&ImagePair> = pairs
         .iter()
         .enumerate()
         .filter(|(i, _)| share.includes(*i as u64))
         .map(|(_, p)| p)
         .collect();
-    let journal = Journal::open(out, &hash, share, opts.overwrite)?;
+    let journal = Journal::open(&dirs.out, "flip", &hash, share, opts.overwrite)?;
     let timers = Timers::default();
-    progress.set_length(mine.len() as u64);
-    let results: Vec<Option<std::result::Result<FrameResult, String>>> = mine
-        .par_iter()
-        .map(|pair| {
-            let r = if journal.is_done(&pair.key) {
-                None
-            } else {
-                let r = run_frame(model, root, out, pair, opts, &timers).map_err(|e| e.to_string());
-                if r.is_ok() {
-                    journal.record(&pair.key);
-                }
-                Some(r)
-            };
-            progress.inc(1);
-            r
-        })
-        .collect();
-    progress.finish_and_clear();
+    let keys: Vec<&str> = mine.iter().map(|p| p.key.as_str()).collect();
+    let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
+        run_frame(model, &dirs, mine[i], opts, &timers)
+    });
 
     let (mut fl, mut fr, mut errors, mut agree) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let mut skipped = 0;
-    for r in &results {
-        match r {
-            None => skipped += 1,
-            Some(Ok(f)) => {
-                fl.push(f.occluded.0);
-                fr.push(f.occluded.1);
-                agree.extend(f.agreement.clone());
+    let (mut written, mut skipped, mut failed) = (0, 0, 0);
+    for o in &outcomes {
+        match o {
+            Outcome::Done(_) => skipped += 1,
+            Outcome::Written(_) => written += 1,
+            Outcome::Failed(e) => {
+                failed += 1;
+                errors.push(e.clone());
             }
-            Some(Err(e)) => errors.push(e.clone()),
+        }
+        if let Some(f) = o.stats() {
+            fl.push(f.occluded.0);
+            fr.push(f.occluded.1);
+            agree.extend(f.agreement.clone());
         }
     }
-    let failed = errors.len();
-    errors.truncate(1000);
     let pixels: u64 = agree.iter().map(|a| a.pixels).sum();
     let weighted = |f: fn(&Agreement) -> f64| {
         (pixels > 0)
@@ -571,39 +633,49 @@ pub fn run_flip(
 
     // GOAT's list: `left right dispL dispR occL.npy occR.npy`, relative to the dataset root.
     let suffix = share_suffix(share);
+    let mut list_refused = 0;
     let goat_list = if opts.outputs.npy {
         let mut text = String::new();
-        for (pair, r) in mine.iter().zip(&results) {
-            if matches!(r, Some(Err(_))) {
+        for (pair, o) in mine.iter().zip(&outcomes) {
+            if o.stats().is_none() {
                 continue;
             }
-            let (sl, sr) = pair.out_stems();
+            let (sl, sr) = dirs_stems(&dirs, pair);
             let rel = |stem: &Path, suffix: &str| {
-                relative_path(&with_suffix(&out_abs.join(stem), suffix), &root_abs)
+                relative_path(
+                    &dirs.out.path().join(with_suffix(stem, suffix)),
+                    dirs.root.canonical(),
+                )
             };
-            text += &format!(
-                "{} {} {} {} {} {}\n",
-                pair.left.display(),
-                pair.right.display(),
-                rel(&sl, opts.disparity.ext()).display(),
-                rel(&sr, opts.disparity.ext()).display(),
-                rel(&sl, "occ.npy").display(),
-                rel(&sr, "occ.npy").display()
-            );
+            let cols = [
+                dirs.list_path(&pair.left),
+                dirs.list_path(&pair.right),
+                rel(&sl, opts.disparity.ext()),
+                rel(&sr, opts.disparity.ext()),
+                rel(&sl, ".occ.npy"),
+                rel(&sr, ".occ.npy"),
+            ];
+            match list_line(&cols.iter().map(PathBuf::as_path).collect::<Vec<_>>()) {
+                Ok(line) => text += &line,
+                Err(e) => {
+                    list_refused += 1;
+                    errors.push(e);
+                }
+            }
         }
-        let p = out.join(format!("goat-occgen-flip{suffix}.list"));
-        write_atomic(&p, text.as_bytes())?;
-        Some(p)
+        let name = PathBuf::from(format!("goat-occgen-flip{suffix}.list"));
+        dirs.out.write(&name, text.as_bytes())?;
+        Some(name)
     } else {
         None
     };
+    errors.truncate(1000);
     let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
     let (model_s, frame_s) = (secs(&timers.model_ns), secs(&timers.frame_ns));
-    let report = FlipReport {
+    let summary = FlipSummary {
         frames: pairs.len(),
         assigned: mine.len(),
-        written: fl.len(),
-        skipped,
+        done: written + skipped,
         failed,
         model: described,
         convention: opts.convention.clone(),
@@ -617,6 +689,17 @@ pub fn run_flip(
         agreement_bad3: weighted(|a| a.bad3),
         agreement_epe: weighted(|a| a.epe),
         agreement: agree,
+        errors,
+        goat_list,
+        list_refused,
+    };
+    let json = serde_json::to_vec_pretty(&summary).expect("serialisable");
+    dirs.out
+        .write(Path::new(&format!("goat-occgen-flip{suffix}.json")), &json)?;
+    Ok(FlipReport {
+        summary,
+        written,
+        skipped,
         seconds: FlipTimings {
             decode: secs(&timers.decode_ns),
             model: model_s,
@@ -629,12 +712,7 @@ pub fn run_flip(
                 0.0
             },
         },
-        errors,
-        goat_list,
-    };
-    let json = serde_json::to_vec_pretty(&report).expect("serialisable");
-    write_atomic(&out.join(format!("goat-occgen-flip{suffix}.json")), &json)?;
-    Ok(report)
+    })
 }
 
 #[cfg(test)]

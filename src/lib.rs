@@ -68,6 +68,7 @@ pub mod model;
 pub mod occgen;
 mod occlusion;
 pub mod pairs;
+pub mod paths;
 pub mod report;
 pub mod rng;
 pub mod shard;

@@ -1,8 +1,13 @@
 //! Size limits consulted by every decoder before it allocates.
 //!
 //! Headers are attacker-controlled: a 20-byte PFM can claim to be 4,000,000,000 pixels wide. Every
-//! decoder asks [`Limits::check`] with the declared dimensions before reserving memory, and sizes
-//! are computed with checked arithmetic in one place.
+//! decoder asks [`Limits::check`] (or [`Limits::check_buffer`], which names the buffer) with the
+//! declared dimensions and the real size of each value before reserving memory, for every buffer
+//! it allocates (the decoded output, and any whole-image intermediate such as a deinterlaced PNG
+//! frame); sizes are computed with checked arithmetic in one place. File readers refuse a file
+//! whose length is above [`Limits::max_alloc`] from its metadata ([`Limits::check_file_len`])
+//! before reading it into memory, and formats whose header states the payload size (PFM, NPY,
+//! PGM) compare it with the file's length before reading the payload.
 
 use crate::error::{Error, Result};
 
@@ -14,7 +19,9 @@ pub struct Limits {
     pub max_width: u32,
     /// Largest accepted height in pixels.
     pub max_height: u32,
-    /// Largest accepted allocation for one decoded buffer, in bytes.
+    /// Largest accepted allocation for one buffer a decode makes (the decoded output or a
+    /// whole-image intermediate), and largest file read into memory whole, in bytes. Decoders
+    /// keep at most the file's bytes, one or two such buffers and row-sized scratch alive at once.
     pub max_alloc: u64,
 }
 
@@ -58,6 +65,53 @@ impl Limits {
         channels: u64,
         bytes_per_sample: u64,
     ) -> Result<usize> {
+        self.check_buffer(context, "buffer", width, height, channels, bytes_per_sample)
+    }
+
+    /// [`Limits::check`] for one named buffer (`what`, e.g. `"f32 disparity map"`), so that the
+    /// message says which allocation was refused, at how many bytes per value, and the real byte
+    /// count: `"32768x32768x1 f32 disparity map at 4 bytes per value needs 4294967296 bytes,
+    /// above the limit of 1073741824 bytes"`.
+    pub fn check_buffer(
+        &self,
+        context: &'static str,
+        what: &str,
+        width: u64,
+        height: u64,
+        channels: u64,
+        bytes_per_sample: u64,
+    ) -> Result<usize> {
+        self.check_dims(context, width, height)?;
+        let bytes = width
+            .checked_mul(height)
+            .and_then(|n| n.checked_mul(channels))
+            .and_then(|n| n.checked_mul(bytes_per_sample))
+            .ok_or_else(|| {
+                Error::limit(
+                    context,
+                    format!("size of {width}x{height}x{channels} {what} overflows"),
+                )
+            })?;
+        if bytes > self.max_alloc {
+            return Err(Error::limit(
+                context,
+                format!(
+                    "{width}x{height}x{channels} {what} at {bytes_per_sample} bytes per value needs {bytes} bytes, above the limit of {} bytes",
+                    self.max_alloc
+                ),
+            ));
+        }
+        usize::try_from(bytes).map_err(|_| {
+            Error::limit(
+                context,
+                format!("{bytes} bytes do not fit this platform's memory"),
+            )
+        })
+    }
+
+    /// Checks declared dimensions only: both positive (else a decode error) and within
+    /// [`Limits::max_width`] x [`Limits::max_height`].
+    pub fn check_dims(&self, context: &'static str, width: u64, height: u64) -> Result<()> {
         if width == 0 || height == 0 {
             return Err(Error::decode(
                 context,
@@ -73,21 +127,17 @@ impl Limits {
                 ),
             ));
         }
-        let bytes = width
-            .checked_mul(height)
-            .and_then(|n| n.checked_mul(channels))
-            .and_then(|n| n.checked_mul(bytes_per_sample))
-            .ok_or_else(|| {
-                Error::limit(
-                    context,
-                    format!("size of {width}x{height}x{channels} overflows"),
-                )
-            })?;
+        Ok(())
+    }
+
+    /// Checks one allocation of `bytes` bytes described by `what` (for buffers that are not a
+    /// whole number of pixels, such as a PNG frame with padded rows).
+    pub fn check_bytes(&self, context: &'static str, what: &str, bytes: u64) -> Result<usize> {
         if bytes > self.max_alloc {
             return Err(Error::limit(
                 context,
                 format!(
-                    "{width}x{height}x{channels} needs {bytes} bytes, above the limit of {}",
+                    "{what} needs {bytes} bytes, above the limit of {} bytes",
                     self.max_alloc
                 ),
             ));
@@ -99,6 +149,58 @@ impl Limits {
             )
         })
     }
+
+    /// Checks, from its metadata and before reading it, that a file of `len` bytes may be read
+    /// into memory whole.
+    pub fn check_file_len(&self, context: &'static str, len: u64) -> Result<usize> {
+        if len > self.max_alloc {
+            return Err(Error::limit(
+                context,
+                format!(
+                    "file has {len} bytes, above the limit of {} bytes for a file read into memory",
+                    self.max_alloc
+                ),
+            ));
+        }
+        usize::try_from(len).map_err(|_| {
+            Error::limit(
+                context,
+                format!("{len} bytes do not fit this platform's memory"),
+            )
+        })
+    }
+}
+
+/// A zero-filled buffer of `len` values after [`Limits`] allowed it: the allocation itself may
+/// still fail (address space, overcommit), which is a limit error naming the size, not an abort.
+pub(crate) fn try_vec<T: Clone>(context: &'static str, len: usize, fill: T) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| {
+        Error::limit(
+            context,
+            format!(
+                "cannot allocate {} bytes",
+                len.saturating_mul(std::mem::size_of::<T>())
+            ),
+        )
+    })?;
+    v.resize(len, fill);
+    Ok(v)
+}
+
+/// An empty buffer with room for `len` values, as [`try_vec`] without the fill.
+pub(crate) fn try_with_capacity<T>(context: &'static str, len: usize) -> Result<Vec<T>> {
+    let mut v = Vec::new();
+    v.try_reserve_exact(len).map_err(|_| {
+        Error::limit(
+            context,
+            format!(
+                "cannot allocate {} bytes",
+                len.saturating_mul(std::mem::size_of::<T>())
+            ),
+        )
+    })?;
+    Ok(v)
 }
 
 #[cfg(test)]
@@ -133,5 +235,24 @@ mod tests {
             .check("t", 100, 100, 1, 4)
             .unwrap_err();
         assert!(e.to_string().contains("40000 bytes"), "{e}");
+        assert!(e.to_string().contains("at 4 bytes per value"), "{e}");
+        let e = Limits::with_max_alloc(1000)
+            .check_buffer("t", "f32 disparity map", 100, 100, 1, 4)
+            .unwrap_err();
+        assert_eq!(
+            e.message(),
+            "100x100x1 f32 disparity map at 4 bytes per value needs 40000 bytes, above the limit of 1000 bytes"
+        );
+        let e = Limits::with_max_alloc(1000)
+            .check_file_len("t", 1001)
+            .unwrap_err();
+        assert!(e.message().contains("file has 1001 bytes"), "{e}");
+        assert_eq!(e.kind(), ErrorKind::Limit);
+        assert_eq!(
+            Limits::with_max_alloc(1000)
+                .check_file_len("t", 1000)
+                .unwrap(),
+            1000
+        );
     }
 }

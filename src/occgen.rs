@@ -1,17 +1,28 @@
-//! `goat-occgen lr`: dense occlusion ground truth for whole datasets from left-right checks.
+//! `goat-occgen`: occlusion ground truth for whole datasets, and the batch job both of its
+//! commands share.
 //!
-//! Per frame: read both disparity maps, run the [`LrCheck`], write each view's mask in the
-//! requested [`OutputFormats`] under the output directory (mirroring the dataset's paths), then
-//! record the frame in a journal. Frames run in parallel (rayon) and nothing per frame outlives
-//! it, so peak memory does not grow with the number of frames.
+//! `lr` ([`run_lr`]) reads both disparity maps of a frame, runs the [`LrCheck`] and writes each
+//! view's mask in the requested [`OutputFormats`] under the output directory, mirroring the
+//! dataset's paths; `flip` ([`crate::flip::run_flip`]) gets the two disparities from a stereo
+//! model first. Frames run in parallel (rayon) and nothing per frame outlives it, so peak memory
+//! does not grow with the number of frames.
 //!
-//! Resume: the journal `.goat-occgen/done-{params}-{worker}-of-{workers}.txt` lists finished
-//! frames for one set of parameters (a hash of the check's knobs and the output formats). A rerun
-//! with the same parameters skips them; changed parameters recompute everything. Every output is
-//! written under a temporary name and renamed, and a frame is journaled only after all its files
-//! are in place, so a killed run never leaves a frame half-done yet marked finished.
+//! The job (`docs/safety.md` has the rules):
+//! - Inputs resolve inside the dataset root ([`InputRoot`]); outputs stay inside `--out`
+//!   ([`OutDir`]); before anything runs, every planned output is checked against every other
+//!   one and against the inputs ([`check_outputs`]), so no two frames write one file and no
+//!   input is ever written.
+//! - Resume: the journal `.goat-occgen/{job}-{params}-{worker}-of-{workers}.jsonl` has a line per
+//!   finished frame for one set of parameters (a hash of the knobs and the output formats): its
+//!   key, its files with their sizes, and its statistics. A rerun skips a frame only when every
+//!   file it lists is there with that size, and the summary is computed from the journal's
+//!   statistics, so a resumed run writes the same summary as a clean one. Every output is
+//!   written under a temporary name and renamed, and a frame is journaled only after all its
+//!   files are in place.
+//! - Workers: each `--worker I --workers N` process holds its share's lock; a start removes only
+//!   the temporary files of its own share's dead predecessors.
 
-use std::collections::HashSet;
+use std::collections::HashMap;
 use std::fs::OpenOptions;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -20,17 +31,19 @@ use std::sync::Mutex;
 use std::time::Instant;
 
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::de::DeserializeOwned;
+use serde::{Deserialize, Serialize};
 
 use crate::cli::WorkerShare;
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::pfm::StoredRows;
 use crate::formats::{self, middlebury, ReadOptions};
-use crate::io::{recycle, write_atomic};
+use crate::io::recycle;
 use crate::labels::LabelMap;
 use crate::occlusion::LrCheck;
 use crate::pairs::{relative_path, DisparityPair};
+use crate::paths::{output_stem, InputRoot, OutDir};
 
 /// Which files to write per view.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -53,6 +66,28 @@ impl Default for OutputFormats {
     }
 }
 
+impl OutputFormats {
+    /// The files of one view with output stem `stem`, in the order they are written.
+    pub fn files(&self, stem: &Path) -> Vec<PathBuf> {
+        [
+            (self.npy, ".npy"),
+            (self.png, ".png"),
+            (self.middlebury, ".nocc.png"),
+        ]
+        .into_iter()
+        .filter(|(on, _)| *on)
+        .map(|(_, suffix)| with_suffix(stem, suffix))
+        .collect()
+    }
+}
+
+/// `stem` with `suffix` appended to its file name (`a/b` + `.npy` = `a/b.npy`).
+pub(crate) fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
+    let mut s = stem.as_os_str().to_os_string();
+    s.push(suffix);
+    PathBuf::from(s)
+}
+
 /// Options of a run.
 #[derive(Debug, Clone)]
 pub struct LrOptions {
@@ -68,6 +103,8 @@ pub struct LrOptions {
     pub share: WorkerShare,
     /// Recompute frames the journal lists as done.
     pub overwrite: bool,
+    /// Let inputs named by a list or manifest resolve outside the dataset root.
+    pub allow_outside_root: bool,
 }
 
 /// Running totals, shared by the worker threads.
@@ -99,17 +136,17 @@ impl FractionStats {
     }
 }
 
-/// The JSON summary of a run.
+/// The summary of a run, written to `goat-occgen.json`: a function of the inputs and the
+/// parameters only (no timings, no counts of what this invocation did), so a resumed run
+/// writes the same bytes as an uninterrupted one.
 #[derive(Debug, Clone, Serialize)]
-pub struct LrReport {
+pub struct LrSummary {
     /// Frames found (all workers).
     pub frames: usize,
     /// Frames of this worker's share.
     pub assigned: usize,
-    /// Frames computed in this run.
-    pub written: usize,
-    /// Frames skipped because the journal lists them as done with these parameters.
-    pub skipped: usize,
+    /// Frames of this share that are done (now or by an earlier run).
+    pub done: usize,
     /// Frames that failed.
     pub failed: usize,
     /// The convention name and every knob.
@@ -120,18 +157,41 @@ pub struct LrReport {
     pub outputs: OutputFormats,
     /// Hash of the parameters (names the journal).
     pub params_hash: String,
-    /// Occluded fraction (occluded or out of view) of the left views written in this run.
+    /// Occluded fraction (occluded or out of view) of the left views of every done frame.
     pub occluded_left: Option<FractionStats>,
-    /// Occluded fraction of the right views written in this run.
+    /// Occluded fraction of the right views of every done frame.
     pub occluded_right: Option<FractionStats>,
-    /// Seconds spent decoding, checking and encoding+writing, summed over threads.
-    pub seconds: Timings,
-    /// Errors, one per bad frame (the first 1000).
+    /// Errors, one per bad frame and per name refused in the list (the first 1000).
     pub errors: Vec<String>,
-    /// The GOAT-style file list written, if any.
+    /// The GOAT-style file list written (its name under the output directory), if any.
     pub goat_list: Option<PathBuf>,
     /// Frames left out of the GOAT list because their images were not found.
     pub list_missing_images: usize,
+    /// Frames left out of the GOAT list because a file name has white space in it (which
+    /// GOAT's loaders split lines on); their masks are written.
+    pub list_refused: usize,
+}
+
+/// What [`run_lr`] returns and `--json` prints: the summary and this invocation's counts and
+/// timings.
+#[derive(Debug, Clone, Serialize)]
+pub struct LrReport {
+    /// The summary (also written to `goat-occgen.json`).
+    #[serde(flatten)]
+    pub summary: LrSummary,
+    /// Frames computed in this run.
+    pub written: usize,
+    /// Frames skipped because the journal lists them as done with these parameters.
+    pub skipped: usize,
+    /// Seconds spent decoding, checking and encoding+writing, summed over threads.
+    pub seconds: Timings,
+}
+
+impl std::ops::Deref for LrReport {
+    type Target = LrSummary;
+    fn deref(&self) -> &LrSummary {
+        &self.summary
+    }
 }
 
 /// Time split of a run.
@@ -145,31 +205,41 @@ pub struct Timings {
     pub encode: f64,
 }
 
+/// The journal format's version; part of every parameter hash, so journals of another format
+/// are ignored (their frames are recomputed).
+const JOURNAL_VERSION: u32 = 2;
+
 /// A stable hash of the parameters that change the outputs.
 pub fn params_hash(check: &LrCheck, outputs: &OutputFormats) -> String {
-    let text =
-        serde_json::to_string(&(env!("CARGO_PKG_VERSION"), check, outputs)).expect("serialisable");
+    let text = serde_json::to_string(&(env!("CARGO_PKG_VERSION"), JOURNAL_VERSION, check, outputs))
+        .expect("serialisable");
     format!("{:016x}", crate::rng::derive_seed(0, &text))
 }
 
-/// Writes one view's files; returns its occluded fraction (occluded or out of view).
+/// Writes one view's files under `out`, adding their names to `files`; returns its occluded
+/// fraction (occluded or out of view).
 pub(crate) fn write_view(
-    out: &Path,
+    out: &OutDir,
     stem: &Path,
     labels: &LabelMap,
     formats_: &OutputFormats,
+    files: &mut Vec<PathBuf>,
 ) -> Result<f64> {
-    let base = out.join(stem);
-    let with = |suffix: &str| PathBuf::from(format!("{}{suffix}", base.display()));
     let (npy_bytes, png, occluded) = formats::encode_occlusion(labels, formats_.png)?;
+    let mut put = |suffix: &str, bytes: &[u8]| {
+        let p = with_suffix(stem, suffix);
+        out.write(&p, bytes)?;
+        files.push(p);
+        Ok::<(), Error>(())
+    };
     if formats_.npy {
-        write_atomic(&with(".npy"), &npy_bytes)?;
+        put(".npy", &npy_bytes)?;
     }
     if let Some(png) = png {
-        write_atomic(&with(".png"), &png)?;
+        put(".png", &png)?;
     }
     if formats_.middlebury {
-        write_atomic(&with(".nocc.png"), &middlebury::encode_mask(labels)?)?;
+        put(".nocc.png", &middlebury::encode_mask(labels)?)?;
     }
     recycle(npy_bytes);
     Ok(occluded as f64 / labels.data().len() as f64)
@@ -257,21 +327,22 @@ impl FramePair {
     }
 }
 
-/// One frame: read, check, write. Returns the occluded fractions of both views.
+/// One frame: read, check, write. Returns the occluded fractions of both views and the files
+/// written.
 fn process(
-    root: &Path,
-    out: &Path,
+    root: &InputRoot,
+    out: &OutDir,
     pair: &DisparityPair,
     opts: &LrOptions,
     timers: &Timers,
-) -> Result<(f64, f64)> {
+) -> Result<([f64; 2], Vec<PathBuf>)> {
     let t = Instant::now();
     let read = ReadOptions {
         scale: opts.read.scale.or(pair.scale),
         ..opts.read
     };
-    let lp = root.join(&pair.left);
-    let rp = root.join(&pair.right);
+    let lp = root.resolve(&pair.left)?;
+    let rp = root.resolve(&pair.right)?;
     let frame = FramePair::open(&lp, &rp, &read)?;
     let open_ns = elapsed_ns(t);
     let ((lw, lh), (rw, rh)) = frame.sizes();
@@ -280,10 +351,10 @@ fn process(
             "occgen",
             format!(
                 "left disparity is {lw}x{lh} but the right one ({}) is {rw}x{rh}",
-                rp.display()
+                root.path().join(&pair.right).display()
             ),
         )
-        .at(&lp));
+        .at(&root.path().join(&pair.left)));
     }
     let t = Instant::now();
     let mut read_ns = 0;
@@ -295,53 +366,80 @@ fn process(
         .fetch_add(open_ns + read_ns, Ordering::Relaxed);
     timers.check_ns.fetch_add(check_ns, Ordering::Relaxed);
     let t = Instant::now();
-    let fl = write_view(out, &pair.out_left, &ll, &opts.outputs)?;
-    let fr = write_view(out, &pair.out_right, &lr, &opts.outputs)?;
+    let mut files = Vec::new();
+    let fl = write_view(out, &pair.out_left, &ll, &opts.outputs, &mut files)?;
+    let fr = write_view(out, &pair.out_right, &lr, &opts.outputs, &mut files)?;
     recycle(ll.into_data());
     recycle(lr.into_data());
     timers.encode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
-    Ok((fl, fr))
+    Ok(([fl, fr], files))
 }
 
-fn journal_dir(out: &Path) -> PathBuf {
-    out.join(".goat-occgen")
+/// One finished frame in a journal.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Record {
+    key: String,
+    /// Files written (relative to the output directory) and their sizes in bytes.
+    files: Vec<(PathBuf, u64)>,
+    /// The frame's statistics, as the job defines them.
+    stats: serde_json::Value,
 }
 
-/// The resume journal of one worker: which frames are done for one set of parameters.
+/// The resume journal of one worker: which frames are done for one set of parameters, with
+/// what they wrote and their statistics.
 ///
-/// Lines are appended after a frame's files are all in place; only complete lines count, so
-/// a line cut by a kill is ignored and the frame recomputed.
+/// Lines are appended after a frame's files are all in place; only complete lines that parse
+/// count, so a line cut by a kill is ignored and the frame recomputed.
 pub(crate) struct Journal {
-    done: HashSet<String>,
+    done: HashMap<String, Record>,
     file: Mutex<std::fs::File>,
 }
 
+/// The directory of the journals under an output directory.
+pub const JOURNAL_DIR: &str = ".goat-occgen";
+
 impl Journal {
-    /// Opens (creating) the journal for `hash` and `share` under `out`; `overwrite` forgets
-    /// what earlier runs finished.
+    /// Opens (creating) the journal of job `job` for `hash` and `share` under `out`; the
+    /// journals of every share with that hash are read. `overwrite` forgets what earlier runs
+    /// finished.
     pub(crate) fn open(
-        out: &Path,
+        out: &OutDir,
+        job: &str,
         hash: &str,
         share: WorkerShare,
         overwrite: bool,
     ) -> Result<Self> {
-        let mut done = HashSet::new();
+        let dir = out.path().join(JOURNAL_DIR);
+        let prefix = format!("{job}-{hash}-");
+        let mut done = HashMap::new();
         if !overwrite {
-            if let Ok(entries) = std::fs::read_dir(journal_dir(out)) {
-                for e in entries.flatten() {
-                    let name = e.file_name().to_string_lossy().into_owned();
-                    if name.starts_with(&format!("done-{hash}-")) {
-                        if let Ok(text) = std::fs::read_to_string(e.path()) {
-                            let complete = text.rsplit_once('\n').map_or("", |(a, _)| a);
-                            done.extend(complete.lines().map(str::to_string));
-                        }
+            let mut names: Vec<PathBuf> = std::fs::read_dir(&dir)
+                .map(|rd| {
+                    rd.flatten()
+                        .map(|e| e.path())
+                        .filter(|p| {
+                            p.file_name()
+                                .is_some_and(|n| n.to_string_lossy().starts_with(&prefix))
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
+            names.sort();
+            for p in names {
+                let Ok(text) = std::fs::read_to_string(&p) else {
+                    continue;
+                };
+                let complete = text.rsplit_once('\n').map_or("", |(a, _)| a);
+                for line in complete.lines() {
+                    if let Ok(r) = serde_json::from_str::<Record>(line) {
+                        done.insert(r.key.clone(), r);
                     }
                 }
             }
         }
-        std::fs::create_dir_all(journal_dir(out)).map_err(|e| Error::io(out, e))?;
-        let path = journal_dir(out).join(format!(
-            "done-{hash}-{}-of-{}.txt",
+        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
+        let path = dir.join(format!(
+            "{prefix}{}-of-{}.jsonl",
             share.worker, share.workers
         ));
         let mut file = OpenOptions::new()
@@ -349,7 +447,7 @@ impl Journal {
             .append(true)
             .open(&path)
             .map_err(|e| Error::io(&path, e))?;
-        // A kill can leave a line without its newline; end it so the next key starts cleanly.
+        // A kill can leave a line without its newline; end it so the next record starts cleanly.
         let previous = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
         if previous.last().is_some_and(|&b| b != b'\n') {
             file.write_all(b"\n").map_err(|e| Error::io(&path, e))?;
@@ -360,31 +458,229 @@ impl Journal {
         })
     }
 
-    /// Whether `key` was finished by an earlier run.
-    pub(crate) fn is_done(&self, key: &str) -> bool {
-        self.done.contains(key)
+    /// The statistics of `key` when an earlier run finished it and every file it wrote is
+    /// still there with the size recorded (a deleted or truncated output is recomputed).
+    fn finished(&self, out: &OutDir, key: &str) -> Option<&serde_json::Value> {
+        let r = self.done.get(key)?;
+        let intact = r.files.iter().all(|(p, size)| {
+            out.join(p)
+                .ok()
+                .and_then(|p| std::fs::symlink_metadata(p).ok())
+                .is_some_and(|m| m.is_file() && m.len() == *size)
+        });
+        intact.then_some(&r.stats)
     }
 
-    /// Records `key` as finished. A failed write only costs a recomputation on the next run.
-    pub(crate) fn record(&self, key: &str) {
+    /// Records `key` as finished with `files` (relative to `out`) and `stats`. A failed write
+    /// only costs a recomputation on the next run.
+    fn record(&self, out: &OutDir, key: &str, files: &[PathBuf], stats: serde_json::Value) {
+        let files = files
+            .iter()
+            .map(|p| {
+                let size = out
+                    .join(p)
+                    .ok()
+                    .and_then(|p| std::fs::metadata(p).ok())
+                    .map_or(u64::MAX, |m| m.len());
+                (p.clone(), size)
+            })
+            .collect();
+        let r = Record {
+            key: key.to_string(),
+            files,
+            stats,
+        };
+        let line = serde_json::to_string(&r).expect("serialisable");
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
-        let _ = writeln!(f, "{key}");
+        let _ = writeln!(f, "{line}");
     }
 }
 
-/// Refuses an output directory that is the dataset root; returns both canonical paths.
-pub(crate) fn check_out_dir(root: &Path, out: &Path) -> Result<(PathBuf, PathBuf)> {
-    let root_abs = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    let out_abs = std::fs::canonicalize(out).map_err(|e| Error::io(out, e))?;
-    if out_abs == root_abs {
-        return Err(Error::config(
-            "occgen",
-            "--out must not be the dataset root (inputs are never written to)",
-        )
-        .at(out));
+/// What became of one frame of a share.
+pub(crate) enum Outcome<S> {
+    /// Finished by an earlier run (statistics from the journal).
+    Done(S),
+    /// Computed now.
+    Written(S),
+    /// Failed, with the message.
+    Failed(String),
+}
+
+impl<S> Outcome<S> {
+    /// The statistics of a frame that is done, now or before.
+    pub(crate) fn stats(&self) -> Option<&S> {
+        match self {
+            Outcome::Done(s) | Outcome::Written(s) => Some(s),
+            Outcome::Failed(_) => None,
+        }
     }
-    Ok((root_abs, out_abs))
+}
+
+/// The input and output directories of a run, checked and locked.
+pub(crate) struct Dirs {
+    /// The dataset root.
+    pub root: InputRoot,
+    /// The output directory, locked for this share.
+    pub out: OutDir,
+}
+
+impl Dirs {
+    /// Resolves `root`, refuses an output directory that is the root, and takes the share's
+    /// lock of `out` for `tool`.
+    pub(crate) fn open(
+        root: &Path,
+        out: &Path,
+        tool: &str,
+        share: WorkerShare,
+        allow_outside_root: bool,
+    ) -> Result<Self> {
+        let root = InputRoot::new(root, allow_outside_root)?;
+        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        let out_abs = std::fs::canonicalize(out).map_err(|e| Error::io(out, e))?;
+        if out_abs == root.canonical() {
+            return Err(Error::config(
+                "occgen",
+                "--out must not be the dataset root (inputs are never written to)",
+            )
+            .at(out));
+        }
+        Ok(Self {
+            out: OutDir::open(out, tool, share)?,
+            root,
+        })
+    }
+
+    /// Whether an input could lie inside the output directory (so outputs must be checked
+    /// against the inputs): the directories overlap, or inputs may lie anywhere.
+    fn inputs_may_be_outputs(&self) -> bool {
+        let (r, o) = (self.root.canonical(), self.out.path());
+        self.root.allow_outside() || r.starts_with(o) || o.starts_with(r)
+    }
+
+    /// Makes a frame's output stem safe: relative to the root when the list named an absolute
+    /// path inside it, and never leaving the output directory ([`output_stem`]).
+    pub(crate) fn stem(&self, stem: &Path) -> PathBuf {
+        output_stem(&self.root.relative(stem))
+    }
+
+    /// A path for a list file: relative to the root when it lies inside it.
+    pub(crate) fn list_path(&self, p: &Path) -> PathBuf {
+        self.root.relative(p)
+    }
+}
+
+/// Refuses a run whose frames would write one file twice, or write over one of the run's
+/// inputs. `frames` holds each frame's key, its inputs (as named, relative to the root) and
+/// its outputs (relative to the output directory).
+pub(crate) fn check_outputs(
+    dirs: &Dirs,
+    frames: &[(&str, Vec<PathBuf>, Vec<PathBuf>)],
+) -> Result<()> {
+    let mut owner: HashMap<&Path, &str> = HashMap::new();
+    for (key, _, outputs) in frames {
+        for o in outputs {
+            if let Some(other) = owner.insert(o, key) {
+                if other != *key {
+                    return Err(Error::config(
+                        "occgen",
+                        format!(
+                            "frames {other:?} and {key:?} would both write {}; give them distinct \
+                             paths (nothing was written)",
+                            dirs.out.path().join(o).display()
+                        ),
+                    ));
+                }
+            }
+        }
+    }
+    if !dirs.inputs_may_be_outputs() {
+        return Ok(());
+    }
+    let inputs: HashMap<PathBuf, &str> = frames
+        .iter()
+        .flat_map(|(key, inputs, _)| {
+            inputs.iter().filter_map(|i| {
+                std::fs::canonicalize(dirs.root.path().join(i))
+                    .ok()
+                    .map(|c| (c, *key))
+            })
+        })
+        .collect();
+    for (key, _, outputs) in frames {
+        for o in outputs {
+            let target = dirs.out.path().join(o);
+            let real = std::fs::canonicalize(&target).unwrap_or(target.clone());
+            if let Some(owner) = inputs.get(&real) {
+                return Err(Error::config(
+                    "occgen",
+                    format!(
+                        "frame {key:?} would write {}, which is an input of frame {owner:?}; \
+                         inputs are never written (choose another --out; nothing was written)",
+                        target.display()
+                    ),
+                ));
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Runs `frame` over the frames of this share whose journal record is not intact, in parallel;
+/// `frame(i)` returns the frame's statistics and the files it wrote. Frames are journaled as
+/// they finish. Returns one outcome per frame, in order.
+pub(crate) fn run_frames<S, F>(
+    out: &OutDir,
+    journal: &Journal,
+    keys: &[&str],
+    progress: &indicatif::ProgressBar,
+    frame: F,
+) -> Vec<Outcome<S>>
+where
+    S: Serialize + DeserializeOwned + Send,
+    F: Fn(usize) -> Result<(S, Vec<PathBuf>)> + Sync,
+{
+    progress.set_length(keys.len() as u64);
+    let outcomes = keys
+        .par_iter()
+        .enumerate()
+        .map(|(i, key)| {
+            let done = journal
+                .finished(out, key)
+                .and_then(|v| serde_json::from_value::<S>(v.clone()).ok());
+            let r = match done {
+                Some(s) => Outcome::Done(s),
+                None => match frame(i) {
+                    Ok((s, files)) => {
+                        let v = serde_json::to_value(&s).expect("serialisable");
+                        journal.record(out, key, &files, v);
+                        Outcome::Written(s)
+                    }
+                    Err(e) => Outcome::Failed(e.to_string()),
+                },
+            };
+            progress.inc(1);
+            r
+        })
+        .collect();
+    progress.finish_and_clear();
+    outcomes
+}
+
+/// Checks the file names of one list line: names with white space (which GOAT's loaders split
+/// lines on) are refused with a message naming the file.
+pub(crate) fn list_line(names: &[&Path]) -> std::result::Result<String, String> {
+    let mut cols = Vec::with_capacity(names.len());
+    for n in names {
+        let s = n.to_string_lossy();
+        if s.chars().any(char::is_whitespace) {
+            return Err(format!(
+                "{s}: the name has white space, which GOAT's file lists cannot hold (their \
+                 loaders split lines on it): left out of the list (its masks are written)"
+            ));
+        }
+        cols.push(s.into_owned());
+    }
+    Ok(cols.join(" ") + "\n")
 }
 
 /// The suffix of per-worker summary files (`""` for a single worker, `.I-of-N` otherwise).
@@ -398,69 +694,85 @@ pub(crate) fn share_suffix(share: WorkerShare) -> String {
 
 /// Runs the check over `pairs` (found under `root`), writing under `out`. Bad frames are reported
 /// in the summary and the others go on; the summary is written to `out/goat-occgen.json` (or
-/// `goat-occgen.I-of-N.json`) and returned.
+/// `goat-occgen.I-of-N.json`) and returned with this invocation's counts.
 pub fn run_lr(
     root: &Path,
     out: &Path,
     pairs: &[DisparityPair],
-    mut discovery_errors: Vec<Error>,
+    discovery_errors: Vec<Error>,
     opts: &LrOptions,
     progress: &indicatif::ProgressBar,
 ) -> Result<LrReport> {
-    let (root_abs, out_abs) = check_out_dir(root, out)?;
-    let hash = params_hash(&opts.check, &opts.outputs);
     let share = opts.share;
-    let mine: Vec<(usize, &DisparityPair)> = pairs
+    let dirs = Dirs::open(root, out, "goat-occgen-lr", share, opts.allow_outside_root)?;
+    let pairs: Vec<DisparityPair> = pairs
+        .iter()
+        .map(|p| DisparityPair {
+            out_left: dirs.stem(&p.out_left),
+            out_right: dirs.stem(&p.out_right),
+            ..p.clone()
+        })
+        .collect();
+    let planned: Vec<(&str, Vec<PathBuf>, Vec<PathBuf>)> = pairs
+        .iter()
+        .map(|p| {
+            let mut outputs = opts.outputs.files(&p.out_left);
+            outputs.extend(opts.outputs.files(&p.out_right));
+            let inputs = [
+                Some(&p.left),
+                Some(&p.right),
+                p.left_image.as_ref(),
+                p.right_image.as_ref(),
+            ]
+            .into_iter()
+            .flatten()
+            .cloned()
+            .collect();
+            (p.key.as_str(), inputs, outputs)
+        })
+        .collect();
+    check_outputs(&dirs, &planned)?;
+    let hash = params_hash(&opts.check, &opts.outputs);
+    let mine: Vec<&DisparityPair> = pairs
         .iter()
         .enumerate()
         .filter(|(i, _)| share.includes(*i as u64))
+        .map(|(_, p)| p)
         .collect();
-    let journal = Journal::open(out, &hash, share, opts.overwrite)?;
+    let journal = Journal::open(&dirs.out, "lr", &hash, share, opts.overwrite)?;
     let timers = Timers::default();
-    progress.set_length(mine.len() as u64);
-    // Per frame: None = skipped, Some(Ok(fractions)), Some(Err(message)).
-    let results: Vec<Option<std::result::Result<(f64, f64), String>>> = mine
-        .par_iter()
-        .map(|(_, pair)| {
-            let r = if journal.is_done(&pair.key) {
-                None
-            } else {
-                let r = process(root, out, pair, opts, &timers).map_err(|e| e.to_string());
-                if r.is_ok() {
-                    journal.record(&pair.key);
-                }
-                Some(r)
-            };
-            progress.inc(1);
-            r
-        })
-        .collect();
-    progress.finish_and_clear();
-    let (mut fl, mut fr, mut errors) = (Vec::new(), Vec::new(), Vec::new());
-    let mut skipped = 0;
-    for r in &results {
-        match r {
-            None => skipped += 1,
-            Some(Ok((a, b))) => {
-                fl.push(*a);
-                fr.push(*b);
-            }
-            Some(Err(e)) => errors.push(e.clone()),
+    let keys: Vec<&str> = mine.iter().map(|p| p.key.as_str()).collect();
+    let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
+        process(&dirs.root, &dirs.out, mine[i], opts, &timers)
+    });
+    let mut errors: Vec<String> = discovery_errors.iter().map(|e| e.to_string()).collect();
+    let failed = errors.len()
+        + outcomes
+            .iter()
+            .filter(|o| matches!(o, Outcome::Failed(_)))
+            .count();
+    let mut fractions = (Vec::new(), Vec::new());
+    let (mut written, mut skipped) = (0, 0);
+    for o in &outcomes {
+        match o {
+            Outcome::Done(_) => skipped += 1,
+            Outcome::Written(_) => written += 1,
+            Outcome::Failed(e) => errors.push(e.clone()),
+        }
+        if let Some([l, r]) = o.stats() {
+            fractions.0.push(*l);
+            fractions.1.push(*r);
         }
     }
-    let failed = errors.len() + discovery_errors.len();
-    let mut all_errors: Vec<String> = discovery_errors.drain(..).map(|e| e.to_string()).collect();
-    all_errors.extend(errors);
-    all_errors.truncate(1000);
 
     // GOAT's list: `left.png right.png dispL.pfm dispR.pfm occL.npy occR.npy`, relative to the
     // dataset root, for every frame of this share that is done (now or before).
     let suffix = share_suffix(share);
-    let mut list_missing_images = 0;
+    let (mut list_missing_images, mut list_refused) = (0, 0);
     let goat_list = if opts.outputs.npy {
         let mut text = String::new();
-        for ((_, pair), r) in mine.iter().zip(&results) {
-            if matches!(r, Some(Err(_))) {
+        for (pair, o) in mine.iter().zip(&outcomes) {
+            if o.stats().is_none() {
                 continue;
             }
             let (Some(li), Some(ri)) = (&pair.left_image, &pair.right_image) else {
@@ -468,47 +780,62 @@ pub fn run_lr(
                 continue;
             };
             let occ = |stem: &Path| {
-                relative_path(&out_abs.join(format!("{}.npy", stem.display())), &root_abs)
+                relative_path(
+                    &dirs.out.path().join(with_suffix(stem, ".npy")),
+                    dirs.root.canonical(),
+                )
             };
-            text += &format!(
-                "{} {} {} {} {} {}\n",
-                li.display(),
-                ri.display(),
-                pair.left.display(),
-                pair.right.display(),
-                occ(&pair.out_left).display(),
-                occ(&pair.out_right).display()
-            );
+            let cols = [
+                dirs.list_path(li),
+                dirs.list_path(ri),
+                dirs.list_path(&pair.left),
+                dirs.list_path(&pair.right),
+                occ(&pair.out_left),
+                occ(&pair.out_right),
+            ];
+            match list_line(&cols.iter().map(PathBuf::as_path).collect::<Vec<_>>()) {
+                Ok(line) => text += &line,
+                Err(e) => {
+                    list_refused += 1;
+                    errors.push(e);
+                }
+            }
         }
-        let p = out.join(format!("goat-occgen{suffix}.list"));
-        write_atomic(&p, text.as_bytes())?;
-        Some(p)
+        let name = PathBuf::from(format!("goat-occgen{suffix}.list"));
+        dirs.out.write(&name, text.as_bytes())?;
+        Some(name)
     } else {
         None
     };
+    errors.truncate(1000);
     let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
-    let report = LrReport {
+    let summary = LrSummary {
         frames: pairs.len(),
         assigned: mine.len(),
-        written: fl.len(),
-        skipped,
+        done: written + skipped,
         failed,
         convention: opts.convention.clone(),
         check: opts.check,
         outputs: opts.outputs,
         params_hash: hash,
-        occluded_left: FractionStats::of(&fl),
-        occluded_right: FractionStats::of(&fr),
+        occluded_left: FractionStats::of(&fractions.0),
+        occluded_right: FractionStats::of(&fractions.1),
+        errors,
+        goat_list,
+        list_missing_images,
+        list_refused,
+    };
+    let json = serde_json::to_vec_pretty(&summary).expect("serialisable");
+    dirs.out
+        .write(Path::new(&format!("goat-occgen{suffix}.json")), &json)?;
+    Ok(LrReport {
+        summary,
+        written,
+        skipped,
         seconds: Timings {
             decode: secs(&timers.decode_ns),
             check: secs(&timers.check_ns),
             encode: secs(&timers.encode_ns),
         },
-        errors: all_errors,
-        goat_list,
-        list_missing_images,
-    };
-    let json = serde_json::to_vec_pretty(&report).expect("serialisable");
-    write_atomic(&out.join(format!("goat-occgen{suffix}.json")), &json)?;
-    Ok(report)
+    })
 }

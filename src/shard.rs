@@ -31,6 +31,7 @@ use crate::formats::{self, npy};
 use crate::io::{read_file, write_atomic};
 use crate::manifest::Entry;
 use crate::occlusion::Convention;
+use crate::paths::{is_plain_relative, InputRoot, OutDir};
 use crate::Limits;
 
 /// Options of a shard run.
@@ -57,6 +58,8 @@ pub struct ShardOptions {
     pub share: WorkerShare,
     /// Rewrite shards that are complete.
     pub overwrite: bool,
+    /// Let the manifest's paths resolve outside the dataset root.
+    pub allow_outside_root: bool,
 }
 
 /// One planned sample: manifest entry and copy number.
@@ -125,6 +128,103 @@ pub fn sample_key(e: &Entry, copy: usize, copies: usize) -> String {
     }
 }
 
+/// Why a manifest entry cannot become a sample: its key is not a usable member name, or two
+/// entries end with the same key once dots are replaced.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum KeyProblem {
+    /// The key cannot name tar members (empty, absolute, `.`/`..` or empty components, NUL or
+    /// another control character).
+    Invalid {
+        /// The manifest key.
+        key: String,
+        /// What is wrong with it.
+        reason: &'static str,
+    },
+    /// The sample key equals the one of an earlier entry.
+    Collides {
+        /// The manifest key.
+        key: String,
+        /// The sample key both have.
+        sample_key: String,
+        /// The earlier entry's manifest key.
+        first: String,
+    },
+}
+
+impl std::fmt::Display for KeyProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            KeyProblem::Invalid { key, reason } => {
+                write!(f, "key {key:?} cannot name shard members: {reason}")
+            }
+            KeyProblem::Collides {
+                key,
+                sample_key,
+                first,
+            } => write!(
+                f,
+                "key {key:?} becomes the sample key {sample_key:?}, which {first:?} already has \
+                 (webdataset keys have no dots)"
+            ),
+        }
+    }
+}
+
+fn key_invalid(key: &str) -> Option<&'static str> {
+    if key.is_empty() {
+        Some("it is empty")
+    } else if key.chars().any(char::is_control) {
+        Some("it has a NUL or another control character")
+    } else if key.starts_with('/') || key.contains('\\') {
+        Some("it is absolute or has a backslash")
+    } else if key
+        .split('/')
+        .any(|c| c.is_empty() || c == "." || c == "..")
+    {
+        Some("it has an empty, `.` or `..` component")
+    } else {
+        None
+    }
+}
+
+/// The entries that cannot become samples (by index), checked before anything is written: keys
+/// that cannot name members, and keys that collide once sanitised (all copies counted; the
+/// first entry keeps the key).
+pub fn key_problems(entries: &[Entry], copies: usize) -> Vec<(usize, KeyProblem)> {
+    let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
+    let mut out = Vec::new();
+    for (i, e) in entries.iter().enumerate() {
+        if let Some(reason) = key_invalid(&e.key) {
+            out.push((
+                i,
+                KeyProblem::Invalid {
+                    key: e.key.clone(),
+                    reason,
+                },
+            ));
+            continue;
+        }
+        let keys: Vec<String> = (0..copies.max(1))
+            .map(|c| sample_key(e, c, copies))
+            .collect();
+        if let Some((k, &first)) = keys.iter().find_map(|k| seen.get(k).map(|f| (k, f))) {
+            out.push((
+                i,
+                KeyProblem::Collides {
+                    key: e.key.clone(),
+                    sample_key: k.clone(),
+                    first: entries[first].key.clone(),
+                },
+            ));
+            continue;
+        }
+        for k in keys {
+            seen.insert(k, i);
+        }
+    }
+    out
+}
+
 /// What a shard's stats file records; its presence marks the shard complete.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ShardStats {
@@ -165,18 +265,49 @@ fn npy_disp(d: &DisparityMap) -> Result<(Vec<u8>, Option<Vec<u8>>)> {
 type Members = Vec<(String, Vec<u8>)>;
 
 /// Builds one sample's members (name suffix, bytes), in the order they are written.
-fn build_sample(root: &Path, e: &Entry, copy: usize, opts: &ShardOptions) -> Result<Members> {
+fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -> Result<Members> {
     let limits = Limits::default();
     let read = e.read_options(limits);
+    let (left_path, right_path) = (root.resolve(&e.left)?, root.resolve(&e.right)?);
+    let left_bytes = read_file(&left_path)?;
+    let right_bytes = read_file(&right_path)?;
+    // Sizes from the headers first: a pair that disagrees is refused before anything large is
+    // decoded.
+    let header = |b: &[u8], p: &Path| {
+        ::image::ImageReader::new(std::io::Cursor::new(b))
+            .with_guessed_format()
+            .ok()
+            .and_then(|r| r.into_dimensions().ok())
+            .map(|(w, h)| (w as usize, h as usize))
+            .ok_or_else(|| Error::decode("image", "unreadable image header").at(p))
+    };
+    let (ls, rs) = (
+        header(&left_bytes, &left_path)?,
+        header(&right_bytes, &right_path)?,
+    );
+    if ls != rs {
+        return Err(Error::config(
+            "shard",
+            format!(
+                "left image is {}x{} but the right one ({}) is {}x{}",
+                ls.0,
+                ls.1,
+                right_path.display(),
+                rs.0,
+                rs.1
+            ),
+        )
+        .at(&left_path));
+    }
     let disp = |p: &Option<PathBuf>| {
         p.as_ref()
-            .map(|p| formats::read_disparity(&root.join(p), &read).map(|(d, _)| d))
+            .map(|p| formats::read_disparity(&root.resolve(p)?, &read).map(|(d, _)| d))
             .transpose()
     };
     let (dl, dr) = (disp(&e.disp_left)?, disp(&e.disp_right)?);
     let mask = |p: &Option<PathBuf>| {
         p.as_ref()
-            .map(|p| crate::validate::read_mask(&root.join(p), &limits))
+            .map(|p| crate::validate::read_mask(&root.resolve(p)?, &limits))
             .transpose()
     };
     let (mut ol, mut or) = (mask(&e.occ_left)?, mask(&e.occ_right)?);
@@ -187,43 +318,36 @@ fn build_sample(root: &Path, e: &Entry, copy: usize, opts: &ShardOptions) -> Res
                 .convention
                 .check()
                 .run(l, r)
-                .map_err(|err| err.at(&root.join(&e.left)))?;
+                .map_err(|err| err.at(&left_path))?;
             ol = Some(ll.occlusion_mask());
             or = Some(lr.occlusion_mask());
             convention = Some(opts.convention.name().to_string());
         }
     }
-    let left_bytes = read_file(&root.join(&e.left))?;
-    let right_bytes = read_file(&root.join(&e.right))?;
     let is_png = |b: &[u8]| b.starts_with(b"\x89PNG");
     let mut log = Value::Null;
     let (left_png, right_png, dl, dr, ol, or, size) = match &opts.pipeline {
-        // Untouched PNGs are copied byte for byte.
+        // Untouched PNGs are copied byte for byte, after decoding them once: a shard holds
+        // only images that `verify` (and a reader) can decode.
         None if is_png(&left_bytes) && is_png(&right_bytes) => {
-            // The size from the header; the pixels are not needed (the bytes are copied).
-            let size = ::image::ImageReader::new(std::io::Cursor::new(&left_bytes))
-                .with_guessed_format()
-                .ok()
-                .and_then(|r| r.into_dimensions().ok())
-                .map(|(w, h)| (w as usize, h as usize))
-                .ok_or_else(|| {
-                    Error::decode("image", "unreadable PNG header").at(&root.join(&e.left))
-                })?;
-            (left_bytes, right_bytes, dl, dr, ol, or, size)
+            for (b, p) in [(&left_bytes, &left_path), (&right_bytes, &right_path)] {
+                formats::image::decode(b, &limits).map_err(|err| err.at(p))?;
+            }
+            (left_bytes, right_bytes, dl, dr, ol, or, ls)
         }
         pipeline => {
             let l = formats::image::decode(&left_bytes, &limits)
-                .map_err(|err| err.at(&root.join(&e.left)))?
+                .map_err(|err| err.at(&left_path))?
                 .to_rgb8();
             let r = formats::image::decode(&right_bytes, &limits)
-                .map_err(|err| err.at(&root.join(&e.right)))?
+                .map_err(|err| err.at(&right_path))?
                 .to_rgb8();
-            let mut s = StereoSample::new(l, r).map_err(|err| err.at(&root.join(&e.left)))?;
+            let mut s = StereoSample::new(l, r).map_err(|err| err.at(&left_path))?;
             s.disp_left = dl;
             s.disp_right = dr;
             s.occ_left = ol;
             s.occ_right = or;
-            s.check().map_err(|err| err.at(&root.join(&e.left)))?;
+            s.check().map_err(|err| err.at(&left_path))?;
             if let Some(p) = pipeline {
                 let (out, l) = p.apply_owned(s, opts.seed, &format!("{}/copy{copy}", e.key))?;
                 s = out;
@@ -263,7 +387,7 @@ fn build_sample(root: &Path, e: &Entry, copy: usize, opts: &ShardOptions) -> Res
                     size.1
                 ),
             )
-            .at(&root.join(&e.left)));
+            .at(&left_path));
         }
         let (bytes, valid) = npy_disp(d)?;
         members.push(("disp.npy".into(), bytes));
@@ -384,8 +508,8 @@ fn append_pipelined<W: Write + Send>(
 /// Writes shard `index` (its samples built in parallel, see
 /// [`append_pipelined`]) and then its stats file.
 fn write_shard(
-    root: &Path,
-    out: &Path,
+    root: &InputRoot,
+    out: &OutDir,
     entries: &[Entry],
     plan: &Plan,
     index: usize,
@@ -401,35 +525,17 @@ fn write_shard(
     };
     let samples = &plan.shards[index];
     let name = shard_name(&opts.prefix, index, opts.gzip);
-    let final_path = out.join(&name);
-    let tmp = out.join(format!(".{name}.{}.tmp", std::process::id()));
-    let file = File::create(&tmp).map_err(|e| Error::io(&tmp, e))?;
-    let sink = HashingWriter {
-        // `tar` copies member data through an 8 KiB buffer; a large buffer here turns those
-        // pieces into 1 MiB writes instead of one system call per 8 KiB.
-        inner: BufWriter::with_capacity(1 << 20, file),
-        hash: Sha256::new(),
-        bytes: 0,
+    let final_path = out.join(Path::new(&name))?;
+    let tmp = crate::io::temp_path(&final_path, out.temp_tag());
+    let r = write_shard_to(&build, samples, &tmp, opts);
+    let (hash, bytes, written, failures) = match r {
+        Ok(v) => v,
+        Err(e) => {
+            // A failed shard (a full disk) leaves nothing behind.
+            let _ = std::fs::remove_file(&tmp);
+            return Err(e);
+        }
     };
-    let io = |e: std::io::Error| Error::io(&tmp, e);
-    // The hash is of the file's bytes: after compression when gzipped.
-    let (mut w, written, failures) = if opts.gzip {
-        // flate2's header carries no time or name, so compressed bytes are deterministic too.
-        let mut builder = tar::Builder::new(flate2::write::GzEncoder::new(
-            sink,
-            flate2::Compression::fast(),
-        ));
-        let (written, failures) = append_pipelined(&mut builder, samples, &build).map_err(io)?;
-        let gz = builder.into_inner().map_err(io)?;
-        (gz.finish().map_err(io)?, written, failures)
-    } else {
-        let mut builder = tar::Builder::new(sink);
-        let (written, failures) = append_pipelined(&mut builder, samples, &build).map_err(io)?;
-        (builder.into_inner().map_err(io)?, written, failures)
-    };
-    w.flush().map_err(io)?;
-    let (hash, bytes) = (w.hash.clone().finalize(), w.bytes);
-    drop(w);
     // Fault injection for the resume test: hold the finished temporary shard before renaming it,
     // so a test can kill the process mid-shard at a known point.
     if let Some(ms) = std::env::var("GOAT_SHARDS_HOLD_MS")
@@ -438,22 +544,67 @@ fn write_shard(
     {
         std::thread::sleep(std::time::Duration::from_millis(ms));
     }
-    std::fs::rename(&tmp, &final_path).map_err(|e| Error::io(&final_path, e))?;
+    std::fs::rename(&tmp, &final_path).map_err(|e| {
+        let _ = std::fs::remove_file(&tmp);
+        Error::io(&final_path, e)
+    })?;
     let stats = ShardStats {
         shard: name,
         index,
         plan_shards: plan.shards.len(),
         samples: written,
         bytes,
-        sha256: hash.iter().map(|b| format!("{b:02x}")).collect(),
+        sha256: hash,
         failures,
         params: params.to_string(),
     };
-    write_atomic(
-        &out.join(stats_name(&opts.prefix, index)),
+    out.write(
+        Path::new(&stats_name(&opts.prefix, index)),
         &serde_json::to_vec_pretty(&stats).expect("serialisable"),
     )?;
     Ok(stats)
+}
+
+/// The tar (or tar.gz) of `samples` into `tmp`: its SHA-256 (hex), bytes, samples written and
+/// failures.
+fn write_shard_to(
+    build: &(dyn Fn(&Planned) -> (String, Result<Members>) + Sync),
+    samples: &[Planned],
+    tmp: &Path,
+    opts: &ShardOptions,
+) -> Result<(String, u64, usize, Vec<(String, String)>)> {
+    let file = File::create(tmp).map_err(|e| Error::io(tmp, e))?;
+    let sink = HashingWriter {
+        // `tar` copies member data through an 8 KiB buffer; a large buffer here turns those
+        // pieces into 1 MiB writes instead of one system call per 8 KiB.
+        inner: BufWriter::with_capacity(1 << 20, file),
+        hash: Sha256::new(),
+        bytes: 0,
+    };
+    let io = |e: std::io::Error| Error::io(tmp, e);
+    // The hash is of the file's bytes: after compression when gzipped.
+    let (mut w, written, failures) = if opts.gzip {
+        // flate2's header carries no time or name, so compressed bytes are deterministic too.
+        let mut builder = tar::Builder::new(flate2::write::GzEncoder::new(
+            sink,
+            flate2::Compression::fast(),
+        ));
+        let (written, failures) = append_pipelined(&mut builder, samples, build).map_err(io)?;
+        let gz = builder.into_inner().map_err(io)?;
+        (gz.finish().map_err(io)?, written, failures)
+    } else {
+        let mut builder = tar::Builder::new(sink);
+        let (written, failures) = append_pipelined(&mut builder, samples, build).map_err(io)?;
+        (builder.into_inner().map_err(io)?, written, failures)
+    };
+    w.flush().map_err(io)?;
+    let (hash, bytes) = (w.hash.clone().finalize(), w.bytes);
+    Ok((hex(&hash), bytes, written, failures))
+}
+
+/// Lower-case hex of a digest.
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
 }
 
 /// The outcome of [`write_shards`].
@@ -501,18 +652,21 @@ pub fn write_shards(
     opts: &ShardOptions,
     progress: &indicatif::ProgressBar,
 ) -> Result<ShardReport> {
-    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-    // A killed run leaves its temporary shard behind: remove this process's predecessors' (the
-    // temporary names never collide with complete shards).
-    for e in std::fs::read_dir(out)
-        .map_err(|e| Error::io(out, e))?
-        .flatten()
-    {
-        let n = e.file_name().to_string_lossy().into_owned();
-        if n.starts_with(&format!(".{}-", opts.prefix)) && n.ends_with(".tmp") {
-            let _ = std::fs::remove_file(e.path());
-        }
-    }
+    // The lock of this share; temporary shards of this share's dead predecessors are removed,
+    // other workers' are left alone.
+    let out_dir = OutDir::open(out, "goat-shards", opts.share)?;
+    let root_dir = InputRoot::new(root, opts.allow_outside_root)?;
+    // Entries whose keys cannot name members, or collide once sanitised, are reported and left
+    // out before anything is planned or written.
+    let problems = key_problems(entries, opts.copies);
+    let bad: std::collections::HashSet<usize> = problems.iter().map(|(i, _)| *i).collect();
+    let kept: Vec<Entry> = entries
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !bad.contains(i))
+        .map(|(_, e)| e.clone())
+        .collect();
+    let entries = kept.as_slice();
     let plan = plan(root, entries, opts);
     let params = params_hash(entries, opts);
     let mine: Vec<usize> = (0..plan.shards.len())
@@ -524,17 +678,33 @@ pub fn write_shards(
         written: 0,
         skipped: 0,
         samples: 0,
-        failures: Vec::new(),
+        failures: problems
+            .iter()
+            .map(|(_, p)| {
+                let key = match p {
+                    KeyProblem::Invalid { key, .. } | KeyProblem::Collides { key, .. } => key,
+                };
+                (key.clone(), p.to_string())
+            })
+            .collect(),
     };
     for i in mine {
-        let done = !opts.overwrite
-            && out.join(shard_name(&opts.prefix, i, opts.gzip)).is_file()
-            && read_stats(&out.join(stats_name(&opts.prefix, i)))
-                .is_some_and(|s| s.params == params);
-        if done {
+        let name = shard_name(&opts.prefix, i, opts.gzip);
+        // Complete: the stats file says so for these parameters, and the shard is there with
+        // the size it records (a truncated or deleted shard is written again).
+        let done = (!opts.overwrite)
+            .then(|| read_stats(&out_dir.path().join(stats_name(&opts.prefix, i))))
+            .flatten()
+            .filter(|s| {
+                s.params == params
+                    && std::fs::symlink_metadata(out_dir.path().join(&name))
+                        .is_ok_and(|m| m.is_file() && m.len() == s.bytes)
+            });
+        if let Some(s) = done {
             report.skipped += 1;
+            report.failures.extend(s.failures);
         } else {
-            let s = write_shard(root, out, entries, &plan, i, opts, &params)?;
+            let s = write_shard(&root_dir, &out_dir, entries, &plan, i, opts, &params)?;
             report.written += 1;
             report.samples += s.samples;
             report.failures.extend(s.failures);
@@ -660,6 +830,15 @@ pub fn verify(dir: &Path) -> Result<(Index, Vec<String>)> {
 
 fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<String> {
     let mut out = Vec::new();
+    // index.json is input: a name with a directory, a root or `..` would make verify read a
+    // file outside the shard directory, so it is refused unread.
+    if !is_plain_relative(Path::new(&s.name)) || s.name.contains('/') {
+        return vec![format!(
+            "{}: index.json names a shard outside the shard directory (names must be plain file \
+             names); not read",
+            s.name
+        )];
+    }
     let path = dir.join(&s.name);
     let bytes = match std::fs::read(&path) {
         Ok(b) => b,
@@ -673,10 +852,7 @@ fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<String> {
             s.bytes
         ));
     }
-    let sha: String = Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect();
+    let sha = hex(&Sha256::digest(&bytes));
     if sha != s.sha256 {
         out.push(format!(
             "{}: sha256 {sha} does not match index.json's {}",

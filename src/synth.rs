@@ -28,8 +28,8 @@ use crate::cli::WorkerShare;
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, kitti, middlebury, pfm};
-use crate::io::write_atomic;
 use crate::labels::{Label, LabelMap};
+use crate::paths::OutDir;
 use crate::rng::{derive_seed, mix, Rng};
 
 /// Parameters of the scene generator.
@@ -543,7 +543,9 @@ pub struct SceneSummary {
     pub occluded_left: f64,
     /// Fraction of left pixels whose match is outside the right image.
     pub out_of_view_left: f64,
-    /// Whether the files already existed and were kept.
+    /// Whether the files already existed and were kept (not in the written summary, which is the
+    /// same whether a run was resumed or not).
+    #[serde(skip)]
     pub skipped: bool,
 }
 
@@ -560,13 +562,17 @@ pub struct SynthReport {
     pub failures: Vec<(u64, String)>,
 }
 
-fn write_png(path: &Path, img: &RgbImage) -> Result<()> {
-    formats::write_image(path, &DynamicImage::ImageRgb8(img.clone()))
+fn png(img: DynamicImage) -> Result<Vec<u8>> {
+    formats::image::encode(&img, formats::image::ImageEncoding::Png)
+}
+
+fn rgb_png(img: &RgbImage) -> Result<Vec<u8>> {
+    png(DynamicImage::ImageRgb8(img.clone()))
 }
 
 /// Writes scene `i` in every requested layout under `out`.
 fn write_scene(
-    out: &Path,
+    out: &OutDir,
     cfg: &SynthConfig,
     i: u64,
     layouts: &[Layout],
@@ -577,7 +583,7 @@ fn write_scene(
         && layouts
             .iter()
             .flat_map(|l| l.files(i))
-            .all(|f| out.join(f).is_file());
+            .all(|f| out.path().join(f).is_file());
     let r = scene.render();
     let n = (cfg.width * cfg.height) as f64;
     let summary = SceneSummary {
@@ -603,13 +609,13 @@ fn write_scene(
         return Ok(summary);
     }
     for &layout in layouts {
-        let f: Vec<PathBuf> = layout.files(i).into_iter().map(|p| out.join(p)).collect();
+        let f: Vec<PathBuf> = layout.files(i);
         match layout {
             Layout::Sceneflow => {
-                write_png(&f[0], &r.left)?;
-                write_png(&f[1], &r.right)?;
-                write_atomic(&f[2], &pfm::encode_disparity(&r.disp_left)?)?;
-                write_atomic(&f[3], &pfm::encode_disparity(&r.disp_right)?)?;
+                out.write(&f[0], &rgb_png(&r.left)?)?;
+                out.write(&f[1], &rgb_png(&r.right)?)?;
+                out.write(&f[2], &pfm::encode_disparity(&r.disp_left)?)?;
+                out.write(&f[3], &pfm::encode_disparity(&r.disp_right)?)?;
                 for (path, labels) in [(&f[4], &r.labels_left), (&f[5], &r.labels_right)] {
                     let img = ::image::GrayImage::from_raw(
                         cfg.width as u32,
@@ -617,12 +623,12 @@ fn write_scene(
                         labels.label_levels(),
                     )
                     .expect("dimensions");
-                    formats::write_image(path, &DynamicImage::ImageLuma8(img))?;
+                    out.write(path, &png(DynamicImage::ImageLuma8(img))?)?;
                 }
             }
             Layout::Kitti => {
-                write_png(&f[0], &r.left)?;
-                write_png(&f[1], &r.right)?;
+                out.write(&f[0], &rgb_png(&r.left)?)?;
+                out.write(&f[1], &rgb_png(&r.right)?)?;
                 let sparse =
                     sparsify_like_lidar(&r.disp_left, derive_seed(cfg.seed, &format!("lidar/{i}")));
                 let mut noc = sparse.clone();
@@ -633,16 +639,16 @@ fn write_scene(
                         }
                     }
                 }
-                write_atomic(&f[2], &kitti::encode(&sparse, kitti::Overflow::Error)?)?;
-                write_atomic(&f[3], &kitti::encode(&noc, kitti::Overflow::Error)?)?;
+                out.write(&f[2], &kitti::encode(&sparse, kitti::Overflow::Error)?)?;
+                out.write(&f[3], &kitti::encode(&noc, kitti::Overflow::Error)?)?;
             }
             Layout::Middlebury => {
-                write_png(&f[0], &r.left)?;
-                write_png(&f[1], &r.right)?;
-                write_atomic(&f[2], &pfm::encode_disparity(&r.disp_left)?)?;
-                write_atomic(&f[3], &pfm::encode_disparity(&r.disp_right)?)?;
-                write_atomic(&f[4], &middlebury::encode_mask(&r.labels_left)?)?;
-                write_atomic(&f[5], &middlebury::encode_mask(&r.labels_right)?)?;
+                out.write(&f[0], &rgb_png(&r.left)?)?;
+                out.write(&f[1], &rgb_png(&r.right)?)?;
+                out.write(&f[2], &pfm::encode_disparity(&r.disp_left)?)?;
+                out.write(&f[3], &pfm::encode_disparity(&r.disp_right)?)?;
+                out.write(&f[4], &middlebury::encode_mask(&r.labels_left)?)?;
+                out.write(&f[5], &middlebury::encode_mask(&r.labels_right)?)?;
                 let focal = 1000.0;
                 let cx = cfg.width as f64 / 2.0;
                 let cy = cfg.height as f64 / 2.0;
@@ -660,7 +666,7 @@ fn write_scene(
                     dyavg: Some(0.0),
                     dymax: Some(0.0),
                 };
-                write_atomic(&f[6], middlebury::format_calib(&calib).as_bytes())?;
+                out.write(&f[6], middlebury::format_calib(&calib).as_bytes())?;
             }
         }
     }
@@ -681,6 +687,8 @@ pub fn write_dataset(
     progress: &indicatif::ProgressBar,
 ) -> Result<SynthReport> {
     cfg.validate()?;
+    // The lock of this share; temporary files of its dead predecessors are removed.
+    let out = &OutDir::open(out, "goat-synth", share)?;
     let indices: Vec<u64> = (0..count).filter(|&i| share.includes(i)).collect();
     progress.set_length(indices.len() as u64);
     let results: Vec<(u64, Result<SceneSummary>)> = indices
@@ -710,7 +718,7 @@ pub fn write_dataset(
         format!("goat-synth.{}-of-{}.json", share.worker, share.workers)
     };
     let json = serde_json::to_vec_pretty(&report).expect("serialisable");
-    write_atomic(&out.join(name), &json)?;
+    out.write(Path::new(&name), &json)?;
     Ok(report)
 }
 

@@ -414,6 +414,22 @@ pub fn validate(root: &Path, entries: &[Entry], opts: &ValidateOptions) -> Repor
             message: format!("key appears {n} times"),
         });
     }
+    // Keys that differ but collide once sanitised for shards (`x.y` and `x_y`), and keys that
+    // cannot name shard members at all: goat-shards refuses those samples.
+    for (_, p) in crate::shard::key_problems(entries, 1) {
+        let (kind, key) = match &p {
+            crate::shard::KeyProblem::Collides { key, first, .. } if key == first => continue,
+            crate::shard::KeyProblem::Collides { key, .. } => ("duplicate-key", key),
+            crate::shard::KeyProblem::Invalid { key, .. } => ("invalid-key", key),
+        };
+        issues.push(Issue {
+            severity: Severity::Error,
+            kind,
+            key: Some(key.clone()),
+            path: None,
+            message: p.to_string(),
+        });
+    }
     let mut counts: BTreeMap<String, usize> = BTreeMap::new();
     for e in entries {
         *counts

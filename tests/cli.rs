@@ -36,13 +36,18 @@ fn synth(out: &Path, extra: &[&str]) -> Output {
     run(cmd.args(extra))
 }
 
-/// Every file under `dir` (relative path, bytes), sorted.
+/// Every file under `dir` (relative path, bytes), sorted; summaries and worker locks left out.
 fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
         for e in std::fs::read_dir(&d).unwrap() {
             let p = e.unwrap().path();
+            if p.file_name()
+                .is_some_and(|n| n == goat_data::paths::LOCK_DIR)
+            {
+                continue;
+            }
             if p.is_dir() {
                 stack.push(p);
             } else if p.extension().is_none_or(|e| e != "json") {

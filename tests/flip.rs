@@ -101,6 +101,7 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
             fill: Fill::None,
             share: Default::default(),
             overwrite: false,
+            allow_outside_root: false,
             limits: Default::default(),
         };
         let bar = indicatif::ProgressBar::hidden();

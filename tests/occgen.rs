@@ -96,9 +96,12 @@ fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
         .filter(|e| e.file_type().is_file())
         .filter(|e| {
             let n = e.file_name().to_string_lossy();
-            // Summaries hold timings, journals their order of completion, and GOAT lists the
-            // output directory's name: everything else must be byte-identical.
-            !n.ends_with(".json") && !n.starts_with("done-") && !n.ends_with(".list")
+            // Journals hold their order of completion, and GOAT lists the output directory's
+            // name: everything else, summaries included, must be byte-identical.
+            !e.path()
+                .components()
+                .any(|c| c.as_os_str() == ".goat-occgen" || c.as_os_str() == ".goat-locks")
+                && !n.ends_with(".list")
         })
         .map(|e| {
             (
@@ -109,6 +112,13 @@ fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
         .collect();
     out.sort();
     out
+}
+
+/// [`tree`] without the summaries (whose names differ between worker shares).
+fn masks(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+    let mut t = tree(dir);
+    t.retain(|(p, _)| p.extension().is_none_or(|e| e != "json"));
+    t
 }
 
 fn dataset(dir: &Path) {
@@ -256,7 +266,7 @@ fn workers_split_the_frames_disjointly() {
             Some(0)
         );
     }
-    assert!(tree(&many) == tree(&one));
+    assert!(masks(&many) == masks(&one));
     assert!(many.join("goat-occgen.2-of-3.list").is_file());
 }
 
@@ -289,7 +299,7 @@ fn a_manifest_gives_the_same_masks_as_discovery() {
             .code(),
         Some(0)
     );
-    let (ta, tb) = (tree(&a), tree(&b));
+    let (ta, tb) = (masks(&a), masks(&b));
     assert_eq!(ta.len(), 6 * 2 * 3);
     assert!(ta == tb);
 }

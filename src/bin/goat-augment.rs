@@ -6,9 +6,11 @@ use std::process::ExitCode;
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use goat_data::augment::preview::{write_preview, PreviewSample};
 use goat_data::augment::{goat_pipeline, LabSums, Pipeline, StereoSample};
-use goat_data::cli::{exit_code, print_error, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{
+    exit_code, positive_usize, print_error, whole_u64, whole_usize, EXIT_OK, EXIT_PROBLEMS,
+};
 use goat_data::pairs::{discover, discover_kitti, PairLayout};
-use goat_data::{formats, Convention, Limits, ReadOptions};
+use goat_data::{formats, outln, Convention, Limits, ReadOptions};
 use rayon::prelude::*;
 
 /// Apply GOAT's training augmentations reproducibly: preview a pipeline on samples, or measure
@@ -58,13 +60,13 @@ struct PreviewArgs {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Augmented variants per sample.
-    #[arg(long, default_value_t = 4, value_name = "N")]
+    #[arg(long, default_value_t = 4, value_name = "N", value_parser = whole_usize(), allow_negative_numbers = true)]
     variants: usize,
     /// Run seed.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64(), allow_negative_numbers = true)]
     seed: u64,
     /// Most samples taken from ROOT.
-    #[arg(long, default_value_t = 6, value_name = "K")]
+    #[arg(long, default_value_t = 6, value_name = "K", value_parser = positive_usize(), allow_negative_numbers = true)]
     limit: usize,
 }
 
@@ -204,7 +206,7 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
         ));
     }
     let index = write_preview(&a.out, &samples, &pipeline, a.seed, a.variants)?;
-    println!(
+    outln!(
         "goat-augment: preview of {} samples x {} variants: {}",
         samples.len(),
         a.variants,
@@ -259,7 +261,7 @@ fn stats(a: StatsArgs) -> goat_data::Result<u8> {
     let stats = total
         .stats()
         .ok_or_else(|| goat_data::Error::config("augment", "no image pixels found"))?;
-    println!(
+    outln!(
         "{}",
         serde_json::to_string_pretty(&stats).expect("serialisable")
     );

@@ -1,11 +1,13 @@
 //! goat-eval: disparity and occlusion metrics that follow the benchmarks' evaluation code.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
-use goat_data::cli::{exit_code, print_error, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{
+    exit_code, finite_non_negative_f32, positive_f32, print_error, stdout_or_exit, EXIT_OK,
+    EXIT_PROBLEMS,
+};
 use goat_data::eval::{evaluate, pair_directories, read_occlusion, Benchmark, EvalOptions, Frame};
 use goat_data::metrics::OcclusionScores;
 use goat_data::report::{Format, Table};
@@ -49,16 +51,16 @@ struct DispArgs {
     #[arg(long, value_name = "FILE|DIR")]
     obj_map: Option<PathBuf>,
     /// Bad-pixel thresholds in pixels (default: 1,3 generic; 2 Middlebury).
-    #[arg(long, value_delimiter = ',', value_name = "PX")]
+    #[arg(long, value_delimiter = ',', value_name = "PX", value_parser = finite_non_negative_f32(), allow_negative_numbers = true)]
     bad: Vec<f32>,
     /// Middlebury: maximum disparity at the prediction's resolution (calib.txt ndisp).
-    #[arg(long, default_value_t = 99_999.0, value_name = "PX")]
+    #[arg(long, default_value_t = 99_999.0, value_name = "PX", value_parser = positive_f32(), allow_negative_numbers = true)]
     max_disp: f32,
     /// Middlebury: round predictions to integers first.
     #[arg(long)]
     round: bool,
     /// Scale of 8-bit disparity inputs (d = v / scale).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = positive_f32(), allow_negative_numbers = true)]
     scale: Option<f32>,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
@@ -108,9 +110,9 @@ impl FormatArg {
 }
 
 fn print(table: &Table, f: FormatArg) {
-    let mut out = std::io::stdout().lock();
-    // A closed pipe (`| head`) is not an error.
-    let _ = out.write_all(&table.render(f.format()));
+    // A closed pipe (`| head`) ends the run quietly; another write error exits 2.
+    let bytes = table.render(f.format());
+    stdout_or_exit("goat-eval", |w| w.write_all(&bytes));
 }
 
 fn disp(a: DispArgs) -> goat_data::Result<u8> {

@@ -4,10 +4,12 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use goat_data::cli::{exit_code, print_error, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{
+    exit_code, positive_f32, positive_f64, print_error, ShareArgs, EXIT_OK, EXIT_PROBLEMS,
+};
 use goat_data::formats::{self, kitti, pfm, DisparityFormat, ReadOptions, WriteOptions};
 use goat_data::inspect::{inspect_file, FileReport};
-use goat_data::{colormap, Limits};
+use goat_data::{colormap, out, outln, Limits};
 use rayon::prelude::*;
 
 /// Report format, size, valid fraction and range of disparity files (PFM, KITTI PNG, scaled
@@ -27,7 +29,7 @@ struct Args {
     #[arg(long, value_name = "PNG")]
     colorize: Option<String>,
     /// Largest disparity of the colour map (default: each map's maximum).
-    #[arg(long, value_name = "PX")]
+    #[arg(long, value_name = "PX", value_parser = positive_f32(), allow_negative_numbers = true)]
     color_max: Option<f32>,
     /// Convert to this file; the extension picks the format (.pfm, .png = KITTI 16-bit, .exr,
     /// .npy, .pgm with --out-scale). With several inputs, include `{stem}` in the path.
@@ -37,10 +39,10 @@ struct Args {
     #[arg(long, value_enum, value_name = "FORMAT")]
     format: Option<InFormat>,
     /// Scale of 8-bit disparity inputs (d = v / scale): Middlebury v2 info.txt's first line.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = positive_f32(), allow_negative_numbers = true)]
     scale: Option<f32>,
     /// Read 16-bit PNGs as Falling Things depth with this focal length in pixels.
-    #[arg(long, value_name = "FX", conflicts_with = "camera_settings")]
+    #[arg(long, value_name = "FX", conflicts_with = "camera_settings", value_parser = positive_f64(), allow_negative_numbers = true)]
     fx: Option<f64>,
     /// Read 16-bit PNGs as Falling Things depth, with fx from this `_camera_settings.json`.
     #[arg(long, value_name = "JSON")]
@@ -49,7 +51,7 @@ struct Args {
     #[arg(long)]
     pfm_first_channel: bool,
     /// Write scaled 8-bit output (.png or .pgm) with this scale instead of KITTI 16-bit.
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = positive_f32(), allow_negative_numbers = true)]
     out_scale: Option<f32>,
     /// When converting to KITTI PNG, store disparities of 256 px or more as 255.996 instead of
     /// failing.
@@ -153,7 +155,7 @@ fn run(mut args: Args) -> Result<u8, String> {
         match outcome {
             Ok(r) => {
                 if !args.json {
-                    print!("{}", r.render_text());
+                    out!("{}", r.render_text());
                 }
                 reports.push(r);
             }
@@ -168,7 +170,7 @@ fn run(mut args: Args) -> Result<u8, String> {
             "files": reports,
             "errors": errors.iter().map(|(p, e)| serde_json::json!({"path": p, "error": e})).collect::<Vec<_>>(),
         });
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&doc).expect("serialisable")
         );

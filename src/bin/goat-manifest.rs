@@ -1,12 +1,11 @@
 //! goat-manifest: write a dataset's manifest, and compare it with a public split.
 
-use std::io::Write;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand};
-use goat_data::cli::{exit_code, EXIT_OK, EXIT_PROBLEMS};
-use goat_data::{layout, manifest};
+use goat_data::cli::{exit_code, stdout_or_exit, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::{layout, manifest, outln};
 
 /// Dataset manifests (JSON Lines, one sample a line) for every goat-* tool.
 #[derive(Parser, Debug)]
@@ -92,9 +91,8 @@ fn scan(a: ScanArgs) -> goat_data::Result<u8> {
     match &a.out {
         Some(p) => manifest::write(p, &entries)?,
         None => {
-            let _ = std::io::stdout()
-                .lock()
-                .write_all(manifest::render(&entries).as_bytes());
+            let text = manifest::render(&entries);
+            stdout_or_exit("goat-manifest", |w| w.write_all(text.as_bytes()));
         }
     }
     eprintln!(
@@ -110,18 +108,18 @@ fn check(a: CheckArgs) -> goat_data::Result<u8> {
     let split = manifest::read(&a.split)?;
     let c = manifest::check_split(&scan, &split);
     if a.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&c).expect("serialisable")
         );
     } else {
         for k in &c.missing {
-            println!("missing: {k}");
+            outln!("missing: {k}");
         }
         for k in &c.extra {
-            println!("extra: {k}");
+            outln!("extra: {k}");
         }
-        println!(
+        outln!(
             "goat-manifest check: {} of {} split samples found, {} missing, {} extra",
             c.matched,
             split.len(),

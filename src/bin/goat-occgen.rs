@@ -4,12 +4,15 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
-use goat_data::cli::{exit_code, print_error, progress, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{
+    exit_code, finite_non_negative_f32, positive_f32, positive_usize, print_error, progress,
+    ShareArgs, EXIT_OK, EXIT_PROBLEMS,
+};
 use goat_data::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::model::{LoadOptions, ModelSpec, OnnxModel, Provider};
 use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
 use goat_data::pairs::{discover, from_list, PairLayout};
-use goat_data::{Convention, LrCheck, ReadOptions, Rounding};
+use goat_data::{outln, Convention, LrCheck, ReadOptions, Rounding};
 
 /// Build occlusion masks for stereo datasets.
 #[derive(Parser, Debug)]
@@ -51,10 +54,10 @@ struct FlipArgs {
     #[arg(long, value_name = "FILE")]
     ort_lib: Option<PathBuf>,
     /// ONNX Runtime intra-op threads per session (default: the spec's, else 1).
-    #[arg(long, value_name = "N")]
+    #[arg(long, value_name = "N", value_parser = positive_usize(), allow_negative_numbers = true)]
     threads: Option<usize>,
     /// Model sessions run at once (2 lets both passes of a pair run concurrently).
-    #[arg(long, value_name = "N", default_value_t = 2)]
+    #[arg(long, value_name = "N", default_value_t = 2, value_parser = positive_usize(), allow_negative_numbers = true)]
     sessions: usize,
     /// Read frames from this list (`LEFT RIGHT [LEFT_GT]` per line, relative to ROOT).
     #[arg(long, value_name = "FILE", conflicts_with = "manifest")]
@@ -73,6 +76,10 @@ struct FlipArgs {
     /// Recompute frames that an earlier run with the same parameters finished.
     #[arg(long)]
     overwrite: bool,
+    /// Let paths in --pairs or --manifest resolve outside ROOT (after symlinks); by default
+    /// they must lie inside it. Outputs stay under --out either way.
+    #[arg(long)]
+    allow_outside_root: bool,
     #[command(flatten)]
     share: ShareArgs,
     /// Print the summary as JSON.
@@ -125,11 +132,15 @@ struct LrArgs {
     #[arg(long, value_name = "DIR")]
     pass: Option<String>,
     /// Scale of 8-bit Middlebury 2003-2006 maps (default: 4 for .pgm, 3 for .png).
-    #[arg(long, value_name = "S")]
+    #[arg(long, value_name = "S", value_parser = positive_f32(), allow_negative_numbers = true)]
     scale: Option<f32>,
     /// Recompute frames that an earlier run with the same parameters finished.
     #[arg(long)]
     overwrite: bool,
+    /// Let paths in --pairs or --manifest resolve outside ROOT (after symlinks); by default
+    /// they must lie inside it. Outputs stay under --out either way.
+    #[arg(long)]
+    allow_outside_root: bool,
     #[command(flatten)]
     share: ShareArgs,
     /// Print the summary as JSON.
@@ -148,7 +159,7 @@ struct CheckArgs {
     #[arg(long, value_enum, default_value = "middlebury")]
     convention: ConventionArg,
     /// Override the preset's consistency threshold in pixels.
-    #[arg(long, value_name = "PX")]
+    #[arg(long, value_name = "PX", value_parser = finite_non_negative_f32(), allow_negative_numbers = true)]
     threshold: Option<f32>,
     /// Override the preset's sampling of the target column.
     #[arg(long, value_enum)]
@@ -251,25 +262,26 @@ fn lr(a: LrArgs) -> goat_data::Result<u8> {
         },
         share: a.share.share()?,
         overwrite: a.overwrite,
+        allow_outside_root: a.allow_outside_root,
     };
     let bar = progress(pairs.len() as u64, a.quiet);
     let report = run_lr(&a.root, &a.out, &pairs, errors, &opts, &bar)?;
     Ok(finish(
         &report,
         &report.errors,
-        report.failed,
+        report.failed + report.list_refused,
         a.json,
         || {
-            println!(
+            outln!(
             "goat-occgen lr: {} frames ({} of this share): {} written, {} already done, {} failed; convention {} (threshold {}, {:?})",
             report.frames, report.assigned, report.written, report.skipped, report.failed,
             report.convention, report.check.threshold, report.check.rounding
         );
             if let Some(s) = report.occluded_left {
-                println!("goat-occgen lr: occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
+                outln!("goat-occgen lr: occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
             }
             if let Some(p) = &report.goat_list {
-                println!("goat-occgen lr: GOAT file list {}", p.display());
+                outln!("goat-occgen lr: GOAT file list {}", p.display());
             }
         },
     ))
@@ -288,7 +300,7 @@ fn finish<R: serde::Serialize>(
         print_error("goat-occgen", e);
     }
     if json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(report).expect("serialisable")
         );
@@ -347,29 +359,30 @@ fn flip(a: FlipArgs) -> goat_data::Result<u8> {
         share: a.share.share()?,
         overwrite: a.overwrite,
         limits: Default::default(),
+        allow_outside_root: a.allow_outside_root,
     };
     let bar = progress(pairs.len() as u64, a.quiet);
     let report = run_flip(&model, &digest, &a.root, &a.out, &pairs, &opts, &bar)?;
     Ok(finish(
         &report,
         &report.errors,
-        report.failed,
+        report.failed + report.list_refused,
         a.json,
         || {
-            println!(
+            outln!(
             "goat-occgen flip: {} frames ({} of this share): {} written, {} already done, {} failed; model {}; convention {}",
             report.frames, report.assigned, report.written, report.skipped, report.failed,
             model_path.display(), report.convention
         );
             if let Some(s) = report.occluded_left {
-                println!("goat-occgen flip: pseudo-occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
+                outln!("goat-occgen flip: pseudo-occluded fraction, left view: mean {:.2}% (min {:.2}%, max {:.2}%)", 100.0 * s.mean, 100.0 * s.min, 100.0 * s.max);
             }
             for g in &report.agreement {
-                println!("goat-occgen flip: {}: pseudo left disparity vs ground truth: bad-3 {:.2}%, EPE {:.3} px over {} pixels", g.key, g.bad3, g.epe, g.pixels);
+                outln!("goat-occgen flip: {}: pseudo left disparity vs ground truth: bad-3 {:.2}%, EPE {:.3} px over {} pixels", g.key, g.bad3, g.epe, g.pixels);
             }
             let t = report.seconds;
             if report.written > 0 {
-                println!(
+                outln!(
                     "goat-occgen flip: {:.2} s per frame ({:.2} s in the model, overhead {:.1}%)",
                     t.frames / report.written as f64,
                     t.model / report.written as f64,
@@ -377,7 +390,7 @@ fn flip(a: FlipArgs) -> goat_data::Result<u8> {
                 );
             }
             if let Some(p) = &report.goat_list {
-                println!("goat-occgen flip: GOAT file list {}", p.display());
+                outln!("goat-occgen flip: GOAT file list {}", p.display());
             }
         },
     ))

@@ -5,9 +5,12 @@ use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
 use goat_data::augment::Pipeline;
-use goat_data::cli::{exit_code, print_error, progress, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{
+    exit_code, positive_u64, positive_usize, print_error, progress, whole_u64, ShareArgs, EXIT_OK,
+    EXIT_PROBLEMS,
+};
 use goat_data::shard::{merge, verify, write_shards, ShardOptions};
-use goat_data::{layout, manifest, Convention};
+use goat_data::{layout, manifest, outln, Convention};
 
 /// Pack stereo samples (images, disparities, occlusion masks, metadata) into WebDataset tar
 /// shards that PyTorch's `webdataset` reads with no custom code.
@@ -44,19 +47,19 @@ struct WriteArgs {
     #[arg(long, default_value = "shard")]
     prefix: String,
     /// Most samples per shard.
-    #[arg(long, default_value_t = 1000, value_name = "N")]
+    #[arg(long, default_value_t = 1000, value_name = "N", value_parser = positive_usize(), allow_negative_numbers = true)]
     max_samples: usize,
     /// Most bytes per shard (estimated from the source files' sizes).
-    #[arg(long, value_name = "BYTES")]
+    #[arg(long, value_name = "BYTES", value_parser = positive_u64(), allow_negative_numbers = true)]
     max_bytes: Option<u64>,
     /// Augmentation pipeline JSON applied to every copy.
     #[arg(long, value_name = "JSON")]
     augment: Option<PathBuf>,
     /// Copies per sample.
-    #[arg(long, default_value_t = 1, value_name = "K")]
+    #[arg(long, default_value_t = 1, value_name = "K", value_parser = positive_usize(), allow_negative_numbers = true)]
     copies: usize,
     /// Run seed of the augmentation.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64(), allow_negative_numbers = true)]
     seed: u64,
     /// Convention of occlusion masks computed from both-view disparity.
     #[arg(long, value_enum, default_value = "sttr")]
@@ -67,6 +70,10 @@ struct WriteArgs {
     /// Rewrite complete shards.
     #[arg(long)]
     overwrite: bool,
+    /// Let the manifest's paths resolve outside ROOT (after symlinks); by default they must lie
+    /// inside it.
+    #[arg(long)]
+    allow_outside_root: bool,
     #[command(flatten)]
     share: ShareArgs,
     /// No progress bar.
@@ -102,15 +109,9 @@ fn write(a: WriteArgs) -> goat_data::Result<u8> {
         .as_ref()
         .map(|p| Pipeline::from_json(&goat_data::io::read_text(p)?).map_err(|e| e.at(p)))
         .transpose()?;
-    if a.copies == 0 {
-        return Err(goat_data::Error::config(
-            "shards",
-            "--copies must be at least 1",
-        ));
-    }
     let opts = ShardOptions {
         prefix: a.prefix.clone(),
-        max_samples: a.max_samples.max(1),
+        max_samples: a.max_samples,
         max_bytes: a.max_bytes,
         pipeline,
         copies: a.copies,
@@ -122,13 +123,14 @@ fn write(a: WriteArgs) -> goat_data::Result<u8> {
         gzip: a.gzip,
         share: a.share.share()?,
         overwrite: a.overwrite,
+        allow_outside_root: a.allow_outside_root,
     };
     let bar = progress(0, a.quiet);
     let r = write_shards(&a.root, &a.out, &entries, &opts, &bar)?;
     for (k, e) in &r.failures {
         print_error("goat-shards", &format!("sample {k} skipped: {e}"));
     }
-    println!(
+    outln!(
         "goat-shards: {} shards planned; {} written, {} already complete; {} samples written, {} failed",
         r.plan_shards,
         r.written,
@@ -147,7 +149,7 @@ fn main() -> ExitCode {
     let r = match Cli::parse().command {
         Command::Write(a) => write(a),
         Command::Merge(a) => merge(&a.dir, &a.prefix).map(|i| {
-            println!(
+            outln!(
                 "goat-shards: index.json lists {} shards, {} samples",
                 i.shards.len(),
                 i.samples
@@ -167,19 +169,22 @@ fn verify_or_ls(a: &DirArgs, check: bool) -> goat_data::Result<u8> {
             goat_data::Error::decode("shards", e.to_string()).at(&a.dir.join("index.json"))
         })?;
         for s in &index.shards {
-            println!(
+            outln!(
                 "{}  {:>6} samples  {:>12} bytes  {}",
-                s.name, s.samples, s.bytes, s.sha256
+                s.name,
+                s.samples,
+                s.bytes,
+                s.sha256
             );
         }
-        println!("{} shards, {} samples", index.shards.len(), index.samples);
+        outln!("{} shards, {} samples", index.shards.len(), index.samples);
         return Ok(EXIT_OK);
     }
     let (index, problems) = verify(&a.dir)?;
     for p in &problems {
         print_error("goat-shards", p);
     }
-    println!(
+    outln!(
         "goat-shards verify: {} shards, {} samples: {} problems",
         index.shards.len(),
         index.samples,

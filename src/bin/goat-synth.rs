@@ -4,7 +4,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Parser, ValueEnum};
-use goat_data::cli::{exit_code, print_error, progress, ShareArgs, EXIT_OK, EXIT_PROBLEMS};
+use goat_data::cli::{
+    exit_code, positive_f64, positive_u64, positive_usize, print_error, progress, whole_u64,
+    whole_usize, ShareArgs, EXIT_OK, EXIT_PROBLEMS,
+};
+use goat_data::outln;
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
 
 /// Render synthetic rectified stereo scenes (textured background and slanted or fronto-parallel
@@ -17,25 +21,25 @@ struct Args {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Number of scenes.
-    #[arg(long, default_value_t = 8, value_name = "N")]
+    #[arg(long, default_value_t = 8, value_name = "N", value_parser = positive_u64(), allow_negative_numbers = true)]
     count: u64,
     /// Run seed: scene i depends only on the seed and i.
-    #[arg(long, default_value_t = 0)]
+    #[arg(long, default_value_t = 0, value_parser = whole_u64(), allow_negative_numbers = true)]
     seed: u64,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 640, value_name = "PX")]
+    #[arg(long, default_value_t = 640, value_name = "PX", value_parser = positive_usize(), allow_negative_numbers = true)]
     width: usize,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 360, value_name = "PX")]
+    #[arg(long, default_value_t = 360, value_name = "PX", value_parser = positive_usize(), allow_negative_numbers = true)]
     height: usize,
     /// Largest disparity in pixels (below 250 so KITTI PNG can store it).
-    #[arg(long, default_value_t = 96.0, value_name = "PX")]
+    #[arg(long, default_value_t = 96.0, value_name = "PX", value_parser = positive_f64(), allow_negative_numbers = true)]
     max_disparity: f64,
     /// Fewest objects per scene.
-    #[arg(long, default_value_t = 3)]
+    #[arg(long, default_value_t = 3, value_parser = whole_usize(), allow_negative_numbers = true)]
     min_objects: usize,
     /// Most objects per scene.
-    #[arg(long, default_value_t = 7)]
+    #[arg(long, default_value_t = 7, value_parser = whole_usize(), allow_negative_numbers = true)]
     max_objects: usize,
     /// Layouts to write (comma-separated).
     #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LayoutArg::Sceneflow, LayoutArg::Kitti, LayoutArg::Middlebury])]
@@ -93,7 +97,7 @@ fn run(args: Args) -> goat_data::Result<u8> {
         print_error("goat-synth", &format!("scene {i}: {e}"));
     }
     if args.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&report).expect("serialisable")
         );
@@ -101,7 +105,7 @@ fn run(args: Args) -> goat_data::Result<u8> {
         let kept = report.scenes.iter().filter(|s| s.skipped).count();
         let occ: f64 = report.scenes.iter().map(|s| s.occluded_left).sum::<f64>()
             / report.scenes.len().max(1) as f64;
-        println!(
+        outln!(
             "goat-synth: {} scenes ({} written, {} already complete, {} failed) of {}x{} in {} -> {}",
             report.scenes.len() + report.failures.len(),
             report.scenes.len() - kept,
@@ -112,7 +116,7 @@ fn run(args: Args) -> goat_data::Result<u8> {
             layouts.iter().map(|l| format!("{l:?}").to_lowercase()).collect::<Vec<_>>().join(", "),
             args.out.display()
         );
-        println!(
+        outln!(
             "goat-synth: mean occluded fraction (left view) {:.2}%",
             100.0 * occ
         );

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, ValueEnum};
 use goat_data::cli::{exit_code, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::validate::{validate, Severity, ValidateOptions};
-use goat_data::{layout, manifest};
+use goat_data::{layout, manifest, out, outln};
 
 /// Check a dataset (a layout root, or a manifest with its root) or a shard directory (one with
 /// index.json) and report every problem:
@@ -91,12 +91,12 @@ fn run(a: Args) -> goat_data::Result<u8> {
         goat_data::io::write_atomic(p, report.render_junit(&entries, fail_on).as_bytes())?;
     }
     if a.json {
-        println!(
+        outln!(
             "{}",
             serde_json::to_string_pretty(&report).expect("serialisable")
         );
     } else {
-        print!("{}", report.render_text());
+        out!("{}", report.render_text());
     }
     let failed = report.issues.iter().any(|i| i.severity >= fail_on);
     Ok(if failed { EXIT_PROBLEMS } else { EXIT_OK })

@@ -25,7 +25,8 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
         .first()
         .ok_or_else(|| GoatError::decode(CTX, "file has no layer"))?;
     let size = header.layer_size;
-    limits.check(CTX, size.0 as u64, size.1 as u64, 1, 4)?;
+    limits.check_buffer(CTX, "f32 disparity map", size.0 as u64, size.1 as u64, 1, 4)?;
+
     let names: Vec<String> = header
         .channels
         .list
@@ -57,9 +58,16 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
     .map_err(|e| GoatError::decode(CTX, format!("invalid data: {e}")))?;
     let layer = read.layer_data;
     let (w, h) = (layer.size.0, layer.size.1);
-    let channel = &layer.channel_data.list[0];
-    let data: Vec<f32> = match &channel.sample_data {
-        FlatSamples::F32(v) => v.clone(),
+    let channel = layer
+        .channel_data
+        .list
+        .into_iter()
+        .next()
+        .ok_or_else(|| GoatError::decode(CTX, "layer has no channel"))?;
+    // Moved, not copied: the decoded samples become the map (a `f16` channel is converted into
+    // one new buffer, at 4 bytes per value, within the limit checked above).
+    let data: Vec<f32> = match channel.sample_data {
+        FlatSamples::F32(v) => v,
         FlatSamples::F16(v) => v.iter().map(|x| x.to_f32()).collect(),
         FlatSamples::U32(_) => {
             return Err(GoatError::decode(

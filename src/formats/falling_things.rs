@@ -68,9 +68,15 @@ fn check_fx(fx: f64) -> Result<()> {
 /// Decodes a depth PNG into disparity with focal length `fx` (pixels).
 pub fn decode(bytes: &[u8], fx: f64, limits: &Limits) -> Result<DisparityMap> {
     check_fx(fx)?;
-    let g = png_io::decode_grey16(bytes, limits, CTX)?;
     let k = fx * BASELINE_M * UNITS_PER_M;
-    g.to_disparity(|v| (k / f64::from(v)) as f32)
+    let g = png_io::decode_grey16_with(bytes, limits, CTX, "f32 disparity map", |v| {
+        if v == 0 {
+            DisparityMap::INVALID
+        } else {
+            DisparityMap::canonical((k / f64::from(v)) as f32)
+        }
+    })?;
+    DisparityMap::from_canonical(g.width, g.height, g.data)
 }
 
 /// Encodes disparity as a depth PNG (`v = round(fx · 600 / d)`); a depth beyond 6.5535 m or a

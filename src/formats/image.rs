@@ -23,22 +23,71 @@ pub enum ImageEncoding {
 }
 
 /// Decodes an image, guessing its format from the bytes.
+///
+/// The header is read first; its dimensions and the decoded buffer (at the real bytes per pixel
+/// of its colour type) are checked against `limits`, so a refusal is ours and names the
+/// dimensions. The `image` crate's own limit (`max_alloc`, for its decoders' internal buffers)
+/// is set from `limits` too; its refusals are reported with the dimensions.
 pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DynamicImage> {
+    use ::image::ImageDecoder;
     let mut reader = ImageReader::new(Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| Error::decode(CTX, e.to_string()))?;
     if reader.format().is_none() {
-        return Err(Error::decode(CTX, "unknown image format"));
+        let head: String = bytes.iter().take(8).map(|b| format!("{b:02x}")).collect();
+        return Err(Error::decode(
+            CTX,
+            format!(
+                "unknown image format (first bytes {head}, {} bytes)",
+                bytes.len()
+            ),
+        ));
     }
-    let mut l = ::image::Limits::default();
-    l.max_image_width = Some(limits.max_width);
-    l.max_image_height = Some(limits.max_height);
+    let mut l = ::image::Limits::no_limits();
     l.max_alloc = Some(limits.max_alloc);
     reader.limits(l);
-    reader.decode().map_err(|e| match e {
-        ::image::ImageError::Limits(e) => Error::limit(CTX, e.to_string()),
-        e => Error::decode(CTX, e.to_string()),
-    })
+    let decoder = reader.into_decoder().map_err(|e| image_err(e, None))?;
+    let (w, h) = decoder.dimensions();
+    let color = decoder.color_type();
+    let channels = u64::from(color.channel_count());
+    let what = format!("{color:?} image");
+    limits.check_buffer(
+        CTX,
+        &what,
+        u64::from(w),
+        u64::from(h),
+        channels,
+        u64::from(color.bytes_per_pixel()) / channels.max(1),
+    )?;
+    DynamicImage::from_decoder(decoder).map_err(|e| image_err(e, Some((w, h, color))))
+}
+
+/// Decodes an image as 8-bit RGB (what the stereo tools feed a network), checking the
+/// conversion's buffer (3 bytes per pixel) against `limits` before making it; an 8-bit RGB file
+/// is not copied.
+pub fn decode_rgb8(bytes: &[u8], limits: &Limits) -> Result<::image::RgbImage> {
+    let img = decode(bytes, limits)?;
+    if let DynamicImage::ImageRgb8(rgb) = img {
+        return Ok(rgb);
+    }
+    let what = format!("8-bit RGB conversion of a {:?} image", img.color());
+    limits.check_buffer(
+        CTX,
+        &what,
+        u64::from(img.width()),
+        u64::from(img.height()),
+        3,
+        1,
+    )?;
+    Ok(img.to_rgb8())
+}
+
+fn image_err(e: ::image::ImageError, at: Option<(u32, u32, ::image::ColorType)>) -> Error {
+    let dims = at.map_or_else(String::new, |(w, h, c)| format!("{w}x{h} {c:?} image: "));
+    match e {
+        ::image::ImageError::Limits(e) => Error::limit(CTX, format!("{dims}{e}")),
+        e => Error::decode(CTX, format!("{dims}{e}")),
+    }
 }
 
 /// Encodes an image.

@@ -27,8 +27,14 @@ pub enum Overflow {
 
 /// Decodes a KITTI disparity PNG. An 8-bit or colour PNG is an error.
 pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
-    let g = png_io::decode_grey16(bytes, limits, CTX)?;
-    g.to_disparity(|v| f32::from(v) / 256.0)
+    let g = png_io::decode_grey16_with(bytes, limits, CTX, "f32 disparity map", |v| {
+        if v == 0 {
+            DisparityMap::INVALID
+        } else {
+            f32::from(v) / 256.0
+        }
+    })?;
+    DisparityMap::from_canonical(g.width, g.height, g.data)
 }
 
 /// The raw 16-bit values the encoder would store (0 = no ground truth).

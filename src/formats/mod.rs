@@ -243,24 +243,93 @@ pub fn decode_disparity(
     }
 }
 
-/// Whether `path` is a `.pfm` that nothing forces to another format: such files take the
-/// direct path of [`pfm::read_disparity_file`] (which hands anything else back).
+/// Whether `path` is a `.pfm` that nothing forces to another format: batch jobs may open such
+/// files with [`pfm::StoredRows::open`] (which hands anything else back).
 pub(crate) fn reads_as_pfm(path: &Path, opts: &ReadOptions) -> bool {
     matches!(opts.format, None | Some(DisparityFormat::Pfm)) && by_extension(path) == Some("pfm")
 }
 
 /// Reads a disparity file of any supported format; returns the map and the format used.
+///
+/// Only regular files are read ([`io::InputFile::open`]). The first bytes pick the format; a
+/// PFM or `.npy` file then has its header checked against `opts.limits` and against the file's
+/// length from its metadata before its payload is read, straight into the map. A file of any
+/// other format (compressed: its header does not give its length) is refused when it is longer
+/// than `opts.limits.max_alloc`, before it is read.
 pub fn read_disparity(path: &Path, opts: &ReadOptions) -> Result<(DisparityMap, DisparityFormat)> {
-    if reads_as_pfm(path, opts) {
-        if let Some(map) = pfm::read_disparity_file(path, &opts.limits).map_err(|e| e.at(path))? {
-            return Ok((map, DisparityFormat::Pfm));
-        }
-    }
-    io::with_file_bytes(path, |bytes| {
-        let format = resolve_format(bytes, path, opts).map_err(|e| e.at(path))?;
-        let map = decode_disparity(bytes, format, opts).map_err(|e| e.at(path))?;
+    let limits = &opts.limits;
+    io::with_read_buffer(|head| {
+        let mut input = io::InputFile::open(path)?;
+        input.fill_to(head, pfm::MAX_HEADER)?;
+        let format = resolve_format(head, path, opts)?;
+        let map = match format {
+            DisparityFormat::Pfm => pfm::read_disparity_input(input, head, limits, opts.pfm_color)?,
+            DisparityFormat::Npy => npy::read_disparity_input(&mut input, head, limits)?,
+            _ => {
+                if let DisparityFormat::ScaledPgm { .. } = format {
+                    precheck_pgm(&input, head, limits, "scaled-8bit", "f32 disparity map", 4)?;
+                }
+                read_whole(&mut input, head, limits, format.name())?;
+                decode_disparity(head, format, opts)?
+            }
+        };
         Ok((map, format))
     })
+    .map_err(|e| e.at(path))
+}
+
+/// Reads the rest of `input` into `buf` (which holds its first bytes), after refusing a file
+/// longer than `limits.max_alloc` from its length.
+fn read_whole(
+    input: &mut io::InputFile,
+    buf: &mut Vec<u8>,
+    limits: &Limits,
+    context: &'static str,
+) -> Result<()> {
+    limits.check_file_len(context, input.len())?;
+    input.read_rest(buf)
+}
+
+/// When `head` (the first bytes of `input`) is a binary PGM header, checks the file's length
+/// against the size it declares (and that size against `limits`, for an output of
+/// `value_size`-byte values named `what`) before the file is read. A header longer than `head`
+/// is left to the decoder.
+fn precheck_pgm(
+    input: &io::InputFile,
+    head: &[u8],
+    limits: &Limits,
+    context: &'static str,
+    what: &str,
+    value_size: u64,
+) -> Result<()> {
+    if !head.starts_with(b"P5") {
+        return Ok(());
+    }
+    if (head.len() as u64) < input.len() && scaled::parse_pgm_header(head, context).is_err() {
+        return Ok(()); // possibly a header cut by the window: the decoder reads it whole
+    }
+    scaled::pgm_header(head, input.len(), limits, context, what, value_size).map(|_| ())
+}
+
+/// Opens `path` (regular files only) and runs `f` on its whole content, read into this thread's
+/// reusable buffer after the length checks of [`precheck_pgm`] (for 8-bit grey outputs) and
+/// [`read_whole`]; errors name the path.
+fn with_limited_bytes<T>(
+    path: &Path,
+    limits: &Limits,
+    context: &'static str,
+    f: impl FnOnce(&[u8]) -> Result<T>,
+) -> Result<T> {
+    io::with_read_buffer(|buf| {
+        let mut input = io::InputFile::open(path)?;
+        input.fill_to(buf, pfm::MAX_HEADER)?;
+        if context != "image" {
+            precheck_pgm(&input, buf, limits, context, "8-bit grey image", 1)?;
+        }
+        read_whole(&mut input, buf, limits, context)?;
+        f(buf)
+    })
+    .map_err(|e| e.at(path))
 }
 
 /// How to write a disparity file.
@@ -331,10 +400,33 @@ pub fn write_disparity(
     Ok(format)
 }
 
-/// Reads an image file (PNG, JPEG, PPM/PGM).
+/// Reads an image file (PNG, JPEG, PPM/PGM): a regular file no longer than `limits.max_alloc`
+/// (refused from its metadata before reading), decoded within `limits`.
 pub fn read_image(path: &Path, limits: &Limits) -> Result<image::DynamicImage> {
-    let bytes = io::read_file(path)?;
-    image::decode(&bytes, limits).map_err(|e| e.at(path))
+    with_limited_bytes(path, limits, "image", |bytes| image::decode(bytes, limits))
+}
+
+/// [`read_image`] as 8-bit RGB, the conversion's buffer checked against `limits` too.
+pub fn read_rgb8(path: &Path, limits: &Limits) -> Result<::image::RgbImage> {
+    with_limited_bytes(path, limits, "image", |bytes| {
+        image::decode_rgb8(bytes, limits)
+    })
+}
+
+/// The width and height an image file's header declares, read without decoding any pixel
+/// (so a pair whose sizes disagree is refused before a large decode), checked against
+/// `limits`' dimensions.
+pub fn image_size(path: &Path, limits: &Limits) -> Result<(u32, u32)> {
+    let (w, h) = ::image::ImageReader::open(path)
+        .map_err(|e| Error::io(path, e))?
+        .with_guessed_format()
+        .map_err(|e| Error::io(path, e))?
+        .into_dimensions()
+        .map_err(|e| Error::decode("image", format!("unreadable image header: {e}")).at(path))?;
+    limits
+        .check("image", u64::from(w), u64::from(h), 1, 1)
+        .map_err(|e| e.at(path))?;
+    Ok((w, h))
 }
 
 /// Writes an image atomically, choosing the encoding from the extension.
@@ -363,10 +455,59 @@ pub fn write_image(path: &Path, img: &image::DynamicImage) -> Result<()> {
     io::write_atomic(path, &bytes)
 }
 
-/// Reads a Middlebury-style mask PNG (255 visible, 128 occluded, 0 unknown).
+/// Reads a Middlebury-style mask PNG (255 visible, 128 occluded, 0 unknown); the file is read
+/// as by [`read_grey8`].
 pub fn read_middlebury_mask(path: &Path, limits: &Limits) -> Result<crate::LabelMap> {
-    let bytes = io::read_file(path)?;
-    middlebury::decode_mask(&bytes, limits).map_err(|e| e.at(path))
+    with_limited_bytes(path, limits, "middlebury-mask", |bytes| {
+        grey_input_check(bytes, path, "middlebury-mask")?;
+        middlebury::decode_mask(bytes, limits)
+    })
+}
+
+/// Reads a binary mask: a `bool` or `uint8` `.npy` (non-zero = true; detected by its magic
+/// bytes, or by the `.npy` extension) read as [`read_disparity`] reads one, or any 8-bit grey
+/// PNG/PGM whose non-zero pixels are true, read as by [`read_grey8`].
+pub fn read_mask(path: &Path, limits: &Limits) -> Result<crate::Mask> {
+    io::with_read_buffer(|head| {
+        let mut input = io::InputFile::open(path)?;
+        input.fill_to(head, pfm::MAX_HEADER)?;
+        if detect(head) == Some(FileKind::Npy)
+            || (detect(head).is_none() && by_extension(path) == Some("npy"))
+        {
+            return npy::read_mask_input(&mut input, head, limits);
+        }
+        precheck_pgm(&input, head, limits, "mask", "mask", 1)?;
+        read_whole(&mut input, head, limits, "mask")?;
+        grey_input_check(head, path, "mask")?;
+        let g = scaled::decode_grey_with(head, limits, "mask", "mask", |v| v != 0)?;
+        crate::Mask::new(g.width, g.height, g.data)
+    })
+    .map_err(|e| e.at(path))
+}
+
+/// The error for a file that cannot hold an 8-bit grey image, when its content or name says
+/// what it is instead: empty, or a `.npy` (the PNG decoder would only say "not a PNG file").
+fn grey_input_check(bytes: &[u8], path: &Path, context: &'static str) -> Result<()> {
+    let npy_name = by_extension(path) == Some("npy");
+    if bytes.is_empty() {
+        let (ctx, what) = if npy_name {
+            ("npy", "a .npy array")
+        } else {
+            (context, "an 8-bit grey PNG or PGM")
+        };
+        return Err(Error::decode(
+            ctx,
+            format!("the file is empty (0 bytes), expected {what}"),
+        ));
+    }
+    match detect(bytes) {
+        Some(FileKind::Npy) => Err(Error::decode(
+            context,
+            "file is a .npy array, not an 8-bit grey PNG or PGM",
+        )),
+        None if npy_name => npy::check_magic(bytes),
+        _ => Ok(()),
+    }
 }
 
 /// Encodes a binary mask as a 1-bit PNG (true = white), like STTR's occlusion PNGs.
@@ -455,10 +596,16 @@ fn occlusion_row(row: &[crate::Label], out: &mut [u8], bits: &mut [u8]) -> usize
 
 /// Reads any 8-bit grey PNG or PGM (palette PNGs decode to their grey levels) as raw levels:
 /// width, height, row-major values.
+///
+/// Only a regular file is read, and only when it is no longer than `limits.max_alloc` (refused
+/// from its metadata before reading). An empty file, or one named `.npy` that is not an image,
+/// is reported as what it is.
 pub fn read_grey8(path: &Path, limits: &Limits) -> Result<(usize, usize, Vec<u8>)> {
-    let bytes = io::read_file(path)?;
-    let g = scaled::decode_grey(&bytes, limits, "grey8").map_err(|e| e.at(path))?;
-    Ok((g.width, g.height, g.data))
+    with_limited_bytes(path, limits, "grey8", |bytes| {
+        grey_input_check(bytes, path, "grey8")?;
+        let g = scaled::decode_grey(bytes, limits, "grey8")?;
+        Ok((g.width, g.height, g.data))
+    })
 }
 
 #[cfg(test)]

@@ -1,29 +1,92 @@
 //! NumPy `.npy` files: `float32` (or `float64`) disparity maps and `bool` (or `uint8`) masks, the
 //! interchange with Python (GOAT's loaders read occlusion masks as `.npy`).
 //!
-//! The header's shape is read and checked against [`Limits`] before `ndarray-npy` decodes and
-//! allocates the data.
-
-use std::io::Cursor;
-
-use ndarray::Array2;
-use ndarray_npy::ReadNpyExt;
+//! The header is parsed here: dtype, memory order and shape are checked against [`Limits`] at the
+//! real size of the decoded values (4 bytes per value for a map, whatever the file's dtype; 1 for
+//! a mask) before anything is allocated, and the payload's length must be exactly what the
+//! header declares. Files are read the same way ([`read_disparity_input`], [`read_mask_input`]):
+//! the header, the file's size from its metadata against it, then only the payload, converted
+//! straight into the output a chunk at a time (C or Fortran order, either byte order).
 
 use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
-use crate::limits::Limits;
+use crate::io::InputFile;
+use crate::limits::{try_vec, Limits};
 
 const CTX: &str = "npy";
+/// Longest header accepted (numpy writes 128 bytes for a 2-D array and refuses headers above
+/// 10000 bytes when loading).
+pub(crate) const MAX_HEADER: usize = 65_536;
+/// Bytes of payload converted per read when decoding from a file.
+const CHUNK: usize = 1 << 20;
 
-/// The element type and shape from a `.npy` header.
-struct NpyHeader {
-    descr: String,
-    shape: Vec<u64>,
+/// The element types this module reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Dtype {
+    /// `<f4` / `>f4`.
+    F4 { little: bool },
+    /// `<f8` / `>f8`.
+    F8 { little: bool },
+    /// `|b1`.
+    Bool,
+    /// `|u1` (also `<u1`, `>u1`).
+    U8,
 }
 
-fn peek_header(bytes: &[u8]) -> Result<NpyHeader> {
+impl Dtype {
+    fn parse(descr: &str) -> Option<Self> {
+        Some(match descr {
+            "<f4" => Self::F4 { little: true },
+            ">f4" => Self::F4 { little: false },
+            "<f8" => Self::F8 { little: true },
+            ">f8" => Self::F8 { little: false },
+            "|b1" => Self::Bool,
+            "|u1" | "<u1" | ">u1" => Self::U8,
+            _ => return None,
+        })
+    }
+
+    fn size(self) -> usize {
+        match self {
+            Self::F4 { .. } => 4,
+            Self::F8 { .. } => 8,
+            Self::Bool | Self::U8 => 1,
+        }
+    }
+
+    fn name(self) -> &'static str {
+        match self {
+            Self::F4 { .. } => "float32",
+            Self::F8 { .. } => "float64",
+            Self::Bool => "bool",
+            Self::U8 => "uint8",
+        }
+    }
+}
+
+/// The element type, order and shape from a `.npy` header, and where the payload starts.
+struct NpyHeader {
+    descr: String,
+    fortran: bool,
+    shape: Vec<u64>,
+    payload_offset: usize,
+}
+
+/// The offset and length of the header dict, from the preamble in `bytes` (a file's first
+/// bytes; `file_len` is the file's length, for the messages).
+fn preamble_len(bytes: &[u8], file_len: u64) -> Result<(usize, usize)> {
     if bytes.get(..6) != Some(&b"\x93NUMPY"[..]) {
-        return Err(Error::decode(CTX, "not a .npy file (bad magic)"));
+        if file_len == 0 {
+            return Err(Error::decode(
+                CTX,
+                "not a .npy file: the file is empty (0 bytes)",
+            ));
+        }
+        let head: String = bytes.iter().take(8).map(|b| format!("{b:02x}")).collect();
+        return Err(Error::decode(
+            CTX,
+            format!("not a .npy file (bad magic; first bytes {head}, file has {file_len} bytes)"),
+        ));
     }
     let (len, start): (Option<usize>, usize) = match bytes.get(6) {
         Some(1) => (
@@ -35,7 +98,7 @@ fn peek_header(bytes: &[u8]) -> Result<NpyHeader> {
         Some(2) | Some(3) => (
             bytes
                 .get(8..12)
-                .map(|b| u32::from_le_bytes([b[0], b[1], b[2], b[3]]) as usize),
+                .and_then(|b| usize::try_from(u32::from_le_bytes([b[0], b[1], b[2], b[3]])).ok()),
             12,
         ),
         v => {
@@ -45,10 +108,34 @@ fn peek_header(bytes: &[u8]) -> Result<NpyHeader> {
             ))
         }
     };
-    let len = len.ok_or_else(|| Error::decode(CTX, "header cut short"))?;
-    let text = bytes
-        .get(start..start.saturating_add(len))
-        .ok_or_else(|| Error::decode(CTX, format!("header of {len} bytes cut short")))?;
+    let len = len.ok_or_else(|| {
+        Error::decode(CTX, format!("header cut short (file has {file_len} bytes)"))
+    })?;
+    if len > MAX_HEADER {
+        return Err(Error::decode(
+            CTX,
+            format!("header length {len} bytes is above the {MAX_HEADER} accepted"),
+        ));
+    }
+    Ok((start, len))
+}
+
+/// The error a file that is not a `.npy` (`bytes` is all of it) gets from this module's
+/// decoders, naming what it holds instead.
+pub(crate) fn check_magic(bytes: &[u8]) -> Result<()> {
+    preamble_len(bytes, bytes.len() as u64).map(|_| ())
+}
+
+/// Parses the header from `bytes`, the first bytes (the whole header at least, when the file
+/// holds it) of a file of `file_len` bytes.
+fn peek_header(bytes: &[u8], file_len: u64) -> Result<NpyHeader> {
+    let (start, len) = preamble_len(bytes, file_len)?;
+    let text = bytes.get(start..start + len).ok_or_else(|| {
+        Error::decode(
+            CTX,
+            format!("header of {len} bytes cut short (file has {file_len} bytes)"),
+        )
+    })?;
     let text = String::from_utf8_lossy(text);
     let field = |key: &str| -> Option<String> {
         let i = text.find(key)? + key.len();
@@ -58,6 +145,16 @@ fn peek_header(bytes: &[u8]) -> Result<NpyHeader> {
     let descr = field("'descr'")
         .and_then(|r| r.split('\'').nth(1).map(str::to_string))
         .ok_or_else(|| Error::decode(CTX, format!("header has no descr: {text}")))?;
+    let fortran = match field("'fortran_order'") {
+        Some(r) if r.starts_with("False") => false,
+        Some(r) if r.starts_with("True") => true,
+        _ => {
+            return Err(Error::decode(
+                CTX,
+                format!("header has no fortran_order True or False: {text}"),
+            ))
+        }
+    };
     let shape_txt = field("'shape'")
         .and_then(|r| {
             let r = r.strip_prefix('(')?;
@@ -69,56 +166,249 @@ fn peek_header(bytes: &[u8]) -> Result<NpyHeader> {
         .map(str::trim)
         .filter(|s| !s.is_empty())
         .map(|s| {
-            s.parse::<u64>()
+            s.strip_suffix('L')
+                .unwrap_or(s)
+                .parse::<u64>()
                 .map_err(|_| Error::decode(CTX, format!("bad shape entry {s:?}")))
         })
         .collect::<Result<Vec<_>>>()?;
-    Ok(NpyHeader { descr, shape })
+    Ok(NpyHeader {
+        descr,
+        fortran,
+        shape,
+        payload_offset: start + len,
+    })
 }
 
-fn dims(h: &NpyHeader, limits: &Limits, bytes_per: u64) -> Result<(usize, usize)> {
-    match h.shape[..] {
-        [rows, cols] | [rows, cols, 1] | [1, rows, cols] => {
-            limits.check(CTX, cols, rows, 1, bytes_per)?;
-            Ok((cols as usize, rows as usize))
+/// A checked header: what the payload holds and how it maps onto a `width x height` output.
+struct Layout {
+    dtype: Dtype,
+    fortran: bool,
+    width: usize,
+    height: usize,
+    payload_offset: usize,
+}
+
+impl Layout {
+    /// Checks `h` for an output of `out_bytes`-byte values named `what`: dtype (one of
+    /// `accepted`, else `wrong_dtype`'s message), a 2-D shape, the output against `limits`, and
+    /// the payload length against `total_len`, the length of the whole file.
+    fn check(
+        h: &NpyHeader,
+        limits: &Limits,
+        accepted: &[&str],
+        wrong_dtype: &str,
+        out_bytes: u64,
+        what: &str,
+        total_len: u64,
+    ) -> Result<Self> {
+        let dtype = Dtype::parse(&h.descr)
+            .filter(|d| accepted.contains(&d.name()))
+            .ok_or_else(|| Error::decode(CTX, format!("{wrong_dtype}, got dtype {:?}", h.descr)))?;
+        let (rows, cols) = match h.shape[..] {
+            [rows, cols] | [rows, cols, 1] | [1, rows, cols] => (rows, cols),
+            _ => {
+                return Err(Error::decode(
+                    CTX,
+                    format!("expected a 2-D array (H, W), got shape {:?}", h.shape),
+                ))
+            }
+        };
+        let what = format!("{} array decoded to {what}", dtype.name());
+        let n = limits.check_buffer(CTX, &what, cols, rows, 1, out_bytes)? / out_bytes as usize;
+        let expected = n as u64 * dtype.size() as u64;
+        let actual = total_len.saturating_sub(h.payload_offset as u64);
+        if actual != expected {
+            let which = if actual < expected {
+                "truncated"
+            } else {
+                "trailing bytes"
+            };
+            return Err(Error::decode(
+                CTX,
+                format!(
+                    "{which}: header says shape {:?} of {:?} so the payload must be {expected} bytes, got {actual}",
+                    h.shape, h.descr
+                ),
+            ));
         }
-        _ => Err(Error::decode(
-            CTX,
-            format!("expected a 2-D array (H, W), got shape {:?}", h.shape),
-        )),
+        Ok(Self {
+            dtype,
+            fortran: h.fortran,
+            width: cols as usize,
+            height: rows as usize,
+            payload_offset: h.payload_offset,
+        })
+    }
+
+    /// The output index of the `i`-th stored value.
+    #[inline]
+    fn index(&self, i: usize) -> usize {
+        if self.fortran {
+            (i % self.height) * self.width + i / self.height
+        } else {
+            i
+        }
+    }
+
+    /// Writes the values stored in `chunk` (whole values, the first being stored value
+    /// `first`) into `out`, through `f`.
+    fn put<T>(&self, out: &mut [T], first: usize, chunk: &[u8], f: impl Fn(&[u8]) -> T) {
+        let size = self.dtype.size();
+        if self.fortran {
+            for (k, v) in chunk.chunks_exact(size).enumerate() {
+                out[self.index(first + k)] = f(v);
+            }
+        } else {
+            for (o, v) in out[first..].iter_mut().zip(chunk.chunks_exact(size)) {
+                *o = f(v);
+            }
+        }
+    }
+
+    /// Converts the whole payload into `out` (`width * height` values): from `payload` when it
+    /// is in memory, else from `input` a chunk at a time.
+    fn convert<T>(
+        &self,
+        out: &mut [T],
+        payload: Source<'_>,
+        f: impl Fn(&[u8]) -> T + Copy,
+    ) -> Result<()> {
+        match payload {
+            Source::Bytes(bytes) => self.put(out, 0, bytes, f),
+            Source::File(input) => {
+                let size = self.dtype.size();
+                let total = out.len() * size;
+                let mut chunk = try_vec(CTX, total.min(CHUNK / size * size), 0u8)?;
+                let mut done = 0;
+                while done < total {
+                    let n = chunk.len().min(total - done);
+                    input.read_exact_at((self.payload_offset + done) as u64, &mut chunk[..n])?;
+                    self.put(out, done / size, &chunk[..n], f);
+                    done += n;
+                }
+            }
+        }
+        Ok(())
     }
 }
 
-fn read<T: ndarray_npy::ReadableElement + Clone>(bytes: &[u8], ndim: usize) -> Result<Vec<T>> {
-    let err = |e: ndarray_npy::ReadNpyError| Error::decode(CTX, format!("{e}"));
-    if ndim == 2 {
-        let a = Array2::<T>::read_npy(Cursor::new(bytes)).map_err(err)?;
-        Ok(a.as_standard_layout().iter().cloned().collect())
-    } else {
-        let a = ndarray::Array3::<T>::read_npy(Cursor::new(bytes)).map_err(err)?;
-        Ok(a.as_standard_layout().iter().cloned().collect())
+/// Where a payload comes from.
+enum Source<'a> {
+    Bytes(&'a [u8]),
+    File(&'a mut InputFile),
+}
+
+const DISPARITY_DTYPES: &[&str] = &["float32", "float64"];
+const DISPARITY_DTYPE_ERROR: &str = "disparity must be float32 or float64";
+const MASK_DTYPES: &[&str] = &["bool", "uint8"];
+const MASK_DTYPE_ERROR: &str = "mask must be bool or uint8";
+
+fn disparity_from(l: &Layout, payload: Source<'_>) -> Result<DisparityMap> {
+    let mut data = try_vec(CTX, l.width * l.height, 0f32)?;
+    match l.dtype {
+        Dtype::F4 { little } => {
+            let native = little == cfg!(target_endian = "little");
+            match payload {
+                // The common case, read straight into the map's storage and fixed in place.
+                Source::File(input) if !l.fortran => {
+                    input.read_exact_at(
+                        l.payload_offset as u64,
+                        bytemuck::cast_slice_mut(&mut data),
+                    )?;
+                    if !native {
+                        data.iter_mut()
+                            .for_each(|v| *v = f32::from_bits(v.to_bits().swap_bytes()));
+                    }
+                }
+                payload => l.convert(&mut data, payload, move |b| {
+                    let b = [b[0], b[1], b[2], b[3]];
+                    if little {
+                        f32::from_le_bytes(b)
+                    } else {
+                        f32::from_be_bytes(b)
+                    }
+                })?,
+            }
+        }
+        Dtype::F8 { little } => l.convert(&mut data, payload, move |b| {
+            let b: [u8; 8] = b.try_into().expect("8-byte values");
+            (if little {
+                f64::from_le_bytes(b)
+            } else {
+                f64::from_be_bytes(b)
+            }) as f32
+        })?,
+        Dtype::Bool | Dtype::U8 => unreachable!("refused by Layout::check"),
     }
+    DisparityMap::new(l.width, l.height, data)
+}
+
+fn mask_from(l: &Layout, payload: Source<'_>) -> Result<Mask> {
+    // Bytes as stored (0 or 1 for bool), then the check and the conversion in one pass.
+    let mut bytes = try_vec(CTX, l.width * l.height, 0u8)?;
+    l.convert(&mut bytes, payload, |b| b[0])?;
+    if l.dtype == Dtype::Bool {
+        if let Some(i) = bytes.iter().position(|&b| b > 1) {
+            return Err(Error::decode(
+                CTX,
+                format!(
+                    "bool value {} at ({}, {}); a numpy bool is 0 or 1",
+                    bytes[i],
+                    i % l.width,
+                    i / l.width
+                ),
+            ));
+        }
+    }
+    let data: Vec<bool> = bytes.into_iter().map(|b| b != 0).collect();
+    Mask::new(l.width, l.height, data)
 }
 
 /// Decodes a `float32`/`float64` array of shape `(H, W)` (or `(1, H, W)`, `(H, W, 1)`) as
 /// disparity; non-finite values become invalid.
 pub fn decode_disparity(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
-    let h = peek_header(bytes)?;
-    let (w, hh) = dims(&h, limits, 8)?;
-    let data: Vec<f32> = match h.descr.as_str() {
-        "<f4" | ">f4" => read::<f32>(bytes, h.shape.len())?,
-        "<f8" | ">f8" => read::<f64>(bytes, h.shape.len())?
-            .into_iter()
-            .map(|v| v as f32)
-            .collect(),
-        d => {
-            return Err(Error::decode(
-                CTX,
-                format!("disparity must be float32 or float64, got dtype {d:?}"),
-            ))
-        }
-    };
-    DisparityMap::new(w, hh, data)
+    let len = bytes.len() as u64;
+    let h = peek_header(bytes, len)?;
+    let l = Layout::check(
+        &h,
+        limits,
+        DISPARITY_DTYPES,
+        DISPARITY_DTYPE_ERROR,
+        4,
+        "f32",
+        len,
+    )?;
+    disparity_from(&l, Source::Bytes(&bytes[l.payload_offset..]))
+}
+
+/// Reads a `.npy` file as [`decode_disparity`] would decode its bytes: `head` holds the file's
+/// first bytes (more are read here while the header needs them); the header and the file's
+/// length are checked before the payload is read.
+pub(crate) fn read_disparity_input(
+    input: &mut InputFile,
+    head: &mut Vec<u8>,
+    limits: &Limits,
+) -> Result<DisparityMap> {
+    let h = read_header(input, head)?;
+    let l = Layout::check(
+        &h,
+        limits,
+        DISPARITY_DTYPES,
+        DISPARITY_DTYPE_ERROR,
+        4,
+        "f32",
+        input.len(),
+    )?;
+    disparity_from(&l, Source::File(input))
+}
+
+/// Reads the header of the file `input`, whose first bytes `head` holds.
+fn read_header(input: &mut InputFile, head: &mut Vec<u8>) -> Result<NpyHeader> {
+    input.fill_to(head, 12)?;
+    let (start, len) = preamble_len(head, input.len())?;
+    input.fill_to(head, start + len)?;
+    peek_header(head, input.len())
 }
 
 /// Encodes a disparity map as a little-endian `float32` array `(H, W)`; invalid pixels are
@@ -150,22 +440,30 @@ pub fn encode_f32_with(
 
 /// Decodes a `bool` (or `uint8`, non-zero = true) array of shape `(H, W)` as a mask.
 pub fn decode_mask(bytes: &[u8], limits: &Limits) -> Result<Mask> {
-    let h = peek_header(bytes)?;
-    let (w, hh) = dims(&h, limits, 1)?;
-    let data: Vec<bool> = match h.descr.as_str() {
-        "|b1" => read::<bool>(bytes, h.shape.len())?,
-        "|u1" => read::<u8>(bytes, h.shape.len())?
-            .into_iter()
-            .map(|v| v != 0)
-            .collect(),
-        d => {
-            return Err(Error::decode(
-                CTX,
-                format!("mask must be bool or uint8, got dtype {d:?}"),
-            ))
-        }
-    };
-    Mask::new(w, hh, data)
+    let len = bytes.len() as u64;
+    let h = peek_header(bytes, len)?;
+    let l = Layout::check(&h, limits, MASK_DTYPES, MASK_DTYPE_ERROR, 1, "a mask", len)?;
+    mask_from(&l, Source::Bytes(&bytes[l.payload_offset..]))
+}
+
+/// Reads a `.npy` file as [`decode_mask`] would decode its bytes (see
+/// [`read_disparity_input`]).
+pub(crate) fn read_mask_input(
+    input: &mut InputFile,
+    head: &mut Vec<u8>,
+    limits: &Limits,
+) -> Result<Mask> {
+    let h = read_header(input, head)?;
+    let l = Layout::check(
+        &h,
+        limits,
+        MASK_DTYPES,
+        MASK_DTYPE_ERROR,
+        1,
+        "a mask",
+        input.len(),
+    )?;
+    mask_from(&l, Source::File(input))
 }
 
 /// The `.npy` v1.0 preamble for a C-order array: magic, version, header length and the header
@@ -200,6 +498,7 @@ pub(crate) fn mask_preamble(h: usize, w: usize) -> Vec<u8> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use ndarray::Array2;
     use proptest::prelude::*;
 
     #[test]

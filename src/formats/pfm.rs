@@ -7,16 +7,21 @@
 //! whitespace run: SceneFlow writes `Pf \n960 540 \n-1.0\n`.
 //!
 //! Checks run cheapest first and all before allocating: magic, the numeric tokens, dimensions
-//! against [`Limits`], then an exact payload length (a truncated SceneFlow download is reported
-//! with the expected and actual byte counts).
+//! and the decoded size against [`Limits`], then an exact payload length (a truncated SceneFlow
+//! download is reported with the expected and actual byte counts). Files are read the same way:
+//! the first [`MAX_HEADER`] bytes, the payload length against the file's size from its
+//! metadata, then only the payload, straight into the map's storage.
 
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
-use crate::limits::Limits;
+use crate::io::InputFile;
+use crate::limits::{try_vec, Limits};
 
 const CTX: &str = "pfm";
 /// Longest header we accept: generous for any real writer, small enough to bound the scan.
-const MAX_HEADER: usize = 256;
+pub(crate) const MAX_HEADER: usize = 256;
+/// Longest header token (a number) we accept.
+const MAX_TOKEN: usize = 64;
 
 /// A decoded PFM with its raw samples (non-finite values preserved), rows top to bottom.
 #[derive(Debug, Clone, PartialEq)]
@@ -51,38 +56,115 @@ struct Header {
     payload_offset: usize,
 }
 
+impl Header {
+    /// Checks the buffer a decode keeping `channels` of the file's channels allocates.
+    fn check(&self, limits: &Limits, channels: usize, what: &str) -> Result<()> {
+        limits.check_buffer(
+            CTX,
+            what,
+            self.width as u64,
+            self.height as u64,
+            channels as u64,
+            4,
+        )?;
+        Ok(())
+    }
+
+    /// Checks that a file of `file_len` bytes holds exactly the payload the header declares
+    /// (call after [`Header::check`], which bounds the sizes).
+    fn check_payload(&self, file_len: u64) -> Result<()> {
+        let expected = (self.width * self.height * self.channels) as u64 * 4;
+        let actual = file_len - self.payload_offset as u64;
+        if actual == expected {
+            return Ok(());
+        }
+        let what = if actual < expected {
+            "truncated"
+        } else {
+            "trailing bytes"
+        };
+        Err(Error::decode(
+            CTX,
+            format!(
+                "{what}: header says {}x{}x{} so the payload must be {expected} bytes, got {actual}",
+                self.width, self.height, self.channels
+            ),
+        ))
+    }
+
+    fn native(&self) -> bool {
+        self.little_endian == cfg!(target_endian = "little")
+    }
+
+    /// One sample from its four stored bytes.
+    #[inline]
+    fn sample(&self, b: &[u8]) -> f32 {
+        let b = [b[0], b[1], b[2], b[3]];
+        if self.little_endian {
+            f32::from_le_bytes(b)
+        } else {
+            f32::from_be_bytes(b)
+        }
+    }
+}
+
 fn is_ws(b: u8) -> bool {
     matches!(b, b' ' | b'\t' | b'\n' | b'\r' | 0x0b | 0x0c)
 }
 
-/// Reads one whitespace-delimited token starting at `*pos` (skipping leading whitespace).
-fn token<'a>(bytes: &'a [u8], pos: &mut usize, what: &str) -> Result<&'a [u8]> {
-    while *pos < bytes.len() && is_ws(bytes[*pos]) {
+/// Reads one whitespace-delimited token starting at `*pos` (skipping leading whitespace) from
+/// `head`, the first bytes of a file of `file_len` bytes.
+fn token<'a>(head: &'a [u8], file_len: u64, pos: &mut usize, what: &str) -> Result<&'a [u8]> {
+    // Whether `head` stops where the file does, or at MAX_HEADER with more of the file beyond.
+    let whole = head.len() as u64 >= file_len;
+    while *pos < head.len() && is_ws(head[*pos]) {
         *pos += 1;
     }
     let start = *pos;
-    while *pos < bytes.len() && !is_ws(bytes[*pos]) && *pos - start < 64 {
+    while *pos < head.len() && !is_ws(head[*pos]) {
         *pos += 1;
     }
     if start == *pos {
         return Err(Error::decode(
             CTX,
-            format!(
-                "header ends before the {what} (file has {} bytes)",
-                bytes.len()
-            ),
+            if whole {
+                format!("header ends before the {what} (file has {file_len} bytes)")
+            } else {
+                format!(
+                    "no {what} in the first {} bytes (file has {file_len} bytes); a PFM header is a few dozen bytes",
+                    head.len()
+                )
+            },
         ));
     }
-    if *pos >= bytes.len() {
+    if *pos - start > MAX_TOKEN {
         return Err(Error::decode(
             CTX,
             format!(
-                "header ends inside the {what} (file has {} bytes)",
-                bytes.len()
+                "the {what} is {}{} bytes long, more than the {MAX_TOKEN} a number may take",
+                *pos - start,
+                if *pos >= head.len() && !whole {
+                    " or more"
+                } else {
+                    ""
+                }
             ),
         ));
     }
-    Ok(&bytes[start..*pos])
+    if *pos >= head.len() {
+        return Err(Error::decode(
+            CTX,
+            if whole {
+                format!("header ends inside the {what} (file has {file_len} bytes)")
+            } else {
+                format!(
+                    "the header does not end within its first {} bytes (file has {file_len} bytes)",
+                    head.len()
+                )
+            },
+        ));
+    }
+    Ok(&head[start..*pos])
 }
 
 fn parse_dim(tok: &[u8], what: &str) -> Result<u64> {
@@ -97,7 +179,10 @@ fn parse_dim(tok: &[u8], what: &str) -> Result<u64> {
         .map_err(|_| Error::decode(CTX, format!("{what} is too large: {s}")))
 }
 
-fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header> {
+/// Parses the header from `bytes`, the first bytes (at least [`MAX_HEADER`] of them when the
+/// file is longer) of a file of `file_len` bytes; the dimensions are checked against `limits`,
+/// the decoded size is not (see [`Header::check`]).
+fn parse_header(bytes: &[u8], file_len: u64, limits: &Limits) -> Result<Header> {
     let channels = match bytes.get(..2) {
         Some(b"Pf") => 1,
         Some(b"PF") => 3,
@@ -113,7 +198,7 @@ fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header> {
         None => {
             return Err(Error::decode(
                 CTX,
-                format!("file too short for a header ({} bytes)", bytes.len()),
+                format!("file too short for a header ({file_len} bytes)"),
             ))
         }
     };
@@ -122,9 +207,9 @@ fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header> {
         return Err(Error::decode(CTX, "magic must be followed by whitespace"));
     }
     let mut pos = 2;
-    let w = parse_dim(token(head, &mut pos, "width")?, "width")?;
-    let h = parse_dim(token(head, &mut pos, "height")?, "height")?;
-    let scale_tok = token(head, &mut pos, "scale")?;
+    let w = parse_dim(token(head, file_len, &mut pos, "width")?, "width")?;
+    let h = parse_dim(token(head, file_len, &mut pos, "height")?, "height")?;
+    let scale_tok = token(head, file_len, &mut pos, "scale")?;
     let scale_str = String::from_utf8_lossy(scale_tok);
     let scale: f64 = scale_str
         .parse()
@@ -135,12 +220,14 @@ fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header> {
             format!("scale must be finite and non-zero, got {scale_str}"),
         ));
     }
+    // The decoded size is checked by the caller, which knows how many channels it keeps.
+    limits.check_dims(CTX, w, h)?;
     // `token` guarantees head[pos] is the single whitespace byte that ends the header.
     let payload_offset = pos + 1;
-    limits.check(CTX, w, h, channels as u64, 4)?;
     Ok(Header {
-        width: w as usize,
-        height: h as usize,
+        width: usize::try_from(w).map_err(|_| Error::limit(CTX, format!("width {w} too large")))?,
+        height: usize::try_from(h)
+            .map_err(|_| Error::limit(CTX, format!("height {h} too large")))?,
         channels,
         little_endian: scale < 0.0,
         payload_offset,
@@ -149,54 +236,62 @@ fn parse_header(bytes: &[u8], limits: &Limits) -> Result<Header> {
 
 /// Decodes a PFM file's bytes, keeping every sample (NaN and inf included) exactly.
 pub fn decode(bytes: &[u8], limits: &Limits) -> Result<PfmImage> {
-    decode_with(bytes, limits, |v| v)
-}
-
-/// Decodes with `map` applied to every sample in the same pass (one pass over memory matters:
-/// decoding is a byte-order copy, so a second pass would double its cost).
-fn decode_with(bytes: &[u8], limits: &Limits, map: impl Fn(f32) -> f32 + Copy) -> Result<PfmImage> {
-    let h = parse_header(bytes, limits)?;
-    let row_len = h.width * h.channels;
-    let expected = row_len * h.height * 4;
-    let actual = bytes.len() - h.payload_offset;
-    if actual != expected {
-        let what = if actual < expected {
-            "truncated"
-        } else {
-            "trailing bytes"
-        };
-        return Err(Error::decode(
-            CTX,
-            format!(
-                "{what}: header says {}x{}x{} so the payload must be {expected} bytes, got {actual}",
-                h.width, h.height, h.channels
-            ),
-        ));
-    }
-    let payload = &bytes[h.payload_offset..];
-    let mut data = Vec::new();
-    data.try_reserve_exact(row_len * h.height)
-        .map_err(|_| Error::limit(CTX, format!("cannot allocate {expected} bytes")))?;
-    // Rows are stored bottom to top: the file's last row is the image's first. Each row is
-    // converted into a scratch row (zipped slices vectorise; extending from a mapped chunk
-    // iterator stayed scalar, 4x slower) and appended, so the image is written once and never
-    // zero-filled first.
-    let mut row = vec![0f32; row_len];
-    for src in payload.chunks_exact(row_len * 4).rev() {
-        let words = row.iter_mut().zip(src.chunks_exact(4));
-        if h.little_endian {
-            words.for_each(|(d, b)| *d = map(f32::from_le_bytes([b[0], b[1], b[2], b[3]])));
-        } else {
-            words.for_each(|(d, b)| *d = map(f32::from_be_bytes([b[0], b[1], b[2], b[3]])));
-        }
-        data.extend_from_slice(&row);
-    }
+    let h = parse_header(bytes, bytes.len() as u64, limits)?;
+    h.check(limits, h.channels, "f32 image")?;
+    h.check_payload(bytes.len() as u64)?;
+    let data = decode_rows(&h, &bytes[h.payload_offset..], h.channels, |v| v)?;
     Ok(PfmImage {
         width: h.width,
         height: h.height,
         channels: h.channels,
         data,
     })
+}
+
+/// The first `keep` channels of every pixel of `payload` (exactly the header's payload), rows
+/// flipped to top first, with `map` applied to every sample in the same pass (one pass over
+/// memory matters: decoding is a byte-order copy, so a second pass would double its cost).
+fn decode_rows(
+    h: &Header,
+    payload: &[u8],
+    keep: usize,
+    map: impl Fn(f32) -> f32 + Copy,
+) -> Result<Vec<f32>> {
+    let row_len = h.width * h.channels;
+    let out_row = h.width * keep;
+    let mut data = crate::limits::try_with_capacity::<f32>(CTX, out_row * h.height)?;
+    // Rows are stored bottom to top: the file's last row is the image's first. Each row is
+    // converted into a scratch row (zipped slices vectorise; extending from a mapped chunk
+    // iterator stayed scalar, 4x slower) and appended, so the image is written once and never
+    // zero-filled first.
+    let mut row = vec![0f32; out_row];
+    for src in payload.chunks_exact(row_len * 4).rev() {
+        if keep == h.channels {
+            let words = row.iter_mut().zip(src.chunks_exact(4));
+            if h.little_endian {
+                words.for_each(|(d, b)| *d = map(f32::from_le_bytes([b[0], b[1], b[2], b[3]])));
+            } else {
+                words.for_each(|(d, b)| *d = map(f32::from_be_bytes([b[0], b[1], b[2], b[3]])));
+            }
+        } else {
+            for (d, px) in row
+                .chunks_exact_mut(keep)
+                .zip(src.chunks_exact(4 * h.channels))
+            {
+                for (c, v) in d.iter_mut().enumerate() {
+                    *v = map(h.sample(&px[4 * c..]));
+                }
+            }
+        }
+        data.extend_from_slice(&row);
+    }
+    Ok(data)
+}
+
+/// The error for a colour file read as disparity without [`ColorPolicy::FirstChannel`].
+fn colour_error(channels: usize) -> Error {
+    let msg = format!("colour PFM (PF, {channels} channels) is not a disparity map");
+    Error::decode(CTX, msg + "; allow it to take channel 0")
 }
 
 /// Encodes samples as a little-endian PFM (scale `-1`), rows bottom to top.
@@ -238,18 +333,58 @@ fn encode_samples(width: usize, height: usize, channels: usize, data: &[f32]) ->
     Ok(out)
 }
 
-/// Decodes a PFM as a disparity map (non-finite samples become [`DisparityMap::INVALID`]).
+/// Decodes a PFM as a disparity map (non-finite samples become [`DisparityMap::INVALID`]). A
+/// colour file is refused before anything is allocated, or, with
+/// [`ColorPolicy::FirstChannel`], decodes channel 0 only (the other two are never stored).
 pub fn decode_disparity(bytes: &[u8], limits: &Limits, color: ColorPolicy) -> Result<DisparityMap> {
-    let img = decode_with(bytes, limits, DisparityMap::canonical)?;
-    let data = match (img.channels, color) {
-        (1, _) => img.data,
-        (_, ColorPolicy::FirstChannel) => img.data.iter().step_by(img.channels).copied().collect(),
-        (c, ColorPolicy::Error) => {
-            let msg = format!("colour PFM (PF, {c} channels) is not a disparity map");
-            return Err(Error::decode(CTX, msg + "; allow it to take channel 0"));
+    let h = parse_header(bytes, bytes.len() as u64, limits)?;
+    if h.channels != 1 && color == ColorPolicy::Error {
+        return Err(colour_error(h.channels));
+    }
+    h.check(limits, 1, "f32 disparity map")?;
+    h.check_payload(bytes.len() as u64)?;
+    let data = decode_rows(&h, &bytes[h.payload_offset..], 1, DisparityMap::canonical)?;
+    DisparityMap::from_canonical(h.width, h.height, data)
+}
+
+/// Reads a PFM file as a disparity map: `head` holds the file's first bytes (read more here if
+/// fewer than [`MAX_HEADER`]); the header and the file's length are checked before the payload
+/// is read, straight into the map's storage. The same result and errors as
+/// [`decode_disparity`] on the file's bytes.
+pub(crate) fn read_disparity_input(
+    mut input: InputFile,
+    head: &mut Vec<u8>,
+    limits: &Limits,
+    color: ColorPolicy,
+) -> Result<DisparityMap> {
+    input.fill_to(head, MAX_HEADER)?;
+    let h = parse_header(head, input.len(), limits)?;
+    if h.channels != 1 && color == ColorPolicy::Error {
+        return Err(colour_error(h.channels));
+    }
+    h.check(limits, 1, "f32 disparity map")?;
+    h.check_payload(input.len())?;
+    if h.channels == 1 {
+        return StoredRows::at_payload(input, h)?
+            .read_all()?
+            .into_disparity();
+    }
+    // Colour, channel 0 kept: a file row at a time into its flipped place.
+    let (w, rows) = (h.width, h.height);
+    let mut data = try_vec(CTX, w * rows, 0f32)?;
+    let mut raw = try_vec(CTX, w * h.channels * 4, 0u8)?;
+    let mut offset = h.payload_offset as u64;
+    for y in (0..rows).rev() {
+        input.read_exact_at(offset, &mut raw)?;
+        offset += raw.len() as u64;
+        for (d, px) in data[y * w..(y + 1) * w]
+            .iter_mut()
+            .zip(raw.chunks_exact(4 * h.channels))
+        {
+            *d = DisparityMap::canonical(h.sample(px));
         }
-    };
-    DisparityMap::from_canonical(img.width, img.height, data)
+    }
+    DisparityMap::from_canonical(w, rows, data)
 }
 
 /// A single-channel PFM's samples as the file stores them: rows bottom to top, in the file's
@@ -275,47 +410,45 @@ pub(crate) struct StoredRows {
     pub height: usize,
     /// Whether the file's byte order is this machine's, so the samples read are the true values.
     pub native: bool,
-    file: std::fs::File,
-    path: std::path::PathBuf,
+    input: InputFile,
     /// Rows not read yet.
     rows_left: usize,
 }
 
 impl StoredRows {
-    /// Opens `path` and parses its header. `None` for anything else a `.pfm` path may hold
-    /// (colour `PF`, a header this cannot parse, a length that does not match), which callers
-    /// decode the general way so that its errors are the general ones.
+    /// Opens `path` (a regular file: anything else is an error) and parses its header. `None`
+    /// for anything else a `.pfm` path may hold (colour `PF`, a header this cannot parse or
+    /// whose size is above `limits`, a length that does not match), which callers decode the
+    /// general way so that its errors are the general ones. Only the header is read.
     pub(crate) fn open(path: &std::path::Path, limits: &Limits) -> Result<Option<Self>> {
-        use std::io::{Read, Seek, SeekFrom};
-        let io_err = |e| Error::io(path, e);
-        let mut file = std::fs::File::open(path).map_err(io_err)?;
-        let len = file.metadata().map_err(io_err)?.len();
-        let mut head = [0u8; MAX_HEADER];
-        let mut got = 0;
-        while got < head.len() {
-            match file.read(&mut head[got..]).map_err(io_err)? {
-                0 => break,
-                n => got += n,
-            }
-        }
-        let h = match parse_header(&head[..got], limits) {
+        let mut input = InputFile::open(path)?;
+        let mut head = Vec::with_capacity(MAX_HEADER);
+        input.fill_to(&mut head, MAX_HEADER)?;
+        let h = match parse_header(&head, input.len(), limits) {
             Ok(h) if h.channels == 1 => h,
             _ => return Ok(None),
         };
-        let expected = (h.width * h.height) as u64 * 4;
-        if len.checked_sub(h.payload_offset as u64) != Some(expected) {
-            return Ok(None); // truncated or trailing bytes: the general path words the error
+        if h.check(limits, 1, "f32 disparity map").is_err() || h.check_payload(input.len()).is_err()
+        {
+            return Ok(None); // too large, truncated or trailing bytes: the general path words it
         }
-        file.seek(SeekFrom::Start(h.payload_offset as u64))
-            .map_err(io_err)?;
-        Ok(Some(Self {
+        Self::at_payload(input, h).map(Some)
+    }
+
+    /// The rows of `input`, whose header `h` has passed every check, positioned at the payload.
+    fn at_payload(mut input: InputFile, h: Header) -> Result<Self> {
+        use std::io::{Seek, SeekFrom};
+        let offset = h.payload_offset as u64;
+        if let Err(e) = input.file_mut().seek(SeekFrom::Start(offset)) {
+            return Err(Error::io(input.path(), e));
+        }
+        Ok(Self {
             width: h.width,
             height: h.height,
-            native: h.little_endian == cfg!(target_endian = "little"),
-            file,
-            path: path.to_path_buf(),
+            native: h.native(),
+            input,
             rows_left: h.height,
-        }))
+        })
     }
 
     /// Fills `rows` (a whole number of rows) with the next rows of the file, in its order.
@@ -325,14 +458,16 @@ impl StoredRows {
         if rows.len() % self.width.max(1) != 0 || n > self.rows_left {
             return Err(
                 Error::decode(CTX, format!("{n} rows asked for, {} left", self.rows_left))
-                    .at(&self.path),
+                    .at(self.input.path()),
             );
         }
-        self.file
-            .read_exact(bytemuck::cast_slice_mut(rows))
-            .map_err(|e| {
-                Error::decode(CTX, format!("file shrank while being read: {e}")).at(&self.path)
-            })?;
+        let read = self
+            .input
+            .file_mut()
+            .read_exact(bytemuck::cast_slice_mut(rows));
+        read.map_err(|e| {
+            Error::decode(CTX, format!("file shrank while being read: {e}")).at(self.input.path())
+        })?;
         self.rows_left -= n;
         Ok(())
     }
@@ -354,6 +489,7 @@ impl StoredRows {
 
 /// Reads a single-channel PFM file's payload straight into sample storage (one kernel copy, no
 /// byte buffer). `None` as for [`StoredRows::open`].
+#[cfg(test)]
 pub(crate) fn read_stored(path: &std::path::Path, limits: &Limits) -> Result<Option<StoredPfm>> {
     StoredRows::open(path, limits)?
         .map(StoredRows::read_all)
@@ -392,9 +528,11 @@ impl StoredPfm {
     }
 }
 
-/// Reads a single-channel PFM file as a disparity map through [`read_stored`] (about 0.1 ms of
-/// 0.4 saved per 960x540 map against reading bytes and converting). `None` as for
-/// [`read_stored`]; otherwise the same result as [`decode_disparity`] on the file's bytes.
+/// Reads a single-channel PFM file as a disparity map through [`StoredRows`] (about 0.1 ms of
+/// 0.4 saved per 960x540 map against reading bytes and converting), as
+/// [`read_disparity_input`] does. `None` as for [`StoredRows::open`]; otherwise the same result
+/// as [`decode_disparity`] on the file's bytes.
+#[cfg(test)]
 pub(crate) fn read_disparity_file(
     path: &std::path::Path,
     limits: &Limits,

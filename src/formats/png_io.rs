@@ -3,12 +3,17 @@
 //! The `png` crate is used directly (not through `image`) because these codecs must know the
 //! stored bit depth and colour type exactly: an 8-bit PNG where KITTI's 16-bit one is expected is
 //! an error, and a palette mask must decode to its grey levels, not its indices.
+//!
+//! Decoding goes a row at a time from the PNG straight into the caller's output type (`f32`
+//! disparity, `u8` levels): the only whole-image buffer is the output, checked against
+//! [`Limits`] at its real size before it is allocated; the `png` crate's own buffers are a few
+//! rows. An interlaced file needs its whole frame first (its rows come in seven passes), which
+//! is checked too.
 
 use std::io::Cursor;
 
-use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
-use crate::limits::Limits;
+use crate::limits::{try_vec, try_with_capacity, Limits};
 
 /// A decoded grey image.
 pub(crate) struct Grey<T> {
@@ -17,28 +22,18 @@ pub(crate) struct Grey<T> {
     pub data: Vec<T>,
 }
 
-impl<T: Copy + Default + PartialEq> Grey<T> {
-    /// Disparity from stored levels where level 0 means "no ground truth" (KITTI, Middlebury
-    /// 8-bit maps, Falling Things depth): `to_disparity` maps every other level.
-    pub fn to_disparity(&self, to_disparity: impl Fn(T) -> f32) -> Result<DisparityMap> {
-        let zero = T::default();
-        let data = self
-            .data
-            .iter()
-            .map(|&v| {
-                if v == zero {
-                    DisparityMap::INVALID
-                } else {
-                    to_disparity(v)
-                }
-            })
-            .collect();
-        DisparityMap::new(self.width, self.height, data)
-    }
-}
+/// Most bytes the `png` crate may allocate for its own use (rows, palette, transparency):
+/// metadata chunks (text, ICC profiles) are skipped unread.
+const PNG_CRATE_BYTES: usize = 16 << 20;
 
 fn png_err(ctx: &'static str, e: png::DecodingError) -> Error {
-    Error::decode(ctx, format!("invalid PNG: {e}"))
+    match e {
+        png::DecodingError::LimitsExceeded => Error::limit(
+            ctx,
+            format!("invalid PNG: the decoder needs more than {PNG_CRATE_BYTES} bytes of its own"),
+        ),
+        e => Error::decode(ctx, format!("invalid PNG: {e}")),
+    }
 }
 
 fn reader<'a>(
@@ -48,37 +43,84 @@ fn reader<'a>(
     transform: png::Transformations,
 ) -> Result<png::Reader<Cursor<&'a [u8]>>> {
     if bytes.get(..8) != Some(&b"\x89PNG\r\n\x1a\n"[..]) {
-        return Err(Error::decode(ctx, "not a PNG file (bad signature)"));
+        return Err(Error::decode(
+            ctx,
+            if bytes.is_empty() {
+                "not a PNG file: the file is empty (0 bytes)".to_string()
+            } else {
+                let head: String = bytes.iter().take(8).map(|b| format!("{b:02x}")).collect();
+                format!("not a PNG file (bad signature; first bytes {head})")
+            },
+        ));
     }
-    let budget = usize::try_from(limits.max_alloc).unwrap_or(usize::MAX);
+    let budget = usize::try_from(limits.max_alloc)
+        .unwrap_or(usize::MAX)
+        .min(PNG_CRATE_BYTES);
     let mut dec = png::Decoder::new_with_limits(Cursor::new(bytes), png::Limits { bytes: budget });
     dec.set_transformations(transform);
+    dec.set_ignore_text_chunk(true);
+    dec.set_ignore_iccp_chunk(true);
     let r = dec.read_info().map_err(|e| png_err(ctx, e))?;
     let info = r.info();
     limits.check(ctx, u64::from(info.width), u64::from(info.height), 1, 1)?;
     Ok(r)
 }
 
-fn read_frame(r: &mut png::Reader<Cursor<&[u8]>>, ctx: &'static str) -> Result<Vec<u8>> {
-    let size = r
-        .output_buffer_size()
-        .ok_or_else(|| Error::limit(ctx, "decoded image size overflows"))?;
-    let mut buf = Vec::new();
-    buf.try_reserve_exact(size)
-        .map_err(|_| Error::limit(ctx, format!("cannot allocate {size} bytes")))?;
-    buf.resize(size, 0);
-    let out = r.next_frame(&mut buf).map_err(|e| png_err(ctx, e))?;
-    buf.truncate(out.buffer_size());
-    Ok(buf)
+/// Hands every row of the image (top first, in the reader's output colour type) to `f`.
+fn for_each_row(
+    r: &mut png::Reader<Cursor<&[u8]>>,
+    limits: &Limits,
+    ctx: &'static str,
+    mut f: impl FnMut(&[u8]) -> Result<()>,
+) -> Result<()> {
+    if r.info().interlaced {
+        let (w, h) = r.info().size();
+        let (color, depth) = r.output_color_type();
+        let size = r
+            .output_buffer_size()
+            .ok_or_else(|| Error::limit(ctx, "decoded image size overflows"))?;
+        let what = format!(
+            "the deinterlaced {w}x{h} {}-bit {color:?} frame",
+            depth as u8
+        );
+        let size = limits.check_bytes(ctx, &what, size as u64)?;
+        let mut buf = try_vec(ctx, size, 0u8)?;
+        let out = r.next_frame(&mut buf).map_err(|e| png_err(ctx, e))?;
+        for row in buf[..out.buffer_size()].chunks_exact(out.line_size.max(1)) {
+            f(row)?;
+        }
+        return Ok(());
+    }
+    let rows = r.info().height;
+    let mut got = 0u32;
+    while let Some(row) = r.next_row().map_err(|e| png_err(ctx, e))? {
+        f(row.data())?;
+        got += 1;
+    }
+    if got != rows {
+        return Err(Error::decode(
+            ctx,
+            format!("invalid PNG: {got} of {rows} rows decoded"),
+        ));
+    }
+    Ok(())
 }
 
 fn describe(color: png::ColorType, depth: png::BitDepth) -> String {
     format!("{}-bit {:?}", depth as u8, color)
 }
 
-/// Decodes a single-channel 16-bit PNG (big-endian samples) into `u16`s; anything else is an
+/// Decodes a single-channel 16-bit PNG (big-endian samples) into `T`s, each stored value mapped
+/// through `f` as it is decoded; the `width x height` output of `size_of::<T>()`-byte values,
+/// named `what` in a refusal, is the one whole-image allocation. Anything but 16-bit grey is an
 /// error naming what the file holds.
-pub(crate) fn decode_grey16(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u16>> {
+pub(crate) fn decode_grey16_with<T>(
+    bytes: &[u8],
+    limits: &Limits,
+    ctx: &'static str,
+    what: &str,
+    f: impl Fn(u16) -> T,
+) -> Result<Grey<T>> {
     let mut r = reader(bytes, limits, ctx, png::Transformations::IDENTITY)?;
     let (color, depth) = (r.info().color_type, r.info().bit_depth);
     if color != png::ColorType::Grayscale || depth != png::BitDepth::Sixteen {
@@ -88,11 +130,23 @@ pub(crate) fn decode_grey16(bytes: &[u8], limits: &Limits, ctx: &'static str) ->
         ));
     }
     let (w, h) = (r.info().width as usize, r.info().height as usize);
-    let raw = read_frame(&mut r, ctx)?;
-    let data = raw
-        .chunks_exact(2)
-        .map(|b| u16::from_be_bytes([b[0], b[1]]))
-        .collect::<Vec<_>>();
+    let n = limits.check_buffer(
+        ctx,
+        what,
+        w as u64,
+        h as u64,
+        1,
+        std::mem::size_of::<T>() as u64,
+    )? / std::mem::size_of::<T>().max(1);
+    let mut data = try_with_capacity(ctx, n)?;
+    for_each_row(&mut r, limits, ctx, |row| {
+        data.extend(
+            row.chunks_exact(2)
+                .take(w)
+                .map(|b| f(u16::from_be_bytes([b[0], b[1]]))),
+        );
+        Ok(())
+    })?;
     Ok(Grey {
         width: w,
         height: h,
@@ -100,10 +154,23 @@ pub(crate) fn decode_grey16(bytes: &[u8], limits: &Limits, ctx: &'static str) ->
     })
 }
 
+/// [`decode_grey16_with`] keeping the stored values.
+#[cfg(test)]
+pub(crate) fn decode_grey16(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u16>> {
+    decode_grey16_with(bytes, limits, ctx, "16-bit grey image", |v| v)
+}
+
 /// Decodes an 8-bit-or-less grey image: grey (1-8 bit, scaled to 0-255 as the PNG spec says),
-/// grey+alpha (alpha dropped), palette or RGB whose colours are grey. A 16-bit file or a real
+/// grey+alpha (alpha dropped), palette or RGB whose colours are grey, each level mapped through
+/// `f` as it is decoded into the output (named `what` in a refusal). A 16-bit file or a real
 /// colour is an error.
-pub(crate) fn decode_grey8(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u8>> {
+pub(crate) fn decode_grey8_with<T>(
+    bytes: &[u8],
+    limits: &Limits,
+    ctx: &'static str,
+    what: &str,
+    f: impl Fn(u8) -> T,
+) -> Result<Grey<T>> {
     let mut r = reader(bytes, limits, ctx, png::Transformations::EXPAND)?;
     let (color, depth) = (r.info().color_type, r.info().bit_depth);
     if depth == png::BitDepth::Sixteen {
@@ -114,40 +181,54 @@ pub(crate) fn decode_grey8(bytes: &[u8], limits: &Limits, ctx: &'static str) -> 
     }
     let (w, h) = (r.info().width as usize, r.info().height as usize);
     let (out_color, _) = r.output_color_type();
-    let raw = read_frame(&mut r, ctx)?;
     let channels = out_color.samples();
-    let data: Vec<u8> = match out_color {
-        png::ColorType::Grayscale => raw,
-        png::ColorType::GrayscaleAlpha => raw.chunks_exact(2).map(|p| p[0]).collect(),
-        png::ColorType::Rgb | png::ColorType::Rgba => {
-            let mut out = Vec::with_capacity(w * h);
-            for (i, p) in raw.chunks_exact(channels).enumerate() {
-                if p[0] != p[1] || p[1] != p[2] {
-                    return Err(Error::decode(
-                        ctx,
-                        format!(
-                            "expected grey levels, but pixel ({}, {}) has colour ({}, {}, {})",
-                            i % w,
-                            i / w,
-                            p[0],
-                            p[1],
-                            p[2]
-                        ),
-                    ));
+    if out_color == png::ColorType::Indexed {
+        return Err(Error::decode(ctx, "palette was not expanded"));
+    }
+    let n = limits.check_buffer(
+        ctx,
+        what,
+        w as u64,
+        h as u64,
+        1,
+        std::mem::size_of::<T>() as u64,
+    )? / std::mem::size_of::<T>().max(1);
+    let mut data = try_with_capacity(ctx, n)?;
+    let mut y = 0;
+    for_each_row(&mut r, limits, ctx, |row| {
+        let row = &row[..(w * channels).min(row.len())];
+        match out_color {
+            png::ColorType::Grayscale => data.extend(row.iter().map(|&v| f(v))),
+            png::ColorType::GrayscaleAlpha => data.extend(row.chunks_exact(2).map(|p| f(p[0]))),
+            _ => {
+                for (x, p) in row.chunks_exact(channels).enumerate() {
+                    if p[0] != p[1] || p[1] != p[2] {
+                        return Err(Error::decode(
+                            ctx,
+                            format!(
+                                "expected grey levels, but pixel ({x}, {y}) has colour ({}, {}, {})",
+                                p[0], p[1], p[2]
+                            ),
+                        ));
+                    }
+                    data.push(f(p[0]));
                 }
-                out.push(p[0]);
             }
-            out
         }
-        png::ColorType::Indexed => {
-            return Err(Error::decode(ctx, "palette was not expanded"));
-        }
-    };
+        y += 1;
+        Ok(())
+    })?;
     Ok(Grey {
         width: w,
         height: h,
         data,
     })
+}
+
+/// [`decode_grey8_with`] keeping the levels.
+#[cfg(test)]
+pub(crate) fn decode_grey8(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u8>> {
+    decode_grey8_with(bytes, limits, ctx, "8-bit grey image", |v| v)
 }
 
 fn encoder<'a>(

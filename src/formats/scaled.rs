@@ -24,18 +24,42 @@ fn check_scale(scale: f32) -> Result<()> {
 
 /// Decodes 8-bit grey samples from a PNG or a binary PGM.
 pub(crate) fn decode_grey(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u8>> {
+    decode_grey_with(bytes, limits, ctx, "8-bit grey image", |v| v)
+}
+
+/// Decodes 8-bit grey samples from a PNG or a binary PGM, each level mapped through `f` into the
+/// output (the one whole-image allocation, named `what` in a refusal).
+pub(crate) fn decode_grey_with<T>(
+    bytes: &[u8],
+    limits: &Limits,
+    ctx: &'static str,
+    what: &str,
+    f: impl Fn(u8) -> T,
+) -> Result<Grey<T>> {
     if bytes.starts_with(b"P5") {
-        decode_pgm(bytes, limits, ctx)
+        let size = std::mem::size_of::<T>() as u64;
+        let h = pgm_header(bytes, bytes.len() as u64, limits, ctx, what, size)?;
+        Ok(Grey {
+            width: h.width,
+            height: h.height,
+            data: bytes[h.offset..].iter().map(|&v| f(v)).collect(),
+        })
     } else {
-        png_io::decode_grey8(bytes, limits, ctx)
+        png_io::decode_grey8_with(bytes, limits, ctx, what, f)
     }
 }
 
 /// Decodes an 8-bit disparity PNG or PGM with the given scale factor.
 pub fn decode(bytes: &[u8], scale: f32, limits: &Limits) -> Result<DisparityMap> {
     check_scale(scale)?;
-    let g = decode_grey(bytes, limits, CTX)?;
-    g.to_disparity(|v| f32::from(v) / scale)
+    let g = decode_grey_with(bytes, limits, CTX, "f32 disparity map", |v| {
+        if v == 0 {
+            DisparityMap::INVALID
+        } else {
+            DisparityMap::canonical(f32::from(v) / scale)
+        }
+    })?;
+    DisparityMap::from_canonical(g.width, g.height, g.data)
 }
 
 /// The 8-bit values the encoder stores: `round(d·scale)`, at least 1 for a valid pixel (as KITTI's
@@ -82,8 +106,45 @@ pub fn encode_pgm(map: &DisparityMap, scale: f32) -> Result<Vec<u8>> {
     Ok(out)
 }
 
-/// Binary PGM (`P5`) with `#` comments and maxval up to 255.
-fn decode_pgm(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u8>> {
+/// A binary PGM's header, checked.
+pub(crate) struct PgmHeader {
+    /// Width in pixels.
+    pub width: usize,
+    /// Height in pixels.
+    pub height: usize,
+    /// Where the payload starts.
+    pub offset: usize,
+}
+
+/// Parses a binary PGM (`P5`, `#` comments, maxval up to 255) header from `bytes`, the first
+/// bytes of a file of `file_len` bytes, and checks the output of `value_size`-byte values
+/// (named `what`) against `limits` and the payload length against the file's.
+pub(crate) fn pgm_header(
+    bytes: &[u8],
+    file_len: u64,
+    limits: &Limits,
+    ctx: &'static str,
+    what: &str,
+    value_size: u64,
+) -> Result<PgmHeader> {
+    let (w, h, pos) = parse_pgm_header(bytes, ctx)?;
+    let n = limits.check_buffer(ctx, what, w, h, 1, value_size)? as u64 / value_size.max(1);
+    let payload = file_len.saturating_sub(pos as u64);
+    if payload != n {
+        return Err(Error::decode(
+            ctx,
+            format!("PGM payload for {w}x{h} must be {n} bytes, got {payload}"),
+        ));
+    }
+    Ok(PgmHeader {
+        width: w as usize,
+        height: h as usize,
+        offset: pos,
+    })
+}
+
+/// Width, height and payload offset of the binary PGM header at the start of `bytes`.
+pub(crate) fn parse_pgm_header(bytes: &[u8], ctx: &'static str) -> Result<(u64, u64, usize)> {
     let mut pos = 2;
     let mut fields = [0u64; 3];
     for (i, name) in ["width", "height", "maxval"].iter().enumerate() {
@@ -128,22 +189,7 @@ fn decode_pgm(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u
             format!("expected an 8-bit PGM (maxval 1 to 255), got maxval {maxval}"),
         ));
     }
-    let n = limits.check(ctx, w, h, 1, 1)?;
-    let payload = &bytes[pos..];
-    if payload.len() != n {
-        return Err(Error::decode(
-            ctx,
-            format!(
-                "PGM payload for {w}x{h} must be {n} bytes, got {}",
-                payload.len()
-            ),
-        ));
-    }
-    Ok(Grey {
-        width: w as usize,
-        height: h as usize,
-        data: payload.to_vec(),
-    })
+    Ok((w, h, pos))
 }
 
 #[cfg(test)]

@@ -1,0 +1,327 @@
+//! Where a run may read and where it may write: the dataset root its lists name files in, and
+//! the output directory it owns, shared safely by several worker processes.
+//!
+//! The rules (`docs/safety.md`):
+//! - An input named by a list or a manifest must resolve, after symlinks, inside the dataset
+//!   root, unless the user asked otherwise ([`InputRoot::allow_outside`]).
+//! - Every output path is relative to `--out` and must stay inside it: absolute paths and `..`
+//!   are refused lexically ([`OutDir::join`]), and before a file is written its directory is
+//!   resolved, so a symlink inside `--out` cannot lead outside ([`OutDir::write`]).
+//! - A batch worker holds a lock for its share of one output directory ([`OutDir::open`]); its
+//!   temporary files carry its worker index, so a starting worker removes only the temporary files
+//!   of its own dead predecessors, never those of other workers still writing.
+
+use std::fs::File;
+use std::path::{Component, Path, PathBuf};
+
+use crate::cli::WorkerShare;
+use crate::error::{Error, Result};
+
+/// A dataset root with its rule for inputs named by lists and manifests.
+#[derive(Debug, Clone)]
+pub struct InputRoot {
+    given: PathBuf,
+    abs: PathBuf,
+    allow_outside: bool,
+}
+
+impl InputRoot {
+    /// The root `root` (which must exist); `allow_outside` lets inputs resolve anywhere.
+    pub fn new(root: &Path, allow_outside: bool) -> Result<Self> {
+        let abs = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
+        Ok(Self {
+            given: root.to_path_buf(),
+            abs,
+            allow_outside,
+        })
+    }
+
+    /// The root as the user gave it.
+    pub fn path(&self) -> &Path {
+        &self.given
+    }
+
+    /// The root with symlinks resolved.
+    pub fn canonical(&self) -> &Path {
+        &self.abs
+    }
+
+    /// Whether inputs may resolve outside the root.
+    pub fn allow_outside(&self) -> bool {
+        self.allow_outside
+    }
+
+    /// The file `rel` names (relative to the root, or absolute) with symlinks resolved, after
+    /// checking it lies inside the root (unless allowed). Errors name the path as given.
+    pub fn resolve(&self, rel: &Path) -> Result<PathBuf> {
+        let joined = self.given.join(rel);
+        let abs = std::fs::canonicalize(&joined).map_err(|e| Error::io(&joined, e))?;
+        if !self.allow_outside && !abs.starts_with(&self.abs) {
+            return Err(Error::config(
+                "paths",
+                format!(
+                    "resolves to {}, outside the dataset root {} (inputs named by a list or \
+                     manifest must lie inside it; pass --allow-outside-root to read it anyway)",
+                    abs.display(),
+                    self.abs.display()
+                ),
+            )
+            .at(&joined));
+        }
+        Ok(abs)
+    }
+
+    /// A path relative to the root for `p` (as a list names it): an absolute path inside the
+    /// root (as given or resolved) loses the root's prefix; anything else is returned as it is.
+    pub fn relative(&self, p: &Path) -> PathBuf {
+        if p.is_absolute() {
+            for base in [&self.abs, &self.given] {
+                if let Ok(r) = p.strip_prefix(base) {
+                    return r.to_path_buf();
+                }
+            }
+        }
+        p.to_path_buf()
+    }
+}
+
+/// A relative output stem for an input path, safe to join under an output directory: `.` is
+/// dropped; a path that is absolute or climbs with `..` (allowed only with
+/// `--allow-outside-root`) is placed under `_outside/`, its root dropped and each `..` spelled
+/// `_up`, so it can never leave the output directory.
+pub fn output_stem(p: &Path) -> PathBuf {
+    let mut out = PathBuf::new();
+    let mut outside = false;
+    for c in p.components() {
+        match c {
+            Component::Normal(n) => out.push(n),
+            Component::CurDir => {}
+            Component::ParentDir => {
+                outside = true;
+                out.push("_up");
+            }
+            Component::RootDir | Component::Prefix(_) => outside = true,
+        }
+    }
+    if outside {
+        Path::new("_outside").join(out)
+    } else {
+        out
+    }
+}
+
+/// Whether `p` is a plain relative path: only normal components (no root, no `..`, no `.`).
+pub fn is_plain_relative(p: &Path) -> bool {
+    p.components().all(|c| matches!(c, Component::Normal(_))) && p.components().next().is_some()
+}
+
+/// An output directory owned by one worker of a batch tool for the length of a run.
+///
+/// Opening takes a lock file `.goat-locks/{tool}-{I}-of-{N}.lock` (an OS file lock, released
+/// when the process dies however it dies), so a second process for the same worker share is
+/// refused while the first runs, and a starting worker knows that any temporary file tagged
+/// with its share was left by a dead process and may be removed.
+#[derive(Debug)]
+pub struct OutDir {
+    abs: PathBuf,
+    tag: String,
+    _lock: File,
+}
+
+/// The directory under an output directory that holds the worker locks.
+pub const LOCK_DIR: &str = ".goat-locks";
+
+impl OutDir {
+    /// Creates `out` if needed and takes the lock of `share` for `tool` (refused while another
+    /// live process holds it). Temporary files left by dead runs of the same share are removed.
+    pub fn open(out: &Path, tool: &str, share: WorkerShare) -> Result<Self> {
+        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+        let abs = std::fs::canonicalize(out).map_err(|e| Error::io(out, e))?;
+        let locks = abs.join(LOCK_DIR);
+        std::fs::create_dir_all(&locks).map_err(|e| Error::io(&locks, e))?;
+        let name = format!("{tool}-{}-of-{}", share.worker, share.workers);
+        let lock_path = locks.join(format!("{name}.lock"));
+        let lock = std::fs::OpenOptions::new()
+            .create(true)
+            .truncate(false)
+            .write(true)
+            .open(&lock_path)
+            .map_err(|e| Error::io(&lock_path, e))?;
+        match lock.try_lock() {
+            Ok(()) => {}
+            Err(std::fs::TryLockError::WouldBlock) => {
+                return Err(Error::config(
+                    "paths",
+                    format!(
+                        "worker {} of {} of {tool} is already running on this output directory \
+                         (lock {} is held); each share runs once at a time",
+                        share.worker,
+                        share.workers,
+                        lock_path.display()
+                    ),
+                )
+                .at(out))
+            }
+            Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&lock_path, e)),
+        }
+        let dir = Self {
+            abs,
+            tag: name,
+            _lock: lock,
+        };
+        dir.remove_stale_temporaries();
+        Ok(dir)
+    }
+
+    /// The directory, symlinks resolved.
+    pub fn path(&self) -> &Path {
+        &self.abs
+    }
+
+    /// The tag this worker's temporary files carry.
+    pub fn temp_tag(&self) -> &str {
+        &self.tag
+    }
+
+    /// `rel` under the directory; refuses anything but a plain relative path.
+    pub fn join(&self, rel: &Path) -> Result<PathBuf> {
+        if !is_plain_relative(rel) {
+            return Err(Error::config(
+                "paths",
+                format!(
+                    "output path {} is not a plain relative path (no root, no `..`): it would \
+                     leave the output directory {}",
+                    rel.display(),
+                    self.abs.display()
+                ),
+            ));
+        }
+        Ok(self.abs.join(rel))
+    }
+
+    /// Writes `bytes` to `rel` atomically (temporary name tagged with this worker, then
+    /// rename), after checking that its directory, symlinks resolved, lies inside.
+    pub fn write(&self, rel: &Path, bytes: &[u8]) -> Result<()> {
+        let path = self.join(rel)?;
+        self.check_parent(&path)?;
+        crate::io::write_atomic_tagged(&path, bytes, &self.tag)
+    }
+
+    /// Creates the parent directory of `path` (under this directory) and checks that it
+    /// resolves inside.
+    pub fn check_parent(&self, path: &Path) -> Result<()> {
+        let parent = path.parent().unwrap_or(&self.abs);
+        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
+        let real = std::fs::canonicalize(parent).map_err(|e| Error::io(parent, e))?;
+        if !real.starts_with(&self.abs) {
+            return Err(Error::config(
+                "paths",
+                format!(
+                    "directory resolves to {}, outside the output directory {} (a symlink?)",
+                    real.display(),
+                    self.abs.display()
+                ),
+            )
+            .at(path));
+        }
+        Ok(())
+    }
+
+    /// Removes this share's temporary files (`*.{tag}.*.tmp`) anywhere below the directory:
+    /// the lock proves their writer is dead. Returns how many were removed.
+    pub fn remove_stale_temporaries(&self) -> usize {
+        let needle = format!(".{}.", self.tag);
+        let mut removed = 0;
+        for e in walkdir::WalkDir::new(&self.abs).into_iter().flatten() {
+            if !e.file_type().is_file() {
+                continue;
+            }
+            let name = e.file_name().to_string_lossy();
+            if name.starts_with('.')
+                && name.ends_with(".tmp")
+                && name.contains(&needle)
+                && std::fs::remove_file(e.path()).is_ok()
+            {
+                removed += 1;
+            }
+        }
+        removed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stems_never_leave_the_output_directory() {
+        assert_eq!(output_stem(Path::new("a/./b/c")), Path::new("a/b/c"));
+        assert_eq!(
+            output_stem(Path::new("/data/x/l")),
+            Path::new("_outside/data/x/l")
+        );
+        assert_eq!(
+            output_stem(Path::new("../outside/x")),
+            Path::new("_outside/_up/outside/x")
+        );
+        for p in ["a/b", "_outside/data/x/l", "_outside/_up/outside/x"] {
+            assert!(is_plain_relative(Path::new(p)));
+        }
+        for p in ["/a", "../a", "a/../b", "./a", ""] {
+            assert!(!is_plain_relative(Path::new(p)), "{p}");
+        }
+    }
+
+    #[test]
+    fn inputs_outside_the_root_are_refused_unless_allowed() {
+        let t = tempfile::tempdir().unwrap();
+        let root = t.path().join("root");
+        std::fs::create_dir_all(root.join("d")).unwrap();
+        std::fs::write(root.join("d/l.pfm"), b"x").unwrap();
+        std::fs::write(t.path().join("outside.pfm"), b"x").unwrap();
+        std::os::unix::fs::symlink(t.path().join("outside.pfm"), root.join("link.pfm")).unwrap();
+        let r = InputRoot::new(&root, false).unwrap();
+        assert!(r.resolve(Path::new("d/l.pfm")).is_ok());
+        let abs = std::fs::canonicalize(root.join("d/l.pfm")).unwrap();
+        assert!(r.resolve(&abs).is_ok());
+        assert_eq!(r.relative(&abs), Path::new("d/l.pfm"));
+        for bad in ["../outside.pfm", "link.pfm"] {
+            let e = r.resolve(Path::new(bad)).unwrap_err();
+            assert!(e.to_string().contains("outside the dataset root"), "{e}");
+            assert!(e.to_string().contains(bad), "{e}");
+        }
+        let e = r.resolve(&t.path().join("outside.pfm")).unwrap_err();
+        assert!(e.to_string().contains("--allow-outside-root"), "{e}");
+        let r = InputRoot::new(&root, true).unwrap();
+        assert!(r.resolve(Path::new("../outside.pfm")).is_ok());
+    }
+
+    #[test]
+    fn a_share_is_locked_and_cleans_only_its_own_temporaries() {
+        let t = tempfile::tempdir().unwrap();
+        let w0 = OutDir::open(t.path(), "tool", WorkerShare::new(0, 2).unwrap()).unwrap();
+        let e = OutDir::open(t.path(), "tool", WorkerShare::new(0, 2).unwrap()).unwrap_err();
+        assert!(e.to_string().contains("already running"), "{e}");
+        let mine = t.path().join("a/.x.npy.tool-0-of-2.77.0.tmp");
+        let theirs = t.path().join("a/.x.npy.tool-1-of-2.78.0.tmp");
+        std::fs::create_dir_all(t.path().join("a")).unwrap();
+        std::fs::write(&mine, b"").unwrap();
+        std::fs::write(&theirs, b"").unwrap();
+        drop(w0);
+        let w0 = OutDir::open(t.path(), "tool", WorkerShare::new(0, 2).unwrap()).unwrap();
+        assert!(!mine.exists());
+        assert!(theirs.exists(), "another worker's temporary file is kept");
+        // The other share can run at the same time.
+        let _w1 = OutDir::open(t.path(), "tool", WorkerShare::new(1, 2).unwrap()).unwrap();
+        assert!(w0.join(Path::new("../x")).is_err());
+        assert!(w0.join(Path::new("/x")).is_err());
+        std::os::unix::fs::symlink("/tmp", t.path().join("escape")).unwrap();
+        let e = w0.write(Path::new("escape/x.npy"), b"no").unwrap_err();
+        assert!(
+            e.to_string().contains("outside the output directory"),
+            "{e}"
+        );
+        w0.write(Path::new("b/x.npy"), b"yes").unwrap();
+        assert_eq!(std::fs::read(t.path().join("b/x.npy")).unwrap(), b"yes");
+    }
+}

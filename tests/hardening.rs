@@ -1,0 +1,534 @@
+//! The hardening promises of `docs/safety.md`, each tried as a hostile user would: paths that
+//! escape the dataset root or `--out`, colliding outputs, worker processes sharing one output
+//! directory (started together and staggered), kills that leave temporary files, journals that
+//! lie, bad shard keys and names that file lists cannot hold.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+use common::run;
+
+fn bin(name: &str) -> Command {
+    Command::new(match name {
+        "goat-synth" => env!("CARGO_BIN_EXE_goat-synth"),
+        "goat-occgen" => env!("CARGO_BIN_EXE_goat-occgen"),
+        "goat-shards" => env!("CARGO_BIN_EXE_goat-shards"),
+        "goat-validate" => env!("CARGO_BIN_EXE_goat-validate"),
+        "goat-manifest" => env!("CARGO_BIN_EXE_goat-manifest"),
+        "goat-inspect" => env!("CARGO_BIN_EXE_goat-inspect"),
+        _ => unreachable!(),
+    })
+}
+
+fn s(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+fn synth(dir: &Path, count: u32, layouts: &str) {
+    let c = count.to_string();
+    let out = run(bin("goat-synth").args([
+        "--out",
+        s(dir),
+        "--count",
+        &c,
+        "--width",
+        "96",
+        "--height",
+        "64",
+        "--max-disparity",
+        "24",
+        "--layout",
+        layouts,
+        "--quiet",
+    ]));
+    assert_eq!(out.status.code(), Some(0));
+}
+
+/// Every file below `dir` with its bytes, relative paths sorted; `keep` filters by relative path.
+fn files(dir: &Path, keep: impl Fn(&Path) -> bool) -> BTreeMap<PathBuf, Vec<u8>> {
+    walkdir::WalkDir::new(dir)
+        .into_iter()
+        .flatten()
+        .filter(|e| e.file_type().is_file())
+        .map(|e| e.path().strip_prefix(dir).unwrap().to_path_buf())
+        .filter(|p| keep(p))
+        .map(|p| {
+            let b = std::fs::read(dir.join(&p)).unwrap();
+            (p, b)
+        })
+        .collect()
+}
+
+/// Outputs that must be equal between runs: everything but journals, locks, per-share
+/// summaries and lists (which name the share).
+fn outputs(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    files(dir, |p| {
+        let n = p.to_string_lossy();
+        !n.starts_with(".goat-") && !n.ends_with(".json") && !n.ends_with(".list")
+    })
+}
+
+fn temporaries(dir: &Path) -> Vec<PathBuf> {
+    files(dir, |p| p.to_string_lossy().ends_with(".tmp"))
+        .into_keys()
+        .collect()
+}
+
+fn code(o: &Output) -> Option<i32> {
+    o.status.code()
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// `root/d/l.npy` and `root/d/r.npy`: the disparities of a goat-synth frame, as NPY.
+fn npy_pair(root: &Path, dir: &str) -> (PathBuf, PathBuf) {
+    let src = root.join("sceneflow/disparity/TRAIN/A/0000");
+    let (l, r) = (root.join(dir).join("l.npy"), root.join(dir).join("r.npy"));
+    std::fs::create_dir_all(l.parent().unwrap()).unwrap();
+    for (from, to) in [("left", &l), ("right", &r)] {
+        let (map, _) =
+            goat_data::read_disparity(&src.join(from).join("0000.pfm"), &Default::default())
+                .unwrap();
+        goat_data::write_disparity(to, &map, &Default::default()).unwrap();
+    }
+    (l.canonicalize().unwrap(), r.canonicalize().unwrap())
+}
+
+#[test]
+fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("root");
+    synth(&root, 1, "sceneflow");
+    let (l, r) = npy_pair(&root, "d");
+    let (ol, or) = npy_pair(&root, "../outside");
+    let before: Vec<Vec<u8>> = [&l, &r, &ol, &or]
+        .iter()
+        .map(|p| std::fs::read(p).unwrap())
+        .collect();
+    let unchanged = || {
+        for (p, b) in [&l, &r, &ol, &or].iter().zip(&before) {
+            assert_eq!(&std::fs::read(p).unwrap(), b, "{} was written", p.display());
+        }
+    };
+
+    // Absolute paths inside the root: read, and the outputs mirror them under --out.
+    let list = t.path().join("abs.txt");
+    std::fs::write(&list, format!("{} {}\n", s(&l), s(&r))).unwrap();
+    let out = t.path().join("out");
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out)]));
+    assert_eq!(code(&o), Some(0));
+    unchanged();
+    assert!(out.join("d/l.npy").is_file() && out.join("d/r.npy").is_file());
+
+    // `..` and absolute paths outside the root: refused per frame, nothing written outside.
+    let list = t.path().join("up.txt");
+    std::fs::write(
+        &list,
+        format!("../outside/l.npy ../outside/r.npy\n{} {}\n", s(&ol), s(&or)),
+    )
+    .unwrap();
+    let out2 = t.path().join("out2");
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out2)]));
+    assert_eq!(code(&o), Some(1));
+    assert!(
+        stderr(&o).contains("outside the dataset root"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(stderr(&o).contains("--allow-outside-root"));
+    unchanged();
+    assert!(files(&out2, |p| p.extension().is_some_and(|e| e == "npy")).is_empty());
+
+    // With the flag they are read, and their outputs still land under --out.
+    let o = run(bin("goat-occgen").args([
+        "lr",
+        s(&root),
+        "--pairs",
+        s(&list),
+        "--out",
+        s(&out2),
+        "--allow-outside-root",
+    ]));
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    unchanged();
+    assert!(out2.join("_outside/_up/outside/l.npy").is_file());
+    let abs_stem = ol.canonicalize().unwrap();
+    let abs_out = out2
+        .join("_outside")
+        .join(abs_stem.strip_prefix("/").unwrap());
+    assert!(abs_out.is_file(), "{}", abs_out.display());
+
+    // A manifest naming files outside the root: the same rule.
+    let m = t.path().join("m.jsonl");
+    let entry = serde_json::json!({"v": 1, "key": "x", "dataset": "d",
+        "left": s(&ol), "right": s(&or), "disp_left": s(&ol), "disp_right": s(&or)});
+    std::fs::write(&m, format!("{entry}\n")).unwrap();
+    let out3 = t.path().join("out3");
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--manifest", s(&m), "--out", s(&out3)]));
+    assert_eq!(code(&o), Some(1));
+    assert!(stderr(&o).contains("outside the dataset root"));
+    let o =
+        run(bin("goat-shards").args(["write", s(&root), "--manifest", s(&m), "--out", s(&out3)]));
+    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("outside the dataset root"),
+        "{}",
+        stderr(&o)
+    );
+    unchanged();
+
+    // A symlink inside --out that points outside is not followed for writing.
+    let out4 = t.path().join("out4");
+    std::fs::create_dir_all(&out4).unwrap();
+    std::os::unix::fs::symlink(root.join("d"), out4.join("d")).unwrap();
+    let list = t.path().join("abs.txt");
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out4)]));
+    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("outside the output directory"),
+        "{}",
+        stderr(&o)
+    );
+    unchanged();
+}
+
+#[test]
+fn colliding_outputs_are_refused_before_anything_is_written() {
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("root");
+    synth(&root, 1, "sceneflow");
+    npy_pair(&root, "a");
+    npy_pair(&root, "b");
+    std::fs::copy(root.join("a/l.npy"), root.join("a.npy")).unwrap();
+    std::fs::copy(root.join("b/l.npy"), root.join("b.npy")).unwrap();
+    std::fs::copy(root.join("a/r.npy"), root.join("c.npy")).unwrap();
+    let list = t.path().join("p.txt");
+    std::fs::write(&list, "a.npy c.npy\nb.npy c.npy\n").unwrap();
+    let out = t.path().join("out");
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out)]));
+    assert_eq!(code(&o), Some(2));
+    assert!(stderr(&o).contains("would both write"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("c.npy"));
+    assert!(outputs(&out).is_empty());
+
+    // An output directory inside the root whose outputs would land on an input.
+    let out = root.join("o");
+    npy_pair(&root, "o/o");
+    let list = t.path().join("q.txt");
+    std::fs::write(&list, "o/l.npy o/r.npy\no/o/l.npy o/o/r.npy\n").unwrap();
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out)]));
+    assert_eq!(code(&o), Some(2));
+    assert!(stderr(&o).contains("which is an input"), "{}", stderr(&o));
+}
+
+/// Starts `n` processes of `args` (with `--worker I --workers N`), the first `together` at
+/// once and the rest `stagger_ms` apart, each holding its files `hold_ms` (shards) so their runs
+/// overlap; waits for all and returns their outputs.
+fn workers(program: &str, args: &[&str], n: usize, stagger_ms: u64, hold_ms: &str) -> Vec<Output> {
+    let nn = n.to_string();
+    let children: Vec<_> = (0..n)
+        .map(|w| {
+            if w > 0 {
+                std::thread::sleep(std::time::Duration::from_millis(stagger_ms));
+            }
+            bin(program)
+                .args(args)
+                .args(["--worker", &w.to_string(), "--workers", &nn])
+                .env("GOAT_SHARDS_HOLD_MS", hold_ms)
+                .env("RAYON_NUM_THREADS", "1")
+                .stdout(Stdio::piped())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap()
+        })
+        .collect();
+    children
+        .into_iter()
+        .map(|c| c.wait_with_output().unwrap())
+        .collect()
+}
+
+fn all_ok(outs: &[Output]) {
+    for o in outs {
+        assert_eq!(code(o), Some(0), "{}", stderr(o));
+    }
+}
+
+#[test]
+fn concurrent_workers_on_one_output_directory_equal_one_process() {
+    let t = tempfile::tempdir().unwrap();
+
+    // goat-synth: one process, then 3 workers at once, then 3 staggered.
+    let one = t.path().join("synth1");
+    synth(&one, 6, "sceneflow,kitti,middlebury");
+    for (name, stagger) in [("synth-together", 0), ("synth-staggered", 150)] {
+        let dir = t.path().join(name);
+        let args = [
+            "--out",
+            s(&dir),
+            "--count",
+            "6",
+            "--width",
+            "96",
+            "--height",
+            "64",
+            "--max-disparity",
+            "24",
+            "--layout",
+            "sceneflow,kitti,middlebury",
+            "--quiet",
+        ];
+        all_ok(&workers("goat-synth", &args, 3, stagger, "0"));
+        assert!(outputs(&dir) == outputs(&one), "{name}");
+        assert!(temporaries(&dir).is_empty());
+    }
+    let root = one;
+
+    // goat-occgen lr.
+    let lr1 = t.path().join("lr1");
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&lr1), "-q"]));
+    assert_eq!(code(&o), Some(0));
+    for (name, stagger) in [("lr-together", 0), ("lr-staggered", 100)] {
+        let dir = t.path().join(name);
+        all_ok(&workers(
+            "goat-occgen",
+            &["lr", s(&root), "--out", s(&dir), "-q"],
+            3,
+            stagger,
+            "0",
+        ));
+        assert!(outputs(&dir) == outputs(&lr1), "{name}");
+        assert!(temporaries(&dir).is_empty());
+    }
+
+    // goat-shards: two workers, the second started while the first holds its temporary shard
+    // (the Slurm array of the README), and two at once; then merge.
+    let sh1 = t.path().join("sh1");
+    let o =
+        run(bin("goat-shards").args(["write", s(&root), "--out", s(&sh1), "--max-samples", "3"]));
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    for (name, stagger) in [("sh-together", 0), ("sh-staggered", 300)] {
+        let dir = t.path().join(name);
+        all_ok(&workers(
+            "goat-shards",
+            &["write", s(&root), "--out", s(&dir), "--max-samples", "3"],
+            2,
+            stagger,
+            "800",
+        ));
+        let o = run(bin("goat-shards").args(["merge", s(&dir)]));
+        assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+        let tars = |d: &Path| {
+            files(d, |p| {
+                let n = p.to_string_lossy();
+                n.ends_with(".tar") || n == "index.json"
+            })
+        };
+        assert!(tars(&dir) == tars(&sh1), "{name}");
+        assert!(tars(&dir).len() >= 4);
+        assert!(temporaries(&dir).is_empty());
+    }
+
+    // The same share twice at once: the second is refused, the first finishes.
+    let dir = t.path().join("sh-twice");
+    let first = bin("goat-shards")
+        .args(["write", s(&root), "--out", s(&dir), "--max-samples", "3"])
+        .env("GOAT_SHARDS_HOLD_MS", "1500")
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(400));
+    let second =
+        run(bin("goat-shards").args(["write", s(&root), "--out", s(&dir), "--max-samples", "3"]));
+    assert_eq!(code(&second), Some(2));
+    assert!(
+        stderr(&second).contains("already running"),
+        "{}",
+        stderr(&second)
+    );
+    assert_eq!(first.wait_with_output().unwrap().status.code(), Some(0));
+}
+
+#[test]
+fn a_killed_run_leaves_nothing_a_rerun_does_not_clean_and_summaries_match() {
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("root");
+    synth(&root, 6, "sceneflow");
+    let clean = t.path().join("clean");
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&clean), "-q"]));
+    assert_eq!(code(&o), Some(0));
+
+    // What kill -9 leaves: this share's temporary files, and a journal missing frames. Another
+    // share's temporary file is not this run's to remove.
+    let resumed = t.path().join("resumed");
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&resumed), "-q"]));
+    assert_eq!(code(&o), Some(0));
+    let dir = resumed.join("sceneflow/occlusion/TRAIN/A/0000/left");
+    let mine = dir.join(".0001.npy.goat-occgen-lr-0-of-1.4242.3.tmp");
+    let theirs = dir.join(".0001.npy.goat-occgen-lr-1-of-2.4243.0.tmp");
+    std::fs::write(&mine, b"partial").unwrap();
+    std::fs::write(&theirs, b"partial").unwrap();
+    let journal = std::fs::read_dir(resumed.join(".goat-occgen"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let text = std::fs::read_to_string(&journal).unwrap();
+    let kept: Vec<&str> = text.lines().take(2).collect();
+    std::fs::write(&journal, kept.join("\n") + "\n{\"key\":\"cut").unwrap();
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&resumed), "--json", "-q"]));
+    assert_eq!(code(&o), Some(0));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (r["written"].as_u64(), r["skipped"].as_u64()),
+        (Some(4), Some(2))
+    );
+    assert!(!mine.exists());
+    assert!(theirs.exists());
+    std::fs::remove_file(&theirs).unwrap();
+    assert!(outputs(&resumed) == outputs(&clean));
+    let summary = |d: &Path| std::fs::read(d.join("goat-occgen.json")).unwrap();
+    assert_eq!(
+        String::from_utf8(summary(&resumed)).unwrap(),
+        String::from_utf8(summary(&clean)).unwrap(),
+        "a resumed run's summary is the clean run's"
+    );
+    // Everything skipped: still the same summary (statistics from the journal).
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&resumed), "-q"]));
+    assert_eq!(code(&o), Some(0));
+    assert_eq!(summary(&resumed), summary(&clean));
+
+    // The journal is not trusted blindly: a deleted and a truncated mask are made again.
+    let gone = dir.join("0002.npy");
+    let cut = dir.join("0003.png");
+    std::fs::remove_file(&gone).unwrap();
+    let f = std::fs::OpenOptions::new().write(true).open(&cut).unwrap();
+    f.set_len(10).unwrap();
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&resumed), "--json", "-q"]));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["written"].as_u64(), Some(2));
+    assert!(outputs(&resumed) == outputs(&clean));
+}
+
+#[test]
+fn shard_keys_that_collide_or_cannot_be_members_are_reported_per_sample() {
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("root");
+    synth(&root, 3, "kitti");
+    let m = t.path().join("m.jsonl");
+    let o = run(bin("goat-manifest").args(["scan", s(&root), "--out", s(&m)]));
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    let mut lines: Vec<serde_json::Value> = std::fs::read_to_string(&m)
+        .unwrap()
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    assert_eq!(lines.len(), 3);
+    let extra = |key: &str| {
+        let mut e = lines[0].clone();
+        e["key"] = key.into();
+        e
+    };
+    let added = [
+        extra("x.y"),
+        extra("x_y"),
+        extra("/abs/key"),
+        extra("nul\u{0}key"),
+    ];
+    lines.extend(added);
+    let text: String = lines.iter().map(|l| format!("{l}\n")).collect();
+    std::fs::write(&m, text).unwrap();
+
+    let out = t.path().join("shards");
+    let o =
+        run(bin("goat-shards").args(["write", s(&root), "--manifest", s(&m), "--out", s(&out)]));
+    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("\"x_y\"") && err.contains("already has"),
+        "{err}"
+    );
+    assert!(err.contains("\"/abs/key\""), "{err}");
+    assert!(err.contains("nul\\0key"), "{err}");
+    assert!(temporaries(&out).is_empty());
+    let o = run(bin("goat-shards").args(["verify", s(&out)]));
+    assert_eq!(
+        code(&o),
+        Some(0),
+        "what write wrote, verify accepts: {}",
+        stderr(&o)
+    );
+    let index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("index.json")).unwrap()).unwrap();
+    assert_eq!(index["samples"], 4);
+
+    let o = run(bin("goat-validate").args([s(&root), "--manifest", s(&m), "--json"]));
+    let report = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        report.contains("duplicate-key") && report.contains("x_y"),
+        "{report}"
+    );
+    assert!(report.contains("invalid-key"), "{report}");
+
+    // A shard truncated after it was finished is written again, not trusted.
+    let tar = out.join("shard-000000.tar");
+    let full = std::fs::read(&tar).unwrap();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&tar)
+        .unwrap()
+        .set_len(1000)
+        .unwrap();
+    let o =
+        run(bin("goat-shards").args(["write", s(&root), "--manifest", s(&m), "--out", s(&out)]));
+    assert_eq!(code(&o), Some(1));
+    assert_eq!(std::fs::read(&tar).unwrap(), full);
+
+    // index.json naming files outside the shard directory: reported, not read.
+    let mut bad = index.clone();
+    bad["shards"][0]["name"] = "../m.jsonl".into();
+    bad["shards"]
+        .as_array_mut()
+        .unwrap()
+        .push(serde_json::json!({
+        "name": "/etc/hostname", "samples": 1, "bytes": 1, "sha256": "00"}));
+    std::fs::write(out.join("index.json"), bad.to_string()).unwrap();
+    let o = run(bin("goat-shards").args(["verify", s(&out)]));
+    assert_eq!(code(&o), Some(1));
+    let all = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
+    assert!(
+        all.contains("../m.jsonl") && all.contains("outside the shard directory"),
+        "{all}"
+    );
+    assert!(all.contains("/etc/hostname"), "{all}");
+}
+
+#[test]
+fn names_a_file_list_cannot_hold_are_refused_and_the_masks_written() {
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("root");
+    synth(&root, 2, "middlebury");
+    let scene = root.join("middlebury/training/Synth0001");
+    let spaced = root.join("middlebury/training/Synth 0001");
+    std::fs::rename(&scene, &spaced).unwrap();
+    let out = t.path().join("out");
+    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&out), "-q"]));
+    assert_eq!(code(&o), Some(1));
+    assert!(
+        stderr(&o).contains("Synth 0001/im0.png: the name has white space"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(out
+        .join("middlebury/training/Synth 0001/occ0.npy")
+        .is_file());
+    let list = std::fs::read_to_string(out.join("goat-occgen.list")).unwrap();
+    assert_eq!(list.lines().count(), 1);
+    assert!(list.lines().all(|l| l.split(' ').count() == 6), "{list}");
+}
