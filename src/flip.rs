@@ -445,7 +445,12 @@ fn run_frame(
     size_mismatch(root.path(), pair, l.dimensions(), r.dimensions())?;
     let gt = match &pair.gt {
         Some(p) => {
-            let g = formats::read_disparity(&root.resolve(p)?, &pair.gt_read)?.0;
+            // Larger than the images: refused from its header, before decoding.
+            let read = ReadOptions {
+                limits: pair.gt_read.limits.within(ls.0, ls.1),
+                ..pair.gt_read
+            };
+            let g = formats::read_disparity(&root.resolve(p)?, &read)?.0;
             // Checked before inference, which is where the time goes.
             if (g.width() as u32, g.height() as u32) != l.dimensions() {
                 return Err(Error::config(

@@ -55,6 +55,17 @@ impl Limits {
         }
     }
 
+    /// These limits with the dimensions capped at `width x height`: for a file whose size
+    /// another one already fixes (a disparity map and its image), so a header that declares
+    /// more is refused before anything is allocated.
+    pub fn within(self, width: u32, height: u32) -> Self {
+        Self {
+            max_width: self.max_width.min(width),
+            max_height: self.max_height.min(height),
+            ..self
+        }
+    }
+
     /// Checks declared dimensions and returns the byte size of a `width x height x channels`
     /// buffer of `bytes_per_sample`-byte samples, or a [`crate::ErrorKind::Limit`] error.
     pub fn check(

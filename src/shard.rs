@@ -267,7 +267,6 @@ type Members = Vec<(String, Vec<u8>)>;
 /// Builds one sample's members (name suffix, bytes), in the order they are written.
 fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -> Result<Members> {
     let limits = Limits::default();
-    let read = e.read_options(limits);
     let (left_path, right_path) = (root.resolve(&e.left)?, root.resolve(&e.right)?);
     let left_bytes = read_file(&left_path)?;
     let right_bytes = read_file(&right_path)?;
@@ -299,6 +298,9 @@ fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -
         )
         .at(&left_path));
     }
+    // Disparities and masks larger than the images are refused from their headers.
+    let limits = limits.within(ls.0 as u32, ls.1 as u32);
+    let read = e.read_options(limits);
     let disp = |p: &Option<PathBuf>| {
         p.as_ref()
             .map(|p| formats::read_disparity(&root.resolve(p)?, &read).map(|(d, _)| d))
@@ -565,14 +567,16 @@ fn write_shard(
     Ok(stats)
 }
 
-/// The tar (or tar.gz) of `samples` into `tmp`: its SHA-256 (hex), bytes, samples written and
-/// failures.
+/// What [`write_shard_to`] wrote: SHA-256 (hex), bytes, samples written and failures.
+type Written = (String, u64, usize, Vec<(String, String)>);
+
+/// The tar (or tar.gz) of `samples` into `tmp`.
 fn write_shard_to(
     build: &(dyn Fn(&Planned) -> (String, Result<Members>) + Sync),
     samples: &[Planned],
     tmp: &Path,
     opts: &ShardOptions,
-) -> Result<(String, u64, usize, Vec<(String, String)>)> {
+) -> Result<Written> {
     let file = File::create(tmp).map_err(|e| Error::io(tmp, e))?;
     let sink = HashingWriter {
         // `tar` copies member data through an 8 KiB buffer; a large buffer here turns those

@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::disparity::DisparityMap;
 use crate::error::Error;
-use crate::formats::{self, FileKind};
+use crate::formats::{self, FileKind, ReadOptions};
 use crate::inspect::Stats;
 use crate::manifest::Entry;
 use crate::occlusion::Convention;
@@ -295,7 +295,27 @@ fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
         if !root.join(rel).is_file() {
             continue;
         }
+        // A disparity map larger than its image is refused from its header, before its
+        // pixels are decoded (a 2 MB PNG can declare 32768x32768).
+        let read = match img {
+            Some((w, h)) => ReadOptions {
+                limits: read.limits.within(w, h),
+                ..read
+            },
+            None => read,
+        };
         match formats::read_disparity(&root.join(rel), &read) {
+            Err(err) if err.kind() == crate::ErrorKind::Limit && img.is_some() => c.push(
+                Severity::Error,
+                "disparity-size",
+                Some(rel),
+                format!(
+                    "{} (its image is {}x{})",
+                    err.message(),
+                    img.map_or(0, |s| s.0),
+                    img.map_or(0, |s| s.1)
+                ),
+            ),
             Err(err) => c.push(
                 Severity::Error,
                 error_kind(&err),

@@ -532,3 +532,64 @@ fn names_a_file_list_cannot_hold_are_refused_and_the_masks_written() {
     assert_eq!(list.lines().count(), 1);
     assert!(list.lines().all(|l| l.split(' ').count() == 6), "{list}");
 }
+
+#[test]
+fn flip_confines_its_paths_and_its_workers_share_one_output_directory() {
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("root");
+    synth(&root, 3, "kitti");
+    let kitti = root.join("kitti");
+    let one = t.path().join("one");
+    let o = common::flip(&kitti, &one, &[], &[("RAYON_NUM_THREADS", "2")]);
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert!(outputs(&one).len() >= 3 * 2 * 3);
+    for (name, stagger) in [("together", 0), ("staggered", 400)] {
+        let dir = t.path().join(name);
+        all_ok(&workers(
+            "goat-occgen",
+            &["flip", s(&kitti), "--out", s(&dir), "-q"],
+            2,
+            stagger,
+            "0",
+        ));
+        assert!(outputs(&dir) == outputs(&one), "{name}");
+        assert!(temporaries(&dir).is_empty());
+    }
+
+    // A pairs line that climbs out of the root: refused, nothing written beside the images.
+    let outside = t.path().join("outside");
+    std::fs::create_dir_all(&outside).unwrap();
+    for side in ["image_2", "image_3"] {
+        std::fs::copy(
+            kitti.join(format!("training/{side}/000000_10.png")),
+            outside.join(format!("{side}.png")),
+        )
+        .unwrap();
+    }
+    let list = t.path().join("p.txt");
+    std::fs::write(
+        &list,
+        "../../outside/image_2.png ../../outside/image_3.png\n",
+    )
+    .unwrap();
+    let out = t.path().join("out");
+    let o = common::flip(&kitti, &out, &["--pairs", s(&list)], &[]);
+    assert_eq!(code(&o), Some(1));
+    assert!(
+        stderr(&o).contains("outside the dataset root"),
+        "{}",
+        stderr(&o)
+    );
+    assert_eq!(std::fs::read_dir(&outside).unwrap().count(), 2);
+    let o = common::flip(
+        &kitti,
+        &out,
+        &["--pairs", s(&list), "--allow-outside-root"],
+        &[],
+    );
+    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert_eq!(std::fs::read_dir(&outside).unwrap().count(), 2);
+    assert!(out
+        .join("_outside/_up/_up/outside/image_2.disp.pfm")
+        .is_file());
+}

@@ -544,6 +544,164 @@ mod tests {
         assert_eq!(ours[..10], theirs[..10]);
     }
 
+    /// `dict` as a `.npy` v1 file followed by `payload`.
+    fn npy(dict: &str, payload: &[u8]) -> Vec<u8> {
+        let pad = (64 - (10 + dict.len() + 1) % 64) % 64;
+        let hdr = format!("{dict}{}\n", " ".repeat(pad));
+        let mut out = b"\x93NUMPY\x01\x00".to_vec();
+        out.extend((hdr.len() as u16).to_le_bytes());
+        out.extend(hdr.as_bytes());
+        out.extend(payload);
+        out
+    }
+
+    /// Decodes `bytes` from memory and from a file (the chunked reader), which must agree.
+    fn both<T: PartialEq + std::fmt::Debug>(
+        bytes: &[u8],
+        mem: impl Fn(&[u8]) -> Result<T>,
+        file: impl Fn(&std::path::Path) -> Result<T>,
+    ) -> Result<T> {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("a.npy");
+        std::fs::write(&p, bytes).unwrap();
+        let (a, b) = (mem(bytes), file(&p));
+        match (&a, &b) {
+            (Ok(x), Ok(y)) => assert_eq!(x, y),
+            (Err(x), Err(y)) => assert_eq!(x.message(), y.message()),
+            _ => panic!("memory {a:?}, file {b:?}"),
+        }
+        a
+    }
+
+    fn disparity_both(bytes: &[u8]) -> Result<DisparityMap> {
+        both(
+            bytes,
+            |b| decode_disparity(b, &Limits::default()),
+            |p| crate::formats::read_disparity(p, &Default::default()).map(|(m, _)| m),
+        )
+    }
+
+    fn mask_both(bytes: &[u8]) -> Result<Mask> {
+        both(
+            bytes,
+            |b| decode_mask(b, &Limits::default()),
+            |p| crate::formats::read_mask(p, &Limits::default()),
+        )
+    }
+
+    #[test]
+    fn orders_byte_orders_and_dtypes_decode_like_numpy() {
+        // The 2x3 array [[0, 1, 2], [3, 4, 5]] in every layout numpy writes.
+        let want = DisparityMap::new(3, 2, (0..6).map(|v| v as f32).collect()).unwrap();
+        let c: Vec<f64> = (0..6).map(f64::from).collect();
+        let f: Vec<f64> = [0, 3, 1, 4, 2, 5].iter().map(|&v| f64::from(v)).collect();
+        for (descr, fortran, vals) in [
+            ("<f4", false, &c),
+            (">f4", false, &c),
+            ("<f8", false, &c),
+            (">f8", false, &c),
+            ("<f4", true, &f),
+            (">f8", true, &f),
+        ] {
+            let payload: Vec<u8> = vals
+                .iter()
+                .flat_map(|&v| match descr {
+                    "<f4" => (v as f32).to_le_bytes().to_vec(),
+                    ">f4" => (v as f32).to_be_bytes().to_vec(),
+                    "<f8" => v.to_le_bytes().to_vec(),
+                    _ => v.to_be_bytes().to_vec(),
+                })
+                .collect();
+            let order = if fortran { "True" } else { "False" };
+            for shape in ["(2, 3)", "(1, 2, 3)", "(2, 3, 1)"] {
+                let dict =
+                    format!("{{'descr': '{descr}', 'fortran_order': {order}, 'shape': {shape}, }}");
+                let got = disparity_both(&npy(&dict, &payload)).unwrap();
+                assert_eq!(got, want, "{dict}");
+            }
+        }
+        // ndarray-npy's Fortran-order writer agrees.
+        use ndarray::ShapeBuilder;
+        use ndarray_npy::WriteNpyExt;
+        let a = Array2::from_shape_vec((2, 3).f(), vec![0f32, 3.0, 1.0, 4.0, 2.0, 5.0]).unwrap();
+        let mut theirs = Vec::new();
+        a.write_npy(&mut theirs).unwrap();
+        assert_eq!(disparity_both(&theirs).unwrap(), want);
+    }
+
+    #[test]
+    fn masks_accept_bool_and_uint8_and_refuse_other_bools() {
+        let want = Mask::new(2, 2, vec![false, true, true, true]).unwrap();
+        let m = mask_both(&npy(
+            "{'descr': '|u1', 'fortran_order': False, 'shape': (2, 2), }",
+            &[0, 1, 7, 255],
+        ))
+        .unwrap();
+        assert_eq!(m, want);
+        let m = mask_both(&npy(
+            "{'descr': '|b1', 'fortran_order': True, 'shape': (2, 2), }",
+            &[0, 1, 1, 1],
+        ))
+        .unwrap();
+        assert_eq!(m, want);
+        let e = mask_both(&npy(
+            "{'descr': '|b1', 'fortran_order': False, 'shape': (2, 2), }",
+            &[0, 1, 2, 1],
+        ))
+        .unwrap_err();
+        assert!(e.message().contains("bool value 2 at (0, 1)"), "{e}");
+    }
+
+    #[test]
+    fn payload_length_and_header_errors_state_the_numbers() {
+        let dict = "{'descr': '<f4', 'fortran_order': False, 'shape': (2, 2), }";
+        let e = disparity_both(&npy(dict, &[0; 12])).unwrap_err();
+        assert_eq!(
+            e.message(),
+            "truncated: header says shape [2, 2] of \"<f4\" so the payload must be 16 bytes, got 12"
+        );
+        let e = disparity_both(&npy(dict, &[0; 17])).unwrap_err();
+        assert!(e.message().starts_with("trailing bytes:"), "{e}");
+        assert!(e.message().ends_with("must be 16 bytes, got 17"), "{e}");
+        let e = disparity_both(b"").unwrap_err();
+        assert_eq!(e.message(), "not a .npy file: the file is empty (0 bytes)");
+        // A version 2 header may declare 4 GiB: refused from its length field alone.
+        let mut v2 = b"\x93NUMPY\x02\x00".to_vec();
+        v2.extend(u32::MAX.to_le_bytes());
+        let e = disparity_both(&v2).unwrap_err();
+        assert!(
+            e.message()
+                .contains("header length 4294967295 bytes is above the 65536 accepted"),
+            "{e}"
+        );
+        let e = disparity_both(&npy("{'descr': '<f4', 'shape': (2, 2), }", &[0; 16])).unwrap_err();
+        assert!(e.message().contains("fortran_order"), "{e}");
+        let e = disparity_both(&npy(
+            "{'descr': '<f4', 'fortran_order': False, 'shape': (0, 2), }",
+            &[],
+        ))
+        .unwrap_err();
+        assert!(e.message().contains("positive, got 2x0"), "{e}");
+    }
+
+    #[test]
+    fn large_files_convert_in_chunks() {
+        // More than one CHUNK of float64, Fortran order: the file reader's chunk boundaries.
+        let (h, w) = (300usize, 500usize);
+        let vals: Vec<f64> = (0..h * w).map(|i| i as f64 * 0.5).collect();
+        let mut payload = Vec::new();
+        for c in 0..w {
+            for r in 0..h {
+                payload.extend(vals[r * w + c].to_le_bytes());
+            }
+        }
+        assert!(payload.len() > CHUNK);
+        let dict = format!("{{'descr': '<f8', 'fortran_order': True, 'shape': ({h}, {w}), }}");
+        let m = disparity_both(&npy(&dict, &payload)).unwrap();
+        assert_eq!(m.get(499, 299), (299 * 500 + 499) as f32 * 0.5);
+        assert_eq!(m.get(7, 3), (3 * 500 + 7) as f32 * 0.5);
+    }
+
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(32))]
         #[test]

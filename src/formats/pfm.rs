@@ -455,7 +455,7 @@ impl StoredRows {
     pub(crate) fn read_into(&mut self, rows: &mut [f32]) -> Result<()> {
         use std::io::Read;
         let n = rows.len() / self.width.max(1);
-        if rows.len() % self.width.max(1) != 0 || n > self.rows_left {
+        if !rows.len().is_multiple_of(self.width.max(1)) || n > self.rows_left {
             return Err(
                 Error::decode(CTX, format!("{n} rows asked for, {} left", self.rows_left))
                     .at(self.input.path()),
@@ -624,6 +624,64 @@ mod tests {
                 "{name}"
             );
         }
+    }
+
+    #[test]
+    fn colour_files_read_channel_zero_like_the_bytes() {
+        let dir = tempfile::tempdir().unwrap();
+        let opts = crate::ReadOptions {
+            pfm_color: ColorPolicy::FirstChannel,
+            ..Default::default()
+        };
+        for big in [false, true] {
+            let (w, h) = (5, 3);
+            let vals: Vec<f32> = (0..w * h * 3)
+                .map(|i| if i % 11 == 0 { f32::NAN } else { i as f32 })
+                .collect();
+            let mut b = format!("PF\n{w} {h}\n{}\n", if big { "1" } else { "-1" }).into_bytes();
+            for v in &vals {
+                b.extend(if big {
+                    v.to_be_bytes()
+                } else {
+                    v.to_le_bytes()
+                });
+            }
+            let want = decode_disparity(&b, &Limits::default(), ColorPolicy::FirstChannel).unwrap();
+            let p = dir.path().join(format!("c-{big}.pfm"));
+            std::fs::write(&p, &b).unwrap();
+            let (got, _) = crate::formats::read_disparity(&p, &opts).unwrap();
+            assert_eq!(got, want);
+            // Row 0 of the image is the file's last row; channel 0 of each pixel.
+            assert_eq!(got.get(2, 0), vals[(2 * w + 2) * 3]);
+            // Only the kept channel counts against the limit.
+            let tight = Limits::with_max_alloc((w * h * 4) as u64);
+            assert!(decode_disparity(&b, &tight, ColorPolicy::FirstChannel).is_ok());
+            assert_eq!(decode(&b, &tight).unwrap_err().kind(), ErrorKind::Limit);
+        }
+    }
+
+    #[test]
+    fn stored_rows_refuse_what_is_not_a_regular_file() {
+        let dir = tempfile::tempdir().unwrap();
+        let e = StoredRows::open(dir.path(), &Limits::default())
+            .map(|_| ())
+            .unwrap_err();
+        assert!(
+            e.to_string().contains("is a directory, not a regular file"),
+            "{e}"
+        );
+        // A header that would not fit the window: handed back, and the general path says so.
+        let p = dir.path().join("long.pfm");
+        let mut b = format!("Pf{}1 1 -1\n", " ".repeat(300)).into_bytes();
+        b.extend([0u8; 4]);
+        std::fs::write(&p, &b).unwrap();
+        assert!(StoredRows::open(&p, &Limits::default()).unwrap().is_none());
+        let e = crate::formats::read_disparity(&p, &Default::default()).unwrap_err();
+        assert!(
+            e.message()
+                .contains("no width in the first 256 bytes (file has 313 bytes)"),
+            "{e}"
+        );
     }
 
     #[test]

@@ -16,6 +16,7 @@ use crate::error::{Error, Result};
 use crate::limits::{try_vec, try_with_capacity, Limits};
 
 /// A decoded grey image.
+#[derive(Debug)]
 pub(crate) struct Grey<T> {
     pub width: usize,
     pub height: usize,
@@ -345,6 +346,103 @@ mod tests {
             let bits: [u8; 8] = std::array::from_fn(|i| (byte >> (7 - i)) & 1);
             assert_eq!(pack8(bits), byte);
         }
+    }
+
+    /// A `w x h` 8-bit grey PNG of `levels`, Adam7-interlaced (the encoder does not write
+    /// interlaced files): each pass's sub-image, rows unfiltered, in one zlib stream.
+    fn interlaced_grey8(w: usize, h: usize, levels: &[u8]) -> Vec<u8> {
+        const PASSES: [(usize, usize, usize, usize); 7] = [
+            (0, 0, 8, 8),
+            (4, 0, 8, 8),
+            (0, 4, 4, 8),
+            (2, 0, 4, 4),
+            (0, 2, 2, 4),
+            (1, 0, 2, 2),
+            (0, 1, 1, 2),
+        ];
+        let mut raw = Vec::new();
+        for (x0, y0, dx, dy) in PASSES {
+            if x0 >= w || y0 >= h {
+                continue;
+            }
+            for y in (y0..h).step_by(dy) {
+                raw.push(0); // filter type None
+                raw.extend((x0..w).step_by(dx).map(|x| levels[y * w + x]));
+            }
+        }
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+        std::io::Write::write_all(&mut z, &raw).unwrap();
+        let idat = z.finish().unwrap();
+        let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
+        let mut chunk = |kind: &[u8; 4], data: &[u8]| {
+            out.extend((data.len() as u32).to_be_bytes());
+            out.extend(kind);
+            out.extend(data);
+            let mut crc = flate2::Crc::new();
+            crc.update(kind);
+            crc.update(data);
+            out.extend(crc.sum().to_be_bytes());
+        };
+        let mut ihdr = (w as u32).to_be_bytes().to_vec();
+        ihdr.extend((h as u32).to_be_bytes());
+        ihdr.extend([8, 0, 0, 0, 1]);
+        chunk(b"IHDR", &ihdr);
+        chunk(b"IDAT", &idat);
+        chunk(b"IEND", &[]);
+        out
+    }
+
+    #[test]
+    fn interlaced_files_decode_and_their_frame_is_counted() {
+        for (w, h) in [(1, 1), (3, 2), (9, 10), (17, 5)] {
+            let levels: Vec<u8> = (0..w * h).map(|i| (i * 37 % 251) as u8).collect();
+            let png = interlaced_grey8(w, h, &levels);
+            let g = decode_grey8(&png, &Limits::default(), "t").unwrap();
+            assert_eq!((g.width, g.height), (w, h));
+            assert_eq!(g.data, levels, "{w}x{h}");
+        }
+        // 64x64: a 4096-byte deinterlaced frame beside the 4096-byte output. Each fits a
+        // 4096-byte limit; the frame does not fit a smaller one, and is named.
+        let levels = vec![9u8; 64 * 64];
+        let png = interlaced_grey8(64, 64, &levels);
+        assert!(decode_grey8(&png, &Limits::with_max_alloc(4096), "t").is_ok());
+        let e =
+            decode_grey8_with(&png, &Limits::with_max_alloc(4095), "t", "x", |v| v).unwrap_err();
+        assert!(e.message().contains("needs 4096 bytes"), "{e}");
+        let mut limits = Limits::with_max_alloc(1 << 20);
+        limits.max_width = 64;
+        let e = decode_grey8_with(&png, &limits, "t", "f32 map", |v| f32::from(v)).unwrap();
+        assert_eq!(e.data.len(), 64 * 64);
+    }
+
+    #[test]
+    fn rows_go_straight_into_the_output_type() {
+        // An RGBA file of grey pixels: each 4-byte pixel becomes one output value, and the
+        // output is the only whole-image buffer (checked at its own size).
+        let mut out = Vec::new();
+        {
+            let mut enc = png::Encoder::new(&mut out, 3, 2);
+            enc.set_color(png::ColorType::Rgba);
+            enc.set_depth(png::BitDepth::Eight);
+            let mut wr = enc.write_header().unwrap();
+            let px: Vec<u8> = (0..6u8)
+                .flat_map(|v| [v * 10, v * 10, v * 10, 255])
+                .collect();
+            wr.write_image_data(&px).unwrap();
+        }
+        let g = decode_grey8_with(&out, &Limits::with_max_alloc(24), "t", "f32", |v| {
+            f32::from(v) / 2.0
+        })
+        .unwrap();
+        assert_eq!(g.data, vec![0.0, 5.0, 10.0, 15.0, 20.0, 25.0]);
+        let e = decode_grey8_with(&out, &Limits::with_max_alloc(23), "t", "f32 map", |v| {
+            f32::from(v)
+        })
+        .unwrap_err();
+        assert_eq!(
+            e.message(),
+            "3x2x1 f32 map at 4 bytes per value needs 24 bytes, above the limit of 23 bytes"
+        );
     }
 
     #[test]

@@ -414,7 +414,9 @@ mod tests {
         assert_eq!((g.model_width, g.model_height), (960, 544));
         let g = Geometry::plan(&s.size, 2000, 1000).unwrap();
         assert!(
-            g.model_width <= 1280 && g.model_width % 16 == 0 && g.model_height % 16 == 0,
+            g.model_width <= 1280
+                && g.model_width.is_multiple_of(16)
+                && g.model_height.is_multiple_of(16),
             "{g:?}"
         );
         assert!(g.resized());
