@@ -11,8 +11,8 @@ use common::peak_rss_mb;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use goat_data::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::model::{default_model_path, file_digest, LoadOptions, OnnxModel};
+use goat_data::occgen::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::occgen::OutputFormats;
 use goat_data::Convention;
 

@@ -114,12 +114,6 @@ impl DisparityMap {
         &self.data[y * self.width..(y + 1) * self.width]
     }
 
-    /// Whether a stored value means "ground truth present".
-    #[inline]
-    pub fn is_valid_value(v: f32) -> bool {
-        v.is_finite()
-    }
-
     /// Number of pixels with ground truth.
     pub fn valid_count(&self) -> usize {
         self.data.iter().filter(|v| v.is_finite()).count()

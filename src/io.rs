@@ -337,6 +337,24 @@ pub fn temp_path(path: &Path, tag: &str) -> PathBuf {
     temp_name(path, tag)
 }
 
+/// Lower-case hex of `bytes` (digests in summaries and indexes).
+pub fn hex(bytes: &[u8]) -> String {
+    use std::fmt::Write as _;
+    let mut s = String::with_capacity(2 * bytes.len());
+    for b in bytes {
+        let _ = write!(s, "{b:02x}");
+    }
+    s
+}
+
+/// A stable identifier of `text`'s content: the first 8 bytes of its SHA-256, as 16 hex digits.
+/// Names the parameter sets of journals and shard runs (a seed derivation is not a content
+/// hash: it is built to spread seeds, not to tell contents apart).
+pub fn content_hash(text: &str) -> String {
+    use sha2::Digest;
+    hex(&sha2::Sha256::digest(text.as_bytes())[..8])
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -46,17 +46,6 @@ impl Label {
         }
     }
 
-    /// Inverse of [`Label::label_level`].
-    pub fn from_label_level(v: u8) -> Option<Self> {
-        Some(match v {
-            255 => Label::Visible,
-            128 => Label::Occluded,
-            64 => Label::OutOfView,
-            0 => Label::Unknown,
-            _ => return None,
-        })
-    }
-
     /// Whether the match is not seen in the other view (occluded or out of view).
     pub fn is_occluded(self) -> bool {
         matches!(self, Label::Occluded | Label::OutOfView)

@@ -18,7 +18,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::error::{Error, Result};
-use crate::manifest::Entry;
+use crate::manifest::{DispEncoding, Entry};
 use crate::pairs::replace_component;
 
 fn has_component(p: &Path, name: &str) -> bool {
@@ -112,7 +112,7 @@ impl Scanner<'_> {
                     .and_then(|p| p.file_name())
                     .map(|s| s.to_string_lossy().into_owned());
                 e.disp_left = self.some_if(replace_component(rel, l, d)?);
-                e.disp_format = e.disp_left.as_ref().map(|_| "kitti-png".to_string());
+                e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::KittiPng);
                 return Some(e);
             }
         }
@@ -178,7 +178,7 @@ impl Scanner<'_> {
                 let mut e = Entry::new("middlebury2005", rel.to_path_buf(), sib("view5.png"));
                 e.disp_left = self.some_if(sib("disp1.png"));
                 e.disp_right = self.some_if(sib("disp5.png"));
-                e.disp_format = e.disp_left.as_ref().map(|_| "scaled".to_string());
+                e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
                 e.disp_scale = e.disp_left.as_ref().map(|_| scale);
                 Some(e)
             }
@@ -186,7 +186,7 @@ impl Scanner<'_> {
                 let mut e = Entry::new("middlebury2003", rel.to_path_buf(), sib("im6.ppm"));
                 e.disp_left = self.some_if(sib("disp2.pgm"));
                 e.disp_right = self.some_if(sib("disp6.pgm"));
-                e.disp_format = e.disp_left.as_ref().map(|_| "scaled".to_string());
+                e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
                 e.disp_scale = e.disp_left.as_ref().map(|_| 4.0);
                 Some(e)
             }
@@ -196,7 +196,7 @@ impl Scanner<'_> {
                 let info = std::fs::read_to_string(self.root.join(sib("info.txt"))).ok();
                 e.disp_scale =
                     info.and_then(|t| t.lines().next().and_then(|l| l.trim().parse().ok()));
-                e.disp_format = e.disp_left.as_ref().map(|_| "scaled".to_string());
+                e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
                 Some(e)
             }
             _ if file.ends_with(".left.jpg") => {
@@ -213,7 +213,7 @@ impl Scanner<'_> {
                     let t = std::fs::read_to_string(self.root.join(c)).ok()?;
                     crate::formats::falling_things::parse_camera_fx(&t).ok()
                 });
-                e.disp_format = Some("falling-things-depth".into());
+                e.disp_format = Some(DispEncoding::FallingThingsDepth);
                 Some(e)
             }
             _ => None,

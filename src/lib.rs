@@ -16,7 +16,7 @@
 //!   published masks bit for bit; [`pairs`] finds frames with disparity for both views in
 //!   dataset layouts, and [`occgen`] runs the check over a dataset (`goat-occgen lr`).
 //! - [`model`] runs stereo networks exported to ONNX (through ONNX Runtime, with specs for the
-//!   field's exports) behind the [`model::StereoModel`] trait; [`flip`] builds pseudo occlusion
+//!   field's exports) behind the [`model::StereoModel`] trait; [`occgen::flip`] builds pseudo occlusion
 //!   by flipped inference where only one view has ground truth (`goat-occgen flip`).
 //! - [`manifest`] is the JSON Lines sample list every tool shares, [`layout`] builds it from a
 //!   dataset tree, and [`validate`] reports every problem of a dataset or shard directory.
@@ -55,7 +55,6 @@ pub mod colormap;
 mod disparity;
 mod error;
 pub mod eval;
-pub mod flip;
 pub mod formats;
 pub mod inspect;
 pub mod io;

@@ -17,12 +17,25 @@ use serde::{Deserialize, Serialize};
 
 use crate::error::{Error, Result};
 use crate::io::{read_text, write_atomic};
+use crate::occlusion::Convention;
 
 /// The manifest format version this library reads and writes.
 pub const VERSION: u32 = 1;
 
 fn is_none<T>(v: &Option<T>) -> bool {
     v.is_none()
+}
+
+/// How a manifest entry's disparity files are encoded, where the bytes alone do not say.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DispEncoding {
+    /// KITTI 16-bit PNG (an 8-bit file is an error, not a scaled map).
+    KittiPng,
+    /// 8-bit map with `d = v / disp_scale`.
+    Scaled,
+    /// Falling Things depth PNG, converted with `fx`.
+    FallingThingsDepth,
 }
 
 /// One sample.
@@ -48,11 +61,10 @@ pub struct Entry {
     /// Right-view disparity.
     #[serde(default, skip_serializing_if = "is_none")]
     pub disp_right: Option<PathBuf>,
-    /// How the disparity files are encoded when their bytes do not say, or must be: `kitti-png`
-    /// (16-bit, an 8-bit file is an error), `scaled` (8-bit with `disp_scale`),
-    /// `falling-things-depth` (with `fx`). Absent: detected from the file.
+    /// How the disparity files are encoded when their bytes do not say, or must be. Absent:
+    /// detected from the file.
     #[serde(default, skip_serializing_if = "is_none")]
-    pub disp_format: Option<String>,
+    pub disp_format: Option<DispEncoding>,
     /// Scale of 8-bit disparity maps (d = v / scale).
     #[serde(default, skip_serializing_if = "is_none")]
     pub disp_scale: Option<f32>,
@@ -67,7 +79,7 @@ pub struct Entry {
     pub occ_right: Option<PathBuf>,
     /// The left-right convention the occlusion masks were made with (`middlebury`, `sttr`).
     #[serde(default, skip_serializing_if = "is_none")]
-    pub occ_convention: Option<String>,
+    pub occ_convention: Option<Convention>,
     /// Middlebury-style mask of the left view (255 visible, 128 occluded, 0 unknown).
     #[serde(default, skip_serializing_if = "is_none")]
     pub nocc_left: Option<PathBuf>,
@@ -102,15 +114,15 @@ impl Entry {
     /// How to read this entry's disparity files.
     pub fn read_options(&self, limits: crate::Limits) -> crate::ReadOptions {
         use crate::DisparityFormat;
-        let format = match self.disp_format.as_deref() {
-            Some("scaled") => self
+        let format = match self.disp_format {
+            Some(DispEncoding::Scaled) => self
                 .disp_scale
                 .map(|scale| DisparityFormat::ScaledPng { scale }),
-            Some("falling-things-depth") => {
+            Some(DispEncoding::FallingThingsDepth) => {
                 self.fx.map(|fx| DisparityFormat::FallingThingsDepth { fx })
             }
-            Some("kitti-png") => Some(DisparityFormat::KittiPng),
-            _ => None,
+            Some(DispEncoding::KittiPng) => Some(DisparityFormat::KittiPng),
+            None => None,
         };
         crate::ReadOptions {
             limits,

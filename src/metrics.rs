@@ -412,10 +412,6 @@ impl MiddleburyErrors {
         let v = self.n - self.invalid;
         (v > 0).then(|| (self.sum_sq / v as f64).sqrt())
     }
-    /// `mask%`: evaluated share of the image.
-    pub fn mask_percent(&self) -> f64 {
-        100.0 * self.n as f64 / self.total.max(1) as f64
-    }
 }
 
 impl AddAssign for MiddleburyErrors {

@@ -28,7 +28,7 @@ use crate::cli::WorkerShare;
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, npy};
-use crate::io::{read_file, write_atomic};
+use crate::io::{hex, read_file, write_atomic};
 use crate::manifest::Entry;
 use crate::occlusion::Convention;
 use crate::paths::{is_plain_relative, InputRoot, OutDir};
@@ -313,7 +313,7 @@ fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -
             .transpose()
     };
     let (mut ol, mut or) = (mask(&e.occ_left)?, mask(&e.occ_right)?);
-    let mut convention = e.occ_convention.clone();
+    let mut convention = e.occ_convention;
     if ol.is_none() {
         if let (Some(l), Some(r)) = (&dl, &dr) {
             let (ll, lr) = opts
@@ -323,7 +323,7 @@ fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -
                 .map_err(|err| err.at(&left_path))?;
             ol = Some(ll.occlusion_mask());
             or = Some(lr.occlusion_mask());
-            convention = Some(opts.convention.name().to_string());
+            convention = Some(opts.convention);
         }
     }
     let is_png = |b: &[u8]| b.starts_with(b"\x89PNG");
@@ -606,11 +606,6 @@ fn write_shard_to(
     Ok((hex(&hash), bytes, written, failures))
 }
 
-/// Lower-case hex of a digest.
-fn hex(bytes: &[u8]) -> String {
-    bytes.iter().map(|b| format!("{b:02x}")).collect()
-}
-
 /// The outcome of [`write_shards`].
 #[derive(Debug, Clone, Serialize)]
 pub struct ShardReport {
@@ -640,7 +635,7 @@ fn params_hash(entries: &[Entry], opts: &ShardOptions) -> String {
         opts.gzip,
     ))
     .expect("serialisable");
-    format!("{:016x}", crate::rng::derive_seed(0, &text))
+    crate::io::content_hash(&text)
 }
 
 fn read_stats(path: &Path) -> Option<ShardStats> {

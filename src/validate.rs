@@ -17,7 +17,6 @@ use crate::error::Error;
 use crate::formats::{self, FileKind, ReadOptions};
 use crate::inspect::Stats;
 use crate::manifest::Entry;
-use crate::occlusion::Convention;
 use crate::Limits;
 
 /// How bad an issue is.
@@ -344,20 +343,7 @@ fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
         }
     }
     // Occlusion masks recomputed with the convention they were made with.
-    let convention = match e.occ_convention.as_deref() {
-        Some("middlebury") => Some(Convention::Middlebury),
-        Some("sttr") => Some(Convention::Sttr),
-        Some(other) => {
-            c.push(
-                Severity::Error,
-                "unknown-convention",
-                None,
-                format!("occlusion convention {other:?} is not middlebury or sttr"),
-            );
-            None
-        }
-        None => None,
-    };
+    let convention = e.occ_convention;
     if let (Some(conv), [Some(dl), Some(dr)]) = (convention, &disps) {
         if let Ok((ll, lr)) = conv.check().run(dl, dr) {
             for (rel, labels) in [(&e.occ_left, ll), (&e.occ_right, lr)] {

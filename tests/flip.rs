@@ -8,8 +8,10 @@ use common::{flip, flip_json, run};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
-use goat_data::flip::{flip_image, flip_map, run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::model::{Prediction, StereoModel};
+use goat_data::occgen::flip::{
+    flip_image, flip_map, run_flip, DispFormat, Fill, FlipOptions, ImagePair,
+};
 use goat_data::occgen::OutputFormats;
 use goat_data::{formats, Convention, DisparityMap, ReadOptions};
 

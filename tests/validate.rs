@@ -196,7 +196,7 @@ fn reports_exactly_the_planted_problems() {
         let dir = Path::new(&e.key).parent().unwrap().to_path_buf();
         e.occ_left = Some(Path::new("occ").join(&dir).join("occ0.npy"));
         e.occ_right = Some(Path::new("occ").join(&dir).join("occ1.npy"));
-        e.occ_convention = Some("sttr".into());
+        e.occ_convention = Some(goat_data::Convention::Sttr);
         e.dataset = "middeval3".into();
         e.split = Some("trainingQ".into());
     }

@@ -9,7 +9,7 @@ runs a trained network:
     outputs  disparity        float32 [1, 1, H, W], positive, in input pixels
              occlusion        float32 [1, 1, H, W], 0..1, 1 = left pixel not seen by the right view
 
-Design (see ../shared/REFERENCE.md §9.4 for the measurements that led to it):
+Design (see docs/models.md, Training-free matcher, for the measurements that led to it):
   1. grey, half resolution (2x2 average);
   2. 5x5 soft ternary census as one Conv with fixed +-1 kernels and a Clip (24 channels);
   3. matching cost by one block-banded batched MatMul (blocks of B pixels against 2B candidates)

@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Writes manifests/*.jsonl: the public splits, as goat-manifest entries (format v1).
 
-Facts (see ../shared/REFERENCE.md §1.2, §4): KITTI 2015 training = 200 frames 000000_10 ..
+Facts (docs/datasets.md; docs/goat.md, File lists): KITTI 2015 training = 200 frames 000000_10 ..
 000199_10, and GOAT's 20-frame validation split (KITTI_2015_val.txt); KITTI 2012 training = 194
 frames; MiddEval3's 15 training scenes at F, H and Q resolution; ETH3D two-view's 27 training
 scenes (GOAT's ETH3D.list + ETH3D_val.list). Paths are relative to each dataset's root as

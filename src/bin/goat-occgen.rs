@@ -8,8 +8,8 @@ use goat_data::cli::{
     exit_code, finite_non_negative_f32, positive_f32, positive_usize, print_error, progress,
     ShareArgs, EXIT_OK, EXIT_PROBLEMS,
 };
-use goat_data::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::model::{LoadOptions, ModelSpec, OnnxModel, Provider};
+use goat_data::occgen::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
 use goat_data::pairs::{discover, from_list, PairLayout};
 use goat_data::{outln, Convention, LrCheck, ReadOptions, Rounding};

@@ -2,8 +2,8 @@
 //! disparity with the camera's focal length and the 6 cm baseline.
 //!
 //! `d = fx · 0.06 m / (v / 10000)` = `fx · 600 / v`; `v = 0` (no depth) means no ground truth
-//! (GOAT `file_io.py depth2disp`, RAFT-Stereo `readDispFallingThings`, `../shared/REFERENCE.md`
-//! §1.3, §4.4). `fx` comes from `_camera_settings.json` (768.16 for the 960x540 renders).
+//! (GOAT `file_io.py depth2disp`, RAFT-Stereo `readDispFallingThings`; `docs/datasets.md`,
+//! Falling Things). `fx` comes from `_camera_settings.json` (768.16 for the 960x540 renders).
 
 use serde::Deserialize;
 

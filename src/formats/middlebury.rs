@@ -81,11 +81,6 @@ impl Calib {
     pub fn focal(&self) -> f64 {
         self.cam0[0]
     }
-
-    /// Depth in millimetres of a disparity `d`: `baseline · f / (d + doffs)`.
-    pub fn depth_mm(&self, d: f64) -> f64 {
-        self.baseline * self.focal() / (d + self.doffs)
-    }
 }
 
 fn parse_matrix(v: &str, key: &str) -> Result<[f64; 9]> {

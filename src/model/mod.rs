@@ -1,7 +1,7 @@
 //! Stereo models: the interface the flip pipeline runs, and its ONNX Runtime implementation.
 //!
 //! - [`StereoModel`] is "give me the left disparity of this pair" (plus an optional occlusion
-//!   map). The pipeline in [`crate::flip`] only sees this trait, so tests drive it with exact
+//!   map). The pipeline in [`crate::occgen::flip`] only sees this trait, so tests drive it with exact
 //!   stand-ins and users with any ONNX export.
 //! - [`spec`] describes how a particular export is fed and read ([`ModelSpec`]);
 //!   [`adapter`] turns images into its tensors and its outputs back into maps.
@@ -75,8 +75,5 @@ pub fn default_model_path() -> Result<std::path::PathBuf> {
 pub fn file_digest(path: &std::path::Path) -> Result<String> {
     use sha2::{Digest, Sha256};
     let bytes = crate::io::read_file(path)?;
-    Ok(Sha256::digest(&bytes)
-        .iter()
-        .map(|b| format!("{b:02x}"))
-        .collect())
+    Ok(crate::io::hex(&Sha256::digest(&bytes)))
 }

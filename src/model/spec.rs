@@ -1,6 +1,6 @@
 //! Model specs: how to feed a stereo ONNX model and how to read its outputs.
 //!
-//! Real exports disagree on everything (`../shared/REFERENCE.md` §9.6): one, two or four inputs;
+//! Real exports disagree (`docs/models.md`, Stereo ONNX exports): one, two or four inputs;
 //! RGB or BGR; 0-255, 0-1 or ImageNet-normalised; padding to a multiple or resizing to a fixed
 //! size; positive or negative disparity. A [`ModelSpec`] states those choices in JSON, so one
 //! adapter runs them all. A spec comes from `--spec` (a file or a built-in name) or from the
@@ -253,7 +253,7 @@ pub struct ModelSpec {
     pub threads: Option<usize>,
 }
 
-/// Built-in specs: the bundled matcher and the exports documented in REFERENCE §9.6.
+/// Built-in specs: the bundled matcher and the exports of `docs/models.md`, Stereo ONNX exports.
 const BUILTIN: [(&str, &str); 6] = [
     (
         "goat-matcher",

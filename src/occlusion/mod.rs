@@ -127,6 +127,22 @@ impl Convention {
     }
 }
 
+impl std::str::FromStr for Convention {
+    type Err = crate::Error;
+
+    /// Parses a preset's name (`middlebury`, `sttr`), as the summaries and manifests write it.
+    fn from_str(s: &str) -> crate::Result<Self> {
+        match s {
+            "middlebury" => Ok(Convention::Middlebury),
+            "sttr" => Ok(Convention::Sttr),
+            other => Err(crate::Error::config(
+                "convention",
+                format!("unknown convention {other:?}: expected middlebury or sttr"),
+            )),
+        }
+    }
+}
+
 /// Which view is being labelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Side {
@@ -445,6 +461,20 @@ mod tests {
             12 => -((next() % 4000) as f32 / 97.0),
             _ => (next() % 4000) as f32 / 97.0,
         }
+    }
+
+    #[test]
+    fn convention_names_parse_back() {
+        for c in [Convention::Middlebury, Convention::Sttr] {
+            assert_eq!(c.name().parse::<Convention>().unwrap(), c);
+            let json = serde_json::to_string(&c).unwrap();
+            assert_eq!(json, format!("\"{}\"", c.name()));
+        }
+        let e = "numpy".parse::<Convention>().unwrap_err();
+        assert!(
+            e.to_string().contains("unknown convention \"numpy\""),
+            "{e}"
+        );
     }
 
     #[test]

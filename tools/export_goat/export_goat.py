@@ -7,7 +7,7 @@ PATH/TO/GOAT is a checkout of github.com/Magicboomliu/GOAT (tested at ebd777e); 
 never edited. The network is built as GOAT's trainer builds it (`GOAT_T(radius=3, num_levels=4,
 sample_points=4, dropout=0, refine_type='g', up_scale=3)`), the checkpoint (`{'epoch',
 'state_dict', 'best_EPE'}` with DDP `module.` prefixes, or a bare state dict) is loaded strictly,
-and three runtime patches make the graph correct at every size (../../shared/REFERENCE.md §9.5):
+and three runtime patches make the graph correct at every size (docs/models.md, GOAT export):
 
 1. `PABV2.forward` (PAMBlock.py:40) computes `int(w // 3)` and builds its band mask with
    `torch.tril/triu(x, ±k)`: the Python int is baked into the graph, so a dynamic-size export

@@ -4,7 +4,7 @@
 Torch-free on purpose: the Rust test suite runs this in CI (with only `onnx` installed) and
 checks that goat-occgen reads the metadata back and configures its adapter correctly.
 
-GOAT_T's I/O (../../shared/REFERENCE.md §0.6, §9.5): RGB / 255, then ImageNet mean/std; H and W
+GOAT_T's I/O (docs/models.md, GOAT export): RGB / 255, then ImageNet mean/std; H and W
 multiples of 16 (1/8 features split into 2x2 windows) and at most 1280 (relative position
 embedding max_pos_size=160 at 1/8); GOAT's own evaluation resizes (540x960 -> 576x960) and rescales
 disparity by the width ratio, so the spec resizes up to a multiple of 16 rather than padding.

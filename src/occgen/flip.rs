@@ -1,7 +1,7 @@
 //! `goat-occgen flip`: pseudo occlusion ground truth by flipped inference through a stereo model.
 //!
 //! Where only the left view has ground truth (KITTI, much of Middlebury), there is nothing for
-//! the left-right check to compare with. GOAT's recipe (`../shared/REFERENCE.md` §0.4):
+//! the left-right check to compare with. GOAT's recipe (`docs/goat.md`, "Flipped inference"):
 //! d_L = M(L, R); flip both images horizontally and swap them, so flip(R) is the new left and
 //! flip(L) the new right; d_R = flip(M(flip(R), flip(L))); then the [`LrCheck`] of
 //! `goat-occgen lr` (any convention) gives the pseudo occlusion of both views.
@@ -21,6 +21,10 @@ use std::time::Instant;
 use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
+use super::{
+    check_outputs, elapsed_ns, list_line, params_hash, run_frames, share_suffix, with_suffix,
+    write_view, Dirs, FractionStats, Journal, Outcome, OutputFormats,
+};
 use crate::cli::WorkerShare;
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
@@ -28,10 +32,6 @@ use crate::formats::{self, kitti, npy, pfm, ReadOptions};
 use crate::labels::{Label, LabelMap};
 use crate::limits::Limits;
 use crate::model::{Prediction, StereoModel};
-use crate::occgen::{
-    check_outputs, elapsed_ns, list_line, params_hash, run_frames, share_suffix, with_suffix,
-    write_view, Dirs, FractionStats, Journal, Outcome, OutputFormats,
-};
 use crate::occlusion::LrCheck;
 use crate::pairs::relative_path;
 
@@ -560,10 +560,7 @@ pub fn flip_params_hash(
         serde_json::to_string(&(model.get("spec"), model_digest, opts.disparity, opts.fill))
             .expect("serialisable");
     let base = params_hash(&opts.check, &opts.outputs);
-    format!(
-        "{:016x}",
-        crate::rng::derive_seed(0, &format!("{base}{extra}"))
-    )
+    crate::io::content_hash(&format!("{base}{extra}"))
 }
 
 /// Runs flipped inference over `pairs` (under `root`), writing under `out`. `model_digest`

@@ -1,9 +1,9 @@
 //! `goat-occgen`: occlusion ground truth for whole datasets, and the batch job both of its
-//! commands share.
+//! commands share (this module; `lr` and [`flip`] are the two jobs).
 //!
 //! `lr` ([`run_lr`]) reads both disparity maps of a frame, runs the [`LrCheck`] and writes each
 //! view's mask in the requested [`OutputFormats`] under the output directory, mirroring the
-//! dataset's paths; `flip` ([`crate::flip::run_flip`]) gets the two disparities from a stereo
+//! dataset's paths; `flip` ([`flip::run_flip`]) gets the two disparities from a stereo
 //! model first. Frames run in parallel (rayon) and nothing per frame outlives it, so peak memory
 //! does not grow with the number of frames.
 //!
@@ -26,7 +26,6 @@ use std::collections::HashMap;
 use std::fs::OpenOptions;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Mutex;
 use std::time::Instant;
 
@@ -35,15 +34,17 @@ use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
 use crate::cli::WorkerShare;
-use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
-use crate::formats::pfm::StoredRows;
-use crate::formats::{self, middlebury, ReadOptions};
+use crate::formats::{self, middlebury};
 use crate::io::recycle;
 use crate::labels::LabelMap;
 use crate::occlusion::LrCheck;
-use crate::pairs::{relative_path, DisparityPair};
 use crate::paths::{output_stem, InputRoot, OutDir};
+
+pub mod flip;
+mod lr;
+
+pub use lr::{run_lr, LrOptions, LrReport, LrSummary, Timings};
 
 /// Which files to write per view.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -88,33 +89,6 @@ pub(crate) fn with_suffix(stem: &Path, suffix: &str) -> PathBuf {
     PathBuf::from(s)
 }
 
-/// Options of a run.
-#[derive(Debug, Clone)]
-pub struct LrOptions {
-    /// The check's knobs.
-    pub check: LrCheck,
-    /// The convention the knobs came from (recorded in the summary).
-    pub convention: String,
-    /// Files to write.
-    pub outputs: OutputFormats,
-    /// How to read disparity files.
-    pub read: ReadOptions,
-    /// This process's share of the frames.
-    pub share: WorkerShare,
-    /// Recompute frames the journal lists as done.
-    pub overwrite: bool,
-    /// Let inputs named by a list or manifest resolve outside the dataset root.
-    pub allow_outside_root: bool,
-}
-
-/// Running totals, shared by the worker threads.
-#[derive(Debug, Default)]
-struct Timers {
-    decode_ns: AtomicU64,
-    check_ns: AtomicU64,
-    encode_ns: AtomicU64,
-}
-
 /// Occluded-fraction statistics over frames.
 #[derive(Debug, Clone, Copy, Serialize)]
 pub struct FractionStats {
@@ -136,75 +110,6 @@ impl FractionStats {
     }
 }
 
-/// The summary of a run, written to `goat-occgen.json`: a function of the inputs and the
-/// parameters only (no timings, no counts of what this invocation did), so a resumed run
-/// writes the same bytes as an uninterrupted one.
-#[derive(Debug, Clone, Serialize)]
-pub struct LrSummary {
-    /// Frames found (all workers).
-    pub frames: usize,
-    /// Frames of this worker's share.
-    pub assigned: usize,
-    /// Frames of this share that are done (now or by an earlier run).
-    pub done: usize,
-    /// Frames that failed.
-    pub failed: usize,
-    /// The convention name and every knob.
-    pub convention: String,
-    /// The knobs actually used (after overrides).
-    pub check: LrCheck,
-    /// Output formats.
-    pub outputs: OutputFormats,
-    /// Hash of the parameters (names the journal).
-    pub params_hash: String,
-    /// Occluded fraction (occluded or out of view) of the left views of every done frame.
-    pub occluded_left: Option<FractionStats>,
-    /// Occluded fraction of the right views of every done frame.
-    pub occluded_right: Option<FractionStats>,
-    /// Errors, one per bad frame and per name refused in the list (the first 1000).
-    pub errors: Vec<String>,
-    /// The GOAT-style file list written (its name under the output directory), if any.
-    pub goat_list: Option<PathBuf>,
-    /// Frames left out of the GOAT list because their images were not found.
-    pub list_missing_images: usize,
-    /// Frames left out of the GOAT list because a file name has white space in it (which
-    /// GOAT's loaders split lines on); their masks are written.
-    pub list_refused: usize,
-}
-
-/// What [`run_lr`] returns and `--json` prints: the summary and this invocation's counts and
-/// timings.
-#[derive(Debug, Clone, Serialize)]
-pub struct LrReport {
-    /// The summary (also written to `goat-occgen.json`).
-    #[serde(flatten)]
-    pub summary: LrSummary,
-    /// Frames computed in this run.
-    pub written: usize,
-    /// Frames skipped because the journal lists them as done with these parameters.
-    pub skipped: usize,
-    /// Seconds spent decoding, checking and encoding+writing, summed over threads.
-    pub seconds: Timings,
-}
-
-impl std::ops::Deref for LrReport {
-    type Target = LrSummary;
-    fn deref(&self) -> &LrSummary {
-        &self.summary
-    }
-}
-
-/// Time split of a run.
-#[derive(Debug, Clone, Copy, Serialize)]
-pub struct Timings {
-    /// Reading and decoding both disparity maps.
-    pub decode: f64,
-    /// The left-right check.
-    pub check: f64,
-    /// Encoding and writing the outputs.
-    pub encode: f64,
-}
-
 /// The journal format's version; part of every parameter hash, so journals of another format
 /// are ignored (their frames are recomputed).
 const JOURNAL_VERSION: u32 = 2;
@@ -213,7 +118,7 @@ const JOURNAL_VERSION: u32 = 2;
 pub fn params_hash(check: &LrCheck, outputs: &OutputFormats) -> String {
     let text = serde_json::to_string(&(env!("CARGO_PKG_VERSION"), JOURNAL_VERSION, check, outputs))
         .expect("serialisable");
-    format!("{:016x}", crate::rng::derive_seed(0, &text))
+    crate::io::content_hash(&text)
 }
 
 /// Writes one view's files under `out`, adding their names to `files`; returns its occluded
@@ -247,132 +152,6 @@ pub(crate) fn write_view(
 
 pub(crate) fn elapsed_ns(t: Instant) -> u64 {
     t.elapsed().as_nanos() as u64
-}
-
-/// A frame's two disparities, opened or read. Single-channel PFM pairs in this machine's byte
-/// order stream through the check in bands of rows as the files store them (bottom row first,
-/// non-finite values as they are): no whole map lands in memory, and no flipping or
-/// canonicalising pass runs over them. Anything else is read into canonical maps.
-enum FramePair {
-    Stored(StoredRows, StoredRows),
-    Maps(DisparityMap, DisparityMap),
-}
-
-impl FramePair {
-    fn open(lp: &Path, rp: &Path, read: &ReadOptions) -> Result<Self> {
-        if let Some((l, r)) = Self::stored(lp, rp, read)? {
-            return Ok(Self::Stored(l, r));
-        }
-        let (l, _) = formats::read_disparity(lp, read)?;
-        let (r, _) = formats::read_disparity(rp, read)?;
-        Ok(Self::Maps(l, r))
-    }
-
-    /// Both files opened as stored, when both are single-channel PFMs in this machine's byte
-    /// order and nothing forces another format.
-    fn stored(
-        lp: &Path,
-        rp: &Path,
-        read: &ReadOptions,
-    ) -> Result<Option<(StoredRows, StoredRows)>> {
-        if !formats::reads_as_pfm(lp, read) || !formats::reads_as_pfm(rp, read) {
-            return Ok(None);
-        }
-        let open = |p: &Path| {
-            formats::pfm::StoredRows::open(p, &read.limits)
-                .map_err(|e| e.at(p))
-                .map(|s| s.filter(|s| s.native))
-        };
-        let Some(l) = open(lp)? else {
-            return Ok(None);
-        };
-        let Some(r) = open(rp)? else {
-            return Ok(None);
-        };
-        Ok(Some((l, r)))
-    }
-
-    fn sizes(&self) -> ((usize, usize), (usize, usize)) {
-        match self {
-            Self::Stored(l, r) => ((l.width, l.height), (r.width, r.height)),
-            Self::Maps(l, r) => ((l.width(), l.height()), (r.width(), r.height())),
-        }
-    }
-
-    /// Labels of both views. Streamed pairs are read on the way; the time that takes is added
-    /// to `read_ns`.
-    fn check(self, check: &LrCheck, read_ns: &mut u64) -> Result<(LabelMap, LabelMap)> {
-        let (l, r) = match self {
-            Self::Stored(mut l, mut r) if check.kernel_covers(l.width) => {
-                let (w, h) = (l.width, l.height);
-                return check.run_bands_bottom_up(w, h, |bl, br| {
-                    let t = Instant::now();
-                    l.read_into(bl)?;
-                    r.read_into(br)?;
-                    *read_ns += elapsed_ns(t);
-                    Ok(())
-                });
-            }
-            // Knobs the kernel does not cover (bilinear sampling) need canonical maps.
-            Self::Stored(l, r) => (
-                l.read_all()?.into_disparity()?,
-                r.read_all()?.into_disparity()?,
-            ),
-            Self::Maps(l, r) => (l, r),
-        };
-        let labels = check.run(&l, &r)?;
-        recycle(l.into_data());
-        recycle(r.into_data());
-        Ok(labels)
-    }
-}
-
-/// One frame: read, check, write. Returns the occluded fractions of both views and the files
-/// written.
-fn process(
-    root: &InputRoot,
-    out: &OutDir,
-    pair: &DisparityPair,
-    opts: &LrOptions,
-    timers: &Timers,
-) -> Result<([f64; 2], Vec<PathBuf>)> {
-    let t = Instant::now();
-    let read = ReadOptions {
-        scale: opts.read.scale.or(pair.scale),
-        ..opts.read
-    };
-    let lp = root.resolve(&pair.left)?;
-    let rp = root.resolve(&pair.right)?;
-    let frame = FramePair::open(&lp, &rp, &read)?;
-    let open_ns = elapsed_ns(t);
-    let ((lw, lh), (rw, rh)) = frame.sizes();
-    if (lw, lh) != (rw, rh) {
-        return Err(Error::config(
-            "occgen",
-            format!(
-                "left disparity is {lw}x{lh} but the right one ({}) is {rw}x{rh}",
-                root.path().join(&pair.right).display()
-            ),
-        )
-        .at(&root.path().join(&pair.left)));
-    }
-    let t = Instant::now();
-    let mut read_ns = 0;
-    let (ll, lr) = frame.check(&opts.check, &mut read_ns)?;
-    // A streamed pair is read inside the check; the split counts that time as decoding.
-    let check_ns = elapsed_ns(t).saturating_sub(read_ns);
-    timers
-        .decode_ns
-        .fetch_add(open_ns + read_ns, Ordering::Relaxed);
-    timers.check_ns.fetch_add(check_ns, Ordering::Relaxed);
-    let t = Instant::now();
-    let mut files = Vec::new();
-    let fl = write_view(out, &pair.out_left, &ll, &opts.outputs, &mut files)?;
-    let fr = write_view(out, &pair.out_right, &lr, &opts.outputs, &mut files)?;
-    recycle(ll.into_data());
-    recycle(lr.into_data());
-    timers.encode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
-    Ok(([fl, fr], files))
 }
 
 /// One finished frame in a journal.
@@ -690,152 +469,4 @@ pub(crate) fn share_suffix(share: WorkerShare) -> String {
     } else {
         format!(".{}-of-{}", share.worker, share.workers)
     }
-}
-
-/// Runs the check over `pairs` (found under `root`), writing under `out`. Bad frames are reported
-/// in the summary and the others go on; the summary is written to `out/goat-occgen.json` (or
-/// `goat-occgen.I-of-N.json`) and returned with this invocation's counts.
-pub fn run_lr(
-    root: &Path,
-    out: &Path,
-    pairs: &[DisparityPair],
-    discovery_errors: Vec<Error>,
-    opts: &LrOptions,
-    progress: &indicatif::ProgressBar,
-) -> Result<LrReport> {
-    let share = opts.share;
-    let dirs = Dirs::open(root, out, "goat-occgen-lr", share, opts.allow_outside_root)?;
-    let pairs: Vec<DisparityPair> = pairs
-        .iter()
-        .map(|p| DisparityPair {
-            out_left: dirs.stem(&p.out_left),
-            out_right: dirs.stem(&p.out_right),
-            ..p.clone()
-        })
-        .collect();
-    let planned: Vec<(&str, Vec<PathBuf>, Vec<PathBuf>)> = pairs
-        .iter()
-        .map(|p| {
-            let mut outputs = opts.outputs.files(&p.out_left);
-            outputs.extend(opts.outputs.files(&p.out_right));
-            let inputs = [
-                Some(&p.left),
-                Some(&p.right),
-                p.left_image.as_ref(),
-                p.right_image.as_ref(),
-            ]
-            .into_iter()
-            .flatten()
-            .cloned()
-            .collect();
-            (p.key.as_str(), inputs, outputs)
-        })
-        .collect();
-    check_outputs(&dirs, &planned)?;
-    let hash = params_hash(&opts.check, &opts.outputs);
-    let mine: Vec<&DisparityPair> = pairs
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| share.includes(*i as u64))
-        .map(|(_, p)| p)
-        .collect();
-    let journal = Journal::open(&dirs.out, "lr", &hash, share, opts.overwrite)?;
-    let timers = Timers::default();
-    let keys: Vec<&str> = mine.iter().map(|p| p.key.as_str()).collect();
-    let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
-        process(&dirs.root, &dirs.out, mine[i], opts, &timers)
-    });
-    let mut errors: Vec<String> = discovery_errors.iter().map(|e| e.to_string()).collect();
-    let failed = errors.len()
-        + outcomes
-            .iter()
-            .filter(|o| matches!(o, Outcome::Failed(_)))
-            .count();
-    let mut fractions = (Vec::new(), Vec::new());
-    let (mut written, mut skipped) = (0, 0);
-    for o in &outcomes {
-        match o {
-            Outcome::Done(_) => skipped += 1,
-            Outcome::Written(_) => written += 1,
-            Outcome::Failed(e) => errors.push(e.clone()),
-        }
-        if let Some([l, r]) = o.stats() {
-            fractions.0.push(*l);
-            fractions.1.push(*r);
-        }
-    }
-
-    // GOAT's list: `left.png right.png dispL.pfm dispR.pfm occL.npy occR.npy`, relative to the
-    // dataset root, for every frame of this share that is done (now or before).
-    let suffix = share_suffix(share);
-    let (mut list_missing_images, mut list_refused) = (0, 0);
-    let goat_list = if opts.outputs.npy {
-        let mut text = String::new();
-        for (pair, o) in mine.iter().zip(&outcomes) {
-            if o.stats().is_none() {
-                continue;
-            }
-            let (Some(li), Some(ri)) = (&pair.left_image, &pair.right_image) else {
-                list_missing_images += 1;
-                continue;
-            };
-            let occ = |stem: &Path| {
-                relative_path(
-                    &dirs.out.path().join(with_suffix(stem, ".npy")),
-                    dirs.root.canonical(),
-                )
-            };
-            let cols = [
-                dirs.list_path(li),
-                dirs.list_path(ri),
-                dirs.list_path(&pair.left),
-                dirs.list_path(&pair.right),
-                occ(&pair.out_left),
-                occ(&pair.out_right),
-            ];
-            match list_line(&cols.iter().map(PathBuf::as_path).collect::<Vec<_>>()) {
-                Ok(line) => text += &line,
-                Err(e) => {
-                    list_refused += 1;
-                    errors.push(e);
-                }
-            }
-        }
-        let name = PathBuf::from(format!("goat-occgen{suffix}.list"));
-        dirs.out.write(&name, text.as_bytes())?;
-        Some(name)
-    } else {
-        None
-    };
-    errors.truncate(1000);
-    let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
-    let summary = LrSummary {
-        frames: pairs.len(),
-        assigned: mine.len(),
-        done: written + skipped,
-        failed,
-        convention: opts.convention.clone(),
-        check: opts.check,
-        outputs: opts.outputs,
-        params_hash: hash,
-        occluded_left: FractionStats::of(&fractions.0),
-        occluded_right: FractionStats::of(&fractions.1),
-        errors,
-        goat_list,
-        list_missing_images,
-        list_refused,
-    };
-    let json = serde_json::to_vec_pretty(&summary).expect("serialisable");
-    dirs.out
-        .write(Path::new(&format!("goat-occgen{suffix}.json")), &json)?;
-    Ok(LrReport {
-        summary,
-        written,
-        skipped,
-        seconds: Timings {
-            decode: secs(&timers.decode_ns),
-            check: secs(&timers.check_ns),
-            encode: secs(&timers.encode_ns),
-        },
-    })
 }
