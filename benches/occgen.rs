@@ -12,13 +12,14 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use goat_data::cli::WorkerShare;
+use goat_data::dataset::{both_view_frames, PairLayout};
 use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
-use goat_data::pairs::{discover, DisparityPair, PairLayout};
+use goat_data::pairs::DisparityPair;
 use goat_data::Convention;
 
 fn frames(root: &Path, distinct: usize, total: usize) -> Vec<DisparityPair> {
     write_sceneflow_frames(root, distinct as u64);
-    let (pairs, errors) = discover(root, PairLayout::Sceneflow, None, None).unwrap();
+    let (pairs, errors) = both_view_frames(root, PairLayout::Sceneflow, None, None).unwrap();
     assert!(errors.is_empty() && pairs.len() == distinct);
     (0..total)
         .map(|i| {

@@ -20,7 +20,7 @@ fn main() {
     let root = tmp.path().join("data");
     write_sceneflow_frames(&root, count);
     let bar = indicatif::ProgressBar::hidden();
-    let entries = goat_data::layout::scan(&root).unwrap();
+    let entries = goat_data::dataset::scan(&root).unwrap();
     println!(
         "goat-shards: {} SceneFlow-layout samples of 960x540 -> shards of 10",
         entries.len()

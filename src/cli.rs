@@ -1,14 +1,20 @@
 //! What every `goat-*` binary shares: the exit-code contract, worker shares for cluster array
-//! jobs, progress bars that only draw on a terminal, error printing, writing to stdout (a reader
-//! that went away, as in `| head`, ends the run quietly), and parse-time checks of numeric flags.
+//! jobs, progress reporting (a bar that only draws on a terminal), error printing, writing to
+//! stdout (a reader that went away, as in `| head`, ends the run quietly), parse-time checks of
+//! numeric flags, and the flags and value enums several binaries take ([`args`]).
 
 use std::ffi::OsStr;
+use std::fmt::Display;
 use std::io::{IsTerminal, Write};
 use std::marker::PhantomData;
 use std::str::FromStr;
 
 use clap::builder::TypedValueParser;
 use indicatif::{ProgressBar, ProgressStyle};
+
+pub mod args;
+
+pub use args::*;
 
 /// Exit code: everything ran and nothing was wrong.
 pub const EXIT_OK: u8 = 0;
@@ -76,6 +82,41 @@ impl ShareArgs {
     }
 }
 
+/// How a long library job reports its progress, without the library naming a terminal type:
+/// the binaries pass the bar of [`progress`], tests and benchmarks [`NoProgress`]. Steps may be
+/// reported from several threads at once.
+pub trait Progress: Sync {
+    /// The job has `len` steps.
+    fn start(&self, len: u64);
+    /// `n` more steps are done.
+    fn inc(&self, n: u64);
+    /// The job is over.
+    fn finish(&self);
+}
+
+/// Progress that goes nowhere.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct NoProgress;
+
+impl Progress for NoProgress {
+    fn start(&self, _len: u64) {}
+    fn inc(&self, _n: u64) {}
+    fn finish(&self) {}
+}
+
+/// A terminal bar: its length is set at the start and it is cleared at the end.
+impl Progress for ProgressBar {
+    fn start(&self, len: u64) {
+        self.set_length(len);
+    }
+    fn inc(&self, n: u64) {
+        ProgressBar::inc(self, n);
+    }
+    fn finish(&self) {
+        self.finish_and_clear();
+    }
+}
+
 /// A progress bar drawn on stderr only when stderr is a terminal and `quiet` is off.
 pub fn progress(len: u64, quiet: bool) -> ProgressBar {
     if quiet || !std::io::stderr().is_terminal() {
@@ -106,6 +147,44 @@ pub fn exit_code<E: std::fmt::Display>(
 /// Prints an error once to stderr, prefixed with the tool name.
 pub fn print_error(tool: &str, err: &dyn std::fmt::Display) {
     eprintln!("{tool}: error: {err}");
+}
+
+/// The exit code of a run that completed: [`EXIT_PROBLEMS`] when it found `problems`, else
+/// [`EXIT_OK`].
+pub fn status(problems: bool) -> u8 {
+    if problems {
+        EXIT_PROBLEMS
+    } else {
+        EXIT_OK
+    }
+}
+
+/// `value` as pretty-printed JSON, the form of every `--json` report.
+pub fn pretty_json(value: &impl serde::Serialize) -> String {
+    serde_json::to_string_pretty(value).expect("reports serialise")
+}
+
+/// The end of a batch run: prints each of `errors` to stderr (prefixed with `tool`), then the
+/// report on stdout, `report` as JSON with `json` and else `text()`, and returns the exit code
+/// ([`status`] of `problems`).
+pub fn finish<E: Display>(
+    tool: &str,
+    errors: impl IntoIterator<Item = E>,
+    report: &impl serde::Serialize,
+    json: bool,
+    text: impl FnOnce() -> String,
+    problems: bool,
+) -> u8 {
+    for e in errors {
+        print_error(tool, &e);
+    }
+    let text = if json {
+        pretty_json(report) + "\n"
+    } else {
+        text()
+    };
+    stdout_or_exit(tool, |w| w.write_all(text.as_bytes()));
+    status(problems)
 }
 
 /// Runs `write` on the locked stdout and flushes it; the one place where the binaries write to

@@ -13,13 +13,14 @@
 //!   the format by magic bytes, then extension.
 //! - [`synth`] renders procedural stereo scenes with exact left/right disparity and occlusion.
 //! - [`LrCheck`] is the left-right consistency check, with named [`Convention`]s that reproduce
-//!   published masks bit for bit; [`pairs`] finds frames with disparity for both views in
-//!   dataset layouts, and [`occgen`] runs the check over a dataset (`goat-occgen lr`).
+//!   published masks bit for bit; [`dataset`] is the one place that knows dataset layouts (every
+//!   tool's frames come from its scan), [`pairs`] holds the both-view frames the check takes, and
+//!   [`occgen`] runs the check over a dataset (`goat-occgen lr`).
 //! - [`model`] runs stereo networks exported to ONNX (through ONNX Runtime, with specs for the
 //!   field's exports) behind the [`model::StereoModel`] trait; [`occgen::flip`] builds pseudo occlusion
 //!   by flipped inference where only one view has ground truth (`goat-occgen flip`).
-//! - [`manifest`] is the JSON Lines sample list every tool shares, [`layout`] builds it from a
-//!   dataset tree, and [`validate`] reports every problem of a dataset or shard directory.
+//! - [`manifest`] is the JSON Lines sample list every tool shares, [`dataset::scan`] builds it
+//!   from a dataset tree, and [`validate`] reports every problem of a dataset or shard directory.
 //! - [`augment`] applies GOAT's augmentations to whole samples; [`shard`] writes WebDataset tar
 //!   shards.
 //! - [`metrics`] implements the benchmarks' metrics (KITTI devkit, MiddEval3 `evaldisp`,
@@ -52,6 +53,7 @@
 pub mod augment;
 pub mod cli;
 pub mod colormap;
+pub mod dataset;
 mod disparity;
 mod error;
 pub mod eval;
@@ -59,7 +61,6 @@ pub mod formats;
 pub mod inspect;
 pub mod io;
 mod labels;
-pub mod layout;
 mod limits;
 pub mod manifest;
 pub mod metrics;

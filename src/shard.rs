@@ -24,7 +24,7 @@ use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 
 use crate::augment::{Pipeline, StereoSample};
-use crate::cli::WorkerShare;
+use crate::cli::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, npy};
@@ -621,6 +621,20 @@ pub struct ShardReport {
     pub failures: Vec<(String, String)>,
 }
 
+impl ShardReport {
+    /// The summary `goat-shards write` prints.
+    pub fn render_text(&self) -> String {
+        format!(
+            "goat-shards: {} shards planned; {} written, {} already complete; {} samples written, {} failed\n",
+            self.plan_shards,
+            self.written,
+            self.skipped,
+            self.samples,
+            self.failures.len()
+        )
+    }
+}
+
 fn params_hash(entries: &[Entry], opts: &ShardOptions) -> String {
     let text = serde_json::to_string(&(
         env!("CARGO_PKG_VERSION"),
@@ -649,7 +663,7 @@ pub fn write_shards(
     out: &Path,
     entries: &[Entry],
     opts: &ShardOptions,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn Progress,
 ) -> Result<ShardReport> {
     // The lock of this share; temporary shards of this share's dead predecessors are removed,
     // other workers' are left alone.
@@ -671,7 +685,7 @@ pub fn write_shards(
     let mine: Vec<usize> = (0..plan.shards.len())
         .filter(|&i| opts.share.includes(i as u64))
         .collect();
-    progress.set_length(mine.len() as u64);
+    progress.start(mine.len() as u64);
     let mut report = ShardReport {
         plan_shards: plan.shards.len(),
         written: 0,
@@ -710,7 +724,7 @@ pub fn write_shards(
         }
         progress.inc(1);
     }
-    progress.finish_and_clear();
+    progress.finish();
     if opts.share.workers == 1 {
         merge(out, &opts.prefix)?;
     }
@@ -726,6 +740,27 @@ pub struct Index {
     pub samples: usize,
     /// Parameters hash shared by all shards.
     pub params: String,
+}
+
+impl Index {
+    /// Reads `dir/index.json`.
+    pub fn read(dir: &Path) -> Result<Index> {
+        let path = dir.join("index.json");
+        serde_json::from_str(&crate::io::read_text(&path)?)
+            .map_err(|e| Error::decode("shards", e.to_string()).at(&path))
+    }
+
+    /// The listing `goat-shards ls` prints: a line per shard, then the totals.
+    pub fn render_text(&self) -> String {
+        let mut out = String::new();
+        for s in &self.shards {
+            out += &format!(
+                "{}  {:>6} samples  {:>12} bytes  {}\n",
+                s.name, s.samples, s.bytes, s.sha256
+            );
+        }
+        out + &format!("{} shards, {} samples\n", self.shards.len(), self.samples)
+    }
 }
 
 /// One shard of the index.

@@ -24,7 +24,7 @@ use ::image::{DynamicImage, RgbImage};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::cli::WorkerShare;
+use crate::cli::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, kitti, middlebury, pfm};
@@ -562,6 +562,34 @@ pub struct SynthReport {
     pub failures: Vec<(u64, String)>,
 }
 
+impl SynthReport {
+    /// The summary `goat-synth` prints for a dataset written to `out`: counts, size, layouts,
+    /// the mean occluded fraction.
+    pub fn render_text(&self, out: &Path) -> String {
+        let kept = self.scenes.iter().filter(|s| s.skipped).count();
+        let occ: f64 = self.scenes.iter().map(|s| s.occluded_left).sum::<f64>()
+            / self.scenes.len().max(1) as f64;
+        let layouts: Vec<String> = self
+            .layouts
+            .iter()
+            .map(|l| format!("{l:?}").to_lowercase())
+            .collect();
+        format!(
+            "goat-synth: {} scenes ({} written, {} already complete, {} failed) of {}x{} in {} -> {}\n\
+             goat-synth: mean occluded fraction (left view) {:.2}%\n",
+            self.scenes.len() + self.failures.len(),
+            self.scenes.len() - kept,
+            kept,
+            self.failures.len(),
+            self.config.width,
+            self.config.height,
+            layouts.join(", "),
+            out.display(),
+            100.0 * occ
+        )
+    }
+}
+
 fn png(img: DynamicImage) -> Result<Vec<u8>> {
     formats::image::encode(&img, formats::image::ImageEncoding::Png)
 }
@@ -684,13 +712,13 @@ pub fn write_dataset(
     layouts: &[Layout],
     share: WorkerShare,
     overwrite: bool,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn Progress,
 ) -> Result<SynthReport> {
     cfg.validate()?;
     // The lock of this share; temporary files of its dead predecessors are removed.
     let out = &OutDir::open(out, "goat-synth", share)?;
     let indices: Vec<u64> = (0..count).filter(|&i| share.includes(i)).collect();
-    progress.set_length(indices.len() as u64);
+    progress.start(indices.len() as u64);
     let results: Vec<(u64, Result<SceneSummary>)> = indices
         .par_iter()
         .map(|&i| {
@@ -699,7 +727,7 @@ pub fn write_dataset(
             (i, r)
         })
         .collect();
-    progress.finish_and_clear();
+    progress.finish();
     let mut report = SynthReport {
         config: cfg.clone(),
         layouts: layouts.to_vec(),

@@ -45,26 +45,7 @@ pub struct Issue {
 }
 
 /// Expected sample counts of public splits: (dataset, split, count).
-pub const KNOWN_COUNTS: [(&str, &str, usize); 10] = [
-    ("flyingthings3d", "TEST", 4370),
-    ("flyingthings3d", "TRAIN", 22390),
-    ("kitti2015", "training", 200),
-    ("kitti2015", "testing", 200),
-    ("kitti2012", "training", 194),
-    ("kitti2012", "testing", 195),
-    ("middeval3", "trainingF", 15),
-    ("middeval3", "trainingH", 15),
-    ("middeval3", "trainingQ", 15),
-    ("eth3d", "two_view_training", 27),
-];
-
-/// Datasets whose ground truth is dense (every pixel has a disparity).
-const DENSE: [&str; 4] = [
-    "flyingthings3d",
-    "driving",
-    "sceneflow",
-    "goat-synth/sceneflow",
-];
+pub use crate::dataset::KNOWN_COUNTS;
 
 /// Options of a validation.
 #[derive(Debug, Clone, Copy)]
@@ -201,7 +182,8 @@ fn check_values(c: &mut Ctx, e: &Entry, path: &Path, d: &DisparityMap) {
             ),
         );
     }
-    if DENSE.contains(&e.dataset.as_str()) && s.valid < n {
+    let info = crate::dataset::info(&e.dataset);
+    if info.is_some_and(|d| d.dense) && s.valid < n {
         c.push(
             Severity::Warning,
             "non-finite",
@@ -212,7 +194,7 @@ fn check_values(c: &mut Ctx, e: &Entry, path: &Path, d: &DisparityMap) {
             ),
         );
     }
-    if e.dataset.contains("kitti") {
+    if info.is_some_and(|d| d.family == crate::dataset::Family::Kitti) {
         if !(0.03..=0.6).contains(&s.valid_fraction) {
             c.push(
                 Severity::Warning,

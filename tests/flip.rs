@@ -74,7 +74,7 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
     let ds = tmp.path().join("ds");
     synth(&ds, 3, 200, 120);
     let root = ds.join("middlebury");
-    let entries = goat_data::layout::scan(&root).unwrap();
+    let entries = goat_data::dataset::scan(&root).unwrap();
     assert_eq!(entries.len(), 3);
     let mut answers = Vec::new();
     for e in &entries {
@@ -126,9 +126,13 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
             "-q",
         ]));
         assert_eq!(lr.status.code(), Some(0));
-        let (lr_pairs, _) =
-            goat_data::pairs::discover(&root, goat_data::pairs::PairLayout::Auto, None, None)
-                .unwrap();
+        let (lr_pairs, _) = goat_data::dataset::both_view_frames(
+            &root,
+            goat_data::dataset::PairLayout::Auto,
+            None,
+            None,
+        )
+        .unwrap();
         let mut occluded = 0;
         for (p, q) in pairs.iter().zip(&lr_pairs) {
             let (sl, sr) = p.out_stems();

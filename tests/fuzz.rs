@@ -11,7 +11,8 @@
 //! (`VmHWM`) must stay within a few times the limit.
 //!
 //! Runs in CI with a fixed seed and a fixed number of cases per target (`GOAT_FUZZ_CASES`,
-//! default 1500: about a minute for the whole file in the test profile on two cores). For a
+//! default 200000; the file-reader target, which writes a file per case, runs an eighth of
+//! that): about 40 seconds for the whole file in the test profile on two cores. For a
 //! longer run on demand, raise the count and vary the seed, in release mode:
 //!
 //! ```text
@@ -37,7 +38,7 @@ fn cases() -> u64 {
     std::env::var("GOAT_FUZZ_CASES")
         .ok()
         .and_then(|v| v.parse().ok())
-        .unwrap_or(1500)
+        .unwrap_or(200_000)
 }
 
 /// The run's seed (each target mixes in its name).
@@ -403,7 +404,7 @@ fn mutate_png(rng: &mut Rng, data: &mut Vec<u8>, others: &[Vec<u8>]) {
         _ => {
             *data = build_png(&chunks);
             // A length field or the raw bytes, with no CRC fix.
-            if data.len() > 33 && rng.chance(2) {
+            if data.len() >= 37 && rng.chance(2) {
                 let at = 33;
                 data[at..at + 4].copy_from_slice(&interesting_u32(rng).to_be_bytes());
             } else {
@@ -581,7 +582,11 @@ fn parse_exr(bytes: &[u8]) -> Option<Exr> {
     let window = attrs.iter().find(|(n, _, _)| n == b"dataWindow")?;
     let y0 = i32::from_le_bytes(window.2.get(4..8)?.try_into().ok()?);
     let y1 = i32::from_le_bytes(window.2.get(12..16)?.try_into().ok()?);
-    let compression = attrs.iter().find(|(n, _, _)| n == b"compression")?.2[0];
+    let compression = *attrs
+        .iter()
+        .find(|(n, _, _)| n == b"compression")?
+        .2
+        .first()?;
     let lines = match compression {
         0..=2 => 1,
         3 | 5 => 16,
@@ -1001,6 +1006,31 @@ fn peak_rss() -> u64 {
         .map_or(0, |kb| kb * 1024)
 }
 
+/// Panics inside dependencies that the library caught (and reported as errors) so far.
+static CAUGHT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+
+/// Makes panics raised inside dependencies (which the library catches and turns into errors)
+/// count instead of printing a backtrace each; every other panic prints as usual.
+fn count_dependency_panics() {
+    static HOOK: std::sync::Once = std::sync::Once::new();
+    HOOK.call_once(|| {
+        let default = std::panic::take_hook();
+        std::panic::set_hook(Box::new(move |info| {
+            let in_dependency = info
+                .location()
+                .is_some_and(|l| l.file().contains(".cargo/registry"));
+            if in_dependency {
+                let n = CAUGHT.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
+                if n == 0 {
+                    eprintln!("panic inside a dependency (counted from now on): {info}");
+                }
+            } else {
+                default(info);
+            }
+        }));
+    });
+}
+
 fn failures_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("target/fuzz-failures")
 }
@@ -1016,6 +1046,19 @@ fn fuzz(
     mutators: &[Mutator],
     decode: impl Fn(&[u8]) -> bool,
 ) {
+    fuzz_n(name, cases(), valid, extra, mutators, decode);
+}
+
+/// [`fuzz`] for `cases` cases.
+fn fuzz_n(
+    name: &str,
+    cases: u64,
+    valid: Vec<Vec<u8>>,
+    extra: Vec<Vec<u8>>,
+    mutators: &[Mutator],
+    decode: impl Fn(&[u8]) -> bool,
+) {
+    count_dependency_panics();
     for (i, s) in valid.iter().enumerate() {
         assert!(decode(s), "{name}: valid seed {i} does not decode");
     }
@@ -1031,7 +1074,7 @@ fn fuzz(
     let mut crashes = Vec::new();
     let start = std::time::Instant::now();
     let mut slowest = (std::time::Duration::ZERO, 0u64);
-    for case in 0..cases() {
+    for case in 0..cases {
         let mut data = rng.pick(&seeds).clone();
         for _ in 0..1 + rng.below(3) {
             let m = if rng.chance(5) {
@@ -1058,13 +1101,13 @@ fn fuzz(
     }
     let peak = peak_rss();
     println!(
-        "{name}: {} cases (seed {seed}): {ok} Ok, {err} Err, {} panics in {:.1?}; slowest case {} took {:.1?}; peak memory {} MiB",
-        cases(),
+        "{name}: {cases} cases (seed {seed}): {ok} Ok, {err} Err, {} panics in {:.1?}; slowest case {} took {:.1?}; peak memory {} MiB; {} panics inside dependencies caught by the library so far",
         crashes.len(),
         start.elapsed(),
         slowest.1,
         slowest.0,
-        peak >> 20
+        peak >> 20,
+        CAUGHT.load(std::sync::atomic::Ordering::Relaxed)
     );
     assert!(
         crashes.is_empty(),
@@ -1221,6 +1264,63 @@ fn fuzz_detected_disparity() {
             let r = formats::resolve_format(b, Path::new("x.bin"), &opts)
                 .and_then(|f| formats::decode_disparity(b, f, &opts));
             ok(r)
+        },
+    );
+}
+
+/// The file readers against the byte decoders: every mutated file, written with a random
+/// extension, must read exactly as its bytes decode (same map, or the same error), through the
+/// header-first paths (PFM and `.npy` payloads read straight into the map, in chunks).
+#[test]
+fn fuzz_file_readers() {
+    let opts = ReadOptions {
+        limits: limits(),
+        scale: Some(4.0),
+        ..Default::default()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let (valid, extra) = png_seeds();
+    let mut seeds = pfm_seeds();
+    seeds.truncate(SIZES.len());
+    seeds.extend(valid);
+    seeds.extend(npy_seeds().into_iter().step_by(2));
+    seeds.push(scaled::encode_pgm(&DisparityMap::filled(3, 2, 1.0), 4.0).unwrap());
+    let mut masks = npy_seeds().into_iter().skip(1).step_by(2).collect::<Vec<_>>();
+    masks.extend(mask_seeds());
+    let mut extra = extra;
+    extra.extend(masks.clone());
+    let n = std::cell::Cell::new(0u64);
+    // A file write per case: an eighth of the cases.
+    fuzz_n(
+        "files",
+        cases() / 8,
+        seeds,
+        extra,
+        &[mutate_png, mutate_npy, mutate_text_tokens_pfm],
+        |b| {
+            let i = n.get();
+            n.set(i + 1);
+            let ext = ["pfm", "npy", "png", "pgm", "bin"][(i % 5) as usize];
+            let p = dir.path().join(format!("case.{ext}"));
+            std::fs::write(&p, b).unwrap();
+            let from_bytes = formats::resolve_format(b, &p, &opts)
+                .and_then(|f| formats::decode_disparity(b, f, &opts).map(|m| (m, f)));
+            let from_file = formats::read_disparity(&p, &opts);
+            match (&from_bytes, &from_file) {
+                (Ok(a), Ok(b)) => assert_eq!(a, b, "{}", p.display()),
+                (Err(a), Err(b)) => assert_eq!(a.message(), b.message(), "{}", p.display()),
+                _ => panic!("bytes {from_bytes:?} but file {from_file:?}"),
+            }
+            let mask_bytes = npy::decode_mask(b, &opts.limits);
+            if b.starts_with(b"\x93NUMPY") {
+                let mask_file = formats::read_mask(&p, &opts.limits);
+                match (&mask_bytes, &mask_file) {
+                    (Ok(a), Ok(b)) => assert_eq!(a, b),
+                    (Err(a), Err(b)) => assert_eq!(a.message(), b.message()),
+                    _ => panic!("mask bytes {mask_bytes:?} but file {mask_file:?}"),
+                }
+            }
+            from_file.is_ok()
         },
     );
 }

@@ -11,7 +11,7 @@ use common::{run, shared_data};
 use goat_data::formats::{kitti, pfm};
 use goat_data::manifest::{self, Entry};
 use goat_data::validate::{validate, Severity, ValidateOptions};
-use goat_data::{layout, read_disparity, write_disparity, DisparityMap, ReadOptions};
+use goat_data::{read_disparity, write_disparity, DisparityMap, ReadOptions};
 
 fn synth(dir: &Path) {
     let out = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
@@ -56,7 +56,7 @@ fn set(v: &[(&str, &str)]) -> BTreeSet<(String, String)> {
 fn clean_synthetic_data_passes() {
     let tmp = tempfile::tempdir().unwrap();
     synth(tmp.path());
-    let entries = layout::scan(tmp.path()).unwrap();
+    let entries = goat_data::dataset::scan(tmp.path()).unwrap();
     assert_eq!(entries.len(), 18, "6 scenes in 3 layouts");
     let r = validate(tmp.path(), &entries, &ValidateOptions::default());
     assert!(r.issues.is_empty(), "{:#?}", r.issues);
@@ -137,7 +137,7 @@ fn reports_exactly_the_planted_problems() {
     )
     .unwrap();
 
-    let entries = layout::scan(root).unwrap();
+    let entries = goat_data::dataset::scan(root).unwrap();
     let r = validate(root, &entries, &ValidateOptions::default());
     println!("{}", r.render_text());
     let want = set(&[
@@ -280,7 +280,7 @@ fn reports_exactly_the_planted_problems() {
 #[test]
 fn real_samples_pass() {
     let Some(root) = shared_data() else { return };
-    let entries = layout::scan(&root).unwrap();
+    let entries = goat_data::dataset::scan(&root).unwrap();
     let datasets: BTreeSet<&str> = entries.iter().map(|e| e.dataset.as_str()).collect();
     assert_eq!(
         datasets,

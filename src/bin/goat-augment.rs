@@ -9,7 +9,7 @@ use goat_data::augment::{goat_pipeline, LabSums, Pipeline, StereoSample};
 use goat_data::cli::{
     exit_code, positive_usize, print_error, whole_u64, whole_usize, EXIT_OK, EXIT_PROBLEMS,
 };
-use goat_data::pairs::{discover, discover_kitti, PairLayout};
+use goat_data::dataset::{both_view_frames, left_only_frames, PairLayout};
 use goat_data::{formats, outln, Convention, Limits, ReadOptions};
 use rayon::prelude::*;
 
@@ -152,7 +152,7 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
         }
     } else if let Some(root) = &a.root {
         // Left-only ground truth (KITTI) first, then both-view layouts.
-        for f in discover_kitti(root)?.iter().take(a.limit) {
+        for f in left_only_frames(root)?.iter().take(a.limit) {
             let j = |q: &Path| root.join(q);
             match load(
                 &j(&f.left_image),
@@ -171,7 +171,7 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
                 }
             }
         }
-        let (pairs, _) = discover(root, PairLayout::Auto, None, None)?;
+        let (pairs, _) = both_view_frames(root, PairLayout::Auto, None, None)?;
         for p in pairs
             .iter()
             .filter(|p| p.left_image.is_some() && p.right_image.is_some())

@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser, Subcommand};
 use goat_data::cli::{exit_code, stdout_or_exit, EXIT_OK, EXIT_PROBLEMS};
-use goat_data::{layout, manifest, outln};
+use goat_data::{manifest, outln};
 
 /// Dataset manifests (JSON Lines, one sample a line) for every goat-* tool.
 #[derive(Parser, Debug)]
@@ -81,7 +81,7 @@ struct CheckArgs {
 }
 
 fn scan(a: ScanArgs) -> goat_data::Result<u8> {
-    let mut entries = layout::scan(&a.root)?;
+    let mut entries = goat_data::dataset::scan(&a.root)?;
     if let Some(d) = &a.dataset {
         entries.retain(|e| &e.dataset == d);
     }

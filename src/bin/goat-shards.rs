@@ -10,7 +10,7 @@ use goat_data::cli::{
     EXIT_PROBLEMS,
 };
 use goat_data::shard::{merge, verify, write_shards, ShardOptions};
-use goat_data::{layout, manifest, outln, Convention};
+use goat_data::{manifest, outln, Convention};
 
 /// Pack stereo samples (images, disparities, occlusion masks, metadata) into WebDataset tar
 /// shards that PyTorch's `webdataset` reads with no custom code.
@@ -99,7 +99,7 @@ enum ConventionArg {
 fn write(a: WriteArgs) -> goat_data::Result<u8> {
     let entries = match &a.manifest {
         Some(m) => manifest::read(m)?,
-        None => layout::scan(&a.root)?,
+        None => goat_data::dataset::scan(&a.root)?,
     };
     if entries.is_empty() {
         return Err(goat_data::Error::config("shards", "no sample found").at(&a.root));

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, ValueEnum};
 use goat_data::cli::{exit_code, EXIT_OK, EXIT_PROBLEMS};
 use goat_data::validate::{validate, Severity, ValidateOptions};
-use goat_data::{layout, manifest, out, outln};
+use goat_data::{manifest, out, outln};
 
 /// Check a dataset (a layout root, or a manifest with its root) or a shard directory (one with
 /// index.json) and report every problem:
@@ -68,7 +68,7 @@ fn run(a: Args) -> goat_data::Result<u8> {
     } else {
         let entries = match &a.manifest {
             Some(m) => manifest::read(m)?,
-            None => layout::scan(&a.root)?,
+            None => goat_data::dataset::scan(&a.root)?,
         };
         if entries.is_empty() {
             return Err(goat_data::Error::config(

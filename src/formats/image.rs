@@ -29,7 +29,21 @@ pub enum ImageEncoding {
 /// dimensions. The `image` crate's own limit (`max_alloc`, for its decoders' internal buffers)
 /// is set from `limits` too; its refusals are reported with the dimensions.
 pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DynamicImage> {
+    // The decoders are not hardened against every hostile file: a panic inside one must come
+    // out as an error, never abort a batch run.
+    std::panic::catch_unwind(|| decode_unguarded(bytes, limits)).unwrap_or_else(|_| {
+        Err(Error::decode(
+            CTX,
+            "the image decoder panicked on malformed data",
+        ))
+    })
+}
+
+fn decode_unguarded(bytes: &[u8], limits: &Limits) -> Result<DynamicImage> {
     use ::image::ImageDecoder;
+    if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+        super::png_io::check_chunks(bytes, CTX)?;
+    }
     let mut reader = ImageReader::new(Cursor::new(bytes))
         .with_guessed_format()
         .map_err(|e| Error::decode(CTX, e.to_string()))?;

@@ -37,6 +37,42 @@ fn png_err(ctx: &'static str, e: png::DecodingError) -> Error {
     }
 }
 
+/// Refuses chunk tables the `png` crate mishandles, before it sees them: a `PLTE` whose length
+/// is not a whole number of 1 to 256 RGB entries (the crate panics on a 26-byte one; the PNG
+/// specification calls it an error). Stops at the first chunk that runs past the data, which
+/// the decoder reports itself.
+pub(crate) fn check_chunks(bytes: &[u8], ctx: &'static str) -> Result<()> {
+    let mut p = bytes.get(8..).unwrap_or_default();
+    while p.len() >= 12 {
+        let len = u32::from_be_bytes([p[0], p[1], p[2], p[3]]) as usize;
+        let kind = &p[4..8];
+        if kind == b"PLTE" && (len == 0 || len % 3 != 0 || len > 768) {
+            return Err(Error::decode(
+                ctx,
+                format!(
+                    "invalid PNG: PLTE chunk of {len} bytes, expected 1 to 256 three-byte entries"
+                ),
+            ));
+        }
+        if kind == b"IEND" || len > p.len() - 12 {
+            break;
+        }
+        p = &p[12 + len..];
+    }
+    Ok(())
+}
+
+/// Runs a decode, turning a panic inside the `png` crate on malformed data into an error (the
+/// crate is not hardened against every hostile file; a batch run must not abort).
+fn guarded<T>(ctx: &'static str, f: impl FnOnce() -> Result<T>) -> Result<T> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(f)).unwrap_or_else(|_| {
+        Err(Error::decode(
+            ctx,
+            "invalid PNG: the decoder panicked on malformed data",
+        ))
+    })
+}
+
 fn reader<'a>(
     bytes: &'a [u8],
     limits: &Limits,
@@ -54,6 +90,7 @@ fn reader<'a>(
             },
         ));
     }
+    check_chunks(bytes, ctx)?;
     let budget = usize::try_from(limits.max_alloc)
         .unwrap_or(usize::MAX)
         .min(PNG_CRATE_BYTES);
@@ -122,6 +159,16 @@ pub(crate) fn decode_grey16_with<T>(
     what: &str,
     f: impl Fn(u16) -> T,
 ) -> Result<Grey<T>> {
+    guarded(ctx, || grey16(bytes, limits, ctx, what, f))
+}
+
+fn grey16<T>(
+    bytes: &[u8],
+    limits: &Limits,
+    ctx: &'static str,
+    what: &str,
+    f: impl Fn(u16) -> T,
+) -> Result<Grey<T>> {
     let mut r = reader(bytes, limits, ctx, png::Transformations::IDENTITY)?;
     let (color, depth) = (r.info().color_type, r.info().bit_depth);
     if color != png::ColorType::Grayscale || depth != png::BitDepth::Sixteen {
@@ -166,6 +213,16 @@ pub(crate) fn decode_grey16(bytes: &[u8], limits: &Limits, ctx: &'static str) ->
 /// `f` as it is decoded into the output (named `what` in a refusal). A 16-bit file or a real
 /// colour is an error.
 pub(crate) fn decode_grey8_with<T>(
+    bytes: &[u8],
+    limits: &Limits,
+    ctx: &'static str,
+    what: &str,
+    f: impl Fn(u8) -> T,
+) -> Result<Grey<T>> {
+    guarded(ctx, || grey8(bytes, limits, ctx, what, f))
+}
+
+fn grey8<T>(
     bytes: &[u8],
     limits: &Limits,
     ctx: &'static str,

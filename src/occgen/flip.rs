@@ -23,9 +23,9 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     check_outputs, elapsed_ns, list_line, params_hash, run_frames, share_suffix, with_suffix,
-    write_view, Dirs, FractionStats, Journal, Outcome, OutputFormats,
+    write_view, Dirs, FractionStats, FrameSource, Journal, Outcome, OutputFormats,
 };
-use crate::cli::WorkerShare;
+use crate::cli::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, kitti, npy, pfm, ReadOptions};
@@ -52,6 +52,24 @@ pub struct ImagePair {
 }
 
 impl ImagePair {
+    /// The frames of a run under `root`: those of `source` (a list of `LEFT RIGHT [LEFT_GT]`
+    /// lines), or every scanned entry's. Finding none is an error.
+    pub fn find(root: &Path, source: FrameSource) -> Result<Vec<Self>> {
+        let pairs = match source {
+            FrameSource::Manifest(m) => Self::from_manifest(&crate::manifest::read(m)?),
+            FrameSource::List(list) => Self::from_list(list, &crate::io::read_text(list)?)?,
+            FrameSource::Scan => Self::from_manifest(&crate::dataset::scan(root)?),
+        };
+        if pairs.is_empty() {
+            return Err(Error::config(
+                "occgen",
+                "no stereo pair found (try --pairs or --manifest)",
+            )
+            .at(root));
+        }
+        Ok(pairs)
+    }
+
     /// Frames from manifest entries (every entry has both images).
     pub fn from_manifest(entries: &[crate::manifest::Entry]) -> Vec<Self> {
         entries
@@ -393,6 +411,46 @@ impl std::ops::Deref for FlipReport {
     }
 }
 
+impl FlipReport {
+    /// The summary `goat-occgen flip` prints for a run of the model at `model`: counts, the
+    /// left views' pseudo-occluded fractions, agreement with ground truth, time per frame, the
+    /// GOAT list.
+    pub fn render_text(&self, model: &Path) -> String {
+        let mut out = format!(
+            "goat-occgen flip: {} frames ({} of this share): {} written, {} already done, {} failed; model {}; convention {}\n",
+            self.frames, self.assigned, self.written, self.skipped, self.failed,
+            model.display(), self.convention
+        );
+        if let Some(s) = self.occluded_left {
+            out += &s.render_line("goat-occgen flip: pseudo-occluded fraction, left view");
+        }
+        for g in &self.agreement {
+            out += &format!(
+                "goat-occgen flip: {}: pseudo left disparity vs ground truth: bad-3 {:.2}%, EPE {:.3} px over {} pixels\n",
+                g.key, g.bad3, g.epe, g.pixels
+            );
+        }
+        let t = self.seconds;
+        if self.written > 0 {
+            out += &format!(
+                "goat-occgen flip: {:.2} s per frame ({:.2} s in the model, overhead {:.1}%)\n",
+                t.frames / self.written as f64,
+                t.model / self.written as f64,
+                t.overhead_percent
+            );
+        }
+        if let Some(p) = &self.goat_list {
+            out += &format!("goat-occgen flip: GOAT file list {}\n", p.display());
+        }
+        out
+    }
+
+    /// Whether the run exits 1: a frame failed, or a name was refused in the list.
+    pub fn has_problems(&self) -> bool {
+        self.failed + self.list_refused > 0
+    }
+}
+
 /// What one frame produced (journaled, so a resumed run's summary is a clean run's).
 #[derive(Serialize, Deserialize)]
 struct FrameResult {
@@ -573,7 +631,7 @@ pub fn run_flip(
     out: &Path,
     pairs: &[ImagePair],
     opts: &FlipOptions,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn Progress,
 ) -> Result<FlipReport> {
     let share = opts.share;
     let dirs = Dirs::open(

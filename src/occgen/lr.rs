@@ -9,9 +9,9 @@ use serde::Serialize;
 
 use super::{
     check_outputs, elapsed_ns, list_line, params_hash, run_frames, share_suffix, with_suffix,
-    write_view, Dirs, FractionStats, Journal, Outcome, OutputFormats,
+    write_view, Dirs, FractionStats, FrameSource, Journal, Outcome, OutputFormats,
 };
-use crate::cli::WorkerShare;
+use crate::cli::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::pfm::StoredRows;
@@ -21,6 +21,37 @@ use crate::labels::LabelMap;
 use crate::occlusion::LrCheck;
 use crate::pairs::{relative_path, DisparityPair};
 use crate::paths::{InputRoot, OutDir};
+
+/// The frames of a run under `root`: those of `source`, or for a scan those found in `layout`
+/// (`pass`: the SceneFlow image directory to prefer; `scale`: of 8-bit Middlebury maps), with
+/// the scan's errors beside them. Finding nothing at all is an error.
+pub fn lr_frames(
+    root: &Path,
+    source: FrameSource,
+    layout: crate::dataset::PairLayout,
+    pass: Option<&str>,
+    scale: Option<f32>,
+) -> Result<(Vec<DisparityPair>, Vec<Error>)> {
+    let (pairs, errors) = match source {
+        FrameSource::Manifest(m) => (
+            crate::dataset::pairs_from_manifest(&crate::manifest::read(m)?),
+            Vec::new(),
+        ),
+        FrameSource::List(list) => {
+            let text = crate::io::read_text(list)?;
+            (crate::pairs::from_list(root, list, &text)?, Vec::new())
+        }
+        FrameSource::Scan => crate::dataset::both_view_frames(root, layout, pass, scale)?,
+    };
+    if pairs.is_empty() && errors.is_empty() {
+        return Err(Error::config(
+            "occgen",
+            "no frame with disparity for both views found (try --layout or --pairs)",
+        )
+        .at(root));
+    }
+    Ok((pairs, errors))
+}
 
 /// Options of a run.
 #[derive(Debug, Clone)]
@@ -104,6 +135,30 @@ impl std::ops::Deref for LrReport {
     type Target = LrSummary;
     fn deref(&self) -> &LrSummary {
         &self.summary
+    }
+}
+
+impl LrReport {
+    /// The summary `goat-occgen lr` prints: counts and knobs, the left views' occluded
+    /// fractions, the GOAT list.
+    pub fn render_text(&self) -> String {
+        let mut out = format!(
+            "goat-occgen lr: {} frames ({} of this share): {} written, {} already done, {} failed; convention {} (threshold {}, {:?})\n",
+            self.frames, self.assigned, self.written, self.skipped, self.failed,
+            self.convention, self.check.threshold, self.check.rounding
+        );
+        if let Some(s) = self.occluded_left {
+            out += &s.render_line("goat-occgen lr: occluded fraction, left view");
+        }
+        if let Some(p) = &self.goat_list {
+            out += &format!("goat-occgen lr: GOAT file list {}\n", p.display());
+        }
+        out
+    }
+
+    /// Whether the run exits 1: a frame failed, or a name was refused in the list.
+    pub fn has_problems(&self) -> bool {
+        self.failed + self.list_refused > 0
     }
 }
 
@@ -208,6 +263,7 @@ fn process(
     let t = Instant::now();
     let read = ReadOptions {
         scale: opts.read.scale.or(pair.scale),
+        format: opts.read.format.or(pair.format),
         ..opts.read
     };
     let lp = root.resolve(&pair.left)?;
@@ -253,7 +309,7 @@ pub fn run_lr(
     pairs: &[DisparityPair],
     discovery_errors: Vec<Error>,
     opts: &LrOptions,
-    progress: &indicatif::ProgressBar,
+    progress: &dyn Progress,
 ) -> Result<LrReport> {
     let share = opts.share;
     let dirs = Dirs::open(root, out, "goat-occgen-lr", share, opts.allow_outside_root)?;

@@ -33,7 +33,7 @@ use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
-use crate::cli::WorkerShare;
+use crate::cli::{Progress, WorkerShare};
 use crate::error::{Error, Result};
 use crate::formats::{self, middlebury};
 use crate::io::recycle;
@@ -44,7 +44,29 @@ use crate::paths::{output_stem, InputRoot, OutDir};
 pub mod flip;
 mod lr;
 
-pub use lr::{run_lr, LrOptions, LrReport, LrSummary, Timings};
+pub use lr::{lr_frames, run_lr, LrOptions, LrReport, LrSummary, Timings};
+
+/// Where a job takes its frames from (`--manifest`, `--pairs`, or neither).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum FrameSource<'a> {
+    /// A goat-manifest manifest (its paths relative to the dataset root).
+    Manifest(&'a Path),
+    /// A list file of the job's own format (paths relative to the dataset root).
+    List(&'a Path),
+    /// A scan of the dataset root.
+    Scan,
+}
+
+impl<'a> FrameSource<'a> {
+    /// The source the flags name: a manifest before a list, else a scan.
+    pub fn new(list: Option<&'a Path>, manifest: Option<&'a Path>) -> Self {
+        match (manifest, list) {
+            (Some(m), _) => FrameSource::Manifest(m),
+            (None, Some(l)) => FrameSource::List(l),
+            (None, None) => FrameSource::Scan,
+        }
+    }
+}
 
 /// Which files to write per view.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -101,6 +123,16 @@ pub struct FractionStats {
 }
 
 impl FractionStats {
+    /// One summary line: `{what}: mean 12.34% (min 1.23%, max 23.45%)`.
+    pub fn render_line(&self, what: &str) -> String {
+        format!(
+            "{what}: mean {:.2}% (min {:.2}%, max {:.2}%)\n",
+            100.0 * self.mean,
+            100.0 * self.min,
+            100.0 * self.max
+        )
+    }
+
     pub(crate) fn of(v: &[f64]) -> Option<Self> {
         (!v.is_empty()).then(|| Self {
             mean: v.iter().sum::<f64>() / v.len() as f64,
@@ -411,14 +443,14 @@ pub(crate) fn run_frames<S, F>(
     out: &OutDir,
     journal: &Journal,
     keys: &[&str],
-    progress: &indicatif::ProgressBar,
+    progress: &dyn Progress,
     frame: F,
 ) -> Vec<Outcome<S>>
 where
     S: Serialize + DeserializeOwned + Send,
     F: Fn(usize) -> Result<(S, Vec<PathBuf>)> + Sync,
 {
-    progress.set_length(keys.len() as u64);
+    progress.start(keys.len() as u64);
     let outcomes = keys
         .par_iter()
         .enumerate()
@@ -441,7 +473,7 @@ where
             r
         })
         .collect();
-    progress.finish_and_clear();
+    progress.finish();
     outcomes
 }
 

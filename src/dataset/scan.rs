@@ -1,5 +1,6 @@
-//! Dataset layouts: finding every sample of a dataset tree and describing it as manifest
-//! [`Entry`]s, in a stable (sorted) order.
+//! The one walk over a dataset tree: every sample of every known layout as a manifest [`Entry`],
+//! in a stable (sorted) order, plus the frames that have disparity for both views but no images
+//! (a SceneFlow or Middlebury disparity download alone), which only the left-right check uses.
 //!
 //! | dataset | recognised by | entry |
 //! |---|---|---|
@@ -20,6 +21,8 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::manifest::{DispEncoding, Entry};
 use crate::pairs::replace_component;
+
+use super::{middlebury_scale, DisparityOnly};
 
 fn has_component(p: &Path, name: &str) -> bool {
     p.components().any(|c| c.as_os_str() == name)
@@ -167,14 +170,7 @@ impl Scanner<'_> {
                 Some(e)
             }
             "view1.png" if self.exists(&sib("view5.png")) => {
-                let lower = rel.to_string_lossy().to_ascii_lowercase();
-                let scale = if lower.contains("full") {
-                    1.0
-                } else if lower.contains("half") {
-                    2.0
-                } else {
-                    3.0
-                };
+                let scale = middlebury_scale(rel);
                 let mut e = Entry::new("middlebury2005", rel.to_path_buf(), sib("view5.png"));
                 e.disp_left = self.some_if(sib("disp1.png"));
                 e.disp_right = self.some_if(sib("disp5.png"));
@@ -221,34 +217,91 @@ impl Scanner<'_> {
     }
 }
 
-/// Scans `root` for samples of every known layout, sorted by key.
-pub fn scan(root: &Path) -> Result<Vec<Entry>> {
+/// What one walk over a dataset tree found.
+pub(super) struct Walk {
+    /// Samples (frames with both images), sorted by key.
+    pub entries: Vec<Entry>,
+    /// Frames with disparity for both views and no images, sorted by the left disparity.
+    pub disparity_only: Vec<DisparityOnly>,
+}
+
+/// Walks `root` once.
+pub(super) fn walk(root: &Path) -> Result<Walk> {
     if !root.is_dir() {
-        return Err(Error::config("layout", "dataset root is not a directory").at(root));
+        return Err(Error::config("dataset", "dataset root is not a directory").at(root));
     }
     let scanner = Scanner {
         root,
         synth: root.join("goat-synth.json").is_file(),
     };
-    let mut out = Vec::new();
+    let mut out = Walk {
+        entries: Vec::new(),
+        disparity_only: Vec::new(),
+    };
     for entry in walkdir::WalkDir::new(root).sort_by_file_name() {
         let entry = entry.map_err(|e| {
             let p = e
                 .path()
                 .map(Path::to_path_buf)
                 .unwrap_or_else(|| root.to_path_buf());
-            Error::config("layout", format!("cannot walk: {e}")).at(&p)
+            Error::config("dataset", format!("cannot walk: {e}")).at(&p)
         })?;
         if !entry.file_type().is_file() {
             continue;
         }
         let rel = entry.path().strip_prefix(root).unwrap_or(entry.path());
         if let Some(e) = scanner.entry(rel) {
-            out.push(e);
+            out.entries.push(e);
+        } else if let Some(d) = scanner.disparity_only(rel) {
+            out.disparity_only.push(d);
         }
     }
-    out.sort_by(|a, b| a.key.cmp(&b.key));
+    out.entries.sort_by(|a, b| a.key.cmp(&b.key));
+    out.disparity_only.sort_by(|a, b| a.left.cmp(&b.left));
     Ok(out)
+}
+
+impl Scanner<'_> {
+    /// A left disparity file of a both-view layout whose frame has no images: SceneFlow's
+    /// `disparity/.../left/NAME.pfm` (with or without its right twin: a missing one is reported
+    /// when the frame is read) where no pass has the image, and Middlebury's left disparity
+    /// with its right one where the scene has no images.
+    fn disparity_only(&self, rel: &Path) -> Option<DisparityOnly> {
+        let file = rel.file_name()?.to_str()?;
+        let parent = rel.parent()?;
+        if parent.file_name()? == "left"
+            && has_component(rel, "disparity")
+            && file.ends_with(".pfm")
+        {
+            let image = |p: &Path| {
+                PASSES.iter().any(|pass| {
+                    replace_component(p, "disparity", pass)
+                        .is_some_and(|q| self.exists(&q.with_extension("png")))
+                })
+            };
+            if image(rel) {
+                return None; // a sample of `entry`
+            }
+            return Some(DisparityOnly {
+                left: rel.to_path_buf(),
+                right: replace_component(rel, "left", "right")?,
+                scale: None,
+            });
+        }
+        let (right, image, scale) = match file {
+            "disp0GT.pfm" => ("disp1GT.pfm", "im0.png", None),
+            "disp0.pfm" => ("disp1.pfm", "im0.png", None),
+            "disp2.pgm" => ("disp6.pgm", "im2.ppm", Some(4.0)),
+            "disp1.png" => ("disp5.png", "view1.png", Some(middlebury_scale(rel))),
+            _ => return None,
+        };
+        let right = parent.join(right);
+        (self.exists(&right) && !self.exists(&parent.join(image))).then(|| DisparityOnly {
+            left: rel.to_path_buf(),
+            right,
+            scale,
+        })
+    }
 }
 
 #[cfg(test)]
@@ -296,7 +349,7 @@ mod tests {
             r#"{"camera_settings": [{"name": "Left", "intrinsic_settings": {"fx": 768.16}}]}"#,
         )
         .unwrap();
-        let entries = scan(r).unwrap();
+        let entries = super::super::scan(r).unwrap();
         let got: Vec<(&str, &str)> = entries
             .iter()
             .map(|e| (e.key.as_str(), e.dataset.as_str()))

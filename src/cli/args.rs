@@ -1,0 +1,408 @@
+//! The flags several `goat-*` binaries share, and one mirror enum per concept that a flag
+//! selects (as ripgrep keeps its in one place), each with its one conversion to the library's
+//! type. The binaries only declare their own flags and flatten these.
+//!
+//! The enums' variants have no doc comments on purpose: clap would print them as help for each
+//! value and change `--help`. Each variant stands for the library's variant of the same name.
+
+use clap::builder::{PossibleValuesParser, TypedValueParser};
+use clap::ValueEnum;
+
+use std::path::{Path, PathBuf};
+
+use super::{finite_non_negative_f32, positive_usize, ShareArgs};
+use crate::dataset::{Family, Group, PairLayout};
+use crate::error::Result;
+use crate::eval::Benchmark;
+use crate::model::{LoadOptions, ModelSpec, OnnxModel, Provider};
+use crate::occgen::flip::{DispFormat, Fill};
+use crate::occgen::OutputFormats;
+use crate::report::Format;
+use crate::validate::Severity;
+use crate::{Convention, DisparityFormat, LrCheck, Rounding};
+
+/// The flags that end a batch job's arguments: its worker share, `--json` and `--quiet`.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct BatchArgs {
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub share: ShareArgs,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    pub json: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// The tail of `goat-occgen lr` and `flip`: resuming, input confinement, then [`BatchArgs`].
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct ResumeArgs {
+    /// Recompute frames that an earlier run with the same parameters finished.
+    #[arg(long)]
+    pub overwrite: bool,
+    /// Let paths in --pairs or --manifest resolve outside ROOT (after symlinks); by default
+    /// they must lie inside it. Outputs stay under --out either way.
+    #[arg(long)]
+    pub allow_outside_root: bool,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub batch: BatchArgs,
+}
+
+/// The stereo model to run and how (`goat-occgen flip`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct ModelArgs {
+    /// The stereo model (default: the bundled models/goat-matcher.onnx).
+    #[arg(long, value_name = "FILE")]
+    pub model: Option<PathBuf>,
+    /// How to feed the model: a built-in spec (goat-matcher, goat, raft-stereo, igev,
+    /// crestereo, hitnet) or a JSON file; default: the spec in the model's metadata.
+    #[arg(long, value_name = "NAME|FILE")]
+    pub spec: Option<String>,
+    /// Execution provider; cuda needs the onnxruntime-gpu wheel and never falls back silently.
+    #[arg(long, value_enum, default_value = "cpu")]
+    pub provider: ProviderArg,
+    /// The ONNX Runtime library (default: ORT_DYLIB_PATH, .ort/, python3's onnxruntime).
+    #[arg(long, value_name = "FILE")]
+    pub ort_lib: Option<PathBuf>,
+    /// ONNX Runtime intra-op threads per session (default: the spec's, else 1).
+    #[arg(long, value_name = "N", value_parser = positive_usize(), allow_negative_numbers = true)]
+    pub threads: Option<usize>,
+    /// Model sessions run at once (2 lets both passes of a pair run concurrently).
+    #[arg(long, value_name = "N", default_value_t = 2, value_parser = positive_usize(), allow_negative_numbers = true)]
+    pub sessions: usize,
+}
+
+impl ModelArgs {
+    /// The model file: `--model`, else the bundled one.
+    pub fn path(&self) -> Result<PathBuf> {
+        match &self.model {
+            Some(p) => Ok(p.clone()),
+            None => crate::model::default_model_path(),
+        }
+    }
+
+    /// Loads the model at `path` (from [`ModelArgs::path`]) with the flags' spec, provider,
+    /// runtime, threads and sessions.
+    pub fn load(&self, path: &Path) -> Result<OnnxModel> {
+        let load = LoadOptions {
+            spec: self.spec.as_deref().map(ModelSpec::load).transpose()?,
+            provider: self.provider.into(),
+            ort_lib: self.ort_lib.clone(),
+            sessions: self.sessions,
+            threads: self.threads,
+        };
+        OnnxModel::load(path, &load)
+    }
+}
+
+/// The left-right check and the mask files (`goat-occgen lr` and `flip`).
+#[derive(Debug, Clone, clap::Args)]
+pub struct CheckArgs {
+    /// Named preset: `middlebury` reproduces Middlebury 2014's mask0nocc/mask1nocc; `sttr`
+    /// reproduces the SceneFlow masks GOAT and STTR trained with.
+    #[arg(long, value_enum, default_value = "middlebury")]
+    pub convention: ConventionArg,
+    /// Override the preset's consistency threshold in pixels.
+    #[arg(long, value_name = "PX", value_parser = finite_non_negative_f32(), allow_negative_numbers = true)]
+    pub threshold: Option<f32>,
+    /// Override the preset's sampling of the target column.
+    #[arg(long, value_enum)]
+    pub rounding: Option<RoundingArg>,
+    /// Mask formats (comma-separated): npy (bool, GOAT), png (1-bit, STTR), middlebury
+    /// (255 visible / 128 occluded / 0 unknown).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [MaskFormatArg::Npy, MaskFormatArg::Png])]
+    pub format: Vec<MaskFormatArg>,
+}
+
+impl CheckArgs {
+    /// The convention, its knobs after the overrides, and the mask files to write.
+    pub fn resolve(&self) -> (Convention, LrCheck, OutputFormats) {
+        let convention = Convention::from(self.convention);
+        let mut check = convention.check();
+        if let Some(t) = self.threshold {
+            check.threshold = t;
+        }
+        if let Some(r) = self.rounding {
+            check.rounding = r.into();
+        }
+        (convention, check, MaskFormatArg::outputs(&self.format))
+    }
+}
+
+/// `--convention`: a named preset of the left-right check.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ConventionArg {
+    Middlebury,
+    Sttr,
+}
+
+impl ConventionArg {
+    /// The parser of a `--convention` that lists `sttr` first (`goat-shards`, whose default
+    /// it is).
+    pub fn sttr_first() -> impl TypedValueParser<Value = ConventionArg> {
+        PossibleValuesParser::new(["sttr", "middlebury"])
+            .map(|s| ConventionArg::from_str(&s, false).expect("a listed value"))
+    }
+}
+
+impl From<ConventionArg> for Convention {
+    fn from(a: ConventionArg) -> Self {
+        match a {
+            ConventionArg::Middlebury => Convention::Middlebury,
+            ConventionArg::Sttr => Convention::Sttr,
+        }
+    }
+}
+
+/// `--rounding`: how the left-right check samples the target column.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum RoundingArg {
+    Round,
+    Floor,
+    Bilinear,
+}
+
+impl From<RoundingArg> for Rounding {
+    fn from(a: RoundingArg) -> Self {
+        match a {
+            RoundingArg::Round => Rounding::Round,
+            RoundingArg::Floor => Rounding::Floor,
+            RoundingArg::Bilinear => Rounding::Bilinear,
+        }
+    }
+}
+
+/// `--format` of `goat-occgen`: one occlusion-mask file format.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum MaskFormatArg {
+    Npy,
+    Png,
+    Middlebury,
+}
+
+impl MaskFormatArg {
+    /// The files a list of formats asks for.
+    pub fn outputs(list: &[MaskFormatArg]) -> OutputFormats {
+        OutputFormats {
+            npy: list.contains(&MaskFormatArg::Npy),
+            png: list.contains(&MaskFormatArg::Png),
+            middlebury: list.contains(&MaskFormatArg::Middlebury),
+        }
+    }
+}
+
+/// `--layout` of `goat-occgen lr`: which dataset layouts to look for frames in.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PairLayoutArg {
+    Auto,
+    Sceneflow,
+    Middlebury,
+    MiddleburyScaled,
+    FallingThings,
+}
+
+impl From<PairLayoutArg> for PairLayout {
+    fn from(a: PairLayoutArg) -> Self {
+        match a {
+            PairLayoutArg::Auto => PairLayout::Auto,
+            PairLayoutArg::Sceneflow => PairLayout::Sceneflow,
+            PairLayoutArg::Middlebury => PairLayout::Middlebury,
+            PairLayoutArg::MiddleburyScaled => PairLayout::MiddleburyScaled,
+            PairLayoutArg::FallingThings => PairLayout::FallingThings,
+        }
+    }
+}
+
+/// `--layout` of `goat-synth`: a layout to write scenes in.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum SynthLayoutArg {
+    Sceneflow,
+    Kitti,
+    Middlebury,
+}
+
+impl From<SynthLayoutArg> for crate::synth::Layout {
+    fn from(a: SynthLayoutArg) -> Self {
+        match a {
+            SynthLayoutArg::Sceneflow => Self::Sceneflow,
+            SynthLayoutArg::Kitti => Self::Kitti,
+            SynthLayoutArg::Middlebury => Self::Middlebury,
+        }
+    }
+}
+
+/// `--layout` of `goat-manifest scan`: a group of the datasets a scan finds.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ManifestLayoutArg {
+    Sceneflow,
+    Kitti,
+    Middlebury,
+    Eth3d,
+    Fallingthings,
+    GoatSynth,
+}
+
+impl From<ManifestLayoutArg> for Group {
+    fn from(a: ManifestLayoutArg) -> Self {
+        match a {
+            ManifestLayoutArg::Sceneflow => Group::Family(Family::SceneFlow),
+            ManifestLayoutArg::Kitti => Group::Family(Family::Kitti),
+            ManifestLayoutArg::Middlebury => Group::Family(Family::Middlebury),
+            ManifestLayoutArg::Eth3d => Group::Family(Family::Eth3d),
+            ManifestLayoutArg::Fallingthings => Group::Family(Family::FallingThings),
+            ManifestLayoutArg::GoatSynth => Group::Synthetic,
+        }
+    }
+}
+
+/// `--format` of `goat-inspect`: the format to read a disparity file as.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum InFormatArg {
+    Pfm,
+    Kitti,
+    Scaled,
+    FallingThings,
+    Exr,
+    Npy,
+}
+
+impl InFormatArg {
+    /// The format, with the `--scale` or `--fx` it needs.
+    pub fn format(
+        self,
+        scale: Option<f32>,
+        fx: Option<f64>,
+    ) -> std::result::Result<DisparityFormat, String> {
+        Ok(match self {
+            Self::Pfm => DisparityFormat::Pfm,
+            Self::Kitti => DisparityFormat::KittiPng,
+            Self::Scaled => DisparityFormat::ScaledPng {
+                scale: scale.ok_or("--format scaled needs --scale")?,
+            },
+            Self::FallingThings => DisparityFormat::FallingThingsDepth {
+                fx: fx.ok_or("--format falling-things needs --fx")?,
+            },
+            Self::Exr => DisparityFormat::Exr,
+            Self::Npy => DisparityFormat::Npy,
+        })
+    }
+}
+
+/// `--format` of `goat-eval`: how a table of scores is printed.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum TableFormatArg {
+    Table,
+    Json,
+    Csv,
+    Markdown,
+}
+
+impl From<TableFormatArg> for Format {
+    fn from(a: TableFormatArg) -> Self {
+        match a {
+            TableFormatArg::Table => Format::Text,
+            TableFormatArg::Json => Format::Json,
+            TableFormatArg::Csv => Format::Csv,
+            TableFormatArg::Markdown => Format::Markdown,
+        }
+    }
+}
+
+/// `--benchmark` of `goat-eval`: whose evaluation rules apply.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum BenchmarkArg {
+    Generic,
+    Kitti2015,
+    Kitti2012,
+    Middlebury,
+}
+
+impl From<BenchmarkArg> for Benchmark {
+    fn from(a: BenchmarkArg) -> Self {
+        match a {
+            BenchmarkArg::Generic => Benchmark::Generic,
+            BenchmarkArg::Kitti2015 => Benchmark::Kitti2015,
+            BenchmarkArg::Kitti2012 => Benchmark::Kitti2012,
+            BenchmarkArg::Middlebury => Benchmark::Middlebury,
+        }
+    }
+}
+
+/// `--provider` of `goat-occgen flip`: where ONNX Runtime runs the model.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ProviderArg {
+    Cpu,
+    Cuda,
+}
+
+impl From<ProviderArg> for Provider {
+    fn from(a: ProviderArg) -> Self {
+        match a {
+            ProviderArg::Cpu => Provider::Cpu,
+            ProviderArg::Cuda => Provider::Cuda,
+        }
+    }
+}
+
+/// `--disp-format` of `goat-occgen flip`: the pseudo-disparity file format.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum DispFormatArg {
+    Pfm,
+    KittiPng,
+}
+
+impl From<DispFormatArg> for DispFormat {
+    fn from(a: DispFormatArg) -> Self {
+        match a {
+            DispFormatArg::Pfm => DispFormat::Pfm,
+            DispFormatArg::KittiPng => DispFormat::KittiPng,
+        }
+    }
+}
+
+/// `--fill` of `goat-occgen flip`: what occluded pseudo-disparity pixels hold.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FillArg {
+    Background,
+    None,
+}
+
+impl From<FillArg> for Fill {
+    fn from(a: FillArg) -> Self {
+        match a {
+            FillArg::Background => Fill::Background,
+            FillArg::None => Fill::None,
+        }
+    }
+}
+
+/// `--fail-on` of `goat-validate`: the least severity that fails a run.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum FailOnArg {
+    Error,
+    Warning,
+}
+
+impl From<FailOnArg> for Severity {
+    fn from(a: FailOnArg) -> Self {
+        match a {
+            FailOnArg::Error => Severity::Error,
+            FailOnArg::Warning => Severity::Warning,
+        }
+    }
+}

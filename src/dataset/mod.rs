@@ -1,0 +1,503 @@
+//! The one place that knows dataset layouts: their names, families, scales, splits and counts.
+//!
+//! [`scan`] walks a tree once and describes every sample as a manifest [`Entry`] (the layouts are
+//! listed in [`scan`]'s module, `dataset/scan.rs`, and `docs/datasets.md` has the facts with
+//! their sources). Every tool gets its frames from here: manifests, validation and shards take
+//! the entries; `goat-occgen lr` takes [`both_view_frames`] (entries with disparity for both
+//! views, plus disparity-only downloads); `goat-occgen flip` takes the entries' image pairs;
+//! goat-augment's preview takes [`left_only_frames`] or [`both_view_frames`]. A test runs every
+//! tool's discovery over the same goat-synth trees and checks they see the same frames.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+
+use crate::error::{Error, Result};
+use crate::manifest::Entry;
+use crate::pairs::{replace_component, DisparityPair};
+
+mod scan;
+
+/// A family of datasets that share a layout and a ground-truth kind.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Family {
+    /// SceneFlow (FlyingThings3D, Monkaa, Driving) and goat-synth's `sceneflow/`.
+    SceneFlow,
+    /// KITTI 2012 and 2015 and goat-synth's `kitti/`.
+    Kitti,
+    /// Middlebury 2001-2014, MiddEval3 and goat-synth's `middlebury/`.
+    Middlebury,
+    /// ETH3D two-view.
+    Eth3d,
+    /// NVIDIA Falling Things.
+    FallingThings,
+}
+
+/// What goat-data knows about a dataset name as manifests record it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct DatasetInfo {
+    /// The name (`kitti2015`, `flyingthings3d`, ...).
+    pub name: &'static str,
+    /// Its family.
+    pub family: Family,
+    /// Whether every pixel has ground truth (a missing value is then a defect).
+    pub dense: bool,
+}
+
+const fn ds(name: &'static str, family: Family, dense: bool) -> DatasetInfo {
+    DatasetInfo {
+        name,
+        family,
+        dense,
+    }
+}
+
+/// Every dataset name the scanner writes (goat-synth's are these with a `goat-synth/` prefix:
+/// `goat-synth/sceneflow`, `goat-synth/kitti`, `goat-synth/middlebury`).
+pub const DATASETS: [DatasetInfo; 11] = [
+    ds("flyingthings3d", Family::SceneFlow, true),
+    ds("driving", Family::SceneFlow, true),
+    ds("sceneflow", Family::SceneFlow, true),
+    ds("kitti2015", Family::Kitti, false),
+    ds("kitti2012", Family::Kitti, false),
+    ds("middlebury2014", Family::Middlebury, false),
+    ds("middeval3", Family::Middlebury, false),
+    ds("middlebury2005", Family::Middlebury, false),
+    ds("middlebury2003", Family::Middlebury, false),
+    ds("middlebury2001", Family::Middlebury, false),
+    ds("fallingthings", Family::FallingThings, false),
+];
+
+const ETH3D: DatasetInfo = ds("eth3d", Family::Eth3d, false);
+const SYNTH: [DatasetInfo; 3] = [
+    ds("goat-synth/sceneflow", Family::SceneFlow, true),
+    ds("goat-synth/kitti", Family::Kitti, false),
+    ds("goat-synth/middlebury", Family::Middlebury, false),
+];
+
+/// What is known about dataset `name` (goat-synth's names included), if anything.
+pub fn info(name: &str) -> Option<DatasetInfo> {
+    DATASETS
+        .iter()
+        .chain(std::iter::once(&ETH3D))
+        .chain(SYNTH.iter())
+        .find(|d| d.name == name)
+        .copied()
+}
+
+/// Whether `name` is goat-synth output.
+pub fn is_synthetic(name: &str) -> bool {
+    name.starts_with("goat-synth/")
+}
+
+/// A group of datasets to keep from a scan (`goat-manifest scan --layout`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Group {
+    /// The datasets of a family, goat-synth's included.
+    Family(Family),
+    /// goat-synth output of any layout.
+    Synthetic,
+}
+
+impl Group {
+    /// Whether dataset `name` belongs to the group.
+    pub fn contains(self, name: &str) -> bool {
+        match self {
+            Group::Family(f) => info(name).is_some_and(|d| d.family == f),
+            Group::Synthetic => is_synthetic(name),
+        }
+    }
+}
+
+/// Expected sample counts of public splits: (dataset, split, count).
+pub const KNOWN_COUNTS: [(&str, &str, usize); 10] = [
+    ("flyingthings3d", "TEST", 4370),
+    ("flyingthings3d", "TRAIN", 22390),
+    ("kitti2015", "training", 200),
+    ("kitti2015", "testing", 200),
+    ("kitti2012", "training", 194),
+    ("kitti2012", "testing", 195),
+    ("middeval3", "trainingF", 15),
+    ("middeval3", "trainingH", 15),
+    ("middeval3", "trainingQ", 15),
+    ("eth3d", "two_view_training", 27),
+];
+
+/// The scale of a Middlebury 2005/2006 8-bit map from its directory (`Full` 1, `Half` 2, else the
+/// third size's 3).
+fn middlebury_scale(rel: &Path) -> f32 {
+    let lower = rel.to_string_lossy().to_ascii_lowercase();
+    if lower.contains("full") {
+        1.0
+    } else if lower.contains("half") {
+        2.0
+    } else {
+        3.0
+    }
+}
+
+/// Scans `root` for samples of every known layout, sorted by key.
+pub fn scan(root: &Path) -> Result<Vec<Entry>> {
+    Ok(scan::walk(root)?.entries)
+}
+
+/// A frame with disparity for both views and no images.
+#[derive(Debug, Clone, PartialEq)]
+struct DisparityOnly {
+    left: PathBuf,
+    right: PathBuf,
+    scale: Option<f32>,
+}
+
+/// Which layouts [`both_view_frames`] looks for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PairLayout {
+    /// Everything below the root that matches a known layout.
+    Auto,
+    /// SceneFlow (FlyingThings3D, Monkaa, Driving; goat-synth's `sceneflow/`).
+    Sceneflow,
+    /// Middlebury 2014 / MiddEval3 (`disp0GT.pfm` + `disp1GT.pfm`, or `disp0.pfm` + `disp1.pfm`),
+    /// and goat-synth's `middlebury/`.
+    Middlebury,
+    /// Middlebury 2003/2005/2006 scaled 8-bit maps: `disp2.pgm` + `disp6.pgm`, `disp1.png` +
+    /// `disp5.png`.
+    MiddleburyScaled,
+    /// Falling Things (both views' depth).
+    FallingThings,
+}
+
+impl PairLayout {
+    fn wants(self, family: Option<Family>, scaled: bool) -> bool {
+        match self {
+            PairLayout::Auto => true,
+            PairLayout::Sceneflow => family == Some(Family::SceneFlow),
+            PairLayout::Middlebury => family == Some(Family::Middlebury) && !scaled,
+            PairLayout::MiddleburyScaled => family == Some(Family::Middlebury) && scaled,
+            PairLayout::FallingThings => family == Some(Family::FallingThings),
+        }
+    }
+}
+
+/// Image directories preferred for a SceneFlow frame, in order (a frame found in several passes
+/// is one frame for the check, listed with the first of these that it has).
+const SCENEFLOW_IMAGE_DIRS: [&str; 5] = [
+    "frames_cleanpass",
+    "RGB_cleanpass",
+    "frames_finalpass",
+    "RGB_finalpass",
+    "images",
+];
+
+/// The output stems of a frame's masks (relative, no extension), by family: SceneFlow mirrors
+/// `disparity/` as `occlusion/`; Middlebury scenes get `occ0`/`occ1` (`occ2`/`occ6` for 2003,
+/// `occ1`/`occ5` for 2005/2006) beside the disparities; Falling Things `NNNNNN.left`/`.right`
+/// beside the frame (GOAT's `FAT_Trainlist_occ.txt` names those); anything else mirrors the
+/// disparity paths.
+fn out_stems(family: Option<Family>, left: &Path, right: &Path) -> (PathBuf, PathBuf) {
+    let dir = |p: &Path| p.parent().map(Path::to_path_buf).unwrap_or_default();
+    let name = left.file_name().and_then(|n| n.to_str()).unwrap_or("");
+    let mb = match name {
+        "disp0GT.pfm" | "disp0.pfm" => Some(("occ0", "occ1")),
+        "disp2.pgm" => Some(("occ2", "occ6")),
+        "disp1.png" => Some(("occ1", "occ5")),
+        _ => None,
+    };
+    let (l, mut r) = match (family, mb) {
+        (Some(Family::Middlebury) | None, Some((a, b))) => (dir(left).join(a), dir(left).join(b)),
+        (Some(Family::FallingThings), _) => {
+            let strip = |p: &Path| {
+                let n = p.file_name().and_then(|n| n.to_str()).unwrap_or("");
+                dir(p).join(n.trim_end_matches(".png").trim_end_matches(".depth"))
+            };
+            (strip(left), strip(right))
+        }
+        _ => {
+            let stem = |p: &Path| {
+                replace_component(p, "disparity", "occlusion")
+                    .unwrap_or_else(|| p.to_path_buf())
+                    .with_extension("")
+            };
+            (stem(left), stem(right))
+        }
+    };
+    if r == l {
+        r = PathBuf::from(format!("{}.right", r.display()));
+    }
+    (l, r)
+}
+
+fn stem_key(p: &Path) -> String {
+    p.with_extension("").to_string_lossy().replace('\\', "/")
+}
+
+/// A both-view frame of a manifest entry (None without both disparities). The key is the left
+/// disparity's path without extension, so a frame listed with several image passes is one
+/// frame.
+fn pair_of(e: &Entry, scale: Option<f32>) -> Option<DisparityPair> {
+    let (l, r) = (e.disp_left.clone()?, e.disp_right.clone()?);
+    let family = info(&e.dataset).map(|d| d.family);
+    let (out_left, out_right) = out_stems(family, &l, &r);
+    // 8-bit maps are read with their scale (PNG or PGM alike); other encodings the bytes do
+    // not say (Falling Things depth, KITTI PNG) travel as the format.
+    let format = e
+        .read_options(crate::Limits::default())
+        .format
+        .filter(|f| !matches!(f, crate::DisparityFormat::ScaledPng { .. }));
+    Some(DisparityPair {
+        key: stem_key(&l),
+        left_image: Some(e.left.clone()),
+        right_image: Some(e.right.clone()),
+        left: l,
+        right: r,
+        out_left,
+        out_right,
+        scale: scale.or(e.disp_scale),
+        format,
+    })
+}
+
+/// Frames with disparity for both views from manifest entries (others are left out), with the
+/// mask stems of their family. Several entries of one frame (image passes) give one frame.
+pub fn pairs_from_manifest(entries: &[Entry]) -> Vec<DisparityPair> {
+    let mut seen = std::collections::HashSet::new();
+    entries
+        .iter()
+        .filter_map(|e| pair_of(e, None))
+        .filter(|p| seen.insert(p.key.clone()))
+        .collect()
+}
+
+/// Every frame below `root` with disparity for both views, for `layout`, sorted by key: the
+/// samples of [`scan`] that have both disparities (a SceneFlow frame in several passes once,
+/// with the images of `pass` if it has them, else of the first of `frames_cleanpass`,
+/// `RGB_cleanpass`, `frames_finalpass`, `RGB_finalpass`, `images`), and disparity downloads
+/// without images. `scale` overrides the 8-bit scale of Middlebury 2003-2006. A frame whose
+/// right disparity is missing is returned as an error item, so a batch reports it and goes on.
+pub fn both_view_frames(
+    root: &Path,
+    layout: PairLayout,
+    pass: Option<&str>,
+    scale: Option<f32>,
+) -> Result<(Vec<DisparityPair>, Vec<Error>)> {
+    let walk = scan::walk(root)?;
+    let rank = |p: &Path| {
+        pass.into_iter()
+            .chain(SCENEFLOW_IMAGE_DIRS)
+            .position(|d| p.components().any(|c| c.as_os_str() == d))
+            .unwrap_or(usize::MAX)
+    };
+    let mut best: HashMap<String, (usize, DisparityPair)> = HashMap::new();
+    for e in &walk.entries {
+        let family = info(&e.dataset).map(|d| d.family);
+        let scaled = e.disp_scale.is_some();
+        let Some(pair) = pair_of(e, scale.filter(|_| scaled)) else {
+            continue;
+        };
+        if !layout.wants(family, scaled) {
+            continue;
+        }
+        let r = rank(&e.left);
+        match best.get(&pair.key) {
+            Some((have, _)) if *have <= r => {}
+            _ => {
+                best.insert(pair.key.clone(), (r, pair));
+            }
+        }
+    }
+    for d in &walk.disparity_only {
+        let family = if d.left.components().any(|c| c.as_os_str() == "disparity") {
+            Family::SceneFlow
+        } else {
+            Family::Middlebury
+        };
+        if !layout.wants(Some(family), d.scale.is_some()) {
+            continue;
+        }
+        let (out_left, out_right) = out_stems(Some(family), &d.left, &d.right);
+        let pair = DisparityPair {
+            key: stem_key(&d.left),
+            left: d.left.clone(),
+            right: d.right.clone(),
+            left_image: None,
+            right_image: None,
+            out_left,
+            out_right,
+            scale: scale.or(d.scale).filter(|_| d.scale.is_some()),
+            format: None,
+        };
+        best.insert(pair.key.clone(), (usize::MAX, pair));
+    }
+    let mut pairs: Vec<DisparityPair> = best.into_values().map(|(_, p)| p).collect();
+    pairs.sort_by(|a, b| a.key.cmp(&b.key));
+    let mut errors = Vec::new();
+    pairs.retain(|p| {
+        let missing = [&p.left, &p.right]
+            .into_iter()
+            .find(|f| !root.join(f).is_file());
+        match missing {
+            Some(f) => {
+                errors.push(
+                    Error::config(
+                        "dataset",
+                        format!("no disparity {} for this frame", f.display()),
+                    )
+                    .at(&root.join(&p.left)),
+                );
+                false
+            }
+            None => true,
+        }
+    });
+    Ok((pairs, errors))
+}
+
+/// A frame with left-view ground truth (KITTI 2012/2015), paths relative to the root.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct LeftOnlyFrame {
+    /// Stable key (the left image's relative path without extension).
+    pub key: String,
+    /// Left image.
+    pub left_image: PathBuf,
+    /// Right image.
+    pub right_image: PathBuf,
+    /// Left disparity.
+    pub disp: PathBuf,
+}
+
+/// The KITTI samples of [`scan`] with their ground truth, sorted by key.
+pub fn left_only_frames(root: &Path) -> Result<Vec<LeftOnlyFrame>> {
+    Ok(scan(root)?
+        .into_iter()
+        .filter(|e| info(&e.dataset).is_some_and(|d| d.family == Family::Kitti))
+        .filter_map(|e| {
+            Some(LeftOnlyFrame {
+                disp: e.disp_left?,
+                key: e.key,
+                left_image: e.left,
+                right_image: e.right,
+            })
+        })
+        .collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testutil::touch;
+
+    #[test]
+    fn finds_both_view_frames_in_stable_order() {
+        let t = tempfile::tempdir().unwrap();
+        let r = t.path();
+        for f in [
+            "ft/disparity/TRAIN/A/0001/left/0006.pfm",
+            "ft/disparity/TRAIN/A/0001/right/0006.pfm",
+            "ft/frames_finalpass/TRAIN/A/0001/left/0006.png",
+            "ft/frames_finalpass/TRAIN/A/0001/right/0006.png",
+            "ft/frames_cleanpass/TRAIN/A/0001/left/0006.png",
+            "ft/frames_cleanpass/TRAIN/A/0001/right/0006.png",
+            "ft/disparity/TRAIN/A/0000/left/0007.pfm",
+            "ft/disparity/TRAIN/A/0000/right/0007.pfm",
+            "ft/disparity/TRAIN/A/0000/left/0008.pfm", // right missing
+            "mb/Motorcycle/disp0GT.pfm",
+            "mb/Motorcycle/disp1GT.pfm",
+            "mb/Motorcycle/im0.png",
+            "mb/Motorcycle/im1.png",
+            "mb/LeftOnly/disp0GT.pfm",
+            "old/teddy/disp2.pgm",
+            "old/teddy/disp6.pgm",
+            "2005/ArtHalf/view1.png",
+            "2005/ArtHalf/view5.png",
+            "2005/ArtHalf/disp1.png",
+            "2005/ArtHalf/disp5.png",
+        ] {
+            touch(r, f);
+        }
+        let (pairs, errors) = both_view_frames(r, PairLayout::Auto, None, None).unwrap();
+        let keys: Vec<&str> = pairs.iter().map(|p| p.key.as_str()).collect();
+        assert_eq!(
+            keys,
+            [
+                "2005/ArtHalf/disp1",
+                "ft/disparity/TRAIN/A/0000/left/0007",
+                "ft/disparity/TRAIN/A/0001/left/0006",
+                "mb/Motorcycle/disp0GT",
+                "old/teddy/disp2"
+            ]
+        );
+        assert_eq!(errors.len(), 1);
+        assert!(errors[0].to_string().contains("0008.pfm"), "{}", errors[0]);
+        let ft = &pairs[2];
+        assert_eq!(
+            ft.out_left,
+            Path::new("ft/occlusion/TRAIN/A/0001/left/0006")
+        );
+        assert_eq!(
+            ft.left_image.as_deref(),
+            Some(Path::new("ft/frames_cleanpass/TRAIN/A/0001/left/0006.png"))
+        );
+        let (fin, _) =
+            both_view_frames(r, PairLayout::Sceneflow, Some("frames_finalpass"), None).unwrap();
+        assert_eq!(
+            fin[1].right_image.as_deref(),
+            Some(Path::new("ft/frames_finalpass/TRAIN/A/0001/right/0006.png"))
+        );
+        assert_eq!(fin.len(), 2);
+        assert_eq!(pairs[3].out_right, Path::new("mb/Motorcycle/occ1"));
+        assert_eq!(pairs[4].scale, Some(4.0));
+        assert_eq!(pairs[0].scale, Some(2.0), "Middlebury 2005 half size");
+        assert_eq!(pairs[0].out_left, Path::new("2005/ArtHalf/occ1"));
+        let (only_mb, _) = both_view_frames(r, PairLayout::Middlebury, None, None).unwrap();
+        assert_eq!(only_mb.len(), 1);
+        let (scaled, _) =
+            both_view_frames(r, PairLayout::MiddleburyScaled, None, Some(5.0)).unwrap();
+        assert!(scaled.iter().all(|p| p.scale == Some(5.0)) && scaled.len() == 2);
+        // A manifest of the same tree gives the same frames, with the same mask names.
+        let from_manifest = pairs_from_manifest(&scan(r).unwrap());
+        let mb = from_manifest
+            .iter()
+            .find(|p| p.key.starts_with("mb/"))
+            .unwrap();
+        assert_eq!(mb.out_left, Path::new("mb/Motorcycle/occ0"));
+    }
+
+    #[test]
+    fn finds_kitti_frames_with_their_right_image_and_ground_truth() {
+        let t = tempfile::tempdir().unwrap();
+        let r = t.path();
+        for f in [
+            "training/image_2/000000_10.png",
+            "training/image_3/000000_10.png",
+            "training/disp_occ_0/000000_10.png",
+            "training/image_2/000001_10.png", // no right image
+            "training/disp_occ_0/000001_10.png",
+            "k12/colored_0/000005_10.png",
+            "k12/colored_1/000005_10.png",
+            "k12/disp_occ/000005_10.png",
+        ] {
+            touch(r, f);
+        }
+        let frames = left_only_frames(r).unwrap();
+        let keys: Vec<&str> = frames.iter().map(|f| f.key.as_str()).collect();
+        assert_eq!(
+            keys,
+            ["k12/colored_0/000005_10", "training/image_2/000000_10"]
+        );
+        assert_eq!(
+            frames[1].disp,
+            Path::new("training/disp_occ_0/000000_10.png")
+        );
+    }
+
+    #[test]
+    fn every_scanned_name_is_known() {
+        for d in DATASETS.iter().chain(SYNTH.iter()) {
+            assert_eq!(info(d.name), Some(*d));
+        }
+        assert!(info("goat-synth/sceneflow").unwrap().dense);
+        assert_eq!(info("nope"), None);
+    }
+}
