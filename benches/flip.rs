@@ -28,7 +28,7 @@ fn pair(tmp: &Path) -> (PathBuf, ImagePair) {
             max_disparity: 120.0,
             ..Default::default()
         };
-        let bar = indicatif::ProgressBar::hidden();
+        let bar = goat_data::cli::NoProgress;
         goat_data::synth::write_dataset(
             tmp,
             &cfg,
@@ -94,7 +94,7 @@ fn main() {
                 limits: Default::default(),
             };
             let t = Instant::now();
-            let bar = indicatif::ProgressBar::hidden();
+            let bar = goat_data::cli::NoProgress;
             let r = run_flip(
                 &model,
                 &digest,

@@ -66,7 +66,7 @@ fn main() {
             .num_threads(threads)
             .build()
             .unwrap();
-        let bar = indicatif::ProgressBar::hidden();
+        let bar = goat_data::cli::NoProgress;
         settle();
         let t = Instant::now();
         let report = pool

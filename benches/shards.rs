@@ -19,7 +19,7 @@ fn main() {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("data");
     write_sceneflow_frames(&root, count);
-    let bar = indicatif::ProgressBar::hidden();
+    let bar = goat_data::cli::NoProgress;
     let entries = goat_data::dataset::scan(&root).unwrap();
     println!(
         "goat-shards: {} SceneFlow-layout samples of 960x540 -> shards of 10",

@@ -4,7 +4,6 @@
 //! numeric flags, and the flags and value enums several binaries take ([`args`]).
 
 use std::ffi::OsStr;
-use std::fmt::Display;
 use std::io::{IsTerminal, Write};
 use std::marker::PhantomData;
 use std::str::FromStr;
@@ -164,18 +163,23 @@ pub fn pretty_json(value: &impl serde::Serialize) -> String {
     serde_json::to_string_pretty(value).expect("reports serialise")
 }
 
-/// The end of a batch run: prints each of `errors` to stderr (prefixed with `tool`), then the
-/// report on stdout, `report` as JSON with `json` and else `text()`, and returns the exit code
-/// ([`status`] of `problems`).
-pub fn finish<E: Display>(
+/// The report of a batch job (a run over frames, scenes or shards) as [`finish`] prints it.
+pub trait BatchReport: serde::Serialize {
+    /// The bad items, one message each, for stderr.
+    fn errors(&self) -> Vec<String>;
+    /// Whether the run exits [`EXIT_PROBLEMS`].
+    fn has_problems(&self) -> bool;
+}
+
+/// The end of a batch run: prints the report's errors to stderr (prefixed with `tool`), then
+/// the report on stdout (as JSON with `json`, else `text()`), and returns the exit code.
+pub fn finish(
     tool: &str,
-    errors: impl IntoIterator<Item = E>,
-    report: &impl serde::Serialize,
+    report: &impl BatchReport,
     json: bool,
     text: impl FnOnce() -> String,
-    problems: bool,
 ) -> u8 {
-    for e in errors {
+    for e in report.errors() {
         print_error(tool, &e);
     }
     let text = if json {
@@ -184,7 +188,7 @@ pub fn finish<E: Display>(
         text()
     };
     stdout_or_exit(tool, |w| w.write_all(text.as_bytes()));
-    status(problems)
+    status(report.has_problems())
 }
 
 /// Runs `write` on the locked stdout and flushes it; the one place where the binaries write to

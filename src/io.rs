@@ -31,9 +31,41 @@ pub fn read_file_limited(path: &Path, limits: &crate::Limits) -> Result<Vec<u8>>
     Ok(buf)
 }
 
-/// Reads a whole regular file as UTF-8 text (see [`read_file`]).
+/// Most bytes [`read_text`] reads from a pipe.
+const MAX_PIPED_TEXT: u64 = 64 << 20;
+
+/// Reads a whole regular file as UTF-8 text (see [`read_file`]), or a named pipe's text (a
+/// shell's `<(...)` for a list or a manifest), at most 64 MiB of it. Anything else that is not
+/// a regular file (a directory, a device) is refused before it is opened.
 pub fn read_text(path: &Path) -> Result<String> {
-    String::from_utf8(read_file(path)?).map_err(|e| {
+    #[cfg(unix)]
+    let piped = {
+        use std::os::unix::fs::FileTypeExt;
+        fs::metadata(path).is_ok_and(|m| m.file_type().is_fifo())
+    };
+    #[cfg(not(unix))]
+    let piped = false;
+    let bytes = if piped {
+        use std::io::Read;
+        let mut buf = Vec::new();
+        let file = fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        file.take(MAX_PIPED_TEXT + 1)
+            .read_to_end(&mut buf)
+            .map_err(|e| Error::io(path, e))?;
+        if buf.len() as u64 > MAX_PIPED_TEXT {
+            return Err(Error::io(
+                path,
+                std::io::Error::new(
+                    std::io::ErrorKind::InvalidData,
+                    format!("a pipe of more than {MAX_PIPED_TEXT} bytes of text"),
+                ),
+            ));
+        }
+        buf
+    } else {
+        read_file(path)?
+    };
+    String::from_utf8(bytes).map_err(|e| {
         Error::io(
             path,
             std::io::Error::new(
@@ -180,6 +212,11 @@ impl InputFile {
     /// The open file, positioned wherever the last read left it.
     pub fn file_mut(&mut self) -> &mut fs::File {
         &mut self.file
+    }
+
+    /// The open file, for a reader that takes it over.
+    pub fn into_file(self) -> fs::File {
+        self.file
     }
 }
 

@@ -25,7 +25,7 @@ use sha2::{Digest, Sha256};
 
 use crate::augment::{Pipeline, StereoSample};
 use crate::cli::{Progress, WorkerShare};
-use crate::disparity::DisparityMap;
+use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
 use crate::formats::{self, npy};
 use crate::io::{hex, read_file, write_atomic};
@@ -264,25 +264,79 @@ fn npy_disp(d: &DisparityMap) -> Result<(Vec<u8>, Option<Vec<u8>>)> {
 /// A sample's tar members: field name (`left.png`, `disp.npy`, ...) and bytes, in order.
 type Members = Vec<(String, Vec<u8>)>;
 
+/// A sample's ground truth as read from its files, or computed (the occlusion masks, by the
+/// run's convention, when the manifest names none).
+struct Truth {
+    disp_left: Option<DisparityMap>,
+    disp_right: Option<DisparityMap>,
+    occ_left: Option<Mask>,
+    occ_right: Option<Mask>,
+    convention: Option<Convention>,
+}
+
+/// The width and height an image's header declares, without decoding it.
+fn header_size(bytes: &[u8], path: &Path) -> Result<(usize, usize)> {
+    ::image::ImageReader::new(std::io::Cursor::new(bytes))
+        .with_guessed_format()
+        .ok()
+        .and_then(|r| r.into_dimensions().ok())
+        .map(|(w, h)| (w as usize, h as usize))
+        .ok_or_else(|| Error::decode("image", "unreadable image header").at(path))
+}
+
+/// Reads `e`'s disparities and masks, each limited to the images' size `size` (larger ones are
+/// refused from their headers), and computes the masks from both disparities when none is named.
+fn read_truth(
+    root: &InputRoot,
+    e: &Entry,
+    size: (usize, usize),
+    left_path: &Path,
+    opts: &ShardOptions,
+) -> Result<Truth> {
+    let limits = Limits::default().within(size.0 as u32, size.1 as u32);
+    let read = e.read_options(limits);
+    let disp = |p: &Option<PathBuf>| {
+        p.as_ref()
+            .map(|p| formats::read_disparity(&root.resolve(p)?, &read).map(|(d, _)| d))
+            .transpose()
+    };
+    let mask = |p: &Option<PathBuf>| {
+        p.as_ref()
+            .map(|p| crate::validate::read_mask(&root.resolve(p)?, &limits))
+            .transpose()
+    };
+    let mut t = Truth {
+        disp_left: disp(&e.disp_left)?,
+        disp_right: disp(&e.disp_right)?,
+        occ_left: mask(&e.occ_left)?,
+        occ_right: mask(&e.occ_right)?,
+        convention: e.occ_convention,
+    };
+    if t.occ_left.is_none() {
+        if let (Some(l), Some(r)) = (&t.disp_left, &t.disp_right) {
+            let (ll, lr) = opts
+                .convention
+                .check()
+                .run(l, r)
+                .map_err(|err| err.at(left_path))?;
+            t.occ_left = Some(ll.occlusion_mask());
+            t.occ_right = Some(lr.occlusion_mask());
+            t.convention = Some(opts.convention);
+        }
+    }
+    Ok(t)
+}
+
 /// Builds one sample's members (name suffix, bytes), in the order they are written.
 fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -> Result<Members> {
-    let limits = Limits::default();
     let (left_path, right_path) = (root.resolve(&e.left)?, root.resolve(&e.right)?);
     let left_bytes = read_file(&left_path)?;
     let right_bytes = read_file(&right_path)?;
     // Sizes from the headers first: a pair that disagrees is refused before anything large is
     // decoded.
-    let header = |b: &[u8], p: &Path| {
-        ::image::ImageReader::new(std::io::Cursor::new(b))
-            .with_guessed_format()
-            .ok()
-            .and_then(|r| r.into_dimensions().ok())
-            .map(|(w, h)| (w as usize, h as usize))
-            .ok_or_else(|| Error::decode("image", "unreadable image header").at(p))
-    };
     let (ls, rs) = (
-        header(&left_bytes, &left_path)?,
-        header(&right_bytes, &right_path)?,
+        header_size(&left_bytes, &left_path)?,
+        header_size(&right_bytes, &right_path)?,
     );
     if ls != rs {
         return Err(Error::config(
@@ -298,58 +352,36 @@ fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -
         )
         .at(&left_path));
     }
-    // Disparities and masks larger than the images are refused from their headers.
-    let limits = limits.within(ls.0 as u32, ls.1 as u32);
-    let read = e.read_options(limits);
-    let disp = |p: &Option<PathBuf>| {
-        p.as_ref()
-            .map(|p| formats::read_disparity(&root.resolve(p)?, &read).map(|(d, _)| d))
-            .transpose()
-    };
-    let (dl, dr) = (disp(&e.disp_left)?, disp(&e.disp_right)?);
-    let mask = |p: &Option<PathBuf>| {
-        p.as_ref()
-            .map(|p| crate::validate::read_mask(&root.resolve(p)?, &limits))
-            .transpose()
-    };
-    let (mut ol, mut or) = (mask(&e.occ_left)?, mask(&e.occ_right)?);
-    let mut convention = e.occ_convention;
-    if ol.is_none() {
-        if let (Some(l), Some(r)) = (&dl, &dr) {
-            let (ll, lr) = opts
-                .convention
-                .check()
-                .run(l, r)
-                .map_err(|err| err.at(&left_path))?;
-            ol = Some(ll.occlusion_mask());
-            or = Some(lr.occlusion_mask());
-            convention = Some(opts.convention);
-        }
-    }
+    let truth = read_truth(root, e, ls, &left_path, opts)?;
+    let convention = truth.convention;
+    let limits = Limits::default();
     let is_png = |b: &[u8]| b.starts_with(b"\x89PNG");
-    let mut log = Value::Null;
-    let (left_png, right_png, dl, dr, ol, or, size) = match &opts.pipeline {
+    let (left_png, right_png, s, log) = match &opts.pipeline {
         // Untouched PNGs are copied byte for byte, after decoding them once: a shard holds
         // only images that `verify` (and a reader) can decode.
         None if is_png(&left_bytes) && is_png(&right_bytes) => {
             for (b, p) in [(&left_bytes, &left_path), (&right_bytes, &right_path)] {
                 formats::image::decode(b, &limits).map_err(|err| err.at(p))?;
             }
-            (left_bytes, right_bytes, dl, dr, ol, or, ls)
+            (left_bytes, right_bytes, (truth, ls), Value::Null)
         }
         pipeline => {
-            let l = formats::image::decode(&left_bytes, &limits)
-                .map_err(|err| err.at(&left_path))?
-                .to_rgb8();
-            let r = formats::image::decode(&right_bytes, &limits)
-                .map_err(|err| err.at(&right_path))?
-                .to_rgb8();
+            let decode = |b: &[u8], p: &Path| {
+                formats::image::decode(b, &limits)
+                    .map(|i| i.to_rgb8())
+                    .map_err(|err| err.at(p))
+            };
+            let (l, r) = (
+                decode(&left_bytes, &left_path)?,
+                decode(&right_bytes, &right_path)?,
+            );
             let mut s = StereoSample::new(l, r).map_err(|err| err.at(&left_path))?;
-            s.disp_left = dl;
-            s.disp_right = dr;
-            s.occ_left = ol;
-            s.occ_right = or;
+            s.disp_left = truth.disp_left;
+            s.disp_right = truth.disp_right;
+            s.occ_left = truth.occ_left;
+            s.occ_right = truth.occ_right;
             s.check().map_err(|err| err.at(&left_path))?;
+            let mut log = Value::Null;
             if let Some(p) = pipeline {
                 let (out, l) = p.apply_owned(s, opts.seed, &format!("{}/copy{copy}", e.key))?;
                 s = out;
@@ -362,50 +394,18 @@ fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -
                 )
             };
             let size = s.size();
-            (
-                enc(&s.left)?,
-                enc(&s.right)?,
-                s.disp_left,
-                s.disp_right,
-                s.occ_left,
-                s.occ_right,
-                size,
-            )
+            let (lp, rp) = (enc(&s.left)?, enc(&s.right)?);
+            let truth = Truth {
+                disp_left: s.disp_left,
+                disp_right: s.disp_right,
+                occ_left: s.occ_left,
+                occ_right: s.occ_right,
+                convention,
+            };
+            (lp, rp, (truth, size), log)
         }
     };
-    let mut members = vec![
-        ("left.png".to_string(), left_png),
-        ("right.png".to_string(), right_png),
-    ];
-    if let Some(d) = &dl {
-        if (d.width(), d.height()) != size {
-            return Err(Error::config(
-                "shard",
-                format!(
-                    "disparity is {}x{} but the image is {}x{}",
-                    d.width(),
-                    d.height(),
-                    size.0,
-                    size.1
-                ),
-            )
-            .at(&left_path));
-        }
-        let (bytes, valid) = npy_disp(d)?;
-        members.push(("disp.npy".into(), bytes));
-        if let Some(v) = valid {
-            members.push(("valid.npy".into(), v));
-        }
-    }
-    if let Some(d) = &dr {
-        members.push(("disp_right.npy".into(), npy_disp(d)?.0));
-    }
-    if let Some(m) = &ol {
-        members.push(("occ.npy".into(), npy::encode_mask(m)?));
-    }
-    if let Some(m) = &or {
-        members.push(("occ_right.npy".into(), npy::encode_mask(m)?));
-    }
+    let (truth, size) = s;
     let meta = json!({
         "key": e.key,
         "dataset": e.dataset,
@@ -419,11 +419,55 @@ fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -
         "seed": opts.seed,
         "augmentation": log,
     });
+    members(left_png, right_png, truth, size, &meta).map_err(|err| err.at(&left_path))
+}
+
+/// A sample's members in the order they are written: images, disparities (with validity),
+/// masks, metadata.
+fn members(
+    left_png: Vec<u8>,
+    right_png: Vec<u8>,
+    truth: Truth,
+    size: (usize, usize),
+    meta: &Value,
+) -> Result<Members> {
+    let mut members = vec![
+        ("left.png".to_string(), left_png),
+        ("right.png".to_string(), right_png),
+    ];
+    if let Some(d) = &truth.disp_left {
+        if (d.width(), d.height()) != size {
+            return Err(Error::config(
+                "shard",
+                format!(
+                    "disparity is {}x{} but the image is {}x{}",
+                    d.width(),
+                    d.height(),
+                    size.0,
+                    size.1
+                ),
+            ));
+        }
+        let (bytes, valid) = npy_disp(d)?;
+        members.push(("disp.npy".into(), bytes));
+        if let Some(v) = valid {
+            members.push(("valid.npy".into(), v));
+        }
+    }
+    if let Some(d) = &truth.disp_right {
+        members.push(("disp_right.npy".into(), npy_disp(d)?.0));
+    }
+    if let Some(m) = &truth.occ_left {
+        members.push(("occ.npy".into(), npy::encode_mask(m)?));
+    }
+    if let Some(m) = &truth.occ_right {
+        members.push(("occ_right.npy".into(), npy::encode_mask(m)?));
+    }
     members.push((
         "json".into(),
-        serde_json::to_vec(&meta).expect("serialisable"),
+        serde_json::to_vec(meta).expect("serialisable"),
     ));
-    for d in [dl, dr].into_iter().flatten() {
+    for d in [truth.disp_left, truth.disp_right].into_iter().flatten() {
         crate::io::recycle(d.into_data());
     }
     Ok(members)
@@ -632,6 +676,19 @@ impl ShardReport {
             self.samples,
             self.failures.len()
         )
+    }
+}
+
+impl crate::cli::BatchReport for ShardReport {
+    fn errors(&self) -> Vec<String> {
+        self.failures
+            .iter()
+            .map(|(k, e)| format!("sample {k} skipped: {e}"))
+            .collect()
+    }
+
+    fn has_problems(&self) -> bool {
+        !self.failures.is_empty()
     }
 }
 
@@ -847,67 +904,218 @@ pub fn merge(out: &Path, prefix: &str) -> Result<Index> {
     Ok(index)
 }
 
+/// What is wrong with one shard of a shard directory.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ShardProblem {
+    /// `index.json` names it with a directory, a root or `..`; it was not read.
+    OutsideDirectory,
+    /// It cannot be read.
+    Unreadable {
+        /// The I/O error.
+        error: String,
+    },
+    /// Its size differs from the index's.
+    Size {
+        /// Bytes on disk.
+        found: u64,
+        /// Bytes the index records.
+        expected: u64,
+    },
+    /// Its SHA-256 differs from the index's.
+    Hash {
+        /// The digest of the bytes on disk.
+        found: String,
+        /// The digest the index records.
+        expected: String,
+    },
+    /// A `.tar.gz` that does not decompress.
+    NotGzip {
+        /// The decoder's error.
+        error: String,
+    },
+    /// Not a tar archive, or a broken entry in one.
+    NotTar {
+        /// The reader's error.
+        error: String,
+    },
+    /// A member name without a field (`KEY.FIELD`).
+    NoField {
+        /// The member.
+        member: String,
+    },
+    /// A member whose bytes do not decode as its field says.
+    Member {
+        /// The member.
+        member: String,
+        /// Why.
+        error: String,
+    },
+    /// The members of one sample are not adjacent.
+    NotAdjacent {
+        /// The sample.
+        key: String,
+    },
+    /// A sample without a field it must have.
+    MissingField {
+        /// The sample.
+        key: String,
+        /// The field (`left.png`, `right.png`, `json`).
+        field: &'static str,
+    },
+    /// The number of samples differs from the index's.
+    Samples {
+        /// Samples in the shard.
+        found: usize,
+        /// Samples the index records.
+        expected: usize,
+    },
+}
+
+impl std::fmt::Display for ShardProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::OutsideDirectory => f.write_str(
+                "index.json names a shard outside the shard directory (names must be plain \
+                 file names); not read",
+            ),
+            Self::Unreadable { error } => f.write_str(error),
+            Self::Size { found, expected } => {
+                write!(f, "{found} bytes, index says {expected}")
+            }
+            Self::Hash { found, expected } => {
+                write!(f, "sha256 {found} does not match index.json's {expected}")
+            }
+            Self::NotGzip { error } => write!(f, "not gzip: {error}"),
+            Self::NotTar { error } => write!(f, "not a tar: {error}"),
+            Self::NoField { member } => write!(f, "member {member} has no field"),
+            Self::Member { member, error } => write!(f, "{member}: {error}"),
+            Self::NotAdjacent { key } => write!(f, "members of {key} are not adjacent"),
+            Self::MissingField { key, field } => write!(f, "sample {key} has no {field}"),
+            Self::Samples { found, expected } => {
+                write!(f, "{found} samples, index says {expected}")
+            }
+        }
+    }
+}
+
+/// A problem and the shard it is in.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShardIssue {
+    /// The shard's file name, as `index.json` gives it.
+    pub shard: String,
+    /// What is wrong.
+    pub problem: ShardProblem,
+}
+
+impl std::fmt::Display for ShardIssue {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}: {}", self.shard, self.problem)
+    }
+}
+
 /// Checks a shard directory: every shard of `index.json` exists with its size and SHA-256, every
-/// sample has its images and metadata, every member decodes. Returns one message per problem.
-pub fn verify(dir: &Path) -> Result<(Index, Vec<String>)> {
+/// sample has its images and metadata, every member decodes. Returns the index and every
+/// problem found, shard by shard.
+pub fn verify(dir: &Path) -> Result<(Index, Vec<ShardIssue>)> {
     let index: Index =
         serde_json::from_slice(&read_file(&dir.join("index.json"))?).map_err(|e| {
             Error::decode("shard", format!("index.json: {e}")).at(&dir.join("index.json"))
         })?;
-    let problems: Vec<Vec<String>> = index
+    let problems: Vec<Vec<ShardIssue>> = index
         .shards
         .par_iter()
-        .map(|s| verify_shard(dir, s))
+        .map(|s| {
+            verify_shard(dir, s)
+                .into_iter()
+                .map(|problem| ShardIssue {
+                    shard: s.name.clone(),
+                    problem,
+                })
+                .collect()
+        })
         .collect();
     Ok((index, problems.into_iter().flatten().collect()))
 }
 
-fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<String> {
-    let mut out = Vec::new();
+/// The bytes of shard `s` as a tar (decompressed when gzipped), with the problems of the file
+/// itself; `None` when it cannot be read as a tar at all.
+fn shard_tar(dir: &Path, s: &IndexEntry, out: &mut Vec<ShardProblem>) -> Option<Vec<u8>> {
     // index.json is input: a name with a directory, a root or `..` would make verify read a
     // file outside the shard directory, so it is refused unread.
     if !is_plain_relative(Path::new(&s.name)) || s.name.contains('/') {
-        return vec![format!(
-            "{}: index.json names a shard outside the shard directory (names must be plain file \
-             names); not read",
-            s.name
-        )];
+        out.push(ShardProblem::OutsideDirectory);
+        return None;
     }
-    let path = dir.join(&s.name);
-    let bytes = match std::fs::read(&path) {
+    let bytes = match std::fs::read(dir.join(&s.name)) {
         Ok(b) => b,
-        Err(e) => return vec![format!("{}: {e}", s.name)],
+        Err(e) => {
+            out.push(ShardProblem::Unreadable {
+                error: e.to_string(),
+            });
+            return None;
+        }
     };
     if bytes.len() as u64 != s.bytes {
-        out.push(format!(
-            "{}: {} bytes, index says {}",
-            s.name,
-            bytes.len(),
-            s.bytes
-        ));
+        out.push(ShardProblem::Size {
+            found: bytes.len() as u64,
+            expected: s.bytes,
+        });
     }
     let sha = hex(&Sha256::digest(&bytes));
     if sha != s.sha256 {
-        out.push(format!(
-            "{}: sha256 {sha} does not match index.json's {}",
-            s.name, s.sha256
-        ));
+        out.push(ShardProblem::Hash {
+            found: sha,
+            expected: s.sha256.clone(),
+        });
     }
-    let tar_bytes = if s.name.ends_with(".gz") {
-        let mut d = Vec::new();
-        if let Err(e) =
-            std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(bytes.as_slice()), &mut d)
-        {
-            return vec![format!("{}: not gzip: {e}", s.name)];
+    if !s.name.ends_with(".gz") {
+        return Some(bytes);
+    }
+    let mut d = Vec::new();
+    match std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(bytes.as_slice()), &mut d) {
+        Ok(_) => Some(d),
+        Err(e) => {
+            out.push(ShardProblem::NotGzip {
+                error: e.to_string(),
+            });
+            None
         }
-        d
-    } else {
-        bytes
+    }
+}
+
+/// Whether a member's bytes decode as its field says.
+fn check_member(field: &str, data: &[u8], limits: &Limits) -> std::result::Result<(), String> {
+    match field {
+        "left.png" | "right.png" => formats::image::decode(data, limits)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+        "disp.npy" | "disp_right.npy" => npy::decode_disparity(data, limits)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+        "occ.npy" | "occ_right.npy" | "valid.npy" => npy::decode_mask(data, limits)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+        "json" => serde_json::from_slice::<Value>(data)
+            .map(|_| ())
+            .map_err(|e| e.to_string()),
+        other => Err(format!("unknown field {other:?}")),
+    }
+}
+
+fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<ShardProblem> {
+    let mut out = Vec::new();
+    let Some(tar_bytes) = shard_tar(dir, s, &mut out) else {
+        return out;
     };
     let mut archive = tar::Archive::new(tar_bytes.as_slice());
     let entries = match archive.entries() {
         Ok(e) => e,
-        Err(e) => return vec![format!("{}: not a tar: {e}", s.name)],
+        Err(e) => {
+            out.push(ShardProblem::NotTar {
+                error: e.to_string(),
+            });
+            return out;
+        }
     };
     let limits = Limits::default();
     let mut samples: Vec<(String, Vec<String>)> = Vec::new();
@@ -915,7 +1123,9 @@ fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<String> {
         let mut entry = match entry {
             Ok(e) => e,
             Err(e) => {
-                out.push(format!("{}: broken tar entry: {e}", s.name));
+                out.push(ShardProblem::NotTar {
+                    error: format!("broken tar entry: {e}"),
+                });
                 break;
             }
         };
@@ -927,7 +1137,7 @@ fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<String> {
             .rsplit_once('/')
             .map_or(("", name.as_str()), |(a, b)| (a, b));
         let Some((stem, field)) = file.split_once('.') else {
-            out.push(format!("{}: member {name} has no field", s.name));
+            out.push(ShardProblem::NoField { member: name });
             continue;
         };
         let key = if dirpart.is_empty() {
@@ -936,52 +1146,38 @@ fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<String> {
             format!("{dirpart}/{stem}")
         };
         let mut data = Vec::new();
-        if let Err(e) = std::io::Read::read_to_end(&mut entry, &mut data) {
-            out.push(format!("{}: {name}: {e}", s.name));
-            continue;
-        }
-        let ok: std::result::Result<(), String> = match field {
-            "left.png" | "right.png" => formats::image::decode(&data, &limits)
-                .map(|_| ())
-                .map_err(|e| e.to_string()),
-            "disp.npy" | "disp_right.npy" => npy::decode_disparity(&data, &limits)
-                .map(|_| ())
-                .map_err(|e| e.to_string()),
-            "occ.npy" | "occ_right.npy" | "valid.npy" => npy::decode_mask(&data, &limits)
-                .map(|_| ())
-                .map_err(|e| e.to_string()),
-            "json" => serde_json::from_slice::<Value>(&data)
-                .map(|_| ())
-                .map_err(|e| e.to_string()),
-            other => Err(format!("unknown field {other:?}")),
-        };
-        if let Err(e) = ok {
-            out.push(format!("{}: {name}: {e}", s.name));
+        let read = std::io::Read::read_to_end(&mut entry, &mut data).map_err(|e| e.to_string());
+        if let Err(error) = read.and_then(|_| check_member(field, &data, &limits)) {
+            out.push(ShardProblem::Member {
+                member: name.clone(),
+                error,
+            });
         }
         match samples.last_mut() {
             Some((k, fields)) if *k == key => fields.push(field.to_string()),
             _ => {
                 if samples.iter().any(|(k, _)| *k == key) {
-                    out.push(format!("{}: members of {key} are not adjacent", s.name));
+                    out.push(ShardProblem::NotAdjacent { key: key.clone() });
                 }
                 samples.push((key, vec![field.to_string()]));
             }
         }
     }
     for (k, fields) in &samples {
-        for need in ["left.png", "right.png", "json"] {
-            if !fields.iter().any(|f| f == need) {
-                out.push(format!("{}: sample {k} has no {need}", s.name));
+        for field in ["left.png", "right.png", "json"] {
+            if !fields.iter().any(|f| f == field) {
+                out.push(ShardProblem::MissingField {
+                    key: k.clone(),
+                    field,
+                });
             }
         }
     }
     if samples.len() != s.samples {
-        out.push(format!(
-            "{}: {} samples, index says {}",
-            s.name,
-            samples.len(),
-            s.samples
-        ));
+        out.push(ShardProblem::Samples {
+            found: samples.len(),
+            expected: s.samples,
+        });
     }
     out
 }

@@ -590,6 +590,19 @@ impl SynthReport {
     }
 }
 
+impl crate::cli::BatchReport for SynthReport {
+    fn errors(&self) -> Vec<String> {
+        self.failures
+            .iter()
+            .map(|(i, e)| format!("scene {i}: {e}"))
+            .collect()
+    }
+
+    fn has_problems(&self) -> bool {
+        !self.failures.is_empty()
+    }
+}
+
 fn png(img: DynamicImage) -> Result<Vec<u8>> {
     formats::image::encode(&img, formats::image::ImageEncoding::Png)
 }

@@ -235,6 +235,15 @@ fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
             );
         }
     }
+    let ls = check_image_sizes(&mut c, root, e);
+    let disps = check_disparities(&mut c, root, e, opts, ls);
+    check_occlusion(&mut c, root, e, opts, &disps);
+    c.out
+}
+
+/// The images' sizes from their headers (the left one's, the frame's size, returned), with an
+/// issue when they differ or cannot be read.
+fn check_image_sizes(c: &mut Ctx, root: &Path, e: &Entry) -> Option<(u32, u32)> {
     let size = |c: &mut Ctx, rel: &Path| match image_size(&root.join(rel)) {
         Ok(s) => Some(s),
         Err(m) => {
@@ -249,8 +258,8 @@ fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
             None
         }
     };
-    let ls = size(&mut c, &e.left);
-    let rs = size(&mut c, &e.right);
+    let ls = size(c, &e.left);
+    let rs = size(c, &e.right);
     if let (Some(a), Some(b)) = (ls, rs) {
         if a != b {
             c.push(
@@ -264,6 +273,17 @@ fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
             );
         }
     }
+    ls
+}
+
+/// Both disparities, read with the frame's size as their limit and checked for their values.
+fn check_disparities(
+    c: &mut Ctx,
+    root: &Path,
+    e: &Entry,
+    opts: &ValidateOptions,
+    ls: Option<(u32, u32)>,
+) -> [Option<DisparityMap>; 2] {
     let read = e.read_options(opts.limits);
     let mut disps: [Option<DisparityMap>; 2] = [None, None];
     // Both disparities are compared with the left image: the frame's size. (A wrong-size right
@@ -319,14 +339,24 @@ fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
                         continue;
                     }
                 }
-                check_values(&mut c, e, rel, &d);
+                check_values(c, e, rel, &d);
                 disps[i] = Some(d);
             }
         }
     }
-    // Occlusion masks recomputed with the convention they were made with.
+    disps
+}
+
+/// Occlusion masks recomputed with the convention they were made with.
+fn check_occlusion(
+    c: &mut Ctx,
+    root: &Path,
+    e: &Entry,
+    opts: &ValidateOptions,
+    disps: &[Option<DisparityMap>; 2],
+) {
     let convention = e.occ_convention;
-    if let (Some(conv), [Some(dl), Some(dr)]) = (convention, &disps) {
+    if let (Some(conv), [Some(dl), Some(dr)]) = (convention, disps) {
         if let Ok((ll, lr)) = conv.check().run(dl, dr) {
             for (rel, labels) in [(&e.occ_left, ll), (&e.occ_right, lr)] {
                 let Some(rel) = rel else { continue };
@@ -377,7 +407,6 @@ fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
             }
         }
     }
-    c.out
 }
 
 /// Validates `entries` (paths relative to `root`).
@@ -468,17 +497,12 @@ pub fn validate_shards(dir: &Path) -> crate::Result<Report> {
     let (index, problems) = crate::shard::verify(dir)?;
     let issues: Vec<Issue> = problems
         .into_iter()
-        .map(|p| {
-            let (shard, msg) = p.split_once(": ").map_or((None, p.clone()), |(a, b)| {
-                (Some(a.to_string()), b.to_string())
-            });
-            Issue {
-                severity: Severity::Error,
-                kind: "shard",
-                key: shard,
-                path: None,
-                message: msg,
-            }
+        .map(|p| Issue {
+            severity: Severity::Error,
+            kind: "shard",
+            message: p.problem.to_string(),
+            key: Some(p.shard),
+            path: None,
         })
         .collect();
     Ok(Report {

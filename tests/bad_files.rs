@@ -75,6 +75,12 @@ const EXPECTED: &[(&str, &str)] = &[
         "npy-1gib-float32-header-only.npy",
         "truncated: header says shape [16384, 16384] of \"<f4\" so the payload must be 1073741824 bytes, got 0",
     ),
+    // Found by tests/fuzz.rs: a palette of 26 bytes (8 entries and 2 stray bytes) made the
+    // png crate panic while expanding it.
+    (
+        "fuzz-crash-png-plte-26-bytes.bin",
+        "invalid PNG: PLTE chunk of 26 bytes, expected 1 to 256 three-byte entries",
+    ),
 ];
 
 fn bad_dir() -> PathBuf {
@@ -138,7 +144,7 @@ fn every_hostile_file_fails_with_a_clear_error() {
         EXPECTED.len(),
         "every expectation must have its file"
     );
-    assert_eq!(checked, 28);
+    assert_eq!(checked, 29);
     assert_peak_below(256 << 20, "reading the hostile corpus");
 }
 
@@ -333,6 +339,23 @@ fn png_decodes_count_the_decoded_buffers_at_their_real_size() {
     assert_peak_below(512 << 20, "decoding huge PNG headers");
 }
 
+/// The palette the png crate panicked on (tests/bad/fuzz-crash-png-plte-26-bytes.bin): every
+/// PNG path refuses it cleanly.
+#[test]
+fn short_palettes_are_refused_by_every_png_decoder() {
+    let bytes = std::fs::read(bad_dir().join("fuzz-crash-png-plte-26-bytes.bin")).unwrap();
+    let l = Limits::default();
+    let want = "PLTE chunk of 26 bytes";
+    let errors = [
+        formats::scaled::decode(&bytes, 4.0, &l).map(|_| ()).unwrap_err(),
+        formats::middlebury::decode_mask(&bytes, &l).map(|_| ()).unwrap_err(),
+        formats::image::decode(&bytes, &l).map(|_| ()).unwrap_err(),
+    ];
+    for e in errors {
+        assert!(e.message().contains(want), "{e}");
+    }
+}
+
 /// Issue #15, items 3 and 13: the `image` crate's refusals are ours, with the dimensions.
 #[test]
 fn image_crate_refusals_name_the_dimensions() {
@@ -495,8 +518,8 @@ fn non_regular_files_are_refused() {
                 .map(|_| ())
                 .unwrap_err(),
             formats::read_mask(p, &limits).map(|_| ()).unwrap_err(),
+            formats::image_size(p, &limits).map(|_| ()).unwrap_err(),
             goat_data::io::read_file(p).map(|_| ()).unwrap_err(),
-            goat_data::io::read_text(p).map(|_| ()).unwrap_err(),
             goat_data::io::with_file_bytes(p, |_| Ok(())).unwrap_err(),
         ];
         for e in errors {
@@ -509,7 +532,39 @@ fn non_regular_files_are_refused() {
             assert!(msg.contains(&*p.to_string_lossy()), "{msg}");
         }
     }
+    for (p, what) in &cases {
+        if what.contains("FIFO") {
+            continue; // text may come from a pipe: see below
+        }
+        let e = goat_data::io::read_text(p).unwrap_err();
+        assert!(
+            e.to_string().contains(&format!("is {what}, not a regular file")),
+            "{e}"
+        );
+    }
     assert_peak_below(256 << 20, "refusing devices");
+}
+
+/// Text (lists, manifests, settings) may come from a named pipe, as a shell's `<(...)` gives
+/// it, within a bound; binary readers refuse pipes (above).
+#[test]
+fn text_can_come_from_a_pipe() {
+    let dir = tempfile::tempdir().unwrap();
+    let fifo = dir.path().join("list.txt");
+    let made = std::process::Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success());
+    if !made {
+        eprintln!("mkfifo unavailable: skipped");
+        return;
+    }
+    let writer = {
+        let fifo = fifo.clone();
+        std::thread::spawn(move || std::fs::write(fifo, "a.pfm\nb.pfm\n").unwrap())
+    };
+    assert_eq!(goat_data::io::read_text(&fifo).unwrap(), "a.pfm\nb.pfm\n");
+    writer.join().unwrap();
 }
 
 /// Issue #15, item 13: a PFM header message gives the file's length, not the header window's.

@@ -106,7 +106,7 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
             allow_outside_root: false,
             limits: Default::default(),
         };
-        let bar = indicatif::ProgressBar::hidden();
+        let bar = goat_data::cli::NoProgress;
         let report = run_flip(&oracle, "oracle", &root, &out, &pairs, &opts, &bar).unwrap();
         assert_eq!(
             (report.written, report.failed),

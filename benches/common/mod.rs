@@ -22,7 +22,7 @@ pub fn sceneflow_config() -> SynthConfig {
 
 /// Writes `count` of those scenes under `root` in the SceneFlow layout.
 pub fn write_sceneflow_frames(root: &Path, count: u64) {
-    let bar = indicatif::ProgressBar::hidden();
+    let bar = goat_data::cli::NoProgress;
     write_dataset(
         root,
         &sceneflow_config(),

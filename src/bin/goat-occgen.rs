@@ -101,16 +101,9 @@ fn lr(a: LrArgs) -> goat_data::Result<u8> {
     };
     let bar = progress(pairs.len() as u64, a.job.batch.quiet);
     let r = run_lr(&a.root, &a.out, &pairs, errors, &opts, &bar)?;
-    let text = || r.render_text();
-    let json = a.job.batch.json;
-    Ok(finish(
-        "goat-occgen",
-        &r.errors,
-        &r,
-        json,
-        text,
-        r.has_problems(),
-    ))
+    Ok(finish("goat-occgen", &r, a.job.batch.json, || {
+        r.render_text()
+    }))
 }
 
 fn flip(a: FlipArgs) -> goat_data::Result<u8> {
@@ -133,16 +126,9 @@ fn flip(a: FlipArgs) -> goat_data::Result<u8> {
     };
     let bar = progress(pairs.len() as u64, a.job.batch.quiet);
     let r = run_flip(&model, &digest, &a.root, &a.out, &pairs, &opts, &bar)?;
-    let text = || r.render_text(&model_path);
-    let json = a.job.batch.json;
-    Ok(finish(
-        "goat-occgen",
-        &r.errors,
-        &r,
-        json,
-        text,
-        r.has_problems(),
-    ))
+    Ok(finish("goat-occgen", &r, a.job.batch.json, || {
+        r.render_text(&model_path)
+    }))
 }
 
 fn main() -> ExitCode {

@@ -3,25 +3,19 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
+use clap::{Args as ClapArgs, Parser};
 use goat_data::augment::Pipeline;
 use goat_data::cli::{
-    exit_code, positive_u64, positive_usize, print_error, progress, whole_u64, ShareArgs, EXIT_OK,
-    EXIT_PROBLEMS,
+    exit_code, finish, positive_u64, positive_usize, print_error, progress, status, whole_u64,
+    ConventionArg, ShareArgs, EXIT_OK,
 };
-use goat_data::shard::{merge, verify, write_shards, ShardOptions};
-use goat_data::{manifest, outln, Convention};
+use goat_data::shard::{merge, verify, write_shards, Index, ShardOptions};
+use goat_data::{manifest, out, outln};
 
 /// Pack stereo samples (images, disparities, occlusion masks, metadata) into WebDataset tar
 /// shards that PyTorch's `webdataset` reads with no custom code.
 #[derive(Parser, Debug)]
 #[command(version, max_term_width = 100, help_expected = true)]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand, Debug)]
 enum Command {
     /// Write shards (this worker's share of them); a rerun skips complete shards.
     Write(WriteArgs),
@@ -62,7 +56,7 @@ struct WriteArgs {
     #[arg(long, default_value_t = 0, value_parser = whole_u64(), allow_negative_numbers = true)]
     seed: u64,
     /// Convention of occlusion masks computed from both-view disparity.
-    #[arg(long, value_enum, default_value = "sttr")]
+    #[arg(long, value_parser = ConventionArg::sttr_first(), default_value = "sttr")]
     convention: ConventionArg,
     /// Write gzip-compressed `.tar.gz` shards (webdataset reads them too).
     #[arg(long)]
@@ -90,12 +84,6 @@ struct DirArgs {
     prefix: String,
 }
 
-#[derive(Copy, Clone, Debug, ValueEnum)]
-enum ConventionArg {
-    Sttr,
-    Middlebury,
-}
-
 fn write(a: WriteArgs) -> goat_data::Result<u8> {
     let entries = match &a.manifest {
         Some(m) => manifest::read(m)?,
@@ -116,10 +104,7 @@ fn write(a: WriteArgs) -> goat_data::Result<u8> {
         pipeline,
         copies: a.copies,
         seed: a.seed,
-        convention: match a.convention {
-            ConventionArg::Sttr => Convention::Sttr,
-            ConventionArg::Middlebury => Convention::Middlebury,
-        },
+        convention: a.convention.into(),
         gzip: a.gzip,
         share: a.share.share()?,
         overwrite: a.overwrite,
@@ -127,26 +112,11 @@ fn write(a: WriteArgs) -> goat_data::Result<u8> {
     };
     let bar = progress(0, a.quiet);
     let r = write_shards(&a.root, &a.out, &entries, &opts, &bar)?;
-    for (k, e) in &r.failures {
-        print_error("goat-shards", &format!("sample {k} skipped: {e}"));
-    }
-    outln!(
-        "goat-shards: {} shards planned; {} written, {} already complete; {} samples written, {} failed",
-        r.plan_shards,
-        r.written,
-        r.skipped,
-        r.samples,
-        r.failures.len()
-    );
-    Ok(if r.failures.is_empty() {
-        EXIT_OK
-    } else {
-        EXIT_PROBLEMS
-    })
+    Ok(finish("goat-shards", &r, false, || r.render_text()))
 }
 
 fn main() -> ExitCode {
-    let r = match Cli::parse().command {
+    let r = match Command::parse() {
         Command::Write(a) => write(a),
         Command::Merge(a) => merge(&a.dir, &a.prefix).map(|i| {
             outln!(
@@ -156,30 +126,16 @@ fn main() -> ExitCode {
             );
             EXIT_OK
         }),
-        Command::Ls(a) => verify_or_ls(&a, false),
-        Command::Verify(a) => verify_or_ls(&a, true),
+        Command::Ls(a) => Index::read(&a.dir).map(|index| {
+            out!("{}", index.render_text());
+            EXIT_OK
+        }),
+        Command::Verify(a) => verify_dir(&a),
     };
     exit_code("goat-shards", r)
 }
 
-fn verify_or_ls(a: &DirArgs, check: bool) -> goat_data::Result<u8> {
-    if !check {
-        let text = goat_data::io::read_text(&a.dir.join("index.json"))?;
-        let index: goat_data::shard::Index = serde_json::from_str(&text).map_err(|e| {
-            goat_data::Error::decode("shards", e.to_string()).at(&a.dir.join("index.json"))
-        })?;
-        for s in &index.shards {
-            outln!(
-                "{}  {:>6} samples  {:>12} bytes  {}",
-                s.name,
-                s.samples,
-                s.bytes,
-                s.sha256
-            );
-        }
-        outln!("{} shards, {} samples", index.shards.len(), index.samples);
-        return Ok(EXIT_OK);
-    }
+fn verify_dir(a: &DirArgs) -> goat_data::Result<u8> {
     let (index, problems) = verify(&a.dir)?;
     for p in &problems {
         print_error("goat-shards", p);
@@ -190,9 +146,5 @@ fn verify_or_ls(a: &DirArgs, check: bool) -> goat_data::Result<u8> {
         index.samples,
         problems.len()
     );
-    Ok(if problems.is_empty() {
-        EXIT_OK
-    } else {
-        EXIT_PROBLEMS
-    })
+    Ok(status(!problems.is_empty()))
 }

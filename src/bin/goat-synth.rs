@@ -3,12 +3,11 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 use goat_data::cli::{
-    exit_code, positive_f64, positive_u64, positive_usize, print_error, progress, whole_u64,
-    whole_usize, ShareArgs, EXIT_OK, EXIT_PROBLEMS,
+    exit_code, finish, positive_f64, positive_u64, positive_usize, progress, whole_u64,
+    whole_usize, BatchArgs, SynthLayoutArg,
 };
-use goat_data::outln;
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
 
 /// Render synthetic rectified stereo scenes (textured background and slanted or fronto-parallel
@@ -16,6 +15,7 @@ use goat_data::synth::{write_dataset, Layout, SynthConfig};
 /// SceneFlow, KITTI and Middlebury layouts. Deterministic per seed; reruns keep finished scenes.
 #[derive(Parser, Debug)]
 #[command(version, max_term_width = 100, help_expected = true)]
+#[command(mut_arg("json", |a| a.help("Print the run summary as JSON")))]
 struct Args {
     /// Output directory (created if missing).
     #[arg(long, value_name = "DIR")]
@@ -42,26 +42,13 @@ struct Args {
     #[arg(long, default_value_t = 7, value_parser = whole_usize(), allow_negative_numbers = true)]
     max_objects: usize,
     /// Layouts to write (comma-separated).
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [LayoutArg::Sceneflow, LayoutArg::Kitti, LayoutArg::Middlebury])]
-    layout: Vec<LayoutArg>,
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [SynthLayoutArg::Sceneflow, SynthLayoutArg::Kitti, SynthLayoutArg::Middlebury])]
+    layout: Vec<SynthLayoutArg>,
     /// Rewrite scenes whose files already exist (default: keep them, so a rerun resumes).
     #[arg(long)]
     overwrite: bool,
     #[command(flatten)]
-    share: ShareArgs,
-    /// Print the run summary as JSON.
-    #[arg(long)]
-    json: bool,
-    /// No progress bar.
-    #[arg(long, short)]
-    quiet: bool,
-}
-
-#[derive(Copy, Clone, Debug, ValueEnum)]
-enum LayoutArg {
-    Sceneflow,
-    Kitti,
-    Middlebury,
+    batch: BatchArgs,
 }
 
 fn run(args: Args) -> goat_data::Result<u8> {
@@ -73,17 +60,9 @@ fn run(args: Args) -> goat_data::Result<u8> {
         max_objects: args.max_objects,
         max_disparity: args.max_disparity,
     };
-    let layouts: Vec<Layout> = args
-        .layout
-        .iter()
-        .map(|l| match l {
-            LayoutArg::Sceneflow => Layout::Sceneflow,
-            LayoutArg::Kitti => Layout::Kitti,
-            LayoutArg::Middlebury => Layout::Middlebury,
-        })
-        .collect();
-    let share = args.share.share()?;
-    let bar = progress(args.count, args.quiet);
+    let layouts: Vec<Layout> = args.layout.iter().map(|&l| l.into()).collect();
+    let share = args.batch.share.share()?;
+    let bar = progress(args.count, args.batch.quiet);
     let report = write_dataset(
         &args.out,
         &cfg,
@@ -93,39 +72,9 @@ fn run(args: Args) -> goat_data::Result<u8> {
         args.overwrite,
         &bar,
     )?;
-    for (i, e) in &report.failures {
-        print_error("goat-synth", &format!("scene {i}: {e}"));
-    }
-    if args.json {
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&report).expect("serialisable")
-        );
-    } else {
-        let kept = report.scenes.iter().filter(|s| s.skipped).count();
-        let occ: f64 = report.scenes.iter().map(|s| s.occluded_left).sum::<f64>()
-            / report.scenes.len().max(1) as f64;
-        outln!(
-            "goat-synth: {} scenes ({} written, {} already complete, {} failed) of {}x{} in {} -> {}",
-            report.scenes.len() + report.failures.len(),
-            report.scenes.len() - kept,
-            kept,
-            report.failures.len(),
-            cfg.width,
-            cfg.height,
-            layouts.iter().map(|l| format!("{l:?}").to_lowercase()).collect::<Vec<_>>().join(", "),
-            args.out.display()
-        );
-        outln!(
-            "goat-synth: mean occluded fraction (left view) {:.2}%",
-            100.0 * occ
-        );
-    }
-    Ok(if report.failures.is_empty() {
-        EXIT_OK
-    } else {
-        EXIT_PROBLEMS
-    })
+    Ok(finish("goat-synth", &report, args.batch.json, || {
+        report.render_text(&args.out)
+    }))
 }
 
 fn main() -> ExitCode {

@@ -60,160 +60,192 @@ impl Scanner<'_> {
         }
     }
 
+    /// The sample whose left image is `rel`, if `rel` is one in a known layout.
     fn entry(&self, rel: &Path) -> Option<Entry> {
         let file = rel.file_name()?.to_str()?;
         let parent = rel.parent()?;
         let pname = parent.file_name().and_then(|n| n.to_str()).unwrap_or("");
-        let dir = parent.to_path_buf();
-        // SceneFlow.
         if pname == "left" && file.ends_with(".png") {
-            if let Some(pass) = PASSES.iter().find(|p| has_component(rel, p)) {
-                let right = replace_component(rel, "left", "right")?;
-                if !self.exists(&right) {
-                    return None;
-                }
-                let dataset = if has_component(rel, "TRAIN") || has_component(rel, "TEST") {
-                    "flyingthings3d"
-                } else if has_component(rel, "15mm_focallength")
-                    || has_component(rel, "35mm_focallength")
-                {
-                    "driving"
-                } else {
-                    "sceneflow"
-                };
-                let mut e = Entry::new(&self.name(dataset, "sceneflow"), rel.to_path_buf(), right);
-                e.split = ["TRAIN", "TEST"]
-                    .iter()
-                    .find(|s| has_component(rel, s))
-                    .map(|s| s.to_string());
-                // SceneFlow has disparity for both views: when either exists, both are expected
-                // (so a missing one is reported, not silently dropped).
-                let disp = replace_component(rel, pass, "disparity")?.with_extension("pfm");
-                let disp_right = replace_component(&disp, "left", "right")?;
-                if self.exists(&disp) || self.exists(&disp_right) {
-                    e.disp_left = Some(disp);
-                    e.disp_right = Some(disp_right);
-                } else if *pass == "images" {
-                    return None;
-                }
+            if let Some(e) = self.sceneflow(rel) {
                 return Some(e);
             }
         }
-        // KITTI.
-        for (l, r, d, name) in [
-            ("image_2", "image_3", "disp_occ_0", "kitti2015"),
-            ("colored_0", "colored_1", "disp_occ", "kitti2012"),
-        ] {
-            if pname == l && file.ends_with("_10.png") {
-                let right = replace_component(rel, l, r)?;
-                if !self.exists(&right) {
-                    return None;
-                }
-                let mut e = Entry::new(&self.name(name, "kitti"), rel.to_path_buf(), right);
-                e.split = parent
-                    .parent()
-                    .and_then(|p| p.file_name())
-                    .map(|s| s.to_string_lossy().into_owned());
-                e.disp_left = self.some_if(replace_component(rel, l, d)?);
-                e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::KittiPng);
+        if file.ends_with("_10.png") {
+            if let Some(e) = self.kitti(rel, pname) {
                 return Some(e);
             }
         }
+        let dir = parent.to_path_buf();
         let sib = |n: &str| dir.join(n);
         match file {
-            "im0.png" if self.exists(&sib("im1.png")) => {
-                let lower = rel.to_string_lossy().to_ascii_lowercase();
-                let grand = parent
-                    .parent()
-                    .and_then(|p| p.file_name())
-                    .and_then(|n| n.to_str())
-                    .unwrap_or("");
-                let eth3d = lower.contains("eth3d") || grand.starts_with("two_view_");
-                let middeval = [
-                    "trainingF",
-                    "trainingH",
-                    "trainingQ",
-                    "testF",
-                    "testH",
-                    "testQ",
-                ]
-                .contains(&grand);
-                let dataset = if eth3d {
-                    "eth3d"
-                } else if middeval {
-                    "middeval3"
-                } else {
-                    "middlebury2014"
-                };
-                let mut e = Entry::new(
-                    &self.name(dataset, "middlebury"),
-                    rel.to_path_buf(),
-                    sib("im1.png"),
-                );
-                e.split = (grand.starts_with("two_view_") || middeval).then(|| grand.to_string());
-                // ETH3D keeps ground truth in a sibling tree.
-                let gt_dir = if grand.starts_with("two_view_") {
-                    replace_component(&dir, grand, &format!("{grand}_gt")).unwrap_or(dir.clone())
-                } else {
-                    dir.clone()
-                };
-                let first = |names: &[&str]| {
-                    names
-                        .iter()
-                        .map(|n| gt_dir.join(n))
-                        .find(|p| self.exists(p))
-                };
-                e.disp_left = first(&["disp0GT.pfm", "disp0.pfm"]);
-                e.disp_right = first(&["disp1GT.pfm", "disp1.pfm"]);
-                e.nocc_left = first(&["mask0nocc.png"]);
-                e.calib = self.some_if(sib("calib.txt"));
-                Some(e)
-            }
+            "im0.png" if self.exists(&sib("im1.png")) => Some(self.middlebury2014(rel)),
             "view1.png" if self.exists(&sib("view5.png")) => {
-                let scale = middlebury_scale(rel);
-                let mut e = Entry::new("middlebury2005", rel.to_path_buf(), sib("view5.png"));
-                e.disp_left = self.some_if(sib("disp1.png"));
-                e.disp_right = self.some_if(sib("disp5.png"));
-                e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
-                e.disp_scale = e.disp_left.as_ref().map(|_| scale);
-                Some(e)
+                Some(self.scaled(rel, "middlebury2005", "view5.png", ["disp1.png", "disp5.png"]))
             }
             "im2.ppm" if self.exists(&sib("im6.ppm")) => {
-                let mut e = Entry::new("middlebury2003", rel.to_path_buf(), sib("im6.ppm"));
-                e.disp_left = self.some_if(sib("disp2.pgm"));
-                e.disp_right = self.some_if(sib("disp6.pgm"));
-                e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
-                e.disp_scale = e.disp_left.as_ref().map(|_| 4.0);
-                Some(e)
+                Some(self.scaled(rel, "middlebury2003", "im6.ppm", ["disp2.pgm", "disp6.pgm"]))
             }
-            "imL.png" if self.exists(&sib("imR.png")) => {
-                let mut e = Entry::new("middlebury2001", rel.to_path_buf(), sib("imR.png"));
-                e.disp_left = self.some_if(sib("groundtruth.png"));
-                let info = std::fs::read_to_string(self.root.join(sib("info.txt"))).ok();
-                e.disp_scale =
-                    info.and_then(|t| t.lines().next().and_then(|l| l.trim().parse().ok()));
-                e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
-                Some(e)
-            }
-            _ if file.ends_with(".left.jpg") => {
-                let stem = file.trim_end_matches(".left.jpg");
-                let right = sib(&format!("{stem}.right.jpg"));
-                if !self.exists(&right) {
-                    return None;
-                }
-                let mut e = Entry::new("fallingthings", rel.to_path_buf(), right);
-                e.disp_left = self.some_if(sib(&format!("{stem}.left.depth.png")));
-                e.disp_right = self.some_if(sib(&format!("{stem}.right.depth.png")));
-                e.calib = self.some_if(sib("_camera_settings.json"));
-                e.fx = e.calib.as_ref().and_then(|c| {
-                    let t = std::fs::read_to_string(self.root.join(c)).ok()?;
-                    crate::formats::falling_things::parse_camera_fx(&t).ok()
-                });
-                e.disp_format = Some(DispEncoding::FallingThingsDepth);
-                Some(e)
-            }
+            "imL.png" if self.exists(&sib("imR.png")) => Some(self.middlebury2001(rel)),
+            _ if file.ends_with(".left.jpg") => self.falling_things(rel, file),
             _ => None,
         }
+    }
+
+    /// SceneFlow: `.../{frames,RGB}_{clean,final}pass/.../left/NAME.png`.
+    fn sceneflow(&self, rel: &Path) -> Option<Entry> {
+        let pass = PASSES.iter().find(|p| has_component(rel, p))?;
+        let right = replace_component(rel, "left", "right")?;
+        if !self.exists(&right) {
+            return None;
+        }
+        let dataset = if has_component(rel, "TRAIN") || has_component(rel, "TEST") {
+            "flyingthings3d"
+        } else if has_component(rel, "15mm_focallength") || has_component(rel, "35mm_focallength")
+        {
+            "driving"
+        } else {
+            "sceneflow"
+        };
+        let mut e = Entry::new(&self.name(dataset, "sceneflow"), rel.to_path_buf(), right);
+        e.split = ["TRAIN", "TEST"]
+            .iter()
+            .find(|s| has_component(rel, s))
+            .map(|s| s.to_string());
+        // SceneFlow has disparity for both views: when either exists, both are expected (so a
+        // missing one is reported, not silently dropped).
+        let disp = replace_component(rel, pass, "disparity")?.with_extension("pfm");
+        let disp_right = replace_component(&disp, "left", "right")?;
+        if self.exists(&disp) || self.exists(&disp_right) {
+            e.disp_left = Some(disp);
+            e.disp_right = Some(disp_right);
+        } else if *pass == "images" {
+            return None;
+        }
+        Some(e)
+    }
+
+    /// KITTI 2015 (`image_2`, `image_3`, `disp_occ_0`) and 2012 (`colored_0`, `colored_1`,
+    /// `disp_occ`).
+    fn kitti(&self, rel: &Path, pname: &str) -> Option<Entry> {
+        let (l, r, d, name) = [
+            ("image_2", "image_3", "disp_occ_0", "kitti2015"),
+            ("colored_0", "colored_1", "disp_occ", "kitti2012"),
+        ]
+        .into_iter()
+        .find(|(l, ..)| *l == pname)?;
+        let right = replace_component(rel, l, r)?;
+        if !self.exists(&right) {
+            return None;
+        }
+        let mut e = Entry::new(&self.name(name, "kitti"), rel.to_path_buf(), right);
+        e.split = rel
+            .parent()?
+            .parent()
+            .and_then(|p| p.file_name())
+            .map(|s| s.to_string_lossy().into_owned());
+        e.disp_left = self.some_if(replace_component(rel, l, d)?);
+        e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::KittiPng);
+        Some(e)
+    }
+
+    /// Middlebury 2014, MiddEval3, ETH3D (ground truth in `two_view_*_gt/`), goat-synth's
+    /// `middlebury/`: `im0.png` + `im1.png`.
+    fn middlebury2014(&self, rel: &Path) -> Entry {
+        let dir = rel.parent().unwrap_or(Path::new("")).to_path_buf();
+        let grand = dir
+            .parent()
+            .and_then(|p| p.file_name())
+            .and_then(|n| n.to_str())
+            .unwrap_or("");
+        let lower = rel.to_string_lossy().to_ascii_lowercase();
+        let eth3d = lower.contains("eth3d") || grand.starts_with("two_view_");
+        let middeval = [
+            "trainingF",
+            "trainingH",
+            "trainingQ",
+            "testF",
+            "testH",
+            "testQ",
+        ]
+        .contains(&grand);
+        let dataset = if eth3d {
+            "eth3d"
+        } else if middeval {
+            "middeval3"
+        } else {
+            "middlebury2014"
+        };
+        let mut e = Entry::new(
+            &self.name(dataset, "middlebury"),
+            rel.to_path_buf(),
+            dir.join("im1.png"),
+        );
+        e.split = (grand.starts_with("two_view_") || middeval).then(|| grand.to_string());
+        let gt_dir = if grand.starts_with("two_view_") {
+            replace_component(&dir, grand, &format!("{grand}_gt")).unwrap_or(dir.clone())
+        } else {
+            dir.clone()
+        };
+        let first = |names: &[&str]| {
+            names
+                .iter()
+                .map(|n| gt_dir.join(n))
+                .find(|p| self.exists(p))
+        };
+        e.disp_left = first(&["disp0GT.pfm", "disp0.pfm"]);
+        e.disp_right = first(&["disp1GT.pfm", "disp1.pfm"]);
+        e.nocc_left = first(&["mask0nocc.png"]);
+        e.calib = self.some_if(dir.join("calib.txt"));
+        e
+    }
+
+    /// Middlebury 2003 (`im2.ppm`, `disp2.pgm`, scale 4) and 2005/2006 (`view1.png`,
+    /// `disp1.png`, scale by size: [`middlebury_scale`]).
+    fn scaled(&self, rel: &Path, dataset: &str, right: &str, disps: [&str; 2]) -> Entry {
+        let dir = rel.parent().unwrap_or(Path::new(""));
+        let scale = if dataset == "middlebury2003" {
+            4.0
+        } else {
+            middlebury_scale(rel)
+        };
+        let mut e = Entry::new(dataset, rel.to_path_buf(), dir.join(right));
+        e.disp_left = self.some_if(dir.join(disps[0]));
+        e.disp_right = self.some_if(dir.join(disps[1]));
+        e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
+        e.disp_scale = e.disp_left.as_ref().map(|_| scale);
+        e
+    }
+
+    /// Middlebury 2001: `imL.png` + `imR.png`, `groundtruth.png` with the scale in `info.txt`.
+    fn middlebury2001(&self, rel: &Path) -> Entry {
+        let dir = rel.parent().unwrap_or(Path::new(""));
+        let mut e = Entry::new("middlebury2001", rel.to_path_buf(), dir.join("imR.png"));
+        e.disp_left = self.some_if(dir.join("groundtruth.png"));
+        let info = std::fs::read_to_string(self.root.join(dir.join("info.txt"))).ok();
+        e.disp_scale = info.and_then(|t| t.lines().next().and_then(|l| l.trim().parse().ok()));
+        e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
+        e
+    }
+
+    /// Falling Things: `NNNNNN.left.jpg` + `.right.jpg`, depth PNGs, fx from
+    /// `_camera_settings.json`.
+    fn falling_things(&self, rel: &Path, file: &str) -> Option<Entry> {
+        let dir = rel.parent()?;
+        let stem = file.trim_end_matches(".left.jpg");
+        let right = dir.join(format!("{stem}.right.jpg"));
+        if !self.exists(&right) {
+            return None;
+        }
+        let mut e = Entry::new("fallingthings", rel.to_path_buf(), right);
+        e.disp_left = self.some_if(dir.join(format!("{stem}.left.depth.png")));
+        e.disp_right = self.some_if(dir.join(format!("{stem}.right.depth.png")));
+        e.calib = self.some_if(dir.join("_camera_settings.json"));
+        e.fx = e.calib.as_ref().and_then(|c| {
+            let t = std::fs::read_to_string(self.root.join(c)).ok()?;
+            crate::formats::falling_things::parse_camera_fx(&t).ok()
+        });
+        e.disp_format = Some(DispEncoding::FallingThingsDepth);
+        Some(e)
     }
 }
 

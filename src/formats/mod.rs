@@ -417,8 +417,9 @@ pub fn read_rgb8(path: &Path, limits: &Limits) -> Result<::image::RgbImage> {
 /// (so a pair whose sizes disagree is refused before a large decode), checked against
 /// `limits`' dimensions.
 pub fn image_size(path: &Path, limits: &Limits) -> Result<(u32, u32)> {
-    let (w, h) = ::image::ImageReader::open(path)
-        .map_err(|e| Error::io(path, e))?
+    // A regular file only (a FIFO would block the open, a device never end).
+    let file = io::InputFile::open(path)?.into_file();
+    let (w, h) = ::image::ImageReader::new(std::io::BufReader::new(file))
         .with_guessed_format()
         .map_err(|e| Error::io(path, e))?
         .into_dimensions()

@@ -444,9 +444,15 @@ impl FlipReport {
         }
         out
     }
+}
 
-    /// Whether the run exits 1: a frame failed, or a name was refused in the list.
-    pub fn has_problems(&self) -> bool {
+impl crate::cli::BatchReport for FlipReport {
+    fn errors(&self) -> Vec<String> {
+        self.summary.errors.clone()
+    }
+
+    /// A frame failed, or a name was refused in the GOAT list.
+    fn has_problems(&self) -> bool {
         self.failed + self.list_refused > 0
     }
 }
