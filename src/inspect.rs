@@ -1,13 +1,16 @@
 //! Summaries of disparity files for `goat-inspect`: format, size, valid fraction, range, and
-//! warnings about content that usually means a loader bug or a wrong release.
+//! warnings about content that usually means a loader bug or a wrong release; and the batch
+//! that also renders and converts them ([`inspect_files`]).
 
 use std::path::{Path, PathBuf};
 
+use rayon::prelude::*;
 use serde::Serialize;
 
+use crate::cli::WorkerShare;
 use crate::disparity::DisparityMap;
 use crate::error::Result;
-use crate::formats::{self, DisparityFormat, ReadOptions};
+use crate::formats::{self, DisparityFormat, ReadOptions, WriteOptions};
 
 /// Statistics of a disparity map's valid pixels.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -144,6 +147,107 @@ pub fn inspect_file(path: &Path, opts: &ReadOptions) -> Result<(FileReport, Disp
         },
         map,
     ))
+}
+
+/// What [`inspect_files`] does with each file besides reporting on it.
+#[derive(Debug, Clone, Default)]
+pub struct InspectOptions {
+    /// How to read the files.
+    pub read: ReadOptions,
+    /// Write a colour rendering (KITTI devkit colour map) to this path; `{stem}` stands for
+    /// the file's stem, and must be there when there are several files.
+    pub colorize: Option<String>,
+    /// Largest disparity of the colour map (default: each map's maximum).
+    pub color_max: Option<f32>,
+    /// Convert to this path (its extension picks the format), with `{stem}` as for
+    /// `colorize`.
+    pub convert: Option<String>,
+    /// How to write the conversions.
+    pub write: WriteOptions,
+    /// This process's share of the files.
+    pub share: WorkerShare,
+}
+
+/// The outcome of [`inspect_files`]: each file of the share, in input order, with its report
+/// or what went wrong.
+#[derive(Debug, Clone)]
+pub struct Batch {
+    /// The files and their outcomes.
+    pub outcomes: Vec<(PathBuf, std::result::Result<FileReport, String>)>,
+}
+
+impl Batch {
+    /// The `--json` document: `{"errors": [{"path", "error"}], "files": [report, ...]}`.
+    pub fn render_json(&self) -> String {
+        let reports: Vec<&FileReport> = self
+            .outcomes
+            .iter()
+            .filter_map(|(_, o)| o.as_ref().ok())
+            .collect();
+        let errors: Vec<serde_json::Value> = self
+            .outcomes
+            .iter()
+            .filter_map(|(p, o)| {
+                o.as_ref()
+                    .err()
+                    .map(|e| serde_json::json!({"path": p, "error": e}))
+            })
+            .collect();
+        crate::cli::pretty_json(&serde_json::json!({"files": reports, "errors": errors}))
+    }
+
+    /// Whether the run exits 1: a file failed, or (with `fail_on_warning`) one has a warning.
+    pub fn has_problems(&self, fail_on_warning: bool) -> bool {
+        self.outcomes.iter().any(|(_, o)| match o {
+            Ok(r) => fail_on_warning && !r.warnings.is_empty(),
+            Err(_) => true,
+        })
+    }
+}
+
+/// The output path for `input` from a `{stem}` template.
+fn target(template: &str, input: &Path, many: bool) -> std::result::Result<PathBuf, String> {
+    if many && !template.contains("{stem}") {
+        return Err(format!(
+            "with several inputs the output path must contain {{stem}}, got {template:?}"
+        ));
+    }
+    let stem = input.file_stem().unwrap_or_default().to_string_lossy();
+    Ok(PathBuf::from(template.replace("{stem}", &stem)))
+}
+
+/// Reports on this share of `files` (read in parallel), rendering and converting each as
+/// `opts` asks; a bad file is an outcome and the others go on.
+pub fn inspect_files(files: &[PathBuf], opts: &InspectOptions) -> Batch {
+    let many = files.len() > 1;
+    let mine: Vec<&PathBuf> = (0u64..)
+        .zip(files)
+        .filter(|(i, _)| opts.share.includes(*i))
+        .map(|(_, f)| f)
+        .collect();
+    let outcomes = mine
+        .par_iter()
+        .map(|&file| {
+            let one = || {
+                let (report, map) = inspect_file(file, &opts.read).map_err(|e| e.to_string())?;
+                if let Some(t) = &opts.colorize {
+                    let img = crate::colormap::colorize(&map, opts.color_max);
+                    formats::write_image(
+                        &target(t, file, many)?,
+                        &image::DynamicImage::ImageRgb8(img),
+                    )
+                    .map_err(|e| e.to_string())?;
+                }
+                if let Some(t) = &opts.convert {
+                    formats::write_disparity(&target(t, file, many)?, &map, &opts.write)
+                        .map_err(|e| e.to_string())?;
+                }
+                Ok(report)
+            };
+            (file.clone(), one())
+        })
+        .collect();
+    Batch { outcomes }
 }
 
 #[cfg(test)]

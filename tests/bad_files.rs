@@ -347,8 +347,12 @@ fn short_palettes_are_refused_by_every_png_decoder() {
     let l = Limits::default();
     let want = "PLTE chunk of 26 bytes";
     let errors = [
-        formats::scaled::decode(&bytes, 4.0, &l).map(|_| ()).unwrap_err(),
-        formats::middlebury::decode_mask(&bytes, &l).map(|_| ()).unwrap_err(),
+        formats::scaled::decode(&bytes, 4.0, &l)
+            .map(|_| ())
+            .unwrap_err(),
+        formats::middlebury::decode_mask(&bytes, &l)
+            .map(|_| ())
+            .unwrap_err(),
         formats::image::decode(&bytes, &l).map(|_| ()).unwrap_err(),
     ];
     for e in errors {
@@ -538,7 +542,8 @@ fn non_regular_files_are_refused() {
         }
         let e = goat_data::io::read_text(p).unwrap_err();
         assert!(
-            e.to_string().contains(&format!("is {what}, not a regular file")),
+            e.to_string()
+                .contains(&format!("is {what}, not a regular file")),
             "{e}"
         );
     }

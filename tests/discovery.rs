@@ -41,8 +41,22 @@ fn every_tool_sees_the_frames_of_one_scan() {
     let mb = root.join("middlebury/training/Synth0000");
     let (d, _) = goat_data::read_disparity(&mb.join("disp0GT.pfm"), &Default::default()).unwrap();
     for (dir, l, r, li, ri, scale) in [
-        ("m2005/ArtHalf", "disp1.png", "disp5.png", "view1.png", "view5.png", 2.0),
-        ("m2003/teddy", "disp2.pgm", "disp6.pgm", "im2.ppm", "im6.ppm", 4.0),
+        (
+            "m2005/ArtHalf",
+            "disp1.png",
+            "disp5.png",
+            "view1.png",
+            "view5.png",
+            2.0,
+        ),
+        (
+            "m2003/teddy",
+            "disp2.pgm",
+            "disp6.pgm",
+            "im2.ppm",
+            "im6.ppm",
+            4.0,
+        ),
     ] {
         let dir = root.join(dir);
         std::fs::create_dir_all(&dir).unwrap();
@@ -61,7 +75,11 @@ fn every_tool_sees_the_frames_of_one_scan() {
 
     let entries = dataset::scan(&root).unwrap();
     let keys: BTreeSet<String> = entries.iter().map(|e| e.key.clone()).collect();
-    assert_eq!(entries.len(), 3 * 3 + 2, "3 scenes in 3 layouts, 2 Middlebury 2003-2006");
+    assert_eq!(
+        entries.len(),
+        3 * 3 + 2,
+        "3 scenes in 3 layouts, 2 Middlebury 2003-2006"
+    );
 
     // goat-manifest scan writes exactly the scan.
     let m = t.path().join("m.jsonl");
@@ -99,8 +117,12 @@ fn every_tool_sees_the_frames_of_one_scan() {
         .collect();
     assert_eq!(lr, both);
     assert_eq!(lr.len(), 3 * 2 + 2);
-    assert!(lr.iter().any(|(l, _, s)| l.ends_with("disp1.png") && *s == Some(2)));
-    assert!(lr.iter().any(|(l, _, s)| l.ends_with("disp2.pgm") && *s == Some(4)));
+    assert!(lr
+        .iter()
+        .any(|(l, _, s)| l.ends_with("disp1.png") && *s == Some(2)));
+    assert!(lr
+        .iter()
+        .any(|(l, _, s)| l.ends_with("disp2.pgm") && *s == Some(4)));
     // A manifest of the tree gives the same frames and the same mask names.
     let via_manifest = dataset::pairs_from_manifest(&manifest);
     let stems = |v: &[goat_data::pairs::DisparityPair]| -> BTreeSet<(PathBuf, PathBuf)> {
@@ -139,7 +161,12 @@ fn every_tool_sees_the_frames_of_one_scan() {
         "--out",
         s(&out),
     ]));
-    assert_eq!(o.status.code(), Some(0), "{}", String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(0),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let index: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("index.json")).unwrap()).unwrap();
     assert_eq!(index["samples"].as_u64(), Some(entries.len() as u64));

@@ -260,8 +260,15 @@ fn a_bad_frame_is_reported_and_the_others_go_on() {
     let bad = root.join("image_2/broken.png");
     let good = std::fs::read(root.join("image_2/000000_10.png")).unwrap();
     std::fs::write(&bad, &good[..good.len() / 2]).unwrap();
+    // Its own right image: two frames sharing one would write the same outputs, which is
+    // refused before anything runs.
+    std::fs::copy(
+        root.join("image_3/000000_10.png"),
+        root.join("image_3/broken.png"),
+    )
+    .unwrap();
     let list = tmp.path().join("pairs.txt");
-    std::fs::write(&list, "image_2/broken.png image_3/000000_10.png\nimage_2/000000_10.png image_3/000000_10.png disp_occ_0/000000_10.png\n").unwrap();
+    std::fs::write(&list, "image_2/broken.png image_3/broken.png\nimage_2/000000_10.png image_3/000000_10.png disp_occ_0/000000_10.png\n").unwrap();
     let out = tmp.path().join("out");
     let o = flip(&root, &out, &["--pairs", list.to_str().unwrap()], &[]);
     assert_eq!(o.status.code(), Some(1));

@@ -1031,6 +1031,17 @@ fn count_dependency_panics() {
     });
 }
 
+/// Resets this process's `VmHWM` to its current resident size (Linux `clear_refs`); false where
+/// that is not possible.
+fn reset_peak() -> bool {
+    std::fs::write("/proc/self/clear_refs", "5").is_ok()
+}
+
+/// The bound on peak memory: two targets run at once, each within a few buffers of the limit.
+fn memory_bound() -> u64 {
+    8 * limits().max_alloc + (64 << 20)
+}
+
 fn failures_dir() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("target/fuzz-failures")
 }
@@ -1074,6 +1085,14 @@ fn fuzz_n(
     let mut crashes = Vec::new();
     let start = std::time::Instant::now();
     let mut slowest = (std::time::Duration::ZERO, 0u64);
+    let can_reset = reset_peak();
+    let mut memory = Vec::new();
+    let save = |case: u64, what: &str, data: &[u8]| {
+        std::fs::create_dir_all(failures_dir()).unwrap();
+        let p = failures_dir().join(format!("{name}-{seed}-{case}{what}.bin"));
+        std::fs::write(&p, data).unwrap();
+        p
+    };
     for case in 0..cases {
         let mut data = rng.pick(&seeds).clone();
         for _ in 0..1 + rng.below(3) {
@@ -1088,25 +1107,28 @@ fn fuzz_n(
         match catch_unwind(AssertUnwindSafe(|| decode(&data))) {
             Ok(true) => ok += 1,
             Ok(false) => err += 1,
-            Err(_) => {
-                std::fs::create_dir_all(failures_dir()).unwrap();
-                let p = failures_dir().join(format!("{name}-{seed}-{case}.bin"));
-                std::fs::write(&p, &data).unwrap();
-                crashes.push(p);
-            }
+            Err(_) => crashes.push(save(case, "", &data)),
         }
-        if t.elapsed() > slowest.0 {
-            slowest = (t.elapsed(), case);
+        let took = t.elapsed();
+        if took > slowest.0 {
+            slowest = (took, case);
+        }
+        // A case that touched hundreds of MiB took milliseconds: only those are measured (with
+        // two targets at once, the other's case may share the blame; both inputs are kept).
+        if can_reset && took.as_micros() > 2000 && peak_rss() > memory_bound() {
+            memory.push((save(case, "-memory", &data), peak_rss() >> 20));
+            reset_peak();
         }
     }
     let peak = peak_rss();
     println!(
-        "{name}: {cases} cases (seed {seed}): {ok} Ok, {err} Err, {} panics in {:.1?}; slowest case {} took {:.1?}; peak memory {} MiB; {} panics inside dependencies caught by the library so far",
+        "{name}: {cases} cases (seed {seed}): {ok} Ok, {err} Err, {} panics in {:.1?}; slowest case {} took {:.1?}; peak memory {} MiB (since the target started{}); {} panics inside dependencies caught by the library so far",
         crashes.len(),
         start.elapsed(),
         slowest.1,
         slowest.0,
         peak >> 20,
+        if can_reset { "" } else { ": not resettable here, since the process started" },
         CAUGHT.load(std::sync::atomic::Ordering::Relaxed)
     );
     assert!(
@@ -1114,11 +1136,12 @@ fn fuzz_n(
         "{name}: {} inputs panicked, saved as {crashes:?}",
         crashes.len()
     );
-    // Two targets run at once, each within a few buffers of the 64 MiB limit.
-    let bound = 8 * limits().max_alloc + (64 << 20);
+    let bound = memory_bound();
     assert!(
-        peak < bound,
-        "{name}: peak memory {peak} bytes, above {bound}"
+        memory.is_empty() && peak < bound,
+        "{name}: peak memory {} MiB, above {} MiB; inputs (and the peak after each, MiB): {memory:?}",
+        peak >> 20,
+        bound >> 20
     );
 }
 
@@ -1285,7 +1308,11 @@ fn fuzz_file_readers() {
     seeds.extend(valid);
     seeds.extend(npy_seeds().into_iter().step_by(2));
     seeds.push(scaled::encode_pgm(&DisparityMap::filled(3, 2, 1.0), 4.0).unwrap());
-    let mut masks = npy_seeds().into_iter().skip(1).step_by(2).collect::<Vec<_>>();
+    let mut masks = npy_seeds()
+        .into_iter()
+        .skip(1)
+        .step_by(2)
+        .collect::<Vec<_>>();
     masks.extend(mask_seeds());
     let mut extra = extra;
     extra.extend(masks.clone());

@@ -383,6 +383,53 @@ impl Pipeline {
     }
 }
 
+/// The LAB statistics of every image (PNG, JPEG, PPM) below `dirs`, searched recursively in
+/// name order and read in parallel: the `target` of a `lab_transfer` op. An image that cannot
+/// be read goes to `on_error` (in file order) and the others count. Returns the statistics and
+/// the number of images measured; no pixel at all is an error.
+pub fn lab_stats_of_dirs(
+    dirs: &[std::path::PathBuf],
+    mut on_error: impl FnMut(Error),
+) -> Result<(LabStats, usize)> {
+    use rayon::prelude::*;
+    let mut files = Vec::new();
+    for d in dirs {
+        for e in walkdir::WalkDir::new(d).sort_by_file_name() {
+            let e = e.map_err(|e| Error::config("augment", format!("cannot walk: {e}")).at(d))?;
+            let ext = e.path().extension().and_then(|x| x.to_str());
+            let ext = ext.map(str::to_ascii_lowercase);
+            if e.file_type().is_file()
+                && matches!(ext.as_deref(), Some("png" | "jpg" | "jpeg" | "ppm"))
+            {
+                files.push(e.into_path());
+            }
+        }
+    }
+    let limits = crate::Limits::default();
+    let results: Vec<Result<LabSums>> = files
+        .par_iter()
+        .map(|f| {
+            let mut s = LabSums::default();
+            s.add(&crate::formats::read_image(f, &limits)?.to_rgb8());
+            Ok(s)
+        })
+        .collect();
+    let (mut total, mut measured) = (LabSums::default(), 0);
+    for r in results {
+        match r {
+            Ok(s) => {
+                total = total.merge(s);
+                measured += 1;
+            }
+            Err(e) => on_error(e),
+        }
+    }
+    let stats = total
+        .stats()
+        .ok_or_else(|| Error::config("augment", "no image pixels found"))?;
+    Ok((stats, measured))
+}
+
 fn apply_op(op: &Op, s: &mut StereoSample, rng: &mut Rng) -> Result<Value> {
     // The coin is always tossed first, so an op's draws do not depend on earlier outcomes' counts.
     let applies = |rng: &mut Rng, p: f64| rng.unit() < p;

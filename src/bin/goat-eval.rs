@@ -3,10 +3,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Args as ClapArgs, Parser, Subcommand, ValueEnum};
+use clap::{Args as ClapArgs, Parser};
 use goat_data::cli::{
-    exit_code, finite_non_negative_f32, positive_f32, print_error, stdout_or_exit, EXIT_OK,
-    EXIT_PROBLEMS,
+    exit_code, finite_non_negative_f32, positive_f32, print_error, status, stdout_or_exit,
+    BenchmarkArg, TableFormatArg, EXIT_OK,
 };
 use goat_data::eval::{evaluate, pair_directories, read_occlusion, Benchmark, EvalOptions, Frame};
 use goat_data::metrics::OcclusionScores;
@@ -17,12 +17,6 @@ use goat_data::{Limits, Mask, ReadOptions};
 /// Out-x, Middlebury evaldisp, occlusion precision/recall/IoU.
 #[derive(Parser, Debug)]
 #[command(version, max_term_width = 100, help_expected = true)]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand, Debug)]
 enum Command {
     /// Disparity metrics of a prediction (file or directory) against ground truth.
     Disp(DispArgs),
@@ -64,7 +58,7 @@ struct DispArgs {
     scale: Option<f32>,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
-    format: FormatArg,
+    format: TableFormatArg,
 }
 
 #[derive(ClapArgs, Debug)]
@@ -79,49 +73,17 @@ struct OccArgs {
     valid: Option<PathBuf>,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
-    format: FormatArg,
+    format: TableFormatArg,
 }
 
-#[derive(Copy, Clone, Debug, ValueEnum)]
-enum BenchmarkArg {
-    Generic,
-    Kitti2015,
-    Kitti2012,
-    Middlebury,
-}
-
-#[derive(Copy, Clone, Debug, ValueEnum)]
-enum FormatArg {
-    Table,
-    Json,
-    Csv,
-    Markdown,
-}
-
-impl FormatArg {
-    fn format(self) -> Format {
-        match self {
-            FormatArg::Table => Format::Text,
-            FormatArg::Json => Format::Json,
-            FormatArg::Csv => Format::Csv,
-            FormatArg::Markdown => Format::Markdown,
-        }
-    }
-}
-
-fn print(table: &Table, f: FormatArg) {
+fn print(table: &Table, f: TableFormatArg) {
     // A closed pipe (`| head`) ends the run quietly; another write error exits 2.
-    let bytes = table.render(f.format());
+    let bytes = table.render(f.into());
     stdout_or_exit("goat-eval", |w| w.write_all(&bytes));
 }
 
 fn disp(a: DispArgs) -> goat_data::Result<u8> {
-    let benchmark = match a.benchmark {
-        BenchmarkArg::Generic => Benchmark::Generic,
-        BenchmarkArg::Kitti2015 => Benchmark::Kitti2015,
-        BenchmarkArg::Kitti2012 => Benchmark::Kitti2012,
-        BenchmarkArg::Middlebury => Benchmark::Middlebury,
-    };
+    let benchmark = Benchmark::from(a.benchmark);
     let bad = if !a.bad.is_empty() {
         a.bad.clone()
     } else if benchmark == Benchmark::Middlebury {
@@ -171,11 +133,7 @@ fn disp(a: DispArgs) -> goat_data::Result<u8> {
         ));
     }
     print(&table, a.format);
-    Ok(if errors.is_empty() {
-        EXIT_OK
-    } else {
-        EXIT_PROBLEMS
-    })
+    Ok(status(!errors.is_empty()))
 }
 
 fn occ(a: OccArgs) -> goat_data::Result<u8> {
@@ -225,7 +183,7 @@ fn occ(a: OccArgs) -> goat_data::Result<u8> {
 }
 
 fn main() -> ExitCode {
-    let r = match Cli::parse().command {
+    let r = match Command::parse() {
         Command::Disp(a) => disp(a),
         Command::Occ(a) => occ(a),
     };

@@ -1,16 +1,15 @@
 //! goat-inspect: report on disparity files, render them, convert between formats.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, ValueEnum};
+use clap::Parser;
 use goat_data::cli::{
-    exit_code, positive_f32, positive_f64, print_error, ShareArgs, EXIT_OK, EXIT_PROBLEMS,
+    exit_code, positive_f32, positive_f64, print_error, status, InFormatArg, ShareArgs,
 };
-use goat_data::formats::{self, kitti, pfm, DisparityFormat, ReadOptions, WriteOptions};
-use goat_data::inspect::{inspect_file, FileReport};
-use goat_data::{colormap, out, outln, Limits};
-use rayon::prelude::*;
+use goat_data::formats::{self, kitti, pfm, ReadOptions, WriteOptions};
+use goat_data::inspect::{inspect_files, InspectOptions};
+use goat_data::{out, outln, Limits};
 
 /// Report format, size, valid fraction and range of disparity files (PFM, KITTI PNG, scaled
 /// 8-bit PNG/PGM, Falling Things depth, EXR, NPY), warn about suspicious content, render them in
@@ -37,7 +36,7 @@ struct Args {
     convert: Option<String>,
     /// Read the input as this format instead of detecting it.
     #[arg(long, value_enum, value_name = "FORMAT")]
-    format: Option<InFormat>,
+    format: Option<InFormatArg>,
     /// Scale of 8-bit disparity inputs (d = v / scale): Middlebury v2 info.txt's first line.
     #[arg(long, value_name = "S", value_parser = positive_f32(), allow_negative_numbers = true)]
     scale: Option<f32>,
@@ -64,26 +63,6 @@ struct Args {
     share: ShareArgs,
 }
 
-#[derive(Copy, Clone, Debug, ValueEnum)]
-enum InFormat {
-    Pfm,
-    Kitti,
-    Scaled,
-    FallingThings,
-    Exr,
-    Npy,
-}
-
-fn target(template: &str, input: &Path, many: bool) -> Result<PathBuf, String> {
-    if many && !template.contains("{stem}") {
-        return Err(format!(
-            "with several inputs the output path must contain {{stem}}, got {template:?}"
-        ));
-    }
-    let stem = input.file_stem().unwrap_or_default().to_string_lossy();
-    Ok(PathBuf::from(template.replace("{stem}", &stem)))
-}
-
 fn run(mut args: Args) -> Result<u8, String> {
     if let Some(p) = &args.camera_settings {
         let text = goat_data::io::read_text(p).map_err(|e| e.to_string())?;
@@ -92,95 +71,48 @@ fn run(mut args: Args) -> Result<u8, String> {
         args.fx = Some(fx);
     }
     let share = args.share.share().map_err(|e| e.to_string())?;
-    let format = match args.format {
-        None => None,
-        Some(InFormat::Pfm) => Some(DisparityFormat::Pfm),
-        Some(InFormat::Kitti) => Some(DisparityFormat::KittiPng),
-        Some(InFormat::Scaled) => Some(DisparityFormat::ScaledPng {
-            scale: args.scale.ok_or("--format scaled needs --scale")?,
-        }),
-        Some(InFormat::FallingThings) => Some(DisparityFormat::FallingThingsDepth {
-            fx: args.fx.ok_or("--format falling-things needs --fx")?,
-        }),
-        Some(InFormat::Exr) => Some(DisparityFormat::Exr),
-        Some(InFormat::Npy) => Some(DisparityFormat::Npy),
-    };
-    let read = ReadOptions {
-        limits: Limits::default(),
-        format,
-        scale: args.scale,
-        fx: args.fx,
-        pfm_color: if args.pfm_first_channel {
-            pfm::ColorPolicy::FirstChannel
-        } else {
-            pfm::ColorPolicy::Error
+    let format = args
+        .format
+        .map(|f| f.format(args.scale, args.fx))
+        .transpose()?;
+    let opts = InspectOptions {
+        read: ReadOptions {
+            limits: Limits::default(),
+            format,
+            scale: args.scale,
+            fx: args.fx,
+            pfm_color: if args.pfm_first_channel {
+                pfm::ColorPolicy::FirstChannel
+            } else {
+                pfm::ColorPolicy::Error
+            },
         },
-    };
-    let write = WriteOptions {
-        format: None,
-        scale: args.out_scale,
-        kitti_overflow: if args.clamp {
-            kitti::Overflow::Clamp
-        } else {
-            kitti::Overflow::Error
+        colorize: args.colorize.clone(),
+        color_max: args.color_max,
+        convert: args.convert.clone(),
+        write: WriteOptions {
+            format: None,
+            scale: args.out_scale,
+            kitti_overflow: if args.clamp {
+                kitti::Overflow::Clamp
+            } else {
+                kitti::Overflow::Error
+            },
         },
+        share,
     };
-    let many = args.files.len() > 1;
-    let files: Vec<&PathBuf> = (0u64..)
-        .zip(&args.files)
-        .filter(|(i, _)| share.includes(*i))
-        .map(|(_, f)| f)
-        .collect();
-    // Files are read in parallel; results come back in input order so the report is stable.
-    let outcomes: Vec<Result<FileReport, String>> = files
-        .par_iter()
-        .map(|file| {
-            let (report, map) = inspect_file(file, &read).map_err(|e| e.to_string())?;
-            if let Some(t) = &args.colorize {
-                let out = target(t, file, many)?;
-                let img = colormap::colorize(&map, args.color_max);
-                formats::write_image(&out, &image::DynamicImage::ImageRgb8(img))
-                    .map_err(|e| e.to_string())?;
-            }
-            if let Some(t) = &args.convert {
-                let out = target(t, file, many)?;
-                formats::write_disparity(&out, &map, &write).map_err(|e| e.to_string())?;
-            }
-            Ok(report)
-        })
-        .collect();
-    let mut reports: Vec<FileReport> = Vec::new();
-    let mut errors: Vec<(PathBuf, String)> = Vec::new();
-    for (file, outcome) in files.into_iter().zip(outcomes) {
+    let batch = inspect_files(&args.files, &opts);
+    for (_, outcome) in &batch.outcomes {
         match outcome {
-            Ok(r) => {
-                if !args.json {
-                    out!("{}", r.render_text());
-                }
-                reports.push(r);
-            }
-            Err(e) => {
-                print_error("goat-inspect", &e);
-                errors.push((file.clone(), e));
-            }
+            Ok(r) if !args.json => out!("{}", r.render_text()),
+            Ok(_) => {}
+            Err(e) => print_error("goat-inspect", e),
         }
     }
     if args.json {
-        let doc = serde_json::json!({
-            "files": reports,
-            "errors": errors.iter().map(|(p, e)| serde_json::json!({"path": p, "error": e})).collect::<Vec<_>>(),
-        });
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&doc).expect("serialisable")
-        );
+        outln!("{}", batch.render_json());
     }
-    let warned = reports.iter().any(|r| !r.warnings.is_empty());
-    Ok(if !errors.is_empty() || (args.fail_on_warning && warned) {
-        EXIT_PROBLEMS
-    } else {
-        EXIT_OK
-    })
+    Ok(status(batch.has_problems(args.fail_on_warning)))
 }
 
 fn main() -> ExitCode {

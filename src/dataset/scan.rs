@@ -79,9 +79,12 @@ impl Scanner<'_> {
         let sib = |n: &str| dir.join(n);
         match file {
             "im0.png" if self.exists(&sib("im1.png")) => Some(self.middlebury2014(rel)),
-            "view1.png" if self.exists(&sib("view5.png")) => {
-                Some(self.scaled(rel, "middlebury2005", "view5.png", ["disp1.png", "disp5.png"]))
-            }
+            "view1.png" if self.exists(&sib("view5.png")) => Some(self.scaled(
+                rel,
+                "middlebury2005",
+                "view5.png",
+                ["disp1.png", "disp5.png"],
+            )),
             "im2.ppm" if self.exists(&sib("im6.ppm")) => {
                 Some(self.scaled(rel, "middlebury2003", "im6.ppm", ["disp2.pgm", "disp6.pgm"]))
             }
@@ -100,8 +103,7 @@ impl Scanner<'_> {
         }
         let dataset = if has_component(rel, "TRAIN") || has_component(rel, "TEST") {
             "flyingthings3d"
-        } else if has_component(rel, "15mm_focallength") || has_component(rel, "35mm_focallength")
-        {
+        } else if has_component(rel, "15mm_focallength") || has_component(rel, "35mm_focallength") {
             "driving"
         } else {
             "sceneflow"

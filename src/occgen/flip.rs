@@ -22,8 +22,8 @@ use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_outputs, elapsed_ns, list_line, params_hash, run_frames, share_suffix, with_suffix,
-    write_view, Dirs, FractionStats, FrameSource, Journal, Outcome, OutputFormats,
+    check_outputs, elapsed_ns, params_hash, run_frames, share_suffix, with_suffix, write_view,
+    Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Tally,
 };
 use crate::cli::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -33,7 +33,6 @@ use crate::labels::{Label, LabelMap};
 use crate::limits::Limits;
 use crate::model::{Prediction, StereoModel};
 use crate::occlusion::LrCheck;
-use crate::pairs::relative_path;
 
 /// A frame for flipped inference, paths relative to the dataset root.
 #[derive(Debug, Clone, Serialize)]
@@ -325,6 +324,26 @@ struct Timers {
     check_ns: AtomicU64,
     encode_ns: AtomicU64,
     frame_ns: AtomicU64,
+}
+
+impl Timers {
+    /// The totals in seconds.
+    fn seconds(&self) -> FlipTimings {
+        let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
+        let (model, frames) = (secs(&self.model_ns), secs(&self.frame_ns));
+        FlipTimings {
+            decode: secs(&self.decode_ns),
+            model,
+            check: secs(&self.check_ns),
+            encode: secs(&self.encode_ns),
+            frames,
+            overhead_percent: if frames > 0.0 {
+                100.0 * (1.0 - model / frames)
+            } else {
+                0.0
+            },
+        }
+    }
 }
 
 /// Seconds per stage, summed over frames.
@@ -674,22 +693,12 @@ pub fn run_flip(
         run_frame(model, &dirs, mine[i], opts, &timers)
     });
 
-    let (mut fl, mut fr, mut errors, mut agree) = (Vec::new(), Vec::new(), Vec::new(), Vec::new());
-    let (mut written, mut skipped, mut failed) = (0, 0, 0);
-    for o in &outcomes {
-        match o {
-            Outcome::Done(_) => skipped += 1,
-            Outcome::Written(_) => written += 1,
-            Outcome::Failed(e) => {
-                failed += 1;
-                errors.push(e.clone());
-            }
-        }
-        if let Some(f) = o.stats() {
-            fl.push(f.occluded.0);
-            fr.push(f.occluded.1);
-            agree.extend(f.agreement.clone());
-        }
+    let mut t = Tally::of(&outcomes, Vec::new());
+    let (mut fl, mut fr, mut agree) = (Vec::new(), Vec::new(), Vec::new());
+    for f in outcomes.iter().filter_map(|o| o.stats()) {
+        fl.push(f.occluded.0);
+        fr.push(f.occluded.1);
+        agree.extend(f.agreement.clone());
     }
     let pixels: u64 = agree.iter().map(|a| a.pixels).sum();
     let weighted = |f: fn(&Agreement) -> f64| {
@@ -699,20 +708,14 @@ pub fn run_flip(
 
     // GOAT's list: `left right dispL dispR occL.npy occR.npy`, relative to the dataset root.
     let suffix = share_suffix(share);
-    let mut list_refused = 0;
+    let mut list = GoatList::default();
     let goat_list = if opts.outputs.npy {
-        let mut text = String::new();
         for (pair, o) in mine.iter().zip(&outcomes) {
             if o.stats().is_none() {
                 continue;
             }
             let (sl, sr) = dirs_stems(&dirs, pair);
-            let rel = |stem: &Path, suffix: &str| {
-                relative_path(
-                    &dirs.out.path().join(with_suffix(stem, suffix)),
-                    dirs.root.canonical(),
-                )
-            };
+            let rel = |stem: &Path, suffix: &str| dirs.list_output(&with_suffix(stem, suffix));
             let cols = [
                 dirs.list_path(&pair.left),
                 dirs.list_path(&pair.right),
@@ -721,28 +724,19 @@ pub fn run_flip(
                 rel(&sl, ".occ.npy"),
                 rel(&sr, ".occ.npy"),
             ];
-            match list_line(&cols.iter().map(PathBuf::as_path).collect::<Vec<_>>()) {
-                Ok(line) => text += &line,
-                Err(e) => {
-                    list_refused += 1;
-                    errors.push(e);
-                }
-            }
+            list.push(&cols, &mut t.errors);
         }
-        let name = PathBuf::from(format!("goat-occgen-flip{suffix}.list"));
-        dirs.out.write(&name, text.as_bytes())?;
-        Some(name)
+        Some(list.write(&dirs.out, format!("goat-occgen-flip{suffix}.list"))?)
     } else {
         None
     };
+    let mut errors = t.errors;
     errors.truncate(1000);
-    let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
-    let (model_s, frame_s) = (secs(&timers.model_ns), secs(&timers.frame_ns));
     let summary = FlipSummary {
         frames: pairs.len(),
         assigned: mine.len(),
-        done: written + skipped,
-        failed,
+        done: t.written + t.skipped,
+        failed: t.failed,
         model: described,
         convention: opts.convention.clone(),
         check: opts.check,
@@ -757,27 +751,16 @@ pub fn run_flip(
         agreement: agree,
         errors,
         goat_list,
-        list_refused,
+        list_refused: list.refused,
     };
     let json = serde_json::to_vec_pretty(&summary).expect("serialisable");
     dirs.out
         .write(Path::new(&format!("goat-occgen-flip{suffix}.json")), &json)?;
     Ok(FlipReport {
         summary,
-        written,
-        skipped,
-        seconds: FlipTimings {
-            decode: secs(&timers.decode_ns),
-            model: model_s,
-            check: secs(&timers.check_ns),
-            encode: secs(&timers.encode_ns),
-            frames: frame_s,
-            overhead_percent: if frame_s > 0.0 {
-                100.0 * (1.0 - model_s / frame_s)
-            } else {
-                0.0
-            },
-        },
+        written: t.written,
+        skipped: t.skipped,
+        seconds: timers.seconds(),
     })
 }
 

@@ -8,8 +8,8 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::{
-    check_outputs, elapsed_ns, list_line, params_hash, run_frames, share_suffix, with_suffix,
-    write_view, Dirs, FractionStats, FrameSource, Journal, Outcome, OutputFormats,
+    check_outputs, elapsed_ns, params_hash, run_frames, share_suffix, with_suffix, write_view,
+    Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Tally,
 };
 use crate::cli::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -19,7 +19,7 @@ use crate::formats::{self, ReadOptions};
 use crate::io::recycle;
 use crate::labels::LabelMap;
 use crate::occlusion::LrCheck;
-use crate::pairs::{relative_path, DisparityPair};
+use crate::pairs::DisparityPair;
 use crate::paths::{InputRoot, OutDir};
 
 /// The frames of a run under `root`: those of `source`, or for a scan those found in `layout`
@@ -359,32 +359,18 @@ pub fn run_lr(
     let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
         process(&dirs.root, &dirs.out, mine[i], opts, &timers)
     });
-    let mut errors: Vec<String> = discovery_errors.iter().map(|e| e.to_string()).collect();
-    let failed = errors.len()
-        + outcomes
-            .iter()
-            .filter(|o| matches!(o, Outcome::Failed(_)))
-            .count();
-    let mut fractions = (Vec::new(), Vec::new());
-    let (mut written, mut skipped) = (0, 0);
-    for o in &outcomes {
-        match o {
-            Outcome::Done(_) => skipped += 1,
-            Outcome::Written(_) => written += 1,
-            Outcome::Failed(e) => errors.push(e.clone()),
-        }
-        if let Some([l, r]) = o.stats() {
-            fractions.0.push(*l);
-            fractions.1.push(*r);
-        }
-    }
+    let mut t = Tally::of(
+        &outcomes,
+        discovery_errors.iter().map(|e| e.to_string()).collect(),
+    );
+    let fractions: Vec<[f64; 2]> = outcomes.iter().filter_map(|o| o.stats().copied()).collect();
 
     // GOAT's list: `left.png right.png dispL.pfm dispR.pfm occL.npy occR.npy`, relative to the
     // dataset root, for every frame of this share that is done (now or before).
     let suffix = share_suffix(share);
-    let (mut list_missing_images, mut list_refused) = (0, 0);
+    let mut list_missing_images = 0;
+    let mut list = GoatList::default();
     let goat_list = if opts.outputs.npy {
-        let mut text = String::new();
         for (pair, o) in mine.iter().zip(&outcomes) {
             if o.stats().is_none() {
                 continue;
@@ -393,12 +379,7 @@ pub fn run_lr(
                 list_missing_images += 1;
                 continue;
             };
-            let occ = |stem: &Path| {
-                relative_path(
-                    &dirs.out.path().join(with_suffix(stem, ".npy")),
-                    dirs.root.canonical(),
-                )
-            };
+            let occ = |stem: &Path| dirs.list_output(&with_suffix(stem, ".npy"));
             let cols = [
                 dirs.list_path(li),
                 dirs.list_path(ri),
@@ -407,45 +388,38 @@ pub fn run_lr(
                 occ(&pair.out_left),
                 occ(&pair.out_right),
             ];
-            match list_line(&cols.iter().map(PathBuf::as_path).collect::<Vec<_>>()) {
-                Ok(line) => text += &line,
-                Err(e) => {
-                    list_refused += 1;
-                    errors.push(e);
-                }
-            }
+            list.push(&cols, &mut t.errors);
         }
-        let name = PathBuf::from(format!("goat-occgen{suffix}.list"));
-        dirs.out.write(&name, text.as_bytes())?;
-        Some(name)
+        Some(list.write(&dirs.out, format!("goat-occgen{suffix}.list"))?)
     } else {
         None
     };
+    let mut errors = t.errors;
     errors.truncate(1000);
     let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
     let summary = LrSummary {
         frames: pairs.len(),
         assigned: mine.len(),
-        done: written + skipped,
-        failed,
+        done: t.written + t.skipped,
+        failed: t.failed,
         convention: opts.convention.clone(),
         check: opts.check,
         outputs: opts.outputs,
         params_hash: hash,
-        occluded_left: FractionStats::of(&fractions.0),
-        occluded_right: FractionStats::of(&fractions.1),
+        occluded_left: FractionStats::of(&fractions.iter().map(|f| f[0]).collect::<Vec<_>>()),
+        occluded_right: FractionStats::of(&fractions.iter().map(|f| f[1]).collect::<Vec<_>>()),
         errors,
         goat_list,
         list_missing_images,
-        list_refused,
+        list_refused: list.refused,
     };
     let json = serde_json::to_vec_pretty(&summary).expect("serialisable");
     dirs.out
         .write(Path::new(&format!("goat-occgen{suffix}.json")), &json)?;
     Ok(LrReport {
         summary,
-        written,
-        skipped,
+        written: t.written,
+        skipped: t.skipped,
         seconds: Timings {
             decode: secs(&timers.decode_ns),
             check: secs(&timers.check_ns),

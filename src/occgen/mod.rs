@@ -378,6 +378,11 @@ impl Dirs {
     pub(crate) fn list_path(&self, p: &Path) -> PathBuf {
         self.root.relative(p)
     }
+
+    /// An output (relative to the output directory) as a list names it: relative to the root.
+    pub(crate) fn list_output(&self, rel: &Path) -> PathBuf {
+        crate::pairs::relative_path(&self.out.path().join(rel), self.root.canonical())
+    }
 }
 
 /// Refuses a run whose frames would write one file twice, or write over one of the run's
@@ -477,21 +482,76 @@ where
     outcomes
 }
 
-/// Checks the file names of one list line: names with white space (which GOAT's loaders split
-/// lines on) are refused with a message naming the file.
-pub(crate) fn list_line(names: &[&Path]) -> std::result::Result<String, String> {
-    let mut cols = Vec::with_capacity(names.len());
-    for n in names {
-        let s = n.to_string_lossy();
-        if s.chars().any(char::is_whitespace) {
-            return Err(format!(
-                "{s}: the name has white space, which GOAT's file lists cannot hold (their \
-                 loaders split lines on it): left out of the list (its masks are written)"
-            ));
+/// What the outcomes of a share add up to.
+pub(crate) struct Tally {
+    /// Frames computed now.
+    pub written: usize,
+    /// Frames an earlier run finished.
+    pub skipped: usize,
+    /// Frames that failed (and discovery errors).
+    pub failed: usize,
+    /// Their messages, discovery errors first.
+    pub errors: Vec<String>,
+}
+
+impl Tally {
+    /// Counts `outcomes`, after `errors` found before any frame ran.
+    pub(crate) fn of<S>(outcomes: &[Outcome<S>], errors: Vec<String>) -> Self {
+        let mut t = Tally {
+            written: 0,
+            skipped: 0,
+            failed: errors.len(),
+            errors,
+        };
+        for o in outcomes {
+            match o {
+                Outcome::Done(_) => t.skipped += 1,
+                Outcome::Written(_) => t.written += 1,
+                Outcome::Failed(e) => {
+                    t.failed += 1;
+                    t.errors.push(e.clone());
+                }
+            }
         }
-        cols.push(s.into_owned());
+        t
     }
-    Ok(cols.join(" ") + "\n")
+}
+
+/// A GOAT file list being built: one line per frame, columns separated by single spaces.
+#[derive(Default)]
+pub(crate) struct GoatList {
+    text: String,
+    /// Frames left out because a name has white space.
+    pub refused: usize,
+}
+
+impl GoatList {
+    /// Adds a frame's line. Names with white space (which GOAT's loaders split lines on) are
+    /// refused with a message naming the file, added to `errors`.
+    pub(crate) fn push(&mut self, cols: &[PathBuf], errors: &mut Vec<String>) {
+        let mut line = Vec::with_capacity(cols.len());
+        for n in cols {
+            let s = n.to_string_lossy();
+            if s.chars().any(char::is_whitespace) {
+                self.refused += 1;
+                errors.push(format!(
+                    "{s}: the name has white space, which GOAT's file lists cannot hold (their \
+                     loaders split lines on it): left out of the list (its masks are written)"
+                ));
+                return;
+            }
+            line.push(s.into_owned());
+        }
+        self.text += &line.join(" ");
+        self.text.push('\n');
+    }
+
+    /// Writes the list as `name` under the output directory; returns the name.
+    pub(crate) fn write(&self, out: &OutDir, name: String) -> Result<PathBuf> {
+        let name = PathBuf::from(name);
+        out.write(&name, self.text.as_bytes())?;
+        Ok(name)
+    }
 }
 
 /// The suffix of per-worker summary files (`""` for a single worker, `.I-of-N` otherwise).
