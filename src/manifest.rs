@@ -115,9 +115,19 @@ impl Entry {
     pub fn read_options(&self, limits: crate::Limits) -> crate::ReadOptions {
         use crate::DisparityFormat;
         let format = match self.disp_format {
-            Some(DispEncoding::Scaled) => self
-                .disp_scale
-                .map(|scale| DisparityFormat::ScaledPng { scale }),
+            // An 8-bit map is a PGM (Middlebury 2003) or a PNG, by its extension.
+            Some(DispEncoding::Scaled) => self.disp_scale.map(|scale| {
+                let pgm = self
+                    .disp_left
+                    .as_ref()
+                    .and_then(|p| p.extension())
+                    .is_some_and(|e| e.eq_ignore_ascii_case("pgm"));
+                if pgm {
+                    DisparityFormat::ScaledPgm { scale }
+                } else {
+                    DisparityFormat::ScaledPng { scale }
+                }
+            }),
             Some(DispEncoding::FallingThingsDepth) => {
                 self.fx.map(|fx| DisparityFormat::FallingThingsDepth { fx })
             }

@@ -242,10 +242,12 @@ fn pair_of(e: &Entry, scale: Option<f32>) -> Option<DisparityPair> {
     let (out_left, out_right) = out_stems(family, &l, &r);
     // 8-bit maps are read with their scale (PNG or PGM alike); other encodings the bytes do
     // not say (Falling Things depth, KITTI PNG) travel as the format.
-    let format = e
-        .read_options(crate::Limits::default())
-        .format
-        .filter(|f| !matches!(f, crate::DisparityFormat::ScaledPng { .. }));
+    let format = e.read_options(crate::Limits::default()).format.filter(|f| {
+        !matches!(
+            f,
+            crate::DisparityFormat::ScaledPng { .. } | crate::DisparityFormat::ScaledPgm { .. }
+        )
+    });
     Some(DisparityPair {
         key: stem_key(&l),
         left_image: Some(e.left.clone()),

@@ -243,27 +243,18 @@ pub struct Agreement {
 
 /// Scores `est` against `gt` over pixels where both are valid.
 pub fn agreement(key: &str, est: &DisparityMap, gt: &DisparityMap) -> Agreement {
-    let (mut n, mut bad, mut sum) = (0u64, 0u64, 0f64);
-    for (e, g) in est.data().iter().zip(gt.data()) {
-        if g.is_finite() && e.is_finite() {
-            let err = (e - g).abs();
-            n += 1;
-            bad += (err > 3.0) as u64;
-            sum += err as f64;
-        }
+    let mut e = crate::metrics::DisparityErrors::new(&[3.0]);
+    // Same sizes: the frame checked the ground truth against the images before inference.
+    if e.add(est, gt, None).is_err() {
+        e = crate::metrics::DisparityErrors::new(&[3.0]);
     }
-    let pct = |v: u64| {
-        if n == 0 {
-            0.0
-        } else {
-            100.0 * v as f64 / n as f64
-        }
-    };
+    let n = e.predicted();
+    let per = |v: f64| if n == 0 { 0.0 } else { v / n as f64 };
     Agreement {
         key: key.to_string(),
         pixels: n,
-        bad3: pct(bad),
-        epe: if n == 0 { 0.0 } else { sum / n as f64 },
+        bad3: per(100.0 * e.bad[0] as f64),
+        epe: per(e.sum_abs),
     }
 }
 
