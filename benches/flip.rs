@@ -11,6 +11,7 @@ use common::peak_rss_mb;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use goat_data::cli::NoProgress;
 use goat_data::model::{default_model_path, file_digest, LoadOptions, OnnxModel};
 use goat_data::occgen::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
 use goat_data::occgen::OutputFormats;
@@ -28,7 +29,6 @@ fn pair(tmp: &Path) -> (PathBuf, ImagePair) {
             max_disparity: 120.0,
             ..Default::default()
         };
-        let bar = goat_data::cli::NoProgress;
         goat_data::synth::write_dataset(
             tmp,
             &cfg,
@@ -36,7 +36,7 @@ fn pair(tmp: &Path) -> (PathBuf, ImagePair) {
             &[goat_data::synth::Layout::Kitti],
             Default::default(),
             false,
-            &bar,
+            &NoProgress,
         )
         .expect("synth");
         (tmp.join("kitti/training"), "000000_10".to_string())
@@ -94,7 +94,6 @@ fn main() {
                 limits: Default::default(),
             };
             let t = Instant::now();
-            let bar = goat_data::cli::NoProgress;
             let r = run_flip(
                 &model,
                 &digest,
@@ -102,7 +101,7 @@ fn main() {
                 &out,
                 std::slice::from_ref(p),
                 &opts,
-                &bar,
+                &NoProgress,
             )
             .unwrap();
             times.push(t.elapsed().as_secs_f64());

@@ -6,12 +6,11 @@
 //! cycled to 1,000 frames with distinct outputs).
 
 mod common;
-use common::{peak_rss_mb, settle, write_sceneflow_frames};
+use common::{peak_rss_mb, timed, write_sceneflow_frames};
 
 use std::path::{Path, PathBuf};
-use std::time::Instant;
 
-use goat_data::cli::WorkerShare;
+use goat_data::cli::{NoProgress, WorkerShare};
 use goat_data::dataset::{both_view_frames, PairLayout};
 use goat_data::occgen::{run_lr, LrOptions, OutputFormats};
 use goat_data::pairs::DisparityPair;
@@ -62,17 +61,9 @@ fn main() {
             overwrite: true,
             allow_outside_root: false,
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        let bar = goat_data::cli::NoProgress;
-        settle();
-        let t = Instant::now();
-        let report = pool
-            .install(|| run_lr(&root, &out, &pairs, Vec::new(), &opts, &bar))
-            .unwrap();
-        let secs = t.elapsed().as_secs_f64();
+        let (report, secs) = timed(threads, || {
+            run_lr(&root, &out, &pairs, Vec::new(), &opts, &NoProgress).unwrap()
+        });
         assert_eq!(report.written, total);
         let per = |s: f64| 1000.0 * s / total as f64;
         if !measured {

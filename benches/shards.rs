@@ -4,12 +4,10 @@
 //! `tools/bench/shards_python_baseline.py` (numpy PFM reader, the STTR rule in numpy,
 //! `webdataset.ShardWriter`) on the same frames.
 
-use std::time::Instant;
-
 mod common;
-use common::{peak_rss_mb, settle, write_sceneflow_frames};
+use common::{peak_rss_mb, timed, write_sceneflow_frames};
 
-use goat_data::cli::WorkerShare;
+use goat_data::cli::{NoProgress, WorkerShare};
 use goat_data::shard::{write_shards, ShardOptions};
 use goat_data::Convention;
 
@@ -19,7 +17,6 @@ fn main() {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("data");
     write_sceneflow_frames(&root, count);
-    let bar = goat_data::cli::NoProgress;
     let entries = goat_data::dataset::scan(&root).unwrap();
     println!(
         "goat-shards: {} SceneFlow-layout samples of 960x540 -> shards of 10",
@@ -40,16 +37,9 @@ fn main() {
             overwrite: true,
             allow_outside_root: false,
         };
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .unwrap();
-        settle();
-        let t = Instant::now();
-        let r = pool
-            .install(|| write_shards(&root, &out, &entries, &opts, &bar))
-            .unwrap();
-        let secs = t.elapsed().as_secs_f64();
+        let (r, secs) = timed(threads, || {
+            write_shards(&root, &out, &entries, &opts, &NoProgress).unwrap()
+        });
         let bytes: u64 = std::fs::read_dir(&out)
             .unwrap()
             .flatten()

@@ -116,12 +116,13 @@ impl Progress for ProgressBar {
     }
 }
 
-/// A progress bar drawn on stderr only when stderr is a terminal and `quiet` is off.
-pub fn progress(len: u64, quiet: bool) -> ProgressBar {
+/// A progress bar drawn on stderr only when stderr is a terminal and `quiet` is off; the job
+/// sets its length when it starts ([`Progress::start`]).
+pub fn progress(quiet: bool) -> ProgressBar {
     if quiet || !std::io::stderr().is_terminal() {
         return ProgressBar::hidden();
     }
-    let bar = ProgressBar::new(len);
+    let bar = ProgressBar::new(0);
     bar.set_style(
         ProgressStyle::with_template("{spinner} [{elapsed_precise}] {wide_bar} {pos}/{len} {msg}")
             .expect("valid template"),
@@ -167,8 +168,11 @@ pub fn pretty_json(value: &impl serde::Serialize) -> String {
 pub trait BatchReport: serde::Serialize {
     /// The bad items, one message each, for stderr.
     fn errors(&self) -> Vec<String>;
-    /// Whether the run exits [`EXIT_PROBLEMS`].
-    fn has_problems(&self) -> bool;
+
+    /// Whether the run exits [`EXIT_PROBLEMS`]: it has errors.
+    fn has_problems(&self) -> bool {
+        !self.errors().is_empty()
+    }
 }
 
 /// The end of a batch run: prints the report's errors to stderr (prefixed with `tool`), then

@@ -355,7 +355,12 @@ pub fn write_atomic_tagged(path: &Path, bytes: &[u8], tag: &str) -> Result<()> {
     }
     let tmp = temp_name(path, tag);
     let res = (|| {
-        let mut f = fs::File::create(&tmp)?;
+        // A new file, never one already there: a symbolic link planted under the temporary name
+        // is refused instead of written through.
+        let mut f = fs::OpenOptions::new()
+            .write(true)
+            .create_new(true)
+            .open(&tmp)?;
         f.write_all(bytes)?;
         f.flush()?;
         drop(f);

@@ -125,7 +125,8 @@ pub fn is_plain_relative(p: &Path) -> bool {
 pub struct OutDir {
     abs: PathBuf,
     tag: String,
-    _lock: File,
+    /// Held while the value lives (`None` only while opening).
+    _lock: Option<File>,
 }
 
 /// The directory under an output directory that holds the worker locks.
@@ -137,10 +138,13 @@ impl OutDir {
     pub fn open(out: &Path, tool: &str, share: WorkerShare) -> Result<Self> {
         std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
         let abs = std::fs::canonicalize(out).map_err(|e| Error::io(out, e))?;
-        let locks = abs.join(LOCK_DIR);
-        std::fs::create_dir_all(&locks).map_err(|e| Error::io(&locks, e))?;
         let name = format!("{tool}-{}-of-{}", share.worker, share.workers);
-        let lock_path = locks.join(format!("{name}.lock"));
+        let probe = Self {
+            abs: abs.clone(),
+            tag: String::new(),
+            _lock: None,
+        };
+        let lock_path = probe.own_file(&Path::new(LOCK_DIR).join(format!("{name}.lock")))?;
         let lock = std::fs::OpenOptions::new()
             .create(true)
             .truncate(false)
@@ -167,7 +171,7 @@ impl OutDir {
         let dir = Self {
             abs,
             tag: name,
-            _lock: lock,
+            _lock: Some(lock),
         };
         dir.remove_stale_temporaries();
         Ok(dir)
@@ -207,24 +211,74 @@ impl OutDir {
         crate::io::write_atomic_tagged(&path, bytes, &self.tag)
     }
 
-    /// Creates the parent directory of `path` (under this directory) and checks that it
-    /// resolves inside.
+    /// Creates the parent directory of `path` (under this directory) one level at a time,
+    /// checking each level before going into it: an existing level must be a directory that
+    /// resolves inside (a symbolic link to elsewhere is refused before anything is created
+    /// through it).
     pub fn check_parent(&self, path: &Path) -> Result<()> {
         let parent = path.parent().unwrap_or(&self.abs);
-        std::fs::create_dir_all(parent).map_err(|e| Error::io(parent, e))?;
-        let real = std::fs::canonicalize(parent).map_err(|e| Error::io(parent, e))?;
-        if !real.starts_with(&self.abs) {
-            return Err(Error::config(
+        let rel = parent.strip_prefix(&self.abs).map_err(|_| {
+            Error::config(
+                "paths",
+                format!("{} is not under the output directory", path.display()),
+            )
+        })?;
+        let mut cur = self.abs.clone();
+        for c in rel.components() {
+            cur.push(c);
+            self.enter(&cur).map_err(|e| e.at(path))?;
+        }
+        Ok(())
+    }
+
+    /// Checks (creating it if missing) one directory level `dir` below this directory.
+    fn enter(&self, dir: &Path) -> Result<()> {
+        let outside = |real: &Path| {
+            Error::config(
                 "paths",
                 format!(
-                    "directory resolves to {}, outside the output directory {} (a symlink?)",
+                    "directory {} resolves to {}, outside the output directory {} (a symlink?)",
+                    dir.display(),
                     real.display(),
                     self.abs.display()
                 ),
             )
-            .at(path));
+        };
+        match std::fs::symlink_metadata(dir) {
+            Ok(m) if m.is_dir() => Ok(()),
+            Ok(m) if m.file_type().is_symlink() => {
+                let real = std::fs::canonicalize(dir).map_err(|e| Error::io(dir, e))?;
+                if !real.starts_with(&self.abs) || !real.is_dir() {
+                    return Err(outside(&real));
+                }
+                Ok(())
+            }
+            Ok(_) => Err(Error::config(
+                "paths",
+                format!("{} exists and is not a directory", dir.display()),
+            )),
+            Err(e) if e.kind() == std::io::ErrorKind::NotFound => match std::fs::create_dir(dir) {
+                Err(e) if e.kind() != std::io::ErrorKind::AlreadyExists => Err(Error::io(dir, e)),
+                _ => Ok(()),
+            },
+            Err(e) => Err(Error::io(dir, e)),
         }
-        Ok(())
+    }
+
+    /// A file of the run's own bookkeeping (journal, lock) at `rel`: its directory is checked
+    /// as for outputs, and the file itself must not be a symbolic link (it is opened for
+    /// appending, not replaced).
+    pub fn own_file(&self, rel: &Path) -> Result<PathBuf> {
+        let path = self.join(rel)?;
+        self.check_parent(&path)?;
+        if std::fs::symlink_metadata(&path).is_ok_and(|m| m.file_type().is_symlink()) {
+            return Err(Error::config(
+                "paths",
+                "is a symbolic link; the run's own files are never written through one",
+            )
+            .at(&path));
+        }
+        Ok(path)
     }
 
     /// Removes this share's temporary files (`*.{tag}.*.tmp`) anywhere below the directory:
@@ -233,7 +287,8 @@ impl OutDir {
         let needle = format!(".{}.", self.tag);
         let mut removed = 0;
         for e in walkdir::WalkDir::new(&self.abs).into_iter().flatten() {
-            if !e.file_type().is_file() {
+            // A symbolic link under a temporary name is removed too (never followed).
+            if !e.file_type().is_file() && !e.file_type().is_symlink() {
                 continue;
             }
             let name = e.file_name().to_string_lossy();

@@ -14,7 +14,6 @@
 //! Tar headers are fixed (mode 0644, mtime 0, no owner), so output bytes depend only on inputs,
 //! options and seed, at any thread count.
 
-use std::fs::File;
 use std::io::{BufWriter, Write};
 use std::path::{Path, PathBuf};
 
@@ -572,6 +571,7 @@ fn write_shard(
     let samples = &plan.shards[index];
     let name = shard_name(&opts.prefix, index, opts.gzip);
     let final_path = out.join(Path::new(&name))?;
+    out.check_parent(&final_path)?;
     let tmp = crate::io::temp_path(&final_path, out.temp_tag());
     let r = write_shard_to(&build, samples, &tmp, opts);
     let (hash, bytes, written, failures) = match r {
@@ -621,7 +621,12 @@ fn write_shard_to(
     tmp: &Path,
     opts: &ShardOptions,
 ) -> Result<Written> {
-    let file = File::create(tmp).map_err(|e| Error::io(tmp, e))?;
+    // A new file, never one already there (a planted symbolic link is refused).
+    let file = std::fs::OpenOptions::new()
+        .write(true)
+        .create_new(true)
+        .open(tmp)
+        .map_err(|e| Error::io(tmp, e))?;
     let sink = HashingWriter {
         // `tar` copies member data through an 8 KiB buffer; a large buffer here turns those
         // pieces into 1 MiB writes instead of one system call per 8 KiB.
@@ -686,10 +691,6 @@ impl crate::cli::BatchReport for ShardReport {
             .map(|(k, e)| format!("sample {k} skipped: {e}"))
             .collect()
     }
-
-    fn has_problems(&self) -> bool {
-        !self.failures.is_empty()
-    }
 }
 
 fn params_hash(entries: &[Entry], opts: &ShardOptions) -> String {
@@ -724,8 +725,30 @@ pub fn write_shards(
 ) -> Result<ShardReport> {
     // The lock of this share; temporary shards of this share's dead predecessors are removed,
     // other workers' are left alone.
-    let out_dir = OutDir::open(out, "goat-shards", opts.share)?;
+    if opts.prefix.is_empty()
+        || opts.prefix.contains(['/', '\\'])
+        || opts.prefix == "."
+        || opts.prefix == ".."
+    {
+        return Err(Error::config(
+            "shard",
+            format!(
+                "--prefix must be a plain file name, got {:?} (shards live in the output \
+                 directory itself)",
+                opts.prefix
+            ),
+        ));
+    }
     let root_dir = InputRoot::new(root, opts.allow_outside_root)?;
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    if std::fs::canonicalize(out).map_err(|e| Error::io(out, e))? == root_dir.canonical() {
+        return Err(Error::config(
+            "shard",
+            "--out must not be the dataset root (inputs are never written to)",
+        )
+        .at(out));
+    }
+    let out_dir = OutDir::open(out, "goat-shards", opts.share)?;
     // Entries whose keys cannot name members, or collide once sanitised, are reported and left
     // out before anything is planned or written.
     let problems = key_problems(entries, opts.copies);
@@ -754,7 +777,8 @@ pub fn write_shards(
                 let key = match p {
                     KeyProblem::Invalid { key, .. } | KeyProblem::Collides { key, .. } => key,
                 };
-                (key.clone(), p.to_string())
+                // Printed as it is: control characters escaped.
+                (key.escape_debug().to_string(), p.to_string())
             })
             .collect(),
     };
@@ -1046,8 +1070,25 @@ fn shard_tar(dir: &Path, s: &IndexEntry, out: &mut Vec<ShardProblem>) -> Option<
         out.push(ShardProblem::OutsideDirectory);
         return None;
     }
-    let bytes = match std::fs::read(dir.join(&s.name)) {
-        Ok(b) => b,
+    // Only a regular file of the size the index records is read (a FIFO, a device or a file
+    // of another size is reported from its metadata).
+    let read = crate::io::InputFile::open(&dir.join(&s.name)).and_then(|mut f| {
+        if f.len() != s.bytes {
+            return Ok(Err(f.len()));
+        }
+        let mut b = Vec::new();
+        f.read_rest(&mut b)?;
+        Ok(Ok(b))
+    });
+    let bytes = match read {
+        Ok(Ok(b)) => b,
+        Ok(Err(found)) => {
+            out.push(ShardProblem::Size {
+                found,
+                expected: s.bytes,
+            });
+            return None;
+        }
         Err(e) => {
             out.push(ShardProblem::Unreadable {
                 error: e.to_string(),
@@ -1055,12 +1096,6 @@ fn shard_tar(dir: &Path, s: &IndexEntry, out: &mut Vec<ShardProblem>) -> Option<
             return None;
         }
     };
-    if bytes.len() as u64 != s.bytes {
-        out.push(ShardProblem::Size {
-            found: bytes.len() as u64,
-            expected: s.bytes,
-        });
-    }
     let sha = hex(&Sha256::digest(&bytes));
     if sha != s.sha256 {
         out.push(ShardProblem::Hash {

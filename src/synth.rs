@@ -29,6 +29,7 @@ use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, kitti, middlebury, pfm};
 use crate::labels::{Label, LabelMap};
+use crate::occgen::Journal;
 use crate::paths::OutDir;
 use crate::rng::{derive_seed, mix, Rng};
 
@@ -592,14 +593,8 @@ impl SynthReport {
 
 impl crate::cli::BatchReport for SynthReport {
     fn errors(&self) -> Vec<String> {
-        self.failures
-            .iter()
-            .map(|(i, e)| format!("scene {i}: {e}"))
-            .collect()
-    }
-
-    fn has_problems(&self) -> bool {
-        !self.failures.is_empty()
+        let line = |(i, e): &(u64, String)| format!("scene {i}: {e}");
+        self.failures.iter().map(line).collect()
     }
 }
 
@@ -612,19 +607,22 @@ fn rgb_png(img: &RgbImage) -> Result<Vec<u8>> {
 }
 
 /// Writes scene `i` in every requested layout under `out`.
+///
+/// A scene is kept (not rewritten) only when the journal of this configuration lists it with
+/// every file still there at its recorded size: files from a run with another size, seed or
+/// layout set are rewritten, never mistaken for finished.
 fn write_scene(
     out: &OutDir,
     cfg: &SynthConfig,
     i: u64,
     layouts: &[Layout],
-    overwrite: bool,
+    journal: &Journal,
 ) -> Result<SceneSummary> {
     let scene = Scene::random(cfg, i);
-    let skipped = !overwrite
-        && layouts
-            .iter()
-            .flat_map(|l| l.files(i))
-            .all(|f| out.path().join(f).is_file());
+    let files: Vec<PathBuf> = layouts.iter().flat_map(|l| l.files(i)).collect();
+    let key = i.to_string();
+    let print = crate::io::content_hash(&serde_json::to_string(&files).expect("serialisable"));
+    let skipped = journal.finished(out, &key, &print).is_some();
     let r = scene.render();
     let n = (cfg.width * cfg.height) as f64;
     let summary = SceneSummary {
@@ -711,6 +709,7 @@ fn write_scene(
             }
         }
     }
+    journal.record(out, (&key, &print), &files, serde_json::Value::Null);
     Ok(summary)
 }
 
@@ -730,12 +729,22 @@ pub fn write_dataset(
     cfg.validate()?;
     // The lock of this share; temporary files of its dead predecessors are removed.
     let out = &OutDir::open(out, "goat-synth", share)?;
+    let params =
+        serde_json::to_string(&(env!("CARGO_PKG_VERSION"), cfg, layouts)).expect("serialisable");
+    let journal = Journal::open(
+        out,
+        ".goat-synth",
+        "scenes",
+        &crate::io::content_hash(&params),
+        share,
+        overwrite,
+    )?;
     let indices: Vec<u64> = (0..count).filter(|&i| share.includes(i)).collect();
     progress.start(indices.len() as u64);
     let results: Vec<(u64, Result<SceneSummary>)> = indices
         .par_iter()
         .map(|&i| {
-            let r = write_scene(out, cfg, i, layouts, overwrite);
+            let r = write_scene(out, cfg, i, layouts, &journal);
             progress.inc(1);
             (i, r)
         })

@@ -220,11 +220,30 @@ fn check_values(c: &mut Ctx, e: &Entry, path: &Path, d: &DisparityMap) {
     }
 }
 
-fn check_entry(root: &Path, e: &Entry, opts: &ValidateOptions) -> Vec<Issue> {
+fn check_entry(
+    root: &Path,
+    inside: Option<&crate::paths::InputRoot>,
+    e: &Entry,
+    opts: &ValidateOptions,
+) -> Vec<Issue> {
     let mut c = Ctx {
         key: &e.key,
         out: Vec::new(),
     };
+    // Files a manifest names must lie inside the root (symlinks resolved), as every tool that
+    // reads them requires.
+    for (field, rel) in e.files() {
+        if let Some(Err(err)) = inside.map(|r| r.resolve(rel)) {
+            if err.kind() == crate::ErrorKind::Config {
+                c.push(
+                    Severity::Error,
+                    "outside-root",
+                    Some(rel),
+                    format!("{field} file {}", err.message()),
+                );
+            }
+        }
+    }
     for (field, rel) in e.files() {
         if !root.join(rel).is_file() {
             c.push(
@@ -411,9 +430,10 @@ fn check_occlusion(
 
 /// Validates `entries` (paths relative to `root`).
 pub fn validate(root: &Path, entries: &[Entry], opts: &ValidateOptions) -> Report {
+    let inside = crate::paths::InputRoot::new(root, false).ok();
     let per: Vec<Vec<Issue>> = entries
         .par_iter()
-        .map(|e| check_entry(root, e, opts))
+        .map(|e| check_entry(root, inside.as_ref(), e, opts))
         .collect();
     let mut issues: Vec<Issue> = per.into_iter().flatten().collect();
     let mut seen: HashMap<&str, usize> = HashMap::new();
@@ -442,7 +462,7 @@ pub fn validate(root: &Path, entries: &[Entry], opts: &ValidateOptions) -> Repor
         issues.push(Issue {
             severity: Severity::Error,
             kind,
-            key: Some(key.clone()),
+            key: Some(key.escape_debug().to_string()),
             path: None,
             message: p.to_string(),
         });

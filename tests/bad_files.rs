@@ -81,6 +81,16 @@ const EXPECTED: &[(&str, &str)] = &[
         "fuzz-crash-png-plte-26-bytes.bin",
         "invalid PNG: PLTE chunk of 26 bytes, expected 1 to 256 three-byte entries",
     ),
+    // Found by tests/fuzz.rs: 3x2 and 1x1 EXR images declaring huge tiles, which the exr crate
+    // sized its buffers by (2 GB and 1.1 GB under a 64 MiB limit).
+    (
+        "fuzz-crash-exr-536870976x64-tiles.bin",
+        "exr: a 536870976x64 tile of 4-byte pixels needs 137438969856 bytes, above the limit of 1073741824 bytes",
+    ),
+    (
+        "fuzz-crash-exr-64x16777280-tiles.bin",
+        "exr: a 64x16777280 tile of 4-byte pixels needs 4294983680 bytes, above the limit of 1073741824 bytes",
+    ),
 ];
 
 fn bad_dir() -> PathBuf {
@@ -144,7 +154,7 @@ fn every_hostile_file_fails_with_a_clear_error() {
         EXPECTED.len(),
         "every expectation must have its file"
     );
-    assert_eq!(checked, 29);
+    assert_eq!(checked, 31);
     assert_peak_below(256 << 20, "reading the hostile corpus");
 }
 

@@ -8,6 +8,7 @@ use common::{flip, flip_json, run};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
+use goat_data::cli::NoProgress;
 use goat_data::model::{Prediction, StereoModel};
 use goat_data::occgen::flip::{
     flip_image, flip_map, run_flip, DispFormat, Fill, FlipOptions, ImagePair,
@@ -106,8 +107,7 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
             allow_outside_root: false,
             limits: Default::default(),
         };
-        let bar = goat_data::cli::NoProgress;
-        let report = run_flip(&oracle, "oracle", &root, &out, &pairs, &opts, &bar).unwrap();
+        let report = run_flip(&oracle, "oracle", &root, &out, &pairs, &opts, &NoProgress).unwrap();
         assert_eq!(
             (report.written, report.failed),
             (3, 0),

@@ -218,6 +218,7 @@ fn colliding_outputs_are_refused_before_anything_is_written() {
 
     // An output directory inside the root whose outputs would land on an input.
     let out = root.join("o");
+    npy_pair(&root, "o");
     npy_pair(&root, "o/o");
     let list = t.path().join("q.txt");
     std::fs::write(&list, "o/l.npy o/r.npy\no/o/l.npy o/o/r.npy\n").unwrap();
@@ -592,4 +593,196 @@ fn flip_confines_its_paths_and_its_workers_share_one_output_directory() {
     assert!(out
         .join("_outside/_up/_up/outside/image_2.disp.pfm")
         .is_file());
+}
+
+/// The second round of hostile cases (an independent review): frames listed twice, a changed
+/// list resumed, summaries of odd-sized frames, planted symbolic links, shard prefixes and roots,
+/// non-regular shards, a goat-synth rerun with other parameters, manifests naming files outside.
+#[test]
+fn the_review_s_cases_hold() {
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("root");
+    synth(&root, 2, "sceneflow");
+    let d = "sceneflow/disparity/TRAIN/A/0000";
+    let lr = |list: &str, out: &Path, extra: &[&str]| {
+        let p = t.path().join("list.txt");
+        std::fs::write(&p, list).unwrap();
+        run(bin("goat-occgen")
+            .args([
+                "lr",
+                s(&root),
+                "--pairs",
+                s(&p),
+                "--out",
+                s(out),
+                "-q",
+                "--json",
+            ])
+            .args(extra))
+    };
+    // One left disparity listed twice with different right ones: refused.
+    let o = lr(
+        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n{d}/left/0000.pfm {d}/right/0001.pfm\n"),
+        &t.path().join("twice"),
+        &[],
+    );
+    assert_eq!(code(&o), Some(2));
+    assert!(stderr(&o).contains("listed twice"), "{}", stderr(&o));
+    // A frame whose inputs changed is not skipped on resume.
+    let out = t.path().join("changed");
+    let o = lr(
+        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
+        &out,
+        &[],
+    );
+    assert_eq!(code(&o), Some(0));
+    let o = lr(
+        &format!("{d}/left/0000.pfm {d}/right/0001.pfm\n"),
+        &out,
+        &[],
+    );
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(r["written"], 1, "the journal's record was for other inputs");
+    assert!(out.join(format!("{d}/right/0001.npy")).is_file());
+
+    // A symlinked journal is refused, and its target is not written.
+    let victim = t.path().join("victim.txt");
+    std::fs::write(&victim, b"precious").unwrap();
+    let out = t.path().join("journal-link");
+    let o = lr(
+        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
+        &out,
+        &[],
+    );
+    assert_eq!(code(&o), Some(0));
+    let journal = std::fs::read_dir(out.join(".goat-occgen"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    std::fs::remove_file(&journal).unwrap();
+    std::os::unix::fs::symlink(&victim, &journal).unwrap();
+    let o = lr(
+        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
+        &out,
+        &[],
+    );
+    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("symbolic link"), "{}", stderr(&o));
+    assert_eq!(std::fs::read(&victim).unwrap(), b"precious");
+    // A symlinked directory inside --out: nothing is created through it.
+    let elsewhere = t.path().join("elsewhere");
+    std::fs::create_dir_all(&elsewhere).unwrap();
+    let out = t.path().join("dir-link");
+    std::fs::create_dir_all(&out).unwrap();
+    std::os::unix::fs::symlink(&elsewhere, out.join("sceneflow")).unwrap();
+    let o = lr(
+        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
+        &out,
+        &[],
+    );
+    assert_eq!(code(&o), Some(1));
+    assert_eq!(std::fs::read_dir(&elsewhere).unwrap().count(), 0);
+
+    // goat-shards: a prefix with a directory, --out = ROOT, and shards that are not regular
+    // files of their recorded size.
+    let sh = |extra: &[&str]| run(bin("goat-shards").args(["write", s(&root)]).args(extra));
+    let o = sh(&["--out", s(&t.path().join("sh")), "--prefix", "sub/x"]);
+    assert_eq!(code(&o), Some(2));
+    assert!(stderr(&o).contains("plain file name"), "{}", stderr(&o));
+    let o = sh(&["--out", s(&root)]);
+    assert_eq!(code(&o), Some(2));
+    assert!(stderr(&o).contains("must not be the dataset root"));
+    let shards = t.path().join("sh");
+    assert_eq!(code(&sh(&["--out", s(&shards)])), Some(0));
+    let mut index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(shards.join("index.json")).unwrap()).unwrap();
+    let status = Command::new("mkfifo")
+        .arg(shards.join("fifo.tar"))
+        .status()
+        .unwrap();
+    assert!(status.success());
+    std::os::unix::fs::symlink("/dev/zero", shards.join("zero.tar")).unwrap();
+    for name in ["fifo.tar", "zero.tar"] {
+        index["shards"]
+            .as_array_mut()
+            .unwrap()
+            .push(serde_json::json!({"name": name, "samples": 1, "bytes": 100, "sha256": "00"}));
+    }
+    std::fs::write(shards.join("index.json"), index.to_string()).unwrap();
+    let o = run(bin("goat-shards").args(["verify", s(&shards)]));
+    assert_eq!(code(&o), Some(1));
+    let err = stderr(&o);
+    assert!(
+        err.contains("fifo.tar") && err.contains("not a regular file"),
+        "{err}"
+    );
+    assert!(err.contains("zero.tar"), "{err}");
+
+    // goat-synth: a rerun with another size rewrites the scenes.
+    let ds = t.path().join("synth");
+    synth(&ds, 2, "kitti");
+    let o = run(bin("goat-synth").args([
+        "--out",
+        s(&ds),
+        "--count",
+        "2",
+        "--width",
+        "128",
+        "--height",
+        "80",
+        "--max-disparity",
+        "24",
+        "--layout",
+        "kitti",
+        "--quiet",
+    ]));
+    assert_eq!(code(&o), Some(0));
+    let img = goat_data::formats::read_image(
+        &ds.join("kitti/training/image_2/000000_10.png"),
+        &Default::default(),
+    )
+    .unwrap();
+    assert_eq!((img.width(), img.height()), (128, 80));
+
+    // goat-validate: a manifest naming a file outside the root.
+    let m = t.path().join("m.jsonl");
+    let e = serde_json::json!({"v": 1, "key": "x", "dataset": "d",
+        "left": s(&victim), "right": "sceneflow/frames_cleanpass/TRAIN/A/0000/right/0000.png"});
+    std::fs::write(&m, format!("{e}\n")).unwrap();
+    let o = run(bin("goat-validate").args([s(&root), "--manifest", s(&m), "--json"]));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("outside-root"));
+}
+
+#[test]
+fn resumed_summaries_of_odd_sized_frames_are_byte_identical() {
+    // Fractions of 97x61 frames do not print in few digits: the journal must give back the
+    // exact value (float round trip) for the summary to be the clean run's.
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("root");
+    let o = run(bin("goat-synth").args([
+        "--out",
+        s(&root),
+        "--count",
+        "12",
+        "--width",
+        "97",
+        "--height",
+        "61",
+        "--max-disparity",
+        "20",
+        "--layout",
+        "middlebury",
+        "--quiet",
+    ]));
+    assert_eq!(code(&o), Some(0));
+    let out = t.path().join("out");
+    let once = || {
+        let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&out), "-q"]));
+        assert_eq!(code(&o), Some(0));
+        std::fs::read(out.join("goat-occgen.json")).unwrap()
+    };
+    let clean = once();
+    assert_eq!(once(), clean);
 }

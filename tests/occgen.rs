@@ -168,7 +168,11 @@ fn deterministic_resumable_and_reports_bad_frames() {
         String::from_utf8_lossy(&out.stdout).contains("12 frames (12 of this share): 12 written")
     );
     let ta = tree(&a);
-    assert_eq!(ta.len(), 12 * 2 * 3, "3 files per view");
+    assert_eq!(
+        ta.len(),
+        12 * 2 * 3 + 1,
+        "3 files per view, and the summary"
+    );
     let list = std::fs::read_to_string(a.join("goat-occgen.list")).unwrap();
     assert_eq!(list.lines().count(), 12);
     for line in list.lines() {

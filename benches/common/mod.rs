@@ -4,7 +4,7 @@
 
 use std::path::Path;
 
-use goat_data::cli::WorkerShare;
+use goat_data::cli::{NoProgress, WorkerShare};
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
 
 /// The goat-synth scenes of the SceneFlow-size benches (960x540, seed 3, disparities up to
@@ -22,7 +22,6 @@ pub fn sceneflow_config() -> SynthConfig {
 
 /// Writes `count` of those scenes under `root` in the SceneFlow layout.
 pub fn write_sceneflow_frames(root: &Path, count: u64) {
-    let bar = goat_data::cli::NoProgress;
     write_dataset(
         root,
         &sceneflow_config(),
@@ -30,7 +29,7 @@ pub fn write_sceneflow_frames(root: &Path, count: u64) {
         &[Layout::Sceneflow],
         WorkerShare::default(),
         false,
-        &bar,
+        &NoProgress,
     )
     .unwrap();
 }
@@ -52,4 +51,17 @@ pub fn peak_rss_mb() -> f64 {
 /// no-op where there is no `sync` command.
 pub fn settle() {
     let _ = std::process::Command::new("sync").status();
+}
+
+/// Runs `job` on a pool of `threads` threads after [`settle`]; returns its result and its wall
+/// time in seconds.
+pub fn timed<T: Send>(threads: usize, job: impl FnOnce() -> T + Send) -> (T, f64) {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .unwrap();
+    settle();
+    let t = std::time::Instant::now();
+    let r = pool.install(job);
+    (r, t.elapsed().as_secs_f64())
 }

@@ -10,7 +10,7 @@ use goat_data::cli::{
 };
 use goat_data::eval::{evaluate, pair_directories, read_occlusion, Benchmark, EvalOptions, Frame};
 use goat_data::metrics::OcclusionScores;
-use goat_data::report::{Format, Table};
+use goat_data::report::Table;
 use goat_data::{Limits, Mask, ReadOptions};
 
 /// Evaluate stereo predictions with the field's metrics: EPE and bad-x, KITTI 2015 D1, KITTI 2012

@@ -3,19 +3,14 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Args as ClapArgs, Parser, Subcommand};
-use goat_data::cli::{exit_code, stdout_or_exit, EXIT_OK, EXIT_PROBLEMS};
+use clap::{Args as ClapArgs, Parser};
+use goat_data::cli::{exit_code, pretty_json, status, stdout_or_exit, ManifestLayoutArg, EXIT_OK};
+use goat_data::dataset::Group;
 use goat_data::{manifest, outln};
 
 /// Dataset manifests (JSON Lines, one sample a line) for every goat-* tool.
 #[derive(Parser, Debug)]
 #[command(version, max_term_width = 100, help_expected = true)]
-struct Cli {
-    #[command(subcommand)]
-    command: Command,
-}
-
-#[derive(Subcommand, Debug)]
 enum Command {
     /// Detect the layouts under ROOT and write the manifest (stdout, or --out), sorted by key.
     Scan(ScanArgs),
@@ -36,36 +31,7 @@ struct ScanArgs {
     dataset: Option<String>,
     /// Keep only samples of this layout family instead of every detected one.
     #[arg(long, value_enum)]
-    layout: Option<LayoutArg>,
-}
-
-#[derive(Copy, Clone, Debug, clap::ValueEnum)]
-enum LayoutArg {
-    Sceneflow,
-    Kitti,
-    Middlebury,
-    Eth3d,
-    Fallingthings,
-    GoatSynth,
-}
-
-impl LayoutArg {
-    fn matches(self, dataset: &str) -> bool {
-        match self {
-            LayoutArg::Sceneflow => [
-                "flyingthings3d",
-                "driving",
-                "sceneflow",
-                "goat-synth/sceneflow",
-            ]
-            .contains(&dataset),
-            LayoutArg::Kitti => dataset.contains("kitti"),
-            LayoutArg::Middlebury => dataset.contains("middlebury") || dataset == "middeval3",
-            LayoutArg::Eth3d => dataset == "eth3d",
-            LayoutArg::Fallingthings => dataset == "fallingthings",
-            LayoutArg::GoatSynth => dataset.starts_with("goat-synth/"),
-        }
-    }
+    layout: Option<ManifestLayoutArg>,
 }
 
 #[derive(ClapArgs, Debug)]
@@ -85,8 +51,8 @@ fn scan(a: ScanArgs) -> goat_data::Result<u8> {
     if let Some(d) = &a.dataset {
         entries.retain(|e| &e.dataset == d);
     }
-    if let Some(l) = a.layout {
-        entries.retain(|e| l.matches(&e.dataset));
+    if let Some(l) = a.layout.map(Group::from) {
+        entries.retain(|e| l.contains(&e.dataset));
     }
     match &a.out {
         Some(p) => manifest::write(p, &entries)?,
@@ -108,10 +74,7 @@ fn check(a: CheckArgs) -> goat_data::Result<u8> {
     let split = manifest::read(&a.split)?;
     let c = manifest::check_split(&scan, &split);
     if a.json {
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&c).expect("serialisable")
-        );
+        outln!("{}", pretty_json(&c));
     } else {
         for k in &c.missing {
             outln!("missing: {k}");
@@ -127,15 +90,11 @@ fn check(a: CheckArgs) -> goat_data::Result<u8> {
             c.extra.len()
         );
     }
-    Ok(if c.missing.is_empty() && c.extra.is_empty() {
-        EXIT_OK
-    } else {
-        EXIT_PROBLEMS
-    })
+    Ok(status(!c.missing.is_empty() || !c.extra.is_empty()))
 }
 
 fn main() -> ExitCode {
-    let r = match Cli::parse().command {
+    let r = match Command::parse() {
         Command::Scan(a) => scan(a),
         Command::Check(a) => check(a),
     };

@@ -99,7 +99,7 @@ fn lr(a: LrArgs) -> goat_data::Result<u8> {
         overwrite: a.job.overwrite,
         allow_outside_root: a.job.allow_outside_root,
     };
-    let bar = progress(pairs.len() as u64, a.job.batch.quiet);
+    let bar = progress(a.job.batch.quiet);
     let r = run_lr(&a.root, &a.out, &pairs, errors, &opts, &bar)?;
     Ok(finish("goat-occgen", &r, a.job.batch.json, || {
         r.render_text()
@@ -124,7 +124,7 @@ fn flip(a: FlipArgs) -> goat_data::Result<u8> {
         limits: Default::default(),
         allow_outside_root: a.job.allow_outside_root,
     };
-    let bar = progress(pairs.len() as u64, a.job.batch.quiet);
+    let bar = progress(a.job.batch.quiet);
     let r = run_flip(&model, &digest, &a.root, &a.out, &pairs, &opts, &bar)?;
     Ok(finish("goat-occgen", &r, a.job.batch.json, || {
         r.render_text(&model_path)

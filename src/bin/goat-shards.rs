@@ -110,7 +110,7 @@ fn write(a: WriteArgs) -> goat_data::Result<u8> {
         overwrite: a.overwrite,
         allow_outside_root: a.allow_outside_root,
     };
-    let bar = progress(0, a.quiet);
+    let bar = progress(a.quiet);
     let r = write_shards(&a.root, &a.out, &entries, &opts, &bar)?;
     Ok(finish("goat-shards", &r, false, || r.render_text()))
 }

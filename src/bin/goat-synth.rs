@@ -62,7 +62,7 @@ fn run(args: Args) -> goat_data::Result<u8> {
     };
     let layouts: Vec<Layout> = args.layout.iter().map(|&l| l.into()).collect();
     let share = args.batch.share.share()?;
-    let bar = progress(args.count, args.batch.quiet);
+    let bar = progress(args.batch.quiet);
     let report = write_dataset(
         &args.out,
         &cfg,

@@ -3,10 +3,11 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use clap::{Parser, ValueEnum};
-use goat_data::cli::{exit_code, EXIT_OK, EXIT_PROBLEMS};
+use clap::Parser;
+use goat_data::cli::{exit_code, pretty_json, status, FailOnArg};
+use goat_data::manifest::{self, Entry};
 use goat_data::validate::{validate, Severity, ValidateOptions};
-use goat_data::{manifest, out, outln};
+use goat_data::{out, outln};
 
 /// Check a dataset (a layout root, or a manifest with its root) or a shard directory (one with
 /// index.json) and report every problem:
@@ -29,16 +30,10 @@ struct Args {
     junit: Option<PathBuf>,
     /// Exit 1 on issues of this severity or worse.
     #[arg(long, value_enum, default_value = "error")]
-    fail_on: FailOn,
+    fail_on: FailOnArg,
     /// Do not compare sample counts with the public splits'.
     #[arg(long)]
     no_counts: bool,
-}
-
-#[derive(Copy, Clone, Debug, ValueEnum)]
-enum FailOn {
-    Error,
-    Warning,
 }
 
 fn run(a: Args) -> goat_data::Result<u8> {
@@ -47,20 +42,13 @@ fn run(a: Args) -> goat_data::Result<u8> {
     let (report, entries) = if shard_dir {
         let report = goat_data::validate::validate_shards(&a.root)?;
         // JUnit cases are the shards of the index.
-        let index: goat_data::shard::Index = serde_json::from_str(&goat_data::io::read_text(
-            &a.root.join("index.json"),
-        )?)
-        .map_err(|e| {
-            goat_data::Error::decode("shards", e.to_string()).at(&a.root.join("index.json"))
-        })?;
-        let names: Vec<goat_data::manifest::Entry> = index
+        let index = goat_data::shard::Index::read(&a.root)?;
+        let names: Vec<Entry> = index
             .shards
             .into_iter()
-            .map(|s| s.name)
-            .map(|k| {
-                let mut e =
-                    goat_data::manifest::Entry::new("shards", k.clone().into(), k.clone().into());
-                e.key = k;
+            .map(|s| {
+                let mut e = Entry::new("shards", s.name.clone().into(), s.name.clone().into());
+                e.key = s.name;
                 e
             })
             .collect();
@@ -83,23 +71,16 @@ fn run(a: Args) -> goat_data::Result<u8> {
         };
         (validate(&a.root, &entries, &opts), entries)
     };
-    let fail_on = match a.fail_on {
-        FailOn::Error => Severity::Error,
-        FailOn::Warning => Severity::Warning,
-    };
+    let fail_on = Severity::from(a.fail_on);
     if let Some(p) = &a.junit {
         goat_data::io::write_atomic(p, report.render_junit(&entries, fail_on).as_bytes())?;
     }
     if a.json {
-        outln!(
-            "{}",
-            serde_json::to_string_pretty(&report).expect("serialisable")
-        );
+        outln!("{}", pretty_json(&report));
     } else {
         out!("{}", report.render_text());
     }
-    let failed = report.issues.iter().any(|i| i.severity >= fail_on);
-    Ok(if failed { EXIT_PROBLEMS } else { EXIT_OK })
+    Ok(status(report.issues.iter().any(|i| i.severity >= fail_on)))
 }
 
 fn main() -> ExitCode {

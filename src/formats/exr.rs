@@ -26,6 +26,25 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
         .ok_or_else(|| GoatError::decode(CTX, "file has no layer"))?;
     let size = header.layer_size;
     limits.check_buffer(CTX, "f32 disparity map", size.0 as u64, size.1 as u64, 1, 4)?;
+    // The exr crate sizes a block's buffers by the declared tile, not by its part of the image:
+    // a 410-byte file declaring 536870976x64 tiles took 2 GB (found by tests/fuzz.rs).
+    for h in &meta.headers {
+        if let exr::meta::BlockDescription::Tiles(t) = h.blocks {
+            let pixel: u64 = h
+                .channels
+                .list
+                .iter()
+                .map(|c| c.sample_type.bytes_per_sample() as u64)
+                .sum();
+            let (tw, th) = (t.tile_size.0 as u64, t.tile_size.1 as u64);
+            let what = format!("a {tw}x{th} tile of {pixel}-byte pixels");
+            let bytes = tw
+                .checked_mul(th)
+                .and_then(|n| n.checked_mul(pixel))
+                .unwrap_or(u64::MAX);
+            limits.check_bytes(CTX, &what, bytes)?;
+        }
+    }
 
     let names: Vec<String> = header
         .channels

@@ -312,18 +312,19 @@ fn precheck_pgm(
 }
 
 /// Opens `path` (regular files only) and runs `f` on its whole content, read into this thread's
-/// reusable buffer after the length checks of [`precheck_pgm`] (for 8-bit grey outputs) and
-/// [`read_whole`]; errors name the path.
+/// reusable buffer after the length checks of [`precheck_pgm`] (when `grey`: for 8-bit grey
+/// outputs) and [`read_whole`]; errors name the path.
 fn with_limited_bytes<T>(
     path: &Path,
     limits: &Limits,
     context: &'static str,
+    grey: bool,
     f: impl FnOnce(&[u8]) -> Result<T>,
 ) -> Result<T> {
     io::with_read_buffer(|buf| {
         let mut input = io::InputFile::open(path)?;
         input.fill_to(buf, pfm::MAX_HEADER)?;
-        if context != "image" {
+        if grey {
             precheck_pgm(&input, buf, limits, context, "8-bit grey image", 1)?;
         }
         read_whole(&mut input, buf, limits, context)?;
@@ -403,12 +404,14 @@ pub fn write_disparity(
 /// Reads an image file (PNG, JPEG, PPM/PGM): a regular file no longer than `limits.max_alloc`
 /// (refused from its metadata before reading), decoded within `limits`.
 pub fn read_image(path: &Path, limits: &Limits) -> Result<image::DynamicImage> {
-    with_limited_bytes(path, limits, "image", |bytes| image::decode(bytes, limits))
+    with_limited_bytes(path, limits, "image", false, |bytes| {
+        image::decode(bytes, limits)
+    })
 }
 
 /// [`read_image`] as 8-bit RGB, the conversion's buffer checked against `limits` too.
 pub fn read_rgb8(path: &Path, limits: &Limits) -> Result<::image::RgbImage> {
-    with_limited_bytes(path, limits, "image", |bytes| {
+    with_limited_bytes(path, limits, "image", false, |bytes| {
         image::decode_rgb8(bytes, limits)
     })
 }
@@ -459,7 +462,7 @@ pub fn write_image(path: &Path, img: &image::DynamicImage) -> Result<()> {
 /// Reads a Middlebury-style mask PNG (255 visible, 128 occluded, 0 unknown); the file is read
 /// as by [`read_grey8`].
 pub fn read_middlebury_mask(path: &Path, limits: &Limits) -> Result<crate::LabelMap> {
-    with_limited_bytes(path, limits, "middlebury-mask", |bytes| {
+    with_limited_bytes(path, limits, "middlebury-mask", true, |bytes| {
         grey_input_check(bytes, path, "middlebury-mask")?;
         middlebury::decode_mask(bytes, limits)
     })
@@ -602,7 +605,7 @@ fn occlusion_row(row: &[crate::Label], out: &mut [u8], bits: &mut [u8]) -> usize
 /// from its metadata before reading). An empty file, or one named `.npy` that is not an image,
 /// is reported as what it is.
 pub fn read_grey8(path: &Path, limits: &Limits) -> Result<(usize, usize, Vec<u8>)> {
-    with_limited_bytes(path, limits, "grey8", |bytes| {
+    with_limited_bytes(path, limits, "grey8", true, |bytes| {
         grey_input_check(bytes, path, "grey8")?;
         let g = scaled::decode_grey(bytes, limits, "grey8")?;
         Ok((g.width, g.height, g.data))

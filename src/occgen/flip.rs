@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     check_outputs, elapsed_ns, params_hash, run_frames, share_suffix, with_suffix, write_view,
-    Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Tally,
+    Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Planned, Tally,
 };
 use crate::cli::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -460,11 +460,6 @@ impl crate::cli::BatchReport for FlipReport {
     fn errors(&self) -> Vec<String> {
         self.summary.errors.clone()
     }
-
-    /// A frame failed, or a name was refused in the GOAT list.
-    fn has_problems(&self) -> bool {
-        self.failed + self.list_refused > 0
-    }
 }
 
 /// What one frame produced (journaled, so a resumed run's summary is a clean run's).
@@ -657,32 +652,47 @@ pub fn run_flip(
         share,
         opts.allow_outside_root,
     )?;
-    let planned: Vec<(&str, Vec<PathBuf>, Vec<PathBuf>)> = pairs
+    let planned: Vec<Planned> = pairs
         .iter()
-        .map(|p| {
-            let inputs = [Some(&p.left), Some(&p.right), p.gt.as_ref()]
-                .into_iter()
-                .flatten()
-                .cloned()
-                .collect();
-            (p.key.as_str(), inputs, planned_files(&dirs, p, opts))
+        .map(|p| Planned {
+            key: &p.key,
+            required: vec![p.left.clone(), p.right.clone()],
+            other: p.gt.iter().cloned().collect(),
+            outputs: planned_files(&dirs, p, opts),
         })
         .collect();
-    check_outputs(&dirs, &planned)?;
+    let suffix = share_suffix(share);
+    let run_files = [
+        PathBuf::from(format!("goat-occgen-flip{suffix}.list")),
+        PathBuf::from(format!("goat-occgen-flip{suffix}.json")),
+    ];
+    check_outputs(&dirs, &planned, &run_files)?;
     let described = model.describe();
     let hash = flip_params_hash(&described, model_digest, opts);
-    let mine: Vec<&ImagePair> = pairs
+    let mine: Vec<(&ImagePair, &Planned)> = pairs
         .iter()
+        .zip(&planned)
         .enumerate()
         .filter(|(i, _)| share.includes(*i as u64))
         .map(|(_, p)| p)
         .collect();
-    let journal = Journal::open(&dirs.out, "flip", &hash, share, opts.overwrite)?;
+    let journal = Journal::open(
+        &dirs.out,
+        super::JOURNAL_DIR,
+        "flip",
+        &hash,
+        share,
+        opts.overwrite,
+    )?;
     let timers = Timers::default();
-    let keys: Vec<&str> = mine.iter().map(|p| p.key.as_str()).collect();
+    let keys: Vec<(&str, String)> = mine
+        .iter()
+        .map(|(p, f)| (p.key.as_str(), f.fingerprint()))
+        .collect();
     let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
-        run_frame(model, &dirs, mine[i], opts, &timers)
+        run_frame(model, &dirs, mine[i].0, opts, &timers)
     });
+    let mine: Vec<&ImagePair> = mine.into_iter().map(|(p, _)| p).collect();
 
     let mut t = Tally::of(&outcomes, Vec::new());
     let (mut fl, mut fr, mut agree) = (Vec::new(), Vec::new(), Vec::new());
@@ -698,7 +708,6 @@ pub fn run_flip(
     };
 
     // GOAT's list: `left right dispL dispR occL.npy occR.npy`, relative to the dataset root.
-    let suffix = share_suffix(share);
     let mut list = GoatList::default();
     let goat_list = if opts.outputs.npy {
         for (pair, o) in mine.iter().zip(&outcomes) {

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::{
     check_outputs, elapsed_ns, params_hash, run_frames, share_suffix, with_suffix, write_view,
-    Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Tally,
+    Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Planned, Tally,
 };
 use crate::cli::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -160,11 +160,6 @@ impl LrReport {
 impl crate::cli::BatchReport for LrReport {
     fn errors(&self) -> Vec<String> {
         self.summary.errors.clone()
-    }
-
-    /// A frame failed, or a name was refused in the GOAT list.
-    fn has_problems(&self) -> bool {
-        self.failed + self.list_refused > 0
     }
 }
 
@@ -327,38 +322,54 @@ pub fn run_lr(
             ..p.clone()
         })
         .collect();
-    let planned: Vec<(&str, Vec<PathBuf>, Vec<PathBuf>)> = pairs
+    let planned: Vec<Planned> = pairs
         .iter()
         .map(|p| {
             let mut outputs = opts.outputs.files(&p.out_left);
             outputs.extend(opts.outputs.files(&p.out_right));
-            let inputs = [
-                Some(&p.left),
-                Some(&p.right),
-                p.left_image.as_ref(),
-                p.right_image.as_ref(),
-            ]
-            .into_iter()
-            .flatten()
-            .cloned()
-            .collect();
-            (p.key.as_str(), inputs, outputs)
+            Planned {
+                key: &p.key,
+                required: vec![p.left.clone(), p.right.clone()],
+                other: [p.left_image.as_ref(), p.right_image.as_ref()]
+                    .into_iter()
+                    .flatten()
+                    .cloned()
+                    .collect(),
+                outputs,
+            }
         })
         .collect();
-    check_outputs(&dirs, &planned)?;
+    let suffix = share_suffix(share);
+    let run_files = [
+        PathBuf::from(format!("goat-occgen{suffix}.list")),
+        PathBuf::from(format!("goat-occgen{suffix}.json")),
+    ];
+    check_outputs(&dirs, &planned, &run_files)?;
     let hash = params_hash(&opts.check, &opts.outputs);
-    let mine: Vec<&DisparityPair> = pairs
+    let mine: Vec<(&DisparityPair, &Planned)> = pairs
         .iter()
+        .zip(&planned)
         .enumerate()
         .filter(|(i, _)| share.includes(*i as u64))
         .map(|(_, p)| p)
         .collect();
-    let journal = Journal::open(&dirs.out, "lr", &hash, share, opts.overwrite)?;
+    let journal = Journal::open(
+        &dirs.out,
+        super::JOURNAL_DIR,
+        "lr",
+        &hash,
+        share,
+        opts.overwrite,
+    )?;
     let timers = Timers::default();
-    let keys: Vec<&str> = mine.iter().map(|p| p.key.as_str()).collect();
+    let keys: Vec<(&str, String)> = mine
+        .iter()
+        .map(|(p, f)| (p.key.as_str(), f.fingerprint()))
+        .collect();
     let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
-        process(&dirs.root, &dirs.out, mine[i], opts, &timers)
+        process(&dirs.root, &dirs.out, mine[i].0, opts, &timers)
     });
+    let mine: Vec<&DisparityPair> = mine.into_iter().map(|(p, _)| p).collect();
     let mut t = Tally::of(
         &outcomes,
         discovery_errors.iter().map(|e| e.to_string()).collect(),
@@ -367,7 +378,6 @@ pub fn run_lr(
 
     // GOAT's list: `left.png right.png dispL.pfm dispR.pfm occL.npy occR.npy`, relative to the
     // dataset root, for every frame of this share that is done (now or before).
-    let suffix = share_suffix(share);
     let mut list_missing_images = 0;
     let mut list = GoatList::default();
     let goat_list = if opts.outputs.npy {

@@ -190,6 +190,9 @@ pub(crate) fn elapsed_ns(t: Instant) -> u64 {
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct Record {
     key: String,
+    /// [`Planned::fingerprint`] of the frame: a record counts only for the same inputs and
+    /// outputs.
+    frame: String,
     /// Files written (relative to the output directory) and their sizes in bytes.
     files: Vec<(PathBuf, u64)>,
     /// The frame's statistics, as the job defines them.
@@ -210,18 +213,26 @@ pub(crate) struct Journal {
 pub const JOURNAL_DIR: &str = ".goat-occgen";
 
 impl Journal {
-    /// Opens (creating) the journal of job `job` for `hash` and `share` under `out`; the
+    /// Opens (creating) the journal of job `job` for `hash` and `share` in directory `dir_name`
+    /// of `out` ([`JOURNAL_DIR`] for goat-occgen); the
     /// journals of every share with that hash are read. `overwrite` forgets what earlier runs
     /// finished.
     pub(crate) fn open(
         out: &OutDir,
+        dir_name: &str,
         job: &str,
         hash: &str,
         share: WorkerShare,
         overwrite: bool,
     ) -> Result<Self> {
-        let dir = out.path().join(JOURNAL_DIR);
         let prefix = format!("{job}-{hash}-");
+        // Checked before anything is read or written: the journal directory must be a real
+        // directory inside the output directory, and the journal no symbolic link.
+        let path = out.own_file(&Path::new(dir_name).join(format!(
+            "{prefix}{}-of-{}.jsonl",
+            share.worker, share.workers
+        )))?;
+        let dir = out.path().join(dir_name);
         let mut done = HashMap::new();
         if !overwrite {
             let mut names: Vec<PathBuf> = std::fs::read_dir(&dir)
@@ -248,11 +259,6 @@ impl Journal {
                 }
             }
         }
-        std::fs::create_dir_all(&dir).map_err(|e| Error::io(&dir, e))?;
-        let path = dir.join(format!(
-            "{prefix}{}-of-{}.jsonl",
-            share.worker, share.workers
-        ));
         let mut file = OpenOptions::new()
             .create(true)
             .append(true)
@@ -271,8 +277,13 @@ impl Journal {
 
     /// The statistics of `key` when an earlier run finished it and every file it wrote is
     /// still there with the size recorded (a deleted or truncated output is recomputed).
-    fn finished(&self, out: &OutDir, key: &str) -> Option<&serde_json::Value> {
-        let r = self.done.get(key)?;
+    pub(crate) fn finished(
+        &self,
+        out: &OutDir,
+        key: &str,
+        frame: &str,
+    ) -> Option<&serde_json::Value> {
+        let r = self.done.get(key).filter(|r| r.frame == frame)?;
         let intact = r.files.iter().all(|(p, size)| {
             out.join(p)
                 .ok()
@@ -284,7 +295,13 @@ impl Journal {
 
     /// Records `key` as finished with `files` (relative to `out`) and `stats`. A failed write
     /// only costs a recomputation on the next run.
-    fn record(&self, out: &OutDir, key: &str, files: &[PathBuf], stats: serde_json::Value) {
+    pub(crate) fn record(
+        &self,
+        out: &OutDir,
+        (key, frame): (&str, &str),
+        files: &[PathBuf],
+        stats: serde_json::Value,
+    ) {
         let files = files
             .iter()
             .map(|p| {
@@ -298,6 +315,7 @@ impl Journal {
             .collect();
         let r = Record {
             key: key.to_string(),
+            frame: frame.to_string(),
             files,
             stats,
         };
@@ -385,69 +403,100 @@ impl Dirs {
     }
 }
 
-/// Refuses a run whose frames would write one file twice, or write over one of the run's
-/// inputs. `frames` holds each frame's key, its inputs (as named, relative to the root) and
-/// its outputs (relative to the output directory).
-pub(crate) fn check_outputs(
-    dirs: &Dirs,
-    frames: &[(&str, Vec<PathBuf>, Vec<PathBuf>)],
-) -> Result<()> {
+/// What a frame will read and write, known before anything runs.
+pub(crate) struct Planned<'a> {
+    /// The frame's key.
+    pub key: &'a str,
+    /// Inputs it cannot do without (as named, relative to the root): a frame whose required
+    /// inputs do not resolve inside the root fails on its own and plans nothing.
+    pub required: Vec<PathBuf>,
+    /// Other inputs it names (images a list shows), which must not be written either.
+    pub other: Vec<PathBuf>,
+    /// Every file it may write, relative to the output directory.
+    pub outputs: Vec<PathBuf>,
+}
+
+impl Planned<'_> {
+    /// A fingerprint of the frame (key, inputs and outputs): a journal record counts only for
+    /// the frame it was written for.
+    pub(crate) fn fingerprint(&self) -> String {
+        let text = serde_json::to_string(&(self.key, &self.required, &self.other, &self.outputs))
+            .expect("serialisable");
+        crate::io::content_hash(&text)
+    }
+}
+
+/// Refuses a run whose frames would write one file twice (two frames, or one frame listed
+/// twice), or write over one of the run's inputs; `run_files` are the run's own outputs (list,
+/// summary), checked against the inputs too. Frames whose required inputs do not resolve
+/// inside the root are left out of the check (they fail on their own, per frame).
+pub(crate) fn check_outputs(dirs: &Dirs, frames: &[Planned], run_files: &[PathBuf]) -> Result<()> {
+    let live: Vec<&Planned> = frames
+        .iter()
+        .filter(|f| f.required.iter().all(|i| dirs.root.resolve(i).is_ok()))
+        .collect();
     let mut owner: HashMap<&Path, &str> = HashMap::new();
-    for (key, _, outputs) in frames {
-        for o in outputs {
-            if let Some(other) = owner.insert(o, key) {
-                if other != *key {
-                    return Err(Error::config(
-                        "occgen",
-                        format!(
-                            "frames {other:?} and {key:?} would both write {}; give them distinct \
-                             paths (nothing was written)",
-                            dirs.out.path().join(o).display()
-                        ),
-                    ));
-                }
+    for f in &live {
+        for o in &f.outputs {
+            if let Some(other) = owner.insert(o, f.key) {
+                let which = if other == f.key {
+                    format!("frame {other:?} is listed twice: both lines")
+                } else {
+                    format!("frames {other:?} and {:?}", f.key)
+                };
+                return Err(Error::config(
+                    "occgen",
+                    format!(
+                        "{which} would both write {}; give them distinct paths (nothing was \
+                         written)",
+                        dirs.out.path().join(o).display()
+                    ),
+                ));
             }
         }
     }
     if !dirs.inputs_may_be_outputs() {
         return Ok(());
     }
-    let inputs: HashMap<PathBuf, &str> = frames
+    let inputs: HashMap<PathBuf, &str> = live
         .iter()
-        .flat_map(|(key, inputs, _)| {
-            inputs.iter().filter_map(|i| {
+        .flat_map(|f| {
+            f.required.iter().chain(&f.other).filter_map(|i| {
                 std::fs::canonicalize(dirs.root.path().join(i))
                     .ok()
-                    .map(|c| (c, *key))
+                    .map(|c| (c, f.key))
             })
         })
         .collect();
-    for (key, _, outputs) in frames {
-        for o in outputs {
-            let target = dirs.out.path().join(o);
-            let real = std::fs::canonicalize(&target).unwrap_or(target.clone());
-            if let Some(owner) = inputs.get(&real) {
-                return Err(Error::config(
-                    "occgen",
-                    format!(
-                        "frame {key:?} would write {}, which is an input of frame {owner:?}; \
-                         inputs are never written (choose another --out; nothing was written)",
-                        target.display()
-                    ),
-                ));
-            }
+    let planned = live
+        .iter()
+        .flat_map(|f| f.outputs.iter().map(|o| (Some(f.key), o)))
+        .chain(run_files.iter().map(|o| (None, o)));
+    for (key, o) in planned {
+        let target = dirs.out.path().join(o);
+        let real = std::fs::canonicalize(&target).unwrap_or(target.clone());
+        if let Some(owner) = inputs.get(&real) {
+            let who = key.map_or("the run's own file".to_string(), |k| format!("frame {k:?}"));
+            return Err(Error::config(
+                "occgen",
+                format!(
+                    "{who} would write {}, which is an input of frame {owner:?}; inputs are \
+                     never written (choose another --out; nothing was written)",
+                    target.display()
+                ),
+            ));
         }
     }
     Ok(())
 }
 
-/// Runs `frame` over the frames of this share whose journal record is not intact, in parallel;
-/// `frame(i)` returns the frame's statistics and the files it wrote. Frames are journaled as
+/// Runs `frame` over the frames of this share (key and [`Planned::fingerprint`]) whose journal
+/// record is not intact, in parallel; `frame(i)` returns the frame's statistics and the files it wrote. Frames are journaled as
 /// they finish. Returns one outcome per frame, in order.
 pub(crate) fn run_frames<S, F>(
     out: &OutDir,
     journal: &Journal,
-    keys: &[&str],
+    keys: &[(&str, String)],
     progress: &dyn Progress,
     frame: F,
 ) -> Vec<Outcome<S>>
@@ -459,16 +508,16 @@ where
     let outcomes = keys
         .par_iter()
         .enumerate()
-        .map(|(i, key)| {
+        .map(|(i, (key, frame_print))| {
             let done = journal
-                .finished(out, key)
+                .finished(out, key, frame_print)
                 .and_then(|v| serde_json::from_value::<S>(v.clone()).ok());
             let r = match done {
                 Some(s) => Outcome::Done(s),
                 None => match frame(i) {
                     Ok((s, files)) => {
                         let v = serde_json::to_value(&s).expect("serialisable");
-                        journal.record(out, key, &files, v);
+                        journal.record(out, (key, frame_print), &files, v);
                         Outcome::Written(s)
                     }
                     Err(e) => Outcome::Failed(e.to_string()),
