@@ -101,6 +101,119 @@ fn load_region(path: &Path, opts: &ReadOptions) -> Result<Region> {
     Ok(region)
 }
 
+impl Benchmark {
+    /// The bad-pixel thresholds reported when none are asked for: 2 px for Middlebury (its
+    /// `bad 2.0`), else 1 and 3.
+    pub fn default_bad(self) -> Vec<f32> {
+        if self == Benchmark::Middlebury {
+            vec![2.0]
+        } else {
+            vec![1.0, 3.0]
+        }
+    }
+}
+
+/// Where `goat-eval disp` takes its frames from.
+#[derive(Debug, Clone)]
+pub struct FrameSource<'a> {
+    /// Prediction: a file or a directory.
+    pub pred: &'a Path,
+    /// Ground truth: a file or a directory; with `manifest`, the dataset root.
+    pub gt: &'a Path,
+    /// A manifest whose entries give ground truth and region.
+    pub manifest: Option<&'a Path>,
+    /// Non-occluded region (file or directory).
+    pub region: Option<&'a Path>,
+    /// KITTI object map (file or directory).
+    pub obj_map: Option<&'a Path>,
+}
+
+/// The frames of `source`: a manifest's samples, two directories matched by relative path and
+/// stem, or one pair of files. Frames that cannot be matched are returned as messages.
+pub fn frames(source: &FrameSource) -> Result<(Vec<Frame>, Vec<String>)> {
+    if let Some(m) = source.manifest {
+        let entries = crate::manifest::read(m)?;
+        return Ok(frames_from_manifest(source.pred, source.gt, &entries));
+    }
+    if source.gt.is_dir() {
+        return pair_directories(source.pred, source.gt, source.region, source.obj_map);
+    }
+    let name = source
+        .gt
+        .file_stem()
+        .unwrap_or_default()
+        .to_string_lossy()
+        .into_owned();
+    let frame = Frame {
+        name,
+        pred: source.pred.to_path_buf(),
+        gt: source.gt.to_path_buf(),
+        region: source.region.map(Path::to_path_buf),
+        obj_map: source.obj_map.map(Path::to_path_buf),
+    };
+    Ok((vec![frame], Vec::new()))
+}
+
+/// Occlusion scores of the mask `pred` against `gt` (pixels without ground truth, a Middlebury
+/// mask's 0 and `valid`'s invalid disparities, excluded), as a one-row table named after
+/// `pred`.
+pub fn occlusion_table(
+    pred: &Path,
+    gt: &Path,
+    valid: Option<&Path>,
+    limits: &crate::Limits,
+) -> Result<Table> {
+    let (p, _) = read_occlusion(pred, limits)?;
+    let (truth, known) = read_occlusion(gt, limits)?;
+    let mut keep = known;
+    if let Some(v) = valid {
+        let (d, _) = formats::read_disparity(
+            v,
+            &ReadOptions {
+                limits: *limits,
+                ..Default::default()
+            },
+        )?;
+        let v = d.validity();
+        keep = Some(match keep {
+            Some(k) => Mask::new(
+                v.width(),
+                v.height(),
+                v.data()
+                    .iter()
+                    .zip(k.data())
+                    .map(|(a, b)| *a && *b)
+                    .collect(),
+            )?,
+            None => v,
+        });
+    }
+    let s =
+        crate::metrics::OcclusionScores::of(&p, &truth, keep.as_ref()).map_err(|e| e.at(pred))?;
+    let mut t = Table::new(&[
+        "precision",
+        "recall",
+        "iou-occ",
+        "iou-noc",
+        "miou",
+        "sttr-iou",
+        "pixels",
+    ]);
+    t.push(
+        pred.file_stem().unwrap_or_default().to_string_lossy(),
+        vec![
+            s.precision(),
+            s.recall(),
+            s.iou_occluded(),
+            s.iou_visible(),
+            s.mean_iou(),
+            s.sttr_pooled_iou(),
+            Some((s.tp + s.fp + s.fn_ + s.tn) as f64),
+        ],
+    );
+    Ok(t)
+}
+
 /// Reads an occlusion mask for scoring: bool `.npy` (true = occluded), a float `.npy` of
 /// occlusion probabilities (a model's output, `goat-occgen flip`'s `model_occ.npy`: occluded
 /// where > 0.5), a Middlebury mask (128 occluded; its 0 pixels are returned as "no ground

@@ -8,10 +8,9 @@ use goat_data::cli::{
     exit_code, finite_non_negative_f32, positive_f32, print_error, status, stdout_or_exit,
     BenchmarkArg, TableFormatArg, EXIT_OK,
 };
-use goat_data::eval::{evaluate, pair_directories, read_occlusion, Benchmark, EvalOptions, Frame};
-use goat_data::metrics::OcclusionScores;
+use goat_data::eval::{evaluate, occlusion_table, Benchmark, EvalOptions, FrameSource};
 use goat_data::report::Table;
-use goat_data::{Limits, Mask, ReadOptions};
+use goat_data::{Limits, ReadOptions};
 
 /// Evaluate stereo predictions with the field's metrics: EPE and bad-x, KITTI 2015 D1, KITTI 2012
 /// Out-x, Middlebury evaldisp, occlusion precision/recall/IoU.
@@ -84,16 +83,13 @@ fn print(table: &Table, f: TableFormatArg) {
 
 fn disp(a: DispArgs) -> goat_data::Result<u8> {
     let benchmark = Benchmark::from(a.benchmark);
-    let bad = if !a.bad.is_empty() {
-        a.bad.clone()
-    } else if benchmark == Benchmark::Middlebury {
-        vec![2.0]
-    } else {
-        vec![1.0, 3.0]
-    };
     let opts = EvalOptions {
         benchmark,
-        bad,
+        bad: if a.bad.is_empty() {
+            benchmark.default_bad()
+        } else {
+            a.bad.clone()
+        },
         max_disp: a.max_disp,
         round: a.round,
         read: ReadOptions {
@@ -101,26 +97,13 @@ fn disp(a: DispArgs) -> goat_data::Result<u8> {
             ..Default::default()
         },
     };
-    let (frames, mut errors) = if let Some(m) = &a.manifest {
-        let entries = goat_data::manifest::read(m)?;
-        goat_data::eval::frames_from_manifest(&a.pred, &a.gt, &entries)
-    } else if a.gt.is_dir() {
-        pair_directories(&a.pred, &a.gt, a.region.as_deref(), a.obj_map.as_deref())?
-    } else {
-        let name =
-            a.gt.file_stem()
-                .unwrap_or_default()
-                .to_string_lossy()
-                .into_owned();
-        let frame = Frame {
-            name,
-            pred: a.pred.clone(),
-            gt: a.gt.clone(),
-            region: a.region.clone(),
-            obj_map: a.obj_map.clone(),
-        };
-        (vec![frame], Vec::new())
-    };
+    let (frames, mut errors) = goat_data::eval::frames(&FrameSource {
+        pred: &a.pred,
+        gt: &a.gt,
+        manifest: a.manifest.as_deref(),
+        region: a.region.as_deref(),
+        obj_map: a.obj_map.as_deref(),
+    })?;
     let (table, eval_errors) = evaluate(&frames, &opts);
     errors.extend(eval_errors);
     for e in &errors {
@@ -137,47 +120,7 @@ fn disp(a: DispArgs) -> goat_data::Result<u8> {
 }
 
 fn occ(a: OccArgs) -> goat_data::Result<u8> {
-    let (pred, _) = read_occlusion(&a.pred, &Limits::default())?;
-    let (truth, known) = read_occlusion(&a.gt, &Limits::default())?;
-    let mut valid = known;
-    if let Some(p) = &a.valid {
-        let (d, _) = goat_data::read_disparity(p, &ReadOptions::default())?;
-        let v = d.validity();
-        valid = Some(match valid {
-            Some(k) => Mask::new(
-                v.width(),
-                v.height(),
-                v.data()
-                    .iter()
-                    .zip(k.data())
-                    .map(|(a, b)| *a && *b)
-                    .collect(),
-            )?,
-            None => v,
-        });
-    }
-    let s = OcclusionScores::of(&pred, &truth, valid.as_ref()).map_err(|e| e.at(&a.pred))?;
-    let mut t = Table::new(&[
-        "precision",
-        "recall",
-        "iou-occ",
-        "iou-noc",
-        "miou",
-        "sttr-iou",
-        "pixels",
-    ]);
-    t.push(
-        a.pred.file_stem().unwrap_or_default().to_string_lossy(),
-        vec![
-            s.precision(),
-            s.recall(),
-            s.iou_occluded(),
-            s.iou_visible(),
-            s.mean_iou(),
-            s.sttr_pooled_iou(),
-            Some((s.tp + s.fp + s.fn_ + s.tn) as f64),
-        ],
-    );
+    let t = occlusion_table(&a.pred, &a.gt, a.valid.as_deref(), &Limits::default())?;
     print(&t, a.format);
     Ok(EXIT_OK)
 }
