@@ -36,6 +36,7 @@ fn main() {
             share: WorkerShare::default(),
             overwrite: true,
             allow_outside_root: false,
+            hold_before_rename: None,
         };
         let (r, secs) = timed(threads, || {
             write_shards(&root, &out, &entries, &opts, &NoProgress).unwrap()

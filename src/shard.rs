@@ -59,6 +59,8 @@ pub struct ShardOptions {
     pub overwrite: bool,
     /// Let the manifest's paths resolve outside the dataset root.
     pub allow_outside_root: bool,
+    /// Testing: wait this long before renaming each finished shard into place.
+    pub hold_before_rename: Option<std::time::Duration>,
 }
 
 /// One planned sample: manifest entry and copy number.
@@ -582,13 +584,10 @@ fn write_shard(
             return Err(e);
         }
     };
-    // Fault injection for the resume test: hold the finished temporary shard before renaming it,
-    // so a test can kill the process mid-shard at a known point.
-    if let Some(ms) = std::env::var("GOAT_SHARDS_HOLD_MS")
-        .ok()
-        .and_then(|v| v.parse::<u64>().ok())
-    {
-        std::thread::sleep(std::time::Duration::from_millis(ms));
+    // For the resume test: hold the finished temporary shard before renaming it, so a test can
+    // kill the process mid-shard at a known point.
+    if let Some(d) = opts.hold_before_rename {
+        std::thread::sleep(d);
     }
     std::fs::rename(&tmp, &final_path).map_err(|e| {
         let _ = std::fs::remove_file(&tmp);
@@ -828,7 +827,7 @@ impl Index {
     pub fn read(dir: &Path) -> Result<Index> {
         let path = dir.join("index.json");
         serde_json::from_str(&crate::io::read_text(&path)?)
-            .map_err(|e| Error::decode("shards", e.to_string()).at(&path))
+            .map_err(|e| Error::decode("shard", e.to_string()).at(&path))
     }
 
     /// The listing `goat-shards ls` prints: a line per shard, then the totals.

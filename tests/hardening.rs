@@ -237,11 +237,13 @@ fn workers(program: &str, args: &[&str], n: usize, stagger_ms: u64, hold_ms: &st
             if w > 0 {
                 std::thread::sleep(std::time::Duration::from_millis(stagger_ms));
             }
-            bin(program)
-                .args(args)
-                .args(["--worker", &w.to_string(), "--workers", &nn])
-                .env("GOAT_SHARDS_HOLD_MS", hold_ms)
-                .env("RAYON_NUM_THREADS", "1")
+            let mut c = bin(program);
+            c.args(args)
+                .args(["--worker", &w.to_string(), "--workers", &nn]);
+            if program == "goat-shards" {
+                c.args(["--hold-before-rename-ms", hold_ms]);
+            }
+            c.env("RAYON_NUM_THREADS", "1")
                 .stdout(Stdio::piped())
                 .stderr(Stdio::piped())
                 .spawn()
@@ -339,7 +341,7 @@ fn concurrent_workers_on_one_output_directory_equal_one_process() {
     let dir = t.path().join("sh-twice");
     let first = bin("goat-shards")
         .args(["write", s(&root), "--out", s(&dir), "--max-samples", "3"])
-        .env("GOAT_SHARDS_HOLD_MS", "1500")
+        .args(["--hold-before-rename-ms", "1500"])
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();

@@ -132,10 +132,13 @@ fn a_killed_run_resumes_to_the_same_bytes() {
     assert_eq!(want.len(), 10);
     // Kill while shard 2 is written but not yet renamed.
     let out = tmp.path().join("killed");
-    let mut child = shards(&root, &out, &["--max-samples", "1"])
-        .env("GOAT_SHARDS_HOLD_MS", "400")
-        .spawn()
-        .unwrap();
+    let mut child = shards(
+        &root,
+        &out,
+        &["--max-samples", "1", "--hold-before-rename-ms", "400"],
+    )
+    .spawn()
+    .unwrap();
     let t = Instant::now();
     while !out.join("shard-000002.stats.json").exists() && t.elapsed() < Duration::from_secs(30) {
         std::thread::sleep(Duration::from_millis(5));

@@ -68,6 +68,10 @@ struct WriteArgs {
     /// inside it.
     #[arg(long)]
     allow_outside_root: bool,
+    /// Testing: hold each finished shard this long before renaming it into place, so a test can
+    /// kill the run mid-shard at a known point.
+    #[arg(long, hide = true, value_name = "MS")]
+    hold_before_rename_ms: Option<u64>,
     #[command(flatten)]
     share: ShareArgs,
     /// No progress bar.
@@ -90,7 +94,7 @@ fn write(a: WriteArgs) -> goat_data::Result<u8> {
         None => goat_data::dataset::scan(&a.root)?,
     };
     if entries.is_empty() {
-        return Err(goat_data::Error::config("shards", "no sample found").at(&a.root));
+        return Err(goat_data::Error::config("shard", "no sample found").at(&a.root));
     }
     let pipeline = a
         .augment
@@ -109,6 +113,9 @@ fn write(a: WriteArgs) -> goat_data::Result<u8> {
         share: a.share.share()?,
         overwrite: a.overwrite,
         allow_outside_root: a.allow_outside_root,
+        hold_before_rename: a
+            .hold_before_rename_ms
+            .map(std::time::Duration::from_millis),
     };
     let bar = progress(a.quiet);
     let r = write_shards(&a.root, &a.out, &entries, &opts, &bar)?;
