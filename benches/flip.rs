@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use goat_data::cli::NoProgress;
 use goat_data::model::{default_model_path, file_digest, LoadOptions, OnnxModel};
-use goat_data::occgen::flip::{run_flip, DispFormat, Fill, FlipOptions, ImagePair};
+use goat_data::occgen::flip::{run_flip, Fill, FlipOptions, ImagePair};
 use goat_data::occgen::OutputFormats;
 use goat_data::Convention;
 
@@ -86,7 +86,7 @@ fn main() {
                 check: Convention::Middlebury.check(),
                 convention: "middlebury".into(),
                 outputs: OutputFormats::default(),
-                disparity: DispFormat::Pfm,
+                disparity: goat_data::DisparityFormat::Pfm,
                 fill: Fill::Background,
                 share: Default::default(),
                 overwrite: true,

@@ -10,9 +10,7 @@ use std::process::{Command, Output};
 
 use goat_data::cli::NoProgress;
 use goat_data::model::{Prediction, StereoModel};
-use goat_data::occgen::flip::{
-    flip_image, flip_map, run_flip, DispFormat, Fill, FlipOptions, ImagePair,
-};
+use goat_data::occgen::flip::{flip_image, flip_map, run_flip, Fill, FlipOptions, ImagePair};
 use goat_data::occgen::OutputFormats;
 use goat_data::{formats, Convention, DisparityMap, ReadOptions};
 
@@ -100,7 +98,7 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
             check: conv.check(),
             convention: conv.name().into(),
             outputs: OutputFormats::default(),
-            disparity: DispFormat::Pfm,
+            disparity: goat_data::DisparityFormat::Pfm,
             fill: Fill::None,
             share: Default::default(),
             overwrite: false,

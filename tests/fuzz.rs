@@ -240,7 +240,7 @@ fn mutate_text_tokens(rng: &mut Rng, data: &mut Vec<u8>, span: usize) {
             data.splice(s..e, t);
         }
         3 => {
-            let ws = vec![*rng.pick(&[b' ', b'\n', b'\t', b'\r']); 1 + rng.below(300)];
+            let ws = vec![*rng.pick(b" \n\t\r"); 1 + rng.below(300)];
             data.splice(e..e, ws);
         }
         4 => {
@@ -970,7 +970,7 @@ fn mutate_json(rng: &mut Rng, data: &mut Vec<u8>, others: &[Vec<u8>]) {
     let replaced = match rng.below(4) {
         0 => text.replacen(
             "768.1605834960938",
-            *rng.pick(&["0", "-1", "1e999", "NaN", "\"x\"", "null", "[]", "1e-400"]),
+            rng.pick(&["0", "-1", "1e999", "NaN", "\"x\"", "null", "[]", "1e-400"]),
             1,
         ),
         1 => text.replacen(
@@ -980,7 +980,7 @@ fn mutate_json(rng: &mut Rng, data: &mut Vec<u8>, others: &[Vec<u8>]) {
                 "\"intrinsic_settings\"",
                 "[",
             ]),
-            *rng.pick(&["\"gx\"", "", "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[", "{"]),
+            rng.pick(&["\"gx\"", "", "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[", "{"]),
             1,
         ),
         _ => {
@@ -1370,8 +1370,8 @@ fn fuzz_text_parsers() {
     );
 }
 
-/// The files a fuzz run saved (or kept in `tests/bad/`) decode without panicking: replays a
-/// failure found by a long run.
+/// The files a fuzz run saved (or kept in `tests/bad/`) decode without panicking and within the
+/// memory bound: replays a failure found by a long run.
 #[test]
 fn saved_failures_replay() {
     let opts = ReadOptions {
@@ -1390,6 +1390,7 @@ fn saved_failures_replay() {
         for e in entries.flatten() {
             let bytes = std::fs::read(e.path()).unwrap();
             let l = limits();
+            let measured = reset_peak();
             let r = catch_unwind(AssertUnwindSafe(|| {
                 let _ = formats::resolve_format(&bytes, &e.path(), &opts)
                     .and_then(|f| formats::decode_disparity(&bytes, f, &opts));
@@ -1399,6 +1400,13 @@ fn saved_failures_replay() {
                 let _ = formats::exr::decode(&bytes, &l);
             }));
             assert!(r.is_ok(), "{} panics", e.path().display());
+            let peak = peak_rss();
+            assert!(
+                !measured || peak < memory_bound(),
+                "{}: peak memory {} MiB",
+                e.path().display(),
+                peak >> 20
+            );
             n += 1;
         }
     }

@@ -15,7 +15,7 @@ use crate::dataset::{Family, Group, PairLayout};
 use crate::error::Result;
 use crate::eval::Benchmark;
 use crate::model::{LoadOptions, ModelSpec, OnnxModel, Provider};
-use crate::occgen::flip::{DispFormat, Fill};
+use crate::occgen::flip::Fill;
 use crate::occgen::OutputFormats;
 use crate::report::Format;
 use crate::validate::Severity;
@@ -364,11 +364,11 @@ pub enum DispFormatArg {
     KittiPng,
 }
 
-impl From<DispFormatArg> for DispFormat {
+impl From<DispFormatArg> for crate::DisparityFormat {
     fn from(a: DispFormatArg) -> Self {
         match a {
-            DispFormatArg::Pfm => DispFormat::Pfm,
-            DispFormatArg::KittiPng => DispFormat::KittiPng,
+            DispFormatArg::Pfm => crate::DisparityFormat::Pfm,
+            DispFormatArg::KittiPng => crate::DisparityFormat::KittiPng,
         }
     }
 }

@@ -46,7 +46,7 @@ pub(crate) fn check_chunks(bytes: &[u8], ctx: &'static str) -> Result<()> {
     while p.len() >= 12 {
         let len = u32::from_be_bytes([p[0], p[1], p[2], p[3]]) as usize;
         let kind = &p[4..8];
-        if kind == b"PLTE" && (len == 0 || len % 3 != 0 || len > 768) {
+        if kind == b"PLTE" && (len == 0 || !len.is_multiple_of(3) || len > 768) {
             return Err(Error::decode(
                 ctx,
                 format!(
@@ -468,7 +468,7 @@ mod tests {
         assert!(e.message().contains("needs 4096 bytes"), "{e}");
         let mut limits = Limits::with_max_alloc(1 << 20);
         limits.max_width = 64;
-        let e = decode_grey8_with(&png, &limits, "t", "f32 map", |v| f32::from(v)).unwrap();
+        let e = decode_grey8_with(&png, &limits, "t", "f32 map", f32::from).unwrap();
         assert_eq!(e.data.len(), 64 * 64);
     }
 
@@ -510,7 +510,7 @@ mod tests {
             let data: Vec<bool> = (0..w * h)
                 .map(|_| {
                     s = crate::rng::mix(s);
-                    s % 3 == 0
+                    s.is_multiple_of(3)
                 })
                 .collect();
             let png = encode_bits(w, h, bytemuck::cast_slice(&data), "test").unwrap();

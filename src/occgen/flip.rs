@@ -28,7 +28,7 @@ use super::{
 use crate::cli::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
-use crate::formats::{self, kitti, npy, pfm, ReadOptions};
+use crate::formats::{self, kitti, npy, DisparityFormat, ReadOptions};
 use crate::labels::{Label, LabelMap};
 use crate::limits::Limits;
 use crate::model::{Prediction, StereoModel};
@@ -258,31 +258,32 @@ pub fn agreement(key: &str, est: &DisparityMap, gt: &DisparityMap) -> Agreement 
     }
 }
 
-/// How pseudo disparities are written.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum DispFormat {
-    /// `STEM.disp.pfm`, float32.
-    #[default]
-    Pfm,
-    /// `STEM.disp.png`, KITTI 16-bit (value/256; above 255.99 px clamps).
-    KittiPng,
+/// The pseudo-disparity file of a view with stem `stem`: `STEM.disp.pfm` (float32) or
+/// `STEM.disp.png` (KITTI 16-bit, disparities of 256 px or more clamped); other formats are
+/// refused before a run starts.
+fn disp_suffix(f: DisparityFormat) -> Result<&'static str> {
+    match f {
+        DisparityFormat::Pfm => Ok(".disp.pfm"),
+        DisparityFormat::KittiPng => Ok(".disp.png"),
+        other => Err(Error::config(
+            "flip",
+            format!(
+                "pseudo disparities are written as pfm or kitti-png, not {}",
+                other.name()
+            ),
+        )),
+    }
 }
 
-impl DispFormat {
-    fn ext(self) -> &'static str {
-        match self {
-            DispFormat::Pfm => ".disp.pfm",
-            DispFormat::KittiPng => ".disp.png",
-        }
-    }
-
-    fn encode(self, d: &DisparityMap) -> Result<Vec<u8>> {
-        match self {
-            DispFormat::Pfm => pfm::encode_disparity(d),
-            DispFormat::KittiPng => kitti::encode(d, kitti::Overflow::Clamp),
-        }
-    }
+fn encode_disp(f: DisparityFormat, d: &DisparityMap) -> Result<Vec<u8>> {
+    formats::encode_disparity(
+        d,
+        f,
+        &formats::WriteOptions {
+            kitti_overflow: kitti::Overflow::Clamp,
+            ..Default::default()
+        },
+    )
 }
 
 /// Options of a flip run.
@@ -294,8 +295,8 @@ pub struct FlipOptions {
     pub convention: String,
     /// Mask files to write.
     pub outputs: OutputFormats,
-    /// Pseudo-disparity file format.
-    pub disparity: DispFormat,
+    /// Pseudo-disparity file format: [`DisparityFormat::Pfm`] or [`DisparityFormat::KittiPng`].
+    pub disparity: DisparityFormat,
     /// What occluded pseudo-disparity pixels hold.
     pub fill: Fill,
     /// This process's share of the frames.
@@ -376,7 +377,7 @@ pub struct FlipSummary {
     /// Mask formats.
     pub outputs: OutputFormats,
     /// Pseudo-disparity format.
-    pub disparity: DispFormat,
+    pub disparity: DisparityFormat,
     /// Fill of occluded pseudo-disparity pixels.
     pub fill: Fill,
     /// Hash of the parameters (names the journal).
@@ -562,8 +563,8 @@ fn run_frame(
     let (sl, sr) = dirs_stems(dirs, pair);
     let mut files = Vec::new();
     for (stem, d) in [(&sl, &dl), (&sr, &dr)] {
-        let p = with_suffix(stem, opts.disparity.ext());
-        out.write(&p, &opts.disparity.encode(d)?)?;
+        let p = with_suffix(stem, disp_suffix(opts.disparity)?);
+        out.write(&p, &encode_disp(opts.disparity, d)?)?;
         files.push(p);
     }
     let fl = write_view(
@@ -608,11 +609,11 @@ fn dirs_stems(dirs: &Dirs, pair: &ImagePair) -> (PathBuf, PathBuf) {
 }
 
 /// Every file a frame may write, relative to the output directory.
-fn planned_files(dirs: &Dirs, pair: &ImagePair, opts: &FlipOptions) -> Vec<PathBuf> {
+fn planned_files(dirs: &Dirs, pair: &ImagePair, opts: &FlipOptions, ext: &str) -> Vec<PathBuf> {
     let (sl, sr) = dirs_stems(dirs, pair);
     let mut v = Vec::new();
     for s in [&sl, &sr] {
-        v.push(with_suffix(s, opts.disparity.ext()));
+        v.push(with_suffix(s, ext));
         v.extend(opts.outputs.files(&with_suffix(s, ".occ")));
         v.push(with_suffix(s, ".model_occ.npy"));
     }
@@ -652,13 +653,14 @@ pub fn run_flip(
         share,
         opts.allow_outside_root,
     )?;
+    let ext = disp_suffix(opts.disparity)?;
     let planned: Vec<Planned> = pairs
         .iter()
         .map(|p| Planned {
             key: &p.key,
             required: vec![p.left.clone(), p.right.clone()],
             other: p.gt.iter().cloned().collect(),
-            outputs: planned_files(&dirs, p, opts),
+            outputs: planned_files(&dirs, p, opts, ext),
         })
         .collect();
     let suffix = share_suffix(share);
@@ -719,8 +721,8 @@ pub fn run_flip(
             let cols = [
                 dirs.list_path(&pair.left),
                 dirs.list_path(&pair.right),
-                rel(&sl, opts.disparity.ext()),
-                rel(&sr, opts.disparity.ext()),
+                rel(&sl, ext),
+                rel(&sr, ext),
                 rel(&sl, ".occ.npy"),
                 rel(&sr, ".occ.npy"),
             ];
