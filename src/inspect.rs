@@ -64,33 +64,103 @@ impl Stats {
         }
     }
 
-    /// Human-readable warnings about suspicious content.
-    pub fn warnings(&self) -> Vec<String> {
+    /// What is suspicious about the content, as data.
+    pub fn content_warnings(&self) -> Vec<ContentWarning> {
         let mut w = Vec::new();
         if self.valid == 0 {
-            w.push("no pixel has ground truth".to_string());
+            w.push(ContentWarning::NoGroundTruth);
         } else if self.negative == self.valid {
-            w.push(format!(
-                "all {} valid disparities are negative (max {}): the SceneFlow DispNet/FlowNet2.0 \"subset\" release stores them negated; negate them before use",
-                self.valid,
-                self.max.unwrap_or(0.0)
-            ));
+            w.push(ContentWarning::AllNegative {
+                valid: self.valid,
+                max: self.max.unwrap_or(0.0),
+            });
         } else if self.negative > 0 {
-            w.push(format!(
-                "{} valid disparities are negative (min {})",
-                self.negative,
-                self.min.unwrap_or(0.0)
-            ));
+            w.push(ContentWarning::Negative {
+                count: self.negative,
+                min: self.min.unwrap_or(0.0),
+            });
         }
         if self.beyond_width > 0 {
-            w.push(format!(
-                "{} disparities are at or beyond the image width {} (max {}): wrong scale or units?",
-                self.beyond_width,
-                self.width,
-                self.max.unwrap_or(0.0)
-            ));
+            w.push(ContentWarning::BeyondWidth {
+                count: self.beyond_width,
+                width: self.width,
+                max: self.max.unwrap_or(0.0),
+            });
         }
         w
+    }
+
+    /// Human-readable warnings about suspicious content.
+    pub fn warnings(&self) -> Vec<String> {
+        self.content_warnings()
+            .iter()
+            .map(ToString::to_string)
+            .collect()
+    }
+}
+
+/// Content of a disparity map that usually means a loader bug or a wrong release; the one
+/// wording of these warnings, for `goat-inspect` and `goat-validate` alike.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ContentWarning {
+    /// No pixel is valid.
+    NoGroundTruth,
+    /// Every valid disparity is negative (the SceneFlow DispNet/FlowNet2.0 subset).
+    AllNegative {
+        /// Valid pixels.
+        valid: usize,
+        /// The largest value.
+        max: f32,
+    },
+    /// Some valid disparities are negative.
+    Negative {
+        /// How many.
+        count: usize,
+        /// The smallest value.
+        min: f32,
+    },
+    /// Disparities at or beyond the image width: wrong scale or units.
+    BeyondWidth {
+        /// How many.
+        count: usize,
+        /// The image width.
+        width: usize,
+        /// The largest value.
+        max: f32,
+    },
+}
+
+impl ContentWarning {
+    /// The stable kind `goat-validate` reports.
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Self::NoGroundTruth => "no-ground-truth",
+            Self::AllNegative { .. } => "all-negative",
+            Self::Negative { .. } => "negative",
+            Self::BeyondWidth { .. } => "beyond-width",
+        }
+    }
+}
+
+impl std::fmt::Display for ContentWarning {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::NoGroundTruth => f.write_str("no pixel has ground truth"),
+            Self::AllNegative { valid, max } => write!(
+                f,
+                "all {valid} valid disparities are negative (max {max}): the SceneFlow \
+                 DispNet/FlowNet2.0 \"subset\" release stores them negated; negate them before \
+                 use"
+            ),
+            Self::Negative { count, min } => {
+                write!(f, "{count} valid disparities are negative (min {min})")
+            }
+            Self::BeyondWidth { count, width, max } => write!(
+                f,
+                "{count} disparities are at or beyond the image width {width} (max {max}): wrong \
+                 scale or units?"
+            ),
+        }
     }
 }
 

@@ -137,50 +137,17 @@ pub fn read_mask(path: &Path, limits: &Limits) -> crate::Result<crate::Mask> {
 fn check_values(c: &mut Ctx, e: &Entry, path: &Path, d: &DisparityMap) {
     let s = Stats::of(d);
     let n = s.width * s.height;
+    // The warnings goat-inspect gives, in its words; no ground truth at all is an error here.
+    for w in s.content_warnings() {
+        let severity = if w == crate::inspect::ContentWarning::NoGroundTruth {
+            Severity::Error
+        } else {
+            Severity::Warning
+        };
+        c.push(severity, w.kind(), Some(path), w.to_string());
+    }
     if s.valid == 0 {
-        c.push(
-            Severity::Error,
-            "no-ground-truth",
-            Some(path),
-            "no pixel has a valid disparity".into(),
-        );
         return;
-    }
-    if s.negative == s.valid {
-        c.push(
-            Severity::Warning,
-            "all-negative",
-            Some(path),
-            format!(
-                "all {} disparities are negative (max {}): the SceneFlow DispNet/FlowNet2.0 \"subset\" stores them negated",
-                s.valid,
-                s.max.unwrap_or(0.0)
-            ),
-        );
-    } else if s.negative > 0 {
-        c.push(
-            Severity::Warning,
-            "negative",
-            Some(path),
-            format!(
-                "{} disparities are negative (min {})",
-                s.negative,
-                s.min.unwrap_or(0.0)
-            ),
-        );
-    }
-    if s.beyond_width > 0 {
-        c.push(
-            Severity::Warning,
-            "beyond-width",
-            Some(path),
-            format!(
-                "{} disparities are at or beyond the image width {} (max {})",
-                s.beyond_width,
-                s.width,
-                s.max.unwrap_or(0.0)
-            ),
-        );
     }
     let info = crate::dataset::info(&e.dataset);
     if info.is_some_and(|d| d.dense) && s.valid < n {

@@ -967,20 +967,19 @@ fn camera_seed() -> Vec<u8> {
 
 fn mutate_json(rng: &mut Rng, data: &mut Vec<u8>, others: &[Vec<u8>]) {
     let text = String::from_utf8_lossy(data).into_owned();
+    const VALUES: &[&str] = &["0", "-1", "1e999", "NaN", "\"x\"", "null", "[]", "1e-400"];
+    const KEYS: &[&str] = &[
+        "\"fx\"",
+        "\"camera_settings\"",
+        "\"intrinsic_settings\"",
+        "[",
+    ];
+    const NEW_KEYS: &[&str] = &["\"gx\"", "", "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[", "{"];
     let replaced = match rng.below(4) {
-        0 => text.replacen(
-            "768.1605834960938",
-            rng.pick(&["0", "-1", "1e999", "NaN", "\"x\"", "null", "[]", "1e-400"]),
-            1,
-        ),
+        0 => text.replacen("768.1605834960938", VALUES[rng.below(VALUES.len())], 1),
         1 => text.replacen(
-            *rng.pick(&[
-                "\"fx\"",
-                "\"camera_settings\"",
-                "\"intrinsic_settings\"",
-                "[",
-            ]),
-            rng.pick(&["\"gx\"", "", "[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[[", "{"]),
+            KEYS[rng.below(KEYS.len())],
+            NEW_KEYS[rng.below(NEW_KEYS.len())],
             1,
         ),
         _ => {

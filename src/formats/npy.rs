@@ -4,9 +4,10 @@
 //! The header is parsed here: dtype, memory order and shape are checked against [`Limits`] at the
 //! real size of the decoded values (4 bytes per value for a map, whatever the file's dtype; 1 for
 //! a mask) before anything is allocated, and the payload's length must be exactly what the
-//! header declares. Files are read the same way ([`read_disparity_input`], [`read_mask_input`]):
-//! the header, the file's size from its metadata against it, then only the payload, converted
-//! straight into the output a chunk at a time (C or Fortran order, either byte order).
+//! header declares. Files are read the same way ([`crate::read_disparity`],
+//! [`crate::formats::read_mask`]): the header, the file's size from its metadata against it,
+//! then only the payload, converted straight into the output a chunk at a time (C or Fortran
+//! order, either byte order).
 
 use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};

@@ -9,7 +9,7 @@
 //! Checks run cheapest first and all before allocating: magic, the numeric tokens, dimensions
 //! and the decoded size against [`Limits`], then an exact payload length (a truncated SceneFlow
 //! download is reported with the expected and actual byte counts). Files are read the same way:
-//! the first [`MAX_HEADER`] bytes, the payload length against the file's size from its
+//! the first 256 bytes, the payload length against the file's size from its
 //! metadata, then only the payload, straight into the map's storage.
 
 use crate::disparity::DisparityMap;
