@@ -36,7 +36,8 @@ fn synth(out: &Path, extra: &[&str]) -> Output {
     run(cmd.args(extra))
 }
 
-/// Every file under `dir` (relative path, bytes), sorted; summaries and worker locks left out.
+/// Every file under `dir` (relative path, bytes), sorted; summaries, worker locks and the
+/// journal (whose lines come in completion order) left out.
 fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
@@ -44,7 +45,7 @@ fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
         for e in std::fs::read_dir(&d).unwrap() {
             let p = e.unwrap().path();
             if p.file_name()
-                .is_some_and(|n| n == goat_data::paths::LOCK_DIR)
+                .is_some_and(|n| n == goat_data::paths::LOCK_DIR || n == ".goat-synth")
             {
                 continue;
             }
