@@ -214,39 +214,11 @@ pub fn occlusion_table(
     Ok(t)
 }
 
-/// Reads an occlusion mask for scoring: bool `.npy` (true = occluded), a float `.npy` of
-/// occlusion probabilities (a model's output, `goat-occgen flip`'s `model_occ.npy`: occluded
-/// where > 0.5), a Middlebury mask (128 occluded; its 0 pixels are returned as "no ground
-/// truth"), or any other grey PNG (non-zero = occluded). Returns the mask and, for Middlebury
-/// masks, the known pixels.
+/// Reads an occlusion mask for scoring ([`formats::mask::read_occlusion`], the one rule):
+/// the occluded pixels and, for Middlebury masks, the pixels with ground truth.
 pub fn read_occlusion(path: &Path, limits: &crate::Limits) -> Result<(Mask, Option<Mask>)> {
-    let bytes = io::read_file(path)?;
-    if formats::detect(&bytes) == Some(FileKind::Npy) {
-        let mask = match formats::npy::decode_mask(&bytes, limits) {
-            Ok(m) => m,
-            Err(mask_err) => match formats::npy::decode_disparity(&bytes, limits) {
-                Ok(p) => Mask::new(
-                    p.width(),
-                    p.height(),
-                    p.data().iter().map(|&v| v.is_finite() && v > 0.5).collect(),
-                )?,
-                Err(_) => return Err(mask_err.at(path)),
-            },
-        };
-        return Ok((mask, None));
-    }
-    let (w, h, levels) = formats::read_grey8(path, limits)?;
-    let middlebury =
-        levels.contains(&128) && levels.iter().all(|&v| v == 0 || v == 128 || v == 255);
-    if middlebury {
-        let occ = levels.iter().map(|&v| v == 128).collect();
-        let known = levels.iter().map(|&v| v != 0).collect();
-        return Ok((Mask::new(w, h, occ)?, Some(Mask::new(w, h, known)?)));
-    }
-    Ok((
-        Mask::new(w, h, levels.iter().map(|&v| v != 0).collect())?,
-        None,
-    ))
+    let m = formats::mask::read_occlusion(path, limits)?;
+    Ok((m.occluded, m.known))
 }
 
 fn load_obj_map(path: &Path, opts: &ReadOptions) -> Result<Mask> {

@@ -14,7 +14,7 @@ use serde::Serialize;
 
 use crate::disparity::DisparityMap;
 use crate::error::Error;
-use crate::formats::{self, FileKind, ReadOptions};
+use crate::formats::{self, ReadOptions};
 use crate::inspect::Stats;
 use crate::manifest::Entry;
 use crate::Limits;
@@ -124,14 +124,10 @@ fn error_kind(e: &Error) -> &'static str {
     }
 }
 
-/// Reads an occlusion mask: bool `.npy`, or a PNG whose non-zero pixels are occluded.
+/// Reads an occlusion mask's occluded pixels ([`formats::mask::read_occlusion`], the one rule
+/// for every encoding).
 pub fn read_mask(path: &Path, limits: &Limits) -> crate::Result<crate::Mask> {
-    let bytes = crate::io::read_file(path)?;
-    if formats::detect(&bytes) == Some(FileKind::Npy) {
-        return formats::npy::decode_mask(&bytes, limits).map_err(|e| e.at(path));
-    }
-    let (w, h, levels) = formats::read_grey8(path, limits)?;
-    crate::Mask::new(w, h, levels.iter().map(|&v| v != 0).collect())
+    formats::mask::read_occlusion(path, limits).map(|m| m.occluded)
 }
 
 fn check_values(c: &mut Ctx, e: &Entry, path: &Path, d: &DisparityMap) {

@@ -3,37 +3,25 @@
 
 mod common;
 
-use std::process::Command;
-
-use common::run;
+use common::{bin, manifest_scan, run, synth};
 
 #[test]
 fn preview_page_links_decodable_images_and_is_reproducible() {
     let tmp = tempfile::tempdir().unwrap();
     let ds = tmp.path().join("ds");
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
-        "--out",
-        ds.to_str().unwrap(),
-        "--count",
-        "2",
-        "--layout",
-        "sceneflow",
-    ]));
-    assert_eq!(out.status.code(), Some(0));
-    let preview = |dir: &std::path::Path| {
-        run(Command::new(env!("CARGO_BIN_EXE_goat-augment")).args([
-            "preview",
-            ds.to_str().unwrap(),
-            "--out",
-            dir.to_str().unwrap(),
-            "--variants",
-            "3",
-            "--seed",
-            "5",
-        ]))
+    // goat-synth's default size and maximum disparity.
+    synth(&ds, 2, 640, 360, 96, "sceneflow");
+    let preview = |dir: &std::path::Path, extra: &[&str]| {
+        run(bin("goat-augment")
+            .arg("preview")
+            .arg(&ds)
+            .args(extra)
+            .arg("--out")
+            .arg(dir)
+            .args(["--variants", "3", "--seed", "5"]))
     };
     let a = tmp.path().join("a");
-    assert_eq!(preview(&a).status.code(), Some(0));
+    assert_eq!(preview(&a, &[]).status.code(), Some(0));
     let html = std::fs::read_to_string(a.join("index.html")).unwrap();
     let srcs: Vec<&str> = html
         .split("src=\"")
@@ -55,7 +43,7 @@ fn preview_page_links_decodable_images_and_is_reproducible() {
         "captions carry the drawn parameters"
     );
     let b = tmp.path().join("b");
-    assert_eq!(preview(&b).status.code(), Some(0));
+    assert_eq!(preview(&b, &[]).status.code(), Some(0));
     for s in &srcs {
         assert_eq!(
             std::fs::read(a.join(s)).unwrap(),
@@ -65,26 +53,9 @@ fn preview_page_links_decodable_images_and_is_reproducible() {
     }
     // Samples from a manifest preview too (keyed by the manifest's keys).
     let m = tmp.path().join("m.jsonl");
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
-        "scan",
-        ds.to_str().unwrap(),
-        "--out",
-        m.to_str().unwrap(),
-    ]));
-    assert_eq!(out.status.code(), Some(0));
+    assert_eq!(manifest_scan(&ds, &m, &[]).status.code(), Some(0));
     let c = tmp.path().join("c");
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-augment")).args([
-        "preview",
-        ds.to_str().unwrap(),
-        "--manifest",
-        m.to_str().unwrap(),
-        "--out",
-        c.to_str().unwrap(),
-        "--variants",
-        "3",
-        "--seed",
-        "5",
-    ]));
+    let out = preview(&c, &["--manifest", m.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(0));
     let html_c = std::fs::read_to_string(c.join("index.html")).unwrap();
     assert!(
@@ -93,10 +64,9 @@ fn preview_page_links_decodable_images_and_is_reproducible() {
     );
     assert!(html_c.matches("src=\"").count() > 2 * 4 * 3);
     // Stats of the synthetic images, usable as a lab_transfer target.
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-augment")).args([
-        "stats",
-        ds.join("sceneflow/frames_cleanpass").to_str().unwrap(),
-    ]));
+    let out = run(bin("goat-augment")
+        .arg("stats")
+        .arg(ds.join("sceneflow/frames_cleanpass")));
     assert_eq!(out.status.code(), Some(0));
     let stats: goat_data::augment::LabStats = serde_json::from_slice(&out.stdout).unwrap();
     assert!(

@@ -3,35 +3,19 @@
 
 mod common;
 
-use common::run;
+use common::{bin, lr, manifest_scan, run, stdout_json, synth, ALL_LAYOUTS};
 
 use std::path::Path;
-use std::process::{Command, Output};
+use std::process::Output;
 
 use goat_data::{read_disparity, write_disparity, DisparityMap, ReadOptions};
 
 fn eval(args: &[&str]) -> Output {
-    run(Command::new(env!("CARGO_BIN_EXE_goat-eval")).args(args))
-}
-
-fn json(out: &Output) -> serde_json::Value {
-    serde_json::from_slice(&out.stdout).expect("JSON on stdout")
+    run(bin("goat-eval").args(args))
 }
 
 fn dataset(dir: &Path) {
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
-        "--out",
-        dir.to_str().unwrap(),
-        "--count",
-        "3",
-        "--width",
-        "160",
-        "--height",
-        "96",
-        "--max-disparity",
-        "40",
-    ]));
-    assert_eq!(out.status.code(), Some(0));
+    synth(dir, 3, 160, 96, 40, ALL_LAYOUTS);
 }
 
 #[test]
@@ -83,7 +67,7 @@ fn kitti_d1_of_exact_and_shifted_predictions() {
         "json",
     ]);
     assert_eq!(out.status.code(), Some(0));
-    let doc = json(&out);
+    let doc = stdout_json(&out);
     let rows = doc["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 4, "3 frames and the pooled row");
     assert_eq!(rows[3]["name"], "all frames");
@@ -118,7 +102,7 @@ fn kitti_d1_of_exact_and_shifted_predictions() {
         "--format",
         "json",
     ]);
-    let doc = json(&out);
+    let doc = stdout_json(&out);
     let pooled = &doc["rows"][3];
     assert!((pooled["epe"].as_f64().unwrap() - 4.0).abs() < 1e-3);
     assert_eq!(pooled["bad3"], 100.0);
@@ -153,7 +137,7 @@ fn middlebury_and_occlusion_on_synthetic_scenes() {
         "json",
     ]);
     assert_eq!(out.status.code(), Some(0));
-    let r = &json(&out)["rows"][0];
+    let r = &stdout_json(&out)["rows"][0];
     for c in [
         "bad2-all",
         "invalid-all",
@@ -166,16 +150,12 @@ fn middlebury_and_occlusion_on_synthetic_scenes() {
     }
     // Occlusion: the left-right check's mask against the exact labels' Middlebury mask.
     let occ = tmp.path().join("occ");
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args([
-        "lr",
-        &s(&ds),
-        "--out",
-        &s(&occ),
-        "--layout",
-        "middlebury",
-        "--format",
-        "npy",
-    ]));
+    let o = lr(
+        &ds,
+        &occ,
+        &["--layout", "middlebury", "--format", "npy"],
+        &[],
+    );
     assert_eq!(o.status.code(), Some(0));
     let pred = occ.join("middlebury/training/Synth0000/occ0.npy");
     let out = eval(&[
@@ -185,7 +165,7 @@ fn middlebury_and_occlusion_on_synthetic_scenes() {
         "--format",
         "json",
     ]);
-    let r = &json(&out)["rows"][0];
+    let r = &stdout_json(&out)["rows"][0];
     let iou = r["iou-occ"].as_f64().unwrap();
     assert!(iou > 0.9 && iou <= 1.0, "{iou}");
     assert_eq!(r["pixels"], 160.0 * 96.0);
@@ -200,14 +180,7 @@ fn evaluates_the_samples_of_a_manifest() {
     dataset(&ds);
     let s = |p: &Path| p.to_str().unwrap().to_string();
     let m = tmp.path().join("m.jsonl");
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
-        "scan",
-        &s(&ds),
-        "--out",
-        &s(&m),
-        "--layout",
-        "middlebury",
-    ]));
+    let out = manifest_scan(&ds, &m, &["--layout", "middlebury"]);
     assert_eq!(out.status.code(), Some(0));
     // Predictions named by key: the ground truth itself for two scenes, none for the third.
     let pred = tmp.path().join("pred");
@@ -231,7 +204,7 @@ fn evaluates_the_samples_of_a_manifest() {
     ]);
     assert_eq!(out.status.code(), Some(1), "one sample has no prediction");
     assert!(String::from_utf8_lossy(&out.stderr).contains("Synth0002/im0: no prediction"));
-    let doc = json(&out);
+    let doc = stdout_json(&out);
     let rows = doc["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 3, "two frames and the pooled row");
     for r in rows {

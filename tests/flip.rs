@@ -3,10 +3,10 @@
 
 mod common;
 
-use common::{flip, flip_json, run};
+use common::{files, flip, flip_json, lr, manifest_scan, stderr, synth, ALL_LAYOUTS};
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use goat_data::cli::NoProgress;
 use goat_data::model::{Prediction, StereoModel};
@@ -14,21 +14,9 @@ use goat_data::occgen::flip::{flip_image, flip_map, run_flip, Fill, FlipOptions,
 use goat_data::occgen::OutputFormats;
 use goat_data::{formats, Convention, DisparityMap, ReadOptions};
 
-fn synth(dir: &Path, count: u32, width: u32, height: u32) {
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
-        "--out",
-        dir.to_str().unwrap(),
-        "--count",
-        &count.to_string(),
-        "--width",
-        &width.to_string(),
-        "--height",
-        &height.to_string(),
-        "--max-disparity",
-        "40",
-        "-q",
-    ]));
-    assert_eq!(out.status.code(), Some(0));
+/// `count` goat-synth scenes of `width` x `height` in all three layouts.
+fn dataset(dir: &Path, count: u32, width: u32, height: u32) {
+    synth(dir, count, width, height, 40, ALL_LAYOUTS);
 }
 
 /// Knows the exact answer for the images it was built with.
@@ -71,7 +59,7 @@ fn read_mask(p: &Path) -> goat_data::Mask {
 fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
     let tmp = tempfile::tempdir().unwrap();
     let ds = tmp.path().join("ds");
-    synth(&ds, 3, 200, 120);
+    dataset(&ds, 3, 200, 120);
     let root = ds.join("middlebury");
     let entries = goat_data::dataset::scan(&root).unwrap();
     assert_eq!(entries.len(), 3);
@@ -114,16 +102,8 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
         );
         // The same frames through goat-occgen lr.
         let lr_out = tmp.path().join(format!("lr-{}", conv.name()));
-        let lr = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args([
-            "lr",
-            root.to_str().unwrap(),
-            "--out",
-            lr_out.to_str().unwrap(),
-            "--convention",
-            conv.name(),
-            "-q",
-        ]));
-        assert_eq!(lr.status.code(), Some(0));
+        let o = lr(&root, &lr_out, &["--convention", conv.name(), "-q"], &[]);
+        assert_eq!(o.status.code(), Some(0));
         let (lr_pairs, _) = goat_data::dataset::both_view_frames(
             &root,
             goat_data::dataset::PairLayout::Auto,
@@ -163,31 +143,12 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
     }
 }
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
-fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut v: Vec<(PathBuf, Vec<u8>)> = walkdir::WalkDir::new(dir)
-        .sort_by_file_name()
-        .into_iter()
-        .flatten()
-        .filter(|e| e.file_type().is_file())
-        .filter(|e| !e.path().to_string_lossy().contains(".goat-occgen"))
-        .filter(|e| {
-            e.path()
-                .extension()
-                .is_some_and(|x| x != "json" && x != "list")
-        })
-        .map(|e| {
-            (
-                e.path().strip_prefix(dir).unwrap().to_path_buf(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect();
-    v.sort();
-    v
+/// The outputs below `dir`: files with an extension, but no journal, summary or list.
+fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    files(dir, |p| {
+        !p.to_string_lossy().contains(".goat-occgen")
+            && p.extension().is_some_and(|x| x != "json" && x != "list")
+    })
 }
 
 /// The bundled model end to end: outputs for both views, agreement with KITTI-style ground
@@ -196,7 +157,7 @@ fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
 fn bundled_model_end_to_end_is_deterministic_and_resumes() {
     let tmp = tempfile::tempdir().unwrap();
     let ds = tmp.path().join("ds");
-    synth(&ds, 2, 256, 128);
+    dataset(&ds, 2, 256, 128);
     let kitti = ds.join("kitti");
     let out1 = tmp.path().join("a/out");
     let report = flip_json(&kitti, &out1, &[], &[("RAYON_NUM_THREADS", "1")]);
@@ -227,7 +188,7 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
     flip_json(&kitti, &out2, &[], &[("RAYON_NUM_THREADS", "2")]);
     let (a, b) = (tree(&out1), tree(&out2));
     assert!(a.len() >= 12, "{} files", a.len());
-    let names = |t: &[(PathBuf, Vec<u8>)]| t.iter().map(|(p, _)| p.clone()).collect::<Vec<_>>();
+    let names = |t: &BTreeMap<PathBuf, Vec<u8>>| t.keys().cloned().collect::<Vec<_>>();
     assert_eq!(names(&a), names(&b));
     for ((p, x), (_, y)) in a.iter().zip(&b) {
         assert!(
@@ -253,7 +214,7 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
 fn a_bad_frame_is_reported_and_the_others_go_on() {
     let tmp = tempfile::tempdir().unwrap();
     let ds = tmp.path().join("ds");
-    synth(&ds, 1, 128, 96);
+    dataset(&ds, 1, 128, 96);
     let root = ds.join("kitti/training");
     let bad = root.join("image_2/broken.png");
     let good = std::fs::read(root.join("image_2/000000_10.png")).unwrap();
@@ -279,7 +240,7 @@ fn a_bad_frame_is_reported_and_the_others_go_on() {
 fn mismatched_specs_and_missing_runtimes_are_clear_errors() {
     let tmp = tempfile::tempdir().unwrap();
     let ds = tmp.path().join("ds");
-    synth(&ds, 1, 128, 96);
+    dataset(&ds, 1, 128, 96);
     let kitti = ds.join("kitti");
     let out = tmp.path().join("out");
     // HITNet's spec feeds one 6-channel input; the bundled model has two.
@@ -327,7 +288,7 @@ fn mismatched_specs_and_missing_runtimes_are_clear_errors() {
 fn resizing_specs_rescale_disparity_and_metadata_matches_the_builtin_spec() {
     let tmp = tempfile::tempdir().unwrap();
     let ds = tmp.path().join("ds");
-    synth(&ds, 1, 320, 192);
+    dataset(&ds, 1, 320, 192);
     let kitti = ds.join("kitti");
     let spec = tmp.path().join("half.json");
     std::fs::write(
@@ -376,7 +337,7 @@ fn resizing_specs_rescale_disparity_and_metadata_matches_the_builtin_spec() {
 fn kitti2012_layout_and_manifest_inputs() {
     let tmp = tempfile::tempdir().unwrap();
     let ds = tmp.path().join("ds");
-    synth(&ds, 1, 160, 96);
+    dataset(&ds, 1, 160, 96);
     let k15 = ds.join("kitti/training");
     let k12 = tmp.path().join("kitti2012/training");
     for (from, to) in [
@@ -403,12 +364,7 @@ fn kitti2012_layout_and_manifest_inputs() {
     assert!(out.join("training/colored_1/000000_10.occ.npy").is_file());
 
     let manifest = tmp.path().join("m.jsonl");
-    let m = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
-        "scan",
-        root.to_str().unwrap(),
-        "--out",
-        manifest.to_str().unwrap(),
-    ]));
+    let m = manifest_scan(&root, &manifest, &[]);
     assert_eq!(m.status.code(), Some(0));
     let out_m = tmp.path().join("outm");
     flip_json(

@@ -3,10 +3,11 @@
 
 mod common;
 
-use common::run;
+use common::{files, lr, manifest_scan, occgen_journal, read_json, stderr, stdout, synth};
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
 
 use goat_data::synth::{Scene, SynthConfig};
 use goat_data::{Convention, Label};
@@ -81,79 +82,31 @@ fn check_agrees_with_exact_labels_wherever_decidable() {
     assert!(per_label[Label::OutOfView as usize] > 1_000);
 }
 
-fn bin(name: &str) -> Command {
-    Command::new(match name {
-        "goat-synth" => env!("CARGO_BIN_EXE_goat-synth"),
-        "goat-occgen" => env!("CARGO_BIN_EXE_goat-occgen"),
-        _ => unreachable!(),
+fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    files(dir, |p| {
+        // Journals hold their order of completion, and GOAT lists the output directory's
+        // name: everything else, summaries included, must be byte-identical.
+        !p.components()
+            .any(|c| c.as_os_str() == ".goat-occgen" || c.as_os_str() == ".goat-locks")
+            && !p.to_string_lossy().ends_with(".list")
     })
 }
 
-fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut out: Vec<_> = walkdir::WalkDir::new(dir)
-        .into_iter()
-        .map(|e| e.unwrap())
-        .filter(|e| e.file_type().is_file())
-        .filter(|e| {
-            let n = e.file_name().to_string_lossy();
-            // Journals hold their order of completion, and GOAT lists the output directory's
-            // name: everything else, summaries included, must be byte-identical.
-            !e.path()
-                .components()
-                .any(|c| c.as_os_str() == ".goat-occgen" || c.as_os_str() == ".goat-locks")
-                && !n.ends_with(".list")
-        })
-        .map(|e| {
-            (
-                e.path().strip_prefix(dir).unwrap().to_path_buf(),
-                std::fs::read(e.path()).unwrap(),
-            )
-        })
-        .collect();
-    out.sort();
-    out
-}
-
 /// [`tree`] without the summaries (whose names differ between worker shares).
-fn masks(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+fn masks(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     let mut t = tree(dir);
-    t.retain(|(p, _)| p.extension().is_none_or(|e| e != "json"));
+    t.retain(|p, _| p.extension().is_none_or(|e| e != "json"));
     t
 }
 
 fn dataset(dir: &Path) {
-    let out = run(bin("goat-synth")
-        .args([
-            "--out",
-            dir.to_str().unwrap(),
-            "--count",
-            "6",
-            "--width",
-            "160",
-        ])
-        .args([
-            "--height",
-            "96",
-            "--max-disparity",
-            "40",
-            "--layout",
-            "sceneflow,middlebury",
-        ]));
-    assert_eq!(out.status.code(), Some(0));
+    synth(dir, 6, 160, 96, 40, "sceneflow,middlebury");
 }
 
 fn occgen(root: &Path, out: &Path, threads: &str, extra: &[&str]) -> Output {
-    run(bin("goat-occgen")
-        .env("RAYON_NUM_THREADS", threads)
-        .args([
-            "lr",
-            root.to_str().unwrap(),
-            "--out",
-            out.to_str().unwrap(),
-            "--format",
-            "npy,png,middlebury",
-        ])
-        .args(extra))
+    let mut args = vec!["--format", "npy,png,middlebury"];
+    args.extend_from_slice(extra);
+    lr(root, out, &args, &[("RAYON_NUM_THREADS", threads)])
 }
 
 #[test]
@@ -164,9 +117,7 @@ fn deterministic_resumable_and_reports_bad_frames() {
     let a = tmp.path().join("a");
     let out = occgen(&root, &a, "1", &[]);
     assert_eq!(out.status.code(), Some(0));
-    assert!(
-        String::from_utf8_lossy(&out.stdout).contains("12 frames (12 of this share): 12 written")
-    );
+    assert!(stdout(&out).contains("12 frames (12 of this share): 12 written"));
     let ta = tree(&a);
     assert_eq!(
         ta.len(),
@@ -200,17 +151,12 @@ fn deterministic_resumable_and_reports_bad_frames() {
     assert!(tree(&b) == ta);
 
     // An interrupted run: the journal lost its last frames (and one line was cut mid-write).
-    let journal = std::fs::read_dir(b.join(".goat-occgen"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let journal = occgen_journal(&b);
     let text = std::fs::read_to_string(&journal).unwrap();
     let kept: Vec<&str> = text.lines().take(5).collect();
     std::fs::write(&journal, format!("{}\nsceneflow/disp", kept.join("\n"))).unwrap();
     let out = occgen(&root, &b, "2", &[]);
-    assert!(String::from_utf8_lossy(&out.stdout).contains("7 written, 5 already done"));
+    assert!(stdout(&out).contains("7 written, 5 already done"));
     let tb = tree(&b);
     let differ: Vec<_> = tb
         .iter()
@@ -223,10 +169,9 @@ fn deterministic_resumable_and_reports_bad_frames() {
         "a resumed run ends with the uninterrupted run's bytes: {differ:?}"
     );
     // The same parameters again: nothing to do. Other parameters: everything again.
-    assert!(String::from_utf8_lossy(&occgen(&root, &b, "2", &[]).stdout)
-        .contains("0 written, 12 already done"));
+    assert!(stdout(&occgen(&root, &b, "2", &[])).contains("0 written, 12 already done"));
     let out = occgen(&root, &b, "2", &["--convention", "sttr"]);
-    assert!(String::from_utf8_lossy(&out.stdout).contains("12 written, 0 already done"));
+    assert!(stdout(&out).contains("12 written, 0 already done"));
 
     // Bad frames: a truncated PFM and a size mismatch are reported; the rest is written; exit 1.
     let bad = root.join("sceneflow/disparity/TRAIN/A/0000/left/0002.pfm");
@@ -238,16 +183,15 @@ fn deterministic_resumable_and_reports_bad_frames() {
     let c = tmp.path().join("c");
     let out = occgen(&root, &c, "2", &[]);
     assert_eq!(out.status.code(), Some(1));
-    let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("0002.pfm: pfm: truncated"), "{stderr}");
+    let err = stderr(&out);
+    assert!(err.contains("0002.pfm: pfm: truncated"), "{err}");
     assert!(
-        stderr.contains("is 160x96 but the right one")
-            && stderr.contains("Synth0004/disp1GT.pfm) is 80x96"),
-        "{stderr}"
+        err.contains("is 160x96 but the right one")
+            && err.contains("Synth0004/disp1GT.pfm) is 80x96"),
+        "{err}"
     );
-    assert!(String::from_utf8_lossy(&out.stdout).contains("10 written, 0 already done, 2 failed"));
-    let summary: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(c.join("goat-occgen.json")).unwrap()).unwrap();
+    assert!(stdout(&out).contains("10 written, 0 already done, 2 failed"));
+    let summary = read_json(&c.join("goat-occgen.json"));
     assert_eq!(summary["failed"], 2);
     assert_eq!(summary["errors"].as_array().unwrap().len(), 2);
     // Inputs are never modified.
@@ -280,14 +224,7 @@ fn a_manifest_gives_the_same_masks_as_discovery() {
     let root = tmp.path().join("ds");
     dataset(&root);
     let m = tmp.path().join("m.jsonl");
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
-        "scan",
-        root.to_str().unwrap(),
-        "--out",
-        m.to_str().unwrap(),
-        "--layout",
-        "sceneflow",
-    ]));
+    let out = manifest_scan(&root, &m, &["--layout", "sceneflow"]);
     assert_eq!(out.status.code(), Some(0));
     let a = tmp.path().join("a");
     assert_eq!(

@@ -4,65 +4,50 @@
 
 mod common;
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use common::run;
+use common::{bin, files, read_json, run, stderr, stdout, synth, ALL_LAYOUTS};
 
-fn synth(dir: &Path, count: &str) {
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
-        "--out",
-        dir.to_str().unwrap(),
-        "--count",
-        count,
-        "--width",
-        "160",
-        "--height",
-        "96",
-        "--max-disparity",
-        "40",
-    ]));
-    assert_eq!(out.status.code(), Some(0));
+/// `count` goat-synth scenes in all three layouts.
+fn dataset(dir: &Path, count: u32) {
+    synth(dir, count, 160, 96, 40, ALL_LAYOUTS);
 }
 
 fn shards(root: &Path, out: &Path, extra: &[&str]) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_goat-shards"));
-    c.args([
-        "write",
-        root.to_str().unwrap(),
-        "--out",
-        out.to_str().unwrap(),
-    ])
-    .args(extra);
+    let mut c = bin("goat-shards");
+    c.arg("write").arg(root).arg("--out").arg(out).args(extra);
     if !extra.contains(&"--max-samples") {
         c.args(["--max-samples", "4"]);
     }
     c
 }
 
-/// Tars and the index, by name.
-fn outputs(dir: &Path) -> Vec<(String, Vec<u8>)> {
-    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(dir)
-        .unwrap()
-        .flatten()
-        .map(|e| e.file_name().to_string_lossy().into_owned())
-        .filter(|n| n.ends_with(".tar") || n.ends_with(".tar.gz") || n == "index.json")
-        .map(|n| (n.clone(), std::fs::read(dir.join(&n)).unwrap()))
-        .collect();
-    v.sort();
-    v
+/// Tars and the index (directly in `dir`), by name.
+fn outputs(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    files(dir, |p| {
+        let n = p.to_string_lossy();
+        p.components().count() == 1
+            && (n.ends_with(".tar") || n.ends_with(".tar.gz") || n == "index.json")
+    })
+}
+
+/// `goat-shards SUBCOMMAND DIR`, echoing its output.
+fn shards_on(subcommand: &str, dir: &Path) -> Output {
+    run(bin("goat-shards").arg(subcommand).arg(dir))
 }
 
 #[test]
 fn deterministic_across_threads_and_workers() {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("ds");
-    synth(&root, "5");
+    dataset(&root, 5);
     let a = tmp.path().join("a");
     let out = run(shards(&root, &a, &[]).env("RAYON_NUM_THREADS", "1"));
     assert_eq!(out.status.code(), Some(0));
-    assert!(String::from_utf8_lossy(&out.stdout).contains("4 shards planned; 4 written"));
+    assert!(stdout(&out).contains("4 shards planned; 4 written"));
     let ta = outputs(&a);
     assert_eq!(ta.len(), 5);
     let b = tmp.path().join("b");
@@ -86,8 +71,7 @@ fn deterministic_across_threads_and_workers() {
         !c.join("index.json").exists(),
         "workers leave the index to merge"
     );
-    let m =
-        run(Command::new(env!("CARGO_BIN_EXE_goat-shards")).args(["merge", c.to_str().unwrap()]));
+    let m = shards_on("merge", &c);
     assert_eq!(m.status.code(), Some(0));
     assert!(
         outputs(&c) == ta,
@@ -98,20 +82,16 @@ fn deterministic_across_threads_and_workers() {
     let src = std::fs::read(root.join("kitti/training/image_2/000000_10.png")).unwrap();
     assert_eq!(&tar[512..512 + src.len()], &src[..]);
     // Verification passes, and catches a flipped byte.
-    let v =
-        run(Command::new(env!("CARGO_BIN_EXE_goat-shards")).args(["verify", a.to_str().unwrap()]));
+    let v = shards_on("verify", &a);
     assert_eq!(v.status.code(), Some(0));
     let mut bad = tar.clone();
     bad[2000] ^= 0xff;
     std::fs::write(a.join("shard-000000.tar"), bad).unwrap();
     let junit = tmp.path().join("junit.xml");
-    let v = run(Command::new(env!("CARGO_BIN_EXE_goat-validate"))
-        .arg(&a)
-        .arg("--junit")
-        .arg(&junit));
+    let v = run(bin("goat-validate").arg(&a).arg("--junit").arg(&junit));
     assert_eq!(v.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&v.stdout).contains("error[shard]: shard-000000.tar: sha256"));
-    assert!(String::from_utf8_lossy(&v.stdout).contains("does not match index.json"));
+    assert!(stdout(&v).contains("error[shard]: shard-000000.tar: sha256"));
+    assert!(stdout(&v).contains("does not match index.json"));
     let xml = std::fs::read_to_string(&junit).unwrap();
     assert!(xml.contains("tests=\"5\" failures=\"1\""), "{xml}");
 }
@@ -120,7 +100,7 @@ fn deterministic_across_threads_and_workers() {
 fn a_killed_run_resumes_to_the_same_bytes() {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("ds");
-    synth(&root, "3");
+    dataset(&root, 3);
     let whole = tmp.path().join("whole");
     assert_eq!(
         run(&mut shards(&root, &whole, &["--max-samples", "1"]))
@@ -159,9 +139,9 @@ fn a_killed_run_resumes_to_the_same_bytes() {
     let r = run(&mut shards(&root, &out, &["--max-samples", "1"]));
     assert_eq!(r.status.code(), Some(0));
     assert!(
-        String::from_utf8_lossy(&r.stdout).contains("6 written, 3 already complete"),
+        stdout(&r).contains("6 written, 3 already complete"),
         "{}",
-        String::from_utf8_lossy(&r.stdout)
+        stdout(&r)
     );
     assert!(
         outputs(&out) == want,
@@ -177,17 +157,15 @@ fn a_killed_run_resumes_to_the_same_bytes() {
 fn bad_samples_are_reported_and_copies_are_augmented() {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("ds");
-    synth(&root, "2");
+    dataset(&root, 2);
     let p = root.join("sceneflow/disparity/TRAIN/A/0000/left/0001.pfm");
     let b = std::fs::read(&p).unwrap();
     std::fs::write(&p, &b[..b.len() - 10]).unwrap();
     let out = tmp.path().join("o");
     let r = run(&mut shards(&root, &out, &[]));
     assert_eq!(r.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&r.stderr).contains("0001.pfm: pfm: truncated"));
-    let stats: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("shard-000001.stats.json")).unwrap())
-            .unwrap();
+    assert!(stderr(&r).contains("0001.pfm: pfm: truncated"));
+    let stats = read_json(&out.join("shard-000001.stats.json"));
     assert_eq!(stats["failures"].as_array().unwrap().len(), 1);
     std::fs::write(&p, &b).unwrap();
 
@@ -208,16 +186,13 @@ fn bad_samples_are_reported_and_copies_are_augmented() {
     let aug2 = tmp.path().join("aug2");
     assert_eq!(run(&mut shards(&root, &aug2, &args)).status.code(), Some(0));
     assert!(outputs(&aug) == outputs(&aug2));
-    let index: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(aug.join("index.json")).unwrap()).unwrap();
+    let index = read_json(&aug.join("index.json"));
     assert_eq!(index["samples"], 2 * 6);
     let tar = std::fs::read(aug.join("shard-000000.tar")).unwrap();
     let text = String::from_utf8_lossy(&tar);
     assert!(text.contains("000000_10_c0.left.png") && text.contains("000000_10_c1.json"));
     assert!(text.contains("\"op\":\"random_crop\""));
-    let v = run(
-        Command::new(env!("CARGO_BIN_EXE_goat-shards")).args(["verify", aug.to_str().unwrap()])
-    );
+    let v = shards_on("verify", &aug);
     assert_eq!(v.status.code(), Some(0));
 }
 
@@ -252,11 +227,11 @@ fn pytorch_webdataset_reads_the_shards_unchanged() {
     };
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("ds");
-    synth(&root, "3");
+    dataset(&root, 3);
     let out = tmp.path().join("o");
     assert_eq!(run(&mut shards(&root, &out, &[])).status.code(), Some(0));
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_shards.py");
     let r = run(py.arg(script).arg(&out).arg(&root));
     assert_eq!(r.status.code(), Some(0));
-    assert!(String::from_utf8_lossy(&r.stdout).contains("checked 9 samples"));
+    assert!(stdout(&r).contains("checked 9 samples"));
 }

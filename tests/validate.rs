@@ -5,28 +5,15 @@ mod common;
 
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::Command;
 
-use common::{run, shared_data};
+use common::{bin, lr, run, shared_data, stdout_json, synth, ALL_LAYOUTS};
 use goat_data::formats::{kitti, pfm};
 use goat_data::manifest::{self, Entry};
 use goat_data::validate::{validate, Severity, ValidateOptions};
 use goat_data::{read_disparity, write_disparity, DisparityMap, ReadOptions};
 
-fn synth(dir: &Path) {
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
-        "--out",
-        dir.to_str().unwrap(),
-        "--count",
-        "6",
-        "--width",
-        "160",
-        "--height",
-        "96",
-        "--max-disparity",
-        "40",
-    ]));
-    assert_eq!(out.status.code(), Some(0));
+fn dataset(dir: &Path) {
+    synth(dir, 6, 160, 96, 40, ALL_LAYOUTS);
 }
 
 fn disp(p: &Path) -> DisparityMap {
@@ -55,7 +42,7 @@ fn set(v: &[(&str, &str)]) -> BTreeSet<(String, String)> {
 #[test]
 fn clean_synthetic_data_passes() {
     let tmp = tempfile::tempdir().unwrap();
-    synth(tmp.path());
+    dataset(tmp.path());
     let entries = goat_data::dataset::scan(tmp.path()).unwrap();
     assert_eq!(entries.len(), 18, "6 scenes in 3 layouts");
     let r = validate(tmp.path(), &entries, &ValidateOptions::default());
@@ -67,7 +54,7 @@ fn clean_synthetic_data_passes() {
 fn reports_exactly_the_planted_problems() {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path();
-    synth(root);
+    dataset(root);
     let sf = |i: usize, side: &str| {
         root.join(format!(
             "sceneflow/disparity/TRAIN/A/0000/{side}/{i:04}.pfm"
@@ -172,18 +159,19 @@ fn reports_exactly_the_planted_problems() {
     // Manifest-level problems: a duplicated line, a public split's count, and occlusion masks
     // that disagree with their disparities (recomputed with the recorded convention).
     let occ = root.join("occ");
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-occgen")).args([
-        "lr",
-        root.to_str().unwrap(),
-        "--out",
-        occ.to_str().unwrap(),
-        "--layout",
-        "middlebury",
-        "--convention",
-        "sttr",
-        "--format",
-        "npy",
-    ]));
+    let out = lr(
+        root,
+        &occ,
+        &[
+            "--layout",
+            "middlebury",
+            "--convention",
+            "sttr",
+            "--format",
+            "npy",
+        ],
+        &[],
+    );
     // Synth0001's planted size mismatch fails that frame (exit 1); the others are written.
     assert_eq!(out.status.code(), Some(1));
     assert!(occ.join("middlebury/training/Synth0005/occ1.npy").is_file());
@@ -247,7 +235,7 @@ fn reports_exactly_the_planted_problems() {
 
     // The CLI: exit codes follow --fail-on; JSON and JUnit reports.
     let v = |extra: &[&str]| {
-        run(Command::new(env!("CARGO_BIN_EXE_goat-validate"))
+        run(bin("goat-validate")
             .arg(root)
             .args(["--manifest", path.to_str().unwrap()])
             .args(extra))
@@ -255,7 +243,7 @@ fn reports_exactly_the_planted_problems() {
     let junit = root.join("junit.xml");
     let out = v(&["--json", "--junit", junit.to_str().unwrap()]);
     assert_eq!(out.status.code(), Some(1));
-    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let doc = stdout_json(&out);
     assert_eq!(doc["errors"], 2);
     assert_eq!(doc["warnings"], 1);
     let xml = std::fs::read_to_string(&junit).unwrap();

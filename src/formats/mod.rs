@@ -21,6 +21,7 @@ pub mod exr;
 pub mod falling_things;
 pub mod image;
 pub mod kitti;
+pub mod mask;
 pub mod middlebury;
 pub mod npy;
 pub mod pfm;

@@ -1,6 +1,7 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
@@ -36,19 +37,36 @@ pub fn run(cmd: &mut Command) -> Output {
     out
 }
 
-/// Runs `goat-occgen flip ROOT --out OUT -q EXTRA...` with `env` set, echoing its output.
-pub fn flip(root: &Path, out: &Path, extra: &[&str], env: &[(&str, &str)]) -> Output {
-    let mut cmd = Command::new(env!("CARGO_BIN_EXE_goat-occgen"));
-    cmd.arg("flip")
+/// Runs `goat-occgen SUBCOMMAND ROOT --out OUT EXTRA...` with `env` set, echoing its output.
+fn occgen(
+    subcommand: &str,
+    root: &Path,
+    out: &Path,
+    extra: &[&str],
+    env: &[(&str, &str)],
+) -> Output {
+    let mut cmd = bin("goat-occgen");
+    cmd.arg(subcommand)
         .arg(root)
         .arg("--out")
         .arg(out)
-        .arg("-q")
         .args(extra);
     for (k, v) in env {
         cmd.env(k, v);
     }
     run(&mut cmd)
+}
+
+/// Runs `goat-occgen flip ROOT --out OUT -q EXTRA...` with `env` set, echoing its output.
+pub fn flip(root: &Path, out: &Path, extra: &[&str], env: &[(&str, &str)]) -> Output {
+    let mut args = vec!["-q"];
+    args.extend_from_slice(extra);
+    occgen("flip", root, out, &args, env)
+}
+
+/// Runs `goat-occgen lr ROOT --out OUT EXTRA...` with `env` set, echoing its output.
+pub fn lr(root: &Path, out: &Path, extra: &[&str], env: &[(&str, &str)]) -> Output {
+    occgen("lr", root, out, extra, env)
 }
 
 /// `flip` with `--json`: asserts exit status 0 and returns the summary.
@@ -61,11 +79,142 @@ pub fn flip_json(
     let mut args = vec!["--json"];
     args.extend_from_slice(extra);
     let o = flip(root, out, &args, env);
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    serde_json::from_slice(&o.stdout).expect("JSON summary on stdout")
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    stdout_json(&o)
+}
+
+/// The binary `name` (any of the eight `goat-*` tools) as a command to configure.
+pub fn bin(name: &str) -> Command {
+    Command::new(match name {
+        "goat-synth" => env!("CARGO_BIN_EXE_goat-synth"),
+        "goat-inspect" => env!("CARGO_BIN_EXE_goat-inspect"),
+        "goat-occgen" => env!("CARGO_BIN_EXE_goat-occgen"),
+        "goat-validate" => env!("CARGO_BIN_EXE_goat-validate"),
+        "goat-shards" => env!("CARGO_BIN_EXE_goat-shards"),
+        "goat-eval" => env!("CARGO_BIN_EXE_goat-eval"),
+        "goat-augment" => env!("CARGO_BIN_EXE_goat-augment"),
+        "goat-manifest" => env!("CARGO_BIN_EXE_goat-manifest"),
+        _ => unreachable!("{name}"),
+    })
+}
+
+/// A path as a command-line argument (the tests' paths are UTF-8).
+pub fn arg(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+/// goat-synth's layouts when `--layout` is not given: all three.
+pub const ALL_LAYOUTS: &str = "sceneflow,kitti,middlebury";
+
+/// goat-synth's arguments for `count` scenes of `width` x `height` pixels with disparities
+/// below `max_disparity`, in `layouts` (comma-separated), written to `dir`.
+pub fn synth_args(
+    dir: &Path,
+    count: u32,
+    width: u32,
+    height: u32,
+    max_disparity: u32,
+    layouts: &str,
+) -> Vec<String> {
+    [
+        "--out",
+        arg(dir),
+        "--count",
+        &count.to_string(),
+        "--width",
+        &width.to_string(),
+        "--height",
+        &height.to_string(),
+        "--max-disparity",
+        &max_disparity.to_string(),
+        "--layout",
+        layouts,
+        "--quiet",
+    ]
+    .map(String::from)
+    .to_vec()
+}
+
+/// Writes a goat-synth dataset ([`synth_args`]) to `dir`, asserting exit status 0.
+pub fn synth(dir: &Path, count: u32, width: u32, height: u32, max_disparity: u32, layouts: &str) {
+    run_ok(bin("goat-synth").args(synth_args(
+        dir,
+        count,
+        width,
+        height,
+        max_disparity,
+        layouts,
+    )));
+}
+
+/// [`run`], asserting exit status 0.
+pub fn run_ok(cmd: &mut Command) -> Output {
+    let out = run(cmd);
+    assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
+    out
+}
+
+/// Runs `goat-manifest scan ROOT --out OUT EXTRA...`, echoing its output.
+pub fn manifest_scan(root: &Path, out: &Path, extra: &[&str]) -> Output {
+    run(bin("goat-manifest")
+        .arg("scan")
+        .arg(root)
+        .arg("--out")
+        .arg(out)
+        .args(extra))
+}
+
+/// The journal of a goat-occgen run in `out` (the one file in `out/.goat-occgen`).
+pub fn occgen_journal(out: &Path) -> PathBuf {
+    std::fs::read_dir(out.join(".goat-occgen"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
+}
+
+/// Every file below `dir` with its bytes, by relative path; `keep` filters by relative path.
+pub fn files(dir: &Path, keep: impl Fn(&Path) -> bool) -> BTreeMap<PathBuf, Vec<u8>> {
+    walkdir::WalkDir::new(dir)
+        .into_iter()
+        .flatten()
+        .filter(|e| e.file_type().is_file())
+        .map(|e| e.path().strip_prefix(dir).unwrap().to_path_buf())
+        .filter(|p| keep(p))
+        .map(|p| {
+            let b = std::fs::read(dir.join(&p)).unwrap();
+            (p, b)
+        })
+        .collect()
+}
+
+/// A command's stderr, as text.
+pub fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// A command's stdout, as text.
+pub fn stdout(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stdout).into_owned()
+}
+
+/// A command's stdout, parsed as JSON.
+pub fn stdout_json(o: &Output) -> serde_json::Value {
+    serde_json::from_slice(&o.stdout).expect("JSON on stdout")
+}
+
+/// A JSON file, parsed.
+pub fn read_json(path: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap()
+}
+
+/// This process's peak resident memory (`VmHWM`) in bytes; 0 where `/proc` is missing.
+pub fn peak_rss() -> u64 {
+    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
+    status
+        .lines()
+        .find_map(|l| l.strip_prefix("VmHWM:"))
+        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
+        .map_or(0, |kb| kb * 1024)
 }
