@@ -5,37 +5,17 @@
 mod common;
 
 use std::collections::BTreeSet;
-use std::path::{Path, PathBuf};
-use std::process::Command;
+use std::path::PathBuf;
 
-use common::run;
+use common::{bin, manifest_scan, read_json, run, stderr, stdout_json, synth, ALL_LAYOUTS};
 use goat_data::dataset::{self, both_view_frames, left_only_frames, PairLayout};
 use goat_data::occgen::flip::ImagePair;
-
-fn s(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
 
 #[test]
 fn every_tool_sees_the_frames_of_one_scan() {
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("ds");
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-synth")).args([
-        "--out",
-        s(&root),
-        "--count",
-        "3",
-        "--width",
-        "96",
-        "--height",
-        "64",
-        "--max-disparity",
-        "24",
-        "--layout",
-        "sceneflow,kitti,middlebury",
-        "--quiet",
-    ]));
-    assert_eq!(o.status.code(), Some(0));
+    synth(&root, 3, 96, 64, 24, ALL_LAYOUTS);
     // Middlebury 2005 and 2003 scenes beside them (8-bit maps with their scales), as written
     // by hand from a goat-synth scene.
     let mb = root.join("middlebury/training/Synth0000");
@@ -83,19 +63,14 @@ fn every_tool_sees_the_frames_of_one_scan() {
 
     // goat-manifest scan writes exactly the scan.
     let m = t.path().join("m.jsonl");
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
-        "scan",
-        s(&root),
-        "--out",
-        s(&m),
-    ]));
+    let o = manifest_scan(&root, &m, &[]);
     assert_eq!(o.status.code(), Some(0));
     let manifest = goat_data::manifest::read(&m).unwrap();
     assert_eq!(manifest, entries);
 
     // goat-validate checks every one of them.
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-validate")).args([s(&root), "--json"]));
-    let report: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let o = run(bin("goat-validate").arg(&root).arg("--json"));
+    let report = stdout_json(&o);
     assert_eq!(report["samples"].as_u64(), Some(entries.len() as u64));
 
     // goat-occgen lr: the entries with both disparities, with the scan's scales, once each.
@@ -155,19 +130,12 @@ fn every_tool_sees_the_frames_of_one_scan() {
 
     // goat-shards: one sample per entry, keyed by it.
     let out = t.path().join("shards");
-    let o = run(Command::new(env!("CARGO_BIN_EXE_goat-shards")).args([
-        "write",
-        s(&root),
-        "--out",
-        s(&out),
-    ]));
-    assert_eq!(
-        o.status.code(),
-        Some(0),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
-    let index: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("index.json")).unwrap()).unwrap();
+    let o = run(bin("goat-shards")
+        .arg("write")
+        .arg(&root)
+        .arg("--out")
+        .arg(&out));
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let index = read_json(&out.join("index.json"));
     assert_eq!(index["samples"].as_u64(), Some(entries.len() as u64));
 }

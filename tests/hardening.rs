@@ -6,60 +6,22 @@
 mod common;
 
 use std::collections::BTreeMap;
+use std::ffi::OsStr;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
-use common::run;
-
-fn bin(name: &str) -> Command {
-    Command::new(match name {
-        "goat-synth" => env!("CARGO_BIN_EXE_goat-synth"),
-        "goat-occgen" => env!("CARGO_BIN_EXE_goat-occgen"),
-        "goat-shards" => env!("CARGO_BIN_EXE_goat-shards"),
-        "goat-validate" => env!("CARGO_BIN_EXE_goat-validate"),
-        "goat-manifest" => env!("CARGO_BIN_EXE_goat-manifest"),
-        "goat-inspect" => env!("CARGO_BIN_EXE_goat-inspect"),
-        _ => unreachable!(),
-    })
-}
+use common::{
+    bin, files, lr, occgen_journal, read_json, run, stderr, stdout_json, synth, synth_args,
+    ALL_LAYOUTS,
+};
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-fn synth(dir: &Path, count: u32, layouts: &str) {
-    let c = count.to_string();
-    let out = run(bin("goat-synth").args([
-        "--out",
-        s(dir),
-        "--count",
-        &c,
-        "--width",
-        "96",
-        "--height",
-        "64",
-        "--max-disparity",
-        "24",
-        "--layout",
-        layouts,
-        "--quiet",
-    ]));
-    assert_eq!(out.status.code(), Some(0));
-}
-
-/// Every file below `dir` with its bytes, relative paths sorted; `keep` filters by relative path.
-fn files(dir: &Path, keep: impl Fn(&Path) -> bool) -> BTreeMap<PathBuf, Vec<u8>> {
-    walkdir::WalkDir::new(dir)
-        .into_iter()
-        .flatten()
-        .filter(|e| e.file_type().is_file())
-        .map(|e| e.path().strip_prefix(dir).unwrap().to_path_buf())
-        .filter(|p| keep(p))
-        .map(|p| {
-            let b = std::fs::read(dir.join(&p)).unwrap();
-            (p, b)
-        })
-        .collect()
+/// `count` small goat-synth scenes (96x64, disparities below 24) in `layouts`.
+fn dataset(dir: &Path, count: u32, layouts: &str) {
+    synth(dir, count, 96, 64, 24, layouts);
 }
 
 /// Outputs that must be equal between runs: everything but journals, locks, per-share
@@ -81,10 +43,6 @@ fn code(o: &Output) -> Option<i32> {
     o.status.code()
 }
 
-fn stderr(o: &Output) -> String {
-    String::from_utf8_lossy(&o.stderr).into_owned()
-}
-
 /// `root/d/l.npy` and `root/d/r.npy`: the disparities of a goat-synth frame, as NPY.
 fn npy_pair(root: &Path, dir: &str) -> (PathBuf, PathBuf) {
     let src = root.join("sceneflow/disparity/TRAIN/A/0000");
@@ -103,7 +61,7 @@ fn npy_pair(root: &Path, dir: &str) -> (PathBuf, PathBuf) {
 fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("root");
-    synth(&root, 1, "sceneflow");
+    dataset(&root, 1, "sceneflow");
     let (l, r) = npy_pair(&root, "d");
     let (ol, or) = npy_pair(&root, "../outside");
     let before: Vec<Vec<u8>> = [&l, &r, &ol, &or]
@@ -120,7 +78,7 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
     let list = t.path().join("abs.txt");
     std::fs::write(&list, format!("{} {}\n", s(&l), s(&r))).unwrap();
     let out = t.path().join("out");
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out)]));
+    let o = lr(&root, &out, &["--pairs", s(&list)], &[]);
     assert_eq!(code(&o), Some(0));
     unchanged();
     assert!(out.join("d/l.npy").is_file() && out.join("d/r.npy").is_file());
@@ -133,7 +91,7 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
     )
     .unwrap();
     let out2 = t.path().join("out2");
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out2)]));
+    let o = lr(&root, &out2, &["--pairs", s(&list)], &[]);
     assert_eq!(code(&o), Some(1));
     assert!(
         stderr(&o).contains("outside the dataset root"),
@@ -145,15 +103,12 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
     assert!(files(&out2, |p| p.extension().is_some_and(|e| e == "npy")).is_empty());
 
     // With the flag they are read, and their outputs still land under --out.
-    let o = run(bin("goat-occgen").args([
-        "lr",
-        s(&root),
-        "--pairs",
-        s(&list),
-        "--out",
-        s(&out2),
-        "--allow-outside-root",
-    ]));
+    let o = lr(
+        &root,
+        &out2,
+        &["--pairs", s(&list), "--allow-outside-root"],
+        &[],
+    );
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
     unchanged();
     assert!(out2.join("_outside/_up/outside/l.npy").is_file());
@@ -169,7 +124,7 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
         "left": s(&ol), "right": s(&or), "disp_left": s(&ol), "disp_right": s(&or)});
     std::fs::write(&m, format!("{entry}\n")).unwrap();
     let out3 = t.path().join("out3");
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--manifest", s(&m), "--out", s(&out3)]));
+    let o = lr(&root, &out3, &["--manifest", s(&m)], &[]);
     assert_eq!(code(&o), Some(1));
     assert!(stderr(&o).contains("outside the dataset root"));
     let o =
@@ -187,7 +142,7 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
     std::fs::create_dir_all(&out4).unwrap();
     std::os::unix::fs::symlink(root.join("d"), out4.join("d")).unwrap();
     let list = t.path().join("abs.txt");
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out4)]));
+    let o = lr(&root, &out4, &["--pairs", s(&list)], &[]);
     assert_eq!(code(&o), Some(1), "{}", stderr(&o));
     assert!(
         stderr(&o).contains("outside the output directory"),
@@ -201,7 +156,7 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
 fn colliding_outputs_are_refused_before_anything_is_written() {
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("root");
-    synth(&root, 1, "sceneflow");
+    dataset(&root, 1, "sceneflow");
     npy_pair(&root, "a");
     npy_pair(&root, "b");
     std::fs::copy(root.join("a/l.npy"), root.join("a.npy")).unwrap();
@@ -210,7 +165,7 @@ fn colliding_outputs_are_refused_before_anything_is_written() {
     let list = t.path().join("p.txt");
     std::fs::write(&list, "a.npy c.npy\nb.npy c.npy\n").unwrap();
     let out = t.path().join("out");
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out)]));
+    let o = lr(&root, &out, &["--pairs", s(&list)], &[]);
     assert_eq!(code(&o), Some(2));
     assert!(stderr(&o).contains("would both write"), "{}", stderr(&o));
     assert!(stderr(&o).contains("c.npy"));
@@ -222,7 +177,7 @@ fn colliding_outputs_are_refused_before_anything_is_written() {
     npy_pair(&root, "o/o");
     let list = t.path().join("q.txt");
     std::fs::write(&list, "o/l.npy o/r.npy\no/o/l.npy o/o/r.npy\n").unwrap();
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--pairs", s(&list), "--out", s(&out)]));
+    let o = lr(&root, &out, &["--pairs", s(&list)], &[]);
     assert_eq!(code(&o), Some(2));
     assert!(stderr(&o).contains("which is an input"), "{}", stderr(&o));
 }
@@ -230,7 +185,13 @@ fn colliding_outputs_are_refused_before_anything_is_written() {
 /// Starts `n` processes of `args` (with `--worker I --workers N`), the first `together` at
 /// once and the rest `stagger_ms` apart, each holding its files `hold_ms` (shards) so their runs
 /// overlap; waits for all and returns their outputs.
-fn workers(program: &str, args: &[&str], n: usize, stagger_ms: u64, hold_ms: &str) -> Vec<Output> {
+fn workers<A: AsRef<OsStr>>(
+    program: &str,
+    args: &[A],
+    n: usize,
+    stagger_ms: u64,
+    hold_ms: &str,
+) -> Vec<Output> {
     let nn = n.to_string();
     let children: Vec<_> = (0..n)
         .map(|w| {
@@ -268,24 +229,10 @@ fn concurrent_workers_on_one_output_directory_equal_one_process() {
 
     // goat-synth: one process, then 3 workers at once, then 3 staggered.
     let one = t.path().join("synth1");
-    synth(&one, 6, "sceneflow,kitti,middlebury");
+    dataset(&one, 6, ALL_LAYOUTS);
     for (name, stagger) in [("synth-together", 0), ("synth-staggered", 150)] {
         let dir = t.path().join(name);
-        let args = [
-            "--out",
-            s(&dir),
-            "--count",
-            "6",
-            "--width",
-            "96",
-            "--height",
-            "64",
-            "--max-disparity",
-            "24",
-            "--layout",
-            "sceneflow,kitti,middlebury",
-            "--quiet",
-        ];
+        let args = synth_args(&dir, 6, 96, 64, 24, ALL_LAYOUTS);
         all_ok(&workers("goat-synth", &args, 3, stagger, "0"));
         assert!(outputs(&dir) == outputs(&one), "{name}");
         assert!(temporaries(&dir).is_empty());
@@ -294,7 +241,7 @@ fn concurrent_workers_on_one_output_directory_equal_one_process() {
 
     // goat-occgen lr.
     let lr1 = t.path().join("lr1");
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&lr1), "-q"]));
+    let o = lr(&root, &lr1, &["-q"], &[]);
     assert_eq!(code(&o), Some(0));
     for (name, stagger) in [("lr-together", 0), ("lr-staggered", 100)] {
         let dir = t.path().join(name);
@@ -361,33 +308,28 @@ fn concurrent_workers_on_one_output_directory_equal_one_process() {
 fn a_killed_run_leaves_nothing_a_rerun_does_not_clean_and_summaries_match() {
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("root");
-    synth(&root, 6, "sceneflow");
+    dataset(&root, 6, "sceneflow");
     let clean = t.path().join("clean");
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&clean), "-q"]));
+    let o = lr(&root, &clean, &["-q"], &[]);
     assert_eq!(code(&o), Some(0));
 
     // What kill -9 leaves: this share's temporary files, and a journal missing frames. Another
     // share's temporary file is not this run's to remove.
     let resumed = t.path().join("resumed");
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&resumed), "-q"]));
+    let o = lr(&root, &resumed, &["-q"], &[]);
     assert_eq!(code(&o), Some(0));
     let dir = resumed.join("sceneflow/occlusion/TRAIN/A/0000/left");
     let mine = dir.join(".0001.npy.goat-occgen-lr-0-of-1.4242.3.tmp");
     let theirs = dir.join(".0001.npy.goat-occgen-lr-1-of-2.4243.0.tmp");
     std::fs::write(&mine, b"partial").unwrap();
     std::fs::write(&theirs, b"partial").unwrap();
-    let journal = std::fs::read_dir(resumed.join(".goat-occgen"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let journal = occgen_journal(&resumed);
     let text = std::fs::read_to_string(&journal).unwrap();
     let kept: Vec<&str> = text.lines().take(2).collect();
     std::fs::write(&journal, kept.join("\n") + "\n{\"key\":\"cut").unwrap();
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&resumed), "--json", "-q"]));
+    let o = lr(&root, &resumed, &["--json", "-q"], &[]);
     assert_eq!(code(&o), Some(0));
-    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = stdout_json(&o);
     assert_eq!(
         (r["written"].as_u64(), r["skipped"].as_u64()),
         (Some(4), Some(2))
@@ -403,7 +345,7 @@ fn a_killed_run_leaves_nothing_a_rerun_does_not_clean_and_summaries_match() {
         "a resumed run's summary is the clean run's"
     );
     // Everything skipped: still the same summary (statistics from the journal).
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&resumed), "-q"]));
+    let o = lr(&root, &resumed, &["-q"], &[]);
     assert_eq!(code(&o), Some(0));
     assert_eq!(summary(&resumed), summary(&clean));
 
@@ -413,8 +355,8 @@ fn a_killed_run_leaves_nothing_a_rerun_does_not_clean_and_summaries_match() {
     std::fs::remove_file(&gone).unwrap();
     let f = std::fs::OpenOptions::new().write(true).open(&cut).unwrap();
     f.set_len(10).unwrap();
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&resumed), "--json", "-q"]));
-    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let o = lr(&root, &resumed, &["--json", "-q"], &[]);
+    let r = stdout_json(&o);
     assert_eq!(r["written"].as_u64(), Some(2));
     assert!(outputs(&resumed) == outputs(&clean));
 }
@@ -423,7 +365,7 @@ fn a_killed_run_leaves_nothing_a_rerun_does_not_clean_and_summaries_match() {
 fn shard_keys_that_collide_or_cannot_be_members_are_reported_per_sample() {
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("root");
-    synth(&root, 3, "kitti");
+    dataset(&root, 3, "kitti");
     let m = t.path().join("m.jsonl");
     let o = run(bin("goat-manifest").args(["scan", s(&root), "--out", s(&m)]));
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
@@ -467,8 +409,7 @@ fn shard_keys_that_collide_or_cannot_be_members_are_reported_per_sample() {
         "what write wrote, verify accepts: {}",
         stderr(&o)
     );
-    let index: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(out.join("index.json")).unwrap()).unwrap();
+    let index = read_json(&out.join("index.json"));
     assert_eq!(index["samples"], 4);
 
     let o = run(bin("goat-validate").args([s(&root), "--manifest", s(&m), "--json"]));
@@ -516,12 +457,12 @@ fn shard_keys_that_collide_or_cannot_be_members_are_reported_per_sample() {
 fn names_a_file_list_cannot_hold_are_refused_and_the_masks_written() {
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("root");
-    synth(&root, 2, "middlebury");
+    dataset(&root, 2, "middlebury");
     let scene = root.join("middlebury/training/Synth0001");
     let spaced = root.join("middlebury/training/Synth 0001");
     std::fs::rename(&scene, &spaced).unwrap();
     let out = t.path().join("out");
-    let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&out), "-q"]));
+    let o = lr(&root, &out, &["-q"], &[]);
     assert_eq!(code(&o), Some(1));
     assert!(
         stderr(&o).contains("Synth 0001/im0.png: the name has white space"),
@@ -540,7 +481,7 @@ fn names_a_file_list_cannot_hold_are_refused_and_the_masks_written() {
 fn flip_confines_its_paths_and_its_workers_share_one_output_directory() {
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("root");
-    synth(&root, 3, "kitti");
+    dataset(&root, 3, "kitti");
     let kitti = root.join("kitti");
     let one = t.path().join("one");
     let o = common::flip(&kitti, &one, &[], &[("RAYON_NUM_THREADS", "2")]);
@@ -604,26 +545,17 @@ fn flip_confines_its_paths_and_its_workers_share_one_output_directory() {
 fn the_review_s_cases_hold() {
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("root");
-    synth(&root, 2, "sceneflow");
+    dataset(&root, 2, "sceneflow");
     let d = "sceneflow/disparity/TRAIN/A/0000";
-    let lr = |list: &str, out: &Path, extra: &[&str]| {
+    let lr_list = |list: &str, out: &Path, extra: &[&str]| {
         let p = t.path().join("list.txt");
         std::fs::write(&p, list).unwrap();
-        run(bin("goat-occgen")
-            .args([
-                "lr",
-                s(&root),
-                "--pairs",
-                s(&p),
-                "--out",
-                s(out),
-                "-q",
-                "--json",
-            ])
-            .args(extra))
+        let mut args = vec!["--pairs", s(&p), "-q", "--json"];
+        args.extend_from_slice(extra);
+        lr(&root, out, &args, &[])
     };
     // One left disparity listed twice with different right ones: refused.
-    let o = lr(
+    let o = lr_list(
         &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n{d}/left/0000.pfm {d}/right/0001.pfm\n"),
         &t.path().join("twice"),
         &[],
@@ -632,18 +564,18 @@ fn the_review_s_cases_hold() {
     assert!(stderr(&o).contains("listed twice"), "{}", stderr(&o));
     // A frame whose inputs changed is not skipped on resume.
     let out = t.path().join("changed");
-    let o = lr(
+    let o = lr_list(
         &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
         &out,
         &[],
     );
     assert_eq!(code(&o), Some(0));
-    let o = lr(
+    let o = lr_list(
         &format!("{d}/left/0000.pfm {d}/right/0001.pfm\n"),
         &out,
         &[],
     );
-    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let r = stdout_json(&o);
     assert_eq!(r["written"], 1, "the journal's record was for other inputs");
     assert!(out.join(format!("{d}/right/0001.npy")).is_file());
 
@@ -651,21 +583,16 @@ fn the_review_s_cases_hold() {
     let victim = t.path().join("victim.txt");
     std::fs::write(&victim, b"precious").unwrap();
     let out = t.path().join("journal-link");
-    let o = lr(
+    let o = lr_list(
         &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
         &out,
         &[],
     );
     assert_eq!(code(&o), Some(0));
-    let journal = std::fs::read_dir(out.join(".goat-occgen"))
-        .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path();
+    let journal = occgen_journal(&out);
     std::fs::remove_file(&journal).unwrap();
     std::os::unix::fs::symlink(&victim, &journal).unwrap();
-    let o = lr(
+    let o = lr_list(
         &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
         &out,
         &[],
@@ -679,7 +606,7 @@ fn the_review_s_cases_hold() {
     let out = t.path().join("dir-link");
     std::fs::create_dir_all(&out).unwrap();
     std::os::unix::fs::symlink(&elsewhere, out.join("sceneflow")).unwrap();
-    let o = lr(
+    let o = lr_list(
         &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
         &out,
         &[],
@@ -698,8 +625,7 @@ fn the_review_s_cases_hold() {
     assert!(stderr(&o).contains("must not be the dataset root"));
     let shards = t.path().join("sh");
     assert_eq!(code(&sh(&["--out", s(&shards)])), Some(0));
-    let mut index: serde_json::Value =
-        serde_json::from_slice(&std::fs::read(shards.join("index.json")).unwrap()).unwrap();
+    let mut index = read_json(&shards.join("index.json"));
     let status = Command::new("mkfifo")
         .arg(shards.join("fifo.tar"))
         .status()
@@ -724,23 +650,8 @@ fn the_review_s_cases_hold() {
 
     // goat-synth: a rerun with another size rewrites the scenes.
     let ds = t.path().join("synth");
-    synth(&ds, 2, "kitti");
-    let o = run(bin("goat-synth").args([
-        "--out",
-        s(&ds),
-        "--count",
-        "2",
-        "--width",
-        "128",
-        "--height",
-        "80",
-        "--max-disparity",
-        "24",
-        "--layout",
-        "kitti",
-        "--quiet",
-    ]));
-    assert_eq!(code(&o), Some(0));
+    dataset(&ds, 2, "kitti");
+    synth(&ds, 2, 128, 80, 24, "kitti");
     let img = goat_data::formats::read_image(
         &ds.join("kitti/training/image_2/000000_10.png"),
         &Default::default(),
@@ -763,25 +674,10 @@ fn resumed_summaries_of_odd_sized_frames_are_byte_identical() {
     // exact value (float round trip) for the summary to be the clean run's.
     let t = tempfile::tempdir().unwrap();
     let root = t.path().join("root");
-    let o = run(bin("goat-synth").args([
-        "--out",
-        s(&root),
-        "--count",
-        "12",
-        "--width",
-        "97",
-        "--height",
-        "61",
-        "--max-disparity",
-        "20",
-        "--layout",
-        "middlebury",
-        "--quiet",
-    ]));
-    assert_eq!(code(&o), Some(0));
+    synth(&root, 12, 97, 61, 20, "middlebury");
     let out = t.path().join("out");
     let once = || {
-        let o = run(bin("goat-occgen").args(["lr", s(&root), "--out", s(&out), "-q"]));
+        let o = lr(&root, &out, &["-q"], &[]);
         assert_eq!(code(&o), Some(0));
         std::fs::read(out.join("goat-occgen.json")).unwrap()
     };

@@ -4,9 +4,8 @@ mod common;
 
 use std::collections::BTreeSet;
 use std::path::Path;
-use std::process::Command;
 
-use common::run;
+use common::{bin, manifest_scan, run, stdout_json};
 use goat_data::manifest;
 
 fn split(name: &str) -> Vec<manifest::Entry> {
@@ -73,12 +72,7 @@ fn scan_and_check_a_kitti_tree() {
         }
     }
     let scan = tmp.path().join("scan.jsonl");
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
-        "scan",
-        root.to_str().unwrap(),
-        "--out",
-        scan.to_str().unwrap(),
-    ]));
+    let out = manifest_scan(&root, &scan, &[]);
     assert_eq!(out.status.code(), Some(0));
     let entries = manifest::read(&scan).unwrap();
     assert_eq!(entries.len(), 199);
@@ -89,15 +83,14 @@ fn scan_and_check_a_kitti_tree() {
     );
     let split_path =
         Path::new(env!("CARGO_MANIFEST_DIR")).join("manifests/kitti2015-training.jsonl");
-    let out = run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
-        "check",
-        scan.to_str().unwrap(),
-        "--split",
-        split_path.to_str().unwrap(),
-        "--json",
-    ]));
+    let out = run(bin("goat-manifest")
+        .arg("check")
+        .arg(&scan)
+        .arg("--split")
+        .arg(&split_path)
+        .arg("--json"));
     assert_eq!(out.status.code(), Some(1));
-    let c: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let c = stdout_json(&out);
     assert_eq!(c["matched"], 199);
     assert_eq!(
         c["missing"],
@@ -106,12 +99,7 @@ fn scan_and_check_a_kitti_tree() {
     assert_eq!(c["extra"], serde_json::json!([]));
     // Scanning twice gives the same bytes (stable order).
     let again = tmp.path().join("again.jsonl");
-    run(Command::new(env!("CARGO_BIN_EXE_goat-manifest")).args([
-        "scan",
-        root.to_str().unwrap(),
-        "--out",
-        again.to_str().unwrap(),
-    ]));
+    manifest_scan(&root, &again, &[]);
     assert_eq!(
         std::fs::read(&scan).unwrap(),
         std::fs::read(&again).unwrap()

@@ -110,8 +110,11 @@ pub fn encode(map: &DisparityMap) -> Result<Vec<u8>> {
         AnyChannels::sort(SmallVec::from_vec(vec![channel])),
     );
     let mut out = Cursor::new(Vec::new());
+    // Blocks written in order by one thread: the exr crate's parallel compression writes them
+    // in the order they finish, so the bytes varied from run to run (the pixels did not).
     Image::from_layer(layer)
         .write()
+        .non_parallel()
         .to_buffered(&mut out)
         .map_err(|e| GoatError::encode(CTX, format!("{e}")))?;
     Ok(out.into_inner())
@@ -121,6 +124,16 @@ pub fn encode(map: &DisparityMap) -> Result<Vec<u8>> {
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn encoding_is_deterministic() {
+        let data: Vec<f32> = (0..640 * 360).map(|i| (i % 977) as f32 / 7.0).collect();
+        let map = DisparityMap::new(640, 360, data).unwrap();
+        let first = encode(&map).unwrap();
+        for _ in 0..4 {
+            assert_eq!(encode(&map).unwrap(), first);
+        }
+    }
 
     proptest! {
         #![proptest_config(ProptestConfig::with_cases(24))]
