@@ -24,6 +24,39 @@ pub enum ErrorKind {
     Limit,
     /// The caller asked for something inconsistent (a bad option, a missing scale factor).
     Config,
+    /// Inputs that must agree do not (a pair of views, a disparity and its image, of other
+    /// sizes).
+    Mismatch,
+}
+
+/// What is wrong, as data: the cases callers and reports tell apart, with their numbers
+/// (`goat-validate` maps each to a stable kind). The message says the same in words.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[non_exhaustive]
+pub enum Problem {
+    /// The payload is not the length the header implies: shorter (`actual < expected`, a
+    /// truncated download) or longer (trailing bytes).
+    PayloadLength {
+        /// Bytes the header implies.
+        expected: u64,
+        /// Bytes present.
+        actual: u64,
+    },
+    /// A PNG of another bit depth or colour type than the format needs (an 8-bit PNG where
+    /// KITTI's 16-bit one was expected).
+    PngType {
+        /// The file's bits per sample.
+        bit_depth: u8,
+        /// Its PNG colour type code (0 grey, 2 RGB, 3 palette, 4 grey+alpha, 6 RGBA).
+        color_type: u8,
+    },
+    /// Two files that must have one size do not.
+    SizeMismatch {
+        /// The size the first one sets (width, height).
+        expected: (u64, u64),
+        /// The other one's.
+        found: (u64, u64),
+    },
 }
 
 /// An error with the file it concerns (when known) and a message naming the offending value.
@@ -34,6 +67,7 @@ pub struct Error {
     /// Short format or subsystem tag, e.g. `"pfm"`, `"kitti-png"`.
     context: &'static str,
     message: String,
+    problem: Option<Problem>,
     source: Option<std::io::Error>,
 }
 
@@ -58,6 +92,32 @@ impl Error {
         Self::new(ErrorKind::Config, context, message)
     }
 
+    /// Inputs of other sizes: `found` where `expected` was required; the message names both.
+    pub fn size_mismatch(
+        context: &'static str,
+        message: impl Into<String>,
+        expected: (usize, usize),
+        found: (usize, usize),
+    ) -> Self {
+        let to64 = |(w, h): (usize, usize)| (w as u64, h as u64);
+        Self::new(ErrorKind::Mismatch, context, message).with_problem(Problem::SizeMismatch {
+            expected: to64(expected),
+            found: to64(found),
+        })
+    }
+
+    /// This error with `problem` as its data.
+    #[must_use]
+    pub fn with_problem(mut self, problem: Problem) -> Self {
+        self.problem = Some(problem);
+        self
+    }
+
+    /// What is wrong, as data, when the error is one of the [`Problem`]s.
+    pub fn problem(&self) -> Option<Problem> {
+        self.problem
+    }
+
     /// An I/O error on `path`.
     pub fn io(path: &Path, source: std::io::Error) -> Self {
         Self {
@@ -65,6 +125,7 @@ impl Error {
             path: Some(path.to_path_buf()),
             context: "io",
             message: source.to_string(),
+            problem: None,
             source: Some(source),
         }
     }
@@ -75,6 +136,7 @@ impl Error {
             path: None,
             context,
             message: message.into(),
+            problem: None,
             source: None,
         }
     }

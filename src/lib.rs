@@ -78,7 +78,7 @@ mod testutil;
 pub mod validate;
 
 pub use disparity::{DisparityMap, Mask};
-pub use error::{Error, ErrorKind, Result};
+pub use error::{Error, ErrorKind, Problem, Result};
 pub use formats::{read_disparity, write_disparity, DisparityFormat, ReadOptions, WriteOptions};
 pub use labels::{Label, LabelMap};
 pub use limits::Limits;

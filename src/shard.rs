@@ -340,7 +340,7 @@ fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -
         header_size(&right_bytes, &right_path)?,
     );
     if ls != rs {
-        return Err(Error::config(
+        return Err(Error::size_mismatch(
             "shard",
             format!(
                 "left image is {}x{} but the right one ({}) is {}x{}",
@@ -350,6 +350,8 @@ fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -
                 rs.0,
                 rs.1
             ),
+            ls,
+            rs,
         )
         .at(&left_path));
     }
@@ -438,7 +440,7 @@ fn members(
     ];
     if let Some(d) = &truth.disp_left {
         if (d.width(), d.height()) != size {
-            return Err(Error::config(
+            return Err(Error::size_mismatch(
                 "shard",
                 format!(
                     "disparity is {}x{} but the image is {}x{}",
@@ -447,6 +449,8 @@ fn members(
                     size.0,
                     size.1
                 ),
+                size,
+                (d.width(), d.height()),
             ));
         }
         let (bytes, valid) = npy_disp(d)?;

@@ -13,7 +13,7 @@ use rayon::prelude::*;
 use serde::Serialize;
 
 use crate::disparity::DisparityMap;
-use crate::error::Error;
+use crate::error::{Error, Problem};
 use crate::formats::{self, ReadOptions};
 use crate::inspect::Stats;
 use crate::manifest::Entry;
@@ -112,15 +112,13 @@ fn image_size(path: &Path) -> std::result::Result<(u32, u32), String> {
     reader.into_dimensions().map_err(|e| e.to_string())
 }
 
-/// The kind of a disparity read error, for stable reporting.
+/// The stable kind of a disparity read error, by what is wrong (the error's [`Problem`]).
 fn error_kind(e: &Error) -> &'static str {
-    let m = e.message();
-    if m.contains("truncated:") || m.contains("trailing bytes") {
-        "pfm-length"
-    } else if m.contains("expected a 16-bit grey PNG") {
-        "kitti-bit-depth"
-    } else {
-        "unreadable"
+    match e.problem() {
+        Some(Problem::PayloadLength { .. }) => "pfm-length",
+        Some(Problem::PngType { .. }) => "kitti-bit-depth",
+        Some(Problem::SizeMismatch { .. }) => "disparity-size",
+        _ => "unreadable",
     }
 }
 

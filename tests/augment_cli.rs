@@ -3,14 +3,12 @@
 
 mod common;
 
-use common::{bin, manifest_scan, run, synth};
+use common::{bin, manifest_scan, run, synth_in_tempdir};
 
 #[test]
 fn preview_page_links_decodable_images_and_is_reproducible() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
     // goat-synth's default size and maximum disparity.
-    synth(&ds, 2, 640, 360, 96, "sceneflow");
+    let (tmp, ds) = synth_in_tempdir(2, 640, 360, 96, "sceneflow");
     let preview = |dir: &std::path::Path, extra: &[&str]| {
         run(bin("goat-augment")
             .arg("preview")

@@ -1,9 +1,12 @@
 //! The hostile-file corpus in `tests/bad/` and truncations of valid files: every one must fail
 //! with a clear error naming the file, never panic.
 
+mod common;
+
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
+use common::peak_rss;
 use goat_data::formats::{self, kitti, ReadOptions};
 use goat_data::{read_disparity, DisparityMap, ErrorKind, Limits};
 
@@ -212,16 +215,6 @@ fn truncated_valid_files_never_panic() {
     }
     println!("checked {prefixes} truncated prefixes");
     assert!(prefixes > 1000);
-}
-
-/// This process's peak resident memory (`VmHWM`) in bytes; 0 where `/proc` is missing.
-fn peak_rss() -> u64 {
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
-        .map_or(0, |kb| kb * 1024)
 }
 
 /// Fails when this process has ever held more than `bound` bytes (the tests of this file are

@@ -2,23 +2,16 @@
 
 mod common;
 
-use common::run;
+use common::{bin, files, run};
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 
 use goat_data::{read_disparity, DisparityMap, ReadOptions};
 
-fn bin(name: &str) -> Command {
-    Command::new(match name {
-        "goat-synth" => env!("CARGO_BIN_EXE_goat-synth"),
-        "goat-inspect" => env!("CARGO_BIN_EXE_goat-inspect"),
-        _ => unreachable!(),
-    })
-}
-
-/// Runs goat-synth on a small dataset; `extra` flags replace the defaults of the same name.
-fn synth(out: &Path, extra: &[&str]) -> Output {
+/// goat-synth on a small dataset; `extra` flags replace the defaults of the same name.
+fn synth_cmd(out: &Path, extra: &[&str]) -> Command {
     let defaults = [
         ("--count", "5"),
         ("--width", "128"),
@@ -33,34 +26,23 @@ fn synth(out: &Path, extra: &[&str]) -> Output {
             cmd.args([k, v]);
         }
     }
-    run(cmd.args(extra))
+    cmd.args(extra);
+    cmd
+}
+
+/// Runs [`synth_cmd`].
+fn synth(out: &Path, extra: &[&str]) -> Output {
+    run(&mut synth_cmd(out, extra))
 }
 
 /// Every file under `dir` (relative path, bytes), sorted; summaries, worker locks and the
 /// journal (whose lines come in completion order) left out.
-fn tree(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
-    let mut out = Vec::new();
-    let mut stack = vec![dir.to_path_buf()];
-    while let Some(d) = stack.pop() {
-        for e in std::fs::read_dir(&d).unwrap() {
-            let p = e.unwrap().path();
-            if p.file_name()
-                .is_some_and(|n| n == goat_data::paths::LOCK_DIR || n == ".goat-synth")
-            {
-                continue;
-            }
-            if p.is_dir() {
-                stack.push(p);
-            } else if p.extension().is_none_or(|e| e != "json") {
-                out.push((
-                    p.strip_prefix(dir).unwrap().to_path_buf(),
-                    std::fs::read(&p).unwrap(),
-                ));
-            }
-        }
-    }
-    out.sort();
-    out
+fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    files(dir, |p| {
+        !p.components()
+            .any(|c| c.as_os_str() == goat_data::paths::LOCK_DIR || c.as_os_str() == ".goat-synth")
+            && p.extension().is_none_or(|e| e != "json")
+    })
 }
 
 #[test]
@@ -78,22 +60,9 @@ fn synth_is_deterministic_across_threads_and_workers_and_resumes() {
     assert_eq!(synth(&b, &[]).status.code(), Some(0));
     let c = tmp.path().join("c");
     assert_eq!(
-        run(bin("goat-synth").env("RAYON_NUM_THREADS", "1").args([
-            "--out",
-            c.to_str().unwrap(),
-            "--count",
-            "5",
-            "--width",
-            "128",
-            "--height",
-            "72",
-            "--max-disparity",
-            "30",
-            "--seed",
-            "11"
-        ]))
-        .status
-        .code(),
+        run(synth_cmd(&c, &[]).env("RAYON_NUM_THREADS", "1"))
+            .status
+            .code(),
         Some(0)
     );
     assert!(
@@ -170,19 +139,11 @@ fn inspect_reports_converts_and_colours() {
 
     // PFM -> EXR -> KITTI PNG keeps values to KITTI's 1/256 precision.
     let exr = tmp.path().join("x.exr");
-    assert_eq!(
-        run(bin("goat-inspect").arg(&pfm).arg("--convert").arg(&exr))
-            .status
-            .code(),
-        Some(0)
-    );
     let png = tmp.path().join("x.png");
-    assert_eq!(
-        run(bin("goat-inspect").arg(&exr).arg("--convert").arg(&png))
-            .status
-            .code(),
-        Some(0)
-    );
+    for (from, to) in [(&pfm, &exr), (&exr, &png)] {
+        let out = run(bin("goat-inspect").arg(from).arg("--convert").arg(to));
+        assert_eq!(out.status.code(), Some(0));
+    }
     let (p, _) = read_disparity(&png, &ReadOptions::default()).unwrap();
     for (a, b) in p.data().iter().zip(orig.data()) {
         assert!((a - b).abs() <= 1.0 / 512.0 + 1e-6);
@@ -275,27 +236,24 @@ fn every_binary_documents_its_flags() {
     // Every command sets clap's `help_expected`, so a debug build (this test's) panics on any
     // argument without a help line; --help exercises every subcommand.
     let bins: [(&str, &[&str]); 8] = [
-        (env!("CARGO_BIN_EXE_goat-synth"), &[]),
-        (env!("CARGO_BIN_EXE_goat-inspect"), &[]),
-        (env!("CARGO_BIN_EXE_goat-occgen"), &["lr"]),
-        (env!("CARGO_BIN_EXE_goat-eval"), &["disp", "occ"]),
-        (env!("CARGO_BIN_EXE_goat-augment"), &["preview", "stats"]),
-        (env!("CARGO_BIN_EXE_goat-manifest"), &["scan", "check"]),
-        (env!("CARGO_BIN_EXE_goat-validate"), &[]),
-        (
-            env!("CARGO_BIN_EXE_goat-shards"),
-            &["write", "merge", "ls", "verify"],
-        ),
+        ("goat-synth", &[]),
+        ("goat-inspect", &[]),
+        ("goat-occgen", &["lr"]),
+        ("goat-eval", &["disp", "occ"]),
+        ("goat-augment", &["preview", "stats"]),
+        ("goat-manifest", &["scan", "check"]),
+        ("goat-validate", &[]),
+        ("goat-shards", &["write", "merge", "ls", "verify"]),
     ];
     let mut checked = 0;
-    for (bin, subs) in bins {
+    for (name, subs) in bins {
         let mut cmds: Vec<Vec<&str>> = vec![vec!["--help"]];
         cmds.extend(subs.iter().map(|s| vec![*s, "--help"]));
         for args in cmds {
-            let out = Command::new(bin).args(&args).output().unwrap();
+            let out = bin(name).args(&args).output().unwrap();
             let text = String::from_utf8_lossy(&out.stdout);
-            assert_eq!(out.status.code(), Some(0), "{bin} {args:?}");
-            assert!(text.contains("Usage:"), "{bin} {args:?}: {text}");
+            assert_eq!(out.status.code(), Some(0), "{name} {args:?}");
+            assert!(text.contains("Usage:"), "{name} {args:?}: {text}");
             checked += 1;
         }
     }

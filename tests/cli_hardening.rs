@@ -4,42 +4,16 @@
 
 mod common;
 
-use common::run;
+use common::{bin, manifest_scan, run, synth_in_tempdir, ALL_LAYOUTS};
+use tempfile::TempDir;
 
 use std::io::Read;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
-fn bin(name: &str) -> Command {
-    Command::new(match name {
-        "goat-synth" => env!("CARGO_BIN_EXE_goat-synth"),
-        "goat-inspect" => env!("CARGO_BIN_EXE_goat-inspect"),
-        "goat-occgen" => env!("CARGO_BIN_EXE_goat-occgen"),
-        "goat-validate" => env!("CARGO_BIN_EXE_goat-validate"),
-        "goat-shards" => env!("CARGO_BIN_EXE_goat-shards"),
-        "goat-eval" => env!("CARGO_BIN_EXE_goat-eval"),
-        "goat-augment" => env!("CARGO_BIN_EXE_goat-augment"),
-        "goat-manifest" => env!("CARGO_BIN_EXE_goat-manifest"),
-        _ => unreachable!("{name}"),
-    })
-}
-
-/// A small goat-synth dataset (all three layouts) at `dir`.
-fn dataset(dir: &Path, count: &str) {
-    let out = run(bin("goat-synth").args([
-        "--out",
-        dir.to_str().unwrap(),
-        "--count",
-        count,
-        "--width",
-        "64",
-        "--height",
-        "48",
-        "--max-disparity",
-        "12",
-        "--quiet",
-    ]));
-    assert_eq!(out.status.code(), Some(0));
+/// A temporary directory with a small goat-synth dataset (all three layouts) in `ds`.
+fn dataset(count: u32) -> (TempDir, PathBuf) {
+    synth_in_tempdir(count, 64, 48, 12, ALL_LAYOUTS)
 }
 
 /// The first file under `dir` with this extension, in sorted order.
@@ -75,11 +49,20 @@ fn assert_quiet_on_closed_pipe(cmd: &mut Command, read: usize) {
     assert!(stderr.trim().is_empty(), "{what}: stderr {stderr:?}");
 }
 
+/// [`assert_quiet_on_closed_pipe`] on `make(0)`, then on `make(1)` with `--json` added.
+fn assert_quiet_with_and_without_json(make: impl Fn(usize) -> Command) {
+    for (i, json) in [false, true].into_iter().enumerate() {
+        let mut cmd = make(i);
+        if json {
+            cmd.arg("--json");
+        }
+        assert_quiet_on_closed_pipe(&mut cmd, 0);
+    }
+}
+
 #[test]
 fn inspect_ends_quietly_when_the_reader_goes_away() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, "1");
+    let (_tmp, root) = dataset(1);
     let pfm = first_with_ext(&root, "pfm");
     // 2000 reports (hundreds of KiB): far more than a pipe buffers, so the writes after the
     // reader has gone fail mid-output.
@@ -92,7 +75,7 @@ fn inspect_ends_quietly_when_the_reader_goes_away() {
 #[test]
 fn synth_ends_quietly_when_the_reader_goes_away() {
     let tmp = tempfile::tempdir().unwrap();
-    for (i, json) in [false, true].into_iter().enumerate() {
+    assert_quiet_with_and_without_json(|i| {
         let mut cmd = bin("goat-synth");
         // Not --quiet: the progress bar stays off because stderr is not a terminal.
         cmd.arg("--out")
@@ -107,36 +90,26 @@ fn synth_ends_quietly_when_the_reader_goes_away() {
                 "--max-disparity",
                 "12",
             ]);
-        if json {
-            cmd.arg("--json");
-        }
-        assert_quiet_on_closed_pipe(&mut cmd, 0);
-    }
+        cmd
+    });
 }
 
 #[test]
 fn occgen_lr_ends_quietly_when_the_reader_goes_away() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, "2");
-    for (i, json) in [false, true].into_iter().enumerate() {
+    let (tmp, root) = dataset(2);
+    assert_quiet_with_and_without_json(|i| {
         let mut cmd = bin("goat-occgen");
         cmd.arg("lr")
             .arg(&root)
             .arg("--out")
             .arg(tmp.path().join(format!("masks{i}")));
-        if json {
-            cmd.arg("--json");
-        }
-        assert_quiet_on_closed_pipe(&mut cmd, 0);
-    }
+        cmd
+    });
 }
 
 #[test]
 fn validate_ends_quietly_when_the_reader_goes_away() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, "2");
+    let (_tmp, root) = dataset(2);
     assert_quiet_on_closed_pipe(bin("goat-validate").arg(&root).arg("--no-counts"), 0);
     assert_quiet_on_closed_pipe(
         bin("goat-validate")
@@ -148,9 +121,7 @@ fn validate_ends_quietly_when_the_reader_goes_away() {
 
 #[test]
 fn shards_end_quietly_when_the_reader_goes_away() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, "2");
+    let (tmp, root) = dataset(2);
     let dir = tmp.path().join("shards");
     let write = |extra: &[&str]| {
         let mut c = bin("goat-shards");
@@ -174,9 +145,7 @@ fn shards_end_quietly_when_the_reader_goes_away() {
 
 #[test]
 fn eval_manifest_and_augment_end_quietly_when_the_reader_goes_away() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, "2");
+    let (tmp, root) = dataset(2);
     let pfm = first_with_ext(&root, "pfm");
     for format in ["table", "json", "csv", "markdown"] {
         assert_quiet_on_closed_pipe(
@@ -198,25 +167,13 @@ fn eval_manifest_and_augment_end_quietly_when_the_reader_goes_away() {
     assert_quiet_on_closed_pipe(bin("goat-eval").arg("occ").arg(&mask).arg(&mask), 0);
 
     let manifest = tmp.path().join("m.jsonl");
-    assert_eq!(
-        run(bin("goat-manifest")
-            .arg("scan")
-            .arg(&root)
-            .arg("--out")
-            .arg(&manifest))
-        .status
-        .code(),
-        Some(0)
-    );
+    assert_eq!(manifest_scan(&root, &manifest, &[]).status.code(), Some(0));
     assert_quiet_on_closed_pipe(bin("goat-manifest").arg("scan").arg(&root), 0);
-    for json in [false, true] {
+    assert_quiet_with_and_without_json(|_| {
         let mut c = bin("goat-manifest");
         c.arg("check").arg(&manifest).arg("--split").arg(&manifest);
-        if json {
-            c.arg("--json");
-        }
-        assert_quiet_on_closed_pipe(&mut c, 0);
-    }
+        c
+    });
 
     assert_quiet_on_closed_pipe(bin("goat-augment").arg("stats").arg(&root), 0);
     // No ops: GOAT's default chain crops 320x640, more than these samples.
@@ -239,9 +196,7 @@ fn eval_manifest_and_augment_end_quietly_when_the_reader_goes_away() {
 #[cfg(target_os = "linux")]
 #[test]
 fn a_full_stdout_is_an_error_not_a_panic() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, "1");
+    let (_tmp, root) = dataset(1);
     let pfm = first_with_ext(&root, "pfm");
     let full = std::fs::OpenOptions::new()
         .write(true)
@@ -343,9 +298,7 @@ fn bad_numbers_are_usage_errors_naming_the_flag_and_the_value() {
 
 #[test]
 fn good_numbers_still_parse() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, "1");
+    let (tmp, root) = dataset(1);
     let pfm = first_with_ext(&root, "pfm");
     // Zero where zero means something: an exact consistency check, bad-0, seed 0, no objects.
     let out = run(bin("goat-occgen")

@@ -7,15 +7,15 @@ mod common;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
-use common::{bin, manifest_scan, read_json, run, stderr, stdout_json, synth, ALL_LAYOUTS};
+use common::{
+    bin, manifest_scan, read_json, run, stderr, stdout_json, synth_in_tempdir, ALL_LAYOUTS,
+};
 use goat_data::dataset::{self, both_view_frames, left_only_frames, PairLayout};
 use goat_data::occgen::flip::ImagePair;
 
 #[test]
 fn every_tool_sees_the_frames_of_one_scan() {
-    let t = tempfile::tempdir().unwrap();
-    let root = t.path().join("ds");
-    synth(&root, 3, 96, 64, 24, ALL_LAYOUTS);
+    let (t, root) = synth_in_tempdir(3, 96, 64, 24, ALL_LAYOUTS);
     // Middlebury 2005 and 2003 scenes beside them (8-bit maps with their scales), as written
     // by hand from a goat-synth scene.
     let mb = root.join("middlebury/training/Synth0000");

@@ -3,9 +3,10 @@
 
 mod common;
 
-use common::{bin, lr, manifest_scan, run, stdout_json, synth, ALL_LAYOUTS};
+use common::{bin, lr, manifest_scan, run, stdout_json, synth_in_tempdir, ALL_LAYOUTS};
+use tempfile::TempDir;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Output;
 
 use goat_data::{read_disparity, write_disparity, DisparityMap, ReadOptions};
@@ -14,15 +15,14 @@ fn eval(args: &[&str]) -> Output {
     run(bin("goat-eval").args(args))
 }
 
-fn dataset(dir: &Path) {
-    synth(dir, 3, 160, 96, 40, ALL_LAYOUTS);
+/// A temporary directory with 3 goat-synth scenes (all three layouts) in `ds`.
+fn dataset() -> (TempDir, PathBuf) {
+    synth_in_tempdir(3, 160, 96, 40, ALL_LAYOUTS)
 }
 
 #[test]
 fn kitti_d1_of_exact_and_shifted_predictions() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    dataset(&ds);
+    let (tmp, ds) = dataset();
     let s = |p: &Path| p.to_str().unwrap().to_string();
     let gt_dir = ds.join("kitti/training/disp_occ_0");
     let noc_dir = ds.join("kitti/training/disp_noc_0");
@@ -36,24 +36,20 @@ fn kitti_d1_of_exact_and_shifted_predictions() {
             &ReadOptions::default(),
         )
         .unwrap();
-        write_disparity(
-            &exact.join(format!("{i:06}_10.pfm")),
-            &d,
-            &Default::default(),
-        )
-        .unwrap();
         let plus = DisparityMap::new(
             d.width(),
             d.height(),
             d.data().iter().map(|v| v + 4.0).collect(),
         )
         .unwrap();
-        write_disparity(
-            &shifted.join(format!("{i:06}_10.pfm")),
-            &plus,
-            &Default::default(),
-        )
-        .unwrap();
+        for (dir, map) in [(&exact, &d), (&shifted, &plus)] {
+            write_disparity(
+                &dir.join(format!("{i:06}_10.pfm")),
+                map,
+                &Default::default(),
+            )
+            .unwrap();
+        }
     }
     let out = eval(&[
         "disp",
@@ -118,9 +114,7 @@ fn kitti_d1_of_exact_and_shifted_predictions() {
 
 #[test]
 fn middlebury_and_occlusion_on_synthetic_scenes() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    dataset(&ds);
+    let (tmp, ds) = dataset();
     let scene = ds.join("middlebury/training/Synth0000");
     let s = |p: &Path| p.to_str().unwrap().to_string();
     // The ground truth against itself: 0 bad, 0 invalid, avgErr 0, over all and non-occluded.
@@ -175,9 +169,7 @@ fn middlebury_and_occlusion_on_synthetic_scenes() {
 
 #[test]
 fn evaluates_the_samples_of_a_manifest() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    dataset(&ds);
+    let (tmp, ds) = dataset();
     let s = |p: &Path| p.to_str().unwrap().to_string();
     let m = tmp.path().join("m.jsonl");
     let out = manifest_scan(&ds, &m, &["--layout", "middlebury"]);

@@ -3,7 +3,8 @@
 
 mod common;
 
-use common::{files, flip, flip_json, lr, manifest_scan, stderr, synth, ALL_LAYOUTS};
+use common::{files, flip, flip_json, lr, manifest_scan, stderr, synth_in_tempdir, ALL_LAYOUTS};
+use tempfile::TempDir;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -14,9 +15,10 @@ use goat_data::occgen::flip::{flip_image, flip_map, run_flip, Fill, FlipOptions,
 use goat_data::occgen::OutputFormats;
 use goat_data::{formats, Convention, DisparityMap, ReadOptions};
 
-/// `count` goat-synth scenes of `width` x `height` in all three layouts.
-fn dataset(dir: &Path, count: u32, width: u32, height: u32) {
-    synth(dir, count, width, height, 40, ALL_LAYOUTS);
+/// A temporary directory with `count` goat-synth scenes of `width` x `height` (all three
+/// layouts) in `ds`.
+fn dataset(count: u32, width: u32, height: u32) -> (TempDir, PathBuf) {
+    synth_in_tempdir(count, width, height, 40, ALL_LAYOUTS)
 }
 
 /// Knows the exact answer for the images it was built with.
@@ -57,9 +59,7 @@ fn read_mask(p: &Path) -> goat_data::Mask {
 /// files out) yields exactly the masks of `goat-occgen lr` on the same scenes.
 #[test]
 fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    dataset(&ds, 3, 200, 120);
+    let (tmp, ds) = dataset(3, 200, 120);
     let root = ds.join("middlebury");
     let entries = goat_data::dataset::scan(&root).unwrap();
     assert_eq!(entries.len(), 3);
@@ -155,9 +155,7 @@ fn tree(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 /// truth, byte-identical outputs at 1 and 2 threads, and a rerun that resumes.
 #[test]
 fn bundled_model_end_to_end_is_deterministic_and_resumes() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    dataset(&ds, 2, 256, 128);
+    let (tmp, ds) = dataset(2, 256, 128);
     let kitti = ds.join("kitti");
     let out1 = tmp.path().join("a/out");
     let report = flip_json(&kitti, &out1, &[], &[("RAYON_NUM_THREADS", "1")]);
@@ -212,9 +210,7 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
 
 #[test]
 fn a_bad_frame_is_reported_and_the_others_go_on() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    dataset(&ds, 1, 128, 96);
+    let (tmp, ds) = dataset(1, 128, 96);
     let root = ds.join("kitti/training");
     let bad = root.join("image_2/broken.png");
     let good = std::fs::read(root.join("image_2/000000_10.png")).unwrap();
@@ -238,9 +234,7 @@ fn a_bad_frame_is_reported_and_the_others_go_on() {
 
 #[test]
 fn mismatched_specs_and_missing_runtimes_are_clear_errors() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    dataset(&ds, 1, 128, 96);
+    let (tmp, ds) = dataset(1, 128, 96);
     let kitti = ds.join("kitti");
     let out = tmp.path().join("out");
     // HITNet's spec feeds one 6-channel input; the bundled model has two.
@@ -286,9 +280,7 @@ fn mismatched_specs_and_missing_runtimes_are_clear_errors() {
 /// is the built-in `goat-matcher` spec.
 #[test]
 fn resizing_specs_rescale_disparity_and_metadata_matches_the_builtin_spec() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    dataset(&ds, 1, 320, 192);
+    let (tmp, ds) = dataset(1, 320, 192);
     let kitti = ds.join("kitti");
     let spec = tmp.path().join("half.json");
     std::fs::write(
@@ -335,9 +327,7 @@ fn resizing_specs_rescale_disparity_and_metadata_matches_the_builtin_spec() {
 /// goat-manifest manifest drives the same run.
 #[test]
 fn kitti2012_layout_and_manifest_inputs() {
-    let tmp = tempfile::tempdir().unwrap();
-    let ds = tmp.path().join("ds");
-    dataset(&ds, 1, 160, 96);
+    let (tmp, ds) = dataset(1, 160, 96);
     let k15 = ds.join("kitti/training");
     let k12 = tmp.path().join("kitti2012/training");
     for (from, to) in [

@@ -22,9 +22,12 @@
 //! A crash found this way is fixed, and its input kept as `tests/bad/fuzz-crash-*.bin` with an
 //! expectation in `tests/bad_files.rs`.
 
+mod common;
+
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
+use common::peak_rss;
 use goat_data::formats::{self, falling_things, kitti, middlebury, npy, pfm, scaled};
 use goat_data::{DisparityMap, Label, LabelMap, Limits, Mask, ReadOptions};
 
@@ -995,16 +998,6 @@ fn mutate_json(rng: &mut Rng, data: &mut Vec<u8>, others: &[Vec<u8>]) {
 
 type Mutator = fn(&mut Rng, &mut Vec<u8>, &[Vec<u8>]);
 
-/// This process's peak resident memory (`VmHWM`) in bytes; 0 where `/proc` is missing.
-fn peak_rss() -> u64 {
-    let status = std::fs::read_to_string("/proc/self/status").unwrap_or_default();
-    status
-        .lines()
-        .find_map(|l| l.strip_prefix("VmHWM:"))
-        .and_then(|v| v.trim().trim_end_matches("kB").trim().parse::<u64>().ok())
-        .map_or(0, |kb| kb * 1024)
-}
-
 /// Panics inside dependencies that the library caught (and reported as errors) so far.
 static CAUGHT: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
 
@@ -1263,13 +1256,18 @@ fn fuzz_image() {
     );
 }
 
-#[test]
-fn fuzz_detected_disparity() {
-    let opts = ReadOptions {
+/// [`limits`], and scale 4 for the 8-bit maps that need one.
+fn scaled_options() -> ReadOptions {
+    ReadOptions {
         limits: limits(),
         scale: Some(4.0),
         ..Default::default()
-    };
+    }
+}
+
+#[test]
+fn fuzz_detected_disparity() {
+    let opts = scaled_options();
     let (valid, extra) = png_seeds();
     let mut seeds = pfm_seeds();
     seeds.truncate(SIZES.len()); // not the colour file
@@ -1295,11 +1293,7 @@ fn fuzz_detected_disparity() {
 /// header-first paths (PFM and `.npy` payloads read straight into the map, in chunks).
 #[test]
 fn fuzz_file_readers() {
-    let opts = ReadOptions {
-        limits: limits(),
-        scale: Some(4.0),
-        ..Default::default()
-    };
+    let opts = scaled_options();
     let dir = tempfile::tempdir().unwrap();
     let (valid, extra) = png_seeds();
     let mut seeds = pfm_seeds();
@@ -1373,11 +1367,7 @@ fn fuzz_text_parsers() {
 /// memory bound: replays a failure found by a long run.
 #[test]
 fn saved_failures_replay() {
-    let opts = ReadOptions {
-        limits: limits(),
-        scale: Some(4.0),
-        ..Default::default()
-    };
+    let opts = scaled_options();
     let mut n = 0;
     for dir in [
         failures_dir(),

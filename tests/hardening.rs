@@ -223,6 +223,25 @@ fn all_ok(outs: &[Output]) {
     }
 }
 
+/// For each `(name, stagger_ms)` of `runs`: `n` [`workers`] of `program` with `args(dir)`, into
+/// `dir = parent/name`, all succeed, write the [`outputs`] one process wrote to `one`, and leave
+/// no temporary file.
+fn assert_workers_write_what_one_does(
+    parent: &Path,
+    runs: [(&str, u64); 2],
+    program: &str,
+    n: usize,
+    args: impl Fn(&Path) -> Vec<String>,
+    one: &Path,
+) {
+    for (name, stagger) in runs {
+        let dir = parent.join(name);
+        all_ok(&workers(program, &args(&dir), n, stagger, "0"));
+        assert!(outputs(&dir) == outputs(one), "{name}");
+        assert!(temporaries(&dir).is_empty());
+    }
+}
+
 #[test]
 fn concurrent_workers_on_one_output_directory_equal_one_process() {
     let t = tempfile::tempdir().unwrap();
@@ -230,31 +249,32 @@ fn concurrent_workers_on_one_output_directory_equal_one_process() {
     // goat-synth: one process, then 3 workers at once, then 3 staggered.
     let one = t.path().join("synth1");
     dataset(&one, 6, ALL_LAYOUTS);
-    for (name, stagger) in [("synth-together", 0), ("synth-staggered", 150)] {
-        let dir = t.path().join(name);
-        let args = synth_args(&dir, 6, 96, 64, 24, ALL_LAYOUTS);
-        all_ok(&workers("goat-synth", &args, 3, stagger, "0"));
-        assert!(outputs(&dir) == outputs(&one), "{name}");
-        assert!(temporaries(&dir).is_empty());
-    }
+    assert_workers_write_what_one_does(
+        t.path(),
+        [("synth-together", 0), ("synth-staggered", 150)],
+        "goat-synth",
+        3,
+        |dir| synth_args(dir, 6, 96, 64, 24, ALL_LAYOUTS),
+        &one,
+    );
     let root = one;
 
     // goat-occgen lr.
     let lr1 = t.path().join("lr1");
     let o = lr(&root, &lr1, &["-q"], &[]);
     assert_eq!(code(&o), Some(0));
-    for (name, stagger) in [("lr-together", 0), ("lr-staggered", 100)] {
-        let dir = t.path().join(name);
-        all_ok(&workers(
-            "goat-occgen",
-            &["lr", s(&root), "--out", s(&dir), "-q"],
-            3,
-            stagger,
-            "0",
-        ));
-        assert!(outputs(&dir) == outputs(&lr1), "{name}");
-        assert!(temporaries(&dir).is_empty());
-    }
+    assert_workers_write_what_one_does(
+        t.path(),
+        [("lr-together", 0), ("lr-staggered", 100)],
+        "goat-occgen",
+        3,
+        |dir| {
+            ["lr", s(&root), "--out", s(dir), "-q"]
+                .map(String::from)
+                .to_vec()
+        },
+        &lr1,
+    );
 
     // goat-shards: two workers, the second started while the first holds its temporary shard
     // (the Slurm array of the README), and two at once; then merge.
@@ -487,18 +507,18 @@ fn flip_confines_its_paths_and_its_workers_share_one_output_directory() {
     let o = common::flip(&kitti, &one, &[], &[("RAYON_NUM_THREADS", "2")]);
     assert_eq!(code(&o), Some(0), "{}", stderr(&o));
     assert!(outputs(&one).len() >= 3 * 2 * 3);
-    for (name, stagger) in [("together", 0), ("staggered", 400)] {
-        let dir = t.path().join(name);
-        all_ok(&workers(
-            "goat-occgen",
-            &["flip", s(&kitti), "--out", s(&dir), "-q"],
-            2,
-            stagger,
-            "0",
-        ));
-        assert!(outputs(&dir) == outputs(&one), "{name}");
-        assert!(temporaries(&dir).is_empty());
-    }
+    assert_workers_write_what_one_does(
+        t.path(),
+        [("together", 0), ("staggered", 400)],
+        "goat-occgen",
+        2,
+        |dir| {
+            ["flip", s(&kitti), "--out", s(dir), "-q"]
+                .map(String::from)
+                .to_vec()
+        },
+        &one,
+    );
 
     // A pairs line that climbs out of the root: refused, nothing written beside the images.
     let outside = t.path().join("outside");

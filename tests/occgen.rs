@@ -3,7 +3,10 @@
 
 mod common;
 
-use common::{files, lr, manifest_scan, occgen_journal, read_json, stderr, stdout, synth};
+use common::{
+    files, lr, manifest_scan, occgen_journal, read_json, stderr, stdout, synth_in_tempdir,
+};
+use tempfile::TempDir;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -99,8 +102,9 @@ fn masks(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     t
 }
 
-fn dataset(dir: &Path) {
-    synth(dir, 6, 160, 96, 40, "sceneflow,middlebury");
+/// A temporary directory with 6 goat-synth scenes (SceneFlow and Middlebury layouts) in `ds`.
+fn dataset() -> (TempDir, PathBuf) {
+    synth_in_tempdir(6, 160, 96, 40, "sceneflow,middlebury")
 }
 
 fn occgen(root: &Path, out: &Path, threads: &str, extra: &[&str]) -> Output {
@@ -111,9 +115,7 @@ fn occgen(root: &Path, out: &Path, threads: &str, extra: &[&str]) -> Output {
 
 #[test]
 fn deterministic_resumable_and_reports_bad_frames() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root);
+    let (tmp, root) = dataset();
     let a = tmp.path().join("a");
     let out = occgen(&root, &a, "1", &[]);
     assert_eq!(out.status.code(), Some(0));
@@ -200,9 +202,7 @@ fn deterministic_resumable_and_reports_bad_frames() {
 
 #[test]
 fn workers_split_the_frames_disjointly() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root);
+    let (tmp, root) = dataset();
     let one = tmp.path().join("one");
     assert_eq!(occgen(&root, &one, "2", &[]).status.code(), Some(0));
     let many = tmp.path().join("many");
@@ -220,9 +220,7 @@ fn workers_split_the_frames_disjointly() {
 
 #[test]
 fn a_manifest_gives_the_same_masks_as_discovery() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root);
+    let (tmp, root) = dataset();
     let m = tmp.path().join("m.jsonl");
     let out = manifest_scan(&root, &m, &["--layout", "sceneflow"]);
     assert_eq!(out.status.code(), Some(0));

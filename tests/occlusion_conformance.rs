@@ -99,16 +99,19 @@ fn goat_occgen_lr_writes_the_sceneflow_masks_bit_for_bit() {
     )
     .unwrap();
     let out = tmp.path().join("out");
-    let status = std::process::Command::new(env!("CARGO_BIN_EXE_goat-occgen"))
-        .arg("lr")
-        .arg(&dir)
-        .arg("--pairs")
-        .arg(&list)
-        .args(["--convention", "sttr", "-q", "--out"])
-        .arg(&out)
-        .status()
-        .unwrap();
-    assert!(status.success());
+    let o = common::lr(
+        &dir,
+        &out,
+        &[
+            "--pairs",
+            list.to_str().unwrap(),
+            "--convention",
+            "sttr",
+            "-q",
+        ],
+        &[],
+    );
+    assert!(o.status.success());
     let mut checked = 0;
     for side in ["left", "right"] {
         let official = sttr_mask(&dir, side);

@@ -9,11 +9,12 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use common::{bin, files, read_json, run, stderr, stdout, synth, ALL_LAYOUTS};
+use common::{bin, files, read_json, run, stderr, stdout, synth_in_tempdir, ALL_LAYOUTS};
+use tempfile::TempDir;
 
-/// `count` goat-synth scenes in all three layouts.
-fn dataset(dir: &Path, count: u32) {
-    synth(dir, count, 160, 96, 40, ALL_LAYOUTS);
+/// A temporary directory with `count` goat-synth scenes (all three layouts) in `ds`.
+fn dataset(count: u32) -> (TempDir, PathBuf) {
+    synth_in_tempdir(count, 160, 96, 40, ALL_LAYOUTS)
 }
 
 fn shards(root: &Path, out: &Path, extra: &[&str]) -> Command {
@@ -41,9 +42,7 @@ fn shards_on(subcommand: &str, dir: &Path) -> Output {
 
 #[test]
 fn deterministic_across_threads_and_workers() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, 5);
+    let (tmp, root) = dataset(5);
     let a = tmp.path().join("a");
     let out = run(shards(&root, &a, &[]).env("RAYON_NUM_THREADS", "1"));
     assert_eq!(out.status.code(), Some(0));
@@ -98,9 +97,7 @@ fn deterministic_across_threads_and_workers() {
 
 #[test]
 fn a_killed_run_resumes_to_the_same_bytes() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, 3);
+    let (tmp, root) = dataset(3);
     let whole = tmp.path().join("whole");
     assert_eq!(
         run(&mut shards(&root, &whole, &["--max-samples", "1"]))
@@ -155,9 +152,7 @@ fn a_killed_run_resumes_to_the_same_bytes() {
 
 #[test]
 fn bad_samples_are_reported_and_copies_are_augmented() {
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, 2);
+    let (tmp, root) = dataset(2);
     let p = root.join("sceneflow/disparity/TRAIN/A/0000/left/0001.pfm");
     let b = std::fs::read(&p).unwrap();
     std::fs::write(&p, &b[..b.len() - 10]).unwrap();
@@ -225,9 +220,7 @@ fn pytorch_webdataset_reads_the_shards_unchanged() {
     let Some(mut py) = python_with_webdataset() else {
         return;
     };
-    let tmp = tempfile::tempdir().unwrap();
-    let root = tmp.path().join("ds");
-    dataset(&root, 3);
+    let (tmp, root) = dataset(3);
     let out = tmp.path().join("o");
     assert_eq!(run(&mut shards(&root, &out, &[])).status.code(), Some(0));
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_shards.py");

@@ -62,6 +62,18 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
             ),
         ));
     }
+    // A subsampled channel is not a per-pixel disparity map (and the exr crate's line indexing
+    // fails on hostile sampling values: found by tests/fuzz.rs).
+    let sampling = header.channels.list[0].sampling;
+    if sampling != exr::math::Vec2(1, 1) {
+        return Err(GoatError::decode(
+            CTX,
+            format!(
+                "channel {} is subsampled ({}x{}), expected one sample per pixel",
+                names[0], sampling.0, sampling.1
+            ),
+        ));
+    }
     // The exr crate is not hardened against every hostile file; a panic inside it must still
     // come out as an error naming the file, never abort a batch run.
     let read = std::panic::catch_unwind(|| {

@@ -121,6 +121,13 @@ mod tests {
                 .contains("expected a 16-bit grey PNG, got 8-bit Grayscale"),
             "{e}"
         );
+        assert_eq!(
+            e.problem(),
+            Some(crate::Problem::PngType {
+                bit_depth: 8,
+                color_type: 0
+            })
+        );
     }
 
     #[test]

@@ -231,7 +231,8 @@ impl Layout {
                     "{which}: header says shape {:?} of {:?} so the payload must be {expected} bytes, got {actual}",
                     h.shape, h.descr
                 ),
-            ));
+            )
+            .with_problem(crate::Problem::PayloadLength { expected, actual }));
         }
         Ok(Self {
             dtype,

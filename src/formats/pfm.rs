@@ -13,7 +13,7 @@
 //! metadata, then only the payload, straight into the map's storage.
 
 use crate::disparity::DisparityMap;
-use crate::error::{Error, Result};
+use crate::error::{Error, Problem, Result};
 use crate::io::InputFile;
 use crate::limits::{try_vec, Limits};
 
@@ -89,7 +89,8 @@ impl Header {
                 "{what}: header says {}x{}x{} so the payload must be {expected} bytes, got {actual}",
                 self.width, self.height, self.channels
             ),
-        ))
+        )
+        .with_problem(Problem::PayloadLength { expected, actual }))
     }
 
     fn native(&self) -> bool {
@@ -702,6 +703,14 @@ mod tests {
         assert_eq!(e.kind(), ErrorKind::Decode);
         assert!(e.message().contains("truncated"), "{e}");
         assert!(e.message().contains("24 bytes, got 20"), "{e}");
+        // The numbers as data, not only in the words.
+        assert_eq!(
+            e.problem(),
+            Some(crate::Problem::PayloadLength {
+                expected: 24,
+                actual: 20
+            })
+        );
     }
 
     #[test]

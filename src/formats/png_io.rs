@@ -175,7 +175,11 @@ fn grey16<T>(
         return Err(Error::decode(
             ctx,
             format!("expected a 16-bit grey PNG, got {}", describe(color, depth)),
-        ));
+        )
+        .with_problem(crate::Problem::PngType {
+            bit_depth: depth as u8,
+            color_type: color as u8,
+        }));
     }
     let (w, h) = (r.info().width as usize, r.info().height as usize);
     let n = limits.check_buffer(

@@ -476,7 +476,8 @@ fn rgb(path: &Path, limits: &Limits) -> Result<RgbImage> {
 
 fn size_mismatch(root: &Path, pair: &ImagePair, l: (u32, u32), r: (u32, u32)) -> Result<()> {
     if l != r {
-        return Err(Error::config(
+        let size = |(w, h): (u32, u32)| (w as usize, h as usize);
+        return Err(Error::size_mismatch(
             "flip",
             format!(
                 "left image is {}x{} but the right one ({}) is {}x{}",
@@ -486,6 +487,8 @@ fn size_mismatch(root: &Path, pair: &ImagePair, l: (u32, u32), r: (u32, u32)) ->
                 r.0,
                 r.1
             ),
+            size(l),
+            size(r),
         )
         .at(&root.join(&pair.left)));
     }
@@ -523,7 +526,7 @@ fn run_frame(
             let g = formats::read_disparity(&root.resolve(p)?, &read)?.0;
             // Checked before inference, which is where the time goes.
             if (g.width() as u32, g.height() as u32) != l.dimensions() {
-                return Err(Error::config(
+                return Err(Error::size_mismatch(
                     "flip",
                     format!(
                         "ground truth is {}x{} but the images are {}x{}",
@@ -532,6 +535,8 @@ fn run_frame(
                         l.width(),
                         l.height()
                     ),
+                    (l.width() as usize, l.height() as usize),
+                    (g.width(), g.height()),
                 )
                 .at(&root.path().join(p)));
             }

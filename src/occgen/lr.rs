@@ -273,12 +273,14 @@ fn process(
     let open_ns = elapsed_ns(t);
     let ((lw, lh), (rw, rh)) = frame.sizes();
     if (lw, lh) != (rw, rh) {
-        return Err(Error::config(
+        return Err(Error::size_mismatch(
             "occgen",
             format!(
                 "left disparity is {lw}x{lh} but the right one ({}) is {rw}x{rh}",
                 root.path().join(&pair.right).display()
             ),
+            (lw, lh),
+            (rw, rh),
         )
         .at(&root.path().join(&pair.left)));
     }

@@ -98,11 +98,6 @@ pub fn bin(name: &str) -> Command {
     })
 }
 
-/// A path as a command-line argument (the tests' paths are UTF-8).
-pub fn arg(p: &Path) -> &str {
-    p.to_str().unwrap()
-}
-
 /// goat-synth's layouts when `--layout` is not given: all three.
 pub const ALL_LAYOUTS: &str = "sceneflow,kitti,middlebury";
 
@@ -118,7 +113,7 @@ pub fn synth_args(
 ) -> Vec<String> {
     [
         "--out",
-        arg(dir),
+        dir.to_str().unwrap(),
         "--count",
         &count.to_string(),
         "--width",
@@ -145,6 +140,21 @@ pub fn synth(dir: &Path, count: u32, width: u32, height: u32, max_disparity: u32
         max_disparity,
         layouts,
     )));
+}
+
+/// A new temporary directory with a goat-synth dataset ([`synth`]) in its folder `ds`; returns
+/// both (the dataset lives as long as the directory).
+pub fn synth_in_tempdir(
+    count: u32,
+    width: u32,
+    height: u32,
+    max_disparity: u32,
+    layouts: &str,
+) -> (tempfile::TempDir, PathBuf) {
+    let tmp = tempfile::tempdir().unwrap();
+    let ds = tmp.path().join("ds");
+    synth(&ds, count, width, height, max_disparity, layouts);
+    (tmp, ds)
 }
 
 /// [`run`], asserting exit status 0.
