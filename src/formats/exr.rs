@@ -171,6 +171,39 @@ mod tests {
     }
 
     #[test]
+    fn subsampled_channels_are_refused() {
+        let bytes = encode(&DisparityMap::filled(8, 8, 1.0)).unwrap();
+        // The chlist value: "Y\0", pixel type (4 bytes), pLinear and 3 reserved bytes, then
+        // the x and y sampling (i32 each).
+        let key = b"channels\0chlist\0";
+        let at = bytes.windows(key.len()).position(|w| w == key).unwrap() + key.len() + 4;
+        assert_eq!(&bytes[at..at + 2], b"Y\0");
+        let mut sub = bytes.clone();
+        sub[at + 10..at + 14].copy_from_slice(&2i32.to_le_bytes());
+        let e = decode(&sub, &Limits::default()).unwrap_err();
+        assert!(
+            e.message()
+                .contains("channel Y is subsampled (2x1), expected one sample per pixel"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn huge_tiles_are_refused_before_decoding() {
+        let bytes = encode(&DisparityMap::filled(3, 2, 1.0)).unwrap();
+        let key = b"tiles\0tiledesc\0";
+        let Some(at) = bytes.windows(key.len()).position(|w| w == key) else {
+            return; // written as scan lines: no tile description to edit
+        };
+        let at = at + key.len() + 4;
+        let mut big = bytes.clone();
+        big[at + 4..at + 8].copy_from_slice(&0x2000_0040u32.to_le_bytes());
+        let e = decode(&big, &Limits::with_max_alloc(64 << 20)).unwrap_err();
+        assert_eq!(e.kind(), crate::ErrorKind::Limit, "{e}");
+        assert!(e.message().contains("x536870976 tile of 4-byte pixels"), "{e}");
+    }
+
+    #[test]
     fn bad_magic_and_truncation() {
         let e = decode(b"nope", &Limits::default()).unwrap_err();
         assert!(e.message().contains("bad magic"), "{e}");

@@ -10,7 +10,7 @@
 //! The job (`docs/safety.md` has the rules):
 //! - Inputs resolve inside the dataset root ([`InputRoot`]); outputs stay inside `--out`
 //!   ([`OutDir`]); before anything runs, every planned output is checked against every other
-//!   one and against the inputs ([`check_outputs`]), so no two frames write one file and no
+//!   one and against the inputs (`check_outputs`), so no two frames write one file and no
 //!   input is ever written.
 //! - Resume: the journal `.goat-occgen/{job}-{params}-{worker}-of-{workers}.jsonl` has a line per
 //!   finished frame for one set of parameters (a hash of the knobs and the output formats): its
