@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::cli::WorkerShare;
+use crate::batch::WorkerShare;
 use crate::disparity::DisparityMap;
 use crate::error::Result;
 use crate::formats::{self, DisparityFormat, ReadOptions, WriteOptions};
@@ -263,7 +263,7 @@ impl Batch {
                     .map(|e| serde_json::json!({"path": p, "error": e}))
             })
             .collect();
-        crate::cli::pretty_json(&serde_json::json!({"files": reports, "errors": errors}))
+        crate::batch::pretty_json(&serde_json::json!({"files": reports, "errors": errors}))
     }
 
     /// Whether the run exits 1: a file failed, or (with `fail_on_warning`) one has a warning.

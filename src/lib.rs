@@ -51,6 +51,7 @@
 #![forbid(unsafe_code)]
 
 pub mod augment;
+pub mod batch;
 pub mod cli;
 pub mod colormap;
 pub mod dataset;
@@ -60,6 +61,7 @@ pub mod eval;
 pub mod formats;
 pub mod inspect;
 pub mod io;
+mod journal;
 mod labels;
 mod limits;
 pub mod manifest;

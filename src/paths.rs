@@ -14,7 +14,7 @@
 use std::fs::File;
 use std::path::{Component, Path, PathBuf};
 
-use crate::cli::WorkerShare;
+use crate::batch::WorkerShare;
 use crate::error::{Error, Result};
 
 /// A dataset root with its rule for inputs named by lists and manifests.

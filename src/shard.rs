@@ -23,7 +23,7 @@ use serde_json::{json, Value};
 use sha2::{Digest, Sha256};
 
 use crate::augment::{Pipeline, StereoSample};
-use crate::cli::{Progress, WorkerShare};
+use crate::batch::{Progress, WorkerShare};
 use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
 use crate::formats::{self, npy};
@@ -303,7 +303,7 @@ fn read_truth(
     };
     let mask = |p: &Option<PathBuf>| {
         p.as_ref()
-            .map(|p| crate::validate::read_mask(&root.resolve(p)?, &limits))
+            .map(|p| formats::mask::read_occlusion(&root.resolve(p)?, &limits).map(|m| m.occluded))
             .transpose()
     };
     let mut t = Truth {
@@ -687,7 +687,7 @@ impl ShardReport {
     }
 }
 
-impl crate::cli::BatchReport for ShardReport {
+impl crate::batch::BatchReport for ShardReport {
     fn errors(&self) -> Vec<String> {
         self.failures
             .iter()

@@ -24,12 +24,12 @@ use ::image::{DynamicImage, RgbImage};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use crate::cli::{Progress, WorkerShare};
+use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, kitti, middlebury, pfm};
+use crate::journal::Journal;
 use crate::labels::{Label, LabelMap};
-use crate::occgen::Journal;
 use crate::paths::OutDir;
 use crate::rng::{derive_seed, mix, Rng};
 
@@ -591,7 +591,7 @@ impl SynthReport {
     }
 }
 
-impl crate::cli::BatchReport for SynthReport {
+impl crate::batch::BatchReport for SynthReport {
     fn errors(&self) -> Vec<String> {
         let line = |(i, e): &(u64, String)| format!("scene {i}: {e}");
         self.failures.iter().map(line).collect()

@@ -190,17 +190,14 @@ mod tests {
 
     #[test]
     fn huge_tiles_are_refused_before_decoding() {
-        let bytes = encode(&DisparityMap::filled(3, 2, 1.0)).unwrap();
-        let key = b"tiles\0tiledesc\0";
-        let Some(at) = bytes.windows(key.len()).position(|w| w == key) else {
-            return; // written as scan lines: no tile description to edit
-        };
-        let at = at + key.len() + 4;
-        let mut big = bytes.clone();
-        big[at + 4..at + 8].copy_from_slice(&0x2000_0040u32.to_le_bytes());
-        let e = decode(&big, &Limits::with_max_alloc(64 << 20)).unwrap_err();
+        // A 3x2 image declaring 536870976x64 tiles (found by tests/fuzz.rs; 2 GB before).
+        let bytes = include_bytes!("../../tests/bad/fuzz-crash-exr-536870976x64-tiles.bin");
+        let e = decode(bytes, &Limits::with_max_alloc(64 << 20)).unwrap_err();
         assert_eq!(e.kind(), crate::ErrorKind::Limit, "{e}");
-        assert!(e.message().contains("x536870976 tile of 4-byte pixels"), "{e}");
+        assert_eq!(
+            e.message(),
+            "a 536870976x64 tile of 4-byte pixels needs 137438969856 bytes, above the limit of 67108864 bytes"
+        );
     }
 
     #[test]

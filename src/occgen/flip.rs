@@ -25,7 +25,7 @@ use super::{
     check_outputs, elapsed_ns, params_hash, run_frames, share_suffix, with_suffix, write_view,
     Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Planned, Tally,
 };
-use crate::cli::{Progress, WorkerShare};
+use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, kitti, npy, DisparityFormat, ReadOptions};
@@ -457,7 +457,7 @@ impl FlipReport {
     }
 }
 
-impl crate::cli::BatchReport for FlipReport {
+impl crate::batch::BatchReport for FlipReport {
     fn errors(&self) -> Vec<String> {
         self.summary.errors.clone()
     }

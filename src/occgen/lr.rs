@@ -11,7 +11,7 @@ use super::{
     check_outputs, elapsed_ns, params_hash, run_frames, share_suffix, with_suffix, write_view,
     Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Planned, Tally,
 };
-use crate::cli::{Progress, WorkerShare};
+use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::pfm::StoredRows;
@@ -157,7 +157,7 @@ impl LrReport {
     }
 }
 
-impl crate::cli::BatchReport for LrReport {
+impl crate::batch::BatchReport for LrReport {
     fn errors(&self) -> Vec<String> {
         self.summary.errors.clone()
     }

@@ -23,17 +23,14 @@
 //!   the temporary files of its own share's dead predecessors.
 
 use std::collections::HashMap;
-use std::fs::OpenOptions;
-use std::io::Write;
 use std::path::{Path, PathBuf};
-use std::sync::Mutex;
 use std::time::Instant;
 
 use rayon::prelude::*;
 use serde::de::DeserializeOwned;
-use serde::{Deserialize, Serialize};
+use serde::Serialize;
 
-use crate::cli::{Progress, WorkerShare};
+use crate::batch::{Progress, WorkerShare};
 use crate::error::{Error, Result};
 use crate::formats::{self, middlebury};
 use crate::io::recycle;
@@ -43,6 +40,11 @@ use crate::paths::{output_stem, InputRoot, OutDir};
 
 pub mod flip;
 mod lr;
+
+pub(crate) use crate::journal::Journal;
+
+/// The directory of the journals of goat-occgen under an output directory.
+pub const JOURNAL_DIR: &str = ".goat-occgen";
 
 pub use lr::{lr_frames, run_lr, LrOptions, LrReport, LrSummary, Timings};
 
@@ -184,145 +186,6 @@ pub(crate) fn write_view(
 
 pub(crate) fn elapsed_ns(t: Instant) -> u64 {
     t.elapsed().as_nanos() as u64
-}
-
-/// One finished frame in a journal.
-#[derive(Debug, Clone, Serialize, Deserialize)]
-struct Record {
-    key: String,
-    /// [`Planned::fingerprint`] of the frame: a record counts only for the same inputs and
-    /// outputs.
-    frame: String,
-    /// Files written (relative to the output directory) and their sizes in bytes.
-    files: Vec<(PathBuf, u64)>,
-    /// The frame's statistics, as the job defines them.
-    stats: serde_json::Value,
-}
-
-/// The resume journal of one worker: which frames are done for one set of parameters, with
-/// what they wrote and their statistics.
-///
-/// Lines are appended after a frame's files are all in place; only complete lines that parse
-/// count, so a line cut by a kill is ignored and the frame recomputed.
-pub(crate) struct Journal {
-    done: HashMap<String, Record>,
-    file: Mutex<std::fs::File>,
-}
-
-/// The directory of the journals under an output directory.
-pub const JOURNAL_DIR: &str = ".goat-occgen";
-
-impl Journal {
-    /// Opens (creating) the journal of job `job` for `hash` and `share` in directory `dir_name`
-    /// of `out` ([`JOURNAL_DIR`] for goat-occgen); the
-    /// journals of every share with that hash are read. `overwrite` forgets what earlier runs
-    /// finished.
-    pub(crate) fn open(
-        out: &OutDir,
-        dir_name: &str,
-        job: &str,
-        hash: &str,
-        share: WorkerShare,
-        overwrite: bool,
-    ) -> Result<Self> {
-        let prefix = format!("{job}-{hash}-");
-        // Checked before anything is read or written: the journal directory must be a real
-        // directory inside the output directory, and the journal no symbolic link.
-        let path = out.own_file(&Path::new(dir_name).join(format!(
-            "{prefix}{}-of-{}.jsonl",
-            share.worker, share.workers
-        )))?;
-        let dir = out.path().join(dir_name);
-        let mut done = HashMap::new();
-        if !overwrite {
-            let mut names: Vec<PathBuf> = std::fs::read_dir(&dir)
-                .map(|rd| {
-                    rd.flatten()
-                        .map(|e| e.path())
-                        .filter(|p| {
-                            p.file_name()
-                                .is_some_and(|n| n.to_string_lossy().starts_with(&prefix))
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
-            names.sort();
-            for p in names {
-                let Ok(text) = std::fs::read_to_string(&p) else {
-                    continue;
-                };
-                let complete = text.rsplit_once('\n').map_or("", |(a, _)| a);
-                for line in complete.lines() {
-                    if let Ok(r) = serde_json::from_str::<Record>(line) {
-                        done.insert(r.key.clone(), r);
-                    }
-                }
-            }
-        }
-        let mut file = OpenOptions::new()
-            .create(true)
-            .append(true)
-            .open(&path)
-            .map_err(|e| Error::io(&path, e))?;
-        // A kill can leave a line without its newline; end it so the next record starts cleanly.
-        let previous = std::fs::read(&path).map_err(|e| Error::io(&path, e))?;
-        if previous.last().is_some_and(|&b| b != b'\n') {
-            file.write_all(b"\n").map_err(|e| Error::io(&path, e))?;
-        }
-        Ok(Self {
-            done,
-            file: Mutex::new(file),
-        })
-    }
-
-    /// The statistics of `key` when an earlier run finished it and every file it wrote is
-    /// still there with the size recorded (a deleted or truncated output is recomputed).
-    pub(crate) fn finished(
-        &self,
-        out: &OutDir,
-        key: &str,
-        frame: &str,
-    ) -> Option<&serde_json::Value> {
-        let r = self.done.get(key).filter(|r| r.frame == frame)?;
-        let intact = r.files.iter().all(|(p, size)| {
-            out.join(p)
-                .ok()
-                .and_then(|p| std::fs::symlink_metadata(p).ok())
-                .is_some_and(|m| m.is_file() && m.len() == *size)
-        });
-        intact.then_some(&r.stats)
-    }
-
-    /// Records `key` as finished with `files` (relative to `out`) and `stats`. A failed write
-    /// only costs a recomputation on the next run.
-    pub(crate) fn record(
-        &self,
-        out: &OutDir,
-        (key, frame): (&str, &str),
-        files: &[PathBuf],
-        stats: serde_json::Value,
-    ) {
-        let files = files
-            .iter()
-            .map(|p| {
-                let size = out
-                    .join(p)
-                    .ok()
-                    .and_then(|p| std::fs::metadata(p).ok())
-                    .map_or(u64::MAX, |m| m.len());
-                (p.clone(), size)
-            })
-            .collect();
-        let r = Record {
-            key: key.to_string(),
-            frame: frame.to_string(),
-            files,
-            stats,
-        };
-        let line = serde_json::to_string(&r).expect("serialisable");
-        let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
-        let _ = writeln!(f, "{line}");
-    }
 }
 
 /// What became of one frame of a share.
