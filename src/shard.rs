@@ -331,8 +331,9 @@ fn read_truth(
 /// Builds one sample's members (name suffix, bytes), in the order they are written.
 fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -> Result<Members> {
     let (left_path, right_path) = (root.resolve(&e.left)?, root.resolve(&e.right)?);
-    let left_bytes = read_file(&left_path)?;
-    let right_bytes = read_file(&right_path)?;
+    let limits = Limits::default();
+    let left_bytes = crate::io::read_file_limited(&left_path, &limits)?;
+    let right_bytes = crate::io::read_file_limited(&right_path, &limits)?;
     // Sizes from the headers first: a pair that disagrees is refused before anything large is
     // decoded.
     let (ls, rs) = (

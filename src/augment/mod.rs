@@ -410,7 +410,7 @@ pub fn lab_stats_of_dirs(
         .par_iter()
         .map(|f| {
             let mut s = LabSums::default();
-            s.add(&crate::formats::read_image(f, &limits)?.to_rgb8());
+            s.add(&crate::formats::read_rgb8(f, &limits)?);
             Ok(s)
         })
         .collect();

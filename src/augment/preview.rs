@@ -64,8 +64,8 @@ fn load(
 ) -> Result<StereoSample> {
     let l = Limits::default();
     let mut s = StereoSample::new(
-        formats::read_image(left, &l)?.to_rgb8(),
-        formats::read_image(right, &l)?.to_rgb8(),
+        formats::read_rgb8(left, &l)?,
+        formats::read_rgb8(right, &l)?,
     )?;
     let read = |p: &Path| formats::read_disparity(p, opts).map(|(d, _)| d);
     s.disp_left = disp.map(read).transpose()?;

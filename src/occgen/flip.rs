@@ -22,8 +22,9 @@ use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_outputs, elapsed_ns, params_hash, run_frames, share_suffix, with_suffix, write_view,
-    Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Planned, Tally,
+    check_outputs, elapsed_ns, keys_of, params_hash, run_frames, share_of, share_suffix,
+    with_suffix, write_view, Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats,
+    Planned, Tally,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -471,7 +472,8 @@ struct FrameResult {
 }
 
 fn rgb(path: &Path, limits: &Limits) -> Result<RgbImage> {
-    Ok(formats::read_image(path, limits)?.to_rgb8())
+    // The RGB conversion is counted against the limits too.
+    formats::read_rgb8(path, limits)
 }
 
 fn size_mismatch(root: &Path, pair: &ImagePair, l: (u32, u32), r: (u32, u32)) -> Result<()> {
@@ -676,13 +678,7 @@ pub fn run_flip(
     check_outputs(&dirs, &planned, &run_files)?;
     let described = model.describe();
     let hash = flip_params_hash(&described, model_digest, opts);
-    let mine: Vec<(&ImagePair, &Planned)> = pairs
-        .iter()
-        .zip(&planned)
-        .enumerate()
-        .filter(|(i, _)| share.includes(*i as u64))
-        .map(|(_, p)| p)
-        .collect();
+    let mine = share_of(pairs, &planned, share);
     let journal = Journal::open(
         &dirs.out,
         super::JOURNAL_DIR,
@@ -692,10 +688,7 @@ pub fn run_flip(
         opts.overwrite,
     )?;
     let timers = Timers::default();
-    let keys: Vec<(&str, String)> = mine
-        .iter()
-        .map(|(p, f)| (p.key.as_str(), f.fingerprint()))
-        .collect();
+    let keys = keys_of(&mine);
     let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
         run_frame(model, &dirs, mine[i].0, opts, &timers)
     });

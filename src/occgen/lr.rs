@@ -8,8 +8,9 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::{
-    check_outputs, elapsed_ns, params_hash, run_frames, share_suffix, with_suffix, write_view,
-    Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats, Planned, Tally,
+    check_outputs, elapsed_ns, keys_of, params_hash, run_frames, share_of, share_suffix,
+    with_suffix, write_view, Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats,
+    Planned, Tally,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -348,13 +349,7 @@ pub fn run_lr(
     ];
     check_outputs(&dirs, &planned, &run_files)?;
     let hash = params_hash(&opts.check, &opts.outputs);
-    let mine: Vec<(&DisparityPair, &Planned)> = pairs
-        .iter()
-        .zip(&planned)
-        .enumerate()
-        .filter(|(i, _)| share.includes(*i as u64))
-        .map(|(_, p)| p)
-        .collect();
+    let mine = share_of(&pairs, &planned, share);
     let journal = Journal::open(
         &dirs.out,
         super::JOURNAL_DIR,
@@ -364,10 +359,7 @@ pub fn run_lr(
         opts.overwrite,
     )?;
     let timers = Timers::default();
-    let keys: Vec<(&str, String)> = mine
-        .iter()
-        .map(|(p, f)| (p.key.as_str(), f.fingerprint()))
-        .collect();
+    let keys = keys_of(&mine);
     let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
         process(&dirs.root, &dirs.out, mine[i].0, opts, &timers)
     });

@@ -353,13 +353,35 @@ pub(crate) fn check_outputs(dirs: &Dirs, frames: &[Planned], run_files: &[PathBu
     Ok(())
 }
 
+/// The frames of this share, each with its plan, from `items` and their `planned` (in order).
+pub(crate) fn share_of<'a, T>(
+    items: &'a [T],
+    planned: &'a [Planned<'a>],
+    share: WorkerShare,
+) -> Vec<(&'a T, &'a Planned<'a>)> {
+    items
+        .iter()
+        .zip(planned)
+        .enumerate()
+        .filter(|(i, _)| share.includes(*i as u64))
+        .map(|(_, p)| p)
+        .collect()
+}
+
+/// Each frame's key and [`Planned::fingerprint`], for [`run_frames`].
+pub(crate) fn keys_of<T>(mine: &[(&T, &Planned)]) -> Vec<(String, String)> {
+    mine.iter()
+        .map(|(_, f)| (f.key.to_string(), f.fingerprint()))
+        .collect()
+}
+
 /// Runs `frame` over the frames of this share (key and [`Planned::fingerprint`]) whose journal
 /// record is not intact, in parallel; `frame(i)` returns the frame's statistics and the files it wrote. Frames are journaled as
 /// they finish. Returns one outcome per frame, in order.
 pub(crate) fn run_frames<S, F>(
     out: &OutDir,
     journal: &Journal,
-    keys: &[(&str, String)],
+    keys: &[(String, String)],
     progress: &dyn Progress,
     frame: F,
 ) -> Vec<Outcome<S>>
