@@ -3,22 +3,9 @@
 
 mod common;
 
-use std::path::PathBuf;
-use std::process::Command;
-
+use common::{python, python_script, repo};
 use goat_data::eval::read_occlusion;
 use goat_data::{formats, Limits, ReadOptions};
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
-
-/// `python3` with the test environment's packages (tools/test.sh installs `onnx` there).
-fn python() -> Command {
-    let mut c = Command::new("python3");
-    c.env("PYTHONPATH", repo().join("target/pydeps"));
-    c
-}
 
 #[test]
 fn regenerating_the_bundled_model_gives_the_same_bytes() {
@@ -36,11 +23,7 @@ fn regenerating_the_bundled_model_gives_the_same_bytes() {
     }
     let tmp = tempfile::tempdir().unwrap();
     let out = tmp.path().join("m.onnx");
-    let o = python()
-        .arg(repo().join("tools/make_default_model.py"))
-        .arg(&out)
-        .output()
-        .unwrap();
+    let o = python_script("tools/make_default_model.py", &out);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let fresh = std::fs::read(&out).unwrap();
     let committed = std::fs::read(repo().join("models/goat-matcher.onnx")).unwrap();

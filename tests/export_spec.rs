@@ -2,26 +2,17 @@
 //! back and configures its adapter from it. Checked without torch: a tiny stand-in model stamped
 //! by the exporter's own spec code (tools/export_goat/goat_spec.py) echoes what it is fed.
 
-use std::path::PathBuf;
-use std::process::Command;
+mod common;
 
+use common::python_script;
 use goat_data::model::spec::{Range, SizePolicy};
 use goat_data::model::{LoadOptions, OnnxModel, StereoModel};
-
-fn repo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
-}
 
 #[test]
 fn the_exporters_metadata_configures_the_adapter() {
     let tmp = tempfile::tempdir().unwrap();
     let model = tmp.path().join("goat-stand-in.onnx");
-    let o = Command::new("python3")
-        .env("PYTHONPATH", repo().join("target/pydeps"))
-        .arg(repo().join("tests/python/make_spec_test_model.py"))
-        .arg(&model)
-        .output()
-        .unwrap();
+    let o = python_script("tests/python/make_spec_test_model.py", &model);
     if !o.status.success() {
         let err = String::from_utf8_lossy(&o.stderr);
         assert!(

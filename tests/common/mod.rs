@@ -26,6 +26,29 @@ pub fn shared_data() -> Option<PathBuf> {
     None
 }
 
+/// The repository root.
+pub fn repo() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+}
+
+/// `python3` with the test environment's packages (tools/test.sh installs them into
+/// `target/pydeps`).
+pub fn python() -> Command {
+    let mut c = Command::new("python3");
+    c.env("PYTHONPATH", repo().join("target/pydeps"));
+    c
+}
+
+/// Runs the repository's Python script `script` (relative to the root) on `path` with
+/// [`python`], and returns its output.
+pub fn python_script(script: &str, path: &Path) -> Output {
+    python()
+        .arg(repo().join(script))
+        .arg(path)
+        .output()
+        .expect("python3 runs")
+}
+
 /// Runs a command, echoing its output for failing tests, and returns it.
 pub fn run(cmd: &mut Command) -> Output {
     let out = cmd.output().expect("binary runs");
