@@ -103,11 +103,25 @@ impl Limits {
                     format!("size of {width}x{height}x{channels} {what} overflows"),
                 )
             })?;
+        self.allow(context, bytes, || {
+            format!("{width}x{height}x{channels} {what} at {bytes_per_sample} bytes per value needs {bytes} bytes")
+        })
+    }
+
+    /// `bytes` as a size if within [`Limits::max_alloc`] (and this platform's address space),
+    /// else a limit error: `described()`, then ", above the limit of N bytes".
+    fn allow(
+        &self,
+        context: &'static str,
+        bytes: u64,
+        described: impl FnOnce() -> String,
+    ) -> Result<usize> {
         if bytes > self.max_alloc {
             return Err(Error::limit(
                 context,
                 format!(
-                    "{width}x{height}x{channels} {what} at {bytes_per_sample} bytes per value needs {bytes} bytes, above the limit of {} bytes",
+                    "{}, above the limit of {} bytes",
+                    described(),
                     self.max_alloc
                 ),
             ));
@@ -144,21 +158,7 @@ impl Limits {
     /// Checks one allocation of `bytes` bytes described by `what` (for buffers that are not a
     /// whole number of pixels, such as a PNG frame with padded rows).
     pub fn check_bytes(&self, context: &'static str, what: &str, bytes: u64) -> Result<usize> {
-        if bytes > self.max_alloc {
-            return Err(Error::limit(
-                context,
-                format!(
-                    "{what} needs {bytes} bytes, above the limit of {} bytes",
-                    self.max_alloc
-                ),
-            ));
-        }
-        usize::try_from(bytes).map_err(|_| {
-            Error::limit(
-                context,
-                format!("{bytes} bytes do not fit this platform's memory"),
-            )
-        })
+        self.allow(context, bytes, || format!("{what} needs {bytes} bytes"))
     }
 
     /// Checks, from its metadata and before reading it, that a file of `len` bytes may be read
@@ -173,12 +173,7 @@ impl Limits {
                 ),
             ));
         }
-        usize::try_from(len).map_err(|_| {
-            Error::limit(
-                context,
-                format!("{len} bytes do not fit this platform's memory"),
-            )
-        })
+        self.allow(context, len, String::new)
     }
 }
 

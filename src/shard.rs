@@ -275,16 +275,6 @@ struct Truth {
     convention: Option<Convention>,
 }
 
-/// The width and height an image's header declares, without decoding it.
-fn header_size(bytes: &[u8], path: &Path) -> Result<(usize, usize)> {
-    ::image::ImageReader::new(std::io::Cursor::new(bytes))
-        .with_guessed_format()
-        .ok()
-        .and_then(|r| r.into_dimensions().ok())
-        .map(|(w, h)| (w as usize, h as usize))
-        .ok_or_else(|| Error::decode("image", "unreadable image header").at(path))
-}
-
 /// Reads `e`'s disparities and masks, each limited to the images' size `size` (larger ones are
 /// refused from their headers), and computes the masks from both disparities when none is named.
 fn read_truth(
@@ -336,26 +326,16 @@ fn build_sample(root: &InputRoot, e: &Entry, copy: usize, opts: &ShardOptions) -
     let right_bytes = crate::io::read_file_limited(&right_path, &limits)?;
     // Sizes from the headers first: a pair that disagrees is refused before anything large is
     // decoded.
+    let size = |b: &[u8], p: &Path| {
+        formats::image::header_size(b)
+            .map(|(w, h)| (w as usize, h as usize))
+            .map_err(|e| e.at(p))
+    };
     let (ls, rs) = (
-        header_size(&left_bytes, &left_path)?,
-        header_size(&right_bytes, &right_path)?,
+        size(&left_bytes, &left_path)?,
+        size(&right_bytes, &right_path)?,
     );
-    if ls != rs {
-        return Err(Error::size_mismatch(
-            "shard",
-            format!(
-                "left image is {}x{} but the right one ({}) is {}x{}",
-                ls.0,
-                ls.1,
-                right_path.display(),
-                rs.0,
-                rs.1
-            ),
-            ls,
-            rs,
-        )
-        .at(&left_path));
-    }
+    formats::image::check_pair_size("shard", (&left_path, ls), (&right_path, rs))?;
     let truth = read_truth(root, e, ls, &left_path, opts)?;
     let convention = truth.convention;
     let limits = Limits::default();

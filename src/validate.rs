@@ -105,13 +105,6 @@ impl Ctx<'_> {
     }
 }
 
-fn image_size(path: &Path) -> std::result::Result<(u32, u32), String> {
-    let reader = ::image::ImageReader::open(path)
-        .and_then(|r| r.with_guessed_format())
-        .map_err(|e| e.to_string())?;
-    reader.into_dimensions().map_err(|e| e.to_string())
-}
-
 /// The stable kind of a disparity read error, by what is wrong (the error's [`Problem`]).
 fn error_kind(e: &Error) -> &'static str {
     match e.problem() {
@@ -224,15 +217,17 @@ fn check_entry(
 /// The images' sizes from their headers (the left one's, the frame's size, returned), with an
 /// issue when they differ or cannot be read.
 fn check_image_sizes(c: &mut Ctx, root: &Path, e: &Entry) -> Option<(u32, u32)> {
-    let size = |c: &mut Ctx, rel: &Path| match image_size(&root.join(rel)) {
+    let limits = Limits::default();
+    // From the header only, of a regular file only (a FIFO named as an image would block).
+    let size = |c: &mut Ctx, rel: &Path| match formats::image_size(&root.join(rel), &limits) {
         Ok(s) => Some(s),
-        Err(m) => {
+        Err(err) => {
             if root.join(rel).is_file() {
                 c.push(
                     Severity::Error,
                     "unreadable",
                     Some(rel),
-                    format!("image header: {m}"),
+                    err.message().to_string(),
                 );
             }
             None

@@ -22,6 +22,47 @@ pub enum ImageEncoding {
     Pnm,
 }
 
+/// The width and height an image's header declares (format guessed from the bytes), read
+/// from `r` without decoding any pixel.
+pub(crate) fn header_size_of<R: std::io::BufRead + std::io::Seek>(r: R) -> Result<(u32, u32)> {
+    ImageReader::new(r)
+        .with_guessed_format()
+        .map_err(|e| Error::decode(CTX, format!("unreadable image header: {e}")))?
+        .into_dimensions()
+        .map_err(|e| Error::decode(CTX, format!("unreadable image header: {e}")))
+}
+
+/// The width and height an in-memory image's header declares, without decoding any pixel.
+pub fn header_size(bytes: &[u8]) -> Result<(u32, u32)> {
+    header_size_of(Cursor::new(bytes))
+}
+
+/// Refuses a stereo pair whose views differ in size: "left image is WxH but the right one
+/// (RIGHT) is WxH", naming the left file, with the sizes as data.
+pub fn check_pair_size(
+    context: &'static str,
+    (left, l): (&std::path::Path, (usize, usize)),
+    (right, r): (&std::path::Path, (usize, usize)),
+) -> Result<()> {
+    if l == r {
+        return Ok(());
+    }
+    Err(Error::size_mismatch(
+        context,
+        format!(
+            "left image is {}x{} but the right one ({}) is {}x{}",
+            l.0,
+            l.1,
+            right.display(),
+            r.0,
+            r.1
+        ),
+        l,
+        r,
+    )
+    .at(left))
+}
+
 /// Decodes an image, guessing its format from the bytes.
 ///
 /// The header is read first; its dimensions and the decoded buffer (at the real bytes per pixel

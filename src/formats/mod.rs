@@ -423,11 +423,7 @@ pub fn read_rgb8(path: &Path, limits: &Limits) -> Result<::image::RgbImage> {
 pub fn image_size(path: &Path, limits: &Limits) -> Result<(u32, u32)> {
     // A regular file only (a FIFO would block the open, a device never end).
     let file = io::InputFile::open(path)?.into_file();
-    let (w, h) = ::image::ImageReader::new(std::io::BufReader::new(file))
-        .with_guessed_format()
-        .map_err(|e| Error::io(path, e))?
-        .into_dimensions()
-        .map_err(|e| Error::decode("image", format!("unreadable image header: {e}")).at(path))?;
+    let (w, h) = image::header_size_of(std::io::BufReader::new(file)).map_err(|e| e.at(path))?;
     limits
         .check("image", u64::from(w), u64::from(h), 1, 1)
         .map_err(|e| e.at(path))?;

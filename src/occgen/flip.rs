@@ -476,25 +476,14 @@ fn rgb(path: &Path, limits: &Limits) -> Result<RgbImage> {
     formats::read_rgb8(path, limits)
 }
 
+/// [`formats::image::check_pair_size`] with the pair's paths as the list names them.
 fn size_mismatch(root: &Path, pair: &ImagePair, l: (u32, u32), r: (u32, u32)) -> Result<()> {
-    if l != r {
-        let size = |(w, h): (u32, u32)| (w as usize, h as usize);
-        return Err(Error::size_mismatch(
-            "flip",
-            format!(
-                "left image is {}x{} but the right one ({}) is {}x{}",
-                l.0,
-                l.1,
-                root.join(&pair.right).display(),
-                r.0,
-                r.1
-            ),
-            size(l),
-            size(r),
-        )
-        .at(&root.join(&pair.left)));
-    }
-    Ok(())
+    let size = |(w, h): (u32, u32)| (w as usize, h as usize);
+    formats::image::check_pair_size(
+        "flip",
+        (&root.join(&pair.left), size(l)),
+        (&root.join(&pair.right), size(r)),
+    )
 }
 
 fn run_frame(
