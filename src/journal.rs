@@ -102,7 +102,9 @@ impl Journal {
     }
 
     /// The statistics of `key` when an earlier run finished it and every file it wrote is
-    /// still there with the size recorded (a deleted or truncated output is recomputed).
+    /// still there with the size recorded (a deleted or truncated output is recomputed). A
+    /// symbolic link a job made (`goat-occgen goat` places sources so) counts by its own size,
+    /// never by its target's.
     pub(crate) fn finished(
         &self,
         out: &OutDir,
@@ -114,7 +116,7 @@ impl Journal {
             out.join(p)
                 .ok()
                 .and_then(|p| std::fs::symlink_metadata(p).ok())
-                .is_some_and(|m| m.is_file() && m.len() == *size)
+                .is_some_and(|m| (m.is_file() || m.file_type().is_symlink()) && m.len() == *size)
         });
         intact.then_some(&r.stats)
     }
@@ -134,7 +136,7 @@ impl Journal {
                 let size = out
                     .join(p)
                     .ok()
-                    .and_then(|p| std::fs::metadata(p).ok())
+                    .and_then(|p| std::fs::symlink_metadata(p).ok())
                     .map_or(u64::MAX, |m| m.len());
                 (p.clone(), size)
             })
@@ -148,5 +150,73 @@ impl Journal {
         let line = serde_json::to_string(&r).expect("serialisable");
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
         let _ = writeln!(f, "{line}");
+    }
+}
+
+/// What a job has created in a directory it shares with files it must never replace (a
+/// dataset tree, a GOAT datapath): before a frame writes a file that is not there yet, the
+/// file is claimed in `{dir}/{job}-claims-{I}-of-{N}.jsonl`. A later run (any parameters, any
+/// share) may replace a file only when some claim names it, so a file the user put there is
+/// never written over, and a frame cut short by a kill still resumes.
+pub(crate) struct Claims {
+    owned: std::collections::HashSet<PathBuf>,
+    file: Mutex<std::fs::File>,
+}
+
+impl Claims {
+    /// Reads every claim of `job` in `dir_name` of `out`, and opens this share's for appending.
+    pub(crate) fn open(
+        out: &OutDir,
+        dir_name: &str,
+        job: &str,
+        share: WorkerShare,
+    ) -> Result<Self> {
+        let prefix = format!("{job}-claims-");
+        let path = out.own_file(&Path::new(dir_name).join(format!(
+            "{prefix}{}-of-{}.jsonl",
+            share.worker, share.workers
+        )))?;
+        let mut owned = std::collections::HashSet::new();
+        let dir = out.path().join(dir_name);
+        for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
+            if !e.file_name().to_string_lossy().starts_with(&prefix) {
+                continue;
+            }
+            let Ok(text) = std::fs::read_to_string(e.path()) else {
+                continue;
+            };
+            for line in text.lines() {
+                if let Ok(files) = serde_json::from_str::<Vec<PathBuf>>(line) {
+                    owned.extend(files);
+                }
+            }
+        }
+        let file = OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&path)
+            .map_err(|e| Error::io(&path, e))?;
+        Ok(Self {
+            owned,
+            file: Mutex::new(file),
+        })
+    }
+
+    /// Whether an earlier run of the job created `rel`.
+    pub(crate) fn owns(&self, rel: &Path) -> bool {
+        self.owned.contains(rel)
+    }
+
+    /// Claims `files` (relative to the directory) before they are created; written through
+    /// to the disk, so the claim survives a kill that follows.
+    pub(crate) fn claim(&self, files: &[PathBuf]) -> Result<()> {
+        if files.is_empty() {
+            return Ok(());
+        }
+        let line = serde_json::to_string(files).expect("serialisable");
+        let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
+        writeln!(f, "{line}")
+            .and_then(|()| f.sync_data())
+            .map_err(|e| Error::io(Path::new(".goat-occgen"), e))
     }
 }

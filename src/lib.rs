@@ -72,6 +72,7 @@ mod occlusion;
 pub mod pairs;
 pub mod paths;
 pub mod report;
+pub mod resample;
 pub mod rng;
 pub mod shard;
 pub mod synth;

@@ -304,6 +304,52 @@ impl OutDir {
     }
 }
 
+/// How a source file gets to its name in another tree (a GOAT datapath).
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Place {
+    /// A symbolic link to the source's resolved path (no bytes copied).
+    #[default]
+    Symlink,
+    /// A hard link (same file system only; no bytes copied).
+    Hardlink,
+    /// A copy of the bytes.
+    Copy,
+}
+
+/// Whether `a` and `b` (symlinks followed) are the same file: same device and inode.
+pub fn same_file(a: &Path, b: &Path) -> bool {
+    use std::os::unix::fs::MetadataExt;
+    match (std::fs::metadata(a), std::fs::metadata(b)) {
+        (Ok(x), Ok(y)) => x.dev() == y.dev() && x.ino() == y.ino(),
+        _ => false,
+    }
+}
+
+impl OutDir {
+    /// Puts `source` (an input, never opened for writing) at `rel` by `how`, through a
+    /// temporary name and a rename like every output. A symbolic link points at the source's
+    /// resolved path.
+    pub fn place(&self, rel: &Path, source: &Path, how: Place) -> Result<()> {
+        let path = self.join(rel)?;
+        self.check_parent(&path)?;
+        if how == Place::Copy {
+            return self.write(rel, &crate::io::read_file(source)?);
+        }
+        let target = std::fs::canonicalize(source).map_err(|e| Error::io(source, e))?;
+        let tmp = crate::io::temp_path(&path, &self.tag);
+        let made = match how {
+            Place::Symlink => std::os::unix::fs::symlink(&target, &tmp),
+            _ => std::fs::hard_link(&target, &tmp),
+        };
+        made.and_then(|()| std::fs::rename(&tmp, &path))
+            .map_err(|e| {
+                let _ = std::fs::remove_file(&tmp);
+                Error::io(&path, e)
+            })
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -27,7 +27,7 @@ use serde::Serialize;
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
-use crate::formats::{self, kitti, middlebury, pfm};
+use crate::formats::{self, falling_things, kitti, middlebury, pfm, scaled};
 use crate::journal::Journal;
 use crate::labels::{Label, LabelMap};
 use crate::paths::OutDir;
@@ -476,6 +476,10 @@ pub fn sparsify_like_lidar(map: &DisparityMap, seed: u64) -> DisparityMap {
 }
 
 /// Dataset layouts goat-synth writes.
+///
+/// The first three are goat-synth's own compact layouts (each under a directory of its name);
+/// the others write exactly the directory and file names a real dataset is released with, so
+/// every downstream path (scanner, loaders, file lists) is exercised without the real data.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Layout {
@@ -486,15 +490,132 @@ pub enum Layout {
     Kitti,
     /// Middlebury 2014-style: PFM both views, `mask0nocc.png`, `mask1nocc.png`, `calib.txt`.
     Middlebury,
+    /// KITTI 2015 (`data_scene_flow`): `kitti_2015/training/{image_2,image_3,disp_occ_0,
+    /// disp_noc_0}/NNNNNN_10.png`, ground truth as in [`Layout::Kitti`].
+    Kitti2015,
+    /// KITTI 2012 (`data_stereo_flow`): `kitti_2012/training/{colored_0,colored_1,disp_occ,
+    /// disp_noc}/NNNNNN_10.png` (RGB images, where the real `colored_*` are colour too).
+    Kitti2012,
+    /// Middlebury 2014 full size, `perfect` calibration: `middlebury2014/SynthNNNN-perfect/` with
+    /// the seven files of a scene zip (`calib.txt`, `disp0.pfm`, `disp1.pfm`, `im0.png`,
+    /// `im1.png`, `im1E.png`, `im1L.png`).
+    Middlebury2014,
+    /// Middlebury 2005, half size: `middlebury2005/HalfSize/SynthNNNN/{view1,view5,disp1,
+    /// disp5}.png` and `dmin.txt`, 8-bit disparity at scale 2.
+    Middlebury2005,
+    /// Middlebury 2006, half size: as [`Layout::Middlebury2005`] under `middlebury2006/`.
+    Middlebury2006,
+    /// NVIDIA Falling Things: `fat/mixed/kitchen_0/NNNNNN.{left,right}.jpg`,
+    /// `NNNNNN.{left,right}.depth.png` (0.1 mm units), `_camera_settings.json`,
+    /// `_object_settings.json`.
+    #[serde(rename = "fallingthings")]
+    FallingThings,
+    /// ETH3D two-view: `eth3d/two_view_training/synth_NNNN/{im0.png,im1.png,calib.txt}`,
+    /// `eth3d/two_view_training_gt/synth_NNNN/{disp0GT.pfm,mask0nocc.png}` (left view only).
+    Eth3d,
 }
 
+/// The focal length (pixels) of the `fallingthings` layout: the real Falling Things value, which
+/// GOAT's `depth2disp` hard-codes, so GOAT's loader reads the synthetic depth correctly.
+pub const FAT_FX: f64 = 768.160_583_496_093_8;
+
+/// The scale of the `middlebury2005`/`middlebury2006` 8-bit disparity PNGs (half size: intensity
+/// = 2 × disparity, as the real `HalfSize` release stores them).
+pub const MIDDLEBURY_2005_SCALE: f32 = 2.0;
+
+/// Linear-light gain of `im1E.png` (the right view under another exposure) in the
+/// `middlebury2014` layout.
+pub const EXPOSURE_GAIN: [f64; 3] = [1.5, 1.5, 1.5];
+
+/// Linear-light gains of `im1L.png` (the right view under other lighting: a warm tint) in the
+/// `middlebury2014` layout.
+pub const LIGHTING_GAIN: [f64; 3] = [1.15, 1.0, 0.75];
+
 impl Layout {
-    /// Every layout.
-    pub const ALL: [Layout; 3] = [Layout::Sceneflow, Layout::Kitti, Layout::Middlebury];
+    /// What goat-synth writes when no layout is asked for: its own three layouts (so the demo
+    /// and every test of the default output stay as they are).
+    pub const DEFAULT: [Layout; 3] = [Layout::Sceneflow, Layout::Kitti, Layout::Middlebury];
+
+    /// Every layout (`--layout all`).
+    pub const ALL: [Layout; 10] = [
+        Layout::Sceneflow,
+        Layout::Kitti,
+        Layout::Middlebury,
+        Layout::Kitti2015,
+        Layout::Kitti2012,
+        Layout::Middlebury2014,
+        Layout::Middlebury2005,
+        Layout::Middlebury2006,
+        Layout::FallingThings,
+        Layout::Eth3d,
+    ];
+
+    /// The layout's name, as `--layout` takes it and `goat-synth.json` records it.
+    pub fn name(self) -> &'static str {
+        match self {
+            Layout::Sceneflow => "sceneflow",
+            Layout::Kitti => "kitti",
+            Layout::Middlebury => "middlebury",
+            Layout::Kitti2015 => "kitti2015",
+            Layout::Kitti2012 => "kitti2012",
+            Layout::Middlebury2014 => "middlebury2014",
+            Layout::Middlebury2005 => "middlebury2005",
+            Layout::Middlebury2006 => "middlebury2006",
+            Layout::FallingThings => "fallingthings",
+            Layout::Eth3d => "eth3d",
+        }
+    }
+
+    /// The layout named `name` ([`Layout::name`]), if any.
+    pub fn from_name(name: &str) -> Option<Layout> {
+        Layout::ALL.into_iter().find(|l| l.name() == name)
+    }
+
+    /// A one-line description (for `--help`).
+    pub fn describe(self) -> &'static str {
+        match self {
+            Layout::Sceneflow => "sceneflow/: FlyingThings3D-style, PFM both views, label PNGs",
+            Layout::Kitti => "kitti/: KITTI 2015-style, LiDAR-sparse 16-bit PNG, left view",
+            Layout::Middlebury => "middlebury/: PFM both views, mask0nocc/mask1nocc, calib.txt",
+            Layout::Kitti2015 => "kitti_2015/training/: KITTI 2015 names (disp_occ_0, disp_noc_0)",
+            Layout::Kitti2012 => "kitti_2012/training/: KITTI 2012 names (disp_occ, disp_noc)",
+            Layout::Middlebury2014 => {
+                "middlebury2014/SynthNNNN-perfect/: 2014 full size, disp0/disp1.pfm, im1E, im1L"
+            }
+            Layout::Middlebury2005 => "middlebury2005/HalfSize/: 8-bit disparity at scale 2",
+            Layout::Middlebury2006 => "middlebury2006/HalfSize/: 8-bit disparity at scale 2",
+            Layout::FallingThings => "fat/mixed/kitchen_0/: JPEG views, 16-bit depth, fx 768.16",
+            Layout::Eth3d => "eth3d/two_view_training{,_gt}/: left disp0GT.pfm, mask0nocc.png",
+        }
+    }
 
     /// The relative paths this layout writes for scene `i`.
+    ///
+    /// The `fallingthings` layout's `_camera_settings.json` and `_object_settings.json` are
+    /// shared by every scene of its directory (as in the real release); each scene lists and
+    /// writes them (the same bytes), so any scene, or any worker share, is complete alone.
     pub fn files(self, i: u64) -> Vec<PathBuf> {
         let p = PathBuf::from;
+        let under = |dir: String, names: &[&str]| -> Vec<PathBuf> {
+            names.iter().map(|n| p(format!("{dir}/{n}"))).collect()
+        };
+        let kitti = |root: &str, dirs: [&str; 4]| -> Vec<PathBuf> {
+            dirs.iter()
+                .map(|d| p(format!("{root}/training/{d}/{i:06}_10.png")))
+                .collect()
+        };
+        let middlebury_2005 = |root: &str| {
+            under(
+                format!("{root}/HalfSize/Synth{i:04}"),
+                &[
+                    "view1.png",
+                    "view5.png",
+                    "disp1.png",
+                    "disp5.png",
+                    "dmin.txt",
+                ],
+            )
+        };
         match self {
             Layout::Sceneflow => {
                 let mut v = Vec::new();
@@ -511,22 +632,65 @@ impl Layout {
                 }
                 v
             }
-            Layout::Kitti => ["image_2", "image_3", "disp_occ_0", "disp_noc_0"]
-                .iter()
-                .map(|d| p(format!("kitti/training/{d}/{i:06}_10.png")))
-                .collect(),
-            Layout::Middlebury => [
-                "im0.png",
-                "im1.png",
-                "disp0GT.pfm",
-                "disp1GT.pfm",
-                "mask0nocc.png",
-                "mask1nocc.png",
-                "calib.txt",
-            ]
-            .iter()
-            .map(|f| p(format!("middlebury/training/Synth{i:04}/{f}")))
-            .collect(),
+            Layout::Kitti => kitti("kitti", ["image_2", "image_3", "disp_occ_0", "disp_noc_0"]),
+            Layout::Middlebury => under(
+                format!("middlebury/training/Synth{i:04}"),
+                &[
+                    "im0.png",
+                    "im1.png",
+                    "disp0GT.pfm",
+                    "disp1GT.pfm",
+                    "mask0nocc.png",
+                    "mask1nocc.png",
+                    "calib.txt",
+                ],
+            ),
+            Layout::Kitti2015 => kitti(
+                "kitti_2015",
+                ["image_2", "image_3", "disp_occ_0", "disp_noc_0"],
+            ),
+            Layout::Kitti2012 => kitti(
+                "kitti_2012",
+                ["colored_0", "colored_1", "disp_occ", "disp_noc"],
+            ),
+            Layout::Middlebury2014 => under(
+                format!("middlebury2014/Synth{i:04}-perfect"),
+                &[
+                    "calib.txt",
+                    "disp0.pfm",
+                    "disp1.pfm",
+                    "im0.png",
+                    "im1.png",
+                    "im1E.png",
+                    "im1L.png",
+                ],
+            ),
+            Layout::Middlebury2005 => middlebury_2005("middlebury2005"),
+            Layout::Middlebury2006 => middlebury_2005("middlebury2006"),
+            Layout::FallingThings => {
+                let dir = "fat/mixed/kitchen_0";
+                let mut v: Vec<PathBuf> =
+                    ["left.jpg", "right.jpg", "left.depth.png", "right.depth.png"]
+                        .iter()
+                        .map(|s| p(format!("{dir}/{i:06}.{s}")))
+                        .collect();
+                v.extend(under(
+                    dir.to_string(),
+                    &["_camera_settings.json", "_object_settings.json"],
+                ));
+                v
+            }
+            Layout::Eth3d => {
+                let mut v = under(
+                    format!("eth3d/two_view_training/synth_{i:04}"),
+                    &["im0.png", "im1.png", "calib.txt"],
+                );
+                v.extend(under(
+                    format!("eth3d/two_view_training_gt/synth_{i:04}"),
+                    &["disp0GT.pfm", "mask0nocc.png"],
+                ));
+                v
+            }
         }
     }
 }
@@ -570,11 +734,7 @@ impl SynthReport {
         let kept = self.scenes.iter().filter(|s| s.skipped).count();
         let occ: f64 = self.scenes.iter().map(|s| s.occluded_left).sum::<f64>()
             / self.scenes.len().max(1) as f64;
-        let layouts: Vec<String> = self
-            .layouts
-            .iter()
-            .map(|l| format!("{l:?}").to_lowercase())
-            .collect();
+        let layouts: Vec<String> = self.layouts.iter().map(|l| l.name().to_string()).collect();
         format!(
             "goat-synth: {} scenes ({} written, {} already complete, {} failed) of {}x{} in {} -> {}\n\
              goat-synth: mean occluded fraction (left view) {:.2}%\n",
@@ -605,6 +765,184 @@ fn png(img: DynamicImage) -> Result<Vec<u8>> {
 fn rgb_png(img: &RgbImage) -> Result<Vec<u8>> {
     png(DynamicImage::ImageRgb8(img.clone()))
 }
+
+/// `map` with every pixel that is not [`Label::Visible`] in `labels` invalid (KITTI's
+/// `disp_noc`: ground truth of pixels seen by both cameras only).
+fn visible_only(map: &DisparityMap, labels: &LabelMap) -> DisparityMap {
+    let mut noc = map.clone();
+    for y in 0..map.height() {
+        for x in 0..map.width() {
+            if labels.get(x, y) != Label::Visible {
+                noc.set(x, y, DisparityMap::INVALID);
+            }
+        }
+    }
+    noc
+}
+
+/// The `calib.txt` of a scene (Middlebury 2014 / MiddEval3 / ETH3D keys): both cameras with
+/// focal length 1000 px and the principal point at the centre, no offset, a 100 mm baseline,
+/// `ndisp` the maximum disparity rounded up to a multiple of 16, `vmin`/`vmax` the left view's
+/// range.
+fn calib_txt(cfg: &SynthConfig, summary: &SceneSummary) -> String {
+    let focal = 1000.0;
+    let cx = cfg.width as f64 / 2.0;
+    let cy = cfg.height as f64 / 2.0;
+    let calib = middlebury::Calib {
+        cam0: [focal, 0.0, cx, 0.0, focal, cy, 0.0, 0.0, 1.0],
+        cam1: [focal, 0.0, cx, 0.0, focal, cy, 0.0, 0.0, 1.0],
+        doffs: 0.0,
+        baseline: 100.0,
+        width: cfg.width as u32,
+        height: cfg.height as u32,
+        ndisp: (cfg.max_disparity.ceil() as u32).div_ceil(16) * 16,
+        isint: Some(0),
+        vmin: Some(f64::from(summary.disparity_range[0].floor())),
+        vmax: Some(f64::from(summary.disparity_range[1].ceil())),
+        dyavg: Some(0.0),
+        dymax: Some(0.0),
+    };
+    middlebury::format_calib(&calib)
+}
+
+fn srgb_decode(v: f64) -> f64 {
+    if v <= 0.040_45 {
+        v / 12.92
+    } else {
+        ((v + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// `img` under other light: each channel's linear intensity times `gain[channel]`, clipped
+/// (a 256-entry table per channel, so the result depends on the input bytes only). The
+/// geometry is unchanged, so the disparities of the original view still hold.
+fn relit(img: &RgbImage, gain: [f64; 3]) -> RgbImage {
+    let table: Vec<[u8; 256]> = gain
+        .iter()
+        .map(|&g| {
+            let mut t = [0u8; 256];
+            for (v, out) in t.iter_mut().enumerate() {
+                let lin = (srgb_decode(v as f64 / 255.0) * g).clamp(0.0, 1.0);
+                *out = (srgb_encode(lin) * 255.0).round() as u8;
+            }
+            t
+        })
+        .collect();
+    let mut out = img.clone();
+    for px in out.pixels_mut() {
+        for (k, c) in px.0.iter_mut().enumerate() {
+            *c = table[k][usize::from(*c)];
+        }
+    }
+    out
+}
+
+/// `map` with every disparity an 8-bit map at `scale` cannot hold (`round(d·scale) > 255`)
+/// made unknown, as the real 2005/2006 maps leave what they cannot store at 0.
+fn fit_8bit(map: &DisparityMap, scale: f32) -> DisparityMap {
+    let data = map
+        .data()
+        .iter()
+        .map(|&d| {
+            if (d * scale).round() > 255.0 {
+                DisparityMap::INVALID
+            } else {
+                d
+            }
+        })
+        .collect();
+    DisparityMap::new(map.width(), map.height(), data).expect("same dimensions")
+}
+
+/// A Falling Things depth PNG of `map` at [`FAT_FX`]: `round(fx · 0.06 m / d · 10⁴)` in 0.1 mm
+/// units. Depth beyond the 16 bits' 6.5535 m (disparity below about 7.03 px at this fx) is
+/// stored as 0, no depth, which the readers take as no ground truth.
+fn fat_depth(map: &DisparityMap) -> Result<Vec<u8>> {
+    let k = FAT_FX * falling_things::BASELINE_M * falling_things::UNITS_PER_M;
+    let data = map
+        .data()
+        .iter()
+        .map(|&d| {
+            if (k / f64::from(d)).round() > 65535.0 {
+                DisparityMap::INVALID
+            } else {
+                d
+            }
+        })
+        .collect();
+    let fitted = DisparityMap::new(map.width(), map.height(), data).expect("same dimensions");
+    falling_things::encode(&fitted, FAT_FX)
+}
+
+/// `_camera_settings.json` of the real Falling Things release (field names and order), for a
+/// pair of cameras of this size at [`FAT_FX`].
+#[derive(Serialize)]
+struct FatSettings {
+    camera_settings: [FatCamera; 2],
+}
+
+#[derive(Serialize)]
+struct FatCamera {
+    name: &'static str,
+    horizontal_fov: f64,
+    intrinsic_settings: FatIntrinsics,
+    captured_image_size: FatSize,
+}
+
+#[derive(Serialize)]
+#[allow(non_snake_case)]
+struct FatIntrinsics {
+    resX: usize,
+    resY: usize,
+    fx: f64,
+    fy: f64,
+    cx: f64,
+    cy: f64,
+    s: f64,
+}
+
+#[derive(Serialize)]
+struct FatSize {
+    width: usize,
+    height: usize,
+}
+
+/// The `_camera_settings.json` of the `fallingthings` layout: left and right cameras with
+/// fx = fy = [`FAT_FX`], the principal point at the centre, the field of view that fx gives
+/// (64° at the real 960 px), as `formats::falling_things::parse_camera_fx` reads it.
+fn fat_camera_settings(cfg: &SynthConfig) -> String {
+    let (w, h) = (cfg.width, cfg.height);
+    let camera = |name| FatCamera {
+        name,
+        // Rounded to 1/100 degree: a readable number that is still the same on every platform.
+        horizontal_fov: ((2.0 * (w as f64 / (2.0 * FAT_FX)).atan()).to_degrees() * 100.0).round()
+            / 100.0,
+        intrinsic_settings: FatIntrinsics {
+            resX: w,
+            resY: h,
+            fx: FAT_FX,
+            fy: FAT_FX,
+            cx: w as f64 / 2.0,
+            cy: h as f64 / 2.0,
+            s: 0.0,
+        },
+        captured_image_size: FatSize {
+            width: w,
+            height: h,
+        },
+    };
+    let settings = FatSettings {
+        camera_settings: [camera("Left"), camera("Right")],
+    };
+    let mut json = serde_json::to_string_pretty(&settings).expect("serialisable");
+    json.push('\n');
+    json
+}
+
+/// The `_object_settings.json` of the `fallingthings` layout: the real file's two lists, empty
+/// (the synthetic objects are planes, not YCB models).
+const FAT_OBJECT_SETTINGS: &str =
+    "{\n  \"exported_object_classes\": [],\n  \"exported_objects\": []\n}\n";
 
 /// Writes scene `i` in every requested layout under `out`.
 ///
@@ -647,6 +985,17 @@ fn write_scene(
     if skipped {
         return Ok(summary);
     }
+    // KITTI ground truth, shared by the three KITTI layouts (one sparsification per scene).
+    let kitti_gt = || {
+        let sparse =
+            sparsify_like_lidar(&r.disp_left, derive_seed(cfg.seed, &format!("lidar/{i}")));
+        let noc = visible_only(&sparse, &r.labels_left);
+        Ok::<_, Error>((
+            kitti::encode(&sparse, kitti::Overflow::Error)?,
+            kitti::encode(&noc, kitti::Overflow::Error)?,
+        ))
+    };
+    let mut kitti_pngs: Option<(Vec<u8>, Vec<u8>)> = None;
     for &layout in layouts {
         let f: Vec<PathBuf> = layout.files(i);
         match layout {
@@ -665,21 +1014,15 @@ fn write_scene(
                     out.write(path, &png(DynamicImage::ImageLuma8(img))?)?;
                 }
             }
-            Layout::Kitti => {
+            Layout::Kitti | Layout::Kitti2015 | Layout::Kitti2012 => {
                 out.write(&f[0], &rgb_png(&r.left)?)?;
                 out.write(&f[1], &rgb_png(&r.right)?)?;
-                let sparse =
-                    sparsify_like_lidar(&r.disp_left, derive_seed(cfg.seed, &format!("lidar/{i}")));
-                let mut noc = sparse.clone();
-                for y in 0..cfg.height {
-                    for x in 0..cfg.width {
-                        if r.labels_left.get(x, y) != Label::Visible {
-                            noc.set(x, y, DisparityMap::INVALID);
-                        }
-                    }
+                if kitti_pngs.is_none() {
+                    kitti_pngs = Some(kitti_gt()?);
                 }
-                out.write(&f[2], &kitti::encode(&sparse, kitti::Overflow::Error)?)?;
-                out.write(&f[3], &kitti::encode(&noc, kitti::Overflow::Error)?)?;
+                let (occ, noc) = kitti_pngs.as_ref().expect("just set");
+                out.write(&f[2], occ)?;
+                out.write(&f[3], noc)?;
             }
             Layout::Middlebury => {
                 out.write(&f[0], &rgb_png(&r.left)?)?;
@@ -688,24 +1031,46 @@ fn write_scene(
                 out.write(&f[3], &pfm::encode_disparity(&r.disp_right)?)?;
                 out.write(&f[4], &middlebury::encode_mask(&r.labels_left)?)?;
                 out.write(&f[5], &middlebury::encode_mask(&r.labels_right)?)?;
-                let focal = 1000.0;
-                let cx = cfg.width as f64 / 2.0;
-                let cy = cfg.height as f64 / 2.0;
-                let calib = middlebury::Calib {
-                    cam0: [focal, 0.0, cx, 0.0, focal, cy, 0.0, 0.0, 1.0],
-                    cam1: [focal, 0.0, cx, 0.0, focal, cy, 0.0, 0.0, 1.0],
-                    doffs: 0.0,
-                    baseline: 100.0,
-                    width: cfg.width as u32,
-                    height: cfg.height as u32,
-                    ndisp: (cfg.max_disparity.ceil() as u32).div_ceil(16) * 16,
-                    isint: Some(0),
-                    vmin: Some(f64::from(summary.disparity_range[0].floor())),
-                    vmax: Some(f64::from(summary.disparity_range[1].ceil())),
-                    dyavg: Some(0.0),
-                    dymax: Some(0.0),
+                out.write(&f[6], calib_txt(cfg, &summary).as_bytes())?;
+            }
+            Layout::Middlebury2014 => {
+                out.write(&f[0], calib_txt(cfg, &summary).as_bytes())?;
+                out.write(&f[1], &pfm::encode_disparity(&r.disp_left)?)?;
+                out.write(&f[2], &pfm::encode_disparity(&r.disp_right)?)?;
+                out.write(&f[3], &rgb_png(&r.left)?)?;
+                out.write(&f[4], &rgb_png(&r.right)?)?;
+                out.write(&f[5], &rgb_png(&relit(&r.right, EXPOSURE_GAIN))?)?;
+                out.write(&f[6], &rgb_png(&relit(&r.right, LIGHTING_GAIN))?)?;
+            }
+            Layout::Middlebury2005 | Layout::Middlebury2006 => {
+                let s = MIDDLEBURY_2005_SCALE;
+                out.write(&f[0], &rgb_png(&r.left)?)?;
+                out.write(&f[1], &rgb_png(&r.right)?)?;
+                out.write(&f[2], &scaled::encode_png(&fit_8bit(&r.disp_left, s), s)?)?;
+                out.write(&f[3], &scaled::encode_png(&fit_8bit(&r.disp_right, s), s)?)?;
+                // The offset of the full-size disparities: none here (the maps are absolute).
+                out.write(&f[4], b"0\n")?;
+            }
+            Layout::FallingThings => {
+                let jpeg = |img: &RgbImage| {
+                    formats::image::encode(
+                        &DynamicImage::ImageRgb8(img.clone()),
+                        formats::image::ImageEncoding::Jpeg,
+                    )
                 };
-                out.write(&f[6], middlebury::format_calib(&calib).as_bytes())?;
+                out.write(&f[0], &jpeg(&r.left)?)?;
+                out.write(&f[1], &jpeg(&r.right)?)?;
+                out.write(&f[2], &fat_depth(&r.disp_left)?)?;
+                out.write(&f[3], &fat_depth(&r.disp_right)?)?;
+                out.write(&f[4], fat_camera_settings(cfg).as_bytes())?;
+                out.write(&f[5], FAT_OBJECT_SETTINGS.as_bytes())?;
+            }
+            Layout::Eth3d => {
+                out.write(&f[0], &rgb_png(&r.left)?)?;
+                out.write(&f[1], &rgb_png(&r.right)?)?;
+                out.write(&f[2], calib_txt(cfg, &summary).as_bytes())?;
+                out.write(&f[3], &pfm::encode_disparity(&r.disp_left)?)?;
+                out.write(&f[4], &middlebury::encode_mask(&r.labels_left)?)?;
             }
         }
     }

@@ -5,10 +5,12 @@ use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser};
 use goat_data::cli::{
-    exit_code, finish, positive_f32, progress, CheckArgs, DispFormatArg, FillArg, ModelArgs,
-    PairLayoutArg, ResumeArgs,
+    exit_code, finish, finite_non_negative_f32, positive_f32, progress, BatchArgs, CheckArgs,
+    ConventionArg, DispFormatArg, FillArg, GoatDatasetArg, ModelArgs, PairLayoutArg, PlaceArg,
+    ResolutionArg, ResumeArgs, RoundingArg,
 };
 use goat_data::occgen::flip::{run_flip, FlipOptions, ImagePair};
+use goat_data::occgen::goat::{run_goat, GoatOptions};
 use goat_data::occgen::{lr_frames, run_lr, FrameSource, LrOptions};
 use goat_data::ReadOptions;
 
@@ -22,6 +24,58 @@ enum Command {
     /// Pseudo occlusion masks by flipped inference through a stereo ONNX model, for datasets
     /// with ground truth for the left view only (KITTI, Middlebury, ETH3D) or none.
     Flip(FlipArgs),
+    /// Prepare one of GOAT's datasets, as downloaded, for GOAT's own loaders: occlusion masks
+    /// (and KITTI pseudo ground truth, Middlebury at GOAT's resolution) at the paths GOAT's
+    /// lists name, the sources placed beside them, and the lists (docs/goat.md).
+    Goat(GoatArgs),
+}
+
+#[derive(ClapArgs, Debug)]
+struct GoatArgs {
+    /// Which dataset ROOT holds.
+    #[arg(value_enum, value_name = "DATASET")]
+    dataset: GoatDatasetArg,
+    /// The dataset's root as downloaded (read only; files are added only under --out).
+    #[arg(value_name = "ROOT")]
+    root: PathBuf,
+    /// GOAT's --datapath: every listed file lands at its GOAT path below it, lists beside. May
+    /// hold ROOT (then sources already at their GOAT paths are used in place, and only new
+    /// files are added to the tree).
+    #[arg(long, value_name = "DIR")]
+    out: PathBuf,
+    /// How sources not already at their GOAT path get there.
+    #[arg(long, value_enum, default_value = "symlink")]
+    place: PlaceArg,
+    /// The dataset's directory under --out (default: GOAT's, e.g. kitti_2015, MID_2014; empty
+    /// for SceneFlow and Falling Things).
+    #[arg(long, value_name = "DIR")]
+    prefix: Option<String>,
+    /// Middlebury: the resolution to write (GOAT trains on H).
+    #[arg(long, value_enum, default_value = "h")]
+    resolution: ResolutionArg,
+    /// KITTI: also write the dense pseudo ground truth (disp_occ_0_pseudo_gt/) that GOAT reads
+    /// with load_pseudo_gt=True.
+    #[arg(long)]
+    pseudo_gt: bool,
+    /// SceneFlow: the image directory to list.
+    #[arg(long, value_name = "DIR", default_value = "frames_cleanpass")]
+    pass: String,
+    /// The left-right check's preset (GOAT's masks follow STTR's rule).
+    #[arg(long, default_value = "sttr", value_parser = ConventionArg::sttr_first())]
+    convention: ConventionArg,
+    /// Override the preset's consistency threshold in pixels.
+    #[arg(long, value_name = "PX", value_parser = finite_non_negative_f32(), allow_negative_numbers = true)]
+    threshold: Option<f32>,
+    /// Override the preset's sampling of the target column.
+    #[arg(long, value_enum)]
+    rounding: Option<RoundingArg>,
+    #[command(flatten)]
+    model: ModelArgs,
+    /// Recompute frames that an earlier run with the same parameters finished.
+    #[arg(long)]
+    overwrite: bool,
+    #[command(flatten)]
+    batch: BatchArgs,
 }
 
 #[derive(ClapArgs, Debug)]
@@ -131,10 +185,53 @@ fn flip(a: FlipArgs) -> goat_data::Result<u8> {
     }))
 }
 
+fn goat(a: GoatArgs) -> goat_data::Result<u8> {
+    let check = CheckArgs {
+        convention: a.convention,
+        threshold: a.threshold,
+        rounding: a.rounding,
+        format: Vec::new(),
+    };
+    let (convention, check, _) = check.resolve();
+    let dataset = a.dataset.into();
+    let opts = GoatOptions {
+        dataset,
+        prefix: a.prefix,
+        place: a.place.into(),
+        resolution: a.resolution.into(),
+        check,
+        convention: convention.name().to_string(),
+        pseudo_gt: a.pseudo_gt,
+        pass: Some(a.pass),
+        share: a.batch.share.share()?,
+        overwrite: a.overwrite,
+        limits: Default::default(),
+    };
+    // Only KITTI runs a model (flipped inference).
+    let kitti = matches!(
+        a.dataset,
+        GoatDatasetArg::Kitti2015 | GoatDatasetArg::Kitti2012
+    );
+    let loaded = if kitti {
+        let path = a.model.path()?;
+        let digest = goat_data::model::file_digest(&path)?;
+        Some((a.model.load(&path)?, digest))
+    } else {
+        None
+    };
+    let model = loaded
+        .as_ref()
+        .map(|(m, d)| (m as &dyn goat_data::model::StereoModel, d.as_str()));
+    let bar = progress(a.batch.quiet);
+    let r = run_goat(&a.root, &a.out, &opts, model, &bar)?;
+    Ok(finish("goat-occgen", &r, a.batch.json, || r.render_text()))
+}
+
 fn main() -> ExitCode {
     let r = match Command::parse() {
         Command::Lr(a) => lr(a),
         Command::Flip(a) => flip(a),
+        Command::Goat(a) => goat(a),
     };
     exit_code("goat-occgen", r)
 }

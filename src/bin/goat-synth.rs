@@ -3,16 +3,19 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use clap::builder::PossibleValue;
 use clap::Parser;
 use goat_data::cli::{
     exit_code, finish, positive_f64, positive_u64, positive_usize, progress, whole_u64,
-    whole_usize, BatchArgs, SynthLayoutArg,
+    whole_usize, BatchArgs,
 };
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
 
 /// Render synthetic rectified stereo scenes (textured background and slanted or fronto-parallel
 /// objects) with exact left and right disparity and exact occlusion labels, and write them in
-/// SceneFlow, KITTI and Middlebury layouts. Deterministic per seed; reruns keep finished scenes.
+/// SceneFlow, KITTI and Middlebury layouts, or under the real names of KITTI 2012/2015,
+/// Middlebury 2005/2006/2014, Falling Things and ETH3D. Deterministic per seed; reruns keep
+/// finished scenes.
 #[derive(Parser, Debug)]
 #[command(version, max_term_width = 100, help_expected = true)]
 #[command(mut_arg("json", |a| a.help("Print the run summary as JSON")))]
@@ -41,14 +44,43 @@ struct Args {
     /// Most objects per scene.
     #[arg(long, default_value_t = 7, value_parser = whole_usize(), allow_negative_numbers = true)]
     max_objects: usize,
-    /// Layouts to write (comma-separated).
-    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [SynthLayoutArg::Sceneflow, SynthLayoutArg::Kitti, SynthLayoutArg::Middlebury])]
-    layout: Vec<SynthLayoutArg>,
+    /// Layouts to write (comma-separated; `all` for every one).
+    #[arg(long, value_delimiter = ',', value_parser = layout_parser(), default_values_t = Layout::DEFAULT.map(|l| l.name().to_string()))]
+    layout: Vec<String>,
     /// Rewrite scenes whose files already exist (default: keep them, so a rerun resumes).
     #[arg(long)]
     overwrite: bool,
     #[command(flatten)]
     batch: BatchArgs,
+}
+
+/// The names `--layout` takes, with each layout's description for `--help`: one list, the
+/// library's ([`Layout::ALL`]), so a new layout needs no change here.
+fn layout_parser() -> clap::builder::PossibleValuesParser {
+    let mut values: Vec<PossibleValue> = Layout::ALL
+        .iter()
+        .map(|l| PossibleValue::new(l.name()).help(l.describe()))
+        .collect();
+    values.push(PossibleValue::new("all").help("every layout above"));
+    clap::builder::PossibleValuesParser::new(values)
+}
+
+/// The layouts `--layout` names, `all` expanded, each once in the order first named (the order
+/// is part of the run's configuration, so the same command resumes the same run).
+fn layouts(names: &[String]) -> Vec<Layout> {
+    let mut out: Vec<Layout> = Vec::new();
+    for name in names {
+        let named: Vec<Layout> = match name.as_str() {
+            "all" => Layout::ALL.to_vec(),
+            n => Layout::from_name(n).into_iter().collect(),
+        };
+        for l in named {
+            if !out.contains(&l) {
+                out.push(l);
+            }
+        }
+    }
+    out
 }
 
 fn run(args: Args) -> goat_data::Result<u8> {
@@ -60,7 +92,7 @@ fn run(args: Args) -> goat_data::Result<u8> {
         max_objects: args.max_objects,
         max_disparity: args.max_disparity,
     };
-    let layouts: Vec<Layout> = args.layout.iter().map(|&l| l.into()).collect();
+    let layouts = layouts(&args.layout);
     let share = args.batch.share.share()?;
     let bar = progress(args.batch.quiet);
     let report = write_dataset(

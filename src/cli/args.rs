@@ -406,3 +406,75 @@ impl From<FailOnArg> for Severity {
         }
     }
 }
+
+/// `goat-occgen goat`'s dataset: one of GOAT's datasets as released.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum GoatDatasetArg {
+    Sceneflow,
+    Kitti2015,
+    Kitti2012,
+    Middlebury2014,
+    Middlebury2006,
+    Middlebury2005,
+    Middeval3,
+    FallingThings,
+    Eth3d,
+}
+
+impl From<GoatDatasetArg> for crate::occgen::goat::GoatDataset {
+    fn from(a: GoatDatasetArg) -> Self {
+        use crate::occgen::goat::GoatDataset as D;
+        match a {
+            GoatDatasetArg::Sceneflow => D::Sceneflow,
+            GoatDatasetArg::Kitti2015 => D::Kitti2015,
+            GoatDatasetArg::Kitti2012 => D::Kitti2012,
+            GoatDatasetArg::Middlebury2014 => D::Middlebury2014,
+            GoatDatasetArg::Middlebury2006 => D::Middlebury2006,
+            GoatDatasetArg::Middlebury2005 => D::Middlebury2005,
+            GoatDatasetArg::Middeval3 => D::Middeval3,
+            GoatDatasetArg::FallingThings => D::FallingThings,
+            GoatDatasetArg::Eth3d => D::Eth3d,
+        }
+    }
+}
+
+/// `--place`: how sources get to their GOAT paths.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum PlaceArg {
+    Symlink,
+    Hardlink,
+    Copy,
+}
+
+impl From<PlaceArg> for crate::paths::Place {
+    fn from(a: PlaceArg) -> Self {
+        use crate::paths::Place;
+        match a {
+            PlaceArg::Symlink => Place::Symlink,
+            PlaceArg::Hardlink => Place::Hardlink,
+            PlaceArg::Copy => Place::Copy,
+        }
+    }
+}
+
+/// `--resolution`: a Middlebury resolution (F full, H half, Q quarter).
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum ResolutionArg {
+    F,
+    H,
+    Q,
+}
+
+impl From<ResolutionArg> for crate::occgen::goat::Resolution {
+    fn from(a: ResolutionArg) -> Self {
+        use crate::occgen::goat::Resolution;
+        match a {
+            ResolutionArg::F => Resolution::F,
+            ResolutionArg::H => Resolution::H,
+            ResolutionArg::Q => Resolution::Q,
+        }
+    }
+}

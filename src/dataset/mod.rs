@@ -54,8 +54,8 @@ const fn ds(name: &'static str, family: Family, dense: bool) -> DatasetInfo {
     }
 }
 
-/// Every dataset name the scanner writes (goat-synth's are these with a `goat-synth/` prefix:
-/// `goat-synth/sceneflow`, `goat-synth/kitti`, `goat-synth/middlebury`).
+/// Every dataset name the scanner writes for real data (goat-synth's are in [`info`] too: one
+/// `goat-synth/<layout>` per goat-synth layout).
 pub const DATASETS: [DatasetInfo; 11] = [
     ds("flyingthings3d", Family::SceneFlow, true),
     ds("driving", Family::SceneFlow, true),
@@ -71,13 +71,26 @@ pub const DATASETS: [DatasetInfo; 11] = [
 ];
 
 const ETH3D: DatasetInfo = ds("eth3d", Family::Eth3d, false);
-const SYNTH: [DatasetInfo; 3] = [
+/// goat-synth's dataset names, one per layout (`goat-synth/<layout>`; the scanner gives a frame
+/// the name of the layout directory it is in). Dense where goat-synth writes every pixel's
+/// disparity: the KITTI layouts are LiDAR-sparse, Middlebury 2005/2006 leave what 8 bits at scale
+/// 2 cannot hold (above 127.5 px) unknown, Falling Things what 16-bit depth cannot (below about
+/// 7 px), and `goat-synth/middlebury` has always been checked as the real Middlebury is.
+const SYNTH: [DatasetInfo; 10] = [
     ds("goat-synth/sceneflow", Family::SceneFlow, true),
     ds("goat-synth/kitti", Family::Kitti, false),
     ds("goat-synth/middlebury", Family::Middlebury, false),
+    ds("goat-synth/kitti2015", Family::Kitti, false),
+    ds("goat-synth/kitti2012", Family::Kitti, false),
+    ds("goat-synth/middlebury2014", Family::Middlebury, true),
+    ds("goat-synth/middlebury2005", Family::Middlebury, false),
+    ds("goat-synth/middlebury2006", Family::Middlebury, false),
+    ds("goat-synth/fallingthings", Family::FallingThings, false),
+    ds("goat-synth/eth3d", Family::Eth3d, true),
 ];
 
-/// What is known about dataset `name` (goat-synth's names included), if anything.
+/// What is known about dataset `name` (goat-synth's `goat-synth/<layout>` names included), if
+/// anything.
 pub fn info(name: &str) -> Option<DatasetInfo> {
     DATASETS
         .iter()

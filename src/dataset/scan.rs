@@ -13,8 +13,14 @@
 //! | Middlebury 2001 | `imL.png` + `imR.png` | `groundtruth.png` (scale from `info.txt`) |
 //! | Falling Things | `NNNNNN.left.jpg` + `.right.jpg` | `.left.depth.png`, fx from `_camera_settings.json` |
 //!
-//! A root holding `goat-synth.json` is goat-synth output: its datasets are named
-//! `goat-synth/sceneflow`, `goat-synth/kitti`, `goat-synth/middlebury`.
+//! A root holding `goat-synth.json` is goat-synth output: a frame under one of goat-synth's layout
+//! directories ([`SYNTH_DIRS`]) whose layout is of the family found is named after that layout
+//! (`goat-synth/sceneflow`, `goat-synth/kitti`, `goat-synth/middlebury`, `goat-synth/kitti2015`,
+//! `goat-synth/kitti2012`, `goat-synth/middlebury2014`, `goat-synth/middlebury2005`,
+//! `goat-synth/middlebury2006`, `goat-synth/fallingthings`, `goat-synth/eth3d`), so the real
+//! datasets' names (and their split counts) never describe synthetic frames. Anything else below
+//! such a root keeps the names it always had: SceneFlow, KITTI and Middlebury 2014-style frames
+//! `goat-synth/{sceneflow,kitti,middlebury}`, the other layouts their real names.
 
 use std::path::{Path, PathBuf};
 
@@ -22,7 +28,23 @@ use crate::error::{Error, Result};
 use crate::manifest::{DispEncoding, Entry};
 use crate::pairs::replace_component;
 
-use super::{middlebury_scale, DisparityOnly};
+use super::{info, middlebury_scale, DisparityOnly};
+
+/// goat-synth's layout directories (the first component below a goat-synth root) and the
+/// dataset name of the frames each holds (`synth::Layout::files` writes these directories;
+/// `tests/synth_layouts.rs` checks every layout's frames come back with these names).
+const SYNTH_DIRS: [(&str, &str); 10] = [
+    ("sceneflow", "goat-synth/sceneflow"),
+    ("kitti", "goat-synth/kitti"),
+    ("middlebury", "goat-synth/middlebury"),
+    ("kitti_2015", "goat-synth/kitti2015"),
+    ("kitti_2012", "goat-synth/kitti2012"),
+    ("middlebury2014", "goat-synth/middlebury2014"),
+    ("middlebury2005", "goat-synth/middlebury2005"),
+    ("middlebury2006", "goat-synth/middlebury2006"),
+    ("fat", "goat-synth/fallingthings"),
+    ("eth3d", "goat-synth/eth3d"),
+];
 
 fn has_component(p: &Path, name: &str) -> bool {
     p.components().any(|c| c.as_os_str() == name)
@@ -52,11 +74,26 @@ impl Scanner<'_> {
         self.exists(&p).then_some(p)
     }
 
-    fn name(&self, plain: &str, synth: &str) -> String {
-        if self.synth {
-            format!("goat-synth/{synth}")
-        } else {
-            plain.to_string()
+    /// The dataset name of a frame at `rel` that a real tree would call `plain`. Below a
+    /// goat-synth root: the name of its layout directory when that layout is of `plain`'s family
+    /// (a frame of another kind dropped into it is not mistaken for the layout's), else
+    /// `goat-synth/{fallback}` where given (the names of goat-synth's first layouts, kept for
+    /// every frame of their kind), else `plain`.
+    fn name(&self, rel: &Path, plain: &str, fallback: Option<&str>) -> String {
+        if !self.synth {
+            return plain.to_string();
+        }
+        let family = |n: &str| info(n).map(|d| d.family);
+        let top = rel.components().next().and_then(|c| c.as_os_str().to_str());
+        let layout = SYNTH_DIRS
+            .iter()
+            .find(|(dir, _)| Some(*dir) == top)
+            .map(|(_, name)| *name)
+            .filter(|name| family(name).is_some() && family(name) == family(plain));
+        match (layout, fallback) {
+            (Some(name), _) => name.to_string(),
+            (None, Some(f)) => format!("goat-synth/{f}"),
+            (None, None) => plain.to_string(),
         }
     }
 
@@ -108,7 +145,11 @@ impl Scanner<'_> {
         } else {
             "sceneflow"
         };
-        let mut e = Entry::new(&self.name(dataset, "sceneflow"), rel.to_path_buf(), right);
+        let mut e = Entry::new(
+            &self.name(rel, dataset, Some("sceneflow")),
+            rel.to_path_buf(),
+            right,
+        );
         e.split = ["TRAIN", "TEST"]
             .iter()
             .find(|s| has_component(rel, s))
@@ -139,7 +180,11 @@ impl Scanner<'_> {
         if !self.exists(&right) {
             return None;
         }
-        let mut e = Entry::new(&self.name(name, "kitti"), rel.to_path_buf(), right);
+        let mut e = Entry::new(
+            &self.name(rel, name, Some("kitti")),
+            rel.to_path_buf(),
+            right,
+        );
         e.split = rel
             .parent()?
             .parent()
@@ -178,7 +223,7 @@ impl Scanner<'_> {
             "middlebury2014"
         };
         let mut e = Entry::new(
-            &self.name(dataset, "middlebury"),
+            &self.name(rel, dataset, Some("middlebury")),
             rel.to_path_buf(),
             dir.join("im1.png"),
         );
@@ -210,7 +255,11 @@ impl Scanner<'_> {
         } else {
             middlebury_scale(rel)
         };
-        let mut e = Entry::new(dataset, rel.to_path_buf(), dir.join(right));
+        let mut e = Entry::new(
+            &self.name(rel, dataset, None),
+            rel.to_path_buf(),
+            dir.join(right),
+        );
         e.disp_left = self.some_if(dir.join(disps[0]));
         e.disp_right = self.some_if(dir.join(disps[1]));
         e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
@@ -238,7 +287,11 @@ impl Scanner<'_> {
         if !self.exists(&right) {
             return None;
         }
-        let mut e = Entry::new("fallingthings", rel.to_path_buf(), right);
+        let mut e = Entry::new(
+            &self.name(rel, "fallingthings", None),
+            rel.to_path_buf(),
+            right,
+        );
         e.disp_left = self.some_if(dir.join(format!("{stem}.left.depth.png")));
         e.disp_right = self.some_if(dir.join(format!("{stem}.right.depth.png")));
         e.calib = self.some_if(dir.join("_camera_settings.json"));

@@ -276,7 +276,22 @@ fn disp_suffix(f: DisparityFormat) -> Result<&'static str> {
     }
 }
 
-fn encode_disp(f: DisparityFormat, d: &DisparityMap) -> Result<Vec<u8>> {
+/// A pseudo disparity file's bytes. KITTI's format cannot hold a negative disparity, which a
+/// model can predict where it matches nothing: those pixels are stored as "no ground truth"
+/// (0), and disparities of 256 px or more are clamped.
+pub(crate) fn encode_disp(f: DisparityFormat, d: &DisparityMap) -> Result<Vec<u8>> {
+    let storable;
+    let d = if f == DisparityFormat::KittiPng && d.data().iter().any(|&v| v < 0.0) {
+        let v = d
+            .data()
+            .iter()
+            .map(|&v| if v < 0.0 { DisparityMap::INVALID } else { v })
+            .collect();
+        storable = DisparityMap::new(d.width(), d.height(), v)?;
+        &storable
+    } else {
+        d
+    };
     formats::encode_disparity(
         d,
         f,
@@ -310,8 +325,9 @@ pub struct FlipOptions {
     pub allow_outside_root: bool,
 }
 
+/// Running totals of a flip job, shared by the worker threads.
 #[derive(Debug, Default)]
-struct Timers {
+pub(crate) struct Timers {
     decode_ns: AtomicU64,
     model_ns: AtomicU64,
     check_ns: AtomicU64,
@@ -486,26 +502,39 @@ fn size_mismatch(root: &Path, pair: &ImagePair, l: (u32, u32), r: (u32, u32)) ->
     )
 }
 
-fn run_frame(
+/// What flipped inference gives for one frame: pseudo disparities of both views (filled as
+/// asked), their left-right check, the model's own occlusion if it has one, and the agreement
+/// of the left disparity with the frame's ground truth.
+pub(crate) struct Inferred {
+    /// Left and right pseudo disparities.
+    pub disparity: [DisparityMap; 2],
+    /// Left and right labels of the check.
+    pub labels: [LabelMap; 2],
+    /// The model's occlusion output per view, if it has one.
+    pub occlusion: [Option<Vec<f32>>; 2],
+    /// The left pseudo disparity scored against the ground truth, when the frame has it.
+    pub agreement: Option<Agreement>,
+}
+
+/// Decodes a frame, runs both passes and the check (`goat-occgen flip` and `goat`'s KITTI).
+pub(crate) fn infer_frame(
     model: &dyn StereoModel,
-    dirs: &Dirs,
+    root: &crate::paths::InputRoot,
     pair: &ImagePair,
-    opts: &FlipOptions,
+    (check, fill, limits): (&LrCheck, Fill, &Limits),
     timers: &Timers,
-) -> Result<(FrameResult, Vec<PathBuf>)> {
-    let t_frame = Instant::now();
+) -> Result<Inferred> {
     let t = Instant::now();
-    let (root, out) = (&dirs.root, &dirs.out);
     let (lp, rp) = (root.resolve(&pair.left)?, root.resolve(&pair.right)?);
     // Sizes from the headers first: a pair that disagrees is refused before any pixel is
     // decoded.
     let (ls, rs) = (
-        formats::image_size(&lp, &opts.limits)?,
-        formats::image_size(&rp, &opts.limits)?,
+        formats::image_size(&lp, limits)?,
+        formats::image_size(&rp, limits)?,
     );
     size_mismatch(root.path(), pair, ls, rs)?;
-    let l = rgb(&lp, &opts.limits)?;
-    let r = rgb(&rp, &opts.limits)?;
+    let l = rgb(&lp, limits)?;
+    let r = rgb(&rp, limits)?;
     size_mismatch(root.path(), pair, l.dimensions(), r.dimensions())?;
     let gt = match &pair.gt {
         Some(p) => {
@@ -544,8 +573,8 @@ fn run_frame(
 
     let t = Instant::now();
     let FlipPrediction { left, right } = pred;
-    let (ll, lr) = opts.check.run(&left.disparity, &right.disparity)?;
-    let (dl, dr) = match opts.fill {
+    let (ll, lr) = check.run(&left.disparity, &right.disparity)?;
+    let (dl, dr) = match fill {
         Fill::None => (left.disparity, right.disparity),
         Fill::Background => (
             fill_background(&left.disparity, &ll),
@@ -554,7 +583,35 @@ fn run_frame(
     };
     let agreement = gt.as_ref().map(|g| agreement(&pair.key, &dl, g));
     timers.check_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
+    Ok(Inferred {
+        disparity: [dl, dr],
+        labels: [ll, lr],
+        occlusion: [left.occlusion, right.occlusion],
+        agreement,
+    })
+}
 
+fn run_frame(
+    model: &dyn StereoModel,
+    dirs: &Dirs,
+    pair: &ImagePair,
+    opts: &FlipOptions,
+    timers: &Timers,
+) -> Result<(FrameResult, Vec<PathBuf>)> {
+    let t_frame = Instant::now();
+    let out = &dirs.out;
+    let Inferred {
+        disparity: [dl, dr],
+        labels: [ll, lr],
+        occlusion: [occ_l, occ_r],
+        agreement,
+    } = infer_frame(
+        model,
+        &dirs.root,
+        pair,
+        (&opts.check, opts.fill, &opts.limits),
+        timers,
+    )?;
     let t = Instant::now();
     let (sl, sr) = dirs_stems(dirs, pair);
     let mut files = Vec::new();
@@ -577,7 +634,7 @@ fn run_frame(
         &opts.outputs,
         &mut files,
     )?;
-    for (occlusion, stem) in [(&left.occlusion, &sl), (&right.occlusion, &sr)] {
+    for (occlusion, stem) in [(&occ_l, &sl), (&occ_r, &sr)] {
         if let Some(o) = occlusion {
             let (w, h) = (dl.width(), dl.height());
             let p = with_suffix(stem, ".model_occ.npy");

@@ -39,6 +39,7 @@ use crate::occlusion::LrCheck;
 use crate::paths::{output_stem, InputRoot, OutDir};
 
 pub mod flip;
+pub mod goat;
 mod lr;
 
 pub(crate) use crate::journal::Journal;
@@ -236,6 +237,22 @@ impl Dirs {
             )
             .at(out));
         }
+        Ok(Self {
+            out: OutDir::open(out, tool, share)?,
+            root,
+        })
+    }
+
+    /// [`Dirs::open`] for a job that writes into the dataset's own tree when asked (`goat`):
+    /// the output directory may be the root, since that job never replaces a file it did not
+    /// create (`goat.rs`, claims).
+    pub(crate) fn open_shared(
+        root: &Path,
+        out: &Path,
+        tool: &str,
+        share: WorkerShare,
+    ) -> Result<Self> {
+        let root = InputRoot::new(root, false)?;
         Ok(Self {
             out: OutDir::open(out, tool, share)?,
             root,
@@ -455,6 +472,7 @@ impl Tally {
 #[derive(Default)]
 pub(crate) struct GoatList {
     text: String,
+    lines: usize,
     /// Frames left out because a name has white space.
     pub refused: usize,
 }
@@ -478,6 +496,12 @@ impl GoatList {
         }
         self.text += &line.join(" ");
         self.text.push('\n');
+        self.lines += 1;
+    }
+
+    /// Lines so far.
+    pub(crate) fn lines(&self) -> usize {
+        self.lines
     }
 
     /// Writes the list as `name` under the output directory; returns the name.
