@@ -164,22 +164,23 @@ pub(crate) struct Claims {
 }
 
 impl Claims {
-    /// Reads every claim of `job` in `dir_name` of `out`, and opens this share's for appending.
+    /// Reads every claim in `dir_name` of `out` of a job whose name starts with `family`, and
+    /// opens this share's claims of job `job` for appending.
     pub(crate) fn open(
         out: &OutDir,
         dir_name: &str,
-        job: &str,
+        (family, job): (&str, &str),
         share: WorkerShare,
     ) -> Result<Self> {
-        let prefix = format!("{job}-claims-");
         let path = out.own_file(&Path::new(dir_name).join(format!(
-            "{prefix}{}-of-{}.jsonl",
+            "{job}-claims-{}-of-{}.jsonl",
             share.worker, share.workers
         )))?;
         let mut owned = std::collections::HashSet::new();
         let dir = out.path().join(dir_name);
         for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
-            if !e.file_name().to_string_lossy().starts_with(&prefix) {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if !name.starts_with(family) || !name.contains("-claims-") {
                 continue;
             }
             let Ok(text) = std::fs::read_to_string(e.path()) else {

@@ -1313,6 +1313,49 @@ mod tests {
     }
 
     #[test]
+    fn layout_names_are_their_serialised_names_and_files_do_not_collide() {
+        for l in Layout::ALL {
+            assert_eq!(Layout::from_name(l.name()), Some(l));
+            assert_eq!(serde_json::to_value(l).unwrap(), l.name());
+        }
+        assert!(Layout::DEFAULT.iter().all(|l| Layout::ALL.contains(l)));
+        // Scenes never share a file, except the settings of Falling Things' scene directory.
+        let mut seen = std::collections::HashMap::new();
+        for l in Layout::ALL {
+            for i in 0..3 {
+                for f in l.files(i) {
+                    let shared = f.starts_with("fat/") && f.to_string_lossy().contains("/_");
+                    if let Some(other) = seen.insert(f.clone(), (l, i)) {
+                        assert!(shared && other.0 == l, "{} twice", f.display());
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn relighting_and_8bit_fitting_are_what_their_layouts_promise() {
+        let mut img = RgbImage::new(2, 1);
+        img.put_pixel(0, 0, ::image::Rgb([0, 128, 250]));
+        img.put_pixel(1, 0, ::image::Rgb([255, 255, 255]));
+        let e = relit(&img, EXPOSURE_GAIN);
+        assert_eq!(e.get_pixel(0, 0).0[0], 0, "black stays black");
+        assert!(e.get_pixel(0, 0).0[1] > 128);
+        assert_eq!(e.get_pixel(1, 0).0, [255; 3], "white clips");
+        assert_eq!(relit(&img, [1.0; 3]), img, "unit gain is the identity");
+        let m = DisparityMap::new(3, 1, vec![127.0, 127.75, f32::INFINITY]).unwrap();
+        let f = fit_8bit(&m, 2.0);
+        assert_eq!(f.valid(0, 0), Some(127.0));
+        assert_eq!(f.valid(1, 0), None, "round(255.5) does not fit 8 bits");
+        // Depth beyond 6.5535 m (about 7.03 px at fx 768.16) is stored as no depth.
+        let m = DisparityMap::new(2, 1, vec![7.0, 7.1]).unwrap();
+        let d =
+            falling_things::decode(&fat_depth(&m).unwrap(), FAT_FX, &Default::default()).unwrap();
+        assert_eq!(d.valid(0, 0), None);
+        assert!((d.get(1, 0) - 7.1).abs() < 1e-3);
+    }
+
+    #[test]
     fn lidar_sparsification_is_sparse_and_keeps_values() {
         let r = Scene::random(&small(), 1).render();
         let s = sparsify_like_lidar(&r.disp_left, 9);

@@ -341,8 +341,10 @@ fn fallingthings_depth_converts_back_to_the_rendered_disparity() {
                     valid += 1;
                 }
             }
+            // The far background (below about 7 px) is beyond 16-bit depth at this fx; the
+            // objects are not.
             assert!(
-                valid * 5 > got.data().len(),
+                valid * 10 > got.data().len(),
                 "{}: {valid} valid",
                 path.display()
             );

@@ -476,4 +476,58 @@ mod tests {
             Some(Path::new("MiddEval3/trainingQ/Motorcycle/mask0nocc.png"))
         );
     }
+
+    #[test]
+    fn a_goat_synth_root_names_frames_after_their_layout_directory() {
+        let t = tempfile::tempdir().unwrap();
+        let r = t.path();
+        for f in [
+            "goat-synth.json",
+            "kitti_2012/training/colored_0/000000_10.png",
+            "kitti_2012/training/colored_1/000000_10.png",
+            "middlebury2006/HalfSize/Synth0000/view1.png",
+            "middlebury2006/HalfSize/Synth0000/view5.png",
+            "middlebury2006/HalfSize/Synth0000/disp1.png",
+            "fat/mixed/kitchen_0/000000.left.jpg",
+            "fat/mixed/kitchen_0/000000.right.jpg",
+            "eth3d/two_view_training/synth_0000/im0.png",
+            "eth3d/two_view_training/synth_0000/im1.png",
+            // Not in a layout directory of their kind: the names they always had.
+            "middlebury2014/training/image_2/000000_10.png",
+            "middlebury2014/training/image_3/000000_10.png",
+            "m2005/ArtHalf/view1.png",
+            "m2005/ArtHalf/view5.png",
+        ] {
+            touch(r, f);
+        }
+        let entries = super::super::scan(r).unwrap();
+        let got: Vec<(&str, &str)> = entries
+            .iter()
+            .map(|e| (e.key.as_str(), e.dataset.as_str()))
+            .collect();
+        assert_eq!(
+            got,
+            [
+                ("eth3d/two_view_training/synth_0000/im0", "goat-synth/eth3d"),
+                (
+                    "fat/mixed/kitchen_0/000000.left",
+                    "goat-synth/fallingthings"
+                ),
+                (
+                    "kitti_2012/training/colored_0/000000_10",
+                    "goat-synth/kitti2012"
+                ),
+                ("m2005/ArtHalf/view1", "middlebury2005"),
+                (
+                    "middlebury2006/HalfSize/Synth0000/view1",
+                    "goat-synth/middlebury2006"
+                ),
+                (
+                    "middlebury2014/training/image_2/000000_10",
+                    "goat-synth/kitti"
+                ),
+            ]
+        );
+        assert_eq!(entries[4].disp_scale, Some(2.0));
+    }
 }

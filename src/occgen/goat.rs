@@ -102,6 +102,14 @@ impl GoatDataset {
         }
     }
 
+    /// The name `goat-occgen goat` takes (`kitti2015`, `falling-things`).
+    pub fn name(self) -> String {
+        serde_json::to_value(self)
+            .ok()
+            .and_then(|v| v.as_str().map(String::from))
+            .unwrap_or_default()
+    }
+
     fn is_middlebury(self) -> bool {
         matches!(
             self,
@@ -314,7 +322,7 @@ impl GoatReport {
         let s = &self.summary;
         let mut out = format!(
             "goat-occgen goat {}: {} frames ({} of this share): {} written, {} already done, {} failed\n",
-            serde_json::to_value(s.dataset).ok().and_then(|v| v.as_str().map(String::from)).unwrap_or_default(),
+            s.dataset.name(),
             s.frames, s.assigned, self.written, self.skipped, s.failed
         );
         if let Some(f) = s.occluded_left {
@@ -898,7 +906,8 @@ pub fn run_goat(
             ),
         ));
     }
-    let dirs = Dirs::open_shared(root, out, "goat-occgen-goat", share)?;
+    let name = opts.dataset.name();
+    let dirs = Dirs::open_shared(root, out, &format!("goat-occgen-goat-{name}"), share)?;
     let (frames, discovery) = plan(root, opts, &prefix)?;
     if frames.is_empty() && discovery.is_empty() {
         return Err(Error::config(
@@ -931,13 +940,24 @@ pub fn run_goat(
     let checked: Vec<Planned> = frames.iter().map(|f| plan_of(&dirs, f, false)).collect();
     let planned: Vec<Planned> = frames.iter().map(|f| plan_of(&dirs, f, true)).collect();
     let suffix = share_suffix(share);
+    // GOAT's Middlebury lists are of the half size; another resolution's carry its letter.
+    let res = match opts.resolution {
+        Resolution::H => "",
+        Resolution::F => "_F",
+        Resolution::Q => "_Q",
+    };
     let list_names: Vec<PathBuf> = opts
         .dataset
         .lists()
         .iter()
-        .map(|n| PathBuf::from(format!("{n}{suffix}")))
+        .map(|n| match n.rsplit_once('.') {
+            Some((stem, ext)) if opts.dataset.is_middlebury() => {
+                PathBuf::from(format!("{stem}{res}.{ext}{suffix}"))
+            }
+            _ => PathBuf::from(format!("{n}{suffix}")),
+        })
         .collect();
-    let summary_name = PathBuf::from(format!("goat-occgen-goat{suffix}.json"));
+    let summary_name = PathBuf::from(format!("goat-occgen-goat-{name}{res}{suffix}.json"));
     let mut run_files = list_names.clone();
     run_files.push(summary_name.clone());
     check_outputs(&dirs, &checked, &run_files)?;
@@ -949,15 +969,16 @@ pub fn run_goat(
         model.map_or("", |(_, d)| d),
     );
     let mine = share_of(&frames, &planned, share);
+    let job = format!("goat-{name}");
     let journal = Journal::open(
         &dirs.out,
         super::JOURNAL_DIR,
-        "goat",
+        &job,
         &hash,
         share,
         opts.overwrite,
     )?;
-    let claims = Claims::open(&dirs.out, super::JOURNAL_DIR, "goat", share)?;
+    let claims = Claims::open(&dirs.out, super::JOURNAL_DIR, ("goat-", &job), share)?;
     // The run's own files are replaced only where this job wrote them before.
     let mut new_run_files = Vec::new();
     for f in &run_files {

@@ -1,0 +1,309 @@
+//! `goat-occgen goat`: every GOAT dataset turned into the tree and lists GOAT's loaders read.
+//! Each test parses the lists with GOAT's column meaning, checks every named file exists and
+//! decodes to the image's size, that sources are untouched, and that reruns resume.
+
+mod common;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use common::{bin, files, run, run_ok, stdout, synth};
+use goat_data::{formats, Limits};
+
+/// What a list column holds.
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Col {
+    /// An image (its size is the frame's).
+    Image,
+    /// A disparity file our readers detect (PFM, KITTI PNG).
+    Disp,
+    /// A Falling Things depth PNG (needs the camera's fx to read: only its size is checked).
+    Depth,
+    /// An occlusion mask (`.npy` bool).
+    Mask,
+}
+
+use Col::{Depth, Disp, Image, Mask};
+
+/// Parses `list` under `datapath` with column meaning `cols`, checks every line: the column
+/// count, every file exists, masks and disparities have the first image's size, masks are
+/// bool `.npy`. Returns the lines.
+fn check_list(datapath: &Path, list: &str, cols: &[Col]) -> Vec<Vec<String>> {
+    let text = std::fs::read_to_string(datapath.join(list)).unwrap();
+    let limits = Limits::default();
+    let mut lines = Vec::new();
+    for line in text.lines() {
+        let f: Vec<String> = line.split(' ').map(String::from).collect();
+        assert_eq!(f.len(), cols.len(), "{list}: {line}");
+        let mut size = None;
+        for (p, c) in f.iter().zip(cols) {
+            let abs = datapath.join(p);
+            assert!(abs.is_file(), "{list}: {} does not exist", abs.display());
+            let got = match c {
+                Image | Depth => {
+                    let s = formats::image_size(&abs, &limits).unwrap();
+                    (s.0 as usize, s.1 as usize)
+                }
+                Disp => {
+                    let d = formats::read_disparity(&abs, &Default::default()).unwrap().0;
+                    (d.width(), d.height())
+                }
+                Mask => {
+                    assert!(p.ends_with(".npy"), "{p}");
+                    let m = formats::read_mask(&abs, &limits).unwrap();
+                    (m.width(), m.height())
+                }
+            };
+            let want = *size.get_or_insert(got);
+            assert_eq!(got, want, "{list}: {p} has another size than the image");
+        }
+        lines.push(f);
+    }
+    lines
+}
+
+/// The bytes of every file under `dir` that is not goat-occgen's (sources).
+fn sources(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    files(dir, |_| true)
+}
+
+fn goat(dataset: &str, root: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
+    run(bin("goat-occgen")
+        .arg("goat")
+        .arg(dataset)
+        .arg(root)
+        .arg("--out")
+        .arg(out)
+        .arg("--quiet")
+        .args(extra))
+}
+
+#[test]
+fn sceneflow_gets_goats_tree_in_a_separate_datapath_and_resumes() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    synth(&ds, 3, 96, 64, 20, "sceneflow");
+    let root = ds.join("sceneflow");
+    let before = sources(&root);
+    let dp = t.path().join("datapath");
+    let o = goat("sceneflow", &root, &dp, &[]);
+    assert_eq!(o.status.code(), Some(0));
+    let lines = check_list(
+        &dp,
+        "SceneFlow_With_Occ.list",
+        &[Image, Image, Disp, Disp, Mask, Mask],
+    );
+    assert_eq!(lines.len(), 3);
+    assert_eq!(
+        lines[0][0],
+        "frames_cleanpass/flythings3d/TRAIN/A/0000/left/0000.png"
+    );
+    assert_eq!(
+        lines[0][4],
+        "occlusion/flythings3d/TRAIN/A/0000/left/0000.npy"
+    );
+    // Sources are linked, never copied or touched.
+    let link = dp.join(&lines[0][0]);
+    assert!(std::fs::symlink_metadata(&link)
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    assert_eq!(sources(&root), before);
+    // The masks equal goat-occgen lr's with the same convention.
+    let lr = t.path().join("lr");
+    run_ok(
+        bin("goat-occgen")
+            .args(["lr", "--convention", "sttr", "--format", "npy", "--quiet"])
+            .arg(&root)
+            .arg("--out")
+            .arg(&lr),
+    );
+    assert_eq!(
+        std::fs::read(dp.join(&lines[0][4])).unwrap(),
+        std::fs::read(lr.join("occlusion/TRAIN/A/0000/left/0000.npy")).unwrap()
+    );
+    // A rerun resumes and ends with the same bytes.
+    let first = files(&dp, |p| !p.starts_with(".goat-occgen"));
+    let o = goat("sceneflow", &root, &dp, &["--json"]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((j["written"].as_u64(), j["skipped"].as_u64()), (Some(0), Some(3)));
+    assert_eq!(files(&dp, |p| !p.starts_with(".goat-occgen")), first);
+    // Copies instead of links, in another datapath.
+    let dc = t.path().join("copies");
+    assert_eq!(goat("sceneflow", &root, &dc, &["--place", "copy"]).status.code(), Some(0));
+    let m = std::fs::symlink_metadata(dc.join(&lines[0][0])).unwrap();
+    assert!(m.is_file());
+}
+
+#[test]
+fn sceneflow_reproduces_a_line_of_goats_test_list() {
+    // FlyingThings3D as released: frames_cleanpass/TEST/A/0000/left/0006.png, disparity/...
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    synth(&ds, 1, 96, 64, 20, "sceneflow");
+    let ft = t.path().join("FlyingThings3D");
+    for (from, to) in [
+        ("frames_cleanpass/TRAIN/A/0000/left/0000.png", "frames_cleanpass/TEST/A/0000/left/0006.png"),
+        ("frames_cleanpass/TRAIN/A/0000/right/0000.png", "frames_cleanpass/TEST/A/0000/right/0006.png"),
+        ("disparity/TRAIN/A/0000/left/0000.pfm", "disparity/TEST/A/0000/left/0006.pfm"),
+        ("disparity/TRAIN/A/0000/right/0000.pfm", "disparity/TEST/A/0000/right/0006.pfm"),
+    ] {
+        let to = ft.join(to);
+        std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+        std::fs::copy(ds.join("sceneflow").join(from), to).unwrap();
+    }
+    let dp = t.path().join("datapath");
+    assert_eq!(goat("sceneflow", &ft, &dp, &[]).status.code(), Some(0));
+    let text = std::fs::read_to_string(dp.join("FlyingThings3D_Test_With_Occ.list")).unwrap();
+    // GOAT's FlyingThings3D_Test_With_Occ.list, first line, with its stray `//` made single.
+    let goat_line = "frames_cleanpass/flythings3d/TEST/A/0000/left/0006.png \
+        frames_cleanpass/flythings3d/TEST/A/0000/right/0006.png \
+        disparity/flythings3d//TEST/A/0000/left/0006.pfm \
+        disparity/flythings3d//TEST/A/0000/right/0006.pfm \
+        occlusion/flythings3d//TEST/A/0000/left/0006.npy \
+        occlusion/flythings3d//TEST/A/0000/right/0006.npy"
+        .replace("//", "/");
+    assert_eq!(text.trim_end(), goat_line);
+    check_list(
+        &dp,
+        "FlyingThings3D_Test_With_Occ.list",
+        &[Image, Image, Disp, Disp, Mask, Mask],
+    );
+}
+
+#[test]
+fn kitti_in_place_gets_masks_and_pseudo_ground_truth_beside_its_files_only() {
+    let t = tempfile::tempdir().unwrap();
+    let data = t.path().join("data");
+    synth(&data, 3, 160, 96, 30, "kitti");
+    std::fs::rename(data.join("kitti"), data.join("kitti_2015")).unwrap();
+    let root = data.join("kitti_2015");
+    // A file of the user's where GOAT's mask of frame 2 goes: never replaced.
+    std::fs::create_dir_all(root.join("training/occ")).unwrap();
+    std::fs::write(root.join("training/occ/000002_10.npy"), b"the user's").unwrap();
+    let before = sources(&root);
+    let o = goat("kitti2015", &root, &data, &["--pseudo-gt"]);
+    assert_eq!(o.status.code(), Some(1), "frame 2 fails, the others are written");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("training/occ/000002_10.npy") && err.contains("was not written by"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read(root.join("training/occ/000002_10.npy")).unwrap(),
+        b"the user's"
+    );
+    // Every source is as it was; only new files were added, and no links (in place).
+    let after = sources(&root);
+    for (p, b) in &before {
+        assert_eq!(after.get(p), Some(b), "{} changed", p.display());
+    }
+    let added: Vec<&PathBuf> = after.keys().filter(|p| !before.contains_key(*p)).collect();
+    for p in &added {
+        let s = p.to_string_lossy();
+        assert!(
+            s.starts_with("training/occ/") || s.starts_with("training/disp_occ_0_pseudo_gt/"),
+            "{s}"
+        );
+    }
+    assert_eq!(added.len(), 4, "{added:?}");
+    let lines = check_list(&data, "kitti2015_occ_all.list", &[Image, Image, Disp, Mask]);
+    assert_eq!(lines.len(), 2);
+    // GOAT's kitti2015_occ_all.list has this line for frame 000000.
+    assert_eq!(
+        lines[0].join(" "),
+        "kitti_2015/training/image_2/000000_10.png kitti_2015/training/image_3/000000_10.png \
+         kitti_2015/training/disp_occ_0/000000_10.png kitti_2015/training/occ/000000_10.npy"
+    );
+    // The pseudo ground truth is where load_pseudo_gt=True looks (disp_occ_0 ->
+    // disp_occ_0_pseudo_gt), a KITTI PNG of the image's size, dense where the sparse one is not.
+    let pseudo = data.join(lines[0][2].replace("disp_occ_0", "disp_occ_0_pseudo_gt"));
+    let (p, f) = formats::read_disparity(&pseudo, &Default::default()).unwrap();
+    assert_eq!(f, formats::DisparityFormat::KittiPng);
+    let sparse = formats::read_disparity(&data.join(&lines[0][2]), &Default::default())
+        .unwrap()
+        .0;
+    let valid = |d: &goat_data::DisparityMap| d.data().iter().filter(|v| v.is_finite()).count();
+    assert_eq!((p.width(), p.height()), (160, 96));
+    assert!(valid(&p) > 2 * valid(&sparse), "{} vs {}", valid(&p), valid(&sparse));
+    // Moving the user's file away lets the rerun finish frame 2 only.
+    std::fs::remove_file(root.join("training/occ/000002_10.npy")).unwrap();
+    let o = goat("kitti2015", &root, &data, &["--pseudo-gt", "--json"]);
+    assert_eq!(o.status.code(), Some(0));
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!((j["written"].as_u64(), j["skipped"].as_u64()), (Some(1), Some(2)));
+    assert_eq!(
+        check_list(&data, "kitti2015_occ_all.list", &[Image, Image, Disp, Mask]).len(),
+        3
+    );
+}
+
+#[test]
+fn bad_frames_are_reported_and_the_others_listed() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    synth(&ds, 3, 96, 64, 20, "sceneflow");
+    let root = ds.join("sceneflow");
+    let bad = root.join("disparity/TRAIN/A/0000/right/0001.pfm");
+    std::fs::write(&bad, b"Pf\n96 64\n-1.0\nshort").unwrap();
+    let dp = t.path().join("dp");
+    let o = goat("sceneflow", &root, &dp, &[]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("right/0001.pfm"), "{err}");
+    let lines = check_list(&dp, "SceneFlow_With_Occ.list", &[Image, Image, Disp, Disp, Mask, Mask]);
+    assert_eq!(lines.len(), 2);
+    assert!(stdout(&o).is_empty() || !stdout(&o).contains("0001.npy"));
+}
+
+/// Middlebury 2014 at GOAT's half and quarter size, by GOAT's recipe, compared with a NumPy
+/// transcription of that recipe (tools/reference/goat_make_mid.py) on a real scene.
+#[test]
+fn middlebury_resolutions_follow_goats_recipe_on_real_data() {
+    let Some(shared) = common::shared_data() else {
+        return;
+    };
+    let src = shared.join("middlebury2014/Motorcycle-Q");
+    let t = tempfile::tempdir().unwrap();
+    // A 2014 scene as its zip holds it (file names are facts; the bytes are the real scene's).
+    let scene = t.path().join("mb/Motorcycle-perfect");
+    std::fs::create_dir_all(&scene).unwrap();
+    for (from, to) in [
+        ("im0.png", "im0.png"),
+        ("im1.png", "im1.png"),
+        ("calib.txt", "calib.txt"),
+        ("disp0GT.pfm", "disp0.pfm"),
+        ("disp1GT.pfm", "disp1.pfm"),
+    ] {
+        std::fs::copy(src.join(from), scene.join(to)).unwrap();
+    }
+    let dp = t.path().join("dp");
+    let mut checked = 0;
+    for (res, k) in [("h", 2), ("q", 4)] {
+        let o = goat("middlebury2014", &t.path().join("mb"), &dp, &["--resolution", res]);
+        assert_eq!(o.status.code(), Some(0));
+        let dir = format!("MID_2014/training{}/Motorcycle-perfect", res.to_uppercase());
+        let o = common::python()
+            .arg(common::repo().join("tools/reference/goat_make_mid.py"))
+            .arg(&scene)
+            .arg(k.to_string())
+            .arg(dp.join(&dir))
+            .output()
+            .unwrap();
+        let text = String::from_utf8_lossy(&o.stdout);
+        eprintln!("{text}{}", String::from_utf8_lossy(&o.stderr));
+        assert!(o.status.success(), "{text}");
+        assert!(text.contains("checked 4 files, 0 mismatched"), "{text}");
+        checked += 4;
+        let list = if res == "h" {
+            "middleburry2014_train.list".to_string()
+        } else {
+            "middleburry2014_train_Q.list".to_string()
+        };
+        let lines = check_list(&dp, &list, &[Image, Image, Disp, Mask]);
+        assert_eq!(lines[0][0], format!("{dir}/im0.png"));
+        assert_eq!(lines[0][3], format!("{dir}/occ0.npy"));
+    }
+    assert_eq!(checked, 8);
+    eprintln!("checked {checked} files against the NumPy transcription of GOAT's recipe");
+}
