@@ -159,7 +159,7 @@ impl Journal {
 /// share) may replace a file only when some claim names it, so a file the user put there is
 /// never written over, and a frame cut short by a kill still resumes.
 pub(crate) struct Claims {
-    owned: std::collections::HashSet<PathBuf>,
+    owned: Mutex<std::collections::HashSet<PathBuf>>,
     file: Mutex<std::fs::File>,
 }
 
@@ -198,14 +198,17 @@ impl Claims {
             .open(&path)
             .map_err(|e| Error::io(&path, e))?;
         Ok(Self {
-            owned,
+            owned: Mutex::new(owned),
             file: Mutex::new(file),
         })
     }
 
-    /// Whether an earlier run of the job created `rel`.
+    /// Whether this run or an earlier one of the job family claimed `rel`.
     pub(crate) fn owns(&self, rel: &Path) -> bool {
-        self.owned.contains(rel)
+        self.owned
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .contains(rel)
     }
 
     /// Claims `files` (relative to the directory) before they are created; written through
@@ -218,6 +221,11 @@ impl Claims {
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
         writeln!(f, "{line}")
             .and_then(|()| f.sync_data())
-            .map_err(|e| Error::io(Path::new(".goat-occgen"), e))
+            .map_err(|e| Error::io(Path::new(".goat-occgen"), e))?;
+        self.owned
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .extend(files.iter().cloned());
+        Ok(())
     }
 }

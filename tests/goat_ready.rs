@@ -45,7 +45,9 @@ fn check_list(datapath: &Path, list: &str, cols: &[Col]) -> Vec<Vec<String>> {
                     (s.0 as usize, s.1 as usize)
                 }
                 Disp => {
-                    let d = formats::read_disparity(&abs, &Default::default()).unwrap().0;
+                    let d = formats::read_disparity(&abs, &Default::default())
+                        .unwrap()
+                        .0;
                     (d.width(), d.height())
                 }
                 Mask => {
@@ -126,11 +128,19 @@ fn sceneflow_gets_goats_tree_in_a_separate_datapath_and_resumes() {
     let first = files(&dp, |p| !p.starts_with(".goat-occgen"));
     let o = goat("sceneflow", &root, &dp, &["--json"]);
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!((j["written"].as_u64(), j["skipped"].as_u64()), (Some(0), Some(3)));
+    assert_eq!(
+        (j["written"].as_u64(), j["skipped"].as_u64()),
+        (Some(0), Some(3))
+    );
     assert_eq!(files(&dp, |p| !p.starts_with(".goat-occgen")), first);
     // Copies instead of links, in another datapath.
     let dc = t.path().join("copies");
-    assert_eq!(goat("sceneflow", &root, &dc, &["--place", "copy"]).status.code(), Some(0));
+    assert_eq!(
+        goat("sceneflow", &root, &dc, &["--place", "copy"])
+            .status
+            .code(),
+        Some(0)
+    );
     let m = std::fs::symlink_metadata(dc.join(&lines[0][0])).unwrap();
     assert!(m.is_file());
 }
@@ -143,10 +153,22 @@ fn sceneflow_reproduces_a_line_of_goats_test_list() {
     synth(&ds, 1, 96, 64, 20, "sceneflow");
     let ft = t.path().join("FlyingThings3D");
     for (from, to) in [
-        ("frames_cleanpass/TRAIN/A/0000/left/0000.png", "frames_cleanpass/TEST/A/0000/left/0006.png"),
-        ("frames_cleanpass/TRAIN/A/0000/right/0000.png", "frames_cleanpass/TEST/A/0000/right/0006.png"),
-        ("disparity/TRAIN/A/0000/left/0000.pfm", "disparity/TEST/A/0000/left/0006.pfm"),
-        ("disparity/TRAIN/A/0000/right/0000.pfm", "disparity/TEST/A/0000/right/0006.pfm"),
+        (
+            "frames_cleanpass/TRAIN/A/0000/left/0000.png",
+            "frames_cleanpass/TEST/A/0000/left/0006.png",
+        ),
+        (
+            "frames_cleanpass/TRAIN/A/0000/right/0000.png",
+            "frames_cleanpass/TEST/A/0000/right/0006.png",
+        ),
+        (
+            "disparity/TRAIN/A/0000/left/0000.pfm",
+            "disparity/TEST/A/0000/left/0006.pfm",
+        ),
+        (
+            "disparity/TRAIN/A/0000/right/0000.pfm",
+            "disparity/TEST/A/0000/right/0006.pfm",
+        ),
     ] {
         let to = ft.join(to);
         std::fs::create_dir_all(to.parent().unwrap()).unwrap();
@@ -183,7 +205,11 @@ fn kitti_in_place_gets_masks_and_pseudo_ground_truth_beside_its_files_only() {
     std::fs::write(root.join("training/occ/000002_10.npy"), b"the user's").unwrap();
     let before = sources(&root);
     let o = goat("kitti2015", &root, &data, &["--pseudo-gt"]);
-    assert_eq!(o.status.code(), Some(1), "frame 2 fails, the others are written");
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "frame 2 fails, the others are written"
+    );
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(
         err.contains("training/occ/000002_10.npy") && err.contains("was not written by"),
@@ -225,13 +251,21 @@ fn kitti_in_place_gets_masks_and_pseudo_ground_truth_beside_its_files_only() {
         .0;
     let valid = |d: &goat_data::DisparityMap| d.data().iter().filter(|v| v.is_finite()).count();
     assert_eq!((p.width(), p.height()), (160, 96));
-    assert!(valid(&p) > 2 * valid(&sparse), "{} vs {}", valid(&p), valid(&sparse));
+    assert!(
+        valid(&p) > 2 * valid(&sparse),
+        "{} vs {}",
+        valid(&p),
+        valid(&sparse)
+    );
     // Moving the user's file away lets the rerun finish frame 2 only.
     std::fs::remove_file(root.join("training/occ/000002_10.npy")).unwrap();
     let o = goat("kitti2015", &root, &data, &["--pseudo-gt", "--json"]);
     assert_eq!(o.status.code(), Some(0));
     let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!((j["written"].as_u64(), j["skipped"].as_u64()), (Some(1), Some(2)));
+    assert_eq!(
+        (j["written"].as_u64(), j["skipped"].as_u64()),
+        (Some(1), Some(2))
+    );
     assert_eq!(
         check_list(&data, "kitti2015_occ_all.list", &[Image, Image, Disp, Mask]).len(),
         3
@@ -251,7 +285,11 @@ fn bad_frames_are_reported_and_the_others_listed() {
     assert_eq!(o.status.code(), Some(1));
     let err = String::from_utf8_lossy(&o.stderr);
     assert!(err.contains("right/0001.pfm"), "{err}");
-    let lines = check_list(&dp, "SceneFlow_With_Occ.list", &[Image, Image, Disp, Disp, Mask, Mask]);
+    let lines = check_list(
+        &dp,
+        "SceneFlow_With_Occ.list",
+        &[Image, Image, Disp, Disp, Mask, Mask],
+    );
     assert_eq!(lines.len(), 2);
     assert!(stdout(&o).is_empty() || !stdout(&o).contains("0001.npy"));
 }
@@ -280,7 +318,12 @@ fn middlebury_resolutions_follow_goats_recipe_on_real_data() {
     let dp = t.path().join("dp");
     let mut checked = 0;
     for (res, k) in [("h", 2), ("q", 4)] {
-        let o = goat("middlebury2014", &t.path().join("mb"), &dp, &["--resolution", res]);
+        let o = goat(
+            "middlebury2014",
+            &t.path().join("mb"),
+            &dp,
+            &["--resolution", res],
+        );
         assert_eq!(o.status.code(), Some(0));
         let dir = format!("MID_2014/training{}/Motorcycle-perfect", res.to_uppercase());
         let o = common::python()

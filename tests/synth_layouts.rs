@@ -12,7 +12,7 @@ use common::{bin, files, run_ok, stdout, synth_args, synth_in_tempdir};
 use goat_data::formats::{self, falling_things, middlebury};
 use goat_data::manifest::Entry;
 use goat_data::synth::{sparsify_like_lidar, Rendered, Scene, SynthConfig, FAT_FX};
-use goat_data::{DisparityFormat, DisparityMap, Label, Limits, ReadOptions};
+use goat_data::{DisparityFormat, DisparityMap, Label, Limits};
 
 /// Odd sides, as GOAT halves images (and a size no layout's arithmetic may assume even).
 const W: u32 = 97;
@@ -97,8 +97,8 @@ fn rgb(path: &Path) -> image::RgbImage {
 fn mean(img: &image::RgbImage) -> [f64; 3] {
     let mut s = [0.0; 3];
     for p in img.pixels() {
-        for k in 0..3 {
-            s[k] += f64::from(p.0[k]);
+        for (acc, v) in s.iter_mut().zip(p.0) {
+            *acc += f64::from(v);
         }
     }
     s.map(|v| v / (img.width() * img.height()) as f64)

@@ -25,13 +25,14 @@ mod scan;
 pub enum Family {
     /// SceneFlow (FlyingThings3D, Monkaa, Driving) and goat-synth's `sceneflow/`.
     SceneFlow,
-    /// KITTI 2012 and 2015 and goat-synth's `kitti/`.
+    /// KITTI 2012 and 2015 and goat-synth's `kitti/`, `kitti_2015/`, `kitti_2012/`.
     Kitti,
-    /// Middlebury 2001-2014, MiddEval3 and goat-synth's `middlebury/`.
+    /// Middlebury 2001-2014, MiddEval3 and goat-synth's `middlebury/`, `middlebury2014/`,
+    /// `middlebury2005/`, `middlebury2006/`.
     Middlebury,
-    /// ETH3D two-view.
+    /// ETH3D two-view and goat-synth's `eth3d/`.
     Eth3d,
-    /// NVIDIA Falling Things.
+    /// NVIDIA Falling Things and goat-synth's `fat/`.
     FallingThings,
 }
 

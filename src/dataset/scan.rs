@@ -11,7 +11,7 @@
 //! | Middlebury 2005/2006 | `view1.png` + `view5.png` | `disp1.png`, `disp5.png` (scale 3; `Half` 2, `Full` 1) |
 //! | Middlebury 2003 | `im2.ppm` + `im6.ppm` | `disp2.pgm`, `disp6.pgm` (scale 4) |
 //! | Middlebury 2001 | `imL.png` + `imR.png` | `groundtruth.png` (scale from `info.txt`) |
-//! | Falling Things | `NNNNNN.left.jpg` + `.right.jpg` | `.left.depth.png`, fx from `_camera_settings.json` |
+//! | Falling Things | `NNNNNN.left.jpg` + `.right.jpg` | `.left.depth.png`, `.right.depth.png`, fx from `_camera_settings.json` |
 //!
 //! A root holding `goat-synth.json` is goat-synth output: a frame under one of goat-synth's layout
 //! directories ([`SYNTH_DIRS`]) whose layout is of the family found is named after that layout

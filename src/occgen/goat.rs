@@ -76,7 +76,7 @@ impl GoatDataset {
             GoatDataset::Middlebury2014 => "MID_2014",
             GoatDataset::Middlebury2006 => "MID_2006",
             GoatDataset::Middlebury2005 => "MID_2005",
-            GoatDataset::Middeval3 => "MiddEval3",
+            GoatDataset::Middeval3 => "MID_EVAL",
             GoatDataset::Eth3d => "ETH3D",
         }
     }
@@ -94,9 +94,18 @@ impl GoatDataset {
                 "middleburry2014_train.list",
                 "middleburry2014_train_7col.list",
             ],
-            GoatDataset::Middlebury2006 => &["middleburry2006_train.list"],
-            GoatDataset::Middlebury2005 => &["middleburry2005_train.list"],
-            GoatDataset::Middeval3 => &["middeval3_train.list"],
+            GoatDataset::Middlebury2006 => &[
+                "middleburry2006_train.list",
+                "middleburry2006_train_7col.list",
+            ],
+            GoatDataset::Middlebury2005 => &[
+                "middleburry2005_train.list",
+                "middleburry2005_train_7col.list",
+            ],
+            GoatDataset::Middeval3 => &[
+                "middleburry_eval_train.list",
+                "middleburry_eval_train_7col.list",
+            ],
             GoatDataset::FallingThings => &["FAT_Trainlist_occ.txt"],
             GoatDataset::Eth3d => &["ETH3D.list"],
         }
@@ -677,20 +686,25 @@ fn middlebury_frame(
     let occ = [out_dir.join("occ0.npy"), out_dir.join("occ1.npy")];
     let col = |i: usize| images[i].1.clone();
     let mut lines = vec![(0, vec![col(0), col(1), disp[0].1.clone(), occ[0].clone()])];
-    if extra.len() == 2 {
-        lines.push((
-            1,
-            vec![
-                col(0),
-                col(1),
-                col(2),
-                col(3),
-                disp[0].1.clone(),
-                disp[1].1.clone(),
-                occ[0].clone(),
-            ],
-        ));
-    }
+    // GOAT's 7-column loader (`MD_dataloder_with_occ.py`) reads im0, im1, disp0 and occ0 only;
+    // where a scene has no im1E/im1L (all but 2014), im1 stands in those columns.
+    let (e, l) = if extra.len() == 2 {
+        (col(2), col(3))
+    } else {
+        (col(1), col(1))
+    };
+    lines.push((
+        1,
+        vec![
+            col(0),
+            col(1),
+            e,
+            l,
+            disp[0].1.clone(),
+            disp[1].1.clone(),
+            occ[0].clone(),
+        ],
+    ));
     // At the source's own size the images are GOAT's as they are.
     let (place, images) = if k == 1
         && images
@@ -856,6 +870,58 @@ fn run_frame(
         }
     }
     Ok((stats, files))
+}
+
+/// KITTI 2015's frames in GOAT's mixed validation list (`KITTI_mix_val_occ.txt`, the same as
+/// `KITTI_2015_val.txt`; `docs/goat.md`, File lists); its training list has the other 180
+/// frames of 2015 and frames 0-179 of 2012.
+const KITTI2015_VAL: [u32; 20] = [
+    1, 6, 26, 38, 43, 49, 67, 81, 89, 109, 122, 129, 132, 141, 152, 159, 171, 179, 184, 187,
+];
+
+/// GOAT's mixed KITTI lists (`KITTI_mix_train_occ.txt`, `KITTI_mix_val_occ.txt`) from the two
+/// all-frames lists, once both datasets have been prepared in this datapath (by this job: a
+/// list the job did not write is not read). Lines keep GOAT's order: 2015 first, then 2012.
+fn kitti_mix(dirs: &Dirs, claims: &Claims) -> Vec<(PathBuf, String)> {
+    let read = |name: &str| {
+        let p = PathBuf::from(name);
+        if !claims.owns(&p) {
+            return None;
+        }
+        std::fs::read_to_string(dirs.out.path().join(&p)).ok()
+    };
+    let (Some(k15), Some(k12)) = (
+        read("kitti2015_occ_all.list"),
+        read("KITTI2012_occ_all.list"),
+    ) else {
+        return Vec::new();
+    };
+    // The frame number of a line: the first six digits of its left image's name.
+    let id = |line: &str| {
+        let first = line.split(' ').next().unwrap_or("");
+        let name = Path::new(first)
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned());
+        name.and_then(|n| n.get(..6).and_then(|d| d.parse::<u32>().ok()))
+    };
+    let (mut train, mut val) = (String::new(), String::new());
+    for line in k15.lines() {
+        let target = if id(line).is_some_and(|i| KITTI2015_VAL.contains(&i)) {
+            &mut val
+        } else {
+            &mut train
+        };
+        target.push_str(line);
+        target.push('\n');
+    }
+    for line in k12.lines().filter(|l| id(l).is_some_and(|i| i < 180)) {
+        train.push_str(line);
+        train.push('\n');
+    }
+    vec![
+        (PathBuf::from("KITTI_mix_train_occ.txt"), train),
+        (PathBuf::from("KITTI_mix_val_occ.txt"), val),
+    ]
 }
 
 /// A stable hash of everything that changes a `goat` run's outputs.
@@ -1030,6 +1096,25 @@ pub fn run_goat(
             list.write(&dirs.out, name.to_string_lossy().into_owned())?,
             list.lines(),
         ));
+    }
+    let kitti = matches!(
+        opts.dataset,
+        GoatDataset::Kitti2015 | GoatDataset::Kitti2012
+    );
+    if kitti && share.workers == 1 {
+        for (name, text) in kitti_mix(&dirs, &claims) {
+            let abs = dirs.out.join(&name)?;
+            if abs.exists() && !claims.owns(&name) {
+                errors.push(format!(
+                    "{}: exists and was not written by goat-occgen goat: the mixed KITTI list is not written",
+                    abs.display()
+                ));
+                continue;
+            }
+            claims.claim(std::slice::from_ref(&name))?;
+            dirs.out.write(&name, text.as_bytes())?;
+            written_lists.push((name, text.lines().count()));
+        }
     }
     errors.truncate(1000);
     let pixels: u64 = agree.iter().map(|a: &Agreement| a.pixels).sum();
