@@ -350,3 +350,155 @@ fn middlebury_resolutions_follow_goats_recipe_on_real_data() {
     assert_eq!(checked, 8);
     eprintln!("checked {checked} files against the NumPy transcription of GOAT's recipe");
 }
+
+/// Renames directory `from` under `root` to `to` (real scene names, which are facts).
+fn rename(root: &Path, from: &str, to: &str) {
+    let to = root.join(to);
+    std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+    std::fs::rename(root.join(from), to).unwrap();
+}
+
+#[test]
+fn every_other_goat_dataset_from_goat_synth_trees_with_real_names() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    synth(
+        &ds,
+        2,
+        161,
+        97,
+        24,
+        "kitti2015,kitti2012,middlebury2014,middlebury2005,middlebury2006,fallingthings,eth3d",
+    );
+    // Real scene names, so that lines of GOAT's own lists can be compared.
+    rename(&ds, "middlebury2014/Synth0000-perfect", "middlebury2014/Adirondack-perfect");
+    rename(&ds, "middlebury2005/HalfSize/Synth0000", "middlebury2005/HalfSize/Reindeer");
+    rename(&ds, "middlebury2006/HalfSize/Synth0000", "middlebury2006/HalfSize/Monopoly");
+    rename(&ds, "fat/mixed/kitchen_0", "fat/mixed/temple_0");
+    rename(&ds, "eth3d/two_view_training/synth_0000", "eth3d/two_view_training/delivery_area_1l");
+    rename(
+        &ds,
+        "eth3d/two_view_training_gt/synth_0000",
+        "eth3d/two_view_training_gt/delivery_area_1l",
+    );
+    let before = sources(&ds);
+    let dp = t.path().join("datapath");
+    for (dataset, dir) in [
+        ("kitti2015", "kitti_2015"),
+        ("kitti2012", "kitti_2012"),
+        ("middlebury2014", "middlebury2014"),
+        ("middlebury2005", "middlebury2005"),
+        ("middlebury2006", "middlebury2006"),
+        ("falling-things", "fat"),
+        ("eth3d", "eth3d"),
+    ] {
+        let o = goat(dataset, &ds.join(dir), &dp, &[]);
+        assert_eq!(o.status.code(), Some(0), "{dataset}");
+    }
+    assert_eq!(sources(&ds), before, "sources untouched");
+    let mut lines = BTreeMap::new();
+    for (list, cols) in [
+        ("kitti2015_occ_all.list", &[Image, Image, Disp, Mask][..]),
+        ("KITTI2012_occ_all.list", &[Image, Image, Disp, Mask]),
+        ("KITTI_mix_train_occ.txt", &[Image, Image, Disp, Mask]),
+        ("middleburry2014_train.list", &[Image, Image, Disp, Mask]),
+        (
+            "middleburry2014_train_7col.list",
+            &[Image, Image, Image, Image, Disp, Disp, Mask],
+        ),
+        ("middleburry2005_train.list", &[Image, Image, Disp, Mask]),
+        (
+            "middleburry2005_train_7col.list",
+            &[Image, Image, Image, Image, Disp, Disp, Mask],
+        ),
+        ("middleburry2006_train.list", &[Image, Image, Disp, Mask]),
+        ("FAT_Trainlist_occ.txt", &[Image, Image, Depth, Depth, Mask, Mask]),
+        ("ETH3D.list", &[Image, Image, Disp]),
+    ] {
+        let l = check_list(&dp, list, cols);
+        assert!(!l.is_empty(), "{list}");
+        lines.insert(list, l);
+    }
+    // Both KITTIs prepared: GOAT's mixed lists, 2015 first (frame 1 is one of GOAT's 20
+    // validation frames), then 2012.
+    assert_eq!(lines["KITTI_mix_train_occ.txt"].len(), 3);
+    assert_eq!(
+        lines["KITTI_mix_train_occ.txt"][1][0],
+        "kitti_2012/training/colored_0/000000_10.png"
+    );
+    let val = std::fs::read_to_string(dp.join("KITTI_mix_val_occ.txt")).unwrap();
+    assert!(val.starts_with("kitti_2015/training/image_2/000001_10.png "), "{val}");
+    // Lines of GOAT's own lists (data/filenames/), reproduced.
+    let has = |list: &str, line: &str| {
+        let l = &lines[list];
+        assert!(
+            l.iter().any(|f| f.join(" ") == line),
+            "{list} lacks GOAT's line {line}: {l:?}"
+        );
+    };
+    has(
+        "KITTI2012_occ_all.list",
+        "kitti_2012/training/colored_0/000001_10.png kitti_2012/training/colored_1/000001_10.png \
+         kitti_2012/training/disp_occ/000001_10.png kitti_2012/training/occ/000001_10.npy",
+    );
+    has(
+        "middleburry2014_train.list",
+        "MID_2014/trainingH/Adirondack-perfect/im0.png MID_2014/trainingH/Adirondack-perfect/im1.png \
+         MID_2014/trainingH/Adirondack-perfect/disp0.pfm MID_2014/trainingH/Adirondack-perfect/occ0.npy",
+    );
+    has(
+        "middleburry2005_train.list",
+        "MID_2005/trainingH/Reindeer/im0.png MID_2005/trainingH/Reindeer/im1.png \
+         MID_2005/trainingH/Reindeer/disp0.pfm MID_2005/trainingH/Reindeer/occ0.npy",
+    );
+    has(
+        "middleburry2006_train.list",
+        "MID_2006/trainingH/Monopoly/im0.png MID_2006/trainingH/Monopoly/im1.png \
+         MID_2006/trainingH/Monopoly/disp0.pfm MID_2006/trainingH/Monopoly/occ0.npy",
+    );
+    has(
+        "FAT_Trainlist_occ.txt",
+        "mixed/temple_0/000000.left.jpg mixed/temple_0/000000.right.jpg \
+         mixed/temple_0/000000.left.depth.png mixed/temple_0/000000.right.depth.png \
+         mixed/temple_0/000000.left.npy mixed/temple_0/000000.right.npy",
+    );
+    has(
+        "ETH3D.list",
+        "ETH3D/training/delivery_area_1l/im0.png ETH3D/training/delivery_area_1l/im1.png \
+         ETH3D/disp/delivery_area_1l/disp0GT.pfm",
+    );
+    // 2005/2006 HalfSize is GOAT's H: images placed as they are, 8-bit disparities converted
+    // to PFM (intensity / 2, unknown 0 as GOAT's recipe writes it).
+    let h = dp.join("MID_2005/trainingH/Reindeer");
+    assert!(std::fs::symlink_metadata(h.join("im0.png"))
+        .unwrap()
+        .file_type()
+        .is_symlink());
+    let png = formats::read_disparity(
+        &ds.join("middlebury2005/HalfSize/Reindeer/disp1.png"),
+        &goat_data::ReadOptions {
+            scale: Some(2.0),
+            ..Default::default()
+        },
+    )
+    .unwrap()
+    .0;
+    let pfm = formats::read_disparity(&h.join("disp0.pfm"), &Default::default())
+        .unwrap()
+        .0;
+    for (a, b) in png.data().iter().zip(pfm.data()) {
+        assert_eq!(if a.is_finite() { *a } else { 0.0 }, *b);
+    }
+    // 2014 full size halves: 161x97 -> 80x48.
+    let im0 = dp.join("MID_2014/trainingH/Adirondack-perfect/im0.png");
+    assert_eq!(formats::image_size(&im0, &Limits::default()).unwrap(), (80, 48));
+    // A resolution the source cannot give is a per-frame error naming it.
+    let o = goat(
+        "middlebury2005",
+        &ds.join("middlebury2005"),
+        &t.path().join("f"),
+        &["--resolution", "f"],
+    );
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("trainingF"));
+}
