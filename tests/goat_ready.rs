@@ -371,11 +371,27 @@ fn every_other_goat_dataset_from_goat_synth_trees_with_real_names() {
         "kitti2015,kitti2012,middlebury2014,middlebury2005,middlebury2006,fallingthings,eth3d",
     );
     // Real scene names, so that lines of GOAT's own lists can be compared.
-    rename(&ds, "middlebury2014/Synth0000-perfect", "middlebury2014/Adirondack-perfect");
-    rename(&ds, "middlebury2005/HalfSize/Synth0000", "middlebury2005/HalfSize/Reindeer");
-    rename(&ds, "middlebury2006/HalfSize/Synth0000", "middlebury2006/HalfSize/Monopoly");
+    rename(
+        &ds,
+        "middlebury2014/Synth0000-perfect",
+        "middlebury2014/Adirondack-perfect",
+    );
+    rename(
+        &ds,
+        "middlebury2005/HalfSize/Synth0000",
+        "middlebury2005/HalfSize/Reindeer",
+    );
+    rename(
+        &ds,
+        "middlebury2006/HalfSize/Synth0000",
+        "middlebury2006/HalfSize/Monopoly",
+    );
     rename(&ds, "fat/mixed/kitchen_0", "fat/mixed/temple_0");
-    rename(&ds, "eth3d/two_view_training/synth_0000", "eth3d/two_view_training/delivery_area_1l");
+    rename(
+        &ds,
+        "eth3d/two_view_training/synth_0000",
+        "eth3d/two_view_training/delivery_area_1l",
+    );
     rename(
         &ds,
         "eth3d/two_view_training_gt/synth_0000",
@@ -412,7 +428,10 @@ fn every_other_goat_dataset_from_goat_synth_trees_with_real_names() {
             &[Image, Image, Image, Image, Disp, Disp, Mask],
         ),
         ("middleburry2006_train.list", &[Image, Image, Disp, Mask]),
-        ("FAT_Trainlist_occ.txt", &[Image, Image, Depth, Depth, Mask, Mask]),
+        (
+            "FAT_Trainlist_occ.txt",
+            &[Image, Image, Depth, Depth, Mask, Mask],
+        ),
         ("ETH3D.list", &[Image, Image, Disp]),
     ] {
         let l = check_list(&dp, list, cols);
@@ -427,7 +446,10 @@ fn every_other_goat_dataset_from_goat_synth_trees_with_real_names() {
         "kitti_2012/training/colored_0/000000_10.png"
     );
     let val = std::fs::read_to_string(dp.join("KITTI_mix_val_occ.txt")).unwrap();
-    assert!(val.starts_with("kitti_2015/training/image_2/000001_10.png "), "{val}");
+    assert!(
+        val.starts_with("kitti_2015/training/image_2/000001_10.png "),
+        "{val}"
+    );
     // Lines of GOAT's own lists (data/filenames/), reproduced.
     let has = |list: &str, line: &str| {
         let l = &lines[list];
@@ -491,7 +513,10 @@ fn every_other_goat_dataset_from_goat_synth_trees_with_real_names() {
     }
     // 2014 full size halves: 161x97 -> 80x48.
     let im0 = dp.join("MID_2014/trainingH/Adirondack-perfect/im0.png");
-    assert_eq!(formats::image_size(&im0, &Limits::default()).unwrap(), (80, 48));
+    assert_eq!(
+        formats::image_size(&im0, &Limits::default()).unwrap(),
+        (80, 48)
+    );
     // A resolution the source cannot give is a per-frame error naming it.
     let o = goat(
         "middlebury2005",

@@ -219,25 +219,6 @@ impl From<PairLayoutArg> for PairLayout {
     }
 }
 
-/// `--layout` of `goat-synth`: a layout to write scenes in.
-#[allow(missing_docs)]
-#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
-pub enum SynthLayoutArg {
-    Sceneflow,
-    Kitti,
-    Middlebury,
-}
-
-impl From<SynthLayoutArg> for crate::synth::Layout {
-    fn from(a: SynthLayoutArg) -> Self {
-        match a {
-            SynthLayoutArg::Sceneflow => Self::Sceneflow,
-            SynthLayoutArg::Kitti => Self::Kitti,
-            SynthLayoutArg::Middlebury => Self::Middlebury,
-        }
-    }
-}
-
 /// `--layout` of `goat-manifest scan`: a group of the datasets a scan finds.
 #[allow(missing_docs)]
 #[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]

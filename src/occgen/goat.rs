@@ -13,7 +13,7 @@
 //!   Middlebury at GOAT's resolutions by GOAT's recipe ([`crate::resample`]) with 8-bit
 //!   disparities converted to PFM.
 //! - A file is only ever written where nothing is, or where this job wrote before: each file is
-//!   claimed in the job's journal directory before it is created ([`Claims`]), and an existing
+//!   claimed in the job's journal directory before it is created (`journal.rs`, claims), and an existing
 //!   file nobody claimed (a source, the user's own file) fails its frame instead of being
 //!   replaced. Inputs are never opened for writing.
 //! - Frames run in parallel and resume from the journal like `lr` and `flip`; the lists and the
@@ -649,7 +649,7 @@ fn middlebury_frame(
         _ => p.scale.map_or(3, |s| s.round() as usize),
     };
     let target = opts.resolution.divisor();
-    if target % source != 0 {
+    if !target.is_multiple_of(source) {
         return Err(Error::config(
             "goat",
             format!(
