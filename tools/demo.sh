@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The main job end to end on built-in data: synthesize stereo scenes with exact ground truth in
 # SceneFlow, KITTI and Middlebury layouts, inspect and convert them, build occlusion masks (left-right
-# check, and flipped inference through the bundled ONNX model), augment, validate, shard, evaluate. Output goes to demo-out/ (override with GOAT_DEMO_OUT). Safe to rerun: finished
+# check, and flipped inference through the bundled ONNX model), augment, validate, shard, evaluate,
+# and prepare GOAT-ready datasets. Output goes to demo-out/ (override with GOAT_DEMO_OUT). Safe to rerun: finished
 # scenes are kept.
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -75,4 +76,15 @@ bash tools/setup_ort.sh
   "$ds/middlebury/training/Synth0000/mask0nocc.png"
 
 echo
-echo "demo: done. Dataset in $ds/ (summary: $ds/goat-synth.json), masks in $out/occlusion/ and $out/flip/, preview $out/augment-preview/index.html, shards $out/shards/"
+echo "== 11. GOAT-ready datasets: KITTI 2015, Middlebury 2014 and Falling Things goat-synth trees"
+echo "       (real file names) turned into the tree and lists GOAT's own loaders read"
+src="$out/goat-sources"
+"$bin/goat-synth" --out "$src" --count 4 --seed 7 --layout kitti2015,middlebury2014,fallingthings --quiet
+"$bin/goat-occgen" goat kitti2015 "$src/kitti_2015" --out "$out/goat" --pseudo-gt --quiet
+"$bin/goat-occgen" goat middlebury2014 "$src/middlebury2014" --out "$out/goat" --resolution h --quiet
+"$bin/goat-occgen" goat falling-things "$src/fat" --out "$out/goat" --quiet
+for list in kitti2015_occ_all.list middleburry2014_train_7col.list FAT_Trainlist_occ.txt; do
+  echo "$list: $(wc -l < "$out/goat/$list") lines, first: $(head -n 1 "$out/goat/$list")"
+done
+
+echo "demo: done. Dataset in $ds/ (summary: $ds/goat-synth.json), masks in $out/occlusion/ and $out/flip/, preview $out/augment-preview/index.html, shards $out/shards/, GOAT datapath $out/goat/"
