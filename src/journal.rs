@@ -113,10 +113,14 @@ impl Journal {
     ) -> Option<&serde_json::Value> {
         let r = self.done.get(key).filter(|r| r.frame == frame)?;
         let intact = r.files.iter().all(|(p, size)| {
-            out.join(p)
-                .ok()
-                .and_then(|p| std::fs::symlink_metadata(p).ok())
-                .is_some_and(|m| (m.is_file() || m.file_type().is_symlink()) && m.len() == *size)
+            let Ok(abs) = out.join(p) else {
+                return false;
+            };
+            std::fs::symlink_metadata(&abs).is_ok_and(|m| {
+                // A link must still lead to a file (its target may have moved away).
+                let link = m.file_type().is_symlink();
+                (m.is_file() || (link && abs.is_file())) && m.len() == *size
+            })
         });
         intact.then_some(&r.stats)
     }
@@ -159,7 +163,8 @@ impl Journal {
 /// share) may replace a file only when some claim names it, so a file the user put there is
 /// never written over, and a frame cut short by a kill still resumes.
 pub(crate) struct Claims {
-    owned: Mutex<std::collections::HashSet<PathBuf>>,
+    /// Claims minus releases per file, over every claims file of the family.
+    owned: Mutex<HashMap<PathBuf, i64>>,
     file: Mutex<std::fs::File>,
 }
 
@@ -176,7 +181,7 @@ impl Claims {
             "{job}-claims-{}-of-{}.jsonl",
             share.worker, share.workers
         )))?;
-        let mut owned = std::collections::HashSet::new();
+        let mut owned: HashMap<PathBuf, i64> = HashMap::new();
         let dir = out.path().join(dir_name);
         for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
@@ -186,9 +191,21 @@ impl Claims {
             let Ok(text) = std::fs::read_to_string(e.path()) else {
                 continue;
             };
+            // A release follows its claim in the same file, so the sum over files counts each
+            // file's claims that still stand, whatever order the files are read in.
             for line in text.lines() {
-                if let Ok(files) = serde_json::from_str::<Vec<PathBuf>>(line) {
-                    owned.extend(files);
+                match serde_json::from_str::<ClaimLine>(line) {
+                    Ok(ClaimLine::Claim(files)) => {
+                        for f in files {
+                            *owned.entry(f).or_default() += 1;
+                        }
+                    }
+                    Ok(ClaimLine::Release { release }) => {
+                        for f in release {
+                            *owned.entry(f).or_default() -= 1;
+                        }
+                    }
+                    Err(_) => {}
                 }
             }
         }
@@ -203,29 +220,51 @@ impl Claims {
         })
     }
 
-    /// Whether this run or an earlier one of the job family claimed `rel`.
+    /// Whether this run or an earlier one of the job family claimed `rel` (and did not
+    /// release it).
     pub(crate) fn owns(&self, rel: &Path) -> bool {
         self.owned
             .lock()
             .unwrap_or_else(|p| p.into_inner())
-            .contains(rel)
+            .get(rel)
+            .is_some_and(|&n| n > 0)
     }
 
-    /// Claims `files` (relative to the directory) before they are created; written through
-    /// to the disk, so the claim survives a kill that follows.
+    /// Claims `files` (relative to the directory) before they are created. The line is
+    /// written before any of them is (a kill afterwards leaves the claim, so the next run may
+    /// finish the files).
     pub(crate) fn claim(&self, files: &[PathBuf]) -> Result<()> {
+        self.append(&ClaimLine::Claim(files.to_vec()), files, 1)
+    }
+
+    /// Releases the claims of `files` that were never created (a frame that failed first), so a
+    /// file the user puts there later is never taken for the job's.
+    pub(crate) fn release(&self, files: &[PathBuf]) -> Result<()> {
+        let line = ClaimLine::Release {
+            release: files.to_vec(),
+        };
+        self.append(&line, files, -1)
+    }
+
+    fn append(&self, line: &ClaimLine, files: &[PathBuf], delta: i64) -> Result<()> {
         if files.is_empty() {
             return Ok(());
         }
-        let line = serde_json::to_string(files).expect("serialisable");
+        let text = serde_json::to_string(line).expect("serialisable");
         let mut f = self.file.lock().unwrap_or_else(|p| p.into_inner());
-        writeln!(f, "{line}")
-            .and_then(|()| f.sync_data())
-            .map_err(|e| Error::io(Path::new(".goat-occgen"), e))?;
-        self.owned
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .extend(files.iter().cloned());
+        writeln!(f, "{text}").map_err(|e| Error::io(Path::new(".goat-occgen"), e))?;
+        let mut owned = self.owned.lock().unwrap_or_else(|p| p.into_inner());
+        for p in files {
+            *owned.entry(p.clone()).or_default() += delta;
+        }
         Ok(())
     }
+}
+
+/// A line of a claims file: the files a frame is about to create, or those it released.
+#[derive(Serialize, Deserialize)]
+#[serde(untagged)]
+enum ClaimLine {
+    Claim(Vec<PathBuf>),
+    Release { release: Vec<PathBuf> },
 }

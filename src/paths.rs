@@ -278,6 +278,19 @@ impl OutDir {
             )
             .at(&path));
         }
+        // A hard link is another name of some file, maybe an input: appending would write it.
+        use std::os::unix::fs::MetadataExt;
+        if let Ok(m) = std::fs::symlink_metadata(&path).map(|m| m.nlink()) {
+            if m > 1 {
+                return Err(Error::config(
+                    "paths",
+                    format!(
+                        "has {m} hard links; the run's own files are never written through another file's name"
+                    ),
+                )
+                .at(&path));
+            }
+        }
         Ok(path)
     }
 

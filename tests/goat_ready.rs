@@ -527,3 +527,142 @@ fn every_other_goat_dataset_from_goat_synth_trees_with_real_names() {
     assert_eq!(o.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&o.stderr).contains("trainingF"));
 }
+
+#[test]
+fn a_failed_frame_never_makes_a_later_users_file_its_own() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    synth(&ds, 2, 96, 64, 20, "sceneflow");
+    let root = ds.join("sceneflow");
+    let right = root.join("disparity/TRAIN/A/0000/right/0001.pfm");
+    let good = std::fs::read(&right).unwrap();
+    std::fs::write(&right, b"Pf\n96 64\n-1.0\nshort").unwrap();
+    // In place: the datapath is the dataset's own root.
+    assert_eq!(goat("sceneflow", &root, &root, &[]).status.code(), Some(1));
+    // The user puts a mask where the failed frame's would go, and repairs the input.
+    let mask = root.join("occlusion/flythings3d/TRAIN/A/0000/left/0001.npy");
+    std::fs::create_dir_all(mask.parent().unwrap()).unwrap();
+    std::fs::write(&mask, b"the user's").unwrap();
+    std::fs::write(&right, good).unwrap();
+    let o = goat("sceneflow", &root, &root, &[]);
+    assert_eq!(o.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&o.stderr).contains("was not written by"));
+    assert_eq!(std::fs::read(&mask).unwrap(), b"the user's");
+}
+
+#[test]
+fn a_moved_dataset_is_linked_again_and_sizes_are_checked() {
+    let t = tempfile::tempdir().unwrap();
+    let a = t.path().join("a");
+    synth(&a, 2, 96, 64, 20, "eth3d");
+    let dp = t.path().join("dp");
+    assert_eq!(
+        goat("eth3d", &a.join("eth3d"), &dp, &[]).status.code(),
+        Some(0)
+    );
+    let link = dp.join("ETH3D/training/synth_0000/im0.png");
+    // The dataset moves: the rerun from its new place links there, not to the old one.
+    let c = t.path().join("c");
+    std::fs::rename(&a, &c).unwrap();
+    let o = goat("eth3d", &c.join("eth3d"), &dp, &["--json"]);
+    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(j["written"].as_u64(), Some(2), "{j}");
+    assert_eq!(
+        std::fs::canonicalize(&link).unwrap(),
+        std::fs::canonicalize(c.join("eth3d/two_view_training/synth_0000/im0.png")).unwrap()
+    );
+    // An image of another size than its pair fails its frame, naming it.
+    let im1 = c.join("eth3d/two_view_training/synth_0001/im1.png");
+    let small = image::RgbImage::new(50, 40);
+    small.save(&im1).unwrap();
+    let o = goat("eth3d", &c.join("eth3d"), &t.path().join("dp2"), &[]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("synth_0001/im1.png") && err.contains("50x40"),
+        "{err}"
+    );
+    assert_eq!(
+        std::fs::read_to_string(t.path().join("dp2/ETH3D.list"))
+            .unwrap()
+            .lines()
+            .count(),
+        1
+    );
+}
+
+#[test]
+fn middlebury_sources_pick_the_release_size_and_report_what_is_missing() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    synth(&ds, 2, 96, 64, 20, "middlebury");
+    // MiddEval3 as downloaded at two sizes (the same synthetic scene stands for both), and
+    // a scene without the right view's ground truth.
+    let m = ds.join("middlebury");
+    let mv = t.path().join("MiddEval3");
+    for dir in ["trainingF", "trainingH"] {
+        for f in files(&m.join("training"), |_| true).keys() {
+            let to = mv.join(dir).join(f);
+            std::fs::create_dir_all(to.parent().unwrap()).unwrap();
+            std::fs::copy(m.join("training").join(f), to).unwrap();
+        }
+    }
+    std::fs::remove_file(mv.join("trainingH/Synth0001/disp1GT.pfm")).unwrap();
+    std::fs::remove_file(mv.join("trainingF/Synth0001/disp1GT.pfm")).unwrap();
+    let dp = t.path().join("dp");
+    let o = goat("middeval3", &mv, &dp, &[]);
+    assert_eq!(o.status.code(), Some(1));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("Synth0001/disp0GT.pfm") && err.contains("right-view"),
+        "{err}"
+    );
+    let lines = check_list(
+        &dp,
+        "middleburry_eval_train.list",
+        &[Image, Image, Disp, Mask],
+    );
+    assert_eq!(lines.len(), 1);
+    // trainingH is used as it is (linked), not trainingF halved.
+    let im0 = dp.join("MID_EVAL/trainingH/Synth0000/im0.png");
+    assert_eq!(
+        std::fs::canonicalize(&im0).unwrap(),
+        std::fs::canonicalize(mv.join("trainingH/Synth0000/im0.png")).unwrap()
+    );
+}
+
+#[test]
+fn falling_things_and_middlebury_keep_goats_splits() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    synth(&ds, 1, 96, 64, 20, "fallingthings,middlebury2014");
+    // A test scene of GOAT's split (`*_4`) and a 2014 -imperfect scene.
+    let fat = ds.join("fat/mixed");
+    std::fs::create_dir_all(fat.join("temple_4")).unwrap();
+    for f in files(&fat.join("kitchen_0"), |_| true).keys() {
+        std::fs::copy(fat.join("kitchen_0").join(f), fat.join("temple_4").join(f)).unwrap();
+    }
+    let mb = ds.join("middlebury2014");
+    std::fs::create_dir_all(mb.join("Synth0000-imperfect")).unwrap();
+    for f in files(&mb.join("Synth0000-perfect"), |_| true).keys() {
+        std::fs::copy(
+            mb.join("Synth0000-perfect").join(f),
+            mb.join("Synth0000-imperfect").join(f),
+        )
+        .unwrap();
+    }
+    let dp = t.path().join("dp");
+    assert_eq!(
+        goat("falling-things", &ds.join("fat"), &dp, &[])
+            .status
+            .code(),
+        Some(0)
+    );
+    assert_eq!(goat("middlebury2014", &mb, &dp, &[]).status.code(), Some(0));
+    let read = |n: &str| std::fs::read_to_string(dp.join(n)).unwrap();
+    assert!(read("FAT_Trainlist_occ.txt").starts_with("mixed/kitchen_0/"));
+    assert!(!read("FAT_Trainlist_occ.txt").contains("temple_4"));
+    assert!(read("FAT_Testlist_occ.txt").starts_with("mixed/temple_4/"));
+    assert!(!read("middleburry2014_train.list").contains("imperfect"));
+    assert!(read("middleburry2014_imperfect_train.list").contains("Synth0000-imperfect/occ0.npy"));
+}

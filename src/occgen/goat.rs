@@ -44,7 +44,7 @@ use crate::{dataset, resample};
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum GoatDataset {
-    /// SceneFlow (FlyingThings3D, Monkaa, Driving; full release or the FlyingThings3D subset).
+    /// SceneFlow full release (FlyingThings3D, Monkaa, Driving).
     Sceneflow,
     /// KITTI 2015 (`image_2`, `image_3`, `disp_occ_0`).
     Kitti2015,
@@ -93,6 +93,8 @@ impl GoatDataset {
             GoatDataset::Middlebury2014 => &[
                 "middleburry2014_train.list",
                 "middleburry2014_train_7col.list",
+                "middleburry2014_imperfect_train.list",
+                "middleburry2014_imperfect_train_7col.list",
             ],
             GoatDataset::Middlebury2006 => &[
                 "middleburry2006_train.list",
@@ -106,7 +108,11 @@ impl GoatDataset {
                 "middleburry_eval_train.list",
                 "middleburry_eval_train_7col.list",
             ],
-            GoatDataset::FallingThings => &["FAT_Trainlist_occ.txt"],
+            GoatDataset::FallingThings => &[
+                "FAT_Trainlist_occ.txt",
+                "FAT_Testlist_occ.txt",
+                "FAT_single_occ.txt",
+            ],
             GoatDataset::Eth3d => &["ETH3D.list"],
         }
     }
@@ -192,10 +198,11 @@ pub struct GoatOptions {
 /// What a frame computes.
 #[derive(Debug, Clone)]
 enum Work {
-    /// Nothing: GOAT reads the sources as they are (ETH3D).
-    None,
+    /// Nothing computed: GOAT reads the sources as they are (ETH3D), once their sizes agree.
+    Check { images: [PathBuf; 2], disp: PathBuf },
     /// Masks from the left-right check of both disparities.
     Lr {
+        images: [PathBuf; 2],
         disp: [PathBuf; 2],
         read: ReadOptions,
         occ: [PathBuf; 2],
@@ -211,6 +218,8 @@ enum Work {
     /// disparities downsampled (or converted) to PFM, masks from the check of those.
     Middlebury {
         k: usize,
+        /// Every image source (im0, im1, im1E, im1L), placed or downsampled.
+        sources: Vec<PathBuf>,
         images: Vec<(PathBuf, PathBuf)>,
         disp: [(PathBuf, PathBuf); 2],
         read: ReadOptions,
@@ -234,7 +243,7 @@ impl Frame {
     fn inputs(&self) -> Vec<PathBuf> {
         let mut v: Vec<PathBuf> = self.place.iter().map(|(s, _)| s.clone()).collect();
         match &self.work {
-            Work::None => {}
+            Work::Check { .. } => {}
             Work::Lr { disp, .. } => v.extend(disp.iter().cloned()),
             Work::Flip { pair, .. } => {
                 v.extend([pair.left.clone(), pair.right.clone()]);
@@ -251,7 +260,7 @@ impl Frame {
     /// Files the frame computes (relative to the datapath).
     fn computed(&self) -> Vec<PathBuf> {
         match &self.work {
-            Work::None => Vec::new(),
+            Work::Check { .. } => Vec::new(),
             Work::Lr { occ, .. } => occ.to_vec(),
             Work::Flip { occ, pseudo, .. } => {
                 std::iter::once(occ.clone()).chain(pseudo.clone()).collect()
@@ -277,8 +286,9 @@ struct FrameStats {
     agreement: Option<Agreement>,
 }
 
-/// The summary of a run, written to `goat-occgen-goat.json` (a function of the inputs and
-/// parameters only).
+/// The summary of a run, written to `goat-occgen-goat-{dataset}[_F|_Q][.I-of-N].json` (a
+/// function of the inputs and parameters only, except that KITTI's lists the mixed ones once
+/// the other KITTI is prepared too).
 #[derive(Debug, Clone, Serialize)]
 pub struct GoatSummary {
     /// The dataset.
@@ -484,6 +494,7 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
                         ],
                     )],
                     work: Work::Lr {
+                        images: [li.clone(), ri.clone()],
                         disp: [p.left.clone(), p.right.clone()],
                         read: read_of(&p),
                         occ,
@@ -532,34 +543,7 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
             }
         }
         d if d.is_middlebury() => {
-            let (pairs, errs) =
-                dataset::both_view_frames(root, dataset::PairLayout::Auto, None, None)?;
-            errors.extend(errs);
-            let names: &[&str] = match d {
-                GoatDataset::Middlebury2014 => &["disp0.pfm"],
-                GoatDataset::Middeval3 => &["disp0GT.pfm"],
-                _ => &["disp1.png"],
-            };
-            for p in pairs {
-                if !names.iter().any(|n| file_name(&p.left) == *n) {
-                    continue;
-                }
-                let dir = p.left.parent().unwrap_or(Path::new("")).to_path_buf();
-                // MiddEval3 ships ETH3D-like names: keep only its training scenes.
-                let grand = dir
-                    .parent()
-                    .map(file_name)
-                    .unwrap_or_default()
-                    .to_string_lossy()
-                    .into_owned();
-                if d == GoatDataset::Middeval3 && !grand.starts_with("training") {
-                    continue;
-                }
-                match middlebury_frame(root, d, &p, &dir, &grand, opts, prefix) {
-                    Ok(f) => frames.push(f),
-                    Err(e) => errors.push(e),
-                }
-            }
+            frames.extend(middlebury_frames(root, opts, prefix, &mut errors)?)
         }
         GoatDataset::FallingThings => {
             let (pairs, errs) =
@@ -577,6 +561,20 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
                     with_suffix(&goat(&p.out_left), ".npy"),
                     with_suffix(&goat(&p.out_right), ".npy"),
                 ];
+                // GOAT's split (`docs/goat.md`): scenes `*_4` are its test list, `*_0` to `*_3`
+                // its training list; the single-object scenes are in no GOAT list.
+                let scene = li
+                    .parent()
+                    .map(file_name)
+                    .unwrap_or_default()
+                    .to_string_lossy();
+                let list = if li.components().any(|c| c.as_os_str() == "single") {
+                    2
+                } else if scene.ends_with("_4") {
+                    1
+                } else {
+                    0
+                };
                 frames.push(Frame {
                     key: p.key.clone(),
                     place: vec![
@@ -585,8 +583,9 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
                         (p.left.clone(), gdl.clone()),
                         (p.right.clone(), gdr.clone()),
                     ],
-                    lines: vec![(0, vec![gl, gr, gdl, gdr, occ[0].clone(), occ[1].clone()])],
+                    lines: vec![(list, vec![gl, gr, gdl, gdr, occ[0].clone(), occ[1].clone()])],
                     work: Work::Lr {
+                        images: [li.clone(), ri.clone()],
                         disp: [p.left.clone(), p.right.clone()],
                         read: read_of(&p),
                         occ,
@@ -612,13 +611,16 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
                 );
                 frames.push(Frame {
                     key: e.key.clone(),
+                    work: Work::Check {
+                        images: [e.left.clone(), e.right.clone()],
+                        disp: gt.clone(),
+                    },
                     place: vec![
                         (e.left, gl.clone()),
                         (e.right, gr.clone()),
                         (gt, gd.clone()),
                     ],
                     lines: vec![(0, vec![gl, gr, gd])],
-                    work: Work::None,
                 });
             }
         }
@@ -627,111 +629,211 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
     Ok((frames, errors))
 }
 
-/// A Middlebury frame at the requested resolution.
-fn middlebury_frame(
+/// Full-size pixels per pixel of a Middlebury 2005/2006 scene (1 `FullSize`, 2 `HalfSize`, 3
+/// `ThirdSize`), which is also the factor of its 8-bit disparities: from a size directory in
+/// its path (the root's own path included), else from the width of `view1.png` (full size is
+/// 1240-1396 pixels wide, half 620-698, third 413-465: `docs/datasets.md`).
+fn middlebury_2005_size(root: &Path, rel: &Path, limits: &Limits) -> Option<usize> {
+    let abs = root.join(rel);
+    for c in abs.components().rev() {
+        let lower = c.as_os_str().to_string_lossy().to_ascii_lowercase();
+        for (name, k) in [("full", 1), ("half", 2), ("third", 3)] {
+            if lower.starts_with(name) {
+                return Some(k);
+            }
+        }
+    }
+    let (w, _) = formats::image_size(&abs, limits).ok()?;
+    Some(match w {
+        1000.. => 1,
+        550..=999 => 2,
+        _ => 3,
+    })
+}
+
+/// The Middlebury frames of `root` at the requested resolution: one per scene, from the source
+/// that needs no resampling where the release has one (MiddEval3's `trainingH`, a 2005
+/// `HalfSize` scene), else from the largest. Scenes with left ground truth but no right one are
+/// reported (the check needs both).
+fn middlebury_frames(
     root: &Path,
-    d: GoatDataset,
-    p: &DisparityPair,
-    dir: &Path,
-    grand: &str,
     opts: &GoatOptions,
     prefix: &Path,
-) -> Result<Frame> {
-    // Full-size pixels per source pixel: 2014 scenes are full size; MiddEval3 says it in its
-    // directory; 2005/2006 in the scale of their 8-bit maps (Full 1, Half 2, Third 3).
-    let source = match d {
-        GoatDataset::Middlebury2014 => 1,
-        GoatDataset::Middeval3 => match grand {
-            "trainingH" => 2,
-            "trainingQ" => 4,
-            _ => 1,
-        },
-        _ => p.scale.map_or(3, |s| s.round() as usize),
-    };
+    errors: &mut Vec<Error>,
+) -> Result<Vec<Frame>> {
+    let d = opts.dataset;
     let target = opts.resolution.divisor();
-    if !target.is_multiple_of(source) {
-        return Err(Error::config(
-            "goat",
-            format!(
-                "this scene is at 1/{source} of full size, which cannot be brought to {} (1/{target}) by GOAT's recipe; download a larger size",
-                opts.resolution.dir()
-            ),
-        )
-        .at(&root.join(&p.left)));
-    }
-    let k = target / source;
-    let scene = file_name(dir);
-    let out_dir = prefix.join(opts.resolution.dir()).join(scene);
-    let (im0, im1) = match (&p.left_image, &p.right_image) {
-        (Some(l), Some(r)) => (l.clone(), r.clone()),
-        _ => {
-            return Err(Error::config("goat", "no images for this scene").at(&root.join(dir)));
+    // Per output scene directory: (source size, frame), and the error of a source too small.
+    let mut best: std::collections::BTreeMap<PathBuf, (usize, Frame)> = Default::default();
+    let mut too_small: std::collections::BTreeMap<PathBuf, Error> = Default::default();
+    for e in dataset::scan(root)? {
+        if dataset::info(&e.dataset).map(|i| i.family) != Some(dataset::Family::Middlebury) {
+            continue;
         }
-    };
+        let Some(disp0) = e.disp_left.clone() else {
+            continue;
+        };
+        let dir = e.left.parent().unwrap_or(Path::new("")).to_path_buf();
+        let grand = dir
+            .parent()
+            .map(file_name)
+            .unwrap_or_default()
+            .to_string_lossy()
+            .into_owned();
+        let (wanted, source) = match d {
+            GoatDataset::Middlebury2014 => (file_name(&disp0) == "disp0.pfm", Some(1)),
+            GoatDataset::Middeval3 => (
+                file_name(&disp0) == "disp0GT.pfm" && grand.starts_with("training"),
+                Some(match grand.as_str() {
+                    "trainingH" => 2,
+                    "trainingQ" => 4,
+                    _ => 1,
+                }),
+            ),
+            _ => (
+                file_name(&e.left) == "view1.png",
+                middlebury_2005_size(root, &e.left, &opts.limits),
+            ),
+        };
+        if !wanted {
+            continue;
+        }
+        let Some(disp1) = e.disp_right.clone() else {
+            errors.push(
+                Error::config(
+                    "goat",
+                    "no right-view ground truth beside this left one: the occlusion check needs \
+                     both (MiddEval3: download the GT1 archive too)",
+                )
+                .at(&root.join(&disp0)),
+            );
+            continue;
+        };
+        let source = source.unwrap_or(3);
+        let scene = file_name(&dir);
+        let out_dir = prefix.join(opts.resolution.dir()).join(scene);
+        if !target.is_multiple_of(source) {
+            too_small.entry(out_dir).or_insert_with(|| {
+                Error::config(
+                    "goat",
+                    format!(
+                        "this scene is at 1/{source} of full size, which cannot be brought to \
+                         {} (1/{target}) by GOAT's recipe; use a larger download of it",
+                        opts.resolution.dir()
+                    ),
+                )
+                .at(&root.join(&e.left))
+            });
+            continue;
+        }
+        let k = target / source;
+        // The release's own size first (k = 1), else the largest source.
+        let better = best
+            .get(&out_dir)
+            .is_none_or(|(have, _)| (k == 1) || (*have != target && source < *have));
+        if !better {
+            continue;
+        }
+        let imperfect = scene.to_string_lossy().ends_with("-imperfect");
+        // 2005/2006 8-bit maps hold the full-size disparity: their factor is the size's.
+        let scale = (!matches!(d, GoatDataset::Middlebury2014 | GoatDataset::Middeval3))
+            .then_some(source as f32);
+        let frame = middlebury_frame(
+            (root, &e),
+            [disp0, disp1],
+            (&dir, &out_dir),
+            (k, scale),
+            imperfect,
+            opts,
+        );
+        best.insert(out_dir, (source, frame));
+    }
+    for (dir, e) in too_small {
+        if !best.contains_key(&dir) {
+            errors.push(e);
+        }
+    }
+    Ok(best.into_values().map(|(_, f)| f).collect())
+}
+
+/// A Middlebury scene downsampled by `k` into `out_dir`: its 4-column line and its 7-column
+/// one (lists 0 and 1; 2 and 3 for 2014's `-imperfect` scenes, which GOAT's lists do not hold).
+fn middlebury_frame(
+    (root, e): (&Path, &crate::manifest::Entry),
+    [disp0, disp1]: [PathBuf; 2],
+    (dir, out_dir): (&Path, &Path),
+    (k, scale): (usize, Option<f32>),
+    imperfect: bool,
+    opts: &GoatOptions,
+) -> Frame {
     let mut images = vec![
-        (im0, out_dir.join("im0.png")),
-        (im1, out_dir.join("im1.png")),
+        (e.left.clone(), out_dir.join("im0.png")),
+        (e.right.clone(), out_dir.join("im1.png")),
     ];
-    let extra: Vec<&str> = ["im1E.png", "im1L.png"]
-        .into_iter()
-        .filter(|n| root.join(dir).join(n).is_file())
-        .collect();
-    for n in &extra {
-        images.push((dir.join(n), out_dir.join(n)));
+    for n in ["im1E.png", "im1L.png"] {
+        if root.join(dir).join(n).is_file() {
+            images.push((dir.join(n), out_dir.join(n)));
+        }
     }
     let disp = [
-        (p.left.clone(), out_dir.join("disp0.pfm")),
-        (p.right.clone(), out_dir.join("disp1.pfm")),
+        (disp0, out_dir.join("disp0.pfm")),
+        (disp1, out_dir.join("disp1.pfm")),
     ];
     let occ = [out_dir.join("occ0.npy"), out_dir.join("occ1.npy")];
     let col = |i: usize| images[i].1.clone();
-    let mut lines = vec![(0, vec![col(0), col(1), disp[0].1.clone(), occ[0].clone()])];
+    let base = if imperfect { 2 } else { 0 };
+    let mut lines = vec![(
+        base,
+        vec![col(0), col(1), disp[0].1.clone(), occ[0].clone()],
+    )];
     // GOAT's 7-column loader (`MD_dataloder_with_occ.py`) reads im0, im1, disp0 and occ0 only;
     // where a scene has no im1E/im1L (all but 2014), im1 stands in those columns.
-    let (e, l) = if extra.len() == 2 {
+    let (el, ll) = if images.len() == 4 {
         (col(2), col(3))
     } else {
         (col(1), col(1))
     };
     lines.push((
-        1,
+        base + 1,
         vec![
             col(0),
             col(1),
-            e,
-            l,
+            el,
+            ll,
             disp[0].1.clone(),
             disp[1].1.clone(),
             occ[0].clone(),
         ],
     ));
-    // At the source's own size the images are GOAT's as they are.
+    let sources: Vec<PathBuf> = images.iter().map(|(s, _)| s.clone()).collect();
+    // At the source's own size PNG images are GOAT's as they are (2005's `view1.png` becomes
+    // `im0.png` by a link or copy).
     let (place, images) = if k == 1
         && images
             .iter()
-            .all(|(s, _)| s.extension().is_some_and(|e| e == "png"))
+            .all(|(s, _)| s.extension().is_some_and(|x| x == "png"))
     {
         (images, Vec::new())
     } else {
         (Vec::new(), images)
     };
-    Ok(Frame {
-        key: p.key.clone(),
+    Frame {
+        key: e.key.clone(),
         place,
         lines,
         work: Work::Middlebury {
             k,
+            sources,
             images,
             disp,
             read: ReadOptions {
                 limits: opts.limits,
-                format: p.format,
-                scale: p.scale,
+                scale,
                 ..Default::default()
             },
             occ,
         },
-    })
+    }
 }
 
 /// The left and right masks of `labels` as GOAT's `.npy` bool files.
@@ -741,7 +843,9 @@ const NPY_ONLY: OutputFormats = OutputFormats {
     middlebury: false,
 };
 
-/// Runs one frame: places its sources, computes its files; returns its statistics and files.
+/// Runs one frame: checks and claims every file it would create, then places its sources and
+/// computes its files ([`frame_work`]); a failed frame releases the claims of the files it never
+/// created. Returns its statistics and files.
 fn run_frame(
     dirs: &Dirs,
     claims: &Claims,
@@ -782,8 +886,114 @@ fn run_frame(
         }
     }
     claims.claim(&claim)?;
+    let r = frame_work(dirs, frame, &todo_place, opts, model, timers);
+    if r.is_err() {
+        let never: Vec<PathBuf> = claim
+            .into_iter()
+            .filter(|d| {
+                out.join(d)
+                    .is_ok_and(|a| std::fs::symlink_metadata(a).is_err())
+            })
+            .collect();
+        claims.release(&never)?;
+    }
+    r
+}
+
+/// Checks a frame's inputs, places its sources and computes its files.
+fn frame_work(
+    dirs: &Dirs,
+    frame: &Frame,
+    todo_place: &[(PathBuf, PathBuf)],
+    opts: &GoatOptions,
+    model: Option<&dyn StereoModel>,
+    timers: &Timers,
+) -> Result<(FrameStats, Vec<PathBuf>)> {
+    let (root, out) = (&dirs.root, &dirs.out);
+    let size_of = |rel: &Path| {
+        let p = root.resolve(rel)?;
+        let (w, h) = formats::image_size(&p, &opts.limits)?;
+        Ok::<_, Error>(((w as usize, h as usize), p))
+    };
+    // The sources' sizes agree before anything is placed or computed.
+    match &frame.work {
+        Work::Check { images, disp }
+        | Work::Lr {
+            images,
+            disp: [disp, _],
+            ..
+        } => {
+            let (a, pa) = size_of(&images[0])?;
+            let (b, pb) = size_of(&images[1])?;
+            if a != b {
+                return Err(Error::size_mismatch(
+                    "goat",
+                    format!(
+                        "is {}x{} but the left image {} is {}x{}",
+                        b.0,
+                        b.1,
+                        pa.display(),
+                        a.0,
+                        a.1
+                    ),
+                    a,
+                    b,
+                )
+                .at(&pb));
+            }
+            if let Work::Check { .. } = frame.work {
+                let p = root.resolve(disp)?;
+                let d = formats::read_disparity(
+                    &p,
+                    &ReadOptions {
+                        limits: opts.limits.within(a.0 as u32, a.1 as u32),
+                        ..Default::default()
+                    },
+                )?
+                .0;
+                if (d.width(), d.height()) != a {
+                    return Err(Error::size_mismatch(
+                        "goat",
+                        format!(
+                            "is {}x{} but the images are {}x{}",
+                            d.width(),
+                            d.height(),
+                            a.0,
+                            a.1
+                        ),
+                        a,
+                        (d.width(), d.height()),
+                    )
+                    .at(&p));
+                }
+            }
+        }
+        Work::Middlebury { sources, .. } => {
+            let (a, pa) = size_of(&sources[0])?;
+            for s in &sources[1..] {
+                let (b, pb) = size_of(s)?;
+                if a != b {
+                    return Err(Error::size_mismatch(
+                        "goat",
+                        format!(
+                            "is {}x{} but im0 {} is {}x{}",
+                            b.0,
+                            b.1,
+                            pa.display(),
+                            a.0,
+                            a.1
+                        ),
+                        a,
+                        b,
+                    )
+                    .at(&pb));
+                }
+            }
+        }
+        Work::Flip { .. } => {}
+    }
     let mut files = Vec::new();
-    for (s, dst) in &todo_place {
+    for (s, dst) in todo_place {
         out.place(dst, s, opts.place)?;
         files.push(dst.clone());
     }
@@ -801,14 +1011,35 @@ fn run_frame(
         Ok::<(), Error>(())
     };
     match &frame.work {
-        Work::None => {}
-        Work::Lr { disp, read, occ } => {
+        Work::Check { .. } => {}
+        Work::Lr {
+            images,
+            disp,
+            read,
+            occ,
+        } => {
             let l = formats::read_disparity(&root.resolve(&disp[0])?, read)?.0;
             let r = formats::read_disparity(&root.resolve(&disp[1])?, read)?.0;
+            let (size, _) = size_of(&images[0])?;
+            if (l.width(), l.height()) != size {
+                return Err(Error::size_mismatch(
+                    "goat",
+                    format!(
+                        "is {}x{} but the images are {}x{}",
+                        l.width(),
+                        l.height(),
+                        size.0,
+                        size.1
+                    ),
+                    size,
+                    (l.width(), l.height()),
+                )
+                .at(&root.path().join(&disp[0])));
+            }
             let (ll, lr) = opts
                 .check
                 .run(&l, &r)
-                .map_err(|e| e.at(&root.path().join(&disp[0])))?;
+                .map_err(|e| e.at(&root.path().join(&disp[1])))?;
             masks([ll, lr], occ, &mut files)?;
         }
         Work::Flip { pair, occ, pseudo } => {
@@ -836,11 +1067,36 @@ fn run_frame(
         }
         Work::Middlebury {
             k,
+            sources,
             images,
             disp,
             read,
             occ,
         } => {
+            // Both disparities are read and checked against the images before anything is
+            // written.
+            let (size, _) = size_of(&sources[0])?;
+            let mut full = Vec::new();
+            for (src, _) in disp {
+                let p = root.resolve(src)?;
+                let d = formats::read_disparity(&p, read)?.0;
+                if (d.width(), d.height()) != size {
+                    return Err(Error::size_mismatch(
+                        "goat",
+                        format!(
+                            "is {}x{} but the images are {}x{}",
+                            d.width(),
+                            d.height(),
+                            size.0,
+                            size.1
+                        ),
+                        size,
+                        (d.width(), d.height()),
+                    )
+                    .at(&p));
+                }
+                full.push(d);
+            }
             for (src, dst) in images {
                 let img = formats::read_rgb8(&root.resolve(src)?, &opts.limits)?;
                 let small =
@@ -853,8 +1109,7 @@ fn run_frame(
                 files.push(dst.clone());
             }
             let mut maps = Vec::new();
-            for (src, dst) in disp {
-                let full = formats::read_disparity(&root.resolve(src)?, read)?.0;
+            for ((src, dst), full) in disp.iter().zip(full) {
                 let m = if *k == 1 {
                     resample::zero_invalid(&full)?
                 } else {
@@ -865,7 +1120,10 @@ fn run_frame(
                 files.push(dst.clone());
                 maps.push(m);
             }
-            let (ll, lr) = opts.check.run(&maps[0], &maps[1])?;
+            let (ll, lr) = opts
+                .check
+                .run(&maps[0], &maps[1])
+                .map_err(|e| e.at(&root.path().join(&disp[1].0)))?;
             masks([ll, lr], occ, &mut files)?;
         }
     }
@@ -926,12 +1184,15 @@ fn kitti_mix(dirs: &Dirs, claims: &Claims) -> Vec<(PathBuf, String)> {
 
 /// A stable hash of everything that changes a `goat` run's outputs.
 fn goat_params_hash(
+    root: &Path,
     opts: &GoatOptions,
     prefix: &Path,
     model: Option<&serde_json::Value>,
     digest: &str,
 ) -> String {
+    // The root is part of it: links made from another root are not this run's.
     let extra = serde_json::to_string(&(
+        root,
         opts.dataset,
         prefix,
         opts.place,
@@ -963,28 +1224,30 @@ pub fn run_goat(
             .as_deref()
             .unwrap_or(opts.dataset.default_prefix()),
     );
-    if !prefix.as_os_str().is_empty() && !crate::paths::is_plain_relative(&prefix) {
+    let spaced = prefix.to_string_lossy().chars().any(char::is_whitespace);
+    if spaced || (!prefix.as_os_str().is_empty() && !crate::paths::is_plain_relative(&prefix)) {
         return Err(Error::config(
             "goat",
             format!(
-                "--prefix {} is not a plain relative directory name",
+                "--prefix {:?} is not a plain relative directory name without white space \
+                 (GOAT's lists split on white space)",
                 prefix.display()
             ),
         ));
     }
     let name = opts.dataset.name();
     let dirs = Dirs::open_shared(root, out, &format!("goat-occgen-goat-{name}"), share)?;
-    let (frames, discovery) = plan(root, opts, &prefix)?;
+    let (mut frames, discovery) = plan(root, opts, &prefix)?;
+    // A datapath inside the dataset holds this job's outputs, never frames of the dataset.
+    if let Ok(inside) = dirs.out.path().strip_prefix(dirs.root.canonical()) {
+        if !inside.as_os_str().is_empty() {
+            frames.retain(|f| f.inputs().iter().all(|i| !i.starts_with(inside)));
+        }
+    }
     if frames.is_empty() && discovery.is_empty() {
         return Err(Error::config(
             "goat",
-            format!(
-                "no {} frame found (is this the dataset's root as downloaded?)",
-                serde_json::to_value(opts.dataset)
-                    .ok()
-                    .and_then(|v| v.as_str().map(String::from))
-                    .unwrap_or_default()
-            ),
+            format!("no {name} frame found (is this the dataset's root as downloaded?)"),
         )
         .at(root));
     }
@@ -1029,6 +1292,7 @@ pub fn run_goat(
     check_outputs(&dirs, &checked, &run_files)?;
     let described = model.map(|(m, _)| m.describe());
     let hash = goat_params_hash(
+        dirs.root.canonical(),
         opts,
         &prefix,
         described.as_ref(),
@@ -1089,7 +1353,16 @@ pub fn run_goat(
     }
     let mut written_lists = Vec::new();
     for (list, name) in lists.iter().zip(&list_names) {
-        if list.lines() == 0 && opts.dataset.lists().len() > 1 {
+        if list.lines() == 0 {
+            // No line: no list, and none left from an earlier run to name frames that now
+            // fail (only a list this job wrote is removed; its claim goes with it).
+            let abs = dirs.out.join(name)?;
+            if claims.owns(name) {
+                if std::fs::symlink_metadata(&abs).is_ok() {
+                    std::fs::remove_file(&abs).map_err(|e| Error::io(&abs, e))?;
+                }
+                claims.release(std::slice::from_ref(name))?;
+            }
             continue;
         }
         written_lists.push((
@@ -1104,7 +1377,7 @@ pub fn run_goat(
     if kitti && share.workers == 1 {
         for (name, text) in kitti_mix(&dirs, &claims) {
             let abs = dirs.out.join(&name)?;
-            if abs.exists() && !claims.owns(&name) {
+            if std::fs::symlink_metadata(&abs).is_ok() && !claims.owns(&name) {
                 errors.push(format!(
                     "{}: exists and was not written by goat-occgen goat: the mixed KITTI list is not written",
                     abs.display()
@@ -1123,7 +1396,7 @@ pub fn run_goat(
         prefix: prefix.to_string_lossy().into_owned(),
         place: opts.place,
         resolution: opts.dataset.is_middlebury().then_some(opts.resolution),
-        frames: frames.len(),
+        frames: frames.len() + discovery.len(),
         assigned: mine.len(),
         done: t.written + t.skipped,
         failed: t.failed,
