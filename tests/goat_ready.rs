@@ -666,3 +666,50 @@ fn falling_things_and_middlebury_keep_goats_splits() {
     assert!(!read("middleburry2014_train.list").contains("imperfect"));
     assert!(read("middleburry2014_imperfect_train.list").contains("Synth0000-imperfect/occ0.npy"));
 }
+
+#[test]
+fn the_flyingthings3d_subset_keeps_its_names_and_its_sign_is_handled() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    synth(&ds, 1, 96, 64, 20, "sceneflow");
+    let sf = ds.join("sceneflow");
+    // The subset's names, disparities stored negated as AANet's and GOAT's readers expect.
+    let sub = t.path().join("FlyingThings3D_subset");
+    for side in ["left", "right"] {
+        let img = sub.join(format!("val/image_clean/{side}/0000000.png"));
+        std::fs::create_dir_all(img.parent().unwrap()).unwrap();
+        std::fs::copy(sf.join(format!("frames_cleanpass/TRAIN/A/0000/{side}/0000.png")), &img)
+            .unwrap();
+        let d = formats::read_disparity(
+            &sf.join(format!("disparity/TRAIN/A/0000/{side}/0000.pfm")),
+            &Default::default(),
+        )
+        .unwrap()
+        .0;
+        let neg: Vec<f32> = d.data().iter().map(|v| -v).collect();
+        let neg = goat_data::DisparityMap::new(d.width(), d.height(), neg).unwrap();
+        let pfm = sub.join(format!("val/disparity/{side}/0000000.pfm"));
+        std::fs::create_dir_all(pfm.parent().unwrap()).unwrap();
+        std::fs::write(&pfm, formats::pfm::encode_disparity(&neg).unwrap()).unwrap();
+    }
+    let dp = t.path().join("dp");
+    assert_eq!(goat("sceneflow", &sub, &dp, &[]).status.code(), Some(0));
+    let lines = check_list(
+        &dp,
+        "FlyingThings3D_Test_With_Occ.list",
+        &[Image, Image, Disp, Disp, Mask, Mask],
+    );
+    assert_eq!(
+        lines[0].join(" "),
+        "val/image_clean/left/0000000.png val/image_clean/right/0000000.png \
+         val/disparity/left/0000000.pfm val/disparity/right/0000000.pfm \
+         val/occlusion/left/0000000.npy val/occlusion/right/0000000.npy"
+    );
+    // The masks are those of the positive (full-release) disparities.
+    let full = t.path().join("full");
+    assert_eq!(goat("sceneflow", &sf, &full, &[]).status.code(), Some(0));
+    assert_eq!(
+        std::fs::read(dp.join("val/occlusion/left/0000000.npy")).unwrap(),
+        std::fs::read(full.join("occlusion/flythings3d/TRAIN/A/0000/left/0000.npy")).unwrap()
+    );
+}

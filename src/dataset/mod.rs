@@ -197,11 +197,13 @@ impl PairLayout {
 
 /// Image directories preferred for a SceneFlow frame, in order (a frame found in several passes
 /// is one frame for the check, listed with the first of these that it has).
-const SCENEFLOW_IMAGE_DIRS: [&str; 5] = [
+const SCENEFLOW_IMAGE_DIRS: [&str; 7] = [
     "frames_cleanpass",
     "RGB_cleanpass",
+    "image_clean",
     "frames_finalpass",
     "RGB_finalpass",
+    "image_final",
     "images",
 ];
 

@@ -4,7 +4,7 @@
 //!
 //! | dataset | recognised by | entry |
 //! |---|---|---|
-//! | SceneFlow (FlyingThings3D, Monkaa, Driving), goat-synth `sceneflow/` | `.../{frames,RGB}_{clean,final}pass/.../left/NAME.png` | right twin, `disparity/.../{left,right}/NAME.pfm` |
+//! | SceneFlow (FlyingThings3D, Monkaa, Driving; the FlyingThings3D subset's `image_{clean,final}`), goat-synth `sceneflow/` | `.../{frames,RGB}_{clean,final}pass/.../left/NAME.png` | right twin, `disparity/.../{left,right}/NAME.pfm` |
 //! | KITTI 2015 | `.../image_2/NNNNNN_10.png` | `image_3`, `disp_occ_0` |
 //! | KITTI 2012 | `.../colored_0/NNNNNN_10.png` | `colored_1`, `disp_occ` |
 //! | Middlebury 2014, MiddEval3, ETH3D, goat-synth `middlebury/` | `im0.png` + `im1.png` | `disp0GT.pfm`/`disp0.pfm`, `disp1GT.pfm`/`disp1.pfm`, `mask0nocc.png`, `calib.txt`; ETH3D's GT in `two_view_training_gt/` |
@@ -52,11 +52,13 @@ fn has_component(p: &Path, name: &str) -> bool {
 
 /// Image directories of SceneFlow-style layouts (`images` is a generic name: it only counts
 /// when the left disparity exists).
-const PASSES: [&str; 5] = [
+const PASSES: [&str; 7] = [
     "frames_cleanpass",
     "frames_finalpass",
     "RGB_cleanpass",
     "RGB_finalpass",
+    "image_clean",
+    "image_final",
     "images",
 ];
 

@@ -206,6 +206,9 @@ enum Work {
         disp: [PathBuf; 2],
         read: ReadOptions,
         occ: [PathBuf; 2],
+        /// The FlyingThings3D subset, whose disparities may be stored negated
+        /// (`docs/datasets.md`, SceneFlow): a map with no positive value is checked negated.
+        signed: bool,
     },
     /// KITTI: the left mask, and on request the dense left pseudo ground truth, by flipped
     /// inference.
@@ -445,8 +448,21 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
                     );
                     continue;
                 };
-                let goat = |r: &Path, top| {
-                    sceneflow_path(r, top).ok_or_else(|| {
+                // The FlyingThings3D subset (`train/image_clean/left/...`, no GOAT list names
+                // it) keeps its own names; masks go to `occlusion/` beside `disparity/`.
+                let subset = ["image_clean", "image_final"]
+                    .iter()
+                    .any(|d| li.components().any(|c| c.as_os_str() == *d));
+                let goat = |r: &Path, top: Option<&str>| {
+                    let mapped = if subset {
+                        match top {
+                            Some(t) => crate::pairs::replace_component(r, "disparity", t),
+                            None => Some(r.to_path_buf()),
+                        }
+                    } else {
+                        sceneflow_path(r, top)
+                    };
+                    mapped.ok_or_else(|| {
                         Error::config("goat", "not in a SceneFlow tree").at(&root.join(r))
                     })
                 };
@@ -473,7 +489,10 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
                 };
                 let g = g.map(at);
                 let occ = occ.map(at);
-                let test = p.left.components().any(|c| c.as_os_str() == "TEST");
+                let test = p
+                    .left
+                    .components()
+                    .any(|c| c.as_os_str() == "TEST" || (subset && c.as_os_str() == "val"));
                 frames.push(Frame {
                     key: p.key.clone(),
                     place: vec![
@@ -498,6 +517,7 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
                         disp: [p.left.clone(), p.right.clone()],
                         read: read_of(&p),
                         occ,
+                        signed: subset,
                     },
                 });
             }
@@ -589,6 +609,7 @@ fn plan(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<(Vec<Frame>, V
                         disp: [p.left.clone(), p.right.clone()],
                         read: read_of(&p),
                         occ,
+                        signed: false,
                     },
                 });
             }
@@ -1017,9 +1038,13 @@ fn frame_work(
             disp,
             read,
             occ,
+            signed,
         } => {
-            let l = formats::read_disparity(&root.resolve(&disp[0])?, read)?.0;
-            let r = formats::read_disparity(&root.resolve(&disp[1])?, read)?.0;
+            let read_map = |p: &Path| {
+                let d = formats::read_disparity(&root.resolve(p)?, read)?.0;
+                Ok::<_, Error>(if *signed { positive(d)? } else { d })
+            };
+            let (l, r) = (read_map(&disp[0])?, read_map(&disp[1])?);
             let (size, _) = size_of(&images[0])?;
             if (l.width(), l.height()) != size {
                 return Err(Error::size_mismatch(
@@ -1128,6 +1153,17 @@ fn frame_work(
         }
     }
     Ok((stats, files))
+}
+
+/// `d` with positive disparities: negated when it has a negative value and no positive one (the
+/// FlyingThings3D subset's sign, which reports disagree on: `docs/datasets.md`).
+fn positive(d: crate::DisparityMap) -> Result<crate::DisparityMap> {
+    let finite = || d.data().iter().filter(|v| v.is_finite());
+    if finite().any(|&v| v > 0.0) || !finite().any(|&v| v < 0.0) {
+        return Ok(d);
+    }
+    let v = d.data().iter().map(|&v| -v).collect();
+    crate::DisparityMap::new(d.width(), d.height(), v)
 }
 
 /// KITTI 2015's frames in GOAT's mixed validation list (`KITTI_mix_val_occ.txt`, the same as
