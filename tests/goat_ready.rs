@@ -678,8 +678,11 @@ fn the_flyingthings3d_subset_keeps_its_names_and_its_sign_is_handled() {
     for side in ["left", "right"] {
         let img = sub.join(format!("val/image_clean/{side}/0000000.png"));
         std::fs::create_dir_all(img.parent().unwrap()).unwrap();
-        std::fs::copy(sf.join(format!("frames_cleanpass/TRAIN/A/0000/{side}/0000.png")), &img)
-            .unwrap();
+        std::fs::copy(
+            sf.join(format!("frames_cleanpass/TRAIN/A/0000/{side}/0000.png")),
+            &img,
+        )
+        .unwrap();
         let d = formats::read_disparity(
             &sf.join(format!("disparity/TRAIN/A/0000/{side}/0000.pfm")),
             &Default::default(),
