@@ -95,7 +95,7 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
         };
         let report = run_flip(&oracle, "oracle", &root, &out, &pairs, &opts, &NoProgress).unwrap();
         assert_eq!(
-            (report.written, report.failed),
+            (report.written, report.counts.failed),
             (3, 0),
             "{:?}",
             report.errors

@@ -63,6 +63,29 @@ pub fn check_pair_size(
     .at(left))
 }
 
+/// Refuses a file of a frame whose size is not the frame's: "is WxH but REFERENCE is WxH",
+/// naming the file, with the sizes as data (`want` expected, `got` found).
+pub fn check_size(
+    context: &'static str,
+    (path, got): (&std::path::Path, (usize, usize)),
+    reference: &str,
+    want: (usize, usize),
+) -> Result<()> {
+    if got == want {
+        return Ok(());
+    }
+    Err(Error::size_mismatch(
+        context,
+        format!(
+            "is {}x{} but {reference} is {}x{}",
+            got.0, got.1, want.0, want.1
+        ),
+        want,
+        got,
+    )
+    .at(path))
+}
+
 /// Decodes an image, guessing its format from the bytes.
 ///
 /// The header is read first; its dimensions and the decoded buffer (at the real bytes per pixel

@@ -23,8 +23,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     check_outputs, elapsed_ns, keys_of, params_hash, run_frames, share_of, share_suffix,
-    with_suffix, write_view, Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats,
-    Planned, Tally,
+    with_suffix, write_view, Dirs, FractionStats, FrameCounts, FrameSource, GoatList, Journal,
+    OutputFormats, Planned, Tally,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -377,14 +377,9 @@ pub struct FlipTimings {
 /// uninterrupted one.
 #[derive(Debug, Clone, Serialize)]
 pub struct FlipSummary {
-    /// Frames found (all workers).
-    pub frames: usize,
-    /// Frames of this worker's share.
-    pub assigned: usize,
-    /// Frames of this share that are done (now or by an earlier run).
-    pub done: usize,
-    /// Frames that failed.
-    pub failed: usize,
+    /// How the frames ended.
+    #[serde(flatten)]
+    pub counts: FrameCounts,
     /// The model: file, spec, provider, runtime.
     pub model: serde_json::Value,
     /// The convention name.
@@ -445,9 +440,10 @@ impl FlipReport {
     /// GOAT list.
     pub fn render_text(&self, model: &Path) -> String {
         let mut out = format!(
-            "goat-occgen flip: {} frames ({} of this share): {} written, {} already done, {} failed; model {}; convention {}\n",
-            self.frames, self.assigned, self.written, self.skipped, self.failed,
-            model.display(), self.convention
+            "goat-occgen flip: {}; model {}; convention {}\n",
+            self.counts.render(self.written, self.skipped),
+            model.display(),
+            self.convention
         );
         if let Some(s) = self.occluded_left {
             out += &s.render_line("goat-occgen flip: pseudo-occluded fraction, left view");
@@ -776,13 +772,10 @@ pub fn run_flip(
     } else {
         None
     };
-    let mut errors = t.errors;
+    let mut errors = std::mem::take(&mut t.errors);
     errors.truncate(1000);
     let summary = FlipSummary {
-        frames: pairs.len(),
-        assigned: mine.len(),
-        done: t.written + t.skipped,
-        failed: t.failed,
+        counts: FrameCounts::of(pairs.len(), mine.len(), &t),
         model: described,
         convention: opts.convention.clone(),
         check: opts.check,

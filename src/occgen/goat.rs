@@ -27,10 +27,11 @@ use serde::{Deserialize, Serialize};
 use super::flip::{encode_disp, infer_frame, Agreement, Fill, ImagePair, Inferred, Timers};
 use super::{
     check_outputs, keys_of, params_hash, run_frames, share_of, share_suffix, with_suffix,
-    write_view, Dirs, FractionStats, GoatList, Journal, OutputFormats, Planned, Tally,
+    write_view, Dirs, FractionStats, FrameCounts, GoatList, Journal, OutputFormats, Planned, Tally,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::error::{Error, Result};
+use crate::formats::image::check_size;
 use crate::formats::{self, pfm, ReadOptions};
 use crate::journal::Claims;
 use crate::limits::Limits;
@@ -302,14 +303,9 @@ pub struct GoatSummary {
     pub place: Place,
     /// Middlebury: the resolution written.
     pub resolution: Option<Resolution>,
-    /// Frames found (all workers).
-    pub frames: usize,
-    /// Frames of this worker's share.
-    pub assigned: usize,
-    /// Frames of this share that are done (now or by an earlier run).
-    pub done: usize,
-    /// Frames that failed.
-    pub failed: usize,
+    /// How the frames ended.
+    #[serde(flatten)]
+    pub counts: FrameCounts,
     /// The convention name.
     pub convention: String,
     /// The knobs of the check.
@@ -343,9 +339,9 @@ impl GoatReport {
     pub fn render_text(&self) -> String {
         let s = &self.summary;
         let mut out = format!(
-            "goat-occgen goat {}: {} frames ({} of this share): {} written, {} already done, {} failed\n",
+            "goat-occgen goat {}: {}\n",
             s.dataset.name(),
-            s.frames, s.assigned, self.written, self.skipped, s.failed
+            s.counts.render(self.written, self.skipped)
         );
         if let Some(f) = s.occluded_left {
             out += &f.render_line("goat-occgen goat: occluded fraction, left view");
@@ -946,69 +942,25 @@ fn frame_work(
         } => {
             let (a, pa) = size_of(&images[0])?;
             let (b, pb) = size_of(&images[1])?;
-            if a != b {
-                return Err(Error::size_mismatch(
-                    "goat",
-                    format!(
-                        "is {}x{} but the left image {} is {}x{}",
-                        b.0,
-                        b.1,
-                        pa.display(),
-                        a.0,
-                        a.1
-                    ),
-                    a,
-                    b,
-                )
-                .at(&pb));
-            }
+            let left = format!("the left image {}", pa.display());
+            check_size("goat", (&pb, b), &left, a)?;
             if let Work::Check { .. } = frame.work {
                 let p = root.resolve(disp)?;
-                let d = formats::read_disparity(
-                    &p,
-                    &ReadOptions {
-                        limits: opts.limits.within(a.0 as u32, a.1 as u32),
-                        ..Default::default()
-                    },
-                )?
-                .0;
-                if (d.width(), d.height()) != a {
-                    return Err(Error::size_mismatch(
-                        "goat",
-                        format!(
-                            "is {}x{} but the images are {}x{}",
-                            d.width(),
-                            d.height(),
-                            a.0,
-                            a.1
-                        ),
-                        a,
-                        (d.width(), d.height()),
-                    )
-                    .at(&p));
-                }
+                let limits = opts.limits.within(a.0 as u32, a.1 as u32);
+                let read = ReadOptions {
+                    limits,
+                    ..Default::default()
+                };
+                let d = formats::read_disparity(&p, &read)?.0;
+                check_size("goat", (&p, (d.width(), d.height())), "the images", a)?;
             }
         }
         Work::Middlebury { sources, .. } => {
             let (a, pa) = size_of(&sources[0])?;
+            let im0 = format!("im0 {}", pa.display());
             for s in &sources[1..] {
                 let (b, pb) = size_of(s)?;
-                if a != b {
-                    return Err(Error::size_mismatch(
-                        "goat",
-                        format!(
-                            "is {}x{} but im0 {} is {}x{}",
-                            b.0,
-                            b.1,
-                            pa.display(),
-                            a.0,
-                            a.1
-                        ),
-                        a,
-                        b,
-                    )
-                    .at(&pb));
-                }
+                check_size("goat", (&pb, b), &im0, a)?;
             }
         }
         Work::Flip { .. } => {}
@@ -1046,21 +998,8 @@ fn frame_work(
             };
             let (l, r) = (read_map(&disp[0])?, read_map(&disp[1])?);
             let (size, _) = size_of(&images[0])?;
-            if (l.width(), l.height()) != size {
-                return Err(Error::size_mismatch(
-                    "goat",
-                    format!(
-                        "is {}x{} but the images are {}x{}",
-                        l.width(),
-                        l.height(),
-                        size.0,
-                        size.1
-                    ),
-                    size,
-                    (l.width(), l.height()),
-                )
-                .at(&root.path().join(&disp[0])));
-            }
+            let dl = root.path().join(&disp[0]);
+            check_size("goat", (&dl, (l.width(), l.height())), "the images", size)?;
             let (ll, lr) = opts
                 .check
                 .run(&l, &r)
@@ -1105,21 +1044,7 @@ fn frame_work(
             for (src, _) in disp {
                 let p = root.resolve(src)?;
                 let d = formats::read_disparity(&p, read)?.0;
-                if (d.width(), d.height()) != size {
-                    return Err(Error::size_mismatch(
-                        "goat",
-                        format!(
-                            "is {}x{} but the images are {}x{}",
-                            d.width(),
-                            d.height(),
-                            size.0,
-                            size.1
-                        ),
-                        size,
-                        (d.width(), d.height()),
-                    )
-                    .at(&p));
-                }
+                check_size("goat", (&p, (d.width(), d.height())), "the images", size)?;
                 full.push(d);
             }
             for (src, dst) in images {
@@ -1373,8 +1298,8 @@ pub fn run_goat(
             &timers,
         )
     });
-    let t = Tally::of(&outcomes, discovery.iter().map(|e| e.to_string()).collect());
-    let mut errors = t.errors;
+    let mut t = Tally::of(&outcomes, discovery.iter().map(|e| e.to_string()).collect());
+    let mut errors = std::mem::take(&mut t.errors);
     let mut lists: Vec<GoatList> = list_names.iter().map(|_| GoatList::default()).collect();
     let (mut occ, mut agree) = (Vec::new(), Vec::new());
     for ((f, _), o) in mine.iter().zip(&outcomes) {
@@ -1432,10 +1357,7 @@ pub fn run_goat(
         prefix: prefix.to_string_lossy().into_owned(),
         place: opts.place,
         resolution: opts.dataset.is_middlebury().then_some(opts.resolution),
-        frames: frames.len() + discovery.len(),
-        assigned: mine.len(),
-        done: t.written + t.skipped,
-        failed: t.failed,
+        counts: FrameCounts::of(frames.len() + discovery.len(), mine.len(), &t),
         convention: opts.convention.clone(),
         check: opts.check,
         params_hash: hash,

@@ -9,8 +9,8 @@ use serde::Serialize;
 
 use super::{
     check_outputs, elapsed_ns, keys_of, params_hash, run_frames, share_of, share_suffix,
-    with_suffix, write_view, Dirs, FractionStats, FrameSource, GoatList, Journal, OutputFormats,
-    Planned, Tally,
+    with_suffix, write_view, Dirs, FractionStats, FrameCounts, FrameSource, GoatList, Journal,
+    OutputFormats, Planned, Tally,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -86,14 +86,9 @@ struct Timers {
 /// writes the same bytes as an uninterrupted one.
 #[derive(Debug, Clone, Serialize)]
 pub struct LrSummary {
-    /// Frames found (all workers).
-    pub frames: usize,
-    /// Frames of this worker's share.
-    pub assigned: usize,
-    /// Frames of this share that are done (now or by an earlier run).
-    pub done: usize,
-    /// Frames that failed.
-    pub failed: usize,
+    /// How the frames ended.
+    #[serde(flatten)]
+    pub counts: FrameCounts,
     /// The convention name and every knob.
     pub convention: String,
     /// The knobs actually used (after overrides).
@@ -144,9 +139,11 @@ impl LrReport {
     /// fractions, the GOAT list.
     pub fn render_text(&self) -> String {
         let mut out = format!(
-            "goat-occgen lr: {} frames ({} of this share): {} written, {} already done, {} failed; convention {} (threshold {}, {:?})\n",
-            self.frames, self.assigned, self.written, self.skipped, self.failed,
-            self.convention, self.check.threshold, self.check.rounding
+            "goat-occgen lr: {}; convention {} (threshold {}, {:?})\n",
+            self.counts.render(self.written, self.skipped),
+            self.convention,
+            self.check.threshold,
+            self.check.rounding
         );
         if let Some(s) = self.occluded_left {
             out += &s.render_line("goat-occgen lr: occluded fraction, left view");
@@ -398,14 +395,11 @@ pub fn run_lr(
     } else {
         None
     };
-    let mut errors = t.errors;
+    let mut errors = std::mem::take(&mut t.errors);
     errors.truncate(1000);
     let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
     let summary = LrSummary {
-        frames: pairs.len(),
-        assigned: mine.len(),
-        done: t.written + t.skipped,
-        failed: t.failed,
+        counts: FrameCounts::of(pairs.len(), mine.len(), &t),
         convention: opts.convention.clone(),
         check: opts.check,
         outputs: opts.outputs,

@@ -433,6 +433,40 @@ where
     outcomes
 }
 
+/// How the frames of a run ended: part of every goat-occgen summary (flattened into it).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub struct FrameCounts {
+    /// Frames found (all workers).
+    pub frames: usize,
+    /// Frames of this worker's share.
+    pub assigned: usize,
+    /// Frames of this share that are done (now or by an earlier run).
+    pub done: usize,
+    /// Frames that failed.
+    pub failed: usize,
+}
+
+impl FrameCounts {
+    /// The counts of `frames` found, `assigned` to this share, ending as `t` says.
+    pub(crate) fn of(frames: usize, assigned: usize, t: &Tally) -> Self {
+        Self {
+            frames,
+            assigned,
+            done: t.written + t.skipped,
+            failed: t.failed,
+        }
+    }
+
+    /// `N frames (M of this share): W written, S already done, F failed`, with this
+    /// invocation's `written` and `skipped`.
+    pub fn render(&self, written: usize, skipped: usize) -> String {
+        format!(
+            "{} frames ({} of this share): {written} written, {skipped} already done, {} failed",
+            self.frames, self.assigned, self.failed
+        )
+    }
+}
+
 /// What the outcomes of a share add up to.
 pub(crate) struct Tally {
     /// Frames computed now.
