@@ -16,6 +16,17 @@ if ! PYTHONPATH=target/pydeps python3 -c "import webdataset, numpy, PIL, onnx; a
   python3 -m pip install --quiet --disable-pip-version-check --target target/pydeps \
     webdataset numpy pillow onnx==1.23.2 protobuf==7.37.0
 fi
+echo "== The Python package (python/, PyO3 + maturin) into target/pydeps-goat, and its tests"
+# The README's install command; the dev profile (dependencies optimised, the glue not) and the
+# shared target directory keep CI's build short.
+CARGO_TARGET_DIR="$PWD/target" MATURIN_PEP517_ARGS="--profile dev" \
+  python3 -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
+  --target target/pydeps-goat ./python
+if ! PYTHONPATH=target/pydeps python3 -c "import pytest" 2>/dev/null; then
+  python3 -m pip install --quiet --disable-pip-version-check --target target/pydeps pytest
+fi
+cargo build --quiet --bins
+PYTHONPATH="target/pydeps-goat:target/pydeps" python3 -m pytest -q -p no:cacheprovider python/tests
 echo "== ONNX Runtime (into .ort/)"
 bash tools/setup_ort.sh
 echo "== cargo test"

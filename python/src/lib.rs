@@ -1,0 +1,476 @@
+//! `goat_data._native`: the goat-data library for Python (PyO3, abi3), numpy in and out.
+//!
+//! Every function here is a thin conversion around the library: arrays become the library's
+//! types, the computation runs with the GIL released, results go back as numpy arrays that take
+//! over the library's buffers (no copy). Errors become `GoatError` (a `ValueError`) or `OSError`
+//! with the library's message, which names the file and the offending value. The Python package
+//! (`goat_data/__init__.py`) documents the API.
+
+use std::path::PathBuf;
+
+use goat_data::augment::{Pipeline, StereoSample};
+use goat_data::formats::{self, image::ImageEncoding, npy};
+use goat_data::{metrics, Convention, DisparityMap, ErrorKind, Label, Limits, Mask, ReadOptions};
+use image::RgbImage;
+use numpy::{
+    PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3,
+    PyUntypedArrayMethods,
+};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+create_exception!(
+    _native,
+    GoatError,
+    PyValueError,
+    "A goat-data error: a file that is not what it claims, a value a format cannot hold, \
+     inputs that disagree. The message names the file and the offending value."
+);
+
+/// The library's error as a Python exception: file-system errors as `OSError`, the rest as
+/// `GoatError`.
+fn py_err(e: goat_data::Error) -> PyErr {
+    match e.kind() {
+        ErrorKind::Io => PyOSError::new_err(e.to_string()),
+        _ => GoatError::new_err(e.to_string()),
+    }
+}
+
+type PyRes<T> = PyResult<T>;
+
+/// A `[H, W]` float32 array as a disparity map (NaN and inf become "no ground truth").
+fn to_map(a: &PyReadonlyArray2<'_, f32>) -> PyRes<DisparityMap> {
+    let (h, w) = (a.shape()[0], a.shape()[1]);
+    let data = match a.as_slice() {
+        Ok(s) => s.to_vec(),
+        Err(_) => a.as_array().iter().copied().collect(),
+    };
+    DisparityMap::new(w, h, data).map_err(py_err)
+}
+
+/// A `[H, W]` bool array as a mask.
+fn to_mask(a: &PyReadonlyArray2<'_, bool>) -> PyRes<Mask> {
+    let (h, w) = (a.shape()[0], a.shape()[1]);
+    let data = match a.as_slice() {
+        Ok(s) => s.to_vec(),
+        Err(_) => a.as_array().iter().copied().collect(),
+    };
+    Mask::new(w, h, data).map_err(py_err)
+}
+
+/// A `[H, W, 3]` uint8 array as an RGB image.
+fn to_rgb(a: &PyReadonlyArray3<'_, u8>) -> PyRes<RgbImage> {
+    let s = a.shape();
+    if s[2] != 3 {
+        return Err(GoatError::new_err(format!(
+            "an image must be [H, W, 3] uint8, got [{}, {}, {}]",
+            s[0], s[1], s[2]
+        )));
+    }
+    let data = match a.as_slice() {
+        Ok(v) => v.to_vec(),
+        Err(_) => a.as_array().iter().copied().collect(),
+    };
+    RgbImage::from_raw(s[1] as u32, s[0] as u32, data)
+        .ok_or_else(|| GoatError::new_err("image buffer does not match its shape"))
+}
+
+/// `v` (row-major, `h` rows of `w`) as a `[H, W]` array that owns the buffer.
+fn array2<'py, T: numpy::Element>(
+    py: Python<'py>,
+    v: Vec<T>,
+    w: usize,
+    h: usize,
+) -> PyRes<Bound<'py, PyArray2<T>>> {
+    PyArray1::from_vec(py, v).reshape([h, w])
+}
+
+/// A disparity map as float32 `[H, W]`, no ground truth as NaN (`invalid="nan"`) or +inf.
+fn map_array<'py>(
+    py: Python<'py>,
+    d: DisparityMap,
+    invalid: &str,
+) -> PyRes<Bound<'py, PyArray2<f32>>> {
+    let (w, h) = (d.width(), d.height());
+    let mut v = d.into_data();
+    match invalid {
+        "inf" => {}
+        "nan" => v.iter_mut().filter(|x| x.is_infinite()).for_each(|x| *x = f32::NAN),
+        "zero" => v.iter_mut().filter(|x| x.is_infinite()).for_each(|x| *x = 0.0),
+        other => {
+            return Err(GoatError::new_err(format!(
+                "invalid={other:?}: choose \"nan\", \"inf\" or \"zero\""
+            )))
+        }
+    }
+    array2(py, v, w, h)
+}
+
+fn mask_array<'py>(py: Python<'py>, m: &Mask) -> PyRes<Bound<'py, PyArray2<bool>>> {
+    array2(py, m.data().to_vec(), m.width(), m.height())
+}
+
+fn rgb_array<'py>(py: Python<'py>, img: RgbImage) -> PyRes<Bound<'py, PyArray3<u8>>> {
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    PyArray1::from_vec(py, img.into_raw()).reshape([h, w, 3])
+}
+
+/// Reads a disparity file of any format the library knows; returns the map and the format's
+/// name. `scale`: the factor of 8-bit maps (Middlebury 2003-2006), which their bytes do not say.
+#[pyfunction]
+#[pyo3(signature = (path, scale=None, invalid="nan"))]
+fn read_disparity<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    scale: Option<f32>,
+    invalid: &str,
+) -> PyRes<(Bound<'py, PyArray2<f32>>, String)> {
+    let read = ReadOptions {
+        scale,
+        ..Default::default()
+    };
+    let (d, f) = py
+        .detach(|| formats::read_disparity(&path, &read))
+        .map_err(py_err)?;
+    Ok((map_array(py, d, invalid)?, f.name().to_string()))
+}
+
+/// Writes a disparity map in the format its extension names (`.pfm`, `.png` KITTI 16-bit,
+/// `.npy`, `.exr`); NaN and inf are "no ground truth". Returns the format's name.
+#[pyfunction]
+fn write_disparity(py: Python<'_>, path: PathBuf, disp: PyReadonlyArray2<'_, f32>) -> PyRes<String> {
+    let d = to_map(&disp)?;
+    let f = py
+        .detach(|| formats::write_disparity(&path, &d, &Default::default()))
+        .map_err(py_err)?;
+    Ok(f.name().to_string())
+}
+
+/// Reads a binary mask (`.npy` bool or 0/1, a PNG: non-zero is true).
+#[pyfunction]
+fn read_mask<'py>(py: Python<'py>, path: PathBuf) -> PyRes<Bound<'py, PyArray2<bool>>> {
+    let m = py
+        .detach(|| formats::read_mask(&path, &Limits::default()))
+        .map_err(py_err)?;
+    mask_array(py, &m)
+}
+
+/// Writes a mask as `.npy` bool (GOAT's) or a 1-bit `.png` (STTR's), by extension, through a
+/// temporary file and a rename.
+#[pyfunction]
+fn write_mask(py: Python<'_>, path: PathBuf, mask: PyReadonlyArray2<'_, bool>) -> PyRes<()> {
+    let m = to_mask(&mask)?;
+    py.detach(|| {
+        let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("");
+        let bytes = match ext.to_ascii_lowercase().as_str() {
+            "npy" => npy::encode_mask(&m)?,
+            "png" => formats::encode_mask_png(&m)?,
+            _ => {
+                return Err(goat_data::Error::config(
+                    "mask",
+                    format!("cannot tell a mask format from extension {ext:?} (use .npy or .png)"),
+                )
+                .at(&path))
+            }
+        };
+        goat_data::io::write_atomic(&path, &bytes)
+    })
+    .map_err(py_err)
+}
+
+/// The left-right check of a convention, with overrides.
+fn check_of(convention: &str, threshold: Option<f32>, rounding: Option<&str>) -> PyRes<goat_data::LrCheck> {
+    let c: Convention = convention.parse().map_err(py_err)?;
+    let mut check = c.check();
+    if let Some(t) = threshold {
+        check.threshold = t;
+    }
+    if let Some(r) = rounding {
+        check.rounding = match r {
+            "round" => goat_data::Rounding::Round,
+            "floor" => goat_data::Rounding::Floor,
+            "bilinear" => goat_data::Rounding::Bilinear,
+            other => {
+                return Err(GoatError::new_err(format!(
+                    "rounding={other:?}: choose \"round\", \"floor\" or \"bilinear\""
+                )))
+            }
+        };
+    }
+    Ok(check)
+}
+
+/// Labels of both views by the left-right check.
+fn check_labels(
+    py: Python<'_>,
+    dl: &PyReadonlyArray2<'_, f32>,
+    dr: &PyReadonlyArray2<'_, f32>,
+    check: &goat_data::LrCheck,
+) -> PyRes<(goat_data::LabelMap, goat_data::LabelMap)> {
+    let (l, r) = (to_map(dl)?, to_map(dr)?);
+    py.detach(|| check.run(&l, &r)).map_err(py_err)
+}
+
+/// Occlusion masks of both views (true = occluded or out of view), as `goat-occgen lr` writes
+/// them.
+#[pyfunction]
+#[pyo3(signature = (disp_left, disp_right, convention="sttr", threshold=None, rounding=None))]
+fn occlusion<'py>(
+    py: Python<'py>,
+    disp_left: PyReadonlyArray2<'_, f32>,
+    disp_right: PyReadonlyArray2<'_, f32>,
+    convention: &str,
+    threshold: Option<f32>,
+    rounding: Option<&str>,
+) -> PyRes<(Bound<'py, PyArray2<bool>>, Bound<'py, PyArray2<bool>>)> {
+    let check = check_of(convention, threshold, rounding)?;
+    let (l, r) = check_labels(py, &disp_left, &disp_right, &check)?;
+    Ok((mask_array(py, &l.occlusion_mask())?, mask_array(py, &r.occlusion_mask())?))
+}
+
+/// The four-way labels of both views: 0 unknown, 1 visible, 2 occluded, 3 out of view.
+#[pyfunction]
+#[pyo3(signature = (disp_left, disp_right, convention="sttr", threshold=None, rounding=None))]
+fn labels<'py>(
+    py: Python<'py>,
+    disp_left: PyReadonlyArray2<'_, f32>,
+    disp_right: PyReadonlyArray2<'_, f32>,
+    convention: &str,
+    threshold: Option<f32>,
+    rounding: Option<&str>,
+) -> PyRes<(Bound<'py, PyArray2<u8>>, Bound<'py, PyArray2<u8>>)> {
+    let check = check_of(convention, threshold, rounding)?;
+    let (l, r) = check_labels(py, &disp_left, &disp_right, &check)?;
+    let codes = |m: goat_data::LabelMap| {
+        let (w, h) = (m.width(), m.height());
+        let v: Vec<u8> = m.into_data().into_iter().map(|x: Label| x as u8).collect();
+        (v, w, h)
+    };
+    let ((lv, w, h), (rv, _, _)) = (codes(l), codes(r));
+    Ok((array2(py, lv, w, h)?, array2(py, rv, w, h)?))
+}
+
+/// End-point error (mean |pred - gt|) over pixels with ground truth and a prediction.
+#[pyfunction]
+fn epe(py: Python<'_>, pred: PyReadonlyArray2<'_, f32>, gt: PyReadonlyArray2<'_, f32>) -> PyRes<Option<f64>> {
+    let (p, g) = (to_map(&pred)?, to_map(&gt)?);
+    py.detach(|| {
+        let mut e = metrics::DisparityErrors::new(&[]);
+        e.add(&p, &g, None)?;
+        Ok(e.epe())
+    })
+    .map_err(py_err)
+}
+
+/// Percentage of predicted ground-truth pixels with |pred - gt| > `threshold`.
+#[pyfunction]
+#[pyo3(signature = (pred, gt, threshold=3.0))]
+fn bad(py: Python<'_>, pred: PyReadonlyArray2<'_, f32>, gt: PyReadonlyArray2<'_, f32>, threshold: f32) -> PyRes<Option<f64>> {
+    let (p, g) = (to_map(&pred)?, to_map(&gt)?);
+    py.detach(|| {
+        let mut e = metrics::DisparityErrors::new(&[threshold]);
+        e.add(&p, &g, None)?;
+        Ok(e.bad_percent(0))
+    })
+    .map_err(py_err)
+}
+
+/// KITTI 2015 D1-all (%), as the devkit computes it (missing predictions interpolated).
+#[pyfunction]
+fn kitti_d1(py: Python<'_>, pred: PyReadonlyArray2<'_, f32>, gt: PyReadonlyArray2<'_, f32>) -> PyRes<Option<f64>> {
+    let (p, g) = (to_map(&pred)?, to_map(&gt)?);
+    py.detach(|| metrics::kitti2015_d1(&p, &g, None).map(|r| r.all.percent()))
+        .map_err(py_err)
+}
+
+/// MiddEval3 `evaldisp`: `{"bad", "invalid", "total_bad", "avg_err", "rms"}` (percentages and
+/// pixels at ground-truth resolution).
+#[pyfunction]
+#[pyo3(signature = (pred, gt, max_disp, bad_threshold=2.0, mask=None, round=false))]
+#[allow(clippy::too_many_arguments)]
+fn middlebury_evaldisp<'py>(
+    py: Python<'py>,
+    pred: PyReadonlyArray2<'_, f32>,
+    gt: PyReadonlyArray2<'_, f32>,
+    max_disp: f32,
+    bad_threshold: f32,
+    mask: Option<PyReadonlyArray2<'_, u8>>,
+    round: bool,
+) -> PyRes<Bound<'py, PyDict>> {
+    let (p, g) = (to_map(&pred)?, to_map(&gt)?);
+    let m: Option<Vec<u8>> = mask.map(|m| m.as_array().iter().copied().collect());
+    let opts = metrics::MiddleburyOptions {
+        bad_threshold,
+        max_disp,
+        round,
+    };
+    let r = py
+        .detach(|| metrics::middlebury(&p, &g, m.as_deref(), &opts))
+        .map_err(py_err)?;
+    let d = PyDict::new(py);
+    d.set_item("bad", r.bad_percent())?;
+    d.set_item("invalid", r.invalid_percent())?;
+    d.set_item("total_bad", r.total_bad_percent())?;
+    d.set_item("avg_err", r.avg_err())?;
+    d.set_item("rms", r.rms())?;
+    Ok(d)
+}
+
+/// Occlusion scores of a predicted mask against the truth (optionally where `valid`):
+/// `{"precision", "recall", "iou_occluded", "iou_visible", "mean_iou"}`.
+#[pyfunction]
+#[pyo3(signature = (pred, truth, valid=None))]
+fn occlusion_scores<'py>(
+    py: Python<'py>,
+    pred: PyReadonlyArray2<'_, bool>,
+    truth: PyReadonlyArray2<'_, bool>,
+    valid: Option<PyReadonlyArray2<'_, bool>>,
+) -> PyRes<Bound<'py, PyDict>> {
+    let (p, t) = (to_mask(&pred)?, to_mask(&truth)?);
+    let v = valid.map(|v| to_mask(&v)).transpose()?;
+    let s = py
+        .detach(|| metrics::OcclusionScores::of(&p, &t, v.as_ref()))
+        .map_err(py_err)?;
+    let d = PyDict::new(py);
+    d.set_item("precision", s.precision())?;
+    d.set_item("recall", s.recall())?;
+    d.set_item("iou_occluded", s.iou_occluded())?;
+    d.set_item("iou_visible", s.iou_visible())?;
+    d.set_item("mean_iou", s.mean_iou())?;
+    Ok(d)
+}
+
+/// Decodes an image file's bytes (PNG, JPEG, PPM) to `[H, W, 3]` uint8, within the library's
+/// limits.
+#[pyfunction]
+fn decode_image<'py>(py: Python<'py>, data: &[u8]) -> PyRes<Bound<'py, PyArray3<u8>>> {
+    let bytes = data.to_vec();
+    let img = py
+        .detach(|| formats::image::decode(&bytes, &Limits::default()).map(|i| i.to_rgb8()))
+        .map_err(py_err)?;
+    rgb_array(py, img)
+}
+
+/// Reads an image file to `[H, W, 3]` uint8.
+#[pyfunction]
+fn read_image<'py>(py: Python<'py>, path: PathBuf) -> PyRes<Bound<'py, PyArray3<u8>>> {
+    let img = py
+        .detach(|| formats::read_rgb8(&path, &Limits::default()))
+        .map_err(py_err)?;
+    rgb_array(py, img)
+}
+
+/// Encodes `[H, W, 3]` uint8 as PNG bytes.
+#[pyfunction]
+fn encode_png<'py>(py: Python<'py>, image: PyReadonlyArray3<'_, u8>) -> PyRes<Bound<'py, pyo3::types::PyBytes>> {
+    let img = to_rgb(&image)?;
+    let png = py
+        .detach(|| formats::image::encode(&image::DynamicImage::ImageRgb8(img), ImageEncoding::Png))
+        .map_err(py_err)?;
+    Ok(pyo3::types::PyBytes::new(py, &png))
+}
+
+/// GOAT's augmentation pipeline with a run seed (`goat-augment`, `goat-shards --augment`).
+#[pyclass(frozen, module = "goat_data._native")]
+struct Augment {
+    pipeline: Pipeline,
+    seed: u64,
+}
+
+/// `d[k]`, unless missing or `None`.
+fn item<'py>(d: &Bound<'py, PyDict>, k: &str) -> PyRes<Option<Bound<'py, PyAny>>> {
+    Ok(d.get_item(k)?.filter(|v| !v.is_none()))
+}
+
+#[pymethods]
+impl Augment {
+    /// `pipeline`: the pipeline's JSON text (`goat-augment`'s format), or `None` for GOAT's.
+    #[new]
+    #[pyo3(signature = (pipeline=None, seed=0))]
+    fn new(pipeline: Option<&str>, seed: u64) -> PyRes<Self> {
+        let pipeline = match pipeline {
+            Some(text) => Pipeline::from_json(text).map_err(py_err)?,
+            None => goat_data::augment::goat_pipeline(),
+        };
+        Ok(Self { pipeline, seed })
+    }
+
+    /// Applies the pipeline to `sample` (`left`, `right` `[H, W, 3]` uint8; optional `disp`,
+    /// `disp_right` float32, `occ`, `occ_right` bool) with the generator of (seed, `key`).
+    /// Returns the new sample and the drawn parameters as JSON text.
+    fn apply<'py>(
+        &self,
+        py: Python<'py>,
+        sample: &Bound<'py, PyDict>,
+        key: &str,
+    ) -> PyRes<(Bound<'py, PyDict>, String)> {
+        let need = |k: &str| {
+            item(sample, k)?
+                .ok_or_else(|| GoatError::new_err(format!("the sample has no {k:?}")))
+        };
+        let img = |k: &str| -> PyRes<RgbImage> { to_rgb(&need(k)?.extract::<PyReadonlyArray3<u8>>()?) };
+        let disp = |k: &str| -> PyRes<Option<DisparityMap>> {
+            item(sample, k)?
+                .map(|v| to_map(&v.extract::<PyReadonlyArray2<f32>>()?))
+                .transpose()
+        };
+        let mask = |k: &str| -> PyRes<Option<Mask>> {
+            item(sample, k)?
+                .map(|v| to_mask(&v.extract::<PyReadonlyArray2<bool>>()?))
+                .transpose()
+        };
+        let mut s = StereoSample::new(img("left")?, img("right")?).map_err(py_err)?;
+        s.disp_left = disp("disp")?;
+        s.disp_right = disp("disp_right")?;
+        s.occ_left = mask("occ")?;
+        s.occ_right = mask("occ_right")?;
+        let (pipeline, seed) = (&self.pipeline, self.seed);
+        let (out, log) = py
+            .detach(|| pipeline.apply_owned(s, seed, key))
+            .map_err(py_err)?;
+        let d = PyDict::new(py);
+        d.set_item("left", rgb_array(py, out.left)?)?;
+        d.set_item("right", rgb_array(py, out.right)?)?;
+        if let Some(m) = out.disp_left {
+            d.set_item("disp", map_array(py, m, "nan")?)?;
+        }
+        if let Some(m) = out.disp_right {
+            d.set_item("disp_right", map_array(py, m, "nan")?)?;
+        }
+        if let Some(m) = &out.occ_left {
+            d.set_item("occ", mask_array(py, m)?)?;
+        }
+        if let Some(m) = &out.occ_right {
+            d.set_item("occ_right", mask_array(py, m)?)?;
+        }
+        Ok((d, serde_json::Value::Array(log).to_string()))
+    }
+}
+
+/// The native module.
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("GoatError", m.py().get_type::<GoatError>())?;
+    m.add_class::<Augment>()?;
+    for f in [
+        wrap_pyfunction!(read_disparity, m)?,
+        wrap_pyfunction!(write_disparity, m)?,
+        wrap_pyfunction!(read_mask, m)?,
+        wrap_pyfunction!(write_mask, m)?,
+        wrap_pyfunction!(occlusion, m)?,
+        wrap_pyfunction!(labels, m)?,
+        wrap_pyfunction!(epe, m)?,
+        wrap_pyfunction!(bad, m)?,
+        wrap_pyfunction!(kitti_d1, m)?,
+        wrap_pyfunction!(middlebury_evaldisp, m)?,
+        wrap_pyfunction!(occlusion_scores, m)?,
+        wrap_pyfunction!(decode_image, m)?,
+        wrap_pyfunction!(read_image, m)?,
+        wrap_pyfunction!(encode_png, m)?,
+    ] {
+        m.add_function(f)?;
+    }
+    Ok(())
+}
