@@ -6,8 +6,10 @@ cd "$(dirname "$0")/.."
 
 echo "== cargo fmt --check"
 cargo fmt --all -- --check
+cargo fmt --manifest-path python/Cargo.toml -- --check
 echo "== cargo clippy --all-targets -- -D warnings"
 cargo clippy --all-targets --quiet -- -D warnings
+CARGO_TARGET_DIR="$PWD/target" cargo clippy --manifest-path python/Cargo.toml --all-targets --quiet -- -D warnings
 echo "== cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --quiet
 echo "== Python packages for the WebDataset read-back and model regeneration tests (into target/pydeps)"
@@ -16,7 +18,11 @@ if ! PYTHONPATH=target/pydeps python3 -c "import webdataset, numpy, PIL, onnx; a
   python3 -m pip install --quiet --disable-pip-version-check --target target/pydeps \
     webdataset numpy pillow onnx==1.23.2 protobuf==7.37.0
 fi
-echo "== The Python package (python/, PyO3 + maturin) into target/pydeps-goat, and its tests"
+echo "== ONNX Runtime (into .ort/)"
+bash tools/setup_ort.sh
+echo "== cargo test"
+cargo test --all-features
+echo "== The Python package (python/, PyO3 + maturin) into target/pydeps-goat, and its tests (against the binaries cargo test built)"
 # The README's install command; the dev profile (dependencies optimised, the glue not) and the
 # shared target directory keep CI's build short.
 CARGO_TARGET_DIR="$PWD/target" MATURIN_PEP517_ARGS="--profile dev" \
@@ -25,9 +31,4 @@ CARGO_TARGET_DIR="$PWD/target" MATURIN_PEP517_ARGS="--profile dev" \
 if ! PYTHONPATH=target/pydeps python3 -c "import pytest" 2>/dev/null; then
   python3 -m pip install --quiet --disable-pip-version-check --target target/pydeps pytest
 fi
-cargo build --quiet --bins
 PYTHONPATH="target/pydeps-goat:target/pydeps" python3 -m pytest -q -p no:cacheprovider python/tests
-echo "== ONNX Runtime (into .ort/)"
-bash tools/setup_ort.sh
-echo "== cargo test"
-cargo test --all-features

@@ -40,6 +40,9 @@ fn py_err(e: goat_data::Error) -> PyErr {
 
 type PyRes<T> = PyResult<T>;
 
+/// The two views' arrays of one kind.
+type Views<'py, T> = (Bound<'py, PyArray2<T>>, Bound<'py, PyArray2<T>>);
+
 /// A `[H, W]` float32 array as a disparity map (NaN and inf become "no ground truth").
 fn to_map(a: &PyReadonlyArray2<'_, f32>) -> PyRes<DisparityMap> {
     let (h, w) = (a.shape()[0], a.shape()[1]);
@@ -97,8 +100,14 @@ fn map_array<'py>(
     let mut v = d.into_data();
     match invalid {
         "inf" => {}
-        "nan" => v.iter_mut().filter(|x| x.is_infinite()).for_each(|x| *x = f32::NAN),
-        "zero" => v.iter_mut().filter(|x| x.is_infinite()).for_each(|x| *x = 0.0),
+        "nan" => v
+            .iter_mut()
+            .filter(|x| x.is_infinite())
+            .for_each(|x| *x = f32::NAN),
+        "zero" => v
+            .iter_mut()
+            .filter(|x| x.is_infinite())
+            .for_each(|x| *x = 0.0),
         other => {
             return Err(GoatError::new_err(format!(
                 "invalid={other:?}: choose \"nan\", \"inf\" or \"zero\""
@@ -140,7 +149,11 @@ fn read_disparity<'py>(
 /// Writes a disparity map in the format its extension names (`.pfm`, `.png` KITTI 16-bit,
 /// `.npy`, `.exr`); NaN and inf are "no ground truth". Returns the format's name.
 #[pyfunction]
-fn write_disparity(py: Python<'_>, path: PathBuf, disp: PyReadonlyArray2<'_, f32>) -> PyRes<String> {
+fn write_disparity(
+    py: Python<'_>,
+    path: PathBuf,
+    disp: PyReadonlyArray2<'_, f32>,
+) -> PyRes<String> {
     let d = to_map(&disp)?;
     let f = py
         .detach(|| formats::write_disparity(&path, &d, &Default::default()))
@@ -181,7 +194,11 @@ fn write_mask(py: Python<'_>, path: PathBuf, mask: PyReadonlyArray2<'_, bool>) -
 }
 
 /// The left-right check of a convention, with overrides.
-fn check_of(convention: &str, threshold: Option<f32>, rounding: Option<&str>) -> PyRes<goat_data::LrCheck> {
+fn check_of(
+    convention: &str,
+    threshold: Option<f32>,
+    rounding: Option<&str>,
+) -> PyRes<goat_data::LrCheck> {
     let c: Convention = convention.parse().map_err(py_err)?;
     let mut check = c.check();
     if let Some(t) = threshold {
@@ -224,10 +241,13 @@ fn occlusion<'py>(
     convention: &str,
     threshold: Option<f32>,
     rounding: Option<&str>,
-) -> PyRes<(Bound<'py, PyArray2<bool>>, Bound<'py, PyArray2<bool>>)> {
+) -> PyRes<Views<'py, bool>> {
     let check = check_of(convention, threshold, rounding)?;
     let (l, r) = check_labels(py, &disp_left, &disp_right, &check)?;
-    Ok((mask_array(py, &l.occlusion_mask())?, mask_array(py, &r.occlusion_mask())?))
+    Ok((
+        mask_array(py, &l.occlusion_mask())?,
+        mask_array(py, &r.occlusion_mask())?,
+    ))
 }
 
 /// The four-way labels of both views: 0 unknown, 1 visible, 2 occluded, 3 out of view.
@@ -240,7 +260,7 @@ fn labels<'py>(
     convention: &str,
     threshold: Option<f32>,
     rounding: Option<&str>,
-) -> PyRes<(Bound<'py, PyArray2<u8>>, Bound<'py, PyArray2<u8>>)> {
+) -> PyRes<Views<'py, u8>> {
     let check = check_of(convention, threshold, rounding)?;
     let (l, r) = check_labels(py, &disp_left, &disp_right, &check)?;
     let codes = |m: goat_data::LabelMap| {
@@ -254,7 +274,11 @@ fn labels<'py>(
 
 /// End-point error (mean |pred - gt|) over pixels with ground truth and a prediction.
 #[pyfunction]
-fn epe(py: Python<'_>, pred: PyReadonlyArray2<'_, f32>, gt: PyReadonlyArray2<'_, f32>) -> PyRes<Option<f64>> {
+fn epe(
+    py: Python<'_>,
+    pred: PyReadonlyArray2<'_, f32>,
+    gt: PyReadonlyArray2<'_, f32>,
+) -> PyRes<Option<f64>> {
     let (p, g) = (to_map(&pred)?, to_map(&gt)?);
     py.detach(|| {
         let mut e = metrics::DisparityErrors::new(&[]);
@@ -267,7 +291,12 @@ fn epe(py: Python<'_>, pred: PyReadonlyArray2<'_, f32>, gt: PyReadonlyArray2<'_,
 /// Percentage of predicted ground-truth pixels with |pred - gt| > `threshold`.
 #[pyfunction]
 #[pyo3(signature = (pred, gt, threshold=3.0))]
-fn bad(py: Python<'_>, pred: PyReadonlyArray2<'_, f32>, gt: PyReadonlyArray2<'_, f32>, threshold: f32) -> PyRes<Option<f64>> {
+fn bad(
+    py: Python<'_>,
+    pred: PyReadonlyArray2<'_, f32>,
+    gt: PyReadonlyArray2<'_, f32>,
+    threshold: f32,
+) -> PyRes<Option<f64>> {
     let (p, g) = (to_map(&pred)?, to_map(&gt)?);
     py.detach(|| {
         let mut e = metrics::DisparityErrors::new(&[threshold]);
@@ -279,7 +308,11 @@ fn bad(py: Python<'_>, pred: PyReadonlyArray2<'_, f32>, gt: PyReadonlyArray2<'_,
 
 /// KITTI 2015 D1-all (%), as the devkit computes it (missing predictions interpolated).
 #[pyfunction]
-fn kitti_d1(py: Python<'_>, pred: PyReadonlyArray2<'_, f32>, gt: PyReadonlyArray2<'_, f32>) -> PyRes<Option<f64>> {
+fn kitti_d1(
+    py: Python<'_>,
+    pred: PyReadonlyArray2<'_, f32>,
+    gt: PyReadonlyArray2<'_, f32>,
+) -> PyRes<Option<f64>> {
     let (p, g) = (to_map(&pred)?, to_map(&gt)?);
     py.detach(|| metrics::kitti2015_d1(&p, &g, None).map(|r| r.all.percent()))
         .map_err(py_err)
@@ -364,7 +397,10 @@ fn read_image<'py>(py: Python<'py>, path: PathBuf) -> PyRes<Bound<'py, PyArray3<
 
 /// Encodes `[H, W, 3]` uint8 as PNG bytes.
 #[pyfunction]
-fn encode_png<'py>(py: Python<'py>, image: PyReadonlyArray3<'_, u8>) -> PyRes<Bound<'py, pyo3::types::PyBytes>> {
+fn encode_png<'py>(
+    py: Python<'py>,
+    image: PyReadonlyArray3<'_, u8>,
+) -> PyRes<Bound<'py, pyo3::types::PyBytes>> {
     let img = to_rgb(&image)?;
     let png = py
         .detach(|| formats::image::encode(&image::DynamicImage::ImageRgb8(img), ImageEncoding::Png))
@@ -407,10 +443,10 @@ impl Augment {
         key: &str,
     ) -> PyRes<(Bound<'py, PyDict>, String)> {
         let need = |k: &str| {
-            item(sample, k)?
-                .ok_or_else(|| GoatError::new_err(format!("the sample has no {k:?}")))
+            item(sample, k)?.ok_or_else(|| GoatError::new_err(format!("the sample has no {k:?}")))
         };
-        let img = |k: &str| -> PyRes<RgbImage> { to_rgb(&need(k)?.extract::<PyReadonlyArray3<u8>>()?) };
+        let img =
+            |k: &str| -> PyRes<RgbImage> { to_rgb(&need(k)?.extract::<PyReadonlyArray3<u8>>()?) };
         let disp = |k: &str| -> PyRes<Option<DisparityMap>> {
             item(sample, k)?
                 .map(|v| to_map(&v.extract::<PyReadonlyArray2<f32>>()?))
