@@ -5,7 +5,7 @@ as GOAT's sample dict (``goat=True``, the default): ``img_left``, ``img_right`` 
 ``[H, W, 3]`` in 0-255, as GOAT's ``read_img``), ``gt_disp`` (float32 ``[H, W]``, 0 where there
 is no ground truth, as goat-shards stores it and GOAT's loss masks it), ``occu_left`` (bool,
 true = occluded), and where the shard has them ``gt_disp_right``, ``occu_right``, ``valid``;
-``key`` and ``meta`` (the sample's JSON) always. With ``goat=False`` the members come back under
+``key`` and ``meta`` (the sample's JSON, as text) always. With ``goat=False`` the members come back under
 their own names (``left.png`` as uint8, ``disp.npy``, ...).
 
 When PyTorch is installed, ``ShardDataset`` is a ``torch.utils.data.IterableDataset``: each
@@ -67,7 +67,8 @@ def goat_sample(s):
         "img_left": s["left.png"].astype(_np.float32),
         "img_right": s["right.png"].astype(_np.float32),
         "key": s.get("json", {}).get("key", s["__key__"]),
-        "meta": s.get("json", {}),
+        # JSON text: the default collate of a DataLoader batches strings, not nested None.
+        "meta": _json.dumps(s.get("json", {}), sort_keys=True),
     }
     for member, name in [
         ("disp.npy", "gt_disp"),

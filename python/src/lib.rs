@@ -244,10 +244,12 @@ fn occlusion<'py>(
 ) -> PyRes<Views<'py, bool>> {
     let check = check_of(convention, threshold, rounding)?;
     let (l, r) = check_labels(py, &disp_left, &disp_right, &check)?;
-    Ok((
-        mask_array(py, &l.occlusion_mask())?,
-        mask_array(py, &r.occlusion_mask())?,
-    ))
+    // One pass from labels to the array numpy takes over (no intermediate mask).
+    let occluded = |m: &goat_data::LabelMap| {
+        let v: Vec<bool> = m.data().iter().map(|x| x.is_occluded()).collect();
+        array2(py, v, m.width(), m.height())
+    };
+    Ok((occluded(&l)?, occluded(&r)?))
 }
 
 /// The four-way labels of both views: 0 unknown, 1 visible, 2 occluded, 3 out of view.
