@@ -7,6 +7,7 @@ import json
 import os
 import pathlib
 import subprocess
+import sys
 import tarfile
 
 import numpy as np
@@ -16,6 +17,8 @@ import goat_data
 from goat_data import shards
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
+sys.path.insert(0, str(REPO / "tools" / "reference"))
+from sttr_rule import find_occ_mask as sttr_find_occ_mask  # noqa: E402
 BIN = pathlib.Path(os.environ.get("GOAT_BIN", REPO / "target" / "debug"))
 SHARED = pathlib.Path(os.environ.get("GOAT_SHARED_DATA", REPO.parent / "shared" / "data"))
 
@@ -44,32 +47,6 @@ def read_pfm(path):
         data = np.frombuffer(f.read(), "<f4" if scale < 0 else ">f4")
     c = 3 if kind == b"PF" else 1
     return np.flipud(data[: w * h * c].reshape(h, w, c)[..., 0]).astype(np.float32)
-
-
-def sttr_find_occ_mask(disp_left, disp_right):
-    """STTR's find_occ_mask (utilities/misc.py), transcribed with np.int64 for np.int."""
-    w = disp_left.shape[-1]
-    coord = np.linspace(0, w - 1, w)[None, :]
-    right_shifted = coord - disp_left
-    occ_mask_l = right_shifted <= 0.0
-    right_shifted[occ_mask_l] = 0
-    right_shifted = right_shifted.astype(np.int64)
-    disp_right_selected = np.take_along_axis(disp_right, right_shifted, axis=1)
-    wrong_matches = np.abs(disp_right_selected - disp_left) > 1.0
-    wrong_matches[disp_right_selected <= 0.0] = False
-    wrong_matches[disp_left <= 0.0] = False
-    occ_mask_l = occ_mask_l | wrong_matches
-
-    left_shifted = coord + disp_right
-    occ_mask_r = left_shifted >= w
-    left_shifted[occ_mask_r] = 0
-    left_shifted = left_shifted.astype(np.int64)
-    disp_left_selected = np.take_along_axis(disp_left, left_shifted, axis=1)
-    wrong_matches = np.abs(disp_left_selected - disp_right) > 1.0
-    wrong_matches[disp_left_selected <= 0.0] = False
-    wrong_matches[disp_right <= 0.0] = False
-    occ_mask_r = occ_mask_r | wrong_matches
-    return occ_mask_l, occ_mask_r
 
 
 @pytest.fixture(scope="module")

@@ -18,7 +18,6 @@ import os
 os.environ.setdefault("RAYON_NUM_THREADS", "1")
 
 import pathlib  # noqa: E402
-import re  # noqa: E402
 import statistics  # noqa: E402
 import sys  # noqa: E402
 import time  # noqa: E402
@@ -28,43 +27,8 @@ from PIL import Image  # noqa: E402
 
 import goat_data  # noqa: E402
 
-
-def read_pfm_sttr(path):
-    """STTR's readPFM (utilities/python_pfm.py), as a Dataset uses it."""
-    with open(path, "rb") as file:
-        header = file.readline().rstrip()
-        color = header == b"PF"
-        dim = re.match(rb"^(\d+)\s(\d+)\s$", file.readline())
-        width, height = map(int, dim.groups())
-        scale = float(file.readline().rstrip())
-        endian = "<" if scale < 0 else ">"
-        data = np.fromfile(file, endian + "f")
-    shape = (height, width, 3) if color else (height, width)
-    return np.flipud(np.reshape(data, shape)), abs(scale)
-
-
-def find_occ_mask(disp_left, disp_right):
-    w = disp_left.shape[-1]
-    coord = np.linspace(0, w - 1, w)[None,]
-    right_shifted = coord - disp_left
-    occ_mask_l = right_shifted <= 0.0
-    right_shifted[occ_mask_l] = 0
-    right_shifted = right_shifted.astype(np.int64)
-    disp_right_selected = np.take_along_axis(disp_right, right_shifted, axis=1)
-    wrong_matches = np.abs(disp_right_selected - disp_left) > 1.0
-    wrong_matches[disp_right_selected <= 0.0] = False
-    wrong_matches[disp_left <= 0.0] = False
-    occ_mask_l = occ_mask_l | wrong_matches
-    left_shifted = coord + disp_right
-    occ_mask_r = left_shifted >= w
-    left_shifted[occ_mask_r] = 0
-    left_shifted = left_shifted.astype(np.int64)
-    disp_left_selected = np.take_along_axis(disp_left, left_shifted, axis=1)
-    wrong_matches = np.abs(disp_left_selected - disp_right) > 1.0
-    wrong_matches[disp_left_selected <= 0.0] = False
-    wrong_matches[disp_right <= 0.0] = False
-    occ_mask_r = occ_mask_r | wrong_matches
-    return occ_mask_l, occ_mask_r
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "reference"))
+from sttr_rule import find_occ_mask, read_pfm_sttr  # noqa: E402
 
 
 def timed(f, rounds):
