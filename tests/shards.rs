@@ -89,7 +89,7 @@ fn deterministic_across_threads_and_workers() {
     let junit = tmp.path().join("junit.xml");
     let v = run(bin("goat-validate").arg(&a).arg("--junit").arg(&junit));
     assert_eq!(v.status.code(), Some(1));
-    assert!(stdout(&v).contains("error[shard]: shard-000000.tar: sha256"));
+    assert!(stdout(&v).contains("error[shard]: shard-000000.tar: blake3"));
     assert!(stdout(&v).contains("does not match index.json"));
     let xml = std::fs::read_to_string(&junit).unwrap();
     assert!(xml.contains("tests=\"5\" failures=\"1\""), "{xml}");
@@ -227,4 +227,95 @@ fn pytorch_webdataset_reads_the_shards_unchanged() {
     let r = run(py.arg(script).arg(&out).arg(&root));
     assert_eq!(r.status.code(), Some(0));
     assert!(stdout(&r).contains("checked 9 samples"));
+}
+
+#[test]
+fn hashes_are_recorded_by_algorithm_and_samples_can_be_read_from_their_offsets() {
+    use goat_data::shard::{hash::sample_hash, HashAlgorithm, SampleListing};
+    let (tmp, root) = dataset(2);
+    for (algo, name) in [
+        (HashAlgorithm::Blake3, "blake3"),
+        (HashAlgorithm::Sha256, "sha256"),
+        (HashAlgorithm::None, "none"),
+    ] {
+        let out = tmp.path().join(name);
+        let args = ["--hash", name, "--max-samples", "4"];
+        assert_eq!(run(&mut shards(&root, &out, &args)).status.code(), Some(0));
+        let index = read_json(&out.join("index.json"));
+        assert_eq!(index["hash_algorithm"], name);
+        let mut checked = 0;
+        for s in index["shards"].as_array().unwrap() {
+            let tar_bytes = std::fs::read(out.join(s["name"].as_str().unwrap())).unwrap();
+            assert_eq!(
+                s["hash"].as_str().map(String::from),
+                algo.digest(&tar_bytes)
+            );
+            // Every sample read from its offsets: the same members the tar holds, and its hash.
+            let listing: SampleListing = serde_json::from_slice(
+                &std::fs::read(out.join(s["samples_file"].as_str().unwrap())).unwrap(),
+            )
+            .unwrap();
+            let mut archive = tar::Archive::new(tar_bytes.as_slice());
+            let mut members: Vec<(String, Vec<u8>)> = Vec::new();
+            for e in archive.entries().unwrap() {
+                let mut e = e.unwrap();
+                let name = e.path().unwrap().to_string_lossy().into_owned();
+                let mut data = Vec::new();
+                std::io::Read::read_to_end(&mut e, &mut data).unwrap();
+                members.push((name, data));
+            }
+            let mut i = 0;
+            for r in &listing.samples {
+                let (o, n) = (r.offset.unwrap() as usize, r.size.unwrap() as usize);
+                assert!(o + n <= tar_bytes.len());
+                let mut named = Vec::new();
+                for (field, offset, size) in &r.members {
+                    let (o, n) = (offset.unwrap() as usize, *size as usize);
+                    let (want_name, want) = &members[i];
+                    assert_eq!(want_name, &format!("{}.{field}", r.key));
+                    assert_eq!(&tar_bytes[o..o + n], want.as_slice());
+                    named.push((want_name.clone(), &tar_bytes[o..o + n]));
+                    i += 1;
+                }
+                let h = sample_hash(algo, named.iter().map(|(a, b)| (a.as_str(), *b)));
+                assert_eq!(h, r.hash);
+                checked += 1;
+            }
+            assert_eq!(i, members.len());
+        }
+        assert_eq!(checked, index["samples"].as_u64().unwrap() as usize);
+        let v = shards_on("verify", &out);
+        assert_eq!(v.status.code(), Some(0), "{}", stdout(&v));
+        // A flipped byte in a member is found by the file's hash and the sample's.
+        if algo != HashAlgorithm::None {
+            let first = out.join(index["shards"][0]["name"].as_str().unwrap());
+            let mut b = std::fs::read(&first).unwrap();
+            let n = b.len();
+            b[n / 2] ^= 1;
+            std::fs::write(&first, &b).unwrap();
+            let v = shards_on("verify", &out);
+            assert_eq!(v.status.code(), Some(1));
+            let err = stderr(&v);
+            assert!(err.contains(&format!("{name} ")), "{err}");
+            assert!(err.contains("its hash does not match its members"), "{err}");
+        }
+    }
+    // An index written before BLAKE3 (no algorithm, `sha256` per shard) still verifies.
+    let out = tmp.path().join("sha256");
+    run(&mut shards(
+        &root,
+        &out,
+        &["--hash", "sha256", "--max-samples", "4", "--overwrite"],
+    ));
+    let mut index = read_json(&out.join("index.json"));
+    index.as_object_mut().unwrap().remove("hash_algorithm");
+    for s in index["shards"].as_array_mut().unwrap() {
+        let h = s["hash"].take();
+        s.as_object_mut().unwrap().remove("hash");
+        s.as_object_mut().unwrap().remove("samples_file");
+        s["sha256"] = h;
+    }
+    std::fs::write(out.join("index.json"), serde_json::to_vec(&index).unwrap()).unwrap();
+    let v = shards_on("verify", &out);
+    assert_eq!(v.status.code(), Some(0), "{}", stdout(&v));
 }

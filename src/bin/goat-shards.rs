@@ -7,7 +7,7 @@ use clap::{Args as ClapArgs, Parser};
 use goat_data::augment::Pipeline;
 use goat_data::cli::{
     exit_code, finish, positive_u64, positive_usize, print_error, progress, status, whole_u64,
-    ConventionArg, ShareArgs, EXIT_OK,
+    ConventionArg, HashArg, ShareArgs, EXIT_OK,
 };
 use goat_data::shard::{merge, verify, write_shards, Index, ShardOptions};
 use goat_data::{manifest, out, outln};
@@ -23,7 +23,8 @@ enum Command {
     Merge(DirArgs),
     /// List the shards of index.json.
     Ls(DirArgs),
-    /// Check every shard: size, SHA-256, complete samples, decodable members.
+    /// Check every shard: size, hash (the index's algorithm), sample records, complete
+    /// samples, decodable members.
     Verify(DirArgs),
 }
 
@@ -61,6 +62,9 @@ struct WriteArgs {
     /// Write gzip-compressed `.tar.gz` shards (webdataset reads them too).
     #[arg(long)]
     gzip: bool,
+    /// Integrity hash of every shard and sample, recorded by name in index.json.
+    #[arg(long, value_enum, default_value = "blake3")]
+    hash: HashArg,
     /// Rewrite complete shards.
     #[arg(long)]
     overwrite: bool,
@@ -110,6 +114,7 @@ fn write(a: WriteArgs) -> goat_data::Result<u8> {
         seed: a.seed,
         convention: a.convention.into(),
         gzip: a.gzip,
+        hash: a.hash.into(),
         share: a.share.share()?,
         overwrite: a.overwrite,
         allow_outside_root: a.allow_outside_root,

@@ -459,3 +459,23 @@ impl From<ResolutionArg> for crate::occgen::goat::Resolution {
         }
     }
 }
+
+/// `--hash` of `goat-shards write`: the integrity hash of shards and samples.
+#[allow(missing_docs)]
+#[derive(Copy, Clone, Debug, PartialEq, Eq, ValueEnum)]
+pub enum HashArg {
+    Blake3,
+    Sha256,
+    None,
+}
+
+impl From<HashArg> for crate::shard::HashAlgorithm {
+    fn from(a: HashArg) -> Self {
+        use crate::shard::HashAlgorithm as H;
+        match a {
+            HashArg::Blake3 => H::Blake3,
+            HashArg::Sha256 => H::Sha256,
+            HashArg::None => H::None,
+        }
+    }
+}

@@ -20,18 +20,22 @@ use std::path::{Path, PathBuf};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use serde_json::{json, Value};
-use sha2::{Digest, Sha256};
 
 use crate::augment::{Pipeline, StereoSample};
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
 use crate::formats::{self, npy};
-use crate::io::{hex, read_file, write_atomic};
+use crate::io::{read_file, write_atomic};
 use crate::manifest::Entry;
 use crate::occlusion::Convention;
 use crate::paths::{is_plain_relative, InputRoot, OutDir};
 use crate::Limits;
+
+pub mod hash;
+
+pub use hash::HashAlgorithm;
+use hash::HashingWriter;
 
 /// Options of a shard run.
 #[derive(Debug, Clone)]
@@ -53,6 +57,8 @@ pub struct ShardOptions {
     pub convention: Convention,
     /// Write `.tar.gz` shards instead of plain `.tar`.
     pub gzip: bool,
+    /// The integrity hash of shards and samples.
+    pub hash: HashAlgorithm,
     /// This process's share of the shards.
     pub share: WorkerShare,
     /// Rewrite shards that are complete.
@@ -239,8 +245,12 @@ pub struct ShardStats {
     pub samples: usize,
     /// Bytes of the tar.
     pub bytes: u64,
-    /// SHA-256 of the tar, hex.
-    pub sha256: String,
+    /// The hash algorithm.
+    pub hash_algorithm: HashAlgorithm,
+    /// The hash of the shard file, hex (none without an algorithm).
+    pub hash: Option<String>,
+    /// The shard's sample records (`{shard}.samples.json`).
+    pub samples_file: String,
     /// Samples left out, with the reason.
     pub failures: Vec<(String, String)>,
     /// Hash of the inputs and options (a rerun with other ones rewrites the shard).
@@ -459,25 +469,6 @@ fn members(
     Ok(members)
 }
 
-/// A writer that hashes what passes through it.
-struct HashingWriter<W: Write> {
-    inner: W,
-    hash: Sha256,
-    bytes: u64,
-}
-
-impl<W: Write> Write for HashingWriter<W> {
-    fn write(&mut self, buf: &[u8]) -> std::io::Result<usize> {
-        let n = self.inner.write(buf)?;
-        self.hash.update(&buf[..n]);
-        self.bytes += n as u64;
-        Ok(n)
-    }
-    fn flush(&mut self) -> std::io::Result<()> {
-        self.inner.flush()
-    }
-}
-
 fn tar_header(size: u64) -> tar::Header {
     let mut h = tar::Header::new_gnu();
     h.set_mode(0o644);
@@ -489,20 +480,65 @@ fn tar_header(size: u64) -> tar::Header {
     h
 }
 
-/// Appends the samples that were built, in order; returns how many, and the failures.
+/// Where one sample lies in its shard and its hash (`{shard}.samples.json`, `docs/shards.md`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampleRecord {
+    /// The sample's key (its members are `KEY.FIELD`).
+    pub key: String,
+    /// Byte offset of its first member's header in the (uncompressed) tar; `None` in a
+    /// `.tar.gz`, which cannot be read from an offset.
+    pub offset: Option<u64>,
+    /// Bytes from that header to the end of its last member's padding.
+    pub size: Option<u64>,
+    /// Its members in order: field, offset of the data (`None` in a `.tar.gz`), length.
+    pub members: Vec<(String, Option<u64>, u64)>,
+    /// [`hash::sample_hash`] of its members.
+    pub hash: Option<String>,
+}
+
+/// The position of the builder's writer, when it is the file (not a compressor).
+type Position<W> = dyn Fn(&tar::Builder<W>) -> Option<u64> + Sync;
+
+/// Appends the samples that were built, in order; returns how many, their records, and the
+/// failures.
 fn append_samples<W: Write>(
     builder: &mut tar::Builder<W>,
     built: Vec<(String, Result<Members>)>,
+    (algorithm, pos): (HashAlgorithm, &Position<W>),
+    records: &mut Vec<SampleRecord>,
 ) -> std::io::Result<(usize, Vec<(String, String)>)> {
     let mut failures = Vec::new();
     let mut written = 0;
     for (key, r) in built {
         match r {
             Ok(members) => {
-                for (suffix, bytes) in members {
+                let start = pos(builder);
+                let mut listed = Vec::with_capacity(members.len());
+                for (suffix, bytes) in &members {
                     let mut h = tar_header(bytes.len() as u64);
                     builder.append_data(&mut h, format!("{key}.{suffix}"), bytes.as_slice())?;
+                    // The data ends at the last 512-byte block written (tar pads it).
+                    let data =
+                        pos(builder).map(|end| end - (bytes.len() as u64).div_ceil(512) * 512);
+                    listed.push((suffix.clone(), data, bytes.len() as u64));
                 }
+                let names: Vec<String> =
+                    members.iter().map(|(f, _)| format!("{key}.{f}")).collect();
+                let hash = hash::sample_hash(
+                    algorithm,
+                    names
+                        .iter()
+                        .map(String::as_str)
+                        .zip(members.iter().map(|(_, b)| b.as_slice())),
+                );
+                let end = pos(builder);
+                records.push(SampleRecord {
+                    key,
+                    offset: start,
+                    size: start.zip(end).map(|(s, e)| e - s),
+                    members: listed,
+                    hash,
+                });
                 written += 1;
             }
             Err(e) => failures.push((key, e.to_string())),
@@ -519,6 +555,8 @@ fn append_pipelined<W: Write + Send>(
     builder: &mut tar::Builder<W>,
     samples: &[Planned],
     build: &(dyn Fn(&Planned) -> (String, Result<Members>) + Sync),
+    hashing: (HashAlgorithm, &Position<W>),
+    records: &mut Vec<SampleRecord>,
 ) -> std::io::Result<(usize, Vec<(String, String)>)> {
     let batch = 2 * rayon::current_num_threads();
     let build_batch = |b: &[Planned]| b.par_iter().map(build).collect::<Vec<_>>();
@@ -527,8 +565,10 @@ fn append_pipelined<W: Write + Send>(
     let (mut written, mut failures) = (0, Vec::new());
     while let Some(ready) = pending.take() {
         let next = batches.next();
-        let (built, appended) =
-            rayon::join(|| next.map(build_batch), || append_samples(builder, ready));
+        let (built, appended) = rayon::join(
+            || next.map(build_batch),
+            || append_samples(builder, ready, hashing, records),
+        );
         let (w, f) = appended?;
         written += w;
         failures.extend(f);
@@ -561,7 +601,7 @@ fn write_shard(
     out.check_parent(&final_path)?;
     let tmp = crate::io::temp_path(&final_path, out.temp_tag());
     let r = write_shard_to(&build, samples, &tmp, opts);
-    let (hash, bytes, written, failures) = match r {
+    let (hash, bytes, written, failures, records) = match r {
         Ok(v) => v,
         Err(e) => {
             // A failed shard (a full disk) leaves nothing behind.
@@ -578,13 +618,26 @@ fn write_shard(
         let _ = std::fs::remove_file(&tmp);
         Error::io(&final_path, e)
     })?;
+    // The sample records, then the stats file, which marks the shard complete.
+    let samples_file = format!("{name}.samples.json");
+    let listing = SampleListing {
+        shard: name.clone(),
+        hash_algorithm: opts.hash,
+        samples: records,
+    };
+    out.write(
+        Path::new(&samples_file),
+        &serde_json::to_vec(&listing).expect("serialisable"),
+    )?;
     let stats = ShardStats {
         shard: name,
         index,
         plan_shards: plan.shards.len(),
         samples: written,
         bytes,
-        sha256: hash,
+        hash_algorithm: opts.hash,
+        hash,
+        samples_file,
         failures,
         params: params.to_string(),
     };
@@ -595,8 +648,26 @@ fn write_shard(
     Ok(stats)
 }
 
-/// What [`write_shard_to`] wrote: SHA-256 (hex), bytes, samples written and failures.
-type Written = (String, u64, usize, Vec<(String, String)>);
+/// `{shard}.samples.json`: where every sample of a shard lies, and its hash.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SampleListing {
+    /// The shard's file name.
+    pub shard: String,
+    /// The algorithm of the samples' hashes.
+    pub hash_algorithm: HashAlgorithm,
+    /// Its samples, in order.
+    pub samples: Vec<SampleRecord>,
+}
+
+/// What [`write_shard_to`] wrote: the file's hash, bytes, samples written, failures and the
+/// samples' records.
+type Written = (
+    Option<String>,
+    u64,
+    usize,
+    Vec<(String, String)>,
+    Vec<SampleRecord>,
+);
 
 /// The tar (or tar.gz) of `samples` into `tmp`.
 fn write_shard_to(
@@ -615,28 +686,41 @@ fn write_shard_to(
         // `tar` copies member data through an 8 KiB buffer; a large buffer here turns those
         // pieces into 1 MiB writes instead of one system call per 8 KiB.
         inner: BufWriter::with_capacity(1 << 20, file),
-        hash: Sha256::new(),
+        hash: opts.hash.hasher(),
         bytes: 0,
     };
     let io = |e: std::io::Error| Error::io(tmp, e);
-    // The hash is of the file's bytes: after compression when gzipped.
+    let mut records = Vec::new();
+    // The hash is of the file's bytes: after compression when gzipped, where samples have no
+    // offsets (a compressed stream is not read from the middle).
     let (mut w, written, failures) = if opts.gzip {
         // flate2's header carries no time or name, so compressed bytes are deterministic too.
         let mut builder = tar::Builder::new(flate2::write::GzEncoder::new(
             sink,
             flate2::Compression::fast(),
         ));
-        let (written, failures) = append_pipelined(&mut builder, samples, build).map_err(io)?;
+        let none = |_: &tar::Builder<_>| None;
+        let (written, failures) = append_pipelined(
+            &mut builder,
+            samples,
+            build,
+            (opts.hash, &none),
+            &mut records,
+        )
+        .map_err(io)?;
         let gz = builder.into_inner().map_err(io)?;
         (gz.finish().map_err(io)?, written, failures)
     } else {
         let mut builder = tar::Builder::new(sink);
-        let (written, failures) = append_pipelined(&mut builder, samples, build).map_err(io)?;
+        let at =
+            |b: &tar::Builder<HashingWriter<BufWriter<std::fs::File>>>| Some(b.get_ref().bytes);
+        let (written, failures) =
+            append_pipelined(&mut builder, samples, build, (opts.hash, &at), &mut records)
+                .map_err(io)?;
         (builder.into_inner().map_err(io)?, written, failures)
     };
     w.flush().map_err(io)?;
-    let (hash, bytes) = (w.hash.clone().finalize(), w.bytes);
-    Ok((hex(&hash), bytes, written, failures))
+    Ok((w.hash.finish(), w.bytes, written, failures, records))
 }
 
 /// The outcome of [`write_shards`].
@@ -689,6 +773,7 @@ fn params_hash(entries: &[Entry], opts: &ShardOptions) -> String {
         opts.seed,
         opts.convention,
         opts.gzip,
+        opts.hash,
     ))
     .expect("serialisable");
     crate::io::content_hash(&text)
@@ -805,6 +890,10 @@ pub struct Index {
     pub samples: usize,
     /// Parameters hash shared by all shards.
     pub params: String,
+    /// The algorithm of the shards' and samples' hashes (an index that names none is SHA-256,
+    /// the only one before).
+    #[serde(default = "HashAlgorithm::legacy")]
+    pub hash_algorithm: HashAlgorithm,
 }
 
 impl Index {
@@ -820,8 +909,12 @@ impl Index {
         let mut out = String::new();
         for s in &self.shards {
             out += &format!(
-                "{}  {:>6} samples  {:>12} bytes  {}\n",
-                s.name, s.samples, s.bytes, s.sha256
+                "{}  {:>6} samples  {:>12} bytes  {} {}\n",
+                s.name,
+                s.samples,
+                s.bytes,
+                self.hash_algorithm.name(),
+                s.hash.as_deref().unwrap_or("-")
             );
         }
         out + &format!("{} shards, {} samples\n", self.shards.len(), self.samples)
@@ -837,8 +930,12 @@ pub struct IndexEntry {
     pub samples: usize,
     /// Bytes.
     pub bytes: u64,
-    /// SHA-256, hex.
-    pub sha256: String,
+    /// The file's hash, hex, by the index's algorithm (`sha256` in indexes before BLAKE3).
+    #[serde(alias = "sha256", default)]
+    pub hash: Option<String>,
+    /// Its sample records (`{shard}.samples.json`: offsets, sizes, hashes), when written.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub samples_file: Option<String>,
 }
 
 /// Builds `index.json` from the stats files under `out`; fails naming the missing shards when
@@ -900,10 +997,12 @@ pub fn merge(out: &Path, prefix: &str) -> Result<Index> {
                 name: s.shard.clone(),
                 samples: s.samples,
                 bytes: s.bytes,
-                sha256: s.sha256.clone(),
+                hash: s.hash.clone(),
+                samples_file: Some(s.samples_file.clone()),
             })
             .collect(),
         params,
+        hash_algorithm: first.hash_algorithm,
     };
     write_atomic(
         &out.join("index.json"),
@@ -929,8 +1028,10 @@ pub enum ShardProblem {
         /// Bytes the index records.
         expected: u64,
     },
-    /// Its SHA-256 differs from the index's.
+    /// Its hash differs from the index's.
     Hash {
+        /// The algorithm.
+        algorithm: HashAlgorithm,
         /// The digest of the bytes on disk.
         found: String,
         /// The digest the index records.
@@ -970,6 +1071,13 @@ pub enum ShardProblem {
         /// The field (`left.png`, `right.png`, `json`).
         field: &'static str,
     },
+    /// A sample's record (`{shard}.samples.json`) does not match the shard.
+    Record {
+        /// The sample (empty when the records cannot be read).
+        key: String,
+        /// What is wrong.
+        error: String,
+    },
     /// The number of samples differs from the index's.
     Samples {
         /// Samples in the shard.
@@ -990,14 +1098,21 @@ impl std::fmt::Display for ShardProblem {
             Self::Size { found, expected } => {
                 write!(f, "{found} bytes, index says {expected}")
             }
-            Self::Hash { found, expected } => {
-                write!(f, "sha256 {found} does not match index.json's {expected}")
-            }
+            Self::Hash {
+                algorithm,
+                found,
+                expected,
+            } => write!(
+                f,
+                "{} {found} does not match index.json's {expected}",
+                algorithm.name()
+            ),
             Self::NotGzip { error } => write!(f, "not gzip: {error}"),
             Self::NotTar { error } => write!(f, "not a tar: {error}"),
             Self::NoField { member } => write!(f, "member {member} has no field"),
             Self::Member { member, error } => write!(f, "{member}: {error}"),
             Self::NotAdjacent { key } => write!(f, "members of {key} are not adjacent"),
+            Self::Record { key, error } => write!(f, "sample record {key}: {error}"),
             Self::MissingField { key, field } => write!(f, "sample {key} has no {field}"),
             Self::Samples { found, expected } => {
                 write!(f, "{found} samples, index says {expected}")
@@ -1033,7 +1148,7 @@ pub fn verify(dir: &Path) -> Result<(Index, Vec<ShardIssue>)> {
         .shards
         .par_iter()
         .map(|s| {
-            verify_shard(dir, s)
+            verify_shard(dir, s, index.hash_algorithm)
                 .into_iter()
                 .map(|problem| ShardIssue {
                     shard: s.name.clone(),
@@ -1047,7 +1162,12 @@ pub fn verify(dir: &Path) -> Result<(Index, Vec<ShardIssue>)> {
 
 /// The bytes of shard `s` as a tar (decompressed when gzipped), with the problems of the file
 /// itself; `None` when it cannot be read as a tar at all.
-fn shard_tar(dir: &Path, s: &IndexEntry, out: &mut Vec<ShardProblem>) -> Option<Vec<u8>> {
+fn shard_tar(
+    dir: &Path,
+    s: &IndexEntry,
+    algorithm: HashAlgorithm,
+    out: &mut Vec<ShardProblem>,
+) -> Option<Vec<u8>> {
     // index.json is input: a name with a directory, a root or `..` would make verify read a
     // file outside the shard directory, so it is refused unread.
     if !is_plain_relative(Path::new(&s.name)) || s.name.contains('/') {
@@ -1080,11 +1200,12 @@ fn shard_tar(dir: &Path, s: &IndexEntry, out: &mut Vec<ShardProblem>) -> Option<
             return None;
         }
     };
-    let sha = hex(&Sha256::digest(&bytes));
-    if sha != s.sha256 {
+    let found = algorithm.digest(&bytes);
+    if found != s.hash {
         out.push(ShardProblem::Hash {
-            found: sha,
-            expected: s.sha256.clone(),
+            algorithm,
+            found: found.unwrap_or_default(),
+            expected: s.hash.clone().unwrap_or_default(),
         });
     }
     if !s.name.ends_with(".gz") {
@@ -1098,6 +1219,61 @@ fn shard_tar(dir: &Path, s: &IndexEntry, out: &mut Vec<ShardProblem>) -> Option<
                 error: e.to_string(),
             });
             None
+        }
+    }
+}
+
+/// Checks a shard's sample records against its (uncompressed) bytes: every member where its
+/// record says, every sample's hash.
+fn verify_records(
+    dir: &Path,
+    listing: &str,
+    tar: &[u8],
+    algorithm: HashAlgorithm,
+    out: &mut Vec<ShardProblem>,
+) {
+    let bad = |key: &str, error: String| ShardProblem::Record {
+        key: key.to_string(),
+        error,
+    };
+    if !is_plain_relative(Path::new(listing)) || listing.contains('/') {
+        out.push(ShardProblem::OutsideDirectory);
+        return;
+    }
+    let parsed = read_file(&dir.join(listing)).and_then(|b| {
+        serde_json::from_slice::<SampleListing>(&b)
+            .map_err(|e| Error::decode("shard", e.to_string()).at(&dir.join(listing)))
+    });
+    let listing = match parsed {
+        Ok(l) => l,
+        Err(e) => {
+            out.push(bad("", e.to_string()));
+            return;
+        }
+    };
+    for r in &listing.samples {
+        let mut members: Vec<(String, &[u8])> = Vec::new();
+        for (field, offset, size) in &r.members {
+            let Some(o) = offset else {
+                continue;
+            };
+            let range = usize::try_from(*o)
+                .ok()
+                .zip(usize::try_from(*size).ok())
+                .and_then(|(o, n)| tar.get(o..o.checked_add(n)?));
+            match range {
+                Some(data) => members.push((format!("{}.{field}", r.key), data)),
+                None => out.push(bad(&r.key, format!("{field} lies beyond the shard"))),
+            }
+        }
+        if members.len() == r.members.len() {
+            let h = hash::sample_hash(
+                listing.hash_algorithm,
+                members.iter().map(|(n, d)| (n.as_str(), *d)),
+            );
+            if h != r.hash && listing.hash_algorithm == algorithm {
+                out.push(bad(&r.key, "its hash does not match its members".into()));
+            }
         }
     }
 }
@@ -1121,11 +1297,14 @@ fn check_member(field: &str, data: &[u8], limits: &Limits) -> std::result::Resul
     }
 }
 
-fn verify_shard(dir: &Path, s: &IndexEntry) -> Vec<ShardProblem> {
+fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<ShardProblem> {
     let mut out = Vec::new();
-    let Some(tar_bytes) = shard_tar(dir, s, &mut out) else {
+    let Some(tar_bytes) = shard_tar(dir, s, algorithm, &mut out) else {
         return out;
     };
+    if let Some(listing) = &s.samples_file {
+        verify_records(dir, listing, &tar_bytes, algorithm, &mut out);
+    }
     let mut archive = tar::Archive::new(tar_bytes.as_slice());
     let entries = match archive.entries() {
         Ok(e) => e,
