@@ -24,7 +24,7 @@ import numpy as _np
 
 from . import _native
 
-__all__ = ["ShardDataset", "iter_shard", "goat_sample"]
+__all__ = ["ShardDataset", "ShardSamples", "iter_shard", "goat_sample"]
 
 # WebDataset's rule: the key is the member's path up to the first dot of its file name.
 _KEY = _re.compile(r"^((?:.*/|)[^.]+)[.]([^/]*)$")
@@ -138,3 +138,55 @@ class ShardDataset(_Base):
             for s in iter_shard(path):
                 s = goat_sample(s) if self.goat else s
                 yield self.transform(s) if self.transform else s
+
+
+class ShardSamples:
+    """Random access to a goat-shards directory: ``samples[i]`` seeks to sample ``i`` through
+    the sample records goat-shards writes beside each shard (``{shard}.samples.json``: every
+    member's offset and length, a per-sample hash) and reads only its bytes; ``verify=True``
+    checks each sample's hash. A map-style dataset (``torch.utils.data.Dataset`` protocol:
+    ``__len__`` and ``__getitem__``), for shuffled sampling and mid-epoch resume. Shards written
+    as ``.tar.gz`` have no offsets and are refused."""
+
+    def __init__(self, directory, goat=True, verify=False, transform=None):
+        self.directory = _os.fspath(directory)
+        with open(_os.path.join(self.directory, "index.json")) as f:
+            self.index = _json.load(f)
+        self.algorithm = self.index.get("hash_algorithm", "sha256")
+        self.goat, self.verify, self.transform = goat, verify, transform
+        self._where = []  # (shard path, record)
+        for s in self.index["shards"]:
+            listing = s.get("samples_file")
+            if not listing or _os.path.basename(listing) != listing:
+                raise ValueError(
+                    f"{self.directory}: shard {s['name']!r} has no sample records "
+                    "(written before goat-shards recorded them: rewrite the shards)"
+                )
+            with open(_os.path.join(self.directory, listing)) as f:
+                records = _json.load(f)["samples"]
+            path = _os.path.join(self.directory, _os.path.basename(s["name"]))
+            for r in records:
+                if r["offset"] is None:
+                    raise ValueError(f"{path}: a .tar.gz shard cannot be read from an offset")
+                self._where.append((path, r))
+
+    def __len__(self):
+        return len(self._where)
+
+    def __getitem__(self, i):
+        path, r = self._where[i]
+        named = []
+        with open(path, "rb") as f:
+            for field, offset, size in r["members"]:
+                f.seek(offset)
+                named.append((field, f.read(size)))
+        # The hash first: a damaged member is reported as such, not as a decoding error.
+        if self.verify:
+            h = _native.sample_hash(self.algorithm, [(f"{r['key']}.{k}", d) for k, d in named])
+            if h != r["hash"]:
+                raise ValueError(f"{path}: sample {r['key']}: hash {h} does not match {r['hash']}")
+        sample = {"__key__": r["key"]}
+        for field, data in named:
+            sample[field] = _decode(field, data)
+        s = goat_sample(sample) if self.goat else sample
+        return self.transform(s) if self.transform else s

@@ -410,6 +410,22 @@ fn encode_png<'py>(
     Ok(pyo3::types::PyBytes::new(py, &png))
 }
 
+/// A goat-shards sample's hash (`blake3`, `sha256` or `none`) over its `(name, data)` members,
+/// as `{shard}.samples.json` records it.
+#[pyfunction]
+fn sample_hash(algorithm: &str, members: Vec<(String, Vec<u8>)>) -> PyRes<Option<String>> {
+    let algo: goat_data::shard::HashAlgorithm =
+        serde_json::from_value(serde_json::Value::String(algorithm.to_string())).map_err(|_| {
+            GoatError::new_err(format!(
+                "hash algorithm {algorithm:?}: choose \"blake3\", \"sha256\" or \"none\""
+            ))
+        })?;
+    Ok(goat_data::shard::hash::sample_hash(
+        algo,
+        members.iter().map(|(n, d)| (n.as_str(), d.as_slice())),
+    ))
+}
+
 /// GOAT's augmentation pipeline with a run seed (`goat-augment`, `goat-shards --augment`).
 #[pyclass(frozen, module = "goat_data._native")]
 struct Augment {
@@ -507,6 +523,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(decode_image, m)?,
         wrap_pyfunction!(read_image, m)?,
         wrap_pyfunction!(encode_png, m)?,
+        wrap_pyfunction!(sample_hash, m)?,
     ] {
         m.add_function(f)?;
     }

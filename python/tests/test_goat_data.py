@@ -276,3 +276,27 @@ def test_errors_name_the_file(tmp_path):
         goat_data.read_disparity(tmp_path / "missing.pfm")
     with pytest.raises(goat_data.GoatError, match="convention"):
         goat_data.occlusion(np.zeros((2, 2)), np.zeros((2, 2)), convention="nope")
+
+
+def test_random_access_reads_each_sample_from_its_offsets(synth, tmp_path):
+    out = tmp_path / "shards"
+    tool("goat-shards", "write", synth, "--out", out, "--max-samples", 4, "--quiet")
+    streamed = list(shards.ShardDataset(out, goat=False))
+    samples = shards.ShardSamples(out, goat=False, verify=True)
+    assert len(samples) == len(streamed) >= 6
+    for i in reversed(range(len(samples))):
+        got, want = samples[i], streamed[i]
+        assert got["__key__"] == want["__key__"]
+        assert set(got) == set(want)
+        for k in want:
+            if isinstance(want[k], np.ndarray):
+                assert np.array_equal(got[k], want[k]), (i, k)
+    # A changed byte in a member is caught by the sample's hash.
+    rec = samples._where[0][1]
+    field, offset, size = rec["members"][0]
+    shard = samples._where[0][0]
+    b = bytearray(open(shard, "rb").read())
+    b[offset + size // 2] ^= 1
+    open(shard, "wb").write(bytes(b))
+    with pytest.raises(ValueError, match="hash"):
+        shards.ShardSamples(out, verify=True)[0]
