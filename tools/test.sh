@@ -12,11 +12,11 @@ cargo clippy --all-targets --quiet -- -D warnings
 CARGO_TARGET_DIR="$PWD/target" cargo clippy --manifest-path python/Cargo.toml --all-targets --quiet -- -D warnings
 echo "== cargo doc (warnings are errors)"
 RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --quiet
-echo "== Python packages for the WebDataset read-back and model regeneration tests (into target/pydeps)"
+echo "== Python packages for the WebDataset read-back, model regeneration, manifest schema and Python package tests (into target/pydeps)"
 # onnx is pinned: the bundled model's bytes are compared with a fresh generation.
-if ! PYTHONPATH=target/pydeps python3 -c "import webdataset, numpy, PIL, onnx; assert onnx.__version__ == '1.23.2'" 2>/dev/null; then
+if ! PYTHONPATH=target/pydeps python3 -c "import webdataset, numpy, PIL, onnx, kubernetes_validate, pytest; assert onnx.__version__ == '1.23.2'" 2>/dev/null; then
   python3 -m pip install --quiet --disable-pip-version-check --target target/pydeps \
-    webdataset numpy pillow onnx==1.23.2 protobuf==7.37.0
+    webdataset numpy pillow onnx==1.23.2 protobuf==7.37.0 kubernetes-validate==1.37.0 pytest
 fi
 echo "== ONNX Runtime (into .ort/)"
 bash tools/setup_ort.sh
@@ -28,7 +28,4 @@ echo "== The Python package (python/, PyO3 + maturin) into target/pydeps-goat, a
 CARGO_TARGET_DIR="$PWD/target" MATURIN_PEP517_ARGS="--profile dev" \
   python3 -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
   --target target/pydeps-goat ./python
-if ! PYTHONPATH=target/pydeps python3 -c "import pytest" 2>/dev/null; then
-  python3 -m pip install --quiet --disable-pip-version-check --target target/pydeps pytest
-fi
 PYTHONPATH="target/pydeps-goat:target/pydeps" python3 -m pytest -q -p no:cacheprovider python/tests
