@@ -28,16 +28,18 @@ fn the_kubernetes_manifest_is_valid_and_the_check_can_fail() {
         eprintln!("skipping: kubernetes-validate is not installed (tools/test.sh installs it)");
         return;
     }
+    for name in ["goat-shards.yaml", "goat-shards-merge.yaml"] {
+        let o = validate(&repo().join("deploy/kubernetes").join(name));
+        let text =
+            String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr);
+        assert!(o.status.success(), "{text}");
+        assert_eq!(
+            text.matches("passed for resource job/").count(),
+            1,
+            "{text}"
+        );
+    }
     let manifest = repo().join("deploy/kubernetes/goat-shards.yaml");
-    let o = validate(&manifest);
-    let text =
-        String::from_utf8_lossy(&o.stdout).into_owned() + &String::from_utf8_lossy(&o.stderr);
-    assert!(o.status.success(), "{text}");
-    assert_eq!(
-        text.matches("passed for resource job/").count(),
-        2,
-        "{text}"
-    );
     let t = tempfile::tempdir().unwrap();
     let bad = t.path().join("bad.yaml");
     let yaml = std::fs::read_to_string(&manifest).unwrap();

@@ -319,3 +319,58 @@ fn hashes_are_recorded_by_algorithm_and_samples_can_be_read_from_their_offsets()
     let v = shards_on("verify", &out);
     assert_eq!(v.status.code(), Some(0), "{}", stdout(&v));
 }
+
+#[test]
+fn tampered_sample_records_are_found_and_a_lost_one_is_rewritten() {
+    let (tmp, root) = dataset(2);
+    let out = tmp.path().join("o");
+    assert_eq!(run(&mut shards(&root, &out, &[])).status.code(), Some(0));
+    let listing = out.join("shard-000000.tar.samples.json");
+    let good = std::fs::read(&listing).unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&good).unwrap();
+    let edits: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
+        (
+            "records for",
+            Box::new(|v| v["samples"] = serde_json::json!([])),
+        ),
+        (
+            "in its place",
+            Box::new(|v| {
+                let s = v["samples"].as_array_mut().unwrap();
+                s.reverse();
+            }),
+        ),
+        (
+            "members",
+            Box::new(|v| v["samples"][0]["members"][0][1] = 0.into()),
+        ),
+        ("names shard", Box::new(|v| v["shard"] = "other.tar".into())),
+        (
+            "hash algorithm",
+            Box::new(|v| v["hash_algorithm"] = "sha256".into()),
+        ),
+        (
+            "does not hold",
+            Box::new(|v| v["samples"][0]["size"] = 5.into()),
+        ),
+        (
+            "its hash",
+            Box::new(|v| v["samples"][0]["hash"] = "00".into()),
+        ),
+    ];
+    for (want, edit) in edits {
+        let mut t = v.clone();
+        edit(&mut t);
+        std::fs::write(&listing, serde_json::to_vec(&t).unwrap()).unwrap();
+        let o = shards_on("verify", &out);
+        assert_eq!(o.status.code(), Some(1), "{want}");
+        assert!(stderr(&o).contains(want), "{want}: {}", stderr(&o));
+    }
+    // Deleted: the rerun writes the shard and its records again, the same bytes.
+    std::fs::remove_file(&listing).unwrap();
+    let r = run(&mut shards(&root, &out, &[]));
+    assert_eq!(r.status.code(), Some(0));
+    assert!(stdout(&r).contains("1 written"), "{}", stdout(&r));
+    assert_eq!(std::fs::read(&listing).unwrap(), good);
+    assert_eq!(shards_on("verify", &out).status.code(), Some(0));
+}

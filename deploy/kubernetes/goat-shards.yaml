@@ -1,8 +1,9 @@
-# goat-shards on Kubernetes: an Indexed Job writes disjoint shares of the shards (one per
-# completion index, no coordination), then a second Job writes index.json from the stats files.
-# Edit the image, the volume and the dataset paths; `kubectl apply -f` this file, wait for
-# goat-shards-write to complete, then apply the merge Job (or run it by hand).
-# Checked by tools/test.sh with kubernetes-validate (the Kubernetes 1.3x OpenAPI schemas).
+# goat-shards on Kubernetes, step 1: an Indexed Job writes disjoint shares of the shards (one
+# per completion index, no coordination). Edit the image, the volume and the dataset paths,
+# `kubectl apply -f` this file, `kubectl wait --for=condition=complete job/goat-shards-write`,
+# then apply goat-shards-merge.yaml. A bad sample makes its index exit 1 (reported in the shard's
+# stats) after the others finished; the retries (backoffLimitPerIndex) redo only unfinished
+# shards. Checked by tests/deploy.rs against the Kubernetes 1.33 OpenAPI schemas.
 apiVersion: batch/v1
 kind: Job
 metadata:
@@ -36,31 +37,6 @@ spec:
               memory: 4Gi
             limits:
               memory: 8Gi
-          volumeMounts:
-            - name: data
-              mountPath: /data
-      volumes:
-        - name: data
-          persistentVolumeClaim:
-            claimName: stereo-datasets
----
-apiVersion: batch/v1
-kind: Job
-metadata:
-  name: goat-shards-merge
-  labels:
-    app.kubernetes.io/name: goat-shards
-spec:
-  completions: 1
-  backoffLimit: 2
-  template:
-    spec:
-      restartPolicy: Never
-      containers:
-        - name: merge
-          image: ghcr.io/example/goat-data:latest
-          # Refuses (exit 2, naming them) while any planned shard is incomplete.
-          command: ["goat-shards", "merge", "/data/shards"]
           volumeMounts:
             - name: data
               mountPath: /data

@@ -18,7 +18,9 @@ import io as _io
 import json as _json
 import os as _os
 import re as _re
+import stat as _stat
 import tarfile as _tarfile
+import warnings as _warnings
 
 import numpy as _np
 
@@ -40,9 +42,37 @@ def _decode(name, data):
     return data
 
 
+def _regular(path, limit=None):
+    """``path``'s size, after checking it is a regular file (never a FIFO or a device, which
+    would hang or never end) of at most ``limit`` bytes."""
+    st = _os.stat(path)
+    if not _stat.S_ISREG(st.st_mode):
+        raise ValueError(f"{path}: not a regular file")
+    if limit is not None and st.st_size > limit:
+        raise ValueError(f"{path}: {st.st_size} bytes, more than the {limit} a listing may have")
+    return st.st_size
+
+
+def _read_json(path, limit=1 << 28):
+    _regular(path, limit)
+    with open(path, "rb") as f:
+        try:
+            return _json.loads(f.read())
+        except ValueError as e:
+            raise ValueError(f"{path}: not JSON: {e}") from None
+
+
+def _plain_name(directory, name, what):
+    """``directory/name`` for a plain file name from a listing (never a path leading out)."""
+    if not isinstance(name, str) or _os.path.basename(name) != name or name in ("", ".", ".."):
+        raise ValueError(f"{directory}: {what} {name!r} is not a plain file name")
+    return _os.path.join(directory, name)
+
+
 def iter_shard(path):
     """The samples of one tar shard, in order, each a dict of member name to decoded value
     (images ``uint8 [H, W, 3]``, ``.npy`` arrays, ``json`` parsed) plus ``__key__``."""
+    _regular(path)
     current, sample = None, {}
     with _tarfile.open(path, "r:*") as tar:
         for member in tar:
@@ -115,15 +145,9 @@ class ShardDataset(_Base):
 
     def __init__(self, directory, goat=True, transform=None):
         self.directory = _os.fspath(directory)
-        index_path = _os.path.join(self.directory, "index.json")
-        with open(index_path) as f:
-            self.index = _json.load(f)
-        names = [s["name"] for s in self.index["shards"]]
-        for n in names:
-            # index.json is input: only plain file names inside the directory are read.
-            if _os.path.basename(n) != n or n in ("", ".", ".."):
-                raise ValueError(f"{index_path}: shard name {n!r} is not a plain file name")
-        self.shards = [_os.path.join(self.directory, n) for n in names]
+        self.index = _read_json(_os.path.join(self.directory, "index.json"))
+        # index.json is input: only plain file names inside the directory are read.
+        self.shards = [_plain_name(self.directory, s["name"], "shard") for s in self.index["shards"]]
         self.goat = goat
         self.transform = transform
 
@@ -132,6 +156,13 @@ class ShardDataset(_Base):
 
     def __iter__(self):
         me, readers = _reader_of()
+        if len(self.shards) < readers:
+            # Whole shards are dealt out: some readers get none (under DDP, a rank without
+            # samples leaves the others waiting in their collectives).
+            _warnings.warn(
+                f"{self.directory}: {len(self.shards)} shards for {readers} readers (ranks x "
+                "workers): some read nothing; write more, smaller shards (--max-samples)"
+            )
         for i, path in enumerate(self.shards):
             if i % readers != me:
                 continue
@@ -150,25 +181,32 @@ class ShardSamples:
 
     def __init__(self, directory, goat=True, verify=False, transform=None):
         self.directory = _os.fspath(directory)
-        with open(_os.path.join(self.directory, "index.json")) as f:
-            self.index = _json.load(f)
+        self.index = _read_json(_os.path.join(self.directory, "index.json"))
         self.algorithm = self.index.get("hash_algorithm", "sha256")
         self.goat, self.verify, self.transform = goat, verify, transform
         self._where = []  # (shard path, record)
         for s in self.index["shards"]:
+            path = _plain_name(self.directory, s["name"], "shard")
             listing = s.get("samples_file")
-            if not listing or _os.path.basename(listing) != listing:
+            if listing is None:
                 raise ValueError(
-                    f"{self.directory}: shard {s['name']!r} has no sample records "
-                    "(written before goat-shards recorded them: rewrite the shards)"
+                    f"{path}: no sample records (written before goat-shards recorded them: "
+                    "rewrite the shards)"
                 )
-            with open(_os.path.join(self.directory, listing)) as f:
-                records = _json.load(f)["samples"]
-            path = _os.path.join(self.directory, _os.path.basename(s["name"]))
-            for r in records:
-                if r["offset"] is None:
-                    raise ValueError(f"{path}: a .tar.gz shard cannot be read from an offset")
-                self._where.append((path, r))
+            lpath = _plain_name(self.directory, listing, "sample records")
+            data = _read_json(lpath)
+            if data.get("hash_algorithm") != self.algorithm:
+                raise ValueError(
+                    f"{lpath}: hash algorithm {data.get('hash_algorithm')!r} is not the "
+                    f"index's {self.algorithm!r}"
+                )
+            records = data.get("samples")
+            size = _regular(path)
+            if not isinstance(records, list) or len(records) != s["samples"]:
+                n = len(records) if isinstance(records, list) else records
+                raise ValueError(f"{lpath}: {n} sample records, index.json says {s['samples']}")
+            for i, r in enumerate(records):
+                self._where.append((path, _checked_record(lpath, i, r, size)))
 
     def __len__(self):
         return len(self._where)
@@ -181,6 +219,9 @@ class ShardSamples:
                 f.seek(offset)
                 named.append((field, f.read(size)))
         # The hash first: a damaged member is reported as such, not as a decoding error.
+        for (field, data), (_, _, size) in zip(named, r["members"]):
+            if len(data) != size:
+                raise ValueError(f"{path}: sample {r['key']}: {field} is cut short")
         if self.verify:
             h = _native.sample_hash(self.algorithm, [(f"{r['key']}.{k}", d) for k, d in named])
             if h != r["hash"]:
@@ -190,3 +231,36 @@ class ShardSamples:
             sample[field] = _decode(field, data)
         s = goat_sample(sample) if self.goat else sample
         return self.transform(s) if self.transform else s
+
+
+def _checked_record(lpath, i, r, shard_size):
+    """Sample record ``i`` of ``lpath``, after checking its shape and that every member lies
+    inside the record's own bytes, inside the shard."""
+
+    def bad(what):
+        return ValueError(f"{lpath}: sample record {i}: {what}")
+
+    if not isinstance(r, dict) or not isinstance(r.get("key"), str):
+        raise bad("not a record with a key")
+    off, size = r.get("offset"), r.get("size")
+    if off is None:
+        raise bad("no offset (a .tar.gz shard cannot be read from an offset)")
+    ints = (off, size)
+    if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in ints):
+        raise bad(f"offset {off!r} and size {size!r} must be integers >= 0")
+    if off + size > shard_size:
+        raise bad(f"bytes {off}..{off + size} lie beyond the shard's {shard_size}")
+    members = r.get("members")
+    if not isinstance(members, list) or not members:
+        raise bad("no members")
+    for m in members:
+        if not (isinstance(m, list) and len(m) == 3):
+            raise bad(f"member {m!r} is not [field, offset, length]")
+        field, mo, n = m
+        if not isinstance(field, str) or "/" in field or field.startswith("."):
+            raise bad(f"field {field!r}")
+        if not all(isinstance(v, int) and not isinstance(v, bool) and v >= 0 for v in (mo, n)):
+            raise bad(f"member {field}: offset {mo!r}, length {n!r}")
+        if mo < off or mo + n > off + size:
+            raise bad(f"member {field} ({mo}..{mo + n}) lies outside its sample ({off}..{off + size})")
+    return r

@@ -193,6 +193,18 @@ fn write_mask(py: Python<'_>, path: PathBuf, mask: PyReadonlyArray2<'_, bool>) -
     .map_err(py_err)
 }
 
+/// Refuses a knob that is NaN, infinite, negative (or zero, unless `zero_ok`), as the CLI's
+/// flags do.
+fn finite_positive(name: &str, v: f32, zero_ok: bool) -> PyRes<()> {
+    if v.is_finite() && (v > 0.0 || (zero_ok && v == 0.0)) {
+        return Ok(());
+    }
+    let bound = if zero_ok { ">= 0" } else { "> 0" };
+    Err(GoatError::new_err(format!(
+        "{name}={v}: must be a finite number {bound}"
+    )))
+}
+
 /// The left-right check of a convention, with overrides.
 fn check_of(
     convention: &str,
@@ -202,6 +214,12 @@ fn check_of(
     let c: Convention = convention.parse().map_err(py_err)?;
     let mut check = c.check();
     if let Some(t) = threshold {
+        // As goat-occgen's --threshold: NaN or a negative threshold is refused, not used.
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(GoatError::new_err(format!(
+                "threshold={t}: must be a finite number >= 0 (pixels)"
+            )));
+        }
         check.threshold = t;
     }
     if let Some(r) = rounding {
@@ -299,6 +317,7 @@ fn bad(
     gt: PyReadonlyArray2<'_, f32>,
     threshold: f32,
 ) -> PyRes<Option<f64>> {
+    finite_positive("threshold", threshold, true)?;
     let (p, g) = (to_map(&pred)?, to_map(&gt)?);
     py.detach(|| {
         let mut e = metrics::DisparityErrors::new(&[threshold]);
@@ -334,6 +353,8 @@ fn middlebury_evaldisp<'py>(
     mask: Option<PyReadonlyArray2<'_, u8>>,
     round: bool,
 ) -> PyRes<Bound<'py, PyDict>> {
+    finite_positive("bad_threshold", bad_threshold, true)?;
+    finite_positive("max_disp", max_disp, false)?;
     let (p, g) = (to_map(&pred)?, to_map(&gt)?);
     let m: Option<Vec<u8>> = mask.map(|m| m.as_array().iter().copied().collect());
     let opts = metrics::MiddleburyOptions {
@@ -413,17 +434,23 @@ fn encode_png<'py>(
 /// A goat-shards sample's hash (`blake3`, `sha256` or `none`) over its `(name, data)` members,
 /// as `{shard}.samples.json` records it.
 #[pyfunction]
-fn sample_hash(algorithm: &str, members: Vec<(String, Vec<u8>)>) -> PyRes<Option<String>> {
+fn sample_hash(
+    py: Python<'_>,
+    algorithm: &str,
+    members: Vec<(String, Vec<u8>)>,
+) -> PyRes<Option<String>> {
     let algo: goat_data::shard::HashAlgorithm =
         serde_json::from_value(serde_json::Value::String(algorithm.to_string())).map_err(|_| {
             GoatError::new_err(format!(
                 "hash algorithm {algorithm:?}: choose \"blake3\", \"sha256\" or \"none\""
             ))
         })?;
-    Ok(goat_data::shard::hash::sample_hash(
-        algo,
-        members.iter().map(|(n, d)| (n.as_str(), d.as_slice())),
-    ))
+    Ok(py.detach(|| {
+        goat_data::shard::hash::sample_hash(
+            algo,
+            members.iter().map(|(n, d)| (n.as_str(), d.as_slice())),
+        )
+    }))
 }
 
 /// GOAT's augmentation pipeline with a run seed (`goat-augment`, `goat-shards --augment`).

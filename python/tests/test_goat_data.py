@@ -300,3 +300,58 @@ def test_random_access_reads_each_sample_from_its_offsets(synth, tmp_path):
     open(shard, "wb").write(bytes(b))
     with pytest.raises(ValueError, match="hash"):
         shards.ShardSamples(out, verify=True)[0]
+
+
+def test_hostile_shard_listings_raise_clean_errors(synth, tmp_path):
+    out = tmp_path / "shards"
+    tool("goat-shards", "write", synth, "--out", out, "--max-samples", 4, "--quiet")
+    listing = out / "shard-000000.tar.samples.json"
+    good = listing.read_text()
+    edits = {
+        "beyond the shard": lambda v: v["samples"][0].update(offset=10**15),
+        "integers": lambda v: v["samples"][0].update(offset=-5),
+        "outside its sample": lambda v: v["samples"][0]["members"][0].__setitem__(1, 10**9),
+        "field": lambda v: v["samples"][0]["members"][0].__setitem__(0, "../../x.png"),
+        "sample records": lambda v: v.update(samples=[]),
+        "hash algorithm": lambda v: v.update(hash_algorithm="none"),
+    }
+    for want, edit in edits.items():
+        v = json.loads(good)
+        edit(v)
+        listing.write_text(json.dumps(v))
+        with pytest.raises(ValueError, match=want):
+            shards.ShardSamples(out)
+    listing.write_text(good)
+    index = json.loads((out / "index.json").read_text())
+    for name in ["../x.tar", "/etc/passwd"]:
+        bad = json.loads(json.dumps(index))
+        bad["shards"][0]["name"] = name
+        (out / "index.json").write_text(json.dumps(bad))
+        with pytest.raises(ValueError, match="plain file name"):
+            shards.ShardSamples(out)
+        with pytest.raises(ValueError, match="plain file name"):
+            shards.ShardDataset(out)
+    (out / "index.json").write_text(json.dumps(index))
+    # A FIFO where a listing should be is refused, not read forever.
+    listing.unlink()
+    os.mkfifo(listing)
+    with pytest.raises(ValueError, match="not a regular file"):
+        shards.ShardSamples(out)
+
+
+def test_knobs_the_cli_refuses_are_refused_and_nothing_panics():
+    d = np.ones((4, 6), np.float32)
+    for t in [float("nan"), -1.0]:
+        with pytest.raises(goat_data.GoatError, match="threshold"):
+            goat_data.occlusion(d, d, threshold=t)
+        with pytest.raises(goat_data.GoatError, match="threshold"):
+            goat_data.bad(d, d, t)
+    with pytest.raises(goat_data.GoatError, match="max_disp"):
+        goat_data.middlebury_evaldisp(d, d, max_disp=float("nan"))
+    huge = np.array([[3.4e38, 1.0, 2.0]], np.float32)
+    ol, orr = goat_data.occlusion(huge, np.ones_like(huge), "middlebury", rounding="bilinear")
+    assert ol.shape == huge.shape
+    img = np.zeros((8, 8, 3), np.uint8)
+    aug = {"ops": [{"op": "vertical_offset", "prob": 1, "range": [1e19, 1e19]}]}
+    with pytest.raises(goat_data.GoatError, match="range"):
+        goat_data.Augment(aug).apply({"left": img, "right": img}, "k")

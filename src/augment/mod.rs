@@ -317,6 +317,13 @@ impl Pipeline {
                     if range[0] > range[1] {
                         return bad(format!("op {i}: range {range:?} is reversed"));
                     }
+                    // An offset beyond any image is a typo; bounded, the row arithmetic
+                    // cannot overflow.
+                    if !range.iter().all(|v| v.is_finite() && v.abs() <= 1e6) {
+                        return bad(format!(
+                            "op {i}: range {range:?} must be finite and within +-1e6 pixels"
+                        ));
+                    }
                     *prob
                 }
                 Op::AsymmetricMask {

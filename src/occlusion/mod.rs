@@ -375,7 +375,13 @@ impl LrCheck {
             Rounding::Floor => t as i64, // `as` truncates toward zero, like numpy's astype(int)
             Rounding::Bilinear => {
                 let c0 = floor(t);
-                let c1 = if c0 as f64 == t { c0 } else { c0 + 1 };
+                // Saturating: a target beyond i64 (a huge disparity) is out of view, not an
+                // overflow.
+                let c1 = if c0 as f64 == t {
+                    c0
+                } else {
+                    c0.saturating_add(1)
+                };
                 return match (col(c0), col(c1)) {
                     (Some(i0), Some(i1)) => match (self.known(row[i0]), self.known(row[i1])) {
                         (Some(a), Some(b)) => {
@@ -412,7 +418,7 @@ fn round_half_away(t: f64) -> i64 {
 fn floor(t: f64) -> i64 {
     let i = t as i64;
     if i as f64 > t {
-        i - 1
+        i.saturating_sub(1)
     } else {
         i
     }

@@ -859,9 +859,15 @@ pub fn write_shards(
             .then(|| read_stats(&out_dir.path().join(stats_name(&opts.prefix, i))))
             .flatten()
             .filter(|s| {
+                let regular = |n: &str| {
+                    std::fs::symlink_metadata(out_dir.path().join(n))
+                        .map(|m| (m.is_file(), m.len()))
+                };
+                // ... and its sample records are there (a deleted one is written again with
+                // the shard).
                 s.params == params
-                    && std::fs::symlink_metadata(out_dir.path().join(&name))
-                        .is_ok_and(|m| m.is_file() && m.len() == s.bytes)
+                    && regular(&name).is_ok_and(|(f, len)| f && len == s.bytes)
+                    && regular(&s.samples_file).is_ok_and(|(f, len)| f && len > 0)
             });
         if let Some(s) = done {
             report.skipped += 1;
@@ -1211,8 +1217,17 @@ fn shard_tar(
     if !s.name.ends_with(".gz") {
         return Some(bytes);
     }
+    // Decompressed within the allocation limit: a small gzip bomb must not take the memory.
+    let limit = Limits::default().max_alloc;
     let mut d = Vec::new();
-    match std::io::Read::read_to_end(&mut flate2::read::GzDecoder::new(bytes.as_slice()), &mut d) {
+    let mut gz = std::io::Read::take(flate2::read::GzDecoder::new(bytes.as_slice()), limit + 1);
+    match std::io::Read::read_to_end(&mut gz, &mut d) {
+        Ok(_) if d.len() as u64 > limit => {
+            out.push(ShardProblem::NotGzip {
+                error: format!("decompresses to more than {limit} bytes, the allocation limit"),
+            });
+            None
+        }
         Ok(_) => Some(d),
         Err(e) => {
             out.push(ShardProblem::NotGzip {
@@ -1223,12 +1238,17 @@ fn shard_tar(
     }
 }
 
-/// Checks a shard's sample records against its (uncompressed) bytes: every member where its
-/// record says, every sample's hash.
+/// The members of each sample of a shard as its tar holds them: key, then (field, data offset,
+/// length).
+type TarSamples = [(String, Vec<(String, u64, u64)>)];
+
+/// Checks a shard's sample records (`{shard}.samples.json`) against what its tar holds: the same
+/// samples in the same order, each member at the offset and of the length recorded (offsets
+/// `null` in a `.tar.gz`, present otherwise), each sample's hash by the index's algorithm.
 fn verify_records(
     dir: &Path,
-    listing: &str,
-    tar: &[u8],
+    (listing, shard, gz): (&str, &str, bool),
+    (tar, samples): (&[u8], &TarSamples),
     algorithm: HashAlgorithm,
     out: &mut Vec<ShardProblem>,
 ) {
@@ -1240,10 +1260,17 @@ fn verify_records(
         out.push(ShardProblem::OutsideDirectory);
         return;
     }
-    let parsed = read_file(&dir.join(listing)).and_then(|b| {
-        serde_json::from_slice::<SampleListing>(&b)
-            .map_err(|e| Error::decode("shard", e.to_string()).at(&dir.join(listing)))
-    });
+    let path = dir.join(listing);
+    let parsed = crate::io::InputFile::open(&path)
+        .and_then(|mut f| {
+            let mut b = Vec::new();
+            f.read_rest(&mut b)?;
+            Ok(b)
+        })
+        .and_then(|b| {
+            serde_json::from_slice::<SampleListing>(&b)
+                .map_err(|e| Error::decode("shard", e.to_string()).at(&path))
+        });
     let listing = match parsed {
         Ok(l) => l,
         Err(e) => {
@@ -1251,29 +1278,73 @@ fn verify_records(
             return;
         }
     };
-    for r in &listing.samples {
-        let mut members: Vec<(String, &[u8])> = Vec::new();
-        for (field, offset, size) in &r.members {
-            let Some(o) = offset else {
-                continue;
-            };
-            let range = usize::try_from(*o)
-                .ok()
-                .zip(usize::try_from(*size).ok())
-                .and_then(|(o, n)| tar.get(o..o.checked_add(n)?));
-            match range {
-                Some(data) => members.push((format!("{}.{field}", r.key), data)),
-                None => out.push(bad(&r.key, format!("{field} lies beyond the shard"))),
-            }
+    if listing.shard != shard {
+        out.push(bad(
+            "",
+            format!("names shard {:?}, not {shard:?}", listing.shard),
+        ));
+    }
+    if listing.hash_algorithm != algorithm {
+        out.push(bad(
+            "",
+            format!(
+                "hash algorithm {} is not index.json's {}",
+                listing.hash_algorithm.name(),
+                algorithm.name()
+            ),
+        ));
+    }
+    if listing.samples.len() != samples.len() {
+        out.push(bad(
+            "",
+            format!(
+                "{} records for {} samples in the shard",
+                listing.samples.len(),
+                samples.len()
+            ),
+        ));
+    }
+    for (r, (key, members)) in listing.samples.iter().zip(samples) {
+        if r.key != *key {
+            out.push(bad(&r.key, format!("the shard has {key:?} in its place")));
+            continue;
         }
-        if members.len() == r.members.len() {
-            let h = hash::sample_hash(
-                listing.hash_algorithm,
-                members.iter().map(|(n, d)| (n.as_str(), *d)),
-            );
-            if h != r.hash && listing.hash_algorithm == algorithm {
-                out.push(bad(&r.key, "its hash does not match its members".into()));
-            }
+        let recorded: Vec<(&str, Option<u64>, u64)> = r
+            .members
+            .iter()
+            .map(|(f, o, n)| (f.as_str(), *o, *n))
+            .collect();
+        let actual: Vec<(&str, Option<u64>, u64)> = members
+            .iter()
+            .map(|(f, o, n)| (f.as_str(), (!gz).then_some(*o), *n))
+            .collect();
+        if recorded != actual {
+            out.push(bad(
+                &r.key,
+                format!("members {recorded:?} but the shard has {actual:?}"),
+            ));
+            continue;
+        }
+        // The sample's own range holds its members (what a reader of the range needs).
+        let span = r.offset.zip(r.size).map(|(o, n)| (o, o.saturating_add(n)));
+        let inside = match span {
+            Some((a, b)) => members.iter().all(|(_, o, n)| *o >= a && o + n <= b),
+            None => gz,
+        };
+        if !inside {
+            out.push(bad(
+                &r.key,
+                format!("its range {span:?} does not hold its members"),
+            ));
+        }
+        let data = members.iter().map(|(f, o, n)| {
+            let (o, n) = (*o as usize, *n as usize);
+            (format!("{key}.{f}"), &tar[o..o + n])
+        });
+        let data: Vec<(String, &[u8])> = data.collect();
+        let h = hash::sample_hash(algorithm, data.iter().map(|(n, d)| (n.as_str(), *d)));
+        if h != r.hash {
+            out.push(bad(&r.key, "its hash does not match its members".into()));
         }
     }
 }
@@ -1302,9 +1373,6 @@ fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<Sha
     let Some(tar_bytes) = shard_tar(dir, s, algorithm, &mut out) else {
         return out;
     };
-    if let Some(listing) = &s.samples_file {
-        verify_records(dir, listing, &tar_bytes, algorithm, &mut out);
-    }
     let mut archive = tar::Archive::new(tar_bytes.as_slice());
     let entries = match archive.entries() {
         Ok(e) => e,
@@ -1316,7 +1384,8 @@ fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<Sha
         }
     };
     let limits = Limits::default();
-    let mut samples: Vec<(String, Vec<String>)> = Vec::new();
+    // Per sample: its key and its members (field, data offset in the tar, length).
+    let mut samples: Vec<(String, Vec<(String, u64, u64)>)> = Vec::new();
     for entry in entries {
         let mut entry = match entry {
             Ok(e) => e,
@@ -1343,8 +1412,10 @@ fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<Sha
         } else {
             format!("{dirpart}/{stem}")
         };
+        let position = entry.raw_file_position();
         let mut data = Vec::new();
         let read = std::io::Read::read_to_end(&mut entry, &mut data).map_err(|e| e.to_string());
+        let member = (field.to_string(), position, data.len() as u64);
         if let Err(error) = read.and_then(|_| check_member(field, &data, &limits)) {
             out.push(ShardProblem::Member {
                 member: name.clone(),
@@ -1352,18 +1423,28 @@ fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<Sha
             });
         }
         match samples.last_mut() {
-            Some((k, fields)) if *k == key => fields.push(field.to_string()),
+            Some((k, fields)) if *k == key => fields.push(member),
             _ => {
                 if samples.iter().any(|(k, _)| *k == key) {
                     out.push(ShardProblem::NotAdjacent { key: key.clone() });
                 }
-                samples.push((key, vec![field.to_string()]));
+                samples.push((key, vec![member]));
             }
         }
     }
+    if let Some(listing) = &s.samples_file {
+        let gz = s.name.ends_with(".gz");
+        verify_records(
+            dir,
+            (listing, &s.name, gz),
+            (&tar_bytes, &samples),
+            algorithm,
+            &mut out,
+        );
+    }
     for (k, fields) in &samples {
         for field in ["left.png", "right.png", "json"] {
-            if !fields.iter().any(|f| f == field) {
+            if !fields.iter().any(|(f, _, _)| f == field) {
                 out.push(ShardProblem::MissingField {
                     key: k.clone(),
                     field,
