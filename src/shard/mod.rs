@@ -1238,9 +1238,11 @@ fn shard_tar(
     }
 }
 
-/// The members of each sample of a shard as its tar holds them: key, then (field, data offset,
-/// length).
-type TarSamples = [(String, Vec<(String, u64, u64)>)];
+/// A sample as its tar holds it: key, then its members (field, data offset, length).
+type TarSample = (String, Vec<(String, u64, u64)>);
+
+/// The samples of a shard as its tar holds them.
+type TarSamples = [TarSample];
 
 /// Checks a shard's sample records (`{shard}.samples.json`) against what its tar holds: the same
 /// samples in the same order, each member at the offset and of the length recorded (offsets
@@ -1385,7 +1387,7 @@ fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<Sha
     };
     let limits = Limits::default();
     // Per sample: its key and its members (field, data offset in the tar, length).
-    let mut samples: Vec<(String, Vec<(String, u64, u64)>)> = Vec::new();
+    let mut samples: Vec<TarSample> = Vec::new();
     for entry in entries {
         let mut entry = match entry {
             Ok(e) => e,
