@@ -328,7 +328,8 @@ fn tampered_sample_records_are_found_and_a_lost_one_is_rewritten() {
     let listing = out.join("shard-000000.tar.samples.json");
     let good = std::fs::read(&listing).unwrap();
     let v: serde_json::Value = serde_json::from_slice(&good).unwrap();
-    let edits: Vec<(&str, Box<dyn Fn(&mut serde_json::Value)>)> = vec![
+    type Edit = Box<dyn Fn(&mut serde_json::Value)>;
+    let edits: Vec<(&str, Edit)> = vec![
         (
             "records for",
             Box::new(|v| v["samples"] = serde_json::json!([])),
