@@ -365,12 +365,24 @@ fn middlebury_evaldisp<'py>(
     let r = py
         .detach(|| metrics::middlebury(&p, &g, m.as_deref(), &opts))
         .map_err(py_err)?;
+    dict_of(
+        py,
+        &[
+            ("bad", r.bad_percent()),
+            ("invalid", r.invalid_percent()),
+            ("total_bad", r.total_bad_percent()),
+            ("avg_err", r.avg_err()),
+            ("rms", r.rms()),
+        ],
+    )
+}
+
+/// A dict of named results (`None` where a metric has no pixels to count).
+fn dict_of<'py>(py: Python<'py>, items: &[(&str, Option<f64>)]) -> PyRes<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    d.set_item("bad", r.bad_percent())?;
-    d.set_item("invalid", r.invalid_percent())?;
-    d.set_item("total_bad", r.total_bad_percent())?;
-    d.set_item("avg_err", r.avg_err())?;
-    d.set_item("rms", r.rms())?;
+    for (k, v) in items {
+        d.set_item(k, v)?;
+    }
     Ok(d)
 }
 
@@ -389,13 +401,16 @@ fn occlusion_scores<'py>(
     let s = py
         .detach(|| metrics::OcclusionScores::of(&p, &t, v.as_ref()))
         .map_err(py_err)?;
-    let d = PyDict::new(py);
-    d.set_item("precision", s.precision())?;
-    d.set_item("recall", s.recall())?;
-    d.set_item("iou_occluded", s.iou_occluded())?;
-    d.set_item("iou_visible", s.iou_visible())?;
-    d.set_item("mean_iou", s.mean_iou())?;
-    Ok(d)
+    dict_of(
+        py,
+        &[
+            ("precision", s.precision()),
+            ("recall", s.recall()),
+            ("iou_occluded", s.iou_occluded()),
+            ("iou_visible", s.iou_visible()),
+            ("mean_iou", s.mean_iou()),
+        ],
+    )
 }
 
 /// Decodes an image file's bytes (PNG, JPEG, PPM) to `[H, W, 3]` uint8, within the library's
