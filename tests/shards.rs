@@ -375,3 +375,73 @@ fn tampered_sample_records_are_found_and_a_lost_one_is_rewritten() {
     assert_eq!(std::fs::read(&listing).unwrap(), good);
     assert_eq!(shards_on("verify", &out).status.code(), Some(0));
 }
+
+#[test]
+fn weighted_mixtures_interleave_manifests_by_their_weights() {
+    let (tmp, root) = dataset(3);
+    let m = |layout: &str, name: &str| {
+        let p = tmp.path().join(name);
+        let o = common::manifest_scan(&root, &p, &["--layout", layout]);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        p
+    };
+    let (sf, kitti) = (m("sceneflow", "sf.jsonl"), m("kitti", "k.jsonl"));
+    let mix = |out: &Path| {
+        let a = format!("{}:3", sf.display());
+        let b = format!("{}:1", kitti.display());
+        let args = [
+            "--mix",
+            &a,
+            "--mix",
+            &b,
+            "--mix-samples",
+            "8",
+            "--max-samples",
+            "4",
+        ];
+        run(&mut shards(&root, out, &args))
+    };
+    let out = tmp.path().join("mix");
+    assert_eq!(mix(&out).status.code(), Some(0));
+    let index = read_json(&out.join("index.json"));
+    assert_eq!(index["samples"], 8);
+    let mut datasets = Vec::new();
+    let mut keys = std::collections::HashSet::new();
+    for s in index["shards"].as_array().unwrap() {
+        let listing = read_json(&out.join(s["samples_file"].as_str().unwrap()));
+        for r in listing["samples"].as_array().unwrap() {
+            assert!(keys.insert(r["key"].as_str().unwrap().to_string()), "{r}");
+        }
+        let tar_bytes = std::fs::read(out.join(s["name"].as_str().unwrap())).unwrap();
+        let mut a = tar::Archive::new(tar_bytes.as_slice());
+        for e in a.entries().unwrap() {
+            let mut e = e.unwrap();
+            if e.path().unwrap().to_string_lossy().ends_with(".json") {
+                let mut b = Vec::new();
+                std::io::Read::read_to_end(&mut e, &mut b).unwrap();
+                let meta: serde_json::Value = serde_json::from_slice(&b).unwrap();
+                datasets.push(meta["dataset"].as_str().unwrap().to_string());
+            }
+        }
+    }
+    // 3:1 over 8 samples: 6 SceneFlow (3 entries, each twice: `_r1` keys), 2 KITTI, interleaved.
+    let sf_count = datasets.iter().filter(|d| d.contains("sceneflow")).count();
+    assert_eq!(
+        (sf_count, datasets.len() - sf_count),
+        (6, 2),
+        "{datasets:?}"
+    );
+    assert!(keys.iter().any(|k| k.ends_with("_r1")), "{keys:?}");
+    assert_eq!(shards_on("verify", &out).status.code(), Some(0));
+    // A pure function of its inputs: the same bytes again.
+    let again = tmp.path().join("again");
+    assert_eq!(mix(&again).status.code(), Some(0));
+    assert!(outputs(&out) == outputs(&again));
+    let bad = run(&mut shards(
+        &root,
+        &tmp.path().join("bad"),
+        &["--mix", "x.jsonl:-1"],
+    ));
+    assert_eq!(bad.status.code(), Some(2));
+    assert!(stderr(&bad).contains("FILE:WEIGHT"), "{}", stderr(&bad));
+}

@@ -9,7 +9,7 @@ use goat_data::cli::{
     exit_code, finish, positive_u64, positive_usize, print_error, progress, status, whole_u64,
     ConventionArg, HashArg, ShareArgs, EXIT_OK,
 };
-use goat_data::shard::{merge, verify, write_shards, Index, ShardOptions};
+use goat_data::shard::{merge, mixture, verify, write_shards, Index, ShardOptions};
 use goat_data::{manifest, out, outln};
 
 /// Pack stereo samples (images, disparities, occlusion masks, metadata) into WebDataset tar
@@ -32,6 +32,14 @@ enum Command {
 struct WriteArgs {
     /// Dataset root (scanned for known layouts, or the root of --manifest's paths).
     root: PathBuf,
+    /// A weighted mixture of manifests (paths relative to ROOT) instead: `FILE:WEIGHT`, repeated
+    /// (e.g. `--mix sceneflow.jsonl:0.5 --mix kitti.jsonl:0.2`); sources are interleaved by their
+    /// weights, a source that runs out starts over (keys `_rN`).
+    #[arg(long = "mix", value_name = "FILE:WEIGHT", conflicts_with = "manifest")]
+    mix: Vec<String>,
+    /// Samples in the mixture (default: the manifests' total).
+    #[arg(long, value_name = "N", requires = "mix", value_parser = positive_usize(), allow_negative_numbers = true)]
+    mix_samples: Option<usize>,
     /// Take the samples from this manifest instead of scanning.
     #[arg(long, value_name = "FILE")]
     manifest: Option<PathBuf>,
@@ -93,9 +101,22 @@ struct DirArgs {
 }
 
 fn write(a: WriteArgs) -> goat_data::Result<u8> {
-    let entries = match &a.manifest {
-        Some(m) => manifest::read(m)?,
-        None => goat_data::dataset::scan(&a.root)?,
+    let entries = if !a.mix.is_empty() {
+        let mut sources = Vec::new();
+        for spec in &a.mix {
+            let (file, weight) = mixture::parse_spec(spec)?;
+            sources.push(mixture::Source {
+                name: file.display().to_string(),
+                entries: manifest::read(&file)?,
+                weight,
+            });
+        }
+        mixture::mix(&sources, a.mix_samples)?
+    } else {
+        match &a.manifest {
+            Some(m) => manifest::read(m)?,
+            None => goat_data::dataset::scan(&a.root)?,
+        }
     };
     if entries.is_empty() {
         return Err(goat_data::Error::config("shard", "no sample found").at(&a.root));

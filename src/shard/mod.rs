@@ -33,6 +33,7 @@ use crate::paths::{is_plain_relative, InputRoot, OutDir};
 use crate::Limits;
 
 pub mod hash;
+pub mod mixture;
 
 pub use hash::HashAlgorithm;
 use hash::HashingWriter;

@@ -1,0 +1,114 @@
+//! Weighted mixtures of datasets in one shard set (`goat-shards write --mix FILE:WEIGHT ...`).
+//!
+//! The large stereo mixtures train on several datasets at fixed proportions. A mixture here is a
+//! sequence of samples that is a pure function of its manifests, their weights and its length:
+//! sources are picked by smooth weighted round robin (each step every source gains its weight,
+//! the one with the most credit is picked and pays the total; over any run the counts follow the
+//! weights to within one sample, with no random numbers involved), and each source gives its
+//! entries in manifest order, starting over when it runs out. A repeated entry's key gains
+//! `_r{N}` (its N-th repetition), so every key of the mixture is unique; its `dataset` field
+//! says where it came from.
+
+use crate::error::{Error, Result};
+use crate::manifest::Entry;
+
+/// One source of a mixture: its entries and its weight.
+#[derive(Debug, Clone)]
+pub struct Source {
+    /// Its name (the manifest's file), for messages.
+    pub name: String,
+    /// Its entries, in order.
+    pub entries: Vec<Entry>,
+    /// Its weight (any positive scale: only the proportions count).
+    pub weight: f64,
+}
+
+/// Parses a `FILE:WEIGHT` argument.
+pub fn parse_spec(spec: &str) -> Result<(std::path::PathBuf, f64)> {
+    let bad = || {
+        Error::config(
+            "mix",
+            format!("{spec:?} is not FILE:WEIGHT with a finite weight > 0 (e.g. kitti.jsonl:0.2)"),
+        )
+    };
+    let (file, w) = spec.rsplit_once(':').ok_or_else(bad)?;
+    let w: f64 = w.parse().map_err(|_| bad())?;
+    if file.is_empty() || !(w.is_finite() && w > 0.0) {
+        return Err(bad());
+    }
+    Ok((file.into(), w))
+}
+
+/// The first `len` samples of the mixture of `sources` (`len` defaults to the sources' total
+/// entries). Every source must have an entry.
+pub fn mix(sources: &[Source], len: Option<usize>) -> Result<Vec<Entry>> {
+    if let Some(s) = sources.iter().find(|s| s.entries.is_empty()) {
+        return Err(Error::config("mix", format!("{} has no sample", s.name)));
+    }
+    if sources.is_empty() {
+        return Err(Error::config("mix", "no source"));
+    }
+    let total: f64 = sources.iter().map(|s| s.weight).sum();
+    let len = len.unwrap_or_else(|| sources.iter().map(|s| s.entries.len()).sum());
+    let mut credit = vec![0.0f64; sources.len()];
+    let mut next = vec![0usize; sources.len()];
+    let mut out = Vec::with_capacity(len);
+    for _ in 0..len {
+        for (c, s) in credit.iter_mut().zip(sources) {
+            *c += s.weight;
+        }
+        // The most credit wins; ties go to the earlier source (a total order: no NaN here).
+        let pick = (0..sources.len())
+            .max_by(|&a, &b| credit[a].total_cmp(&credit[b]).then(b.cmp(&a)))
+            .expect("a source");
+        credit[pick] -= total;
+        let s = &sources[pick];
+        let (round, i) = (next[pick] / s.entries.len(), next[pick] % s.entries.len());
+        next[pick] += 1;
+        let mut e = s.entries[i].clone();
+        if round > 0 {
+            e.key = format!("{}_r{round}", e.key);
+        }
+        out.push(e);
+    }
+    Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn source(name: &str, n: usize, weight: f64) -> Source {
+        Source {
+            name: name.into(),
+            entries: (0..n)
+                .map(|i| Entry::new(name, format!("{name}/{i}.png").into(), "r.png".into()))
+                .collect(),
+            weight,
+        }
+    }
+
+    #[test]
+    fn counts_follow_the_weights_and_keys_stay_unique() {
+        let s = [source("a", 3, 0.75), source("b", 2, 0.25)];
+        let m = mix(&s, Some(400)).unwrap();
+        let a = m.iter().filter(|e| e.dataset == "a").count();
+        assert_eq!((a, m.len() - a), (300, 100));
+        // Every prefix is within one sample of the proportions.
+        for n in 1..=400 {
+            let got = m[..n].iter().filter(|e| e.dataset == "a").count() as f64;
+            assert!((got - 0.75 * n as f64).abs() <= 1.0, "{n}");
+        }
+        let keys: std::collections::HashSet<&str> = m.iter().map(|e| e.key.as_str()).collect();
+        assert_eq!(keys.len(), m.len());
+        assert_eq!(
+            mix(&s, Some(400)).unwrap(),
+            m,
+            "a pure function of its inputs"
+        );
+        assert_eq!(mix(&s, None).unwrap().len(), 5);
+        assert!(parse_spec("a.jsonl:0").is_err() && parse_spec("a.jsonl").is_err());
+        assert_eq!(parse_spec("c:/x.jsonl:2").unwrap().1, 2.0);
+        assert!(mix(&[source("e", 0, 1.0)], None).is_err());
+    }
+}
