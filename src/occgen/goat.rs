@@ -932,8 +932,9 @@ fn frame_work(
         let (w, h) = formats::image_size(&p, &opts.limits)?;
         Ok::<_, Error>(((w as usize, h as usize), p))
     };
-    // The sources' sizes agree before anything is placed or computed.
-    match &frame.work {
+    // The sources' sizes agree before anything is placed or computed; the images' size is kept
+    // for the checks of the disparities below.
+    let size = match &frame.work {
         Work::Check { images, disp }
         | Work::Lr {
             images,
@@ -954,6 +955,7 @@ fn frame_work(
                 let d = formats::read_disparity(&p, &read)?.0;
                 check_size("goat", (&p, (d.width(), d.height())), "the images", a)?;
             }
+            a
         }
         Work::Middlebury { sources, .. } => {
             let (a, pa) = size_of(&sources[0])?;
@@ -962,9 +964,11 @@ fn frame_work(
                 let (b, pb) = size_of(s)?;
                 check_size("goat", (&pb, b), &im0, a)?;
             }
+            a
         }
-        Work::Flip { .. } => {}
-    }
+        // Flipped inference checks its images itself.
+        Work::Flip { .. } => (0, 0),
+    };
     let mut files = Vec::new();
     for (s, dst) in todo_place {
         out.place(dst, s, opts.place)?;
@@ -986,18 +990,17 @@ fn frame_work(
     match &frame.work {
         Work::Check { .. } => {}
         Work::Lr {
-            images,
             disp,
             read,
             occ,
             signed,
+            ..
         } => {
             let read_map = |p: &Path| {
                 let d = formats::read_disparity(&root.resolve(p)?, read)?.0;
                 Ok::<_, Error>(if *signed { positive(d)? } else { d })
             };
             let (l, r) = (read_map(&disp[0])?, read_map(&disp[1])?);
-            let (size, _) = size_of(&images[0])?;
             let dl = root.path().join(&disp[0]);
             check_size("goat", (&dl, (l.width(), l.height())), "the images", size)?;
             let (ll, lr) = opts
@@ -1031,15 +1034,14 @@ fn frame_work(
         }
         Work::Middlebury {
             k,
-            sources,
             images,
             disp,
             read,
             occ,
+            ..
         } => {
             // Both disparities are read and checked against the images before anything is
             // written.
-            let (size, _) = size_of(&sources[0])?;
             let mut full = Vec::new();
             for (src, _) in disp {
                 let p = root.resolve(src)?;
