@@ -23,8 +23,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     check_outputs, elapsed_ns, keys_of, params_hash, run_frames, share_of, share_suffix,
-    with_suffix, write_view, Dirs, FractionStats, FrameCounts, FrameSource, GoatList, Journal,
-    OutputFormats, Planned, Tally,
+    with_suffix, write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList,
+    Journal, OutputFormats, Planned, Tally,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -382,10 +382,9 @@ pub struct FlipSummary {
     pub counts: FrameCounts,
     /// The model: file, spec, provider, runtime.
     pub model: serde_json::Value,
-    /// The convention name.
-    pub convention: String,
-    /// The knobs actually used.
-    pub check: LrCheck,
+    /// The check that made the masks.
+    #[serde(flatten)]
+    pub check: CheckRecord,
     /// Mask formats.
     pub outputs: OutputFormats,
     /// Pseudo-disparity format.
@@ -443,7 +442,7 @@ impl FlipReport {
             "goat-occgen flip: {}; model {}; convention {}\n",
             self.counts.render(self.written, self.skipped),
             model.display(),
-            self.convention
+            self.check.convention
         );
         if let Some(s) = self.occluded_left {
             out += &s.render_line("goat-occgen flip: pseudo-occluded fraction, left view");
@@ -777,8 +776,7 @@ pub fn run_flip(
     let summary = FlipSummary {
         counts: FrameCounts::of(pairs.len(), mine.len(), &t),
         model: described,
-        convention: opts.convention.clone(),
-        check: opts.check,
+        check: CheckRecord::of(&opts.convention, opts.check),
         outputs: opts.outputs,
         disparity: opts.disparity,
         fill: opts.fill,

@@ -27,7 +27,8 @@ use serde::{Deserialize, Serialize};
 use super::flip::{encode_disp, infer_frame, Agreement, Fill, ImagePair, Inferred, Timers};
 use super::{
     check_outputs, keys_of, params_hash, run_frames, share_of, share_suffix, with_suffix,
-    write_view, Dirs, FractionStats, FrameCounts, GoatList, Journal, OutputFormats, Planned, Tally,
+    write_view, CheckRecord, Dirs, FractionStats, FrameCounts, GoatList, Journal, OutputFormats,
+    Planned, Tally,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::error::{Error, Result};
@@ -306,10 +307,9 @@ pub struct GoatSummary {
     /// How the frames ended.
     #[serde(flatten)]
     pub counts: FrameCounts,
-    /// The convention name.
-    pub convention: String,
-    /// The knobs of the check.
-    pub check: LrCheck,
+    /// The check that made the masks.
+    #[serde(flatten)]
+    pub check: CheckRecord,
     /// Hash of the parameters (names the journal).
     pub params_hash: String,
     /// Occluded fraction of the left masks over done frames.
@@ -1360,8 +1360,7 @@ pub fn run_goat(
         place: opts.place,
         resolution: opts.dataset.is_middlebury().then_some(opts.resolution),
         counts: FrameCounts::of(frames.len() + discovery.len(), mine.len(), &t),
-        convention: opts.convention.clone(),
-        check: opts.check,
+        check: CheckRecord::of(&opts.convention, opts.check),
         params_hash: hash,
         occluded_left: FractionStats::of(&occ),
         agreement_bad3: (pixels > 0)

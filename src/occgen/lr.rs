@@ -9,8 +9,8 @@ use serde::Serialize;
 
 use super::{
     check_outputs, elapsed_ns, keys_of, params_hash, run_frames, share_of, share_suffix,
-    with_suffix, write_view, Dirs, FractionStats, FrameCounts, FrameSource, GoatList, Journal,
-    OutputFormats, Planned, Tally,
+    with_suffix, write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList,
+    Journal, OutputFormats, Planned, Tally,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -89,10 +89,9 @@ pub struct LrSummary {
     /// How the frames ended.
     #[serde(flatten)]
     pub counts: FrameCounts,
-    /// The convention name and every knob.
-    pub convention: String,
-    /// The knobs actually used (after overrides).
-    pub check: LrCheck,
+    /// The check that made the masks.
+    #[serde(flatten)]
+    pub check: CheckRecord,
     /// Output formats.
     pub outputs: OutputFormats,
     /// Hash of the parameters (names the journal).
@@ -141,9 +140,9 @@ impl LrReport {
         let mut out = format!(
             "goat-occgen lr: {}; convention {} (threshold {}, {:?})\n",
             self.counts.render(self.written, self.skipped),
-            self.convention,
-            self.check.threshold,
-            self.check.rounding
+            self.check.convention,
+            self.check.check.threshold,
+            self.check.check.rounding
         );
         if let Some(s) = self.occluded_left {
             out += &s.render_line("goat-occgen lr: occluded fraction, left view");
@@ -400,8 +399,7 @@ pub fn run_lr(
     let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
     let summary = LrSummary {
         counts: FrameCounts::of(pairs.len(), mine.len(), &t),
-        convention: opts.convention.clone(),
-        check: opts.check,
+        check: CheckRecord::of(&opts.convention, opts.check),
         outputs: opts.outputs,
         params_hash: hash,
         occluded_left: FractionStats::of(&fractions.iter().map(|f| f[0]).collect::<Vec<_>>()),

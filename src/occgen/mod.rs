@@ -433,6 +433,24 @@ where
     outcomes
 }
 
+/// The check a run's masks came from: part of every goat-occgen summary (flattened into it).
+#[derive(Debug, Clone, Serialize)]
+pub struct CheckRecord {
+    /// The convention's name.
+    pub convention: String,
+    /// Every knob actually used (after overrides).
+    pub check: LrCheck,
+}
+
+impl CheckRecord {
+    pub(crate) fn of(convention: &str, check: LrCheck) -> Self {
+        Self {
+            convention: convention.to_string(),
+            check,
+        }
+    }
+}
+
 /// How the frames of a run ended: part of every goat-occgen summary (flattened into it).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 pub struct FrameCounts {
