@@ -716,3 +716,44 @@ fn the_flyingthings3d_subset_keeps_its_names_and_its_sign_is_handled() {
         std::fs::read(full.join("occlusion/flythings3d/TRAIN/A/0000/left/0000.npy")).unwrap()
     );
 }
+
+#[test]
+fn two_workers_started_together_write_what_one_process_writes() {
+    let t = tempfile::tempdir().unwrap();
+    let ds = t.path().join("ds");
+    synth(&ds, 6, 96, 64, 20, "sceneflow");
+    let root = ds.join("sceneflow");
+    let one = t.path().join("one");
+    assert_eq!(goat("sceneflow", &root, &one, &[]).status.code(), Some(0));
+    let two = t.path().join("two");
+    let spawn = |i: usize| {
+        bin("goat-occgen")
+            .arg("goat")
+            .arg("sceneflow")
+            .arg(&root)
+            .arg("--out")
+            .arg(&two)
+            .args(["--quiet", "--worker", &i.to_string(), "--workers", "2"])
+            .spawn()
+            .unwrap()
+    };
+    let (mut a, mut b) = (spawn(0), spawn(1));
+    assert!(a.wait().unwrap().success() && b.wait().unwrap().success());
+    // The same masks byte for byte, and the two shares' lists hold the one-process list's lines.
+    let masks = |d: &Path| files(d, |p| p.starts_with("occlusion"));
+    assert_eq!(masks(&one), masks(&two));
+    assert_eq!(masks(&one).len(), 12);
+    let lines = |p: PathBuf| -> Vec<String> {
+        std::fs::read_to_string(p)
+            .unwrap()
+            .lines()
+            .map(String::from)
+            .collect()
+    };
+    let mut shared = lines(two.join("SceneFlow_With_Occ.list.0-of-2"));
+    shared.extend(lines(two.join("SceneFlow_With_Occ.list.1-of-2")));
+    shared.sort();
+    let mut whole = lines(one.join("SceneFlow_With_Occ.list"));
+    whole.sort();
+    assert_eq!(shared, whole);
+}
