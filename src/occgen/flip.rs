@@ -22,9 +22,9 @@ use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_outputs, elapsed_ns, keys_of, params_hash, run_frames, share_of, share_suffix,
-    with_suffix, write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList,
-    Journal, OutputFormats, Planned, Tally,
+    check_outputs, elapsed_ns, params_hash, run_share, share_suffix, with_suffix, write_summary,
+    write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList, JobSummary,
+    OutputFormats, Planned, Report, Seconds,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -242,6 +242,15 @@ pub struct Agreement {
     pub epe: f64,
 }
 
+impl Agreement {
+    /// `f` over frames `all`, pixel-weighted (`None` when no pixel was scored).
+    pub fn weighted(all: &[Agreement], f: fn(&Agreement) -> f64) -> Option<f64> {
+        let pixels: u64 = all.iter().map(|a| a.pixels).sum();
+        (pixels > 0)
+            .then(|| all.iter().map(|a| f(a) * a.pixels as f64).sum::<f64>() / pixels as f64)
+    }
+}
+
 /// Scores `est` against `gt` over pixels where both are valid.
 pub fn agreement(key: &str, est: &DisparityMap, gt: &DisparityMap) -> Agreement {
     let mut e = crate::metrics::DisparityErrors::new(&[3.0]);
@@ -413,25 +422,7 @@ pub struct FlipSummary {
 
 /// What [`run_flip`] returns and `--json` prints: the summary and this invocation's counts
 /// and timings.
-#[derive(Debug, Clone, Serialize)]
-pub struct FlipReport {
-    /// The summary (also written to `goat-occgen-flip.json`).
-    #[serde(flatten)]
-    pub summary: FlipSummary,
-    /// Frames computed in this run.
-    pub written: usize,
-    /// Frames skipped because the journal lists them as done with these parameters.
-    pub skipped: usize,
-    /// Time split of this run.
-    pub seconds: FlipTimings,
-}
-
-impl std::ops::Deref for FlipReport {
-    type Target = FlipSummary;
-    fn deref(&self) -> &FlipSummary {
-        &self.summary
-    }
-}
+pub type FlipReport = Report<FlipSummary, FlipTimings>;
 
 impl FlipReport {
     /// The summary `goat-occgen flip` prints for a run of the model at `model`: counts, the
@@ -469,11 +460,13 @@ impl FlipReport {
     }
 }
 
-impl crate::batch::BatchReport for FlipReport {
-    fn errors(&self) -> Vec<String> {
-        self.summary.errors.clone()
+impl JobSummary for FlipSummary {
+    fn errors(&self) -> &[String] {
+        &self.errors
     }
 }
+
+impl Seconds for FlipTimings {}
 
 /// What one frame produced (journaled, so a resumed run's summary is a clean run's).
 #[derive(Serialize, Deserialize)]
@@ -719,42 +712,29 @@ pub fn run_flip(
     check_outputs(&dirs, &planned, &run_files)?;
     let described = model.describe();
     let hash = flip_params_hash(&described, model_digest, opts);
-    let mine = share_of(pairs, &planned, share);
-    let journal = Journal::open(
-        &dirs.out,
-        super::JOURNAL_DIR,
-        "flip",
-        &hash,
-        share,
-        opts.overwrite,
-    )?;
+    let journal = dirs.journal("flip", &hash, share, opts.overwrite)?;
     let timers = Timers::default();
-    let keys = keys_of(&mine);
-    let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
-        run_frame(model, &dirs, mine[i].0, opts, &timers)
-    });
-    let mine: Vec<&ImagePair> = mine.into_iter().map(|(p, _)| p).collect();
-
-    let mut t = Tally::of(&outcomes, Vec::new());
+    let mut run = run_share(
+        &dirs,
+        &journal,
+        share,
+        (pairs, &planned),
+        &[],
+        progress,
+        |p| run_frame(model, &dirs, p, opts, &timers),
+    );
     let (mut fl, mut fr, mut agree) = (Vec::new(), Vec::new(), Vec::new());
-    for f in outcomes.iter().filter_map(|o| o.stats()) {
+    for (_, f) in run.done() {
         fl.push(f.occluded.0);
         fr.push(f.occluded.1);
         agree.extend(f.agreement.clone());
     }
-    let pixels: u64 = agree.iter().map(|a| a.pixels).sum();
-    let weighted = |f: fn(&Agreement) -> f64| {
-        (pixels > 0)
-            .then(|| agree.iter().map(|a| f(a) * a.pixels as f64).sum::<f64>() / pixels as f64)
-    };
 
     // GOAT's list: `left right dispL dispR occL.npy occR.npy`, relative to the dataset root.
     let mut list = GoatList::default();
+    let mut list_errors = Vec::new();
     let goat_list = if opts.outputs.npy {
-        for (pair, o) in mine.iter().zip(&outcomes) {
-            if o.stats().is_none() {
-                continue;
-            }
+        for (pair, _) in run.done() {
             let (sl, sr) = dirs_stems(&dirs, pair);
             let rel = |stem: &Path, suffix: &str| dirs.list_output(&with_suffix(stem, suffix));
             let cols = [
@@ -765,16 +745,14 @@ pub fn run_flip(
                 rel(&sl, ".occ.npy"),
                 rel(&sr, ".occ.npy"),
             ];
-            list.push(&cols, &mut t.errors);
+            list.push(&cols, &mut list_errors);
         }
         Some(list.write(&dirs.out, format!("goat-occgen-flip{suffix}.list"))?)
     } else {
         None
     };
-    let mut errors = std::mem::take(&mut t.errors);
-    errors.truncate(1000);
     let summary = FlipSummary {
-        counts: FrameCounts::of(pairs.len(), mine.len(), &t),
+        counts: FrameCounts::of(pairs.len(), run.mine.len(), &run.tally),
         model: described,
         check: CheckRecord::of(&opts.convention, opts.check),
         outputs: opts.outputs,
@@ -783,20 +761,18 @@ pub fn run_flip(
         params_hash: hash,
         occluded_left: FractionStats::of(&fl),
         occluded_right: FractionStats::of(&fr),
-        agreement_bad3: weighted(|a| a.bad3),
-        agreement_epe: weighted(|a| a.epe),
+        agreement_bad3: Agreement::weighted(&agree, |a| a.bad3),
+        agreement_epe: Agreement::weighted(&agree, |a| a.epe),
         agreement: agree,
-        errors,
+        errors: run.errors(list_errors),
         goat_list,
         list_refused: list.refused,
     };
-    let json = serde_json::to_vec_pretty(&summary).expect("serialisable");
-    dirs.out
-        .write(Path::new(&format!("goat-occgen-flip{suffix}.json")), &json)?;
-    Ok(FlipReport {
+    write_summary(&dirs, &run_files[1], &summary)?;
+    Ok(Report {
         summary,
-        written: t.written,
-        skipped: t.skipped,
+        written: run.tally.written,
+        skipped: run.tally.skipped,
         seconds: timers.seconds(),
     })
 }

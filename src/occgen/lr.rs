@@ -8,9 +8,9 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::{
-    check_outputs, elapsed_ns, keys_of, params_hash, run_frames, share_of, share_suffix,
-    with_suffix, write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList,
-    Journal, OutputFormats, Planned, Tally,
+    check_outputs, elapsed_ns, params_hash, run_share, share_suffix, with_suffix, write_summary,
+    write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList, JobSummary,
+    OutputFormats, Planned, Report, Seconds,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -129,25 +129,7 @@ pub struct LrSummary {
 
 /// What [`run_lr`] returns and `--json` prints: the summary and this invocation's counts and
 /// timings.
-#[derive(Debug, Clone, Serialize)]
-pub struct LrReport {
-    /// The summary (also written to `goat-occgen.json`).
-    #[serde(flatten)]
-    pub summary: LrSummary,
-    /// Frames computed in this run.
-    pub written: usize,
-    /// Frames skipped because the journal lists them as done with these parameters.
-    pub skipped: usize,
-    /// Seconds spent decoding, checking and encoding+writing, summed over threads.
-    pub seconds: Timings,
-}
-
-impl std::ops::Deref for LrReport {
-    type Target = LrSummary;
-    fn deref(&self) -> &LrSummary {
-        &self.summary
-    }
-}
+pub type LrReport = Report<LrSummary, Timings>;
 
 impl LrReport {
     /// The summary `goat-occgen lr` prints: counts and knobs, the left views' occluded
@@ -170,11 +152,13 @@ impl LrReport {
     }
 }
 
-impl crate::batch::BatchReport for LrReport {
-    fn errors(&self) -> Vec<String> {
-        self.summary.errors.clone()
+impl JobSummary for LrSummary {
+    fn errors(&self) -> &[String] {
+        &self.errors
     }
 }
+
+impl Seconds for Timings {}
 
 /// Time split of a run.
 #[derive(Debug, Clone, Copy, Serialize)]
@@ -395,36 +379,26 @@ pub fn run_lr(
         h if opts.vertical => crate::io::content_hash(&format!("{h}+vertical")),
         h => h,
     };
-    let mine = share_of(&pairs, &planned, share);
-    let journal = Journal::open(
-        &dirs.out,
-        super::JOURNAL_DIR,
-        "lr",
-        &hash,
-        share,
-        opts.overwrite,
-    )?;
+    let journal = dirs.journal("lr", &hash, share, opts.overwrite)?;
     let timers = Timers::default();
-    let keys = keys_of(&mine);
-    let outcomes = run_frames(&dirs.out, &journal, &keys, progress, |i| {
-        process(&dirs.root, &dirs.out, mine[i].0, opts, &timers)
-    });
-    let mine: Vec<&DisparityPair> = mine.into_iter().map(|(p, _)| p).collect();
-    let mut t = Tally::of(
-        &outcomes,
-        discovery_errors.iter().map(|e| e.to_string()).collect(),
+    let mut run = run_share(
+        &dirs,
+        &journal,
+        share,
+        (&pairs, &planned),
+        &discovery_errors,
+        progress,
+        |p| process(&dirs.root, &dirs.out, p, opts, &timers),
     );
-    let fractions: Vec<[f64; 2]> = outcomes.iter().filter_map(|o| o.stats().copied()).collect();
+    let fractions: Vec<[f64; 2]> = run.done().map(|(_, f)| *f).collect();
 
     // GOAT's list: `left.png right.png dispL.pfm dispR.pfm occL.npy occR.npy`, relative to the
     // dataset root, for every frame of this share that is done (now or before).
     let mut list_missing_images = 0;
     let mut list = GoatList::default();
+    let mut list_errors = Vec::new();
     let goat_list = if opts.outputs.npy {
-        for (pair, o) in mine.iter().zip(&outcomes) {
-            if o.stats().is_none() {
-                continue;
-            }
+        for (pair, _) in run.done() {
             let (Some(li), Some(ri)) = (&pair.left_image, &pair.right_image) else {
                 list_missing_images += 1;
                 continue;
@@ -438,35 +412,31 @@ pub fn run_lr(
                 occ(&pair.out_left),
                 occ(&pair.out_right),
             ];
-            list.push(&cols, &mut t.errors);
+            list.push(&cols, &mut list_errors);
         }
         Some(list.write(&dirs.out, format!("goat-occgen{suffix}.list"))?)
     } else {
         None
     };
-    let mut errors = std::mem::take(&mut t.errors);
-    errors.truncate(1000);
     let secs = |a: &AtomicU64| a.load(Ordering::Relaxed) as f64 / 1e9;
     let summary = LrSummary {
-        counts: FrameCounts::of(pairs.len(), mine.len(), &t),
+        counts: FrameCounts::of(pairs.len(), run.mine.len(), &run.tally),
         check: CheckRecord::of(&opts.convention, opts.check),
         vertical: opts.vertical,
         outputs: opts.outputs,
         params_hash: hash,
         occluded_left: FractionStats::of(&fractions.iter().map(|f| f[0]).collect::<Vec<_>>()),
         occluded_right: FractionStats::of(&fractions.iter().map(|f| f[1]).collect::<Vec<_>>()),
-        errors,
+        errors: run.errors(list_errors),
         goat_list,
         list_missing_images,
         list_refused: list.refused,
     };
-    let json = serde_json::to_vec_pretty(&summary).expect("serialisable");
-    dirs.out
-        .write(Path::new(&format!("goat-occgen{suffix}.json")), &json)?;
-    Ok(LrReport {
+    write_summary(&dirs, &run_files[1], &summary)?;
+    Ok(Report {
         summary,
-        written: t.written,
-        skipped: t.skipped,
+        written: run.tally.written,
+        skipped: run.tally.skipped,
         seconds: Timings {
             decode: secs(&timers.decode_ns),
             check: secs(&timers.check_ns),

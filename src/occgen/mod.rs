@@ -281,6 +281,18 @@ impl Dirs {
     pub(crate) fn list_output(&self, rel: &Path) -> PathBuf {
         crate::pairs::relative_path(&self.out.path().join(rel), self.root.canonical())
     }
+
+    /// Opens (creating) the journal of `job` (`lr`, `flip`, `goat-kitti2015`, ...) for the
+    /// parameters `hash` and `share`; `overwrite` forgets what earlier runs finished.
+    pub(crate) fn journal(
+        &self,
+        job: &str,
+        hash: &str,
+        share: WorkerShare,
+        overwrite: bool,
+    ) -> Result<Journal> {
+        Journal::open(&self.out, JOURNAL_DIR, job, hash, share, overwrite)
+    }
 }
 
 /// What a frame will read and write, known before anything runs.
@@ -571,4 +583,119 @@ pub(crate) fn share_suffix(share: WorkerShare) -> String {
     } else {
         format!(".{}-of-{}", share.worker, share.workers)
     }
+}
+
+/// What a goat-occgen job returns and `--json` prints: its summary (also written to the output
+/// directory) and this invocation's counts and timings.
+#[derive(Debug, Clone, Serialize)]
+#[serde(bound(serialize = "S: Serialize, T: Seconds"))]
+pub struct Report<S, T> {
+    /// The summary, as written to the output directory.
+    #[serde(flatten)]
+    pub summary: S,
+    /// Frames computed in this run.
+    pub written: usize,
+    /// Frames skipped because the journal lists them as done with these parameters.
+    pub skipped: usize,
+    /// Time split of this run (`goat` keeps none).
+    #[serde(skip_serializing_if = "Seconds::absent")]
+    pub seconds: T,
+}
+
+impl<S, T> std::ops::Deref for Report<S, T> {
+    type Target = S;
+    fn deref(&self) -> &S {
+        &self.summary
+    }
+}
+
+impl<S: JobSummary + Serialize, T: Seconds> crate::batch::BatchReport for Report<S, T> {
+    fn errors(&self) -> Vec<String> {
+        self.summary.errors().to_vec()
+    }
+}
+
+/// A job's summary: what [`Report`] needs of it.
+pub trait JobSummary {
+    /// Errors, one per bad frame (the first 1000).
+    fn errors(&self) -> &[String];
+}
+
+/// A job's time split, as its [`Report`] carries it.
+pub trait Seconds: Serialize {
+    /// Whether the report leaves it out.
+    fn absent(&self) -> bool {
+        false
+    }
+}
+
+/// No time split.
+impl Seconds for () {
+    fn absent(&self) -> bool {
+        true
+    }
+}
+
+/// A share's frames run through the journal ([`run_share`]).
+pub(crate) struct ShareRun<'a, T, S> {
+    /// This share's frames, in order.
+    pub mine: Vec<&'a T>,
+    /// What became of each, in the same order.
+    pub outcomes: Vec<Outcome<S>>,
+    /// Their counts and messages (discovery errors first).
+    pub tally: Tally,
+}
+
+impl<T, S> ShareRun<'_, T, S> {
+    /// The frames that are done (now or before) with their statistics.
+    pub(crate) fn done(&self) -> impl Iterator<Item = (&T, &S)> {
+        self.mine
+            .iter()
+            .zip(&self.outcomes)
+            .filter_map(|(f, o)| o.stats().map(|s| (*f, s)))
+    }
+
+    /// The summary's errors: the tally's, with `more` after them, the first 1000.
+    pub(crate) fn errors(&mut self, more: Vec<String>) -> Vec<String> {
+        let mut errors = std::mem::take(&mut self.tally.errors);
+        errors.extend(more);
+        errors.truncate(1000);
+        errors
+    }
+}
+
+/// The journaled frame loop every job runs once its frames are planned and checked
+/// ([`check_outputs`]) and its journal is open ([`Dirs::journal`]): runs `frame` over this
+/// share's frames whose record is not intact ([`run_frames`]) and tallies the outcomes after
+/// `discovery`'s errors.
+pub(crate) fn run_share<'a, T, S, F>(
+    dirs: &Dirs,
+    journal: &Journal,
+    share: WorkerShare,
+    (items, planned): (&'a [T], &'a [Planned<'a>]),
+    discovery: &[Error],
+    progress: &dyn Progress,
+    frame: F,
+) -> ShareRun<'a, T, S>
+where
+    T: Sync,
+    S: Serialize + DeserializeOwned + Send,
+    F: Fn(&T) -> Result<(S, Vec<PathBuf>)> + Sync,
+{
+    let mine = share_of(items, planned, share);
+    let outcomes = run_frames(&dirs.out, journal, &keys_of(&mine), progress, |i| {
+        frame(mine[i].0)
+    });
+    let tally = Tally::of(&outcomes, discovery.iter().map(|e| e.to_string()).collect());
+    ShareRun {
+        mine: mine.into_iter().map(|(f, _)| f).collect(),
+        outcomes,
+        tally,
+    }
+}
+
+/// Writes a run's summary as pretty JSON to `name` under the output directory.
+pub(crate) fn write_summary(dirs: &Dirs, name: &Path, summary: &impl Serialize) -> Result<()> {
+    let json = serde_json::to_vec_pretty(summary).expect("serialisable");
+    dirs.out.write(name, &json)
 }
