@@ -12,6 +12,9 @@ use clap::builder::TypedValueParser;
 use indicatif::{ProgressBar, ProgressStyle};
 
 pub mod args;
+pub mod eval;
+pub mod occgen;
+pub mod shards;
 
 pub use crate::batch::{pretty_json, BatchReport, NoProgress, Progress, WorkerShare};
 pub use args::*;

@@ -13,8 +13,8 @@ use goat_data::formats::{self, image::ImageEncoding, npy};
 use goat_data::{metrics, Convention, DisparityMap, ErrorKind, Label, Limits, Mask, ReadOptions};
 use image::RgbImage;
 use numpy::{
-    PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray2, PyReadonlyArray3,
-    PyUntypedArrayMethods,
+    PyArray1, PyArray2, PyArray3, PyArrayMethods, PyReadonlyArray, PyReadonlyArray2,
+    PyReadonlyArray3, PyUntypedArrayMethods,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::{PyOSError, PyValueError};
@@ -40,27 +40,33 @@ fn py_err(e: goat_data::Error) -> PyErr {
 
 type PyRes<T> = PyResult<T>;
 
+/// A `[H, W]` float32 array from numpy: a disparity map.
+type Disp<'py> = PyReadonlyArray2<'py, f32>;
+
 /// The two views' arrays of one kind.
 type Views<'py, T> = (Bound<'py, PyArray2<T>>, Bound<'py, PyArray2<T>>);
 
-/// A `[H, W]` float32 array as a disparity map (NaN and inf become "no ground truth").
-fn to_map(a: &PyReadonlyArray2<'_, f32>) -> PyRes<DisparityMap> {
-    let (h, w) = (a.shape()[0], a.shape()[1]);
-    let data = match a.as_slice() {
+/// An array's elements in row-major order: one copy of numpy's buffer when it is C-contiguous,
+/// else an element-by-element walk (a strided view, Fortran order).
+fn row_major<T: numpy::Element + Copy, D: numpy::ndarray::Dimension>(
+    a: &PyReadonlyArray<'_, T, D>,
+) -> Vec<T> {
+    match a.as_slice() {
         Ok(s) => s.to_vec(),
         Err(_) => a.as_array().iter().copied().collect(),
-    };
-    DisparityMap::new(w, h, data).map_err(py_err)
+    }
+}
+
+/// A `[H, W]` float32 array as a disparity map (NaN and inf become "no ground truth").
+fn to_map(a: &Disp<'_>) -> PyRes<DisparityMap> {
+    let (h, w) = (a.shape()[0], a.shape()[1]);
+    DisparityMap::new(w, h, row_major(a)).map_err(py_err)
 }
 
 /// A `[H, W]` bool array as a mask.
 fn to_mask(a: &PyReadonlyArray2<'_, bool>) -> PyRes<Mask> {
     let (h, w) = (a.shape()[0], a.shape()[1]);
-    let data = match a.as_slice() {
-        Ok(s) => s.to_vec(),
-        Err(_) => a.as_array().iter().copied().collect(),
-    };
-    Mask::new(w, h, data).map_err(py_err)
+    Mask::new(w, h, row_major(a)).map_err(py_err)
 }
 
 /// A `[H, W, 3]` uint8 array as an RGB image.
@@ -72,11 +78,7 @@ fn to_rgb(a: &PyReadonlyArray3<'_, u8>) -> PyRes<RgbImage> {
             s[0], s[1], s[2]
         )));
     }
-    let data = match a.as_slice() {
-        Ok(v) => v.to_vec(),
-        Err(_) => a.as_array().iter().copied().collect(),
-    };
-    RgbImage::from_raw(s[1] as u32, s[0] as u32, data)
+    RgbImage::from_raw(s[1] as u32, s[0] as u32, row_major(a))
         .ok_or_else(|| GoatError::new_err("image buffer does not match its shape"))
 }
 
@@ -149,11 +151,7 @@ fn read_disparity<'py>(
 /// Writes a disparity map in the format its extension names (`.pfm`, `.png` KITTI 16-bit,
 /// `.npy`, `.exr`); NaN and inf are "no ground truth". Returns the format's name.
 #[pyfunction]
-fn write_disparity(
-    py: Python<'_>,
-    path: PathBuf,
-    disp: PyReadonlyArray2<'_, f32>,
-) -> PyRes<String> {
+fn write_disparity(py: Python<'_>, path: PathBuf, disp: Disp<'_>) -> PyRes<String> {
     let d = to_map(&disp)?;
     let f = py
         .detach(|| formats::write_disparity(&path, &d, &Default::default()))
@@ -240,103 +238,104 @@ fn check_of(
 /// Labels of both views by the left-right check.
 fn check_labels(
     py: Python<'_>,
-    dl: &PyReadonlyArray2<'_, f32>,
-    dr: &PyReadonlyArray2<'_, f32>,
+    dl: &Disp<'_>,
+    dr: &Disp<'_>,
     check: &goat_data::LrCheck,
 ) -> PyRes<(goat_data::LabelMap, goat_data::LabelMap)> {
     let (l, r) = (to_map(dl)?, to_map(dr)?);
     py.detach(|| check.run(&l, &r)).map_err(py_err)
 }
 
-/// Occlusion masks of both views (true = occluded or out of view), as `goat-occgen lr` writes
-/// them.
-#[pyfunction]
-#[pyo3(signature = (disp_left, disp_right, convention="sttr", threshold=None, rounding=None))]
-fn occlusion<'py>(
+/// A view's labels as a `[H, W]` array of `code(label)`: one pass from the labels to the buffer
+/// numpy takes over (no intermediate mask).
+fn label_array<'py, T: numpy::Element>(
     py: Python<'py>,
-    disp_left: PyReadonlyArray2<'_, f32>,
-    disp_right: PyReadonlyArray2<'_, f32>,
-    convention: &str,
-    threshold: Option<f32>,
-    rounding: Option<&str>,
-) -> PyRes<Views<'py, bool>> {
-    let check = check_of(convention, threshold, rounding)?;
-    let (l, r) = check_labels(py, &disp_left, &disp_right, &check)?;
-    // One pass from labels to the array numpy takes over (no intermediate mask).
-    let occluded = |m: &goat_data::LabelMap| {
-        let v: Vec<bool> = m.data().iter().map(|x| x.is_occluded()).collect();
-        array2(py, v, m.width(), m.height())
-    };
-    Ok((occluded(&l)?, occluded(&r)?))
+    m: goat_data::LabelMap,
+    code: fn(Label) -> T,
+) -> PyRes<Bound<'py, PyArray2<T>>> {
+    let (w, h) = (m.width(), m.height());
+    array2(py, m.into_data().into_iter().map(code).collect(), w, h)
 }
 
-/// The four-way labels of both views: 0 unknown, 1 visible, 2 occluded, 3 out of view.
-#[pyfunction]
-#[pyo3(signature = (disp_left, disp_right, convention="sttr", threshold=None, rounding=None))]
-fn labels<'py>(
-    py: Python<'py>,
-    disp_left: PyReadonlyArray2<'_, f32>,
-    disp_right: PyReadonlyArray2<'_, f32>,
-    convention: &str,
-    threshold: Option<f32>,
-    rounding: Option<&str>,
-) -> PyRes<Views<'py, u8>> {
-    let check = check_of(convention, threshold, rounding)?;
-    let (l, r) = check_labels(py, &disp_left, &disp_right, &check)?;
-    let codes = |m: goat_data::LabelMap| {
-        let (w, h) = (m.width(), m.height());
-        let v: Vec<u8> = m.into_data().into_iter().map(|x: Label| x as u8).collect();
-        (v, w, h)
+/// `occlusion` and `labels` take the same arguments and run the same check; they differ only in
+/// what each label becomes. PyO3 wants one `#[pyfunction]` per Python name, so this writes the
+/// signature once: `$name -> T, code` with `code: fn(Label) -> T`.
+macro_rules! lr_function {
+    ($(#[$doc:meta])* $name:ident -> $t:ty, $code:expr) => {
+        $(#[$doc])*
+        #[pyfunction]
+        #[pyo3(signature = (disp_left, disp_right, convention="sttr", threshold=None, rounding=None))]
+        fn $name<'py>(
+            py: Python<'py>,
+            disp_left: Disp<'_>,
+            disp_right: Disp<'_>,
+            convention: &str,
+            threshold: Option<f32>,
+            rounding: Option<&str>,
+        ) -> PyRes<Views<'py, $t>> {
+            let check = check_of(convention, threshold, rounding)?;
+            let (l, r) = check_labels(py, &disp_left, &disp_right, &check)?;
+            Ok((label_array(py, l, $code)?, label_array(py, r, $code)?))
+        }
     };
-    let ((lv, w, h), (rv, _, _)) = (codes(l), codes(r));
-    Ok((array2(py, lv, w, h)?, array2(py, rv, w, h)?))
+}
+
+lr_function! {
+    /// Occlusion masks of both views (true = occluded or out of view), as `goat-occgen lr` writes
+    /// them.
+    occlusion -> bool, Label::is_occluded
+}
+
+lr_function! {
+    /// The four-way labels of both views: 0 unknown, 1 visible, 2 occluded, 3 out of view.
+    labels -> u8, |x: Label| x as u8
+}
+
+/// A score of `pred` against `gt` (`None` where no pixel counts), computed with the GIL
+/// released: what `epe`, `bad` and `kitti_d1` share.
+fn score(
+    py: Python<'_>,
+    pred: &Disp<'_>,
+    gt: &Disp<'_>,
+    f: impl FnOnce(&DisparityMap, &DisparityMap) -> goat_data::Result<Option<f64>> + Send,
+) -> PyRes<Option<f64>> {
+    let (p, g) = (to_map(pred)?, to_map(gt)?);
+    py.detach(|| f(&p, &g)).map_err(py_err)
+}
+
+/// The errors of `p` against `g`, with bad-pixel counts at `thresholds`.
+fn errors(
+    p: &DisparityMap,
+    g: &DisparityMap,
+    thresholds: &[f32],
+) -> goat_data::Result<metrics::DisparityErrors> {
+    let mut e = metrics::DisparityErrors::new(thresholds);
+    e.add(p, g, None)?;
+    Ok(e)
 }
 
 /// End-point error (mean |pred - gt|) over pixels with ground truth and a prediction.
 #[pyfunction]
-fn epe(
-    py: Python<'_>,
-    pred: PyReadonlyArray2<'_, f32>,
-    gt: PyReadonlyArray2<'_, f32>,
-) -> PyRes<Option<f64>> {
-    let (p, g) = (to_map(&pred)?, to_map(&gt)?);
-    py.detach(|| {
-        let mut e = metrics::DisparityErrors::new(&[]);
-        e.add(&p, &g, None)?;
-        Ok(e.epe())
-    })
-    .map_err(py_err)
+fn epe(py: Python<'_>, pred: Disp<'_>, gt: Disp<'_>) -> PyRes<Option<f64>> {
+    score(py, &pred, &gt, |p, g| Ok(errors(p, g, &[])?.epe()))
 }
 
 /// Percentage of predicted ground-truth pixels with |pred - gt| > `threshold`.
 #[pyfunction]
 #[pyo3(signature = (pred, gt, threshold=3.0))]
-fn bad(
-    py: Python<'_>,
-    pred: PyReadonlyArray2<'_, f32>,
-    gt: PyReadonlyArray2<'_, f32>,
-    threshold: f32,
-) -> PyRes<Option<f64>> {
+fn bad(py: Python<'_>, pred: Disp<'_>, gt: Disp<'_>, threshold: f32) -> PyRes<Option<f64>> {
     finite_positive("threshold", threshold, true)?;
-    let (p, g) = (to_map(&pred)?, to_map(&gt)?);
-    py.detach(|| {
-        let mut e = metrics::DisparityErrors::new(&[threshold]);
-        e.add(&p, &g, None)?;
-        Ok(e.bad_percent(0))
+    score(py, &pred, &gt, |p, g| {
+        Ok(errors(p, g, &[threshold])?.bad_percent(0))
     })
-    .map_err(py_err)
 }
 
 /// KITTI 2015 D1-all (%), as the devkit computes it (missing predictions interpolated).
 #[pyfunction]
-fn kitti_d1(
-    py: Python<'_>,
-    pred: PyReadonlyArray2<'_, f32>,
-    gt: PyReadonlyArray2<'_, f32>,
-) -> PyRes<Option<f64>> {
-    let (p, g) = (to_map(&pred)?, to_map(&gt)?);
-    py.detach(|| metrics::kitti2015_d1(&p, &g, None).map(|r| r.all.percent()))
-        .map_err(py_err)
+fn kitti_d1(py: Python<'_>, pred: Disp<'_>, gt: Disp<'_>) -> PyRes<Option<f64>> {
+    score(py, &pred, &gt, |p, g| {
+        Ok(metrics::kitti2015_d1(p, g, None)?.all.percent())
+    })
 }
 
 /// MiddEval3 `evaldisp`: `{"bad", "invalid", "total_bad", "avg_err", "rms"}` (percentages and
@@ -346,8 +345,8 @@ fn kitti_d1(
 #[allow(clippy::too_many_arguments)]
 fn middlebury_evaldisp<'py>(
     py: Python<'py>,
-    pred: PyReadonlyArray2<'_, f32>,
-    gt: PyReadonlyArray2<'_, f32>,
+    pred: Disp<'_>,
+    gt: Disp<'_>,
     max_disp: f32,
     bad_threshold: f32,
     mask: Option<PyReadonlyArray2<'_, u8>>,

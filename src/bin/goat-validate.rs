@@ -54,10 +54,7 @@ fn run(a: Args) -> goat_data::Result<u8> {
             .collect();
         (report, names)
     } else {
-        let entries = match &a.manifest {
-            Some(m) => manifest::read(m)?,
-            None => goat_data::dataset::scan(&a.root)?,
-        };
+        let entries = manifest::read_or_scan(a.manifest.as_deref(), &a.root)?;
         if entries.is_empty() {
             return Err(goat_data::Error::config(
                 "validate",

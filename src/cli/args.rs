@@ -95,6 +95,36 @@ impl ModelArgs {
         };
         OnnxModel::load(path, &load)
     }
+
+    /// The model of [`ModelArgs::path`], loaded, with the digest of its bytes (a new model
+    /// recomputes a job's frames).
+    pub fn load_digested(&self) -> Result<LoadedModel> {
+        let path = self.path()?;
+        let digest = crate::model::file_digest(&path)?;
+        let model = self.load(&path)?;
+        Ok(LoadedModel {
+            path,
+            model,
+            digest,
+        })
+    }
+}
+
+/// A model loaded from the flags ([`ModelArgs::load_digested`]).
+pub struct LoadedModel {
+    /// Its file.
+    pub path: PathBuf,
+    /// The loaded model.
+    pub model: OnnxModel,
+    /// The digest of its bytes.
+    pub digest: String,
+}
+
+impl LoadedModel {
+    /// The model and its digest, as the jobs take them.
+    pub fn as_dyn(&self) -> (&dyn crate::model::StereoModel, &str) {
+        (&self.model, &self.digest)
+    }
 }
 
 /// The left-right check and the mask files (`goat-occgen lr` and `flip`).

@@ -39,6 +39,21 @@ pub fn parse_spec(spec: &str) -> Result<(std::path::PathBuf, f64)> {
     Ok((file.into(), w))
 }
 
+/// The first `len` samples (default: all) of the mixture of the manifests that `specs` name
+/// as `FILE:WEIGHT` ([`parse_spec`]), in the order given.
+pub fn read_specs(specs: &[String], len: Option<usize>) -> Result<Vec<Entry>> {
+    let mut sources = Vec::new();
+    for spec in specs {
+        let (file, weight) = parse_spec(spec)?;
+        sources.push(Source {
+            name: file.display().to_string(),
+            entries: crate::manifest::read(&file)?,
+            weight,
+        });
+    }
+    mix(&sources, len)
+}
+
 /// The first `len` samples of the mixture of `sources` (`len` defaults to the sources' total
 /// entries). Every source must have an entry.
 pub fn mix(sources: &[Source], len: Option<usize>) -> Result<Vec<Entry>> {

@@ -838,6 +838,12 @@ pub fn write_shards(
             ),
         ));
     }
+    if opts.gzip && opts.format == ShardFormat::Parquet {
+        return Err(Error::config(
+            "shards",
+            "--gzip is for tar shards; Parquet shards compress their columns themselves",
+        ));
+    }
     let root_dir = InputRoot::new(root, opts.allow_outside_root)?;
     std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
     if std::fs::canonicalize(out).map_err(|e| Error::io(out, e))? == root_dir.canonical() {

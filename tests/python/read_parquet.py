@@ -13,14 +13,8 @@ import pyarrow.parquet as pq
 import webdataset as wds
 from PIL import Image
 
-
-def read_pfm(path):
-    with open(path, "rb") as f:
-        f.readline()
-        w, h = (int(v) for v in f.readline().split())
-        scale = float(f.readline())
-        data = np.fromfile(f, "<f4" if scale < 0 else ">f4").reshape(h, w)
-    return np.flipud(data)
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[2] / "tools" / "pyutil"))
+from pfm import read_pfm  # noqa: E402
 
 
 def main():

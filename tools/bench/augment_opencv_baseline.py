@@ -20,16 +20,10 @@ import cv2
 import numpy as np
 from PIL import Image, ImageEnhance
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "pyutil"))
+from pfm import read_pfm  # noqa: E402
+
 cv2.setNumThreads(1)
-
-
-def read_pfm(path):
-    with open(path, "rb") as f:
-        f.readline()
-        w, h = (int(v) for v in f.readline().split())
-        scale = float(f.readline())
-        data = np.fromfile(f, "<f4" if scale < 0 else ">f4").reshape(h, w)
-    return np.flipud(data).copy()
 
 
 def chromatic(img, rng):
@@ -79,7 +73,8 @@ def main():
     for lp in sorted(root.glob("**/disparity/**/left/*.pfm"))[:8]:
         img = lambda side: np.array(Image.open(str(lp).replace("disparity", "frames_cleanpass")
                                                .replace("/left/", f"/{side}/").replace(".pfm", ".png")))
-        samples.append((img("left"), img("right"), read_pfm(lp), np.zeros(read_pfm(lp).shape, bool)))
+        # read_pfm gives a flipped (strided) view; the chain is timed on a contiguous disparity.
+        samples.append((img("left"), img("right"), read_pfm(lp).copy(), np.zeros(read_pfm(lp).shape, bool)))
     rng = np.random.default_rng(0)
     rounds = 25
     t = time.perf_counter()

@@ -12,19 +12,14 @@ row y takes ground-truth row y - 1 (row 0 is a hole), and pixels that mask0nocc 
 
     python3 tools/reference/middlebury_evaldisp.py ../shared/data/middlebury2014/Motorcycle-Q
 """
+import pathlib
 import sys
 
 import numpy as np
 from PIL import Image
 
-
-def read_pfm(path):
-    with open(path, "rb") as f:
-        f.readline()
-        w, h = (int(v) for v in f.readline().split())
-        scale = float(f.readline())
-        data = np.fromfile(f, "<f4" if scale < 0 else ">f4").reshape(h, w)
-    return np.flipud(data)
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "pyutil"))
+from pfm import read_pfm  # noqa: E402
 
 
 def evaldisp(disp, gt, mask, thresh, maxdisp):

@@ -127,6 +127,11 @@ impl GoatDataset {
             .unwrap_or_default()
     }
 
+    /// Whether the job runs a stereo model (KITTI's flipped inference).
+    pub fn runs_model(self) -> bool {
+        matches!(self, GoatDataset::Kitti2015 | GoatDataset::Kitti2012)
+    }
+
     fn is_middlebury(self) -> bool {
         matches!(
             self,
@@ -412,11 +417,7 @@ pub fn run_goat(
         }
     }
     let mut written_lists = write_lists(&dirs, &claims, &lists, &list_names)?;
-    let kitti = matches!(
-        opts.dataset,
-        GoatDataset::Kitti2015 | GoatDataset::Kitti2012
-    );
-    if kitti && share.workers == 1 {
+    if opts.dataset.runs_model() && share.workers == 1 {
         written_lists.extend(write_kitti_mix(&dirs, &claims, &mut more)?);
     }
     let summary = GoatSummary {
