@@ -7,6 +7,46 @@
 
 use crate::error::{Error, Result};
 
+/// The constructor and accessors of a dense, row-major grid struct (fields `width`, `height`,
+/// `data: Vec<$t>`): one definition for [`Mask`] and [`crate::LabelMap`]. `new` refuses zero
+/// dimensions or a `data` whose length is not `width * height`, as a config error in context
+/// `$what`; `$new_doc` and `$data_doc` document `new` and `data`.
+macro_rules! grid {
+    ($what:literal, $t:ty, $new_doc:literal, $data_doc:literal) => {
+        #[doc = $new_doc]
+        pub fn new(width: usize, height: usize, data: Vec<$t>) -> $crate::error::Result<Self> {
+            $crate::disparity::check_len($what, width, height, data.len())?;
+            Ok(Self {
+                width,
+                height,
+                data,
+            })
+        }
+
+        /// Width in pixels.
+        pub fn width(&self) -> usize {
+            self.width
+        }
+
+        /// Height in pixels.
+        pub fn height(&self) -> usize {
+            self.height
+        }
+
+        #[doc = $data_doc]
+        pub fn data(&self) -> &[$t] {
+            &self.data
+        }
+
+        /// The value at column `x`, row `y`.
+        #[inline]
+        pub fn get(&self, x: usize, y: usize) -> $t {
+            self.data[y * self.width + x]
+        }
+    };
+}
+pub(crate) use grid;
+
 /// A dense, row-major `f32` disparity map in pixels; a pixel without ground truth holds
 /// [`DisparityMap::INVALID`].
 ///
@@ -128,6 +168,40 @@ impl DisparityMap {
         self.data.iter().filter(|v| v.is_finite()).count()
     }
 
+    /// The values an encoder stores, row-major: `invalid` for a pixel without ground truth,
+    /// else `f(x, y, d)`; the first error (which names its pixel) stops it.
+    pub(crate) fn encode_values<T: Copy>(
+        &self,
+        invalid: T,
+        mut f: impl FnMut(usize, usize, f32) -> Result<T>,
+    ) -> Result<Vec<T>> {
+        self.try_map_pixels(|x, y, d| {
+            if d.is_finite() {
+                f(x, y, d)
+            } else {
+                Ok(invalid)
+            }
+        })
+    }
+
+    /// `f(x, y, value)` of every pixel, row-major; the first error stops it.
+    pub(crate) fn try_map_pixels<T>(
+        &self,
+        mut f: impl FnMut(usize, usize, f32) -> Result<T>,
+    ) -> Result<Vec<T>> {
+        let mut out = Vec::with_capacity(self.data.len());
+        // Counters, not `chunks_exact(width)`: a `filled` map may have a zero width.
+        let (mut x, mut y) = (0, 0);
+        for &d in &self.data {
+            out.push(f(x, y, d)?);
+            x += 1;
+            if x == self.width {
+                (x, y) = (0, y + 1);
+            }
+        }
+        Ok(out)
+    }
+
     /// The validity mask (true = ground truth present).
     pub fn validity(&self) -> Mask {
         Mask {
@@ -147,36 +221,12 @@ pub struct Mask {
 }
 
 impl Mask {
-    /// Builds a mask; fails unless `data.len() == width * height` and both are positive.
-    pub fn new(width: usize, height: usize, data: Vec<bool>) -> Result<Self> {
-        check_len("mask", width, height, data.len())?;
-        Ok(Self {
-            width,
-            height,
-            data,
-        })
-    }
-
-    /// Width in pixels.
-    pub fn width(&self) -> usize {
-        self.width
-    }
-
-    /// Height in pixels.
-    pub fn height(&self) -> usize {
-        self.height
-    }
-
-    /// Row-major values.
-    pub fn data(&self) -> &[bool] {
-        &self.data
-    }
-
-    /// The value at column `x`, row `y`.
-    #[inline]
-    pub fn get(&self, x: usize, y: usize) -> bool {
-        self.data[y * self.width + x]
-    }
+    grid!(
+        "mask",
+        bool,
+        "Builds a mask; fails unless `data.len() == width * height` and both are positive.",
+        "Row-major values."
+    );
 
     /// Number of true pixels.
     pub fn count(&self) -> usize {
@@ -190,6 +240,21 @@ pub(crate) fn count_ones(bits: &[u8]) -> usize {
     bits.chunks(1 << 24)
         .map(|c| c.iter().map(|&b| u32::from(b)).sum::<u32>() as usize)
         .sum()
+}
+
+/// Refuses a conversion factor (a divisor, a scale, a focal length) that is not a positive
+/// finite number: a config error "`what`, got `value`".
+pub(crate) fn check_factor<F: Copy + Into<f64> + std::fmt::Display>(
+    context: &'static str,
+    value: F,
+    what: &str,
+) -> Result<()> {
+    let v: f64 = value.into();
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(Error::config(context, format!("{what}, got {value}")))
+    }
 }
 
 pub(crate) fn check_len(what: &'static str, width: usize, height: usize, len: usize) -> Result<()> {

@@ -197,26 +197,10 @@ pub fn occlusion_table(
     }
     let s =
         crate::metrics::OcclusionScores::of(&p, &truth, keep.as_ref()).map_err(|e| e.at(pred))?;
-    let mut t = Table::new(&[
-        "precision",
-        "recall",
-        "iou-occ",
-        "iou-noc",
-        "miou",
-        "sttr-iou",
-        "pixels",
-    ]);
+    let mut t = Table::new(&crate::metrics::OcclusionScores::COLUMNS);
     t.push(
         pred.file_stem().unwrap_or_default().to_string_lossy(),
-        vec![
-            s.precision(),
-            s.recall(),
-            s.iou_occluded(),
-            s.iou_visible(),
-            s.mean_iou(),
-            s.sttr_pooled_iou(),
-            Some((s.tp + s.fp + s.fn_ + s.tn) as f64),
-        ],
+        s.row(),
     );
     Ok(t)
 }
@@ -287,43 +271,21 @@ pub fn shipped_occlusion(
     };
     let results: Vec<Result<crate::metrics::OcclusionScores>> =
         frames.par_iter().map(|e| score(e)).collect();
-    let mut t = Table::new(&[
-        "precision",
-        "recall",
-        "iou-occ",
-        "iou-noc",
-        "miou",
-        "sttr-iou",
-        "pixels",
-    ]);
-    let row = |s: &crate::metrics::OcclusionScores| {
-        vec![
-            s.precision(),
-            s.recall(),
-            s.iou_occluded(),
-            s.iou_visible(),
-            s.mean_iou(),
-            s.sttr_pooled_iou(),
-            Some((s.tp + s.fp + s.fn_ + s.tn) as f64),
-        ]
-    };
+    let mut t = Table::new(&crate::metrics::OcclusionScores::COLUMNS);
     let mut pooled = crate::metrics::OcclusionScores::default();
     let (mut errors, mut good) = (Vec::new(), 0);
     for (e, r) in frames.iter().zip(results) {
         match r {
             Ok(s) => {
-                t.push(e.key.clone(), row(&s));
-                pooled.tp += s.tp;
-                pooled.fp += s.fp;
-                pooled.fn_ += s.fn_;
-                pooled.tn += s.tn;
+                t.push(e.key.clone(), s.row());
+                pooled += s;
                 good += 1;
             }
             Err(err) => errors.push(format!("{}: {err}", e.key)),
         }
     }
     if good > 1 {
-        t.push("all frames", row(&pooled));
+        t.push("all frames", pooled.row());
     }
     Ok((t, errors))
 }

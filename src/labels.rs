@@ -4,8 +4,7 @@
 //! Middlebury-style masks (255 visible, 128 occluded, 0 unknown) are both views of a
 //! [`LabelMap`], so the conventions can never drift apart.
 
-use crate::disparity::{check_len, Mask};
-use crate::error::Result;
+use crate::disparity::Mask;
 
 /// What happens to a pixel's match in the other view.
 ///
@@ -61,39 +60,16 @@ pub struct LabelMap {
 }
 
 impl LabelMap {
-    /// Builds a label map; fails unless `data.len() == width * height`.
-    pub fn new(width: usize, height: usize, data: Vec<Label>) -> Result<Self> {
-        check_len("labels", width, height, data.len())?;
-        Ok(Self {
-            width,
-            height,
-            data,
-        })
-    }
-
-    /// Width in pixels.
-    pub fn width(&self) -> usize {
-        self.width
-    }
-
-    /// Height in pixels.
-    pub fn height(&self) -> usize {
-        self.height
-    }
-
-    /// Row-major labels.
-    pub fn data(&self) -> &[Label] {
-        &self.data
-    }
+    crate::disparity::grid!(
+        "labels",
+        Label,
+        "Builds a label map; fails unless `data.len() == width * height`.",
+        "Row-major labels."
+    );
 
     /// The labels, row-major, giving up the map.
     pub fn into_data(self) -> Vec<Label> {
         self.data
-    }
-
-    /// The label at column `x`, row `y`.
-    pub fn get(&self, x: usize, y: usize) -> Label {
-        self.data[y * self.width + x]
     }
 
     /// Number of pixels with label `l`.

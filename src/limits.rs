@@ -180,16 +180,7 @@ impl Limits {
 /// A zero-filled buffer of `len` values after [`Limits`] allowed it: the allocation itself may
 /// still fail (address space, overcommit), which is a limit error naming the size, not an abort.
 pub(crate) fn try_vec<T: Clone>(context: &'static str, len: usize, fill: T) -> Result<Vec<T>> {
-    let mut v = Vec::new();
-    v.try_reserve_exact(len).map_err(|_| {
-        Error::limit(
-            context,
-            format!(
-                "cannot allocate {} bytes",
-                len.saturating_mul(std::mem::size_of::<T>())
-            ),
-        )
-    })?;
+    let mut v = try_with_capacity(context, len)?;
     v.resize(len, fill);
     Ok(v)
 }

@@ -634,6 +634,30 @@ pub struct OcclusionScores {
 }
 
 impl OcclusionScores {
+    /// The columns of a table of scores, in the order of [`OcclusionScores::row`].
+    pub const COLUMNS: [&'static str; 7] = [
+        "precision",
+        "recall",
+        "iou-occ",
+        "iou-noc",
+        "miou",
+        "sttr-iou",
+        "pixels",
+    ];
+
+    /// The scores as a table row ([`OcclusionScores::COLUMNS`]).
+    pub fn row(&self) -> Vec<Option<f64>> {
+        vec![
+            self.precision(),
+            self.recall(),
+            self.iou_occluded(),
+            self.iou_visible(),
+            self.mean_iou(),
+            self.sttr_pooled_iou(),
+            Some((self.tp + self.fp + self.fn_ + self.tn) as f64),
+        ]
+    }
+
     /// Counts `pred` against `truth` where `valid` (if given) is true.
     pub fn of(pred: &Mask, truth: &Mask, valid: Option<&Mask>) -> Result<Self> {
         if (pred.width(), pred.height()) != (truth.width(), truth.height())

@@ -9,7 +9,7 @@
 //! Falling Things' depth PNG (0.1 mm units) has its own module, [`super::falling_things`].
 
 use super::{npy, png_io};
-use crate::disparity::DisparityMap;
+use crate::disparity::{check_factor, DisparityMap};
 use crate::error::{Error, Result};
 use crate::limits::Limits;
 
@@ -33,14 +33,7 @@ pub const VKITTI2_FAR: u16 = 65535;
 const CTX: &str = "depth";
 
 fn check_bf(bf: f64) -> Result<()> {
-    if bf.is_finite() && bf > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::config(
-            CTX,
-            format!("baseline x focal length must be positive, got {bf}"),
-        ))
-    }
+    check_factor(CTX, bf, "baseline x focal length must be positive")
 }
 
 /// The disparity of depth `z` (metres) with `bf`; none (invalid) where `z` is not positive and
@@ -93,14 +86,13 @@ pub fn encode_npy(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
 pub fn decode_vkitti2(bytes: &[u8], fx: f64, limits: &Limits) -> Result<DisparityMap> {
     let bf = fx * VKITTI2_BASELINE_M;
     check_bf(bf)?;
-    let g = png_io::decode_grey16_with(bytes, limits, "vkitti2-depth", "f32 disparity map", |v| {
+    png_io::decode_map(bytes, limits, "vkitti2-depth", |v: u16| {
         if v == 0 || v == VKITTI2_FAR {
             DisparityMap::INVALID
         } else {
             disparity_of(f64::from(v) / VKITTI2_UNITS_PER_M, bf)
         }
-    })?;
-    DisparityMap::from_canonical(g.width, g.height, g.data)
+    })
 }
 
 /// Encodes disparity as a Virtual KITTI 2 depth PNG: `v = round(100 · B·fx / d)`, clamped to

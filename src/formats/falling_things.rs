@@ -8,7 +8,7 @@
 use serde::Deserialize;
 
 use super::png_io;
-use crate::disparity::DisparityMap;
+use crate::disparity::{check_factor, DisparityMap};
 use crate::error::{Error, Result};
 use crate::limits::Limits;
 
@@ -59,24 +59,20 @@ pub fn parse_camera_fx(json: &str) -> Result<f64> {
 }
 
 fn check_fx(fx: f64) -> Result<()> {
-    if !(fx.is_finite() && fx > 0.0) {
-        return Err(Error::config(CTX, format!("fx must be positive, got {fx}")));
-    }
-    Ok(())
+    check_factor(CTX, fx, "fx must be positive")
 }
 
 /// Decodes a depth PNG into disparity with focal length `fx` (pixels).
 pub fn decode(bytes: &[u8], fx: f64, limits: &Limits) -> Result<DisparityMap> {
     check_fx(fx)?;
     let k = fx * BASELINE_M * UNITS_PER_M;
-    let g = png_io::decode_grey16_with(bytes, limits, CTX, "f32 disparity map", |v| {
+    png_io::decode_map(bytes, limits, CTX, |v: u16| {
         if v == 0 {
             DisparityMap::INVALID
         } else {
             DisparityMap::canonical((k / f64::from(v)) as f32)
         }
-    })?;
-    DisparityMap::from_canonical(g.width, g.height, g.data)
+    })
 }
 
 /// Encodes disparity as a depth PNG (`v = round(fx · 600 / d)`); a depth beyond 6.5535 m or a
@@ -84,29 +80,16 @@ pub fn decode(bytes: &[u8], fx: f64, limits: &Limits) -> Result<DisparityMap> {
 pub fn encode(map: &DisparityMap, fx: f64) -> Result<Vec<u8>> {
     check_fx(fx)?;
     let k = fx * BASELINE_M * UNITS_PER_M;
-    let w = map.width();
-    let raw = map
-        .data()
-        .iter()
-        .enumerate()
-        .map(|(i, &d)| {
-            if !d.is_finite() {
-                return Ok(0u16);
-            }
-            let v = (k / f64::from(d)).round();
-            if !(d > 0.0 && (1.0..=65535.0).contains(&v)) {
-                return Err(Error::encode(
-                    CTX,
-                    format!(
-                        "disparity {d} at ({}, {}) is outside the depth PNG's range at fx {fx}",
-                        i % w,
-                        i / w
-                    ),
-                ));
-            }
-            Ok(v as u16)
-        })
-        .collect::<Result<Vec<u16>>>()?;
+    let raw = map.encode_values(0u16, |x, y, d| {
+        let v = (k / f64::from(d)).round();
+        if !(d > 0.0 && (1.0..=65535.0).contains(&v)) {
+            return Err(Error::encode(
+                CTX,
+                format!("disparity {d} at ({x}, {y}) is outside the depth PNG's range at fx {fx}"),
+            ));
+        }
+        Ok(v as u16)
+    })?;
     png_io::encode_grey16(map.width(), map.height(), &raw, CTX)
 }
 

@@ -44,11 +44,7 @@ pub fn check_pair_size(
     (left, l): (&std::path::Path, (usize, usize)),
     (right, r): (&std::path::Path, (usize, usize)),
 ) -> Result<()> {
-    if l == r {
-        return Ok(());
-    }
-    Err(Error::size_mismatch(
-        context,
+    same_size(context, left, l, r, || {
         format!(
             "left image is {}x{} but the right one ({}) is {}x{}",
             l.0,
@@ -56,11 +52,8 @@ pub fn check_pair_size(
             right.display(),
             r.0,
             r.1
-        ),
-        l,
-        r,
-    )
-    .at(left))
+        )
+    })
 }
 
 /// Refuses a file of a frame whose size is not the frame's: "is WxH but REFERENCE is WxH",
@@ -71,19 +64,27 @@ pub fn check_size(
     reference: &str,
     want: (usize, usize),
 ) -> Result<()> {
-    if got == want {
-        return Ok(());
-    }
-    Err(Error::size_mismatch(
-        context,
+    same_size(context, path, want, got, || {
         format!(
             "is {}x{} but {reference} is {}x{}",
             got.0, got.1, want.0, want.1
-        ),
-        want,
-        got,
-    )
-    .at(path))
+        )
+    })
+}
+
+/// Refuses sizes `want` (expected) and `got` (found) that differ: a size-mismatch error at
+/// `path` with `message()`, the sizes as data.
+fn same_size(
+    context: &'static str,
+    path: &std::path::Path,
+    want: (usize, usize),
+    got: (usize, usize),
+    message: impl FnOnce() -> String,
+) -> Result<()> {
+    if got == want {
+        return Ok(());
+    }
+    Err(Error::size_mismatch(context, message(), want, got).at(path))
 }
 
 /// Decodes an image, guessing its format from the bytes.

@@ -190,19 +190,41 @@ struct Layout {
     payload_offset: usize,
 }
 
+/// What a decoder makes of an array: the dtypes it accepts (else `wrong_dtype`'s message) and
+/// its output of `out_bytes`-byte values, named `what` in a refusal.
+struct Output {
+    accepted: &'static [&'static str],
+    wrong_dtype: &'static str,
+    out_bytes: u64,
+    what: &'static str,
+}
+
+/// A disparity map from float32 or float64.
+const DISPARITY: Output = Output {
+    accepted: &["float32", "float64"],
+    wrong_dtype: "disparity must be float32 or float64",
+    out_bytes: 4,
+    what: "f32",
+};
+
+/// A mask from bool or uint8.
+const MASK: Output = Output {
+    accepted: &["bool", "uint8"],
+    wrong_dtype: "mask must be bool or uint8",
+    out_bytes: 1,
+    what: "a mask",
+};
+
 impl Layout {
-    /// Checks `h` for an output of `out_bytes`-byte values named `what`: dtype (one of
-    /// `accepted`, else `wrong_dtype`'s message), a 2-D shape, the output against `limits`, and
+    /// Checks `h` for the output `out`: dtype, a 2-D shape, the output against `limits`, and
     /// the payload length against `total_len`, the length of the whole file.
-    fn check(
-        h: &NpyHeader,
-        limits: &Limits,
-        accepted: &[&str],
-        wrong_dtype: &str,
-        out_bytes: u64,
-        what: &str,
-        total_len: u64,
-    ) -> Result<Self> {
+    fn check(h: &NpyHeader, limits: &Limits, out: &Output, total_len: u64) -> Result<Self> {
+        let Output {
+            accepted,
+            wrong_dtype,
+            out_bytes,
+            what,
+        } = *out;
         let dtype = Dtype::parse(&h.descr)
             .filter(|d| accepted.contains(&d.name()))
             .ok_or_else(|| Error::decode(CTX, format!("{wrong_dtype}, got dtype {:?}", h.descr)))?;
@@ -301,11 +323,6 @@ enum Source<'a> {
     File(&'a mut InputFile),
 }
 
-const DISPARITY_DTYPES: &[&str] = &["float32", "float64"];
-const DISPARITY_DTYPE_ERROR: &str = "disparity must be float32 or float64";
-const MASK_DTYPES: &[&str] = &["bool", "uint8"];
-const MASK_DTYPE_ERROR: &str = "mask must be bool or uint8";
-
 fn disparity_from(l: &Layout, payload: Source<'_>) -> Result<DisparityMap> {
     let mut data = try_vec(CTX, l.width * l.height, 0f32)?;
     match l.dtype {
@@ -370,18 +387,7 @@ fn mask_from(l: &Layout, payload: Source<'_>) -> Result<Mask> {
 /// Decodes a `float32`/`float64` array of shape `(H, W)` (or `(1, H, W)`, `(H, W, 1)`) as
 /// disparity; non-finite values become invalid.
 pub fn decode_disparity(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
-    let len = bytes.len() as u64;
-    let h = peek_header(bytes, len)?;
-    let l = Layout::check(
-        &h,
-        limits,
-        DISPARITY_DTYPES,
-        DISPARITY_DTYPE_ERROR,
-        4,
-        "f32",
-        len,
-    )?;
-    disparity_from(&l, Source::Bytes(&bytes[l.payload_offset..]))
+    decode_bytes(bytes, limits, &DISPARITY, disparity_from)
 }
 
 /// Reads a `.npy` file as [`decode_disparity`] would decode its bytes: `head` holds the file's
@@ -392,25 +398,37 @@ pub(crate) fn read_disparity_input(
     head: &mut Vec<u8>,
     limits: &Limits,
 ) -> Result<DisparityMap> {
-    let h = read_header(input, head)?;
-    let l = Layout::check(
-        &h,
-        limits,
-        DISPARITY_DTYPES,
-        DISPARITY_DTYPE_ERROR,
-        4,
-        "f32",
-        input.len(),
-    )?;
-    disparity_from(&l, Source::File(input))
+    read_input(input, head, limits, &DISPARITY, disparity_from)
 }
 
-/// Reads the header of the file `input`, whose first bytes `head` holds.
-fn read_header(input: &mut InputFile, head: &mut Vec<u8>) -> Result<NpyHeader> {
+/// Decodes the `.npy` file `bytes` as `out`, the payload converted by `from`.
+fn decode_bytes<T>(
+    bytes: &[u8],
+    limits: &Limits,
+    out: &Output,
+    from: impl FnOnce(&Layout, Source<'_>) -> Result<T>,
+) -> Result<T> {
+    let h = peek_header(bytes, bytes.len() as u64)?;
+    let l = Layout::check(&h, limits, out, bytes.len() as u64)?;
+    from(&l, Source::Bytes(&bytes[l.payload_offset..]))
+}
+
+/// Reads the `.npy` file `input`, whose first bytes `head` holds (more are read while the
+/// header needs them), as `out`: the header and the file's length are checked before `from`
+/// reads the payload.
+fn read_input<T>(
+    input: &mut InputFile,
+    head: &mut Vec<u8>,
+    limits: &Limits,
+    out: &Output,
+    from: impl FnOnce(&Layout, Source<'_>) -> Result<T>,
+) -> Result<T> {
     input.fill_to(head, 12)?;
     let (start, len) = preamble_len(head, input.len())?;
     input.fill_to(head, start + len)?;
-    peek_header(head, input.len())
+    let h = peek_header(head, input.len())?;
+    let l = Layout::check(&h, limits, out, input.len())?;
+    from(&l, Source::File(input))
 }
 
 /// Encodes a disparity map as a little-endian `float32` array `(H, W)`; invalid pixels are
@@ -442,10 +460,7 @@ pub fn encode_f32_with(
 
 /// Decodes a `bool` (or `uint8`, non-zero = true) array of shape `(H, W)` as a mask.
 pub fn decode_mask(bytes: &[u8], limits: &Limits) -> Result<Mask> {
-    let len = bytes.len() as u64;
-    let h = peek_header(bytes, len)?;
-    let l = Layout::check(&h, limits, MASK_DTYPES, MASK_DTYPE_ERROR, 1, "a mask", len)?;
-    mask_from(&l, Source::Bytes(&bytes[l.payload_offset..]))
+    decode_bytes(bytes, limits, &MASK, mask_from)
 }
 
 /// Reads a `.npy` file as [`decode_mask`] would decode its bytes (see
@@ -455,17 +470,7 @@ pub(crate) fn read_mask_input(
     head: &mut Vec<u8>,
     limits: &Limits,
 ) -> Result<Mask> {
-    let h = read_header(input, head)?;
-    let l = Layout::check(
-        &h,
-        limits,
-        MASK_DTYPES,
-        MASK_DTYPE_ERROR,
-        1,
-        "a mask",
-        input.len(),
-    )?;
-    mask_from(&l, Source::File(input))
+    read_input(input, head, limits, &MASK, mask_from)
 }
 
 /// The `.npy` v1.0 preamble for a C-order array: magic, version, header length and the header

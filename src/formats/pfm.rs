@@ -125,17 +125,16 @@ fn token<'a>(head: &'a [u8], file_len: u64, pos: &mut usize, what: &str) -> Resu
     while *pos < head.len() && !is_ws(head[*pos]) {
         *pos += 1;
     }
+    // What is missing, in words that depend on whether the file ends within `head`.
+    let cut_short =
+        |at_end: String, within: String| Error::decode(CTX, if whole { at_end } else { within });
     if start == *pos {
-        return Err(Error::decode(
-            CTX,
-            if whole {
-                format!("header ends before the {what} (file has {file_len} bytes)")
-            } else {
-                format!(
-                    "no {what} in the first {} bytes (file has {file_len} bytes); a PFM header is a few dozen bytes",
-                    head.len()
-                )
-            },
+        return Err(cut_short(
+            format!("header ends before the {what} (file has {file_len} bytes)"),
+            format!(
+                "no {what} in the first {} bytes (file has {file_len} bytes); a PFM header is a few dozen bytes",
+                head.len()
+            ),
         ));
     }
     if *pos - start > MAX_TOKEN {
@@ -153,16 +152,12 @@ fn token<'a>(head: &'a [u8], file_len: u64, pos: &mut usize, what: &str) -> Resu
         ));
     }
     if *pos >= head.len() {
-        return Err(Error::decode(
-            CTX,
-            if whole {
-                format!("header ends inside the {what} (file has {file_len} bytes)")
-            } else {
-                format!(
-                    "the header does not end within its first {} bytes (file has {file_len} bytes)",
-                    head.len()
-                )
-            },
+        return Err(cut_short(
+            format!("header ends inside the {what} (file has {file_len} bytes)"),
+            format!(
+                "the header does not end within its first {} bytes (file has {file_len} bytes)",
+                head.len()
+            ),
         ));
     }
     Ok(&head[start..*pos])
@@ -722,35 +717,24 @@ mod tests {
     }
 
     #[test]
-    fn bad_magic() {
-        let e = decode(b"P6\n1 1\n255\n...", &Limits::default()).unwrap_err();
-        assert!(e.message().contains("bad magic \"P6\""), "{e}");
+    fn malformed_headers_are_refused_naming_the_field() {
+        for (bytes, says) in [
+            (&b"P6\n1 1\n255\n..."[..], "bad magic \"P6\""),
+            (b"Pf\n1 1\n0\n\0\0\0\0", "non-zero, got 0"),
+            (b"Pf\n1 1\nabc\n\0\0\0\0", "got \"abc\""),
+            (b"Pf\n1 1\nnan\n\0\0\0\0", "finite"),
+            (
+                b"Pf\n-1 1\n-1\n\0\0\0\0",
+                "width must be a positive integer, got \"-1\"",
+            ),
+            (b"Pf\n1 x\n-1\n\0\0\0\0", "height"),
+            (b"Pf\n0 1\n-1\n", "positive"),
+        ] {
+            let e = decode(bytes, &Limits::default()).unwrap_err();
+            assert!(e.message().contains(says), "{e}");
+        }
         assert!(decode(b"P", &Limits::default()).is_err());
         assert!(decode(b"Pfx1 1 -1\n0000", &Limits::default()).is_err());
-    }
-
-    #[test]
-    fn zero_and_non_numeric_scale() {
-        let e = decode(b"Pf\n1 1\n0\n\0\0\0\0", &Limits::default()).unwrap_err();
-        assert!(e.message().contains("non-zero, got 0"), "{e}");
-        let e = decode(b"Pf\n1 1\nabc\n\0\0\0\0", &Limits::default()).unwrap_err();
-        assert!(e.message().contains("got \"abc\""), "{e}");
-        let e = decode(b"Pf\n1 1\nnan\n\0\0\0\0", &Limits::default()).unwrap_err();
-        assert!(e.message().contains("finite"), "{e}");
-    }
-
-    #[test]
-    fn non_numeric_and_negative_dimensions() {
-        let e = decode(b"Pf\n-1 1\n-1\n\0\0\0\0", &Limits::default()).unwrap_err();
-        assert!(
-            e.message()
-                .contains("width must be a positive integer, got \"-1\""),
-            "{e}"
-        );
-        let e = decode(b"Pf\n1 x\n-1\n\0\0\0\0", &Limits::default()).unwrap_err();
-        assert!(e.message().contains("height"), "{e}");
-        let e = decode(b"Pf\n0 1\n-1\n", &Limits::default()).unwrap_err();
-        assert!(e.message().contains("positive"), "{e}");
     }
 
     #[test]

@@ -8,7 +8,7 @@
 //! clamp, never a silent wrap.
 
 use super::png_io;
-use crate::disparity::DisparityMap;
+use crate::disparity::{check_factor, DisparityMap};
 use crate::error::{Error, Result};
 use crate::limits::Limits;
 
@@ -26,14 +26,7 @@ pub enum Overflow {
 
 /// Refuses a divisor that is not a positive finite number.
 pub(crate) fn check_divisor(divisor: f32, ctx: &'static str) -> Result<()> {
-    if divisor.is_finite() && divisor > 0.0 {
-        Ok(())
-    } else {
-        Err(Error::config(
-            ctx,
-            format!("the divisor must be a positive number, got {divisor}"),
-        ))
-    }
+    check_factor(ctx, divisor, "the divisor must be a positive number")
 }
 
 /// Decodes a 16-bit disparity PNG with `d = v / divisor`. An 8-bit or colour PNG is an error.
@@ -48,14 +41,13 @@ pub(crate) fn decode_in(
     ctx: &'static str,
 ) -> Result<DisparityMap> {
     check_divisor(divisor, ctx)?;
-    let g = png_io::decode_grey16_with(bytes, limits, ctx, "f32 disparity map", |v| {
+    png_io::decode_map(bytes, limits, ctx, |v: u16| {
         if v == 0 {
             DisparityMap::INVALID
         } else {
             f32::from(v) / divisor
         }
-    })?;
-    DisparityMap::from_canonical(g.width, g.height, g.data)
+    })
 }
 
 /// The raw 16-bit values the encoder would store (0 = no ground truth).
@@ -70,37 +62,28 @@ pub(crate) fn to_raw_in(
     ctx: &'static str,
 ) -> Result<Vec<u16>> {
     check_divisor(divisor, ctx)?;
-    let w = map.width();
     let max = 65535.0 / divisor;
-    map.data()
-        .iter()
-        .enumerate()
-        .map(|(i, &d)| {
-            if !d.is_finite() {
-                return Ok(0);
-            }
-            let (x, y) = (i % w, i / w);
-            if d < 0.0 {
-                return Err(Error::encode(
+    map.encode_values(0, |x, y, d| {
+        if d < 0.0 {
+            return Err(Error::encode(
+                ctx,
+                format!("negative disparity {d} at ({x}, {y}) cannot be stored"),
+            ));
+        }
+        let raw = (f64::from(d) * f64::from(divisor)).round();
+        if raw > 65535.0 {
+            return match overflow {
+                Overflow::Clamp => Ok(65535),
+                Overflow::Error => Err(Error::encode(
                     ctx,
-                    format!("negative disparity {d} at ({x}, {y}) cannot be stored"),
-                ));
-            }
-            let raw = (f64::from(d) * f64::from(divisor)).round();
-            if raw > 65535.0 {
-                return match overflow {
-                    Overflow::Clamp => Ok(65535),
-                    Overflow::Error => Err(Error::encode(
-                        ctx,
-                        format!(
-                            "disparity {d} at ({x}, {y}) exceeds the format's maximum {max}; use the clamp option to store {max}"
-                        ),
-                    )),
-                };
-            }
-            Ok((raw as u16).max(1))
-        })
-        .collect()
+                    format!(
+                        "disparity {d} at ({x}, {y}) exceeds the format's maximum {max}; use the clamp option to store {max}"
+                    ),
+                )),
+            };
+        }
+        Ok((raw as u16).max(1))
+    })
 }
 
 /// Encodes a disparity map as a 16-bit PNG with `v = round(d · divisor)`.

@@ -12,6 +12,7 @@
 
 use std::io::Cursor;
 
+use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::limits::{try_vec, try_with_capacity, Limits};
 
@@ -148,95 +149,160 @@ fn describe(color: png::ColorType, depth: png::BitDepth) -> String {
     format!("{}-bit {:?}", depth as u8, color)
 }
 
-/// Decodes a single-channel 16-bit PNG (big-endian samples) into `T`s, each stored value mapped
-/// through `f` as it is decoded; the `width x height` output of `size_of::<T>()`-byte values,
-/// named `what` in a refusal, is the one whole-image allocation. Anything but 16-bit grey is an
-/// error naming what the file holds.
-pub(crate) fn decode_grey16_with<T>(
-    bytes: &[u8],
-    limits: &Limits,
-    ctx: &'static str,
-    what: &str,
-    f: impl Fn(u16) -> T,
-) -> Result<Grey<T>> {
-    guarded(ctx, || grey16(bytes, limits, ctx, what, f))
+/// A stored PNG layout a codec reads, named by the sample each pixel decodes to: `u16` for
+/// 16-bit grey (big-endian samples), `[u8; 3]` for 8-bit RGB (a disparity packed into colour
+/// channels, not a picture), `u8` for a grey level of 8 bits or fewer. [`decode_with`] is the
+/// one row decoder; this says which files it accepts and what each pixel's bytes hold.
+pub(crate) trait Sample: Sized {
+    /// The `png` crate transformations the file is read with.
+    const TRANSFORM: png::Transformations;
+    /// How the accepted file's pixels are laid out in the rows the reader hands over.
+    type Rows: Copy;
+    /// Refuses a file this layout is not (before the output is allocated), naming what it holds.
+    fn accept(r: &png::Reader<Cursor<&[u8]>>, ctx: &'static str) -> Result<Self::Rows>;
+    /// Bytes one pixel takes in a row.
+    fn pixel_bytes(rows: Self::Rows) -> usize;
+    /// The sample of the pixel at `xy` (column, row), from its bytes `p`.
+    fn sample(rows: Self::Rows, p: &[u8], xy: (usize, usize), ctx: &'static str) -> Result<Self>;
 }
 
-fn grey16<T>(
-    bytes: &[u8],
-    limits: &Limits,
-    ctx: &'static str,
-    what: &str,
-    f: impl Fn(u16) -> T,
-) -> Result<Grey<T>> {
-    let mut r = reader(bytes, limits, ctx, png::Transformations::IDENTITY)?;
-    let (color, depth) = (r.info().color_type, r.info().bit_depth);
-    if color != png::ColorType::Grayscale || depth != png::BitDepth::Sixteen {
-        return Err(Error::decode(
+/// A layout read as stored: one fixed-size sample a pixel, `size_of::<Self>()` bytes of it,
+/// from a file of exactly one colour type and bit depth; anything else is an error naming
+/// what the file holds, with it as a [`crate::Problem::PngType`].
+pub(crate) trait Stored: Sized {
+    /// The colour type and bit depth the file must have, and how a message names them.
+    const STORED: (png::ColorType, png::BitDepth, &'static str);
+    /// The sample of one pixel's stored bytes.
+    fn from_stored(b: &[u8]) -> Self;
+}
+
+impl<S: Stored> Sample for S {
+    const TRANSFORM: png::Transformations = png::Transformations::IDENTITY;
+    type Rows = ();
+
+    fn accept(r: &png::Reader<Cursor<&[u8]>>, ctx: &'static str) -> Result<()> {
+        let (want_color, want_depth, name) = S::STORED;
+        let (color, depth) = (r.info().color_type, r.info().bit_depth);
+        if color == want_color && depth == want_depth {
+            return Ok(());
+        }
+        Err(Error::decode(
             ctx,
-            format!("expected a 16-bit grey PNG, got {}", describe(color, depth)),
+            format!("expected {name} PNG, got {}", describe(color, depth)),
         )
         .with_problem(crate::Problem::PngType {
             bit_depth: depth as u8,
             color_type: color as u8,
-        }));
+        }))
     }
-    let (w, h) = (r.info().width as usize, r.info().height as usize);
-    let n = limits.check_buffer(
-        ctx,
-        what,
-        w as u64,
-        h as u64,
-        1,
-        std::mem::size_of::<T>() as u64,
-    )? / std::mem::size_of::<T>().max(1);
-    let mut data = try_with_capacity(ctx, n)?;
-    for_each_row(&mut r, limits, ctx, |row| {
-        data.extend(
-            row.chunks_exact(2)
-                .take(w)
-                .map(|b| f(u16::from_be_bytes([b[0], b[1]]))),
-        );
-        Ok(())
-    })?;
-    Ok(Grey {
-        width: w,
-        height: h,
-        data,
-    })
+
+    fn pixel_bytes((): ()) -> usize {
+        std::mem::size_of::<S>()
+    }
+
+    fn sample((): (), p: &[u8], _: (usize, usize), _: &'static str) -> Result<S> {
+        Ok(S::from_stored(p))
+    }
 }
 
-/// Decodes an 8-bit RGB PNG (a disparity packed into colour channels, not a picture) into `T`s,
-/// each pixel's `[r, g, b]` mapped through `f` as it is decoded; the `width x height` output,
-/// named `what` in a refusal, is the one whole-image allocation. Anything but 8-bit RGB is an
-/// error naming what the file holds (a grey or 16-bit file is not such a map).
-pub(crate) fn decode_rgb8_with<T>(
+/// 16-bit grey, big-endian.
+impl Stored for u16 {
+    const STORED: (png::ColorType, png::BitDepth, &'static str) = (
+        png::ColorType::Grayscale,
+        png::BitDepth::Sixteen,
+        "a 16-bit grey",
+    );
+
+    fn from_stored(b: &[u8]) -> u16 {
+        u16::from_be_bytes([b[0], b[1]])
+    }
+}
+
+/// 8-bit RGB, `[r, g, b]` a pixel (a grey or 16-bit file is not such a map).
+impl Stored for [u8; 3] {
+    const STORED: (png::ColorType, png::BitDepth, &'static str) =
+        (png::ColorType::Rgb, png::BitDepth::Eight, "an 8-bit RGB");
+
+    fn from_stored(p: &[u8]) -> [u8; 3] {
+        [p[0], p[1], p[2]]
+    }
+}
+
+/// An 8-bit-or-less grey level: grey (1-8 bit, scaled to 0-255 as the PNG spec says),
+/// grey+alpha (alpha dropped), palette or RGB whose colours are grey. A 16-bit file or a real
+/// colour is an error.
+impl Sample for u8 {
+    const TRANSFORM: png::Transformations = png::Transformations::EXPAND;
+    /// The colour type rows come in after expansion.
+    type Rows = png::ColorType;
+
+    fn accept(r: &png::Reader<Cursor<&[u8]>>, ctx: &'static str) -> Result<png::ColorType> {
+        let (color, depth) = (r.info().color_type, r.info().bit_depth);
+        if depth == png::BitDepth::Sixteen {
+            return Err(Error::decode(
+                ctx,
+                format!("expected an 8-bit PNG, got {}", describe(color, depth)),
+            ));
+        }
+        let (out_color, _) = r.output_color_type();
+        if out_color == png::ColorType::Indexed {
+            return Err(Error::decode(ctx, "palette was not expanded"));
+        }
+        Ok(out_color)
+    }
+
+    fn pixel_bytes(color: png::ColorType) -> usize {
+        color.samples()
+    }
+
+    fn sample(
+        color: png::ColorType,
+        p: &[u8],
+        xy: (usize, usize),
+        ctx: &'static str,
+    ) -> Result<u8> {
+        let grey = match color {
+            png::ColorType::Grayscale | png::ColorType::GrayscaleAlpha => true,
+            _ => p[0] == p[1] && p[1] == p[2],
+        };
+        if !grey {
+            let (x, y) = xy;
+            return Err(Error::decode(
+                ctx,
+                format!(
+                    "expected grey levels, but pixel ({x}, {y}) has colour ({}, {}, {})",
+                    p[0], p[1], p[2]
+                ),
+            ));
+        }
+        Ok(p[0])
+    }
+}
+
+/// Decodes a PNG stored as the layout `S` (see [`Sample`]) into `T`s, each pixel's sample
+/// mapped through `f` as it is decoded; the `width x height` output of `size_of::<T>()`-byte
+/// values, named `what` in a refusal, is the one whole-image allocation.
+pub(crate) fn decode_with<S: Sample, T>(
     bytes: &[u8],
     limits: &Limits,
     ctx: &'static str,
     what: &str,
-    f: impl Fn([u8; 3]) -> T,
+    f: impl Fn(S) -> T,
 ) -> Result<Grey<T>> {
     guarded(ctx, || {
-        let mut r = reader(bytes, limits, ctx, png::Transformations::IDENTITY)?;
-        let (color, depth) = (r.info().color_type, r.info().bit_depth);
-        if color != png::ColorType::Rgb || depth != png::BitDepth::Eight {
-            return Err(Error::decode(
-                ctx,
-                format!("expected an 8-bit RGB PNG, got {}", describe(color, depth)),
-            )
-            .with_problem(crate::Problem::PngType {
-                bit_depth: depth as u8,
-                color_type: color as u8,
-            }));
-        }
+        let mut r = reader(bytes, limits, ctx, S::TRANSFORM)?;
+        let rows = S::accept(&r, ctx)?;
         let (w, h) = (r.info().width as usize, r.info().height as usize);
-        let size = std::mem::size_of::<T>() as u64;
-        let n = limits.check_buffer(ctx, what, w as u64, h as u64, 1, size)?
-            / std::mem::size_of::<T>().max(1);
+        let size = std::mem::size_of::<T>();
+        let n = limits.check_buffer(ctx, what, w as u64, h as u64, 1, size as u64)? / size.max(1);
         let mut data = try_with_capacity(ctx, n)?;
+        let pixel = S::pixel_bytes(rows);
+        let mut y = 0;
         for_each_row(&mut r, limits, ctx, |row| {
-            data.extend(row.chunks_exact(3).take(w).map(|p| f([p[0], p[1], p[2]])));
+            for (x, p) in row.chunks_exact(pixel).take(w).enumerate() {
+                data.push(f(S::sample(rows, p, (x, y), ctx)?));
+            }
+            y += 1;
             Ok(())
         })?;
         Ok(Grey {
@@ -247,121 +313,59 @@ pub(crate) fn decode_rgb8_with<T>(
     })
 }
 
-/// [`decode_grey16_with`] keeping the stored values.
+/// [`decode_with`] into a disparity map, each sample mapped through `f` to a canonical value
+/// (finite, or [`DisparityMap::INVALID`]).
+pub(crate) fn decode_map<S: Sample>(
+    bytes: &[u8],
+    limits: &Limits,
+    ctx: &'static str,
+    f: impl Fn(S) -> f32,
+) -> Result<DisparityMap> {
+    let g = decode_with(bytes, limits, ctx, "f32 disparity map", f)?;
+    DisparityMap::from_canonical(g.width, g.height, g.data)
+}
+
+/// [`decode_with`] keeping the stored 16-bit values.
 #[cfg(test)]
 pub(crate) fn decode_grey16(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u16>> {
-    decode_grey16_with(bytes, limits, ctx, "16-bit grey image", |v| v)
+    decode_with(bytes, limits, ctx, "16-bit grey image", |v: u16| v)
 }
 
-/// Decodes an 8-bit-or-less grey image: grey (1-8 bit, scaled to 0-255 as the PNG spec says),
-/// grey+alpha (alpha dropped), palette or RGB whose colours are grey, each level mapped through
-/// `f` as it is decoded into the output (named `what` in a refusal). A 16-bit file or a real
-/// colour is an error.
-pub(crate) fn decode_grey8_with<T>(
-    bytes: &[u8],
-    limits: &Limits,
-    ctx: &'static str,
-    what: &str,
-    f: impl Fn(u8) -> T,
-) -> Result<Grey<T>> {
-    guarded(ctx, || grey8(bytes, limits, ctx, what, f))
-}
-
-fn grey8<T>(
-    bytes: &[u8],
-    limits: &Limits,
-    ctx: &'static str,
-    what: &str,
-    f: impl Fn(u8) -> T,
-) -> Result<Grey<T>> {
-    let mut r = reader(bytes, limits, ctx, png::Transformations::EXPAND)?;
-    let (color, depth) = (r.info().color_type, r.info().bit_depth);
-    if depth == png::BitDepth::Sixteen {
-        return Err(Error::decode(
-            ctx,
-            format!("expected an 8-bit PNG, got {}", describe(color, depth)),
-        ));
-    }
-    let (w, h) = (r.info().width as usize, r.info().height as usize);
-    let (out_color, _) = r.output_color_type();
-    let channels = out_color.samples();
-    if out_color == png::ColorType::Indexed {
-        return Err(Error::decode(ctx, "palette was not expanded"));
-    }
-    let n = limits.check_buffer(
-        ctx,
-        what,
-        w as u64,
-        h as u64,
-        1,
-        std::mem::size_of::<T>() as u64,
-    )? / std::mem::size_of::<T>().max(1);
-    let mut data = try_with_capacity(ctx, n)?;
-    let mut y = 0;
-    for_each_row(&mut r, limits, ctx, |row| {
-        let row = &row[..(w * channels).min(row.len())];
-        match out_color {
-            png::ColorType::Grayscale => data.extend(row.iter().map(|&v| f(v))),
-            png::ColorType::GrayscaleAlpha => data.extend(row.chunks_exact(2).map(|p| f(p[0]))),
-            _ => {
-                for (x, p) in row.chunks_exact(channels).enumerate() {
-                    if p[0] != p[1] || p[1] != p[2] {
-                        return Err(Error::decode(
-                            ctx,
-                            format!(
-                                "expected grey levels, but pixel ({x}, {y}) has colour ({}, {}, {})",
-                                p[0], p[1], p[2]
-                            ),
-                        ));
-                    }
-                    data.push(f(p[0]));
-                }
-            }
-        }
-        y += 1;
-        Ok(())
-    })?;
-    Ok(Grey {
-        width: w,
-        height: h,
-        data,
-    })
-}
-
-/// [`decode_grey8_with`] keeping the levels.
+/// [`decode_with`] keeping the 8-bit levels.
 #[cfg(test)]
 pub(crate) fn decode_grey8(bytes: &[u8], limits: &Limits, ctx: &'static str) -> Result<Grey<u8>> {
-    decode_grey8_with(bytes, limits, ctx, "8-bit grey image", |v| v)
+    decode_with(bytes, limits, ctx, "8-bit grey image", |v: u8| v)
 }
 
-fn encoder<'a>(
-    out: &'a mut Vec<u8>,
-    w: usize,
-    h: usize,
-    depth: png::BitDepth,
+/// Encodes `raw`, the rows of a `w x h` image of `color` samples at `depth` as a PNG stores
+/// them, as a PNG; `filter`, where given, is used for every row.
+fn encode_rows(
+    (w, h): (usize, usize),
+    (color, depth): (png::ColorType, png::BitDepth),
+    raw: &[u8],
+    filter: Option<png::Filter>,
     ctx: &'static str,
-) -> Result<png::Writer<&'a mut Vec<u8>>> {
-    encoder_of(out, w, h, png::ColorType::Grayscale, depth, ctx)
-}
-
-fn encoder_of<'a>(
-    out: &'a mut Vec<u8>,
-    w: usize,
-    h: usize,
-    color: png::ColorType,
-    depth: png::BitDepth,
-    ctx: &'static str,
-) -> Result<png::Writer<&'a mut Vec<u8>>> {
+) -> Result<Vec<u8>> {
     let (w32, h32) = match (u32::try_from(w), u32::try_from(h)) {
         (Ok(a), Ok(b)) => (a, b),
         _ => return Err(Error::encode(ctx, format!("{w}x{h} is too large for PNG"))),
     };
-    let mut enc = png::Encoder::new(out, w32, h32);
+    let mut out = Vec::new();
+    let mut enc = png::Encoder::new(&mut out, w32, h32);
     enc.set_color(color);
     enc.set_depth(depth);
     enc.set_compression(png::Compression::Fast);
-    enc.write_header()
-        .map_err(|e| Error::encode(ctx, format!("PNG header: {e}")))
+    let mut wr = enc
+        .write_header()
+        .map_err(|e| Error::encode(ctx, format!("PNG header: {e}")))?;
+    if let Some(filter) = filter {
+        wr.set_filter(filter);
+    }
+    wr.write_image_data(raw)
+        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
+    wr.finish()
+        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
+    Ok(out)
 }
 
 /// Encodes 8-bit RGB samples (`[r, g, b]` per pixel) as an 8-bit RGB PNG.
@@ -371,21 +375,8 @@ pub(crate) fn encode_rgb8(
     data: &[[u8; 3]],
     ctx: &'static str,
 ) -> Result<Vec<u8>> {
-    let mut out = Vec::new();
-    let raw: &[u8] = bytemuck::cast_slice(data);
-    let mut wr = encoder_of(
-        &mut out,
-        w,
-        h,
-        png::ColorType::Rgb,
-        png::BitDepth::Eight,
-        ctx,
-    )?;
-    wr.write_image_data(raw)
-        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
-    wr.finish()
-        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
-    Ok(out)
+    let rgb8 = (png::ColorType::Rgb, png::BitDepth::Eight);
+    encode_rows((w, h), rgb8, bytemuck::cast_slice(data), None, ctx)
 }
 
 /// Encodes `u16` grey samples as a 16-bit grey PNG.
@@ -395,25 +386,15 @@ pub(crate) fn encode_grey16(
     data: &[u16],
     ctx: &'static str,
 ) -> Result<Vec<u8>> {
-    let mut out = Vec::new();
     let raw: Vec<u8> = data.iter().flat_map(|v| v.to_be_bytes()).collect();
-    let mut wr = encoder(&mut out, w, h, png::BitDepth::Sixteen, ctx)?;
-    wr.write_image_data(&raw)
-        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
-    wr.finish()
-        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
-    Ok(out)
+    let grey16 = (png::ColorType::Grayscale, png::BitDepth::Sixteen);
+    encode_rows((w, h), grey16, &raw, None, ctx)
 }
 
 /// Encodes `u8` grey samples as an 8-bit grey PNG.
 pub(crate) fn encode_grey8(w: usize, h: usize, data: &[u8], ctx: &'static str) -> Result<Vec<u8>> {
-    let mut out = Vec::new();
-    let mut wr = encoder(&mut out, w, h, png::BitDepth::Eight, ctx)?;
-    wr.write_image_data(data)
-        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
-    wr.finish()
-        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
-    Ok(out)
+    let grey8 = (png::ColorType::Grayscale, png::BitDepth::Eight);
+    encode_rows((w, h), grey8, data, None, ctx)
 }
 
 /// Encodes a binary mask as a 1-bit grey PNG (true = 1, shown white), the format of STTR's
@@ -443,16 +424,10 @@ pub(crate) fn encode_packed(
     packed: &[u8],
     ctx: &'static str,
 ) -> Result<Vec<u8>> {
-    let mut out = Vec::new();
-    let mut wr = encoder(&mut out, w, h, png::BitDepth::One, ctx)?;
+    let grey1 = (png::ColorType::Grayscale, png::BitDepth::One);
     // Filters work on whole bytes, which mix eight pixels here; on bilevel masks they cost more
     // than they save (libpng's advice for bit depths below 8 is no filtering, too).
-    wr.set_filter(png::Filter::NoFilter);
-    wr.write_image_data(packed)
-        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
-    wr.finish()
-        .map_err(|e| Error::encode(ctx, format!("PNG data: {e}")))?;
-    Ok(out)
+    encode_rows((w, h), grey1, packed, Some(png::Filter::NoFilter), ctx)
 }
 
 /// Eight 0/1 bytes as one byte, the first in the most significant bit: one multiply gathers
@@ -543,12 +518,11 @@ mod tests {
         let levels = vec![9u8; 64 * 64];
         let png = interlaced_grey8(64, 64, &levels);
         assert!(decode_grey8(&png, &Limits::with_max_alloc(4096), "t").is_ok());
-        let e =
-            decode_grey8_with(&png, &Limits::with_max_alloc(4095), "t", "x", |v| v).unwrap_err();
+        let e = decode_with(&png, &Limits::with_max_alloc(4095), "t", "x", |v: u8| v).unwrap_err();
         assert!(e.message().contains("needs 4096 bytes"), "{e}");
         let mut limits = Limits::with_max_alloc(1 << 20);
         limits.max_width = 64;
-        let e = decode_grey8_with(&png, &limits, "t", "f32 map", f32::from).unwrap();
+        let e = decode_with(&png, &limits, "t", "f32 map", <f32 as From<u8>>::from).unwrap();
         assert_eq!(e.data.len(), 64 * 64);
     }
 
@@ -567,14 +541,18 @@ mod tests {
                 .collect();
             wr.write_image_data(&px).unwrap();
         }
-        let g = decode_grey8_with(&out, &Limits::with_max_alloc(24), "t", "f32", |v| {
+        let g = decode_with(&out, &Limits::with_max_alloc(24), "t", "f32", |v: u8| {
             f32::from(v) / 2.0
         })
         .unwrap();
         assert_eq!(g.data, vec![0.0, 5.0, 10.0, 15.0, 20.0, 25.0]);
-        let e = decode_grey8_with(&out, &Limits::with_max_alloc(23), "t", "f32 map", |v| {
-            f32::from(v)
-        })
+        let e = decode_with(
+            &out,
+            &Limits::with_max_alloc(23),
+            "t",
+            "f32 map",
+            |v: u8| f32::from(v),
+        )
         .unwrap_err();
         assert_eq!(
             e.message(),

@@ -76,38 +76,29 @@ impl Packing {
 
 /// Decodes an RGB-packed disparity PNG. A grey, 16-bit or alpha PNG is an error.
 pub fn decode(bytes: &[u8], packing: Packing, limits: &Limits) -> Result<DisparityMap> {
-    let g = png_io::decode_rgb8_with(bytes, limits, packing.ctx(), "f32 disparity map", |p| {
+    png_io::decode_map(bytes, limits, packing.ctx(), |p: [u8; 3]| {
         packing.value(p) as f32
-    })?;
-    DisparityMap::from_canonical(g.width, g.height, g.data)
+    })
 }
 
 /// Encodes a disparity map in `packing`. The formats have no "no ground truth" value: an invalid
 /// pixel, a negative disparity or one above the packing's maximum is an error naming the pixel.
 pub fn encode(map: &DisparityMap, packing: Packing) -> Result<Vec<u8>> {
     let ctx = packing.ctx();
-    let w = map.width();
     let max = packing.max();
-    let px: Vec<[u8; 3]> = map
-        .data()
-        .iter()
-        .enumerate()
-        .map(|(i, &d)| {
-            let d = f64::from(d);
-            if !(0.0..=max).contains(&d) {
-                return Err(Error::encode(
-                    ctx,
-                    format!(
-                        "disparity {d} at ({}, {}) cannot be stored (the format holds 0..={max} at every pixel)",
-                        i % w,
-                        i / w
-                    ),
-                ));
-            }
-            Ok(packing.channels(d))
-        })
-        .collect::<Result<_>>()?;
-    png_io::encode_rgb8(w, map.height(), &px, ctx)
+    let px = map.try_map_pixels(|x, y, d| {
+        let d = f64::from(d);
+        if !(0.0..=max).contains(&d) {
+            return Err(Error::encode(
+                ctx,
+                format!(
+                    "disparity {d} at ({x}, {y}) cannot be stored (the format holds 0..={max} at every pixel)"
+                ),
+            ));
+        }
+        Ok(packing.channels(d))
+    })?;
+    png_io::encode_rgb8(map.width(), map.height(), &px, ctx)
 }
 
 #[cfg(test)]

@@ -6,20 +6,14 @@
 //! size. PNG (including palette PNGs, decoded to their grey levels) and binary PGM (`P5`) are read.
 
 use super::png_io::{self, Grey};
-use crate::disparity::DisparityMap;
+use crate::disparity::{check_factor, DisparityMap};
 use crate::error::{Error, Result};
 use crate::limits::Limits;
 
 const CTX: &str = "scaled-8bit";
 
 fn check_scale(scale: f32) -> Result<()> {
-    if !(scale.is_finite() && scale > 0.0) {
-        return Err(Error::config(
-            CTX,
-            format!("scale factor must be positive, got {scale}"),
-        ));
-    }
-    Ok(())
+    check_factor(CTX, scale, "scale factor must be positive")
 }
 
 /// Decodes 8-bit grey samples from a PNG or a binary PGM.
@@ -45,7 +39,7 @@ pub(crate) fn decode_grey_with<T>(
             data: bytes[h.offset..].iter().map(|&v| f(v)).collect(),
         })
     } else {
-        png_io::decode_grey8_with(bytes, limits, ctx, what, f)
+        png_io::decode_with(bytes, limits, ctx, what, f)
     }
 }
 
@@ -67,29 +61,19 @@ pub fn decode(bytes: &[u8], scale: f32, limits: &Limits) -> Result<DisparityMap>
 /// a negative disparity is an error naming the pixel.
 pub fn to_levels(map: &DisparityMap, scale: f32) -> Result<Vec<u8>> {
     check_scale(scale)?;
-    let w = map.width();
-    map.data()
-        .iter()
-        .enumerate()
-        .map(|(i, &d)| {
-            if !d.is_finite() {
-                return Ok(0);
-            }
-            let v = (d * scale).round();
-            if !(0.0..=255.0).contains(&v) {
-                return Err(Error::encode(
-                    CTX,
-                    format!(
-                        "disparity {d} at ({}, {}) does not fit 8 bits at scale {scale} (range 0 to {})",
-                        i % w,
-                        i / w,
-                        255.0 / scale
-                    ),
-                ));
-            }
-            Ok((v as u8).max(1))
-        })
-        .collect()
+    map.encode_values(0, |x, y, d| {
+        let v = (d * scale).round();
+        if !(0.0..=255.0).contains(&v) {
+            return Err(Error::encode(
+                CTX,
+                format!(
+                    "disparity {d} at ({x}, {y}) does not fit 8 bits at scale {scale} (range 0 to {})",
+                    255.0 / scale
+                ),
+            ));
+        }
+        Ok((v as u8).max(1))
+    })
 }
 
 /// Encodes a disparity map as an 8-bit grey PNG with the given scale.

@@ -23,7 +23,7 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     check_outputs, elapsed_ns, params_hash, run_share, share_suffix, with_suffix, write_summary,
-    write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList, JobSummary,
+    write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList,
     OutputFormats, Planned, Report, Seconds,
 };
 use crate::batch::{Progress, WorkerShare};
@@ -457,12 +457,6 @@ impl FlipReport {
             out += &format!("goat-occgen flip: GOAT file list {}\n", p.display());
         }
         out
-    }
-}
-
-impl JobSummary for FlipSummary {
-    fn errors(&self) -> &[String] {
-        &self.errors
     }
 }
 

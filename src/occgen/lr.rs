@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use super::{
     check_outputs, elapsed_ns, params_hash, run_share, share_suffix, with_suffix, write_summary,
-    write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList, JobSummary,
+    write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList,
     OutputFormats, Planned, Report, Seconds,
 };
 use crate::batch::{Progress, WorkerShare};
@@ -149,12 +149,6 @@ impl LrReport {
             out += &format!("goat-occgen lr: GOAT file list {}\n", p.display());
         }
         out
-    }
-}
-
-impl JobSummary for LrSummary {
-    fn errors(&self) -> &[String] {
-        &self.errors
     }
 }
 

@@ -621,6 +621,19 @@ pub trait JobSummary {
     fn errors(&self) -> &[String];
 }
 
+/// [`JobSummary`] for the summaries that keep their errors in an `errors` field.
+macro_rules! job_summary {
+    ($($summary:ty),*) => {$(
+        impl JobSummary for $summary {
+            fn errors(&self) -> &[String] {
+                &self.errors
+            }
+        }
+    )*};
+}
+
+job_summary!(LrSummary, flip::FlipSummary, goat::GoatSummary);
+
 /// A job's time split, as its [`Report`] carries it.
 pub trait Seconds: Serialize {
     /// Whether the report leaves it out.

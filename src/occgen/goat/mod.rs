@@ -27,7 +27,7 @@ use serde::{Deserialize, Serialize};
 use super::flip::Agreement;
 use super::{
     check_outputs, params_hash, run_share, share_suffix, write_summary, CheckRecord, Dirs,
-    FractionStats, FrameCounts, GoatList, JobSummary, OutputFormats, Planned, Report,
+    FractionStats, FrameCounts, GoatList, OutputFormats, Planned, Report,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::error::{Error, Result};
@@ -255,12 +255,6 @@ impl GoatReport {
             out += &format!("goat-occgen goat: list {} ({n} lines)\n", name.display());
         }
         out
-    }
-}
-
-impl JobSummary for GoatSummary {
-    fn errors(&self) -> &[String] {
-        &self.errors
     }
 }
 

@@ -240,41 +240,50 @@ fn sceneflow_frames(
                 continue;
             }
         };
-        let g = g.map(at);
-        let occ = occ.map(at);
         let test = p
             .left
             .components()
             .any(|c| c.as_os_str() == "TEST" || (subset && c.as_os_str() == "val"));
-        frames.push(Frame {
-            key: p.key.clone(),
-            place: vec![
-                (li.clone(), g[0].clone()),
-                (ri.clone(), g[1].clone()),
-                (p.left.clone(), g[2].clone()),
-                (p.right.clone(), g[3].clone()),
-            ],
-            lines: vec![(
-                usize::from(test),
-                vec![
-                    g[0].clone(),
-                    g[1].clone(),
-                    g[2].clone(),
-                    g[3].clone(),
-                    occ[0].clone(),
-                    occ[1].clone(),
-                ],
-            )],
-            work: Work::Lr {
-                images: [li.clone(), ri.clone()],
-                disp: [p.left.clone(), p.right.clone()],
-                read: read_of(&p, opts),
-                occ,
-                signed: subset,
-            },
-        });
+        let (g, occ) = (g.map(at), occ.map(at));
+        frames.push(lr_frame(
+            &p,
+            [li, ri],
+            g,
+            occ,
+            (usize::from(test), subset),
+            opts,
+        ));
     }
     Ok(frames)
+}
+
+/// A frame checked from both disparities: its images `li`, `ri` and disparities placed at `goat`
+/// (left image, right image, left and right disparity), its masks computed at `occ`, one
+/// line in list `list`; `signed` as [`Work::Lr`] says.
+fn lr_frame(
+    p: &DisparityPair,
+    [li, ri]: [&Path; 2],
+    goat: [PathBuf; 4],
+    occ: [PathBuf; 2],
+    (list, signed): (usize, bool),
+    opts: &GoatOptions,
+) -> Frame {
+    let (li, ri) = (li.to_path_buf(), ri.to_path_buf());
+    let sources = [li.clone(), ri.clone(), p.left.clone(), p.right.clone()];
+    let mut cols = goat.to_vec();
+    cols.extend(occ.iter().cloned());
+    Frame {
+        key: p.key.clone(),
+        place: sources.into_iter().zip(goat).collect(),
+        lines: vec![(list, cols)],
+        work: Work::Lr {
+            images: [li, ri],
+            disp: [p.left.clone(), p.right.clone()],
+            read: read_of(p, opts),
+            occ,
+            signed,
+        },
+    }
 }
 
 /// KITTI 2015 / 2012: the left mask (and pseudo ground truth) by flipped inference.
@@ -360,23 +369,14 @@ fn falling_things_frames(
         } else {
             0
         };
-        frames.push(Frame {
-            key: p.key.clone(),
-            place: vec![
-                (li.clone(), gl.clone()),
-                (ri.clone(), gr.clone()),
-                (p.left.clone(), gdl.clone()),
-                (p.right.clone(), gdr.clone()),
-            ],
-            lines: vec![(list, vec![gl, gr, gdl, gdr, occ[0].clone(), occ[1].clone()])],
-            work: Work::Lr {
-                images: [li.clone(), ri.clone()],
-                disp: [p.left.clone(), p.right.clone()],
-                read: read_of(&p, opts),
-                occ,
-                signed: false,
-            },
-        });
+        frames.push(lr_frame(
+            &p,
+            [li, ri],
+            [gl, gr, gdl, gdr],
+            occ,
+            (list, false),
+            opts,
+        ));
     }
     Ok(frames)
 }
