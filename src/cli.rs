@@ -31,10 +31,10 @@ pub const EXIT_ERROR: u8 = 2;
 pub struct ShareArgs {
     /// This process's share of the work: items with index % workers == worker (Slurm:
     /// $SLURM_ARRAY_TASK_ID; Kubernetes Indexed Job: $JOB_COMPLETION_INDEX).
-    #[arg(long, default_value_t = 0, value_name = "I", value_parser = whole_u64(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0, value_name = "I", value_parser = non_negative::<u64>(), allow_negative_numbers = true)]
     pub worker: u64,
     /// Number of processes sharing the work.
-    #[arg(long, default_value_t = 1, value_name = "N", value_parser = positive_u64(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1, value_name = "N", value_parser = positive::<u64>(), allow_negative_numbers = true)]
     pub workers: u64,
 }
 
@@ -296,38 +296,15 @@ impl<T: FlagNumber> TypedValueParser for NumberParser<T> {
     }
 }
 
-/// `--flag` value parser: a finite `f32` >= 0 (thresholds in pixels).
-pub fn finite_non_negative_f32() -> NumberParser<f32> {
-    NumberParser::new(NumberRule::NonNegative)
-}
-
-/// `--flag` value parser: a finite `f32` > 0 (scales, maximum disparities).
-pub fn positive_f32() -> NumberParser<f32> {
+/// `--flag` value parser: a number > 0 (floats finite: scales, maximum disparities, focal
+/// lengths; integers >= 1: counts where zero is meaningless).
+pub fn positive<T: FlagNumber>() -> NumberParser<T> {
     NumberParser::new(NumberRule::Positive)
 }
 
-/// `--flag` value parser: a finite `f64` > 0 (focal lengths, maximum disparities).
-pub fn positive_f64() -> NumberParser<f64> {
-    NumberParser::new(NumberRule::Positive)
-}
-
-/// `--flag` value parser: a `usize` >= 1 (counts where zero is meaningless).
-pub fn positive_usize() -> NumberParser<usize> {
-    NumberParser::new(NumberRule::Positive)
-}
-
-/// `--flag` value parser: any `usize`, with the same message layout as the others.
-pub fn whole_usize() -> NumberParser<usize> {
-    NumberParser::new(NumberRule::NonNegative)
-}
-
-/// `--flag` value parser: a `u64` >= 1 (counts where zero is meaningless).
-pub fn positive_u64() -> NumberParser<u64> {
-    NumberParser::new(NumberRule::Positive)
-}
-
-/// `--flag` value parser: any `u64` (seeds, indices), with the same message layout as the others.
-pub fn whole_u64() -> NumberParser<u64> {
+/// `--flag` value parser: a number >= 0 (floats finite: thresholds in pixels; integers: any,
+/// such as seeds and indices), with the same message layout as [`positive`].
+pub fn non_negative<T: FlagNumber>() -> NumberParser<T> {
     NumberParser::new(NumberRule::NonNegative)
 }
 
@@ -347,7 +324,7 @@ mod tests {
 
     #[test]
     fn number_parsers_check_their_rule() {
-        let t = finite_non_negative_f32();
+        let t = non_negative::<f32>();
         assert_eq!(t.check("--threshold", "0"), Ok(0.0));
         assert_eq!(t.check("--threshold", "1.5"), Ok(1.5));
         for bad in ["nan", "NaN", "inf", "-inf", "-1", "-0.5", "1e39", "", "one"] {
@@ -358,20 +335,20 @@ mod tests {
                 ))
             );
         }
-        assert_eq!(positive_f32().check("--scale", "4"), Ok(4.0));
-        assert!(positive_f32().check("--scale", "0").is_err());
-        assert!(positive_f64().check("--fx", "-0").is_err());
-        assert_eq!(positive_f64().check("--fx", "1e300"), Ok(1e300));
-        assert!(positive_f64().check("--fx", "1e309").is_err());
-        assert_eq!(positive_usize().check("--copies", "3"), Ok(3));
+        assert_eq!(positive::<f32>().check("--scale", "4"), Ok(4.0));
+        assert!(positive::<f32>().check("--scale", "0").is_err());
+        assert!(positive::<f64>().check("--fx", "-0").is_err());
+        assert_eq!(positive::<f64>().check("--fx", "1e300"), Ok(1e300));
+        assert!(positive::<f64>().check("--fx", "1e309").is_err());
+        assert_eq!(positive::<usize>().check("--copies", "3"), Ok(3));
         assert_eq!(
-            positive_usize().check("--copies", "0"),
+            positive::<usize>().check("--copies", "0"),
             Err("--copies must be a whole number >= 1, got 0".to_string())
         );
-        assert!(positive_u64().check("--count", "1.0").is_err());
-        assert_eq!(whole_u64().check("--seed", "0"), Ok(0));
+        assert!(positive::<u64>().check("--count", "1.0").is_err());
+        assert_eq!(non_negative::<u64>().check("--seed", "0"), Ok(0));
         assert_eq!(
-            whole_usize().check("--limit", "-1"),
+            non_negative::<usize>().check("--limit", "-1"),
             Err("--limit must be a whole number >= 0, got -1".to_string())
         );
     }

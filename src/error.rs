@@ -106,6 +106,23 @@ impl Error {
         })
     }
 
+    /// Refuses two inputs of different sizes: `"{a} is WxH but {b} is WxH"`, a size mismatch
+    /// with both sizes as data (`want`, `b`'s size, is the one expected).
+    pub fn check_sizes(
+        context: &'static str,
+        (a, got): (&str, (usize, usize)),
+        (b, want): (&str, (usize, usize)),
+    ) -> Result<()> {
+        if got == want {
+            return Ok(());
+        }
+        let message = format!(
+            "{a} is {}x{} but {b} is {}x{}",
+            got.0, got.1, want.0, want.1
+        );
+        Err(Self::size_mismatch(context, message, want, got))
+    }
+
     /// This error with `problem` as its data.
     #[must_use]
     pub fn with_problem(mut self, problem: Problem) -> Self {

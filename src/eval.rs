@@ -245,19 +245,12 @@ pub fn shipped_occlusion(
         if truth == ShippedTruth::WithOutOfFrame {
             if let Some(oof) = crate::dataset::out_of_frame_mask(e) {
                 let (o, _) = read_occlusion(&root.join(&oof), limits)?;
-                if (o.width(), o.height()) != (t.width(), t.height()) {
-                    return Err(Error::config(
-                        "eval",
-                        format!(
-                            "out-of-frame mask is {}x{}, the occlusion mask {}x{}",
-                            o.width(),
-                            o.height(),
-                            t.width(),
-                            t.height()
-                        ),
-                    )
-                    .at(&root.join(&oof)));
-                }
+                Error::check_sizes(
+                    "eval",
+                    ("out-of-frame mask", (o.width(), o.height())),
+                    ("the occlusion mask", (t.width(), t.height())),
+                )
+                .map_err(|e| e.at(&root.join(&oof)))?;
                 let u = t
                     .data()
                     .iter()

@@ -22,37 +22,22 @@ use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
 
 fn same_size(a: &DisparityMap, b: &DisparityMap, what: &str) -> Result<()> {
-    if (a.width(), a.height()) != (b.width(), b.height()) {
-        return Err(Error::config(
-            "metrics",
-            format!(
-                "{what}: prediction is {}x{} but ground truth is {}x{}",
-                a.width(),
-                a.height(),
-                b.width(),
-                b.height()
-            ),
-        ));
-    }
-    Ok(())
+    Error::check_sizes(
+        "metrics",
+        (&format!("{what}: prediction"), (a.width(), a.height())),
+        ("ground truth", (b.width(), b.height())),
+    )
 }
 
 fn check_mask(m: Option<&Mask>, gt: &DisparityMap, what: &str) -> Result<()> {
-    if let Some(m) = m {
-        if (m.width(), m.height()) != (gt.width(), gt.height()) {
-            return Err(Error::config(
-                "metrics",
-                format!(
-                    "{what} is {}x{} but ground truth is {}x{}",
-                    m.width(),
-                    m.height(),
-                    gt.width(),
-                    gt.height()
-                ),
-            ));
-        }
+    match m {
+        Some(m) => Error::check_sizes(
+            "metrics",
+            (what, (m.width(), m.height())),
+            ("ground truth", (gt.width(), gt.height())),
+        ),
+        None => Ok(()),
     }
-    Ok(())
 }
 
 /// Errors counted over a region; `+=` pools frames.

@@ -54,28 +54,44 @@ pub(crate) fn replace_component(p: &Path, from: &str, to: &str) -> Option<PathBu
     Some(out)
 }
 
-/// Reads pairs from a list file: one frame a line, `LEFT_DISP RIGHT_DISP [LEFT_IMAGE
-/// RIGHT_IMAGE]`, whitespace-separated, relative to `root`; `#` starts a comment. Outputs mirror
-/// the disparity paths (`NAME.pfm` → `NAME` stems).
-pub fn from_list(root: &Path, list: &Path, text: &str) -> Result<Vec<DisparityPair>> {
-    let mut pairs = Vec::new();
+/// The rows of a list file (`list`, its `text`): each line's whitespace-separated columns,
+/// `#` starting a comment, blank lines skipped. A row whose column count is not one of
+/// `counts` is an error naming the file, the line and `expected` (what a row holds).
+pub(crate) fn list_rows<'t>(
+    list: &Path,
+    text: &'t str,
+    counts: &[usize],
+    expected: &str,
+) -> Result<Vec<Vec<&'t str>>> {
+    let mut rows = Vec::new();
     for (n, line) in text.lines().enumerate() {
         let line = line.split('#').next().unwrap_or("").trim();
         if line.is_empty() {
             continue;
         }
         let cols: Vec<&str> = line.split_whitespace().collect();
-        if cols.len() != 2 && cols.len() != 4 {
+        if !counts.contains(&cols.len()) {
             return Err(Error::config(
                 "pairs",
                 format!(
-                    "line {}: expected 2 or 4 paths, got {}: {line:?}",
+                    "line {}: expected {expected}, got {} fields: {line:?}",
                     n + 1,
                     cols.len()
                 ),
             )
             .at(list));
         }
+        rows.push(cols);
+    }
+    Ok(rows)
+}
+
+/// Reads pairs from a list file: one frame a line, `LEFT_DISP RIGHT_DISP [LEFT_IMAGE
+/// RIGHT_IMAGE]`, whitespace-separated, relative to `root`; `#` starts a comment. Outputs mirror
+/// the disparity paths (`NAME.pfm` → `NAME` stems).
+pub fn from_list(root: &Path, list: &Path, text: &str) -> Result<Vec<DisparityPair>> {
+    let mut pairs = Vec::new();
+    for cols in list_rows(list, text, &[2, 4], "2 or 4 paths")? {
         let (l, r) = (PathBuf::from(cols[0]), PathBuf::from(cols[1]));
         let out_left = l.with_extension("");
         let mut out_right = r.with_extension("");
@@ -131,7 +147,7 @@ mod tests {
         let e = from_list(t.path(), Path::new("l.txt"), "a b c\n").unwrap_err();
         assert!(
             e.to_string()
-                .contains("l.txt: pairs: line 1: expected 2 or 4 paths, got 3"),
+                .contains("l.txt: pairs: line 1: expected 2 or 4 paths, got 3 fields"),
             "{e}"
         );
         assert_eq!(

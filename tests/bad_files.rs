@@ -6,7 +6,7 @@ mod common;
 use std::fs::File;
 use std::path::{Path, PathBuf};
 
-use common::peak_rss;
+use common::{peak_rss, png_chunk};
 use goat_data::formats::{self, kitti, ReadOptions};
 use goat_data::{read_disparity, DisparityMap, ErrorKind, Limits};
 
@@ -228,17 +228,6 @@ fn assert_peak_below(bound: u64, what: &str) {
     );
 }
 
-/// A PNG chunk with its CRC.
-fn chunk(out: &mut Vec<u8>, kind: &[u8; 4], data: &[u8]) {
-    out.extend((data.len() as u32).to_be_bytes());
-    out.extend(kind);
-    out.extend(data);
-    let mut crc = flate2::Crc::new();
-    crc.update(kind);
-    crc.update(data);
-    out.extend(crc.sum().to_be_bytes());
-}
-
 /// A PNG whose IHDR declares `w x h` at `depth` bits of colour type `color`, with one tiny IDAT.
 fn png_header_only(w: u32, h: u32, depth: u8, color: u8) -> Vec<u8> {
     let mut out = b"\x89PNG\r\n\x1a\n".to_vec();
@@ -246,9 +235,9 @@ fn png_header_only(w: u32, h: u32, depth: u8, color: u8) -> Vec<u8> {
     ihdr.extend(w.to_be_bytes());
     ihdr.extend(h.to_be_bytes());
     ihdr.extend([depth, color, 0, 0, 0]);
-    chunk(&mut out, b"IHDR", &ihdr);
-    chunk(&mut out, b"IDAT", &[0x78, 0x01, 0x63, 0, 0, 0, 1, 0, 1]);
-    chunk(&mut out, b"IEND", &[]);
+    png_chunk(&mut out, b"IHDR", &ihdr);
+    png_chunk(&mut out, b"IDAT", &[0x78, 0x01, 0x63, 0, 0, 0, 1, 0, 1]);
+    png_chunk(&mut out, b"IEND", &[]);
     out
 }
 

@@ -7,7 +7,7 @@
 
 mod common;
 
-use common::shared_data;
+use common::{check_shared_data, shared_data};
 use std::path::{Path, PathBuf};
 
 use goat_data::formats::{self, middlebury, ReadOptions};
@@ -43,64 +43,57 @@ fn expected_size(rel: &str) -> (usize, usize) {
 
 #[test]
 fn every_pfm_and_kitti_png_parses_with_the_expected_size() {
-    let Some(root) = shared_data() else { return };
-    let pfms = files_with(&root, &|p| p.extension().is_some_and(|e| e == "pfm"));
-    let kitti = files_with(&root.join("kitti2015"), &|p| {
-        p.extension().is_some_and(|e| e == "png") && p.to_string_lossy().contains("disp")
+    check_shared_data(12, "PFM and KITTI PNG files", |root, checked| {
+        let pfms = files_with(root, &|p| p.extension().is_some_and(|e| e == "pfm"));
+        let kitti = files_with(&root.join("kitti2015"), &|p| {
+            p.extension().is_some_and(|e| e == "png") && p.to_string_lossy().contains("disp")
+        });
+        for p in pfms.iter().chain(&kitti) {
+            let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+            let (map, fmt) =
+                read_disparity(p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+            let want = if p.extension().unwrap() == "pfm" {
+                "pfm"
+            } else {
+                "kitti-png"
+            };
+            assert_eq!(fmt.name(), want, "{rel}");
+            assert_eq!((map.width(), map.height()), expected_size(&rel), "{rel}");
+            // The image beside it has the same size.
+            assert!(map.valid_count() > 0, "{rel}");
+            *checked += 1;
+        }
+        println!(
+            "checked {} PFM and {} KITTI PNG files",
+            pfms.len(),
+            kitti.len()
+        );
+        assert_eq!(pfms.len(), 9);
+        assert_eq!(kitti.len(), 3);
     });
-    let mut checked = 0;
-    for p in pfms.iter().chain(&kitti) {
-        let rel = p
-            .strip_prefix(&root)
-            .unwrap()
-            .to_string_lossy()
-            .into_owned();
-        let (map, fmt) =
-            read_disparity(p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
-        let want = if p.extension().unwrap() == "pfm" {
-            "pfm"
-        } else {
-            "kitti-png"
-        };
-        assert_eq!(fmt.name(), want, "{rel}");
-        assert_eq!((map.width(), map.height()), expected_size(&rel), "{rel}");
-        // The image beside it has the same size.
-        assert!(map.valid_count() > 0, "{rel}");
-        checked += 1;
-    }
-    println!(
-        "checked {} PFM and {} KITTI PNG files",
-        pfms.len(),
-        kitti.len()
-    );
-    assert_eq!(pfms.len(), 9);
-    assert_eq!(kitti.len(), 3);
-    assert_eq!(checked, 12);
 }
 
 #[test]
 fn motorcycle_unknown_pixels_are_exactly_the_mask_zeros() {
-    let Some(root) = shared_data() else { return };
-    let dir = root.join("middlebury2014/Motorcycle-Q");
-    let mut checked = 0;
-    for (disp, mask) in [
-        ("disp0GT.pfm", "mask0nocc.png"),
-        ("disp1GT.pfm", "mask1nocc.png"),
-    ] {
-        let (d, _) = read_disparity(&dir.join(disp), &ReadOptions::default()).unwrap();
-        let m = formats::read_middlebury_mask(&dir.join(mask), &Limits::default()).unwrap();
-        let unknown = d.data().len() - d.valid_count();
-        assert_eq!(unknown, m.count(Label::Unknown), "{disp}");
-        for (v, l) in d.data().iter().zip(m.data()) {
-            assert_eq!(!v.is_finite(), *l == Label::Unknown);
+    check_shared_data(4, "Middlebury files", |root, checked| {
+        let dir = root.join("middlebury2014/Motorcycle-Q");
+        for (disp, mask) in [
+            ("disp0GT.pfm", "mask0nocc.png"),
+            ("disp1GT.pfm", "mask1nocc.png"),
+        ] {
+            let (d, _) = read_disparity(&dir.join(disp), &ReadOptions::default()).unwrap();
+            let m = formats::read_middlebury_mask(&dir.join(mask), &Limits::default()).unwrap();
+            let unknown = d.data().len() - d.valid_count();
+            assert_eq!(unknown, m.count(Label::Unknown), "{disp}");
+            for (v, l) in d.data().iter().zip(m.data()) {
+                assert_eq!(!v.is_finite(), *l == Label::Unknown);
+            }
+            if disp == "disp0GT.pfm" {
+                assert_eq!(unknown, 7684);
+            }
+            *checked += 2;
         }
-        if disp == "disp0GT.pfm" {
-            assert_eq!(unknown, 7684);
-        }
-        checked += 2;
-    }
-    println!("checked {checked} Middlebury files");
-    assert_eq!(checked, 4);
+    });
 }
 
 #[test]
@@ -165,146 +158,144 @@ fn photometric_error(l: &[f32], r: &[f32], w: usize, d: &DisparityMap, flip_rows
 
 #[test]
 fn warping_the_right_image_proves_row_order_and_sign() {
-    let Some(root) = shared_data() else { return };
-    let scenes = [
-        (
-            "middlebury2014/Motorcycle-Q/im0.png",
-            "middlebury2014/Motorcycle-Q/im1.png",
-            "middlebury2014/Motorcycle-Q/disp0GT.pfm",
-        ),
-        (
-            "eth3d/playground/im0.png",
-            "eth3d/playground/im1.png",
-            "eth3d/playground/disp0.pfm",
-        ),
-        (
-            "sceneflow/A-0032-0006/RGB_cleanpass/left/A-0032-0006.png",
-            "sceneflow/A-0032-0006/RGB_cleanpass/right/A-0032-0006.png",
-            "sceneflow/A-0032-0006/disparity/left/A-0032-0006.pfm",
-        ),
-        (
-            "sceneflow/dmb-demo-0/images/left/0.png",
-            "sceneflow/dmb-demo-0/images/right/0.png",
-            "sceneflow/dmb-demo-0/disparity/left/0.pfm",
-        ),
-        (
-            "kitti2015/000046_10/image_2/000046_10.png",
-            "kitti2015/000046_10/image_3/000046_10.png",
-            "kitti2015/000046_10/disp_occ_0/000046_10.png",
-        ),
-    ];
-    let mut checked = 0;
-    for (l, r, d) in scenes {
-        let (w, h, lg) = grey(&root.join(l));
-        let (_, _, rg) = grey(&root.join(r));
-        let (disp, _) = read_disparity(&root.join(d), &ReadOptions::default()).unwrap();
-        assert_eq!((disp.width(), disp.height()), (w, h), "{d}");
-        let right = photometric_error(&lg, &rg, w, &disp, false);
-        let flipped = photometric_error(&lg, &rg, w, &disp, true);
-        let negated = DisparityMap::new(w, h, disp.data().iter().map(|v| -v).collect()).unwrap();
-        let wrong_sign = photometric_error(&lg, &rg, w, &negated, false);
-        println!("{d}: error {right:.2} (rows flipped {flipped:.2}, sign flipped {wrong_sign:.2})");
-        assert!(
-            right * 2.0 < flipped,
-            "{d}: {right} vs rows flipped {flipped}"
-        );
-        assert!(
-            right * 2.0 < wrong_sign,
-            "{d}: {right} vs sign flipped {wrong_sign}"
-        );
-        checked += 3;
-    }
-    println!("checked {checked} files");
-    assert_eq!(checked, 15);
+    check_shared_data(15, "files", |root, checked| {
+        let scenes = [
+            (
+                "middlebury2014/Motorcycle-Q/im0.png",
+                "middlebury2014/Motorcycle-Q/im1.png",
+                "middlebury2014/Motorcycle-Q/disp0GT.pfm",
+            ),
+            (
+                "eth3d/playground/im0.png",
+                "eth3d/playground/im1.png",
+                "eth3d/playground/disp0.pfm",
+            ),
+            (
+                "sceneflow/A-0032-0006/RGB_cleanpass/left/A-0032-0006.png",
+                "sceneflow/A-0032-0006/RGB_cleanpass/right/A-0032-0006.png",
+                "sceneflow/A-0032-0006/disparity/left/A-0032-0006.pfm",
+            ),
+            (
+                "sceneflow/dmb-demo-0/images/left/0.png",
+                "sceneflow/dmb-demo-0/images/right/0.png",
+                "sceneflow/dmb-demo-0/disparity/left/0.pfm",
+            ),
+            (
+                "kitti2015/000046_10/image_2/000046_10.png",
+                "kitti2015/000046_10/image_3/000046_10.png",
+                "kitti2015/000046_10/disp_occ_0/000046_10.png",
+            ),
+        ];
+        for (l, r, d) in scenes {
+            let (w, h, lg) = grey(&root.join(l));
+            let (_, _, rg) = grey(&root.join(r));
+            let (disp, _) = read_disparity(&root.join(d), &ReadOptions::default()).unwrap();
+            assert_eq!((disp.width(), disp.height()), (w, h), "{d}");
+            let right = photometric_error(&lg, &rg, w, &disp, false);
+            let flipped = photometric_error(&lg, &rg, w, &disp, true);
+            let negated =
+                DisparityMap::new(w, h, disp.data().iter().map(|v| -v).collect()).unwrap();
+            let wrong_sign = photometric_error(&lg, &rg, w, &negated, false);
+            println!(
+                "{d}: error {right:.2} (rows flipped {flipped:.2}, sign flipped {wrong_sign:.2})"
+            );
+            assert!(
+                right * 2.0 < flipped,
+                "{d}: {right} vs rows flipped {flipped}"
+            );
+            assert!(
+                right * 2.0 < wrong_sign,
+                "{d}: {right} vs sign flipped {wrong_sign}"
+            );
+            *checked += 3;
+        }
+    });
 }
 
 #[test]
 fn middlebury_v2_scaled_ground_truth_and_palette_masks() {
-    let Some(root) = shared_data() else { return };
-    let mut checked = 0;
-    for (scene, w, h, max) in [("tsukuba", 384, 288, 15.0), ("venus", 434, 383, 19.0)] {
-        let dir = root.join("middlebury-v2").join(scene);
-        let info = std::fs::read_to_string(dir.join("info.txt")).unwrap();
-        let mut lines = info.lines();
-        let scale: f32 = lines.next().unwrap().trim().parse().unwrap();
-        let max_disp: f32 = lines.next().unwrap().trim().parse().unwrap();
-        assert_eq!(max_disp, max);
-        let opts = ReadOptions {
-            scale: Some(scale),
-            ..Default::default()
-        };
-        let (d, f) = read_disparity(&dir.join("groundtruth.png"), &opts).unwrap();
-        assert_eq!(f.name(), "scaled-png");
-        assert_eq!((d.width(), d.height()), (w, h));
-        let s = goat_data::inspect::Stats::of(&d);
-        // info.txt's second line bounds the search range, not the ground truth exactly.
-        assert!(
-            s.max.unwrap() <= max_disp + 1.0 && s.min.unwrap() > 0.0,
-            "{scene}: {s:?}"
-        );
-        // Without a scale it is a clear error, not a guess.
-        let e = read_disparity(&dir.join("groundtruth.png"), &ReadOptions::default()).unwrap_err();
-        assert!(e.to_string().contains("needs a scale factor"), "{e}");
-        checked += 1;
-        for mask in ["nonocc.png", "all.png", "disc.png"] {
-            let (mw, mh, levels) =
-                formats::read_grey8(&dir.join(mask), &Limits::default()).unwrap();
-            assert_eq!((mw, mh), (w, h));
-            let mut seen: Vec<u8> = levels.clone();
-            seen.sort_unstable();
-            seen.dedup();
-            // Grey levels, not palette indices 0/1/2.
+    check_shared_data(8, "Middlebury v2 files", |root, checked| {
+        for (scene, w, h, max) in [("tsukuba", 384, 288, 15.0), ("venus", 434, 383, 19.0)] {
+            let dir = root.join("middlebury-v2").join(scene);
+            let info = std::fs::read_to_string(dir.join("info.txt")).unwrap();
+            let mut lines = info.lines();
+            let scale: f32 = lines.next().unwrap().trim().parse().unwrap();
+            let max_disp: f32 = lines.next().unwrap().trim().parse().unwrap();
+            assert_eq!(max_disp, max);
+            let opts = ReadOptions {
+                scale: Some(scale),
+                ..Default::default()
+            };
+            let (d, f) = read_disparity(&dir.join("groundtruth.png"), &opts).unwrap();
+            assert_eq!(f.name(), "scaled-png");
+            assert_eq!((d.width(), d.height()), (w, h));
+            let s = goat_data::inspect::Stats::of(&d);
+            // info.txt's second line bounds the search range, not the ground truth exactly.
             assert!(
-                seen.contains(&255) && seen.iter().all(|v| [0u8, 128, 255].contains(v)),
-                "{scene}/{mask}: {seen:?}"
+                s.max.unwrap() <= max_disp + 1.0 && s.min.unwrap() > 0.0,
+                "{scene}: {s:?}"
             );
-            checked += 1;
+            // Without a scale it is a clear error, not a guess.
+            let e =
+                read_disparity(&dir.join("groundtruth.png"), &ReadOptions::default()).unwrap_err();
+            assert!(e.to_string().contains("needs a scale factor"), "{e}");
+            *checked += 1;
+            for mask in ["nonocc.png", "all.png", "disc.png"] {
+                let (mw, mh, levels) =
+                    formats::read_grey8(&dir.join(mask), &Limits::default()).unwrap();
+                assert_eq!((mw, mh), (w, h));
+                let mut seen: Vec<u8> = levels.clone();
+                seen.sort_unstable();
+                seen.dedup();
+                // Grey levels, not palette indices 0/1/2.
+                assert!(
+                    seen.contains(&255) && seen.iter().all(|v| [0u8, 128, 255].contains(v)),
+                    "{scene}/{mask}: {seen:?}"
+                );
+                *checked += 1;
+            }
         }
-    }
-    println!("checked {checked} Middlebury v2 files");
-    assert_eq!(checked, 8);
+    });
 }
 
 #[test]
 fn calibration_files_parse_and_match_the_images() {
-    let Some(root) = shared_data() else { return };
-    let mut checked = 0;
-    for (dir, ndisp) in [
-        ("middlebury2014/Motorcycle-Q", 70),
-        ("eth3d/playground", 941),
-    ] {
-        let text = std::fs::read_to_string(root.join(dir).join("calib.txt")).unwrap();
-        let c = middlebury::parse_calib(&text).unwrap();
-        let (w, h) = expected_size(dir);
-        assert_eq!(
-            (c.width as usize, c.height as usize, c.ndisp),
-            (w, h, ndisp),
-            "{dir}"
-        );
-        assert!(
-            (c.cam1[2] - c.cam0[2] - c.doffs).abs() < 1e-3,
-            "{dir}: doffs"
-        );
-        checked += 1;
-    }
-    assert_eq!(checked, 2);
+    check_shared_data(2, "calibration files", |root, checked| {
+        for (dir, ndisp) in [
+            ("middlebury2014/Motorcycle-Q", 70),
+            ("eth3d/playground", 941),
+        ] {
+            let text = std::fs::read_to_string(root.join(dir).join("calib.txt")).unwrap();
+            let c = middlebury::parse_calib(&text).unwrap();
+            let (w, h) = expected_size(dir);
+            assert_eq!(
+                (c.width as usize, c.height as usize, c.ndisp),
+                (w, h, ndisp),
+                "{dir}"
+            );
+            assert!(
+                (c.cam1[2] - c.cam0[2] - c.doffs).abs() < 1e-3,
+                "{dir}: doffs"
+            );
+            *checked += 1;
+        }
+    });
 }
 
 #[test]
 fn sttr_one_bit_occlusion_pngs_decode_to_grey_levels() {
-    let Some(root) = shared_data() else { return };
-    let mut checked = 0;
-    for side in ["left", "right"] {
-        let p = root.join(format!(
-            "sceneflow/A-0032-0006/occlusion/{side}/A-0032-0006.png"
-        ));
-        let (w, h, levels) = formats::read_grey8(&p, &Limits::default()).unwrap();
-        assert_eq!((w, h), (960, 540));
-        let occ = levels.iter().filter(|&&v| v == 255).count();
-        assert!(levels.iter().all(|&v| v == 0 || v == 255));
-        let frac = occ as f64 / levels.len() as f64;
-        assert!((0.10..0.20).contains(&frac), "{side}: {frac}");
-        checked += 1;
-    }
-    assert_eq!(checked, 2);
+    check_shared_data(2, "STTR occlusion PNGs", |root, checked| {
+        for side in ["left", "right"] {
+            let p = root.join(format!(
+                "sceneflow/A-0032-0006/occlusion/{side}/A-0032-0006.png"
+            ));
+            let (w, h, levels) = formats::read_grey8(&p, &Limits::default()).unwrap();
+            assert_eq!((w, h), (960, 540));
+            let occ = levels.iter().filter(|&&v| v == 255).count();
+            assert!(levels.iter().all(|&v| v == 0 || v == 255));
+            let frac = occ as f64 / levels.len() as f64;
+            assert!((0.10..0.20).contains(&frac), "{side}: {frac}");
+            *checked += 1;
+        }
+    });
 }

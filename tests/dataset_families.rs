@@ -237,22 +237,17 @@ fn tartanair_depth_becomes_80_over_z_and_depth_read_as_disparity_is_caught() {
     let opts = ValidateOptions::default();
     let report = validate(t.path(), &entries, &opts);
     assert_eq!(report.errors, 0, "{:?}", report.issues);
+    // The entry without its encoding, or without its baseline: reported.
+    let reported = |entry: Entry, kind: &str| {
+        let r = validate(t.path(), &[entry], &opts);
+        assert!(r.issues.iter().any(|i| i.kind == kind), "{:?}", r.issues);
+    };
     let mut bare = e.clone();
     bare.disp_format = None;
-    let r = validate(t.path(), &[bare], &opts);
-    assert!(
-        r.issues.iter().any(|i| i.kind == "depth-as-disparity"),
-        "{:?}",
-        r.issues
-    );
+    reported(bare, "depth-as-disparity");
     let mut no_baseline = e.clone();
     no_baseline.baseline = None;
-    let r = validate(t.path(), &[no_baseline], &opts);
-    assert!(
-        r.issues.iter().any(|i| i.kind == "missing-parameter"),
-        "{:?}",
-        r.issues
-    );
+    reported(no_baseline, "missing-parameter");
     println!("tartanair: 2 real files checked, {checked} depth values");
 }
 
@@ -406,9 +401,7 @@ fn release_names_of_every_family_scan_to_their_dataset() {
     assert_eq!(by("fsd").disp_format, Some(DispEncoding::FsdRgb));
     assert_eq!(by("holo").disp_left, None);
     // Both-view frames for the left-right check, with their mask names.
-    let (pairs, _) =
-        goat_data::dataset::both_view_frames(r, goat_data::dataset::PairLayout::Auto, None, None)
-            .unwrap();
+    let pairs = common::both_view_pairs(r);
     let outs: Vec<String> = pairs
         .iter()
         .map(|p| p.out_left.to_string_lossy().into_owned())
@@ -482,13 +475,7 @@ fn every_family_scans_validates_shards_previews_and_gets_masks() {
     let lr_out = t.path().join("lr");
     let o = common::lr(&root, &lr_out, &["--json", "--quiet"], &[]);
     assert_eq!(o.status.code(), Some(0), "{}", common::stderr(&o));
-    let (pairs, _) = goat_data::dataset::both_view_frames(
-        &root,
-        goat_data::dataset::PairLayout::Auto,
-        None,
-        None,
-    )
-    .unwrap();
+    let pairs = common::both_view_pairs(&root);
     let mut lr_datasets = BTreeSet::new();
     for p in &pairs {
         for stem in [&p.out_left, &p.out_right] {
@@ -584,13 +571,16 @@ fn every_family_scans_validates_shards_previews_and_gets_masks() {
 
     // Sintel: flip masks scored against the shipped occlusion masks, and the same scoring of
     // the rendered truth (goat-synth's exact labels written as a prediction) is perfect.
-    let o = common::run_ok(
-        common::bin("goat-eval")
-            .args(["shipped", "--format", "json", "--with-out-of-frame"])
+    // `goat-eval shipped --format json EXTRA ROOT PRED`: its table.
+    let shipped = |extra: &[&str], pred: &Path| {
+        let mut cmd = common::bin("goat-eval");
+        cmd.args(["shipped", "--format", "json"])
+            .args(extra)
             .arg(&root)
-            .arg(&flip_out),
-    );
-    let table = common::stdout_json(&o);
+            .arg(pred);
+        common::stdout_json(&common::run_ok(&mut cmd))
+    };
+    let table = shipped(&["--with-out-of-frame"], &flip_out);
     let rows = table["rows"].as_array().unwrap();
     assert_eq!(rows.len(), 4 + 1, "4 Sintel samples and the pooled row");
     let pooled = rows.last().unwrap();
@@ -625,25 +615,13 @@ fn every_family_scans_validates_shards_previews_and_gets_masks() {
         std::fs::create_dir_all(p.parent().unwrap()).unwrap();
         std::fs::write(&p, goat_data::formats::npy::encode_mask(&m).unwrap()).unwrap();
     }
-    let o = common::run_ok(
-        common::bin("goat-eval")
-            .args(["shipped", "--format", "json", "--with-out-of-frame"])
-            .arg(&root)
-            .arg(&exact),
-    );
-    let perfect = common::stdout_json(&o);
+    let perfect = shipped(&["--with-out-of-frame"], &exact);
     assert_eq!(
         perfect["rows"].as_array().unwrap().last().unwrap()["iou-occ"],
         1.0
     );
     // Without the out-of-frame union the exact masks over-predict: precision below 1.
-    let o = common::run_ok(
-        common::bin("goat-eval")
-            .args(["shipped", "--format", "json"])
-            .arg(&root)
-            .arg(&exact),
-    );
-    let occ_only = common::stdout_json(&o);
+    let occ_only = shipped(&[], &exact);
     let p = occ_only["rows"].as_array().unwrap().last().unwrap()["precision"].as_f64();
     assert!(p.unwrap() < 1.0, "{occ_only}");
     // A missing prediction is reported and the run exits 1.
@@ -667,18 +645,9 @@ fn every_family_scans_validates_shards_previews_and_gets_masks() {
 /// decoder at the stored size and at the image's (`[::2, ::2]`), value for value.
 #[test]
 fn spring_dsp5_written_by_h5py_reads_exactly() {
-    let ok = common::python()
-        .args(["-c", "import h5py, numpy"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        assert!(
-            std::env::var("CI").map_or(true, |v| v != "true"),
-            "CI=true but h5py is not importable (tools/test.sh installs it)"
-        );
-        eprintln!("skipped: no h5py (tools/test.sh installs it into target/pydeps)");
+    let Some(mut python) = common::python_with("h5py, numpy") else {
         return;
-    }
+    };
     let t = tempfile::tempdir().unwrap();
     let script = r#"
 import sys, h5py, numpy as np
@@ -689,11 +658,7 @@ for dtype in ("float32", "float64"):
     with h5py.File(f"{sys.argv[1]}/disp1_left_0001_{dtype}.dsp5", "w") as f:
         f.create_dataset("disparity", data=d.astype(dtype), compression="gzip", compression_opts=5, chunks=(3, 4))
 "#;
-    let o = common::python()
-        .args(["-c", script])
-        .arg(t.path())
-        .output()
-        .unwrap();
+    let o = python.args(["-c", script]).arg(t.path()).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let mut checked = 0;
     for dtype in ["float32", "float64"] {

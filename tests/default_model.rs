@@ -3,22 +3,13 @@
 
 mod common;
 
-use common::{python, python_script, repo};
+use common::{python_script, python_with, repo};
 use goat_data::eval::read_occlusion;
 use goat_data::{formats, Limits, ReadOptions};
 
 #[test]
 fn regenerating_the_bundled_model_gives_the_same_bytes() {
-    let has_onnx = python()
-        .args(["-c", "import onnx"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !has_onnx {
-        assert!(
-            std::env::var("CI").map_or(true, |v| v != "true"),
-            "CI=true but the Python onnx package is missing (tools/test.sh installs it)"
-        );
-        eprintln!("skipping: python3 has no onnx package (run tools/test.sh)");
+    if python_with("onnx").is_none() {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();

@@ -4,7 +4,7 @@
 
 mod common;
 
-use common::{python, repo};
+use common::{python, python_with, repo};
 
 fn validate(file: &std::path::Path) -> std::process::Output {
     python()
@@ -16,16 +16,7 @@ fn validate(file: &std::path::Path) -> std::process::Output {
 
 #[test]
 fn the_kubernetes_manifest_is_valid_and_the_check_can_fail() {
-    let have = python()
-        .args(["-c", "import kubernetes_validate"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !have {
-        assert!(
-            std::env::var("CI").map_or(true, |v| v != "true"),
-            "CI=true but kubernetes-validate is missing from target/pydeps"
-        );
-        eprintln!("skipping: kubernetes-validate is not installed (tools/test.sh installs it)");
+    if python_with("kubernetes_validate").is_none() {
         return;
     }
     for name in ["goat-shards.yaml", "goat-shards-merge.yaml"] {

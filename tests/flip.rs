@@ -104,13 +104,7 @@ fn exact_disparities_through_the_pipeline_give_the_lr_masks() {
         let lr_out = tmp.path().join(format!("lr-{}", conv.name()));
         let o = lr(&root, &lr_out, &["--convention", conv.name(), "-q"], &[]);
         assert_eq!(o.status.code(), Some(0));
-        let (lr_pairs, _) = goat_data::dataset::both_view_frames(
-            &root,
-            goat_data::dataset::PairLayout::Auto,
-            None,
-            None,
-        )
-        .unwrap();
+        let lr_pairs = common::both_view_pairs(&root);
         let mut occluded = 0;
         for (p, q) in pairs.iter().zip(&lr_pairs) {
             let (sl, sr) = p.out_stems();

@@ -27,7 +27,7 @@ mod common;
 use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::path::{Path, PathBuf};
 
-use common::peak_rss;
+use common::{peak_rss, png_chunk};
 use goat_data::formats::{self, falling_things, kitti, middlebury, npy, pfm, scaled};
 use goat_data::{DisparityMap, Label, LabelMap, Limits, Mask, ReadOptions};
 
@@ -267,13 +267,6 @@ fn mutate_text_tokens(rng: &mut Rng, data: &mut Vec<u8>, span: usize) {
 
 const PNG_SIG: &[u8] = b"\x89PNG\r\n\x1a\n";
 
-fn crc(kind: &[u8], data: &[u8]) -> u32 {
-    let mut c = flate2::Crc::new();
-    c.update(kind);
-    c.update(data);
-    c.sum()
-}
-
 fn parse_png(bytes: &[u8]) -> Option<Vec<([u8; 4], Vec<u8>)>> {
     let mut out = Vec::new();
     let mut p = bytes.strip_prefix(PNG_SIG)?;
@@ -290,10 +283,7 @@ fn parse_png(bytes: &[u8]) -> Option<Vec<([u8; 4], Vec<u8>)>> {
 fn build_png(chunks: &[([u8; 4], Vec<u8>)]) -> Vec<u8> {
     let mut out = PNG_SIG.to_vec();
     for (kind, data) in chunks {
-        out.extend((data.len() as u32).to_be_bytes());
-        out.extend(kind);
-        out.extend(data);
-        out.extend(crc(kind, data).to_be_bytes());
+        png_chunk(&mut out, kind, data);
     }
     out
 }

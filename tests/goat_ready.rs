@@ -6,9 +6,14 @@ mod common;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
 
-use common::{bin, files, run, run_ok, stdout, synth};
+use common::{
+    assert_code, assert_contains, bin, files, run, run_ok, stderr, stdout, stdout_json, synth,
+    synth_in_tempdir,
+};
 use goat_data::{formats, Limits};
+use tempfile::TempDir;
 
 /// What a list column holds.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -24,6 +29,11 @@ enum Col {
 }
 
 use Col::{Depth, Disp, Image, Mask};
+
+/// The columns of GOAT's lists with both views' disparities and masks (SceneFlow).
+const BOTH_VIEWS: [Col; 6] = [Image, Image, Disp, Disp, Mask, Mask];
+/// The columns of GOAT's lists with the left view's disparity and mask (KITTI, Middlebury).
+const LEFT_VIEW: [Col; 4] = [Image, Image, Disp, Mask];
 
 /// Parses `list` under `datapath` with column meaning `cols`, checks every line: the column
 /// count, every file exists, masks and disparities have the first image's size, masks are
@@ -69,32 +79,87 @@ fn sources(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     files(dir, |_| true)
 }
 
-fn goat(dataset: &str, root: &Path, out: &Path, extra: &[&str]) -> std::process::Output {
-    run(bin("goat-occgen")
-        .arg("goat")
+/// A new temporary directory with `count` goat-synth scenes (96x64, disparities below 20) in
+/// `layouts`, in its folder `ds`; returns both.
+fn dataset(count: u32, layouts: &str) -> (TempDir, PathBuf) {
+    synth_in_tempdir(count, 96, 64, 20, layouts)
+}
+
+/// [`dataset`] with `count` scenes in the `sceneflow` layout; returns the directory and the
+/// layout's root.
+fn sceneflow(count: u32) -> (TempDir, PathBuf) {
+    let (t, ds) = dataset(count, "sceneflow");
+    (t, ds.join("sceneflow"))
+}
+
+/// `goat-occgen goat DATASET ROOT --out OUT --quiet EXTRA...`.
+fn goat_cmd(dataset: &str, root: &Path, out: &Path, extra: &[&str]) -> Command {
+    let mut c = bin("goat-occgen");
+    c.arg("goat")
         .arg(dataset)
         .arg(root)
         .arg("--out")
         .arg(out)
         .arg("--quiet")
-        .args(extra))
+        .args(extra);
+    c
+}
+
+/// Runs [`goat_cmd`], echoing its output.
+fn goat(dataset: &str, root: &Path, out: &Path, extra: &[&str]) -> Output {
+    run(&mut goat_cmd(dataset, root, out, extra))
+}
+
+/// [`goat`], asserting exit status 1 (some frames failed); returns its stderr.
+fn goat_fails(dataset: &str, root: &Path, out: &Path, extra: &[&str]) -> String {
+    let o = goat(dataset, root, out, extra);
+    assert_code(&o, 1);
+    stderr(&o)
+}
+
+/// [`goat`], asserting exit status 0.
+fn goat_ok(dataset: &str, root: &Path, out: &Path, extra: &[&str]) -> Output {
+    let o = goat(dataset, root, out, extra);
+    assert_code(&o, 0);
+    o
+}
+
+/// [`goat`] with `--json`: its summary.
+fn goat_json(dataset: &str, root: &Path, out: &Path, extra: &[&str]) -> serde_json::Value {
+    stdout_json(&goat(dataset, root, out, &[&["--json"], extra].concat()))
+}
+
+/// Asserts the summary `j` counts `written` frames written and `skipped` skipped.
+fn assert_written_skipped(j: &serde_json::Value, written: u64, skipped: u64) {
+    assert_eq!(
+        (j["written"].as_u64(), j["skipped"].as_u64()),
+        (Some(written), Some(skipped)),
+        "{j}"
+    );
+}
+
+/// Copies every file below `from` to the same place below `to`.
+fn copy_tree(from: &Path, to: &Path) {
+    for f in files(from, |_| true).keys() {
+        let dest = to.join(f);
+        std::fs::create_dir_all(dest.parent().unwrap()).unwrap();
+        std::fs::copy(from.join(f), dest).unwrap();
+    }
+}
+
+/// The lines of the text file `p`.
+fn lines(p: &Path) -> Vec<String> {
+    let text = std::fs::read_to_string(p).unwrap();
+    text.lines().map(String::from).collect()
 }
 
 #[test]
 fn sceneflow_gets_goats_tree_in_a_separate_datapath_and_resumes() {
-    let t = tempfile::tempdir().unwrap();
-    let ds = t.path().join("ds");
-    synth(&ds, 3, 96, 64, 20, "sceneflow");
-    let root = ds.join("sceneflow");
+    let (t, root) = sceneflow(3);
     let before = sources(&root);
     let dp = t.path().join("datapath");
-    let o = goat("sceneflow", &root, &dp, &[]);
-    assert_eq!(o.status.code(), Some(0));
-    let lines = check_list(
-        &dp,
-        "SceneFlow_With_Occ.list",
-        &[Image, Image, Disp, Disp, Mask, Mask],
-    );
+    goat_ok("sceneflow", &root, &dp, &[]);
+    let lines = check_list(&dp, "SceneFlow_With_Occ.list", &BOTH_VIEWS);
     assert_eq!(lines.len(), 3);
     assert_eq!(
         lines[0][0],
@@ -126,21 +191,12 @@ fn sceneflow_gets_goats_tree_in_a_separate_datapath_and_resumes() {
     );
     // A rerun resumes and ends with the same bytes.
     let first = files(&dp, |p| !p.starts_with(".goat-occgen"));
-    let o = goat("sceneflow", &root, &dp, &["--json"]);
-    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!(
-        (j["written"].as_u64(), j["skipped"].as_u64()),
-        (Some(0), Some(3))
-    );
+    let j = goat_json("sceneflow", &root, &dp, &[]);
+    assert_written_skipped(&j, 0, 3);
     assert_eq!(files(&dp, |p| !p.starts_with(".goat-occgen")), first);
     // Copies instead of links, in another datapath.
     let dc = t.path().join("copies");
-    assert_eq!(
-        goat("sceneflow", &root, &dc, &["--place", "copy"])
-            .status
-            .code(),
-        Some(0)
-    );
+    goat_ok("sceneflow", &root, &dc, &["--place", "copy"]);
     let m = std::fs::symlink_metadata(dc.join(&lines[0][0])).unwrap();
     assert!(m.is_file());
 }
@@ -148,9 +204,7 @@ fn sceneflow_gets_goats_tree_in_a_separate_datapath_and_resumes() {
 #[test]
 fn sceneflow_reproduces_a_line_of_goats_test_list() {
     // FlyingThings3D as released: frames_cleanpass/TEST/A/0000/left/0006.png, disparity/...
-    let t = tempfile::tempdir().unwrap();
-    let ds = t.path().join("ds");
-    synth(&ds, 1, 96, 64, 20, "sceneflow");
+    let (t, ds) = dataset(1, "sceneflow");
     let ft = t.path().join("FlyingThings3D");
     for (from, to) in [
         (
@@ -175,7 +229,7 @@ fn sceneflow_reproduces_a_line_of_goats_test_list() {
         std::fs::copy(ds.join("sceneflow").join(from), to).unwrap();
     }
     let dp = t.path().join("datapath");
-    assert_eq!(goat("sceneflow", &ft, &dp, &[]).status.code(), Some(0));
+    goat_ok("sceneflow", &ft, &dp, &[]);
     let text = std::fs::read_to_string(dp.join("FlyingThings3D_Test_With_Occ.list")).unwrap();
     // GOAT's FlyingThings3D_Test_With_Occ.list, first line, with its stray `//` made single.
     let goat_line = "frames_cleanpass/flythings3d/TEST/A/0000/left/0006.png \
@@ -186,35 +240,22 @@ fn sceneflow_reproduces_a_line_of_goats_test_list() {
         occlusion/flythings3d//TEST/A/0000/right/0006.npy"
         .replace("//", "/");
     assert_eq!(text.trim_end(), goat_line);
-    check_list(
-        &dp,
-        "FlyingThings3D_Test_With_Occ.list",
-        &[Image, Image, Disp, Disp, Mask, Mask],
-    );
+    check_list(&dp, "FlyingThings3D_Test_With_Occ.list", &BOTH_VIEWS);
 }
 
 #[test]
 fn kitti_in_place_gets_masks_and_pseudo_ground_truth_beside_its_files_only() {
-    let t = tempfile::tempdir().unwrap();
-    let data = t.path().join("data");
-    synth(&data, 3, 160, 96, 30, "kitti");
+    let (_t, data) = synth_in_tempdir(3, 160, 96, 30, "kitti");
     std::fs::rename(data.join("kitti"), data.join("kitti_2015")).unwrap();
     let root = data.join("kitti_2015");
     // A file of the user's where GOAT's mask of frame 2 goes: never replaced.
     std::fs::create_dir_all(root.join("training/occ")).unwrap();
     std::fs::write(root.join("training/occ/000002_10.npy"), b"the user's").unwrap();
     let before = sources(&root);
-    let o = goat("kitti2015", &root, &data, &["--pseudo-gt"]);
-    assert_eq!(
-        o.status.code(),
-        Some(1),
-        "frame 2 fails, the others are written"
-    );
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("training/occ/000002_10.npy") && err.contains("was not written by"),
-        "{err}"
-    );
+    // Frame 2 fails, the others are written.
+    let err = goat_fails("kitti2015", &root, &data, &["--pseudo-gt"]);
+    assert_contains(&err, "training/occ/000002_10.npy");
+    assert_contains(&err, "was not written by");
     assert_eq!(
         std::fs::read(root.join("training/occ/000002_10.npy")).unwrap(),
         b"the user's"
@@ -233,7 +274,7 @@ fn kitti_in_place_gets_masks_and_pseudo_ground_truth_beside_its_files_only() {
         );
     }
     assert_eq!(added.len(), 4, "{added:?}");
-    let lines = check_list(&data, "kitti2015_occ_all.list", &[Image, Image, Disp, Mask]);
+    let lines = check_list(&data, "kitti2015_occ_all.list", &LEFT_VIEW);
     assert_eq!(lines.len(), 2);
     // GOAT's kitti2015_occ_all.list has this line for frame 000000.
     assert_eq!(
@@ -260,36 +301,24 @@ fn kitti_in_place_gets_masks_and_pseudo_ground_truth_beside_its_files_only() {
     // Moving the user's file away lets the rerun finish frame 2 only.
     std::fs::remove_file(root.join("training/occ/000002_10.npy")).unwrap();
     let o = goat("kitti2015", &root, &data, &["--pseudo-gt", "--json"]);
-    assert_eq!(o.status.code(), Some(0));
-    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_code(&o, 0);
+    assert_written_skipped(&stdout_json(&o), 1, 2);
     assert_eq!(
-        (j["written"].as_u64(), j["skipped"].as_u64()),
-        (Some(1), Some(2))
-    );
-    assert_eq!(
-        check_list(&data, "kitti2015_occ_all.list", &[Image, Image, Disp, Mask]).len(),
+        check_list(&data, "kitti2015_occ_all.list", &LEFT_VIEW).len(),
         3
     );
 }
 
 #[test]
 fn bad_frames_are_reported_and_the_others_listed() {
-    let t = tempfile::tempdir().unwrap();
-    let ds = t.path().join("ds");
-    synth(&ds, 3, 96, 64, 20, "sceneflow");
-    let root = ds.join("sceneflow");
+    let (t, root) = sceneflow(3);
     let bad = root.join("disparity/TRAIN/A/0000/right/0001.pfm");
     std::fs::write(&bad, b"Pf\n96 64\n-1.0\nshort").unwrap();
     let dp = t.path().join("dp");
     let o = goat("sceneflow", &root, &dp, &[]);
-    assert_eq!(o.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("right/0001.pfm"), "{err}");
-    let lines = check_list(
-        &dp,
-        "SceneFlow_With_Occ.list",
-        &[Image, Image, Disp, Disp, Mask, Mask],
-    );
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "right/0001.pfm");
+    let lines = check_list(&dp, "SceneFlow_With_Occ.list", &BOTH_VIEWS);
     assert_eq!(lines.len(), 2);
     assert!(stdout(&o).is_empty() || !stdout(&o).contains("0001.npy"));
 }
@@ -336,14 +365,14 @@ fn middlebury_resolutions_follow_goats_recipe_on_real_data() {
         let text = String::from_utf8_lossy(&o.stdout);
         eprintln!("{text}{}", String::from_utf8_lossy(&o.stderr));
         assert!(o.status.success(), "{text}");
-        assert!(text.contains("checked 4 files, 0 mismatched"), "{text}");
+        assert_contains(&text, "checked 4 files, 0 mismatched");
         checked += 4;
         let list = if res == "h" {
             "middleburry2014_train.list".to_string()
         } else {
             "middleburry2014_train_Q.list".to_string()
         };
-        let lines = check_list(&dp, &list, &[Image, Image, Disp, Mask]);
+        let lines = check_list(&dp, &list, &LEFT_VIEW);
         assert_eq!(lines[0][0], format!("{dir}/im0.png"));
         assert_eq!(lines[0][3], format!("{dir}/occ0.npy"));
     }
@@ -414,20 +443,20 @@ fn every_other_goat_dataset_from_goat_synth_trees_with_real_names() {
     assert_eq!(sources(&ds), before, "sources untouched");
     let mut lines = BTreeMap::new();
     for (list, cols) in [
-        ("kitti2015_occ_all.list", &[Image, Image, Disp, Mask][..]),
-        ("KITTI2012_occ_all.list", &[Image, Image, Disp, Mask]),
-        ("KITTI_mix_train_occ.txt", &[Image, Image, Disp, Mask]),
-        ("middleburry2014_train.list", &[Image, Image, Disp, Mask]),
+        ("kitti2015_occ_all.list", &LEFT_VIEW[..]),
+        ("KITTI2012_occ_all.list", &LEFT_VIEW),
+        ("KITTI_mix_train_occ.txt", &LEFT_VIEW),
+        ("middleburry2014_train.list", &LEFT_VIEW),
         (
             "middleburry2014_train_7col.list",
             &[Image, Image, Image, Image, Disp, Disp, Mask],
         ),
-        ("middleburry2005_train.list", &[Image, Image, Disp, Mask]),
+        ("middleburry2005_train.list", &LEFT_VIEW),
         (
             "middleburry2005_train_7col.list",
             &[Image, Image, Image, Image, Disp, Disp, Mask],
         ),
-        ("middleburry2006_train.list", &[Image, Image, Disp, Mask]),
+        ("middleburry2006_train.list", &LEFT_VIEW),
         (
             "FAT_Trainlist_occ.txt",
             &[Image, Image, Depth, Depth, Mask, Mask],
@@ -518,54 +547,44 @@ fn every_other_goat_dataset_from_goat_synth_trees_with_real_names() {
         (80, 48)
     );
     // A resolution the source cannot give is a per-frame error naming it.
-    let o = goat(
+    let mb = ds.join("middlebury2005");
+    let err = goat_fails(
         "middlebury2005",
-        &ds.join("middlebury2005"),
+        &mb,
         &t.path().join("f"),
         &["--resolution", "f"],
     );
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("trainingF"));
+    assert_contains(&err, "trainingF");
 }
 
 #[test]
 fn a_failed_frame_never_makes_a_later_users_file_its_own() {
-    let t = tempfile::tempdir().unwrap();
-    let ds = t.path().join("ds");
-    synth(&ds, 2, 96, 64, 20, "sceneflow");
-    let root = ds.join("sceneflow");
+    let (_t, root) = sceneflow(2);
     let right = root.join("disparity/TRAIN/A/0000/right/0001.pfm");
     let good = std::fs::read(&right).unwrap();
     std::fs::write(&right, b"Pf\n96 64\n-1.0\nshort").unwrap();
     // In place: the datapath is the dataset's own root.
-    assert_eq!(goat("sceneflow", &root, &root, &[]).status.code(), Some(1));
+    goat_fails("sceneflow", &root, &root, &[]);
     // The user puts a mask where the failed frame's would go, and repairs the input.
     let mask = root.join("occlusion/flythings3d/TRAIN/A/0000/left/0001.npy");
     std::fs::create_dir_all(mask.parent().unwrap()).unwrap();
     std::fs::write(&mask, b"the user's").unwrap();
     std::fs::write(&right, good).unwrap();
-    let o = goat("sceneflow", &root, &root, &[]);
-    assert_eq!(o.status.code(), Some(1));
-    assert!(String::from_utf8_lossy(&o.stderr).contains("was not written by"));
+    let err = goat_fails("sceneflow", &root, &root, &[]);
+    assert_contains(&err, "was not written by");
     assert_eq!(std::fs::read(&mask).unwrap(), b"the user's");
 }
 
 #[test]
 fn a_moved_dataset_is_linked_again_and_sizes_are_checked() {
-    let t = tempfile::tempdir().unwrap();
-    let a = t.path().join("a");
-    synth(&a, 2, 96, 64, 20, "eth3d");
+    let (t, a) = dataset(2, "eth3d");
     let dp = t.path().join("dp");
-    assert_eq!(
-        goat("eth3d", &a.join("eth3d"), &dp, &[]).status.code(),
-        Some(0)
-    );
+    goat_ok("eth3d", &a.join("eth3d"), &dp, &[]);
     let link = dp.join("ETH3D/training/synth_0000/im0.png");
     // The dataset moves: the rerun from its new place links there, not to the old one.
     let c = t.path().join("c");
     std::fs::rename(&a, &c).unwrap();
-    let o = goat("eth3d", &c.join("eth3d"), &dp, &["--json"]);
-    let j: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let j = goat_json("eth3d", &c.join("eth3d"), &dp, &[]);
     assert_eq!(j["written"].as_u64(), Some(2), "{j}");
     assert_eq!(
         std::fs::canonicalize(&link).unwrap(),
@@ -575,53 +594,29 @@ fn a_moved_dataset_is_linked_again_and_sizes_are_checked() {
     let im1 = c.join("eth3d/two_view_training/synth_0001/im1.png");
     let small = image::RgbImage::new(50, 40);
     small.save(&im1).unwrap();
-    let o = goat("eth3d", &c.join("eth3d"), &t.path().join("dp2"), &[]);
-    assert_eq!(o.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("synth_0001/im1.png") && err.contains("50x40"),
-        "{err}"
-    );
-    assert_eq!(
-        std::fs::read_to_string(t.path().join("dp2/ETH3D.list"))
-            .unwrap()
-            .lines()
-            .count(),
-        1
-    );
+    let err = goat_fails("eth3d", &c.join("eth3d"), &t.path().join("dp2"), &[]);
+    assert_contains(&err, "synth_0001/im1.png");
+    assert_contains(&err, "50x40");
+    assert_eq!(lines(&t.path().join("dp2/ETH3D.list")).len(), 1);
 }
 
 #[test]
 fn middlebury_sources_pick_the_release_size_and_report_what_is_missing() {
-    let t = tempfile::tempdir().unwrap();
-    let ds = t.path().join("ds");
-    synth(&ds, 2, 96, 64, 20, "middlebury");
+    let (t, ds) = dataset(2, "middlebury");
     // MiddEval3 as downloaded at two sizes (the same synthetic scene stands for both), and
     // a scene without the right view's ground truth.
     let m = ds.join("middlebury");
     let mv = t.path().join("MiddEval3");
     for dir in ["trainingF", "trainingH"] {
-        for f in files(&m.join("training"), |_| true).keys() {
-            let to = mv.join(dir).join(f);
-            std::fs::create_dir_all(to.parent().unwrap()).unwrap();
-            std::fs::copy(m.join("training").join(f), to).unwrap();
-        }
+        copy_tree(&m.join("training"), &mv.join(dir));
     }
     std::fs::remove_file(mv.join("trainingH/Synth0001/disp1GT.pfm")).unwrap();
     std::fs::remove_file(mv.join("trainingF/Synth0001/disp1GT.pfm")).unwrap();
     let dp = t.path().join("dp");
-    let o = goat("middeval3", &mv, &dp, &[]);
-    assert_eq!(o.status.code(), Some(1));
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(
-        err.contains("Synth0001/disp0GT.pfm") && err.contains("right-view"),
-        "{err}"
-    );
-    let lines = check_list(
-        &dp,
-        "middleburry_eval_train.list",
-        &[Image, Image, Disp, Mask],
-    );
+    let err = goat_fails("middeval3", &mv, &dp, &[]);
+    assert_contains(&err, "Synth0001/disp0GT.pfm");
+    assert_contains(&err, "right-view");
+    let lines = check_list(&dp, "middleburry_eval_train.list", &LEFT_VIEW);
     assert_eq!(lines.len(), 1);
     // trainingH is used as it is (linked), not trainingF halved.
     let im0 = dp.join("MID_EVAL/trainingH/Synth0000/im0.png");
@@ -633,32 +628,18 @@ fn middlebury_sources_pick_the_release_size_and_report_what_is_missing() {
 
 #[test]
 fn falling_things_and_middlebury_keep_goats_splits() {
-    let t = tempfile::tempdir().unwrap();
-    let ds = t.path().join("ds");
-    synth(&ds, 1, 96, 64, 20, "fallingthings,middlebury2014");
+    let (t, ds) = dataset(1, "fallingthings,middlebury2014");
     // A test scene of GOAT's split (`*_4`) and a 2014 -imperfect scene.
     let fat = ds.join("fat/mixed");
-    std::fs::create_dir_all(fat.join("temple_4")).unwrap();
-    for f in files(&fat.join("kitchen_0"), |_| true).keys() {
-        std::fs::copy(fat.join("kitchen_0").join(f), fat.join("temple_4").join(f)).unwrap();
-    }
+    copy_tree(&fat.join("kitchen_0"), &fat.join("temple_4"));
     let mb = ds.join("middlebury2014");
-    std::fs::create_dir_all(mb.join("Synth0000-imperfect")).unwrap();
-    for f in files(&mb.join("Synth0000-perfect"), |_| true).keys() {
-        std::fs::copy(
-            mb.join("Synth0000-perfect").join(f),
-            mb.join("Synth0000-imperfect").join(f),
-        )
-        .unwrap();
-    }
-    let dp = t.path().join("dp");
-    assert_eq!(
-        goat("falling-things", &ds.join("fat"), &dp, &[])
-            .status
-            .code(),
-        Some(0)
+    copy_tree(
+        &mb.join("Synth0000-perfect"),
+        &mb.join("Synth0000-imperfect"),
     );
-    assert_eq!(goat("middlebury2014", &mb, &dp, &[]).status.code(), Some(0));
+    let dp = t.path().join("dp");
+    goat_ok("falling-things", &ds.join("fat"), &dp, &[]);
+    goat_ok("middlebury2014", &mb, &dp, &[]);
     let read = |n: &str| std::fs::read_to_string(dp.join(n)).unwrap();
     assert!(read("FAT_Trainlist_occ.txt").starts_with("mixed/kitchen_0/"));
     assert!(!read("FAT_Trainlist_occ.txt").contains("temple_4"));
@@ -669,10 +650,7 @@ fn falling_things_and_middlebury_keep_goats_splits() {
 
 #[test]
 fn the_flyingthings3d_subset_keeps_its_names_and_its_sign_is_handled() {
-    let t = tempfile::tempdir().unwrap();
-    let ds = t.path().join("ds");
-    synth(&ds, 1, 96, 64, 20, "sceneflow");
-    let sf = ds.join("sceneflow");
+    let (t, sf) = sceneflow(1);
     // The subset's names, disparities stored negated as AANet's and GOAT's readers expect.
     let sub = t.path().join("FlyingThings3D_subset");
     for side in ["left", "right"] {
@@ -696,12 +674,8 @@ fn the_flyingthings3d_subset_keeps_its_names_and_its_sign_is_handled() {
         std::fs::write(&pfm, formats::pfm::encode_disparity(&neg).unwrap()).unwrap();
     }
     let dp = t.path().join("dp");
-    assert_eq!(goat("sceneflow", &sub, &dp, &[]).status.code(), Some(0));
-    let lines = check_list(
-        &dp,
-        "FlyingThings3D_Test_With_Occ.list",
-        &[Image, Image, Disp, Disp, Mask, Mask],
-    );
+    goat_ok("sceneflow", &sub, &dp, &[]);
+    let lines = check_list(&dp, "FlyingThings3D_Test_With_Occ.list", &BOTH_VIEWS);
     assert_eq!(
         lines[0].join(" "),
         "val/image_clean/left/0000000.png val/image_clean/right/0000000.png \
@@ -710,7 +684,7 @@ fn the_flyingthings3d_subset_keeps_its_names_and_its_sign_is_handled() {
     );
     // The masks are those of the positive (full-release) disparities.
     let full = t.path().join("full");
-    assert_eq!(goat("sceneflow", &sf, &full, &[]).status.code(), Some(0));
+    goat_ok("sceneflow", &sf, &full, &[]);
     assert_eq!(
         std::fs::read(dp.join("val/occlusion/left/0000000.npy")).unwrap(),
         std::fs::read(full.join("occlusion/flythings3d/TRAIN/A/0000/left/0000.npy")).unwrap()
@@ -719,23 +693,19 @@ fn the_flyingthings3d_subset_keeps_its_names_and_its_sign_is_handled() {
 
 #[test]
 fn two_workers_started_together_write_what_one_process_writes() {
-    let t = tempfile::tempdir().unwrap();
-    let ds = t.path().join("ds");
-    synth(&ds, 6, 96, 64, 20, "sceneflow");
-    let root = ds.join("sceneflow");
+    let (t, root) = sceneflow(6);
     let one = t.path().join("one");
-    assert_eq!(goat("sceneflow", &root, &one, &[]).status.code(), Some(0));
+    goat_ok("sceneflow", &root, &one, &[]);
     let two = t.path().join("two");
     let spawn = |i: usize| {
-        bin("goat-occgen")
-            .arg("goat")
-            .arg("sceneflow")
-            .arg(&root)
-            .arg("--out")
-            .arg(&two)
-            .args(["--quiet", "--worker", &i.to_string(), "--workers", "2"])
-            .spawn()
-            .unwrap()
+        goat_cmd(
+            "sceneflow",
+            &root,
+            &two,
+            &["--worker", &i.to_string(), "--workers", "2"],
+        )
+        .spawn()
+        .unwrap()
     };
     let (mut a, mut b) = (spawn(0), spawn(1));
     assert!(a.wait().unwrap().success() && b.wait().unwrap().success());
@@ -743,17 +713,10 @@ fn two_workers_started_together_write_what_one_process_writes() {
     let masks = |d: &Path| files(d, |p| p.starts_with("occlusion"));
     assert_eq!(masks(&one), masks(&two));
     assert_eq!(masks(&one).len(), 12);
-    let lines = |p: PathBuf| -> Vec<String> {
-        std::fs::read_to_string(p)
-            .unwrap()
-            .lines()
-            .map(String::from)
-            .collect()
-    };
-    let mut shared = lines(two.join("SceneFlow_With_Occ.list.0-of-2"));
-    shared.extend(lines(two.join("SceneFlow_With_Occ.list.1-of-2")));
+    let mut shared = lines(&two.join("SceneFlow_With_Occ.list.0-of-2"));
+    shared.extend(lines(&two.join("SceneFlow_With_Occ.list.1-of-2")));
     shared.sort();
-    let mut whole = lines(one.join("SceneFlow_With_Occ.list"));
+    let mut whole = lines(&one.join("SceneFlow_With_Occ.list"));
     whole.sort();
     assert_eq!(shared, whole);
 }

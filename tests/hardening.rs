@@ -11,17 +11,19 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
 use common::{
-    bin, files, lr, occgen_journal, read_json, run, stderr, stdout_json, synth, synth_args,
-    ALL_LAYOUTS,
+    assert_code, assert_contains, bin, files, lr, occgen_journal, read_json, run, run_ok, stderr,
+    stdout_json, synth, synth_args, synth_in_tempdir, ALL_LAYOUTS,
 };
+use tempfile::TempDir;
 
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
-/// `count` small goat-synth scenes (96x64, disparities below 24) in `layouts`.
-fn dataset(dir: &Path, count: u32, layouts: &str) {
-    synth(dir, count, 96, 64, 24, layouts);
+/// A new temporary directory with `count` small goat-synth scenes (96x64, disparities below 24)
+/// in `layouts`, in its folder `ds`; returns both.
+fn dataset(count: u32, layouts: &str) -> (TempDir, PathBuf) {
+    synth_in_tempdir(count, 96, 64, 24, layouts)
 }
 
 /// Outputs that must be equal between runs: everything but journals, locks, per-share
@@ -37,10 +39,6 @@ fn temporaries(dir: &Path) -> Vec<PathBuf> {
     files(dir, |p| p.to_string_lossy().ends_with(".tmp"))
         .into_keys()
         .collect()
-}
-
-fn code(o: &Output) -> Option<i32> {
-    o.status.code()
 }
 
 /// `root/d/l.npy` and `root/d/r.npy`: the disparities of a goat-synth frame, as NPY.
@@ -59,9 +57,7 @@ fn npy_pair(root: &Path, dir: &str) -> (PathBuf, PathBuf) {
 
 #[test]
 fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
-    let t = tempfile::tempdir().unwrap();
-    let root = t.path().join("root");
-    dataset(&root, 1, "sceneflow");
+    let (t, root) = dataset(1, "sceneflow");
     let (l, r) = npy_pair(&root, "d");
     let (ol, or) = npy_pair(&root, "../outside");
     let before: Vec<Vec<u8>> = [&l, &r, &ol, &or]
@@ -79,7 +75,7 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
     std::fs::write(&list, format!("{} {}\n", s(&l), s(&r))).unwrap();
     let out = t.path().join("out");
     let o = lr(&root, &out, &["--pairs", s(&list)], &[]);
-    assert_eq!(code(&o), Some(0));
+    assert_code(&o, 0);
     unchanged();
     assert!(out.join("d/l.npy").is_file() && out.join("d/r.npy").is_file());
 
@@ -92,12 +88,8 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
     .unwrap();
     let out2 = t.path().join("out2");
     let o = lr(&root, &out2, &["--pairs", s(&list)], &[]);
-    assert_eq!(code(&o), Some(1));
-    assert!(
-        stderr(&o).contains("outside the dataset root"),
-        "{}",
-        stderr(&o)
-    );
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "outside the dataset root");
     assert!(stderr(&o).contains("--allow-outside-root"));
     unchanged();
     assert!(files(&out2, |p| p.extension().is_some_and(|e| e == "npy")).is_empty());
@@ -109,7 +101,7 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
         &["--pairs", s(&list), "--allow-outside-root"],
         &[],
     );
-    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert_code(&o, 0);
     unchanged();
     assert!(out2.join("_outside/_up/outside/l.npy").is_file());
     let abs_stem = ol.canonicalize().unwrap();
@@ -125,16 +117,12 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
     std::fs::write(&m, format!("{entry}\n")).unwrap();
     let out3 = t.path().join("out3");
     let o = lr(&root, &out3, &["--manifest", s(&m)], &[]);
-    assert_eq!(code(&o), Some(1));
+    assert_code(&o, 1);
     assert!(stderr(&o).contains("outside the dataset root"));
     let o =
         run(bin("goat-shards").args(["write", s(&root), "--manifest", s(&m), "--out", s(&out3)]));
-    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("outside the dataset root"),
-        "{}",
-        stderr(&o)
-    );
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "outside the dataset root");
     unchanged();
 
     // A symlink inside --out that points outside is not followed for writing.
@@ -143,20 +131,14 @@ fn list_and_manifest_paths_cannot_escape_the_root_or_out() {
     std::os::unix::fs::symlink(root.join("d"), out4.join("d")).unwrap();
     let list = t.path().join("abs.txt");
     let o = lr(&root, &out4, &["--pairs", s(&list)], &[]);
-    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("outside the output directory"),
-        "{}",
-        stderr(&o)
-    );
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "outside the output directory");
     unchanged();
 }
 
 #[test]
 fn colliding_outputs_are_refused_before_anything_is_written() {
-    let t = tempfile::tempdir().unwrap();
-    let root = t.path().join("root");
-    dataset(&root, 1, "sceneflow");
+    let (t, root) = dataset(1, "sceneflow");
     npy_pair(&root, "a");
     npy_pair(&root, "b");
     std::fs::copy(root.join("a/l.npy"), root.join("a.npy")).unwrap();
@@ -166,8 +148,8 @@ fn colliding_outputs_are_refused_before_anything_is_written() {
     std::fs::write(&list, "a.npy c.npy\nb.npy c.npy\n").unwrap();
     let out = t.path().join("out");
     let o = lr(&root, &out, &["--pairs", s(&list)], &[]);
-    assert_eq!(code(&o), Some(2));
-    assert!(stderr(&o).contains("would both write"), "{}", stderr(&o));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "would both write");
     assert!(stderr(&o).contains("c.npy"));
     assert!(outputs(&out).is_empty());
 
@@ -178,8 +160,8 @@ fn colliding_outputs_are_refused_before_anything_is_written() {
     let list = t.path().join("q.txt");
     std::fs::write(&list, "o/l.npy o/r.npy\no/o/l.npy o/o/r.npy\n").unwrap();
     let o = lr(&root, &out, &["--pairs", s(&list)], &[]);
-    assert_eq!(code(&o), Some(2));
-    assert!(stderr(&o).contains("which is an input"), "{}", stderr(&o));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "which is an input");
 }
 
 /// Starts `n` processes of `args` (with `--worker I --workers N`), the first `together` at
@@ -217,25 +199,36 @@ fn workers<A: AsRef<OsStr>>(
         .collect()
 }
 
+/// `goat-occgen SUB ROOT --out DIR -q`'s arguments.
+fn occgen_args(sub: &str, root: &Path, dir: &Path) -> Vec<String> {
+    [sub, s(root), "--out", s(dir), "-q"]
+        .map(String::from)
+        .to_vec()
+}
+
 fn all_ok(outs: &[Output]) {
     for o in outs {
-        assert_eq!(code(o), Some(0), "{}", stderr(o));
+        assert_code(o, 0);
     }
 }
 
-/// For each `(name, stagger_ms)` of `runs`: `n` [`workers`] of `program` with `args(dir)`, into
-/// `dir = parent/name`, all succeed, write the [`outputs`] one process wrote to `one`, and leave
+/// `n` [`workers`] of `program` with `args(dir)`, for `(NAME, stagger_ms)`: into
+/// `dir = parent/NAME-together` (all started at once) and `parent/NAME-staggered` (started
+/// `stagger_ms` apart), all succeed, write the [`outputs`] one process wrote to `one`, and leave
 /// no temporary file.
 fn assert_workers_write_what_one_does(
     parent: &Path,
-    runs: [(&str, u64); 2],
+    (name, stagger_ms): (&str, u64),
     program: &str,
     n: usize,
     args: impl Fn(&Path) -> Vec<String>,
     one: &Path,
 ) {
-    for (name, stagger) in runs {
-        let dir = parent.join(name);
+    for (name, stagger) in [
+        (format!("{name}-together"), 0),
+        (format!("{name}-staggered"), stagger_ms),
+    ] {
+        let dir = parent.join(&name);
         all_ok(&workers(program, &args(&dir), n, stagger, "0"));
         assert!(outputs(&dir) == outputs(one), "{name}");
         assert!(temporaries(&dir).is_empty());
@@ -248,40 +241,23 @@ fn concurrent_workers_on_one_output_directory_equal_one_process() {
 
     // goat-synth: one process, then 3 workers at once, then 3 staggered.
     let one = t.path().join("synth1");
-    dataset(&one, 6, ALL_LAYOUTS);
-    assert_workers_write_what_one_does(
-        t.path(),
-        [("synth-together", 0), ("synth-staggered", 150)],
-        "goat-synth",
-        3,
-        |dir| synth_args(dir, 6, 96, 64, 24, ALL_LAYOUTS),
-        &one,
-    );
+    let synth6 = |dir: &Path| synth_args(dir, 6, 96, 64, 24, ALL_LAYOUTS);
+    run_ok(bin("goat-synth").args(synth6(&one)));
+    assert_workers_write_what_one_does(t.path(), ("synth", 150), "goat-synth", 3, synth6, &one);
     let root = one;
 
     // goat-occgen lr.
     let lr1 = t.path().join("lr1");
-    let o = lr(&root, &lr1, &["-q"], &[]);
-    assert_eq!(code(&o), Some(0));
-    assert_workers_write_what_one_does(
-        t.path(),
-        [("lr-together", 0), ("lr-staggered", 100)],
-        "goat-occgen",
-        3,
-        |dir| {
-            ["lr", s(&root), "--out", s(dir), "-q"]
-                .map(String::from)
-                .to_vec()
-        },
-        &lr1,
-    );
+    assert_code(&lr(&root, &lr1, &["-q"], &[]), 0);
+    let lr_args = |dir: &Path| occgen_args("lr", &root, dir);
+    assert_workers_write_what_one_does(t.path(), ("lr", 100), "goat-occgen", 3, lr_args, &lr1);
 
     // goat-shards: two workers, the second started while the first holds its temporary shard
     // (the Slurm array of the README), and two at once; then merge.
     let sh1 = t.path().join("sh1");
     let o =
         run(bin("goat-shards").args(["write", s(&root), "--out", s(&sh1), "--max-samples", "3"]));
-    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert_code(&o, 0);
     for (name, stagger) in [("sh-together", 0), ("sh-staggered", 300)] {
         let dir = t.path().join(name);
         all_ok(&workers(
@@ -292,7 +268,7 @@ fn concurrent_workers_on_one_output_directory_equal_one_process() {
             "800",
         ));
         let o = run(bin("goat-shards").args(["merge", s(&dir)]));
-        assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+        assert_code(&o, 0);
         let tars = |d: &Path| {
             files(d, |p| {
                 let n = p.to_string_lossy();
@@ -315,29 +291,23 @@ fn concurrent_workers_on_one_output_directory_equal_one_process() {
     std::thread::sleep(std::time::Duration::from_millis(400));
     let second =
         run(bin("goat-shards").args(["write", s(&root), "--out", s(&dir), "--max-samples", "3"]));
-    assert_eq!(code(&second), Some(2));
-    assert!(
-        stderr(&second).contains("already running"),
-        "{}",
-        stderr(&second)
-    );
+    assert_code(&second, 2);
+    assert_contains(&stderr(&second), "already running");
     assert_eq!(first.wait_with_output().unwrap().status.code(), Some(0));
 }
 
 #[test]
 fn a_killed_run_leaves_nothing_a_rerun_does_not_clean_and_summaries_match() {
-    let t = tempfile::tempdir().unwrap();
-    let root = t.path().join("root");
-    dataset(&root, 6, "sceneflow");
+    let (t, root) = dataset(6, "sceneflow");
     let clean = t.path().join("clean");
     let o = lr(&root, &clean, &["-q"], &[]);
-    assert_eq!(code(&o), Some(0));
+    assert_code(&o, 0);
 
     // What kill -9 leaves: this share's temporary files, and a journal missing frames. Another
     // share's temporary file is not this run's to remove.
     let resumed = t.path().join("resumed");
     let o = lr(&root, &resumed, &["-q"], &[]);
-    assert_eq!(code(&o), Some(0));
+    assert_code(&o, 0);
     let dir = resumed.join("sceneflow/occlusion/TRAIN/A/0000/left");
     let mine = dir.join(".0001.npy.goat-occgen-lr-0-of-1.4242.3.tmp");
     let theirs = dir.join(".0001.npy.goat-occgen-lr-1-of-2.4243.0.tmp");
@@ -348,7 +318,7 @@ fn a_killed_run_leaves_nothing_a_rerun_does_not_clean_and_summaries_match() {
     let kept: Vec<&str> = text.lines().take(2).collect();
     std::fs::write(&journal, kept.join("\n") + "\n{\"key\":\"cut").unwrap();
     let o = lr(&root, &resumed, &["--json", "-q"], &[]);
-    assert_eq!(code(&o), Some(0));
+    assert_code(&o, 0);
     let r = stdout_json(&o);
     assert_eq!(
         (r["written"].as_u64(), r["skipped"].as_u64()),
@@ -366,7 +336,7 @@ fn a_killed_run_leaves_nothing_a_rerun_does_not_clean_and_summaries_match() {
     );
     // Everything skipped: still the same summary (statistics from the journal).
     let o = lr(&root, &resumed, &["-q"], &[]);
-    assert_eq!(code(&o), Some(0));
+    assert_code(&o, 0);
     assert_eq!(summary(&resumed), summary(&clean));
 
     // The journal is not trusted blindly: a deleted and a truncated mask are made again.
@@ -383,12 +353,10 @@ fn a_killed_run_leaves_nothing_a_rerun_does_not_clean_and_summaries_match() {
 
 #[test]
 fn shard_keys_that_collide_or_cannot_be_members_are_reported_per_sample() {
-    let t = tempfile::tempdir().unwrap();
-    let root = t.path().join("root");
-    dataset(&root, 3, "kitti");
+    let (t, root) = dataset(3, "kitti");
     let m = t.path().join("m.jsonl");
     let o = run(bin("goat-manifest").args(["scan", s(&root), "--out", s(&m)]));
-    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert_code(&o, 0);
     let mut lines: Vec<serde_json::Value> = std::fs::read_to_string(&m)
         .unwrap()
         .lines()
@@ -413,18 +381,16 @@ fn shard_keys_that_collide_or_cannot_be_members_are_reported_per_sample() {
     let out = t.path().join("shards");
     let o =
         run(bin("goat-shards").args(["write", s(&root), "--manifest", s(&m), "--out", s(&out)]));
-    assert_eq!(code(&o), Some(1), "{}", stderr(&o));
+    assert_code(&o, 1);
     let err = stderr(&o);
-    assert!(
-        err.contains("\"x_y\"") && err.contains("already has"),
-        "{err}"
-    );
-    assert!(err.contains("\"/abs/key\""), "{err}");
-    assert!(err.contains("nul\\0key"), "{err}");
+    assert_contains(&err, "\"x_y\"");
+    assert_contains(&err, "already has");
+    assert_contains(&err, "\"/abs/key\"");
+    assert_contains(&err, "nul\\0key");
     assert!(temporaries(&out).is_empty());
     let o = run(bin("goat-shards").args(["verify", s(&out)]));
     assert_eq!(
-        code(&o),
+        o.status.code(),
         Some(0),
         "what write wrote, verify accepts: {}",
         stderr(&o)
@@ -434,11 +400,9 @@ fn shard_keys_that_collide_or_cannot_be_members_are_reported_per_sample() {
 
     let o = run(bin("goat-validate").args([s(&root), "--manifest", s(&m), "--json"]));
     let report = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        report.contains("duplicate-key") && report.contains("x_y"),
-        "{report}"
-    );
-    assert!(report.contains("invalid-key"), "{report}");
+    assert_contains(&report, "duplicate-key");
+    assert_contains(&report, "x_y");
+    assert_contains(&report, "invalid-key");
 
     // A shard truncated after it was finished is written again, not trusted.
     let tar = out.join("shard-000000.tar");
@@ -451,7 +415,7 @@ fn shard_keys_that_collide_or_cannot_be_members_are_reported_per_sample() {
         .unwrap();
     let o =
         run(bin("goat-shards").args(["write", s(&root), "--manifest", s(&m), "--out", s(&out)]));
-    assert_eq!(code(&o), Some(1));
+    assert_code(&o, 1);
     assert_eq!(std::fs::read(&tar).unwrap(), full);
 
     // index.json naming files outside the shard directory: reported, not read.
@@ -464,31 +428,23 @@ fn shard_keys_that_collide_or_cannot_be_members_are_reported_per_sample() {
         "name": "/etc/hostname", "samples": 1, "bytes": 1, "sha256": "00"}));
     std::fs::write(out.join("index.json"), bad.to_string()).unwrap();
     let o = run(bin("goat-shards").args(["verify", s(&out)]));
-    assert_eq!(code(&o), Some(1));
+    assert_code(&o, 1);
     let all = format!("{}{}", String::from_utf8_lossy(&o.stdout), stderr(&o));
-    assert!(
-        all.contains("../m.jsonl") && all.contains("outside the shard directory"),
-        "{all}"
-    );
-    assert!(all.contains("/etc/hostname"), "{all}");
+    assert_contains(&all, "../m.jsonl");
+    assert_contains(&all, "outside the shard directory");
+    assert_contains(&all, "/etc/hostname");
 }
 
 #[test]
 fn names_a_file_list_cannot_hold_are_refused_and_the_masks_written() {
-    let t = tempfile::tempdir().unwrap();
-    let root = t.path().join("root");
-    dataset(&root, 2, "middlebury");
+    let (t, root) = dataset(2, "middlebury");
     let scene = root.join("middlebury/training/Synth0001");
     let spaced = root.join("middlebury/training/Synth 0001");
     std::fs::rename(&scene, &spaced).unwrap();
     let out = t.path().join("out");
     let o = lr(&root, &out, &["-q"], &[]);
-    assert_eq!(code(&o), Some(1));
-    assert!(
-        stderr(&o).contains("Synth 0001/im0.png: the name has white space"),
-        "{}",
-        stderr(&o)
-    );
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "Synth 0001/im0.png: the name has white space");
     assert!(out
         .join("middlebury/training/Synth 0001/occ0.npy")
         .is_file());
@@ -499,26 +455,14 @@ fn names_a_file_list_cannot_hold_are_refused_and_the_masks_written() {
 
 #[test]
 fn flip_confines_its_paths_and_its_workers_share_one_output_directory() {
-    let t = tempfile::tempdir().unwrap();
-    let root = t.path().join("root");
-    dataset(&root, 3, "kitti");
+    let (t, root) = dataset(3, "kitti");
     let kitti = root.join("kitti");
     let one = t.path().join("one");
     let o = common::flip(&kitti, &one, &[], &[("RAYON_NUM_THREADS", "2")]);
-    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    assert_code(&o, 0);
     assert!(outputs(&one).len() >= 3 * 2 * 3);
-    assert_workers_write_what_one_does(
-        t.path(),
-        [("together", 0), ("staggered", 400)],
-        "goat-occgen",
-        2,
-        |dir| {
-            ["flip", s(&kitti), "--out", s(dir), "-q"]
-                .map(String::from)
-                .to_vec()
-        },
-        &one,
-    );
+    let flip_args = |dir: &Path| occgen_args("flip", &kitti, dir);
+    assert_workers_write_what_one_does(t.path(), ("flip", 400), "goat-occgen", 2, flip_args, &one);
 
     // A pairs line that climbs out of the root: refused, nothing written beside the images.
     let outside = t.path().join("outside");
@@ -531,27 +475,19 @@ fn flip_confines_its_paths_and_its_workers_share_one_output_directory() {
         .unwrap();
     }
     let list = t.path().join("p.txt");
-    std::fs::write(
-        &list,
-        "../../outside/image_2.png ../../outside/image_3.png\n",
-    )
-    .unwrap();
+    let pairs = "../../outside/image_2.png ../../outside/image_3.png\n";
+    std::fs::write(&list, pairs).unwrap();
     let out = t.path().join("out");
-    let o = common::flip(&kitti, &out, &["--pairs", s(&list)], &[]);
-    assert_eq!(code(&o), Some(1));
-    assert!(
-        stderr(&o).contains("outside the dataset root"),
-        "{}",
-        stderr(&o)
-    );
+    let flip_list = |extra: &[&str]| {
+        let args = [&["--pairs", s(&list)], extra].concat();
+        common::flip(&kitti, &out, &args, &[])
+    };
+    let o = flip_list(&[]);
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "outside the dataset root");
     assert_eq!(std::fs::read_dir(&outside).unwrap().count(), 2);
-    let o = common::flip(
-        &kitti,
-        &out,
-        &["--pairs", s(&list), "--allow-outside-root"],
-        &[],
-    );
-    assert_eq!(code(&o), Some(0), "{}", stderr(&o));
+    let o = flip_list(&["--allow-outside-root"]);
+    assert_code(&o, 0);
     assert_eq!(std::fs::read_dir(&outside).unwrap().count(), 2);
     assert!(out
         .join("_outside/_up/_up/outside/image_2.disp.pfm")
@@ -563,38 +499,30 @@ fn flip_confines_its_paths_and_its_workers_share_one_output_directory() {
 /// non-regular shards, a goat-synth rerun with other parameters, manifests naming files outside.
 #[test]
 fn the_review_s_cases_hold() {
-    let t = tempfile::tempdir().unwrap();
-    let root = t.path().join("root");
-    dataset(&root, 2, "sceneflow");
+    let (t, root) = dataset(2, "sceneflow");
     let d = "sceneflow/disparity/TRAIN/A/0000";
-    let lr_list = |list: &str, out: &Path, extra: &[&str]| {
+    // `goat-occgen lr --json` into `out` on a list of the frames `(left, right)` of `d`.
+    let lr_list = |pairs: &[(&str, &str)], out: &Path| {
+        let list: String = pairs
+            .iter()
+            .map(|(l, r)| format!("{d}/left/{l}.pfm {d}/right/{r}.pfm\n"))
+            .collect();
         let p = t.path().join("list.txt");
         std::fs::write(&p, list).unwrap();
-        let mut args = vec!["--pairs", s(&p), "-q", "--json"];
-        args.extend_from_slice(extra);
-        lr(&root, out, &args, &[])
+        lr(&root, out, &["--pairs", s(&p), "-q", "--json"], &[])
     };
     // One left disparity listed twice with different right ones: refused.
     let o = lr_list(
-        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n{d}/left/0000.pfm {d}/right/0001.pfm\n"),
+        &[("0000", "0000"), ("0000", "0001")],
         &t.path().join("twice"),
-        &[],
     );
-    assert_eq!(code(&o), Some(2));
-    assert!(stderr(&o).contains("listed twice"), "{}", stderr(&o));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "listed twice");
     // A frame whose inputs changed is not skipped on resume.
     let out = t.path().join("changed");
-    let o = lr_list(
-        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
-        &out,
-        &[],
-    );
-    assert_eq!(code(&o), Some(0));
-    let o = lr_list(
-        &format!("{d}/left/0000.pfm {d}/right/0001.pfm\n"),
-        &out,
-        &[],
-    );
+    let o = lr_list(&[("0000", "0000")], &out);
+    assert_code(&o, 0);
+    let o = lr_list(&[("0000", "0001")], &out);
     let r = stdout_json(&o);
     assert_eq!(r["written"], 1, "the journal's record was for other inputs");
     assert!(out.join(format!("{d}/right/0001.npy")).is_file());
@@ -603,22 +531,14 @@ fn the_review_s_cases_hold() {
     let victim = t.path().join("victim.txt");
     std::fs::write(&victim, b"precious").unwrap();
     let out = t.path().join("journal-link");
-    let o = lr_list(
-        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
-        &out,
-        &[],
-    );
-    assert_eq!(code(&o), Some(0));
+    let o = lr_list(&[("0000", "0000")], &out);
+    assert_code(&o, 0);
     let journal = occgen_journal(&out);
     std::fs::remove_file(&journal).unwrap();
     std::os::unix::fs::symlink(&victim, &journal).unwrap();
-    let o = lr_list(
-        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
-        &out,
-        &[],
-    );
-    assert_eq!(code(&o), Some(2), "{}", stderr(&o));
-    assert!(stderr(&o).contains("symbolic link"), "{}", stderr(&o));
+    let o = lr_list(&[("0000", "0000")], &out);
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "symbolic link");
     assert_eq!(std::fs::read(&victim).unwrap(), b"precious");
     // A symlinked directory inside --out: nothing is created through it.
     let elsewhere = t.path().join("elsewhere");
@@ -626,25 +546,21 @@ fn the_review_s_cases_hold() {
     let out = t.path().join("dir-link");
     std::fs::create_dir_all(&out).unwrap();
     std::os::unix::fs::symlink(&elsewhere, out.join("sceneflow")).unwrap();
-    let o = lr_list(
-        &format!("{d}/left/0000.pfm {d}/right/0000.pfm\n"),
-        &out,
-        &[],
-    );
-    assert_eq!(code(&o), Some(1));
+    let o = lr_list(&[("0000", "0000")], &out);
+    assert_code(&o, 1);
     assert_eq!(std::fs::read_dir(&elsewhere).unwrap().count(), 0);
 
     // goat-shards: a prefix with a directory, --out = ROOT, and shards that are not regular
     // files of their recorded size.
     let sh = |extra: &[&str]| run(bin("goat-shards").args(["write", s(&root)]).args(extra));
     let o = sh(&["--out", s(&t.path().join("sh")), "--prefix", "sub/x"]);
-    assert_eq!(code(&o), Some(2));
-    assert!(stderr(&o).contains("plain file name"), "{}", stderr(&o));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "plain file name");
     let o = sh(&["--out", s(&root)]);
-    assert_eq!(code(&o), Some(2));
-    assert!(stderr(&o).contains("must not be the dataset root"));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "must not be the dataset root");
     let shards = t.path().join("sh");
-    assert_eq!(code(&sh(&["--out", s(&shards)])), Some(0));
+    assert_code(&sh(&["--out", s(&shards)]), 0);
     let mut index = read_json(&shards.join("index.json"));
     let status = Command::new("mkfifo")
         .arg(shards.join("fifo.tar"))
@@ -660,17 +576,15 @@ fn the_review_s_cases_hold() {
     }
     std::fs::write(shards.join("index.json"), index.to_string()).unwrap();
     let o = run(bin("goat-shards").args(["verify", s(&shards)]));
-    assert_eq!(code(&o), Some(1));
+    assert_code(&o, 1);
     let err = stderr(&o);
-    assert!(
-        err.contains("fifo.tar") && err.contains("not a regular file"),
-        "{err}"
-    );
-    assert!(err.contains("zero.tar"), "{err}");
+    assert_contains(&err, "fifo.tar");
+    assert_contains(&err, "not a regular file");
+    assert_contains(&err, "zero.tar");
 
     // goat-synth: a rerun with another size rewrites the scenes.
     let ds = t.path().join("synth");
-    dataset(&ds, 2, "kitti");
+    synth(&ds, 2, 96, 64, 24, "kitti");
     synth(&ds, 2, 128, 80, 24, "kitti");
     let img = goat_data::formats::read_image(
         &ds.join("kitti/training/image_2/000000_10.png"),
@@ -692,13 +606,11 @@ fn the_review_s_cases_hold() {
 fn resumed_summaries_of_odd_sized_frames_are_byte_identical() {
     // Fractions of 97x61 frames do not print in few digits: the journal must give back the
     // exact value (float round trip) for the summary to be the clean run's.
-    let t = tempfile::tempdir().unwrap();
-    let root = t.path().join("root");
-    synth(&root, 12, 97, 61, 20, "middlebury");
+    let (t, root) = synth_in_tempdir(12, 97, 61, 20, "middlebury");
     let out = t.path().join("out");
     let once = || {
         let o = lr(&root, &out, &["-q"], &[]);
-        assert_eq!(code(&o), Some(0));
+        assert_code(&o, 0);
         std::fs::read(out.join("goat-occgen.json")).unwrap()
     };
     let clean = once();

@@ -12,7 +12,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Output;
 
-use goat_data::synth::{Scene, SynthConfig};
+use goat_data::synth::Scene;
 use goat_data::{Convention, Label};
 
 /// The rule tested: for a left pixel whose target `t = x − d` has no surface edge in the right
@@ -22,13 +22,7 @@ use goat_data::{Convention, Label};
 /// exact OutOfView ⇒ OutOfView.
 #[test]
 fn check_agrees_with_exact_labels_wherever_decidable() {
-    let cfg = SynthConfig {
-        width: 320,
-        height: 180,
-        seed: 5,
-        max_disparity: 60.0,
-        ..Default::default()
-    };
+    let cfg = common::synth_config(320, 180, 5, 60.0);
     let (w, h) = (cfg.width, cfg.height);
     let (mut total, mut decidable, mut agree) = (0usize, 0usize, 0usize);
     let mut per_label = [0usize; 4];

@@ -9,7 +9,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use common::{bin, files, read_json, run, stderr, stdout, synth_in_tempdir, ALL_LAYOUTS};
+use common::{
+    assert_contains, bin, files, python_with, read_json, run, stderr, stdout, synth_in_tempdir,
+    ALL_LAYOUTS,
+};
 use tempfile::TempDir;
 
 /// A temporary directory with `count` goat-synth scenes (all three layouts) in `ds`.
@@ -92,7 +95,7 @@ fn deterministic_across_threads_and_workers() {
     assert!(stdout(&v).contains("error[shard]: shard-000000.tar: blake3"));
     assert!(stdout(&v).contains("does not match index.json"));
     let xml = std::fs::read_to_string(&junit).unwrap();
-    assert!(xml.contains("tests=\"5\" failures=\"1\""), "{xml}");
+    assert_contains(&xml, "tests=\"5\" failures=\"1\"");
 }
 
 #[test]
@@ -135,11 +138,7 @@ fn a_killed_run_resumes_to_the_same_bytes() {
     assert!(!out.join("shard-000003.tar").exists());
     let r = run(&mut shards(&root, &out, &["--max-samples", "1"]));
     assert_eq!(r.status.code(), Some(0));
-    assert!(
-        stdout(&r).contains("6 written, 3 already complete"),
-        "{}",
-        stdout(&r)
-    );
+    assert_contains(&stdout(&r), "6 written, 3 already complete");
     assert!(
         outputs(&out) == want,
         "the resumed run ends with the uninterrupted run's bytes"
@@ -191,33 +190,9 @@ fn bad_samples_are_reported_and_copies_are_augmented() {
     assert_eq!(v.status.code(), Some(0));
 }
 
-/// Python with `webdataset`, `numpy` and `pillow` (installed by tools/test.sh into target/pydeps).
-fn python_with_webdataset() -> Option<Command> {
-    let deps = std::env::var_os("GOAT_PYDEPS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/pydeps"));
-    let mut c = Command::new("python3");
-    c.env("PYTHONPATH", &deps);
-    let ok = Command::new("python3")
-        .env("PYTHONPATH", &deps)
-        .args(["-c", "import webdataset, numpy, PIL"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if ok {
-        return Some(c);
-    }
-    assert!(
-        std::env::var("CI").map_or(true, |v| v != "true"),
-        "CI=true but webdataset is not importable from {}",
-        deps.display()
-    );
-    eprintln!("skipping: python3 with webdataset not found (tools/test.sh installs it into target/pydeps)");
-    None
-}
-
 #[test]
 fn pytorch_webdataset_reads_the_shards_unchanged() {
-    let Some(mut py) = python_with_webdataset() else {
+    let Some(mut py) = python_with("webdataset, numpy, PIL") else {
         return;
     };
     let (tmp, root) = dataset(3);
@@ -296,8 +271,8 @@ fn hashes_are_recorded_by_algorithm_and_samples_can_be_read_from_their_offsets()
             let v = shards_on("verify", &out);
             assert_eq!(v.status.code(), Some(1));
             let err = stderr(&v);
-            assert!(err.contains(&format!("{name} ")), "{err}");
-            assert!(err.contains("its hash does not match its members"), "{err}");
+            assert_contains(&err, &format!("{name} "));
+            assert_contains(&err, "its hash does not match its members");
         }
     }
     // An index written before BLAKE3 (no algorithm, `sha256` per shard) still verifies.
@@ -371,7 +346,7 @@ fn tampered_sample_records_are_found_and_a_lost_one_is_rewritten() {
     std::fs::remove_file(&listing).unwrap();
     let r = run(&mut shards(&root, &out, &[]));
     assert_eq!(r.status.code(), Some(0));
-    assert!(stdout(&r).contains("1 written"), "{}", stdout(&r));
+    assert_contains(&stdout(&r), "1 written");
     assert_eq!(std::fs::read(&listing).unwrap(), good);
     assert_eq!(shards_on("verify", &out).status.code(), Some(0));
 }
@@ -443,31 +418,7 @@ fn weighted_mixtures_interleave_manifests_by_their_weights() {
         &["--mix", "x.jsonl:-1"],
     ));
     assert_eq!(bad.status.code(), Some(2));
-    assert!(stderr(&bad).contains("FILE:WEIGHT"), "{}", stderr(&bad));
-}
-
-/// Python with Hugging Face `datasets` (and pyarrow, webdataset; tools/test.sh installs them).
-fn python_with_datasets() -> Option<Command> {
-    let deps = std::env::var_os("GOAT_PYDEPS")
-        .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("target/pydeps"));
-    let ok = Command::new("python3")
-        .env("PYTHONPATH", &deps)
-        .args(["-c", "import datasets, pyarrow, webdataset"])
-        .status()
-        .is_ok_and(|s| s.success());
-    if !ok {
-        assert!(
-            std::env::var("CI").map_or(true, |v| v != "true"),
-            "CI=true but datasets is not importable from {}",
-            deps.display()
-        );
-        eprintln!("skipping: python3 with datasets not found (tools/test.sh installs it)");
-        return None;
-    }
-    let mut c = Command::new("python3");
-    c.env("PYTHONPATH", &deps).env("HF_HUB_OFFLINE", "1");
-    Some(c)
+    assert_contains(&stderr(&bad), "FILE:WEIGHT");
 }
 
 /// `--format parquet`: the same samples as the tar shards, byte for byte per member, read by
@@ -535,16 +486,8 @@ fn parquet_shards_hold_the_tar_samples_and_datasets_reads_them() {
     std::fs::write(&first, &bytes).unwrap();
     let v = shards_on("verify", &pq);
     assert_eq!(v.status.code(), Some(1));
-    assert!(
-        stderr(&v).contains("shard-000000.parquet: blake3"),
-        "{}",
-        stderr(&v)
-    );
-    assert!(
-        stderr(&v).contains("its hash does not match its members"),
-        "{}",
-        stderr(&v)
-    );
+    assert_contains(&stderr(&v), "shard-000000.parquet: blake3");
+    assert_contains(&stderr(&v), "its hash does not match its members");
     bytes[at] ^= 0x55;
     std::fs::write(&first, &bytes).unwrap();
     // --gzip is for tars.
@@ -554,17 +497,18 @@ fn parquet_shards_hold_the_tar_samples_and_datasets_reads_them() {
         &["--format", "parquet", "--gzip"],
     ));
     assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
-    // Hugging Face datasets and pyarrow read every sample.
-    let Some(mut py) = python_with_datasets() else {
+    // Hugging Face datasets and pyarrow read every sample (offline: nothing is downloaded).
+    let Some(mut py) = python_with("datasets, pyarrow, webdataset") else {
         return;
     };
     let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/python/read_parquet.py");
     let r = run(py
+        .env("HF_HUB_OFFLINE", "1")
         .env("HF_DATASETS_CACHE", tmp.path().join("hf-cache"))
         .arg(script)
         .arg(&pq)
         .arg(&tars)
         .arg(&root));
     assert_eq!(r.status.code(), Some(0), "{}", stderr(&r));
-    assert!(stdout(&r).contains("checked 9 samples"), "{}", stdout(&r));
+    assert_contains(&stdout(&r), "checked 9 samples");
 }

@@ -15,7 +15,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::Command;
 
-use common::{bin, files, repo, run_ok};
+use common::{available, bin, files, repo, run_ok, synth_args, ALL_LAYOUTS};
 
 const WORKERS: usize = 4;
 
@@ -88,6 +88,24 @@ impl Cluster {
             String::from_utf8_lossy(&o.stderr)
         );
     }
+
+    /// Runs `job(DIR)` (a program and its arguments) once as one process into `t/NAME-one`, and
+    /// as a job array into `t/NAME-array`; returns both directories.
+    fn one_and_array(
+        &self,
+        t: &Path,
+        name: &str,
+        job: impl Fn(&Path) -> Vec<String>,
+    ) -> (PathBuf, PathBuf) {
+        let (one, arr) = (
+            t.join(format!("{name}-one")),
+            t.join(format!("{name}-array")),
+        );
+        let cmd = job(&one);
+        run_ok(Command::new(&cmd[0]).args(&cmd[1..]));
+        self.array(name, &job(&arr));
+        (one, arr)
+    }
 }
 
 impl Drop for Cluster {
@@ -100,8 +118,10 @@ impl Drop for Cluster {
     }
 }
 
-fn exe(name: &str) -> String {
-    bin(name).get_program().to_string_lossy().into_owned()
+/// The binary `name` and then `args`, as a job's command line.
+fn job(name: &str, args: &[String]) -> Vec<String> {
+    let exe = bin(name).get_program().to_string_lossy().into_owned();
+    std::iter::once(exe).chain(args.iter().cloned()).collect()
 }
 
 fn s(p: &Path) -> String {
@@ -127,12 +147,11 @@ fn outputs(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
 
 #[test]
 fn job_arrays_on_slurm_equal_one_process_runs() {
-    if !(on_path("sbatch") && on_path("slurmd") && on_path("munged")) {
-        assert!(
-            std::env::var("CI").map_or(true, |v| v != "true"),
-            "CI=true but Slurm is not installed (tools/test.sh installs it with tools/slurm/cluster.sh install)"
-        );
-        eprintln!("skipped: no Slurm here; run `bash tools/slurm/cluster.sh install` (root, Debian) and `cargo test --test slurm`");
+    if !available(
+        on_path("sbatch") && on_path("slurmd") && on_path("munged"),
+        "Slurm is not installed (tools/test.sh installs it with tools/slurm/cluster.sh install)",
+        "no Slurm here; run `bash tools/slurm/cluster.sh install` (root, Debian) and `cargo test --test slurm`",
+    ) {
         return;
     }
     let tmp = tempfile::tempdir().unwrap();
@@ -140,29 +159,9 @@ fn job_arrays_on_slurm_equal_one_process_runs() {
     let cluster = Cluster::start(&t.join("cluster"));
 
     // goat-synth: 8 scenes in three layouts.
-    let synth = |out: &Path| {
-        [
-            exe("goat-synth"),
-            "--out".into(),
-            s(out),
-            "--count".into(),
-            "8".into(),
-            "--width".into(),
-            "96".into(),
-            "--height".into(),
-            "64".into(),
-            "--max-disparity".into(),
-            "24".into(),
-            "--layout".into(),
-            "sceneflow,kitti,middlebury".into(),
-            "--quiet".into(),
-        ]
-        .to_vec()
-    };
-    let (one, arr) = (t.join("synth-one"), t.join("synth-array"));
-    let cmd = synth(&one);
-    run_ok(Command::new(&cmd[0]).args(&cmd[1..]));
-    cluster.array("synth", &synth(&arr));
+    let (one, arr) = cluster.one_and_array(t, "synth", |out| {
+        job("goat-synth", &synth_args(out, 8, 96, 64, 24, ALL_LAYOUTS))
+    });
     let want = outputs(&one);
     assert_eq!(want.len(), 8 * (6 + 4 + 7), "8 scenes, 17 files each");
     assert!(
@@ -173,21 +172,10 @@ fn job_arrays_on_slurm_equal_one_process_runs() {
 
     // goat-occgen lr and flip over the dataset.
     for sub in ["lr", "flip"] {
-        let job = |out: &Path| {
-            [
-                exe("goat-occgen"),
-                sub.into(),
-                s(&root),
-                "--out".into(),
-                s(out),
-                "--quiet".into(),
-            ]
-            .to_vec()
-        };
-        let (one, arr) = (t.join(format!("{sub}-one")), t.join(format!("{sub}-array")));
-        let cmd = job(&one);
-        run_ok(Command::new(&cmd[0]).args(&cmd[1..]));
-        cluster.array(sub, &job(&arr));
+        let (one, arr) = cluster.one_and_array(t, sub, |out| {
+            let args = [sub, &s(&root), "--out", &s(out), "--quiet"].map(String::from);
+            job("goat-occgen", &args)
+        });
         let want = outputs(&one);
         assert!(want.len() >= 16, "{sub}: {} files", want.len());
         let got = outputs(&arr);
@@ -203,22 +191,10 @@ fn job_arrays_on_slurm_equal_one_process_runs() {
     }
 
     // goat-shards write as an array, then one merge: the one-process shards and index.
-    let shard = |out: &Path| {
-        [
-            exe("goat-shards"),
-            "write".into(),
-            s(&root),
-            "--out".into(),
-            s(out),
-            "--max-samples".into(),
-            "4".into(),
-        ]
-        .to_vec()
-    };
-    let (one, arr) = (t.join("shards-one"), t.join("shards-array"));
-    let cmd = shard(&one);
-    run_ok(Command::new(&cmd[0]).args(&cmd[1..]));
-    cluster.array("shards", &shard(&arr));
+    let (one, arr) = cluster.one_and_array(t, "shards", |out| {
+        let args = ["write", &s(&root), "--out", &s(out), "--max-samples", "4"].map(String::from);
+        job("goat-shards", &args)
+    });
     assert!(
         !arr.join("index.json").exists(),
         "workers leave the index to merge"

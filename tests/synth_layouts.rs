@@ -8,65 +8,29 @@ mod common;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use common::{bin, files, run_ok, stdout, synth_args, synth_in_tempdir};
+use common::layouts::{
+    assert_near, dataset_files, expected_files, suffixed, synth, truth, under, COUNT, H, MAXD, W,
+};
+use common::{bin, run_ok, synth_in_tempdir};
 use goat_data::formats::{self, falling_things, middlebury};
 use goat_data::manifest::Entry;
-use goat_data::synth::{sparsify_like_lidar, Rendered, Scene, SynthConfig, FAT_FX};
+use goat_data::synth::{sparsify_like_lidar, FAT_FX};
 use goat_data::{DisparityFormat, DisparityMap, Label, Limits};
 
-/// Odd sides, as GOAT halves images (and a size no layout's arithmetic may assume even).
-const W: u32 = 97;
-const H: u32 = 61;
-/// Below half the width, as goat-synth requires; high enough that Falling Things depth (which
-/// cannot store disparities below about 7 px) keeps the objects.
-const MAXD: u32 = 40;
-const COUNT: u32 = 2;
-
-/// The configuration `common::synth` runs goat-synth with (seed 0, default object counts).
-fn cfg() -> SynthConfig {
-    SynthConfig {
-        width: W as usize,
-        height: H as usize,
-        seed: 0,
-        max_disparity: f64::from(MAXD),
-        ..Default::default()
-    }
-}
-
-/// Scene `i` as goat-synth renders it.
-fn truth(i: u64) -> Rendered {
-    Scene::random(&cfg(), i).render()
-}
-
-/// Every dataset file below `dir` with its bytes: worker locks, the journal and the run summary
-/// (`goat-synth*.json` at the root) left out.
-fn dataset_files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    files(dir, |p| {
-        let meta = p
-            .components()
-            .any(|c| c.as_os_str() == goat_data::paths::LOCK_DIR || c.as_os_str() == ".goat-synth");
-        let summary = p.components().count() == 1
-            && p.to_string_lossy().starts_with("goat-synth")
-            && p.extension().is_some_and(|e| e == "json");
-        !meta && !summary
-    })
-}
-
-/// Writes `COUNT` scenes in `layout`; asserts the dataset files are exactly `want` (for scenes
-/// 0 and 1, from `names(i)`, plus `shared`) and returns the tree.
+/// Writes `COUNT` scenes in `layout`; asserts the dataset files are exactly those of
+/// [`expected_files`] and returns the tree.
 fn write_exactly(
     layout: &str,
     names: impl Fn(u64) -> Vec<String>,
     shared: &[&str],
 ) -> (tempfile::TempDir, PathBuf) {
     let (t, root) = synth_in_tempdir(COUNT, W, H, MAXD, layout);
-    let mut want: BTreeSet<PathBuf> = (0..u64::from(COUNT))
-        .flat_map(&names)
-        .map(PathBuf::from)
-        .collect();
-    want.extend(shared.iter().map(PathBuf::from));
     let got: BTreeSet<PathBuf> = dataset_files(&root).into_keys().collect();
-    assert_eq!(got, want, "files of layout {layout}");
+    assert_eq!(
+        got,
+        expected_files(names, shared),
+        "files of layout {layout}"
+    );
     (t, root)
 }
 
@@ -164,19 +128,14 @@ fn kitti2012_writes_the_release_names_with_sparse_16bit_truth() {
 
 #[test]
 fn middlebury2014_writes_a_scene_zip_with_both_views_and_lighting_variants() {
-    let names = [
-        "calib.txt",
-        "disp0.pfm",
-        "disp1.pfm",
-        "im0.png",
-        "im1.png",
-        "im1E.png",
-        "im1L.png",
-    ];
+    // Both views (the right one also at another exposure and lighting), both views' truth and
+    // the calibration.
+    let views = ["im0.png", "im1.png", "im1E.png", "im1L.png"];
+    let rest = ["disp0.pfm", "disp1.pfm", "calib.txt"];
     let dir = |i: u64| format!("middlebury2014/Synth{i:04}-perfect");
     let (_t, root) = write_exactly(
         "middlebury2014",
-        |i| names.iter().map(|n| format!("{}/{n}", dir(i))).collect(),
+        |i| [under(&dir(i), &views), under(&dir(i), &rest)].concat(),
         &[],
     );
     let entries = scan_two(&root, "goat-synth/middlebury2014", |i| {
@@ -224,11 +183,7 @@ fn check_middlebury_2005(layout: &str) {
         "dmin.txt",
     ];
     let dir = |i: u64| format!("{layout}/HalfSize/Synth{i:04}");
-    let (_t, root) = write_exactly(
-        layout,
-        |i| names.iter().map(|n| format!("{}/{n}", dir(i))).collect(),
-        &[],
-    );
+    let (_t, root) = write_exactly(layout, |i| under(&dir(i), &names), &[]);
     let name = format!("goat-synth/{layout}");
     let entries = scan_two(&root, &name, |i| format!("{}/view1.png", dir(i)));
     for (i, e) in (0..).zip(&entries) {
@@ -269,10 +224,12 @@ fn fallingthings_depth_converts_back_to_the_rendered_disparity() {
     let (_t, root) = write_exactly(
         "fallingthings",
         |i| {
-            ["left.jpg", "right.jpg", "left.depth.png", "right.depth.png"]
-                .iter()
-                .map(|s| format!("{dir}/{i:06}.{s}"))
-                .collect()
+            let views = suffixed(&format!("{dir}/{i:06}."), &["left.jpg", "right.jpg"]);
+            let depth = suffixed(
+                &format!("{dir}/{i:06}."),
+                &["left.depth.png", "right.depth.png"],
+            );
+            [views, depth].concat()
         },
         &[
             "fat/mixed/kitchen_0/_camera_settings.json",
@@ -312,16 +269,7 @@ fn fallingthings_depth_converts_back_to_the_rendered_disparity() {
         );
         // JPEG at quality 95: close to the render, not equal.
         for (path, want) in [(&e.left, &r.left), (&e.right, &r.right)] {
-            let got = rgb(&root.join(path));
-            assert_eq!((got.width(), got.height()), (W, H));
-            let diff: f64 = got
-                .as_raw()
-                .iter()
-                .zip(want.as_raw())
-                .map(|(a, b)| f64::from(a.abs_diff(*b)))
-                .sum::<f64>()
-                / got.as_raw().len() as f64;
-            assert!(diff < 6.0, "{}: mean error {diff}", path.display());
+            assert_near(&rgb(&root.join(path)), want, &path.display().to_string());
         }
         for (path, want) in [
             (e.disp_left.as_ref().unwrap(), &r.disp_left),
@@ -359,16 +307,8 @@ fn eth3d_writes_left_ground_truth_in_two_view_training_gt() {
     let (_t, root) = write_exactly(
         "eth3d",
         |i| {
-            let mut v: Vec<String> = ["im0.png", "im1.png", "calib.txt"]
-                .iter()
-                .map(|n| format!("{}/{n}", im(i)))
-                .collect();
-            v.extend(
-                ["disp0GT.pfm", "mask0nocc.png"]
-                    .iter()
-                    .map(|n| format!("{}/{n}", gt(i))),
-            );
-            v
+            let images = under(&im(i), &["im0.png", "im1.png", "calib.txt"]);
+            [images, under(&gt(i), &["disp0GT.pfm", "mask0nocc.png"])].concat()
         },
         &[],
     );
@@ -405,17 +345,8 @@ fn eth3d_writes_left_ground_truth_in_two_view_training_gt() {
 #[test]
 fn every_layout_scans_with_its_name_and_reruns_write_the_same_bytes() {
     let tmp = tempfile::tempdir().unwrap();
-    let synth = |dir: &Path, layouts: &str, extra: &[&str], threads: Option<&str>| {
-        let mut cmd = bin("goat-synth");
-        cmd.args(synth_args(dir, COUNT, W, H, MAXD, layouts))
-            .args(extra);
-        if let Some(n) = threads {
-            cmd.env("RAYON_NUM_THREADS", n);
-        }
-        stdout(&run_ok(&mut cmd))
-    };
     let a = tmp.path().join("a");
-    synth(&a, "all", &[], None);
+    synth(&a, "all", &[], &[]);
     let entries = goat_data::dataset::scan(&a).unwrap();
     let mut by_name: BTreeMap<&str, usize> = BTreeMap::new();
     for e in &entries {
@@ -477,14 +408,14 @@ fn every_layout_scans_with_its_name_and_reruns_write_the_same_bytes() {
     // The same bytes at one thread, and from two worker shares (each writing the Falling Things
     // settings its scenes share).
     let b = tmp.path().join("b");
-    synth(&b, "all", &[], Some("1"));
+    synth(&b, "all", &[], &[("RAYON_NUM_THREADS", "1")]);
     assert!(
         dataset_files(&b) == ta,
         "same seed, same bytes, any thread count"
     );
     let c = tmp.path().join("c");
     for w in ["0", "1"] {
-        synth(&c, "all", &["--worker", w, "--workers", "2"], None);
+        synth(&c, "all", &["--worker", w, "--workers", "2"], &[]);
     }
     assert!(
         dataset_files(&c) == ta,
@@ -492,10 +423,10 @@ fn every_layout_scans_with_its_name_and_reruns_write_the_same_bytes() {
     );
 
     // A rerun keeps both scenes; removing a file both scenes share rewrites both, identically.
-    let out = synth(&a, "all", &[], None);
+    let out = synth(&a, "all", &[], &[]);
     assert!(out.contains("0 written, 2 already complete"), "{out}");
     std::fs::remove_file(a.join("fat/mixed/kitchen_0/_camera_settings.json")).unwrap();
-    let out = synth(&a, "all", &[], None);
+    let out = synth(&a, "all", &[], &[]);
     assert!(out.contains("2 written, 0 already complete"), "{out}");
     assert!(dataset_files(&a) == ta);
 

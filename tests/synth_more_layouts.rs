@@ -10,59 +10,18 @@ mod common;
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use common::{bin, files, run_ok, stdout, synth_args};
+use common::layouts::{
+    assert_near, dataset_files, expected_files, suffixed, synth, truth, under, COUNT, H, W,
+};
 use goat_data::formats::{self, depth, middlebury};
 use goat_data::synth::{
-    sparsify_like_lidar, Layout, Rendered, Scene, SynthConfig, ARGOVERSE_STEP_NS, ARGOVERSE_T0_NS,
-    VKITTI2_FX,
+    sparsify_like_lidar, Layout, Rendered, ARGOVERSE_STEP_NS, ARGOVERSE_T0_NS, VKITTI2_FX,
 };
 use goat_data::{DisparityFormat, DisparityMap, Label, Limits, ReadOptions};
 
-/// Odd sides, as GOAT halves images (and a size no layout's arithmetic may assume even).
-const W: u32 = 97;
-const H: u32 = 61;
-/// Below half the width, as goat-synth requires.
-const MAXD: u32 = 40;
-const COUNT: u32 = 2;
-
-/// The configuration `common::synth_args` runs goat-synth with (seed 0, default object counts).
-fn cfg() -> SynthConfig {
-    SynthConfig {
-        width: W as usize,
-        height: H as usize,
-        seed: 0,
-        max_disparity: f64::from(MAXD),
-        ..Default::default()
-    }
-}
-
-/// Scene `i` as goat-synth renders it.
-fn truth(i: u64) -> Rendered {
-    Scene::random(&cfg(), i).render()
-}
-
-/// Every dataset file below `dir` with its bytes: worker locks, the journal and the run summary
-/// (`goat-synth*.json` at the root) left out.
-fn dataset_files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
-    files(dir, |p| {
-        let meta = p
-            .components()
-            .any(|c| c.as_os_str() == goat_data::paths::LOCK_DIR || c.as_os_str() == ".goat-synth");
-        let summary = p.components().count() == 1
-            && p.to_string_lossy().starts_with("goat-synth")
-            && p.extension().is_some_and(|e| e == "json");
-        !meta && !summary
-    })
-}
-
-/// Runs goat-synth on `dir` with `COUNT` scenes in `layouts` (plus `extra` arguments) and
-/// returns its summary.
-fn synth(dir: &Path, layouts: &str, extra: &[&str]) -> String {
-    stdout(&run_ok(
-        bin("goat-synth")
-            .args(synth_args(dir, COUNT, W, H, MAXD, layouts))
-            .args(extra),
-    ))
+/// Each scene's index and render ([`truth`]).
+fn scenes() -> impl Iterator<Item = (u64, Rendered)> {
+    (0..u64::from(COUNT)).map(|i| (i, truth(i)))
 }
 
 /// What identifies one write of a file: a rewrite (a new file renamed into place) changes it.
@@ -85,13 +44,9 @@ fn write_exactly(
 ) -> (tempfile::TempDir, PathBuf) {
     let tmp = tempfile::tempdir().unwrap();
     let root = tmp.path().join("ds");
-    let out = synth(&root, layout, &[]);
+    let out = synth(&root, layout, &[], &[]);
     assert!(out.contains("2 written, 0 already complete"), "{out}");
-    let mut want: BTreeSet<PathBuf> = (0..u64::from(COUNT))
-        .flat_map(&names)
-        .map(PathBuf::from)
-        .collect();
-    want.extend(shared.iter().map(PathBuf::from));
+    let want = expected_files(names, shared);
     let tree = dataset_files(&root);
     let got: BTreeSet<PathBuf> = tree.keys().cloned().collect();
     assert_eq!(got, want, "files of layout {layout}");
@@ -105,13 +60,13 @@ fn write_exactly(
 
     // A rerun keeps both scenes: every file the same write, the same bytes.
     let before: BTreeMap<&PathBuf, _> = want.iter().map(|p| (p, stamp(&root.join(p)))).collect();
-    let out = synth(&root, layout, &[]);
+    let out = synth(&root, layout, &[], &[]);
     assert!(out.contains("0 written, 2 already complete"), "{out}");
     let after: BTreeMap<&PathBuf, _> = want.iter().map(|p| (p, stamp(&root.join(p)))).collect();
     assert_eq!(before, after, "a rerun rewrote files of {layout}");
     assert!(dataset_files(&root) == tree, "a rerun changed {layout}");
     // Rewriting gives the same bytes (a pure function of the seed and the index).
-    let out = synth(&root, layout, &["--overwrite"]);
+    let out = synth(&root, layout, &["--overwrite"], &[]);
     assert!(out.contains("2 written, 0 already complete"), "{out}");
     assert!(
         dataset_files(&root) == tree,
@@ -141,6 +96,19 @@ fn assert_dense_within(got: &DisparityMap, want: &DisparityMap, tol: f32, what: 
     assert_eq!(got.valid_count(), want.data().len(), "{what}: dense");
     for (k, (a, b)) in got.data().iter().zip(want.data()).enumerate() {
         assert!((a - b).abs() <= tol, "{what} at pixel {k}: {a} vs {b}");
+    }
+}
+
+/// Asserts the 16-bit PNGs `left` and `right` hold both views' disparities of the render `r`,
+/// dense, each within half a level (`1 / divisor` px) of the truth.
+fn assert_png16_pair(root: &Path, [left, right]: [String; 2], divisor: f32, r: &Rendered) {
+    let f = DisparityFormat::Png16 { divisor };
+    let tol = 0.5 / divisor + 1e-4;
+    for (rel, want, what) in [
+        (left, &r.disp_left, "left"),
+        (right, &r.disp_right, "right"),
+    ] {
+        assert_dense_within(&read(root, &rel, f), want, tol, what);
     }
 }
 
@@ -188,15 +156,19 @@ fn assert_jpeg(root: &Path, rel: &str, want: &image::RgbImage) {
         "{rel}"
     );
     let got = formats::read_rgb8(&root.join(rel), &Limits::default()).unwrap();
-    assert_eq!((got.width(), got.height()), (W, H), "{rel}");
-    let diff: f64 = got
-        .as_raw()
-        .iter()
-        .zip(want.as_raw())
-        .map(|(a, b)| f64::from(a.abs_diff(*b)))
-        .sum::<f64>()
-        / got.as_raw().len() as f64;
-    assert!(diff < 6.0, "{rel}: mean error {diff}");
+    assert_near(&got, want, rel);
+}
+
+/// Asserts the PNGs `[left, right]` are exactly the render `r`'s views.
+fn assert_pngs(root: &Path, [left, right]: [String; 2], r: &Rendered) {
+    assert_png(root, &left, &r.left);
+    assert_png(root, &right, &r.right);
+}
+
+/// Asserts the JPEGs `[left, right]` are close to the render `r`'s views ([`assert_jpeg`]).
+fn assert_jpegs(root: &Path, [left, right]: [String; 2], r: &Rendered) {
+    assert_jpeg(root, &left, &r.left);
+    assert_jpeg(root, &right, &r.right);
 }
 
 /// The 8-bit grey PNG `rel`: its size and levels.
@@ -206,30 +178,34 @@ fn grey(root: &Path, rel: &str) -> Vec<u8> {
     data
 }
 
-/// `names` below `dir`.
-fn under(dir: &str, names: &[&str]) -> Vec<String> {
-    names.iter().map(|n| format!("{dir}/{n}")).collect()
-}
-
 #[test]
 fn sintel_writes_both_passes_rgb_packed_disparity_and_masks() {
-    let dirs = [
-        "clean_left",
-        "clean_right",
-        "final_left",
-        "final_right",
-        "disparities",
-        "occlusions",
-        "outofframe",
-    ];
+    // Both passes' views, then the left view's disparities and its two masks.
+    let views = ["clean_left", "clean_right", "final_left", "final_right"];
+    let truth_dirs = ["disparities", "occlusions", "outofframe"];
     let path = |d: &str, i: u64| format!("sintel/training/{d}/alley_1/frame_{:04}.png", i + 1);
-    let (_t, root) = write_exactly("sintel", |i| dirs.iter().map(|d| path(d, i)).collect(), &[]);
+    let (_t, root) = write_exactly(
+        "sintel",
+        |i| {
+            views
+                .iter()
+                .chain(&truth_dirs)
+                .map(|d| path(d, i))
+                .collect()
+        },
+        &[],
+    );
     let (mut occluded, mut out_of_view) = (0, 0);
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
+    for (i, r) in scenes() {
         for pass in ["clean", "final"] {
-            assert_png(&root, &path(&format!("{pass}_left"), i), &r.left);
-            assert_png(&root, &path(&format!("{pass}_right"), i), &r.right);
+            assert_pngs(
+                &root,
+                [
+                    path(&format!("{pass}_left"), i),
+                    path(&format!("{pass}_right"), i),
+                ],
+                &r,
+            );
         }
         let d = read(&root, &path("disparities", i), DisparityFormat::SintelRgb);
         // Sintel truncates to 1/16384 px (plus the f32 of a value below 64).
@@ -255,32 +231,15 @@ fn crestereo_writes_jpeg_views_and_16bit_disparity_over_32() {
     let (_t, root) = write_exactly(
         "crestereo",
         |i| {
-            ["left.jpg", "right.jpg", "left.disp.png", "right.disp.png"]
-                .iter()
-                .map(|s| format!("crestereo/tree/synth{i:06}_{s}"))
-                .collect()
+            let names = ["left.jpg", "right.jpg", "left.disp.png", "right.disp.png"];
+            suffixed(&format!("crestereo/tree/synth{i:06}_"), &names)
         },
         &[],
     );
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
+    for (i, r) in scenes() {
         let p = |s: &str| format!("crestereo/tree/synth{i:06}_{s}");
-        assert_jpeg(&root, &p("left.jpg"), &r.left);
-        assert_jpeg(&root, &p("right.jpg"), &r.right);
-        let f = DisparityFormat::Png16 { divisor: 32.0 };
-        let tol = 0.5 / 32.0 + 1e-4;
-        assert_dense_within(
-            &read(&root, &p("left.disp.png"), f),
-            &r.disp_left,
-            tol,
-            "left",
-        );
-        assert_dense_within(
-            &read(&root, &p("right.disp.png"), f),
-            &r.disp_right,
-            tol,
-            "right",
-        );
+        assert_jpegs(&root, [p("left.jpg"), p("right.jpg")], &r);
+        assert_png16_pair(&root, [p("left.disp.png"), p("right.disp.png")], 32.0, &r);
     }
 }
 
@@ -289,25 +248,10 @@ fn instereo2k_writes_png_views_and_16bit_disparity_over_100() {
     let names = ["left.png", "right.png", "left_disp.png", "right_disp.png"];
     let dir = |i: u64| format!("instereo2k/train/part1/{i:06}");
     let (_t, root) = write_exactly("instereo2k", |i| under(&dir(i), &names), &[]);
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
+    for (i, r) in scenes() {
         let p = |n: &str| format!("{}/{n}", dir(i));
-        assert_png(&root, &p("left.png"), &r.left);
-        assert_png(&root, &p("right.png"), &r.right);
-        let f = DisparityFormat::Png16 { divisor: 100.0 };
-        let tol = 0.5 / 100.0 + 1e-4;
-        assert_dense_within(
-            &read(&root, &p("left_disp.png"), f),
-            &r.disp_left,
-            tol,
-            "left",
-        );
-        assert_dense_within(
-            &read(&root, &p("right_disp.png"), f),
-            &r.disp_right,
-            tol,
-            "right",
-        );
+        assert_pngs(&root, [p("left.png"), p("right.png")], &r);
+        assert_png16_pair(&root, [p("left_disp.png"), p("right_disp.png")], 100.0, &r);
     }
 }
 
@@ -327,8 +271,7 @@ fn tartanair_writes_npy_depth_that_converts_back_with_bf_80() {
         bf: depth::TARTANAIR_BF,
     };
     assert_eq!(depth::TARTANAIR_BF, 80.0);
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
+    for (i, r) in scenes() {
         for (s, img, want) in [
             ("left", &r.left, &r.disp_left),
             ("right", &r.right, &r.disp_right),
@@ -376,10 +319,12 @@ fn vkitti2_writes_centimetre_depth_and_the_shared_intrinsics() {
     let f = DisparityFormat::Vkitti2Depth { fx: VKITTI2_FX };
     // Centimetres times disparity.
     let k = 100.0 * VKITTI2_FX * depth::VKITTI2_BASELINE_M;
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
-        assert_jpeg(&root, &cam("rgb", 0, i, "jpg"), &r.left);
-        assert_jpeg(&root, &cam("rgb", 1, i, "jpg"), &r.right);
+    for (i, r) in scenes() {
+        assert_jpegs(
+            &root,
+            [cam("rgb", 0, i, "jpg"), cam("rgb", 1, i, "jpg")],
+            &r,
+        );
         for (c, want) in [(0, &r.disp_left), (1, &r.disp_right)] {
             let got = read(&root, &cam("depth", c, i, "png"), f);
             assert_eq!(got.valid_count(), got.data().len(), "camera {c}: dense");
@@ -406,8 +351,8 @@ fn spring_writes_hdf5_disparity_at_twice_the_resolution() {
         v
     };
     let (_t, root) = write_exactly("spring", names, &[]);
-    for i in 0..u64::from(COUNT) {
-        let (r, n) = (truth(i), i + 1);
+    for (i, r) in scenes() {
+        let n = i + 1;
         for (s, img, want) in [
             ("left", &r.left, &r.disp_left),
             ("right", &r.right, &r.disp_right),
@@ -451,10 +396,15 @@ fn drivingstereo_writes_lidar_sparse_left_truth_over_256() {
         },
         &[],
     );
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
-        assert_jpeg(&root, &path("train-left-image", i, "jpg"), &r.left);
-        assert_jpeg(&root, &path("train-right-image", i, "jpg"), &r.right);
+    for (i, r) in scenes() {
+        assert_jpegs(
+            &root,
+            [
+                path("train-left-image", i, "jpg"),
+                path("train-right-image", i, "jpg"),
+            ],
+            &r,
+        );
         let f = DisparityFormat::Png16 { divisor: 256.0 };
         let got = read(&root, &path("train-disparity-map", i, "png"), f);
         assert_lidar_sparse(&got, i, 256.0, "drivingstereo");
@@ -472,11 +422,9 @@ fn booster_writes_both_views_npy_with_zero_as_invalid_and_a_validity_mask() {
     ];
     let dir = |i: u64| format!("booster/train/balanced/Synth{i:04}");
     let (_t, root) = write_exactly("booster", |i| under(&dir(i), &names), &[]);
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
+    for (i, r) in scenes() {
         let p = |n: &str| format!("{}/{n}", dir(i));
-        assert_png(&root, &p("camera_00/im0.png"), &r.left);
-        assert_png(&root, &p("camera_02/im0.png"), &r.right);
+        assert_pngs(&root, [p("camera_00/im0.png"), p("camera_02/im0.png")], &r);
         let got = read(&root, &p("disp_00.npy"), DisparityFormat::NpyZeroInvalid);
         assert_eq!(got, r.disp_left, "exact, dense");
         let got = read(&root, &p("disp_02.npy"), DisparityFormat::NpyZeroInvalid);
@@ -508,11 +456,9 @@ fn unrealstereo4k_writes_float32_npy_disparity_of_both_views() {
         },
         &[],
     );
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
+    for (i, r) in scenes() {
         let p = |d: &str, ext: &str| format!("unrealstereo4k/{i:05}/{d}/{i:05}.{ext}");
-        assert_png(&root, &p("Image0", "png"), &r.left);
-        assert_png(&root, &p("Image1", "png"), &r.right);
+        assert_pngs(&root, [p("Image0", "png"), p("Image1", "png")], &r);
         let left = read(&root, &p("Disp0", "npy"), DisparityFormat::Npy);
         let right = read(&root, &p("Disp1", "npy"), DisparityFormat::Npy);
         assert_eq!(left, r.disp_left);
@@ -545,10 +491,8 @@ fn argoverse_writes_timestamped_names_and_lidar_sparse_left_truth() {
         |i| vec![img("left", i), img("right", i), disp(i)],
         &[],
     );
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
-        assert_jpeg(&root, &img("left", i), &r.left);
-        assert_jpeg(&root, &img("right", i), &r.right);
+    for (i, r) in scenes() {
+        assert_jpegs(&root, [img("left", i), img("right", i)], &r);
         let got = read(&root, &disp(i), DisparityFormat::Png16 { divisor: 256.0 });
         assert_lidar_sparse(&got, i, 256.0, "argoverse");
     }
@@ -559,11 +503,9 @@ fn middlebury2021_writes_pfm_both_views_and_calib_without_masks() {
     let names = ["im0.png", "im1.png", "disp0.pfm", "disp1.pfm", "calib.txt"];
     let dir = |i: u64| format!("middlebury2021/data/Synth{i:04}");
     let (_t, root) = write_exactly("middlebury2021", |i| under(&dir(i), &names), &[]);
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
+    for (i, r) in scenes() {
         let p = |n: &str| format!("{}/{n}", dir(i));
-        assert_png(&root, &p("im0.png"), &r.left);
-        assert_png(&root, &p("im1.png"), &r.right);
+        assert_pngs(&root, [p("im0.png"), p("im1.png")], &r);
         assert_eq!(
             read(&root, &p("disp0.pfm"), DisparityFormat::Pfm),
             r.disp_left
@@ -596,8 +538,7 @@ fn check_scene_flow(root_dir: &str, sub: &str) {
         },
         &[],
     );
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
+    for (i, r) in scenes() {
         for (s, img, want) in [
             ("left", &r.left, &r.disp_left),
             ("right", &r.right, &r.disp_right),
@@ -621,25 +562,28 @@ fn driving_writes_scene_flow_names_with_pfm_both_views() {
 
 #[test]
 fn fsd_writes_jpeg_views_and_fsd_packed_left_disparity() {
-    let dir = "fsd/synth_scene";
+    let path =
+        |s: &str, kind: &str, i: u64, ext: &str| format!("fsd/synth_scene/{s}/{kind}/{i:06}.{ext}");
     let (_t, root) = write_exactly(
         "fsd",
         |i| {
             vec![
-                format!("{dir}/left/rgb/{i:06}.jpg"),
-                format!("{dir}/right/rgb/{i:06}.jpg"),
-                format!("{dir}/left/disparity/{i:06}.png"),
+                path("left", "rgb", i, "jpg"),
+                path("right", "rgb", i, "jpg"),
+                path("left", "disparity", i, "png"),
             ]
         },
         &[],
     );
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
-        assert_jpeg(&root, &format!("{dir}/left/rgb/{i:06}.jpg"), &r.left);
-        assert_jpeg(&root, &format!("{dir}/right/rgb/{i:06}.jpg"), &r.right);
+    for (i, r) in scenes() {
+        let views = [
+            path("left", "rgb", i, "jpg"),
+            path("right", "rgb", i, "jpg"),
+        ];
+        assert_jpegs(&root, views, &r);
         let got = read(
             &root,
-            &format!("{dir}/left/disparity/{i:06}.png"),
+            &path("left", "disparity", i, "png"),
             DisparityFormat::FsdRgb,
         );
         // FSD rounds to 1/1000 px (plus the f32 of a value below 64).
@@ -655,10 +599,8 @@ fn holopix50k_writes_jpeg_views_only() {
         |i| vec![path("left", i), path("right", i)],
         &[],
     );
-    for i in 0..u64::from(COUNT) {
-        let r = truth(i);
-        assert_jpeg(&root, &path("left", i), &r.left);
-        assert_jpeg(&root, &path("right", i), &r.right);
+    for (i, r) in scenes() {
+        assert_jpegs(&root, [path("left", i), path("right", i)], &r);
     }
 }
 
@@ -709,7 +651,7 @@ fn layout_all_writes_and_lists_every_layout() {
 
     let tmp = tempfile::tempdir().unwrap();
     let dir = tmp.path().join("all");
-    let out = synth(&dir, "all", &[]);
+    let out = synth(&dir, "all", &[], &[]);
     let listed = format!(" in {} -> ", every.join(", "));
     assert!(out.contains(&listed), "{out}");
     assert!(
@@ -735,7 +677,7 @@ fn layout_all_writes_and_lists_every_layout() {
         }
     }
     let alone = tmp.path().join("alone");
-    synth(&alone, &NEW.join(","), &[]);
+    synth(&alone, &NEW.join(","), &[], &[]);
     let alone = dataset_files(&alone);
     for (path, bytes) in &alone {
         assert!(tree.get(path) == Some(bytes), "{} differs", path.display());

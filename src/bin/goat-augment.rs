@@ -6,9 +6,7 @@ use std::process::ExitCode;
 use clap::{Args as ClapArgs, Parser};
 use goat_data::augment::preview::{load_samples, write_preview, PreviewSource};
 use goat_data::augment::{goat_pipeline, lab_stats_of_dirs, Pipeline};
-use goat_data::cli::{
-    exit_code, positive_usize, pretty_json, print_error, status, whole_u64, whole_usize,
-};
+use goat_data::cli::{exit_code, non_negative, positive, pretty_json, print_error, status};
 use goat_data::outln;
 
 /// Apply GOAT's training augmentations reproducibly: preview a pipeline on samples, or measure
@@ -52,13 +50,13 @@ struct PreviewArgs {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Augmented variants per sample.
-    #[arg(long, default_value_t = 4, value_name = "N", value_parser = whole_usize(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 4, value_name = "N", value_parser = non_negative::<usize>(), allow_negative_numbers = true)]
     variants: usize,
     /// Run seed.
-    #[arg(long, default_value_t = 0, value_parser = whole_u64(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0, value_parser = non_negative::<u64>(), allow_negative_numbers = true)]
     seed: u64,
     /// Most samples taken from ROOT.
-    #[arg(long, default_value_t = 6, value_name = "K", value_parser = positive_usize(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 6, value_name = "K", value_parser = positive::<usize>(), allow_negative_numbers = true)]
     limit: usize,
 }
 

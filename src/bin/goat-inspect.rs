@@ -4,9 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use goat_data::cli::{
-    exit_code, positive_f32, positive_f64, print_error, status, InFormatArg, ShareArgs,
-};
+use goat_data::cli::{exit_code, positive, print_error, status, InFormatArg, ShareArgs};
 use goat_data::formats::{self, kitti, pfm, ReadOptions, WriteOptions};
 use goat_data::inspect::{inspect_files, InspectOptions};
 use goat_data::{out, outln, Limits};
@@ -28,7 +26,7 @@ struct Args {
     #[arg(long, value_name = "PNG")]
     colorize: Option<String>,
     /// Largest disparity of the colour map (default: each map's maximum).
-    #[arg(long, value_name = "PX", value_parser = positive_f32(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "PX", value_parser = positive::<f32>(), allow_negative_numbers = true)]
     color_max: Option<f32>,
     /// Convert to this file; the extension picks the format (.pfm, .png = KITTI 16-bit, .exr,
     /// .npy, .pgm with --out-scale). With several inputs, include `{stem}` in the path.
@@ -38,10 +36,10 @@ struct Args {
     #[arg(long, value_enum, value_name = "FORMAT")]
     format: Option<InFormatArg>,
     /// Scale of 8-bit disparity inputs (d = v / scale): Middlebury v2 info.txt's first line.
-    #[arg(long, value_name = "S", value_parser = positive_f32(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", value_parser = positive::<f32>(), allow_negative_numbers = true)]
     scale: Option<f32>,
     /// Read 16-bit PNGs as Falling Things depth with this focal length in pixels.
-    #[arg(long, value_name = "FX", conflicts_with = "camera_settings", value_parser = positive_f64(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "FX", conflicts_with = "camera_settings", value_parser = positive::<f64>(), allow_negative_numbers = true)]
     fx: Option<f64>,
     /// Read 16-bit PNGs as Falling Things depth, with fx from this `_camera_settings.json`.
     #[arg(long, value_name = "JSON")]
@@ -50,7 +48,7 @@ struct Args {
     #[arg(long)]
     pfm_first_channel: bool,
     /// Write scaled 8-bit output (.png or .pgm) with this scale instead of KITTI 16-bit.
-    #[arg(long, value_name = "S", value_parser = positive_f32(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", value_parser = positive::<f32>(), allow_negative_numbers = true)]
     out_scale: Option<f32>,
     /// When converting to KITTI PNG, store disparities of 256 px or more as 255.996 instead of
     /// failing.

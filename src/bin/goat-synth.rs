@@ -5,10 +5,7 @@ use std::process::ExitCode;
 
 use clap::builder::PossibleValue;
 use clap::Parser;
-use goat_data::cli::{
-    exit_code, finish, positive_f64, positive_u64, positive_usize, progress, whole_u64,
-    whole_usize, BatchArgs,
-};
+use goat_data::cli::{exit_code, finish, non_negative, positive, progress, BatchArgs};
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
 
 /// Render synthetic rectified stereo scenes (textured background and slanted or fronto-parallel
@@ -26,25 +23,25 @@ struct Args {
     #[arg(long, value_name = "DIR")]
     out: PathBuf,
     /// Number of scenes.
-    #[arg(long, default_value_t = 8, value_name = "N", value_parser = positive_u64(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 8, value_name = "N", value_parser = positive::<u64>(), allow_negative_numbers = true)]
     count: u64,
     /// Run seed: scene i depends only on the seed and i.
-    #[arg(long, default_value_t = 0, value_parser = whole_u64(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0, value_parser = non_negative::<u64>(), allow_negative_numbers = true)]
     seed: u64,
     /// Image width in pixels.
-    #[arg(long, default_value_t = 640, value_name = "PX", value_parser = positive_usize(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 640, value_name = "PX", value_parser = positive::<usize>(), allow_negative_numbers = true)]
     width: usize,
     /// Image height in pixels.
-    #[arg(long, default_value_t = 360, value_name = "PX", value_parser = positive_usize(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 360, value_name = "PX", value_parser = positive::<usize>(), allow_negative_numbers = true)]
     height: usize,
     /// Largest disparity in pixels (below 250 so KITTI PNG can store it).
-    #[arg(long, default_value_t = 96.0, value_name = "PX", value_parser = positive_f64(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 96.0, value_name = "PX", value_parser = positive::<f64>(), allow_negative_numbers = true)]
     max_disparity: f64,
     /// Fewest objects per scene.
-    #[arg(long, default_value_t = 3, value_parser = whole_usize(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 3, value_parser = non_negative::<usize>(), allow_negative_numbers = true)]
     min_objects: usize,
     /// Most objects per scene.
-    #[arg(long, default_value_t = 7, value_parser = whole_usize(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 7, value_parser = non_negative::<usize>(), allow_negative_numbers = true)]
     max_objects: usize,
     /// Layouts to write (comma-separated; `all` for every one).
     #[arg(long, value_delimiter = ',', value_parser = layout_parser(), default_values_t = Layout::DEFAULT.map(|l| l.name().to_string()))]

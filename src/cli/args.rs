@@ -10,7 +10,7 @@ use clap::ValueEnum;
 
 use std::path::{Path, PathBuf};
 
-use super::{finite_non_negative_f32, positive_usize, ShareArgs};
+use super::{non_negative, positive, ShareArgs};
 use crate::dataset::{Family, Group, PairLayout};
 use crate::error::Result;
 use crate::eval::Benchmark;
@@ -67,10 +67,10 @@ pub struct ModelArgs {
     #[arg(long, value_name = "FILE")]
     pub ort_lib: Option<PathBuf>,
     /// ONNX Runtime intra-op threads per session (default: the spec's, else 1).
-    #[arg(long, value_name = "N", value_parser = positive_usize(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "N", value_parser = positive::<usize>(), allow_negative_numbers = true)]
     pub threads: Option<usize>,
     /// Model sessions run at once (2 lets both passes of a pair run concurrently).
-    #[arg(long, value_name = "N", default_value_t = 2, value_parser = positive_usize(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "N", default_value_t = 2, value_parser = positive::<usize>(), allow_negative_numbers = true)]
     pub sessions: usize,
 }
 
@@ -135,7 +135,7 @@ pub struct CheckArgs {
     #[arg(long, value_enum, default_value = "middlebury")]
     pub convention: ConventionArg,
     /// Override the preset's consistency threshold in pixels.
-    #[arg(long, value_name = "PX", value_parser = finite_non_negative_f32(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "PX", value_parser = non_negative::<f32>(), allow_negative_numbers = true)]
     pub threshold: Option<f32>,
     /// Override the preset's sampling of the target column.
     #[arg(long, value_enum)]

@@ -4,8 +4,8 @@
 use std::path::PathBuf;
 
 use super::{
-    finite_non_negative_f32, positive_f32, positive_f64, print_error, status, stdout_or_exit,
-    BenchmarkArg, InFormatArg, TableFormatArg, EXIT_OK,
+    non_negative, positive, print_error, status, stdout_or_exit, BenchmarkArg, InFormatArg,
+    TableFormatArg, EXIT_OK,
 };
 use crate::error::{Error, Result};
 use crate::eval::{
@@ -57,23 +57,23 @@ pub struct DispArgs {
     #[arg(long, value_name = "FILE|DIR")]
     pub obj_map: Option<PathBuf>,
     /// Bad-pixel thresholds in pixels (default: 1,3 generic; 2 Middlebury).
-    #[arg(long, value_delimiter = ',', value_name = "PX", value_parser = finite_non_negative_f32(), allow_negative_numbers = true)]
+    #[arg(long, value_delimiter = ',', value_name = "PX", value_parser = non_negative::<f32>(), allow_negative_numbers = true)]
     pub bad: Vec<f32>,
     /// Middlebury: maximum disparity at the prediction's resolution (calib.txt ndisp).
-    #[arg(long, default_value_t = 99_999.0, value_name = "PX", value_parser = positive_f32(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 99_999.0, value_name = "PX", value_parser = positive::<f32>(), allow_negative_numbers = true)]
     pub max_disp: f32,
     /// Middlebury: round predictions to integers first.
     #[arg(long)]
     pub round: bool,
     /// Scale of 8-bit disparity inputs (d = v / scale), and the divisor of `--gt-format png16`.
-    #[arg(long, value_name = "S", value_parser = positive_f32(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", value_parser = positive::<f32>(), allow_negative_numbers = true)]
     pub scale: Option<f32>,
     /// The ground truth's encoding where its bytes do not say (InStereo2K's `png16 --scale 100`,
     /// `sintel`, `tartanair`, `spring`, ...); a manifest's entries say it themselves.
     #[arg(long, value_enum, value_name = "FORMAT")]
     pub gt_format: Option<InFormatArg>,
     /// Focal length in pixels for `--gt-format vkitti2` or `falling-things`.
-    #[arg(long, value_name = "PX", value_parser = positive_f64(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "PX", value_parser = positive::<f64>(), allow_negative_numbers = true)]
     pub fx: Option<f64>,
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]

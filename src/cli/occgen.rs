@@ -4,9 +4,9 @@
 use std::path::PathBuf;
 
 use super::{
-    finish, finite_non_negative_f32, positive_f32, progress, BatchArgs, CheckArgs, ConventionArg,
-    DispFormatArg, FillArg, GoatDatasetArg, ModelArgs, PairLayoutArg, PlaceArg, ResolutionArg,
-    ResumeArgs, RoundingArg,
+    finish, non_negative, positive, progress, BatchArgs, CheckArgs, ConventionArg, DispFormatArg,
+    FillArg, GoatDatasetArg, ModelArgs, PairLayoutArg, PlaceArg, ResolutionArg, ResumeArgs,
+    RoundingArg,
 };
 use crate::error::Result;
 use crate::formats::ReadOptions;
@@ -49,7 +49,7 @@ pub struct GoatArgs {
     #[arg(long, default_value = "sttr", value_parser = ConventionArg::sttr_first())]
     pub convention: ConventionArg,
     /// Override the preset's consistency threshold in pixels.
-    #[arg(long, value_name = "PX", value_parser = finite_non_negative_f32(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "PX", value_parser = non_negative::<f32>(), allow_negative_numbers = true)]
     pub threshold: Option<f32>,
     /// Override the preset's sampling of the target column.
     #[arg(long, value_enum)]
@@ -127,7 +127,7 @@ pub struct LrArgs {
     #[arg(long, value_name = "DIR")]
     pub pass: Option<String>,
     /// Scale of 8-bit Middlebury 2003-2006 maps (default: 4 for .pgm, 3 for .png).
-    #[arg(long, value_name = "S", value_parser = positive_f32(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "S", value_parser = positive::<f32>(), allow_negative_numbers = true)]
     pub scale: Option<f32>,
     #[command(flatten)]
     #[allow(missing_docs)]

@@ -4,8 +4,7 @@
 use std::path::PathBuf;
 
 use super::{
-    finish, positive_u64, positive_usize, progress, whole_u64, ConventionArg, HashArg,
-    ShardFormatArg, ShareArgs,
+    finish, non_negative, positive, progress, ConventionArg, HashArg, ShardFormatArg, ShareArgs,
 };
 use crate::augment::Pipeline;
 use crate::error::{Error, Result};
@@ -22,7 +21,7 @@ pub struct WriteArgs {
     #[arg(long = "mix", value_name = "FILE:WEIGHT", conflicts_with = "manifest")]
     pub mix: Vec<String>,
     /// Samples in the mixture (default: the manifests' total).
-    #[arg(long, value_name = "N", requires = "mix", value_parser = positive_usize(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "N", requires = "mix", value_parser = positive::<usize>(), allow_negative_numbers = true)]
     pub mix_samples: Option<usize>,
     /// Take the samples from this manifest instead of scanning.
     #[arg(long, value_name = "FILE")]
@@ -34,19 +33,19 @@ pub struct WriteArgs {
     #[arg(long, default_value = "shard")]
     pub prefix: String,
     /// Most samples per shard.
-    #[arg(long, default_value_t = 1000, value_name = "N", value_parser = positive_usize(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1000, value_name = "N", value_parser = positive::<usize>(), allow_negative_numbers = true)]
     pub max_samples: usize,
     /// Most bytes per shard (estimated from the source files' sizes).
-    #[arg(long, value_name = "BYTES", value_parser = positive_u64(), allow_negative_numbers = true)]
+    #[arg(long, value_name = "BYTES", value_parser = positive::<u64>(), allow_negative_numbers = true)]
     pub max_bytes: Option<u64>,
     /// Augmentation pipeline JSON applied to every copy.
     #[arg(long, value_name = "JSON")]
     pub augment: Option<PathBuf>,
     /// Copies per sample.
-    #[arg(long, default_value_t = 1, value_name = "K", value_parser = positive_usize(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 1, value_name = "K", value_parser = positive::<usize>(), allow_negative_numbers = true)]
     pub copies: usize,
     /// Run seed of the augmentation.
-    #[arg(long, default_value_t = 0, value_parser = whole_u64(), allow_negative_numbers = true)]
+    #[arg(long, default_value_t = 0, value_parser = non_negative::<u64>(), allow_negative_numbers = true)]
     pub seed: u64,
     /// Convention of occlusion masks computed from both-view disparity.
     #[arg(long, value_parser = ConventionArg::sttr_first(), default_value = "sttr")]

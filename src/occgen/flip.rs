@@ -23,8 +23,8 @@ use serde::{Deserialize, Serialize};
 
 use super::{
     check_outputs, elapsed_ns, params_hash, run_share, share_suffix, with_suffix, write_summary,
-    write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList,
-    OutputFormats, Planned, Report, Seconds,
+    write_view, CheckRecord, Dirs, FrameCounts, FrameSource, GoatList, OutputFormats, Planned,
+    Report, Seconds, ViewFractions,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -88,23 +88,7 @@ impl ImagePair {
     /// starts a comment.
     pub fn from_list(list: &Path, text: &str) -> Result<Vec<Self>> {
         let mut out = Vec::new();
-        for (i, line) in text.lines().enumerate() {
-            let line = line.split('#').next().unwrap_or("").trim();
-            if line.is_empty() {
-                continue;
-            }
-            let f: Vec<&str> = line.split_whitespace().collect();
-            if !(2..=3).contains(&f.len()) {
-                return Err(Error::config(
-                    "pairs",
-                    format!(
-                        "line {}: expected `LEFT RIGHT [LEFT_GT]`, got {} fields: {line:?}",
-                        i + 1,
-                        f.len()
-                    ),
-                )
-                .at(list));
-            }
+        for f in crate::pairs::list_rows(list, text, &[2, 3], "`LEFT RIGHT [LEFT_GT]`")? {
             let left = PathBuf::from(f[0]);
             out.push(ImagePair {
                 key: left.with_extension("").to_string_lossy().into_owned(),
@@ -402,10 +386,9 @@ pub struct FlipSummary {
     pub fill: Fill,
     /// Hash of the parameters (names the journal).
     pub params_hash: String,
-    /// Pseudo-occluded fraction of the left views of every done frame.
-    pub occluded_left: Option<FractionStats>,
-    /// Pseudo-occluded fraction of the right views.
-    pub occluded_right: Option<FractionStats>,
+    /// Pseudo-occluded fraction of each view over every done frame.
+    #[serde(flatten)]
+    pub occluded: ViewFractions,
     /// Per-frame agreement of the pseudo left disparity with ground truth, where it exists.
     pub agreement: Vec<Agreement>,
     /// Pixel-weighted bad-3 over all scored frames.
@@ -435,7 +418,7 @@ impl FlipReport {
             model.display(),
             self.check.convention
         );
-        if let Some(s) = self.occluded_left {
+        if let Some(s) = self.occluded.occluded_left {
             out += &s.render_line("goat-occgen flip: pseudo-occluded fraction, left view");
         }
         for g in &self.agreement {
@@ -717,10 +700,9 @@ pub fn run_flip(
         progress,
         |p| run_frame(model, &dirs, p, opts, &timers),
     );
-    let (mut fl, mut fr, mut agree) = (Vec::new(), Vec::new(), Vec::new());
+    let (mut fractions, mut agree) = (Vec::new(), Vec::new());
     for (_, f) in run.done() {
-        fl.push(f.occluded.0);
-        fr.push(f.occluded.1);
+        fractions.push([f.occluded.0, f.occluded.1]);
         agree.extend(f.agreement.clone());
     }
 
@@ -753,8 +735,7 @@ pub fn run_flip(
         disparity: opts.disparity,
         fill: opts.fill,
         params_hash: hash,
-        occluded_left: FractionStats::of(&fl),
-        occluded_right: FractionStats::of(&fr),
+        occluded: ViewFractions::of(&fractions),
         agreement_bad3: Agreement::weighted(&agree, |a| a.bad3),
         agreement_epe: Agreement::weighted(&agree, |a| a.epe),
         agreement: agree,

@@ -9,8 +9,8 @@ use serde::Serialize;
 
 use super::{
     check_outputs, elapsed_ns, params_hash, run_share, share_suffix, with_suffix, write_summary,
-    write_view, CheckRecord, Dirs, FractionStats, FrameCounts, FrameSource, GoatList,
-    OutputFormats, Planned, Report, Seconds,
+    write_view, CheckRecord, Dirs, FrameCounts, FrameSource, GoatList, OutputFormats, Planned,
+    Report, Seconds, ViewFractions,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -112,10 +112,9 @@ pub struct LrSummary {
     pub outputs: OutputFormats,
     /// Hash of the parameters (names the journal).
     pub params_hash: String,
-    /// Occluded fraction (occluded or out of view) of the left views of every done frame.
-    pub occluded_left: Option<FractionStats>,
-    /// Occluded fraction of the right views of every done frame.
-    pub occluded_right: Option<FractionStats>,
+    /// Occluded fraction (occluded or out of view) of each view over every done frame.
+    #[serde(flatten)]
+    pub occluded: ViewFractions,
     /// Errors, one per bad frame and per name refused in the list (the first 1000).
     pub errors: Vec<String>,
     /// The GOAT-style file list written (its name under the output directory), if any.
@@ -142,7 +141,7 @@ impl LrReport {
             self.check.check.threshold,
             self.check.check.rounding
         );
-        if let Some(s) = self.occluded_left {
+        if let Some(s) = self.occluded.occluded_left {
             out += &s.render_line("goat-occgen lr: occluded fraction, left view");
         }
         if let Some(p) = &self.goat_list {
@@ -419,8 +418,7 @@ pub fn run_lr(
         vertical: opts.vertical,
         outputs: opts.outputs,
         params_hash: hash,
-        occluded_left: FractionStats::of(&fractions.iter().map(|f| f[0]).collect::<Vec<_>>()),
-        occluded_right: FractionStats::of(&fractions.iter().map(|f| f[1]).collect::<Vec<_>>()),
+        occluded: ViewFractions::of(&fractions),
         errors: run.errors(list_errors),
         goat_list,
         list_missing_images,

@@ -145,6 +145,28 @@ impl FractionStats {
     }
 }
 
+/// The occluded fraction of each view over a run's done frames: part of the summaries of `lr`
+/// and `flip` (flattened into them). For `lr` a pixel counts when occluded or out of view; for
+/// `flip` when the pseudo masks say so.
+#[derive(Debug, Clone, Copy, Serialize)]
+pub struct ViewFractions {
+    /// The left views'.
+    pub occluded_left: Option<FractionStats>,
+    /// The right views'.
+    pub occluded_right: Option<FractionStats>,
+}
+
+impl ViewFractions {
+    /// The statistics of per-frame `[left, right]` fractions.
+    pub(crate) fn of(frames: &[[f64; 2]]) -> Self {
+        let view = |i: usize| FractionStats::of(&frames.iter().map(|f| f[i]).collect::<Vec<_>>());
+        Self {
+            occluded_left: view(0),
+            occluded_right: view(1),
+        }
+    }
+}
+
 /// The journal format's version; part of every parameter hash, so journals of another format
 /// are ignored (their frames are recomputed).
 const JOURNAL_VERSION: u32 = 2;

@@ -154,18 +154,11 @@ enum Side {
 impl LrCheck {
     /// Labels of the left view and of the right view.
     pub fn run(&self, left: &DisparityMap, right: &DisparityMap) -> Result<(LabelMap, LabelMap)> {
-        if (left.width(), left.height()) != (right.width(), right.height()) {
-            return Err(Error::config(
-                "lr-check",
-                format!(
-                    "left disparity is {}x{} but right is {}x{}",
-                    left.width(),
-                    left.height(),
-                    right.width(),
-                    right.height()
-                ),
-            ));
-        }
+        Error::check_sizes(
+            "lr-check",
+            ("left disparity", (left.width(), left.height())),
+            ("right", (right.width(), right.height())),
+        )?;
         Ok((
             self.label(left, right, Side::Left),
             self.label(right, left, Side::Right),
@@ -487,11 +480,8 @@ mod tests {
     #[test]
     fn bottom_up_raw_rows_give_the_labels_of_the_canonical_maps() {
         // As goat-occgen feeds PFM payloads: rows reversed, NaN and -inf left in place.
-        let mut s = 0xb0770u64;
-        let mut next = || {
-            s = crate::rng::mix(s);
-            s
-        };
+        let mut rng = crate::rng::Rng::new(0xb0770u64);
+        let mut next = || rng.next_u64();
         for case in 0..40 {
             let (w, h) = (1 + (next() % 50) as usize, 1 + (next() % 5) as usize);
             let mut gen = || {
@@ -551,11 +541,8 @@ mod tests {
     #[test]
     fn vector_kernel_equals_the_scalar_f64_path() {
         // Every knob combination the kernel compiles, against the scalar path on the same maps.
-        let mut s = 0x5eedu64;
-        let mut next = || {
-            s = crate::rng::mix(s);
-            s
-        };
+        let mut rng = crate::rng::Rng::new(0x5eedu64);
+        let mut next = || rng.next_u64();
         let mut compared = 0usize;
         for case in 0..400 {
             let w = 1 + (next() % 70) as usize;
@@ -597,11 +584,8 @@ mod tests {
     fn sttr_preset_equals_a_transcription_of_the_numpy_rule() {
         // The STTR preset against a direct f64 transcription of STTR's numpy rule, on random
         // maps with missing, zero, negative and integer disparities.
-        let mut s = 0x1234u64;
-        let mut next = || {
-            s = crate::rng::mix(s);
-            s
-        };
+        let mut rng = crate::rng::Rng::new(0x1234u64);
+        let mut next = || rng.next_u64();
         for _ in 0..50 {
             let w = 1 + (next() % 40) as usize;
             let h = 1 + (next() % 4) as usize;

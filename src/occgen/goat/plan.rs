@@ -161,15 +161,46 @@ pub(super) fn plan(
     prefix: &Path,
 ) -> Result<(Vec<Frame>, Vec<Error>)> {
     let mut errors = Vec::new();
+    let c = Plan { root, opts, prefix };
+    let e = &mut errors;
     let mut frames = match opts.dataset {
-        GoatDataset::Sceneflow => sceneflow_frames(root, opts, prefix, &mut errors)?,
-        GoatDataset::Kitti2015 | GoatDataset::Kitti2012 => kitti_frames(root, opts, prefix)?,
-        d if d.is_middlebury() => middlebury_frames(root, opts, prefix, &mut errors)?,
-        GoatDataset::FallingThings => falling_things_frames(root, opts, prefix, &mut errors)?,
-        _ => eth3d_frames(root, prefix)?,
+        GoatDataset::Sceneflow => sceneflow_frames(&c, e)?,
+        GoatDataset::Kitti2015 | GoatDataset::Kitti2012 => kitti_frames(&c)?,
+        d if d.is_middlebury() => middlebury_frames(&c, e)?,
+        GoatDataset::FallingThings => falling_things_frames(&c, e)?,
+        _ => eth3d_frames(&c)?,
     };
     frames.sort_by(|a, b| a.key.cmp(&b.key));
     Ok((frames, errors))
+}
+
+/// What every dataset's planning reads: the dataset root, the options, and the dataset's
+/// directory under the datapath.
+#[derive(Clone, Copy)]
+struct Plan<'a> {
+    root: &'a Path,
+    opts: &'a GoatOptions,
+    prefix: &'a Path,
+}
+
+impl Plan<'_> {
+    /// A GOAT path (relative to the dataset's directory) relative to the datapath.
+    fn at(&self, p: PathBuf) -> PathBuf {
+        self.prefix.join(p)
+    }
+
+    /// The both-view frames of `layout` (images from `pass`), their discovery errors added to
+    /// `errors`.
+    fn both_view(
+        &self,
+        layout: dataset::PairLayout,
+        pass: Option<&str>,
+        errors: &mut Vec<Error>,
+    ) -> Result<Vec<DisparityPair>> {
+        let (pairs, errs) = dataset::both_view_frames(self.root, layout, pass, None)?;
+        errors.extend(errs);
+        Ok(pairs)
+    }
 }
 
 /// How a both-view frame's disparities are read.
@@ -183,22 +214,11 @@ fn read_of(p: &DisparityPair, opts: &GoatOptions) -> ReadOptions {
 }
 
 /// SceneFlow: both views checked, every file at its path in GOAT's SceneFlow tree.
-fn sceneflow_frames(
-    root: &Path,
-    opts: &GoatOptions,
-    prefix: &Path,
-    errors: &mut Vec<Error>,
-) -> Result<Vec<Frame>> {
-    let at = |p: PathBuf| prefix.join(p);
+fn sceneflow_frames(c: &Plan, errors: &mut Vec<Error>) -> Result<Vec<Frame>> {
+    let Plan { root, opts, .. } = *c;
     let mut frames = Vec::new();
-    let (pairs, errs) = dataset::both_view_frames(
-        root,
-        dataset::PairLayout::Sceneflow,
-        opts.pass.as_deref(),
-        None,
-    )?;
-    errors.extend(errs);
-    for p in pairs {
+    let pass = opts.pass.as_deref();
+    for p in c.both_view(dataset::PairLayout::Sceneflow, pass, errors)? {
         let (Some(li), Some(ri)) = (&p.left_image, &p.right_image) else {
             errors.push(Error::config("goat", "no images for this frame").at(&root.join(&p.left)));
             continue;
@@ -244,7 +264,7 @@ fn sceneflow_frames(
             .left
             .components()
             .any(|c| c.as_os_str() == "TEST" || (subset && c.as_os_str() == "val"));
-        let (g, occ) = (g.map(at), occ.map(at));
+        let (g, occ) = (g.map(|p| c.at(p)), occ.map(|p| c.at(p)));
         frames.push(lr_frame(
             &p,
             [li, ri],
@@ -287,8 +307,9 @@ fn lr_frame(
 }
 
 /// KITTI 2015 / 2012: the left mask (and pseudo ground truth) by flipped inference.
-fn kitti_frames(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<Vec<Frame>> {
-    let at = |p: PathBuf| prefix.join(p);
+fn kitti_frames(c: &Plan) -> Result<Vec<Frame>> {
+    let Plan { root, opts, .. } = *c;
+    let at = |p: PathBuf| c.at(p);
     let mut frames = Vec::new();
     let (dirs, pseudo_dir) = if opts.dataset == GoatDataset::Kitti2015 {
         (["image_2", "image_3", "disp_occ_0"], "disp_occ_0_pseudo_gt")
@@ -332,18 +353,11 @@ fn kitti_frames(root: &Path, opts: &GoatOptions, prefix: &Path) -> Result<Vec<Fr
 }
 
 /// Falling Things: both views checked (depth for both), GOAT's three lists.
-fn falling_things_frames(
-    root: &Path,
-    opts: &GoatOptions,
-    prefix: &Path,
-    errors: &mut Vec<Error>,
-) -> Result<Vec<Frame>> {
-    let at = |p: PathBuf| prefix.join(p);
+fn falling_things_frames(c: &Plan, errors: &mut Vec<Error>) -> Result<Vec<Frame>> {
+    let opts = c.opts;
+    let at = |p: PathBuf| c.at(p);
     let mut frames = Vec::new();
-    let (pairs, errs) =
-        dataset::both_view_frames(root, dataset::PairLayout::FallingThings, None, None)?;
-    errors.extend(errs);
-    for p in pairs {
+    for p in c.both_view(dataset::PairLayout::FallingThings, None, errors)? {
         let (Some(li), Some(ri)) = (&p.left_image, &p.right_image) else {
             continue;
         };
@@ -382,10 +396,10 @@ fn falling_things_frames(
 }
 
 /// ETH3D: images and ground truth re-homed, nothing computed.
-fn eth3d_frames(root: &Path, prefix: &Path) -> Result<Vec<Frame>> {
-    let at = |p: PathBuf| prefix.join(p);
+fn eth3d_frames(c: &Plan) -> Result<Vec<Frame>> {
+    let at = |p: PathBuf| c.at(p);
     let mut frames = Vec::new();
-    for e in dataset::scan(root)? {
+    for e in dataset::scan(c.root)? {
         if dataset::info(&e.dataset).map(|i| i.family) != Some(dataset::Family::Eth3d) {
             continue;
         }
@@ -442,12 +456,8 @@ fn middlebury_2005_size(root: &Path, rel: &Path, limits: &Limits) -> Option<usiz
 /// that needs no resampling where the release has one (MiddEval3's `trainingH`, a 2005
 /// `HalfSize` scene), else from the largest. Scenes with left ground truth but no right one are
 /// reported (the check needs both).
-fn middlebury_frames(
-    root: &Path,
-    opts: &GoatOptions,
-    prefix: &Path,
-    errors: &mut Vec<Error>,
-) -> Result<Vec<Frame>> {
+fn middlebury_frames(c: &Plan, errors: &mut Vec<Error>) -> Result<Vec<Frame>> {
+    let Plan { root, opts, prefix } = *c;
     let d = opts.dataset;
     let target = opts.resolution.divisor();
     // Per output scene directory: (source size, frame), and the error of a source too small.
