@@ -19,6 +19,18 @@ pub mod shards;
 pub use crate::batch::{pretty_json, BatchReport, NoProgress, Progress, WorkerShare};
 pub use args::*;
 
+/// The entries of the manifest at `manifest`, or where there is none those a scan of `root`
+/// finds ([`crate::dataset::scan`]): what every tool that takes `--manifest` reads.
+pub fn entries(
+    manifest: Option<&std::path::Path>,
+    root: &std::path::Path,
+) -> crate::Result<Vec<crate::manifest::Entry>> {
+    match manifest {
+        Some(m) => crate::manifest::read(m),
+        None => crate::dataset::scan(root),
+    }
+}
+
 /// Exit code: everything ran and nothing was wrong.
 pub const EXIT_OK: u8 = 0;
 /// Exit code: the run completed but found problems (bad items, warnings asked to fail).

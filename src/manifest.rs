@@ -242,15 +242,6 @@ pub fn parse(text: &str, path: &Path) -> Result<Vec<Entry>> {
     Ok(out)
 }
 
-/// The entries of the manifest at `manifest`, or where there is none those a scan of `root`
-/// finds ([`crate::dataset::scan`]): what every tool that takes `--manifest` reads.
-pub fn read_or_scan(manifest: Option<&Path>, root: &Path) -> Result<Vec<Entry>> {
-    match manifest {
-        Some(m) => read(m),
-        None => crate::dataset::scan(root),
-    }
-}
-
 /// Reads a manifest file.
 pub fn read(path: &Path) -> Result<Vec<Entry>> {
     parse(&read_text(path)?, path)

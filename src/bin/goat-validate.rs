@@ -5,7 +5,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use goat_data::cli::{exit_code, pretty_json, status, FailOnArg};
-use goat_data::manifest::{self, Entry};
+use goat_data::manifest::Entry;
 use goat_data::validate::{validate, Severity, ValidateOptions};
 use goat_data::{out, outln};
 
@@ -54,7 +54,7 @@ fn run(a: Args) -> goat_data::Result<u8> {
             .collect();
         (report, names)
     } else {
-        let entries = manifest::read_or_scan(a.manifest.as_deref(), &a.root)?;
+        let entries = goat_data::cli::entries(a.manifest.as_deref(), &a.root)?;
         if entries.is_empty() {
             return Err(goat_data::Error::config(
                 "validate",

@@ -172,7 +172,7 @@ impl OccArgs {
 impl ShippedArgs {
     /// Runs `goat-eval shipped`; returns the exit code.
     pub fn run(&self) -> Result<u8> {
-        let entries = crate::manifest::read_or_scan(self.manifest.as_deref(), &self.root)?;
+        let entries = super::entries(self.manifest.as_deref(), &self.root)?;
         let truth = if self.with_out_of_frame {
             ShippedTruth::WithOutOfFrame
         } else {

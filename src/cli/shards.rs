@@ -83,7 +83,7 @@ impl WriteArgs {
     /// Runs `goat-shards write`; returns the exit code.
     pub fn run(&self) -> Result<u8> {
         let entries = if self.mix.is_empty() {
-            crate::manifest::read_or_scan(self.manifest.as_deref(), &self.root)?
+            super::entries(self.manifest.as_deref(), &self.root)?
         } else {
             mixture::read_specs(&self.mix, self.mix_samples)?
         };

@@ -585,20 +585,16 @@ fn run_frame(
         out.write(&p, &encode_disp(opts.disparity, d)?)?;
         files.push(p);
     }
-    let fl = write_view(
-        out,
-        &with_suffix(&sl, ".occ"),
-        &ll,
-        &opts.outputs,
-        &mut files,
-    )?;
-    let fr = write_view(
-        out,
-        &with_suffix(&sr, ".occ"),
-        &lr,
-        &opts.outputs,
-        &mut files,
-    )?;
+    let mut mask = |stem: &Path, labels: &LabelMap| {
+        write_view(
+            out,
+            &with_suffix(stem, ".occ"),
+            labels,
+            &opts.outputs,
+            &mut files,
+        )
+    };
+    let (fl, fr) = (mask(&sl, &ll)?, mask(&sr, &lr)?);
     for (occlusion, stem) in [(&occ_l, &sl), (&occ_r, &sr)] {
         if let Some(o) = occlusion {
             let (w, h) = (dl.width(), dl.height());

@@ -691,22 +691,13 @@ mod tests {
         );
         // A target with no ground truth is occluded for Middlebury, unknown for STTR.
         let r2 = map(8, &[&[1.0, 3.0, 3.0, 3.0, 1.0, 1.0, inf, 1.0]]);
-        assert_eq!(
-            Convention::Middlebury
-                .check()
-                .run_left(&l, &r2)
-                .unwrap()
-                .get(7, 0),
-            Occluded
-        );
-        assert_eq!(
-            Convention::Sttr
-                .check()
-                .run_left(&l, &r2)
-                .unwrap()
-                .get(7, 0),
-            Unknown
-        );
+        for (convention, label) in [
+            (Convention::Middlebury, Occluded),
+            (Convention::Sttr, Unknown),
+        ] {
+            let got = convention.check().run_left(&l, &r2).unwrap().get(7, 0);
+            assert_eq!(got, label, "{convention:?}");
+        }
     }
 
     #[test]
