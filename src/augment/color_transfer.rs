@@ -25,7 +25,9 @@ impl LabStats {
 
 const WHITE: [f64; 3] = [0.950_47, 1.0, 1.088_83];
 
-fn to_linear(c: f64) -> f64 {
+/// An sRGB channel value in [0, 1] to linear light (IEC 61966-2-1); goat-synth's renderer
+/// uses it too.
+pub(crate) fn to_linear(c: f64) -> f64 {
     if c <= 0.040_45 {
         c / 12.92
     } else {
@@ -33,7 +35,8 @@ fn to_linear(c: f64) -> f64 {
     }
 }
 
-fn from_linear(c: f64) -> f64 {
+/// Linear light to an sRGB channel value, [`to_linear`]'s inverse.
+pub(crate) fn from_linear(c: f64) -> f64 {
     if c <= 0.003_130_8 {
         12.92 * c
     } else {

@@ -1,7 +1,7 @@
 //! The one place that knows dataset layouts: their names, families, scales, splits and counts.
 //!
-//! [`scan`] walks a tree once and describes every sample as a manifest [`Entry`] (the layouts are
-//! listed in [`scan`]'s module, `dataset/scan.rs`, and `docs/datasets.md` has the facts with
+//! [`scan()`] walks a tree once and describes every sample as a manifest [`Entry`] (the layouts are
+//! listed in the `scan` module's docs, `dataset/scan.rs`, and `docs/datasets.md` has the facts with
 //! their sources). Every tool gets its frames from here: manifests, validation and shards take
 //! the entries; `goat-occgen lr` takes [`both_view_frames`] (entries with disparity for both
 //! views, plus disparity-only downloads); `goat-occgen flip` takes the entries' image pairs;
@@ -317,8 +317,9 @@ impl PairLayout {
     }
 }
 
-/// Image directories preferred for a SceneFlow frame, in order (a frame found in several passes
-/// is one frame for the check, listed with the first of these that it has).
+/// The image directories (passes) of SceneFlow-style layouts, in the order preferred for a frame
+/// (a frame found in several passes is one frame for the check, listed with the first of these
+/// that it has).
 const SCENEFLOW_IMAGE_DIRS: [&str; 7] = [
     "frames_cleanpass",
     "RGB_cleanpass",
@@ -435,7 +436,7 @@ pub fn pairs_from_manifest(entries: &[Entry]) -> Vec<DisparityPair> {
 }
 
 /// Every frame below `root` with disparity for both views, for `layout`, sorted by key: the
-/// samples of [`scan`] that have both disparities (a SceneFlow frame in several passes once,
+/// samples of [`scan()`] that have both disparities (a SceneFlow frame in several passes once,
 /// with the images of `pass` if it has them, else of the first of `frames_cleanpass`,
 /// `RGB_cleanpass`, `frames_finalpass`, `RGB_finalpass`, `images`), and disparity downloads
 /// without images. `scale` overrides the 8-bit scale of Middlebury 2003-2006. A frame whose
@@ -544,7 +545,7 @@ pub const LEFT_ONLY: [Family; 5] = [
     Family::Fsd,
 ];
 
-/// The samples of [`scan`] of the [`LEFT_ONLY`] families with their ground truth (KITTI,
+/// The samples of [`scan()`] of the [`LEFT_ONLY`] families with their ground truth (KITTI,
 /// Sintel, DrivingStereo, Argoverse, FSD), sorted by key.
 pub fn left_only_frames(root: &Path) -> Result<Vec<LeftOnlyFrame>> {
     Ok(scan(root)?
@@ -562,16 +563,23 @@ pub fn left_only_frames(root: &Path) -> Result<Vec<LeftOnlyFrame>> {
         .collect())
 }
 
+/// A temporary tree holding a placeholder file at each of `files` (relative paths).
+#[cfg(test)]
+fn tree(files: &[&str]) -> tempfile::TempDir {
+    let t = tempfile::tempdir().unwrap();
+    for f in files {
+        crate::testutil::touch(t.path(), f);
+    }
+    t
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::testutil::touch;
 
     #[test]
     fn finds_both_view_frames_in_stable_order() {
-        let t = tempfile::tempdir().unwrap();
-        let r = t.path();
-        for f in [
+        let t = tree(&[
             "ft/disparity/TRAIN/A/0001/left/0006.pfm",
             "ft/disparity/TRAIN/A/0001/right/0006.pfm",
             "ft/frames_finalpass/TRAIN/A/0001/left/0006.png",
@@ -592,9 +600,8 @@ mod tests {
             "2005/ArtHalf/view5.png",
             "2005/ArtHalf/disp1.png",
             "2005/ArtHalf/disp5.png",
-        ] {
-            touch(r, f);
-        }
+        ]);
+        let r = t.path();
         let (pairs, errors) = both_view_frames(r, PairLayout::Auto, None, None).unwrap();
         let keys: Vec<&str> = pairs.iter().map(|p| p.key.as_str()).collect();
         assert_eq!(
@@ -645,9 +652,7 @@ mod tests {
 
     #[test]
     fn finds_kitti_frames_with_their_right_image_and_ground_truth() {
-        let t = tempfile::tempdir().unwrap();
-        let r = t.path();
-        for f in [
+        let t = tree(&[
             "training/image_2/000000_10.png",
             "training/image_3/000000_10.png",
             "training/disp_occ_0/000000_10.png",
@@ -656,9 +661,8 @@ mod tests {
             "k12/colored_0/000005_10.png",
             "k12/colored_1/000005_10.png",
             "k12/disp_occ/000005_10.png",
-        ] {
-            touch(r, f);
-        }
+        ]);
+        let r = t.path();
         let frames = left_only_frames(r).unwrap();
         let keys: Vec<&str> = frames.iter().map(|f| f.key.as_str()).collect();
         assert_eq!(
@@ -676,6 +680,12 @@ mod tests {
         for d in DATASETS.iter().chain(SYNTH.iter()) {
             assert_eq!(info(d.name), Some(*d));
         }
+        // One goat-synth name per layout, the scanner's `goat-synth/<layout>`.
+        let layouts: Vec<String> = crate::synth::Layout::ALL
+            .iter()
+            .map(|l| format!("goat-synth/{}", l.name()))
+            .collect();
+        assert_eq!(SYNTH.map(|d| d.name).to_vec(), layouts);
         assert!(info("goat-synth/sceneflow").unwrap().dense);
         assert_eq!(info("nope"), None);
     }

@@ -16,11 +16,9 @@
 //! | the later families (Sintel, CREStereo, ... Holopix50k) | `scan/more.rs` | its table |
 //!
 //! A root holding `goat-synth.json` is goat-synth output: a frame under one of goat-synth's layout
-//! directories ([`SYNTH_DIRS`]) whose layout is of the family found is named after that layout
-//! (`goat-synth/sceneflow`, `goat-synth/kitti`, `goat-synth/middlebury`, `goat-synth/kitti2015`,
-//! `goat-synth/kitti2012`, `goat-synth/middlebury2014`, `goat-synth/middlebury2005`,
-//! `goat-synth/middlebury2006`, `goat-synth/fallingthings`, `goat-synth/eth3d`, and one per later
-//! layout: `goat-synth/sintel` ... `goat-synth/holopix50k`), so the real
+//! directories ([`Layout::dir`]: `sceneflow/`, `kitti_2015/`, `fat/`, ...) whose layout is of the
+//! family found is named after that layout, `goat-synth/<layout>` ([`Layout::name`]:
+//! `goat-synth/sceneflow`, `goat-synth/kitti2015`, `goat-synth/fallingthings`, ...), so the real
 //! datasets' names (and their split counts) never describe synthetic frames. Anything else below
 //! such a root keeps the names it always had: SceneFlow, KITTI and Middlebury 2014-style frames
 //! `goat-synth/{sceneflow,kitti,middlebury}`, the other layouts their real names.
@@ -30,57 +28,15 @@ use std::path::{Path, PathBuf};
 use crate::error::{Error, Result};
 use crate::manifest::{DispEncoding, Entry};
 use crate::pairs::replace_component;
+use crate::synth::Layout;
 
-use super::{info, middlebury_scale, DisparityOnly};
+use super::{info, middlebury_scale, DisparityOnly, SCENEFLOW_IMAGE_DIRS};
 
 mod more;
-
-/// goat-synth's layout directories (the first component below a goat-synth root) and the
-/// dataset name of the frames each holds (`synth::Layout::files` writes these directories;
-/// `tests/synth_layouts.rs` checks every layout's frames come back with these names).
-const SYNTH_DIRS: [(&str, &str); 25] = [
-    ("sceneflow", "goat-synth/sceneflow"),
-    ("kitti", "goat-synth/kitti"),
-    ("middlebury", "goat-synth/middlebury"),
-    ("kitti_2015", "goat-synth/kitti2015"),
-    ("kitti_2012", "goat-synth/kitti2012"),
-    ("middlebury2014", "goat-synth/middlebury2014"),
-    ("middlebury2005", "goat-synth/middlebury2005"),
-    ("middlebury2006", "goat-synth/middlebury2006"),
-    ("fat", "goat-synth/fallingthings"),
-    ("eth3d", "goat-synth/eth3d"),
-    ("sintel", "goat-synth/sintel"),
-    ("crestereo", "goat-synth/crestereo"),
-    ("instereo2k", "goat-synth/instereo2k"),
-    ("tartanair", "goat-synth/tartanair"),
-    ("vkitti2", "goat-synth/vkitti2"),
-    ("spring", "goat-synth/spring"),
-    ("drivingstereo", "goat-synth/drivingstereo"),
-    ("booster", "goat-synth/booster"),
-    ("unrealstereo4k", "goat-synth/unrealstereo4k"),
-    ("argoverse", "goat-synth/argoverse"),
-    ("middlebury2021", "goat-synth/middlebury2021"),
-    ("monkaa", "goat-synth/monkaa"),
-    ("driving", "goat-synth/driving"),
-    ("fsd", "goat-synth/fsd"),
-    ("holopix50k", "goat-synth/holopix50k"),
-];
 
 fn has_component(p: &Path, name: &str) -> bool {
     p.components().any(|c| c.as_os_str() == name)
 }
-
-/// Image directories of SceneFlow-style layouts (`images` is a generic name: it only counts
-/// when the left disparity exists).
-const PASSES: [&str; 7] = [
-    "frames_cleanpass",
-    "frames_finalpass",
-    "RGB_cleanpass",
-    "RGB_finalpass",
-    "image_clean",
-    "image_final",
-    "images",
-];
 
 /// Whether a SceneFlow frame `.../PASS/SCENE/left/NAME.png` is Monkaa's: exactly one directory
 /// (the scene) between the pass and `left/` (FlyingThings3D has `TRAIN/A/0000`, Driving
@@ -120,16 +76,22 @@ impl Scanner<'_> {
         }
         let family = |n: &str| info(n).map(|d| d.family);
         let top = rel.components().next().and_then(|c| c.as_os_str().to_str());
-        let layout = SYNTH_DIRS
-            .iter()
-            .find(|(dir, _)| Some(*dir) == top)
-            .map(|(_, name)| *name)
+        let layout = Layout::ALL
+            .into_iter()
+            .find(|l| Some(l.dir()) == top)
+            .map(|l| format!("goat-synth/{}", l.name()))
             .filter(|name| family(name).is_some() && family(name) == family(plain));
         match (layout, fallback) {
-            (Some(name), _) => name.to_string(),
+            (Some(name), _) => name,
             (None, Some(f)) => format!("goat-synth/{f}"),
             (None, None) => plain.to_string(),
         }
+    }
+
+    /// The sample with the left image `rel` and the right image `right`, of the dataset
+    /// [`Scanner::name`] gives it.
+    fn sample(&self, rel: &Path, right: PathBuf, plain: &str, fallback: Option<&str>) -> Entry {
+        Entry::new(&self.name(rel, plain, fallback), rel.to_path_buf(), right)
     }
 
     /// The sample whose left image is `rel`, if `rel` is one in a known layout.
@@ -175,7 +137,10 @@ impl Scanner<'_> {
 
     /// SceneFlow: `.../{frames,RGB}_{clean,final}pass/.../left/NAME.png`.
     fn sceneflow(&self, rel: &Path) -> Option<Entry> {
-        let pass = PASSES.iter().find(|p| has_component(rel, p))?;
+        // `images` is a generic name: it only counts when the left disparity exists (below).
+        let pass = SCENEFLOW_IMAGE_DIRS
+            .iter()
+            .find(|p| has_component(rel, p))?;
         let right = replace_component(rel, "left", "right")?;
         if !self.exists(&right) {
             return None;
@@ -189,11 +154,7 @@ impl Scanner<'_> {
         } else {
             "sceneflow"
         };
-        let mut e = Entry::new(
-            &self.name(rel, dataset, Some("sceneflow")),
-            rel.to_path_buf(),
-            right,
-        );
+        let mut e = self.sample(rel, right, dataset, Some("sceneflow"));
         e.split = ["TRAIN", "TEST"]
             .iter()
             .find(|s| has_component(rel, s))
@@ -224,11 +185,7 @@ impl Scanner<'_> {
         if !self.exists(&right) {
             return None;
         }
-        let mut e = Entry::new(
-            &self.name(rel, name, Some("kitti")),
-            rel.to_path_buf(),
-            right,
-        );
+        let mut e = self.sample(rel, right, name, Some("kitti"));
         e.split = rel
             .parent()?
             .parent()
@@ -269,11 +226,7 @@ impl Scanner<'_> {
         } else {
             "middlebury2014"
         };
-        let mut e = Entry::new(
-            &self.name(rel, dataset, Some("middlebury")),
-            rel.to_path_buf(),
-            dir.join("im1.png"),
-        );
+        let mut e = self.sample(rel, dir.join("im1.png"), dataset, Some("middlebury"));
         e.split = (grand.starts_with("two_view_") || middeval).then(|| grand.to_string());
         let gt_dir = if grand.starts_with("two_view_") {
             replace_component(&dir, grand, &format!("{grand}_gt")).unwrap_or(dir.clone())
@@ -302,11 +255,7 @@ impl Scanner<'_> {
         } else {
             middlebury_scale(rel)
         };
-        let mut e = Entry::new(
-            &self.name(rel, dataset, None),
-            rel.to_path_buf(),
-            dir.join(right),
-        );
+        let mut e = self.sample(rel, dir.join(right), dataset, None);
         e.disp_left = self.some_if(dir.join(disps[0]));
         e.disp_right = self.some_if(dir.join(disps[1]));
         e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
@@ -334,11 +283,7 @@ impl Scanner<'_> {
         if !self.exists(&right) {
             return None;
         }
-        let mut e = Entry::new(
-            &self.name(rel, "fallingthings", None),
-            rel.to_path_buf(),
-            right,
-        );
+        let mut e = self.sample(rel, right, "fallingthings", None);
         e.disp_left = self.some_if(dir.join(format!("{stem}.left.depth.png")));
         e.disp_right = self.some_if(dir.join(format!("{stem}.right.depth.png")));
         e.calib = self.some_if(dir.join("_camera_settings.json"));
@@ -410,7 +355,7 @@ impl Scanner<'_> {
             && file.ends_with(".pfm")
         {
             let image = |p: &Path| {
-                PASSES.iter().any(|pass| {
+                SCENEFLOW_IMAGE_DIRS.iter().any(|pass| {
                     replace_component(p, "disparity", pass)
                         .is_some_and(|q| self.exists(&q.with_extension("png")))
                 })
@@ -442,14 +387,20 @@ impl Scanner<'_> {
 
 #[cfg(test)]
 mod tests {
+    use super::super::tree;
     use super::*;
-    use crate::testutil::touch;
+
+    /// The key and dataset name of each entry.
+    fn keys_and_names(entries: &[Entry]) -> Vec<(&str, &str)> {
+        entries
+            .iter()
+            .map(|e| (e.key.as_str(), e.dataset.as_str()))
+            .collect()
+    }
 
     #[test]
     fn recognises_every_layout() {
-        let t = tempfile::tempdir().unwrap();
-        let r = t.path();
-        for f in [
+        let t = tree(&[
             "ft/frames_cleanpass/TRAIN/A/0000/left/0006.png",
             "ft/frames_cleanpass/TRAIN/A/0000/right/0006.png",
             "ft/disparity/TRAIN/A/0000/left/0006.pfm",
@@ -477,21 +428,16 @@ mod tests {
             "fat/kitchen_0/000000.left.jpg",
             "fat/kitchen_0/000000.right.jpg",
             "fat/kitchen_0/000000.left.depth.png",
-        ] {
-            touch(r, f);
-        }
+        ]);
+        let r = t.path();
         std::fs::write(
             r.join("fat/kitchen_0/_camera_settings.json"),
             r#"{"camera_settings": [{"name": "Left", "intrinsic_settings": {"fx": 768.16}}]}"#,
         )
         .unwrap();
         let entries = super::super::scan(r).unwrap();
-        let got: Vec<(&str, &str)> = entries
-            .iter()
-            .map(|e| (e.key.as_str(), e.dataset.as_str()))
-            .collect();
         assert_eq!(
-            got,
+            keys_and_names(&entries),
             [
                 ("2003/teddy/im2", "middlebury2003"),
                 ("2005/Art/view1", "middlebury2005"),
@@ -528,9 +474,7 @@ mod tests {
 
     #[test]
     fn a_goat_synth_root_names_frames_after_their_layout_directory() {
-        let t = tempfile::tempdir().unwrap();
-        let r = t.path();
-        for f in [
+        let t = tree(&[
             "goat-synth.json",
             "kitti_2012/training/colored_0/000000_10.png",
             "kitti_2012/training/colored_1/000000_10.png",
@@ -546,16 +490,10 @@ mod tests {
             "middlebury2014/training/image_3/000000_10.png",
             "m2005/ArtHalf/view1.png",
             "m2005/ArtHalf/view5.png",
-        ] {
-            touch(r, f);
-        }
-        let entries = super::super::scan(r).unwrap();
-        let got: Vec<(&str, &str)> = entries
-            .iter()
-            .map(|e| (e.key.as_str(), e.dataset.as_str()))
-            .collect();
+        ]);
+        let entries = super::super::scan(t.path()).unwrap();
         assert_eq!(
-            got,
+            keys_and_names(&entries),
             [
                 ("eth3d/two_view_training/synth_0000/im0", "goat-synth/eth3d"),
                 (

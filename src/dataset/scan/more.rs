@@ -143,7 +143,15 @@ impl Scanner<'_> {
 
     fn pair(&self, rel: &Path, right: PathBuf, dataset: &str) -> Option<Entry> {
         self.exists(&right)
-            .then(|| Entry::new(&self.name(rel, dataset, None), rel.to_path_buf(), right))
+            .then(|| self.sample(rel, right, dataset, None))
+    }
+
+    /// [`Scanner::pair`] for the layouts that name both the directory and the file after the
+    /// side: the right image is `right_file` in the directory `rel` has with its `dirs.0`
+    /// component renamed `dirs.1`.
+    fn twin(&self, rel: &Path, dirs: (&str, &str), right_file: &str, ds: &str) -> Option<Entry> {
+        let right = replace_component(rel, dirs.0, dirs.1)?;
+        self.pair(rel, with_name(&right, right_file), ds)
     }
 
     /// MPI Sintel stereo: `training/{clean,final}_left/SCENE/frame_NNNN.png`.
@@ -194,12 +202,8 @@ impl Scanner<'_> {
     /// TartanAir: `ENV/{Easy,Hard}/PNNN/image_left/NNNNNN_left.png`.
     fn tartanair(&self, rel: &Path, file: &str) -> Option<Entry> {
         let stem = file.strip_suffix("_left.png")?;
-        let right = replace_component(rel, "image_left", "image_right")?;
-        let mut e = self.pair(
-            rel,
-            with_name(&right, &format!("{stem}_right.png")),
-            "tartanair",
-        )?;
+        let dirs = ("image_left", "image_right");
+        let mut e = self.twin(rel, dirs, &format!("{stem}_right.png"), "tartanair")?;
         e.split = split_of(rel, &["Easy", "Hard"]);
         let dl = replace_component(rel, "image_left", "depth_left")?;
         let dr = replace_component(rel, "image_left", "depth_right")?;
@@ -247,12 +251,8 @@ impl Scanner<'_> {
     /// Spring: `{train,test}/NNNN/frame_left/frame_left_NNNN.png`.
     fn spring(&self, rel: &Path, file: &str) -> Option<Entry> {
         let n = file.strip_prefix("frame_left_")?.strip_suffix(".png")?;
-        let right = replace_component(rel, "frame_left", "frame_right")?;
-        let mut e = self.pair(
-            rel,
-            with_name(&right, &format!("frame_right_{n}.png")),
-            "spring",
-        )?;
+        let dirs = ("frame_left", "frame_right");
+        let mut e = self.twin(rel, dirs, &format!("frame_right_{n}.png"), "spring")?;
         e.split = split_of(rel, &["train", "test"]);
         let disp = |side: &str| {
             let d = replace_component(rel, "frame_left", &format!("disp1_{side}"))?;
@@ -377,12 +377,8 @@ impl Scanner<'_> {
     /// truth.
     fn holopix50k(&self, rel: &Path, file: &str) -> Option<Entry> {
         let stem = file.strip_suffix("_left.jpg")?;
-        let right = replace_component(rel, "left", "right")?;
-        let mut e = self.pair(
-            rel,
-            with_name(&right, &format!("{stem}_right.jpg")),
-            "holopix50k",
-        )?;
+        let right = format!("{stem}_right.jpg");
+        let mut e = self.twin(rel, ("left", "right"), &right, "holopix50k")?;
         e.split = split_of(rel, &["train", "val", "test"]);
         Some(e)
     }
