@@ -27,7 +27,10 @@
 //!   occlusion IoU) and [`eval`] applies them to files (`goat-eval`); [`report`] renders tables.
 //! - [`inspect`] summarises a disparity file and warns about suspicious content; [`colormap`]
 //!   renders a map for viewing.
-//! - [`cli`] holds what the binaries share: exit codes, worker shares, progress bars.
+//! - [`cli`] holds what the binaries share (exit codes, worker shares, progress bars, the flags
+//!   several take, a manifest or a scan as their samples) and the flags and runs of the
+//!   binaries with subcommands ([`cli::occgen`], [`cli::eval`], [`cli::shards`]).
+//! - [`rng`] derives seeds and draws reproducible numbers; [`srgb`] is the sRGB transfer function.
 //!
 //! Every decoder checks the declared size against [`Limits`] before allocating, and every error
 //! names the file and the offending value.
@@ -75,6 +78,7 @@ pub mod report;
 pub mod resample;
 pub mod rng;
 pub mod shard;
+pub mod srgb;
 pub mod synth;
 #[cfg(test)]
 mod testutil;

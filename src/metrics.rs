@@ -509,18 +509,15 @@ impl Eth3dErrors {
         nocc: Option<&[u8]>,
     ) -> Result<()> {
         let n = gt.data().len();
-        if (est.width(), est.height()) != (gt.width(), gt.height())
-            || nocc.is_some_and(|m| m.len() != n)
-        {
+        Error::check_sizes(
+            "metrics",
+            ("estimate", (est.width(), est.height())),
+            ("the ground truth", (gt.width(), gt.height())),
+        )?;
+        if let Some(m) = nocc.filter(|m| m.len() != n) {
             return Err(Error::config(
                 "metrics",
-                format!(
-                    "estimate is {}x{} but the ground truth is {}x{} (or the mask's size differs)",
-                    est.width(),
-                    est.height(),
-                    gt.width(),
-                    gt.height()
-                ),
+                format!("the mask has {} pixels, the ground truth {n}", m.len()),
             ));
         }
         let w = est.width() as f32;
@@ -645,19 +642,15 @@ impl OcclusionScores {
 
     /// Counts `pred` against `truth` where `valid` (if given) is true.
     pub fn of(pred: &Mask, truth: &Mask, valid: Option<&Mask>) -> Result<Self> {
-        if (pred.width(), pred.height()) != (truth.width(), truth.height())
-            || valid.is_some_and(|v| (v.width(), v.height()) != (truth.width(), truth.height()))
-        {
-            return Err(Error::config(
-                "metrics",
-                format!(
-                    "occlusion masks differ in size: prediction {}x{}, truth {}x{}",
-                    pred.width(),
-                    pred.height(),
-                    truth.width(),
-                    truth.height()
-                ),
-            ));
+        let size = |m: &Mask| (m.width(), m.height());
+        let truth_size = ("the true mask", size(truth));
+        Error::check_sizes(
+            "metrics",
+            ("predicted occlusion mask", size(pred)),
+            truth_size,
+        )?;
+        if let Some(v) = valid {
+            Error::check_sizes("metrics", ("valid-pixel mask", size(v)), truth_size)?;
         }
         let mut s = Self::default();
         for i in 0..truth.data().len() {

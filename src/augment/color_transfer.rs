@@ -1,6 +1,7 @@
 //! LAB colour-domain adaptation (GOAT `ada_color_transfer.py`): sRGB → linear → XYZ (D65) →
 //! CIELAB, shift and scale each channel to target statistics, back to sRGB, clipped.
 
+use crate::srgb::{from_linear, to_linear};
 use ::image::RgbImage;
 use serde::{Deserialize, Serialize};
 
@@ -24,25 +25,6 @@ impl LabStats {
 }
 
 const WHITE: [f64; 3] = [0.950_47, 1.0, 1.088_83];
-
-/// An sRGB channel value in [0, 1] to linear light (IEC 61966-2-1); goat-synth's renderer
-/// uses it too.
-pub(crate) fn to_linear(c: f64) -> f64 {
-    if c <= 0.040_45 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-/// Linear light to an sRGB channel value, [`to_linear`]'s inverse.
-pub(crate) fn from_linear(c: f64) -> f64 {
-    if c <= 0.003_130_8 {
-        12.92 * c
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    }
-}
 
 fn f(t: f64) -> f64 {
     if t > 0.008_856 {

@@ -13,7 +13,7 @@
 //! interpolated with its invalid pixels.
 
 mod chromatic;
-pub(crate) mod color_transfer;
+mod color_transfer;
 mod geometry;
 mod masking;
 /// The HTML preview of a pipeline.

@@ -113,7 +113,7 @@ fn report_errors(errors: &[impl std::fmt::Display]) -> u8 {
 
 impl DispArgs {
     /// Runs `goat-eval disp`; returns the exit code.
-    pub fn run(&self) -> Result<u8> {
+    pub fn run(self) -> Result<u8> {
         let benchmark = Benchmark::from(self.benchmark);
         let opts = EvalOptions {
             benchmark,
@@ -157,7 +157,7 @@ impl DispArgs {
 
 impl OccArgs {
     /// Runs `goat-eval occ`; returns the exit code.
-    pub fn run(&self) -> Result<u8> {
+    pub fn run(self) -> Result<u8> {
         let t = occlusion_table(
             &self.pred,
             &self.gt,
@@ -171,7 +171,7 @@ impl OccArgs {
 
 impl ShippedArgs {
     /// Runs `goat-eval shipped`; returns the exit code.
-    pub fn run(&self) -> Result<u8> {
+    pub fn run(self) -> Result<u8> {
         let entries = super::entries(self.manifest.as_deref(), &self.root)?;
         let truth = if self.with_out_of_frame {
             ShippedTruth::WithOutOfFrame

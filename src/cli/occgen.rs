@@ -136,7 +136,7 @@ pub struct LrArgs {
 
 impl LrArgs {
     /// Runs `goat-occgen lr`; returns the exit code.
-    pub fn run(&self) -> Result<u8> {
+    pub fn run(self) -> Result<u8> {
         let (convention, check, outputs) = self.check.resolve();
         let source = FrameSource::new(self.pairs.as_deref(), self.manifest.as_deref());
         let (layout, pass) = (self.layout.into(), self.pass.as_deref());
@@ -164,7 +164,7 @@ impl LrArgs {
 
 impl FlipArgs {
     /// Runs `goat-occgen flip`; returns the exit code.
-    pub fn run(&self) -> Result<u8> {
+    pub fn run(self) -> Result<u8> {
         let (convention, check, outputs) = self.check.resolve();
         let source = FrameSource::new(self.pairs.as_deref(), self.manifest.as_deref());
         let pairs = ImagePair::find(&self.root, source)?;
@@ -191,7 +191,7 @@ impl FlipArgs {
 
 impl GoatArgs {
     /// Runs `goat-occgen goat`; returns the exit code.
-    pub fn run(&self) -> Result<u8> {
+    pub fn run(self) -> Result<u8> {
         let check = CheckArgs {
             convention: self.convention,
             threshold: self.threshold,
@@ -202,13 +202,13 @@ impl GoatArgs {
         let dataset = GoatDataset::from(self.dataset);
         let opts = GoatOptions {
             dataset,
-            prefix: self.prefix.clone(),
+            prefix: self.prefix,
             place: self.place.into(),
             resolution: self.resolution.into(),
             check,
             convention: convention.name().to_string(),
             pseudo_gt: self.pseudo_gt,
-            pass: Some(self.pass.clone()),
+            pass: Some(self.pass),
             share: self.batch.share.share()?,
             overwrite: self.overwrite,
             limits: Default::default(),

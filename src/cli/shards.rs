@@ -81,7 +81,7 @@ pub struct WriteArgs {
 
 impl WriteArgs {
     /// Runs `goat-shards write`; returns the exit code.
-    pub fn run(&self) -> Result<u8> {
+    pub fn run(self) -> Result<u8> {
         let entries = if self.mix.is_empty() {
             super::entries(self.manifest.as_deref(), &self.root)?
         } else {
@@ -96,7 +96,7 @@ impl WriteArgs {
             .map(|p| Pipeline::from_json(&crate::io::read_text(p)?).map_err(|e| e.at(p)))
             .transpose()?;
         let opts = ShardOptions {
-            prefix: self.prefix.clone(),
+            prefix: self.prefix,
             max_samples: self.max_samples,
             max_bytes: self.max_bytes,
             pipeline,

@@ -510,21 +510,12 @@ pub(crate) fn infer_frame(
             };
             let g = formats::read_disparity(&root.resolve(p)?, &read)?.0;
             // Checked before inference, which is where the time goes.
-            if (g.width() as u32, g.height() as u32) != l.dimensions() {
-                return Err(Error::size_mismatch(
-                    "flip",
-                    format!(
-                        "ground truth is {}x{} but the images are {}x{}",
-                        g.width(),
-                        g.height(),
-                        l.width(),
-                        l.height()
-                    ),
-                    (l.width() as usize, l.height() as usize),
-                    (g.width(), g.height()),
-                )
-                .at(&root.path().join(p)));
-            }
+            Error::check_sizes(
+                "flip",
+                ("ground truth", (g.width(), g.height())),
+                ("the left image", (l.width() as usize, l.height() as usize)),
+            )
+            .map_err(|e| e.at(&root.path().join(p)))?;
             Some(g)
         }
         None => None,

@@ -287,18 +287,12 @@ fn process(
     let frame = FramePair::open(&lp, &rp, &read)?;
     let open_ns = elapsed_ns(t);
     let ((lw, lh), (rw, rh)) = frame.sizes();
-    if (lw, lh) != (rw, rh) {
-        return Err(Error::size_mismatch(
-            "occgen",
-            format!(
-                "left disparity is {lw}x{lh} but the right one ({}) is {rw}x{rh}",
-                root.path().join(&pair.right).display()
-            ),
-            (lw, lh),
-            (rw, rh),
-        )
-        .at(&root.path().join(&pair.left)));
-    }
+    let right = format!(
+        "the right one ({})",
+        root.path().join(&pair.right).display()
+    );
+    Error::check_sizes("occgen", ("left disparity", (lw, lh)), (&right, (rw, rh)))
+        .map_err(|e| e.at(&root.path().join(&pair.left)))?;
     let t = Instant::now();
     let mut read_ns = 0;
     let (ll, lr) = match (vertical, frame) {

@@ -405,7 +405,7 @@ pub(crate) fn check_outputs(dirs: &Dirs, frames: &[Planned], run_files: &[PathBu
 }
 
 /// The frames of this share, each with its plan, from `items` and their `planned` (in order).
-pub(crate) fn share_of<'a, T>(
+fn share_of<'a, T>(
     items: &'a [T],
     planned: &'a [Planned<'a>],
     share: WorkerShare,
@@ -420,7 +420,7 @@ pub(crate) fn share_of<'a, T>(
 }
 
 /// Each frame's key and [`Planned::fingerprint`], for [`run_frames`].
-pub(crate) fn keys_of<T>(mine: &[(&T, &Planned)]) -> Vec<(String, String)> {
+fn keys_of<T>(mine: &[(&T, &Planned)]) -> Vec<(String, String)> {
     mine.iter()
         .map(|(_, f)| (f.key.to_string(), f.fingerprint()))
         .collect()
@@ -429,7 +429,7 @@ pub(crate) fn keys_of<T>(mine: &[(&T, &Planned)]) -> Vec<(String, String)> {
 /// Runs `frame` over the frames of this share (key and [`Planned::fingerprint`]) whose journal
 /// record is not intact, in parallel; `frame(i)` returns the frame's statistics and the files it wrote. Frames are journaled as
 /// they finish. Returns one outcome per frame, in order.
-pub(crate) fn run_frames<S, F>(
+fn run_frames<S, F>(
     out: &OutDir,
     journal: &Journal,
     keys: &[(String, String)],
@@ -639,7 +639,7 @@ impl<S: JobSummary + Serialize, T: Seconds> crate::batch::BatchReport for Report
 
 /// A job's summary: what [`Report`] needs of it.
 pub trait JobSummary {
-    /// Errors, one per bad frame (the first 1000).
+    /// Errors: one per bad frame and per name a list refused (the first 1000).
     fn errors(&self) -> &[String];
 }
 

@@ -57,7 +57,8 @@ pub struct ShardOptions {
     /// Convention of occlusion masks computed from both-view disparity (when the manifest names
     /// no mask).
     pub convention: Convention,
-    /// Write `.tar.gz` shards instead of plain `.tar`.
+    /// Write `.tar.gz` shards instead of plain `.tar` (tar shards only: with
+    /// [`ShardFormat::Parquet`] the run is refused).
     pub gzip: bool,
     /// WebDataset tar shards or Parquet files for Hugging Face `datasets`.
     pub format: ShardFormat,
@@ -453,20 +454,11 @@ fn members(
         ("right.png".to_string(), right_png),
     ];
     if let Some(d) = &truth.disp_left {
-        if (d.width(), d.height()) != size {
-            return Err(Error::size_mismatch(
-                "shard",
-                format!(
-                    "disparity is {}x{} but the image is {}x{}",
-                    d.width(),
-                    d.height(),
-                    size.0,
-                    size.1
-                ),
-                size,
-                (d.width(), d.height()),
-            ));
-        }
+        Error::check_sizes(
+            "shard",
+            ("disparity", (d.width(), d.height())),
+            ("the image", size),
+        )?;
         let (bytes, valid) = npy_disp(d)?;
         members.push(("disp.npy".into(), bytes));
         if let Some(v) = valid {
@@ -822,6 +814,12 @@ pub fn write_shards(
     opts: &ShardOptions,
     progress: &dyn Progress,
 ) -> Result<ShardReport> {
+    if opts.gzip && opts.format == ShardFormat::Parquet {
+        return Err(Error::config(
+            "shard",
+            "gzip is for tar shards (--gzip); Parquet shards compress their columns themselves",
+        ));
+    }
     // The lock of this share; temporary shards of this share's dead predecessors are removed,
     // other workers' are left alone.
     if opts.prefix.is_empty()
@@ -836,12 +834,6 @@ pub fn write_shards(
                  directory itself)",
                 opts.prefix
             ),
-        ));
-    }
-    if opts.gzip && opts.format == ShardFormat::Parquet {
-        return Err(Error::config(
-            "shards",
-            "--gzip is for tar shards; Parquet shards compress their columns themselves",
         ));
     }
     let root_dir = InputRoot::new(root, opts.allow_outside_root)?;

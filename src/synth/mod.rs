@@ -18,7 +18,7 @@
 //! same colours (a Lambertian world). Everything is a pure function of the seed and the scene
 //! index, so any scene is reproducible alone, on any thread count.
 
-use crate::augment::color_transfer::from_linear;
+use crate::srgb::from_linear;
 use ::image::RgbImage;
 use serde::Serialize;
 

@@ -1,7 +1,7 @@
 //! Writing scenes in goat-synth's layouts: each file's bytes from what the layout table says it
 //! holds ([`Content`]), the per-scene journal that lets a rerun resume, and the run summary.
 
-use crate::augment::color_transfer::{from_linear, to_linear};
+use crate::srgb::{from_linear, to_linear};
 use std::cell::OnceCell;
 use std::path::{Path, PathBuf};
 

@@ -31,23 +31,24 @@ def read_pfm(path):
 def occlusion(dl, dr):
     w = dl.shape[-1]
     coord = np.linspace(0, w - 1, w)[None]
-    # The right view is the left's rule mirrored: shift the other way, out of view past the edge.
     shifted = coord - dl
-    occ_l = occluded(shifted, shifted <= 0, dl, dr)
-    shifted = coord + dr
-    return occ_l, occluded(shifted, shifted >= w, dr, dl)
-
-
-def occluded(shifted, oob, d, other):
-    """One view: out of view (`oob`), or the other view's disparity at the truncated shifted
-    column more than 1 px off, unless either is <= 0. `shifted` is overwritten."""
+    oob = shifted <= 0
     shifted[oob] = 0
-    picked = np.take_along_axis(other, shifted.astype(np.int64), axis=1)
-    bad = np.abs(picked - d) > 1
+    picked = np.take_along_axis(dr, shifted.astype(np.int64), axis=1)
+    bad = np.abs(picked - dl) > 1
     bad[picked <= 0] = False
-    bad[d <= 0] = False
+    bad[dl <= 0] = False
     bad[oob] = True
-    return bad
+    occ_l = bad
+    shifted = coord + dr
+    oob = shifted >= w
+    shifted[oob] = 0
+    picked = np.take_along_axis(dl, shifted.astype(np.int64), axis=1)
+    bad = np.abs(picked - dr) > 1
+    bad[picked <= 0] = False
+    bad[dr <= 0] = False
+    bad[oob] = True
+    return occ_l, bad
 
 
 def main():

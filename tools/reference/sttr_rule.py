@@ -25,23 +25,22 @@ def read_pfm_sttr(path):
 def find_occ_mask(disp_left, disp_right):
     w = disp_left.shape[-1]
     coord = np.linspace(0, w - 1, w)[None,]
-    # STTR writes the left and the right half out in full; they are the same steps with the views
-    # swapped and the shift and its out-of-view test mirrored, so here they are written once.
     right_shifted = coord - disp_left
-    occ_mask_l = _occ_mask_one_view(right_shifted, right_shifted <= 0.0, disp_left, disp_right)
+    occ_mask_l = right_shifted <= 0.0
+    right_shifted[occ_mask_l] = 0
+    right_shifted = right_shifted.astype(np.int64)
+    disp_right_selected = np.take_along_axis(disp_right, right_shifted, axis=1)
+    wrong_matches = np.abs(disp_right_selected - disp_left) > 1.0
+    wrong_matches[disp_right_selected <= 0.0] = False
+    wrong_matches[disp_left <= 0.0] = False
+    occ_mask_l = occ_mask_l | wrong_matches
     left_shifted = coord + disp_right
-    occ_mask_r = _occ_mask_one_view(left_shifted, left_shifted >= w, disp_right, disp_left)
+    occ_mask_r = left_shifted >= w
+    left_shifted[occ_mask_r] = 0
+    left_shifted = left_shifted.astype(np.int64)
+    disp_left_selected = np.take_along_axis(disp_left, left_shifted, axis=1)
+    wrong_matches = np.abs(disp_left_selected - disp_right) > 1.0
+    wrong_matches[disp_left_selected <= 0.0] = False
+    wrong_matches[disp_right <= 0.0] = False
+    occ_mask_r = occ_mask_r | wrong_matches
     return occ_mask_l, occ_mask_r
-
-
-def _occ_mask_one_view(shifted, occ_mask, disp_src, disp_tgt):
-    """One view's half of find_occ_mask: `occ_mask` (the shifted column is out of view) or a
-    wrong match, the other view's disparity at the truncated column more than 1 px off, unless
-    either disparity is <= 0. `shifted` is overwritten."""
-    shifted[occ_mask] = 0
-    shifted = shifted.astype(np.int64)
-    disp_tgt_selected = np.take_along_axis(disp_tgt, shifted, axis=1)
-    wrong_matches = np.abs(disp_tgt_selected - disp_src) > 1.0
-    wrong_matches[disp_tgt_selected <= 0.0] = False
-    wrong_matches[disp_src <= 0.0] = False
-    return occ_mask | wrong_matches

@@ -258,7 +258,7 @@ impl GoatReport {
     }
 }
 
-/// The left and right masks of `labels` as GOAT's `.npy` bool files.
+/// The mask files GOAT reads: the bool `.npy` of each view, nothing else.
 pub(super) const NPY_ONLY: OutputFormats = OutputFormats {
     npy: true,
     png: false,
@@ -411,7 +411,12 @@ pub fn run_goat(
         }
     }
     let mut written_lists = write_lists(&dirs, &claims, &lists, &list_names)?;
-    if opts.dataset.runs_model() && share.workers == 1 {
+    let kitti = matches!(
+        opts.dataset,
+        GoatDataset::Kitti2015 | GoatDataset::Kitti2012
+    );
+    // The mixed lists read both KITTIs' lists, which one worker of each run writes whole.
+    if kitti && share.workers == 1 {
         written_lists.extend(write_kitti_mix(&dirs, &claims, &mut more)?);
     }
     let summary = GoatSummary {
