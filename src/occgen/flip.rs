@@ -22,7 +22,7 @@ use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_outputs, elapsed_ns, params_hash, run_share, share_suffix, with_suffix, write_summary,
+    check_outputs, elapsed_ns, params_hash, run_file_names, run_share, with_suffix, write_summary,
     write_view, CheckRecord, Dirs, FrameCounts, FrameSource, GoatList, OutputFormats, Planned,
     Report, Seconds, ViewFractions,
 };
@@ -668,11 +668,8 @@ pub fn run_flip(
             outputs: planned_files(&dirs, p, opts, ext),
         })
         .collect();
-    let suffix = share_suffix(share);
-    let run_files = [
-        PathBuf::from(format!("goat-occgen-flip{suffix}.list")),
-        PathBuf::from(format!("goat-occgen-flip{suffix}.json")),
-    ];
+    let run_files = run_file_names("goat-occgen-flip", share);
+    let [list_name, summary_name] = &run_files;
     check_outputs(&dirs, &planned, &run_files)?;
     let described = model.describe();
     let hash = flip_params_hash(&described, model_digest, opts);
@@ -710,7 +707,7 @@ pub fn run_flip(
             ];
             list.push(&cols, &mut list_errors);
         }
-        Some(list.write(&dirs.out, format!("goat-occgen-flip{suffix}.list"))?)
+        Some(list.write(&dirs.out, list_name)?)
     } else {
         None
     };
@@ -730,7 +727,7 @@ pub fn run_flip(
         goat_list,
         list_refused: list.refused,
     };
-    write_summary(&dirs, &run_files[1], &summary)?;
+    write_summary(&dirs, summary_name, &summary)?;
     Ok(Report {
         summary,
         written: run.tally.written,

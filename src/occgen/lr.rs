@@ -8,7 +8,7 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::{
-    check_outputs, elapsed_ns, params_hash, run_share, share_suffix, with_suffix, write_summary,
+    check_outputs, elapsed_ns, params_hash, run_file_names, run_share, with_suffix, write_summary,
     write_view, CheckRecord, Dirs, FrameCounts, FrameSource, GoatList, OutputFormats, Planned,
     Report, Seconds, ViewFractions,
 };
@@ -356,11 +356,8 @@ pub fn run_lr(
             }
         })
         .collect();
-    let suffix = share_suffix(share);
-    let run_files = [
-        PathBuf::from(format!("goat-occgen{suffix}.list")),
-        PathBuf::from(format!("goat-occgen{suffix}.json")),
-    ];
+    let run_files = run_file_names("goat-occgen", share);
+    let [list_name, summary_name] = &run_files;
     check_outputs(&dirs, &planned, &run_files)?;
     let hash = match params_hash(&opts.check, &opts.outputs) {
         h if opts.vertical => crate::io::content_hash(&format!("{h}+vertical")),
@@ -401,7 +398,7 @@ pub fn run_lr(
             ];
             list.push(&cols, &mut list_errors);
         }
-        Some(list.write(&dirs.out, format!("goat-occgen{suffix}.list"))?)
+        Some(list.write(&dirs.out, list_name)?)
     } else {
         None
     };
@@ -418,7 +415,7 @@ pub fn run_lr(
         list_missing_images,
         list_refused: list.refused,
     };
-    write_summary(&dirs, &run_files[1], &summary)?;
+    write_summary(&dirs, summary_name, &summary)?;
     Ok(Report {
         summary,
         written: run.tally.written,

@@ -591,11 +591,17 @@ impl GoatList {
     }
 
     /// Writes the list as `name` under the output directory; returns the name.
-    pub(crate) fn write(&self, out: &OutDir, name: String) -> Result<PathBuf> {
-        let name = PathBuf::from(name);
-        out.write(&name, self.text.as_bytes())?;
-        Ok(name)
+    pub(crate) fn write(&self, out: &OutDir, name: &Path) -> Result<PathBuf> {
+        out.write(name, self.text.as_bytes())?;
+        Ok(name.to_path_buf())
     }
+}
+
+/// The names of a run's GOAT list and summary, `{job}{suffix}.list` and `{job}{suffix}.json`
+/// ([`share_suffix`]).
+pub(crate) fn run_file_names(job: &str, share: WorkerShare) -> [PathBuf; 2] {
+    let suffix = share_suffix(share);
+    ["list", "json"].map(|ext| PathBuf::from(format!("{job}{suffix}.{ext}")))
 }
 
 /// The suffix of per-worker summary files (`""` for a single worker, `.I-of-N` otherwise).

@@ -167,10 +167,8 @@ impl Layout {
     ];
 
     fn spec(self) -> &'static Spec {
-        SPECS
-            .iter()
-            .find(|s| s.layout == self)
-            .expect("every layout has a spec")
+        // In variant order: checked when the crate compiles (below `SPECS`).
+        &SPECS[self as usize]
     }
 
     /// The layout's name, as `--layout` takes it and `goat-synth.json` records it.
@@ -721,6 +719,18 @@ const SPECS: [Spec; 25] = {
             ],
         },
     ]
+};
+
+// `SPECS` is in variant order, so `Layout::spec` indexes it by discriminant.
+const _: () = {
+    let mut i = 0;
+    while i < SPECS.len() {
+        assert!(
+            SPECS[i].layout as usize == i,
+            "SPECS is not in variant order"
+        );
+        i += 1;
+    }
 };
 
 #[cfg(test)]

@@ -546,10 +546,7 @@ fn write_lists(
             }
             continue;
         }
-        written.push((
-            list.write(&dirs.out, name.to_string_lossy().into_owned())?,
-            list.lines(),
-        ));
+        written.push((list.write(&dirs.out, name)?, list.lines()));
     }
     Ok(written)
 }

@@ -35,17 +35,26 @@ pub(super) enum Work {
         occ: PathBuf,
         pseudo: Option<PathBuf>,
     },
-    /// Middlebury at a GOAT resolution: images downsampled by `k` (placed when `k` is 1),
-    /// disparities downsampled (or converted) to PFM, masks from the check of those.
-    Middlebury {
-        k: usize,
-        /// Every image source (im0, im1, im1E, im1L), placed or downsampled.
-        sources: Vec<PathBuf>,
-        images: Vec<(PathBuf, PathBuf)>,
-        disp: [(PathBuf, PathBuf); 2],
-        read: ReadOptions,
-        occ: [PathBuf; 2],
-    },
+    /// Middlebury at a GOAT resolution.
+    Middlebury(Resampled),
+}
+
+/// A Middlebury scene at a GOAT resolution: images downsampled by `k` (placed when `k` is 1),
+/// disparities downsampled (or converted) to PFM, masks from the check of those.
+#[derive(Debug, Clone)]
+pub(super) struct Resampled {
+    /// Source pixels per GOAT pixel along each axis.
+    pub k: usize,
+    /// Every image source (im0, im1, im1E, im1L), placed or downsampled.
+    pub sources: Vec<PathBuf>,
+    /// (source, GOAT path) of the images computed (none when they are placed).
+    pub images: Vec<(PathBuf, PathBuf)>,
+    /// (source, GOAT path) of both disparities.
+    pub disp: [(PathBuf, PathBuf); 2],
+    /// How the disparities are read (2005/2006: the 8-bit maps' factor).
+    pub read: ReadOptions,
+    /// GOAT paths of the left and right masks.
+    pub occ: [PathBuf; 2],
 }
 
 /// One frame: the sources it places, what it computes, its list lines.
@@ -70,7 +79,7 @@ impl Frame {
                 v.extend([pair.left.clone(), pair.right.clone()]);
                 v.extend(pair.gt.clone());
             }
-            Work::Middlebury { images, disp, .. } => {
+            Work::Middlebury(Resampled { images, disp, .. }) => {
                 v.extend(images.iter().map(|(s, _)| s.clone()));
                 v.extend(disp.iter().map(|(s, _)| s.clone()));
             }
@@ -86,9 +95,9 @@ impl Frame {
             Work::Flip { occ, pseudo, .. } => {
                 std::iter::once(occ.clone()).chain(pseudo.clone()).collect()
             }
-            Work::Middlebury {
+            Work::Middlebury(Resampled {
                 images, disp, occ, ..
-            } => images
+            }) => images
                 .iter()
                 .map(|(_, d)| d.clone())
                 .chain(disp.iter().map(|(_, d)| d.clone()))
@@ -618,7 +627,7 @@ fn middlebury_frame(
         key: e.key.clone(),
         place,
         lines,
-        work: Work::Middlebury {
+        work: Work::Middlebury(Resampled {
             k,
             sources,
             images,
@@ -629,7 +638,7 @@ fn middlebury_frame(
                 ..Default::default()
             },
             occ,
-        },
+        }),
     }
 }
 

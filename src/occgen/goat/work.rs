@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
-use super::plan::{Frame, Work};
+use super::plan::{Frame, Resampled, Work};
 use super::{GoatOptions, NPY_ONLY};
 use crate::error::{Error, Result};
 use crate::formats::image::check_size;
@@ -144,8 +144,8 @@ fn frame_work(
                 agreement,
             };
         }
-        Work::Middlebury { .. } => {
-            stats.occluded_left = middlebury_work(dirs, &frame.work, size, opts, &mut files)?;
+        Work::Middlebury(m) => {
+            stats.occluded_left = middlebury_work(dirs, m, size, opts, &mut files)?;
         }
     }
     Ok((stats, files))
@@ -184,7 +184,7 @@ fn check_sources(dirs: &Dirs, frame: &Frame, opts: &GoatOptions) -> Result<(usiz
             }
             a
         }
-        Work::Middlebury { sources, .. } => {
+        Work::Middlebury(Resampled { sources, .. }) => {
             let (a, pa) = size_of(&sources[0])?;
             let im0 = format!("im0 {}", pa.display());
             for s in &sources[1..] {
@@ -253,22 +253,19 @@ fn flip_work(
 /// converted) and the masks checked on those; returns the left occluded fraction.
 fn middlebury_work(
     dirs: &Dirs,
-    work: &Work,
+    work: &Resampled,
     size: (usize, usize),
     opts: &GoatOptions,
     files: &mut Vec<PathBuf>,
 ) -> Result<Option<f64>> {
-    let Work::Middlebury {
+    let Resampled {
         k,
         images,
         disp,
         read,
         occ,
         ..
-    } = work
-    else {
-        return Ok(None);
-    };
+    } = work;
     let (root, out) = (&dirs.root, &dirs.out);
     let mut full = Vec::new();
     for (src, _) in disp {
