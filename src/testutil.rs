@@ -8,3 +8,16 @@ pub(crate) fn touch(root: &Path, rel: &str) {
     std::fs::create_dir_all(p.parent().unwrap()).unwrap();
     std::fs::write(p, b"x").unwrap();
 }
+
+/// A rendered goat-synth scene `i` of a small configuration (200x120, disparities up to 40 px)
+/// with `seed`: exact both-view ground truth for unit tests.
+pub(crate) fn small_scene(seed: u64, i: u64) -> crate::synth::Rendered {
+    let cfg = crate::synth::SynthConfig {
+        width: 200,
+        height: 120,
+        seed,
+        max_disparity: 40.0,
+        ..Default::default()
+    };
+    crate::synth::Scene::random(&cfg, i).render()
+}

@@ -1,16 +1,9 @@
 use super::*;
-use crate::synth::{sparsify_like_lidar, Scene, SynthConfig};
+use crate::synth::sparsify_like_lidar;
 use crate::{Convention, Label};
 
 fn synth_sample(i: u64) -> StereoSample {
-    let cfg = SynthConfig {
-        width: 200,
-        height: 120,
-        seed: 9,
-        max_disparity: 40.0,
-        ..Default::default()
-    };
-    StereoSample::from(Scene::random(&cfg, i).render())
+    StereoSample::from(crate::testutil::small_scene(9, i))
 }
 
 #[test]

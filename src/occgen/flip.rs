@@ -739,7 +739,6 @@ pub fn run_flip(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::synth::{Scene, SynthConfig};
     use crate::Convention;
 
     /// A stand-in model that knows the exact answer for the inputs it was built with: the left
@@ -770,16 +769,9 @@ mod tests {
 
     #[test]
     fn flipped_inference_of_exact_disparities_gives_the_lr_masks() {
-        let cfg = SynthConfig {
-            width: 200,
-            height: 120,
-            seed: 11,
-            max_disparity: 40.0,
-            ..Default::default()
-        };
         let mut occluded = 0;
         for i in 0..4 {
-            let r = Scene::random(&cfg, i).render();
+            let r = crate::testutil::small_scene(11, i);
             let oracle = Oracle {
                 answers: vec![
                     (r.left.clone(), r.disp_left.clone()),
