@@ -563,19 +563,10 @@ pub fn left_only_frames(root: &Path) -> Result<Vec<LeftOnlyFrame>> {
         .collect())
 }
 
-/// A temporary tree holding a placeholder file at each of `files` (relative paths).
-#[cfg(test)]
-fn tree(files: &[&str]) -> tempfile::TempDir {
-    let t = tempfile::tempdir().unwrap();
-    for f in files {
-        crate::testutil::touch(t.path(), f);
-    }
-    t
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::testutil::tree;
 
     #[test]
     fn finds_both_view_frames_in_stable_order() {

@@ -387,8 +387,8 @@ impl Scanner<'_> {
 
 #[cfg(test)]
 mod tests {
-    use super::super::tree;
     use super::*;
+    use crate::testutil::tree;
 
     /// The key and dataset name of each entry.
     fn keys_and_names(entries: &[Entry]) -> Vec<(&str, &str)> {
