@@ -160,10 +160,16 @@ pub(crate) trait Sample: Sized {
     type Rows: Copy;
     /// Refuses a file this layout is not (before the output is allocated), naming what it holds.
     fn accept(r: &png::Reader<Cursor<&[u8]>>, ctx: &'static str) -> Result<Self::Rows>;
-    /// Bytes one pixel takes in a row.
-    fn pixel_bytes(rows: Self::Rows) -> usize;
-    /// The sample of the pixel at `xy` (column, row), from its bytes `p`.
-    fn sample(rows: Self::Rows, p: &[u8], xy: (usize, usize), ctx: &'static str) -> Result<Self>;
+    /// Appends the samples of one row (`row`, the reader's bytes of row `y`; its first `w`
+    /// pixels), each mapped through `f`, to `out`. A whole row at a time, so the common layouts
+    /// are one tight loop.
+    fn extend_row<T>(
+        rows: Self::Rows,
+        row: &[u8],
+        wy: (usize, usize),
+        out: (&mut Vec<T>, &impl Fn(Self) -> T),
+        ctx: &'static str,
+    ) -> Result<()>;
 }
 
 /// A layout read as stored: one fixed-size sample a pixel, `size_of::<Self>()` bytes of it,
@@ -196,12 +202,20 @@ impl<S: Stored> Sample for S {
         }))
     }
 
-    fn pixel_bytes((): ()) -> usize {
-        std::mem::size_of::<S>()
-    }
-
-    fn sample((): (), p: &[u8], _: (usize, usize), _: &'static str) -> Result<S> {
-        Ok(S::from_stored(p))
+    fn extend_row<T>(
+        (): (),
+        row: &[u8],
+        (w, _): (usize, usize),
+        (out, f): (&mut Vec<T>, &impl Fn(S) -> T),
+        _: &'static str,
+    ) -> Result<()> {
+        let pixel = std::mem::size_of::<S>();
+        out.extend(
+            row.chunks_exact(pixel)
+                .take(w)
+                .map(|p| f(S::from_stored(p))),
+        );
+        Ok(())
     }
 }
 
@@ -251,31 +265,34 @@ impl Sample for u8 {
         Ok(out_color)
     }
 
-    fn pixel_bytes(color: png::ColorType) -> usize {
-        color.samples()
-    }
-
-    fn sample(
+    fn extend_row<T>(
         color: png::ColorType,
-        p: &[u8],
-        xy: (usize, usize),
+        row: &[u8],
+        (w, y): (usize, usize),
+        (out, f): (&mut Vec<T>, &impl Fn(u8) -> T),
         ctx: &'static str,
-    ) -> Result<u8> {
-        let grey = match color {
-            png::ColorType::Grayscale | png::ColorType::GrayscaleAlpha => true,
-            _ => p[0] == p[1] && p[1] == p[2],
-        };
-        if !grey {
-            let (x, y) = xy;
-            return Err(Error::decode(
-                ctx,
-                format!(
-                    "expected grey levels, but pixel ({x}, {y}) has colour ({}, {}, {})",
-                    p[0], p[1], p[2]
-                ),
-            ));
+    ) -> Result<()> {
+        match color {
+            png::ColorType::Grayscale => out.extend(row.iter().take(w).map(|&v| f(v))),
+            png::ColorType::GrayscaleAlpha => {
+                out.extend(row.chunks_exact(2).take(w).map(|p| f(p[0])))
+            }
+            _ => {
+                for (x, p) in row.chunks_exact(color.samples()).take(w).enumerate() {
+                    if p[0] != p[1] || p[1] != p[2] {
+                        return Err(Error::decode(
+                            ctx,
+                            format!(
+                                "expected grey levels, but pixel ({x}, {y}) has colour ({}, {}, {})",
+                                p[0], p[1], p[2]
+                            ),
+                        ));
+                    }
+                    out.push(f(p[0]));
+                }
+            }
         }
-        Ok(p[0])
+        Ok(())
     }
 }
 
@@ -296,12 +313,9 @@ pub(crate) fn decode_with<S: Sample, T>(
         let size = std::mem::size_of::<T>();
         let n = limits.check_buffer(ctx, what, w as u64, h as u64, 1, size as u64)? / size.max(1);
         let mut data = try_with_capacity(ctx, n)?;
-        let pixel = S::pixel_bytes(rows);
         let mut y = 0;
         for_each_row(&mut r, limits, ctx, |row| {
-            for (x, p) in row.chunks_exact(pixel).take(w).enumerate() {
-                data.push(f(S::sample(rows, p, (x, y), ctx)?));
-            }
+            S::extend_row(rows, row, (w, y), (&mut data, &f), ctx)?;
             y += 1;
             Ok(())
         })?;
