@@ -373,7 +373,7 @@ pub fn run_goat(
     }
     let checked: Vec<Planned> = frames.iter().map(|f| plan_of(&dirs, f, false)).collect();
     let planned: Vec<Planned> = frames.iter().map(|f| plan_of(&dirs, f, true)).collect();
-    let (list_names, summary_name) = run_file_names(opts);
+    let (list_names, summary_name) = goat_file_names(opts);
     let mut run_files = list_names.clone();
     run_files.push(summary_name.clone());
     check_outputs(&dirs, &checked, &run_files)?;
@@ -479,9 +479,10 @@ fn plan_of<'a>(dirs: &Dirs, f: &'a Frame, all: bool) -> Planned<'a> {
     }
 }
 
-/// The names of the run's lists (by index, as [`GoatDataset::lists`]) and of its summary,
-/// with this share's suffix.
-fn run_file_names(opts: &GoatOptions) -> (Vec<PathBuf>, PathBuf) {
+/// The names of the run's lists (by index, as [`GoatDataset::lists`]; GOAT's own names, the
+/// share's suffix after the extension) and of its summary: not `lr`'s and `flip`'s
+/// `run_file_names`, since GOAT's loaders open the lists by these names.
+fn goat_file_names(opts: &GoatOptions) -> (Vec<PathBuf>, PathBuf) {
     let suffix = share_suffix(opts.share);
     // GOAT's Middlebury lists are of the half size; another resolution's carry its letter.
     let res = match opts.resolution {
