@@ -1,5 +1,6 @@
-//! Conformance against real dataset samples in `../shared/data` (Middlebury 2014, SceneFlow,
-//! KITTI 2015, ETH3D, Middlebury v2).
+//! Conformance against the real dataset samples in `../shared/data`, whatever folders it holds:
+//! expectations come from the data itself (the image beside a disparity, `calib.txt`), so a new
+//! folder is checked, not a panic.
 //!
 //! The samples are never copied into the repository. When the folder is absent the tests say so
 //! and pass, except under CI (`CI=true`), where its absence is a failure. Every test counts the
@@ -30,67 +31,166 @@ fn files_with(dir: &Path, pred: &dyn Fn(&Path) -> bool) -> Vec<PathBuf> {
     out
 }
 
-/// The image size of each sample folder, from SOURCES.tsv's datasets.
-fn expected_size(rel: &str) -> (usize, usize) {
-    match rel.split('/').next().unwrap() {
-        "middlebury2014" => (741, 497),
-        "sceneflow" => (960, 540),
-        "eth3d" => (941, 490),
-        "kitti2015" => (1242, 375),
-        other => panic!("no expected size for {other}"),
+/// Whether `rel` (a path below a sample folder) names ground truth or a mask rather than a
+/// camera image: the datasets put those under names with these words (`disp_occ_0/`,
+/// `occlusion/`, `mask0nocc.png`, `groundtruth.png`, `nonocc.png`, `all.png`, `disc.png`,
+/// `*_depth.*`).
+fn is_ground_truth(rel: &Path) -> bool {
+    let s = rel.to_string_lossy().to_ascii_lowercase();
+    ["disp", "occ", "mask", "groundtruth", "depth"]
+        .iter()
+        .any(|w| s.contains(w))
+        || matches!(
+            rel.file_stem().and_then(|s| s.to_str()),
+            Some("all" | "disc")
+        )
+}
+
+fn is_image(p: &Path) -> bool {
+    p.extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| matches!(e.to_ascii_lowercase().as_str(), "png" | "jpg" | "jpeg"))
+}
+
+/// The left camera image that goes with the ground-truth file `p`, found the way the datasets
+/// name it, so that a new folder in the shared data needs no entry here: walking up from `p`
+/// towards the dataset folder (`root/<dataset>`), the first folder holding (at any depth) a camera
+/// image with `p`'s own stem (SceneFlow `disparity/left/X.pfm` -> `RGB_cleanpass/left/X.png`,
+/// KITTI `disp_occ_0/X.png` -> `image_2/X.png`), or else a left-view image (`im0`, `imL`,
+/// `image`, `left`, a `left` folder or name: Middlebury, MiddEval3, ETH3D, DrivingStereo,
+/// Argoverse, the KITTI devkit demo).
+fn image_beside(root: &Path, p: &Path) -> PathBuf {
+    let rel = p.strip_prefix(root).unwrap();
+    let dataset = root.join(rel.components().next().unwrap());
+    let stem = p.file_stem().unwrap().to_string_lossy().into_owned();
+    let mut dir = p.parent().unwrap();
+    loop {
+        let images = files_with(dir, &|q| {
+            is_image(q) && !is_ground_truth(q.strip_prefix(dir).unwrap())
+        });
+        let same_stem = images
+            .iter()
+            .find(|q| q.file_stem().is_some_and(|s| s.to_string_lossy() == stem));
+        let left = || {
+            images.iter().find(|q| {
+                let r = q
+                    .strip_prefix(dir)
+                    .unwrap()
+                    .to_string_lossy()
+                    .to_ascii_lowercase();
+                let s = q.file_stem().unwrap().to_string_lossy();
+                matches!(&*s, "im0" | "imL" | "image")
+                    || r.contains("left")
+                    || r.contains("image_2")
+            })
+        };
+        if let Some(found) = same_stem.or_else(left) {
+            return found.clone();
+        }
+        assert!(
+            dir != dataset,
+            "no camera image beside {}: name its left image as the datasets do",
+            rel.display()
+        );
+        dir = dir.parent().unwrap();
     }
 }
 
-#[test]
-fn every_pfm_and_kitti_png_parses_with_the_expected_size() {
-    check_shared_data(12, "PFM and KITTI PNG files", |root, checked| {
-        let pfms = files_with(root, &|p| p.extension().is_some_and(|e| e == "pfm"));
-        let kitti = files_with(&root.join("kitti2015"), &|p| {
-            p.extension().is_some_and(|e| e == "png") && p.to_string_lossy().contains("disp")
-        });
-        for p in pfms.iter().chain(&kitti) {
-            let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
-            let (map, fmt) =
-                read_disparity(p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
-            let want = if p.extension().unwrap() == "pfm" {
-                "pfm"
-            } else {
-                "kitti-png"
-            };
-            assert_eq!(fmt.name(), want, "{rel}");
-            assert_eq!((map.width(), map.height()), expected_size(&rel), "{rel}");
-            // The image beside it has the same size.
-            assert!(map.valid_count() > 0, "{rel}");
-            *checked += 1;
-        }
-        println!(
-            "checked {} PFM and {} KITTI PNG files",
-            pfms.len(),
-            kitti.len()
-        );
-        assert_eq!(pfms.len(), 9);
-        assert_eq!(kitti.len(), 3);
-    });
+/// The size of `p`'s image beside it ([`image_beside`]), as the image's own header states it.
+fn expected_size(root: &Path, p: &Path) -> (usize, usize) {
+    let img = image_beside(root, p);
+    let (w, h) = image::image_dimensions(&img).unwrap_or_else(|e| panic!("{}: {e}", img.display()));
+    (w as usize, h as usize)
 }
 
+/// Every PFM, and every 16-bit disparity PNG (KITTI's encoding, which KITTI, DrivingStereo and
+/// Argoverse use) in the shared data, whatever folders it holds.
 #[test]
-fn motorcycle_unknown_pixels_are_exactly_the_mask_zeros() {
-    check_shared_data(4, "Middlebury files", |root, checked| {
-        let dir = root.join("middlebury2014/Motorcycle-Q");
-        for (disp, mask) in [
-            ("disp0GT.pfm", "mask0nocc.png"),
-            ("disp1GT.pfm", "mask1nocc.png"),
-        ] {
-            let (d, _) = read_disparity(&dir.join(disp), &ReadOptions::default()).unwrap();
-            let m = formats::read_middlebury_mask(&dir.join(mask), &Limits::default()).unwrap();
-            let unknown = d.data().len() - d.valid_count();
-            assert_eq!(unknown, m.count(Label::Unknown), "{disp}");
-            for (v, l) in d.data().iter().zip(m.data()) {
-                assert_eq!(!v.is_finite(), *l == Label::Unknown);
+fn every_pfm_and_kitti_png_parses_with_the_expected_size() {
+    let Some(root) = shared_data() else { return };
+    let pfms = files_with(&root, &|p| p.extension().is_some_and(|e| e == "pfm"));
+    let kitti = files_with(&root, &|p| {
+        p.extension().is_some_and(|e| e == "png")
+            && p.strip_prefix(&root)
+                .unwrap()
+                .to_string_lossy()
+                .contains("disp")
+            && png_bit_depth(p) == 16
+    });
+    // The shared data has had at least these since it was first laid out (9 PFMs, 3 KITTI PNGs);
+    // more may come, none may go unread.
+    assert!(
+        pfms.len() >= 9 && kitti.len() >= 3,
+        "{} PFMs, {} 16-bit PNGs",
+        pfms.len(),
+        kitti.len()
+    );
+    check_shared_data(
+        pfms.len() + kitti.len(),
+        "PFM and KITTI PNG files",
+        |root, checked| {
+            for p in pfms.iter().chain(&kitti) {
+                let rel = p.strip_prefix(root).unwrap().to_string_lossy().into_owned();
+                let (map, fmt) =
+                    read_disparity(p, &ReadOptions::default()).unwrap_or_else(|e| panic!("{e}"));
+                let want = if p.extension().unwrap() == "pfm" {
+                    "pfm"
+                } else {
+                    "kitti-png"
+                };
+                assert_eq!(fmt.name(), want, "{rel}");
+                // The image beside it has the same size.
+                assert_eq!((map.width(), map.height()), expected_size(root, p), "{rel}");
+                assert!(map.valid_count() > 0, "{rel}");
+                *checked += 1;
             }
-            if disp == "disp0GT.pfm" {
+            println!(
+                "checked {} PFM and {} KITTI PNG files",
+                pfms.len(),
+                kitti.len()
+            );
+        },
+    );
+}
+
+/// The bit depth an PNG's IHDR declares (byte 24 of the file).
+fn png_bit_depth(p: &Path) -> u8 {
+    let bytes = std::fs::read(p).unwrap();
+    assert_eq!(&bytes[1..4], b"PNG", "{}", p.display());
+    bytes[24]
+}
+
+/// Every Middlebury-style `mask{v}nocc.png` in the shared data (Middlebury 2014, MiddEval3): its
+/// "no ground truth" pixels (0) are exactly the unknown (+inf) pixels of `disp{v}GT.pfm` beside it.
+#[test]
+fn middlebury_unknown_pixels_are_exactly_the_mask_zeros() {
+    let Some(root) = shared_data() else { return };
+    let masks = files_with(&root, &|p| {
+        p.file_name()
+            .and_then(|n| n.to_str())
+            .is_some_and(|n| n.starts_with("mask") && n.ends_with("nocc.png"))
+    });
+    assert!(masks.len() >= 5, "{} masks", masks.len());
+    check_shared_data(2 * masks.len(), "Middlebury files", |root, checked| {
+        for mask in &masks {
+            let name = mask.file_name().unwrap().to_str().unwrap();
+            let view = &name["mask".len()..name.len() - "nocc.png".len()];
+            let disp = mask.with_file_name(format!("disp{view}GT.pfm"));
+            let rel = mask.strip_prefix(root).unwrap().display().to_string();
+            let (d, _) = read_disparity(&disp, &ReadOptions::default()).unwrap();
+            let m = formats::read_middlebury_mask(mask, &Limits::default()).unwrap();
+            let unknown = d.data().len() - d.valid_count();
+            assert_eq!(unknown, m.count(Label::Unknown), "{rel}");
+            for (v, l) in d.data().iter().zip(m.data()) {
+                assert_eq!(!v.is_finite(), *l == Label::Unknown, "{rel}");
+            }
+            if rel == "middlebury2014/Motorcycle-Q/mask0nocc.png" {
                 assert_eq!(unknown, 7684);
             }
+            println!(
+                "{rel}: {unknown} unknown pixels, {} occluded",
+                m.count(Label::Occluded)
+            );
             *checked += 2;
         }
     });
@@ -258,24 +358,53 @@ fn middlebury_v2_scaled_ground_truth_and_palette_masks() {
     });
 }
 
+/// Every `calib.txt` in the shared data (Middlebury 2014, MiddEval3, ETH3D) against the files
+/// beside it: the size it states is the left image's, `doffs` is the principal points' offset,
+/// and the left ground truth's finite disparities lie below `ndisp` and within `vmin..vmax` where
+/// the file states them (the Middlebury 2014 page: "a tight bound on minimum and maximum
+/// disparities", rounded to whole pixels in these files).
 #[test]
 fn calibration_files_parse_and_match_the_images() {
-    check_shared_data(2, "calibration files", |root, checked| {
-        for (dir, ndisp) in [
-            ("middlebury2014/Motorcycle-Q", 70),
-            ("eth3d/playground", 941),
-        ] {
-            let text = std::fs::read_to_string(root.join(dir).join("calib.txt")).unwrap();
+    let Some(root) = shared_data() else { return };
+    let calibs = files_with(&root, &|p| p.file_name().is_some_and(|n| n == "calib.txt"));
+    assert!(calibs.len() >= 2, "{} calib.txt files", calibs.len());
+    check_shared_data(calibs.len(), "calibration files", |root, checked| {
+        for path in &calibs {
+            let dir = path.parent().unwrap();
+            let rel = dir.strip_prefix(root).unwrap().display().to_string();
+            let text = std::fs::read_to_string(path).unwrap();
             let c = middlebury::parse_calib(&text).unwrap();
-            let (w, h) = expected_size(dir);
-            assert_eq!(
-                (c.width as usize, c.height as usize, c.ndisp),
-                (w, h, ndisp),
-                "{dir}"
-            );
+            let (w, h) = image::image_dimensions(dir.join("im0.png")).unwrap();
+            assert_eq!((c.width, c.height), (w, h), "{rel}");
             assert!(
                 (c.cam1[2] - c.cam0[2] - c.doffs).abs() < 1e-3,
-                "{dir}: doffs"
+                "{rel}: doffs"
+            );
+            let gt = ["disp0GT.pfm", "disp0.pfm"]
+                .iter()
+                .map(|n| dir.join(n))
+                .find(|p| p.is_file())
+                .unwrap_or_else(|| panic!("{rel}: no left ground truth beside calib.txt"));
+            let (d, _) = read_disparity(&gt, &ReadOptions::default()).unwrap();
+            let finite = || d.data().iter().copied().filter(|v| v.is_finite());
+            let (lo, hi) = (
+                finite().fold(f32::MAX, f32::min),
+                finite().fold(f32::MIN, f32::max),
+            );
+            assert!(
+                f64::from(hi) < f64::from(c.ndisp),
+                "{rel}: max {hi} vs ndisp {}",
+                c.ndisp
+            );
+            if let (Some(vmin), Some(vmax)) = (c.vmin, c.vmax) {
+                assert!(
+                    f64::from(lo) >= vmin - 1.0 && f64::from(hi) <= vmax + 1.0,
+                    "{rel}: {lo}..{hi} outside vmin..vmax {vmin}..{vmax}"
+                );
+            }
+            println!(
+                "{rel}: {w}x{h}, disparities {lo:.2}..{hi:.2}, ndisp {}",
+                c.ndisp
             );
             *checked += 1;
         }
