@@ -20,14 +20,30 @@ pub use crate::batch::{pretty_json, BatchReport, NoProgress, Progress, WorkerSha
 pub use args::*;
 
 /// The entries of the manifest at `manifest`, or where there is none those a scan of `root`
-/// finds ([`crate::dataset::scan`]): what every tool that takes `--manifest` reads.
+/// finds ([`crate::dataset::scan_tree`]): what every tool that takes `--manifest` reads. Files
+/// the scan left out because they resolve outside the root are named on stderr and make the
+/// run's status 1 ([`found`]).
 pub fn entries(
     manifest: Option<&std::path::Path>,
     root: &std::path::Path,
 ) -> crate::Result<Vec<crate::manifest::Entry>> {
     match manifest {
         Some(m) => crate::manifest::read(m),
-        None => crate::dataset::scan(root),
+        None => {
+            let scanned = crate::dataset::scan_tree(root)?;
+            for p in &scanned.outside {
+                eprintln!(
+                    "{}: warning: {}: resolves outside the dataset root {}; its sample is left out",
+                    option_env!("CARGO_BIN_NAME").unwrap_or("goat-data"),
+                    root.join(p).display(),
+                    root.display()
+                );
+            }
+            if !scanned.outside.is_empty() {
+                found(EXIT_PROBLEMS);
+            }
+            Ok(scanned.entries)
+        }
     }
 }
 
@@ -84,13 +100,18 @@ pub fn progress(quiet: bool) -> ProgressBar {
     bar
 }
 
-/// Turns a binary's result into its exit code, printing an error once (exit 2).
+/// Turns a binary's result into its exit code, printing an error once (exit 2); a run that
+/// completed ends with the higher of its code and what it recorded ([`found`]).
 pub fn exit_code<E: std::fmt::Display>(
     tool: &str,
     result: Result<u8, E>,
 ) -> std::process::ExitCode {
     match result {
-        Ok(code) => std::process::ExitCode::from(code),
+        // What the run recorded on the way ([`found`]) counts too: a sample left out by the
+        // scan makes a clean run's status 1.
+        Ok(code) => {
+            std::process::ExitCode::from(code.max(FOUND.load(std::sync::atomic::Ordering::SeqCst)))
+        }
         Err(e) => {
             print_error(tool, &e);
             std::process::ExitCode::from(EXIT_ERROR)
@@ -121,6 +142,7 @@ pub fn finish(
     json: bool,
     text: impl FnOnce() -> String,
 ) -> u8 {
+    let code = found(status(report.has_problems()));
     for e in report.errors() {
         print_error(tool, &e);
     }
@@ -130,14 +152,27 @@ pub fn finish(
         text()
     };
     stdout_or_exit(tool, |w| w.write_all(text.as_bytes()));
-    status(report.has_problems())
+    code
+}
+
+/// The exit code a run ends with when its stdout reader goes away ([`stdout_or_exit`]): what
+/// the run has found so far ([`found`]).
+static FOUND: std::sync::atomic::AtomicU8 = std::sync::atomic::AtomicU8::new(EXIT_OK);
+
+/// Records the exit code of what the run has found so far (the highest one recorded wins), so
+/// that a closed pipe (`goat-inspect BAD.pfm ... | head -c1`) still ends with it: call it before
+/// printing a report whose status is known. Returns `code`.
+pub fn found(code: u8) -> u8 {
+    FOUND.fetch_max(code, std::sync::atomic::Ordering::SeqCst);
+    code
 }
 
 /// Runs `write` on the locked stdout and flushes it; the one place where the binaries write to
 /// stdout (through [`out!`](crate::out) and [`outln!`](crate::outln)).
 ///
 /// A reader that has gone away (`goat-inspect ... | head`: `ErrorKind::BrokenPipe`) is a normal
-/// end, as in ripgrep: the process exits 0 at once, with nothing on stderr. Any other write error
+/// end, as in ripgrep: the process exits at once, with nothing on stderr, with the status of what
+/// the run had found ([`found`]: 0, or 1 when it had found problems). Any other write error
 /// (a full disk, say) is printed once, prefixed with `tool`, and the process exits 2
 /// ([`EXIT_ERROR`]). Call it only once the run's work is done: either exit skips destructors.
 pub fn stdout_or_exit(tool: &str, write: impl FnOnce(&mut dyn Write) -> std::io::Result<()>) {
@@ -146,7 +181,7 @@ pub fn stdout_or_exit(tool: &str, write: impl FnOnce(&mut dyn Write) -> std::io:
     drop(out);
     if let Err(e) = result {
         if e.kind() == std::io::ErrorKind::BrokenPipe {
-            std::process::exit(i32::from(EXIT_OK));
+            std::process::exit(i32::from(FOUND.load(std::sync::atomic::Ordering::SeqCst)));
         }
         print_error(tool, &format_args!("cannot write to stdout: {e}"));
         std::process::exit(i32::from(EXIT_ERROR));

@@ -50,6 +50,22 @@ pub enum Problem {
         /// Its PNG colour type code (0 grey, 2 RGB, 3 palette, 4 grey+alpha, 6 RGBA).
         color_type: u8,
     },
+    /// An output would be written over one of the run's own inputs (the same file by device
+    /// and inode: a symlink, a hard link or another spelling of it).
+    OutputIsInput,
+    /// Two inputs (or two outputs of one input) map to one output file.
+    OutputCollision,
+    /// An output would replace an existing file that this output directory's claims or journal
+    /// do not record as its own (a file the user put there).
+    NotOurs,
+    /// A flag asks for more than the memory limits allow: `requested` of something that may
+    /// be at most `max`.
+    FlagBeyondLimit {
+        /// The value asked for.
+        requested: u64,
+        /// The largest value the limits allow.
+        max: u64,
+    },
     /// Two files that must have one size do not.
     SizeMismatch {
         /// The size the first one sets (width, height).

@@ -132,6 +132,9 @@ pub struct FrameSource<'a> {
     pub region: Option<&'a Path>,
     /// KITTI object map (file or directory).
     pub obj_map: Option<&'a Path>,
+    /// With `manifest`: read its files even where they resolve outside the root
+    /// (`--allow-outside-root`); by default such an entry is an error item and is not read.
+    pub allow_outside_root: bool,
 }
 
 /// The frames of `source`: a manifest's samples, two directories matched by relative path and
@@ -139,7 +142,8 @@ pub struct FrameSource<'a> {
 pub fn frames(source: &FrameSource) -> Result<(Vec<Frame>, Vec<String>)> {
     if let Some(m) = source.manifest {
         let entries = crate::manifest::read(m)?;
-        return Ok(frames_from_manifest(source.pred, source.gt, &entries));
+        let root = crate::paths::InputRoot::new(source.gt, source.allow_outside_root)?;
+        return Ok(frames_from_manifest(source.pred, &root, &entries));
     }
     if source.gt.is_dir() {
         return pair_directories(source.pred, source.gt, source.region, source.obj_map);
@@ -222,7 +226,7 @@ pub enum ShippedTruth {
 /// `goat-occgen flip` writes. One row per frame, then the pooled `all frames` row; a frame
 /// without its prediction or with unreadable masks is an error item (the others go on).
 pub fn shipped_occlusion(
-    root: &Path,
+    root: &crate::paths::InputRoot,
     entries: &[crate::manifest::Entry],
     pred_dir: &Path,
     truth: ShippedTruth,
@@ -235,22 +239,23 @@ pub fn shipped_occlusion(
             "eval",
             "no sample in the manifest has a shipped occlusion mask (occ_left)",
         )
-        .at(root));
+        .at(root.path()));
     }
     let score = |e: &crate::manifest::Entry| -> Result<crate::metrics::OcclusionScores> {
         let pred_path = pred_dir.join(format!("{}.occ.npy", e.key));
         let (pred, _) = read_occlusion(&pred_path, limits)?;
         let occ = e.occ_left.as_ref().expect("filtered");
-        let (mut t, _) = read_occlusion(&root.join(occ), limits)?;
+        let (mut t, _) = read_occlusion(&root.resolve(occ)?, limits)?;
         if truth == ShippedTruth::WithOutOfFrame {
             if let Some(oof) = crate::dataset::out_of_frame_mask(e) {
-                let (o, _) = read_occlusion(&root.join(&oof), limits)?;
+                let oof = root.resolve(&oof)?;
+                let (o, _) = read_occlusion(&oof, limits)?;
                 Error::check_sizes(
                     "eval",
                     ("out-of-frame mask", (o.width(), o.height())),
                     ("the occlusion mask", (t.width(), t.height())),
                 )
-                .map_err(|e| e.at(&root.join(&oof)))?;
+                .map_err(|e| e.at(&oof))?;
                 let u = t
                     .data()
                     .iter()
@@ -646,13 +651,25 @@ const DISPARITY_EXTENSIONS: [&str; 5] = ["pfm", "png", "npy", "exr", "pgm"];
 /// without a prediction are error items; entries without ground truth are skipped.
 pub fn frames_from_manifest(
     pred_dir: &Path,
-    root: &Path,
+    root: &crate::paths::InputRoot,
     entries: &[crate::manifest::Entry],
 ) -> (Vec<Frame>, Vec<String>) {
     let mut frames = Vec::new();
     let mut errors = Vec::new();
     for e in entries {
         let Some(gt) = &e.disp_left else { continue };
+        // Confined like every tool's manifest files: an outside file is never opened.
+        let resolved = root.resolve(gt).and_then(|gt| {
+            let region = e.nocc_left.as_ref().map(|p| root.resolve(p)).transpose()?;
+            Ok((gt, region))
+        });
+        let (gt, region) = match resolved {
+            Ok(r) => r,
+            Err(err) => {
+                errors.push(format!("{}: {err}", e.key));
+                continue;
+            }
+        };
         let pred = DISPARITY_EXTENSIONS
             .iter()
             .map(|x| pred_dir.join(format!("{}.{x}", e.key)))
@@ -661,8 +678,8 @@ pub fn frames_from_manifest(
             Some(pred) => frames.push(Frame {
                 name: e.key.clone(),
                 pred,
-                gt: root.join(gt),
-                region: e.nocc_left.as_ref().map(|p| root.join(p)),
+                gt,
+                region,
                 obj_map: None,
                 gt_format: e.read_options(crate::Limits::default()).format,
             }),

@@ -9,7 +9,7 @@ use serde::Serialize;
 
 use crate::batch::WorkerShare;
 use crate::disparity::DisparityMap;
-use crate::error::Result;
+use crate::error::{Error, Result};
 use crate::formats::{self, DisparityFormat, ReadOptions, WriteOptions};
 
 /// Statistics of a disparity map's valid pixels.
@@ -286,9 +286,39 @@ fn target(template: &str, input: &Path, many: bool) -> std::result::Result<PathB
     Ok(PathBuf::from(template.replace("{stem}", &stem)))
 }
 
+/// Every output `opts` asks for, of every file (not only this share's), as (source, path):
+/// checked before anything is read or written.
+fn planned_outputs(
+    files: &[PathBuf],
+    opts: &InspectOptions,
+) -> Result<Vec<(&'static str, String, PathBuf)>> {
+    let many = files.len() > 1;
+    let mut outputs = Vec::new();
+    for file in files {
+        for (flag, template) in [("--colorize", &opts.colorize), ("--convert", &opts.convert)] {
+            if let Some(t) = template {
+                let path = target(t, file, many).map_err(|m| Error::config("inspect", m))?;
+                outputs.push((flag, format!("{} ({flag})", file.display()), path));
+            }
+        }
+    }
+    Ok(outputs)
+}
+
 /// Reports on this share of `files` (read in parallel), rendering and converting each as
 /// `opts` asks; a bad file is an outcome and the others go on.
-pub fn inspect_files(files: &[PathBuf], opts: &InspectOptions) -> Batch {
+///
+/// Refused before anything is written (`docs/safety.md`): an output that is one of the inputs
+/// (by identity: a symlink, hard link or other spelling of it counts), and two inputs (or
+/// `--colorize` and `--convert` of one input) mapping to one output.
+pub fn inspect_files(files: &[PathBuf], opts: &InspectOptions) -> Result<Batch> {
+    let outputs = planned_outputs(files, opts)?;
+    let inputs = crate::paths::Inputs::of(files.iter().map(PathBuf::as_path));
+    for (flag, _, path) in &outputs {
+        inputs.check_output(flag, path)?;
+    }
+    let named: Vec<(String, PathBuf)> = outputs.into_iter().map(|(_, s, p)| (s, p)).collect();
+    crate::paths::check_distinct_outputs(&named)?;
     let many = files.len() > 1;
     let mine: Vec<&PathBuf> = (0u64..)
         .zip(files)
@@ -317,7 +347,7 @@ pub fn inspect_files(files: &[PathBuf], opts: &InspectOptions) -> Batch {
             (file.clone(), one())
         })
         .collect();
-    Batch { outcomes }
+    Ok(Batch { outcomes })
 }
 
 #[cfg(test)]

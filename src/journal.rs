@@ -158,10 +158,11 @@ impl Journal {
 }
 
 /// What a job has created in a directory it shares with files it must never replace (a
-/// dataset tree, a GOAT datapath): before a frame writes a file that is not there yet, the
-/// file is claimed in `{dir}/{job}-claims-{I}-of-{N}.jsonl`. A later run (any parameters, any
-/// share) may replace a file only when some claim names it, so a file the user put there is
-/// never written over, and a frame cut short by a kill still resumes.
+/// dataset tree, a GOAT datapath, goat-synth's output): before a frame writes a file that is not
+/// there yet, the file is claimed in `{dir}/{job}-claims-{I}-of-{N}.jsonl`. A later run (any
+/// parameters, any share) may replace a file only when some claim, or a record of one of the
+/// family's journals in `{dir}`, names it, so a file the user put there is never written over,
+/// and a frame cut short by a kill still resumes.
 pub(crate) struct Claims {
     /// Claims minus releases per file, over every claims file of the family.
     owned: Mutex<HashMap<PathBuf, i64>>,
@@ -185,12 +186,24 @@ impl Claims {
         let dir = out.path().join(dir_name);
         for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
             let name = e.file_name().to_string_lossy().into_owned();
-            if !name.starts_with(family) || !name.contains("-claims-") {
+            if !name.starts_with(family) || !name.ends_with(".jsonl") {
                 continue;
             }
             let Ok(text) = std::fs::read_to_string(e.path()) else {
                 continue;
             };
+            if !name.contains("-claims-") {
+                // A journal of the family: the files its finished items recorded are the job's
+                // own too (outputs of a run from before claims were kept).
+                for line in text.lines() {
+                    if let Ok(r) = serde_json::from_str::<Record>(line) {
+                        for (f, _) in r.files {
+                            *owned.entry(f).or_default() += 1;
+                        }
+                    }
+                }
+                continue;
+            }
             // A release follows its claim in the same file, so the sum over files counts each
             // file's claims that still stand, whatever order the files are read in.
             for line in text.lines() {

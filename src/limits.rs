@@ -108,6 +108,32 @@ impl Limits {
         })
     }
 
+    /// Refuses a flag whose value makes a tool hold `requested` items of `item_bytes` each in
+    /// memory at once (scenes of a summary, copies of a plan, threads' buffers) beyond
+    /// [`Limits::max_alloc`]: a limit error naming the flag, the value and the largest one
+    /// allowed ([`crate::error::Problem::FlagBeyondLimit`]), before any work starts.
+    pub fn check_flag(
+        &self,
+        context: &'static str,
+        flag: &str,
+        requested: u64,
+        (what, item_bytes): (&str, u64),
+    ) -> Result<()> {
+        let max = self.max_alloc / item_bytes.max(1);
+        if requested <= max {
+            return Ok(());
+        }
+        Err(Error::limit(
+            context,
+            format!(
+                "{flag} {requested} would hold {requested} {what} of {item_bytes} bytes each in \
+                 memory, above the limit of {} bytes: at most {max}",
+                self.max_alloc
+            ),
+        )
+        .with_problem(crate::error::Problem::FlagBeyondLimit { requested, max }))
+    }
+
     /// `bytes` as a size if within [`Limits::max_alloc`] (and this platform's address space),
     /// else a limit error: `described()`, then ", above the limit of N bytes".
     fn allow(

@@ -317,6 +317,122 @@ impl OutDir {
     }
 }
 
+/// A file's identity: its device and inode, symlinks followed. Two paths with one identity are
+/// one file, whatever their spelling (`..`, a symbolic link, a hard link).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub struct FileId {
+    dev: u64,
+    ino: u64,
+}
+
+impl FileId {
+    /// The identity of the file at `p`, when it exists.
+    pub fn of(p: &Path) -> Option<Self> {
+        use std::os::unix::fs::MetadataExt;
+        std::fs::metadata(p).ok().map(|m| Self {
+            dev: m.dev(),
+            ino: m.ino(),
+        })
+    }
+}
+
+/// The files a run reads, by identity, which none of its outputs may be (`docs/safety.md`,
+/// "Inputs are never written"): single-file outputs (`--out`, `--junit`, `--colorize`,
+/// `--convert`, a preview) are checked against them before anything is written.
+#[derive(Debug, Default, Clone)]
+pub struct Inputs {
+    ids: std::collections::HashMap<FileId, PathBuf>,
+}
+
+impl Inputs {
+    /// The inputs `paths` (those that exist; a missing one cannot be written over).
+    pub fn of<'a>(paths: impl IntoIterator<Item = &'a Path>) -> Self {
+        let mut me = Self::default();
+        for p in paths {
+            me.add(p);
+        }
+        me
+    }
+
+    /// Adds the input `p` (nothing when it does not exist).
+    pub fn add(&mut self, p: &Path) {
+        if let Some(id) = FileId::of(p) {
+            self.ids.entry(id).or_insert_with(|| p.to_path_buf());
+        }
+    }
+
+    /// Adds every file below `dir` (symlinks followed, as a walk of the tree would read them):
+    /// the inputs of a tool that reads a whole tree.
+    pub fn add_tree(&mut self, dir: &Path) {
+        for e in walkdir::WalkDir::new(dir)
+            .follow_links(true)
+            .into_iter()
+            .flatten()
+        {
+            if e.file_type().is_file() {
+                self.add(e.path());
+            }
+        }
+    }
+
+    /// The input that `output` is, if it is one (by identity).
+    pub fn input_at(&self, output: &Path) -> Option<&Path> {
+        FileId::of(output).and_then(|id| self.ids.get(&id).map(PathBuf::as_path))
+    }
+
+    /// Refuses `output` (what the flag `flag` names) when it is one of the inputs.
+    pub fn check_output(&self, flag: &str, output: &Path) -> Result<()> {
+        match self.input_at(output) {
+            None => Ok(()),
+            Some(input) => Err(Error::config(
+                "paths",
+                format!(
+                    "{flag} would write over the input {} (the same file); inputs are never \
+                     written: choose another output path",
+                    input.display()
+                ),
+            )
+            .with_problem(crate::error::Problem::OutputIsInput)
+            .at(output)),
+        }
+    }
+}
+
+/// The spelling-independent name of an output path that may not exist yet: its directory with
+/// symlinks resolved (as far as it exists) and its file name, so `a/../x.png` and `x.png` are
+/// one output.
+pub fn output_key(p: &Path) -> PathBuf {
+    let name = p.file_name().map(PathBuf::from).unwrap_or_default();
+    let parent = match p.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    std::fs::canonicalize(parent)
+        .unwrap_or_else(|_| parent.to_path_buf())
+        .join(name)
+}
+
+/// Refuses two sources that map to one output: `outputs` holds (source, output) pairs, a
+/// source being an input file or a flag; the error names both sources and the output.
+pub fn check_distinct_outputs(outputs: &[(String, PathBuf)]) -> Result<()> {
+    let mut seen: std::collections::HashMap<PathBuf, &str> = std::collections::HashMap::new();
+    for (source, out) in outputs {
+        if let Some(first) = seen.insert(output_key(out), source) {
+            return Err(Error::config(
+                "paths",
+                format!(
+                    "{first} and {source} would both be written to this file; nothing was \
+                     written (give each its own output name, e.g. with {{stem}} or another \
+                     directory)"
+                ),
+            )
+            .with_problem(crate::error::Problem::OutputCollision)
+            .at(out));
+        }
+    }
+    Ok(())
+}
+
 /// How a source file gets to its name in another tree (a GOAT datapath).
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]

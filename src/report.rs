@@ -20,7 +20,8 @@ pub enum Format {
     Csv,
     /// A GitHub Markdown table.
     Markdown,
-    /// `{"columns": [...], "rows": [{"name": ..., "COLUMN": value, ...}]}`.
+    /// `{"columns": [...], "rows": [{"name": ..., "COLUMN": value, ...}]}`: a value is a
+    /// number, `null` where not defined, or `"inf"`/`"-inf"`/`"nan"` where it overflowed.
     Json,
 }
 
@@ -107,7 +108,7 @@ impl Table {
                         let mut m = serde_json::Map::new();
                         m.insert("name".into(), name.clone().into());
                         for (c, v) in self.columns.iter().zip(vals) {
-                            m.insert(c.clone(), v.map_or(serde_json::Value::Null, Into::into));
+                            m.insert(c.clone(), json_cell(*v));
                         }
                         serde_json::Value::Object(m)
                     })
@@ -118,6 +119,19 @@ impl Table {
             }
         }
         out.into_bytes()
+    }
+}
+
+/// A value in the JSON form: a number; `null` where it is not defined (no pixel evaluated);
+/// and, since JSON has no number for them, the strings `"inf"`, `"-inf"` or `"nan"` for a value
+/// that overflowed (an error too large for `f64`), so a reader can tell the two apart.
+fn json_cell(v: Option<f64>) -> serde_json::Value {
+    match v {
+        None => serde_json::Value::Null,
+        Some(v) if v.is_finite() => v.into(),
+        Some(v) if v.is_nan() => "nan".into(),
+        Some(v) if v > 0.0 => "inf".into(),
+        Some(_) => "-inf".into(),
     }
 }
 
@@ -146,5 +160,27 @@ mod tests {
         assert!(json["rows"][0]["bad1"].is_null());
         let text = String::from_utf8(t.render(Format::Text)).unwrap();
         assert!(text.lines().nth(1).unwrap().contains("1.5000"), "{text}");
+    }
+
+    /// An error that overflowed to infinity is not written as `null` ("not applicable").
+    #[test]
+    fn json_tells_overflow_from_not_applicable() {
+        let mut t = Table::new(&["epe", "rms", "bad1", "x"]);
+        t.push(
+            "a",
+            vec![
+                Some(f64::INFINITY),
+                Some(f64::NEG_INFINITY),
+                None,
+                Some(f64::NAN),
+            ],
+        );
+        let json: serde_json::Value = serde_json::from_slice(&t.render(Format::Json)).unwrap();
+        let row = &json["rows"][0];
+        assert_eq!(
+            (&row["epe"], &row["rms"], &row["x"]),
+            (&"inf".into(), &"-inf".into(), &"nan".into())
+        );
+        assert!(row["bad1"].is_null());
     }
 }

@@ -54,6 +54,9 @@ pub struct ValidateOptions {
     pub check_counts: bool,
     /// Allocation limits.
     pub limits: Limits,
+    /// Read files that resolve outside the root (`--allow-outside-root`); by default such a
+    /// file is reported (`outside-root`) and its sample is not read at all.
+    pub allow_outside_root: bool,
 }
 
 impl Default for ValidateOptions {
@@ -61,6 +64,7 @@ impl Default for ValidateOptions {
         Self {
             check_counts: true,
             limits: Limits::default(),
+            allow_outside_root: false,
         }
     }
 }
@@ -192,7 +196,8 @@ fn check_entry(
         out: Vec::new(),
     };
     // Files a manifest names must lie inside the root (symlinks resolved), as every tool that
-    // reads them requires.
+    // reads them requires. A sample with a file outside is not read at all: no byte of a file
+    // the run had no right to read reaches the report (`docs/safety.md`).
     for (field, rel) in e.files() {
         if let Some(Err(err)) = inside.map(|r| r.resolve(rel)) {
             if err.kind() == crate::ErrorKind::Config {
@@ -205,6 +210,9 @@ fn check_entry(
             }
         }
     }
+    if !c.out.is_empty() {
+        return c.out;
+    }
     for (field, rel) in e.files() {
         if !root.join(rel).is_file() {
             c.push(
@@ -216,7 +224,7 @@ fn check_entry(
         }
     }
     let ls = check_image_sizes(&mut c, root, e);
-    check_encoding(&mut c, e, ls);
+    check_encoding(&mut c, root, e, ls);
     let disps = check_disparities(&mut c, root, e, opts, ls);
     check_occlusion(&mut c, root, e, opts, &disps);
     c.out
@@ -225,18 +233,32 @@ fn check_entry(
 /// The entry's encoding fields against its dataset's release ([`crate::dataset::release_encoding`]):
 /// the mistakes hand-made manifests make (a wrong divisor, depth read as disparity, a full-size
 /// DrivingStereo map at the half-size divisor), and an encoding missing the number it needs.
-fn check_encoding(c: &mut Ctx, e: &Entry, image: Option<(u32, u32)>) {
+fn check_encoding(c: &mut Ctx, root: &Path, e: &Entry, image: Option<(u32, u32)>) {
     use crate::manifest::DispEncoding as E;
     let Some(disp) = e.disp_left.as_deref().or(e.disp_right.as_deref()) else {
         return;
     };
     if let Some(need) = e.missing_parameter() {
+        // Where the number comes from a calibration file beside the frame, say what is wrong
+        // with that file, naming it and the value.
+        let calib_error = e.calib.as_deref().and_then(|cal| {
+            let full = root.join(cal);
+            let text = crate::io::read_text(&full).err().map(|err| err.to_string());
+            text.or_else(|| match e.disp_format {
+                Some(E::FallingThingsDepth) => crate::io::read_text(&full)
+                    .ok()
+                    .and_then(|t| crate::formats::falling_things::parse_camera_fx(&t).err())
+                    .map(|err| err.at(&full).to_string()),
+                _ => None,
+            })
+        });
+        let because = calib_error.map_or(String::new(), |err| format!(" ({err})"));
         c.push(
             Severity::Error,
             "missing-parameter",
             Some(disp),
             format!(
-                "disp_format {:?} needs {need}, which the entry lacks",
+                "disp_format {:?} needs {need}, which the entry lacks{because}",
                 e.disp_format.map(|f| format!("{f:?}")).unwrap_or_default()
             ),
         );
@@ -360,6 +382,11 @@ fn check_disparities(
 ) -> [Option<DisparityMap>; 2] {
     let read = e.read_options(opts.limits);
     let mut disps: [Option<DisparityMap>; 2] = [None, None];
+    // Without the number its encoding needs (reported by `check_encoding`, with the calibration
+    // file's own error) a map cannot be read: no second, vaguer issue about it.
+    if e.missing_parameter().is_some() {
+        return disps;
+    }
     // Both disparities are compared with the left image: the frame's size. (A wrong-size right
     // image is its own issue, not a second one about its disparity.)
     for (i, (rel, img)) in [(&e.disp_left, ls), (&e.disp_right, ls)]
@@ -493,7 +520,7 @@ fn check_occlusion(
 
 /// Validates `entries` (paths relative to `root`).
 pub fn validate(root: &Path, entries: &[Entry], opts: &ValidateOptions) -> Report {
-    let inside = crate::paths::InputRoot::new(root, false).ok();
+    let inside = crate::paths::InputRoot::new(root, opts.allow_outside_root).ok();
     let per: Vec<Vec<Issue>> = entries
         .par_iter()
         .map(|e| check_entry(root, inside.as_ref(), e, opts))

@@ -187,7 +187,8 @@ fn inspect_batch_reports_bad_files_keeps_going_and_exits_1() {
         .arg(&neg)
         .arg("--convert")
         .arg(tmp.path().join("o.npy")));
-    assert_eq!(out.status.code(), Some(1));
+    // Refused before any file is read or written (exit 2, bad arguments).
+    assert_eq!(out.status.code(), Some(2));
     assert!(String::from_utf8_lossy(&out.stderr).contains("{stem}"));
 }
 

@@ -361,3 +361,66 @@ fn kitti2012_layout_and_manifest_inputs() {
     let b = std::fs::read(out_m.join("training/colored_0/000000_10.occ.npy")).unwrap();
     assert!(a == b, "scan and manifest give the same mask");
 }
+
+/// A PNG that declares `width` x `height` RGB and holds almost nothing.
+fn huge_png(width: u32, height: u32) -> Vec<u8> {
+    let mut png = b"\x89PNG\r\n\x1a\n".to_vec();
+    let mut ihdr = width.to_be_bytes().to_vec();
+    ihdr.extend(height.to_be_bytes());
+    ihdr.extend([8, 2, 0, 0, 0]);
+    common::png_chunk(&mut png, b"IHDR", &ihdr);
+    common::png_chunk(&mut png, b"IDAT", &[0x78, 0x9c, 0x03, 0, 0, 0, 0, 1]);
+    common::png_chunk(&mut png, b"IEND", &[]);
+    png
+}
+
+/// Issue "Hardening, round 2", 5 and 7: what flip allocates is bounded before it allocates (a
+/// pair declaring 18000x18000 is refused from its headers, not decoded into 15 GB of tensors;
+/// --sessions and --threads beyond the memory limits are refused at the start), and a spec
+/// that contradicts the model's own metadata (`--spec raft-stereo` on the bundled model, which
+/// would negate every disparity) is refused at the start instead of writing garbage.
+#[test]
+fn flip_bounds_what_it_allocates_and_refuses_contradicting_specs() {
+    let (tmp, ds) = dataset(1, 128, 96);
+    let root = ds.join("kitti/training");
+    for side in ["image_2", "image_3"] {
+        std::fs::write(root.join(side).join("huge.png"), huge_png(18000, 18000)).unwrap();
+    }
+    let list = tmp.path().join("pairs.txt");
+    std::fs::write(
+        &list,
+        "image_2/huge.png image_3/huge.png\nimage_2/000000_10.png image_3/000000_10.png\n",
+    )
+    .unwrap();
+    let out = tmp.path().join("out");
+    let o = flip(&root, &out, &["--pairs", list.to_str().unwrap()], &[]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("huge.png") && e.contains("18000x18000x3 f32 model input"),
+        "{e}"
+    );
+    assert!(out.join("image_2/000000_10.occ.npy").is_file());
+    for (flag, value, bound) in [
+        ("--sessions", "100000", "at most"),
+        ("--threads", "1000000", "at most"),
+    ] {
+        let o = flip(&root, &tmp.path().join("o2"), &[flag, value], &[]);
+        assert_eq!(o.status.code(), Some(2), "{flag}: {}", stderr(&o));
+        let e = stderr(&o);
+        assert!(e.contains(&format!("{flag} ")) && e.contains(bound), "{e}");
+    }
+    let o = flip(
+        &ds.join("kitti"),
+        &tmp.path().join("o3"),
+        &["--spec", "raft-stereo"],
+        &[],
+    );
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(e.contains("--spec raft-stereo contradicts the model's own metadata spec goat-matcher in disparity"), "{e}");
+    assert!(!tmp
+        .path()
+        .join("o3/training/image_2/000000_10.occ.npy")
+        .exists());
+}

@@ -444,7 +444,10 @@ fn names_a_file_list_cannot_hold_are_refused_and_the_masks_written() {
     let out = t.path().join("out");
     let o = lr(&root, &out, &["-q"], &[]);
     assert_code(&o, 1);
-    assert_contains(&stderr(&o), "Synth 0001/im0.png: the name has white space");
+    assert_contains(
+        &stderr(&o),
+        "Synth 0001/im0.png\": the name has white space",
+    );
     assert!(out
         .join("middlebury/training/Synth 0001/occ0.npy")
         .is_file());
@@ -615,4 +618,340 @@ fn resumed_summaries_of_odd_sized_frames_are_byte_identical() {
     };
     let clean = once();
     assert_eq!(once(), clean);
+}
+
+/// The bytes of every file below `dir`, to prove a refused run changed nothing.
+fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
+    files(dir, |_| true)
+}
+
+/// Issue "Hardening, round 2", 1: no tool writes over one of its inputs, however the output is
+/// spelled (the same path, a `..` spelling, a hard link), and two inputs mapping to one output
+/// refuse the run before anything is written.
+#[test]
+fn no_tool_writes_over_its_inputs() {
+    let (t, root) = dataset(2, "sceneflow,kitti2015");
+    let before = snapshot(&root);
+    let disp = root.join("kitti_2015/training/disp_occ_0/000000_10.png");
+    assert!(disp.is_file());
+    let dir = disp.parent().unwrap();
+    // goat-inspect --colorize onto the KITTI disparity it reads, and --convert onto itself
+    // through a `..` spelling and through a hard link.
+    let template = format!("{}/{{stem}}.png", dir.display());
+    let o = run(bin("goat-inspect")
+        .arg("--colorize")
+        .arg(&template)
+        .arg(&disp));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "would write over the input");
+    let dotted = dir.join("../disp_occ_0/000000_10.png");
+    let o = run(bin("goat-inspect").arg("--convert").arg(&dotted).arg(&disp));
+    assert_code(&o, 2);
+    let link = t.path().join("hardlink.png");
+    std::fs::hard_link(&disp, &link).unwrap();
+    let o = run(bin("goat-inspect").arg("--convert").arg(&link).arg(&disp));
+    assert_code(&o, 2);
+    std::fs::remove_file(&link).unwrap();
+    // goat-validate --junit and goat-manifest scan --out onto a dataset file.
+    let pfm = root.join("sceneflow/disparity/TRAIN/A/0000/left/0000.pfm");
+    let o = run(bin("goat-validate").arg(&root).arg("--junit").arg(&pfm));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "--junit would write over the input");
+    let png = root.join("kitti_2015/training/image_2/000000_10.png");
+    let o = run(bin("goat-manifest")
+        .arg("scan")
+        .arg(&root)
+        .arg("--out")
+        .arg(&png));
+    assert_code(&o, 2);
+    assert_eq!(snapshot(&root), before, "a refused run changed the dataset");
+    // Two inputs with one stem: refused, naming both, nothing written.
+    let (a, b) = (t.path().join("a/x.pfm"), t.path().join("b/x.pfm"));
+    for p in [&a, &b] {
+        std::fs::create_dir_all(p.parent().unwrap()).unwrap();
+        std::fs::copy(&pfm, p).unwrap();
+    }
+    let out = t.path().join("colour");
+    std::fs::create_dir_all(&out).unwrap();
+    let template = format!("{}/{{stem}}.png", out.display());
+    let o = run(bin("goat-inspect")
+        .arg("--colorize")
+        .arg(&template)
+        .arg(&a)
+        .arg(&b));
+    assert_code(&o, 2);
+    assert_contains(
+        &stderr(&o),
+        &format!(
+            "{} (--colorize) and {} (--colorize)",
+            a.display(),
+            b.display()
+        ),
+    );
+    assert!(snapshot(&out).is_empty(), "nothing is written");
+}
+
+/// goat-synth never replaces a file it did not write into its output (a user's image under a
+/// layout's real name), while its own outputs resume and can be overwritten.
+#[test]
+fn synth_never_replaces_a_users_file() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("ds");
+    let mine = out.join("kitti_2015/training/image_2/000000_10.png");
+    std::fs::create_dir_all(mine.parent().unwrap()).unwrap();
+    std::fs::write(&mine, b"my own image").unwrap();
+    let args = synth_args(&out, 2, 96, 64, 24, "kitti2015");
+    let o = run(bin("goat-synth").args(&args));
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "was not written by goat-synth");
+    assert_eq!(std::fs::read(&mine).unwrap(), b"my own image");
+    // Scene 1 was written; a rerun resumes it (and keeps refusing scene 0).
+    let scene1 = out.join("kitti_2015/training/image_2/000001_10.png");
+    let first = std::fs::read(&scene1).unwrap();
+    assert_code(&run(bin("goat-synth").args(&args)), 1);
+    std::fs::remove_file(&mine).unwrap();
+    run_ok(bin("goat-synth").args(&args));
+    // Its own files can be overwritten, and come out the same.
+    run_ok(bin("goat-synth").args(&args).arg("--overwrite"));
+    assert_eq!(std::fs::read(&scene1).unwrap(), first);
+}
+
+/// A run refused at its start leaves nothing behind: a preview whose crop exceeds the images.
+#[test]
+fn a_refused_preview_leaves_nothing_behind() {
+    let (t, root) = dataset(1, "kitti2015");
+    let pipeline = t.path().join("crop.json");
+    std::fs::write(
+        &pipeline,
+        r#"{"ops": [{"op": "random_crop", "size": [500, 900]}]}"#,
+    )
+    .unwrap();
+    let out = t.path().join("preview");
+    let o = run(bin("goat-augment")
+        .arg("preview")
+        .arg(&root)
+        .arg("--pipeline")
+        .arg(&pipeline)
+        .arg("--out")
+        .arg(&out));
+    assert_code(&o, 2);
+    assert!(
+        !out.exists() || snapshot(&out).is_empty(),
+        "{:?}",
+        snapshot(&out).keys()
+    );
+}
+
+/// A secret outside the dataset root, a symlink to it inside, and a manifest naming it: every
+/// tool that takes a root or a manifest refuses to read it, and no byte of it reaches a report.
+fn outside_secret() -> (TempDir, PathBuf, PathBuf) {
+    let (t, root) = dataset(1, "kitti2015");
+    let secret = t.path().join("secret.png");
+    std::fs::write(&secret, b"SECRETBYTES-not-an-image").unwrap();
+    let disp = root.join("kitti_2015/training/disp_occ_0/000000_10.png");
+    std::fs::remove_file(&disp).unwrap();
+    std::os::unix::fs::symlink(&secret, &disp).unwrap();
+    let manifest = t.path().join("m.jsonl");
+    let scan = run(bin("goat-manifest").arg("scan").arg(&root));
+    let mut text = String::from_utf8(scan.stdout).unwrap();
+    text += &format!(
+        "{{\"v\":1,\"key\":\"evil\",\"dataset\":\"kitti2015\",\"left\":\"{0}\",\"right\":\"{0}\",\"disp_left\":\"{0}\"}}\n",
+        secret.display()
+    );
+    std::fs::write(&manifest, text).unwrap();
+    (t, root, manifest)
+}
+
+#[test]
+fn validate_augment_and_eval_are_confined_to_the_root() {
+    let (t, root, manifest) = outside_secret();
+    let junit = t.path().join("junit.xml");
+    let o = run(bin("goat-validate")
+        .arg(&root)
+        .arg("--manifest")
+        .arg(&manifest)
+        .arg("--junit")
+        .arg(&junit));
+    assert_code(&o, 1);
+    let report = String::from_utf8_lossy(&o.stdout).into_owned() + &stderr(&o);
+    assert_contains(&report, "outside-root");
+    assert_contains(&report, "--allow-outside-root");
+    let xml = std::fs::read_to_string(&junit).unwrap();
+    for text in [&report, &xml] {
+        assert!(!text.contains("SECRET"), "{text}");
+    }
+    // The scan of the tree names the symlink and leaves its sample out.
+    let o = run(bin("goat-validate").arg(&root));
+    assert!(!(String::from_utf8_lossy(&o.stdout) + stderr(&o).as_str()).contains("SECRET"));
+    let out = t.path().join("preview");
+    let plain = t.path().join("plain.json");
+    std::fs::write(&plain, r#"{"ops": []}"#).unwrap();
+    let o = run(bin("goat-augment")
+        .arg("preview")
+        .arg(&root)
+        .arg("--manifest")
+        .arg(&manifest)
+        .arg("--pipeline")
+        .arg(&plain)
+        .arg("--out")
+        .arg(&out));
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "outside the dataset root");
+    assert!(!stderr(&o).contains("SECRET"));
+    let o = run(bin("goat-augment")
+        .arg("preview")
+        .arg(&root)
+        .arg("--left")
+        .arg(t.path().join("secret.png"))
+        .arg("--right")
+        .arg(t.path().join("secret.png"))
+        .arg("--out")
+        .arg(&out));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "outside the dataset root");
+    // goat-eval disp with the manifest: the outside ground truth is an error item, not read.
+    let pred = t.path().join("pred");
+    std::fs::create_dir_all(&pred).unwrap();
+    let real = root.join("kitti_2015/training/disp_noc_0/000000_10.png");
+    std::fs::copy(&real, pred.join("evil.png")).unwrap();
+    let o = run(bin("goat-eval")
+        .arg("disp")
+        .arg(&pred)
+        .arg(&root)
+        .arg("--manifest")
+        .arg(&manifest));
+    assert_ne!(o.status.code(), Some(0));
+    assert_contains(&stderr(&o), "outside the dataset root");
+    assert!(!stderr(&o).contains("SECRET"));
+}
+
+/// goat-manifest scan names a file that resolves outside the root (exit 1), and a root that
+/// matches nothing is an error (exit 2).
+#[test]
+fn manifest_scan_reports_what_it_leaves_out() {
+    let (t, root, _) = outside_secret();
+    let o = run(bin("goat-manifest").arg("scan").arg(&root));
+    assert_code(&o, 1);
+    assert_contains(
+        &stderr(&o),
+        "disp_occ_0/000000_10.png: resolves outside the dataset root",
+    );
+    let empty = t.path().join("empty");
+    std::fs::create_dir_all(empty.join("nothing")).unwrap();
+    let o = run(bin("goat-manifest").arg("scan").arg(&empty));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "no sample found");
+}
+
+/// The exit status survives a reader that goes away: with a bad file among 30 PFMs and stdout
+/// closed after one byte, every one of 50 runs ends non-zero.
+#[test]
+fn exit_status_survives_a_closed_pipe() {
+    let (t, root) = dataset(1, "sceneflow");
+    let pfm = root.join("sceneflow/disparity/TRAIN/A/0000/left/0000.pfm");
+    let bad = t.path().join("bad.pfm");
+    std::fs::write(&bad, b"Pf\n4 4\n-1\nshort").unwrap();
+    let mut args = vec![bad.clone()];
+    for i in 0..30 {
+        let p = t.path().join(format!("{i}.pfm"));
+        std::fs::copy(&pfm, &p).unwrap();
+        args.push(p);
+    }
+    for _ in 0..50 {
+        let mut child = bin("goat-inspect")
+            .args(&args)
+            .stdout(Stdio::piped())
+            .stderr(Stdio::null())
+            .spawn()
+            .unwrap();
+        let mut stdout = child.stdout.take().unwrap();
+        let mut one = [0u8; 1];
+        let _ = std::io::Read::read(&mut stdout, &mut one);
+        drop(stdout);
+        let status = child.wait().unwrap();
+        assert_eq!(status.code(), Some(1), "{status:?}");
+    }
+}
+
+/// Flags whose value would make a tool allocate without bound are refused up front, naming the
+/// flag and the bound; a typo in `--pass` is an error, not ignored.
+#[test]
+fn unbounded_flags_and_typos_are_refused_at_the_start() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("big");
+    let o = run(bin("goat-synth").arg("--out").arg(&out).args([
+        "--count",
+        "1000000000",
+        "--width",
+        "32",
+        "--height",
+        "32",
+        "--max-disparity",
+        "8",
+        "--quiet",
+    ]));
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "--count 1000000000 would hold");
+    assert!(!out.exists(), "nothing is created");
+    let (t, root) = dataset(1, "sceneflow");
+    let o = run(bin("goat-occgen")
+        .args(["goat", "sceneflow"])
+        .arg(&root)
+        .arg("--out")
+        .arg(t.path().join("g"))
+        .args(["--pass", "frames_finalpas"]));
+    assert_code(&o, 2);
+    assert_contains(
+        &stderr(&o),
+        "\"frames_finalpas\" is not a SceneFlow image directory",
+    );
+}
+
+/// A manifest path with a NUL byte never reaches a GOAT list (the frame is left out of it, the
+/// name quoted); goat-validate's error about a broken `_camera_settings.json` names the file.
+#[test]
+fn control_characters_and_broken_calibration_are_named() {
+    let (t, root) = dataset(2, "sceneflow,fallingthings");
+    let scan = run_ok(
+        bin("goat-manifest")
+            .arg("scan")
+            .arg(&root)
+            .args(["--layout", "sceneflow"]),
+    );
+    let text = String::from_utf8(scan.stdout).unwrap();
+    let mut lines: Vec<serde_json::Value> = text
+        .lines()
+        .map(|l| serde_json::from_str(l).unwrap())
+        .collect();
+    let left = lines[0]["left"]
+        .as_str()
+        .unwrap()
+        .replace(".png", "\u{0}x.png");
+    lines[0]["left"] = left.into();
+    let manifest = t.path().join("nul.jsonl");
+    let body: String = lines.iter().map(|l| l.to_string() + "\n").collect();
+    std::fs::write(&manifest, body).unwrap();
+    let out = t.path().join("lr");
+    let o = lr(&root, &out, &["--manifest", s(&manifest), "-q"], &[]);
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "the name has a control character");
+    let list = std::fs::read(out.join("goat-occgen.list")).unwrap();
+    assert!(!list.contains(&0), "a NUL byte in the list");
+    assert_eq!(
+        list.iter().filter(|&&b| b == b'\n').count(),
+        lines.len() - 1
+    );
+    // Falling Things' fx from a broken camera settings file.
+    let settings = root.join("fat/mixed/kitchen_0/_camera_settings.json");
+    std::fs::write(
+        &settings,
+        r#"{"camera_settings": [{"name": "Left", "intrinsic_settings": {"fx": NaN}}]}"#,
+    )
+    .unwrap();
+    let o = run(bin("goat-validate").arg(&root).arg("--no-counts"));
+    assert_code(&o, 1);
+    let report = String::from_utf8_lossy(&o.stdout).into_owned();
+    assert_contains(&report, "needs fx, which the entry lacks");
+    assert_contains(&report, "fat/mixed/kitchen_0/_camera_settings.json");
+    assert!(!report.contains("got NaN"), "{report}");
 }

@@ -265,26 +265,43 @@ fn reports_exactly_the_planted_problems() {
     let _ = Severity::Error;
 }
 
+/// Every sample the scanner finds in the shared data validates clean, whatever folders it holds
+/// (counts against the public splits aside: these are samples of them). Expectations from the
+/// data: every dataset found is a known one, and at least the datasets and files the shared data
+/// has always had are there.
 #[test]
 fn real_samples_pass() {
     let Some(root) = shared_data() else { return };
     let entries = goat_data::dataset::scan(&root).unwrap();
     let datasets: BTreeSet<&str> = entries.iter().map(|e| e.dataset.as_str()).collect();
-    assert_eq!(
-        datasets,
-        [
-            "eth3d",
-            "kitti2015",
-            "middlebury2001",
-            "middlebury2014",
-            "sceneflow"
-        ]
-        .into_iter()
-        .collect()
-    );
-    let r = validate(&root, &entries, &ValidateOptions::default());
+    for d in &datasets {
+        assert!(goat_data::dataset::info(d).is_some(), "unknown dataset {d}");
+    }
+    for d in [
+        "eth3d",
+        "kitti2015",
+        "middlebury2001",
+        "middlebury2014",
+        "sceneflow",
+    ] {
+        assert!(datasets.contains(d), "{d} missing from {datasets:?}");
+    }
+    let opts = ValidateOptions {
+        check_counts: false,
+        ..Default::default()
+    };
+    let r = validate(&root, &entries, &opts);
     println!("{}", r.render_text());
     assert!(r.issues.is_empty(), "{:#?}", r.issues);
-    println!("checked {} samples, {} files", r.samples, r.files);
-    assert_eq!((r.samples, r.files), (7, 27));
+    println!(
+        "checked {} samples, {} files of {datasets:?}",
+        r.samples, r.files
+    );
+    assert_eq!(r.samples, entries.len());
+    assert!(
+        r.samples >= 7 && r.files >= 27,
+        "{} samples, {} files",
+        r.samples,
+        r.files
+    );
 }

@@ -14,8 +14,9 @@ use super::{Pipeline, StereoSample};
 use crate::colormap::colorize;
 use crate::dataset::{both_view_frames, left_only_frames, PairLayout};
 use crate::error::{Error, Result};
-use crate::formats::{self, write_image, ReadOptions};
+use crate::formats::{self, ReadOptions};
 use crate::io::write_atomic;
+use crate::paths::InputRoot;
 use crate::{Convention, Limits};
 
 /// A sample to preview, with its key (the augmentation seed depends on it).
@@ -25,13 +26,18 @@ pub struct PreviewSample {
     pub key: String,
     /// The sample.
     pub sample: StereoSample,
+    /// The files it was read from (none of them is ever an output of the preview).
+    pub sources: Vec<PathBuf>,
 }
 
 /// Where a preview takes its samples from.
 #[derive(Debug, Clone, Copy)]
 pub enum PreviewSource<'a> {
-    /// One sample named file by file (keyed by the left image's stem).
+    /// One sample named file by file (keyed by the left image's stem); with `root`, the files
+    /// are relative to it and must resolve inside it, as a manifest's do.
     Files {
+        /// The dataset root the files are named in, if one was given.
+        root: Option<&'a Path>,
         /// Left image.
         left: &'a Path,
         /// Right image.
@@ -53,98 +59,119 @@ pub enum PreviewSource<'a> {
     Root(&'a Path),
 }
 
-/// Reads one sample; where both views have disparity, the occlusion of the overlay comes from
-/// the left-right check (Middlebury convention).
+/// Reads one sample from files named relative to `root` (each must resolve inside it, unless
+/// the root allows otherwise: no byte of a file outside is read), or as given where there is no
+/// root; where both views have disparity, the occlusion of the overlay comes from the
+/// left-right check (Middlebury convention).
 fn load(
-    left: &Path,
-    right: &Path,
-    disp: Option<&Path>,
-    disp_right: Option<&Path>,
+    root: Option<&InputRoot>,
+    (left, right): (&Path, &Path),
+    (disp, disp_right): (Option<&Path>, Option<&Path>),
     opts: &ReadOptions,
-) -> Result<StereoSample> {
+) -> Result<(StereoSample, Vec<PathBuf>)> {
+    let resolve = |p: &Path| match root {
+        Some(r) => r.resolve(p),
+        None => Ok(p.to_path_buf()),
+    };
+    let (left, right) = (resolve(left)?, resolve(right)?);
+    let (disp, disp_right) = (
+        disp.map(resolve).transpose()?,
+        disp_right.map(resolve).transpose()?,
+    );
     let l = Limits::default();
     let mut s = StereoSample::new(
-        formats::read_rgb8(left, &l)?,
-        formats::read_rgb8(right, &l)?,
+        formats::read_rgb8(&left, &l)?,
+        formats::read_rgb8(&right, &l)?,
     )?;
-    let read = |p: &Path| formats::read_disparity(p, opts).map(|(d, _)| d);
-    s.disp_left = disp.map(read).transpose()?;
-    s.disp_right = disp_right.map(read).transpose()?;
+    let read = |p: &PathBuf| formats::read_disparity(p, opts).map(|(d, _)| d);
+    s.disp_left = disp.as_ref().map(read).transpose()?;
+    s.disp_right = disp_right.as_ref().map(read).transpose()?;
     if let (Some(dl), Some(dr)) = (&s.disp_left, &s.disp_right) {
         let (ll, lr) = Convention::Middlebury.check().run(dl, dr)?;
         s.occ_left = Some(ll.occlusion_mask());
         s.occ_right = Some(lr.occlusion_mask());
     }
-    s.check().map_err(|e| e.at(left))?;
-    Ok(s)
+    s.check().map_err(|e| e.at(&left))?;
+    let sources = [Some(left), Some(right), disp, disp_right]
+        .into_iter()
+        .flatten()
+        .collect();
+    Ok((s, sources))
 }
 
 /// Reads up to `limit` samples of `source` (an explicit sample always). A sample of a manifest
 /// or a root that cannot be read goes to `on_error`, as it fails, and the others go on; an
 /// explicit sample that cannot be read, or a manifest or root that cannot be listed, is the
-/// error.
+/// error. Files named in a root must resolve inside it unless `allow_outside`.
 pub fn load_samples(
     source: PreviewSource,
     limit: usize,
+    allow_outside: bool,
     mut on_error: impl FnMut(Error),
 ) -> Result<Vec<PreviewSample>> {
     let mut samples = Vec::new();
-    let mut add =
-        |samples: &mut Vec<PreviewSample>, key: &str, loaded: Result<StereoSample>| match loaded {
-            Ok(sample) => samples.push(PreviewSample {
-                key: key.to_string(),
-                sample,
-            }),
-            Err(e) => on_error(e),
-        };
+    let mut add = |samples: &mut Vec<PreviewSample>,
+                   key: &str,
+                   loaded: Result<(StereoSample, Vec<PathBuf>)>| match loaded {
+        Ok((sample, sources)) => samples.push(PreviewSample {
+            key: key.to_string(),
+            sample,
+            sources,
+        }),
+        Err(e) => on_error(e),
+    };
+    let confined = |root: &Path| InputRoot::new(root, allow_outside);
     match source {
         PreviewSource::Files {
+            root,
             left,
             right,
             disp,
             disp_right,
         } => {
+            let root = root.map(confined).transpose()?;
             let key = left.file_stem().unwrap_or_default().to_string_lossy();
-            let sample = load(left, right, disp, disp_right, &ReadOptions::default())?;
+            let views = (left, right);
+            let sample = load(
+                root.as_ref(),
+                views,
+                (disp, disp_right),
+                &ReadOptions::default(),
+            )?;
             add(&mut samples, &key, Ok(sample));
         }
         PreviewSource::Manifest { root, manifest } => {
+            let inside = confined(root)?;
             for e in crate::manifest::read(manifest)?.iter().take(limit) {
-                let j = |q: &PathBuf| root.join(q);
-                let (dl, dr) = (e.disp_left.as_ref().map(j), e.disp_right.as_ref().map(j));
                 let opts = e.read_options(Limits::default());
-                let s = load(
-                    &j(&e.left),
-                    &j(&e.right),
-                    dl.as_deref(),
-                    dr.as_deref(),
-                    &opts,
-                );
+                let disps = (e.disp_left.as_deref(), e.disp_right.as_deref());
+                let s = load(Some(&inside), (&e.left, &e.right), disps, &opts);
                 add(&mut samples, &e.key, s);
             }
         }
         PreviewSource::Root(root) => {
-            let j = |q: &Path| root.join(q);
+            let inside = confined(root)?;
             for f in left_only_frames(root)?.iter().take(limit) {
-                let (l, r, d) = (j(&f.left_image), j(&f.right_image), j(&f.disp));
                 let read = ReadOptions {
                     format: f.format,
                     ..Default::default()
                 };
-                let s = load(&l, &r, Some(&d), None, &read);
+                let views = (f.left_image.as_path(), f.right_image.as_path());
+                let s = load(Some(&inside), views, (Some(&f.disp), None), &read);
                 add(&mut samples, &f.key, s);
             }
             let (pairs, _) = both_view_frames(root, PairLayout::Auto, None, None)?;
             let with_images = pairs
                 .iter()
-                .filter_map(|p| Some((p, j(p.left_image.as_ref()?), j(p.right_image.as_ref()?))));
+                .filter_map(|p| Some((p, p.left_image.as_deref()?, p.right_image.as_deref()?)));
             for (p, l, r) in with_images.take(limit.saturating_sub(samples.len())) {
                 let read = ReadOptions {
                     scale: p.scale,
                     format: p.format,
                     ..Default::default()
                 };
-                let s = load(&l, &r, Some(&j(&p.left)), Some(&j(&p.right)), &read);
+                let disps = (Some(p.left.as_path()), Some(p.right.as_path()));
+                let s = load(Some(&inside), (l, r), disps, &read);
                 add(&mut samples, &p.key, s);
             }
         }
@@ -304,8 +331,28 @@ pub fn write_preview(
     if samples.is_empty() {
         return Err(Error::config("augment", "no sample with both images found"));
     }
-    // Per sample, per variant: (files written, caption, left thumbnail).
-    type Cell = (Vec<(String, String)>, String, RgbImage);
+    // Every image is made in memory before the first file is written, so a run refused on the
+    // way (a crop larger than the images) leaves nothing behind: bounded here up front.
+    let images_per_sample = (variants as u64 + 1) * 4;
+    let largest = samples
+        .iter()
+        .map(|ps| u64::from(ps.sample.left.width()) * u64::from(ps.sample.left.height()) * 3)
+        .max()
+        .unwrap_or(0);
+    Limits::default().check_flag(
+        "augment",
+        "--variants",
+        images_per_sample * samples.len() as u64,
+        ("preview images (4 per variant and sample)", largest),
+    )?;
+    // No output may be one of the inputs.
+    let inputs = crate::paths::Inputs::of(
+        samples
+            .iter()
+            .flat_map(|s| s.sources.iter().map(PathBuf::as_path)),
+    );
+    // Per sample, per variant: (files and their bytes, caption, left thumbnail).
+    type Cell = (Vec<(String, String, Vec<u8>)>, String, RgbImage);
     let rows: Vec<Result<Vec<Cell>>> = samples
         .par_iter()
         .enumerate()
@@ -322,8 +369,11 @@ pub fn write_preview(
                 let mut files = Vec::new();
                 let mut save = |what: &str, img: &RgbImage| -> Result<()> {
                     let name = format!("s{i:03}-v{v}-{what}.png");
-                    write_image(&out.join(&name), &DynamicImage::ImageRgb8(img.clone()))?;
-                    files.push((what.to_string(), name));
+                    let bytes = formats::image::encode(
+                        &DynamicImage::ImageRgb8(img.clone()),
+                        formats::image::ImageEncoding::Png,
+                    )?;
+                    files.push((what.to_string(), name, bytes));
                     Ok(())
                 };
                 save("left", &s.left)?;
@@ -347,12 +397,14 @@ pub fn write_preview(
     );
     let _ = writeln!(html, "<p>seed {seed}, {variants} variants per sample</p>");
     let mut sheet_cells = Vec::new();
+    let rows: Vec<Vec<Cell>> = rows.into_iter().collect::<Result<_>>()?;
+    let mut writes: Vec<(PathBuf, Vec<u8>)> = Vec::new();
     for (ps, row) in samples.iter().zip(rows) {
-        let row = row?;
         let _ = writeln!(html, "<h2>{}</h2>\n<table>", escape(&ps.key));
         for (v, (files, cap, thumb)) in row.into_iter().enumerate() {
             html += "<tr><td>";
-            for (what, name) in &files {
+            for (what, name, bytes) in files {
+                writes.push((out.join(&name), bytes));
                 let _ = write!(html, "<img src=\"{name}\" alt=\"{what}\" title=\"{what}\">");
             }
             let _ = writeln!(
@@ -379,12 +431,20 @@ pub fn write_preview(
             i64::from(chh * r),
         );
     }
-    write_image(
-        &out.join("contact-sheet.png"),
+    let sheet = formats::image::encode(
         &DynamicImage::ImageRgb8(sheet),
+        formats::image::ImageEncoding::Png,
     )?;
+    writes.push((out.join("contact-sheet.png"), sheet));
     let index = out.join("index.html");
-    write_atomic(&index, html.as_bytes())?;
+    writes.push((index.clone(), html.into_bytes()));
+    for (path, _) in &writes {
+        inputs.check_output("--out", path)?;
+    }
+    std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
+    for (path, bytes) in &writes {
+        write_atomic(path, bytes)?;
+    }
     Ok(index)
 }
 

@@ -30,7 +30,8 @@ struct PreviewArgs {
     /// Take the samples from this manifest (paths relative to ROOT).
     #[arg(long, value_name = "FILE", requires = "root")]
     manifest: Option<PathBuf>,
-    /// Explicit left image (instead of ROOT).
+    /// Explicit left image (instead of a scan of ROOT; with ROOT, named relative to it and
+    /// confined to it like a manifest's files).
     #[arg(long, requires = "right")]
     left: Option<PathBuf>,
     /// Explicit right image.
@@ -58,6 +59,10 @@ struct PreviewArgs {
     /// Most samples taken from ROOT.
     #[arg(long, default_value_t = 6, value_name = "K", value_parser = positive::<usize>(), allow_negative_numbers = true)]
     limit: usize,
+    /// Read files that resolve (after symlinks) outside ROOT; without it such a sample is
+    /// reported and not read.
+    #[arg(long)]
+    allow_outside_root: bool,
 }
 
 #[derive(ClapArgs, Debug)]
@@ -73,7 +78,8 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
         None => goat_pipeline(),
     };
     let source = match (&a.left, &a.right, &a.root, &a.manifest) {
-        (Some(left), Some(right), _, _) => PreviewSource::Files {
+        (Some(left), Some(right), root, _) => PreviewSource::Files {
+            root: root.as_deref(),
             left,
             right,
             disp: a.disp.as_deref(),
@@ -85,7 +91,7 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
         _ => unreachable!("ROOT or --left and --right"),
     };
     let mut failures = 0;
-    let samples = load_samples(source, a.limit, |e| {
+    let samples = load_samples(source, a.limit, a.allow_outside_root, |e| {
         print_error("goat-augment", &e);
         failures += 1;
     })?;

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use goat_data::cli::{exit_code, positive, print_error, status, InFormatArg, ShareArgs};
+use goat_data::cli::{exit_code, found, positive, print_error, status, InFormatArg, ShareArgs};
 use goat_data::formats::{self, kitti, pfm, ReadOptions, WriteOptions};
 use goat_data::inspect::{inspect_files, InspectOptions};
 use goat_data::{out, outln, Limits};
@@ -99,7 +99,9 @@ fn run(mut args: Args) -> Result<u8, String> {
         },
         share,
     };
-    let batch = inspect_files(&args.files, &opts);
+    let batch = inspect_files(&args.files, &opts).map_err(|e| e.to_string())?;
+    // Known before anything is printed, so that a closed pipe still ends with it.
+    let code = found(status(batch.has_problems(args.fail_on_warning)));
     for (_, outcome) in &batch.outcomes {
         match outcome {
             Ok(r) if !args.json => out!("{}", r.render_text()),
@@ -110,7 +112,7 @@ fn run(mut args: Args) -> Result<u8, String> {
     if args.json {
         outln!("{}", batch.render_json());
     }
-    Ok(status(batch.has_problems(args.fail_on_warning)))
+    Ok(code)
 }
 
 fn main() -> ExitCode {

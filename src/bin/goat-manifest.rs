@@ -4,8 +4,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::{Args as ClapArgs, Parser};
-use goat_data::cli::{exit_code, pretty_json, status, stdout_or_exit, ManifestLayoutArg, EXIT_OK};
+use goat_data::cli::{
+    exit_code, found, pretty_json, print_error, status, stdout_or_exit, ManifestLayoutArg,
+};
 use goat_data::dataset::Group;
+use goat_data::paths::Inputs;
 use goat_data::{manifest, outln};
 
 /// Dataset manifests (JSON Lines, one sample a line) for every goat-* tool.
@@ -47,15 +50,44 @@ struct CheckArgs {
 }
 
 fn scan(a: ScanArgs) -> goat_data::Result<u8> {
-    let mut entries = goat_data::dataset::scan(&a.root)?;
+    let scanned = goat_data::dataset::scan_tree(&a.root)?;
+    let mut entries = scanned.entries;
     if let Some(d) = &a.dataset {
         entries.retain(|e| &e.dataset == d);
     }
     if let Some(l) = a.layout.map(Group::from) {
         entries.retain(|e| l.contains(&e.dataset));
     }
+    for p in &scanned.outside {
+        print_error(
+            "goat-manifest",
+            &format_args!(
+                "{}: resolves outside the dataset root {}; left out of the manifest with its sample",
+                a.root.join(p).display(),
+                a.root.display()
+            ),
+        );
+    }
+    if entries.is_empty() {
+        return Err(goat_data::Error::config(
+            "dataset",
+            "no sample found: nothing under the root matches a known layout (or --dataset/--layout)",
+        )
+        .at(&a.root));
+    }
+    let code = found(status(!scanned.outside.is_empty()));
     match &a.out {
-        Some(p) => manifest::write(p, &entries)?,
+        Some(p) => {
+            // Never over a file of the tree it read (a dataset file named by an entry).
+            let mut inputs = Inputs::default();
+            for e in &entries {
+                for (_, rel) in e.files() {
+                    inputs.add(&a.root.join(rel));
+                }
+            }
+            inputs.check_output("--out", p)?;
+            manifest::write(p, &entries)?
+        }
         None => {
             let text = manifest::render(&entries);
             stdout_or_exit("goat-manifest", |w| w.write_all(text.as_bytes()));
@@ -66,13 +98,15 @@ fn scan(a: ScanArgs) -> goat_data::Result<u8> {
         entries.len(),
         a.root.display()
     );
-    Ok(EXIT_OK)
+    Ok(code)
 }
 
 fn check(a: CheckArgs) -> goat_data::Result<u8> {
     let scan = manifest::read(&a.manifest)?;
     let split = manifest::read(&a.split)?;
     let c = manifest::check_split(&scan, &split);
+    // Known before anything is printed, so that a closed pipe still ends with it.
+    let code = found(status(!c.missing.is_empty() || !c.extra.is_empty()));
     if a.json {
         outln!("{}", pretty_json(&c));
     } else {
@@ -90,7 +124,7 @@ fn check(a: CheckArgs) -> goat_data::Result<u8> {
             c.extra.len()
         );
     }
-    Ok(status(!c.missing.is_empty() || !c.extra.is_empty()))
+    Ok(code)
 }
 
 fn main() -> ExitCode {

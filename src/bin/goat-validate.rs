@@ -4,8 +4,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use clap::Parser;
-use goat_data::cli::{exit_code, pretty_json, status, FailOnArg};
+use goat_data::cli::{exit_code, found, pretty_json, status, FailOnArg};
 use goat_data::manifest::Entry;
+use goat_data::paths::Inputs;
 use goat_data::validate::{validate, Severity, ValidateOptions};
 use goat_data::{out, outln};
 
@@ -34,6 +35,10 @@ struct Args {
     /// Do not compare sample counts with the public splits'.
     #[arg(long)]
     no_counts: bool,
+    /// Read files that resolve (after symlinks) outside ROOT; without it such a file is reported
+    /// and its sample is not read.
+    #[arg(long)]
+    allow_outside_root: bool,
 }
 
 fn run(a: Args) -> goat_data::Result<u8> {
@@ -64,20 +69,31 @@ fn run(a: Args) -> goat_data::Result<u8> {
         }
         let opts = ValidateOptions {
             check_counts: !a.no_counts,
+            allow_outside_root: a.allow_outside_root,
             ..Default::default()
         };
         (validate(&a.root, &entries, &opts), entries)
     };
     let fail_on = Severity::from(a.fail_on);
     if let Some(p) = &a.junit {
+        // Never over a file the run read: the manifest, a dataset file, a shard.
+        let mut inputs = Inputs::default();
+        inputs.add(a.manifest.as_deref().unwrap_or(&a.root.join("index.json")));
+        for e in &entries {
+            for (_, rel) in e.files() {
+                inputs.add(&a.root.join(rel));
+            }
+        }
+        inputs.check_output("--junit", p)?;
         goat_data::io::write_atomic(p, report.render_junit(&entries, fail_on).as_bytes())?;
     }
+    let code = found(status(report.issues.iter().any(|i| i.severity >= fail_on)));
     if a.json {
         outln!("{}", pretty_json(&report));
     } else {
         out!("{}", report.render_text());
     }
-    Ok(status(report.issues.iter().any(|i| i.severity >= fail_on)))
+    Ok(code)
 }
 
 fn main() -> ExitCode {

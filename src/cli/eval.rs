@@ -33,6 +33,10 @@ pub struct ShippedArgs {
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: TableFormatArg,
+    /// Read manifest files that resolve (after symlinks) outside ROOT; without it such a sample
+    /// is an error item and is not read.
+    #[arg(long)]
+    pub allow_outside_root: bool,
 }
 
 /// `goat-eval disp`'s flags.
@@ -78,6 +82,10 @@ pub struct DispArgs {
     /// Output format.
     #[arg(long, value_enum, default_value = "table")]
     pub format: TableFormatArg,
+    /// With --manifest: read files that resolve (after symlinks) outside the dataset root;
+    /// without it such a frame is an error item and is not read.
+    #[arg(long)]
+    pub allow_outside_root: bool,
 }
 
 /// `goat-eval occ`'s flags.
@@ -140,6 +148,7 @@ impl DispArgs {
             manifest: self.manifest.as_deref(),
             region: self.region.as_deref(),
             obj_map: self.obj_map.as_deref(),
+            allow_outside_root: self.allow_outside_root,
         })?;
         for f in frames.iter_mut().filter(|_| gt_format.is_some()) {
             f.gt_format = gt_format;
@@ -179,7 +188,8 @@ impl ShippedArgs {
             ShippedTruth::Occlusions
         };
         let limits = Limits::default();
-        let (t, errors) = shipped_occlusion(&self.root, &entries, &self.pred, truth, &limits)?;
+        let root = crate::paths::InputRoot::new(&self.root, self.allow_outside_root)?;
+        let (t, errors) = shipped_occlusion(&root, &entries, &self.pred, truth, &limits)?;
         let code = report_errors(&errors);
         print(&t, self.format);
         Ok(code)

@@ -279,6 +279,26 @@ pub fn scan(root: &Path) -> Result<Vec<Entry>> {
     Ok(scan::walk(root)?.entries)
 }
 
+/// What [`scan_tree`] finds below a root.
+#[derive(Debug, Clone, Default)]
+pub struct Scanned {
+    /// The samples, as [`scan()`] returns them.
+    pub entries: Vec<Entry>,
+    /// Files of the tree (relative to the root, sorted) that resolve outside it, as symbolic
+    /// links out of the tree do: never read, and whatever sample they belonged to is left out.
+    pub outside: Vec<PathBuf>,
+}
+
+/// [`scan()`], with the files it left out because they resolve outside the root, so a tool can
+/// report them instead of dropping their samples without a word.
+pub fn scan_tree(root: &Path) -> Result<Scanned> {
+    let walk = scan::walk(root)?;
+    Ok(Scanned {
+        entries: walk.entries,
+        outside: walk.outside,
+    })
+}
+
 /// A frame with disparity for both views and no images.
 #[derive(Debug, Clone, PartialEq)]
 struct DisparityOnly {
@@ -447,6 +467,15 @@ pub fn both_view_frames(
     pass: Option<&str>,
     scale: Option<f32>,
 ) -> Result<(Vec<DisparityPair>, Vec<Error>)> {
+    if let Some(p) = pass.filter(|p| !SCENEFLOW_IMAGE_DIRS.contains(p)) {
+        return Err(Error::config(
+            "dataset",
+            format!(
+                "--pass {p:?} is not a SceneFlow image directory (one of {})",
+                SCENEFLOW_IMAGE_DIRS.join(", ")
+            ),
+        ));
+    }
     let walk = scan::walk(root)?;
     let rank = |p: &Path| {
         pass.into_iter()

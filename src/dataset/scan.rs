@@ -49,6 +49,10 @@ fn monkaa_scene(rel: &Path, pass: &str) -> bool {
 
 struct Scanner<'a> {
     root: &'a Path,
+    /// The root with symlinks resolved: a file counts only when it resolves inside.
+    canonical: PathBuf,
+    /// Files that exist but resolve outside the root (symlinks out of it): left out, reported.
+    outside: std::cell::RefCell<std::collections::BTreeSet<PathBuf>>,
     synth: bool,
     /// Sorted file names of directories read so far (layouts that pair by position).
     dirs: std::cell::RefCell<std::collections::HashMap<PathBuf, Vec<String>>>,
@@ -57,8 +61,20 @@ struct Scanner<'a> {
 }
 
 impl Scanner<'_> {
+    /// Whether `p` (relative to the root) is a file that resolves inside the root. One that
+    /// resolves outside (a symlink out of the tree, or through a linked directory) is recorded
+    /// in `outside` and does not exist for the scan: no tool reads it (`docs/safety.md`).
     fn exists(&self, p: &Path) -> bool {
-        self.root.join(p).is_file()
+        let full = self.root.join(p);
+        if !full.is_file() {
+            return false;
+        }
+        let inside =
+            std::fs::canonicalize(&full).is_ok_and(|real| real.starts_with(&self.canonical));
+        if !inside {
+            self.outside.borrow_mut().insert(p.to_path_buf());
+        }
+        inside
     }
 
     fn some_if(&self, p: PathBuf) -> Option<PathBuf> {
@@ -268,7 +284,9 @@ impl Scanner<'_> {
         let dir = rel.parent().unwrap_or(Path::new(""));
         let mut e = Entry::new("middlebury2001", rel.to_path_buf(), dir.join("imR.png"));
         e.disp_left = self.some_if(dir.join("groundtruth.png"));
-        let info = std::fs::read_to_string(self.root.join(dir.join("info.txt"))).ok();
+        let info = self
+            .some_if(dir.join("info.txt"))
+            .and_then(|i| std::fs::read_to_string(self.root.join(i)).ok());
         e.disp_scale = info.and_then(|t| t.lines().next().and_then(|l| l.trim().parse().ok()));
         e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Scaled);
         e
@@ -302,6 +320,9 @@ pub(super) struct Walk {
     pub entries: Vec<Entry>,
     /// Frames with disparity for both views and no images, sorted by the left disparity.
     pub disparity_only: Vec<DisparityOnly>,
+    /// Files of the tree that resolve outside the root (relative to it, sorted): what they
+    /// would have been part of is left out.
+    pub outside: Vec<PathBuf>,
 }
 
 /// Walks `root` once.
@@ -311,6 +332,8 @@ pub(super) fn walk(root: &Path) -> Result<Walk> {
     }
     let scanner = Scanner {
         root,
+        canonical: std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?,
+        outside: Default::default(),
         synth: root.join("goat-synth.json").is_file(),
         dirs: Default::default(),
         fx: Default::default(),
@@ -318,6 +341,7 @@ pub(super) fn walk(root: &Path) -> Result<Walk> {
     let mut out = Walk {
         entries: Vec::new(),
         disparity_only: Vec::new(),
+        outside: Vec::new(),
     };
     for entry in walkdir::WalkDir::new(root).sort_by_file_name() {
         let entry = entry.map_err(|e| {
@@ -327,16 +351,23 @@ pub(super) fn walk(root: &Path) -> Result<Walk> {
                 .unwrap_or_else(|| root.to_path_buf());
             Error::config("dataset", format!("cannot walk: {e}")).at(&p)
         })?;
+        let rel = entry.path().strip_prefix(root).unwrap_or(entry.path());
+        // A symbolic link is not a frame of its own (`goat-occgen goat` places sources by link
+        // beside the real files); one that leads outside the root is reported, never followed.
+        if entry.file_type().is_symlink() {
+            scanner.exists(rel);
+            continue;
+        }
         if !entry.file_type().is_file() {
             continue;
         }
-        let rel = entry.path().strip_prefix(root).unwrap_or(entry.path());
         if let Some(e) = scanner.entry(rel) {
             out.entries.push(e);
         } else if let Some(d) = scanner.disparity_only(rel) {
             out.disparity_only.push(d);
         }
     }
+    out.outside = scanner.outside.take().into_iter().collect();
     out.entries.sort_by(|a, b| a.key.cmp(&b.key));
     out.disparity_only.sort_by(|a, b| a.left.cmp(&b.left));
     Ok(out)

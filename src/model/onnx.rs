@@ -63,6 +63,97 @@ fn ort_err(path: &Path, what: &str, e: impl std::fmt::Display) -> Error {
 }
 
 /// "left: float32[1,3,H,W], right: ..." for error messages.
+/// What a session holds beside its weights, at the least: ONNX Runtime's arena and graph state
+/// (a KITTI pass of the bundled model holds ~480 MB; 64 MiB is a floor, not an estimate).
+const SESSION_OVERHEAD: u64 = 64 << 20;
+
+/// The stack of one ONNX Runtime worker thread (its thread pools use the platform default,
+/// 8 MiB on Linux).
+const THREAD_STACK: u64 = 8 << 20;
+
+/// Refuses, when the model is loaded, an image input that cannot take what the spec feeds it: a
+/// float tensor `[1, C, H, W]` with the spec's channel count (a known dimension that differs is
+/// an error naming it, not garbage per frame).
+fn check_image_input(outlet: &ort::value::Outlet, channels: usize, path: &Path) -> Result<()> {
+    let bad = |why: String| {
+        Err(Error::config(
+            "onnx",
+            format!(
+                "input `{}` ({}) {why}; the spec feeds [1, {channels}, H, W] float images",
+                outlet.name(),
+                outlet.dtype()
+            ),
+        )
+        .at(path))
+    };
+    let dtype = outlet.dtype();
+    let Some(shape) = dtype.tensor_shape() else {
+        return bad("is not a tensor".into());
+    };
+    if dtype.tensor_type() != Some(ort::value::TensorElementType::Float32) {
+        return bad("is not float32".into());
+    }
+    if shape.len() != 4 {
+        return bad(format!("has rank {}", shape.len()));
+    }
+    if shape[0] > 1 {
+        return bad(format!("takes a batch of {}", shape[0]));
+    }
+    if shape[1] >= 0 && shape[1] as usize != channels {
+        return bad(format!("has {} channel(s)", shape[1]));
+    }
+    Ok(())
+}
+
+/// Refuses a `--spec` that contradicts the model's own metadata spec (the one it was exported
+/// with) in how the model must be fed and read: other input tensors, channel order or value
+/// range, or another disparity output, channel or sign (`--spec raft-stereo` on the bundled
+/// model would negate every disparity and write confident garbage). Ports are compared as the
+/// outlets they resolve to; the size policy, the thread count and leaving out the occlusion
+/// output are the user's to choose.
+fn check_against_metadata(session: &Session, given: &ModelSpec, path: &Path) -> Result<()> {
+    let Ok(own) = metadata_spec(session, path) else {
+        return Ok(()); // no metadata: the given spec is the only one
+    };
+    let feeding = |s: &ModelSpec| -> Result<Vec<(&'static str, serde_json::Value)>> {
+        let inputs: Vec<String> = s
+            .inputs
+            .ports()
+            .iter()
+            .map(|p| resolve(p, session.inputs(), "input", path))
+            .collect::<Result<_>>()?;
+        let d = &s.disparity;
+        let out = resolve(&d.output, session.outputs(), "output", path)?;
+        Ok(vec![
+            ("inputs", serde_json::json!(inputs)),
+            ("color", serde_json::json!(s.color)),
+            ("range", serde_json::json!(s.range)),
+            ("disparity", serde_json::json!([out, d.channel, d.sign])),
+        ])
+    };
+    let (a, b) = (feeding(given)?, feeding(&own)?);
+    let differ: Vec<&str> = a
+        .iter()
+        .zip(&b)
+        .filter(|(x, y)| x.1 != y.1)
+        .map(|(x, _)| x.0)
+        .collect();
+    if differ.is_empty() {
+        return Ok(());
+    }
+    Err(Error::config(
+        "onnx",
+        format!(
+            "--spec {} contradicts the model's own metadata spec {} in {}: the model would be \
+             fed or read otherwise than it was exported for; omit --spec to use the metadata's",
+            given.name.as_deref().unwrap_or("(file)"),
+            own.name.as_deref().unwrap_or("(unnamed)"),
+            differ.join(", ")
+        ),
+    )
+    .at(path))
+}
+
 fn describe_outlets(outlets: &[ort::value::Outlet]) -> String {
     outlets
         .iter()
@@ -95,8 +186,29 @@ fn resolve(port: &Port, outlets: &[ort::value::Outlet], what: &str, path: &Path)
 impl OnnxModel {
     /// Loads `path` with `opts`.
     pub fn load(path: &Path, opts: &LoadOptions) -> Result<Self> {
-        let (library, env) = environment(opts.ort_lib.as_deref())?;
         let bytes = crate::io::read_file(path)?;
+        // Each session holds its own copy of the weights and its own arena, and each of its
+        // intra-op threads a stack: both bounded before the first session starts.
+        let limits = crate::Limits::default();
+        let per_session = bytes.len() as u64 + SESSION_OVERHEAD;
+        let sessions = opts.sessions.max(1) as u64;
+        limits.check_flag(
+            "onnx",
+            "--sessions",
+            sessions,
+            ("model sessions (weights and arena)", per_session),
+        )?;
+        let threads = opts.threads.unwrap_or(1) as u64;
+        limits.check_flag(
+            "onnx",
+            "--threads",
+            threads.saturating_mul(sessions),
+            (
+                "ONNX Runtime threads over all sessions (their stacks)",
+                THREAD_STACK,
+            ),
+        )?;
+        let (library, env) = environment(opts.ort_lib.as_deref())?;
         let open = |threads: usize| -> Result<Session> {
             let mut builder = Session::builder(env).map_err(|e| ort_err(path, "session", e))?;
             // ORT's memory pattern pre-plans one block for the whole run: for the bundled model
@@ -144,6 +256,13 @@ impl OnnxModel {
             .iter()
             .map(|p| resolve(p, first.inputs(), "input", path))
             .collect::<Result<Vec<_>>>()?;
+        for name in &input_names {
+            let outlet = first.inputs().iter().find(|o| o.name() == name);
+            check_image_input(outlet.expect("resolved"), spec.color.channels(), path)?;
+        }
+        if let (Some(given), "given") = (&opts.spec, spec_source) {
+            check_against_metadata(&first, given, path)?;
+        }
         let disparity_output = resolve(&spec.disparity.output, first.outputs(), "output", path)?;
         let occlusion_output = spec
             .occlusion

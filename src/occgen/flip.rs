@@ -498,6 +498,19 @@ pub(crate) fn infer_frame(
         formats::image_size(&rp, limits)?,
     );
     size_mismatch(root.path(), pair, ls, rs)?;
+    // What the model path allocates per view: the f32 tensor of the image (3 channels, 4 bytes
+    // each) and its flipped twin; checked against the limits before any pixel is decoded (the
+    // 8-bit decode alone would pass them).
+    limits
+        .check_buffer(
+            "flip",
+            "f32 model input",
+            u64::from(ls.0),
+            u64::from(ls.1),
+            3,
+            4,
+        )
+        .map_err(|e| e.at(&lp))?;
     let l = rgb(&lp, limits)?;
     let r = rgb(&rp, limits)?;
     size_mismatch(root.path(), pair, l.dimensions(), r.dimensions())?;

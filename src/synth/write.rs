@@ -16,12 +16,12 @@ use super::{
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
-use crate::error::Result;
+use crate::error::{Error, Problem, Result};
 use crate::formats::{
     self, depth, falling_things, hdf5, kitti, middlebury, npy, pfm, png16, rgb_disparity, scaled,
     DisparityFormat, WriteOptions,
 };
-use crate::journal::Journal;
+use crate::journal::{Claims, Journal};
 use crate::labels::{Label, LabelMap};
 use crate::paths::OutDir;
 use crate::rng::derive_seed;
@@ -432,7 +432,7 @@ fn write_scene(
     cfg: &SynthConfig,
     i: u64,
     layouts: &[Layout],
-    journal: &Journal,
+    (journal, claims): (&Journal, &Claims),
 ) -> Result<SceneSummary> {
     let scene = Scene::random(cfg, i);
     let files: Vec<PathBuf> = layouts.iter().flat_map(|l| l.files(i)).collect();
@@ -452,13 +452,71 @@ fn write_scene(
         lidar: OnceCell::new(),
         lidar_visible: OnceCell::new(),
     };
-    for layout in layouts {
-        for (path, what) in layout.plan(i) {
-            out.write(&path, &data.encode(what)?)?;
+    let new = check_ours(out, claims, &files)?;
+    claims.claim(&new)?;
+    let written = (|| {
+        for layout in layouts {
+            for (path, what) in layout.plan(i) {
+                out.write(&path, &data.encode(what)?)?;
+            }
         }
+        Ok(())
+    })();
+    if let Err(e) = written {
+        // Claims of files never created go, so a file the user puts there later is not taken
+        // for goat-synth's.
+        let never: Vec<PathBuf> = new
+            .into_iter()
+            .filter(|f| {
+                out.join(f)
+                    .is_ok_and(|a| std::fs::symlink_metadata(a).is_err())
+            })
+            .collect();
+        claims.release(&never)?;
+        return Err(e);
     }
     journal.record(out, (&key, &print), &files, serde_json::Value::Null);
     Ok(summary)
+}
+
+/// Whether `path` holds a goat-synth summary (a JSON object with its `config`, `layouts` and
+/// `scenes`), as every goat-synth run wrote one.
+fn is_synth_summary(path: &Path) -> bool {
+    // A real summary is a few MB at most; anything else is not one (and not read whole).
+    let small = std::fs::symlink_metadata(path).is_ok_and(|m| m.is_file() && m.len() < 1 << 28);
+    let Some(bytes) = small.then(|| std::fs::read(path).ok()).flatten() else {
+        return false;
+    };
+    serde_json::from_slice::<serde_json::Value>(&bytes).is_ok_and(|v| {
+        ["config", "layouts", "scenes"]
+            .iter()
+            .all(|k| v.get(k).is_some())
+    })
+}
+
+/// The files of `files` not there yet (to be claimed); an existing one that no claim or journal
+/// of goat-synth in this output names is a file the user put there: refused, naming it
+/// (`docs/safety.md`: a tool never writes over a file it did not make).
+fn check_ours(out: &OutDir, claims: &Claims, files: &[PathBuf]) -> Result<Vec<PathBuf>> {
+    let mut new = Vec::new();
+    for f in files {
+        let abs = out.join(f)?;
+        if std::fs::symlink_metadata(&abs).is_ok() {
+            if !claims.owns(f) {
+                return Err(Error::config(
+                    "synth",
+                    "exists and was not written by goat-synth into this output (no claim or \
+                     journal record names it): it is left as it is and the scene is skipped \
+                     (move it away, or choose another --out)",
+                )
+                .with_problem(Problem::NotOurs)
+                .at(&abs));
+            }
+        } else {
+            new.push(f.clone());
+        }
+    }
+    Ok(new)
 }
 
 /// Writes scenes `0..count` (this worker's share of them) in the given layouts under `out`, in
@@ -475,6 +533,17 @@ pub fn write_dataset(
     progress: &dyn Progress,
 ) -> Result<SynthReport> {
     cfg.validate()?;
+    // What a scene costs in memory until the summary is written: its index, its outcome and
+    // its line of the summary. Checked before anything is created.
+    let per_scene = std::mem::size_of::<u64>()
+        + std::mem::size_of::<(u64, Result<SceneSummary>)>()
+        + std::mem::size_of::<SceneSummary>();
+    crate::Limits::default().check_flag(
+        "synth",
+        "--count",
+        count / share.workers,
+        ("scene summaries", per_scene as u64),
+    )?;
     // The lock of this share; temporary files of its dead predecessors are removed.
     let out = &OutDir::open(out, "goat-synth", share)?;
     let params =
@@ -487,12 +556,24 @@ pub fn write_dataset(
         share,
         overwrite,
     )?;
+    let claims = Claims::open(out, ".goat-synth", ("goat-synth", "goat-synth"), share)?;
+    let name = if share.workers == 1 {
+        "goat-synth.json".to_string()
+    } else {
+        format!("goat-synth.{}-of-{}.json", share.worker, share.workers)
+    };
+    // The summary is checked (and claimed) before any scene is written. One written before
+    // claims were kept is recognised by its content.
+    let summary = PathBuf::from(&name);
+    if !claims.owns(&summary) && !is_synth_summary(&out.join(&summary)?) {
+        claims.claim(&check_ours(out, &claims, std::slice::from_ref(&summary))?)?;
+    }
     let indices: Vec<u64> = (0..count).filter(|&i| share.includes(i)).collect();
     progress.start(indices.len() as u64);
     let results: Vec<(u64, Result<SceneSummary>)> = indices
         .par_iter()
         .map(|&i| {
-            let r = write_scene(out, cfg, i, layouts, &journal);
+            let r = write_scene(out, cfg, i, layouts, (&journal, &claims));
             progress.inc(1);
             (i, r)
         })
@@ -510,11 +591,6 @@ pub fn write_dataset(
             Err(e) => report.failures.push((i, e.to_string())),
         }
     }
-    let name = if share.workers == 1 {
-        "goat-synth.json".to_string()
-    } else {
-        format!("goat-synth.{}-of-{}.json", share.worker, share.workers)
-    };
     let json = serde_json::to_vec_pretty(&report).expect("serialisable");
     out.write(Path::new(&name), &json)?;
     Ok(report)

@@ -128,6 +128,9 @@ impl Scanner<'_> {
         }
         let read = || -> Option<f64> {
             use std::io::Read;
+            if !self.exists(calib) {
+                return None;
+            }
             let mut t = String::new();
             std::fs::File::open(self.root.join(calib))
                 .ok()?
