@@ -235,6 +235,23 @@ fn check_entry(
 /// DrivingStereo map at the half-size divisor), and an encoding missing the number it needs.
 fn check_encoding(c: &mut Ctx, root: &Path, e: &Entry, image: Option<(u32, u32)>) {
     use crate::manifest::DispEncoding as E;
+    // KITTI 2015's `disp_occ_1` / `disp_noc_1` belong to the next frame (`_11`) of the left
+    // camera, not to the right view (`docs/dataset-families.md`, "Decode traps").
+    let next_frame = |p: &Path| {
+        p.components()
+            .any(|c| matches!(c.as_os_str().to_str(), Some("disp_occ_1" | "disp_noc_1")))
+    };
+    if let Some(right) = e.disp_right.as_deref().filter(|p| next_frame(p)) {
+        c.push(
+            Severity::Warning,
+            "kitti-next-frame",
+            Some(right),
+            "disp_occ_1 is the disparity of the next frame (_11) of the left camera in KITTI \
+             2015's scene-flow ground truth, not the right view's: as disp_right it is wrong \
+             (torchvision's Kitti2015Stereo makes this mistake)"
+                .to_string(),
+        );
+    }
     let Some(disp) = e.disp_left.as_deref().or(e.disp_right.as_deref()) else {
         return;
     };
