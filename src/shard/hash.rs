@@ -104,6 +104,36 @@ pub fn sample_hash<'a>(
     h.finish()
 }
 
+/// The length and hash of the file at `path`, read in 1 MiB pieces (a shard may be larger than
+/// memory); `None` as the hash without an algorithm. A symbolic link or anything but a regular
+/// file is refused: the files hashed here are the run's own outputs.
+pub fn hash_file(
+    algorithm: HashAlgorithm,
+    path: &std::path::Path,
+) -> std::io::Result<(u64, Option<String>)> {
+    use std::io::Read;
+    if !std::fs::symlink_metadata(path)?.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file",
+        ));
+    }
+    let mut file = std::fs::File::open(path)?;
+    if algorithm == HashAlgorithm::None {
+        return Ok((file.metadata()?.len(), None));
+    }
+    let mut h = algorithm.hasher();
+    let (mut buf, mut len) = (vec![0u8; 1 << 20], 0u64);
+    loop {
+        let n = file.read(&mut buf)?;
+        if n == 0 {
+            return Ok((len, h.finish()));
+        }
+        h.update(&buf[..n]);
+        len += n as u64;
+    }
+}
+
 /// A writer that hashes and counts what passes through it.
 pub(crate) struct HashingWriter<W: Write> {
     pub inner: W,

@@ -11,6 +11,7 @@
 
 use crate::error::{Error, Result};
 use crate::manifest::Entry;
+use crate::Limits;
 
 /// One source of a mixture: its entries and its weight.
 #[derive(Debug, Clone)]
@@ -54,8 +55,22 @@ pub fn read_specs(specs: &[String], len: Option<usize>) -> Result<Vec<Entry>> {
     mix(&sources, len)
 }
 
+/// The bytes one sample of a mixture of `sources` may take in memory, at most: its entry, and
+/// its line of the manifest the writer renders (for the parameters hash).
+pub fn sample_bytes(sources: &[Source]) -> usize {
+    let line = sources
+        .iter()
+        .flat_map(|s| &s.entries)
+        .map(|e| serde_json::to_string(e).map_or(0, |t| t.len() + 1))
+        .max()
+        .unwrap_or(0);
+    std::mem::size_of::<Entry>() + line
+}
+
 /// The first `len` samples of the mixture of `sources` (`len` defaults to the sources' total
-/// entries). Every source must have an entry.
+/// entries). Every source must have an entry. A `len` whose entries, or their rendered
+/// manifest, would not fit one buffer of the allocation limit ([`Limits::max_alloc`]) is
+/// refused before anything is allocated, naming `--mix-samples` and the bound.
 pub fn mix(sources: &[Source], len: Option<usize>) -> Result<Vec<Entry>> {
     if let Some(s) = sources.iter().find(|s| s.entries.is_empty()) {
         return Err(Error::config("mix", format!("{} has no sample", s.name)));
@@ -65,6 +80,18 @@ pub fn mix(sources: &[Source], len: Option<usize>) -> Result<Vec<Entry>> {
     }
     let total: f64 = sources.iter().map(|s| s.weight).sum();
     let len = len.unwrap_or_else(|| sources.iter().map(|s| s.entries.len()).sum());
+    let (per, limit) = (sample_bytes(sources), Limits::default().max_alloc);
+    let max = (limit / per as u64) as usize;
+    if len > max {
+        return Err(Error::limit(
+            "mix",
+            format!(
+                "--mix-samples {len}: a sample of this mixture takes up to {per} bytes in memory \
+                 (its entry and its manifest line), so at most {max} fit the {limit}-byte \
+                 allocation limit"
+            ),
+        ));
+    }
     let mut credit = vec![0.0f64; sources.len()];
     let mut next = vec![0usize; sources.len()];
     let mut out = Vec::with_capacity(len);
@@ -125,5 +152,18 @@ mod tests {
         assert!(parse_spec("a.jsonl:0").is_err() && parse_spec("a.jsonl").is_err());
         assert_eq!(parse_spec("c:/x.jsonl:2").unwrap().1, 2.0);
         assert!(mix(&[source("e", 0, 1.0)], None).is_err());
+    }
+
+    #[test]
+    fn a_mixture_too_large_for_memory_is_refused_before_it_is_made() {
+        let s = [source("a", 3, 1.0)];
+        let max = (Limits::default().max_alloc / sample_bytes(&s) as u64) as usize;
+        let err = mix(&s, Some(100_000_000)).unwrap_err().to_string();
+        assert!(
+            err.contains("--mix-samples 100000000") && err.contains(&format!("at most {max}")),
+            "{err}"
+        );
+        assert!(mix(&s, Some(max + 1)).is_err());
+        assert!(max > 1_000_000, "a large mixture still fits: {max}");
     }
 }

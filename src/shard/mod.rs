@@ -35,6 +35,7 @@ use crate::Limits;
 pub mod hash;
 pub mod mixture;
 pub mod parquet;
+pub mod set;
 
 pub use hash::HashAlgorithm;
 use hash::HashingWriter;
@@ -132,12 +133,41 @@ pub fn plan(root: &Path, entries: &[Entry], opts: &ShardOptions) -> Plan {
     Plan { shards }
 }
 
+/// The most samples (entries times copies) a plan may hold: it keeps one [`Planned`] per
+/// sample, and that list must fit one buffer of the allocation limit ([`Limits::max_alloc`],
+/// 1 GiB: 67,108,864 samples). Checked before anything is planned, so `--copies 1000000000`
+/// is a clear refusal instead of memory exhausted.
+pub fn max_planned_samples() -> usize {
+    (Limits::default().max_alloc / std::mem::size_of::<Planned>() as u64) as usize
+}
+
+/// Refuses a run of `entries` samples with `copies` copies each whose plan would not fit
+/// [`max_planned_samples`], naming `--copies` and the bound.
+pub fn check_plan_size(entries: usize, copies: usize) -> Result<()> {
+    let planned = entries as u128 * copies.max(1) as u128;
+    let max = max_planned_samples();
+    if planned > max as u128 {
+        return Err(Error::limit(
+            "shard",
+            format!(
+                "--copies {copies}: {entries} samples x {copies} copies = {planned} planned \
+                 samples, more than the {max} a plan may hold (one {}-byte record each within \
+                 the {}-byte allocation limit)",
+                std::mem::size_of::<Planned>(),
+                Limits::default().max_alloc
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// A shard's name.
 pub fn shard_name(prefix: &str, index: usize, gzip: bool) -> String {
     format!("{prefix}-{index:06}.tar{}", if gzip { ".gz" } else { "" })
 }
 
-fn stats_name(prefix: &str, index: usize) -> String {
+/// The stats file name of shard `index`.
+pub fn stats_name(prefix: &str, index: usize) -> String {
     format!("{prefix}-{index:06}.stats.json")
 }
 
@@ -219,8 +249,13 @@ fn key_invalid(key: &str) -> Option<&'static str> {
 }
 
 /// The entries that cannot become samples (by index), checked before anything is written: keys
-/// that cannot name members, and keys that collide once sanitised (all copies counted; the
-/// first entry keeps the key).
+/// that cannot name members, and keys that collide once sanitised (the first entry keeps the
+/// key).
+///
+/// Copies need no keys of their own here: with copies every key is `{base}_c{copy}`, and the
+/// last `_c` of such a key is the one before the copy number (digits hold no `_c`), so two
+/// samples' keys are equal exactly when their bases and copies are. Memory is one key per
+/// entry, whatever `--copies` is.
 pub fn key_problems(entries: &[Entry], copies: usize) -> Vec<(usize, KeyProblem)> {
     let mut seen: std::collections::HashMap<String, usize> = std::collections::HashMap::new();
     let mut out = Vec::new();
@@ -235,23 +270,19 @@ pub fn key_problems(entries: &[Entry], copies: usize) -> Vec<(usize, KeyProblem)
             ));
             continue;
         }
-        let keys: Vec<String> = (0..copies.max(1))
-            .map(|c| sample_key(e, c, copies))
-            .collect();
-        if let Some((k, &first)) = keys.iter().find_map(|k| seen.get(k).map(|f| (k, f))) {
+        let k = sample_key(e, 0, copies);
+        if let Some(&first) = seen.get(&k) {
             out.push((
                 i,
                 KeyProblem::Collides {
                     key: e.key.clone(),
-                    sample_key: k.clone(),
+                    sample_key: k,
                     first: entries[first].key.clone(),
                 },
             ));
             continue;
         }
-        for k in keys {
-            seen.insert(k, i);
-        }
+        seen.insert(k, i);
     }
     out
 }
@@ -296,6 +327,32 @@ fn npy_disp(d: &DisparityMap) -> Result<(Vec<u8>, Option<Vec<u8>>)> {
     Ok((bytes, valid))
 }
 
+/// Refuses a disparity map with negative values: a shard holds disparities >= 0 (with 0.0 also
+/// where there is no ground truth), and `verify` rejects any other. Negative maps are what the
+/// SceneFlow DispNet/FlowNet2.0 "subset" stores (negated); training on them silently is worse
+/// than a sample left out with its file named.
+fn check_not_negative(d: &DisparityMap) -> Result<()> {
+    let (count, least) = negatives(d.data());
+    if count > 0 {
+        return Err(Error::decode(
+            "shard",
+            format!(
+                "{count} negative disparities (the least {least}); shards hold disparities >= 0 \
+                 (the SceneFlow DispNet subset stores them negated)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// How many of `values` are negative (`-0.0` is not), and the least of them (0.0 if none).
+fn negatives(values: &[f32]) -> (usize, f32) {
+    values
+        .iter()
+        .filter(|v| **v < 0.0)
+        .fold((0, 0.0f32), |(n, m), &v| (n + 1, m.min(v)))
+}
+
 /// A sample's tar members: field name (`left.png`, `disp.npy`, ...) and bytes, in order.
 type Members = Vec<(String, Vec<u8>)>;
 
@@ -322,7 +379,12 @@ fn read_truth(
     let read = e.read_options(limits);
     let disp = |p: &Option<PathBuf>| {
         p.as_ref()
-            .map(|p| formats::read_disparity(&root.resolve(p)?, &read).map(|(d, _)| d))
+            .map(|p| {
+                let path = root.resolve(p)?;
+                let (d, _) = formats::read_disparity(&path, &read)?;
+                check_not_negative(&d).map_err(|e| e.at(&path))?;
+                Ok(d)
+            })
             .transpose()
     };
     let mask = |p: &Option<PathBuf>| {
@@ -465,13 +527,20 @@ fn members(
             members.push(("valid.npy".into(), v));
         }
     }
+    // Every array has the images' size (`verify` rejects a member of another).
+    let same = |what: &str, got: (usize, usize)| {
+        Error::check_sizes("shard", (what, got), ("the image", size))
+    };
     if let Some(d) = &truth.disp_right {
+        same("right disparity", (d.width(), d.height()))?;
         members.push(("disp_right.npy".into(), npy_disp(d)?.0));
     }
     if let Some(m) = &truth.occ_left {
+        same("left occlusion mask", (m.width(), m.height()))?;
         members.push(("occ.npy".into(), npy::encode_mask(m)?));
     }
     if let Some(m) = &truth.occ_right {
+        same("right occlusion mask", (m.width(), m.height()))?;
         members.push(("occ_right.npy".into(), npy::encode_mask(m)?));
     }
     members.push((
@@ -782,10 +851,12 @@ impl crate::batch::BatchReport for ShardReport {
     }
 }
 
-fn params_hash(entries: &[Entry], opts: &ShardOptions) -> String {
+/// The parameters hash of a run: the version, the manifest (`manifest`, rendered) and every
+/// option that changes a shard's bytes.
+fn params_hash(manifest: &str, opts: &ShardOptions) -> String {
     let text = serde_json::to_string(&(
         env!("CARGO_PKG_VERSION"),
-        crate::manifest::render(entries),
+        manifest,
         &opts.prefix,
         opts.max_samples,
         opts.max_bytes,
@@ -801,12 +872,65 @@ fn params_hash(entries: &[Entry], opts: &ShardOptions) -> String {
     crate::io::content_hash(&text)
 }
 
-fn read_stats(path: &Path) -> Option<ShardStats> {
+/// The inputs and options of a run in words, as its plan record keeps them (to say what
+/// differs when another plan is refused).
+fn plan_options(manifest: &str, entries: usize, opts: &ShardOptions) -> Value {
+    json!({
+        "version": env!("CARGO_PKG_VERSION"),
+        "manifest": format!("{entries} samples, hash {}", crate::io::content_hash(manifest)),
+        "max_samples": opts.max_samples,
+        "max_bytes": opts.max_bytes,
+        "augment": opts.pipeline.as_ref().map(|p| {
+            crate::io::content_hash(&serde_json::to_string(p).expect("serialisable"))
+        }),
+        "copies": opts.copies,
+        "seed": opts.seed,
+        "convention": opts.convention,
+        "format": opts.format,
+        "gzip": opts.gzip,
+        "hash": opts.hash,
+    })
+}
+
+pub(crate) fn read_stats(path: &Path) -> Option<ShardStats> {
     serde_json::from_slice(&std::fs::read(path).ok()?).ok()
+}
+
+/// Refuses a prefix that is not a plain file name (shards live in the directory itself).
+fn check_prefix(prefix: &str) -> Result<()> {
+    if prefix.is_empty() || prefix.contains(['/', '\\']) || prefix == "." || prefix == ".." {
+        return Err(Error::config(
+            "shard",
+            format!(
+                "--prefix must be a plain file name, got {prefix:?} (shards live in the output \
+                 directory itself)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// Whether shard `index`, as its stats file `s` records it, is complete for a run with
+/// `params`: the same parameters, no failed sample (a failed one is retried: its source may
+/// have been repaired since), the shard there as a regular file of the recorded size and hash
+/// (a truncated, deleted or edited shard is written again), and its sample records there.
+fn is_complete(dir: &Path, name: &str, s: &ShardStats, params: &str) -> bool {
+    let regular =
+        |n: &str| std::fs::symlink_metadata(dir.join(n)).is_ok_and(|m| m.is_file() && m.len() > 0);
+    s.params == params
+        && s.failures.is_empty()
+        && s.shard == name
+        && regular(&s.samples_file)
+        && std::fs::symlink_metadata(dir.join(name)).is_ok_and(|m| m.len() == s.bytes)
+        && hash::hash_file(s.hash_algorithm, &dir.join(name))
+            .is_ok_and(|(len, h)| len == s.bytes && h == s.hash)
 }
 
 /// Writes this worker's shards of the plan under `out`, skipping complete ones (same
 /// parameters) unless `overwrite`; with one worker also writes `index.json`.
+///
+/// The plan is compared with the one `out` records before any shard is written
+/// ([`set::claim`]): another plan is refused, or with `overwrite` replaces the recorded set.
 pub fn write_shards(
     root: &Path,
     out: &Path,
@@ -820,19 +944,36 @@ pub fn write_shards(
             "gzip is for tar shards (--gzip); Parquet shards compress their columns themselves",
         ));
     }
-    // The lock of this share; temporary shards of this share's dead predecessors are removed,
-    // other workers' are left alone.
-    if opts.prefix.is_empty()
-        || opts.prefix.contains(['/', '\\'])
-        || opts.prefix == "."
-        || opts.prefix == ".."
-    {
+    check_prefix(&opts.prefix)?;
+    check_plan_size(entries.len(), opts.copies)?;
+    // Entries whose keys cannot name members, or collide once sanitised, are reported and left
+    // out before anything is planned or written.
+    let problems = key_problems(entries, opts.copies);
+    let bad: std::collections::HashSet<usize> = problems.iter().map(|(i, _)| *i).collect();
+    let kept: Vec<Entry> = entries
+        .iter()
+        .enumerate()
+        .filter(|(i, _)| !bad.contains(i))
+        .map(|(_, e)| e.clone())
+        .collect();
+    if kept.is_empty() {
+        // Nothing left to plan: the keys are the error, not a missing stats file.
+        let shown: Vec<String> = problems
+            .iter()
+            .take(5)
+            .map(|(_, p)| p.to_string())
+            .collect();
         return Err(Error::config(
             "shard",
             format!(
-                "--prefix must be a plain file name, got {:?} (shards live in the output \
-                 directory itself)",
-                opts.prefix
+                "no sample left to write: all {} keys are refused: {}{}",
+                problems.len(),
+                shown.join("; "),
+                if problems.len() > shown.len() {
+                    "; ..."
+                } else {
+                    ""
+                }
             ),
         ));
     }
@@ -845,20 +986,22 @@ pub fn write_shards(
         )
         .at(out));
     }
+    // The lock of this share; temporary shards of this share's dead predecessors are removed,
+    // other workers' are left alone.
     let out_dir = OutDir::open(out, "goat-shards", opts.share)?;
-    // Entries whose keys cannot name members, or collide once sanitised, are reported and left
-    // out before anything is planned or written.
-    let problems = key_problems(entries, opts.copies);
-    let bad: std::collections::HashSet<usize> = problems.iter().map(|(i, _)| *i).collect();
-    let kept: Vec<Entry> = entries
-        .iter()
-        .enumerate()
-        .filter(|(i, _)| !bad.contains(i))
-        .map(|(_, e)| e.clone())
-        .collect();
     let entries = kept.as_slice();
     let plan = plan(root, entries, opts);
-    let params = params_hash(entries, opts);
+    let manifest = crate::manifest::render(entries);
+    let params = params_hash(&manifest, opts);
+    let record = set::PlanRecord::new(
+        &plan,
+        params.clone(),
+        plan_options(&manifest, entries.len(), opts),
+    );
+    drop(manifest);
+    // Another plan is refused (or, with --overwrite, its set replaced) before any shard byte;
+    // the set stays held until the run ends.
+    let _set = set::claim(&out_dir, &opts.prefix, &record, opts.overwrite)?;
     let mine: Vec<usize> = (0..plan.shards.len())
         .filter(|&i| opts.share.includes(i as u64))
         .collect();
@@ -879,27 +1022,14 @@ pub fn write_shards(
             })
             .collect(),
     };
-    for i in mine {
+    for &i in &mine {
         let name = file_name(opts, i);
-        // Complete: the stats file says so for these parameters, and the shard is there with
-        // the size it records (a truncated or deleted shard is written again).
         let done = (!opts.overwrite)
             .then(|| read_stats(&out_dir.path().join(stats_name(&opts.prefix, i))))
             .flatten()
-            .filter(|s| {
-                let regular = |n: &str| {
-                    std::fs::symlink_metadata(out_dir.path().join(n))
-                        .map(|m| (m.is_file(), m.len()))
-                };
-                // ... and its sample records are there (a deleted one is written again with
-                // the shard).
-                s.params == params
-                    && regular(&name).is_ok_and(|(f, len)| f && len == s.bytes)
-                    && regular(&s.samples_file).is_ok_and(|(f, len)| f && len > 0)
-            });
-        if let Some(s) = done {
+            .filter(|s| is_complete(out_dir.path(), &name, s, &params));
+        if done.is_some() {
             report.skipped += 1;
-            report.failures.extend(s.failures);
         } else {
             let s = write_shard(&root_dir, &out_dir, entries, &plan, i, opts, &params)?;
             report.written += 1;
@@ -910,7 +1040,9 @@ pub fn write_shards(
     }
     progress.finish();
     if opts.share.workers == 1 {
-        merge(out, &opts.prefix)?;
+        // Every shard was just written or checked (size and hash) above.
+        let checked: std::collections::HashSet<usize> = mine.into_iter().collect();
+        merge_checked(out_dir.path(), &opts.prefix, &checked)?;
     }
     Ok(report)
 }
@@ -972,28 +1104,225 @@ pub struct IndexEntry {
     pub samples_file: Option<String>,
 }
 
+/// Why [`merge`] does not index a shard: it is not what its stats file records.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StatsProblem {
+    /// The stats file names another file than the plan's for its shard.
+    Name {
+        /// The name it records.
+        found: String,
+        /// The plan's name for it.
+        expected: String,
+    },
+    /// The shard or its sample records cannot be read (deleted, or not a regular file).
+    Unreadable {
+        /// The file.
+        file: String,
+        /// The I/O error.
+        error: String,
+    },
+    /// The shard's size differs from the recorded one.
+    Size {
+        /// Bytes on disk.
+        found: u64,
+        /// Bytes its stats file records.
+        recorded: u64,
+    },
+    /// The shard's hash differs from the recorded one (the shard, or the stats file, was
+    /// edited).
+    Hash {
+        /// The algorithm.
+        algorithm: HashAlgorithm,
+        /// The digest of the bytes on disk.
+        found: String,
+        /// The digest its stats file records.
+        recorded: String,
+    },
+    /// Its samples written and failed are not as many as the plan put in the shard.
+    Samples {
+        /// Written plus failed, as its stats file records them.
+        recorded: usize,
+        /// The plan's samples for the shard.
+        planned: usize,
+    },
+    /// Another hash algorithm than the other shards'.
+    Algorithm {
+        /// Its algorithm.
+        found: HashAlgorithm,
+        /// The set's.
+        expected: HashAlgorithm,
+    },
+}
+
+impl std::fmt::Display for StatsProblem {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Self::Name { found, expected } => {
+                write!(
+                    f,
+                    "its stats file names {found:?}, the plan's shard is {expected:?}"
+                )
+            }
+            Self::Unreadable { file, error } => write!(f, "cannot read {file}: {error}"),
+            Self::Size { found, recorded } => {
+                write!(f, "{found} bytes, its stats file says {recorded}")
+            }
+            Self::Hash {
+                algorithm,
+                found,
+                recorded,
+            } => write!(
+                f,
+                "{} {found} does not match its stats file's {recorded}",
+                algorithm.name()
+            ),
+            Self::Samples { recorded, planned } => write!(
+                f,
+                "its stats file counts {recorded} samples (written and failed), the plan {planned}"
+            ),
+            Self::Algorithm { found, expected } => write!(
+                f,
+                "hashed with {}, the other shards with {}",
+                found.name(),
+                expected.name()
+            ),
+        }
+    }
+}
+
 /// Builds `index.json` from the stats files under `out`; fails naming the missing shards when
-/// the plan is incomplete or the stats disagree on parameters.
+/// the plan is incomplete or the stats disagree on parameters, and naming each shard that is not
+/// as its stats file records (deleted, truncated, another hash: every shard is hashed).
 pub fn merge(out: &Path, prefix: &str) -> Result<Index> {
+    check_prefix(prefix)?;
+    if !std::fs::metadata(out)
+        .map_err(|e| Error::io(out, e))?
+        .is_dir()
+    {
+        return Err(Error::config("shard", "is not a directory").at(out));
+    }
+    // No writer replaces the set while it is merged.
+    let _set = set::hold(out, prefix)?;
+    merge_checked(out, prefix, &std::collections::HashSet::new())
+}
+
+/// What one stats file says, against the shard and records it names: `checked` when the
+/// caller has just hashed the shard itself (this run wrote or verified it).
+fn stats_problems(
+    out: &Path,
+    prefix: &str,
+    s: &ShardStats,
+    (planned, algorithm): (Option<usize>, HashAlgorithm),
+    checked: bool,
+) -> Vec<StatsProblem> {
+    let mut problems = Vec::new();
+    let expected: Vec<String> = [false, true]
+        .into_iter()
+        .map(|gz| shard_name(prefix, s.index, gz))
+        .chain([format!("{prefix}-{:06}.parquet", s.index)])
+        .collect();
+    if !expected.contains(&s.shard) || s.samples_file != format!("{}.samples.json", s.shard) {
+        // A name that is not the plan's is not read (it could lead anywhere).
+        problems.push(StatsProblem::Name {
+            found: s.shard.clone(),
+            expected: expected[0].clone(),
+        });
+        return problems;
+    }
+    if s.hash_algorithm != algorithm {
+        problems.push(StatsProblem::Algorithm {
+            found: s.hash_algorithm,
+            expected: algorithm,
+        });
+    }
+    if let Some(planned) = planned {
+        let recorded = s.samples + s.failures.len();
+        if recorded != planned {
+            problems.push(StatsProblem::Samples { recorded, planned });
+        }
+    }
+    let unreadable = |file: &str, error: String| StatsProblem::Unreadable {
+        file: file.to_string(),
+        error,
+    };
+    match std::fs::symlink_metadata(out.join(&s.samples_file)) {
+        Ok(m) if m.is_file() => {}
+        Ok(_) => problems.push(unreadable(&s.samples_file, "not a regular file".into())),
+        Err(e) => problems.push(unreadable(&s.samples_file, e.to_string())),
+    }
+    let path = out.join(&s.shard);
+    let size = std::fs::symlink_metadata(&path).and_then(|m| {
+        if m.is_file() {
+            Ok(m.len())
+        } else {
+            Err(std::io::Error::other("not a regular file"))
+        }
+    });
+    match size {
+        Err(e) => problems.push(unreadable(&s.shard, e.to_string())),
+        Ok(found) if found != s.bytes => problems.push(StatsProblem::Size {
+            found,
+            recorded: s.bytes,
+        }),
+        Ok(_) if checked => {}
+        Ok(_) => match hash::hash_file(s.hash_algorithm, &path) {
+            Err(e) => problems.push(unreadable(&s.shard, e.to_string())),
+            Ok((found, _)) if found != s.bytes => problems.push(StatsProblem::Size {
+                found,
+                recorded: s.bytes,
+            }),
+            Ok((_, h)) if h != s.hash => problems.push(StatsProblem::Hash {
+                algorithm: s.hash_algorithm,
+                found: h.unwrap_or_default(),
+                recorded: s.hash.clone().unwrap_or_default(),
+            }),
+            Ok(_) => {}
+        },
+    }
+    problems
+}
+
+/// [`merge`] once the set is held: every shard but those in `checked` (written or hashed by
+/// the caller) is hashed against its stats file before the index is written.
+fn merge_checked(
+    out: &Path,
+    prefix: &str,
+    checked: &std::collections::HashSet<usize>,
+) -> Result<Index> {
     let mut stats: Vec<ShardStats> = Vec::new();
-    let pattern = format!("{prefix}-");
     for e in std::fs::read_dir(out)
         .map_err(|e| Error::io(out, e))?
         .flatten()
     {
         let name = e.file_name().to_string_lossy().into_owned();
-        if name.starts_with(&pattern) && name.ends_with(".stats.json") {
-            stats
-                .push(read_stats(&e.path()).ok_or_else(|| {
-                    Error::decode("shard", "unreadable stats file").at(&e.path())
-                })?);
+        if set::is_stats(prefix, &name) {
+            let s = read_stats(&e.path())
+                .ok_or_else(|| Error::decode("shard", "unreadable stats file").at(&e.path()))?;
+            if name != stats_name(prefix, s.index) {
+                return Err(Error::decode(
+                    "shard",
+                    format!(
+                        "records shard index {}, whose stats file is {}",
+                        s.index,
+                        stats_name(prefix, s.index)
+                    ),
+                )
+                .at(&e.path()));
+            }
+            stats.push(s);
         }
     }
     stats.sort_by_key(|s| s.index);
     let Some(first) = stats.first() else {
         return Err(Error::config("shard", format!("no {prefix}-*.stats.json file")).at(out));
     };
-    let (plan_shards, params) = (first.plan_shards, first.params.clone());
+    // The plan the directory records, when it records one (sets written before plan records
+    // are judged by their first stats file).
+    let record = set::read_record(out, prefix)?;
+    let (plan_shards, params, against) = match &record {
+        Some(r) => (r.shards(), r.params.clone(), set::record_name(prefix)),
+        None => (first.plan_shards, first.params.clone(), first.shard.clone()),
+    };
     if let Some(s) = stats
         .iter()
         .find(|s| s.params != params || s.plan_shards != plan_shards)
@@ -1001,8 +1330,8 @@ pub fn merge(out: &Path, prefix: &str) -> Result<Index> {
         return Err(Error::config(
             "shard",
             format!(
-                "{} was written with other inputs or options than {}",
-                s.shard, first.shard
+                "{} was written with other inputs or options than {against}",
+                s.shard
             ),
         )
         .at(out));
@@ -1023,6 +1352,34 @@ pub fn merge(out: &Path, prefix: &str) -> Result<Index> {
         )
         .at(out));
     }
+    let algorithm = first.hash_algorithm;
+    let problems: Vec<String> = stats
+        .par_iter()
+        .flat_map_iter(|s| {
+            let planned = record
+                .as_ref()
+                .and_then(|r| r.shard_samples.get(s.index).copied());
+            stats_problems(
+                out,
+                prefix,
+                s,
+                (planned, algorithm),
+                checked.contains(&s.index),
+            )
+            .into_iter()
+            .map(|p| format!("{}: {p}", s.shard))
+        })
+        .collect();
+    if !problems.is_empty() {
+        return Err(Error::config(
+            "shard",
+            format!(
+                "index.json not written: shards are not what their stats files record: {}",
+                problems.join("; ")
+            ),
+        )
+        .at(out));
+    }
     let index = Index {
         samples: stats.iter().map(|s| s.samples).sum(),
         shards: stats
@@ -1036,7 +1393,7 @@ pub fn merge(out: &Path, prefix: &str) -> Result<Index> {
             })
             .collect(),
         params,
-        hash_algorithm: first.hash_algorithm,
+        hash_algorithm: algorithm,
     };
     write_atomic(
         &out.join("index.json"),
@@ -1131,6 +1488,57 @@ pub enum ShardProblem {
         /// Samples the index records.
         expected: usize,
     },
+    /// A member whose key the writer refuses: not a plain relative name (absolute, `..`,
+    /// empty components, control characters) or with a dot.
+    BadKey {
+        /// The member.
+        member: String,
+        /// What is wrong with its key.
+        reason: &'static str,
+    },
+    /// A member of another size than its sample's left image.
+    MemberSize {
+        /// The member.
+        member: String,
+        /// Its size (width, height).
+        found: (usize, usize),
+        /// The left image's.
+        expected: (usize, usize),
+    },
+    /// Disparities a shard never holds: non-finite ones (the writer stores 0.0, with
+    /// `valid.npy`, where there is no ground truth) or negative ones.
+    DisparityValues {
+        /// The member.
+        member: String,
+        /// Non-finite values.
+        non_finite: usize,
+        /// Negative values.
+        negative: usize,
+        /// The least negative value (0.0 when none is).
+        least: f32,
+    },
+    /// `index.json` lists the shard more than once (it is checked once).
+    ListedTwice {
+        /// The position of its first listing in `shards`, from 0.
+        first: usize,
+        /// The position of this one.
+        again: usize,
+    },
+    /// `index.json`'s sample total is not the sum of its shards' (the issue's shard is
+    /// `index.json`).
+    Total {
+        /// The sum over its shards.
+        found: usize,
+        /// The total it records.
+        expected: usize,
+    },
+    /// A sample key an earlier shard of the index holds too.
+    KeyInTwoShards {
+        /// The sample.
+        key: String,
+        /// The earlier shard.
+        first: String,
+    },
 }
 
 impl std::fmt::Display for ShardProblem {
@@ -1164,6 +1572,45 @@ impl std::fmt::Display for ShardProblem {
             Self::Samples { found, expected } => {
                 write!(f, "{found} samples, index says {expected}")
             }
+            Self::BadKey { member, reason } => {
+                write!(
+                    f,
+                    "member {member:?}: its key cannot name shard members: {reason}"
+                )
+            }
+            Self::MemberSize {
+                member,
+                found,
+                expected,
+            } => write!(
+                f,
+                "{member} is {}x{} but its sample's left image is {}x{}",
+                found.0, found.1, expected.0, expected.1
+            ),
+            Self::DisparityValues {
+                member,
+                non_finite,
+                negative,
+                least,
+            } => write!(
+                f,
+                "{member}: {non_finite} non-finite and {negative} negative disparities (the \
+                 least {least}); shards hold finite disparities >= 0 (0.0 where there is no \
+                 ground truth)"
+            ),
+            Self::ListedTwice { first, again } => write!(
+                f,
+                "index.json lists it twice (shards[{first}] and shards[{again}]); checked once"
+            ),
+            Self::Total { found, expected } => {
+                write!(
+                    f,
+                    "index.json says {expected} samples, its shards hold {found}"
+                )
+            }
+            Self::KeyInTwoShards { key, first } => {
+                write!(f, "sample {key} is in {first} too")
+            }
         }
     }
 }
@@ -1191,20 +1638,59 @@ pub fn verify(dir: &Path) -> Result<(Index, Vec<ShardIssue>)> {
         serde_json::from_slice(&read_file(&dir.join("index.json"))?).map_err(|e| {
             Error::decode("shard", format!("index.json: {e}")).at(&dir.join("index.json"))
         })?;
-    let problems: Vec<Vec<ShardIssue>> = index
-        .shards
+    // A shard listed twice would be read twice (its samples seen twice): reported, checked
+    // once.
+    let mut first_at: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
+    let mut twice = Vec::new();
+    let mut once = Vec::new();
+    for (again, s) in index.shards.iter().enumerate() {
+        match first_at.get(s.name.as_str()) {
+            Some(&first) => twice.push(ShardIssue {
+                shard: s.name.clone(),
+                problem: ShardProblem::ListedTwice { first, again },
+            }),
+            None => {
+                first_at.insert(&s.name, again);
+                once.push(s);
+            }
+        }
+    }
+    let checked: Vec<(Vec<ShardProblem>, Vec<String>)> = once
         .par_iter()
-        .map(|s| {
-            verify_shard(dir, s, index.hash_algorithm)
-                .into_iter()
-                .map(|problem| ShardIssue {
-                    shard: s.name.clone(),
-                    problem,
-                })
-                .collect()
-        })
+        .map(|s| verify_shard(dir, s, index.hash_algorithm))
         .collect();
-    Ok((index, problems.into_iter().flatten().collect()))
+    let mut issues = Vec::new();
+    let mut holder: std::collections::HashMap<String, &str> = std::collections::HashMap::new();
+    for (s, (problems, keys)) in once.iter().zip(checked) {
+        let issue = |problem| ShardIssue {
+            shard: s.name.clone(),
+            problem,
+        };
+        issues.extend(problems.into_iter().map(issue));
+        for key in keys {
+            match holder.get(&key) {
+                Some(first) => issues.push(issue(ShardProblem::KeyInTwoShards {
+                    key,
+                    first: first.to_string(),
+                })),
+                None => {
+                    holder.insert(key, &s.name);
+                }
+            }
+        }
+    }
+    issues.extend(twice);
+    let found: usize = once.iter().map(|s| s.samples).sum();
+    if found != index.samples {
+        issues.push(ShardIssue {
+            shard: "index.json".into(),
+            problem: ShardProblem::Total {
+                found,
+                expected: index.samples,
+            },
+        });
+    }
+    Ok((index, issues))
 }
 
 /// The bytes of shard `s` as a tar (decompressed when gzipped), with the problems of the file
@@ -1392,34 +1878,126 @@ fn verify_records(
     }
 }
 
-/// Whether a member's bytes decode as its field says.
-fn check_member(field: &str, data: &[u8], limits: &Limits) -> std::result::Result<(), String> {
+/// What [`check_member`] learns from a member that decodes.
+#[derive(Debug, Default)]
+struct MemberInfo {
+    /// Its size (width, height), for images and arrays.
+    size: Option<(usize, usize)>,
+    /// For a disparity with values a shard never holds: non-finite ones, negative ones, the
+    /// least.
+    bad_values: Option<(usize, usize, f32)>,
+}
+
+/// Whether a member's bytes decode as its field says, and its size.
+fn check_member(
+    field: &str,
+    data: &[u8],
+    limits: &Limits,
+) -> std::result::Result<MemberInfo, String> {
+    let sized = |w: usize, h: usize| MemberInfo {
+        size: Some((w, h)),
+        bad_values: None,
+    };
     match field {
         "left.png" | "right.png" => formats::image::decode(data, limits)
-            .map(|_| ())
+            .map(|i| sized(i.width() as usize, i.height() as usize))
             .map_err(|e| e.to_string()),
         "disp.npy" | "disp_right.npy" => npy::decode_disparity(data, limits)
-            .map(|_| ())
+            .map(|d| {
+                // Decoding made NaN and -inf invalid (+inf): any non-finite value counts.
+                let non_finite = d.data().iter().filter(|v| !v.is_finite()).count();
+                let (negative, least) = negatives(d.data());
+                MemberInfo {
+                    bad_values: (non_finite + negative > 0)
+                        .then_some((non_finite, negative, least)),
+                    ..sized(d.width(), d.height())
+                }
+            })
             .map_err(|e| e.to_string()),
         "occ.npy" | "occ_right.npy" | "valid.npy" => npy::decode_mask(data, limits)
-            .map(|_| ())
+            .map(|m| sized(m.width(), m.height()))
             .map_err(|e| e.to_string()),
         "json" => serde_json::from_slice::<Value>(data)
-            .map(|_| ())
+            .map(|_| MemberInfo::default())
             .map_err(|e| e.to_string()),
         other => Err(format!("unknown field {other:?}")),
     }
 }
 
-fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<ShardProblem> {
+/// Checks one member of sample `key` as [`check_member`] does, recording its size in `sizes`
+/// and its problems in `out`.
+fn check_one_member(
+    (key, field, data): (&str, &str, &[u8]),
+    limits: &Limits,
+    sizes: &mut Vec<MemberSizeOf>,
+    out: &mut Vec<ShardProblem>,
+) {
+    let member = format!("{key}.{field}");
+    match check_member(field, data, limits) {
+        Err(error) => out.push(ShardProblem::Member { member, error }),
+        Ok(info) => {
+            if let Some((non_finite, negative, least)) = info.bad_values {
+                out.push(ShardProblem::DisparityValues {
+                    member: member.clone(),
+                    non_finite,
+                    negative,
+                    least,
+                });
+            }
+            if let Some(size) = info.size {
+                sizes.push((key.to_string(), field.to_string(), size));
+            }
+        }
+    }
+}
+
+/// A member's sample key, field and size.
+type MemberSizeOf = (String, String, (usize, usize));
+
+/// Every member of a sample has its left image's size (the writer refuses any other).
+fn check_member_sizes(sizes: &[MemberSizeOf], out: &mut Vec<ShardProblem>) {
+    let left: std::collections::HashMap<&str, (usize, usize)> = sizes
+        .iter()
+        .filter(|(_, f, _)| f == "left.png")
+        .map(|(k, _, s)| (k.as_str(), *s))
+        .collect();
+    for (key, field, size) in sizes {
+        match left.get(key.as_str()) {
+            Some(want) if field != "left.png" && size != want => {
+                out.push(ShardProblem::MemberSize {
+                    member: format!("{key}.{field}"),
+                    found: *size,
+                    expected: *want,
+                })
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Why the key of a member read from a shard is one the writer would never write: one that
+/// cannot name members ([`key_invalid`]), or one with a dot (the writer replaces them).
+fn shard_key_invalid(key: &str) -> Option<&'static str> {
+    key_invalid(key).or_else(|| {
+        key.contains('.')
+            .then_some("it has a dot (the writer replaces them: webdataset keys have none)")
+    })
+}
+
+/// Checks one shard; returns its problems and its samples' keys.
+fn verify_shard(
+    dir: &Path,
+    s: &IndexEntry,
+    algorithm: HashAlgorithm,
+) -> (Vec<ShardProblem>, Vec<String>) {
     let mut out = Vec::new();
     let Some(tar_bytes) = shard_tar(dir, s, algorithm, &mut out) else {
-        return out;
+        return (out, Vec::new());
     };
     if s.name.ends_with(".parquet") {
         return match parquet_samples(&dir.join(&s.name), &mut out) {
             Some((buf, samples)) => check_samples(dir, s, algorithm, (&buf, samples), out),
-            None => out,
+            None => (out, Vec::new()),
         };
     }
     let mut archive = tar::Archive::new(tar_bytes.as_slice());
@@ -1429,12 +2007,13 @@ fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<Sha
             out.push(ShardProblem::NotTar {
                 error: e.to_string(),
             });
-            return out;
+            return (out, Vec::new());
         }
     };
     let limits = Limits::default();
     // Per sample: its key and its members (field, data offset in the tar, length).
     let mut samples: Vec<TarSample> = Vec::new();
+    let mut sizes = Vec::new();
     for entry in entries {
         let mut entry = match entry {
             Ok(e) => e,
@@ -1461,16 +2040,30 @@ fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<Sha
         } else {
             format!("{dirpart}/{stem}")
         };
-        let position = entry.raw_file_position();
-        let mut data = Vec::new();
-        let read = std::io::Read::read_to_end(&mut entry, &mut data).map_err(|e| e.to_string());
-        let member = (field.to_string(), position, data.len() as u64);
-        if let Err(error) = read.and_then(|_| check_member(field, &data, &limits)) {
-            out.push(ShardProblem::Member {
+        if let Some(reason) = shard_key_invalid(&key) {
+            out.push(ShardProblem::BadKey {
                 member: name.clone(),
-                error,
+                reason,
             });
         }
+        let position = entry.raw_file_position();
+        let mut data = Vec::new();
+        let kind = entry.header().entry_type();
+        if !kind.is_file() {
+            // The writer writes regular members only (a link or directory carries no data).
+            out.push(ShardProblem::Member {
+                member: name.clone(),
+                error: format!("a {kind:?} entry, not a regular file"),
+            });
+        } else if let Err(e) = std::io::Read::read_to_end(&mut entry, &mut data) {
+            out.push(ShardProblem::Member {
+                member: name.clone(),
+                error: e.to_string(),
+            });
+        } else {
+            check_one_member((&key, field, &data), &limits, &mut sizes, &mut out);
+        }
+        let member = (field.to_string(), position, data.len() as u64);
         match samples.last_mut() {
             Some((k, fields)) if *k == key => fields.push(member),
             _ => {
@@ -1481,6 +2074,7 @@ fn verify_shard(dir: &Path, s: &IndexEntry, algorithm: HashAlgorithm) -> Vec<Sha
             }
         }
     }
+    check_member_sizes(&sizes, &mut out);
     check_samples(dir, s, algorithm, (&tar_bytes, samples), out)
 }
 
@@ -1497,16 +2091,17 @@ fn parquet_samples(path: &Path, out: &mut Vec<ShardProblem>) -> Option<(Vec<u8>,
         }
     };
     let limits = Limits::default();
-    let (mut buf, mut samples) = (Vec::new(), Vec::new());
+    let (mut buf, mut samples, mut sizes) = (Vec::new(), Vec::new(), Vec::new());
     for (key, members) in rows {
+        if let Some(reason) = shard_key_invalid(&key) {
+            out.push(ShardProblem::BadKey {
+                member: key.clone(),
+                reason,
+            });
+        }
         let mut fields = Vec::with_capacity(members.len());
         for (field, data) in members {
-            if let Err(error) = check_member(&field, &data, &limits) {
-                out.push(ShardProblem::Member {
-                    member: format!("{key}.{field}"),
-                    error,
-                });
-            }
+            check_one_member((&key, &field, &data), &limits, &mut sizes, out);
             fields.push((field, buf.len() as u64, data.len() as u64));
             buf.extend_from_slice(&data);
         }
@@ -1515,18 +2110,20 @@ fn parquet_samples(path: &Path, out: &mut Vec<ShardProblem>) -> Option<(Vec<u8>,
         }
         samples.push((key, fields));
     }
+    check_member_sizes(&sizes, out);
     Some((buf, samples))
 }
 
 /// The checks of a shard's samples once read (from a tar, or a Parquet file's rows laid out in
-/// `data`): their records, their required fields, their count.
+/// `data`): their records, their required fields, their count. Returns the problems and the
+/// samples' keys.
 fn check_samples(
     dir: &Path,
     s: &IndexEntry,
     algorithm: HashAlgorithm,
     (data, samples): (&[u8], Vec<TarSample>),
     mut out: Vec<ShardProblem>,
-) -> Vec<ShardProblem> {
+) -> (Vec<ShardProblem>, Vec<String>) {
     if let Some(listing) = &s.samples_file {
         // Offsets are recorded for plain tars only (a .tar.gz or Parquet is not read from one).
         let no_offsets = s.name.ends_with(".gz") || s.name.ends_with(".parquet");
@@ -1554,5 +2151,5 @@ fn check_samples(
             expected: s.samples,
         });
     }
-    out
+    (out, samples.into_iter().map(|(k, _)| k).collect())
 }
