@@ -1022,13 +1022,17 @@ pub fn write_shards(
             })
             .collect(),
     };
-    for &i in &mine {
-        let name = file_name(opts, i);
-        let done = (!opts.overwrite)
-            .then(|| read_stats(&out_dir.path().join(stats_name(&opts.prefix, i))))
-            .flatten()
-            .filter(|s| is_complete(out_dir.path(), &name, s, &params));
-        if done.is_some() {
+    // Which shards are complete, checked in parallel (each is read whole to be hashed).
+    let complete: Vec<bool> = mine
+        .par_iter()
+        .map(|&i| {
+            !opts.overwrite
+                && read_stats(&out_dir.path().join(stats_name(&opts.prefix, i)))
+                    .is_some_and(|s| is_complete(out_dir.path(), &file_name(opts, i), &s, &params))
+        })
+        .collect();
+    for (&i, done) in mine.iter().zip(complete) {
+        if done {
             report.skipped += 1;
         } else {
             let s = write_shard(&root_dir, &out_dir, entries, &plan, i, opts, &params)?;
