@@ -32,11 +32,13 @@ pub fn entries(
         None => {
             let scanned = crate::dataset::scan_tree(root)?;
             for p in &scanned.outside {
-                eprintln!(
-                    "{}: warning: {}: resolves outside the dataset root {}; its sample is left out",
+                print_error(
                     option_env!("CARGO_BIN_NAME").unwrap_or("goat-data"),
-                    root.join(p).display(),
-                    root.display()
+                    &format_args!(
+                        "{}: resolves outside the dataset root {}; not read (what names it is left out)",
+                        root.join(p).display(),
+                        root.display()
+                    ),
                 );
             }
             if !scanned.outside.is_empty() {
@@ -45,6 +47,27 @@ pub fn entries(
             Ok(scanned.entries)
         }
     }
+}
+
+/// Names on stderr the files below `root` that a scan leaves out because they resolve outside
+/// it (symbolic links out of the tree), and makes the run's status 1 when there are any
+/// ([`found`]): what every tool that scans a root calls, so no frame is dropped without a word.
+pub fn warn_outside(tool: &str, root: &std::path::Path) -> crate::Result<()> {
+    let scanned = crate::dataset::scan_tree(root)?;
+    for p in &scanned.outside {
+        print_error(
+            tool,
+            &format_args!(
+                "{}: resolves outside the dataset root {}; not read (what names it is left out)",
+                root.join(p).display(),
+                root.display()
+            ),
+        );
+    }
+    if !scanned.outside.is_empty() {
+        found(EXIT_PROBLEMS);
+    }
+    Ok(())
 }
 
 /// Exit code: everything ran and nothing was wrong.

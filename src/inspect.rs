@@ -236,6 +236,8 @@ pub struct InspectOptions {
     pub write: WriteOptions,
     /// This process's share of the files.
     pub share: WorkerShare,
+    /// Other files the run reads (a `--camera-settings` file): no output may be one of them.
+    pub other_inputs: Vec<PathBuf>,
 }
 
 /// The outcome of [`inspect_files`]: each file of the share, in input order, with its report
@@ -313,7 +315,8 @@ fn planned_outputs(
 /// `--colorize` and `--convert` of one input) mapping to one output.
 pub fn inspect_files(files: &[PathBuf], opts: &InspectOptions) -> Result<Batch> {
     let outputs = planned_outputs(files, opts)?;
-    let inputs = crate::paths::Inputs::of(files.iter().map(PathBuf::as_path));
+    let inputs =
+        crate::paths::Inputs::of(files.iter().chain(&opts.other_inputs).map(PathBuf::as_path));
     for (flag, _, path) in &outputs {
         inputs.check_output(flag, path)?;
     }

@@ -164,64 +164,41 @@ impl Journal {
 /// family's journals in `{dir}`, names it, so a file the user put there is never written over,
 /// and a frame cut short by a kill still resumes.
 pub(crate) struct Claims {
-    /// Claims minus releases per file, over every claims file of the family.
+    /// Claims minus releases per file, over every claims file of the family, plus the files
+    /// the family's journals record.
     owned: Mutex<HashMap<PathBuf, i64>>,
     file: Mutex<std::fs::File>,
+    /// The directory of the claims and journals, and which of its files count.
+    dir: PathBuf,
+    family: Family,
+}
+
+/// Which files of a claims directory a [`Claims`] reads: claims files of jobs whose names start
+/// with `claims`, and journals whose names start with `journals` (goat-occgen goat's are
+/// `goat-*`, goat-synth's `scenes-*`).
+#[derive(Clone, Copy)]
+pub(crate) struct Family {
+    /// Prefix of the claims files' jobs.
+    pub claims: &'static str,
+    /// Prefix of the journals whose records count as claims.
+    pub journals: &'static str,
 }
 
 impl Claims {
-    /// Reads every claim in `dir_name` of `out` of a job whose name starts with `family`, and
-    /// opens this share's claims of job `job` for appending.
+    /// Reads every claim in `dir_name` of `out` of the `family`, and opens this share's claims
+    /// of job `job` for appending.
     pub(crate) fn open(
         out: &OutDir,
         dir_name: &str,
-        (family, job): (&str, &str),
+        (family, job): (Family, &str),
         share: WorkerShare,
     ) -> Result<Self> {
         let path = out.own_file(&Path::new(dir_name).join(format!(
             "{job}-claims-{}-of-{}.jsonl",
             share.worker, share.workers
         )))?;
-        let mut owned: HashMap<PathBuf, i64> = HashMap::new();
         let dir = out.path().join(dir_name);
-        for e in std::fs::read_dir(&dir).into_iter().flatten().flatten() {
-            let name = e.file_name().to_string_lossy().into_owned();
-            if !name.starts_with(family) || !name.ends_with(".jsonl") {
-                continue;
-            }
-            let Ok(text) = std::fs::read_to_string(e.path()) else {
-                continue;
-            };
-            if !name.contains("-claims-") {
-                // A journal of the family: the files its finished items recorded are the job's
-                // own too (outputs of a run from before claims were kept).
-                for line in text.lines() {
-                    if let Ok(r) = serde_json::from_str::<Record>(line) {
-                        for (f, _) in r.files {
-                            *owned.entry(f).or_default() += 1;
-                        }
-                    }
-                }
-                continue;
-            }
-            // A release follows its claim in the same file, so the sum over files counts each
-            // file's claims that still stand, whatever order the files are read in.
-            for line in text.lines() {
-                match serde_json::from_str::<ClaimLine>(line) {
-                    Ok(ClaimLine::Claim(files)) => {
-                        for f in files {
-                            *owned.entry(f).or_default() += 1;
-                        }
-                    }
-                    Ok(ClaimLine::Release { release }) => {
-                        for f in release {
-                            *owned.entry(f).or_default() -= 1;
-                        }
-                    }
-                    Err(_) => {}
-                }
-            }
-        }
+        let owned = read_claims(&dir, family);
         let file = OpenOptions::new()
             .create(true)
             .append(true)
@@ -230,17 +207,22 @@ impl Claims {
         Ok(Self {
             owned: Mutex::new(owned),
             file: Mutex::new(file),
+            dir,
+            family,
         })
     }
 
     /// Whether this run or an earlier one of the job family claimed `rel` (and did not
-    /// release it).
+    /// release it). A file not claimed when this run started may have been claimed since by a
+    /// worker sharing the directory (it claims before it creates): the claims are read again
+    /// before the answer is no.
     pub(crate) fn owns(&self, rel: &Path) -> bool {
-        self.owned
-            .lock()
-            .unwrap_or_else(|p| p.into_inner())
-            .get(rel)
-            .is_some_and(|&n| n > 0)
+        let mut owned = self.owned.lock().unwrap_or_else(|p| p.into_inner());
+        if owned.get(rel).is_some_and(|&n| n > 0) {
+            return true;
+        }
+        *owned = read_claims(&self.dir, self.family);
+        owned.get(rel).is_some_and(|&n| n > 0)
     }
 
     /// Claims `files` (relative to the directory) before they are created. The line is
@@ -272,6 +254,53 @@ impl Claims {
         }
         Ok(())
     }
+}
+
+/// Claims minus releases per file in the claims files of `family` in `dir`, plus one per file
+/// its journals record. A release follows its claim in the same file, so the sum over files
+/// counts each file's claims that still stand, whatever order the files are read in.
+fn read_claims(dir: &Path, family: Family) -> HashMap<PathBuf, i64> {
+    let mut owned: HashMap<PathBuf, i64> = HashMap::new();
+    for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if !name.ends_with(".jsonl") {
+            continue;
+        }
+        let claims = name.contains("-claims-") && name.starts_with(family.claims);
+        let journal = !name.contains("-claims-") && name.starts_with(family.journals);
+        if !claims && !journal {
+            continue;
+        }
+        let Ok(text) = std::fs::read_to_string(e.path()) else {
+            continue;
+        };
+        for line in text.lines() {
+            if journal {
+                // A journal's finished items are the job's own too (outputs of a run from
+                // before claims were kept, or whose claims file was lost).
+                if let Ok(r) = serde_json::from_str::<Record>(line) {
+                    for (f, _) in r.files {
+                        *owned.entry(f).or_default() += 1;
+                    }
+                }
+                continue;
+            }
+            match serde_json::from_str::<ClaimLine>(line) {
+                Ok(ClaimLine::Claim(files)) => {
+                    for f in files {
+                        *owned.entry(f).or_default() += 1;
+                    }
+                }
+                Ok(ClaimLine::Release { release }) => {
+                    for f in release {
+                        *owned.entry(f).or_default() -= 1;
+                    }
+                }
+                Err(_) => {}
+            }
+        }
+    }
+    owned
 }
 
 /// A line of a claims file: the files a frame is about to create, or those it released.

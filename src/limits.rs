@@ -108,30 +108,47 @@ impl Limits {
         })
     }
 
-    /// Refuses a flag whose value makes a tool hold `requested` items of `item_bytes` each in
-    /// memory at once (scenes of a summary, copies of a plan, threads' buffers) beyond
-    /// [`Limits::max_alloc`]: a limit error naming the flag, the value and the largest one
-    /// allowed ([`crate::error::Problem::FlagBeyondLimit`]), before any work starts.
+    /// Refuses a flag whose value makes a tool hold more in memory at once than
+    /// [`Limits::max_alloc`]: `fixed` bytes whatever the value, plus `per_unit` bytes for each
+    /// unit of the flag's `value` (a scene of `--count`, a thread of `--threads`). A limit error
+    /// naming the flag, its value, what it would hold and the largest value allowed
+    /// ([`crate::error::Problem::FlagBeyondLimit`]), before any work starts.
     pub fn check_flag(
         &self,
         context: &'static str,
         flag: &str,
-        requested: u64,
-        (what, item_bytes): (&str, u64),
+        value: u64,
+        (what, fixed, per_unit): (&str, u64, u64),
     ) -> Result<()> {
-        let max = self.max_alloc / item_bytes.max(1);
-        if requested <= max {
+        let per_unit = per_unit.max(1);
+        let total = value
+            .checked_mul(per_unit)
+            .and_then(|b| b.checked_add(fixed));
+        if total.is_some_and(|t| t <= self.max_alloc) {
             return Ok(());
         }
+        let max = self
+            .max_alloc
+            .checked_sub(fixed)
+            .map_or(0, |room| room / per_unit);
+        let needs = total.map_or_else(|| "more than 2^64".to_string(), |t| t.to_string());
         Err(Error::limit(
             context,
             format!(
-                "{flag} {requested} would hold {requested} {what} of {item_bytes} bytes each in \
-                 memory, above the limit of {} bytes: at most {max}",
+                "{flag} {value} would hold {what} ({per_unit} bytes each{}): {needs} bytes in \
+                 memory, above the limit of {} bytes; at most {flag} {max}",
+                if fixed > 0 {
+                    format!(", {fixed} bytes besides")
+                } else {
+                    String::new()
+                },
                 self.max_alloc
             ),
         )
-        .with_problem(crate::error::Problem::FlagBeyondLimit { requested, max }))
+        .with_problem(crate::error::Problem::FlagBeyondLimit {
+            requested: value,
+            max,
+        }))
     }
 
     /// `bytes` as a size if within [`Limits::max_alloc`] (and this platform's address space),

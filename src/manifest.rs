@@ -198,6 +198,26 @@ impl Entry {
         }
     }
 
+    /// The entry with every file it names replaced by `f(field, path)`.
+    pub fn map_files(&self, mut f: impl FnMut(&'static str, &Path) -> PathBuf) -> Self {
+        let mut e = self.clone();
+        e.left = f("left", &self.left);
+        e.right = f("right", &self.right);
+        for (n, p) in [
+            ("disp_left", &mut e.disp_left),
+            ("disp_right", &mut e.disp_right),
+            ("occ_left", &mut e.occ_left),
+            ("occ_right", &mut e.occ_right),
+            ("nocc_left", &mut e.nocc_left),
+            ("calib", &mut e.calib),
+        ] {
+            if let Some(q) = p.as_mut() {
+                *q = f(n, q);
+            }
+        }
+        e
+    }
+
     /// Every file the entry names, with the field's name.
     pub fn files(&self) -> Vec<(&'static str, &Path)> {
         let mut v: Vec<(&'static str, &Path)> = vec![("left", &self.left), ("right", &self.right)];

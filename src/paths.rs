@@ -377,7 +377,22 @@ impl Inputs {
 
     /// The input that `output` is, if it is one (by identity).
     pub fn input_at(&self, output: &Path) -> Option<&Path> {
-        FileId::of(output).and_then(|id| self.ids.get(&id).map(PathBuf::as_path))
+        FileId::of(&resolve_output(output)).and_then(|id| self.ids.get(&id).map(PathBuf::as_path))
+    }
+
+    /// [`Inputs::check_output`], except that an input which `ours` recognises as this tool's own
+    /// earlier output of the same kind (a report, a manifest) may be replaced: the inputs of a
+    /// tool that reads a whole tree ([`Inputs::add_tree`]) include the report it wrote there.
+    pub fn check_output_unless(
+        &self,
+        flag: &str,
+        output: &Path,
+        ours: impl FnOnce(&Path) -> bool,
+    ) -> Result<()> {
+        match self.input_at(output) {
+            Some(_) if ours(&resolve_output(output)) => Ok(()),
+            _ => self.check_output(flag, output),
+        }
     }
 
     /// Refuses `output` (what the flag `flag` names) when it is one of the inputs.
@@ -402,14 +417,51 @@ impl Inputs {
 /// symlinks resolved (as far as it exists) and its file name, so `a/../x.png` and `x.png` are
 /// one output.
 pub fn output_key(p: &Path) -> PathBuf {
-    let name = p.file_name().map(PathBuf::from).unwrap_or_default();
-    let parent = match p.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
+    resolve_output(p)
+}
+
+/// Where writing `p` lands, as the file system will resolve it once the missing directories
+/// are created: each existing prefix with its symlinks and `..` resolved, and below the first
+/// missing directory each `..` taking back the component before it (a directory that does not
+/// exist yet cannot be a link), so `out/new/../a/k.png` is `out/a/k.png`.
+pub fn resolve_output(p: &Path) -> PathBuf {
+    let mut cur = if p.is_absolute() {
+        PathBuf::from("/")
+    } else {
+        std::env::current_dir()
+            .and_then(std::fs::canonicalize)
+            .unwrap_or_default()
     };
-    std::fs::canonicalize(parent)
-        .unwrap_or_else(|_| parent.to_path_buf())
-        .join(name)
+    let mut exists = true;
+    for c in p.components() {
+        match c {
+            Component::RootDir | Component::Prefix(_) | Component::CurDir => {}
+            Component::ParentDir if exists => {
+                cur = std::fs::canonicalize(cur.join("..")).unwrap_or_else(|_| {
+                    cur.pop();
+                    cur.clone()
+                });
+            }
+            Component::ParentDir => {
+                cur.pop();
+                exists = cur.exists();
+            }
+            Component::Normal(n) => {
+                cur.push(n);
+                if exists || cur.exists() {
+                    match std::fs::canonicalize(&cur) {
+                        Ok(real) => {
+                            cur = real;
+                            exists = true;
+                        }
+                        // A dangling link or a missing name: as spelled from here on.
+                        Err(_) => exists = false,
+                    }
+                }
+            }
+        }
+    }
+    cur
 }
 
 /// Refuses two sources that map to one output: `outputs` holds (source, output) pairs, a
@@ -500,6 +552,32 @@ mod tests {
         for p in ["/a", "../a", "a/../b", "./a", ""] {
             assert!(!is_plain_relative(Path::new(p)), "{p}");
         }
+    }
+
+    #[test]
+    fn outputs_resolve_as_the_file_system_will_once_directories_are_made() {
+        let t = tempfile::tempdir().unwrap();
+        let a = t.path().join("a");
+        std::fs::create_dir_all(&a).unwrap();
+        std::fs::write(a.join("k.png"), b"input").unwrap();
+        std::os::unix::fs::symlink(&a, t.path().join("link")).unwrap();
+        let real = std::fs::canonicalize(a.join("k.png")).unwrap();
+        for spelling in [
+            "nx/../a/k.png",
+            "a/../a/k.png",
+            "link/k.png",
+            "nx/ny/../../link/k.png",
+        ] {
+            assert_eq!(resolve_output(&t.path().join(spelling)), real, "{spelling}");
+        }
+        let inputs = Inputs::of([a.join("k.png").as_path()]);
+        let e = inputs
+            .check_output("--colorize", &t.path().join("nx/../a/k.png"))
+            .unwrap_err();
+        assert_eq!(e.problem(), Some(crate::error::Problem::OutputIsInput));
+        assert!(inputs
+            .check_output("--colorize", &t.path().join("nx/k.png"))
+            .is_ok());
     }
 
     #[test]

@@ -213,6 +213,24 @@ fn check_entry(
     if !c.out.is_empty() {
         return c.out;
     }
+    // A file reached through a symbolic link is read at the path it resolved to, so a link
+    // swapped for one to elsewhere after the check above is not followed (the issues still name
+    // the paths as the manifest gives them).
+    let pinned;
+    let e = match inside {
+        Some(r) if !r.allow_outside() => {
+            let real = |rel: &Path| {
+                let plain = r.canonical().join(rel);
+                match r.resolve(rel) {
+                    Ok(abs) if abs != plain => abs,
+                    _ => rel.to_path_buf(),
+                }
+            };
+            pinned = e.map_files(|_, rel| real(rel));
+            &pinned
+        }
+        _ => e,
+    };
     for (field, rel) in e.files() {
         if !root.join(rel).is_file() {
             c.push(
@@ -642,11 +660,35 @@ pub fn validate_shards(dir: &Path) -> crate::Result<Report> {
     })
 }
 
+/// `s` escaped for XML text and attributes. Characters XML 1.0 cannot hold at all (control
+/// characters other than tab, newline and carriage return, which a manifest key may carry) are
+/// written as `\u{..}`, so the report stays well-formed.
 fn xml(s: &str) -> String {
-    s.replace('&', "&amp;")
-        .replace('<', "&lt;")
-        .replace('>', "&gt;")
-        .replace('"', "&quot;")
+    let mut out = String::with_capacity(s.len());
+    for c in s.chars() {
+        match c {
+            '&' => out += "&amp;",
+            '<' => out += "&lt;",
+            '>' => out += "&gt;",
+            '"' => out += "&quot;",
+            '\t' | '\n' | '\r' => out.push(c),
+            c if c.is_control() || matches!(c, '\u{fffe}' | '\u{ffff}') => {
+                out += &c.escape_unicode().to_string();
+            }
+            c => out.push(c),
+        }
+    }
+    out
+}
+
+/// Whether `path` holds a JUnit report as goat-validate writes one (so a rerun may replace it).
+pub fn is_junit_report(path: &Path) -> bool {
+    let small = std::fs::symlink_metadata(path).is_ok_and(|m| m.is_file() && m.len() < 1 << 30);
+    small
+        && std::fs::read(path).is_ok_and(|b| {
+            let needle: &[u8] = b"<testsuite name=\"goat-validate\"";
+            b.starts_with(b"<?xml") && b.windows(needle.len()).any(|w| w == needle)
+        })
 }
 
 impl Report {

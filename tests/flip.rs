@@ -397,7 +397,7 @@ fn flip_bounds_what_it_allocates_and_refuses_contradicting_specs() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
     let e = stderr(&o);
     assert!(
-        e.contains("huge.png") && e.contains("18000x18000x3 f32 model input"),
+        e.contains("huge.png") && e.contains("18000x18000x12 f32 model inputs"),
         "{e}"
     );
     assert!(out.join("image_2/000000_10.occ.npy").is_file());

@@ -955,3 +955,132 @@ fn control_characters_and_broken_calibration_are_named() {
     assert_contains(&report, "fat/mixed/kitchen_0/_camera_settings.json");
     assert!(!report.contains("got NaN"), "{report}");
 }
+
+/// Review findings on the first fix: a `..` through a directory that does not exist yet still
+/// names the input; a whole tree's files (goat-synth.json, shard sidecars) are inputs of a scan
+/// or a validation, while their own earlier report or manifest may be replaced.
+#[test]
+fn outputs_through_missing_directories_and_tree_files_are_inputs_too() {
+    let (t, root) = dataset(1, "kitti2015,middlebury2014");
+    let before = snapshot(&root);
+    let disp = root.join("kitti_2015/training/disp_occ_0/000000_10.png");
+    let o = run(bin("goat-inspect")
+        .arg("--colorize")
+        .arg(root.join("kitti_2015/training/nx/../disp_occ_0/000000_10.png"))
+        .arg(&disp));
+    assert_code(&o, 2);
+    let p = root.join("nonexist/../middlebury2014");
+    let pfm = std::fs::read_dir(root.join("middlebury2014"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path()
+        .join("disp0.pfm");
+    let spelled = p.join(pfm.strip_prefix(root.join("middlebury2014")).unwrap());
+    assert_code(
+        &run(bin("goat-validate").arg(&root).arg("--junit").arg(&spelled)),
+        2,
+    );
+    for target in [root.join("goat-synth.json"), spelled.clone()] {
+        let o = run(bin("goat-manifest")
+            .arg("scan")
+            .arg(&root)
+            .arg("--out")
+            .arg(&target));
+        assert_code(&o, 2);
+        assert_code(
+            &run(bin("goat-validate").arg(&root).arg("--junit").arg(&target)),
+            2,
+        );
+    }
+    assert!(!root.join("nonexist").exists() || snapshot(&root.join("nonexist")).is_empty());
+    let mut after = snapshot(&root);
+    after.retain(|k, _| !k.starts_with("nonexist"));
+    assert_eq!(after, before, "a refused run changed the dataset");
+    // Their own earlier outputs inside the tree may be replaced: reruns work.
+    let m = root.join("manifest.jsonl");
+    run_ok(
+        bin("goat-manifest")
+            .arg("scan")
+            .arg(&root)
+            .arg("--out")
+            .arg(&m),
+    );
+    run_ok(
+        bin("goat-manifest")
+            .arg("scan")
+            .arg(&root)
+            .arg("--out")
+            .arg(&m),
+    );
+    let j = root.join("report.xml");
+    for _ in 0..2 {
+        let o = run(bin("goat-validate")
+            .arg(&root)
+            .args(["--no-counts", "--junit"])
+            .arg(&j));
+        assert_ne!(o.status.code(), Some(2), "{}", stderr(&o));
+    }
+    // A camera settings file and a preview's pipeline are inputs.
+    let cam = t.path().join("cam.png");
+    std::fs::write(
+        &cam,
+        r#"{"camera_settings": [{"name": "Left", "intrinsic_settings": {"fx": 700}}]}"#,
+    )
+    .unwrap();
+    let o = run(bin("goat-inspect")
+        .arg("--camera-settings")
+        .arg(&cam)
+        .arg("--colorize")
+        .arg(&cam)
+        .arg(&disp));
+    assert_code(&o, 2);
+    assert!(std::fs::read_to_string(&cam)
+        .unwrap()
+        .contains("camera_settings"));
+}
+
+/// goat-synth resumes and overwrites its own files even when its claims file is gone (its
+/// journal still names them), and workers sharing one output never refuse each other's files.
+#[test]
+fn synth_owns_what_its_journal_records_and_workers_share_claims() {
+    let t = tempfile::tempdir().unwrap();
+    let out = t.path().join("s");
+    let args = synth_args(&out, 3, 96, 64, 24, "kitti2015,fallingthings");
+    run_ok(bin("goat-synth").args(&args));
+    for e in std::fs::read_dir(out.join(".goat-synth")).unwrap() {
+        let p = e.unwrap().path();
+        if p.to_string_lossy().contains("-claims-") {
+            std::fs::remove_file(p).unwrap();
+        }
+    }
+    std::fs::remove_file(out.join("kitti_2015/training/image_2/000001_10.png")).unwrap();
+    run_ok(bin("goat-synth").args(&args));
+    run_ok(bin("goat-synth").args(&args).arg("--overwrite"));
+    // Three workers at once on one output, several times: every share succeeds (they all
+    // write Falling Things' one `_camera_settings.json`).
+    for round in 0..4 {
+        let shared = t.path().join(format!("w{round}"));
+        let args = synth_args(&shared, 9, 96, 64, 24, "kitti2015,fallingthings");
+        let children: Vec<_> = (0..3)
+            .map(|i| {
+                bin("goat-synth")
+                    .args(&args)
+                    .args(["--worker", &i.to_string(), "--workers", "3"])
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for c in children {
+            let o = c.wait_with_output().unwrap();
+            assert_eq!(
+                o.status.code(),
+                Some(0),
+                "{}",
+                String::from_utf8_lossy(&o.stderr)
+            );
+        }
+    }
+}

@@ -323,6 +323,7 @@ pre{font-size:11px;white-space:pre-wrap;word-break:break-all;background:#111;pad
 /// with key `KEY/copyV`, as the shard writer names copies. No sample is an error.
 pub fn write_preview(
     out: &Path,
+    other_inputs: &[&Path],
     samples: &[PreviewSample],
     pipeline: &Pipeline,
     seed: u64,
@@ -333,23 +334,26 @@ pub fn write_preview(
     }
     // Every image is made in memory before the first file is written, so a run refused on the
     // way (a crop larger than the images) leaves nothing behind: bounded here up front.
-    let images_per_sample = (variants as u64 + 1) * 4;
+    // Per variant (the original is one more): 4 images per sample, each held as RGB and as
+    // PNG bytes (about 1.7 times the RGB size measured; 2 here).
     let largest = samples
         .iter()
         .map(|ps| u64::from(ps.sample.left.width()) * u64::from(ps.sample.left.height()) * 3)
         .max()
         .unwrap_or(0);
+    let per_variant = 4 * 2 * largest * samples.len() as u64;
     Limits::default().check_flag(
         "augment",
         "--variants",
-        images_per_sample * samples.len() as u64,
-        ("preview images (4 per variant and sample)", largest),
+        variants as u64,
+        ("preview variants of every sample", per_variant, per_variant),
     )?;
     // No output may be one of the inputs.
     let inputs = crate::paths::Inputs::of(
         samples
             .iter()
-            .flat_map(|s| s.sources.iter().map(PathBuf::as_path)),
+            .flat_map(|s| s.sources.iter().map(PathBuf::as_path))
+            .chain(other_inputs.iter().copied()),
     );
     // Per sample, per variant: (files and their bytes, caption, left thumbnail).
     type Cell = (Vec<(String, String, Vec<u8>)>, String, RgbImage);

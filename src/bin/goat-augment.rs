@@ -32,7 +32,7 @@ struct PreviewArgs {
     manifest: Option<PathBuf>,
     /// Explicit left image (instead of a scan of ROOT; with ROOT, named relative to it and
     /// confined to it like a manifest's files).
-    #[arg(long, requires = "right")]
+    #[arg(long, requires = "right", conflicts_with = "manifest")]
     left: Option<PathBuf>,
     /// Explicit right image.
     #[arg(long)]
@@ -86,7 +86,10 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
             disp_right: a.disp_right.as_deref(),
         },
         (_, _, Some(root), Some(manifest)) => PreviewSource::Manifest { root, manifest },
-        (_, _, Some(root), None) => PreviewSource::Root(root),
+        (_, _, Some(root), None) => {
+            goat_data::cli::warn_outside("goat-augment", root)?;
+            PreviewSource::Root(root)
+        }
         // clap asks for ROOT unless --left (which needs --right) is given.
         _ => unreachable!("ROOT or --left and --right"),
     };
@@ -95,7 +98,13 @@ fn preview(a: PreviewArgs) -> goat_data::Result<u8> {
         print_error("goat-augment", &e);
         failures += 1;
     })?;
-    let index = write_preview(&a.out, &samples, &pipeline, a.seed, a.variants)?;
+    // The manifest and the pipeline are inputs too: no preview file may be one of them.
+    let others: Vec<&std::path::Path> = [&a.manifest, &a.pipeline]
+        .into_iter()
+        .flatten()
+        .map(PathBuf::as_path)
+        .collect();
+    let index = write_preview(&a.out, &others, &samples, &pipeline, a.seed, a.variants)?;
     outln!(
         "goat-augment: preview of {} samples x {} variants: {}",
         samples.len(),

@@ -98,6 +98,7 @@ fn run(mut args: Args) -> Result<u8, String> {
             },
         },
         share,
+        other_inputs: args.camera_settings.iter().cloned().collect(),
     };
     let batch = inspect_files(&args.files, &opts).map_err(|e| e.to_string())?;
     // Known before anything is printed, so that a closed pipe still ends with it.

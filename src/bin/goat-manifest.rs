@@ -62,7 +62,7 @@ fn scan(a: ScanArgs) -> goat_data::Result<u8> {
         print_error(
             "goat-manifest",
             &format_args!(
-                "{}: resolves outside the dataset root {}; left out of the manifest with its sample",
+                "{}: resolves outside the dataset root {}; not read (what names it is left out)",
                 a.root.join(p).display(),
                 a.root.display()
             ),
@@ -78,14 +78,11 @@ fn scan(a: ScanArgs) -> goat_data::Result<u8> {
     let code = found(status(!scanned.outside.is_empty()));
     match &a.out {
         Some(p) => {
-            // Never over a file of the tree it read (a dataset file named by an entry).
+            // Never over a file of the tree it read (a dataset file, goat-synth.json, a
+            // calibration file), except a manifest an earlier scan wrote there.
             let mut inputs = Inputs::default();
-            for e in &entries {
-                for (_, rel) in e.files() {
-                    inputs.add(&a.root.join(rel));
-                }
-            }
-            inputs.check_output("--out", p)?;
+            inputs.add_tree(&a.root);
+            inputs.check_output_unless("--out", p, |q| manifest::read(q).is_ok())?;
             manifest::write(p, &entries)?
         }
         None => {

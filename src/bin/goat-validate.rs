@@ -76,15 +76,20 @@ fn run(a: Args) -> goat_data::Result<u8> {
     };
     let fail_on = Severity::from(a.fail_on);
     if let Some(p) = &a.junit {
-        // Never over a file the run read: the manifest, a dataset file, a shard.
+        // Never over a file the run read: the manifest, a file of the tree (a dataset file, a
+        // shard or its sidecars, goat-synth.json), except a JUnit report of an earlier run.
         let mut inputs = Inputs::default();
-        inputs.add(a.manifest.as_deref().unwrap_or(&a.root.join("index.json")));
-        for e in &entries {
-            for (_, rel) in e.files() {
-                inputs.add(&a.root.join(rel));
+        if let Some(m) = &a.manifest {
+            inputs.add(m);
+            for e in &entries {
+                for (_, rel) in e.files() {
+                    inputs.add(&a.root.join(rel));
+                }
             }
+        } else {
+            inputs.add_tree(&a.root);
         }
-        inputs.check_output("--junit", p)?;
+        inputs.check_output_unless("--junit", p, goat_data::validate::is_junit_report)?;
         goat_data::io::write_atomic(p, report.render_junit(&entries, fail_on).as_bytes())?;
     }
     let code = found(status(report.issues.iter().any(|i| i.severity >= fail_on)));

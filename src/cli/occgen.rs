@@ -139,6 +139,9 @@ impl LrArgs {
     pub fn run(self) -> Result<u8> {
         let (convention, check, outputs) = self.check.resolve();
         let source = FrameSource::new(self.pairs.as_deref(), self.manifest.as_deref());
+        if matches!(source, FrameSource::Scan) {
+            super::warn_outside("goat-occgen", &self.root)?;
+        }
         let (layout, pass) = (self.layout.into(), self.pass.as_deref());
         let (pairs, errors) = lr_frames(&self.root, source, layout, pass, self.scale)?;
         let opts = LrOptions {
@@ -167,6 +170,9 @@ impl FlipArgs {
     pub fn run(self) -> Result<u8> {
         let (convention, check, outputs) = self.check.resolve();
         let source = FrameSource::new(self.pairs.as_deref(), self.manifest.as_deref());
+        if matches!(source, FrameSource::Scan) {
+            super::warn_outside("goat-occgen", &self.root)?;
+        }
         let pairs = ImagePair::find(&self.root, source)?;
         let loaded = self.model.load_digested()?;
         let opts = FlipOptions {
@@ -199,6 +205,7 @@ impl GoatArgs {
             format: Vec::new(),
         };
         let (convention, check, _) = check.resolve();
+        super::warn_outside("goat-occgen", &self.root)?;
         let dataset = GoatDataset::from(self.dataset);
         let opts = GoatOptions {
             dataset,

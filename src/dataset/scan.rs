@@ -355,7 +355,12 @@ pub(super) fn walk(root: &Path) -> Result<Walk> {
         // A symbolic link is not a frame of its own (`goat-occgen goat` places sources by link
         // beside the real files); one that leads outside the root is reported, never followed.
         if entry.file_type().is_symlink() {
-            scanner.exists(rel);
+            // A link to a directory outside is never walked into: reported like a file.
+            let outside = std::fs::canonicalize(entry.path())
+                .is_ok_and(|real| !real.starts_with(&scanner.canonical));
+            if outside {
+                scanner.outside.borrow_mut().insert(rel.to_path_buf());
+            }
             continue;
         }
         if !entry.file_type().is_file() {

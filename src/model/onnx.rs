@@ -122,20 +122,25 @@ fn check_against_metadata(session: &Session, given: &ModelSpec, path: &Path) -> 
             .iter()
             .map(|p| resolve(p, session.inputs(), "input", path))
             .collect::<Result<_>>()?;
-        let d = &s.disparity;
-        let out = resolve(&d.output, session.outputs(), "output", path)?;
+        let read = |o: &crate::model::spec::OutputSpec| -> Result<serde_json::Value> {
+            let name = resolve(&o.output, session.outputs(), "output", path)?;
+            Ok(serde_json::json!([name, o.channel, o.sign]))
+        };
+        let occlusion = s.occlusion.as_ref().map(read).transpose()?;
         Ok(vec![
             ("inputs", serde_json::json!(inputs)),
             ("color", serde_json::json!(s.color)),
             ("range", serde_json::json!(s.range)),
-            ("disparity", serde_json::json!([out, d.channel, d.sign])),
+            ("disparity", read(&s.disparity)?),
+            ("occlusion", occlusion.unwrap_or(serde_json::Value::Null)),
         ])
     };
     let (a, b) = (feeding(given)?, feeding(&own)?);
+    // Leaving the occlusion output out is the user's choice; naming another is not.
     let differ: Vec<&str> = a
         .iter()
         .zip(&b)
-        .filter(|(x, y)| x.1 != y.1)
+        .filter(|(x, y)| x.1 != y.1 && !(x.0 == "occlusion" && x.1.is_null()))
         .map(|(x, _)| x.0)
         .collect();
     if differ.is_empty() {
@@ -196,16 +201,17 @@ impl OnnxModel {
             "onnx",
             "--sessions",
             sessions,
-            ("model sessions (weights and arena)", per_session),
+            ("model sessions (weights and arena)", 0, per_session),
         )?;
         let threads = opts.threads.unwrap_or(1) as u64;
         limits.check_flag(
             "onnx",
             "--threads",
-            threads.saturating_mul(sessions),
+            threads,
             (
-                "ONNX Runtime threads over all sessions (their stacks)",
-                THREAD_STACK,
+                "ONNX Runtime threads in each session (a stack each, in every session)",
+                0,
+                THREAD_STACK.saturating_mul(sessions),
             ),
         )?;
         let (library, env) = environment(opts.ort_lib.as_deref())?;

@@ -498,16 +498,16 @@ pub(crate) fn infer_frame(
         formats::image_size(&rp, limits)?,
     );
     size_mismatch(root.path(), pair, ls, rs)?;
-    // What the model path allocates per view: the f32 tensor of the image (3 channels, 4 bytes
-    // each) and its flipped twin; checked against the limits before any pixel is decoded (the
-    // 8-bit decode alone would pass them).
+    // What the model path allocates for a frame at least: the f32 tensors (3 channels, 4 bytes)
+    // of both views and of their flipped twins, all alive while the two passes run; checked
+    // against the limits before any pixel is decoded (the 8-bit decode alone would pass them).
     limits
         .check_buffer(
             "flip",
-            "f32 model input",
+            "f32 model inputs (both views and their flipped twins)",
             u64::from(ls.0),
             u64::from(ls.1),
-            3,
+            3 * 4,
             4,
         )
         .map_err(|e| e.at(&lp))?;

@@ -21,7 +21,7 @@ use crate::formats::{
     self, depth, falling_things, hdf5, kitti, middlebury, npy, pfm, png16, rgb_disparity, scaled,
     DisparityFormat, WriteOptions,
 };
-use crate::journal::{Claims, Journal};
+use crate::journal::{Claims, Family, Journal};
 use crate::labels::{Label, LabelMap};
 use crate::paths::OutDir;
 use crate::rng::derive_seed;
@@ -533,17 +533,45 @@ pub fn write_dataset(
     progress: &dyn Progress,
 ) -> Result<SynthReport> {
     cfg.validate()?;
-    // What a scene costs in memory until the summary is written: its index, its outcome and
-    // its line of the summary. Checked before anything is created.
+    // What a scene costs in memory until the summary is written: its index, its outcome, its
+    // line of the summary, and each of its files in the journal's and the claims' maps (a
+    // name and a map entry, ~96 bytes, in each). Checked before anything is created.
+    let files: Vec<PathBuf> = layouts.iter().flat_map(|l| l.files(0)).collect();
+    let names: usize = files.iter().map(|f| f.as_os_str().len() + 96).sum();
     let per_scene = std::mem::size_of::<u64>()
         + std::mem::size_of::<(u64, Result<SceneSummary>)>()
-        + std::mem::size_of::<SceneSummary>();
-    crate::Limits::default().check_flag(
-        "synth",
-        "--count",
-        count / share.workers,
-        ("scene summaries", per_scene as u64),
-    )?;
+        + std::mem::size_of::<SceneSummary>()
+        + 2 * names;
+    let mine = count / share.workers + u64::from(count % share.workers > share.worker);
+    crate::Limits::default()
+        .check_flag(
+            "synth",
+            "--count",
+            mine,
+            (
+                "scenes in memory (summary, journal and claims)",
+                0,
+                per_scene as u64,
+            ),
+        )
+        .map_err(|e| e.at(out))?;
+    let name = if share.workers == 1 {
+        "goat-synth.json".to_string()
+    } else {
+        format!("goat-synth.{}-of-{}.json", share.worker, share.workers)
+    };
+    // A summary is written whole (temporary name, rename), so an existing file under its name
+    // that is not one is the user's: refused before anything is created.
+    let summary = out.join(&name);
+    if std::fs::symlink_metadata(&summary).is_ok() && !is_synth_summary(&summary) {
+        return Err(Error::config(
+            "synth",
+            "exists and is not a goat-synth summary: nothing was written (move it away, or \
+             choose another --out)",
+        )
+        .with_problem(Problem::NotOurs)
+        .at(&summary));
+    }
     // The lock of this share; temporary files of its dead predecessors are removed.
     let out = &OutDir::open(out, "goat-synth", share)?;
     let params =
@@ -556,18 +584,11 @@ pub fn write_dataset(
         share,
         overwrite,
     )?;
-    let claims = Claims::open(out, ".goat-synth", ("goat-synth", "goat-synth"), share)?;
-    let name = if share.workers == 1 {
-        "goat-synth.json".to_string()
-    } else {
-        format!("goat-synth.{}-of-{}.json", share.worker, share.workers)
+    let family = Family {
+        claims: "goat-synth",
+        journals: "scenes-",
     };
-    // The summary is checked (and claimed) before any scene is written. One written before
-    // claims were kept is recognised by its content.
-    let summary = PathBuf::from(&name);
-    if !claims.owns(&summary) && !is_synth_summary(&out.join(&summary)?) {
-        claims.claim(&check_ours(out, &claims, std::slice::from_ref(&summary))?)?;
-    }
+    let claims = Claims::open(out, ".goat-synth", (family, "goat-synth"), share)?;
     let indices: Vec<u64> = (0..count).filter(|&i| share.includes(i)).collect();
     progress.start(indices.len() as u64);
     let results: Vec<(u64, Result<SceneSummary>)> = indices

@@ -31,7 +31,7 @@ use super::{
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::error::{Error, Result};
-use crate::journal::Claims;
+use crate::journal::{Claims, Family};
 use crate::limits::Limits;
 use crate::model::StereoModel;
 use crate::occlusion::LrCheck;
@@ -387,7 +387,11 @@ pub fn run_goat(
     );
     let job = format!("goat-{name}");
     let journal = dirs.journal(&job, &hash, share, opts.overwrite)?;
-    let claims = Claims::open(&dirs.out, super::JOURNAL_DIR, ("goat-", &job), share)?;
+    let family = Family {
+        claims: "goat-",
+        journals: "goat-",
+    };
+    let claims = Claims::open(&dirs.out, super::JOURNAL_DIR, (family, &job), share)?;
     claim_run_files(&dirs, &claims, &run_files)?;
     let timers = super::flip::Timers::default();
     let frame_model = model.map(|(m, _)| m);
