@@ -57,6 +57,16 @@ pub enum Problem {
         /// The other one's.
         found: (u64, u64),
     },
+    /// A disparity map too sparse for a rule that needs dense ground truth (LiDAR-like maps
+    /// for the left-only occlusion rule, `crate::occlusion::LeftOnly`).
+    SparseGroundTruth {
+        /// Pixels with ground truth.
+        valid: u64,
+        /// Pixels of the map.
+        pixels: u64,
+        /// Pixels with ground truth the rule needs at least.
+        required: u64,
+    },
 }
 
 /// An error with the file it concerns (when known) and a message naming the offending value.

@@ -89,4 +89,4 @@ pub use error::{Error, ErrorKind, Problem, Result};
 pub use formats::{read_disparity, write_disparity, DisparityFormat, ReadOptions, WriteOptions};
 pub use labels::{Label, LabelMap};
 pub use limits::Limits;
-pub use occlusion::{Boundary, Convention, LrCheck, Rounding, UnknownTarget};
+pub use occlusion::{Boundary, Convention, LeftOnly, LrCheck, Rounding, UnknownTarget};

@@ -13,6 +13,9 @@
 //!   `|Δ| > 1`, out of view when `x − d ≤ 0` (left) or `x + d ≥ W` (right), and pixels whose own
 //!   or target disparity is `≤ 0` (or missing) not occluded. Reproduces the SceneFlow masks STTR
 //!   ships.
+//!
+//! Where only the left view has ground truth, [`LeftOnly`] labels the left view from its own
+//! disparity (a z-buffer over each row's forward warp; `left_only.rs`, `docs/left-only.md`).
 
 use serde::{Deserialize, Serialize};
 
@@ -20,8 +23,11 @@ use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::labels::{Label, LabelMap};
 
+mod left_only;
 mod rows;
 mod vertical;
+
+pub use left_only::LeftOnly;
 
 /// Samples per view in one band of [`LrCheck::run_bands_bottom_up`]: two views' bands, their
 /// labels and the kernel's scratch rows stay well inside a 2 MB L2 cache.
