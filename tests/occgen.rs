@@ -236,3 +236,87 @@ fn a_manifest_gives_the_same_masks_as_discovery() {
     assert_eq!(ta.len(), 6 * 2 * 3);
     assert!(ta == tb);
 }
+
+/// `goat-occgen left-only` on goat-synth's Middlebury and KITTI layouts: the Middlebury
+/// scenes' masks are the library rule's labels (all three formats), where `lr` puts the left
+/// mask; the KITTI frames (LiDAR-sparse) are each refused with their counts, the run going on
+/// and exiting 1; a rerun resumes with the same summary; bad parameters exit 2.
+#[test]
+fn left_only_writes_the_rule_refuses_sparse_frames_and_resumes() {
+    let (tmp, root) = synth_in_tempdir(3, 160, 96, 40, "middlebury,kitti");
+    let out = tmp.path().join("lo");
+    let run = |extra: &[&str]| {
+        common::run(
+            common::bin("goat-occgen")
+                .arg("left-only")
+                .arg(&root)
+                .arg("--out")
+                .arg(&out)
+                .args(["--format", "npy,png,middlebury", "-q"])
+                .args(extra),
+        )
+    };
+    let o = run(&["--json"]);
+    assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
+    let j = common::stdout_json(&o);
+    assert_eq!(
+        (&j["frames"], &j["done"], &j["failed"], &j["refused_sparse"]),
+        (&6.into(), &3.into(), &3.into(), &3.into()),
+        "{j}"
+    );
+    assert_eq!(j["rule"], "left-only");
+    assert_eq!(j["params"]["threshold"], 1.0);
+    assert_eq!(j["params"]["min_density"], 0.9);
+    let err = stderr(&o);
+    for i in 0..3 {
+        common::assert_contains(
+            &err,
+            &format!("disp_occ_0/00000{i}_10.png: left-only: only "),
+        );
+    }
+    common::assert_contains(&err, "below the 90.00% (13824 pixels)");
+    let rule = goat_data::LeftOnly::default();
+    let limits = goat_data::Limits::default();
+    for i in 0..3 {
+        let scene = format!("middlebury/training/Synth000{i}");
+        let disp =
+            goat_data::read_disparity(&root.join(&scene).join("disp0GT.pfm"), &Default::default())
+                .unwrap()
+                .0;
+        let want = rule.run(&disp).unwrap();
+        let stem = out.join(&scene).join("occ0");
+        let (_, _, levels) =
+            goat_data::formats::read_grey8(&stem.with_extension("nocc.png"), &limits).unwrap();
+        assert_eq!(levels, want.middlebury_levels(), "{scene}");
+        let (npy, _) =
+            goat_data::eval::read_occlusion(&stem.with_extension("npy"), &limits).unwrap();
+        assert_eq!(npy, want.occlusion_mask(), "{scene}");
+        assert!(stem.with_extension("png").is_file());
+    }
+    let summary = std::fs::read(out.join("goat-occgen-left-only.json")).unwrap();
+    let again = run(&[]);
+    assert_eq!(again.status.code(), Some(1));
+    common::assert_contains(
+        &stdout(&again),
+        "6 frames (6 of this share): 0 written, 3 already done, 3 failed",
+    );
+    common::assert_contains(&stdout(&again), "3 frames refused as too sparse");
+    assert_eq!(
+        std::fs::read(out.join("goat-occgen-left-only.json")).unwrap(),
+        summary
+    );
+    // A density the KITTI frames reach lets them through.
+    let lenient = run(&["--min-density", "0.1", "--json"]);
+    assert_eq!(lenient.status.code(), Some(0), "{}", stderr(&lenient));
+    assert_eq!(common::stdout_json(&lenient)["done"], 6);
+    // Out-of-range parameters are refused before anything runs.
+    let bad = run(&["--min-density", "1.5"]);
+    assert_eq!(bad.status.code(), Some(2));
+    common::assert_contains(
+        &stderr(&bad),
+        "min_density must be between 0 and 1, got 1.5",
+    );
+    let bad = run(&["--threshold", "-1"]);
+    assert_eq!(bad.status.code(), Some(2));
+    common::assert_contains(&stderr(&bad), "--threshold must be a finite number >= 0");
+}

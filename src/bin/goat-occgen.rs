@@ -4,7 +4,7 @@ use std::process::ExitCode;
 
 use clap::Parser;
 use goat_data::cli::exit_code;
-use goat_data::cli::occgen::{FlipArgs, GoatArgs, LrArgs};
+use goat_data::cli::occgen::{FlipArgs, GoatArgs, LeftOnlyArgs, LrArgs};
 
 /// Build occlusion masks for stereo datasets.
 #[derive(Parser, Debug)]
@@ -20,6 +20,10 @@ enum Command {
     /// (and KITTI pseudo ground truth, Middlebury at GOAT's resolution) at the paths GOAT's
     /// lists name, the sources placed beside them, and the lists (docs/goat.md).
     Goat(GoatArgs),
+    /// Occlusion masks of the left view from its disparity alone (a z-buffer over each row's
+    /// forward warp), for datasets with dense left ground truth and none for the right view
+    /// (MiddEval3); sparse (LiDAR) ground truth is refused (docs/left-only.md).
+    LeftOnly(LeftOnlyArgs),
 }
 
 fn main() -> ExitCode {
@@ -27,6 +31,7 @@ fn main() -> ExitCode {
         Command::Lr(a) => a.run(),
         Command::Flip(a) => a.run(),
         Command::Goat(a) => a.run(),
+        Command::LeftOnly(a) => a.run(),
     };
     exit_code("goat-occgen", r)
 }

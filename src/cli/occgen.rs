@@ -5,14 +5,16 @@ use std::path::PathBuf;
 
 use super::{
     finish, non_negative, positive, progress, BatchArgs, CheckArgs, ConventionArg, DispFormatArg,
-    FillArg, GoatDatasetArg, ModelArgs, PairLayoutArg, PlaceArg, ResolutionArg, ResumeArgs,
-    RoundingArg,
+    FillArg, GoatDatasetArg, MaskFormatArg, ModelArgs, PairLayoutArg, PlaceArg, ResolutionArg,
+    ResumeArgs, RoundingArg,
 };
 use crate::error::Result;
 use crate::formats::ReadOptions;
 use crate::occgen::flip::{run_flip, FlipOptions, ImagePair};
 use crate::occgen::goat::{run_goat, GoatDataset, GoatOptions};
+use crate::occgen::left_only::{left_frames, run_left_only, LeftOnlyOptions};
 use crate::occgen::{lr_frames, run_lr, FrameSource, LrOptions};
+use crate::occlusion::LeftOnly;
 
 /// `goat-occgen goat`'s flags.
 #[derive(clap::Args, Debug)]
@@ -132,6 +134,72 @@ pub struct LrArgs {
     #[command(flatten)]
     #[allow(missing_docs)]
     pub job: ResumeArgs,
+}
+
+/// `goat-occgen left-only`'s flags.
+#[derive(clap::Args, Debug)]
+pub struct LeftOnlyArgs {
+    /// Dataset root (never written to).
+    #[arg(value_name = "ROOT")]
+    pub root: PathBuf,
+    /// Output directory; masks go where `goat-occgen lr` puts the left ones, below it.
+    #[arg(long, value_name = "DIR")]
+    pub out: PathBuf,
+    /// Read frames from this list (`LEFT_DISP` per line, relative to ROOT; outputs mirror the
+    /// paths) instead of scanning ROOT.
+    #[arg(long, value_name = "FILE", conflicts_with = "manifest")]
+    pub list: Option<PathBuf>,
+    /// Read frames from a goat-manifest manifest (entries with a left disparity).
+    #[arg(long, value_name = "FILE")]
+    pub manifest: Option<PathBuf>,
+    /// Occluded when the nearest surface at the target is more than this many pixels nearer.
+    #[arg(long, value_name = "PX", default_value_t = LeftOnly::default().threshold,
+          value_parser = non_negative::<f32>(), allow_negative_numbers = true)]
+    pub threshold: f32,
+    /// Neighbours whose disparities differ by at most this many pixels are one surface.
+    #[arg(long, value_name = "PX", default_value_t = LeftOnly::default().continuity,
+          value_parser = non_negative::<f32>(), allow_negative_numbers = true)]
+    pub continuity: f32,
+    /// Refuse frames with a smaller fraction of pixels with ground truth (0..1; LiDAR-like
+    /// maps are refused by default).
+    #[arg(long, value_name = "FRACTION", default_value_t = LeftOnly::default().min_density,
+          value_parser = non_negative::<f64>(), allow_negative_numbers = true)]
+    pub min_density: f64,
+    /// Mask formats (comma-separated): npy (bool, GOAT), png (1-bit, STTR), middlebury
+    /// (255 visible / 128 occluded / 0 unknown).
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = [MaskFormatArg::Npy, MaskFormatArg::Png])]
+    pub format: Vec<MaskFormatArg>,
+    #[command(flatten)]
+    #[allow(missing_docs)]
+    pub job: ResumeArgs,
+}
+
+impl LeftOnlyArgs {
+    /// Runs `goat-occgen left-only`; returns the exit code.
+    pub fn run(self) -> Result<u8> {
+        let rule = LeftOnly {
+            threshold: self.threshold,
+            continuity: self.continuity,
+            min_density: self.min_density,
+            ..LeftOnly::default()
+        };
+        rule.validate()?;
+        let source = FrameSource::new(self.list.as_deref(), self.manifest.as_deref());
+        let frames = left_frames(&self.root, source)?;
+        let opts = LeftOnlyOptions {
+            rule,
+            outputs: MaskFormatArg::outputs(&self.format),
+            read: ReadOptions::default(),
+            share: self.job.batch.share.share()?,
+            overwrite: self.job.overwrite,
+            allow_outside_root: self.job.allow_outside_root,
+        };
+        let bar = progress(self.job.batch.quiet);
+        let r = run_left_only(&self.root, &self.out, &frames, &opts, &bar)?;
+        Ok(finish("goat-occgen", &r, self.job.batch.json, || {
+            r.render_text()
+        }))
+    }
 }
 
 impl LrArgs {

@@ -1,5 +1,5 @@
-//! `goat-occgen`: occlusion ground truth for whole datasets, and the batch job both of its
-//! commands share (this module; `lr` and [`flip`] are the two jobs).
+//! `goat-occgen`: occlusion ground truth for whole datasets, and the batch job its commands
+//! share (this module; `lr`, [`flip`], [`goat`] and [`left_only`] are the jobs).
 //!
 //! `lr` ([`run_lr`]) reads both disparity maps of a frame, runs the [`LrCheck`] and writes each
 //! view's mask in the requested [`OutputFormats`] under the output directory, mirroring the
@@ -40,6 +40,7 @@ use crate::paths::{output_stem, InputRoot, OutDir};
 
 pub mod flip;
 pub mod goat;
+pub mod left_only;
 mod lr;
 
 pub(crate) use crate::journal::Journal;
@@ -660,7 +661,12 @@ macro_rules! job_summary {
     )*};
 }
 
-job_summary!(LrSummary, flip::FlipSummary, goat::GoatSummary);
+job_summary!(
+    LrSummary,
+    flip::FlipSummary,
+    goat::GoatSummary,
+    left_only::LeftOnlySummary
+);
 
 /// A job's time split, as its [`Report`] carries it.
 pub trait Seconds: Serialize {
