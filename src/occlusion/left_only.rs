@@ -208,15 +208,17 @@ fn cover(zbuf: &mut [f64], (u0, z0): (f64, f64), (u1, z1): (f64, f64)) {
     if first > last {
         return;
     }
+    let (first, last) = (first as usize, last as usize);
     let span = u1 - u0;
-    for c in first as usize..=last as usize {
+    for (c, z) in zbuf[first..=last].iter_mut().enumerate() {
+        let c = (first + c) as f64;
         let v = if span == 0.0 {
             z0.max(z1)
         } else {
-            z0 + (z1 - z0) * ((c as f64 - u0) / span)
+            z0 + (z1 - z0) * ((c - u0) / span)
         };
-        if v > zbuf[c] {
-            zbuf[c] = v;
+        if v > *z {
+            *z = v;
         }
     }
 }
@@ -271,7 +273,7 @@ mod tests {
         let got = labels(&LeftOnly::default(), &row);
         let (start, end) = (30.0 - 25.0 - 0.5, 39.0 - (25.0 - 0.9 * 9.0) + 0.5);
         let mut hidden = 0;
-        for x in 0..30 {
+        for (x, &label) in got[..30].iter().enumerate() {
             let c = (x as f64 - 2.0).round();
             let want = if c < 0.0 {
                 OutOfView
@@ -281,7 +283,7 @@ mod tests {
             } else {
                 Visible
             };
-            assert_eq!(got[x], want, "background pixel {x}");
+            assert_eq!(label, want, "background pixel {x}");
         }
         assert_eq!(hidden, 18);
         assert!(got[30..].iter().all(|&l| l == Visible), "{got:?}");
