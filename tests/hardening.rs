@@ -1084,3 +1084,57 @@ fn synth_owns_what_its_journal_records_and_workers_share_claims() {
         }
     }
 }
+
+/// goat-occgen lr (like flip and left-only) never replaces a file of `--out` that no claim or
+/// journal of that directory names: a user's file at a mask's path keeps its bytes (its frame
+/// is reported, exit 1), a user's file under the list's name refuses the run before anything is
+/// written; the tool's own files resume and are overwritten as before.
+#[test]
+fn occgen_never_replaces_a_users_file_in_out() {
+    let (t, root) = dataset(2, "sceneflow");
+    let first = t.path().join("first");
+    run_ok(&mut {
+        let mut c = bin("goat-occgen");
+        c.arg("lr").arg(&root).arg("--out").arg(&first).arg("-q");
+        c
+    });
+    let made = files(&first, |p| p.to_string_lossy().ends_with(".npy"));
+    let mask = made.keys().next().expect("a mask").clone();
+    // The same masks into a directory where the user has a file at one of their paths.
+    let out = t.path().join("out");
+    let mine = out.join(&mask);
+    std::fs::create_dir_all(mine.parent().unwrap()).unwrap();
+    std::fs::write(&mine, b"the user's file").unwrap();
+    let o = lr(&root, &out, &["-q"], &[]);
+    assert_code(&o, 1);
+    assert_contains(&stderr(&o), "exists and was not written by goat-occgen");
+    assert_eq!(std::fs::read(&mine).unwrap(), b"the user's file");
+    // Its own files: a rerun resumes, --overwrite rewrites them.
+    std::fs::remove_file(&mine).unwrap();
+    run_ok(&mut {
+        let mut c = bin("goat-occgen");
+        c.arg("lr").arg(&root).arg("--out").arg(&out).arg("-q");
+        c
+    });
+    assert_eq!(std::fs::read(&mine).unwrap(), made[&mask]);
+    run_ok(&mut {
+        let mut c = bin("goat-occgen");
+        c.arg("lr")
+            .arg(&root)
+            .arg("--out")
+            .arg(&out)
+            .args(["-q", "--overwrite"]);
+        c
+    });
+    // A user's file under the list's name: refused before any frame runs.
+    let out2 = t.path().join("out2");
+    std::fs::create_dir_all(&out2).unwrap();
+    std::fs::write(out2.join("goat-occgen.list"), b"my list").unwrap();
+    let o = lr(&root, &out2, &["-q"], &[]);
+    assert_code(&o, 2);
+    assert_eq!(
+        std::fs::read(out2.join("goat-occgen.list")).unwrap(),
+        b"my list"
+    );
+    assert!(files(&out2, |p| p.to_string_lossy().ends_with(".npy")).is_empty());
+}

@@ -185,6 +185,9 @@ impl LeftOnlyArgs {
         };
         rule.validate()?;
         let source = FrameSource::new(self.list.as_deref(), self.manifest.as_deref());
+        if matches!(source, FrameSource::Scan) {
+            super::warn_outside("goat-occgen", &self.root)?;
+        }
         let frames = left_frames(&self.root, source)?;
         let opts = LeftOnlyOptions {
             rule,

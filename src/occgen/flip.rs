@@ -687,10 +687,11 @@ pub fn run_flip(
     let described = model.describe();
     let hash = flip_params_hash(&described, model_digest, opts);
     let journal = dirs.journal("flip", &hash, share, opts.overwrite)?;
+    let claims = super::claim_out(&dirs, "flip", share, &run_files)?;
     let timers = Timers::default();
     let mut run = run_share(
         &dirs,
-        &journal,
+        (&journal, Some(&claims)),
         share,
         (pairs, &planned),
         &[],

@@ -236,10 +236,16 @@ pub fn run_left_only(
     check_outputs(&dirs, &planned, std::slice::from_ref(&summary_name))?;
     let hash = params_hash(&opts.rule, &opts.outputs);
     let journal = dirs.journal("left-only", &hash, share, opts.overwrite)?;
+    let claims = super::claim_out(
+        &dirs,
+        "left-only",
+        share,
+        std::slice::from_ref(&summary_name),
+    )?;
     let sparse = AtomicUsize::new(0);
     let mut run = run_share(
         &dirs,
-        &journal,
+        (&journal, Some(&claims)),
         share,
         (&frames, &planned),
         &[],

@@ -364,10 +364,11 @@ pub fn run_lr(
         h => h,
     };
     let journal = dirs.journal("lr", &hash, share, opts.overwrite)?;
+    let claims = super::claim_out(&dirs, "lr", share, &run_files)?;
     let timers = Timers::default();
     let mut run = run_share(
         &dirs,
-        &journal,
+        (&journal, Some(&claims)),
         share,
         (&pairs, &planned),
         &discovery_errors,

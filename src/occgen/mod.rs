@@ -44,6 +44,7 @@ pub mod left_only;
 mod lr;
 
 pub(crate) use crate::journal::Journal;
+use crate::journal::{Claims, Family};
 
 /// The directory of the journals of goat-occgen under an output directory.
 pub const JOURNAL_DIR: &str = ".goat-occgen";
@@ -720,13 +721,98 @@ impl<T, S> ShareRun<'_, T, S> {
     }
 }
 
+/// Claims the run's own files (lists, summary) that do not exist yet; one that exists is
+/// replaced only where a claim or a journal of this output directory names it
+/// (`docs/safety.md`: a tool never replaces a file it did not make).
+pub(crate) fn claim_run_files(dirs: &Dirs, claims: &Claims, run_files: &[PathBuf]) -> Result<()> {
+    let mut new_run_files = Vec::new();
+    for f in run_files {
+        let abs = dirs.out.join(f)?;
+        if std::fs::symlink_metadata(&abs).is_ok() && !claims.owns(f) {
+            return Err(not_ours(&abs, "nothing was written"));
+        }
+        if !abs.exists() {
+            new_run_files.push(f.clone());
+        }
+    }
+    claims.claim(&new_run_files)
+}
+
+/// The error for an existing file that no claim or journal of the output directory names.
+fn not_ours(abs: &Path, what_happens: &str) -> Error {
+    Error::config(
+        "occgen",
+        format!(
+            "exists and was not written by goat-occgen (no claim or journal in {JOURNAL_DIR}/ \
+             names it); {what_happens} (move it away, or choose another --out)"
+        ),
+    )
+    .with_problem(crate::error::Problem::NotOurs)
+    .at(abs)
+}
+
+/// The claims of a job that writes mirrored outputs into `--out` (lr, flip, left-only), which
+/// may hold a user's files: every goat-occgen claim and journal of the directory counts, and the
+/// run's own files are checked and claimed before any frame runs.
+pub(crate) fn claim_out(
+    dirs: &Dirs,
+    job: &str,
+    share: WorkerShare,
+    run_files: &[PathBuf],
+) -> Result<Claims> {
+    let family = Family {
+        claims: "",
+        journals: "",
+    };
+    let claims = Claims::open(&dirs.out, JOURNAL_DIR, (family, job), share)?;
+    claim_run_files(dirs, &claims, run_files)?;
+    Ok(claims)
+}
+
+/// Runs `frame` once every output it may write is this directory's to write: an existing one
+/// must be claimed (or journaled) already, the rest are claimed first; claims of files the
+/// frame never created are released when it fails.
+fn claimed_frame<S>(
+    out: &OutDir,
+    claims: &Claims,
+    outputs: &[PathBuf],
+    frame: impl FnOnce() -> Result<(S, Vec<PathBuf>)>,
+) -> Result<(S, Vec<PathBuf>)> {
+    let mut new = Vec::new();
+    for f in outputs {
+        let abs = out.join(f)?;
+        // A directory that leads outside `--out` is the first thing to say.
+        out.check_parent(&abs)?;
+        if std::fs::symlink_metadata(&abs).is_ok() {
+            if !claims.owns(f) {
+                return Err(not_ours(&abs, "the frame is skipped"));
+            }
+        } else {
+            new.push(f.clone());
+        }
+    }
+    claims.claim(&new)?;
+    let r = frame();
+    if r.is_err() {
+        let never: Vec<PathBuf> = new
+            .into_iter()
+            .filter(|f| {
+                out.join(f)
+                    .is_ok_and(|a| std::fs::symlink_metadata(a).is_err())
+            })
+            .collect();
+        claims.release(&never)?;
+    }
+    r
+}
+
 /// The journaled frame loop every job runs once its frames are planned and checked
 /// ([`check_outputs`]) and its journal is open ([`Dirs::journal`]): runs `frame` over this
 /// share's frames whose record is not intact ([`run_frames`]) and tallies the outcomes after
 /// `discovery`'s errors.
 pub(crate) fn run_share<'a, T, S, F>(
     dirs: &Dirs,
-    journal: &Journal,
+    (journal, claims): (&Journal, Option<&Claims>),
     share: WorkerShare,
     (items, planned): (&'a [T], &'a [Planned<'a>]),
     discovery: &[Error],
@@ -740,7 +826,11 @@ where
 {
     let mine = share_of(items, planned, share);
     let outcomes = run_frames(&dirs.out, journal, &keys_of(&mine), progress, |i| {
-        frame(mine[i].0)
+        let (item, plan) = mine[i];
+        match claims {
+            Some(c) => claimed_frame(&dirs.out, c, &plan.outputs, || frame(item)),
+            None => frame(item),
+        }
     });
     let tally = Tally::of(&outcomes, discovery.iter().map(|e| e.to_string()).collect());
     ShareRun {

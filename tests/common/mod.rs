@@ -248,10 +248,9 @@ pub fn both_view_pairs(root: &Path) -> Vec<goat_data::pairs::DisparityPair> {
 pub fn occgen_journal(out: &Path) -> PathBuf {
     std::fs::read_dir(out.join(".goat-occgen"))
         .unwrap()
-        .next()
-        .unwrap()
-        .unwrap()
-        .path()
+        .map(|e| e.unwrap().path())
+        .find(|p| !p.to_string_lossy().contains("-claims-"))
+        .expect("a journal")
 }
 
 /// Every file below `dir` with its bytes, by relative path; `keep` filters by relative path.

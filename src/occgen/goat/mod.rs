@@ -392,12 +392,12 @@ pub fn run_goat(
         journals: "goat-",
     };
     let claims = Claims::open(&dirs.out, super::JOURNAL_DIR, (family, &job), share)?;
-    claim_run_files(&dirs, &claims, &run_files)?;
+    super::claim_run_files(&dirs, &claims, &run_files)?;
     let timers = super::flip::Timers::default();
     let frame_model = model.map(|(m, _)| m);
     let mut run = run_share(
         &dirs,
-        &journal,
+        (&journal, None),
         share,
         (&frames, &planned),
         &discovery,
@@ -508,26 +508,6 @@ fn goat_file_names(opts: &GoatOptions) -> (Vec<PathBuf>, PathBuf) {
     let name = opts.dataset.name();
     let summary = PathBuf::from(format!("goat-occgen-goat-{name}{res}{suffix}.json"));
     (list_names, summary)
-}
-
-/// Claims the run's own files that do not exist yet; one that exists is replaced only where
-/// this job wrote it before.
-fn claim_run_files(dirs: &Dirs, claims: &Claims, run_files: &[PathBuf]) -> Result<()> {
-    let mut new_run_files = Vec::new();
-    for f in run_files {
-        let abs = dirs.out.join(f)?;
-        if std::fs::symlink_metadata(&abs).is_ok() && !claims.owns(f) {
-            return Err(Error::config(
-                "goat",
-                "exists and was not written by goat-occgen goat; nothing was written (move it away, or choose another --out)",
-            )
-            .at(&abs));
-        }
-        if !abs.exists() {
-            new_run_files.push(f.clone());
-        }
-    }
-    claims.claim(&new_run_files)
 }
 
 /// Writes the lists that have lines; returns their names and line counts.
