@@ -31,19 +31,11 @@ pub fn entries(
         Some(m) => crate::manifest::read(m),
         None => {
             let scanned = crate::dataset::scan_tree(root)?;
-            for p in &scanned.outside {
-                print_error(
-                    option_env!("CARGO_BIN_NAME").unwrap_or("goat-data"),
-                    &format_args!(
-                        "{}: resolves outside the dataset root {}; not read (what names it is left out)",
-                        root.join(p).display(),
-                        root.display()
-                    ),
-                );
-            }
-            if !scanned.outside.is_empty() {
-                found(EXIT_PROBLEMS);
-            }
+            report_outside(
+                option_env!("CARGO_BIN_NAME").unwrap_or("goat-data"),
+                root,
+                &scanned.outside,
+            );
             Ok(scanned.entries)
         }
     }
@@ -53,8 +45,14 @@ pub fn entries(
 /// it (symbolic links out of the tree), and makes the run's status 1 when there are any
 /// ([`found`]): what every tool that scans a root calls, so no frame is dropped without a word.
 pub fn warn_outside(tool: &str, root: &std::path::Path) -> crate::Result<()> {
-    let scanned = crate::dataset::scan_tree(root)?;
-    for p in &scanned.outside {
+    report_outside(tool, root, &crate::dataset::scan_tree(root)?.outside);
+    Ok(())
+}
+
+/// Names each of `outside` (files below `root` that resolve outside it) on stderr and makes
+/// the run's status 1 when there are any.
+fn report_outside(tool: &str, root: &std::path::Path, outside: &[std::path::PathBuf]) {
+    for p in outside {
         print_error(
             tool,
             &format_args!(
@@ -64,10 +62,9 @@ pub fn warn_outside(tool: &str, root: &std::path::Path) -> crate::Result<()> {
             ),
         );
     }
-    if !scanned.outside.is_empty() {
+    if !outside.is_empty() {
         found(EXIT_PROBLEMS);
     }
-    Ok(())
 }
 
 /// Exit code: everything ran and nothing was wrong.

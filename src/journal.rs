@@ -241,6 +241,19 @@ impl Claims {
         self.append(&line, files, -1)
     }
 
+    /// Releases the claims of those of `files` that a failed frame never created (so a file
+    /// the user puts there later is not taken for the job's).
+    pub(crate) fn release_uncreated(&self, out: &OutDir, files: Vec<PathBuf>) -> Result<()> {
+        let never: Vec<PathBuf> = files
+            .into_iter()
+            .filter(|f| {
+                out.join(f)
+                    .is_ok_and(|a| std::fs::symlink_metadata(a).is_err())
+            })
+            .collect();
+        self.release(&never)
+    }
+
     fn append(&self, line: &ClaimLine, files: &[PathBuf], delta: i64) -> Result<()> {
         if files.is_empty() {
             return Ok(());

@@ -620,6 +620,20 @@ fn resumed_summaries_of_odd_sized_frames_are_byte_identical() {
     assert_eq!(once(), clean);
 }
 
+/// `goat-manifest scan ROOT --out OUT`.
+fn scan_to(root: &Path, out: &Path) -> Output {
+    run(bin("goat-manifest")
+        .arg("scan")
+        .arg(root)
+        .arg("--out")
+        .arg(out))
+}
+
+/// `goat-validate ROOT --junit OUT`.
+fn junit_to(root: &Path, out: &Path) -> Output {
+    run(bin("goat-validate").arg(root).arg("--junit").arg(out))
+}
+
 /// The bytes of every file below `dir`, to prove a refused run changed nothing.
 fn snapshot(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
     files(dir, |_| true)
@@ -654,15 +668,11 @@ fn no_tool_writes_over_its_inputs() {
     std::fs::remove_file(&link).unwrap();
     // goat-validate --junit and goat-manifest scan --out onto a dataset file.
     let pfm = root.join("sceneflow/disparity/TRAIN/A/0000/left/0000.pfm");
-    let o = run(bin("goat-validate").arg(&root).arg("--junit").arg(&pfm));
+    let o = junit_to(&root, &pfm);
     assert_code(&o, 2);
     assert_contains(&stderr(&o), "--junit would write over the input");
     let png = root.join("kitti_2015/training/image_2/000000_10.png");
-    let o = run(bin("goat-manifest")
-        .arg("scan")
-        .arg(&root)
-        .arg("--out")
-        .arg(&png));
+    let o = scan_to(&root, &png);
     assert_code(&o, 2);
     assert_eq!(snapshot(&root), before, "a refused run changed the dataset");
     // Two inputs with one stem: refused, naming both, nothing written.
@@ -978,21 +988,11 @@ fn outputs_through_missing_directories_and_tree_files_are_inputs_too() {
         .path()
         .join("disp0.pfm");
     let spelled = p.join(pfm.strip_prefix(root.join("middlebury2014")).unwrap());
-    assert_code(
-        &run(bin("goat-validate").arg(&root).arg("--junit").arg(&spelled)),
-        2,
-    );
+    assert_code(&junit_to(&root, &spelled), 2);
     for target in [root.join("goat-synth.json"), spelled.clone()] {
-        let o = run(bin("goat-manifest")
-            .arg("scan")
-            .arg(&root)
-            .arg("--out")
-            .arg(&target));
+        let o = scan_to(&root, &target);
         assert_code(&o, 2);
-        assert_code(
-            &run(bin("goat-validate").arg(&root).arg("--junit").arg(&target)),
-            2,
-        );
+        assert_code(&junit_to(&root, &target), 2);
     }
     assert!(!root.join("nonexist").exists() || snapshot(&root.join("nonexist")).is_empty());
     let mut after = snapshot(&root);
@@ -1093,11 +1093,7 @@ fn synth_owns_what_its_journal_records_and_workers_share_claims() {
 fn occgen_never_replaces_a_users_file_in_out() {
     let (t, root) = dataset(2, "sceneflow");
     let first = t.path().join("first");
-    run_ok(&mut {
-        let mut c = bin("goat-occgen");
-        c.arg("lr").arg(&root).arg("--out").arg(&first).arg("-q");
-        c
-    });
+    assert_code(&lr(&root, &first, &["-q"], &[]), 0);
     let made = files(&first, |p| p.to_string_lossy().ends_with(".npy"));
     let mask = made.keys().next().expect("a mask").clone();
     // The same masks into a directory where the user has a file at one of their paths.
@@ -1111,21 +1107,9 @@ fn occgen_never_replaces_a_users_file_in_out() {
     assert_eq!(std::fs::read(&mine).unwrap(), b"the user's file");
     // Its own files: a rerun resumes, --overwrite rewrites them.
     std::fs::remove_file(&mine).unwrap();
-    run_ok(&mut {
-        let mut c = bin("goat-occgen");
-        c.arg("lr").arg(&root).arg("--out").arg(&out).arg("-q");
-        c
-    });
+    assert_code(&lr(&root, &out, &["-q"], &[]), 0);
     assert_eq!(std::fs::read(&mine).unwrap(), made[&mask]);
-    run_ok(&mut {
-        let mut c = bin("goat-occgen");
-        c.arg("lr")
-            .arg(&root)
-            .arg("--out")
-            .arg(&out)
-            .args(["-q", "--overwrite"]);
-        c
-    });
+    assert_code(&lr(&root, &out, &["-q", "--overwrite"], &[]), 0);
     // A user's file under the list's name: refused before any frame runs.
     let out2 = t.path().join("out2");
     std::fs::create_dir_all(&out2).unwrap();

@@ -794,14 +794,7 @@ fn claimed_frame<S>(
     claims.claim(&new)?;
     let r = frame();
     if r.is_err() {
-        let never: Vec<PathBuf> = new
-            .into_iter()
-            .filter(|f| {
-                out.join(f)
-                    .is_ok_and(|a| std::fs::symlink_metadata(a).is_err())
-            })
-            .collect();
-        claims.release(&never)?;
+        claims.release_uncreated(out, new)?;
     }
     r
 }

@@ -465,14 +465,7 @@ fn write_scene(
     if let Err(e) = written {
         // Claims of files never created go, so a file the user puts there later is not taken
         // for goat-synth's.
-        let never: Vec<PathBuf> = new
-            .into_iter()
-            .filter(|f| {
-                out.join(f)
-                    .is_ok_and(|a| std::fs::symlink_metadata(a).is_err())
-            })
-            .collect();
-        claims.release(&never)?;
+        claims.release_uncreated(out, new)?;
         return Err(e);
     }
     journal.record(out, (&key, &print), &files, serde_json::Value::Null);

@@ -73,14 +73,7 @@ pub(super) fn run_frame(
     claims.claim(&claim)?;
     let r = frame_work(dirs, frame, &todo_place, opts, model, timers);
     if r.is_err() {
-        let never: Vec<PathBuf> = claim
-            .into_iter()
-            .filter(|d| {
-                out.join(d)
-                    .is_ok_and(|a| std::fs::symlink_metadata(a).is_err())
-            })
-            .collect();
-        claims.release(&never)?;
+        claims.release_uncreated(out, claim)?;
     }
     r
 }
