@@ -165,10 +165,31 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
         "training/image_2/000000_10.occ.npy",
         "training/image_3/000000_10.occ.png",
         "training/image_2/000001_10.model_occ.npy",
+        "training/image_2/000000_10.lr_error.npy",
+        "training/image_3/000000_10.lr_error.npy",
         "goat-occgen-flip.list",
     ] {
         assert!(out1.join(f).is_file(), "{f}");
     }
+    // Each pseudo label's confidence: below the check's 1 px exactly where the mask says
+    // visible (Middlebury preset: an undefined disagreement is occluded or out of view).
+    let err = formats::npy::decode_disparity(
+        &std::fs::read(out1.join("training/image_2/000000_10.lr_error.npy")).unwrap(),
+        &Default::default(),
+    )
+    .unwrap();
+    let occ = read_mask(&out1.join("training/image_2/000000_10.occ.npy"));
+    assert_eq!(err.data().len(), occ.data().len());
+    let mut defined = 0;
+    for (e, o) in err.data().iter().zip(occ.data()) {
+        if e.is_finite() {
+            defined += 1;
+            assert_eq!(*o, *e >= 1.0, "lr_error {e} vs occluded {o}");
+        } else {
+            assert!(*o, "an undefined disagreement is never visible");
+        }
+    }
+    assert!(defined > err.data().len() / 2, "{defined} defined");
     let list = std::fs::read_to_string(out1.join("goat-occgen-flip.list")).unwrap();
     assert_eq!(list.lines().count(), 2);
     assert!(

@@ -477,6 +477,9 @@ pub(crate) struct Inferred {
     pub labels: [LabelMap; 2],
     /// The model's occlusion output per view, if it has one.
     pub occlusion: [Option<Vec<f32>>; 2],
+    /// The left-right disagreement of the pseudo disparities per view, in pixels (NaN where
+    /// undefined): each pseudo label's confidence ([`LrCheck::disagreement`]).
+    pub lr_error: [Vec<f32>; 2],
     /// The left pseudo disparity scored against the ground truth, when the frame has it.
     pub agreement: Option<Agreement>,
 }
@@ -543,6 +546,7 @@ pub(crate) fn infer_frame(
     let t = Instant::now();
     let FlipPrediction { left, right } = pred;
     let (ll, lr) = check.run(&left.disparity, &right.disparity)?;
+    let lr_error = check.disagreement(&left.disparity, &right.disparity)?;
     let (dl, dr) = match fill {
         Fill::None => (left.disparity, right.disparity),
         Fill::Background => (
@@ -556,6 +560,7 @@ pub(crate) fn infer_frame(
         disparity: [dl, dr],
         labels: [ll, lr],
         occlusion: [left.occlusion, right.occlusion],
+        lr_error,
         agreement,
     })
 }
@@ -573,6 +578,7 @@ fn run_frame(
         disparity: [dl, dr],
         labels: [ll, lr],
         occlusion: [occ_l, occ_r],
+        lr_error,
         agreement,
     } = infer_frame(
         model,
@@ -599,13 +605,19 @@ fn run_frame(
         )
     };
     let (fl, fr) = (mask(&sl, &ll)?, mask(&sr, &lr)?);
+    let (w, h) = (dl.width(), dl.height());
     for (occlusion, stem) in [(&occ_l, &sl), (&occ_r, &sr)] {
         if let Some(o) = occlusion {
-            let (w, h) = (dl.width(), dl.height());
             let p = with_suffix(stem, ".model_occ.npy");
             out.write(&p, &npy::encode_f32_with(w, h, o, |v| v))?;
             files.push(p);
         }
+    }
+    // Each pseudo label's confidence beside it: float32, NaN where undefined.
+    for (err, stem) in lr_error.iter().zip([&sl, &sr]) {
+        let p = with_suffix(stem, ".lr_error.npy");
+        out.write(&p, &npy::encode_f32_with(w, h, err, |v| v))?;
+        files.push(p);
     }
     timers.encode_ns.fetch_add(elapsed_ns(t), Ordering::Relaxed);
     timers
@@ -634,6 +646,7 @@ fn planned_files(dirs: &Dirs, pair: &ImagePair, opts: &FlipOptions, ext: &str) -
         v.push(with_suffix(s, ext));
         v.extend(opts.outputs.files(&with_suffix(s, ".occ")));
         v.push(with_suffix(s, ".model_occ.npy"));
+        v.push(with_suffix(s, ".lr_error.npy"));
     }
     v
 }

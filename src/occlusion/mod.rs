@@ -367,6 +367,51 @@ impl LrCheck {
         }
     }
 
+    /// The left-right disagreement of each pixel of both views, in pixels: `|d(x) − d'(t)|`
+    /// with `t` the target column sampled as this check samples it (its rounding, boundary and
+    /// "no ground truth" rules), NaN where it is undefined (no disparity, a target out of view
+    /// or without ground truth). The confidence of a pseudo label (`lr_error`,
+    /// `docs/conventions.md`): a pixel is consistent exactly where its disagreement is below the
+    /// check's threshold.
+    pub fn disagreement(&self, left: &DisparityMap, right: &DisparityMap) -> Result<[Vec<f32>; 2]> {
+        Error::check_sizes(
+            "lr-check",
+            ("left disparity", (left.width(), left.height())),
+            ("right", (right.width(), right.height())),
+        )?;
+        Ok([
+            self.disagreement_of(left, right, true),
+            self.disagreement_of(right, left, false),
+        ])
+    }
+
+    fn disagreement_of(&self, src: &DisparityMap, dst: &DisparityMap, left: bool) -> Vec<f32> {
+        let w = src.width();
+        let wf = w as f64;
+        let mut out = Vec::with_capacity(w * src.height());
+        for y in 0..src.height() {
+            let drow = dst.row(y);
+            for (x, &raw) in src.row(y).iter().enumerate() {
+                let Some(d) = self.known(raw) else {
+                    out.push(f32::NAN);
+                    continue;
+                };
+                let t = if left {
+                    x as f64 - f64::from(d)
+                } else {
+                    x as f64 + f64::from(d)
+                };
+                let sttr_out =
+                    self.boundary == Boundary::Sttr && (if left { t <= 0.0 } else { t >= wf });
+                out.push(match self.sample(drow, t, w) {
+                    Sample::Value(v) if !sttr_out => (d - v).abs(),
+                    _ => f32::NAN,
+                });
+            }
+        }
+        out
+    }
+
     #[inline]
     fn sample(&self, row: &[f32], t: f64, w: usize) -> Sample {
         let col = |c: i64| -> Option<usize> { (c >= 0 && c < w as i64).then_some(c as usize) };
@@ -433,6 +478,35 @@ enum Sample {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The disagreement is below the threshold exactly where the check says visible, and NaN
+    /// exactly where it says out of view or unknown.
+    #[test]
+    fn disagreement_agrees_with_the_labels() {
+        let l = DisparityMap::new(6, 1, vec![1.0, 1.0, 2.0, 2.4, f32::INFINITY, 0.6]).unwrap();
+        let r = DisparityMap::new(6, 1, vec![1.0, 2.0, 2.0, 1.0, 3.0, f32::INFINITY]).unwrap();
+        for conv in [Convention::Middlebury, Convention::Sttr] {
+            let check = conv.check();
+            let (ll, lr) = check.run(&l, &r).unwrap();
+            let [el, er] = check.disagreement(&l, &r).unwrap();
+            for (labels, err) in [(&ll, &el), (&lr, &er)] {
+                for (lab, e) in labels.data().iter().zip(err) {
+                    match lab {
+                        Label::Visible => assert!(*e <= check.threshold, "{conv:?} {e}"),
+                        Label::Occluded => {
+                            assert!(e.is_nan() || *e >= check.threshold, "{conv:?} {e}")
+                        }
+                        Label::OutOfView | Label::Unknown => {
+                            assert!(e.is_nan(), "{conv:?} {lab:?} {e}")
+                        }
+                    }
+                }
+            }
+        }
+        // Left pixel 2 (d 2) lands on right column 0 (d 1): 1 px apart.
+        let [el, _] = Convention::Middlebury.check().disagreement(&l, &r).unwrap();
+        assert_eq!(el[2], 1.0);
+    }
 
     /// Disparities at every edge of the kernel's arithmetic: missing, signed zeros, integers
     /// (ceil = floor), exact halves and their neighbours one ulp away (rounding ties), values
