@@ -695,3 +695,84 @@ fn a_failed_sample_is_retried_once_its_source_is_repaired() {
         "the repaired run ends with a clean run's bytes"
     );
 }
+
+/// Review findings: a prefix with a leading dot would hide the set from its own listing (stale
+/// shards after a re-plan), so it is refused; a `.tar.gz` with a second gzip member (which
+/// `tar xzf` and Python's `tarfile` read) is verified whole, not only its first member.
+#[test]
+fn dot_prefixes_are_refused_and_every_gzip_member_is_verified() {
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("ds");
+    common::synth(&root, 2, 96, 64, 24, "sceneflow");
+    for prefix in [".x", "..x", ".goat-locks"] {
+        let out = t.path().join(format!("dot{prefix}"));
+        let o = common::run(
+            common::bin("goat-shards")
+                .arg("write")
+                .arg(&root)
+                .arg("--out")
+                .arg(&out)
+                .args(["--prefix", prefix, "-q"]),
+        );
+        assert_eq!(o.status.code(), Some(2), "{prefix}");
+        common::assert_contains(&common::stderr(&o), "not starting with a dot");
+    }
+    let out = t.path().join("gz");
+    common::run_ok(
+        common::bin("goat-shards")
+            .arg("write")
+            .arg(&root)
+            .arg("--out")
+            .arg(&out)
+            .args(["--gzip", "-q"]),
+    );
+    common::run_ok(common::bin("goat-shards").arg("verify").arg(&out));
+    // A second gzip member holding a member the writer would never write, appended to the
+    // shard; the shard's recorded hash and size no longer match either, so verify must fail.
+    let shard = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .find(|p| p.to_string_lossy().ends_with(".tar.gz"))
+        .unwrap();
+    let mut extra = tar::Builder::new(Vec::new());
+    let mut h = tar::Header::new_ustar();
+    h.set_size(2);
+    h.set_mode(0o644);
+    h.set_cksum();
+    extra.append_data(&mut h, "evil.json", &b"{}"[..]).unwrap();
+    let tar = extra.into_inner().unwrap();
+    let mut gz = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    std::io::Write::write_all(&mut gz, &tar).unwrap();
+    // The shard's own tar without its end-of-archive blocks as the first member, so that a
+    // reader of every member (`tar xzf`, Python's `tarfile`) goes on into the second.
+    let mut plain = Vec::new();
+    std::io::Read::read_to_end(
+        &mut flate2::read::GzDecoder::new(std::fs::read(&shard).unwrap().as_slice()),
+        &mut plain,
+    )
+    .unwrap();
+    while plain.len() >= 512 && plain[plain.len() - 512..].iter().all(|&b| b == 0) {
+        plain.truncate(plain.len() - 512);
+    }
+    let mut first = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::fast());
+    std::io::Write::write_all(&mut first, &plain).unwrap();
+    let mut bytes = first.finish().unwrap();
+    bytes.extend(gz.finish().unwrap());
+    std::fs::write(&shard, &bytes).unwrap();
+    // The index made to agree with the new bytes (a hand-built shard with a valid hash).
+    let index_path = out.join("index.json");
+    let mut index: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(&index_path).unwrap()).unwrap();
+    let name = shard.file_name().unwrap().to_str().unwrap();
+    for s in index["shards"].as_array_mut().unwrap() {
+        if s["name"] == name {
+            s["bytes"] = bytes.len().into();
+            s["hash"] = HashAlgorithm::Blake3.digest(&bytes).unwrap().into();
+        }
+    }
+    std::fs::write(&index_path, serde_json::to_vec_pretty(&index).unwrap()).unwrap();
+    let o = common::run(common::bin("goat-shards").arg("verify").arg(&out));
+    assert_eq!(o.status.code(), Some(1), "{}", common::stdout(&o));
+    let report = common::stdout(&o) + &common::stderr(&o);
+    assert!(report.contains("evil"), "{report}");
+}

@@ -898,12 +898,14 @@ pub(crate) fn read_stats(path: &Path) -> Option<ShardStats> {
 
 /// Refuses a prefix that is not a plain file name (shards live in the directory itself).
 fn check_prefix(prefix: &str) -> Result<()> {
-    if prefix.is_empty() || prefix.contains(['/', '\\']) || prefix == "." || prefix == ".." {
+    // A leading dot is refused too: names starting with one are the directory's own
+    // bookkeeping (temporaries, `.goat-locks`), which the set's listing leaves out.
+    if prefix.is_empty() || prefix.contains(['/', '\\']) || prefix.starts_with('.') {
         return Err(Error::config(
             "shard",
             format!(
-                "--prefix must be a plain file name, got {prefix:?} (shards live in the output \
-                 directory itself)"
+                "--prefix must be a plain file name not starting with a dot, got {prefix:?} \
+                 (shards live in the output directory itself)"
             ),
         ));
     }
@@ -1037,7 +1039,7 @@ pub fn write_shards(
         } else {
             let s = write_shard(&root_dir, &out_dir, entries, &plan, i, opts, &params)?;
             report.written += 1;
-            report.samples += s.samples;
+            report.samples = report.samples.saturating_add(s.samples);
             report.failures.extend(s.failures);
         }
         progress.inc(1);
@@ -1240,7 +1242,7 @@ fn stats_problems(
         });
     }
     if let Some(planned) = planned {
-        let recorded = s.samples + s.failures.len();
+        let recorded = s.samples.saturating_add(s.failures.len());
         if recorded != planned {
             problems.push(StatsProblem::Samples { recorded, planned });
         }
@@ -1385,7 +1387,9 @@ fn merge_checked(
         .at(out));
     }
     let index = Index {
-        samples: stats.iter().map(|s| s.samples).sum(),
+        samples: stats
+            .iter()
+            .fold(0usize, |n, s| n.saturating_add(s.samples)),
         shards: stats
             .iter()
             .map(|s| IndexEntry {
@@ -1684,7 +1688,8 @@ pub fn verify(dir: &Path) -> Result<(Index, Vec<ShardIssue>)> {
         }
     }
     issues.extend(twice);
-    let found: usize = once.iter().map(|s| s.samples).sum();
+    // Saturating: a hand-edited count must not overflow the sum.
+    let found: usize = once.iter().fold(0usize, |n, s| n.saturating_add(s.samples));
     if found != index.samples {
         issues.push(ShardIssue {
             shard: "index.json".into(),
@@ -1751,7 +1756,12 @@ fn shard_tar(
     // Decompressed within the allocation limit: a small gzip bomb must not take the memory.
     let limit = Limits::default().max_alloc;
     let mut d = Vec::new();
-    let mut gz = std::io::Read::take(flate2::read::GzDecoder::new(bytes.as_slice()), limit + 1);
+    // Every gzip member, as `tar xzf` and Python's `tarfile` read them: members hidden after
+    // the first are checked like the rest.
+    let mut gz = std::io::Read::take(
+        flate2::read::MultiGzDecoder::new(bytes.as_slice()),
+        limit + 1,
+    );
     match std::io::Read::read_to_end(&mut gz, &mut d) {
         Ok(_) if d.len() as u64 > limit => {
             out.push(ShardProblem::NotGzip {

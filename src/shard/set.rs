@@ -67,7 +67,9 @@ impl PlanRecord {
 
     /// Samples in the plan.
     pub fn samples(&self) -> usize {
-        self.shard_samples.iter().sum()
+        self.shard_samples
+            .iter()
+            .fold(0usize, |n, &s| n.saturating_add(s))
     }
 
     /// Whether a run planning `other` may work on the set this records.
