@@ -416,6 +416,20 @@ fn verify_rejects_hand_built_shards_holding_what_the_writer_refuses() {
         assert_contains(&stderr(&o), &format!("member \"{evil}.left.png\""));
     }
 
+    // A field twice in one sample (webdataset refuses it: "duplicate file name in tar file").
+    let mut twice = good[0].clone();
+    let left_at = twice
+        .iter()
+        .position(|(n, _)| n.ends_with(".left.png"))
+        .unwrap();
+    twice.insert(left_at + 1, twice[left_at].clone());
+    rebuild(&out, s0, &twice);
+    let found = problems(&out);
+    assert!(
+        found.iter().any(|(_, p)| matches!(p, ShardProblem::RepeatedField { field, count: 2, .. } if field == "left.png")),
+        "{found:?}"
+    );
+
     // Disparities: another size than the images, a NaN, a negative value.
     let disp_at = good[0]
         .iter()

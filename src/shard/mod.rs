@@ -1482,6 +1482,16 @@ pub enum ShardProblem {
         /// The field (`left.png`, `right.png`, `json`).
         field: &'static str,
     },
+    /// A sample holding one field twice (webdataset refuses such a sample: "duplicate file
+    /// name in tar file").
+    RepeatedField {
+        /// The sample.
+        key: String,
+        /// The field.
+        field: String,
+        /// How many members carry it.
+        count: usize,
+    },
     /// A sample's record (`{shard}.samples.json`) does not match the shard.
     Record {
         /// The sample (empty when the records cannot be read).
@@ -1577,6 +1587,9 @@ impl std::fmt::Display for ShardProblem {
             Self::NotAdjacent { key } => write!(f, "members of {key} are not adjacent"),
             Self::Record { key, error } => write!(f, "sample record {key}: {error}"),
             Self::MissingField { key, field } => write!(f, "sample {key} has no {field}"),
+            Self::RepeatedField { key, field, count } => {
+                write!(f, "sample {key} holds {field} {count} times")
+            }
             Self::Samples { found, expected } => {
                 write!(f, "{found} samples, index says {expected}")
             }
@@ -2150,6 +2163,17 @@ fn check_samples(
         );
     }
     for (k, fields) in &samples {
+        let mut seen: std::collections::BTreeMap<&str, usize> = Default::default();
+        for (f, _, _) in fields {
+            *seen.entry(f.as_str()).or_default() += 1;
+        }
+        for (field, count) in seen.into_iter().filter(|(_, n)| *n > 1) {
+            out.push(ShardProblem::RepeatedField {
+                key: k.clone(),
+                field: field.to_string(),
+                count,
+            });
+        }
         for field in ["left.png", "right.png", "json"] {
             if !fields.iter().any(|(f, _, _)| f == field) {
                 out.push(ShardProblem::MissingField {
