@@ -790,3 +790,59 @@ fn dot_prefixes_are_refused_and_every_gzip_member_is_verified() {
     let report = common::stdout(&o) + &common::stderr(&o);
     assert!(report.contains("evil"), "{report}");
 }
+
+/// A user's `README.md` in `--out` is never replaced by a Parquet set's dataset card (refused
+/// before any shard is written), nor removed by `--overwrite`; the card goat-shards wrote is.
+#[test]
+fn a_users_readme_is_never_replaced_by_the_dataset_card() {
+    let t = tempfile::tempdir().unwrap();
+    let root = t.path().join("ds");
+    common::synth(&root, 2, 96, 64, 24, "sceneflow");
+    let out = t.path().join("pq");
+    std::fs::create_dir_all(&out).unwrap();
+    std::fs::write(out.join("README.md"), b"MY OWN NOTES").unwrap();
+    let write = |extra: &[&str]| {
+        common::run(
+            common::bin("goat-shards")
+                .arg("write")
+                .arg(&root)
+                .arg("--out")
+                .arg(&out)
+                .args(["--format", "parquet", "-q"])
+                .args(extra),
+        )
+    };
+    let o = write(&[]);
+    assert_eq!(o.status.code(), Some(2), "{}", common::stderr(&o));
+    common::assert_contains(
+        &common::stderr(&o),
+        "is not a dataset card goat-shards wrote",
+    );
+    assert_eq!(
+        std::fs::read(out.join("README.md")).unwrap(),
+        b"MY OWN NOTES"
+    );
+    let parquet = |d: &Path| {
+        std::fs::read_dir(d)
+            .unwrap()
+            .filter(|e| {
+                e.as_ref()
+                    .unwrap()
+                    .path()
+                    .to_string_lossy()
+                    .ends_with(".parquet")
+            })
+            .count()
+    };
+    assert_eq!(parquet(&out), 0, "nothing written");
+    // Its own card: written, then replaced by a rerun and by --overwrite.
+    std::fs::remove_file(out.join("README.md")).unwrap();
+    assert_eq!(write(&[]).status.code(), Some(0));
+    assert!(goat_data::shard::parquet::is_own_card(
+        &out.join("README.md")
+    ));
+    assert_eq!(write(&["--overwrite"]).status.code(), Some(0));
+    assert!(goat_data::shard::parquet::is_own_card(
+        &out.join("README.md")
+    ));
+}

@@ -947,6 +947,18 @@ pub fn write_shards(
         ));
     }
     check_prefix(&opts.prefix)?;
+    // The dataset card of a Parquet set is written by the merge; a README.md of the user's in
+    // --out refuses the run before any shard is written, not after.
+    let readme = out.join("README.md");
+    if opts.format == ShardFormat::Parquet && readme.exists() && !parquet::is_own_card(&readme) {
+        return Err(Error::config(
+            "shard",
+            "exists and is not a dataset card goat-shards wrote: nothing was written (move it \
+             away, or write the shards to another --out)",
+        )
+        .with_problem(crate::error::Problem::NotOurs)
+        .at(&readme));
+    }
     check_plan_size(entries.len(), opts.copies)?;
     // Entries whose keys cannot name members, or collide once sanitised, are reported and left
     // out before anything is planned or written.
@@ -1403,16 +1415,25 @@ fn merge_checked(
         params,
         hash_algorithm: algorithm,
     };
+    // Parquet shards get the dataset card `datasets` and the Hub read their features from; a
+    // README.md of the user's is never replaced (checked before the index is written).
+    let card = index.shards.iter().any(|s| s.name.ends_with(".parquet"));
+    let readme = out.join("README.md");
+    if card && readme.exists() && !parquet::is_own_card(&readme) {
+        return Err(Error::config(
+            "shard",
+            "exists and is not a dataset card goat-shards wrote: nothing was indexed (move it \
+             away to get the card the Hub reads, or write the shards to another --out)",
+        )
+        .with_problem(crate::error::Problem::NotOurs)
+        .at(&readme));
+    }
     write_atomic(
         &out.join("index.json"),
         &serde_json::to_vec_pretty(&index).expect("serialisable"),
     )?;
-    // Parquet shards get the dataset card `datasets` and the Hub read their features from.
-    if index.shards.iter().any(|s| s.name.ends_with(".parquet")) {
-        write_atomic(
-            &out.join("README.md"),
-            parquet::dataset_card(&index).as_bytes(),
-        )?;
+    if card {
+        write_atomic(&readme, parquet::dataset_card(&index).as_bytes())?;
     }
     Ok(index)
 }

@@ -70,6 +70,19 @@ pub fn features() -> Value {
     json!({"info": {"features": Value::Object(f)}})
 }
 
+/// The heading every dataset card [`dataset_card`] writes carries: what tells goat-shards' own
+/// `README.md` from a user's.
+pub const CARD_HEADING: &str = "# Stereo samples written by goat-shards";
+
+/// Whether `path` holds a dataset card goat-shards wrote ([`CARD_HEADING`]), which a new one may
+/// replace; a `README.md` of the user's never is.
+pub fn is_own_card(path: &std::path::Path) -> bool {
+    let small = std::fs::symlink_metadata(path).is_ok_and(|m| m.is_file() && m.len() < 1 << 20);
+    small
+        && std::fs::read_to_string(path)
+            .is_ok_and(|t| t.starts_with("---\n") && t.contains(CARD_HEADING))
+}
+
 /// The dataset card (`README.md` beside the shards) in the Hugging Face Hub's format: YAML front
 /// matter with the `default` configuration (`data_files: "*.parquet"`) and the features, so
 /// `datasets.load_dataset(DIR)` and the Hub restore them, then what the columns hold.

@@ -395,7 +395,8 @@ fn remove_set(dir: &Path, prefix: &str) -> Result<()> {
     };
     if let Some((_, parquet)) = index_of(dir, prefix) {
         remove(dir.join("index.json"))?;
-        if parquet {
+        // Only the card goat-shards wrote; a user's README.md stays.
+        if parquet && super::parquet::is_own_card(&dir.join("README.md")) {
             remove(dir.join("README.md"))?;
         }
     }
