@@ -1122,3 +1122,17 @@ fn occgen_never_replaces_a_users_file_in_out() {
     );
     assert!(files(&out2, |p| p.to_string_lossy().ends_with(".npy")).is_empty());
 }
+
+/// `--out ROOT/new/..` is the dataset root: refused before anything is created (no `ROOT/new`
+/// left behind).
+#[test]
+fn an_out_spelled_through_a_new_directory_is_still_the_root() {
+    let (t, root) = dataset(1, "sceneflow");
+    let before = snapshot(&root);
+    let o = lr(&root, &root.join("nx/.."), &["-q"], &[]);
+    assert_code(&o, 2);
+    assert_contains(&stderr(&o), "--out must not be the dataset root");
+    assert!(!root.join("nx").exists(), "nothing is created");
+    assert_eq!(snapshot(&root), before);
+    drop(t);
+}

@@ -252,8 +252,9 @@ impl Dirs {
         allow_outside_root: bool,
     ) -> Result<Self> {
         let root = InputRoot::new(root, allow_outside_root)?;
-        std::fs::create_dir_all(out).map_err(|e| Error::io(out, e))?;
-        let out_abs = std::fs::canonicalize(out).map_err(|e| Error::io(out, e))?;
+        // Judged before anything is created: `--out ROOT/new/..` is the root, and must not
+        // leave `ROOT/new` behind.
+        let out_abs = crate::paths::resolve_output(out);
         if out_abs == root.canonical() {
             return Err(Error::config(
                 "occgen",
