@@ -171,6 +171,10 @@ pub(crate) struct Claims {
     /// The directory of the claims and journals, and which of its files count.
     dir: PathBuf,
     family: Family,
+    /// The family's files' total length when they were last read: they are read again on a
+    /// miss only when it changed (a run over many files no claim names reads them once, not
+    /// once per file).
+    read_at: std::sync::atomic::AtomicU64,
 }
 
 /// Which files of a claims directory a [`Claims`] reads: claims files of jobs whose names start
@@ -198,6 +202,7 @@ impl Claims {
             share.worker, share.workers
         )))?;
         let dir = out.path().join(dir_name);
+        let read_at = std::sync::atomic::AtomicU64::new(family_length(&dir, family));
         let owned = read_claims(&dir, family);
         let file = OpenOptions::new()
             .create(true)
@@ -209,6 +214,7 @@ impl Claims {
             file: Mutex::new(file),
             dir,
             family,
+            read_at,
         })
     }
 
@@ -221,7 +227,11 @@ impl Claims {
         if owned.get(rel).is_some_and(|&n| n > 0) {
             return true;
         }
-        *owned = read_claims(&self.dir, self.family);
+        use std::sync::atomic::Ordering;
+        let now = family_length(&self.dir, self.family);
+        if self.read_at.swap(now, Ordering::Relaxed) != now {
+            *owned = read_claims(&self.dir, self.family);
+        }
         owned.get(rel).is_some_and(|&n| n > 0)
     }
 
@@ -269,6 +279,26 @@ impl Claims {
     }
 }
 
+/// Whether a file of `dir` named `name` is one [`read_claims`] reads for `family`.
+fn of_family(name: &str, family: Family) -> bool {
+    let claims = name.contains("-claims-");
+    name.ends_with(".jsonl")
+        && ((claims && name.starts_with(family.claims))
+            || (!claims && name.starts_with(family.journals)))
+}
+
+/// The total length of the files of `family` in `dir` (claims and journals only grow).
+fn family_length(dir: &Path, family: Family) -> u64 {
+    std::fs::read_dir(dir)
+        .into_iter()
+        .flatten()
+        .flatten()
+        .filter(|e| of_family(&e.file_name().to_string_lossy(), family))
+        .filter_map(|e| e.metadata().ok())
+        .map(|m| m.len())
+        .sum()
+}
+
 /// Claims minus releases per file in the claims files of `family` in `dir`, plus one per file
 /// its journals record. A release follows its claim in the same file, so the sum over files
 /// counts each file's claims that still stand, whatever order the files are read in.
@@ -276,14 +306,10 @@ fn read_claims(dir: &Path, family: Family) -> HashMap<PathBuf, i64> {
     let mut owned: HashMap<PathBuf, i64> = HashMap::new();
     for e in std::fs::read_dir(dir).into_iter().flatten().flatten() {
         let name = e.file_name().to_string_lossy().into_owned();
-        if !name.ends_with(".jsonl") {
+        if !of_family(&name, family) {
             continue;
         }
-        let claims = name.contains("-claims-") && name.starts_with(family.claims);
-        let journal = !name.contains("-claims-") && name.starts_with(family.journals);
-        if !claims && !journal {
-            continue;
-        }
+        let journal = !name.contains("-claims-");
         let Ok(text) = std::fs::read_to_string(e.path()) else {
             continue;
         };

@@ -198,38 +198,35 @@ fn check_entry(
     // Files a manifest names must lie inside the root (symlinks resolved), as every tool that
     // reads them requires. A sample with a file outside is not read at all: no byte of a file
     // the run had no right to read reaches the report (`docs/safety.md`).
-    for (field, rel) in e.files() {
-        if let Some(Err(err)) = inside.map(|r| r.resolve(rel)) {
-            if err.kind() == crate::ErrorKind::Config {
-                c.push(
+    // Each file is resolved once: a file reached through a symbolic link is then read at the
+    // path it resolved to, so a link swapped for one to elsewhere after this check is not
+    // followed (issues about such a file name the path it resolved to).
+    let mut real: HashMap<&'static str, PathBuf> = HashMap::new();
+    if let Some(r) = inside {
+        for (field, rel) in e.files() {
+            match r.resolve(rel) {
+                Err(err) if err.kind() == crate::ErrorKind::Config => c.push(
                     Severity::Error,
                     "outside-root",
                     Some(rel),
                     format!("{field} file {}", err.message()),
-                );
+                ),
+                Ok(abs) if !r.allow_outside() && abs != r.canonical().join(rel) => {
+                    real.insert(field, abs);
+                }
+                _ => {}
             }
         }
     }
     if !c.out.is_empty() {
         return c.out;
     }
-    // A file reached through a symbolic link is read at the path it resolved to, so a link
-    // swapped for one to elsewhere after the check above is not followed (the issues still name
-    // the paths as the manifest gives them).
     let pinned;
-    let e = match inside {
-        Some(r) if !r.allow_outside() => {
-            let real = |rel: &Path| {
-                let plain = r.canonical().join(rel);
-                match r.resolve(rel) {
-                    Ok(abs) if abs != plain => abs,
-                    _ => rel.to_path_buf(),
-                }
-            };
-            pinned = e.map_files(|_, rel| real(rel));
-            &pinned
-        }
-        _ => e,
+    let e = if real.is_empty() {
+        e
+    } else {
+        pinned = e.map_files(|field, rel| real.remove(field).unwrap_or_else(|| rel.to_path_buf()));
+        &pinned
     };
     for (field, rel) in e.files() {
         if !root.join(rel).is_file() {
