@@ -32,17 +32,30 @@ fn first_with_ext(dir: &Path, ext: &str) -> PathBuf {
 /// ended quietly: exit 0, nothing on stderr.
 fn assert_quiet_on_closed_pipe(cmd: &mut Command, read: usize) {
     let what: String = format!("{cmd:?}").chars().take(300).collect();
-    let mut child = cmd
-        .stdin(Stdio::null())
-        .stdout(Stdio::piped())
-        .stderr(Stdio::piped())
-        .spawn()
-        .expect("binary runs");
-    let mut stdout = child.stdout.take().expect("piped");
-    let mut first = vec![0u8; read];
-    stdout.read_exact(&mut first).expect("the first bytes");
-    drop(stdout);
-    let out = child.wait_with_output().expect("exits");
+    let out = if read == 0 {
+        // A reader gone before the binary starts: its read end closed before the spawn, so the
+        // first write fails whatever the timing (a pipe closed after the spawn may already hold
+        // a small output whole).
+        let (reader, writer) = std::io::pipe().expect("a pipe");
+        drop(reader);
+        cmd.stdin(Stdio::null())
+            .stdout(writer)
+            .stderr(Stdio::piped())
+            .output()
+            .expect("binary runs")
+    } else {
+        let mut child = cmd
+            .stdin(Stdio::null())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .expect("binary runs");
+        let mut stdout = child.stdout.take().expect("piped");
+        let mut first = vec![0u8; read];
+        stdout.read_exact(&mut first).expect("the first bytes");
+        drop(stdout);
+        child.wait_with_output().expect("exits")
+    };
     let stderr = String::from_utf8_lossy(&out.stderr);
     assert!(!stderr.contains("panicked"), "{what}: {stderr}");
     assert_eq!(out.status.code(), Some(0), "{what}: {stderr}");
