@@ -76,14 +76,16 @@ bash tools/setup_ort.sh
   "$ds/middlebury/training/Synth0000/mask0nocc.png"
 
 echo
-echo "== 11. GOAT-ready datasets: KITTI 2015, Middlebury 2014 and Falling Things goat-synth trees"
-echo "       (real file names) turned into the tree and lists GOAT's own loaders read"
+echo "== 11. GOAT-ready datasets: the SceneFlow-layout scenes of step 1, and KITTI 2015, Middlebury 2014"
+echo "       and Falling Things goat-synth trees (real file names), turned into the tree and lists GOAT's"
+echo "       own loaders read"
 src="$out/goat-sources"
 "$bin/goat-synth" --out "$src" --count 4 --seed 7 --layout kitti2015,middlebury2014,fallingthings --quiet
+"$bin/goat-occgen" goat sceneflow "$ds/sceneflow" --out "$out/goat" --quiet
 "$bin/goat-occgen" goat kitti2015 "$src/kitti_2015" --out "$out/goat" --pseudo-gt --quiet
 "$bin/goat-occgen" goat middlebury2014 "$src/middlebury2014" --out "$out/goat" --resolution h --quiet
 "$bin/goat-occgen" goat falling-things "$src/fat" --out "$out/goat" --quiet
-for list in kitti2015_occ_all.list middleburry2014_train_7col.list FAT_Trainlist_occ.txt; do
+for list in SceneFlow_With_Occ.list kitti2015_occ_all.list middleburry2014_train_7col.list FAT_Trainlist_occ.txt; do
   echo "$list: $(wc -l < "$out/goat/$list") lines, first: $(head -n 1 "$out/goat/$list")"
 done
 
