@@ -4,14 +4,12 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
-echo "== cargo fmt --check"
+echo "== cargo fmt --check (the workspace: library, tools, Python bindings)"
 cargo fmt --all -- --check
-cargo fmt --manifest-path python/Cargo.toml -- --check
-echo "== cargo clippy --all-targets -- -D warnings"
-cargo clippy --all-targets --quiet -- -D warnings
-CARGO_TARGET_DIR="$PWD/target" cargo clippy --manifest-path python/Cargo.toml --all-targets --quiet -- -D warnings
+echo "== cargo clippy --all-targets -- -D warnings (the workspace, python/ included)"
+cargo clippy --workspace --all-targets --all-features --quiet -- -D warnings
 echo "== cargo doc (warnings are errors)"
-RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --quiet
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --quiet -p goat-data -p goat-cli
 echo "== Python packages for the WebDataset read-back, model regeneration, manifest schema and Python package tests (into target/pydeps)"
 # onnx is pinned: the bundled model's bytes are compared with a fresh generation.
 # datasets (Parquet shards read back) and h5py (Spring .dsp5 files written as Spring's tools do).
@@ -22,16 +20,16 @@ if ! PYTHONPATH=target/pydeps python3 -c "import webdataset, numpy, PIL, onnx, k
 fi
 echo "== ONNX Runtime (into .ort/)"
 bash tools/setup_ort.sh
-echo "== Slurm for tests/slurm.rs (Debian's slurmctld, slurmd, munge; root with apt-get only)"
+echo "== Slurm for crates/goat-cli/tests/it/slurm.rs (Debian's slurmctld, slurmd, munge; root with apt-get only)"
 if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
   bash tools/slurm/cluster.sh install || echo "Slurm could not be installed: tests/slurm.rs will report it"
 fi
 echo "== cargo test"
 cargo test --all-features
 echo "== The Python package (python/, PyO3 + maturin) into target/pydeps-goat, and its tests (against the binaries cargo test built)"
-# The README's install command; the dev profile (dependencies optimised, the glue not) and the
-# shared target directory keep CI's build short.
-CARGO_TARGET_DIR="$PWD/target" MATURIN_PEP517_ARGS="--profile dev" \
+# docs/python.md's install command; the dev profile (dependencies optimised, the glue not) and
+# the workspace's target directory keep CI's build short.
+MATURIN_PEP517_ARGS="--profile dev" \
   python3 -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
   --target target/pydeps-goat ./python
 PYTHONPATH="target/pydeps-goat:target/pydeps" python3 -m pytest -q -p no:cacheprovider python/tests

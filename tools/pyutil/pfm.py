@@ -1,4 +1,4 @@
-"""The plain PFM reader that the test readers (tests/python) and some reference and benchmark
+"""The plain PFM reader that the test readers (crates/goat-cli/tests/python) and some reference and benchmark
 scripts (tools/reference, tools/bench) share, so the one rule is written once: a one-channel
 `Pf` file, header lines then float32 rows stored bottom to top, little-endian when the scale is
 negative. Returns `[H, W]` float32, top row first (a flipped view of the file's rows, not a copy).

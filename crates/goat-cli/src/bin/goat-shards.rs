@@ -1,0 +1,5 @@
+//! `goat-shards`: see [`goat_cli::tools::shards`] (and `docs/tools/goat-shards.md`).
+
+fn main() -> std::process::ExitCode {
+    goat_cli::main("goat-shards")
+}

@@ -1,0 +1,265 @@
+//! Golden decode tests for the field's known decode traps (`docs/dataset-families.md`, "Decode
+//! traps"): one named test each, on files built byte by byte here (not by our own encoders) or on
+//! the real samples in `../shared/data`. Each states the trap, checks the right reading at stated
+//! pixels, and asserts that the wrong reading gives a different, wrong value.
+
+use crate::common;
+
+use std::path::Path;
+
+use common::{assert_contains, bin, run, shared_data, stdout};
+use goat_data::formats::{DisparityFormat, ReadOptions};
+use goat_data::{read_disparity, DisparityMap};
+
+/// An RGB PNG of `w` x `h` from its pixels, written with the `image` crate.
+fn rgb_png(path: &Path, w: u32, h: u32, px: &[[u8; 3]]) {
+    let img = image::RgbImage::from_fn(w, h, |x, y| image::Rgb(px[(y * w + x) as usize]));
+    img.save(path).unwrap();
+}
+
+/// A 16-bit grey PNG of `w` x `h` from its values.
+fn grey16_png(path: &Path, w: u32, h: u32, v: &[u16]) {
+    let img = image::ImageBuffer::<image::Luma<u16>, Vec<u16>>::from_raw(w, h, v.to_vec()).unwrap();
+    img.save(path).unwrap();
+}
+
+fn read(path: &Path, format: DisparityFormat) -> DisparityMap {
+    let opts = ReadOptions {
+        format: Some(format),
+        ..Default::default()
+    };
+    read_disparity(path, &opts)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .0
+}
+
+/// Trap: FoundationStereo's FSD packs d = (R·255² + G·255 + B) / 1000 (its `Utils.py`
+/// `depth_uint8_decoding`), base 255, not the base 256 of a plain 24-bit integer.
+#[test]
+fn fsd_disparity_packs_base_255_not_256() {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("0000.png");
+    rgb_png(&p, 3, 1, &[[1, 2, 3], [0, 1, 0], [0, 200, 17]]);
+    let d = read(&p, DisparityFormat::FsdRgb);
+    let right = [65.538f32, 0.255, 51.017];
+    let wrong_256 = [66.051f32, 0.256, 51.217];
+    for i in 0..3 {
+        assert!(
+            (d.data()[i] - right[i]).abs() < 1e-4,
+            "{i}: {}",
+            d.data()[i]
+        );
+        assert!((d.data()[i] - wrong_256[i]).abs() > 0.09e-2, "{i}");
+    }
+}
+
+/// Trap: Falling Things' depth PNGs are 16-bit in units of 0.1 mm (10,000 per metre) with a 6 cm
+/// baseline (its README), so d = fx · 0.06 · 10000 / v; read as millimetres the disparities are
+/// ten times too small.
+#[test]
+fn falling_things_depth_is_tenth_millimetres_with_a_6_cm_baseline() {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("000000.left.depth.png");
+    // 1 m, 2.5 m and no depth.
+    grey16_png(&p, 3, 1, &[10_000, 25_000, 0]);
+    let fx = 768.1605834960938;
+    let d = read(&p, DisparityFormat::FallingThingsDepth { fx });
+    let want = [fx * 0.06, fx * 0.06 / 2.5];
+    for i in 0..2 {
+        assert!(
+            (f64::from(d.data()[i]) - want[i]).abs() < 1e-3,
+            "{i}: {}",
+            d.data()[i]
+        );
+        let millimetres = fx * 0.06 * 1000.0 / [10_000.0, 25_000.0][i];
+        assert!((f64::from(d.data()[i]) - millimetres).abs() > 1.0);
+    }
+    assert!(
+        !d.data()[2].is_finite(),
+        "0 is no depth, not an infinite disparity"
+    );
+    assert_eq!(d.valid_count(), 2);
+}
+
+/// Trap: Middlebury 2005/2006 store 8-bit disparities at a scale that depends on the size
+/// (full 1, half 2, third 3; 2003's quarter size 4), and 0 means unknown, never "disparity 0".
+#[test]
+fn middlebury_2005_zero_is_unknown_and_scale_follows_the_size() {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("disp1.png");
+    image::GrayImage::from_raw(3, 1, vec![0, 90, 255])
+        .unwrap()
+        .save(&p)
+        .unwrap();
+    let third = read(&p, DisparityFormat::ScaledPng { scale: 3.0 });
+    assert!(!third.data()[0].is_finite(), "0 = unknown");
+    assert_eq!(&third.data()[1..], &[30.0, 85.0]);
+    let half = read(&p, DisparityFormat::ScaledPng { scale: 2.0 });
+    assert_eq!(&half.data()[1..], &[45.0, 127.5]);
+    assert_ne!(
+        third.data()[1],
+        half.data()[1],
+        "the wrong size's scale is a wrong value"
+    );
+    assert_eq!(third.valid_count(), 2);
+}
+
+/// Trap: Virtual KITTI 2's depth PNGs are centimetres capped at 65535 (655.35 m, the sky),
+/// which has no disparity; read as a depth the sky would get a small, wrong, valid disparity.
+#[test]
+fn vkitti2_depth_cap_is_the_sky_not_a_depth() {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("depth_00000.png");
+    grey16_png(&p, 3, 1, &[100, 2_000, 65_535]);
+    let fx = 725.0087;
+    let d = read(&p, DisparityFormat::Vkitti2Depth { fx });
+    let bf = 0.532_725 * fx;
+    assert!(
+        (f64::from(d.data()[0]) - bf).abs() < 1e-3,
+        "{}",
+        d.data()[0]
+    );
+    assert!((f64::from(d.data()[1]) - bf / 20.0).abs() < 1e-3);
+    assert!(!d.data()[2].is_finite(), "the far plane has no disparity");
+    let as_depth = bf / 655.35;
+    assert!(
+        as_depth > 0.5 && as_depth < 0.6,
+        "{as_depth}: the wrong reading is a valid number"
+    );
+}
+
+/// Trap: TartanAir ships left depth in metres (`.npy`), and its disparity is d = 80 / z
+/// (baseline 0.25 m x focal 320 px), on the real shared frame; the depth itself read as a
+/// disparity is wrong everywhere.
+#[test]
+fn tartanair_left_depth_becomes_80_over_z() {
+    let Some(root) = shared_data() else { return };
+    let p = root.join("tartanair/000000/000000_left_depth.npy");
+    let depth = read(&p, DisparityFormat::Npy);
+    let disp = read(&p, DisparityFormat::DepthNpy { bf: 80.0 });
+    assert_eq!((disp.width(), disp.height()), (640, 480));
+    let mut checked = 0;
+    for (i, (&z, &d)) in depth.data().iter().zip(disp.data()).enumerate() {
+        if i % 997 != 0 {
+            continue;
+        }
+        assert!((0.16..7.9).contains(&z), "{i}: depth {z} m");
+        assert!((d - 80.0 / z).abs() <= 1e-5 * d, "{i}: {d} vs 80 / {z}");
+        assert!((d - z).abs() > 1.0, "{i}");
+        checked += 1;
+    }
+    println!("checked {checked} pixels of 1 TartanAir file");
+    assert!(checked > 300);
+}
+
+/// Trap: DrivingStereo's half-size release stores v / 256 and its full-size one v / 128; on the
+/// real half-size frame (881x400) the divisor 256 gives its stated range (4.6..68.7 px), 128
+/// twice that, and goat-validate calls a manifest that reads it at 128 wrong.
+#[test]
+fn drivingstereo_half_size_maps_are_v_over_256() {
+    let Some(root) = shared_data() else { return };
+    let p = root.join("drivingstereo/2018-07-09-16-11-56-702/disparity.png");
+    let half = read(&p, DisparityFormat::Png16 { divisor: 256.0 });
+    let full = read(&p, DisparityFormat::Png16 { divisor: 128.0 });
+    let range = |d: &DisparityMap| {
+        let v = || d.data().iter().copied().filter(|v| v.is_finite());
+        (v().fold(f32::MAX, f32::min), v().fold(f32::MIN, f32::max))
+    };
+    let (lo, hi) = range(&half);
+    assert!(
+        (lo - 4.6).abs() < 0.05 && (hi - 68.7).abs() < 0.05,
+        "{lo}..{hi}"
+    );
+    assert_eq!(range(&full), (2.0 * lo, 2.0 * hi));
+    // A manifest that says 128 for this half-size frame.
+    let t = tempfile::tempdir().unwrap();
+    let dir = root.join("drivingstereo/2018-07-09-16-11-56-702");
+    let m = t.path().join("m.jsonl");
+    let line = |scale: f32| {
+        format!(
+            "{{\"v\":1,\"key\":\"ds\",\"dataset\":\"drivingstereo\",\"left\":\"{0}/left.jpg\",\"right\":\"{0}/right.jpg\",\"disp_left\":\"{0}/disparity.png\",\"disp_format\":\"png16\",\"disp_scale\":{scale}}}\n",
+            dir.display()
+        )
+    };
+    std::fs::write(&m, line(128.0)).unwrap();
+    let o = run(bin("goat-validate")
+        .arg(&dir)
+        .arg("--manifest")
+        .arg(&m)
+        .args(["--no-counts", "--allow-outside-root"]));
+    assert_eq!(o.status.code(), Some(1));
+    assert_contains(
+        &stdout(&o),
+        "half-size release, whose maps are v / 256, not v / 128",
+    );
+    std::fs::write(&m, line(256.0)).unwrap();
+    let o = run(bin("goat-validate")
+        .arg(&dir)
+        .arg("--manifest")
+        .arg(&m)
+        .args(["--no-counts", "--allow-outside-root"]));
+    assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
+}
+
+/// Trap: KITTI 2015's `disp_occ_1` is the disparity of the *next* frame's left view (frame
+/// `_11`, the scene-flow devkit), not the right view's; torchvision's `Kitti2015Stereo` returns
+/// it as the right view's. goat-validate warns when a manifest uses it so.
+#[test]
+fn kitti_disp_occ_1_is_the_next_frame_not_the_right_view() {
+    let (t, root) = common::synth_in_tempdir(1, 96, 64, 24, "kitti2015");
+    let tr = root.join("kitti_2015/training");
+    std::fs::create_dir_all(tr.join("disp_occ_1")).unwrap();
+    std::fs::copy(
+        tr.join("disp_occ_0/000000_10.png"),
+        tr.join("disp_occ_1/000000_10.png"),
+    )
+    .unwrap();
+    let scan = run(bin("goat-manifest").arg("scan").arg(&root));
+    let mut e: serde_json::Value = serde_json::from_slice(&scan.stdout).unwrap();
+    assert!(
+        e["disp_right"].is_null(),
+        "the scanner never takes disp_occ_1 for the right view"
+    );
+    e["disp_right"] = "kitti_2015/training/disp_occ_1/000000_10.png".into();
+    let m = t.path().join("m.jsonl");
+    std::fs::write(&m, e.to_string() + "\n").unwrap();
+    let o = run(bin("goat-validate")
+        .arg(&root)
+        .arg("--manifest")
+        .arg(&m)
+        .args(["--no-counts", "--fail-on", "warning"]));
+    assert_eq!(o.status.code(), Some(1));
+    assert_contains(&stdout(&o), "disp_occ_1 is the disparity of the next frame");
+}
+
+/// Trap: Sintel's occlusion masks mark pixels occluded in the right view, whose disparity is
+/// still ground truth: occlusion is not invalidity (every pixel of a Sintel disparity is valid).
+#[test]
+fn sintel_occlusion_is_not_invalidity() {
+    let (_t, root) = common::synth_in_tempdir(1, 96, 64, 24, "sintel");
+    let entries = goat_data::dataset::scan(&root).unwrap();
+    let e = entries
+        .iter()
+        .find(|e| e.occ_left.is_some())
+        .expect("a Sintel frame with occlusion");
+    let opts = e.read_options(goat_data::Limits::default());
+    let (d, _) = read_disparity(&root.join(e.disp_left.as_ref().unwrap()), &opts).unwrap();
+    let occ = goat_data::formats::mask::read_occlusion(
+        &root.join(e.occ_left.as_ref().unwrap()),
+        &Default::default(),
+    )
+    .unwrap()
+    .occluded;
+    let occluded = occ.data().iter().filter(|&&o| o).count();
+    assert!(occluded > 0, "the frame has occluded pixels");
+    assert_eq!(
+        d.valid_count(),
+        d.width() * d.height(),
+        "occluded pixels keep their disparity"
+    );
+    for (v, o) in d.data().iter().zip(occ.data()) {
+        if *o {
+            assert!(v.is_finite());
+        }
+    }
+}
