@@ -26,10 +26,35 @@ if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
 fi
 echo "== cargo test"
 cargo test --all-features
-echo "== The Python package (python/, PyO3 + maturin) into target/pydeps-goat, and its tests (against the binaries cargo test built)"
-# docs/python.md's install command; the dev profile (dependencies optimised, the glue not) and
-# the workspace's target directory keep CI's build short.
+echo "== The library alone with no default features, and with each feature alone (docs/architecture.md)"
+for features in "" onnx parquet hdf5 exr; do
+  echo "-- goat-data features: ${features:-none}"
+  cargo clippy -p goat-data --no-default-features ${features:+--features "$features"} --all-targets --quiet -- -D warnings
+  cargo test -p goat-data --no-default-features ${features:+--features "$features"} --lib --quiet
+done
+echo "== The Python package (python/, PyO3 + maturin): the README's install command, into target/pydeps-goat"
+# The dev profile (dependencies optimised, the glue not) and the workspace's target directory
+# keep CI's build short.
 MATURIN_PEP517_ARGS="--profile dev" \
   python3 -m pip install --quiet --disable-pip-version-check --no-deps --upgrade \
   --target target/pydeps-goat ./python
-PYTHONPATH="target/pydeps-goat:target/pydeps" python3 -m pytest -q -p no:cacheprovider python/tests
+echo "== The abi3 manylinux wheel (maturin), installed into a fresh virtual environment with no Rust on PATH: the Python tests and every console script there"
+if ! target/maturin-pkg/bin/maturin --version 2>/dev/null | grep -q "^maturin 1.16.0$"; then
+  python3 -m pip install --quiet --disable-pip-version-check --upgrade --target target/maturin-pkg maturin==1.16.0
+fi
+rm -rf target/wheels-ci target/venv-ci
+PYTHONPATH=target/maturin-pkg target/maturin-pkg/bin/maturin build --quiet -m python/Cargo.toml \
+  --profile dev --strip -o target/wheels-ci
+python3 -m venv target/venv-ci
+target/venv-ci/bin/python -m pip install --quiet --disable-pip-version-check \
+  target/wheels-ci/goat_data-*-abi3-manylinux*.whl numpy pillow pytest
+# No cargo, rustc or rustup on PATH: the wheel is all the environment has of goat-data.
+norust="$PWD/target/venv-ci/bin:/usr/local/bin:/usr/bin:/bin"
+for tool in goat-augment goat-eval goat-inspect goat-manifest goat-occgen goat-shards goat-synth goat-validate; do
+  env PATH="$norust" "$tool" --help >/dev/null
+done
+env PATH="$norust" sh -c '! command -v cargo && ! command -v rustc' >/dev/null
+env PATH="$norust" GOAT_BIN="$PWD/target/debug" python -m pytest -q -p no:cacheprovider python/tests
+echo "== The package as the README's command installed it (console scripts beside it)"
+PYTHONPATH="target/pydeps-goat:target/pydeps" python3 -m pytest -q -p no:cacheprovider python/tests \
+  -k "console_scripts or read_disparity_matches"

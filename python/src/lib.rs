@@ -163,7 +163,7 @@ fn write_disparity(py: Python<'_>, path: PathBuf, disp: Disp<'_>) -> PyRes<Strin
 #[pyfunction]
 fn read_mask<'py>(py: Python<'py>, path: PathBuf) -> PyRes<Bound<'py, PyArray2<bool>>> {
     let m = py
-        .detach(|| formats::read_mask(&path, &Limits::default()))
+        .detach(|| formats::read_binary_mask(&path, &Limits::default()))
         .map_err(py_err)?;
     mask_array(py, &m)
 }
@@ -544,6 +544,27 @@ impl Augment {
     }
 }
 
+/// Runs the `goat-*` tool `name` on `args` (its command line, the program name first) as its
+/// binary would, and returns its exit code: what the console scripts call
+/// (`goat_data/_cli.py`). The GIL is released for the whole run.
+#[pyfunction]
+fn run_tool(py: Python<'_>, name: &str, args: Vec<std::ffi::OsString>) -> PyResult<u8> {
+    if !goat_cli::TOOLS.iter().any(|(n, _)| *n == name) {
+        return Err(GoatError::new_err(format!(
+            "no goat-data tool named {name:?}"
+        )));
+    }
+    Ok(py
+        .detach(|| goat_cli::run(name, args))
+        .unwrap_or(goat_cli::EXIT_ERROR))
+}
+
+/// The names of the `goat-*` tools.
+#[pyfunction]
+fn tool_names() -> Vec<&'static str> {
+    goat_cli::TOOLS.iter().map(|(n, _)| *n).collect()
+}
+
 /// The native module.
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -565,6 +586,8 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(read_image, m)?,
         wrap_pyfunction!(encode_png, m)?,
         wrap_pyfunction!(sample_hash, m)?,
+        wrap_pyfunction!(run_tool, m)?,
+        wrap_pyfunction!(tool_names, m)?,
     ] {
         m.add_function(f)?;
     }

@@ -246,7 +246,7 @@ def test_shard_readers_split_the_shards_between_ranks(synth, tmp_path, monkeypat
 
 
 def test_hostile_files_raise_and_never_crash():
-    bad = sorted(glob.glob(str(REPO / "tests" / "bad" / "*")))
+    bad = sorted(glob.glob(str(REPO / "crates" / "goat-data" / "tests" / "bad" / "*")))
     assert len(bad) >= 20
     raised = 0
     for f in bad:
@@ -258,7 +258,7 @@ def test_hostile_files_raise_and_never_crash():
                 raised += 1
     assert raised >= len(bad)
     with pytest.raises(goat_data.GoatError, match="truncated|short|payload|length"):
-        bad_pfm = REPO / "tests" / "bad"
+        bad_pfm = REPO / "crates" / "goat-data" / "tests" / "bad"
         candidates = [p for p in bad_pfm.glob("*.pfm")]
         assert candidates
         for p in candidates:
@@ -355,3 +355,47 @@ def test_knobs_the_cli_refuses_are_refused_and_nothing_panics():
     aug = {"ops": [{"op": "vertical_offset", "prob": 1, "range": [1e19, 1e19]}]}
     with pytest.raises(goat_data.GoatError, match="range"):
         goat_data.Augment(aug).apply({"left": img, "right": img}, "k")
+
+
+def console_scripts():
+    """Where pip put the package's console scripts: the environment's bin/ (a virtual
+    environment, what the wheel test in tools/test.sh uses) or bin/ beside a --target install."""
+    for d in (pathlib.Path(goat_data.__file__).resolve().parents[1] / "bin",
+              pathlib.Path(sys.prefix) / "bin"):
+        if (d / "goat-synth").is_file():
+            return d
+    if os.environ.get("CI") == "true":
+        raise AssertionError("CI=true but the goat-* console scripts are not installed")
+    pytest.skip("the goat-* console scripts are not installed beside the package")
+
+
+TOOLS = ["goat-augment", "goat-eval", "goat-inspect", "goat-manifest", "goat-occgen",
+         "goat-shards", "goat-synth", "goat-validate"]
+
+
+def test_the_console_scripts_are_the_tools(tmp_path):
+    """Each console script calls its tool in the extension module: the same help, the same exit
+    codes (0 ok, 1 problems, 2 error) and the same output bytes as the binary."""
+    scripts = console_scripts()
+    assert sorted(goat_data._native.tool_names()) == TOOLS
+    for name in TOOLS:
+        a = subprocess.run([str(scripts / name), "--help"], capture_output=True)
+        b = subprocess.run([str(BIN / name), "--help"], capture_output=True)
+        assert (a.returncode, a.stdout) == (0, b.stdout), name
+        bad = subprocess.run([str(scripts / name), "--no-such-flag"], capture_output=True)
+        assert bad.returncode == 2 and b"--no-such-flag" in bad.stderr, name
+    runs = {}
+    for kind, d in (("script", scripts), ("binary", BIN)):
+        out = tmp_path / kind
+        r = subprocess.run([str(d / "goat-synth"), "--out", str(out), "--count", "2", "--width",
+                            "96", "--height", "64", "--max-disparity", "20", "--seed", "3",
+                            "--quiet"], capture_output=True)
+        assert r.returncode == 0, r.stderr
+        missing = subprocess.run([str(d / "goat-inspect"), str(out / "nonexistent.pfm")],
+                                 capture_output=True)
+        assert missing.returncode == 1 and b"nonexistent.pfm" in missing.stderr
+        runs[kind] = {str(p.relative_to(out)): p.read_bytes()
+                      for p in sorted(out.rglob("*")) if p.is_file() and ".goat-synth" not in p.parts}
+    assert runs["script"].keys() == runs["binary"].keys() and len(runs["script"]) > 20
+    differ = [k for k in runs["script"] if runs["script"][k] != runs["binary"][k]]
+    assert not differ, differ

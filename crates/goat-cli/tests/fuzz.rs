@@ -1324,7 +1324,7 @@ fn fuzz_file_readers() {
             }
             let mask_bytes = npy::decode_mask(b, &opts.limits);
             if b.starts_with(b"\x93NUMPY") {
-                let mask_file = formats::read_mask(&p, &opts.limits);
+                let mask_file = formats::read_binary_mask(&p, &opts.limits);
                 match (&mask_bytes, &mask_file) {
                     (Ok(a), Ok(b)) => assert_eq!(a, b),
                     (Err(a), Err(b)) => assert_eq!(a.message(), b.message()),

@@ -288,10 +288,10 @@ pub fn shipped_occlusion(
     Ok((t, errors))
 }
 
-/// Reads an occlusion mask for scoring ([`formats::mask::read_occlusion`], the one rule):
-/// the occluded pixels and, for Middlebury masks, the pixels with ground truth.
-pub fn read_occlusion(path: &Path, limits: &crate::Limits) -> Result<(Mask, Option<Mask>)> {
-    let m = formats::mask::read_occlusion(path, limits)?;
+/// Reads an occlusion mask for scoring ([`formats::read_occlusion_mask`], the one rule): the
+/// occluded pixels and, for Middlebury masks, the pixels with ground truth.
+fn read_occlusion(path: &Path, limits: &crate::Limits) -> Result<(Mask, Option<Mask>)> {
+    let m = formats::read_occlusion_mask(path, limits)?;
     Ok((m.occluded, m.known))
 }
 

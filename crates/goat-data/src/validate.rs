@@ -119,12 +119,6 @@ fn error_kind(e: &Error) -> &'static str {
     }
 }
 
-/// Reads an occlusion mask's occluded pixels ([`formats::mask::read_occlusion`], the one rule
-/// for every encoding).
-pub fn read_mask(path: &Path, limits: &Limits) -> crate::Result<crate::Mask> {
-    formats::mask::read_occlusion(path, limits).map(|m| m.occluded)
-}
-
 fn check_values(c: &mut Ctx, e: &Entry, path: &Path, d: &DisparityMap) {
     let s = Stats::of(d);
     let n = s.width * s.height;
@@ -504,7 +498,9 @@ fn check_occlusion(
                 if !root.join(rel).is_file() {
                     continue;
                 }
-                match read_mask(&root.join(rel), &opts.limits) {
+                match formats::read_occlusion_mask(&root.join(rel), &opts.limits)
+                    .map(|m| m.occluded)
+                {
                     Err(err) => c.push(
                         Severity::Error,
                         "unreadable",

@@ -410,7 +410,7 @@ fn sized_formats_are_checked_against_the_file_length_before_reading() {
     // A mask of the same shape is within the limit but its file is not as long as it says.
     let npy = npy_preamble("{'descr': '|b1', 'fortran_order': False, 'shape': (16384, 32768), }");
     let p = sparse_file(dir.path(), "mask.npy", &npy, 4 * GIB);
-    let e = formats::read_mask(&p, &Limits::default()).unwrap_err();
+    let e = formats::read_binary_mask(&p, &Limits::default()).unwrap_err();
     assert!(
         e.message()
             .contains("trailing bytes: header says shape [16384, 32768] of \"|b1\""),
@@ -422,7 +422,7 @@ fn sized_formats_are_checked_against_the_file_length_before_reading() {
     let e = formats::read_grey8(&p, &Limits::default()).unwrap_err();
     assert!(e.to_string().contains("big.pgm"), "{e}");
     assert!(e.message().contains(&want), "{e}");
-    let e = formats::read_mask(&p, &Limits::default()).unwrap_err();
+    let e = formats::read_binary_mask(&p, &Limits::default()).unwrap_err();
     assert!(e.message().contains(&want), "{e}");
     let scaled = ReadOptions {
         scale: Some(4.0),
@@ -470,7 +470,7 @@ fn files_above_the_limit_are_refused_before_reading() {
         formats::read_middlebury_mask(&p, &limits).unwrap_err(),
         "g.png",
     );
-    check(formats::read_mask(&p, &limits).unwrap_err(), "g.png");
+    check(formats::read_binary_mask(&p, &limits).unwrap_err(), "g.png");
     check(
         goat_data::io::read_file_limited(&p, &limits).unwrap_err(),
         "g.png",
@@ -513,7 +513,9 @@ fn non_regular_files_are_refused() {
             formats::read_middlebury_mask(p, &limits)
                 .map(|_| ())
                 .unwrap_err(),
-            formats::read_mask(p, &limits).map(|_| ()).unwrap_err(),
+            formats::read_binary_mask(p, &limits)
+                .map(|_| ())
+                .unwrap_err(),
             formats::image_size(p, &limits).map(|_| ()).unwrap_err(),
             goat_data::io::read_file(p).map(|_| ()).unwrap_err(),
             goat_data::io::with_file_bytes(p, |_| Ok(())).unwrap_err(),
@@ -640,14 +642,13 @@ fn empty_npy_masks_are_reported_as_empty() {
     std::fs::write(&p, b"").unwrap();
     let limits = Limits::default();
     let errors = [
-        goat_data::validate::read_mask(&p, &limits)
-            .map(|_| ())
-            .unwrap_err(),
-        goat_data::eval::read_occlusion(&p, &limits)
+        goat_data::formats::read_occlusion_mask(&p, &limits)
             .map(|_| ())
             .unwrap_err(),
         formats::read_grey8(&p, &limits).map(|_| ()).unwrap_err(),
-        formats::read_mask(&p, &limits).map(|_| ()).unwrap_err(),
+        formats::read_binary_mask(&p, &limits)
+            .map(|_| ())
+            .unwrap_err(),
         formats::read_middlebury_mask(&p, &limits)
             .map(|_| ())
             .unwrap_err(),

@@ -594,14 +594,14 @@ fn every_family_scans_validates_shards_previews_and_gets_masks() {
     assert!(p > 0.5 && r > 0.5, "{pooled}");
     let exact = t.path().join("exact");
     for e in by_dataset["goat-synth/sintel"].iter() {
-        let occ = goat_data::formats::mask::read_occlusion(
+        let occ = goat_data::formats::read_occlusion_mask(
             &root.join(e.occ_left.as_ref().unwrap()),
             &Limits::default(),
         )
         .unwrap()
         .occluded;
         let oof = goat_data::dataset::out_of_frame_mask(e).unwrap();
-        let oof = goat_data::formats::mask::read_occlusion(&root.join(oof), &Limits::default())
+        let oof = goat_data::formats::read_occlusion_mask(&root.join(oof), &Limits::default())
             .unwrap()
             .occluded;
         let both: Vec<bool> = occ

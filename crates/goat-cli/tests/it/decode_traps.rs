@@ -244,7 +244,7 @@ fn sintel_occlusion_is_not_invalidity() {
         .expect("a Sintel frame with occlusion");
     let opts = e.read_options(goat_data::Limits::default());
     let (d, _) = read_disparity(&root.join(e.disp_left.as_ref().unwrap()), &opts).unwrap();
-    let occ = goat_data::formats::mask::read_occlusion(
+    let occ = goat_data::formats::read_occlusion_mask(
         &root.join(e.occ_left.as_ref().unwrap()),
         &Default::default(),
     )

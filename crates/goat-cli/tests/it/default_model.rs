@@ -4,7 +4,7 @@
 use crate::common;
 
 use common::{python_script, python_with, repo};
-use goat_data::eval::read_occlusion;
+use goat_data::formats::read_occlusion_mask;
 use goat_data::{formats, Limits, ReadOptions};
 
 #[test]
@@ -43,9 +43,11 @@ fn bundled_model_reaches_the_quality_targets_on_real_data() {
     let report = common::flip_json(&data.join("middlebury2014"), &out, &[], &[]);
     assert_eq!(report["written"], 1);
     let scene = data.join("middlebury2014/Motorcycle-Q");
-    let (pred, _) =
-        read_occlusion(&out.join("Motorcycle-Q/im0.occ.npy"), &Limits::default()).unwrap();
-    let (truth, known) = read_occlusion(&scene.join("mask0nocc.png"), &Limits::default()).unwrap();
+    let pred = read_occlusion_mask(&out.join("Motorcycle-Q/im0.occ.npy"), &Limits::default())
+        .unwrap()
+        .occluded;
+    let truth = read_occlusion_mask(&scene.join("mask0nocc.png"), &Limits::default()).unwrap();
+    let (truth, known) = (truth.occluded, truth.known);
     let s = goat_data::metrics::OcclusionScores::of(&pred, &truth, known.as_ref()).unwrap();
     let iou = s.iou_occluded().unwrap();
     let (est, _) = formats::read_disparity(

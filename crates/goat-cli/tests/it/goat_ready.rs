@@ -62,7 +62,7 @@ fn check_list(datapath: &Path, list: &str, cols: &[Col]) -> Vec<Vec<String>> {
                 }
                 Mask => {
                     assert!(p.ends_with(".npy"), "{p}");
-                    let m = formats::read_mask(&abs, &limits).unwrap();
+                    let m = formats::read_binary_mask(&abs, &limits).unwrap();
                     (m.width(), m.height())
                 }
             };

@@ -288,8 +288,9 @@ fn left_only_writes_the_rule_refuses_sparse_frames_and_resumes() {
         let (_, _, levels) =
             goat_data::formats::read_grey8(&stem.with_extension("nocc.png"), &limits).unwrap();
         assert_eq!(levels, want.middlebury_levels(), "{scene}");
-        let (npy, _) =
-            goat_data::eval::read_occlusion(&stem.with_extension("npy"), &limits).unwrap();
+        let npy = goat_data::formats::read_occlusion_mask(&stem.with_extension("npy"), &limits)
+            .unwrap()
+            .occluded;
         assert_eq!(npy, want.occlusion_mask(), "{scene}");
         assert!(stem.with_extension("png").is_file());
     }

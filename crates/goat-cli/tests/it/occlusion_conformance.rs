@@ -114,12 +114,15 @@ fn goat_occgen_lr_writes_the_sceneflow_masks_bit_for_bit() {
         for side in ["left", "right"] {
             let official = sttr_mask(&dir, side);
             let stem = out.join(format!("disparity/{side}/A-0032-0006"));
-            let (npy, _) =
-                goat_data::eval::read_occlusion(&stem.with_extension("npy"), &Limits::default())
-                    .unwrap();
-            let png =
-                goat_data::validate::read_mask(&stem.with_extension("png"), &Limits::default())
-                    .unwrap();
+            let read = |ext| {
+                goat_data::formats::read_occlusion_mask(
+                    &stem.with_extension(ext),
+                    &Limits::default(),
+                )
+                .unwrap()
+                .occluded
+            };
+            let (npy, png) = (read("npy"), read("png"));
             for (name, ours) in [("npy", &npy), ("png", &png)] {
                 let diff = differing(ours, &official);
                 println!("{side}.{name}: {diff} of {} pixels differ", official.len());

@@ -35,7 +35,7 @@ fn middlebury_name(path: &Path) -> bool {
 }
 
 /// Reads an occlusion mask in any of the encodings above.
-pub fn read_occlusion(path: &Path, limits: &Limits) -> Result<OcclusionMask> {
+pub fn read_occlusion_mask(path: &Path, limits: &Limits) -> Result<OcclusionMask> {
     let bytes = crate::io::read_file_limited(path, limits)?;
     if detect(&bytes) == Some(FileKind::Npy) {
         let occluded = match npy::decode_mask(&bytes, limits) {
@@ -84,30 +84,30 @@ mod tests {
         let t = tempfile::tempdir().unwrap();
         let l = Limits::default();
         // Middlebury levels: 128 occluded, 0 unknown, 255 visible, by level or by name.
-        let m = read_occlusion(&write(t.path(), "a.png", &[255, 128, 0]), &l).unwrap();
+        let m = read_occlusion_mask(&write(t.path(), "a.png", &[255, 128, 0]), &l).unwrap();
         assert_eq!(m.occluded.data(), &[false, true, false]);
         assert_eq!(m.known.unwrap().data(), &[true, true, false]);
-        let m = read_occlusion(&write(t.path(), "mask0nocc.png", &[255, 0, 255]), &l).unwrap();
+        let m = read_occlusion_mask(&write(t.path(), "mask0nocc.png", &[255, 0, 255]), &l).unwrap();
         assert_eq!(
             m.occluded.data(),
             &[false, false, false],
             "no occlusion at all"
         );
         // A binary mask: non-zero = occluded.
-        let m = read_occlusion(&write(t.path(), "b.png", &[255, 0, 7]), &l).unwrap();
+        let m = read_occlusion_mask(&write(t.path(), "b.png", &[255, 0, 7]), &l).unwrap();
         assert_eq!(m.occluded.data(), &[true, false, true]);
         assert_eq!(m.known, None);
         // Bool and float .npy.
         let mask = Mask::new(2, 1, vec![true, false]).unwrap();
         std::fs::write(t.path().join("m.npy"), npy::encode_mask(&mask).unwrap()).unwrap();
-        let m = read_occlusion(&t.path().join("m.npy"), &l).unwrap();
+        let m = read_occlusion_mask(&t.path().join("m.npy"), &l).unwrap();
         assert_eq!(m.occluded, mask);
         std::fs::write(
             t.path().join("p.npy"),
             npy::encode_f32_with(3, 1, &[0.9, 0.5, f32::NAN], |v| v),
         )
         .unwrap();
-        let m = read_occlusion(&t.path().join("p.npy"), &l).unwrap();
+        let m = read_occlusion_mask(&t.path().join("p.npy"), &l).unwrap();
         assert_eq!(m.occluded.data(), &[true, false, false]);
     }
 }

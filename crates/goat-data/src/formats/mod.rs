@@ -28,6 +28,7 @@ pub mod hdf5;
 pub mod image;
 pub mod kitti;
 pub mod mask;
+pub use mask::{read_occlusion_mask, OcclusionMask};
 pub mod middlebury;
 pub mod npy;
 pub mod pfm;
@@ -559,8 +560,10 @@ pub fn read_middlebury_mask(path: &Path, limits: &Limits) -> Result<crate::Label
 
 /// Reads a binary mask: a `bool` or `uint8` `.npy` (non-zero = true; detected by its magic
 /// bytes, or by the `.npy` extension) read as [`read_disparity`] reads one, or any 8-bit grey
-/// PNG/PGM whose non-zero pixels are true, read as by [`read_grey8`].
-pub fn read_mask(path: &Path, limits: &Limits) -> Result<crate::Mask> {
+/// PNG/PGM whose non-zero pixels are true, read as by [`read_grey8`]. For an occlusion mask in
+/// any of its encodings (Middlebury's 128 = occluded, a model's float output, ...) use
+/// [`read_occlusion_mask`]; for Middlebury's three levels as labels, [`read_middlebury_mask`].
+pub fn read_binary_mask(path: &Path, limits: &Limits) -> Result<crate::Mask> {
     io::with_read_buffer(|head| {
         let mut input = io::InputFile::open(path)?;
         input.fill_to(head, pfm::MAX_HEADER)?;
@@ -733,6 +736,9 @@ mod tests {
             ("a.exr", "exr"),
             ("a.npy", "npy"),
         ] {
+            if name == "a.exr" && !cfg!(feature = "exr") {
+                continue;
+            }
             let p = dir.path().join(name);
             write_disparity(&p, &map, &WriteOptions::default()).unwrap();
             // Renamed to a misleading extension: magic bytes still win.
@@ -741,6 +747,39 @@ mod tests {
             let (back, f) = read_disparity(&q, &ReadOptions::default()).unwrap();
             assert_eq!(f.name(), fmt);
             assert_eq!(back, map);
+        }
+    }
+
+    /// Without the `exr` or `hdf5` feature their files are still recognised, and reading or
+    /// writing one is an error naming the feature.
+    #[test]
+    fn a_format_whose_feature_is_off_is_an_error_naming_it() {
+        let map = DisparityMap::filled(3, 2, 4.25);
+        let dir = tempfile::tempdir().unwrap();
+        for (name, feature, on) in [
+            ("a.exr", "exr", cfg!(feature = "exr")),
+            ("a.dsp5", "hdf5", cfg!(feature = "hdf5")),
+        ] {
+            let p = dir.path().join(name);
+            let written = write_disparity(&p, &map, &WriteOptions::default());
+            if on {
+                written.unwrap();
+                continue;
+            }
+            let e = written.unwrap_err();
+            assert_eq!(
+                e.problem(),
+                Some(crate::Problem::FeatureDisabled { feature }),
+                "{e}"
+            );
+            assert!(
+                e.to_string()
+                    .contains(&format!("`{feature}` Cargo feature")),
+                "{e}"
+            );
+            std::fs::write(&p, b"not read").unwrap();
+            let e = read_disparity(&p, &ReadOptions::default()).unwrap_err();
+            assert!(e.to_string().contains(feature), "{e}");
         }
     }
 

@@ -5,7 +5,7 @@
 //! real size of the decoded values (4 bytes per value for a map, whatever the file's dtype; 1 for
 //! a mask) before anything is allocated, and the payload's length must be exactly what the
 //! header declares. Files are read the same way ([`crate::read_disparity`],
-//! [`crate::formats::read_mask`]): the header, the file's size from its metadata against it,
+//! [`crate::formats::read_binary_mask`]): the header, the file's size from its metadata against it,
 //! then only the payload, converted straight into the output a chunk at a time (C or Fortran
 //! order, either byte order).
 
@@ -592,7 +592,7 @@ mod tests {
         both(
             bytes,
             |b| decode_mask(b, &Limits::default()),
-            |p| crate::formats::read_mask(p, &Limits::default()),
+            |p| crate::formats::read_binary_mask(p, &Limits::default()),
         )
     }
 

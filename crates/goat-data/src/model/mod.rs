@@ -6,21 +6,44 @@
 //! - [`spec`] describes how a particular export is fed and read ([`ModelSpec`]);
 //!   [`adapter`] turns images into its tensors and its outputs back into maps.
 //! - [`runtime`] finds and loads the ONNX Runtime library (`load-dynamic`: nothing is linked at
-//!   build time); [`onnx`] runs a model file through it ([`OnnxModel`]).
+//!   build time); [`OnnxModel`] runs a model file through it. Both need the `onnx` Cargo
+//!   feature (default on); without it [`OnnxModel::load`] is an error naming the feature and
+//!   everything else here (specs, adapters, the trait) is still there.
 
 pub mod adapter;
-pub mod onnx;
+#[cfg(feature = "onnx")]
+mod onnx;
+#[cfg(not(feature = "onnx"))]
+#[path = "onnx_disabled.rs"]
+mod onnx;
 pub mod runtime;
 pub mod spec;
+
+use std::path::PathBuf;
 
 use image::RgbImage;
 
 use crate::disparity::DisparityMap;
 use crate::error::Result;
 
-pub use onnx::{LoadOptions, OnnxModel};
+pub use onnx::OnnxModel;
 pub use runtime::Provider;
 pub use spec::{ModelSpec, METADATA_KEY};
+
+/// How to load an [`OnnxModel`].
+#[derive(Debug, Clone, Default)]
+pub struct LoadOptions {
+    /// The spec; `None` reads it from the model's metadata ([`METADATA_KEY`]).
+    pub spec: Option<ModelSpec>,
+    /// Execution provider.
+    pub provider: Provider,
+    /// The ONNX Runtime library (else the documented search order).
+    pub ort_lib: Option<PathBuf>,
+    /// Sessions in the pool (at least 1; 2 lets both passes of a pair run at once).
+    pub sessions: usize,
+    /// Intra-op threads per session, overriding the spec.
+    pub threads: Option<usize>,
+}
 
 /// What a model says about the left view of a pair.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,9 +73,22 @@ pub trait StereoModel: Sync {
 /// The bundled model's file name inside `models/`.
 pub const DEFAULT_MODEL: &str = "goat-matcher.onnx";
 
-/// The bundled model: `models/goat-matcher.onnx` beside the executable's project (any ancestor
-/// of the executable) or below the working directory's ancestors.
+/// The bundled model: the file `GOAT_DEFAULT_MODEL` names (the Python package's console
+/// scripts point it at the copy the wheel ships), else `models/goat-matcher.onnx` beside the
+/// executable's project (any ancestor of the executable) or below the working directory's
+/// ancestors.
 pub fn default_model_path() -> Result<std::path::PathBuf> {
+    if let Some(p) = std::env::var_os("GOAT_DEFAULT_MODEL") {
+        let p = std::path::PathBuf::from(p);
+        return if p.is_file() {
+            Ok(p)
+        } else {
+            Err(crate::Error::config(
+                "model",
+                format!("GOAT_DEFAULT_MODEL={} is not a file", p.display()),
+            ))
+        };
+    }
     let exe = std::env::current_exe()
         .ok()
         .and_then(|e| e.parent().map(std::path::Path::to_path_buf));

@@ -18,22 +18,7 @@ use crate::error::{Error, Result};
 use crate::model::adapter::{input_tensors, read_map, Geometry, MapKind};
 use crate::model::runtime::{environment, Provider};
 use crate::model::spec::{ModelSpec, Port, METADATA_KEY};
-use crate::model::{Prediction, StereoModel};
-
-/// How to load a model.
-#[derive(Debug, Clone, Default)]
-pub struct LoadOptions {
-    /// The spec; `None` reads it from the model's metadata ([`METADATA_KEY`]).
-    pub spec: Option<ModelSpec>,
-    /// Execution provider.
-    pub provider: Provider,
-    /// The ONNX Runtime library (else the documented search order).
-    pub ort_lib: Option<PathBuf>,
-    /// Sessions in the pool (at least 1; 2 lets both passes of a pair run at once).
-    pub sessions: usize,
-    /// Intra-op threads per session, overriding the spec.
-    pub threads: Option<usize>,
-}
+use crate::model::{LoadOptions, Prediction, StereoModel};
 
 /// A loaded stereo model.
 pub struct OnnxModel {

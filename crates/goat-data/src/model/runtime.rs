@@ -8,7 +8,6 @@
 //! a missing or too old library is one clear message with the install command, never a panic.
 
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use crate::error::{Error, Result};
 
@@ -127,14 +126,16 @@ pub fn find_library(explicit: Option<&Path>) -> Result<PathBuf> {
     })
 }
 
-static ENVIRONMENT: OnceLock<
+#[cfg(feature = "onnx")]
+static ENVIRONMENT: std::sync::OnceLock<
     std::result::Result<(PathBuf, ort::environment::Environment), String>,
-> = OnceLock::new();
+> = std::sync::OnceLock::new();
 
 /// Loads the runtime (once per process) and returns its environment and library path.
 ///
 /// The first call decides the library; later calls with another path get the first one (ONNX
 /// Runtime cannot be loaded twice into a process).
+#[cfg(feature = "onnx")]
 pub fn environment(
     explicit: Option<&Path>,
 ) -> Result<&'static (PathBuf, ort::environment::Environment)> {

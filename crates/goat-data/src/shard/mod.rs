@@ -389,7 +389,7 @@ fn read_truth(
     };
     let mask = |p: &Option<PathBuf>| {
         p.as_ref()
-            .map(|p| formats::mask::read_occlusion(&root.resolve(p)?, &limits).map(|m| m.occluded))
+            .map(|p| formats::read_occlusion_mask(&root.resolve(p)?, &limits).map(|m| m.occluded))
             .transpose()
     };
     let mut t = Truth {
