@@ -26,6 +26,8 @@ if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
 fi
 echo "== cargo test"
 cargo test --all-features
+echo "== cargo package: the library as crates.io would take it, and the tools' crate against it (both verified by a build)"
+cargo package -p goat-data -p goat-cli --allow-dirty --quiet
 echo "== The library alone with no default features, and with each feature alone (docs/architecture.md)"
 for features in "" onnx parquet hdf5 exr; do
   echo "-- goat-data features: ${features:-none}"

@@ -399,3 +399,17 @@ def test_the_console_scripts_are_the_tools(tmp_path):
     assert runs["script"].keys() == runs["binary"].keys() and len(runs["script"]) > 20
     differ = [k for k in runs["script"] if runs["script"][k] != runs["binary"][k]]
     assert not differ, differ
+
+
+def test_the_readme_python_example_runs(tmp_path, monkeypatch):
+    """The README's "Python in ten lines" block, run as written on the demo's layout."""
+    readme = (REPO / "README.md").read_text()
+    blocks = readme.split("```python\n")
+    assert len(blocks) >= 2, "no python block in README.md"
+    code = blocks[1].split("```")[0]
+    tool("goat-synth", "--out", tmp_path / "demo-out" / "dataset", "--count", 1, "--seed", 7, "--quiet")
+    tool("goat-shards", "write", tmp_path / "demo-out" / "dataset", "--out",
+         tmp_path / "demo-out" / "shards", "--quiet")
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "README.md", "exec"), {})
+    assert (tmp_path / "occ.npy").is_file()

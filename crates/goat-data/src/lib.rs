@@ -32,21 +32,58 @@
 //! Every decoder checks the declared size against [`Limits`] before allocating, and every error
 //! names the file and the offending value.
 //!
+//! ## Features
+//!
+//! `onnx` (ONNX Runtime, loaded at run time), `parquet` (Parquet shards), `hdf5` (Spring
+//! `.dsp5`, `.h5`) and `exr` (OpenEXR), all on by default. Without one, the formats it brings
+//! are still recognised and give an error naming the feature ([`Problem::FeatureDisabled`]);
+//! everything else works the same.
+//!
 //! ## Example
+//!
+//! A stereo pair's ground truth in both views, its occlusion masks by the left-right check as
+//! GOAT's training code computes them, written as GOAT reads them, and the ground truth stored
+//! the way KITTI and Middlebury store theirs.
+//!
 //! ```
-//! use goat_data::{formats, DisparityMap, Limits};
+//! use goat_data::{formats, Convention, DisparityMap, Label, Limits};
 //!
-//! // A KITTI-style map: 0 on disk means "no ground truth".
-//! let map = DisparityMap::new(3, 1, vec![12.5, DisparityMap::INVALID, 0.75]).unwrap();
-//! let png = formats::kitti::encode(&map, formats::kitti::Overflow::Error).unwrap();
-//! let back = formats::kitti::decode(&png, &Limits::default()).unwrap();
-//! assert_eq!(back, map);
+//! // One row of a scene: a background at disparity 2 and, in left columns 6 and 7, a nearer
+//! // object at disparity 4 (right columns 2 and 3) that hides left columns 4 and 5 from the
+//! // right camera.
+//! let mut l = vec![2.0; 12];
+//! l[6..8].fill(4.0);
+//! let mut r = vec![2.0; 12];
+//! r[2..4].fill(4.0);
+//! let (left, right) = (DisparityMap::new(12, 1, l).unwrap(), DisparityMap::new(12, 1, r).unwrap());
 //!
-//! // The same map as PFM: invalid pixels become +inf, as in Middlebury ground truth.
-//! let pfm = formats::pfm::encode_disparity(&map).unwrap();
+//! // STTR's and GOAT's `find_occ_mask` rule, bit for bit (docs/conventions.md).
+//! let (labels_left, _labels_right) = Convention::Sttr.check().run(&left, &right).unwrap();
+//! assert_eq!(labels_left.get(0, 0), Label::OutOfView); // x - d < 0: not in the right image
+//! assert_eq!(labels_left.get(4, 0), Label::Occluded); // behind the object, seen from the right
+//! assert_eq!(labels_left.get(6, 0), Label::Visible); // the object, seen by both cameras
+//! let occluded = labels_left.occlusion_mask(); // true = occluded or out of view
+//!
+//! // The mask as GOAT's loaders read it (`.npy`, bool) and as STTR's (1-bit PNG).
+//! let npy = formats::npy::encode_mask(&occluded).unwrap();
+//! assert_eq!(formats::npy::decode_mask(&npy, &Limits::default()).unwrap(), occluded);
+//! let png = formats::encode_mask_png(&occluded).unwrap();
+//! assert!(png.starts_with(b"\x89PNG"));
+//!
+//! // KITTI's 16-bit PNG: 0 on disk means "no ground truth".
+//! let sparse = DisparityMap::new(3, 1, vec![12.5, DisparityMap::INVALID, 0.75]).unwrap();
+//! let kitti = formats::kitti::encode(&sparse, formats::kitti::Overflow::Error).unwrap();
+//! assert_eq!(formats::kitti::decode(&kitti, &Limits::default()).unwrap(), sparse);
+//!
+//! // Middlebury's PFM: invalid pixels become +inf; rows are stored bottom to top.
+//! let pfm = formats::pfm::encode_disparity(&sparse).unwrap();
 //! assert!(pfm.starts_with(b"Pf\n3 1\n-1\n"));
-//! assert_eq!(formats::pfm::decode_disparity(&pfm, &Limits::default(), Default::default()).unwrap(), map);
+//! let back = formats::pfm::decode_disparity(&pfm, &Limits::default(), Default::default());
+//! assert_eq!(back.unwrap(), sparse);
 //! ```
+//!
+//! The same in a file-based job: [`occgen::run_lr`] over a dataset (`goat-occgen lr`), with every
+//! output written under a temporary name and renamed, resumable, and split over workers.
 #![warn(missing_docs)]
 #![forbid(unsafe_code)]
 
