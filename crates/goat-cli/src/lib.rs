@@ -75,14 +75,37 @@ pub fn tool_name() -> &'static str {
     *TOOL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-/// Parses `args` as the flags `P`, as a binary does: help and version are printed (exit 0), a
-/// bad command line is printed with its usage (exit 2); `Err` carries that exit code.
+/// Parses `args` as the flags `P` with the conventions every tool shares (its version, help
+/// for every flag, text at most 100 columns wide), as a binary does: help and version are
+/// printed (exit 0), a bad command line is printed with its usage (exit 2); `Err` carries
+/// that exit code.
 pub fn parse<P: clap::Parser>(args: Vec<OsString>) -> Result<P, u8> {
-    P::try_parse_from(args).map_err(|e| {
-        // As clap's own `exit`: help to stdout, errors to stderr.
-        let _ = e.print();
-        u8::try_from(e.exit_code()).unwrap_or(EXIT_ERROR)
-    })
+    let command = P::command()
+        .name("goat-data")
+        .version(env!("CARGO_PKG_VERSION"))
+        .max_term_width(100)
+        .help_expected(true);
+    command
+        .try_get_matches_from(args)
+        .and_then(|matches| P::from_arg_matches(&matches))
+        .map_err(|e| {
+            // As clap's own `exit`: help to stdout, errors to stderr.
+            let _ = e.print();
+            u8::try_from(e.exit_code()).unwrap_or(EXIT_ERROR)
+        })
+}
+
+/// A tool's `main`: parses `args` as `P` ([`parse`]), runs `run` on the flags and turns its
+/// result into the exit code ([`exit_code`], errors printed once, prefixed with `tool`).
+pub fn run_parsed<P: clap::Parser, E: std::fmt::Display>(
+    tool: &str,
+    args: Vec<OsString>,
+    run: impl FnOnce(P) -> Result<u8, E>,
+) -> u8 {
+    match parse::<P>(args) {
+        Ok(flags) => exit_code(tool, run(flags)),
+        Err(code) => code,
+    }
 }
 
 /// The entries of the manifest at `manifest`, or where there is none those a scan of `root`

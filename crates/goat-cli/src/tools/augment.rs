@@ -4,7 +4,7 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 
 use crate::outln;
-use crate::{exit_code, non_negative, positive, pretty_json, print_error, status};
+use crate::{non_negative, positive, pretty_json, print_error, status};
 use clap::{Args as ClapArgs, Parser};
 use goat_data::augment::preview::{load_samples, write_preview, PreviewSource};
 use goat_data::augment::{goat_pipeline, lab_stats_of_dirs, Pipeline};
@@ -12,12 +12,6 @@ use goat_data::augment::{goat_pipeline, lab_stats_of_dirs, Pipeline};
 /// Apply GOAT's training augmentations reproducibly: preview a pipeline on samples, or measure
 /// the LAB statistics of real images as a colour-transfer target.
 #[derive(Parser, Debug)]
-#[command(
-    name = "goat-data",
-    version,
-    max_term_width = 100,
-    help_expected = true
-)]
 enum Command {
     /// Write an offline HTML page (and PNGs, and a contact sheet) of samples and their variants.
     Preview(PreviewArgs),
@@ -132,12 +126,8 @@ fn stats(a: StatsArgs) -> goat_data::Result<u8> {
 
 /// Runs the tool on `args` (the command line, the program name first) and returns its exit code.
 pub fn main(args: Vec<OsString>) -> u8 {
-    let r = match match crate::parse::<Command>(args) {
-        Ok(a) => a,
-        Err(code) => return code,
-    } {
+    crate::run_parsed("goat-augment", args, |command| match command {
         Command::Preview(a) => preview(a),
         Command::Stats(a) => stats(a),
-    };
-    exit_code("goat-augment", r)
+    })
 }

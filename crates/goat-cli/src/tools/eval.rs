@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-use crate::exit_code;
 use crate::{
     non_negative, positive, print_error, status, stdout_or_exit, BenchmarkArg, InFormatArg,
     TableFormatArg, EXIT_OK,
@@ -22,12 +21,6 @@ use std::ffi::OsString;
 /// Evaluate stereo predictions with the field's metrics: EPE and bad-x, KITTI 2015 D1, KITTI 2012
 /// Out-x, Middlebury evaldisp, ETH3D two-view, occlusion precision/recall/IoU.
 #[derive(Parser, Debug)]
-#[command(
-    name = "goat-data",
-    version,
-    max_term_width = 100,
-    help_expected = true
-)]
 enum Command {
     /// Disparity metrics of a prediction (file or directory) against ground truth.
     Disp(DispArgs),
@@ -40,15 +33,11 @@ enum Command {
 
 /// Runs the tool on `args` (the command line, the program name first) and returns its exit code.
 pub fn main(args: Vec<OsString>) -> u8 {
-    let r = match match crate::parse::<Command>(args) {
-        Ok(a) => a,
-        Err(code) => return code,
-    } {
+    crate::run_parsed("goat-eval", args, |command| match command {
         Command::Disp(a) => a.run(),
         Command::Occ(a) => a.run(),
         Command::Shipped(a) => a.run(),
-    };
-    exit_code("goat-eval", r)
+    })
 }
 
 /// `goat-eval shipped`'s flags.

@@ -3,7 +3,7 @@
 use std::ffi::OsString;
 use std::path::PathBuf;
 
-use crate::{exit_code, found, positive, print_error, status, InFormatArg, ShareArgs};
+use crate::{found, positive, print_error, status, InFormatArg, ShareArgs};
 use crate::{out, outln};
 use clap::Parser;
 use goat_data::formats::{self, kitti, pfm, ReadOptions, WriteOptions};
@@ -14,12 +14,6 @@ use goat_data::Limits;
 /// 8-bit PNG/PGM, Falling Things depth, EXR, NPY), warn about suspicious content, render them in
 /// colour and convert between formats.
 #[derive(Parser, Debug)]
-#[command(
-    name = "goat-data",
-    version,
-    max_term_width = 100,
-    help_expected = true
-)]
 struct Args {
     /// Disparity files to inspect.
     #[arg(required = true, value_name = "FILE")]
@@ -124,11 +118,5 @@ fn run(mut args: Args) -> Result<u8, String> {
 
 /// Runs the tool on `args` (the command line, the program name first) and returns its exit code.
 pub fn main(args: Vec<OsString>) -> u8 {
-    exit_code(
-        "goat-inspect",
-        run(match crate::parse::<Args>(args) {
-            Ok(a) => a,
-            Err(code) => return code,
-        }),
-    )
+    crate::run_parsed("goat-inspect", args, run)
 }

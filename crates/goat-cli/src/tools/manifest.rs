@@ -4,9 +4,7 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 
 use crate::outln;
-use crate::{
-    exit_code, found, pretty_json, print_error, status, stdout_or_exit, ManifestLayoutArg,
-};
+use crate::{found, pretty_json, print_error, status, stdout_or_exit, ManifestLayoutArg};
 use clap::{Args as ClapArgs, Parser};
 use goat_data::dataset::Group;
 use goat_data::manifest;
@@ -14,12 +12,6 @@ use goat_data::paths::Inputs;
 
 /// Dataset manifests (JSON Lines, one sample a line) for every goat-* tool.
 #[derive(Parser, Debug)]
-#[command(
-    name = "goat-data",
-    version,
-    max_term_width = 100,
-    help_expected = true
-)]
 enum Command {
     /// Detect the layouts under ROOT and write the manifest (stdout, or --out), sorted by key.
     Scan(ScanArgs),
@@ -132,12 +124,8 @@ fn check(a: CheckArgs) -> goat_data::Result<u8> {
 
 /// Runs the tool on `args` (the command line, the program name first) and returns its exit code.
 pub fn main(args: Vec<OsString>) -> u8 {
-    let r = match match crate::parse::<Command>(args) {
-        Ok(a) => a,
-        Err(code) => return code,
-    } {
+    crate::run_parsed("goat-manifest", args, |command| match command {
         Command::Scan(a) => scan(a),
         Command::Check(a) => check(a),
-    };
-    exit_code("goat-manifest", r)
+    })
 }

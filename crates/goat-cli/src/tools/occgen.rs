@@ -3,7 +3,6 @@
 
 use std::path::PathBuf;
 
-use crate::exit_code;
 use crate::{
     finish, non_negative, positive, progress, BatchArgs, CheckArgs, ConventionArg, DispFormatArg,
     FillArg, GoatDatasetArg, MaskFormatArg, ModelArgs, PairLayoutArg, PlaceArg, ResolutionArg,
@@ -21,12 +20,6 @@ use std::ffi::OsString;
 
 /// Build occlusion masks for stereo datasets.
 #[derive(Parser, Debug)]
-#[command(
-    name = "goat-data",
-    version,
-    max_term_width = 100,
-    help_expected = true
-)]
 enum Command {
     /// Dense occlusion masks from a left-right consistency check, for datasets with disparity
     /// for both views (SceneFlow, Middlebury, goat-synth output, or a list of pairs).
@@ -46,16 +39,12 @@ enum Command {
 
 /// Runs the tool on `args` (the command line, the program name first) and returns its exit code.
 pub fn main(args: Vec<OsString>) -> u8 {
-    let r = match match crate::parse::<Command>(args) {
-        Ok(a) => a,
-        Err(code) => return code,
-    } {
+    crate::run_parsed("goat-occgen", args, |command| match command {
         Command::Lr(a) => a.run(),
         Command::Flip(a) => a.run(),
         Command::Goat(a) => a.run(),
         Command::LeftOnly(a) => a.run(),
-    };
-    exit_code("goat-occgen", r)
+    })
 }
 
 /// `goat-occgen goat`'s flags.
@@ -226,10 +215,7 @@ impl LeftOnlyArgs {
             ..LeftOnly::default()
         };
         rule.validate()?;
-        let source = FrameSource::new(self.list.as_deref(), self.manifest.as_deref());
-        if matches!(source, FrameSource::Scan) {
-            crate::warn_outside("goat-occgen", &self.root)?;
-        }
+        let source = frame_source(&self.root, self.list.as_deref(), self.manifest.as_deref())?;
         let frames = left_frames(&self.root, source)?;
         let opts = LeftOnlyOptions {
             rule,
@@ -247,14 +233,25 @@ impl LeftOnlyArgs {
     }
 }
 
+/// Where a job's frames come from: a list, a manifest, or a scan of `root` (whose files out of
+/// the root are named and make the status 1: [`crate::warn_outside`]).
+fn frame_source<'a>(
+    root: &std::path::Path,
+    pairs: Option<&'a std::path::Path>,
+    manifest: Option<&'a std::path::Path>,
+) -> Result<FrameSource<'a>> {
+    let source = FrameSource::new(pairs, manifest);
+    if matches!(source, FrameSource::Scan) {
+        crate::warn_outside("goat-occgen", root)?;
+    }
+    Ok(source)
+}
+
 impl LrArgs {
     /// Runs `goat-occgen lr`; returns the exit code.
     pub fn run(self) -> Result<u8> {
         let (convention, check, outputs) = self.check.resolve();
-        let source = FrameSource::new(self.pairs.as_deref(), self.manifest.as_deref());
-        if matches!(source, FrameSource::Scan) {
-            crate::warn_outside("goat-occgen", &self.root)?;
-        }
+        let source = frame_source(&self.root, self.pairs.as_deref(), self.manifest.as_deref())?;
         let (layout, pass) = (self.layout.into(), self.pass.as_deref());
         let (pairs, errors) = lr_frames(&self.root, source, layout, pass, self.scale)?;
         let opts = LrOptions {
@@ -282,10 +279,7 @@ impl FlipArgs {
     /// Runs `goat-occgen flip`; returns the exit code.
     pub fn run(self) -> Result<u8> {
         let (convention, check, outputs) = self.check.resolve();
-        let source = FrameSource::new(self.pairs.as_deref(), self.manifest.as_deref());
-        if matches!(source, FrameSource::Scan) {
-            crate::warn_outside("goat-occgen", &self.root)?;
-        }
+        let source = frame_source(&self.root, self.pairs.as_deref(), self.manifest.as_deref())?;
         let pairs = ImagePair::find(&self.root, source)?;
         let loaded = self.model.load_digested()?;
         let opts = FlipOptions {

@@ -3,11 +3,11 @@
 
 use std::path::PathBuf;
 
-use crate::{exit_code, print_error, status, EXIT_OK};
 use crate::{
     finish, non_negative, positive, progress, ConventionArg, HashArg, ShardFormatArg, ShareArgs,
 };
 use crate::{out, outln};
+use crate::{print_error, status, EXIT_OK};
 use clap::{Args as ClapArgs, Parser};
 use goat_data::augment::Pipeline;
 use goat_data::shard::{merge, verify, Index};
@@ -18,12 +18,6 @@ use std::ffi::OsString;
 /// Pack stereo samples (images, disparities, occlusion masks, metadata) into WebDataset tar
 /// shards that PyTorch's `webdataset` reads with no custom code.
 #[derive(Parser, Debug)]
-#[command(
-    name = "goat-data",
-    version,
-    max_term_width = 100,
-    help_expected = true
-)]
 enum Command {
     /// Write shards (this worker's share of them); a rerun skips complete shards.
     Write(WriteArgs),
@@ -47,10 +41,7 @@ struct DirArgs {
 
 /// Runs the tool on `args` (the command line, the program name first) and returns its exit code.
 pub fn main(args: Vec<OsString>) -> u8 {
-    let r = match match crate::parse::<Command>(args) {
-        Ok(a) => a,
-        Err(code) => return code,
-    } {
+    crate::run_parsed("goat-shards", args, |command| match command {
         Command::Write(a) => a.run(),
         Command::Merge(a) => merge(&a.dir, &a.prefix).map(|i| {
             outln!(
@@ -65,8 +56,7 @@ pub fn main(args: Vec<OsString>) -> u8 {
             EXIT_OK
         }),
         Command::Verify(a) => verify_dir(&a),
-    };
-    exit_code("goat-shards", r)
+    })
 }
 
 fn verify_dir(a: &DirArgs) -> goat_data::Result<u8> {

@@ -3,7 +3,7 @@
 use std::ffi::OsString;
 use std::path::PathBuf;
 
-use crate::{exit_code, finish, non_negative, positive, progress, BatchArgs};
+use crate::{finish, non_negative, positive, progress, BatchArgs};
 use clap::builder::PossibleValue;
 use clap::Parser;
 use goat_data::synth::{write_dataset, Layout, SynthConfig};
@@ -16,12 +16,6 @@ use goat_data::synth::{write_dataset, Layout, SynthConfig};
 /// UnrealStereo4K, Argoverse, Monkaa, Driving, FSD, Holopix50k). Deterministic per seed; reruns
 /// keep finished scenes.
 #[derive(Parser, Debug)]
-#[command(
-    name = "goat-data",
-    version,
-    max_term_width = 100,
-    help_expected = true
-)]
 #[command(mut_arg("json", |a| a.help("Print the run summary as JSON")))]
 struct Args {
     /// Output directory (created if missing).
@@ -115,11 +109,5 @@ fn run(args: Args) -> goat_data::Result<u8> {
 
 /// Runs the tool on `args` (the command line, the program name first) and returns its exit code.
 pub fn main(args: Vec<OsString>) -> u8 {
-    exit_code(
-        "goat-synth",
-        run(match crate::parse::<Args>(args) {
-            Ok(a) => a,
-            Err(code) => return code,
-        }),
-    )
+    crate::run_parsed("goat-synth", args, run)
 }

@@ -3,7 +3,7 @@
 use std::ffi::OsString;
 use std::path::PathBuf;
 
-use crate::{exit_code, found, pretty_json, status, FailOnArg};
+use crate::{found, pretty_json, status, FailOnArg};
 use crate::{out, outln};
 use clap::Parser;
 use goat_data::manifest::Entry;
@@ -16,12 +16,6 @@ use goat_data::validate::{validate, Severity, ValidateOptions};
 /// disparities, KITTI encoding mistakes, duplicate keys, unexpected split counts, occlusion masks
 /// that disagree with their disparities.
 #[derive(Parser, Debug)]
-#[command(
-    name = "goat-data",
-    version,
-    max_term_width = 100,
-    help_expected = true
-)]
 struct Args {
     /// Dataset root (scanned for known layouts, or the root of --manifest's paths).
     root: PathBuf,
@@ -108,11 +102,5 @@ fn run(a: Args) -> goat_data::Result<u8> {
 
 /// Runs the tool on `args` (the command line, the program name first) and returns its exit code.
 pub fn main(args: Vec<OsString>) -> u8 {
-    exit_code(
-        "goat-validate",
-        run(match crate::parse::<Args>(args) {
-            Ok(a) => a,
-            Err(code) => return code,
-        }),
-    )
+    crate::run_parsed("goat-validate", args, run)
 }

@@ -16,7 +16,7 @@ use common::{
 use tempfile::TempDir;
 
 /// A temporary directory with `count` goat-synth scenes (all three layouts) in `ds`.
-fn dataset(count: u32) -> (TempDir, PathBuf) {
+pub(crate) fn dataset(count: u32) -> (TempDir, PathBuf) {
     synth_in_tempdir(count, 160, 96, 40, ALL_LAYOUTS)
 }
 

@@ -10,18 +10,11 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use common::{
-    assert_code, assert_contains, bin, files, read_json, run, stderr, stdout, synth_in_tempdir,
-    ALL_LAYOUTS,
-};
+use common::{assert_code, assert_contains, bin, files, read_json, run, stderr, stdout};
 use goat_data::shard::hash::sample_hash;
 use goat_data::shard::{verify, HashAlgorithm, SampleListing, SampleRecord, ShardProblem};
-use tempfile::TempDir;
 
-/// A temporary directory with `count` goat-synth scenes (all three layouts) in `ds`.
-fn dataset(count: u32) -> (TempDir, PathBuf) {
-    synth_in_tempdir(count, 160, 96, 40, ALL_LAYOUTS)
-}
+use super::shards::dataset;
 
 fn shards(root: &Path, out: &Path, extra: &[&str]) -> Command {
     let mut c = bin("goat-shards");
