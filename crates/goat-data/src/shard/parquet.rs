@@ -28,7 +28,8 @@ use parquet::file::properties::WriterProperties;
 use rayon::prelude::*;
 use serde_json::{json, Value};
 
-use super::{hash, HashAlgorithm, Members, Planned, SampleRecord};
+use super::sample::Members;
+use super::{hash, HashAlgorithm, Planned, SampleRecord};
 use crate::error::{Error, Result};
 
 /// Samples per row group (and per parallel build batch).

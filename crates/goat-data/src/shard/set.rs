@@ -24,7 +24,8 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
-use super::{read_stats, HashAlgorithm, Index, Plan};
+use super::write::read_stats;
+use super::{HashAlgorithm, Index, Plan};
 use crate::error::{Error, Result};
 use crate::paths::{OutDir, LOCK_DIR};
 
