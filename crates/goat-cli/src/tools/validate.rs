@@ -48,7 +48,8 @@ struct Args {
 
 fn run(a: Args) -> goat_data::Result<u8> {
     // A shard directory: check its shards against index.json.
-    let shard_dir = a.manifest.is_none() && a.root.join("index.json").is_file();
+    let shard_dir =
+        a.manifest.is_none() && a.root.join(goat_data::shard::layout::INDEX_FILE).is_file();
     let (report, entries) = if shard_dir {
         let report = goat_data::validate::validate_shards(&a.root)?;
         // JUnit cases are the shards of the index.

@@ -8,6 +8,7 @@ use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use super::hash::{self, HashAlgorithm};
+use super::layout::{CARD_FILE, INDEX_FILE, SAMPLES_SUFFIX, STATS_SUFFIX};
 use super::plan::{check_prefix, shard_name, stats_name};
 use super::set;
 use super::write::{read_stats, ShardStats};
@@ -32,7 +33,7 @@ pub struct Index {
 impl Index {
     /// Reads `dir/index.json`.
     pub fn read(dir: &Path) -> Result<Index> {
-        let path = dir.join("index.json");
+        let path = dir.join(INDEX_FILE);
         serde_json::from_str(&crate::io::read_text(&path)?)
             .map_err(|e| Error::decode("shard", e.to_string()).at(&path))
     }
@@ -188,7 +189,7 @@ fn stats_problems(
         .map(|gz| shard_name(prefix, s.index, gz))
         .chain([format!("{prefix}-{:06}.parquet", s.index)])
         .collect();
-    if !expected.contains(&s.shard) || s.samples_file != format!("{}.samples.json", s.shard) {
+    if !expected.contains(&s.shard) || s.samples_file != format!("{}{SAMPLES_SUFFIX}", s.shard) {
         // A name that is not the plan's is not read (it could lead anywhere).
         problems.push(StatsProblem::Name {
             found: s.shard.clone(),
@@ -281,7 +282,7 @@ pub(super) fn merge_checked(
     }
     stats.sort_by_key(|s| s.index);
     let Some(first) = stats.first() else {
-        return Err(Error::config("shard", format!("no {prefix}-*.stats.json file")).at(out));
+        return Err(Error::config("shard", format!("no {prefix}-*{STATS_SUFFIX} file")).at(out));
     };
     // The plan the directory records, when it records one (sets written before plan records
     // are judged by their first stats file).
@@ -367,7 +368,7 @@ pub(super) fn merge_checked(
     // Parquet shards get the dataset card `datasets` and the Hub read their features from; a
     // README.md of the user's is never replaced (checked before the index is written).
     let card = index.shards.iter().any(|s| s.name.ends_with(".parquet"));
-    let readme = out.join("README.md");
+    let readme = out.join(CARD_FILE);
     if card && readme.exists() && !super::parquet::is_own_card(&readme) {
         return Err(Error::config(
             "shard",
@@ -378,7 +379,7 @@ pub(super) fn merge_checked(
         .at(&readme));
     }
     write_atomic(
-        &out.join("index.json"),
+        &out.join(INDEX_FILE),
         &serde_json::to_vec_pretty(&index).expect("serialisable"),
     )?;
     if card {

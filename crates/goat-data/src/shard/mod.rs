@@ -16,6 +16,8 @@
 //!
 //! The code, by role (every public item is re-exported here):
 //!
+//! - [`layout`]: the one table of a sample's members and the names of the files beside the
+//!   shards, which every other part (and the Python package) takes its names from;
 //! - `plan.rs`: [`ShardOptions`], the [`Plan`], shard, stats file and sample names, refused keys;
 //! - `sample.rs`: a sample's members built from its manifest entry (images, disparity,
 //!   validity, occlusion, metadata);
@@ -27,6 +29,7 @@
 
 pub mod hash;
 mod index;
+pub mod layout;
 pub mod mixture;
 pub mod parquet;
 mod plan;

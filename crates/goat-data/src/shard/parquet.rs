@@ -15,6 +15,8 @@
 //! is the same in both formats. The `datasets` features travel in the Arrow schema's metadata
 //! (key `huggingface`, as `datasets` writes it), so its loader restores `Image()` columns. Row
 //! groups hold [`ROW_GROUP`] samples whatever the thread count, so bytes are deterministic.
+//!
+//! The columns are the layout table's ([`super::layout`]).
 
 use std::collections::HashMap;
 use std::io::Write;
@@ -28,20 +30,28 @@ use parquet::file::properties::WriterProperties;
 use rayon::prelude::*;
 use serde_json::{json, Value};
 
+use super::hash;
+use super::layout::{
+    Member, MemberKind, JSON, JSON_INT_COLUMNS, JSON_STRING_COLUMNS, KEY_COLUMN, MEMBERS,
+};
 use super::sample::Members;
-use super::{hash, HashAlgorithm, Planned, SampleRecord};
+use super::{HashAlgorithm, Planned, SampleRecord};
 use crate::error::{Error, Result};
 
 /// Samples per row group (and per parallel build batch).
 pub const ROW_GROUP: usize = 16;
 
-/// The `.npy` members stored as binary columns, in member order.
-const NPY: [&str; 5] = ["disp", "valid", "disp_right", "occ", "occ_right"];
+/// The `.npy` members (disparities and masks), stored as binary columns, in member order.
+fn npy() -> impl Iterator<Item = &'static Member> {
+    MEMBERS
+        .iter()
+        .filter(|m| !matches!(m.kind, MemberKind::Image | MemberKind::Json))
+}
 
-/// The columns of the json member (`dataset`, `split` as strings; `width`, `height`, `copy` as
-/// integers).
-const JSON_STRINGS: [&str; 2] = ["dataset", "split"];
-const JSON_INTS: [&str; 3] = ["width", "height", "copy"];
+/// The image members, stored as `datasets` `Image()` columns, in member order.
+fn images() -> impl Iterator<Item = &'static Member> {
+    MEMBERS.iter().filter(|m| m.kind == MemberKind::Image)
+}
 
 fn image_fields() -> Fields {
     Fields::from(vec![
@@ -55,17 +65,18 @@ fn image_fields() -> Fields {
 pub fn features() -> Value {
     let value = |dtype: &str| json!({"dtype": dtype, "_type": "Value"});
     let mut f = serde_json::Map::new();
-    f.insert("key".into(), value("string"));
-    f.insert("left".into(), json!({"_type": "Image"}));
-    f.insert("right".into(), json!({"_type": "Image"}));
-    for n in NPY {
-        f.insert(n.into(), value("binary"));
+    f.insert(KEY_COLUMN.into(), value("string"));
+    for m in images() {
+        f.insert(m.column.into(), json!({"_type": "Image"}));
     }
-    f.insert("json".into(), value("string"));
-    for n in JSON_STRINGS {
+    for m in npy() {
+        f.insert(m.column.into(), value("binary"));
+    }
+    f.insert(JSON.column.into(), value("string"));
+    for n in JSON_STRING_COLUMNS {
         f.insert(n.into(), value("string"));
     }
-    for n in JSON_INTS {
+    for n in JSON_INT_COLUMNS {
         f.insert(n.into(), value("int64"));
     }
     json!({"info": {"features": Value::Object(f)}})
@@ -118,15 +129,12 @@ pub fn dataset_card(index: &super::Index) -> String {
 
 /// The shards' Arrow schema, with the `datasets` features in its metadata.
 pub fn schema() -> SchemaRef {
-    let mut fields = vec![
-        Field::new("key", DataType::Utf8, false),
-        Field::new("left", DataType::Struct(image_fields()), true),
-        Field::new("right", DataType::Struct(image_fields()), true),
-    ];
-    fields.extend(NPY.map(|n| Field::new(n, DataType::Binary, true)));
-    fields.push(Field::new("json", DataType::Utf8, true));
-    fields.extend(JSON_STRINGS.map(|n| Field::new(n, DataType::Utf8, true)));
-    fields.extend(JSON_INTS.map(|n| Field::new(n, DataType::Int64, true)));
+    let mut fields = vec![Field::new(KEY_COLUMN, DataType::Utf8, false)];
+    fields.extend(images().map(|m| Field::new(m.column, DataType::Struct(image_fields()), true)));
+    fields.extend(npy().map(|m| Field::new(m.column, DataType::Binary, true)));
+    fields.push(Field::new(JSON.column, DataType::Utf8, true));
+    fields.extend(JSON_STRING_COLUMNS.map(|n| Field::new(n, DataType::Utf8, true)));
+    fields.extend(JSON_INT_COLUMNS.map(|n| Field::new(n, DataType::Int64, true)));
     let meta = HashMap::from([("huggingface".to_string(), features().to_string())]);
     Arc::new(Schema::new_with_metadata(fields, meta))
 }
@@ -136,11 +144,11 @@ fn batch(samples: &[(String, Members)]) -> Result<RecordBatch> {
     let member = |m: &Members, field: &str| -> Option<Vec<u8>> {
         m.iter().find(|(f, _)| f == field).map(|(_, b)| b.clone())
     };
-    let image = |side: &str| -> ArrayRef {
-        let field = format!("{side}.png");
+    let image = |image: &Member| -> ArrayRef {
+        let field = image.name;
         let bytes: BinaryArray = samples
             .iter()
-            .map(|(_, m)| member(m, &field))
+            .map(|(_, m)| member(m, field))
             .collect::<Vec<_>>()
             .iter()
             .map(|b| b.as_deref())
@@ -158,38 +166,35 @@ fn batch(samples: &[(String, Members)]) -> Result<RecordBatch> {
     let meta: Vec<Value> = samples
         .iter()
         .map(|(_, m)| {
-            member(m, "json")
+            member(m, JSON.name)
                 .and_then(|b| serde_json::from_slice(&b).ok())
                 .unwrap_or(Value::Null)
         })
         .collect();
-    let mut cols: Vec<ArrayRef> = vec![
-        Arc::new(StringArray::from_iter_values(
-            samples.iter().map(|(k, _)| k),
-        )),
-        image("left"),
-        image("right"),
-    ];
-    for n in NPY {
-        let field = format!("{n}.npy");
-        let v: Vec<Option<Vec<u8>>> = samples.iter().map(|(_, m)| member(m, &field)).collect();
+    let mut cols: Vec<ArrayRef> = vec![Arc::new(StringArray::from_iter_values(
+        samples.iter().map(|(k, _)| k),
+    ))];
+    cols.extend(images().map(image));
+    for n in npy() {
+        let field = n.name;
+        let v: Vec<Option<Vec<u8>>> = samples.iter().map(|(_, m)| member(m, field)).collect();
         cols.push(Arc::new(
             v.iter().map(|b| b.as_deref()).collect::<BinaryArray>(),
         ));
     }
     let json_text: StringArray = samples
         .iter()
-        .map(|(_, m)| member(m, "json").map(|b| String::from_utf8_lossy(&b).into_owned()))
+        .map(|(_, m)| member(m, JSON.name).map(|b| String::from_utf8_lossy(&b).into_owned()))
         .collect();
     cols.push(Arc::new(json_text));
-    for n in JSON_STRINGS {
+    for n in JSON_STRING_COLUMNS {
         let v: StringArray = meta
             .iter()
             .map(|j| j[n].as_str().map(str::to_string))
             .collect();
         cols.push(Arc::new(v));
     }
-    for n in JSON_INTS {
+    for n in JSON_INT_COLUMNS {
         let v: Int64Array = meta.iter().map(|j| j[n].as_i64()).collect();
         cols.push(Arc::new(v));
     }
@@ -309,26 +314,49 @@ pub(super) fn read_members(path: &std::path::Path) -> Result<Vec<(String, Member
                 })
                 .ok_or_else(|| col_err(c))
         };
-        let keys = text("key")?;
-        let (left, right, json) = (image("left")?, image("right")?, text("json")?);
-        let npy: Vec<BinaryArray> = NPY.iter().map(|n| bin(n)).collect::<Result<_>>()?;
+        let keys = text(KEY_COLUMN)?;
+        let images: Vec<(&Member, BinaryArray)> = images()
+            .map(|m| Ok((m, image(m.column)?)))
+            .collect::<Result<_>>()?;
+        let json = text(JSON.column)?;
+        let npy: Vec<(&Member, BinaryArray)> = npy()
+            .map(|m| Ok((m, bin(m.column)?)))
+            .collect::<Result<_>>()?;
         for i in 0..b.num_rows() {
             let mut m: Members = Vec::new();
-            for (field, col) in [("left.png", &left), ("right.png", &right)] {
+            for (member, col) in images.iter().chain(&npy) {
                 if col.is_valid(i) {
-                    m.push((field.to_string(), col.value(i).to_vec()));
-                }
-            }
-            for (n, col) in NPY.iter().zip(&npy) {
-                if col.is_valid(i) {
-                    m.push((format!("{n}.npy"), col.value(i).to_vec()));
+                    m.push((member.name.to_string(), col.value(i).to_vec()));
                 }
             }
             if json.is_valid(i) {
-                m.push(("json".to_string(), json.value(i).as_bytes().to_vec()));
+                m.push((JSON.name.to_string(), json.value(i).as_bytes().to_vec()));
             }
             out.push((keys.value(i).to_string(), m));
         }
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_columns_are_the_layout_table_s() {
+        let features = features();
+        let names: Vec<&String> = features["info"]["features"]
+            .as_object()
+            .unwrap()
+            .keys()
+            .collect();
+        for m in MEMBERS {
+            assert!(names.iter().any(|n| *n == m.column), "{}", m.column);
+        }
+        let schema = schema();
+        let columns: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+        let want = "key left right disp valid disp_right occ occ_right json dataset split \
+                        width height copy";
+        assert_eq!(columns, want.split_whitespace().collect::<Vec<_>>());
+    }
 }

@@ -6,6 +6,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use super::layout::STATS_SUFFIX;
 use super::HashAlgorithm;
 use crate::augment::Pipeline;
 use crate::batch::WorkerShare;
@@ -143,7 +144,7 @@ pub fn shard_name(prefix: &str, index: usize, gzip: bool) -> String {
 
 /// The stats file name of shard `index`.
 pub fn stats_name(prefix: &str, index: usize) -> String {
-    format!("{prefix}-{index:06}.stats.json")
+    format!("{prefix}-{index:06}{STATS_SUFFIX}")
 }
 
 /// The file name of shard `index` of a run with `opts`.

@@ -1,12 +1,13 @@
 //! A sample's members from its manifest entry: the images (PNGs copied byte for byte, or decoded,
 //! augmented and encoded), the disparities with their validity, the occlusion masks (read, or
-//! computed by the run's convention when the manifest names none) and the metadata, in the order
-//! they are written.
+//! computed by the run's convention when the manifest names none) and the metadata, named and
+//! ordered as the layout table ([`super::layout`]) gives them.
 
 use std::path::{Path, PathBuf};
 
 use serde_json::{json, Value};
 
+use super::layout::{DISP, DISP_RIGHT, JSON, LEFT, OCC, OCC_RIGHT, RIGHT, VALID};
 use super::ShardOptions;
 use crate::augment::StereoSample;
 use crate::disparity::{DisparityMap, Mask};
@@ -222,8 +223,8 @@ fn members(
     meta: &Value,
 ) -> Result<Members> {
     let mut members = vec![
-        ("left.png".to_string(), left_png),
-        ("right.png".to_string(), right_png),
+        (LEFT.name.to_string(), left_png),
+        (RIGHT.name.to_string(), right_png),
     ];
     if let Some(d) = &truth.disp_left {
         Error::check_sizes(
@@ -232,9 +233,9 @@ fn members(
             ("the image", size),
         )?;
         let (bytes, valid) = npy_disp(d)?;
-        members.push(("disp.npy".into(), bytes));
+        members.push((DISP.name.into(), bytes));
         if let Some(v) = valid {
-            members.push(("valid.npy".into(), v));
+            members.push((VALID.name.into(), v));
         }
     }
     // Every array has the images' size (`verify` rejects a member of another).
@@ -243,18 +244,18 @@ fn members(
     };
     if let Some(d) = &truth.disp_right {
         same("right disparity", (d.width(), d.height()))?;
-        members.push(("disp_right.npy".into(), npy_disp(d)?.0));
+        members.push((DISP_RIGHT.name.into(), npy_disp(d)?.0));
     }
     if let Some(m) = &truth.occ_left {
         same("left occlusion mask", (m.width(), m.height()))?;
-        members.push(("occ.npy".into(), npy::encode_mask(m)?));
+        members.push((OCC.name.into(), npy::encode_mask(m)?));
     }
     if let Some(m) = &truth.occ_right {
         same("right occlusion mask", (m.width(), m.height()))?;
-        members.push(("occ_right.npy".into(), npy::encode_mask(m)?));
+        members.push((OCC_RIGHT.name.into(), npy::encode_mask(m)?));
     }
     members.push((
-        "json".into(),
+        JSON.name.into(),
         serde_json::to_vec(meta).expect("serialisable"),
     ));
     for d in [truth.disp_left, truth.disp_right].into_iter().flatten() {

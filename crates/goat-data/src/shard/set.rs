@@ -24,6 +24,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use serde_json::Value;
 
+use super::layout::{CARD_FILE, INDEX_FILE, PLAN_SUFFIX, SAMPLES_SUFFIX, STATS_SUFFIX};
 use super::write::read_stats;
 use super::{HashAlgorithm, Index, Plan};
 use crate::error::{Error, Result};
@@ -106,7 +107,7 @@ impl PlanRecord {
 
 /// The file name of `prefix`'s plan record.
 pub fn record_name(prefix: &str) -> String {
-    format!("{prefix}.plan.json")
+    format!("{prefix}{PLAN_SUFFIX}")
 }
 
 /// Reads `prefix`'s plan record in `dir`, if there is one.
@@ -150,12 +151,11 @@ fn part(prefix: &str, name: &str) -> Option<Part> {
     if digits < 6 {
         return None;
     }
+    let shard = |ext: &str| matches!(ext, ".tar" | ".tar.gz" | ".parquet");
     match &rest[digits..] {
-        ".stats.json" => Some(Part::Stats),
-        ".tar" | ".tar.gz" | ".parquet" => Some(Part::Shard),
-        ".tar.samples.json" | ".tar.gz.samples.json" | ".parquet.samples.json" => {
-            Some(Part::Records)
-        }
+        STATS_SUFFIX => Some(Part::Stats),
+        ext if shard(ext) => Some(Part::Shard),
+        ext if ext.strip_suffix(SAMPLES_SUFFIX).is_some_and(shard) => Some(Part::Records),
         _ => None,
     }
 }
@@ -395,10 +395,10 @@ fn remove_set(dir: &Path, prefix: &str) -> Result<()> {
         _ => Ok(()),
     };
     if let Some((_, parquet)) = index_of(dir, prefix) {
-        remove(dir.join("index.json"))?;
+        remove(dir.join(INDEX_FILE))?;
         // Only the card goat-shards wrote; a user's README.md stays.
-        if parquet && super::parquet::is_own_card(&dir.join("README.md")) {
-            remove(dir.join("README.md"))?;
+        if parquet && super::parquet::is_own_card(&dir.join(CARD_FILE)) {
+            remove(dir.join(CARD_FILE))?;
         }
     }
     for (_, name) in set_files(dir, prefix)? {

@@ -1,6 +1,6 @@
 //! Checking a shard directory against its `index.json` ([`verify`]): every shard's size and hash,
-//! every member decoding as its field says, every sample's record, fields and key; each problem
-//! a [`ShardProblem`] of its shard.
+//! every member decoding as its field's kind in the layout table says, every sample's record,
+//! fields and key; each problem a [`ShardProblem`] of its shard.
 
 use std::path::Path;
 
@@ -9,6 +9,7 @@ use serde_json::Value;
 
 use super::hash::{self, HashAlgorithm};
 use super::index::{Index, IndexEntry};
+use super::layout::{self, MemberKind, INDEX_FILE, LEFT, MEMBERS};
 use super::plan::key_invalid;
 use super::sample::negatives;
 use super::write::SampleListing;
@@ -256,10 +257,9 @@ impl std::fmt::Display for ShardIssue {
 /// sample has its images and metadata, every member decodes. Returns the index and every
 /// problem found, shard by shard.
 pub fn verify(dir: &Path) -> Result<(Index, Vec<ShardIssue>)> {
-    let index: Index =
-        serde_json::from_slice(&read_file(&dir.join("index.json"))?).map_err(|e| {
-            Error::decode("shard", format!("index.json: {e}")).at(&dir.join("index.json"))
-        })?;
+    let index: Index = serde_json::from_slice(&read_file(&dir.join(INDEX_FILE))?).map_err(|e| {
+        Error::decode("shard", format!("{INDEX_FILE}: {e}")).at(&dir.join(INDEX_FILE))
+    })?;
     // A shard listed twice would be read twice (its samples seen twice): reported, checked
     // once.
     let mut first_at: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();
@@ -306,7 +306,7 @@ pub fn verify(dir: &Path) -> Result<(Index, Vec<ShardIssue>)> {
     let found: usize = once.iter().fold(0usize, |n, s| n.saturating_add(s.samples));
     if found != index.samples {
         issues.push(ShardIssue {
-            shard: "index.json".into(),
+            shard: INDEX_FILE.into(),
             problem: ShardProblem::Total {
                 found,
                 expected: index.samples,
@@ -526,11 +526,11 @@ fn check_member(
         size: Some((w, h)),
         bad_values: None,
     };
-    match field {
-        "left.png" | "right.png" => formats::image::decode(data, limits)
+    match layout::member(field).map(|m| m.kind) {
+        Some(MemberKind::Image) => formats::image::decode(data, limits)
             .map(|i| sized(i.width() as usize, i.height() as usize))
             .map_err(|e| e.to_string()),
-        "disp.npy" | "disp_right.npy" => npy::decode_disparity(data, limits)
+        Some(MemberKind::Disparity) => npy::decode_disparity(data, limits)
             .map(|d| {
                 // Decoding made NaN and -inf invalid (+inf): any non-finite value counts.
                 let non_finite = d.data().iter().filter(|v| !v.is_finite()).count();
@@ -542,13 +542,13 @@ fn check_member(
                 }
             })
             .map_err(|e| e.to_string()),
-        "occ.npy" | "occ_right.npy" | "valid.npy" => npy::decode_mask(data, limits)
+        Some(MemberKind::Occlusion | MemberKind::Validity) => npy::decode_mask(data, limits)
             .map(|m| sized(m.width(), m.height()))
             .map_err(|e| e.to_string()),
-        "json" => serde_json::from_slice::<Value>(data)
+        Some(MemberKind::Json) => serde_json::from_slice::<Value>(data)
             .map(|_| MemberInfo::default())
             .map_err(|e| e.to_string()),
-        other => Err(format!("unknown field {other:?}")),
+        None => Err(format!("unknown field {field:?}")),
     }
 }
 
@@ -586,12 +586,12 @@ type MemberSizeOf = (String, String, (usize, usize));
 fn check_member_sizes(sizes: &[MemberSizeOf], out: &mut Vec<ShardProblem>) {
     let left: std::collections::HashMap<&str, (usize, usize)> = sizes
         .iter()
-        .filter(|(_, f, _)| f == "left.png")
+        .filter(|(_, f, _)| f == LEFT.name)
         .map(|(k, _, s)| (k.as_str(), *s))
         .collect();
     for (key, field, size) in sizes {
         match left.get(key.as_str()) {
-            Some(want) if field != "left.png" && size != want => {
+            Some(want) if field != LEFT.name && size != want => {
                 out.push(ShardProblem::MemberSize {
                     member: format!("{key}.{field}"),
                     found: *size,
@@ -775,7 +775,7 @@ fn check_samples(
                 count,
             });
         }
-        for field in ["left.png", "right.png", "json"] {
+        for field in MEMBERS.iter().filter(|m| m.required).map(|m| m.name) {
             if !fields.iter().any(|(f, _, _)| f == field) {
                 out.push(ShardProblem::MissingField {
                     key: k.clone(),

@@ -12,6 +12,7 @@ use serde_json::{json, Value};
 
 use super::hash::{self, HashAlgorithm, HashingWriter};
 use super::index::merge_checked;
+use super::layout::{CARD_FILE, SAMPLES_SUFFIX};
 use super::plan::{
     check_plan_size, check_prefix, file_name, key_problems, plan, sample_key, stats_name,
     KeyProblem, Plan, Planned, ShardFormat, ShardOptions,
@@ -198,7 +199,7 @@ fn write_shard(
         Error::io(&final_path, e)
     })?;
     // The sample records, then the stats file, which marks the shard complete.
-    let samples_file = format!("{name}.samples.json");
+    let samples_file = format!("{name}{SAMPLES_SUFFIX}");
     let listing = SampleListing {
         shard: name.clone(),
         hash_algorithm: opts.hash,
@@ -428,7 +429,7 @@ pub fn write_shards(
     check_prefix(&opts.prefix)?;
     // The dataset card of a Parquet set is written by the merge; a README.md of the user's in
     // --out refuses the run before any shard is written, not after.
-    let readme = out.join("README.md");
+    let readme = out.join(CARD_FILE);
     if opts.format == ShardFormat::Parquet
         && readme.exists()
         && !super::parquet::is_own_card(&readme)
