@@ -24,7 +24,7 @@
 //! - `write.rs`: [`write_shards`]: tar and tar.gz shards, resume, sample records and stats files;
 //! - `index.rs`: [`Index`] (`index.json`), [`merge`], the listing of `goat-shards ls`;
 //! - `verify.rs`: [`verify()`] and its [`ShardProblem`]s;
-//! - [`hash`], [`mixture`], [`parquet`] (Parquet shards) and [`set`]
+//! - [`hash`], [`mixture`], [`parquet`] (Parquet shards, with the `parquet` feature) and [`set`]
 //!   (one set per directory).
 
 pub mod hash;

@@ -16,20 +16,31 @@
 //! (key `huggingface`, as `datasets` writes it), so its loader restores `Image()` columns. Row
 //! groups hold [`ROW_GROUP`] samples whatever the thread count, so bytes are deterministic.
 //!
-//! The columns are the layout table's ([`super::layout`]).
+//! The columns are the layout table's ([`super::layout`]). Reading and writing them needs the
+//! `parquet` Cargo feature (on by default); without it both are an error naming the feature,
+//! and the dataset card ([`dataset_card`], [`is_own_card`]) is all that remains.
 
+#[cfg(feature = "parquet")]
 use std::collections::HashMap;
 use std::io::Write;
+#[cfg(feature = "parquet")]
 use std::sync::Arc;
 
+#[cfg(feature = "parquet")]
 use arrow_array::{ArrayRef, BinaryArray, Int64Array, RecordBatch, StringArray, StructArray};
+#[cfg(feature = "parquet")]
 use arrow_schema::{DataType, Field, Fields, Schema, SchemaRef};
+#[cfg(feature = "parquet")]
 use parquet::arrow::ArrowWriter;
+#[cfg(feature = "parquet")]
 use parquet::basic::Compression;
+#[cfg(feature = "parquet")]
 use parquet::file::properties::WriterProperties;
+#[cfg(feature = "parquet")]
 use rayon::prelude::*;
 use serde_json::{json, Value};
 
+#[cfg(feature = "parquet")]
 use super::hash;
 use super::layout::{
     Member, MemberKind, JSON, JSON_INT_COLUMNS, JSON_STRING_COLUMNS, KEY_COLUMN, MEMBERS,
@@ -53,6 +64,7 @@ fn images() -> impl Iterator<Item = &'static Member> {
     MEMBERS.iter().filter(|m| m.kind == MemberKind::Image)
 }
 
+#[cfg(feature = "parquet")]
 fn image_fields() -> Fields {
     Fields::from(vec![
         Field::new("bytes", DataType::Binary, true),
@@ -128,6 +140,7 @@ pub fn dataset_card(index: &super::Index) -> String {
 }
 
 /// The shards' Arrow schema, with the `datasets` features in its metadata.
+#[cfg(feature = "parquet")]
 pub fn schema() -> SchemaRef {
     let mut fields = vec![Field::new(KEY_COLUMN, DataType::Utf8, false)];
     fields.extend(images().map(|m| Field::new(m.column, DataType::Struct(image_fields()), true)));
@@ -140,6 +153,7 @@ pub fn schema() -> SchemaRef {
 }
 
 /// One batch of built samples as a record batch.
+#[cfg(feature = "parquet")]
 fn batch(samples: &[(String, Members)]) -> Result<RecordBatch> {
     let member = |m: &Members, field: &str| -> Option<Vec<u8>> {
         m.iter().find(|(f, _)| f == field).map(|(_, b)| b.clone())
@@ -204,6 +218,7 @@ fn batch(samples: &[(String, Members)]) -> Result<RecordBatch> {
 
 /// The record of a sample: its members (no offsets: a Parquet cell is not read from a byte
 /// offset) and its hash, the same as in a tar shard.
+#[cfg(feature = "parquet")]
 fn record(key: &str, members: &Members, algorithm: HashAlgorithm) -> SampleRecord {
     let names: Vec<String> = members.iter().map(|(f, _)| format!("{key}.{f}")).collect();
     SampleRecord {
@@ -230,6 +245,7 @@ pub(super) type Wrote<W> = (W, usize, Vec<(String, String)>, Vec<SampleRecord>);
 /// Writes `samples` as one Parquet file into `sink`, built [`ROW_GROUP`] at a time in parallel
 /// (the next group built while the previous one is written); returns how many were written,
 /// the failures and the samples' records.
+#[cfg(feature = "parquet")]
 pub(super) fn write<W: Write + Send>(
     sink: W,
     samples: &[Planned],
@@ -279,6 +295,7 @@ pub(super) fn write<W: Write + Send>(
 
 /// The members of every row of a Parquet shard, in the order the tar shards hold them (for
 /// `verify`): key, then `(field, bytes)`.
+#[cfg(feature = "parquet")]
 pub(super) fn read_members(path: &std::path::Path) -> Result<Vec<(String, Members)>> {
     use arrow_array::Array;
     use parquet::arrow::arrow_reader::ParquetRecordBatchReaderBuilder;
@@ -338,6 +355,23 @@ pub(super) fn read_members(path: &std::path::Path) -> Result<Vec<(String, Member
     Ok(out)
 }
 
+/// Without the `parquet` feature: an error naming it.
+#[cfg(not(feature = "parquet"))]
+pub(super) fn write<W: Write + Send>(
+    _sink: W,
+    _samples: &[Planned],
+    _build: &(dyn Fn(&Planned) -> (String, Result<Members>) + Sync),
+    _algorithm: HashAlgorithm,
+) -> Result<Wrote<W>> {
+    Err(Error::feature_disabled("shard", "parquet"))
+}
+
+/// Without the `parquet` feature: an error naming it.
+#[cfg(not(feature = "parquet"))]
+pub(super) fn read_members(_path: &std::path::Path) -> Result<Vec<(String, Members)>> {
+    Err(Error::feature_disabled("shard", "parquet"))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -353,10 +387,54 @@ mod tests {
         for m in MEMBERS {
             assert!(names.iter().any(|n| *n == m.column), "{}", m.column);
         }
-        let schema = schema();
-        let columns: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
-        let want = "key left right disp valid disp_right occ occ_right json dataset split \
+        #[cfg(feature = "parquet")]
+        {
+            let schema = schema();
+            let columns: Vec<&str> = schema.fields().iter().map(|f| f.name().as_str()).collect();
+            let want = "key left right disp valid disp_right occ occ_right json dataset split \
                         width height copy";
-        assert_eq!(columns, want.split_whitespace().collect::<Vec<_>>());
+            assert_eq!(columns, want.split_whitespace().collect::<Vec<_>>());
+        }
+    }
+
+    #[cfg(not(feature = "parquet"))]
+    #[test]
+    fn without_the_feature_parquet_shards_are_refused_naming_it() {
+        use crate::error::Problem;
+        let disabled = |e: Error| {
+            assert_eq!(
+                e.problem(),
+                Some(Problem::FeatureDisabled { feature: "parquet" })
+            );
+            assert!(e.to_string().contains("`parquet` Cargo feature"), "{e}");
+        };
+        let dir = tempfile::tempdir().unwrap();
+        let opts = super::super::ShardOptions {
+            prefix: "shard".into(),
+            max_samples: 10,
+            max_bytes: None,
+            pipeline: None,
+            copies: 1,
+            seed: 0,
+            convention: crate::Convention::Sttr,
+            gzip: false,
+            format: super::super::ShardFormat::Parquet,
+            hash: HashAlgorithm::Blake3,
+            share: crate::batch::WorkerShare::default(),
+            overwrite: false,
+            allow_outside_root: false,
+            hold_before_rename: None,
+        };
+        let out = dir.path().join("out");
+        let written =
+            super::super::write_shards(dir.path(), &out, &[], &opts, &crate::batch::NoProgress);
+        disabled(written.unwrap_err());
+        assert!(!out.exists(), "nothing is written");
+        disabled(read_members(&dir.path().join("shard-000000.parquet")).unwrap_err());
+        // A directory whose index lists a Parquet shard is not verified.
+        let index = r#"{"shards": [{"name": "shard-000000.parquet", "samples": 1, "bytes": 1,
+            "hash": null}], "samples": 1, "params": "", "hash_algorithm": "none"}"#;
+        std::fs::write(dir.path().join("index.json"), index).unwrap();
+        disabled(super::super::verify(dir.path()).unwrap_err());
     }
 }

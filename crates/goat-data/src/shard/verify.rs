@@ -260,6 +260,11 @@ pub fn verify(dir: &Path) -> Result<(Index, Vec<ShardIssue>)> {
     let index: Index = serde_json::from_slice(&read_file(&dir.join(INDEX_FILE))?).map_err(|e| {
         Error::decode("shard", format!("{INDEX_FILE}: {e}")).at(&dir.join(INDEX_FILE))
     })?;
+    // Without the `parquet` feature a Parquet shard cannot be read: the whole check is refused,
+    // naming the feature, rather than every such shard reported as unreadable.
+    if !cfg!(feature = "parquet") && index.shards.iter().any(|s| s.name.ends_with(".parquet")) {
+        return Err(Error::feature_disabled("shard", "parquet"));
+    }
     // A shard listed twice would be read twice (its samples seen twice): reported, checked
     // once.
     let mut first_at: std::collections::HashMap<&str, usize> = std::collections::HashMap::new();

@@ -420,6 +420,9 @@ pub fn write_shards(
     opts: &ShardOptions,
     progress: &dyn Progress,
 ) -> Result<ShardReport> {
+    if opts.format == ShardFormat::Parquet && !cfg!(feature = "parquet") {
+        return Err(Error::feature_disabled("shard", "parquet"));
+    }
     if opts.gzip && opts.format == ShardFormat::Parquet {
         return Err(Error::config(
             "shard",
