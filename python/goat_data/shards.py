@@ -31,13 +31,27 @@ __all__ = ["ShardDataset", "ShardSamples", "iter_shard", "goat_sample"]
 # WebDataset's rule: the key is the member's path up to the first dot of its file name.
 _KEY = _re.compile(r"^((?:.*/|)[^.]+)[.]([^/]*)$")
 
+# The shard layout, from its one table (goat_data::shard::layout in the Rust library): member
+# names, what they hold, their keys in GOAT's sample dict, and the index's file name.
+_LAYOUT = _json.loads(_native.shard_layout())
+_INDEX = _LAYOUT["index"]
+# Every sample has its images (GOAT's float32 ``img_left``, ``img_right``) and its metadata.
+_IMAGES = [(m["name"], m["goat_key"]) for m in _LAYOUT["members"] if m["kind"] == "image"]
+_META = next(m["name"] for m in _LAYOUT["members"] if m["kind"] == "json")
+# The others where the sample has them, in GOAT's order (disparities, occlusion masks, validity).
+_OPTIONAL = [
+    (m["name"], m["goat_key"])
+    for m in sorted(_LAYOUT["members"], key=lambda m: _LAYOUT["kinds"].index(m["kind"]))
+    if not m["required"]
+]
+
 
 def _decode(name, data):
     if name.endswith(".png") or name.endswith(".jpg"):
         return _native.decode_image(data)
     if name.endswith(".npy"):
         return _np.load(_io.BytesIO(data), allow_pickle=False)
-    if name == "json" or name.endswith(".json"):
+    if name == _META or name.endswith(".json"):
         return _json.loads(data)
     return data
 
@@ -93,20 +107,11 @@ def iter_shard(path):
 
 def goat_sample(s):
     """A goat-shards sample (from :func:`iter_shard`) as GOAT's loaders give one."""
-    out = {
-        "img_left": s["left.png"].astype(_np.float32),
-        "img_right": s["right.png"].astype(_np.float32),
-        "key": s.get("json", {}).get("key", s["__key__"]),
-        # JSON text: the default collate of a DataLoader batches strings, not nested None.
-        "meta": _json.dumps(s.get("json", {}), sort_keys=True),
-    }
-    for member, name in [
-        ("disp.npy", "gt_disp"),
-        ("disp_right.npy", "gt_disp_right"),
-        ("occ.npy", "occu_left"),
-        ("occ_right.npy", "occu_right"),
-        ("valid.npy", "valid"),
-    ]:
+    out = {name: s[member].astype(_np.float32) for member, name in _IMAGES}
+    out["key"] = s.get(_META, {}).get("key", s["__key__"])
+    # JSON text: the default collate of a DataLoader batches strings, not nested None.
+    out["meta"] = _json.dumps(s.get(_META, {}), sort_keys=True)
+    for member, name in _OPTIONAL:
         if member in s:
             out[name] = s[member]
     return out
@@ -145,7 +150,7 @@ class ShardDataset(_Base):
 
     def __init__(self, directory, goat=True, transform=None):
         self.directory = _os.fspath(directory)
-        self.index = _read_json(_os.path.join(self.directory, "index.json"))
+        self.index = _read_json(_os.path.join(self.directory, _INDEX))
         # index.json is input: only plain file names inside the directory are read.
         self.shards = [_plain_name(self.directory, s["name"], "shard") for s in self.index["shards"]]
         self.goat = goat
@@ -181,7 +186,7 @@ class ShardSamples:
 
     def __init__(self, directory, goat=True, verify=False, transform=None):
         self.directory = _os.fspath(directory)
-        self.index = _read_json(_os.path.join(self.directory, "index.json"))
+        self.index = _read_json(_os.path.join(self.directory, _INDEX))
         self.algorithm = self.index.get("hash_algorithm", "sha256")
         self.goat, self.verify, self.transform = goat, verify, transform
         self._where = []  # (shard path, record)

@@ -467,6 +467,15 @@ fn sample_hash(
     }))
 }
 
+/// The goat-shards layout table (`goat_data::shard::layout`) as JSON text: every member a sample
+/// may have (`name`, Parquet `column`, `kind`, GOAT's `goat_key`, `required`), in the order a
+/// shard holds them, and the names of the files beside the shards (`index`, `stats_suffix`,
+/// `samples_suffix`, ...). `goat_data.shards` takes its names from it.
+#[pyfunction]
+fn shard_layout() -> String {
+    goat_data::shard::layout::describe().to_string()
+}
+
 /// GOAT's augmentation pipeline with a run seed (`goat-augment`, `goat-shards --augment`).
 #[pyclass(frozen, module = "goat_data._native")]
 struct Augment {
@@ -565,6 +574,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(read_image, m)?,
         wrap_pyfunction!(encode_png, m)?,
         wrap_pyfunction!(sample_hash, m)?,
+        wrap_pyfunction!(shard_layout, m)?,
     ] {
         m.add_function(f)?;
     }
