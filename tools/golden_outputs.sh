@@ -10,12 +10,13 @@
 #   SHARED_DATA  the shared real samples (../shared/data)
 # flip runs when ONNX Runtime is found (ORT_DYLIB_PATH); its outputs are listed apart.
 set -euo pipefail
-repo="$(cd "$(dirname "$0")/.." && pwd)"
-bin="$(cd "$1" && pwd)"
+# Physical paths (pwd -P): outputs hold resolved paths (link targets, the model's file).
+repo="$(cd "$(dirname "$0")/.." && pwd -P)"
+bin="$(cd "$1" && pwd -P)"
 work="$2"
-shared="$(cd "$3" && pwd)"
+shared="$(cd "$3" && pwd -P)"
 cd "$work"
-work="$(pwd)"
+work="$(pwd -P)"
 
 run() { # name, command...: stdout and the exit status kept as stdout/NAME.txt
   local name="$1" status=0

@@ -25,7 +25,7 @@ Parameters were chosen by flipped inference + the left-right check on ../shared/
 (Middlebury Motorcycle-Q, KITTI 000046_10). Measured worse there and left out: 3x3 or 5x5 box
 aggregation, a 7x7 or 9x9 census, a full-resolution d-1/d/d+1 refinement, bilinear upsampling.
 
-The file is byte-deterministic: tests/default_model.rs regenerates it and compares bytes.
+The file is byte-deterministic: crates/goat-cli/tests/it/default_model.rs regenerates it and compares bytes.
 Usage: python3 tools/make_default_model.py [OUT]   (default models/goat-matcher.onnx)
 """
 

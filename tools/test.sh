@@ -22,7 +22,7 @@ echo "== ONNX Runtime (into .ort/)"
 bash tools/setup_ort.sh
 echo "== Slurm for crates/goat-cli/tests/it/slurm.rs (Debian's slurmctld, slurmd, munge; root with apt-get only)"
 if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
-  bash tools/slurm/cluster.sh install || echo "Slurm could not be installed: tests/slurm.rs will report it"
+  bash tools/slurm/cluster.sh install || echo "Slurm could not be installed: crates/goat-cli/tests/it/slurm.rs will report it"
 fi
 echo "== cargo test"
 cargo test --all-features
@@ -50,7 +50,8 @@ PYTHONPATH=target/maturin-pkg target/maturin-pkg/bin/maturin build --quiet -m py
 python3 -m venv target/venv-ci
 target/venv-ci/bin/python -m pip install --quiet --disable-pip-version-check \
   target/wheels-ci/goat_data-*-abi3-manylinux*.whl numpy pillow pytest
-# No cargo, rustc or rustup on PATH: the wheel is all the environment has of goat-data.
+# No cargo, rustc or rustup on PATH: the wheel is all of goat-data this environment imports or
+# runs as a tool; the tests compare it with the binaries cargo built (GOAT_BIN).
 norust="$PWD/target/venv-ci/bin:/usr/local/bin:/usr/bin:/bin"
 for tool in goat-augment goat-eval goat-inspect goat-manifest goat-occgen goat-shards goat-synth goat-validate; do
   env PATH="$norust" "$tool" --help >/dev/null

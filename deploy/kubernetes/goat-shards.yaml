@@ -3,7 +3,7 @@
 # `kubectl apply -f` this file, `kubectl wait --for=condition=complete job/goat-shards-write`,
 # then apply goat-shards-merge.yaml. A bad sample makes its index exit 1 (reported in the shard's
 # stats) after the others finished; the retries (backoffLimitPerIndex) redo only unfinished
-# shards. Checked by tests/deploy.rs against the Kubernetes 1.33 OpenAPI schemas.
+# shards. Checked by crates/goat-cli/tests/it/deploy.rs against the Kubernetes 1.33 OpenAPI schemas.
 apiVersion: batch/v1
 kind: Job
 metadata:

@@ -3,11 +3,10 @@
 
 ``pip install ./python`` puts ``goat-synth``, ``goat-inspect``, ... on ``PATH``; no Rust toolchain
 and no separate binaries are needed. ``goat-occgen flip`` needs ONNX Runtime: the ``onnx`` extra
-(``pip install './python[onnx]'``) installs the ``onnxruntime`` wheel, found here without
-``ORT_DYLIB_PATH``; the bundled model ships inside this package.
+(``pip install './python[onnx]'``, Python 3.11 and later) installs the ``onnxruntime`` wheel,
+found as this interpreter's package; the bundled model ships inside this package.
 """
 
-import glob as _glob
 import os as _os
 import signal as _signal
 import sys as _sys
@@ -15,35 +14,18 @@ import sys as _sys
 from . import _native
 
 
-def _onnxruntime_library():
-    """The ONNX Runtime library of an installed ``onnxruntime`` wheel, or None."""
-    try:
-        import importlib.util
-
-        spec = importlib.util.find_spec("onnxruntime")
-    except (ImportError, ValueError):
-        return None
-    if spec is None or not spec.submodule_search_locations:
-        return None
-    for root in spec.submodule_search_locations:
-        found = sorted(_glob.glob(_os.path.join(root, "capi", "libonnxruntime.so*")))
-        found += sorted(_glob.glob(_os.path.join(root, "capi", "libonnxruntime*.dylib")))
-        found += sorted(_glob.glob(_os.path.join(root, "capi", "onnxruntime.dll")))
-        if found:
-            return found[0]
-    return None
-
-
 def _run(name):
     # The tool runs in this process: Ctrl-C must stop it as it stops the binary (Python's own
-    # handler would only set a flag that Rust never reads).
-    _signal.signal(_signal.SIGINT, _signal.SIG_DFL)
-    if "ORT_DYLIB_PATH" not in _os.environ:
-        lib = _onnxruntime_library()
-        if lib:
-            _os.environ["ORT_DYLIB_PATH"] = lib
+    # handler would only set a flag that Rust never reads). An inherited "ignore" (a background
+    # job, nohup) is kept, as the binary keeps it.
+    if _signal.getsignal(_signal.SIGINT) is _signal.default_int_handler:
+        _signal.signal(_signal.SIGINT, _signal.SIG_DFL)
+    # The last place the runtime is looked for (after --ort-lib, ORT_DYLIB_PATH and .ort/,
+    # docs/tools/goat-occgen.md) is the onnxruntime package of this interpreter, not of
+    # whichever python3 is on PATH.
+    _os.environ.setdefault("GOAT_PYTHON", _sys.executable)
     model = _os.path.join(_os.path.dirname(__file__), "models", "goat-matcher.onnx")
-    if "GOAT_DEFAULT_MODEL" not in _os.environ and _os.path.isfile(model):
+    if not _os.environ.get("GOAT_DEFAULT_MODEL") and _os.path.isfile(model):
         _os.environ["GOAT_DEFAULT_MODEL"] = model
     _sys.stdout.flush()
     _sys.stderr.flush()

@@ -563,9 +563,12 @@ fn run_tool(py: Python<'_>, name: &str, args: Vec<std::ffi::OsString>) -> PyResu
             "no goat-data tool named {name:?}"
         )));
     }
-    Ok(py
-        .detach(|| goat_cli::run(name, args))
-        .unwrap_or(goat_cli::EXIT_ERROR))
+    // A panic ends the run with 101, as it ends a Rust binary (the default panic hook has
+    // printed it), not with a Python traceback and 1, which means "found problems".
+    Ok(py.detach(|| {
+        std::panic::catch_unwind(|| goat_cli::run(name, args).unwrap_or(goat_cli::EXIT_ERROR))
+            .unwrap_or(101)
+    }))
 }
 
 /// The names of the `goat-*` tools.

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """A plain NumPy transcription of ETH3D's two-view evaluation (`ETH3D/two-view-evaluation`,
-`src/main.cc`, `ComputeMetrics`), which tests/eval_conformance.rs runs beside `goat-eval disp
+`src/main.cc`, `ComputeMetrics`), which crates/goat-cli/tests/it/eval_conformance.rs runs beside `goat-eval disp
 --benchmark eth3d` on the same files and compares value by value.
 
 The rules, as main.cc states them: a pixel has ground truth where the ground truth is finite

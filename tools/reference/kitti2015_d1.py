@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Independent derivation of the KITTI 2015 devkit's D1 numbers for a (estimate, ground truth)
-pair, used to state the expected values in tests/eval_conformance.rs.
+pair, used to state the expected values in crates/goat-cli/tests/it/eval_conformance.rs.
 
 It follows the devkit's definitions (devkit_scene_flow `evaluate_scene_flow.cpp`
 disparityErrorsOutlier, `io_disp.h` readDisparityMap and interpolateBackground), written out

@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Independent derivation of MiddEval3 `evaldisp` numbers, used to state the expected values in
-tests/eval_conformance.rs. It follows evaldisp.cpp's definitions (MiddEval3 SDK): GT inf
+crates/goat-cli/tests/it/eval_conformance.rs. It follows evaldisp.cpp's definitions (MiddEval3 SDK): GT inf
 skipped; prediction upsampled by an integer factor with nearest lookup and multiplied by it; a
 prediction is valid if finite and <= 1000 * maxdisp * scale, then clipped to [0, maxdisp * scale]
 and optionally rounded; with a mask only 255 is evaluated; bad = err > thresh over valid

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# A one-node Slurm cluster on this machine, for tests/slurm.rs and for trying the README's job
+# A one-node Slurm cluster on this machine, for crates/goat-cli/tests/it/slurm.rs and for trying docs/cluster.md's job
 # arrays by hand: munge and Slurm daemons with all their state in DIR, listening on loopback only.
 #
 #   bash tools/slurm/cluster.sh install          # Debian's slurmctld, slurmd, slurm-client, munge (as root)

@@ -29,8 +29,8 @@ pub use goat_data::batch::{pretty_json, BatchReport, NoProgress, Progress, Worke
 /// A tool's entry point: its command line (the program name first) to its exit code.
 pub type ToolMain = fn(Vec<OsString>) -> u8;
 
-/// The tools by name, each with the function that runs it: what the binaries and the Python
-/// console scripts call.
+/// The tools by name, each with the function that runs it; the binaries and the Python console
+/// scripts call them through [`run`], which starts the run's state ([`tool_name`], [`found`]).
 pub const TOOLS: [(&str, ToolMain); 8] = [
     ("goat-augment", tools::augment::main),
     ("goat-eval", tools::eval::main),

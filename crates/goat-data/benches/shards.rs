@@ -25,20 +25,10 @@ fn main() {
     for threads in [1, 2] {
         let out = tmp.path().join(format!("out{threads}"));
         let opts = ShardOptions {
-            prefix: "shard".into(),
             max_samples: 10,
-            max_bytes: None,
-            pipeline: None,
-            copies: 1,
-            seed: 0,
-            convention: Convention::Sttr,
-            gzip: false,
-            format: Default::default(),
             hash: goat_data::shard::HashAlgorithm::Blake3,
-            share: WorkerShare::default(),
             overwrite: true,
-            allow_outside_root: false,
-            hold_before_rename: None,
+            ..Default::default()
         };
         let (r, secs) = timed(threads, || {
             write_shards(&root, &out, &entries, &opts, &NoProgress).unwrap()

@@ -1,13 +1,13 @@
 //! The integration tests of the tools and the library, one test binary (a module per file):
 //! each runs the `goat-*` binaries or the library on generated data and on the shared real
 //! samples (`../shared/data`, `GOAT_SHARED_DATA`). Run one module with
-//! `cargo test -p goat-cli --test it MODULE::`. Apart, in their own process: `tests/fuzz.rs`.
+//! `cargo test -p goat-cli --test it MODULE::`. Apart, in their own process because they bound
+//! its peak memory: `tests/fuzz.rs` and `tests/bad_files.rs`.
 
 #[path = "../common/mod.rs"]
 mod common;
 
 mod augment_cli;
-mod bad_files;
 mod cli;
 mod cli_hardening;
 mod conformance;

@@ -756,9 +756,12 @@ mod tests {
     fn a_format_whose_feature_is_off_is_an_error_naming_it() {
         let map = DisparityMap::filled(3, 2, 4.25);
         let dir = tempfile::tempdir().unwrap();
-        for (name, feature, on) in [
-            ("a.exr", "exr", cfg!(feature = "exr")),
-            ("a.dsp5", "hdf5", cfg!(feature = "hdf5")),
+        // Each file starts with its format's magic bytes, under a name that does not say it.
+        let exr_magic: &[u8] = &[0x76, 0x2f, 0x31, 0x01, 2, 0, 0, 0];
+        let hdf5_magic: &[u8] = b"\x89HDF\r\n\x1a\n\0\0\0\0";
+        for (name, feature, on, magic) in [
+            ("a.exr", "exr", cfg!(feature = "exr"), exr_magic),
+            ("a.dsp5", "hdf5", cfg!(feature = "hdf5"), hdf5_magic),
         ] {
             let p = dir.path().join(name);
             let written = write_disparity(&p, &map, &WriteOptions::default());
@@ -777,9 +780,14 @@ mod tests {
                     .contains(&format!("`{feature}` Cargo feature")),
                 "{e}"
             );
-            std::fs::write(&p, b"not read").unwrap();
-            let e = read_disparity(&p, &ReadOptions::default()).unwrap_err();
-            assert!(e.to_string().contains(feature), "{e}");
+            let q = dir.path().join(format!("{feature}-content.bin"));
+            std::fs::write(&q, magic).unwrap();
+            let e = read_disparity(&q, &ReadOptions::default()).unwrap_err();
+            assert_eq!(
+                e.problem(),
+                Some(crate::Problem::FeatureDisabled { feature }),
+                "{e}"
+            );
         }
     }
 

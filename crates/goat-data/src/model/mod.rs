@@ -78,7 +78,7 @@ pub const DEFAULT_MODEL: &str = "goat-matcher.onnx";
 /// executable's project (any ancestor of the executable) or below the working directory's
 /// ancestors.
 pub fn default_model_path() -> Result<std::path::PathBuf> {
-    if let Some(p) = std::env::var_os("GOAT_DEFAULT_MODEL") {
+    if let Some(p) = std::env::var_os("GOAT_DEFAULT_MODEL").filter(|p| !p.is_empty()) {
         let p = std::path::PathBuf::from(p);
         return if p.is_file() {
             Ok(p)

@@ -63,8 +63,13 @@ fn project_ort(dir: &Path) -> Option<PathBuf> {
         .find_map(|pkg| lib_in_package(&pkg))
 }
 
+/// The `onnxruntime` package of `GOAT_PYTHON` (the interpreter the Python package's console
+/// scripts run in), else of `python3` on `PATH`.
 fn python_package() -> Option<PathBuf> {
-    let out = std::process::Command::new("python3")
+    let python = std::env::var_os("GOAT_PYTHON")
+        .filter(|p| !p.is_empty())
+        .unwrap_or_else(|| "python3".into());
+    let out = std::process::Command::new(python)
         .args([
             "-c",
             "import os, onnxruntime; print(os.path.dirname(onnxruntime.__file__))",

@@ -410,20 +410,10 @@ mod tests {
         };
         let dir = tempfile::tempdir().unwrap();
         let opts = super::super::ShardOptions {
-            prefix: "shard".into(),
             max_samples: 10,
-            max_bytes: None,
-            pipeline: None,
-            copies: 1,
-            seed: 0,
-            convention: crate::Convention::Sttr,
-            gzip: false,
             format: super::super::ShardFormat::Parquet,
             hash: HashAlgorithm::Blake3,
-            share: crate::batch::WorkerShare::default(),
-            overwrite: false,
-            allow_outside_root: false,
-            hold_before_rename: None,
+            ..Default::default()
         };
         let out = dir.path().join("out");
         let written =

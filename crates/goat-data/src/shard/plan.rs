@@ -50,6 +50,29 @@ pub struct ShardOptions {
     pub hold_before_rename: Option<std::time::Duration>,
 }
 
+/// The defaults `goat-shards write` has: `shard-NNNNNN.tar` shards of at most 1,000 samples, one
+/// copy each, no augmentation, seed 0, STTR's masks, BLAKE3, the whole run in one process.
+impl Default for ShardOptions {
+    fn default() -> Self {
+        Self {
+            prefix: "shard".into(),
+            max_samples: 1000,
+            max_bytes: None,
+            pipeline: None,
+            copies: 1,
+            seed: 0,
+            convention: Convention::Sttr,
+            gzip: false,
+            format: ShardFormat::default(),
+            hash: HashAlgorithm::default(),
+            share: WorkerShare::default(),
+            overwrite: false,
+            allow_outside_root: false,
+            hold_before_rename: None,
+        }
+    }
+}
+
 /// What a shard file is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

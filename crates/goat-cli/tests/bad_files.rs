@@ -1,7 +1,7 @@
 //! The hostile-file corpus in `tests/bad/` and truncations of valid files: every one must fail
 //! with a clear error naming the file, never panic.
 
-use crate::common;
+mod common;
 
 use std::fs::File;
 use std::path::{Path, PathBuf};
