@@ -20,6 +20,11 @@
 //!   written under a temporary name and renamed, and a frame is journaled only after all its
 //!   files are in place.
 //! - Workers: each `--worker I --workers N` process holds its share's lock; a start removes only
+//!   the temporary files of its own share's dead predecessors.
+//!
+//! [`LrCheck`]: crate::occlusion::LrCheck
+//! [`InputRoot`]: crate::paths::InputRoot
+//! [`OutDir`]: crate::paths::OutDir
 
 pub mod flip;
 pub mod goat;
