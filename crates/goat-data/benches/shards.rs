@@ -7,9 +7,8 @@
 mod common;
 use common::{peak_rss_mb, timed, write_sceneflow_frames};
 
-use goat_data::batch::{NoProgress, WorkerShare};
+use goat_data::batch::NoProgress;
 use goat_data::shard::{write_shards, ShardOptions};
-use goat_data::Convention;
 
 fn main() {
     let full = std::env::args().any(|a| a == "--bench");
