@@ -33,6 +33,11 @@ __all__ = [
     "occlusion_scores",
     "Augment",
     "LABELS",
+    "StereoDataset",
+    "StereoSampler",
+    "collate",
+    "scan",
+    "read_sample",
 ]
 
 #: The codes :func:`labels` returns.
@@ -47,10 +52,18 @@ def _bool(a):
     return _np.ascontiguousarray(a, dtype=bool)
 
 
-def read_disparity(path, scale=None, invalid="nan"):
+def read_disparity(path, scale=None, invalid="nan", family=None, encoding=None, fx=None,
+                   baseline=None):
     """Reads a disparity file of any format goat-data knows (PFM, KITTI 16-bit PNG, scaled 8-bit
-    PNG/PGM with ``scale``, NPY, EXR, Falling Things depth); returns ``(disp, format_name)``."""
-    return _native.read_disparity(str(path), scale, invalid)
+    PNG/PGM with ``scale``, NPY, EXR, Falling Things depth); returns ``(disp, format_name)``.
+
+    ``family`` reads the file as that dataset's release stores it (``"sintel"``: RGB-packed;
+    ``"instereo2k"``: /100; ``"crestereo"``: /32; ``"fsd"``: its RGB packing; ``"vkitti2"``,
+    ``"fallingthings"``: depth, with ``fx``; ``"tartanair"``: depth, with ``fx`` and
+    ``baseline``; ``"spring"``, ``"booster"``, ``"drivingstereo"``, ``"argoverse"``, ``"kitti"``);
+    ``encoding`` names a manifest ``disp_format`` itself (``"png16"`` with ``scale``,
+    ``"sintel-rgb"``, ``"fsd-rgb"``, ``"depth-npy"``, ...)."""
+    return _native.read_disparity(str(path), scale, invalid, family, encoding, fx, baseline)
 
 
 def write_disparity(path, disp):
@@ -135,6 +148,8 @@ class Augment:
     def __init__(self, pipeline=None, seed=0):
         if isinstance(pipeline, dict):
             pipeline = _json.dumps(pipeline)
+        #: The pipeline's JSON (``None``: GOAT's chain), as :class:`StereoDataset` takes it.
+        self.pipeline_json = pipeline
         self._native = _native.Augment(pipeline, seed)
 
     def apply(self, sample, key):
@@ -149,3 +164,6 @@ class Augment:
                 s[k] = _bool(sample[k])
         out, params = self._native.apply(s, str(key))
         return out, _json.loads(params)
+
+
+from .dataset import StereoDataset, StereoSampler, collate, read_sample, scan  # noqa: E402

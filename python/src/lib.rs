@@ -8,6 +8,8 @@
 
 use std::path::PathBuf;
 
+mod dataset;
+
 use goat_data::augment::{Pipeline, StereoSample};
 use goat_data::formats::{self, image::ImageEncoding, npy};
 use goat_data::{metrics, Convention, DisparityMap, ErrorKind, Label, Limits, Mask, ReadOptions};
@@ -129,18 +131,65 @@ fn rgb_array<'py>(py: Python<'py>, img: RgbImage) -> PyRes<Bound<'py, PyArray3<u
 }
 
 /// Reads a disparity file of any format the library knows; returns the map and the format's
-/// name. `scale`: the factor of 8-bit maps (Middlebury 2003-2006), which their bytes do not say.
+/// name. `scale`: the factor of 8-bit maps (Middlebury 2003-2006) or the divisor of 16-bit ones,
+/// which their bytes do not say. `family` (a dataset name as manifests record it: `sintel`,
+/// `crestereo`, `instereo2k`, `fsd`, `vkitti2`, `tartanair`, `spring`, ...) reads the file the
+/// way that dataset's release stores it; `encoding` (a manifest `disp_format`: `png16`,
+/// `sintel-rgb`, `fsd-rgb`, `depth-npy`, ...) names the encoding itself, with `fx` and
+/// `baseline` for depth.
 #[pyfunction]
-#[pyo3(signature = (path, scale=None, invalid="nan"))]
+#[pyo3(signature = (path, scale=None, invalid="nan", family=None, encoding=None, fx=None, baseline=None))]
+#[allow(clippy::too_many_arguments)]
 fn read_disparity<'py>(
     py: Python<'py>,
     path: PathBuf,
     scale: Option<f32>,
     invalid: &str,
+    family: Option<&str>,
+    encoding: Option<&str>,
+    fx: Option<f64>,
+    baseline: Option<f64>,
 ) -> PyRes<(Bound<'py, PyArray2<f32>>, String)> {
-    let read = ReadOptions {
-        scale,
-        ..Default::default()
+    let read = if family.is_none() && encoding.is_none() {
+        ReadOptions {
+            scale,
+            ..Default::default()
+        }
+    } else {
+        let mut e =
+            goat_data::manifest::Entry::new(family.unwrap_or(""), path.clone(), path.clone());
+        let release = family.and_then(goat_data::dataset::release_encoding);
+        if let Some(name) = family.filter(|_| release.is_none()) {
+            let known = goat_data::dataset::info(name)
+                .or_else(|| goat_data::dataset::info(&format!("goat-synth/{name}")))
+                .is_some();
+            if !known {
+                return Err(GoatError::new_err(format!(
+                    "unknown family {name:?} (a dataset name as manifests record it: \
+                     kitti2015, sintel, instereo2k, ...)"
+                )));
+            }
+        }
+        e.disp_format = match encoding {
+            Some(name) => Some(
+                serde_json::from_value(serde_json::Value::String(name.to_string()))
+                    .map_err(|_| GoatError::new_err(format!("unknown encoding {name:?}")))?,
+            ),
+            None => release.map(|(enc, _)| enc),
+        };
+        e.disp_scale = scale.or_else(|| release.and_then(|(_, s)| s.first().copied()));
+        e.fx = fx;
+        e.baseline = baseline;
+        if let Some(p) = e.missing_parameter() {
+            return Err(GoatError::new_err(format!(
+                "{}: reading it as {:?} needs {p}",
+                path.display(),
+                e.disp_format
+                    .map(|f| serde_json::to_value(f).expect("serialisable"))
+            )));
+        }
+        e.disp_left = Some(path.clone());
+        e.read_options(Limits::default())
     };
     let (d, f) = py
         .detach(|| formats::read_disparity(&path, &read))
@@ -582,6 +631,7 @@ fn tool_names() -> Vec<&'static str> {
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GoatError", m.py().get_type::<GoatError>())?;
     m.add_class::<Augment>()?;
+    m.add_class::<dataset::Dataset>()?;
     for f in [
         wrap_pyfunction!(read_disparity, m)?,
         wrap_pyfunction!(write_disparity, m)?,
@@ -601,6 +651,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(run_tool, m)?,
         wrap_pyfunction!(tool_names, m)?,
         wrap_pyfunction!(shard_layout, m)?,
+        wrap_pyfunction!(dataset::scan, m)?,
+        wrap_pyfunction!(dataset::epoch_order, m)?,
+        wrap_pyfunction!(dataset::epoch_share, m)?,
     ] {
         m.add_function(f)?;
     }

@@ -100,6 +100,7 @@ pub mod io;
 mod journal;
 mod labels;
 mod limits;
+pub mod loader;
 pub mod manifest;
 pub mod metrics;
 pub mod model;

@@ -20,7 +20,7 @@ use crate::pairs::{replace_component, DisparityPair};
 mod scan;
 
 /// A family of datasets that share a layout and a ground-truth kind.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Family {
     /// SceneFlow (FlyingThings3D, Monkaa, Driving) and goat-synth's `sceneflow/`.

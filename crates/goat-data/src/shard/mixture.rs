@@ -72,13 +72,20 @@ pub fn sample_bytes(sources: &[Source]) -> usize {
 /// manifest, would not fit one buffer of the allocation limit ([`Limits::max_alloc`]) is
 /// refused before anything is allocated, naming `--mix-samples` and the bound.
 pub fn mix(sources: &[Source], len: Option<usize>) -> Result<Vec<Entry>> {
+    Ok(mix_indexed(sources, len)?
+        .into_iter()
+        .map(|(_, e)| e)
+        .collect())
+}
+
+/// [`mix`], with the index of each sample's source.
+pub fn mix_indexed(sources: &[Source], len: Option<usize>) -> Result<Vec<(usize, Entry)>> {
     if let Some(s) = sources.iter().find(|s| s.entries.is_empty()) {
         return Err(Error::config("mix", format!("{} has no sample", s.name)));
     }
     if sources.is_empty() {
         return Err(Error::config("mix", "no source"));
     }
-    let total: f64 = sources.iter().map(|s| s.weight).sum();
     let len = len.unwrap_or_else(|| sources.iter().map(|s| s.entries.len()).sum());
     let (per, limit) = (sample_bytes(sources), Limits::default().max_alloc);
     let max = (limit / per as u64) as usize;
@@ -92,28 +99,51 @@ pub fn mix(sources: &[Source], len: Option<usize>) -> Result<Vec<Entry>> {
             ),
         ));
     }
-    let mut credit = vec![0.0f64; sources.len()];
-    let mut next = vec![0usize; sources.len()];
+    let weights: Vec<f64> = sources.iter().map(|s| s.weight).collect();
+    let lens: Vec<usize> = sources.iter().map(|s| s.entries.len()).collect();
+    Ok(picks(&weights, &lens, len)
+        .into_iter()
+        .map(|(source, i, round)| {
+            let mut e = sources[source].entries[i].clone();
+            e.key = repeat_key(&e.key, round);
+            (source, e)
+        })
+        .collect())
+}
+
+/// The key of the `round`-th repetition of an entry of key `key` in a mixture: `key` itself the
+/// first time, `{key}_r{round}` after.
+pub fn repeat_key(key: &str, round: usize) -> String {
+    if round == 0 {
+        key.to_string()
+    } else {
+        format!("{key}_r{round}")
+    }
+}
+
+/// The first `len` picks of the smooth weighted round robin over sources of `weights` (each
+/// finite and positive) holding `lens` entries (each at least one): for each sample, its
+/// source, the index of its entry there and the round (how many times that source has started
+/// over).
+pub fn picks(weights: &[f64], lens: &[usize], len: usize) -> Vec<(usize, usize, usize)> {
+    let total: f64 = weights.iter().sum();
+    let mut credit = vec![0.0f64; weights.len()];
+    let mut next = vec![0usize; weights.len()];
     let mut out = Vec::with_capacity(len);
     for _ in 0..len {
-        for (c, s) in credit.iter_mut().zip(sources) {
-            *c += s.weight;
+        for (c, w) in credit.iter_mut().zip(weights) {
+            *c += w;
         }
         // The most credit wins; ties go to the earlier source (a total order: no NaN here).
-        let pick = (0..sources.len())
+        let pick = (0..weights.len())
             .max_by(|&a, &b| credit[a].total_cmp(&credit[b]).then(b.cmp(&a)))
             .expect("a source");
         credit[pick] -= total;
-        let s = &sources[pick];
-        let (round, i) = (next[pick] / s.entries.len(), next[pick] % s.entries.len());
+        let (round, i) = (next[pick] / lens[pick], next[pick] % lens[pick]);
         next[pick] += 1;
-        let mut e = s.entries[i].clone();
-        if round > 0 {
-            e.key = format!("{}_r{round}", e.key);
-        }
-        out.push(e);
+        out.push((pick, i, round));
     }
-    Ok(out)
+    out
 }
 
 #[cfg(test)]

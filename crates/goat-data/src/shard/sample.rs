@@ -3,18 +3,18 @@
 //! computed by the run's convention when the manifest names none) and the metadata, named and
 //! ordered as the layout table ([`super::layout`]) gives them.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use serde_json::{json, Value};
 
 use super::layout::{DISP, DISP_RIGHT, JSON, LEFT, OCC, OCC_RIGHT, RIGHT, VALID};
 use super::ShardOptions;
 use crate::augment::StereoSample;
-use crate::disparity::{DisparityMap, Mask};
+use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, npy};
+use crate::loader::{read_truth, OcclusionRule, Truth};
 use crate::manifest::Entry;
-use crate::occlusion::Convention;
 use crate::paths::InputRoot;
 use crate::Limits;
 
@@ -33,92 +33,8 @@ fn npy_disp(d: &DisparityMap) -> Result<(Vec<u8>, Option<Vec<u8>>)> {
     Ok((bytes, valid))
 }
 
-/// Refuses a disparity map with negative values: a shard holds disparities >= 0 (with 0.0 also
-/// where there is no ground truth), and `verify` rejects any other. Negative maps are what the
-/// SceneFlow DispNet/FlowNet2.0 "subset" stores (negated); training on them silently is worse
-/// than a sample left out with its file named.
-fn check_not_negative(d: &DisparityMap) -> Result<()> {
-    let (count, least) = negatives(d.data());
-    if count > 0 {
-        return Err(Error::decode(
-            "shard",
-            format!(
-                "{count} negative disparities (the least {least}); shards hold disparities >= 0 \
-                 (the SceneFlow DispNet subset stores them negated)"
-            ),
-        ));
-    }
-    Ok(())
-}
-
-/// How many of `values` are negative (`-0.0` is not), and the least of them (0.0 if none).
-pub(super) fn negatives(values: &[f32]) -> (usize, f32) {
-    values
-        .iter()
-        .filter(|v| **v < 0.0)
-        .fold((0, 0.0f32), |(n, m), &v| (n + 1, m.min(v)))
-}
-
 /// A sample's tar members: field name (`left.png`, `disp.npy`, ...) and bytes, in order.
 pub(super) type Members = Vec<(String, Vec<u8>)>;
-
-/// A sample's ground truth as read from its files, or computed (the occlusion masks, by the
-/// run's convention, when the manifest names none).
-struct Truth {
-    disp_left: Option<DisparityMap>,
-    disp_right: Option<DisparityMap>,
-    occ_left: Option<Mask>,
-    occ_right: Option<Mask>,
-    convention: Option<Convention>,
-}
-
-/// Reads `e`'s disparities and masks, each limited to the images' size `size` (larger ones are
-/// refused from their headers), and computes the masks from both disparities when none is named.
-fn read_truth(
-    root: &InputRoot,
-    e: &Entry,
-    size: (usize, usize),
-    left_path: &Path,
-    opts: &ShardOptions,
-) -> Result<Truth> {
-    let limits = Limits::default().within(size.0 as u32, size.1 as u32);
-    let read = e.read_options(limits);
-    let disp = |p: &Option<PathBuf>| {
-        p.as_ref()
-            .map(|p| {
-                let path = root.resolve(p)?;
-                let (d, _) = formats::read_disparity(&path, &read)?;
-                check_not_negative(&d).map_err(|e| e.at(&path))?;
-                Ok(d)
-            })
-            .transpose()
-    };
-    let mask = |p: &Option<PathBuf>| {
-        p.as_ref()
-            .map(|p| formats::read_occlusion_mask(&root.resolve(p)?, &limits).map(|m| m.occluded))
-            .transpose()
-    };
-    let mut t = Truth {
-        disp_left: disp(&e.disp_left)?,
-        disp_right: disp(&e.disp_right)?,
-        occ_left: mask(&e.occ_left)?,
-        occ_right: mask(&e.occ_right)?,
-        convention: e.occ_convention,
-    };
-    if t.occ_left.is_none() {
-        if let (Some(l), Some(r)) = (&t.disp_left, &t.disp_right) {
-            let (ll, lr) = opts
-                .convention
-                .check()
-                .run(l, r)
-                .map_err(|err| err.at(left_path))?;
-            t.occ_left = Some(ll.occlusion_mask());
-            t.occ_right = Some(lr.occlusion_mask());
-            t.convention = Some(opts.convention);
-        }
-    }
-    Ok(t)
-}
 
 /// Builds one sample's members (name suffix, bytes), in the order they are written.
 pub(super) fn build_sample(
@@ -143,7 +59,16 @@ pub(super) fn build_sample(
         size(&right_bytes, &right_path)?,
     );
     formats::image::check_pair_size("shard", (&left_path, ls), (&right_path, rs))?;
-    let truth = read_truth(root, e, ls, &left_path, opts)?;
+    // Masks from the files the entry names, else from the run's check of both views (shards
+    // leave one-view samples without masks).
+    let truth = read_truth(
+        root,
+        e,
+        ls,
+        OcclusionRule::FilesOrCheck(opts.convention),
+        opts.convention,
+        &Default::default(),
+    )?;
     let convention = truth.convention;
     let limits = Limits::default();
     let is_png = |b: &[u8]| b.starts_with(b"\x89PNG");
@@ -192,6 +117,7 @@ pub(super) fn build_sample(
                 occ_left: s.occ_left,
                 occ_right: s.occ_right,
                 convention,
+                ..Truth::default()
             };
             (lp, rp, (truth, size), log)
         }

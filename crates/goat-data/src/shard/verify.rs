@@ -11,11 +11,11 @@ use super::hash::{self, HashAlgorithm};
 use super::index::{Index, IndexEntry};
 use super::layout::{self, MemberKind, INDEX_FILE, LEFT, MEMBERS};
 use super::plan::key_invalid;
-use super::sample::negatives;
 use super::write::SampleListing;
 use crate::error::{Error, Result};
 use crate::formats::{self, npy};
 use crate::io::read_file;
+use crate::loader::negatives;
 use crate::paths::is_plain_relative;
 use crate::Limits;
 

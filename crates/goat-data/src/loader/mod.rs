@@ -1,0 +1,503 @@
+//! Training samples read straight from a dataset tree: both images, the disparities with their
+//! validity, occlusion masks by a named rule, and the augmentation, for one manifest entry at a
+//! time (what the Python `StereoDataset` and the shard writer decode), and the order in which an
+//! epoch visits them ([`order`]).
+//!
+//! Where the occlusion of a sample comes from ([`OcclusionRule::Auto`], `docs/python.md`):
+//! the occlusion masks the entry names (a dataset's own, as Sintel's, or pseudo masks of
+//! `goat-occgen flip`); else the left-right check of both views' disparities, by GOAT's
+//! (STTR's) convention unless another is given, bit for bit what `goat-occgen goat` and
+//! `goat-shards` compute; else a Middlebury-style `mask0nocc.png` the dataset ships (ETH3D,
+//! MiddEval3: 128 = occluded); else, for dense left ground truth, the left-only rule
+//! ([`crate::LeftOnly`], `docs/left-only.md`); else none (the sparse LiDAR ground truth of
+//! KITTI, DrivingStereo and Argoverse, where no rule is exact).
+//!
+//! A sample's randomness (its augmentation and crop) is keyed on the run seed, the epoch and the
+//! sample's key ([`augment_key`]), never on which process or thread decodes it.
+
+pub mod order;
+mod samples;
+
+pub use samples::{Samples, Source};
+
+use std::path::{Path, PathBuf};
+
+use serde::Serialize;
+use serde_json::Value;
+
+use crate::augment::{Op, Pipeline, StereoSample};
+use crate::disparity::{DisparityMap, Mask};
+use crate::error::{Error, Result};
+use crate::formats;
+use crate::manifest::Entry;
+use crate::occlusion::{Convention, LeftOnly};
+use crate::paths::InputRoot;
+use crate::Limits;
+
+/// How a sample gets its occlusion masks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum OcclusionRule {
+    /// The first that applies: the entry's occlusion mask files, the left-right check of both
+    /// views' disparities, its Middlebury-style `nocc_left` mask, the left-only rule on dense
+    /// left ground truth, none.
+    Auto,
+    /// Only the entry's mask files (occlusion masks, else `nocc_left`; none where it names
+    /// none).
+    Files,
+    /// The entry's occlusion mask files, else the left-right check by this convention (what
+    /// `goat-shards write` does: one-view samples get no masks).
+    FilesOrCheck(Convention),
+    /// The left-right check by this convention (none without both views' disparities).
+    Check(Convention),
+    /// The left-only rule on the left disparity (an error on sparse ground truth).
+    LeftOnly,
+    /// No occlusion masks.
+    None,
+}
+
+impl OcclusionRule {
+    /// Parses `auto`, `files`, `sttr`, `middlebury`, `left-only` or `none`.
+    pub fn parse(name: &str) -> Result<Self> {
+        Ok(match name {
+            "auto" => Self::Auto,
+            "files" => Self::Files,
+            "sttr" => Self::Check(Convention::Sttr),
+            "middlebury" => Self::Check(Convention::Middlebury),
+            "left-only" | "left_only" => Self::LeftOnly,
+            "none" => Self::None,
+            _ => {
+                return Err(Error::config(
+                    "occlusion",
+                    format!(
+                        "unknown occlusion rule {name:?} (auto, files, sttr, middlebury, \
+                         left-only, none)"
+                    ),
+                ))
+            }
+        })
+    }
+}
+
+/// Where a sample's masks came from, as its metadata records it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OcclusionSource {
+    /// The mask files the entry names.
+    Files,
+    /// The left-right check by this convention.
+    Check(Convention),
+    /// The left-only rule.
+    LeftOnly,
+    /// No masks: none named, no right-view disparity, and the left one too sparse for the
+    /// left-only rule (or the rule asked for none).
+    None,
+}
+
+impl OcclusionSource {
+    /// The name the metadata records (`files`, `sttr`, `middlebury`, `left-only`, `none`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Files => "files",
+            Self::Check(c) => c.name(),
+            Self::LeftOnly => LeftOnly::NAME,
+            Self::None => "none",
+        }
+    }
+}
+
+/// How [`read_sample`] reads and augments a sample.
+#[derive(Debug, Clone)]
+pub struct SampleOptions {
+    /// Where the occlusion masks come from.
+    pub occlusion: OcclusionRule,
+    /// The convention of [`OcclusionRule::Auto`]'s left-right check (GOAT's: STTR's).
+    pub convention: Convention,
+    /// The left-only rule's parameters.
+    pub left_only: LeftOnly,
+    /// The augmentation, applied after reading (a crop is its last op: [`with_crop`]).
+    pub pipeline: Option<Pipeline>,
+    /// The run seed of the augmentation.
+    pub seed: u64,
+    /// Decoding limits.
+    pub limits: Limits,
+}
+
+impl Default for SampleOptions {
+    fn default() -> Self {
+        Self {
+            occlusion: OcclusionRule::Auto,
+            convention: Convention::Sttr,
+            left_only: LeftOnly::default(),
+            pipeline: None,
+            seed: 0,
+            limits: Limits::default(),
+        }
+    }
+}
+
+/// `pipeline` (none: an empty one) with a random crop of `[height, width]` as its last op.
+pub fn with_crop(pipeline: Option<Pipeline>, crop: Option<[u32; 2]>) -> Result<Option<Pipeline>> {
+    let Some(size) = crop else {
+        return Ok(pipeline);
+    };
+    let mut p = pipeline.unwrap_or_else(|| Pipeline { ops: Vec::new() });
+    p.ops.push(Op::RandomCrop { size });
+    p.validate()?;
+    Ok(Some(p))
+}
+
+/// The key a sample's augmentation is drawn with in `epoch`: `{key}/epoch{epoch}` (the shard
+/// writer's is `{key}/copy{copy}`).
+pub fn augment_key(key: &str, epoch: u64) -> String {
+    format!("{key}/epoch{epoch}")
+}
+
+/// One decoded training sample.
+#[derive(Debug, Clone)]
+pub struct Sample {
+    /// Images, disparities (NaN where there is no ground truth) and masks, augmented.
+    pub data: StereoSample,
+    /// Where the masks came from.
+    pub occlusion: OcclusionSource,
+    /// The augmentation's record, one value per op (empty without augmentation).
+    pub augmentation: Vec<Value>,
+}
+
+/// A sample's ground truth as read from its files, or computed.
+#[derive(Debug, Default)]
+pub struct Truth {
+    /// Left-view disparity.
+    pub disp_left: Option<DisparityMap>,
+    /// Right-view disparity.
+    pub disp_right: Option<DisparityMap>,
+    /// Left occlusion mask.
+    pub occ_left: Option<Mask>,
+    /// Right occlusion mask.
+    pub occ_right: Option<Mask>,
+    /// Where the masks came from.
+    pub source: Option<OcclusionSource>,
+    /// The convention of the masks, where the entry or the check says.
+    pub convention: Option<Convention>,
+}
+
+/// Refuses a disparity map with negative values: training data holds disparities >= 0, and a
+/// negative map is what the SceneFlow DispNet/FlowNet2.0 "subset" stores (negated); training on
+/// it silently is worse than an error naming the file.
+pub fn check_not_negative(d: &DisparityMap) -> Result<()> {
+    let (count, least) = negatives(d.data());
+    if count > 0 {
+        return Err(Error::decode(
+            "sample",
+            format!(
+                "{count} negative disparities (the least {least}); training data holds \
+                 disparities >= 0 (the SceneFlow DispNet subset stores them negated)"
+            ),
+        ));
+    }
+    Ok(())
+}
+
+/// How many of `values` are negative (`-0.0` is not), and the least of them (0.0 if none).
+pub fn negatives(values: &[f32]) -> (usize, f32) {
+    values
+        .iter()
+        .filter(|v| **v < 0.0)
+        .fold((0, 0.0f32), |(n, m), &v| (n + 1, m.min(v)))
+}
+
+/// Reads `e`'s disparities and masks, each limited to the images' size `size` (larger ones are
+/// refused from their headers), and computes the masks by `rule` (`convention` for
+/// [`OcclusionRule::Auto`]'s check; the left-only rule with `left_only`'s parameters). Errors
+/// name the file.
+pub fn read_truth(
+    root: &InputRoot,
+    e: &Entry,
+    size: (usize, usize),
+    rule: OcclusionRule,
+    convention: Convention,
+    left_only: &LeftOnly,
+) -> Result<Truth> {
+    let limits = Limits::default().within(size.0 as u32, size.1 as u32);
+    let read = e.read_options(limits);
+    let disp = |p: &Option<PathBuf>| {
+        p.as_ref()
+            .map(|p| {
+                let path = root.resolve(p)?;
+                let (d, _) = formats::read_disparity(&path, &read)?;
+                check_not_negative(&d).map_err(|e| e.at(&path))?;
+                Ok(d)
+            })
+            .transpose()
+    };
+    let mask = |p: &Option<PathBuf>| {
+        p.as_ref()
+            .map(|p| formats::read_occlusion_mask(&root.resolve(p)?, &limits).map(|m| m.occluded))
+            .transpose()
+    };
+    let mut t = Truth {
+        disp_left: disp(&e.disp_left)?,
+        disp_right: disp(&e.disp_right)?,
+        ..Truth::default()
+    };
+    let files = matches!(
+        rule,
+        OcclusionRule::Auto | OcclusionRule::Files | OcclusionRule::FilesOrCheck(_)
+    );
+    if files {
+        t.occ_left = mask(&e.occ_left)?;
+        t.occ_right = mask(&e.occ_right)?;
+        if t.occ_left.is_some() || (rule == OcclusionRule::Files && e.nocc_left.is_none()) {
+            t.source = Some(if t.occ_left.is_some() || t.occ_right.is_some() {
+                OcclusionSource::Files
+            } else {
+                OcclusionSource::None
+            });
+            t.convention = e.occ_convention;
+            return Ok(t);
+        }
+    }
+    let at = || root.path().join(e.disp_left.as_deref().unwrap_or(&e.left));
+    let check = match rule {
+        OcclusionRule::Auto => Some(convention),
+        OcclusionRule::Check(c) | OcclusionRule::FilesOrCheck(c) => Some(c),
+        _ => None,
+    };
+    if let (Some(c), Some(l), Some(r)) = (check, &t.disp_left, &t.disp_right) {
+        let (ll, lr) = c.check().run(l, r).map_err(|err| err.at(&at()))?;
+        t.occ_left = Some(ll.occlusion_mask());
+        t.occ_right = Some(lr.occlusion_mask());
+        t.source = Some(OcclusionSource::Check(c));
+        t.convention = Some(c);
+        return Ok(t);
+    }
+    // A Middlebury-style mask the dataset ships (ETH3D's and MiddEval3's `mask0nocc.png`, 128 =
+    // occluded), where no check of both views is possible: GOAT's masks of scenes with both
+    // views come from the check, whose convention the mask's is not.
+    if matches!(rule, OcclusionRule::Auto | OcclusionRule::Files) && t.occ_right.is_none() {
+        if let Some(p) = &e.nocc_left {
+            let labels = formats::read_middlebury_mask(&root.resolve(p)?, &limits)?;
+            t.occ_left = Some(labels.occlusion_mask());
+            t.source = Some(OcclusionSource::Files);
+            t.convention = Some(Convention::Middlebury);
+            return Ok(t);
+        }
+    }
+    let left_only_applies = match rule {
+        OcclusionRule::LeftOnly => true,
+        OcclusionRule::Auto => {
+            t.occ_right.is_none()
+                && t.disp_left
+                    .as_ref()
+                    .is_some_and(|l| left_only.check_density(l).is_ok())
+        }
+        _ => false,
+    };
+    if left_only_applies {
+        let l = t.disp_left.as_ref().ok_or_else(|| {
+            Error::config(
+                "occlusion",
+                "the left-only rule needs a left disparity; the entry has none",
+            )
+            .at(&root.path().join(&e.left))
+        })?;
+        t.occ_left = Some(
+            left_only
+                .run(l)
+                .map_err(|err| err.at(&at()))?
+                .occlusion_mask(),
+        );
+        t.source = Some(OcclusionSource::LeftOnly);
+        return Ok(t);
+    }
+    t.source = Some(if t.occ_right.is_some() {
+        OcclusionSource::Files
+    } else {
+        OcclusionSource::None
+    });
+    t.convention = e.occ_convention;
+    Ok(t)
+}
+
+/// The width and height an image's header declares, naming the file on error.
+fn header_size(bytes: &[u8], path: &Path) -> Result<(usize, usize)> {
+    formats::image::header_size(bytes)
+        .map(|(w, h)| (w as usize, h as usize))
+        .map_err(|e| e.at(path))
+}
+
+/// Reads, checks and augments `e` (paths relative to `root`) for `epoch`.
+pub fn read_sample(
+    root: &InputRoot,
+    e: &Entry,
+    epoch: u64,
+    opts: &SampleOptions,
+) -> Result<Sample> {
+    let (left_path, right_path) = (root.resolve(&e.left)?, root.resolve(&e.right)?);
+    let limits = &opts.limits;
+    let left_bytes = crate::io::read_file_limited(&left_path, limits)?;
+    let right_bytes = crate::io::read_file_limited(&right_path, limits)?;
+    // Sizes from the headers first: a pair that disagrees is refused before anything is decoded.
+    let ls = header_size(&left_bytes, &left_path)?;
+    let rs = header_size(&right_bytes, &right_path)?;
+    formats::image::check_pair_size("sample", (&left_path, ls), (&right_path, rs))?;
+    let truth = read_truth(
+        root,
+        e,
+        ls,
+        opts.occlusion,
+        opts.convention,
+        &opts.left_only,
+    )?;
+    let decode = |b: &[u8], p: &Path| {
+        formats::image::decode(b, limits)
+            .map(|i| i.into_rgb8())
+            .map_err(|err| err.at(p))
+    };
+    let (l, r) = (
+        decode(&left_bytes, &left_path)?,
+        decode(&right_bytes, &right_path)?,
+    );
+    drop((left_bytes, right_bytes));
+    let mut s = StereoSample::new(l, r).map_err(|err| err.at(&left_path))?;
+    s.disp_left = truth.disp_left;
+    s.disp_right = truth.disp_right;
+    s.occ_left = truth.occ_left;
+    s.occ_right = truth.occ_right;
+    s.check().map_err(|err| err.at(&left_path))?;
+    let mut augmentation = Vec::new();
+    if let Some(p) = &opts.pipeline {
+        let (out, log) = p
+            .apply_owned(s, opts.seed, &augment_key(&e.key, epoch))
+            .map_err(|err| err.at(&left_path))?;
+        s = out;
+        augmentation = log;
+    }
+    Ok(Sample {
+        data: s,
+        occlusion: truth.source.unwrap_or(OcclusionSource::None),
+        augmentation,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn synth_tree(layout: crate::synth::Layout) -> (tempfile::TempDir, Vec<Entry>) {
+        let dir = tempfile::tempdir().unwrap();
+        let cfg = crate::synth::SynthConfig {
+            width: 64,
+            height: 48,
+            max_disparity: 12.0,
+            ..Default::default()
+        };
+        crate::synth::write_dataset(
+            dir.path(),
+            &cfg,
+            2,
+            &[layout],
+            Default::default(),
+            false,
+            &crate::batch::NoProgress,
+        )
+        .unwrap();
+        let entries = crate::dataset::scan(dir.path()).unwrap();
+        assert!(!entries.is_empty(), "{layout:?}");
+        (dir, entries)
+    }
+
+    #[test]
+    fn auto_takes_files_then_the_check_then_the_left_only_rule() {
+        let (dir, entries) = synth_tree(crate::synth::Layout::Sceneflow);
+        let root = InputRoot::new(dir.path(), false).unwrap();
+        let e = &entries[0];
+        assert!(e.disp_right.is_some());
+        let s = read_sample(&root, e, 0, &SampleOptions::default()).unwrap();
+        assert_eq!(s.occlusion, OcclusionSource::Check(Convention::Sttr));
+        // The same masks as the check run on the files directly.
+        let read = |p: &Path| {
+            formats::read_disparity(&dir.path().join(p), &Default::default())
+                .unwrap()
+                .0
+        };
+        let (l, r) = (
+            read(e.disp_left.as_ref().unwrap()),
+            read(e.disp_right.as_ref().unwrap()),
+        );
+        let (ll, _) = Convention::Sttr.check().run(&l, &r).unwrap();
+        assert_eq!(s.data.occ_left.as_ref().unwrap(), &ll.occlusion_mask());
+        // Without the right view: the left-only rule on the dense left map.
+        let mut one = e.clone();
+        one.disp_right = None;
+        let s1 = read_sample(&root, &one, 0, &SampleOptions::default()).unwrap();
+        assert_eq!(s1.occlusion, OcclusionSource::LeftOnly);
+        assert_eq!(
+            s1.data.occ_left.unwrap(),
+            LeftOnly::default().run(&l).unwrap().occlusion_mask()
+        );
+        assert!(s1.data.occ_right.is_none());
+        // Asked for none.
+        let none = SampleOptions {
+            occlusion: OcclusionRule::None,
+            ..Default::default()
+        };
+        let s2 = read_sample(&root, e, 0, &none).unwrap();
+        assert_eq!(s2.occlusion, OcclusionSource::None);
+        assert!(s2.data.occ_left.is_none());
+    }
+
+    #[test]
+    fn crops_are_keyed_on_seed_epoch_and_key() {
+        let (dir, entries) = synth_tree(crate::synth::Layout::Sceneflow);
+        let root = InputRoot::new(dir.path(), false).unwrap();
+        let opts = SampleOptions {
+            pipeline: with_crop(None, Some([16, 24])).unwrap(),
+            seed: 3,
+            ..Default::default()
+        };
+        let a = read_sample(&root, &entries[0], 0, &opts).unwrap();
+        assert_eq!(a.data.size(), (24, 16));
+        let again = read_sample(&root, &entries[0], 0, &opts).unwrap();
+        assert_eq!(a.data, again.data);
+        let windows: std::collections::HashSet<String> = (0..8)
+            .map(|epoch| {
+                let s = read_sample(&root, &entries[0], epoch, &opts).unwrap();
+                s.augmentation[0].to_string()
+            })
+            .collect();
+        assert!(windows.len() > 1, "the crop changes with the epoch");
+        assert!(with_crop(None, Some([0, 4])).is_err());
+    }
+
+    #[test]
+    fn negative_disparities_are_refused_and_sparse_ground_truth_gets_no_left_only_mask() {
+        assert_eq!(negatives(&[1.0, -2.0, -0.0, -1.0]), (2, -2.0));
+        assert!(check_not_negative(&DisparityMap::new(2, 1, vec![1.0, -3.0]).unwrap()).is_err());
+        // goat-synth's KITTI ground truth is LiDAR-sparse, like KITTI's.
+        let (dir, entries) = synth_tree(crate::synth::Layout::Kitti2015);
+        let root = InputRoot::new(dir.path(), false).unwrap();
+        let e = &entries[0];
+        let auto = read_sample(&root, e, 0, &SampleOptions::default()).unwrap();
+        assert_eq!(auto.occlusion, OcclusionSource::None);
+        assert!(auto.data.occ_left.is_none() && auto.data.disp_left.is_some());
+        let opts = SampleOptions {
+            occlusion: OcclusionRule::LeftOnly,
+            ..Default::default()
+        };
+        let err = read_sample(&root, e, 0, &opts).unwrap_err();
+        assert!(
+            matches!(
+                err.problem(),
+                Some(crate::Problem::SparseGroundTruth { .. })
+            ),
+            "{err}"
+        );
+        let p = dir.path().join(e.disp_left.as_ref().unwrap());
+        assert!(err.to_string().contains(&p.display().to_string()), "{err}");
+        assert!(OcclusionRule::parse("nope").is_err());
+        assert_eq!(
+            OcclusionRule::parse("left-only").unwrap(),
+            OcclusionRule::LeftOnly
+        );
+    }
+}

@@ -1,0 +1,375 @@
+"""goat_data.StereoDataset, StereoSampler, scan, read_sample and collate against the goat-*
+tools and the exact ground truth of goat-synth, on every family goat-synth writes and on the
+real samples in ../shared/data. No torch: workers are tested with multiprocessing (the
+DataLoader checks run in the parity environment, tools/parity/dataloader_check.py)."""
+
+import hashlib
+import json
+import multiprocessing as mp
+import os
+import pathlib
+import pickle
+import random
+import re
+import shutil
+import warnings
+
+import numpy as np
+import pytest
+
+import goat_data
+from goat_data import shards
+from test_goat_data import REPO, shared, tool
+
+GOLDEN = pathlib.Path(__file__).parent / "golden" / "dataset.json"
+
+# What each family's encoding can hold, in pixels: a decoded disparity is within this of
+# goat-synth's exact one (float32 in the SceneFlow layout) for the same scene. A reader that
+# used another scale (InStereo2K at 1024, FSD's packing at 256) is off by far more.
+TOLERANCE = {
+    "kitti": 1 / 256, "kitti2012": 1 / 256, "kitti2015": 1 / 256, "drivingstereo": 1 / 256,
+    "argoverse": 1 / 256, "crestereo": 1 / 32, "instereo2k": 1 / 100, "middlebury2005": 0.5,
+    "middlebury2006": 0.5, "sintel": 1e-3, "fsd": 1e-3, "fallingthings": 0.05,
+    "vkitti2": 0.05, "tartanair": 1e-3, "spring": 1e-4, "booster": 1e-4,
+}
+
+
+@pytest.fixture(scope="module")
+def every_layout(tmp_path_factory):
+    d = tmp_path_factory.mktemp("every")
+    tool("goat-synth", "--out", d, "--count", 2, "--width", 160, "--height", 96,
+         "--max-disparity", 30, "--seed", 5, "--layout", "all", "--quiet")
+    return d
+
+
+def digest(*arrays):
+    h = hashlib.blake2b(digest_size=12)
+    for a in arrays:
+        h.update(str(a.dtype).encode() + str(a.shape).encode())
+        h.update(np.ascontiguousarray(a).tobytes())
+    return h.hexdigest()
+
+
+def sample_digest(s):
+    return digest(*(s[k] for k in sorted(s) if k != "meta"))
+
+
+def test_scan_lists_what_goat_manifest_scan_lists(every_layout):
+    want = [json.loads(line) for line in
+            tool("goat-manifest", "scan", every_layout).stdout.splitlines() if line]
+    got = goat_data.scan(every_layout)
+    assert got == want and len(got) == 52
+    kitti = [json.loads(line) for line in
+             tool("goat-manifest", "scan", every_layout, "--layout", "kitti").stdout.splitlines()]
+    assert goat_data.scan(every_layout, family="kitti") == kitti and len(kitti) == 6
+    assert len(goat_data.scan(every_layout, family="goat-synth")) == 52
+    with pytest.raises(goat_data.GoatError, match="unknown family"):
+        goat_data.scan(every_layout, family="kitty")
+
+
+def scene_index(ds):
+    """goat-synth's scene index of each sample: its rank among its dataset's keys (scene i's
+    names sort i-th in every layout; Sintel's two passes are one scene)."""
+    keys = {}
+    for i in range(len(ds)):
+        r = ds.record(i)
+        keys.setdefault(r["dataset"], set()).add(r["key"].replace("final_", "clean_"))
+    ranks = {d: {k: n for n, k in enumerate(sorted(v))} for d, v in keys.items()}
+    return [ranks[ds.record(i)["dataset"]][ds.record(i)["key"].replace("final_", "clean_")]
+            for i in range(len(ds))]
+
+
+def test_every_family_decodes_to_the_exact_disparity_and_its_golden_hashes(every_layout):
+    """Each family's files read through its own encoding equal goat-synth's exact disparity
+    within what the encoding holds, and every decoded array's hash is the pinned one."""
+    ds = goat_data.StereoDataset(every_layout, invalid="nan")
+    scene = scene_index(ds)
+    truth = {}
+    for i in range(len(ds)):
+        r = ds.record(i)
+        if r["dataset"] == "goat-synth/sceneflow":
+            truth[scene[i]] = goat_data.read_disparity(every_layout / r["disp_left"])[0]
+    assert sorted(truth) == [0, 1]
+    hashes, checked = {}, set()
+    for i in range(len(ds)):
+        s = ds[i]
+        key, family = s["meta"]["key"], s["meta"]["dataset"].split("/")[1]
+        hashes[key] = sample_digest(s)
+        if "gt_disp" not in s:
+            assert family == "holopix50k"
+            continue
+        d, t = s["gt_disp"], truth[scene[i]]
+        if d.shape != t.shape:
+            continue
+        valid = np.isfinite(d)
+        assert np.array_equal(valid, s["valid"])
+        err = np.abs(d[valid] - t[valid])
+        tol = TOLERANCE.get(family, 1e-5)
+        assert valid.sum() > 0.05 * d.size and err.max() <= tol, (key, err.max(), tol)
+        checked.add(family)
+    assert len(checked) >= 20, sorted(checked)
+    if os.environ.get("GOAT_UPDATE_GOLDEN") == "1":
+        GOLDEN.parent.mkdir(exist_ok=True)
+        GOLDEN.write_text(json.dumps({"every_layout": hashes}, indent=1, sort_keys=True) + "\n")
+    want = json.loads(GOLDEN.read_text())["every_layout"]
+    assert hashes == want
+
+
+def test_read_disparity_reads_each_family_encoding_as_the_dataset_does(every_layout):
+    ds = goat_data.StereoDataset(every_layout, invalid="nan", occlusion=None)
+    by_family = {}
+    for i in range(len(ds)):
+        r = ds.record(i)
+        by_family.setdefault(r["dataset"].split("/")[1], r)
+    n = 0
+    for family, r in sorted(by_family.items()):
+        if "disp_left" not in r:
+            continue
+        s = ds[ds.keys().index(r["key"])]
+        got, _ = goat_data.read_disparity(every_layout / r["disp_left"], family=family,
+                                          fx=r.get("fx"), baseline=r.get("baseline"),
+                                          scale=r.get("disp_scale"))
+        assert np.array_equal(np.isnan(got), np.isnan(s["gt_disp"])), family
+        assert np.array_equal(np.nan_to_num(got), np.nan_to_num(s["gt_disp"])), family
+        n += 1
+    assert n >= 22
+    # The traps: InStereo2K is /100 (torchvision divides by 1024), CREStereo /32.
+    r = by_family["instereo2k"]
+    raw, _ = goat_data.read_disparity(every_layout / r["disp_left"], encoding="png16", scale=1.0)
+    d, _ = goat_data.read_disparity(every_layout / r["disp_left"], family="instereo2k")
+    v = np.isfinite(d)
+    assert np.allclose(raw[v] / 100, d[v]) and not np.allclose(raw[v] / 1024, d[v])
+    with pytest.raises(goat_data.GoatError, match="needs fx"):
+        goat_data.read_disparity(every_layout / by_family["vkitti2"]["disp_left"], family="vkitti2")
+    with pytest.raises(goat_data.GoatError, match="unknown encoding"):
+        goat_data.read_disparity(every_layout / r["disp_left"], encoding="png17")
+
+
+def test_masks_are_the_tools_masks(every_layout, tmp_path):
+    """Both-view families: the STTR check of goat-occgen lr (and goat-occgen goat); dense one-view
+    ground truth: goat-occgen left-only; Sintel: its own masks."""
+    out = tmp_path / "lr"
+    tool("goat-occgen", "lr", every_layout / "sceneflow", "--out", out, "--format", "npy",
+         "--convention", "sttr", "--quiet")
+    ds = goat_data.StereoDataset(every_layout / "sceneflow")
+    for i in range(len(ds)):
+        s = ds[i]
+        rel = s["meta"]["files"]["disp_left"].relative_to(every_layout / "sceneflow")
+        stem = str(rel).replace("disparity", "occlusion")[: -len(".pfm")]
+        assert s["meta"]["occlusion"] == "sttr"
+        assert np.array_equal(s["occu_left"], np.load(out / (stem + ".npy")))
+        assert np.array_equal(s["occu_right"], np.load(out / (stem.replace("/left/", "/right/") + ".npy")))
+    lo = tmp_path / "left-only"
+    tool("goat-occgen", "left-only", every_layout / "fsd", "--out", lo, "--format", "npy", "--quiet")
+    ds = goat_data.StereoDataset(every_layout / "fsd")
+    for i in range(len(ds)):
+        s = ds[i]
+        rel = pathlib.Path(s["meta"]["files"]["disp_left"]).relative_to(every_layout / "fsd")
+        assert s["meta"]["occlusion"] == "left-only"
+        mask = lo / str(rel.with_suffix(".npy")).replace("disparity", "occlusion")
+        assert np.array_equal(s["occu_left"], np.load(mask))
+    sintel = goat_data.StereoDataset(every_layout, family="sintel")
+    s = sintel[0]
+    assert s["meta"]["occlusion"] == "files"
+    assert np.array_equal(s["occu_left"], goat_data.read_mask(s["meta"]["files"]["occ_left"]))
+    # KITTI's LiDAR-sparse ground truth gets no mask unless one is asked for by name (refused).
+    kitti = goat_data.StereoDataset(every_layout, family="kitti")
+    assert "occu_left" not in kitti[0] and kitti[0]["meta"]["occlusion"] == "none"
+    with pytest.raises(goat_data.GoatError, match="sparse"):
+        goat_data.StereoDataset(every_layout, family="kitti", occlusion="left-only")[0]
+
+
+def test_real_samples_read_with_their_masks():
+    data = shared()
+    n = 0
+    for folder in sorted(p for p in data.iterdir() if p.is_dir()):
+        recs = goat_data.scan(folder)
+        if not recs:
+            continue
+        ds = goat_data.StereoDataset(folder, invalid="nan")
+        assert len(ds) == len(recs)
+        for i in range(len(ds)):
+            s = ds[i]
+            r = ds.record(i)
+            assert s["img_left"].dtype == np.uint8 and s["img_left"].ndim == 3
+            if "disp_left" in r:
+                want, _ = goat_data.read_disparity(
+                    folder / r["disp_left"], family=r["dataset"] if r.get("disp_format") else None,
+                    scale=r.get("disp_scale"), fx=r.get("fx"), baseline=r.get("baseline"))
+                assert np.array_equal(np.nan_to_num(want), np.nan_to_num(s["gt_disp"])), r["key"]
+                assert s["valid"].sum() == np.isfinite(want).sum()
+            if r["dataset"] == "middeval3":
+                assert s["meta"]["occlusion"] == "files"
+                lo = goat_data.StereoDataset(folder, occlusion="left-only")[i]
+                assert lo["meta"]["occlusion"] == "left-only"
+                assert 0 < lo["occu_left"].sum() < lo["occu_left"].size
+            if r["dataset"] in ("kitti2015", "drivingstereo", "argoverse"):
+                assert s["meta"]["occlusion"] == "none"
+            n += 1
+    assert n >= 8, n
+
+
+def read_items(state, items):
+    ds = pickle.loads(state)
+    return [sample_digest(s) for s in ds.__getitems__(items)]
+
+
+@pytest.mark.parametrize("method", ["fork", "spawn"])
+def test_workers_of_either_start_method_read_the_same_bytes(every_layout, method):
+    ds = goat_data.StereoDataset(every_layout / "sceneflow", crop=(48, 64), seed=3, threads=2,
+                                 augment={"ops": [{"op": "vertical_flip", "prob": 0.5}]})
+    items = [(e, i) for e in (0, 1) for i in range(len(ds))]
+    # The parent uses its Rust thread pool before forking: the children must not hang.
+    want = [sample_digest(s) for s in ds.__getitems__(items)]
+    state = pickle.dumps(ds)
+    ctx = mp.get_context(method)
+    with ctx.Pool(2) as pool:
+        parts = [items[k::2] for k in range(2)]
+        got = pool.starmap_async(read_items, [(state, p) for p in parts]).get(timeout=120)
+    merged = dict(zip(parts[0], got[0])) | dict(zip(parts[1], got[1]))
+    assert [merged[i] for i in items] == want
+    # The epoch changes the crop; the thread count does not change the bytes.
+    assert want[: len(ds)] != want[len(ds):]
+    one = pickle.loads(state)
+    assert [sample_digest(s) for s in goat_data.StereoDataset(
+        every_layout / "sceneflow", crop=(48, 64), seed=3, threads=1,
+        augment={"ops": [{"op": "vertical_flip", "prob": 0.5}]}).__getitems__(items)] == want
+    assert sample_digest(one[(1, 1)]) == want[len(ds) + 1]
+
+
+def test_a_resumed_epoch_reads_every_sample_once_at_any_world_size():
+    n, seed, batch = 103, 11, 4
+    rng = random.Random(5)
+    for trial in range(5):
+        seen = []
+        world = [rng.choice([1, 2, 4]), 1, 3]
+        state = None
+        for phase, ws in enumerate(world):
+            samplers = [goat_data.StereoSampler(n, seed=seed, rank=r, world_size=ws)
+                        for r in range(ws)]
+            for s in samplers:
+                s.set_epoch(2)
+                if state is not None:
+                    s.load_state_dict(state)
+            iters = [iter(s) for s in samplers]
+            # A DataLoader with 4 workers and prefetch_factor 2 fetches 8 batches ahead: the
+            # sampler gives them out, the loop consumes fewer.
+            steps = rng.randint(0, len(samplers[0]) // batch) if phase < 2 else None
+            fetched = [[next(it, None) for _ in range(8 * batch)] for it in iters]
+            consumed = 0
+            while steps is None or consumed < steps:
+                got = []
+                for r, it in enumerate(iters):
+                    b = [fetched[r].pop(0) for _ in range(min(batch, len(fetched[r])))]
+                    fetched[r].extend(x for x in [next(it, None) for _ in b] if x)
+                    got.append([x for x in b if x])
+                if not any(got):
+                    break
+                for r, b in enumerate(got):
+                    seen.extend(i for e, i in b)
+                    assert all(e == 2 for e, _ in b)
+                    samplers[r].advance(len(b))
+                consumed += 1
+            state = samplers[0].state_dict()
+            state = pickle.loads(pickle.dumps(state))
+        counts = np.bincount(seen, minlength=n)
+        padding = samplers[0].padding
+        extra = np.bincount(padding, minlength=n) if padding else np.zeros(n, int)
+        assert (counts == 1 + extra).all(), (trial, world, np.nonzero(counts != 1 + extra))
+    # The order is a pure function of (seed, epoch).
+    a = list(goat_data.StereoSampler(n, seed=1, rank=0, world_size=1))
+    assert a == list(goat_data.StereoSampler(n, seed=1, rank=0, world_size=1))
+    b = goat_data.StereoSampler(n, seed=1, rank=0, world_size=1)
+    b.set_epoch(1)
+    assert a != list(b) and sorted(i for _, i in a) == list(range(n))
+
+
+def test_hostile_sampler_states_are_refused(every_layout):
+    ds = goat_data.StereoDataset(every_layout / "sceneflow")
+    s = goat_data.StereoSampler(ds, seed=1, rank=0, world_size=1)
+    good = s.state_dict()
+    other = goat_data.StereoSampler(goat_data.StereoDataset(every_layout / "kitti"), seed=1,
+                                    rank=0, world_size=1)
+    with pytest.raises(goat_data.GoatError):
+        other.load_state_dict(good)
+    for bad in [None, [], {**good, "consumed": -1}, {**good, "consumed": 10**9},
+                {**good, "consumed": 1.5}, {**good, "version": 99}, {**good, "seed": 2},
+                {**good, "length": good["length"] + 1}, {**good, "epoch": "0"},
+                {**good, "fingerprint": "0" * 64}, {**good, "consumed": True}]:
+        with pytest.raises(goat_data.GoatError):
+            s.load_state_dict(bad)
+    s.load_state_dict(good)
+    with pytest.raises(goat_data.GoatError):
+        goat_data.StereoSampler(10, rank=3, world_size=3)
+
+
+def test_a_mixture_is_goat_shards_mixture(every_layout, tmp_path):
+    a, b = tmp_path / "a.jsonl", tmp_path / "b.jsonl"
+    a.write_text(tool("goat-manifest", "scan", every_layout, "--layout", "sceneflow").stdout)
+    b.write_text(tool("goat-manifest", "scan", every_layout, "--layout", "kitti").stdout)
+    out = tmp_path / "shards"
+    tool("goat-shards", "write", every_layout, "--out", out, "--mix", f"{a}:0.75",
+         "--mix", f"{b}:0.25", "--mix-samples", 20, "--quiet")
+    ds = goat_data.StereoDataset([(a, 0.75), (b, 0.25)], root=every_layout, length=20)
+    keys = ds.keys()
+    assert len(keys) == 20 and any(k.endswith("_r1") for k in keys)
+    recorded = [s["json"]["key"] for s in shards.ShardDataset(out, goat=False)]
+    assert recorded == keys
+    kitti = sum(1 for i in range(20) if "kitti" in ds.record(i)["dataset"])
+    assert abs(kitti - 5) <= 1
+    # A mixed batch: KITTI has no occlusion; collate fills it and says where.
+    mixed = goat_data.StereoDataset([(a, 0.5), (b, 0.5)], root=every_layout, crop=(32, 48))
+    batch = goat_data.collate(mixed.__getitems__(range(4)))
+    assert batch["occu_left"].shape[0] == 4 and batch["has_occu_left"].tolist().count(True) == 2
+    assert len(batch["meta"]) == 4 and batch["skipped"] == []
+
+
+def test_bad_samples_raise_naming_the_file_or_are_skipped_and_listed(every_layout, tmp_path):
+    root = tmp_path / "tree"
+    shutil.copytree(every_layout / "sceneflow", root)
+    ds = goat_data.StereoDataset(root)
+    bad = pathlib.Path(ds[1]["meta"]["files"]["left"])
+    bad.write_bytes(bad.read_bytes()[:100])
+    with pytest.raises(goat_data.GoatError, match=re.escape(str(bad))):
+        ds[1]
+    skip = goat_data.StereoDataset(root, on_error="skip")
+    with warnings.catch_warnings(record=True):
+        warnings.simplefilter("always")
+        out = skip.__getitems__([0, 1, (1, 0)])
+    assert isinstance(out[1], goat_data.dataset.Skipped) and str(bad) in out[1].error
+    assert [e[0] for e in skip.errors] == [1]
+    batch = goat_data.collate(out)
+    assert batch["img_left"].shape[0] == 2 and batch["skipped"][0].index == 1
+    assert [m["epoch"] for m in batch["meta"]] == [0, 1]
+    # Nothing outside the root is read: a symlink out of the tree is left out with a warning,
+    # a manifest that names a path outside is refused.
+    outside = tmp_path / "outside.png"
+    shutil.copy(every_layout / pathlib.Path(goat_data.scan(every_layout)[0]["left"]), outside)
+    link = pathlib.Path(ds[0]["meta"]["files"]["left"])
+    link.unlink()
+    link.symlink_to(outside)
+    with pytest.warns(UserWarning, match="outside the dataset root"):
+        fewer = goat_data.StereoDataset(root)
+    assert len(fewer) == len(ds) - 1
+    with pytest.warns(UserWarning, match=re.escape(str(link))):
+        rec = dict(goat_data.scan(root)[0], left="../outside.png")
+    m = tmp_path / "m.jsonl"
+    m.write_text(json.dumps(rec) + "\n")
+    with pytest.raises(goat_data.GoatError, match="outside the dataset root"):
+        goat_data.StereoDataset(m, root=root)[0]
+    assert goat_data.StereoDataset(m, root=root, allow_outside_root=True)[0]["img_left"].size
+    for kwargs in [{"occlusion": "magic"}, {"invalid": "inf"}, {"threads": 0},
+                   {"on_error": "ignore"}, {"convention": "kitti"}, {"crop": (0, 8)}]:
+        with pytest.raises(goat_data.GoatError):
+            goat_data.StereoDataset(every_layout / "kitti", **kwargs)
+    with pytest.raises(IndexError):
+        goat_data.StereoDataset(every_layout / "kitti")[99]
+
+
+def test_read_sample_reads_a_scanned_record(every_layout):
+    rec = goat_data.scan(every_layout / "middlebury")[0]
+    s = goat_data.read_sample(rec, root=every_layout / "middlebury", crop=(32, 32), seed=4, epoch=2)
+    ds = goat_data.StereoDataset(every_layout / "middlebury", crop=(32, 32), seed=4)
+    assert sample_digest(s) == sample_digest(ds[(2, 0)])
+    assert s["meta"]["augmentation"][0]["op"] == "random_crop"
+    assert s["img_left"].shape == (32, 32, 3) and s["gt_disp"].dtype == np.float32
