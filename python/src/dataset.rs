@@ -7,7 +7,7 @@ use std::path::PathBuf;
 use std::sync::{Arc, Mutex};
 
 use goat_data::augment::Pipeline;
-use goat_data::dataset::{self, Family, Group};
+use goat_data::dataset::{self, Group};
 use goat_data::loader::{self, order, OcclusionRule, Sample, SampleOptions, Samples, Source};
 use goat_data::manifest::{self, Entry};
 use goat_data::paths::InputRoot;
@@ -48,16 +48,6 @@ struct State {
     entries: Vec<Entry>,
 }
 
-fn convention_of(name: &str) -> PyRes<Convention> {
-    match name {
-        "sttr" => Ok(Convention::Sttr),
-        "middlebury" => Ok(Convention::Middlebury),
-        _ => Err(GoatError::new_err(format!(
-            "unknown convention {name:?} (sttr, middlebury)"
-        ))),
-    }
-}
-
 fn sample_options(o: &Options) -> PyRes<SampleOptions> {
     if o.threads == 0 {
         return Err(GoatError::new_err("threads must be at least 1"));
@@ -69,22 +59,44 @@ fn sample_options(o: &Options) -> PyRes<SampleOptions> {
     };
     Ok(SampleOptions {
         occlusion: OcclusionRule::parse(&o.occlusion).map_err(py_err)?,
-        convention: convention_of(&o.convention)?,
+        convention: o.convention.parse::<Convention>().map_err(py_err)?,
         pipeline: loader::with_crop(pipeline, o.crop).map_err(py_err)?,
         seed: o.seed,
         ..Default::default()
     })
 }
 
-/// The dataset family or goat-synth group `name` keeps, parsed as `goat-manifest scan
-/// --layout` names them (`kitti`, `sceneflow`, `synthetic`, ...).
-pub(crate) fn group_of(name: &str) -> PyRes<Group> {
-    if name == "synthetic" || name == "goat-synth" {
-        return Ok(Group::Synthetic);
+/// Which datasets `family` keeps: a group as `goat-manifest scan --layout` names it
+/// (`kitti`, `sceneflow`, `fallingthings`, `goat-synth`, ...) or one dataset by the name
+/// manifests record (`kitti2015`, `flyingthings3d`, `goat-synth/sintel`, ...).
+enum Keep {
+    Group(Group),
+    Dataset(String),
+}
+
+impl Keep {
+    fn parse(name: &str) -> PyRes<Self> {
+        if let Some(g) = Group::parse(name) {
+            return Ok(Keep::Group(g));
+        }
+        if dataset::info(name).is_some() {
+            return Ok(Keep::Dataset(name.to_string()));
+        }
+        Err(GoatError::new_err(format!(
+            "unknown family {name:?}: a layout family as goat-manifest scan --layout names it \
+             (sceneflow, kitti, middlebury, eth3d, fallingthings, sintel, crestereo, \
+             instereo2k, tartanair, vkitti2, spring, drivingstereo, booster, unrealstereo4k, \
+             argoverse, fsd, holopix50k, goat-synth) or a dataset name (kitti2015, \
+             flyingthings3d, goat-synth/sintel, ...)"
+        )))
     }
-    serde_json::from_value::<Family>(serde_json::Value::String(name.to_string()))
-        .map(Group::Family)
-        .map_err(|_| GoatError::new_err(format!("unknown family {name:?}")))
+
+    fn contains(&self, dataset: &str) -> bool {
+        match self {
+            Keep::Group(g) => g.contains(dataset),
+            Keep::Dataset(d) => d == dataset,
+        }
+    }
 }
 
 /// The entries of `root` (scanned) or of `manifest`, keeping `split` and `family` when given;
@@ -95,7 +107,10 @@ pub(crate) fn entries_of(
     split: Option<&str>,
     family: Option<&str>,
 ) -> PyRes<(Vec<Entry>, Vec<PathBuf>)> {
-    let group = family.filter(|f| *f != "auto").map(group_of).transpose()?;
+    let keep = family
+        .filter(|f| *f != "auto")
+        .map(Keep::parse)
+        .transpose()?;
     let (mut entries, outside) = match manifest {
         Some(m) => (manifest::read(m).map_err(py_err)?, Vec::new()),
         None => {
@@ -105,7 +120,7 @@ pub(crate) fn entries_of(
     };
     entries.retain(|e| {
         split.is_none_or(|s| e.split.as_deref() == Some(s))
-            && group.is_none_or(|g| g.contains(&e.dataset))
+            && keep.as_ref().is_none_or(|k| k.contains(&e.dataset))
     });
     Ok((entries, outside))
 }
@@ -249,11 +264,21 @@ impl Dataset {
                 )?;
                 if entries.is_empty() {
                     return Err(GoatError::new_err(format!(
-                        "{}: no sample found{}",
+                        "{}: no sample found{}{}",
                         s.manifest.as_ref().unwrap_or(&s.root).display(),
                         match (&split, &family) {
                             (None, None) => String::new(),
                             _ => format!(" (split {split:?}, family {family:?})"),
+                        },
+                        match out.first() {
+                            None => String::new(),
+                            Some(p) => format!(
+                                "; {} files of the tree resolve outside it and were not read \
+                                 (e.g. {}: a scan follows no symbolic link out of its root; \
+                                 a manifest with allow_outside_root=True reads them)",
+                                out.len(),
+                                s.root.join(p).display()
+                            ),
                         }
                     )));
                 }

@@ -63,6 +63,8 @@ def test_scan_lists_what_goat_manifest_scan_lists(every_layout):
              tool("goat-manifest", "scan", every_layout, "--layout", "kitti").stdout.splitlines()]
     assert goat_data.scan(every_layout, family="kitti") == kitti and len(kitti) == 6
     assert len(goat_data.scan(every_layout, family="goat-synth")) == 52
+    assert len(goat_data.scan(every_layout, family="fallingthings")) == 2
+    assert len(goat_data.scan(every_layout, family="goat-synth/sintel")) == 4
     with pytest.raises(goat_data.GoatError, match="unknown family"):
         goat_data.scan(every_layout, family="kitty")
 

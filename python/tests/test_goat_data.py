@@ -402,7 +402,7 @@ def test_the_console_scripts_are_the_tools(tmp_path):
 
 
 def test_the_readme_python_example_runs(tmp_path, monkeypatch):
-    """The README's "Python in ten lines" block, run as written on the demo's layout."""
+    """The README's "Python in a dozen lines" block, run as written on the demo's layout."""
     readme = (REPO / "README.md").read_text()
     blocks = readme.split("```python\n")
     assert len(blocks) >= 2, "no python block in README.md"

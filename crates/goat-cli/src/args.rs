@@ -582,3 +582,21 @@ impl From<HashArg> for goat_data::shard::HashAlgorithm {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_manifest_layout_name_is_the_librarys_group_name() {
+        for a in ManifestLayoutArg::value_variants() {
+            let name = a
+                .to_possible_value()
+                .expect("a name")
+                .get_name()
+                .to_string();
+            assert_eq!(Group::parse(&name), Some(Group::from(*a)), "{name}");
+        }
+        assert_eq!(Group::parse("scene-flow"), None);
+    }
+}

@@ -20,7 +20,7 @@ use crate::pairs::{replace_component, DisparityPair};
 mod scan;
 
 /// A family of datasets that share a layout and a ground-truth kind.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, serde::Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum Family {
     /// SceneFlow (FlyingThings3D, Monkaa, Driving) and goat-synth's `sceneflow/`.
@@ -204,6 +204,33 @@ pub enum Group {
 }
 
 impl Group {
+    /// The group of `goat-manifest scan --layout NAME`: a family by its lower-case name without
+    /// separators (`sceneflow`, `kitti`, `fallingthings`, `crestereo`, ...) or `goat-synth`.
+    pub fn parse(name: &str) -> Option<Self> {
+        use Family as F;
+        Some(match name {
+            "sceneflow" => Group::Family(F::SceneFlow),
+            "kitti" => Group::Family(F::Kitti),
+            "middlebury" => Group::Family(F::Middlebury),
+            "eth3d" => Group::Family(F::Eth3d),
+            "fallingthings" => Group::Family(F::FallingThings),
+            "sintel" => Group::Family(F::Sintel),
+            "crestereo" => Group::Family(F::CreStereo),
+            "instereo2k" => Group::Family(F::InStereo2k),
+            "tartanair" => Group::Family(F::TartanAir),
+            "vkitti2" => Group::Family(F::Vkitti2),
+            "spring" => Group::Family(F::Spring),
+            "drivingstereo" => Group::Family(F::DrivingStereo),
+            "booster" => Group::Family(F::Booster),
+            "unrealstereo4k" => Group::Family(F::UnrealStereo4k),
+            "argoverse" => Group::Family(F::Argoverse),
+            "fsd" => Group::Family(F::Fsd),
+            "holopix50k" => Group::Family(F::Holopix50k),
+            "goat-synth" => Group::Synthetic,
+            _ => return None,
+        })
+    }
+
     /// Whether dataset `name` belongs to the group.
     pub fn contains(self, name: &str) -> bool {
         match self {

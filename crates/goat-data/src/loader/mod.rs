@@ -348,11 +348,8 @@ pub fn read_sample(
         opts.convention,
         &opts.left_only,
     )?;
-    let decode = |b: &[u8], p: &Path| {
-        formats::image::decode(b, limits)
-            .map(|i| i.into_rgb8())
-            .map_err(|err| err.at(p))
-    };
+    let decode =
+        |b: &[u8], p: &Path| formats::image::decode_rgb8(b, limits).map_err(|err| err.at(p));
     let (l, r) = (
         decode(&left_bytes, &left_path)?,
         decode(&right_bytes, &right_path)?,
