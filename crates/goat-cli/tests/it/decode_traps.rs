@@ -263,3 +263,41 @@ fn sintel_occlusion_is_not_invalidity() {
         }
     }
 }
+
+/// Trap: Spring stores disparity at twice the image resolution (3840x2160 for 1920x1080 views,
+/// its `.dsp5` HDF5 files; spring_utils and OpenStereo take `[::2, ::2]`). Read at the stored
+/// size, the map has another size than the image and its pixel (x, y) is the one at
+/// (x/2, y/2) of the scene.
+#[test]
+fn spring_disparity_is_stored_at_twice_the_image_resolution() {
+    let Some(mut python) = common::python_with("h5py, numpy") else {
+        return;
+    };
+    let t = tempfile::tempdir().unwrap();
+    // A 4x6 scene: disparity 10 + x + 7y at image pixel (x, y), stored 8x12 the way Spring's
+    // tools write it (each stored pixel (2x + i, 2y + j) a sub-pixel of (x, y), here with a
+    // small offset so the sub-pixels differ).
+    let script = r#"
+import sys, h5py, numpy as np
+h, w = 4, 6
+y, x = np.mgrid[0:2 * h, 0:2 * w]
+d = 10 + x // 2 + 7 * (y // 2) + 0.25 * (x % 2) + 0.5 * (y % 2)
+with h5py.File(sys.argv[1] + "/disp1_left_0001.dsp5", "w") as f:
+    f.create_dataset("disparity", data=d.astype("float32"), compression="gzip")
+"#;
+    let o = python.args(["-c", script]).arg(t.path()).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let p = t.path().join("disp1_left_0001.dsp5");
+    let d = read(&p, DisparityFormat::SpringDsp5);
+    assert_eq!((d.width(), d.height()), (6, 4), "the image's size");
+    for y in 0..4 {
+        for x in 0..6 {
+            assert_eq!(d.get(x, y), (10 + x + 7 * y) as f32, "({x}, {y})");
+        }
+    }
+    // The wrong reading: the stored map as it is.
+    let full = read(&p, DisparityFormat::Hdf5);
+    assert_eq!((full.width(), full.height()), (12, 8));
+    assert_ne!(full.get(3, 1), d.get(3, 1), "stored (3, 1) is scene pixel (1, 0)");
+    assert_eq!(full.get(3, 1), d.get(1, 0) + 0.25 + 0.5);
+}

@@ -568,7 +568,7 @@ fn the_writer_refuses_negative_disparities_per_sample() {
     let out = tmp.path().join("o");
     let o = run(&mut shards(&root, &out, &[]));
     assert_code(&o, 1);
-    assert_contains(&stderr(&o), "0000/left/0000.pfm: shard: ");
+    assert_contains(&stderr(&o), "0000/left/0000.pfm: sample: ");
     assert_contains(&stderr(&o), "negative disparities");
     assert_eq!(read_json(&out.join("index.json"))["samples"], 2);
     assert_code(&goat_shards("verify", &out), 0);
