@@ -298,6 +298,10 @@ with h5py.File(sys.argv[1] + "/disp1_left_0001.dsp5", "w") as f:
     // The wrong reading: the stored map as it is.
     let full = read(&p, DisparityFormat::Hdf5);
     assert_eq!((full.width(), full.height()), (12, 8));
-    assert_ne!(full.get(3, 1), d.get(3, 1), "stored (3, 1) is scene pixel (1, 0)");
+    assert_ne!(
+        full.get(3, 1),
+        d.get(3, 1),
+        "stored (3, 1) is scene pixel (1, 0)"
+    );
     assert_eq!(full.get(3, 1), d.get(1, 0) + 0.25 + 0.5);
 }

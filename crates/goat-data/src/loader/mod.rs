@@ -318,11 +318,41 @@ pub fn read_truth(
     Ok(t)
 }
 
-/// The width and height an image's header declares, naming the file on error.
-fn header_size(bytes: &[u8], path: &Path) -> Result<(usize, usize)> {
-    formats::image::header_size(bytes)
-        .map(|(w, h)| (w as usize, h as usize))
-        .map_err(|e| e.at(path))
+/// A sample's two image files, read but not decoded.
+#[derive(Debug)]
+pub struct PairFiles {
+    /// The left image's path, resolved inside the root.
+    pub left_path: PathBuf,
+    /// The right image's path.
+    pub right_path: PathBuf,
+    /// The left image's bytes.
+    pub left: Vec<u8>,
+    /// The right image's bytes.
+    pub right: Vec<u8>,
+    /// The size both headers declare (width, height).
+    pub size: (usize, usize),
+}
+
+/// Reads `e`'s two images (each within `limits`) and checks from their headers, before
+/// anything is decoded, that their sizes agree. Errors name the file.
+pub fn read_pair_files(root: &InputRoot, e: &Entry, limits: &Limits) -> Result<PairFiles> {
+    let (left_path, right_path) = (root.resolve(&e.left)?, root.resolve(&e.right)?);
+    let left = crate::io::read_file_limited(&left_path, limits)?;
+    let right = crate::io::read_file_limited(&right_path, limits)?;
+    let size = |b: &[u8], p: &Path| {
+        formats::image::header_size(b)
+            .map(|(w, h)| (w as usize, h as usize))
+            .map_err(|e| e.at(p))
+    };
+    let (ls, rs) = (size(&left, &left_path)?, size(&right, &right_path)?);
+    formats::image::check_pair_size("sample", (&left_path, ls), (&right_path, rs))?;
+    Ok(PairFiles {
+        left_path,
+        right_path,
+        left,
+        right,
+        size: ls,
+    })
 }
 
 /// Reads, checks and augments `e` (paths relative to `root`) for `epoch`.
@@ -332,14 +362,14 @@ pub fn read_sample(
     epoch: u64,
     opts: &SampleOptions,
 ) -> Result<Sample> {
-    let (left_path, right_path) = (root.resolve(&e.left)?, root.resolve(&e.right)?);
     let limits = &opts.limits;
-    let left_bytes = crate::io::read_file_limited(&left_path, limits)?;
-    let right_bytes = crate::io::read_file_limited(&right_path, limits)?;
-    // Sizes from the headers first: a pair that disagrees is refused before anything is decoded.
-    let ls = header_size(&left_bytes, &left_path)?;
-    let rs = header_size(&right_bytes, &right_path)?;
-    formats::image::check_pair_size("sample", (&left_path, ls), (&right_path, rs))?;
+    let PairFiles {
+        left_path,
+        right_path,
+        left: left_bytes,
+        right: right_bytes,
+        size: ls,
+    } = read_pair_files(root, e, limits)?;
     let truth = read_truth(
         root,
         e,

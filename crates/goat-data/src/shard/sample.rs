@@ -13,7 +13,7 @@ use crate::augment::StereoSample;
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, npy};
-use crate::loader::{read_truth, OcclusionRule, Truth};
+use crate::loader::{read_pair_files, read_truth, OcclusionRule, PairFiles, Truth};
 use crate::manifest::Entry;
 use crate::paths::InputRoot;
 use crate::Limits;
@@ -43,22 +43,13 @@ pub(super) fn build_sample(
     copy: usize,
     opts: &ShardOptions,
 ) -> Result<Members> {
-    let (left_path, right_path) = (root.resolve(&e.left)?, root.resolve(&e.right)?);
-    let limits = Limits::default();
-    let left_bytes = crate::io::read_file_limited(&left_path, &limits)?;
-    let right_bytes = crate::io::read_file_limited(&right_path, &limits)?;
-    // Sizes from the headers first: a pair that disagrees is refused before anything large is
-    // decoded.
-    let size = |b: &[u8], p: &Path| {
-        formats::image::header_size(b)
-            .map(|(w, h)| (w as usize, h as usize))
-            .map_err(|e| e.at(p))
-    };
-    let (ls, rs) = (
-        size(&left_bytes, &left_path)?,
-        size(&right_bytes, &right_path)?,
-    );
-    formats::image::check_pair_size("shard", (&left_path, ls), (&right_path, rs))?;
+    let PairFiles {
+        left_path,
+        right_path,
+        left: left_bytes,
+        right: right_bytes,
+        size: ls,
+    } = read_pair_files(root, e, &Limits::default())?;
     // Masks from the files the entry names, else from the run's check of both views (shards
     // leave one-view samples without masks).
     let truth = read_truth(
