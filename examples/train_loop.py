@@ -1,4 +1,4 @@
-"""A training loop over a raw dataset tree with goat-data: deterministic, resumable mid-epoch
+"""A training loop over a raw dataset tree with goat-data: deterministic (seeded), resumable mid-epoch
 (also at another number of GPUs), DDP-aware. Copy it and put your network in place of `Net`.
 
     python examples/train_loop.py demo-out/dataset --steps 20 --checkpoint run.pt
@@ -42,6 +42,7 @@ def main():
     p.add_argument("--checkpoint", default="checkpoint.pt")
     args = p.parse_args()
 
+    torch.manual_seed(args.seed)  # the network's initialisation; the data's order is the sampler's
     if "RANK" in os.environ:  # torchrun
         torch.distributed.init_process_group("gloo")
     data = goat_data.StereoDataset(args.root, crop=tuple(args.crop), seed=args.seed,
@@ -63,6 +64,9 @@ def main():
     epoch = sampler.epoch
     while step < args.steps:
         for batch in loader:
+            if not batch["meta"]:  # every sample of the batch skipped (on_error="skip")
+                sampler.advance(len(batch["skipped"]))
+                continue
             # uint8 HxWx3 -> float NCHW in 0-1.
             left = batch["img_left"].permute(0, 3, 1, 2).float() / 255
             right = batch["img_right"].permute(0, 3, 1, 2).float() / 255
@@ -81,8 +85,11 @@ def main():
             step += 1
             if step % 10 == 0 or step == args.steps:
                 if not torch.distributed.is_initialized() or torch.distributed.get_rank() == 0:
+                    # Atomically: a run killed while saving keeps its last checkpoint.
+                    tmp = args.checkpoint + ".tmp"
                     torch.save({"net": net.state_dict(), "opt": opt.state_dict(),
-                                "sampler": sampler.state_dict(), "step": step}, args.checkpoint)
+                                "sampler": sampler.state_dict(), "step": step}, tmp)
+                    os.replace(tmp, args.checkpoint)
                 print(f"epoch {epoch} step {step} loss {loss.item():.3f}")
             if step == args.steps:
                 return

@@ -38,6 +38,7 @@ __all__ = [
     "collate",
     "scan",
     "read_sample",
+    "Skipped",
 ]
 
 #: The codes :func:`labels` returns.
@@ -166,4 +167,4 @@ class Augment:
         return out, _json.loads(params)
 
 
-from .dataset import StereoDataset, StereoSampler, collate, read_sample, scan  # noqa: E402
+from .dataset import Skipped, StereoDataset, StereoSampler, collate, read_sample, scan  # noqa: E402

@@ -18,6 +18,8 @@ augmentation) is one call into the Rust library with the GIL released, the same 
 """
 
 import json as _json
+import math as _math
+import numbers as _numbers
 import os as _os
 import pathlib as _pathlib
 import warnings as _warnings
@@ -31,6 +33,16 @@ __all__ = ["StereoDataset", "StereoSampler", "collate", "scan", "read_sample", "
 
 _OCCLUSION = ("auto", "files", "sttr", "middlebury", "left-only", "none")
 _STATE_VERSION = 1
+
+
+def _int(name, v, lo=0, hi=2**64 - 1):
+    """``v`` as an int in ``lo..=hi``: integral numbers only (not bool, not 1.5)."""
+    if isinstance(v, bool) or not isinstance(v, _numbers.Integral):
+        raise GoatError(f"{name}={v!r}: an integer is needed")
+    v = int(v)
+    if not lo <= v <= hi:
+        raise GoatError(f"{name}={v}: must be in {lo}..{hi}")
+    return v
 
 
 def _warn_outside(outside):
@@ -70,16 +82,14 @@ def _options(occlusion, convention, augment, crop, seed, threads, allow_outside_
         else:
             pipeline = augment if isinstance(augment, str) else _json.dumps(augment)
     if crop is not None:
-        crop = [int(crop[0]), int(crop[1])]
-    if int(threads) < 1:
-        raise GoatError(f"threads={threads!r}: at least 1")
+        crop = [_int("crop height", crop[0], 1, 2**32 - 1), _int("crop width", crop[1], 1, 2**32 - 1)]
     return {
         "occlusion": occlusion,
         "convention": convention,
         "pipeline": pipeline,
         "crop": crop,
-        "seed": int(seed),
-        "threads": int(threads),
+        "seed": _int("seed", seed),
+        "threads": _int("threads", threads, 1, 1024),
         "allow_outside_root": bool(allow_outside_root),
     }
 
@@ -87,6 +97,9 @@ def _options(occlusion, convention, augment, crop, seed, threads, allow_outside_
 def _source(src, root, weight):
     """``{"root", "manifest", "weight"}`` of a source: a directory (scanned) or a manifest
     file (its paths relative to ``root``, default: the manifest's directory)."""
+    if isinstance(weight, bool) or not isinstance(weight, _numbers.Real) or not (
+            _math.isfinite(weight) and weight > 0):
+        raise GoatError(f"{src}: mixture weight {weight!r} must be a finite number > 0")
     p = _pathlib.Path(_os.fspath(src))
     if p.is_dir():
         return {"root": str(p), "manifest": None, "weight": float(weight)}
@@ -134,9 +147,13 @@ class StereoDataset:
     ``invalid``: ``"zero"`` (GOAT's convention) or ``"nan"`` for pixels without ground truth.
     ``threads``: Rust threads per process for :meth:`__getitems__` (1: a DataLoader worker
     uses one). ``on_error``: ``"raise"`` (a :class:`GoatError` or ``OSError`` naming the file
-    and the value) or ``"skip"`` (the sample is left out of its batch, counted in
-    :attr:`errors` and listed in the batch by :func:`collate`). Paths outside a root are
-    refused unless ``allow_outside_root``.
+    and the value) or ``"skip"`` (the sample becomes a :class:`Skipped`, counted in
+    :attr:`errors` of the process that read it, which :func:`collate` drops from its batch and
+    lists). A manifest's paths outside its root are refused unless ``allow_outside_root``; a
+    scan never follows a symbolic link out of its root (files and directories so linked are
+    named in a warning and left out; make a manifest of them to read them). Sample keys must
+    be unique (their randomness is drawn by key). A convention forced by name
+    (``occlusion="sttr"``) gives no masks where a sample has one view's disparity only.
     """
 
     def __init__(
@@ -184,13 +201,16 @@ class StereoDataset:
     def set_epoch(self, epoch):
         """The epoch whose randomness plain indices get (a :class:`StereoSampler` passes
         ``(epoch, index)`` pairs instead, which persistent workers need)."""
-        self.epoch = int(epoch)
+        self.epoch = _int("epoch", epoch)
 
     def _item(self, idx):
         if isinstance(idx, tuple):
             epoch, i = idx
         else:
             epoch, i = self.epoch, idx
+        epoch = _int("epoch", epoch)
+        if isinstance(i, bool) or not isinstance(i, _numbers.Integral):
+            raise TypeError(f"sample index {i!r}: an integer is needed")
         i = int(i)
         n = len(self)
         if i < 0:
@@ -229,7 +249,8 @@ class StereoDataset:
 
     def record(self, i):
         """Sample ``i``'s manifest record (a dict, paths relative to its root) with ``root``."""
-        text, root = self._native.record(int(i))
+        _, i = self._item((0, i))
+        text, root = self._native.record(i)
         r = _json.loads(text)
         r["root"] = str(root)
         return r
@@ -304,7 +325,8 @@ class StereoSampler:
     Resuming: call :meth:`advance` with the number of samples the training loop has consumed
     (not those the DataLoader's workers prefetched), then :meth:`state_dict`; a sampler given
     that state with :meth:`load_state_dict` (at any world size) yields exactly the rest of
-    the epoch, every sample once over all ranks (plus padding).
+    the epoch, every sample once over all ranks (plus padding). The state assumes every rank
+    consumed as many samples (DDP's lock step); take it where all ranks stand at one step.
     """
 
     def __init__(self, data, *, seed=0, shuffle=True, rank=None, world_size=None,
@@ -317,18 +339,24 @@ class StereoSampler:
             rank, world_size = _distributed()
         elif rank is None or world_size is None:
             raise GoatError("give both rank and world_size, or neither")
-        if not (isinstance(world_size, int) and world_size >= 1 and 0 <= rank < world_size):
-            raise GoatError(f"rank {rank} of world size {world_size}")
-        self.seed, self.shuffle, self.drop_last = int(seed), bool(shuffle), bool(drop_last)
+        world_size = _int("world_size", world_size, 1, 2**31)
+        rank = _int("rank", rank, 0, world_size - 1)
+        self.seed, self.shuffle, self.drop_last = _int("seed", seed), bool(shuffle), bool(drop_last)
         self.rank, self.world_size = rank, world_size
         self.epoch = 0
         self._start = 0  # position in the epoch's order where this epoch's iteration starts
         self._consumed = 0  # samples this rank consumed since then
+        self._resumed = False  # a loaded state's position not yet iterated
         self.padding = []
 
     def set_epoch(self, epoch):
-        """Starts epoch ``epoch`` from its beginning."""
-        self.epoch, self._start, self._consumed = int(epoch), 0, 0
+        """Starts epoch ``epoch`` from its beginning, except the epoch a loaded state stopped
+        in, before it is iterated: that one goes on where the state says (so the usual
+        ``for epoch in range(start, n): sampler.set_epoch(epoch)`` resumes)."""
+        epoch = _int("epoch", epoch)
+        if self._resumed and epoch == self.epoch:
+            return
+        self.epoch, self._start, self._consumed, self._resumed = epoch, 0, 0, False
 
     def _share(self):
         order = _native.epoch_order(self.length, self.seed, self.epoch, self.shuffle)
@@ -339,8 +367,9 @@ class StereoSampler:
 
     def __iter__(self):
         indices, self.padding = self._share()
+        self._resumed = False
         epoch = self.epoch
-        return iter([(epoch, i) for i in indices])
+        return ((epoch, i) for i in indices)
 
     def __len__(self):
         rest = self.length - self._start
@@ -350,7 +379,7 @@ class StereoSampler:
 
     def advance(self, n):
         """Records that the training loop consumed ``n`` more samples on this rank."""
-        self._consumed += int(n)
+        self._consumed += _int("advance", n, 0, self.length)
 
     def state_dict(self):
         """The position reached: every rank's consumed samples counted (ranks advance in step),
@@ -388,16 +417,22 @@ class StereoSampler:
                 f"sampler state of seed {state['seed']} shuffle {state['shuffle']}, this is "
                 f"seed {self.seed} shuffle {self.shuffle}"
             )
-        if not (0 <= state["consumed"] <= self.length and state["epoch"] >= 0):
+        if not 0 <= state["consumed"] <= self.length:
             raise GoatError(f"sampler state: consumed {state['consumed']} of {self.length}")
+        if not 0 <= state["epoch"] < 2**64:
+            raise GoatError(f"sampler state: epoch {state['epoch']} is not in 0..2^64")
         self.epoch, self._start, self._consumed = state["epoch"], state["consumed"], 0
+        self._resumed = True
 
 
 def collate(batch):
     """Stacks a batch of samples: arrays of the same key into one array (a ``torch.Tensor``
     when PyTorch is installed); a key some samples lack (occlusion in a mixture of KITTI and
-    SceneFlow) is filled with zeros there, with ``has_<key>`` (bool per sample) beside it;
-    ``meta`` becomes a list; :class:`Skipped` samples are dropped and listed in ``skipped``."""
+    SceneFlow) is filled there with zeros (disparities: the samples' "no ground truth" value,
+    0 or NaN), with ``has_<key>`` (bool per sample) beside it; ``meta`` becomes a list;
+    :class:`Skipped` samples are dropped and listed in ``skipped``. A batch whose samples were
+    all skipped has only ``meta`` (empty) and ``skipped``. PyTorch's default collate cannot
+    take a :class:`Skipped`: use this one with ``on_error="skip"``."""
     skipped = [s for s in batch if isinstance(s, Skipped)]
     samples = [s for s in batch if not isinstance(s, Skipped)]
     try:
@@ -417,7 +452,11 @@ def collate(batch):
             raise GoatError(
                 f"collate: {k} has shapes {sorted(shapes)} in one batch; give a crop size"
             )
-        stacked = _np.stack([a if a is not None else _np.zeros_like(ref) for a in arrays])
+        fill = _np.zeros_like(ref)
+        if ref.dtype.kind == "f":
+            # What "no ground truth" is in these samples (0, or NaN with invalid="nan").
+            fill[...] = samples[have.index(True)]["meta"].get("no_ground_truth_value", 0.0)
+        stacked = _np.stack([a if a is not None else fill for a in arrays])
         out[k] = torch.from_numpy(stacked) if torch is not None else stacked
         if not all(have):
             h = _np.array(have)

@@ -214,6 +214,11 @@ impl Dataset {
         }
         meta.set_item("files", files)?;
         meta.set_item("occlusion", s.occlusion.name())?;
+        // What a pixel without ground truth holds in this sample's disparities.
+        meta.set_item(
+            "no_ground_truth_value",
+            if invalid == "nan" { f64::NAN } else { 0.0 },
+        )?;
         meta.set_item(
             "augmentation",
             if s.augmentation.is_empty() {
@@ -268,14 +273,19 @@ impl Dataset {
                         s.manifest.as_ref().unwrap_or(&s.root).display(),
                         match (&split, &family) {
                             (None, None) => String::new(),
-                            _ => format!(" (split {split:?}, family {family:?})"),
+                            _ => format!(
+                                " (split {}, family {})",
+                                split.as_deref().unwrap_or("any"),
+                                family.as_deref().unwrap_or("any")
+                            ),
                         },
                         match out.first() {
                             None => String::new(),
                             Some(p) => format!(
-                                "; {} files of the tree resolve outside it and were not read \
-                                 (e.g. {}: a scan follows no symbolic link out of its root; \
-                                 a manifest with allow_outside_root=True reads them)",
+                                "; {} files or directories of the tree resolve outside it and \
+                                 were not read (e.g. {}: a scan follows no symbolic link out \
+                                 of its root, whatever allow_outside_root says; a manifest \
+                                 with allow_outside_root=True reads them)",
                                 out.len(),
                                 s.root.join(p).display()
                             ),
@@ -373,7 +383,11 @@ impl Dataset {
     fn state(&self) -> String {
         let (roots, parts) = self.samples.parts();
         serde_json::to_string(&State {
-            roots: roots.iter().map(|r| r.path().to_path_buf()).collect(),
+            // Absolute, so that a worker with another working directory finds them.
+            roots: roots
+                .iter()
+                .map(|r| std::path::absolute(r.path()).unwrap_or_else(|_| r.path().to_path_buf()))
+                .collect(),
             options: self.options.clone(),
             sources: parts.iter().map(|(r, _)| *r).collect(),
             entries: parts.iter().map(|(_, e)| e.clone()).collect(),

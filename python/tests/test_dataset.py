@@ -303,6 +303,30 @@ def test_hostile_sampler_states_are_refused(every_layout):
     s.load_state_dict(good)
     with pytest.raises(goat_data.GoatError):
         goat_data.StereoSampler(10, rank=3, world_size=3)
+    for kwargs in [{"rank": True, "world_size": 2}, {"rank": 0, "world_size": 2.0},
+                   {"seed": -1, "rank": 0, "world_size": 1}]:
+        with pytest.raises(goat_data.GoatError):
+            goat_data.StereoSampler(10, **kwargs)
+    with pytest.raises(goat_data.GoatError):
+        s.advance(-5)
+    with pytest.raises(TypeError):
+        ds[1.5]
+    with pytest.raises(IndexError):
+        ds.record(-10)
+    # A loaded position survives the set_epoch of its own epoch (the usual loop), not another.
+    t = goat_data.StereoSampler(10, seed=1, rank=0, world_size=2)
+    t.set_epoch(3)
+    t.advance(2)
+    state = t.state_dict()
+    u = goat_data.StereoSampler(10, seed=1, rank=0, world_size=1)
+    u.load_state_dict(state)
+    u.set_epoch(3)
+    assert len(u) == len(list(u)) == 6
+    u.set_epoch(3)
+    assert len(u) == 10
+    for w in [float("nan"), float("inf"), -1, 0, True]:
+        with pytest.raises(goat_data.GoatError, match="weight"):
+            goat_data.StereoDataset([(every_layout / "sceneflow", w)])
 
 
 def test_a_mixture_is_goat_shards_mixture(every_layout, tmp_path):
@@ -319,11 +343,19 @@ def test_a_mixture_is_goat_shards_mixture(every_layout, tmp_path):
     assert recorded == keys
     kitti = sum(1 for i in range(20) if "kitti" in ds.record(i)["dataset"])
     assert abs(kitti - 5) <= 1
+    # One key twice (the same layout under two roots) is refused: its randomness is by key.
+    with pytest.raises(goat_data.GoatError, match="two samples have the key"):
+        goat_data.StereoDataset([(a, 1), (a, 1)], root=every_layout)
     # A mixed batch: KITTI has no occlusion; collate fills it and says where.
     mixed = goat_data.StereoDataset([(a, 0.5), (b, 0.5)], root=every_layout, crop=(32, 48))
     batch = goat_data.collate(mixed.__getitems__(range(4)))
     assert batch["occu_left"].shape[0] == 4 and batch["has_occu_left"].tolist().count(True) == 2
     assert len(batch["meta"]) == 4 and batch["skipped"] == []
+    # A missing disparity is filled with the samples' "no ground truth" value.
+    holo = goat_data.StereoDataset(every_layout, family="holopix50k", invalid="nan")
+    kit = goat_data.StereoDataset(every_layout, family="goat-synth/kitti2015", invalid="nan")
+    batch = goat_data.collate([kit[0], holo[0]])
+    assert np.isnan(batch["gt_disp"][1]).all() and batch["has_gt_disp"].tolist() == [True, False]
 
 
 def test_bad_samples_raise_naming_the_file_or_are_skipped_and_listed(every_layout, tmp_path):
@@ -338,7 +370,7 @@ def test_bad_samples_raise_naming_the_file_or_are_skipped_and_listed(every_layou
     with warnings.catch_warnings(record=True):
         warnings.simplefilter("always")
         out = skip.__getitems__([0, 1, (1, 0)])
-    assert isinstance(out[1], goat_data.dataset.Skipped) and str(bad) in out[1].error
+    assert isinstance(out[1], goat_data.Skipped) and str(bad) in out[1].error
     assert [e[0] for e in skip.errors] == [1]
     batch = goat_data.collate(out)
     assert batch["img_left"].shape[0] == 2 and batch["skipped"][0].index == 1

@@ -219,24 +219,35 @@ pub fn read_truth(
 ) -> Result<Truth> {
     let limits = Limits::default().within(size.0 as u32, size.1 as u32);
     let read = e.read_options(limits);
-    let disp = |p: &Option<PathBuf>| {
+    // Every map has the images' size (a larger one is refused from its header by `limits`),
+    // and an error names the map's own file.
+    let same = |what: &str, got: (usize, usize), path: &Path| {
+        Error::check_sizes("sample", (what, got), ("the images", size)).map_err(|e| e.at(path))
+    };
+    let disp = |p: &Option<PathBuf>, what: &str| {
         p.as_ref()
             .map(|p| {
                 let path = root.resolve(p)?;
                 let (d, _) = formats::read_disparity(&path, &read)?;
+                same(what, (d.width(), d.height()), &path)?;
                 check_not_negative(&d).map_err(|e| e.at(&path))?;
                 Ok(d)
             })
             .transpose()
     };
-    let mask = |p: &Option<PathBuf>| {
+    let mask = |p: &Option<PathBuf>, what: &str| {
         p.as_ref()
-            .map(|p| formats::read_occlusion_mask(&root.resolve(p)?, &limits).map(|m| m.occluded))
+            .map(|p| {
+                let path = root.resolve(p)?;
+                let m = formats::read_occlusion_mask(&path, &limits)?.occluded;
+                same(what, (m.width(), m.height()), &path)?;
+                Ok(m)
+            })
             .transpose()
     };
     let mut t = Truth {
-        disp_left: disp(&e.disp_left)?,
-        disp_right: disp(&e.disp_right)?,
+        disp_left: disp(&e.disp_left, "left disparity")?,
+        disp_right: disp(&e.disp_right, "right disparity")?,
         ..Truth::default()
     };
     let files = matches!(
@@ -244,8 +255,8 @@ pub fn read_truth(
         OcclusionRule::Auto | OcclusionRule::Files | OcclusionRule::FilesOrCheck(_)
     );
     if files {
-        t.occ_left = mask(&e.occ_left)?;
-        t.occ_right = mask(&e.occ_right)?;
+        t.occ_left = mask(&e.occ_left, "left occlusion mask")?;
+        t.occ_right = mask(&e.occ_right, "right occlusion mask")?;
         if t.occ_left.is_some() || (rule == OcclusionRule::Files && e.nocc_left.is_none()) {
             t.source = Some(if t.occ_left.is_some() || t.occ_right.is_some() {
                 OcclusionSource::Files
@@ -275,7 +286,9 @@ pub fn read_truth(
     // views come from the check, whose convention the mask's is not.
     if matches!(rule, OcclusionRule::Auto | OcclusionRule::Files) && t.occ_right.is_none() {
         if let Some(p) = &e.nocc_left {
-            let labels = formats::read_middlebury_mask(&root.resolve(p)?, &limits)?;
+            let path = root.resolve(p)?;
+            let labels = formats::read_middlebury_mask(&path, &limits)?;
+            same("nocc mask", (labels.width(), labels.height()), &path)?;
             t.occ_left = Some(labels.occlusion_mask());
             t.source = Some(OcclusionSource::Files);
             t.convention = Some(Convention::Middlebury);
@@ -333,19 +346,55 @@ pub struct PairFiles {
     pub size: (usize, usize),
 }
 
-/// Reads `e`'s two images (each within `limits`) and checks from their headers, before
-/// anything is decoded, that their sizes agree. Errors name the file.
+/// The first bytes of an image file read before the rest: its header (a PNG's or PNM's is in
+/// the first few dozen bytes, a JPEG's frame header after its metadata segments).
+const IMAGE_HEAD: usize = 64 << 10;
+
+/// An image file opened and its header read: the size it declares, checked against `limits`
+/// for an 8-bit RGB buffer, before the rest of the file is read.
+fn open_image(
+    path: &Path,
+    limits: &Limits,
+) -> Result<(crate::io::InputFile, Vec<u8>, (usize, usize))> {
+    let mut input = crate::io::InputFile::open(path)?;
+    limits
+        .check_file_len("io", input.len())
+        .map_err(|e| e.at(path))?;
+    let mut head = Vec::new();
+    input.fill_to(&mut head, IMAGE_HEAD)?;
+    let size = match formats::image::header_size(&head) {
+        Ok(s) => s,
+        // A header beyond the first bytes (a JPEG with large metadata): the whole file, of a
+        // format the first bytes name (anything else is refused from them).
+        Err(_) if (head.len() as u64) < input.len() && ::image::guess_format(&head).is_ok() => {
+            input.read_rest(&mut head)?;
+            formats::image::header_size(&head).map_err(|e| e.at(path))?
+        }
+        Err(e) => return Err(e.at(path)),
+    };
+    limits
+        .check_buffer(
+            "sample",
+            "8-bit RGB image",
+            size.0.into(),
+            size.1.into(),
+            3,
+            1,
+        )
+        .map_err(|e| e.at(path))?;
+    Ok((input, head, (size.0 as usize, size.1 as usize)))
+}
+
+/// Reads `e`'s two images (each within `limits`), after checking from their headers, before
+/// either is read whole, that the sizes they declare agree and fit `limits`. Errors name the
+/// file.
 pub fn read_pair_files(root: &InputRoot, e: &Entry, limits: &Limits) -> Result<PairFiles> {
     let (left_path, right_path) = (root.resolve(&e.left)?, root.resolve(&e.right)?);
-    let left = crate::io::read_file_limited(&left_path, limits)?;
-    let right = crate::io::read_file_limited(&right_path, limits)?;
-    let size = |b: &[u8], p: &Path| {
-        formats::image::header_size(b)
-            .map(|(w, h)| (w as usize, h as usize))
-            .map_err(|e| e.at(p))
-    };
-    let (ls, rs) = (size(&left, &left_path)?, size(&right, &right_path)?);
+    let (mut li, mut left, ls) = open_image(&left_path, limits)?;
+    let (mut ri, mut right, rs) = open_image(&right_path, limits)?;
     formats::image::check_pair_size("sample", (&left_path, ls), (&right_path, rs))?;
+    li.read_rest(&mut left)?;
+    ri.read_rest(&mut right)?;
     Ok(PairFiles {
         left_path,
         right_path,

@@ -36,10 +36,9 @@ impl Samples {
         let roots: Vec<InputRoot> = sources.iter().map(|s| s.root.clone()).collect();
         if sources.len() == 1 && len.is_none() {
             let s = sources.into_iter().next().expect("one source");
-            return Ok(Self {
-                roots,
-                samples: s.entries.into_iter().map(|e| (0, e)).collect(),
-            });
+            let samples: Vec<(u32, Entry)> = s.entries.into_iter().map(|e| (0, e)).collect();
+            check_unique(&roots, &samples)?;
+            return Ok(Self { roots, samples });
         }
         let mix: Vec<mixture::Source> = sources
             .into_iter()
@@ -58,10 +57,11 @@ impl Samples {
                 format!("{}: weight {} is not finite and > 0", bad.name, bad.weight),
             ));
         }
-        let samples = mixture::mix_indexed(&mix, len)?
+        let samples: Vec<(u32, Entry)> = mixture::mix_indexed(&mix, len)?
             .into_iter()
             .map(|(i, e)| (i as u32, e))
             .collect();
+        check_unique(&roots, &samples)?;
         Ok(Self { roots, samples })
     }
 
@@ -109,16 +109,41 @@ impl Samples {
         read_sample(root, e, epoch, opts)
     }
 
-    /// A BLAKE3 hash of the samples' keys in order, hex: what a sampler's state records, so that
-    /// it is never loaded into a dataset of other samples.
+    /// A BLAKE3 hash of the samples' sources and keys in order, hex: what a sampler's state
+    /// records, so that it is never loaded into a dataset of other samples (the roots' paths
+    /// are left out: a dataset that moves keeps its fingerprint).
     pub fn fingerprint(&self) -> String {
         let mut h = blake3::Hasher::new();
-        for (_, e) in &self.samples {
+        for (r, e) in &self.samples {
+            h.update(format!("{r}\t").as_bytes());
             h.update(e.key.as_bytes());
             h.update(b"\n");
         }
         h.finalize().to_hex().to_string()
     }
+}
+
+/// Refuses two samples with one key: their randomness (augmentation, crop) is keyed on it, so
+/// they would be augmented alike, and a sampler state could not tell them apart.
+fn check_unique(roots: &[InputRoot], samples: &[(u32, Entry)]) -> Result<()> {
+    let mut seen: std::collections::HashMap<&str, u32> =
+        std::collections::HashMap::with_capacity(samples.len());
+    for (r, e) in samples {
+        if let Some(first) = seen.insert(&e.key, *r) {
+            return Err(Error::config(
+                "dataset",
+                format!(
+                    "two samples have the key {:?} (under {} and {}): keys must be unique \
+                     (their augmentation is drawn by key); give each source its own layout or \
+                     a manifest with distinct keys",
+                    e.key,
+                    roots[first as usize].path().display(),
+                    roots[*r as usize].path().display()
+                ),
+            ));
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]
@@ -130,7 +155,7 @@ mod tests {
         let (a, b) = (tempfile::tempdir().unwrap(), tempfile::tempdir().unwrap());
         let entries = |name: &str, n: usize| -> Vec<Entry> {
             (0..n)
-                .map(|i| Entry::new(name, format!("{i}.png").into(), "r.png".into()))
+                .map(|i| Entry::new(name, format!("{name}/{i}.png").into(), "r.png".into()))
                 .collect()
         };
         let src = |d: &tempfile::TempDir, name: &str, n: usize, weight: f64| Source {
@@ -169,6 +194,12 @@ mod tests {
                 .fingerprint()
         );
         assert!(Samples::new(vec![src(&a, "a", 3, 0.0), src(&b, "b", 1, 1.0)], None).is_err());
+        // The same keys under two roots are refused.
+        let err = Samples::new(vec![src(&a, "a", 2, 1.0), src(&b, "a", 2, 1.0)], None).unwrap_err();
+        assert!(
+            err.to_string().contains("two samples have the key"),
+            "{err}"
+        );
         assert!(s.read(8, 0, &SampleOptions::default()).is_err());
         let (roots, parts) = s.parts();
         assert!(Samples::from_parts(roots[..1].to_vec(), parts.to_vec()).is_err());
