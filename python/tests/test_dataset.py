@@ -182,7 +182,11 @@ def test_masks_are_the_tools_masks(every_layout, tmp_path):
 
 
 def test_real_samples_read_with_their_masks():
+    """Every sample a scan finds in the shared data reads, equals the file readers, gets the
+    masks its family's rule gives, and (for the samples known when this was written) decodes
+    to the pinned hashes of every array; a folder added later is read, not pinned."""
     data = shared()
+    hashes, pinned = {}, json.loads(GOLDEN.read_text()).get("real", {})
     n = 0
     for folder in sorted(p for p in data.iterdir() if p.is_dir()):
         recs = goat_data.scan(folder)
@@ -207,8 +211,17 @@ def test_real_samples_read_with_their_masks():
                 assert 0 < lo["occu_left"].sum() < lo["occu_left"].size
             if r["dataset"] in ("kitti2015", "drivingstereo", "argoverse"):
                 assert s["meta"]["occlusion"] == "none"
+            hashes[f"{folder.name}/{r['key']}"] = sample_digest(s)
             n += 1
     assert n >= 8, n
+    if os.environ.get("GOAT_UPDATE_GOLDEN") == "1":
+        g = json.loads(GOLDEN.read_text())
+        g["real"] = hashes
+        GOLDEN.write_text(json.dumps(g, indent=1, sort_keys=True) + "\n")
+        pinned = hashes
+    assert len(pinned) >= 8
+    for k, h in pinned.items():
+        assert hashes.get(k) == h, k
 
 
 def read_items(state, items):
