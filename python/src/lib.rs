@@ -177,7 +177,8 @@ fn read_disparity<'py>(
             ),
             None => release.map(|(enc, _)| enc),
         };
-        e.disp_scale = scale.or_else(|| release.and_then(|(_, s)| s.first().copied()));
+        e.disp_scale = scale
+            .or_else(|| family.and_then(|name| goat_data::dataset::release_divisor(name, &path)));
         e.fx = fx;
         e.baseline = baseline;
         if let Some(p) = e.missing_parameter() {

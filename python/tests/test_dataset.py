@@ -117,7 +117,7 @@ def test_every_family_decodes_to_the_exact_disparity_and_its_golden_hashes(every
     assert hashes == want
 
 
-def test_read_disparity_reads_each_family_encoding_as_the_dataset_does(every_layout):
+def test_read_disparity_reads_each_family_encoding_as_the_dataset_does(every_layout, tmp_path):
     ds = goat_data.StereoDataset(every_layout, invalid="nan", occlusion=None)
     by_family = {}
     for i in range(len(ds)):
@@ -141,6 +141,13 @@ def test_read_disparity_reads_each_family_encoding_as_the_dataset_does(every_lay
     d, _ = goat_data.read_disparity(every_layout / r["disp_left"], family="instereo2k")
     v = np.isfinite(d)
     assert np.allclose(raw[v] / 100, d[v]) and not np.allclose(raw[v] / 1024, d[v])
+    # DrivingStereo: v / 256 at half size, v / 128 below `disparity-map-full-size` (its site).
+    for sub, want in [("disparity-map-half-size", 5.0), ("disparity-map-full-size", 10.0)]:
+        p = tmp_path / "test-disparity-map" / sub / "seq" / "0.png"
+        p.parent.mkdir(parents=True)
+        goat_data.write_disparity(p, np.full((4, 4), 5.0, np.float32))   # stores v = 5 * 256
+        got, _ = goat_data.read_disparity(p, family="drivingstereo")
+        assert got[0, 0] == want, sub
     with pytest.raises(goat_data.GoatError, match="needs fx"):
         goat_data.read_disparity(every_layout / by_family["vkitti2"]["disp_left"], family="vkitti2")
     with pytest.raises(goat_data.GoatError, match="unknown encoding"):

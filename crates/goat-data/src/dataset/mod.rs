@@ -264,6 +264,24 @@ pub fn release_encoding(name: &str) -> Option<(crate::manifest::DispEncoding, &'
     })
 }
 
+/// The divisor (`disp_scale`) of a 16-bit disparity file of dataset `name` at `path`, where its
+/// release stores one ([`release_encoding`]): DrivingStereo's maps are v / 128 below a
+/// `disparity-map-full-size` folder and v / 256 otherwise (half size); the others have one
+/// divisor.
+pub fn release_divisor(name: &str, path: &Path) -> Option<f32> {
+    let (_, divisors) = release_encoding(name)?;
+    let full = path
+        .components()
+        .any(|c| c.as_os_str() == "disparity-map-full-size");
+    match divisors {
+        [] => None,
+        [half, full_size] if name.trim_start_matches("goat-synth/") == "drivingstereo" => {
+            Some(if full { *full_size } else { *half })
+        }
+        [d, ..] => Some(*d),
+    }
+}
+
 /// The out-of-frame mask a dataset ships beside an entry's occlusion mask, if any: MPI Sintel's
 /// `outofframe/SCENE/frame_NNNN.png` for `occlusions/SCENE/frame_NNNN.png` (255 where the match
 /// leaves the other image).
@@ -623,6 +641,26 @@ pub fn left_only_frames(root: &Path) -> Result<Vec<LeftOnlyFrame>> {
 mod tests {
     use super::*;
     use crate::testutil::tree;
+
+    #[test]
+    fn release_divisors_follow_the_release_and_drivingstereo_s_size_folder() {
+        let full = Path::new("/data/fullset/test-disparity-map/disparity-map-full-size/s/0.png");
+        let half = Path::new("/data/full/train-disparity-map/s/0.png");
+        assert_eq!(release_divisor("drivingstereo", full), Some(128.0));
+        assert_eq!(
+            release_divisor("drivingstereo", half),
+            Some(256.0),
+            "a root named full"
+        );
+        assert_eq!(
+            release_divisor("goat-synth/drivingstereo", full),
+            Some(128.0)
+        );
+        assert_eq!(release_divisor("instereo2k", half), Some(100.0));
+        assert_eq!(release_divisor("crestereo", half), Some(32.0));
+        assert_eq!(release_divisor("sintel", half), None);
+        assert_eq!(release_divisor("nope", half), None);
+    }
 
     #[test]
     fn finds_both_view_frames_in_stable_order() {

@@ -274,21 +274,21 @@ impl Scanner<'_> {
         let left_dir = format!("{side}-left-image");
         let mut right = replace_component(rel, &left_dir, &format!("{side}-right-image"))?;
         let mut disp = replace_component(rel, &left_dir, &format!("{side}-disparity-map"))?;
-        let mut full = false;
         for size in ["half", "full"] {
             let sized = format!("left-image-{size}-size");
             if has_component(rel, &sized) {
                 right = replace_component(&right, &sized, &format!("right-image-{size}-size"))?;
                 disp = replace_component(&disp, &sized, &format!("disparity-map-{size}-size"))?;
-                full = size == "full";
             }
         }
         let mut e = self.pair(rel, right, "drivingstereo")?;
         e.split = Some(side.to_string());
         e.disp_left = self.some_if(disp.with_extension("png"));
         e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::Png16);
-        let divisor = if full { 128.0 } else { 256.0 };
-        e.disp_scale = e.disp_left.as_ref().map(|_| divisor);
+        e.disp_scale = e
+            .disp_left
+            .as_ref()
+            .and_then(|d| crate::dataset::release_divisor("drivingstereo", d));
         Some(e)
     }
 
