@@ -67,9 +67,15 @@ def scan(
     split: Optional[str] = None,
     family: Optional[str] = None,
 ) -> tuple[str, list[Path]]: ...
-def epoch_order(n: int, seed: int, epoch: int, shuffle: bool = True) -> list[int]: ...
 def epoch_share(
-    order: Sequence[int], consumed: int, rank: int, world_size: int, drop_last: bool = False
+    n: int,
+    seed: int,
+    epoch: int,
+    shuffle: bool,
+    consumed: int,
+    rank: int,
+    world_size: int,
+    drop_last: bool = False,
 ) -> tuple[list[int], list[int]]: ...
 
 class Augment:

@@ -94,12 +94,22 @@ def _options(occlusion, convention, augment, crop, seed, threads, allow_outside_
     }
 
 
+class _Records:
+    """Manifest records given directly as a source (what :func:`read_sample` reads)."""
+
+    def __init__(self, records, root):
+        self.records, self.root = records, root
+
+
 def _source(src, root, weight):
     """``{"root", "manifest", "weight"}`` of a source: a directory (scanned) or a manifest
     file (its paths relative to ``root``, default: the manifest's directory)."""
     if isinstance(weight, bool) or not isinstance(weight, _numbers.Real) or not (
             _math.isfinite(weight) and weight > 0):
         raise GoatError(f"{src}: mixture weight {weight!r} must be a finite number > 0")
+    if isinstance(src, _Records):
+        return {"root": str(src.root), "manifest": None, "weight": float(weight),
+                "entries": src.records}
     p = _pathlib.Path(_os.fspath(src))
     if p.is_dir():
         return {"root": str(p), "manifest": None, "weight": float(weight)}
@@ -284,19 +294,14 @@ def read_sample(record, root=None, **options):
     :meth:`StereoDataset.record`); ``root`` defaults to the record's ``root``. ``options``:
     those of :class:`StereoDataset` (``occlusion``, ``crop``, ``augment``, ``seed``, ...;
     ``epoch`` too)."""
-    import tempfile
-
     record = dict(record)
     root = record.pop("root", None) if root is None else root
     record.pop("root", None)
     if root is None:
         raise GoatError("read_sample needs the record's root")
-    epoch = int(options.pop("epoch", 0))
-    with tempfile.TemporaryDirectory() as d:
-        m = _pathlib.Path(d) / "sample.jsonl"
-        m.write_text(_json.dumps(record) + "\n")
-        ds = StereoDataset(m, root=root, **options)
-        return ds[(epoch, 0)]
+    epoch = options.pop("epoch", 0)
+    ds = StereoDataset(_Records([record], _os.fspath(root)), **options)
+    return ds[(epoch, 0)]
 
 
 def _distributed():
@@ -359,11 +364,8 @@ class StereoSampler:
         self.epoch, self._start, self._consumed, self._resumed = epoch, 0, 0, False
 
     def _share(self):
-        order = _native.epoch_order(self.length, self.seed, self.epoch, self.shuffle)
-        indices, padding = _native.epoch_share(
-            order, self._start, self.rank, self.world_size, self.drop_last
-        )
-        return indices, padding
+        return _native.epoch_share(self.length, self.seed, self.epoch, self.shuffle,
+                                   self._start, self.rank, self.world_size, self.drop_last)
 
     def __iter__(self):
         indices, self.padding = self._share()

@@ -26,6 +26,9 @@ struct SourceSpec {
     root: PathBuf,
     manifest: Option<PathBuf>,
     weight: f64,
+    /// Manifest records given directly (`read_sample`), instead of a scan or a manifest file.
+    #[serde(default)]
+    entries: Option<Vec<Entry>>,
 }
 
 /// What a dataset was made with, as it is pickled (with its entries: a worker never rescans).
@@ -261,12 +264,15 @@ impl Dataset {
             let mut outside = Vec::new();
             for s in &specs {
                 let root = InputRoot::new(&s.root, allow).map_err(py_err)?;
-                let (entries, out) = entries_of(
-                    &s.root,
-                    s.manifest.as_deref(),
-                    split.as_deref(),
-                    family.as_deref(),
-                )?;
+                let (entries, out) = match &s.entries {
+                    Some(given) => (given.clone(), Vec::new()),
+                    None => entries_of(
+                        &s.root,
+                        s.manifest.as_deref(),
+                        split.as_deref(),
+                        family.as_deref(),
+                    )?,
+                };
                 if entries.is_empty() {
                     return Err(GoatError::new_err(format!(
                         "{}: no sample found{}{}",
@@ -446,26 +452,26 @@ pub(crate) fn scan(
     })
 }
 
-/// The order of epoch `epoch` over `n` samples ([`order::epoch_order`]).
+/// Rank `rank` of `world_size`'s share of epoch `epoch`'s order over `n` samples
+/// ([`order::epoch_order`]) after its first `consumed` positions: (indices, padding). The order
+/// stays in Rust: only the rank's share becomes a Python list.
 #[pyfunction]
-#[pyo3(signature = (n, seed, epoch, shuffle=true))]
-pub(crate) fn epoch_order(n: usize, seed: u64, epoch: u64, shuffle: bool) -> PyRes<Vec<usize>> {
-    goat_data::Limits::default()
-        .check_flag("dataset", "the epoch's length", n as u64, ("indices", 0, 8))
-        .map_err(py_err)?;
-    Ok(order::epoch_order(n, seed, epoch, shuffle))
-}
-
-/// Rank `rank` of `world_size`'s share of `order` after `consumed`: (indices, padding).
-#[pyfunction]
-#[pyo3(signature = (order, consumed, rank, world_size, drop_last=false))]
+#[pyo3(signature = (n, seed, epoch, shuffle, consumed, rank, world_size, drop_last=false))]
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn epoch_share(
-    order: Vec<usize>,
+    n: usize,
+    seed: u64,
+    epoch: u64,
+    shuffle: bool,
     consumed: usize,
     rank: usize,
     world_size: usize,
     drop_last: bool,
 ) -> PyRes<(Vec<usize>, Vec<usize>)> {
+    goat_data::Limits::default()
+        .check_flag("dataset", "the epoch's length", n as u64, ("indices", 0, 8))
+        .map_err(py_err)?;
+    let order = order::epoch_order(n, seed, epoch, shuffle);
     let s = order::share(&order, consumed, rank, world_size, drop_last).map_err(py_err)?;
     Ok((s.indices, s.padding))
 }

@@ -653,7 +653,6 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(tool_names, m)?,
         wrap_pyfunction!(shard_layout, m)?,
         wrap_pyfunction!(dataset::scan, m)?,
-        wrap_pyfunction!(dataset::epoch_order, m)?,
         wrap_pyfunction!(dataset::epoch_share, m)?,
     ] {
         m.add_function(f)?;

@@ -412,13 +412,9 @@ pub fn read_sample(
     opts: &SampleOptions,
 ) -> Result<Sample> {
     let limits = &opts.limits;
-    let PairFiles {
-        left_path,
-        right_path,
-        left: left_bytes,
-        right: right_bytes,
-        size: ls,
-    } = read_pair_files(root, e, limits)?;
+    let pair = read_pair_files(root, e, limits)?;
+    let (left_path, right_path, ls) = (pair.left_path, pair.right_path, pair.size);
+    let (left_bytes, right_bytes) = (pair.left, pair.right);
     let truth = read_truth(
         root,
         e,

@@ -13,7 +13,7 @@ use crate::augment::StereoSample;
 use crate::disparity::DisparityMap;
 use crate::error::{Error, Result};
 use crate::formats::{self, npy};
-use crate::loader::{read_pair_files, read_truth, OcclusionRule, PairFiles, Truth};
+use crate::loader::{read_pair_files, read_truth, OcclusionRule, Truth};
 use crate::manifest::Entry;
 use crate::paths::InputRoot;
 use crate::Limits;
@@ -43,13 +43,9 @@ pub(super) fn build_sample(
     copy: usize,
     opts: &ShardOptions,
 ) -> Result<Members> {
-    let PairFiles {
-        left_path,
-        right_path,
-        left: left_bytes,
-        right: right_bytes,
-        size: ls,
-    } = read_pair_files(root, e, &Limits::default())?;
+    let pair = read_pair_files(root, e, &Limits::default())?;
+    let (left_path, right_path, ls) = (pair.left_path, pair.right_path, pair.size);
+    let (left_bytes, right_bytes) = (pair.left, pair.right);
     // Masks from the files the entry names, else from the run's check of both views (shards
     // leave one-view samples without masks).
     let truth = read_truth(
