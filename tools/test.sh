@@ -26,6 +26,11 @@ echo "== Slurm for crates/goat-cli/tests/it/slurm.rs (Debian's slurmctld, slurmd
 if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null; then
   bash tools/slurm/cluster.sh install || echo "Slurm could not be installed: crates/goat-cli/tests/it/slurm.rs will report it"
 fi
+echo "== Chromium for crates/goat-cli/tests/it/validate_html.rs (Debian's chromium; root with apt-get only)"
+if [ "$(id -u)" = 0 ] && command -v apt-get >/dev/null && ! command -v chromium >/dev/null; then
+  (DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null 2>&1 || (apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq chromium >/dev/null 2>&1)) \
+    || echo "Chromium could not be installed: crates/goat-cli/tests/it/validate_html.rs will report it"
+fi
 echo "== cargo test"
 cargo test --all-features
 echo "== cargo package: the library as crates.io would take it, and the tools' crate against it (both verified by a build)"

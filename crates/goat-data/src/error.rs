@@ -55,6 +55,9 @@ pub enum Problem {
     OutputIsInput,
     /// Two inputs (or two outputs of one input) map to one output file.
     OutputCollision,
+    /// An output directory lies inside the dataset the run reads, where only a flag that asks
+    /// for it may put one (goat-validate's `--html-inside-root`).
+    OutputInsideInput,
     /// An output would replace an existing file that this output directory's claims or journal
     /// do not record as its own (a file the user put there).
     NotOurs,

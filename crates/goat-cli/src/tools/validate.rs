@@ -28,6 +28,16 @@ struct Args {
     /// Also write a JUnit XML report here, for CI systems.
     #[arg(long, value_name = "FILE")]
     junit: Option<PathBuf>,
+    /// Also write a self-contained HTML report, DIR/index.html: per split counts and problems,
+    /// per family histograms, the worst frames of each problem class as thumbnails, every
+    /// problem linked to its frame. Opened from disk; no server, no external URL. DIR may not be
+    /// inside ROOT (see --html-inside-root), and an existing index.html there is replaced only
+    /// when it is an earlier goat-validate report.
+    #[arg(long, value_name = "DIR")]
+    html: Option<PathBuf>,
+    /// Allow --html's directory inside the dataset root.
+    #[arg(long, requires = "html")]
+    html_inside_root: bool,
     /// Exit 1 on issues of this severity or worse.
     #[arg(long, value_enum, default_value = "error")]
     fail_on: FailOnArg,
@@ -44,6 +54,20 @@ fn run(a: Args) -> goat_data::Result<u8> {
     // A shard directory: check its shards against index.json.
     let shard_dir =
         a.manifest.is_none() && a.root.join(goat_data::shard::layout::INDEX_FILE).is_file();
+    if shard_dir && a.html.is_some() {
+        return Err(goat_data::Error::config(
+            "validate",
+            "--html reports a dataset's frames; a shard directory has none to show: run it on \
+             the dataset (or manifest) the shards were written from",
+        )
+        .at(&a.root));
+    }
+    // Checked before the run, so a refused directory costs no validation.
+    let page = a
+        .html
+        .as_deref()
+        .map(|d| goat_data::validate::html_report_path(d, &a.root, a.html_inside_root))
+        .transpose()?;
     let (report, entries) = if shard_dir {
         let report = goat_data::validate::validate_shards(&a.root)?;
         // JUnit cases are the shards of the index.
@@ -75,9 +99,9 @@ fn run(a: Args) -> goat_data::Result<u8> {
         (validate(&a.root, &entries, &opts), entries)
     };
     let fail_on = Severity::from(a.fail_on);
-    if let Some(p) = &a.junit {
-        // Never over a file the run read: the manifest, a file of the tree (a dataset file, a
-        // shard or its sidecars, goat-synth.json), except a JUnit report of an earlier run.
+    // Never over a file the run read: the manifest, a file of the tree (a dataset file, a shard
+    // or its sidecars, goat-synth.json), except a report of an earlier run.
+    let inputs = (page.is_some() || a.junit.is_some()).then(|| {
         let mut inputs = Inputs::default();
         if let Some(m) = &a.manifest {
             inputs.add(m);
@@ -89,6 +113,20 @@ fn run(a: Args) -> goat_data::Result<u8> {
         } else {
             inputs.add_tree(&a.root);
         }
+        inputs
+    });
+    let inputs = inputs.unwrap_or_default();
+    if let (Some(page), Some(dir)) = (&page, &a.html) {
+        inputs.check_output_unless("--html", page, goat_data::validate::is_html_report)?;
+        let opts = goat_data::validate::HtmlOptions {
+            allow_outside_root: a.allow_outside_root,
+            ..Default::default()
+        };
+        let html = goat_data::validate::render_html(&a.root, &entries, &report, &opts);
+        std::fs::create_dir_all(dir).map_err(|e| goat_data::Error::io(dir, e))?;
+        goat_data::io::write_atomic(page, html.as_bytes())?;
+    }
+    if let Some(p) = &a.junit {
         inputs.check_output_unless("--junit", p, goat_data::validate::is_junit_report)?;
         goat_data::io::write_atomic(p, report.render_junit(&entries, fail_on).as_bytes())?;
     }

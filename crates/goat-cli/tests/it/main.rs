@@ -34,3 +34,4 @@ mod slurm;
 mod synth_layouts;
 mod synth_more_layouts;
 mod validate;
+mod validate_html;
