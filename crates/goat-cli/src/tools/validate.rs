@@ -68,6 +68,12 @@ fn run(a: Args) -> goat_data::Result<u8> {
         .as_deref()
         .map(|d| goat_data::validate::html_report_path(d, &a.root, a.html_inside_root))
         .transpose()?;
+    if let (Some(page), Some(junit)) = (&page, &a.junit) {
+        goat_data::paths::check_distinct_outputs(&[
+            ("--html".to_string(), page.clone()),
+            ("--junit".to_string(), junit.clone()),
+        ])?;
+    }
     let (report, entries) = if shard_dir {
         let report = goat_data::validate::validate_shards(&a.root)?;
         // JUnit cases are the shards of the index.

@@ -249,6 +249,24 @@ fn html_report_follows_the_output_rules() {
         std::fs::read_to_string(theirs.join("index.html")).unwrap(),
         "<!DOCTYPE html><p>mine</p>"
     );
+    // --junit onto the page: refused before anything is written.
+    let rep = tmp.path().join("rep");
+    let o = run(bin("goat-validate")
+        .arg(&ds)
+        .arg("--html")
+        .arg(&rep)
+        .arg("--junit")
+        .arg(rep.join("x/../index.html")));
+    assert_code(&o, 2);
+    assert!(stderr(&o).contains("--html and --junit"), "{}", stderr(&o));
+    assert!(!rep.join("index.html").exists());
+    // A file for DIR.
+    let o = run(bin("goat-validate")
+        .arg(&ds)
+        .arg("--html")
+        .arg(theirs.join("index.html")));
+    assert_code(&o, 2);
+    assert!(stderr(&o).contains("this is a file"), "{}", stderr(&o));
     // A shard directory has no frames to show.
     let shards = tmp.path().join("shards");
     std::fs::create_dir(&shards).unwrap();

@@ -84,6 +84,13 @@ pub const HTML_FILE: &str = "index.html";
 /// not inside the dataset `root` (symlinks resolved) unless `inside_root` says it may be, and an
 /// existing page there is a report of an earlier run ([`is_html_report`]), never a user's file.
 pub fn html_report_path(dir: &Path, root: &Path, inside_root: bool) -> crate::Result<PathBuf> {
+    if std::fs::metadata(dir).is_ok_and(|m| !m.is_dir()) {
+        return Err(Error::config(
+            "validate",
+            "--html names a directory for the report (its index.html); this is a file",
+        )
+        .at(dir));
+    }
     let real_dir = crate::paths::resolve_output(&dir.join(HTML_FILE));
     let real_root = std::fs::canonicalize(root).map_err(|e| Error::io(root, e))?;
     if !inside_root && real_dir.starts_with(&real_root) {
@@ -115,8 +122,18 @@ pub fn html_report_path(dir: &Path, root: &Path, inside_root: bool) -> crate::Re
     Ok(page)
 }
 
-/// `s` escaped for HTML text and double- or single-quoted attributes; control characters are
-/// written as `\u{..}` (a key may carry them) and the result is cut to `max` characters.
+/// Whether `c` changes how text around it is shown without being visible itself: control
+/// characters, the bidirectional embeddings, overrides and isolates (a U+202E in a file name
+/// shows the rest of the line reversed), zero-width characters and line separators.
+fn invisible(c: char) -> bool {
+    c.is_control()
+        || matches!(c, '\u{061c}' | '\u{200b}'..='\u{200f}' | '\u{2028}'..='\u{202e}'
+            | '\u{2060}'..='\u{2069}' | '\u{feff}' | '\u{fff9}'..='\u{fffb}')
+}
+
+/// `s` escaped for HTML text and double- or single-quoted attributes; invisible characters
+/// ([`invisible`]: a key may carry them) are written as `\u{..}`, and the result is cut to `max`
+/// characters.
 fn esc_cut(s: &str, max: usize) -> String {
     let mut out = String::with_capacity(s.len().min(max) + 8);
     for (n, c) in s.chars().enumerate() {
@@ -130,7 +147,7 @@ fn esc_cut(s: &str, max: usize) -> String {
             '>' => out += "&gt;",
             '"' => out += "&quot;",
             '\'' => out += "&#39;",
-            c if c.is_control() => out += &c.escape_unicode().to_string(),
+            c if invisible(c) => out += &c.escape_unicode().to_string(),
             c => out.push(c),
         }
     }
@@ -432,6 +449,27 @@ struct Class {
     worst: Vec<(Severity, usize, usize)>,
 }
 
+/// The frame of `candidates` (the entries with the issue's key) that `issue` is about: the only
+/// one, or, where entries share a key, the one whose files include the issue's file; none when
+/// that cannot tell (the issue is then listed with the dataset's, under its key).
+fn frame_of(entries: &[Entry], candidates: &[usize], issue: &Issue) -> Option<usize> {
+    match candidates {
+        [one] => Some(*one),
+        many => {
+            let path = issue.path.as_deref()?;
+            let mut with = many
+                .iter()
+                .copied()
+                .filter(|&f| entries[f].files().iter().any(|(_, p)| *p == path));
+            let first = with.next()?;
+            with.next().is_none().then_some(first)
+        }
+    }
+}
+
+/// Problems listed on one frame's card, at most (the card says how many more).
+const CARD_ISSUES: usize = 20;
+
 /// What the page is made of, gathered before it is written.
 struct Page<'a> {
     entries: &'a [Entry],
@@ -446,6 +484,10 @@ struct Page<'a> {
     dataset_level: Vec<&'a Issue>,
     classes: BTreeMap<&'static str, Class>,
     pictures: HashMap<usize, Pictures>,
+    /// The frames with problems the page lists (a card each, their problems in the table):
+    /// every frame of a strip, then the others worst first (errors before warnings, then frame
+    /// order), at most [`HtmlOptions::max_listed`] beyond the strips'; in frame order.
+    listed: Vec<usize>,
 }
 
 impl<'a> Page<'a> {
@@ -476,15 +518,18 @@ impl<'a> Page<'a> {
                 .merge(&acc);
             stats.push(s);
         }
-        let mut index: HashMap<&str, usize> = HashMap::new();
+        let mut index: HashMap<&str, Vec<usize>> = HashMap::new();
         for (i, e) in entries.iter().enumerate() {
-            index.entry(e.key.as_str()).or_insert(i);
+            index.entry(e.key.as_str()).or_default().push(i);
         }
         let mut by_frame: BTreeMap<usize, Vec<&Issue>> = BTreeMap::new();
         let mut dataset_level = Vec::new();
         for i in &report.issues {
             match i.key.as_deref().and_then(|k| index.get(k)) {
-                Some(&f) => by_frame.entry(f).or_default().push(i),
+                Some(f) => match frame_of(entries, f, i) {
+                    Some(f) => by_frame.entry(f).or_default().push(i),
+                    None => dataset_level.push(i),
+                },
                 None => dataset_level.push(i),
             }
         }
@@ -524,6 +569,17 @@ impl<'a> Page<'a> {
             .par_iter()
             .map(|&f| (f, pictures(inside, &entries[f], opts)))
             .collect();
+        let worst = |f: usize| by_frame[&f].iter().map(|i| i.severity).max();
+        let mut rest: Vec<usize> = by_frame
+            .keys()
+            .copied()
+            .filter(|f| shown.binary_search(f).is_err())
+            .collect();
+        rest.sort_by_key(|&f| (std::cmp::Reverse(worst(f)), f));
+        rest.truncate(opts.max_listed.saturating_sub(shown.len()));
+        let mut listed = shown.clone();
+        listed.extend(rest);
+        listed.sort_unstable();
         Self {
             entries,
             report,
@@ -535,6 +591,7 @@ impl<'a> Page<'a> {
             dataset_level,
             classes,
             pictures,
+            listed,
         }
     }
 
@@ -577,7 +634,7 @@ impl<'a> Page<'a> {
             }
         }
         *h += "<h2 id=\"splits\">Splits</h2><table><tr><th>dataset/split</th><th>samples</th><th>frames with errors</th><th>frames with warnings only</th><th>problems</th></tr>\n";
-        for (k, [n, e, w, p]) in &splits {
+        for (k, [n, e, w, p]) in splits.iter().take(self.opts.max_listed) {
             let _ = writeln!(
                 h,
                 "<tr><td>{}</td><td>{n}</td><td class=\"error\">{e}</td><td class=\"warning\">{w}</td><td>{p}</td></tr>",
@@ -585,6 +642,14 @@ impl<'a> Page<'a> {
             );
         }
         *h += "</table>\n";
+        if splits.len() > self.opts.max_listed {
+            let _ = writeln!(
+                h,
+                "<p>{} more dataset/splits are not shown (the page lists {}).</p>",
+                splits.len() - self.opts.max_listed,
+                self.opts.max_listed
+            );
+        }
     }
 
     fn families(&self, h: &mut String) {
@@ -685,8 +750,8 @@ impl<'a> Page<'a> {
         *h += "<h2 id=\"problems\">Problems</h2><table><tr><th>severity</th><th>kind</th><th>frame</th><th>file</th><th>message</th></tr>\n";
         let max = self.opts.max_listed;
         let mut listed = 0;
-        for (&f, issues) in &self.by_frame {
-            for i in issues.iter().take(max - listed) {
+        for &f in &self.listed {
+            for i in self.by_frame[&f].iter().take(max - listed) {
                 listed += 1;
                 let _ = writeln!(
                     h,
@@ -729,15 +794,8 @@ impl<'a> Page<'a> {
         if self.by_frame.is_empty() {
             *h += "<p>No frame has a problem.</p>\n";
         }
-        for (n, (&f, issues)) in self.by_frame.iter().enumerate() {
-            if n == self.opts.max_listed {
-                let _ = writeln!(
-                    h,
-                    "<p>{} more frames with problems are not shown.</p>",
-                    self.by_frame.len() - n
-                );
-                break;
-            }
+        for &f in &self.listed {
+            let issues = &self.by_frame[&f];
             let e = &self.entries[f];
             let s = &self.stats[f];
             let _ = write!(
@@ -759,7 +817,7 @@ impl<'a> Page<'a> {
                 let _ = write!(h, "{name}: <code>{}</code> ", esc(&p.display().to_string()));
             }
             *h += "</small><ul>";
-            for i in issues {
+            for i in issues.iter().take(CARD_ISSUES) {
                 let _ = write!(
                     h,
                     "<li class=\"{}\"><a href=\"#c-{k}\">{k}</a>: {}</li>",
@@ -768,7 +826,18 @@ impl<'a> Page<'a> {
                     k = esc(i.kind)
                 );
             }
+            if issues.len() > CARD_ISSUES {
+                let _ = write!(
+                    h,
+                    "<li>{} more problems of this frame (see the text or JSON report)</li>",
+                    issues.len() - CARD_ISSUES
+                );
+            }
             *h += "</ul></div>\n";
+        }
+        let more = self.by_frame.len() - self.listed.len();
+        if more > 0 {
+            let _ = writeln!(h, "<p>{more} more frames with problems are not shown.</p>");
         }
     }
 }
@@ -835,5 +904,85 @@ mod tests {
             thumb(&tall, 200, FilterType::Nearest).dimensions(),
             (10, 20)
         );
+    }
+
+    fn issue(key: &str, path: &str, kind: &'static str) -> Issue {
+        Issue {
+            severity: Severity::Error,
+            kind,
+            key: Some(key.to_string()),
+            path: Some(PathBuf::from(path)),
+            message: format!("{kind} at {path}"),
+        }
+    }
+
+    fn report(entries: &[Entry], issues: Vec<Issue>) -> Report {
+        Report {
+            samples: entries.len(),
+            files: 0,
+            errors: issues.len(),
+            warnings: 0,
+            issues,
+            counts: BTreeMap::new(),
+        }
+    }
+
+    #[test]
+    fn bidi_overrides_and_separators_are_escaped() {
+        let s = esc("a\u{202e}b\u{2028}c\u{200b}d\u{1b}e");
+        assert_eq!(s, "a\\u{202e}b\\u{2028}c\\u{200b}d\\u{1b}e");
+    }
+
+    #[test]
+    fn the_page_is_bounded_by_splits_and_by_one_frames_problems() {
+        let tmp = tempfile::tempdir().unwrap();
+        let long = "S".repeat(300);
+        let entries: Vec<Entry> = (0..3000)
+            .map(|i| {
+                let mut e = Entry::new("x", format!("{i}.png").into(), "r.png".into());
+                e.key = "same".into();
+                e.split = Some(format!("{i}-{long}"));
+                e
+            })
+            .collect();
+        let issues = (0..3000)
+            .map(|i| issue("same", &format!("{i}.png"), "missing-file"))
+            .collect();
+        let opts = HtmlOptions {
+            max_listed: 100,
+            ..Default::default()
+        };
+        let r = report(&entries, issues);
+        let html = render_html(tmp.path(), &entries, &r, &opts);
+        let splits =
+            &html[html.find("id=\"splits\"").unwrap()..html.find("id=\"families\"").unwrap()];
+        assert_eq!(splits.matches("<tr>").count(), 101, "header and 100 rows");
+        assert!(splits.contains("2900 more dataset/splits"));
+        assert!(html.matches("<li").count() <= 100 * (CARD_ISSUES + 1));
+        assert!(html.len() < 1 << 20, "{} bytes", html.len());
+    }
+
+    #[test]
+    fn problems_of_a_shared_key_go_to_the_frame_of_their_file() {
+        let tmp = tempfile::tempdir().unwrap();
+        let mut a = Entry::new("x", "a/im0.png".into(), "a/im1.png".into());
+        let mut b = Entry::new("x", "b/im0.png".into(), "b/im1.png".into());
+        a.key = "k".into();
+        b.key = "k".into();
+        b.disp_left = Some("b/disp0.pfm".into());
+        let entries = [a, b];
+        let issues = vec![
+            issue("k", "b/disp0.pfm", "pfm-length"),
+            issue("k", "elsewhere", "unreadable"),
+        ];
+        let r = report(&entries, issues);
+        let html = render_html(tmp.path(), &entries, &r, &HtmlOptions::default());
+        // The PFM's problem is on frame 1's card (b), never on frame 0's (a).
+        assert!(html.contains("id=\"f1\""));
+        assert!(!html.contains("id=\"f0\""));
+        let card = &html[html.find("id=\"f1\"").unwrap()..];
+        assert!(card[..card.find("</div>").unwrap()].contains("pfm-length"));
+        // One no file decides is listed with the dataset's problems, under its key.
+        assert!(html.contains("<td>unreadable</td><td><code>k</code></td>"));
     }
 }
