@@ -272,6 +272,10 @@ pub enum ManifestLayoutArg {
     Fsd,
     Holopix50k,
     Carla,
+    Irs,
+    Synthiasf,
+    Apolloscape,
+    Stereocarla,
     GoatSynth,
 }
 
@@ -296,6 +300,10 @@ impl From<ManifestLayoutArg> for Group {
             ManifestLayoutArg::Fsd => Group::Family(Family::Fsd),
             ManifestLayoutArg::Holopix50k => Group::Family(Family::Holopix50k),
             ManifestLayoutArg::Carla => Group::Family(Family::Carla),
+            ManifestLayoutArg::Irs => Group::Family(Family::Irs),
+            ManifestLayoutArg::Synthiasf => Group::Family(Family::SynthiaSf),
+            ManifestLayoutArg::Apolloscape => Group::Family(Family::ApolloScape),
+            ManifestLayoutArg::Stereocarla => Group::Family(Family::StereoCarla),
             ManifestLayoutArg::GoatSynth => Group::Synthetic,
         }
     }
@@ -323,6 +331,8 @@ pub enum InFormatArg {
     Tartanair,
     /// TartanAir V2 depth PNG (float32 in RGBA, d = 80 / z).
     TartanairV2,
+    /// SYNTHIA-SF 24-bit RGB depth PNG (d = 0.6 · 847.63 / z).
+    SynthiaSf,
     /// Virtual KITTI 2 depth PNG (needs `--fx`).
     Vkitti2,
     /// HDF5 `disparity` at its stored size.
@@ -360,6 +370,10 @@ impl InFormatArg {
             },
             Self::TartanairV2 => DisparityFormat::DepthPngF32 {
                 bf: goat_data::formats::depth::TARTANAIR_BF,
+            },
+            Self::SynthiaSf => DisparityFormat::DepthRgb24 {
+                bf: goat_data::formats::depth::SYNTHIA_SF_FX
+                    * goat_data::formats::depth::SYNTHIA_SF_BASELINE_M,
             },
             Self::Vkitti2 => DisparityFormat::Vkitti2Depth {
                 fx: fx.ok_or("--format vkitti2 needs --fx")?,

@@ -49,6 +49,11 @@ pub enum DispEncoding {
     Vkitti2Depth,
     /// float32 depth in metres packed into an RGBA PNG, `d = fx · baseline / z` (TartanAir V2).
     DepthPngF32,
+    /// 24-bit depth in an RGB PNG (CARLA's encoding, metres to 1000), `d = fx · baseline / z`
+    /// (SYNTHIA-SF).
+    DepthRgb24,
+    /// 16-bit grey PNG depth in centimetres, `d = fx · baseline / z` (StereoCarla).
+    DepthPngCm,
     /// Float `.npy` disparity where 0 = no ground truth (Booster).
     NpyZeroInvalid,
     /// Spring `.dsp5` (HDF5 at twice the image resolution).
@@ -184,6 +189,12 @@ impl Entry {
             Some(DispEncoding::DepthPngF32) => Some(DisparityFormat::DepthPngF32 {
                 bf: self.fx.unwrap_or(nan) * self.baseline.unwrap_or(nan),
             }),
+            Some(DispEncoding::DepthRgb24) => Some(DisparityFormat::DepthRgb24 {
+                bf: self.fx.unwrap_or(nan) * self.baseline.unwrap_or(nan),
+            }),
+            Some(DispEncoding::DepthPngCm) => Some(DisparityFormat::DepthPngCm {
+                bf: self.fx.unwrap_or(nan) * self.baseline.unwrap_or(nan),
+            }),
             Some(DispEncoding::NpyZeroInvalid) => Some(DisparityFormat::NpyZeroInvalid),
             Some(DispEncoding::SpringDsp5) => Some(DisparityFormat::SpringDsp5),
             None => None,
@@ -203,7 +214,10 @@ impl Entry {
             DispEncoding::Scaled | DispEncoding::Png16 if self.disp_scale.is_none() => {
                 Some("disp_scale")
             }
-            DispEncoding::DepthNpy | DispEncoding::DepthPngF32
+            DispEncoding::DepthNpy
+            | DispEncoding::DepthPngF32
+            | DispEncoding::DepthRgb24
+            | DispEncoding::DepthPngCm
                 if self.fx.is_none() || self.baseline.is_none() =>
             {
                 Some("fx and baseline")

@@ -327,3 +327,133 @@ with h5py.File(sys.argv[1] + "/disp1_left_0001.dsp5", "w") as f:
     );
     assert_eq!(full.get(3, 1), d.get(1, 0) + 0.25 + 0.5);
 }
+
+/// Trap: SYNTHIA-SF's depth PNGs hold CARLA's 24-bit code `R + 256 G + 65536 B` (R the first
+/// channel of an RGB read, as PIL gives it) over `2^24 - 1` of 1000 m; read with cv2's BGR order
+/// the code, and so the depth, is another number. d = 0.6 × 847.630211643 / z. A pixel written
+/// byte by byte: `[0x10, 0x27, 0x00]` is code 10000, 0.596 m.
+#[test]
+fn synthia_sf_depth_is_24_bit_rgb_in_r_g_b_order() {
+    use goat_data::formats::depth::{SYNTHIA_SF_BASELINE_M, SYNTHIA_SF_FX};
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("0000000.png");
+    rgb_png(&p, 2, 1, &[[0x10, 0x27, 0x00], [0, 0, 0]]);
+    let bf = SYNTHIA_SF_FX * SYNTHIA_SF_BASELINE_M;
+    let d = read(&p, DisparityFormat::DepthRgb24 { bf });
+    let z = 10_000.0 / 16_777_215.0 * 1000.0;
+    assert_eq!(d.get(0, 0), (bf / z) as f32, "{}", d.get(0, 0));
+    assert!((d.get(0, 0) - 853.3).abs() < 0.1);
+    assert_eq!(d.valid(1, 0), None, "depth 0: no disparity");
+    // BGR order: code 0x102700 = 1058560, 63 m: 8 px instead of 853.
+    let wrong = bf / (1_058_560.0 / 16_777_215.0 * 1000.0);
+    assert!((wrong - f64::from(d.get(0, 0))).abs() > 800.0, "{wrong}");
+    // Read as Sintel's RGB disparity it is no depth at all: 4R + G/64 = 64.6 px.
+    let sintel = read(&p, DisparityFormat::SintelRgb);
+    assert!((sintel.get(0, 0) - d.get(0, 0)).abs() > 700.0);
+}
+
+/// Trap: ApolloScape stores disparity ×200 in a 16-bit PNG ("the disparity value is 200 times
+/// larger than groundtruth"); KITTI's v / 256 gives 200/256 = 0.78 of the truth. v = 10000 is
+/// 50 px.
+#[test]
+fn apolloscape_disparity_is_v_over_200_not_256() {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("171206_034559609_Camera_5.png");
+    grey16_png(&p, 2, 1, &[10_000, 0]);
+    let d = read(&p, DisparityFormat::Png16 { divisor: 200.0 });
+    assert_eq!(d.get(0, 0), 50.0);
+    assert_eq!(d.valid(1, 0), None, "0: no ground truth");
+    let kitti = read(&p, DisparityFormat::KittiPng);
+    assert_eq!(
+        kitti.get(0, 0),
+        10_000.0 / 256.0,
+        "the wrong divisor: 39.06 px"
+    );
+    // A scan of the release's tree says 200.
+    let root = t.path().join("stereo_train_001");
+    for (dir, name) in [
+        ("camera_5", "T_Camera_5.jpg"),
+        ("camera_6", "T_Camera_6.jpg"),
+    ] {
+        std::fs::create_dir_all(root.join(dir)).unwrap();
+        image::RgbImage::new(2, 1)
+            .save(root.join(dir).join(name))
+            .unwrap();
+    }
+    std::fs::create_dir_all(root.join("disparity")).unwrap();
+    grey16_png(&root.join("disparity/T_Camera_5.png"), 2, 1, &[10_000, 0]);
+    let entries = goat_data::dataset::scan(t.path()).unwrap();
+    assert_eq!(entries.len(), 1, "{entries:?}");
+    assert_eq!(entries[0].dataset, "apolloscape");
+    assert_eq!(entries[0].disp_scale, Some(200.0));
+    assert_eq!(entries[0].split.as_deref(), Some("train"));
+}
+
+/// Trap: StereoCarla's depth PNG is in centimetres and its baseline is the right camera's
+/// folder (`baseline_054` = 54 cm): d = B_cm · 1385.64 / z_cm (OpenStereo's reader). One left
+/// frame pairs with every baseline, each its own sample with its own disparity; reading the
+/// depth as metres, or with another camera's baseline, is wrong by that factor.
+#[test]
+fn stereocarla_baseline_comes_from_the_right_cameras_folder() {
+    let t = tempfile::tempdir().unwrap();
+    let town = t.path().join("normal/town01");
+    for d in [
+        "left/rgb",
+        "left/depth",
+        "baseline_010/rgb",
+        "baseline_300/rgb",
+    ] {
+        std::fs::create_dir_all(town.join(d)).unwrap();
+    }
+    for d in ["left/rgb", "baseline_010/rgb", "baseline_300/rgb"] {
+        image::RgbImage::new(2, 1)
+            .save(town.join(d).join("000000.png"))
+            .unwrap();
+    }
+    // 1385.64 cm: 1 px per cm of baseline.
+    grey16_png(&town.join("left/depth/000000.png"), 2, 1, &[1386, 0]);
+    let entries = goat_data::dataset::scan(t.path()).unwrap();
+    assert_eq!(entries.len(), 2, "one sample per right camera: {entries:?}");
+    let root = goat_data::paths::InputRoot::new(t.path(), false).unwrap();
+    let mut got = Vec::new();
+    for e in &entries {
+        assert_eq!(e.dataset, "stereocarla");
+        assert_eq!(e.left, Path::new("normal/town01/left/rgb/000000.png"));
+        let (d, _) = read_disparity(
+            &root.resolve(e.disp_left.as_ref().unwrap()).unwrap(),
+            &e.read_options(goat_data::Limits::default()),
+        )
+        .unwrap();
+        assert_eq!(d.valid(1, 0), None, "depth 0: no disparity");
+        got.push((e.right.clone(), d.get(0, 0)));
+    }
+    let want = |cm: f64| (cm * 1385.64 / 1386.0) as f32;
+    assert_eq!(got[0].1, want(10.0), "{got:?}");
+    assert_eq!(got[1].1, want(300.0), "{got:?}");
+    // As metres the same file gives a hundredth.
+    assert!((got[0].1 - want(10.0) / 100.0).abs() > 9.0);
+}
+
+/// Trap: IRS reads its disparity EXR as stored, top row first (its loader flips PFM and NPY
+/// rows, not EXR); flipping it as a PFM is read would put the top row at the bottom.
+#[test]
+fn irs_exr_disparity_is_not_flipped() {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join("d_00001.exr");
+    {
+        // Written with the exr crate, one channel `G` as IRS's loader reads it.
+        use exr::prelude::*;
+        let ch = AnyChannel::new("G", FlatSamples::F32(vec![10.0, 20.0]));
+        let layer = Layer::new(
+            (1, 2),
+            LayerAttributes::named("disparity"),
+            Encoding::UNCOMPRESSED,
+            AnyChannels::sort(SmallVec::from_vec(vec![ch])),
+        );
+        Image::from_layer(layer).write().to_file(&p).unwrap();
+    }
+    let d = read(&p, DisparityFormat::Exr);
+    assert_eq!((d.get(0, 0), d.get(0, 1)), (10.0, 20.0), "top row first");
+    // Flipped as PFM rows are, the top pixel would read 20.
+    assert_ne!(d.get(0, 0), d.get(0, 1));
+}

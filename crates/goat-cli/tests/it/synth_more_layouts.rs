@@ -604,8 +604,127 @@ fn holopix50k_writes_jpeg_views_only() {
     }
 }
 
+#[test]
+fn irs_writes_png_views_and_float32_exr_left_disparity_in_channel_g() {
+    let dir = "irs/Home/SynthScene";
+    let f = |k: &str, i: u64, ext: &str| format!("{dir}/{k}_{:05}.{ext}", i + 1);
+    let (_t, root) = write_exactly(
+        "irs",
+        |i| vec![f("l", i, "png"), f("r", i, "png"), f("d", i, "exr")],
+        &[],
+    );
+    for (i, r) in scenes() {
+        assert_pngs(&root, [f("l", i, "png"), f("r", i, "png")], &r);
+        let got = read(&root, &f("d", i, "exr"), DisparityFormat::Exr);
+        assert_eq!(got, r.disp_left, "float32: exact");
+        // One channel, named G: IRS's loader (`exr2hdr`) asks a one-channel file for `G`.
+        let img = exr::prelude::read_all_data_from_file(root.join(f("d", i, "exr"))).unwrap();
+        let names: Vec<String> = img.layer_data[0]
+            .channel_data
+            .list
+            .iter()
+            .map(|c| c.name.to_string())
+            .collect();
+        assert_eq!(names, ["G"]);
+    }
+}
+
+#[test]
+fn synthiasf_writes_24_bit_rgb_depth_of_both_views() {
+    let p = |k: &str, i: u64| format!("synthiasf/SEQ1/{k}/{i:07}.png");
+    let (_t, root) = write_exactly(
+        "synthiasf",
+        |i| {
+            ["RGBLeft", "RGBRight", "DepthLeft", "DepthRight"]
+                .map(|k| p(k, i))
+                .to_vec()
+        },
+        &[],
+    );
+    let bf = depth::SYNTHIA_SF_FX * depth::SYNTHIA_SF_BASELINE_M;
+    let f = DisparityFormat::DepthRgb24 { bf };
+    for (i, r) in scenes() {
+        assert_pngs(&root, [p("RGBLeft", i), p("RGBRight", i)], &r);
+        for (k, want) in [("DepthLeft", &r.disp_left), ("DepthRight", &r.disp_right)] {
+            // 1000 m over 2^24 codes: 6e-5 m, far below a thousandth of a pixel here.
+            assert_dense_within(&read(&root, &p(k, i), f), want, 1e-3, k);
+        }
+    }
+}
+
+#[test]
+fn apolloscape_writes_jpeg_views_disparity_times_200_and_both_masks() {
+    let dir = "apolloscape/stereo_train_001";
+    let p = |k: &str, cam: u32, i: u64, ext: &str| {
+        format!("{dir}/{k}/171206_034{i:06}_Camera_{cam}.{ext}")
+    };
+    let (_t, root) = write_exactly(
+        "apolloscape",
+        |i| {
+            vec![
+                p("camera_5", 5, i, "jpg"),
+                p("camera_6", 6, i, "jpg"),
+                p("disparity", 5, i, "png"),
+                p("fg_mask", 5, i, "png"),
+                p("bg_mask", 5, i, "png"),
+            ]
+        },
+        &[],
+    );
+    for (i, r) in scenes() {
+        assert_jpegs(
+            &root,
+            [p("camera_5", 5, i, "jpg"), p("camera_6", 6, i, "jpg")],
+            &r,
+        );
+        let got = read(
+            &root,
+            &p("disparity", 5, i, "png"),
+            DisparityFormat::Png16 { divisor: 200.0 },
+        );
+        assert_dense_within(&got, &r.disp_left, 0.5 / 200.0 + 1e-4, "disparity");
+        for m in ["fg_mask", "bg_mask"] {
+            assert!(
+                grey(&root, &p(m, 5, i, "png")).iter().all(|&v| v == 255),
+                "{m}"
+            );
+        }
+    }
+}
+
+#[test]
+fn stereocarla_writes_left_centimetre_depth_and_a_54_cm_right_camera() {
+    let dir = "stereocarla/normal/town01";
+    let p = |k: &str, i: u64| format!("{dir}/{k}/{i:06}.png");
+    let (_t, root) = write_exactly(
+        "stereocarla",
+        |i| {
+            vec![
+                p("left/rgb", i),
+                p("baseline_054/rgb", i),
+                p("left/depth", i),
+            ]
+        },
+        &[],
+    );
+    assert_eq!(goat_data::synth::STEREOCARLA_BASELINE_CM, 54);
+    let bf = depth::STEREOCARLA_FX * 0.54;
+    let f = DisparityFormat::DepthPngCm { bf };
+    for (i, r) in scenes() {
+        assert_pngs(&root, [p("left/rgb", i), p("baseline_054/rgb", i)], &r);
+        let got = read(&root, &p("left/depth", i), f);
+        assert_eq!(got.valid_count(), got.data().len(), "dense");
+        for (&a, &d) in got.data().iter().zip(r.disp_left.data()) {
+            // The stored depth is the truth's, rounded to the centimetre.
+            let (stored, exact) = (100.0 * bf / f64::from(a), 100.0 * bf / f64::from(d));
+            assert!((stored - exact).abs() <= 0.51, "{a} vs {d}");
+            assert!((stored - stored.round()).abs() < 0.01, "whole centimetres");
+        }
+    }
+}
+
 /// The layouts this file covers, in `Layout::ALL`'s order.
-const NEW: [&str; 17] = [
+const NEW: [&str; 21] = [
     "sintel",
     "crestereo",
     "instereo2k",
@@ -623,6 +742,10 @@ const NEW: [&str; 17] = [
     "holopix50k",
     "tartanair2",
     "carla",
+    "irs",
+    "synthiasf",
+    "apolloscape",
+    "stereocarla",
 ];
 
 #[test]

@@ -67,6 +67,17 @@ pub enum Family {
     /// The CARLA high-resolution stereo set of HSM (torchvision's `CarlaStereo`):
     /// `carla-highres/trainingF/<scene>/` in MiddEval3's form, PFM for both views.
     Carla,
+    /// IRS, Indoor Robotics Stereo (`l_N.png`, `r_N.png`, left disparity `d_N.exr`).
+    Irs,
+    /// SYNTHIA-SF (24-bit RGB depth for both views).
+    #[serde(rename = "synthia-sf")]
+    SynthiaSf,
+    /// ApolloScape stereo (left disparity ×200 in a 16-bit PNG).
+    #[serde(rename = "apolloscape")]
+    ApolloScape,
+    /// StereoCarla (left centimetre depth, one right camera per baseline).
+    #[serde(rename = "stereocarla")]
+    StereoCarla,
 }
 
 /// What goat-data knows about a dataset name as manifests record it.
@@ -90,7 +101,7 @@ const fn ds(name: &'static str, family: Family, dense: bool) -> DatasetInfo {
 
 /// Every dataset name the scanner writes for real data (goat-synth's are in [`info`] too: one
 /// `goat-synth/<layout>` per goat-synth layout).
-pub const DATASETS: [DatasetInfo; 27] = [
+pub const DATASETS: [DatasetInfo; 31] = [
     ds("flyingthings3d", Family::SceneFlow, true),
     ds("driving", Family::SceneFlow, true),
     ds("monkaa", Family::SceneFlow, true),
@@ -118,6 +129,10 @@ pub const DATASETS: [DatasetInfo; 27] = [
     ds("holopix50k", Family::Holopix50k, false),
     ds("carla-highres", Family::Carla, true),
     ds("tartanair2", Family::TartanAir, true),
+    ds("irs", Family::Irs, true),
+    ds("synthia-sf", Family::SynthiaSf, true),
+    ds("apolloscape", Family::ApolloScape, false),
+    ds("stereocarla", Family::StereoCarla, true),
 ];
 
 /// The 24 scenes of Middlebury 2021 (`vision.middlebury.edu/stereo/data/scenes2021/`): a
@@ -155,7 +170,7 @@ const ETH3D: DatasetInfo = ds("eth3d", Family::Eth3d, false);
 /// disparity: the KITTI layouts are LiDAR-sparse, Middlebury 2005/2006 leave what 8 bits at scale
 /// 2 cannot hold (above 127.5 px) unknown, Falling Things what 16-bit depth cannot (below about
 /// 7 px), and `goat-synth/middlebury` has always been checked as the real Middlebury is.
-const SYNTH: [DatasetInfo; 27] = [
+const SYNTH: [DatasetInfo; 31] = [
     ds("goat-synth/sceneflow", Family::SceneFlow, true),
     ds("goat-synth/kitti", Family::Kitti, false),
     ds("goat-synth/middlebury", Family::Middlebury, false),
@@ -183,6 +198,10 @@ const SYNTH: [DatasetInfo; 27] = [
     ds("goat-synth/holopix50k", Family::Holopix50k, false),
     ds("goat-synth/tartanair2", Family::TartanAir, true),
     ds("goat-synth/carla", Family::Carla, true),
+    ds("goat-synth/irs", Family::Irs, true),
+    ds("goat-synth/synthiasf", Family::SynthiaSf, true),
+    ds("goat-synth/apolloscape", Family::ApolloScape, true),
+    ds("goat-synth/stereocarla", Family::StereoCarla, true),
 ];
 
 /// What is known about dataset `name` (goat-synth's `goat-synth/<layout>` names included), if
@@ -234,6 +253,10 @@ impl Group {
             "fsd" => Group::Family(F::Fsd),
             "holopix50k" => Group::Family(F::Holopix50k),
             "carla" => Group::Family(F::Carla),
+            "irs" => Group::Family(F::Irs),
+            "synthiasf" => Group::Family(F::SynthiaSf),
+            "apolloscape" => Group::Family(F::ApolloScape),
+            "stereocarla" => Group::Family(F::StereoCarla),
             "goat-synth" => Group::Synthetic,
             _ => return None,
         })
@@ -269,6 +292,9 @@ pub fn release_encoding(name: &str) -> Option<(crate::manifest::DispEncoding, &'
         "fallingthings" => (E::FallingThingsDepth, &[]),
         "booster" => (E::NpyZeroInvalid, &[]),
         "spring" => (E::SpringDsp5, &[]),
+        "synthia-sf" | "synthiasf" => (E::DepthRgb24, &[]),
+        "stereocarla" => (E::DepthPngCm, &[]),
+        "apolloscape" => (E::Png16, &[200.0]),
         _ => return None,
     })
 }
@@ -280,6 +306,10 @@ pub fn release_camera(name: &str) -> Option<(f64, f64)> {
     use crate::formats::depth::{TARTANAIR_BASELINE_M, TARTANAIR_FX};
     match name.strip_prefix("goat-synth/").unwrap_or(name) {
         "tartanair" | "tartanair2" => Some((TARTANAIR_FX, TARTANAIR_BASELINE_M)),
+        "synthia-sf" | "synthiasf" => Some((
+            crate::formats::depth::SYNTHIA_SF_FX,
+            crate::formats::depth::SYNTHIA_SF_BASELINE_M,
+        )),
         _ => None,
     }
 }

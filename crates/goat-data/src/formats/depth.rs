@@ -11,6 +11,15 @@
 //!   .view("<f4")`: cv2 hands the channels over as B, G, R, A, so the little-endian bytes of
 //!   the float are `[B, G, R, A]` of the file's pixel; `B·f = 80` as in V1.
 //!
+//! - SYNTHIA-SF (`docs/dataset-families.md`, SYNTHIA-SF; third-party readers only): depth as
+//!   a 24-bit integer in an 8-bit RGB PNG, CARLA's convention, `z = (R + 256 G + 65536 B) /
+//!   (2^24 - 1) · 1000` metres with R the first channel of an RGB read; `B·f = 0.6 m ×
+//!   847.630211643 px`. A zero depth has no disparity (the third-party reader clamps it to
+//!   0.1 m, a disparity of 5086 px that no training keeps).
+//! - StereoCarla (`docs/dataset-families.md`, StereoCarla; OpenStereo's reader): a 16-bit grey
+//!   PNG of the left view's depth in centimetres, `d = B_cm · 1385.64 / z_cm`, the baseline
+//!   named by the right camera's folder (`baseline_054` = 54 cm); `v = 0` has no disparity.
+//!
 //! Falling Things' depth PNG (0.1 mm units) has its own module, [`super::falling_things`].
 
 use super::{npy, png_io};
@@ -34,6 +43,16 @@ pub const VKITTI2_UNITS_PER_M: f64 = 100.0;
 pub const VKITTI2_FX: f64 = 725.0087;
 /// Virtual KITTI 2's far-plane value (no depth).
 pub const VKITTI2_FAR: u16 = 65535;
+/// SYNTHIA-SF's focal length in pixels (third-party readers, "from the paper").
+pub const SYNTHIA_SF_FX: f64 = 847.630_211_643;
+/// SYNTHIA-SF's stereo baseline in metres (third-party readers).
+pub const SYNTHIA_SF_BASELINE_M: f64 = 0.6;
+/// The far plane of CARLA's 24-bit depth encoding, in metres (the largest code, `2^24 - 1`).
+pub const RGB24_FAR_M: f64 = 1000.0;
+/// StereoCarla's focal length in pixels (OpenStereo's `f_pix`).
+pub const STEREOCARLA_FX: f64 = 1385.64;
+/// Centimetres per metre: StereoCarla's depth PNG unit.
+pub const CM_PER_M: f64 = 100.0;
 
 const CTX: &str = "depth";
 
@@ -115,6 +134,76 @@ pub fn encode_png_f32(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
         })
         .collect();
     png_io::encode_rgba8(map.width(), map.height(), &px, "depth-png-f32")
+}
+
+/// The depth (metres) of a CARLA 24-bit code `[r, g, b]` (R the first channel of an RGB read).
+#[inline]
+pub fn rgb24_depth([r, g, b]: [u8; 3]) -> f64 {
+    let code = u32::from(r) | u32::from(g) << 8 | u32::from(b) << 16;
+    f64::from(code) / f64::from((1u32 << 24) - 1) * RGB24_FAR_M
+}
+
+/// Decodes a 24-bit RGB depth PNG (SYNTHIA-SF, CARLA's encoding; [module docs](self)) to
+/// disparity with `bf`; a zero depth has none.
+pub fn decode_rgb24(bytes: &[u8], bf: f64, limits: &Limits) -> Result<DisparityMap> {
+    check_bf(bf)?;
+    png_io::decode_map(bytes, limits, "depth-rgb24", |p: [u8; 3]| {
+        disparity_of(rgb24_depth(p), bf)
+    })
+}
+
+/// Encodes disparity as a 24-bit RGB depth PNG, the code of `z = bf / d` rounded and clamped to
+/// `1..=2^24 - 1` (a depth beyond the far plane is the far plane); an invalid or non-positive
+/// disparity is code 0, which reads back as no disparity.
+pub fn encode_rgb24(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
+    check_bf(bf)?;
+    let max = f64::from((1u32 << 24) - 1);
+    let px: Vec<[u8; 3]> = map
+        .data()
+        .iter()
+        .map(|&d| {
+            let code = if d.is_finite() && d > 0.0 {
+                (bf / f64::from(d) / RGB24_FAR_M * max)
+                    .round()
+                    .clamp(1.0, max) as u32
+            } else {
+                0
+            };
+            [code as u8, (code >> 8) as u8, (code >> 16) as u8]
+        })
+        .collect();
+    png_io::encode_rgb8(map.width(), map.height(), &px, "depth-rgb24")
+}
+
+/// Decodes a 16-bit depth PNG in centimetres (StereoCarla; [module docs](self)) to disparity
+/// with `bf` (baseline in metres times focal length in pixels); `v = 0` has none.
+pub fn decode_png_cm(bytes: &[u8], bf: f64, limits: &Limits) -> Result<DisparityMap> {
+    check_bf(bf)?;
+    png_io::decode_map(bytes, limits, "depth-png-cm", |v: u16| {
+        if v == 0 {
+            DisparityMap::INVALID
+        } else {
+            disparity_of(f64::from(v) / CM_PER_M, bf)
+        }
+    })
+}
+
+/// Encodes disparity as a 16-bit centimetre depth PNG: `v = round(100 · bf / d)` clamped to
+/// `1..=65535`; an invalid or non-positive disparity is 0 (no depth).
+pub fn encode_png_cm(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
+    check_bf(bf)?;
+    let raw: Vec<u16> = map
+        .data()
+        .iter()
+        .map(|&d| {
+            if d.is_finite() && d > 0.0 {
+                (CM_PER_M * bf / f64::from(d)).round().clamp(1.0, 65535.0) as u16
+            } else {
+                0
+            }
+        })
+        .collect();
+    png_io::encode_grey16(map.width(), map.height(), &raw, "depth-png-cm")
 }
 
 /// Decodes a Virtual KITTI 2 depth PNG (centimetres) to disparity with focal length `fx`.
@@ -248,5 +337,35 @@ mod tests {
             .unwrap_err()
             .message()
             .contains("line 2"));
+    }
+
+    #[test]
+    fn rgb24_depth_is_little_endian_over_r_g_b_to_1000_m() {
+        // Code 0x030201 = 197121 of 16777215 codes of 1000 m.
+        assert_eq!(rgb24_depth([1, 2, 3]), 197_121.0 / 16_777_215.0 * 1000.0);
+        assert_eq!(rgb24_depth([255, 255, 255]), 1000.0);
+        let bytes = png_io::encode_rgb8(2, 1, &[[1, 2, 3], [0, 0, 0]], "t").unwrap();
+        let bf = SYNTHIA_SF_FX * SYNTHIA_SF_BASELINE_M;
+        let m = decode_rgb24(&bytes, bf, &Limits::default()).unwrap();
+        assert_eq!(m.get(0, 0), (bf / rgb24_depth([1, 2, 3])) as f32);
+        assert_eq!(m.valid(1, 0), None, "depth 0 has no disparity");
+        // The other channel order (a BGR read) is a different depth: 0x010203 = 66051.
+        assert!((rgb24_depth([3, 2, 1]) - rgb24_depth([1, 2, 3])).abs() > 1.0);
+        let back = decode_rgb24(&encode_rgb24(&m, bf).unwrap(), bf, &Limits::default()).unwrap();
+        assert_eq!(back.valid(1, 0), None);
+        assert!((back.get(0, 0) - m.get(0, 0)).abs() < 1e-3);
+    }
+
+    #[test]
+    fn centimetre_depth_png_round_trips_to_the_centimetre() {
+        let bf = STEREOCARLA_FX * 0.54;
+        let m = DisparityMap::new(3, 1, vec![10.0, 0.5, f32::NAN]).unwrap();
+        let bytes = encode_png_cm(&m, bf).unwrap();
+        let back = decode_png_cm(&bytes, bf, &Limits::default()).unwrap();
+        let v = (CM_PER_M * bf / 10.0).round();
+        assert_eq!(back.get(0, 0), (bf / (v / CM_PER_M)) as f32);
+        assert_eq!(back.valid(2, 0), None, "no disparity is depth 0");
+        // 0.5 px is 1496 m: beyond 65535 cm, clamped to the deepest code.
+        assert_eq!(back.get(1, 0), (bf / 655.35) as f32);
     }
 }

@@ -116,8 +116,14 @@ pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DisparityMap> {
 /// pixels are written as `+inf`.
 #[cfg(feature = "exr")]
 pub fn encode(map: &DisparityMap) -> Result<Vec<u8>> {
+    encode_channel(map, "Y")
+}
+
+/// [`encode`] with the one channel named `name` (IRS's loader reads its channel `G`).
+#[cfg(feature = "exr")]
+pub fn encode_channel(map: &DisparityMap, name: &str) -> Result<Vec<u8>> {
     use exr::prelude::*;
-    let channel = AnyChannel::new("Y", FlatSamples::F32(map.data().to_vec()));
+    let channel = AnyChannel::new(name, FlatSamples::F32(map.data().to_vec()));
     let layer = Layer::new(
         (map.width(), map.height()),
         LayerAttributes::named("disparity"),
@@ -144,6 +150,12 @@ pub fn decode(_bytes: &[u8], _limits: &Limits) -> Result<DisparityMap> {
 /// Without the `exr` feature: an error naming it.
 #[cfg(not(feature = "exr"))]
 pub fn encode(_map: &DisparityMap) -> Result<Vec<u8>> {
+    Err(GoatError::feature_disabled(CTX, "exr"))
+}
+
+/// Without the `exr` feature: an error naming it.
+#[cfg(not(feature = "exr"))]
+pub fn encode_channel(_map: &DisparityMap, _name: &str) -> Result<Vec<u8>> {
     Err(GoatError::feature_disabled(CTX, "exr"))
 }
 

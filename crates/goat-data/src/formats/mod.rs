@@ -165,6 +165,17 @@ pub enum DisparityFormat {
         /// Baseline (m) times focal length (px).
         bf: f64,
     },
+    /// 24-bit depth in an RGB PNG (CARLA's encoding: `z = (R + 256 G + 65536 B) / (2^24 - 1)
+    /// · 1000` m), `d = bf / z` (SYNTHIA-SF; [`depth::decode_rgb24`]).
+    DepthRgb24 {
+        /// Baseline (m) times focal length (px).
+        bf: f64,
+    },
+    /// 16-bit grey PNG depth in centimetres, `d = bf / z` (StereoCarla; [`depth::decode_png_cm`]).
+    DepthPngCm {
+        /// Baseline (m) times focal length (px).
+        bf: f64,
+    },
     /// Virtual KITTI 2 depth PNG in centimetres, `d = 0.532725 · fx / z`.
     Vkitti2Depth {
         /// Focal length in pixels.
@@ -195,6 +206,8 @@ impl DisparityFormat {
             Self::FsdRgb => "fsd-rgb",
             Self::DepthNpy { .. } => "depth-npy",
             Self::DepthPngF32 { .. } => "depth-png-f32",
+            Self::DepthRgb24 { .. } => "depth-rgb24",
+            Self::DepthPngCm { .. } => "depth-png-cm",
             Self::Vkitti2Depth { .. } => "vkitti2-depth",
             Self::Hdf5 => "hdf5",
             Self::SpringDsp5 => "spring-dsp5",
@@ -313,6 +326,8 @@ pub fn decode_disparity(
         DisparityFormat::DepthNpy { bf } => depth::decode_npy(bytes, bf, l),
         DisparityFormat::Vkitti2Depth { fx } => depth::decode_vkitti2(bytes, fx, l),
         DisparityFormat::DepthPngF32 { bf } => depth::decode_png_f32(bytes, bf, l),
+        DisparityFormat::DepthRgb24 { bf } => depth::decode_rgb24(bytes, bf, l),
+        DisparityFormat::DepthPngCm { bf } => depth::decode_png_cm(bytes, bf, l),
         DisparityFormat::Hdf5 => hdf5::decode_disparity(bytes.to_vec(), hdf5::DISPARITY_KEY, l),
         DisparityFormat::SpringDsp5 => hdf5::decode_spring(bytes.to_vec(), l),
     }
@@ -487,6 +502,8 @@ pub fn encode_disparity(
         DisparityFormat::DepthNpy { bf } => depth::encode_npy(map, bf),
         DisparityFormat::Vkitti2Depth { fx } => depth::encode_vkitti2(map, fx),
         DisparityFormat::DepthPngF32 { bf } => depth::encode_png_f32(map, bf),
+        DisparityFormat::DepthRgb24 { bf } => depth::encode_rgb24(map, bf),
+        DisparityFormat::DepthPngCm { bf } => depth::encode_png_cm(map, bf),
         DisparityFormat::Hdf5 => hdf5::encode_disparity(map),
         DisparityFormat::SpringDsp5 => hdf5::encode_disparity(&hdf5::upsample2(map)),
     }

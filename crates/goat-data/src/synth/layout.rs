@@ -105,6 +105,20 @@ pub enum Layout {
     /// HSM's CARLA high-resolution set as torchvision's `CarlaStereo` reads it:
     /// `carla-highres/trainingF/SynthNNNN/{im0.png,im1.png,disp0GT.pfm,disp1GT.pfm,calib.txt}`.
     Carla,
+    /// IRS: `irs/Home/SynthScene/{l,r}_NNNNN.png` (1-based) and the left view's disparity
+    /// `d_NNNNN.exr` (float32 OpenEXR, one channel named `G`, which IRS's own loader reads).
+    Irs,
+    /// SYNTHIA-SF: `synthiasf/SEQ1/{RGBLeft,RGBRight,DepthLeft,DepthRight}/NNNNNNN.png`, depth in
+    /// CARLA's 24-bit RGB encoding ([`crate::formats::depth::encode_rgb24`]) at `B·f` = 0.6 ×
+    /// 847.63.
+    SynthiaSf,
+    /// ApolloScape stereo: `apolloscape/stereo_train_001/{camera_5,camera_6}/T_Camera_{5,6}.jpg`
+    /// and the left view's `disparity/T_Camera_5.png` (16-bit, `v / 200`) with `fg_mask/` and
+    /// `bg_mask/` (both 255 where the disparity is known: the devkit scores `fg + bg > 0`).
+    ApolloScape,
+    /// StereoCarla: `stereocarla/normal/town01/left/{rgb,depth}/NNNNNN.png` (depth in
+    /// centimetres) and one right camera, `baseline_054/rgb/NNNNNN.png` (54 cm).
+    StereoCarla,
 }
 
 /// The focal length (pixels) of the `fallingthings` layout: the real Falling Things value, which
@@ -127,6 +141,9 @@ pub const ARGOVERSE_STEP_NS: u64 = 100_000_000;
 /// sorted directories, never by name (`docs/dataset-families.md`, Argoverse).
 pub const ARGOVERSE_RIGHT_LAG_NS: u64 = 2_000_000;
 
+/// The baseline (cm) of the `stereocarla` layout's one right camera, `baseline_054/`.
+pub const STEREOCARLA_BASELINE_CM: u32 = 54;
+
 /// The scale of the `middlebury2005`/`middlebury2006` 8-bit disparity PNGs (half size: intensity
 /// = 2 × disparity, as the real `HalfSize` release stores them).
 pub const MIDDLEBURY_2005_SCALE: f32 = 2.0;
@@ -145,7 +162,7 @@ impl Layout {
     pub const DEFAULT: [Layout; 3] = [Layout::Sceneflow, Layout::Kitti, Layout::Middlebury];
 
     /// Every layout (`--layout all`).
-    pub const ALL: [Layout; 27] = [
+    pub const ALL: [Layout; 31] = [
         Layout::Sceneflow,
         Layout::Kitti,
         Layout::Middlebury,
@@ -173,6 +190,10 @@ impl Layout {
         Layout::Holopix50k,
         Layout::TartanAir2,
         Layout::Carla,
+        Layout::Irs,
+        Layout::SynthiaSf,
+        Layout::ApolloScape,
+        Layout::StereoCarla,
     ];
 
     fn spec(self) -> &'static Spec {
@@ -261,6 +282,12 @@ pub(super) enum Encoding {
     NpyZeroInvalid,
     /// float32 `.npy`.
     Npy,
+    /// float32 OpenEXR with one channel named `G` (IRS).
+    ExrG,
+    /// CARLA's 24-bit RGB depth at SYNTHIA-SF's `B·f`.
+    Rgb24Depth,
+    /// 16-bit centimetre depth at StereoCarla's focal length and [`STEREOCARLA_BASELINE_CM`].
+    CmDepth,
 }
 
 /// What one file of a layout holds.
@@ -326,6 +353,8 @@ fn expand(template: &str, i: u64) -> PathBuf {
             "i:04" => format!("{i:04}"),
             "i:05" => format!("{i:05}"),
             "i:06" => format!("{i:06}"),
+            "i:07" => format!("{i:07}"),
+            "n:05" => format!("{:05}", i + 1),
             "n:04" => format!("{:04}", i + 1),
             "t" => t().to_string(),
             "t_right" => (t() + ARGOVERSE_RIGHT_LAG_NS).to_string(),
@@ -338,7 +367,7 @@ fn expand(template: &str, i: u64) -> PathBuf {
 }
 
 /// Every layout, in [`Layout::ALL`]'s order.
-const SPECS: [Spec; 27] = {
+const SPECS: [Spec; 31] = {
     use Content::*;
     use Encoding::*;
     use Side::*;
@@ -758,6 +787,53 @@ const SPECS: [Spec; 27] = {
                 ("disp0GT.pfm", Disp(Left, Pfm)),
                 ("disp1GT.pfm", Disp(Right, Pfm)),
                 ("calib.txt", Calib),
+            ],
+        },
+        Spec {
+            layout: Layout::Irs,
+            name: "irs",
+            about: "irs/Home/SynthScene/: l_/r_ PNG views, left disparity d_NNNNN.exr (float32)",
+            dir: "irs/Home/SynthScene",
+            files: &[
+                ("l_{n:05}.png", Png(Left)),
+                ("r_{n:05}.png", Png(Right)),
+                ("d_{n:05}.exr", Disp(Left, ExrG)),
+            ],
+        },
+        Spec {
+            layout: Layout::SynthiaSf,
+            name: "synthiasf",
+            about: "synthiasf/SEQ1/: RGB{Left,Right}, Depth{Left,Right} (24-bit RGB depth)",
+            dir: "synthiasf/SEQ1",
+            files: &[
+                ("RGBLeft/{i:07}.png", Png(Left)),
+                ("RGBRight/{i:07}.png", Png(Right)),
+                ("DepthLeft/{i:07}.png", Disp(Left, Rgb24Depth)),
+                ("DepthRight/{i:07}.png", Disp(Right, Rgb24Depth)),
+            ],
+        },
+        Spec {
+            layout: Layout::ApolloScape,
+            name: "apolloscape",
+            about: "apolloscape/stereo_train_001/: camera_5/6 JPEG, left disparity x200, fg/bg masks",
+            dir: "apolloscape/stereo_train_001",
+            files: &[
+                ("camera_5/171206_034{i:06}_Camera_5.jpg", Jpeg(Left)),
+                ("camera_6/171206_034{i:06}_Camera_6.jpg", Jpeg(Right)),
+                ("disparity/171206_034{i:06}_Camera_5.png", Disp(Left, Png16(200.0))),
+                ("fg_mask/171206_034{i:06}_Camera_5.png", LeftValidMask),
+                ("bg_mask/171206_034{i:06}_Camera_5.png", LeftValidMask),
+            ],
+        },
+        Spec {
+            layout: Layout::StereoCarla,
+            name: "stereocarla",
+            about: "stereocarla/normal/town01/: left rgb + cm depth, right camera baseline_054",
+            dir: "stereocarla/normal/town01",
+            files: &[
+                ("left/rgb/{i:06}.png", Png(Left)),
+                ("baseline_054/rgb/{i:06}.png", Png(Right)),
+                ("left/depth/{i:06}.png", Disp(Left, CmDepth)),
             ],
         },
     ]

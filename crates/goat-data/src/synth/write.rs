@@ -12,7 +12,7 @@ use serde::Serialize;
 use super::layout::{Content, Encoding, Side};
 use super::{
     sparsify_like_lidar, Layout, Rendered, Scene, SynthConfig, FAT_FX, MIDDLEBURY_2005_SCALE,
-    VKITTI2_FX,
+    STEREOCARLA_BASELINE_CM, VKITTI2_FX,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -420,6 +420,14 @@ fn encode_disparity(map: &DisparityMap, encoding: Encoding) -> Result<Vec<u8>> {
             &WriteOptions::default(),
         ),
         Encoding::Npy => npy::encode_disparity(map),
+        Encoding::ExrG => formats::exr::encode_channel(map, "G"),
+        Encoding::Rgb24Depth => {
+            depth::encode_rgb24(map, depth::SYNTHIA_SF_FX * depth::SYNTHIA_SF_BASELINE_M)
+        }
+        Encoding::CmDepth => depth::encode_png_cm(
+            map,
+            depth::STEREOCARLA_FX * f64::from(STEREOCARLA_BASELINE_CM) / depth::CM_PER_M,
+        ),
     }
 }
 

@@ -319,7 +319,12 @@ fn check_encoding(c: &mut Ctx, root: &Path, e: &Entry, image: Option<(u32, u32)>
     };
     let depth = matches!(
         want,
-        E::DepthNpy | E::DepthPngF32 | E::Vkitti2Depth | E::FallingThingsDepth
+        E::DepthNpy
+            | E::DepthPngF32
+            | E::DepthRgb24
+            | E::DepthPngCm
+            | E::Vkitti2Depth
+            | E::FallingThingsDepth
     );
     // KITTI's PNGs are detected from their bytes (no encoding needed), and KITTI's codec is the
     // 16-bit one at 256: the same reading of a DrivingStereo or Argoverse map.

@@ -17,6 +17,10 @@
 //! | Argoverse | `stereo_front_left_rect/stereo_front_left_rect_T.jpg` | same position in sorted `stereo_front_right_rect/` | `disparity_maps_v1.1/.../stereo_front_left_rect_disparity/disparity_T.png` (v / 256) |
 //! | FoundationStereo FSD | `left/rgb/NAME.jpg` | `right/rgb/NAME.jpg` | `left/disparity/NAME.png` (RGB packed) |
 //! | Holopix50k | `left/NAME_left.jpg` | `right/NAME_right.jpg` | none (flip only) |
+//! | IRS | `SCENE/l_N.png` beside `d_N.exr` | `r_N.png` | `d_N.exr` (float32 EXR, left view) |
+//! | SYNTHIA-SF | `SEQk/RGBLeft/NNNNNNN.png` | `RGBRight/` | `Depth{Left,Right}/` (24-bit RGB depth, `B·f = 0.6 × 847.63`) |
+//! | ApolloScape | `camera_5/T_Camera_5.jpg` | `camera_6/T_Camera_6.jpg` | `disparity/T_Camera_5.png` (v / 200, left view) |
+//! | StereoCarla | the right camera's `baseline_BBB/rgb/NAME.png` beside `left/rgb/NAME.png` | itself | `left/depth/NAME.png` (cm, `d = B_cm/100 · 1385.64 / z`) |
 //!
 //! Middlebury 2021 (by its scene names) and SceneFlow's Monkaa (one directory between the pass
 //! and `left/`) are named in `scan.rs`, whose layouts they share.
@@ -101,7 +105,25 @@ impl Scanner<'_> {
             return self.argoverse(rel, file);
         }
         if pdir == "rgb" && grand == "left" {
-            return self.fsd(rel);
+            if let Some(e) = self.fsd(rel) {
+                return Some(e);
+            }
+        }
+        if pdir == "rgb" {
+            if let Some(cm) = grand.strip_prefix("baseline_") {
+                return self.stereocarla(rel, cm);
+            }
+        }
+        if pdir == "RGBLeft" && file.ends_with(".png") {
+            return self.synthia_sf(rel);
+        }
+        if pdir == "camera_5" && file.ends_with("_Camera_5.jpg") {
+            return self.apolloscape(rel, file);
+        }
+        if let Some(n) = file.strip_prefix("l_").and_then(|f| f.strip_suffix(".png")) {
+            if let Some(e) = self.irs(rel, n) {
+                return Some(e);
+            }
         }
         if pdir == "left" && file.ends_with("_left.jpg") {
             if let Some(e) = self.holopix50k(rel, file) {
@@ -416,6 +438,97 @@ impl Scanner<'_> {
                 .with_extension("png"),
         );
         e.disp_format = e.disp_left.as_ref().map(|_| DispEncoding::FsdRgb);
+        Some(e)
+    }
+
+    /// IRS: `{Home,Office,Restaurant,Store}/SCENE/l_N.png` with `r_N.png` and the left view's
+    /// disparity `d_N.exr` (float32 OpenEXR, read as stored); a directory without `d_N.exr` is
+    /// not IRS.
+    fn irs(&self, rel: &Path, n: &str) -> Option<Entry> {
+        let disp = with_name(rel, &format!("d_{n}.exr"));
+        if !self.exists(&disp) {
+            return None;
+        }
+        let mut e = self.pair(rel, with_name(rel, &format!("r_{n}.png")), "irs")?;
+        e.disp_left = Some(disp);
+        Some(e)
+    }
+
+    /// SYNTHIA-SF: `SEQk/RGBLeft/NNNNNNN.png`, `RGBRight/`, both views' depth in
+    /// `DepthLeft/` and `DepthRight/` (24-bit RGB, [`depth::decode_rgb24`]).
+    fn synthia_sf(&self, rel: &Path) -> Option<Entry> {
+        let mut e = self.twin(
+            rel,
+            ("RGBLeft", "RGBRight"),
+            rel.file_name()?.to_str()?,
+            "synthia-sf",
+        )?;
+        e.disp_left = self.some_if(replace_component(rel, "RGBLeft", "DepthLeft")?);
+        e.disp_right = self.some_if(replace_component(rel, "RGBLeft", "DepthRight")?);
+        if e.disp_left.is_some() || e.disp_right.is_some() {
+            e.disp_format = Some(DispEncoding::DepthRgb24);
+            e.fx = Some(depth::SYNTHIA_SF_FX);
+            e.baseline = Some(depth::SYNTHIA_SF_BASELINE_M);
+        }
+        Some(e)
+    }
+
+    /// ApolloScape stereo: `stereo_{train_00N,test}/camera_5/T_Camera_5.jpg`,
+    /// `camera_6/T_Camera_6.jpg`, the left view's `disparity/T_Camera_5.png` (16-bit, v / 200).
+    fn apolloscape(&self, rel: &Path, file: &str) -> Option<Entry> {
+        let stem = file.strip_suffix("_Camera_5.jpg")?;
+        let mut e = self.twin(
+            rel,
+            ("camera_5", "camera_6"),
+            &format!("{stem}_Camera_6.jpg"),
+            "apolloscape",
+        )?;
+        e.split = rel
+            .components()
+            .filter_map(|c| c.as_os_str().to_str())
+            .find_map(|c| {
+                if c.starts_with("stereo_train") {
+                    Some("train")
+                } else if c.starts_with("stereo_test") {
+                    Some("test")
+                } else {
+                    None
+                }
+            })
+            .map(str::to_string);
+        let disp = replace_component(rel, "camera_5", "disparity")?.with_extension("png");
+        e.disp_left = self.some_if(disp);
+        if e.disp_left.is_some() {
+            e.disp_format = Some(DispEncoding::Png16);
+            e.disp_scale = Some(200.0);
+        }
+        Some(e)
+    }
+
+    /// StereoCarla: `VARIANT/townNN/baseline_BBB/rgb/NAME.png` (a right camera, `BBB` cm from
+    /// the left) with the left camera's `left/rgb/NAME.png` and depth `left/depth/NAME.png`
+    /// (centimetres). One sample per right camera, keyed by the right image: a left frame has a
+    /// sample per baseline.
+    fn stereocarla(&self, rel: &Path, cm: &str) -> Option<Entry> {
+        let baseline_cm: u32 = cm.parse().ok().filter(|b| *b > 0)?;
+        let town = rel.parent()?.parent()?.parent()?;
+        let file = rel.file_name()?;
+        let left = town.join("left/rgb").join(file);
+        if !self.exists(&left) || !self.exists(rel) {
+            return None;
+        }
+        let mut e = Entry::new(
+            &self.name(rel, "stereocarla", None),
+            left,
+            rel.to_path_buf(),
+        );
+        e.key = rel.with_extension("").to_string_lossy().replace('\\', "/");
+        e.disp_left = self.some_if(town.join("left/depth").join(file).with_extension("png"));
+        if e.disp_left.is_some() {
+            e.disp_format = Some(DispEncoding::DepthPngCm);
+            e.fx = Some(depth::STEREOCARLA_FX);
+            e.baseline = Some(f64::from(baseline_cm) / depth::CM_PER_M);
+        }
         Some(e)
     }
 
