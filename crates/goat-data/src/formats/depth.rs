@@ -175,12 +175,18 @@ pub fn encode_rgb24(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
     png_io::encode_rgb8(map.width(), map.height(), &px, "depth-rgb24")
 }
 
-/// Decodes a 16-bit depth PNG in centimetres (StereoCarla; [module docs](self)) to disparity
-/// with `bf` (baseline in metres times focal length in pixels); `v = 0` has none.
-pub fn decode_png_cm(bytes: &[u8], bf: f64, limits: &Limits) -> Result<DisparityMap> {
+/// Decodes a 16-bit grey PNG of depth in centimetres to disparity with `bf`; `v = 0`, and `far`
+/// where the release has a far-plane code, have none.
+fn decode_cm(
+    bytes: &[u8],
+    bf: f64,
+    far: Option<u16>,
+    limits: &Limits,
+    ctx: &'static str,
+) -> Result<DisparityMap> {
     check_bf(bf)?;
-    png_io::decode_map(bytes, limits, "depth-png-cm", |v: u16| {
-        if v == 0 {
+    png_io::decode_map(bytes, limits, ctx, |v: u16| {
+        if v == 0 || Some(v) == far {
             DisparityMap::INVALID
         } else {
             disparity_of(f64::from(v) / CM_PER_M, bf)
@@ -189,55 +195,54 @@ pub fn decode_png_cm(bytes: &[u8], bf: f64, limits: &Limits) -> Result<Disparity
 }
 
 /// Encodes disparity as a 16-bit centimetre depth PNG: `v = round(100 · bf / d)` clamped to
-/// `1..=65535`; an invalid or non-positive disparity is 0 (no depth).
-pub fn encode_png_cm(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
+/// `1..=max`; an invalid or non-positive disparity is `none`.
+fn encode_cm(
+    map: &DisparityMap,
+    bf: f64,
+    max: u16,
+    none: u16,
+    ctx: &'static str,
+) -> Result<Vec<u8>> {
     check_bf(bf)?;
     let raw: Vec<u16> = map
         .data()
         .iter()
         .map(|&d| {
             if d.is_finite() && d > 0.0 {
-                (CM_PER_M * bf / f64::from(d)).round().clamp(1.0, 65535.0) as u16
+                (CM_PER_M * bf / f64::from(d))
+                    .round()
+                    .clamp(1.0, f64::from(max)) as u16
             } else {
-                0
+                none
             }
         })
         .collect();
-    png_io::encode_grey16(map.width(), map.height(), &raw, "depth-png-cm")
+    png_io::encode_grey16(map.width(), map.height(), &raw, ctx)
+}
+
+/// Decodes a 16-bit depth PNG in centimetres (StereoCarla; [module docs](self)) to disparity
+/// with `bf` (baseline in metres times focal length in pixels); `v = 0` has none.
+pub fn decode_png_cm(bytes: &[u8], bf: f64, limits: &Limits) -> Result<DisparityMap> {
+    decode_cm(bytes, bf, None, limits, "depth-png-cm")
+}
+
+/// Encodes disparity as a 16-bit centimetre depth PNG: `v = round(100 · bf / d)` clamped to
+/// `1..=65535`; an invalid or non-positive disparity is 0 (no depth).
+pub fn encode_png_cm(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
+    encode_cm(map, bf, u16::MAX, 0, "depth-png-cm")
 }
 
 /// Decodes a Virtual KITTI 2 depth PNG (centimetres) to disparity with focal length `fx`.
 pub fn decode_vkitti2(bytes: &[u8], fx: f64, limits: &Limits) -> Result<DisparityMap> {
     let bf = fx * VKITTI2_BASELINE_M;
-    check_bf(bf)?;
-    png_io::decode_map(bytes, limits, "vkitti2-depth", |v: u16| {
-        if v == 0 || v == VKITTI2_FAR {
-            DisparityMap::INVALID
-        } else {
-            disparity_of(f64::from(v) / VKITTI2_UNITS_PER_M, bf)
-        }
-    })
+    decode_cm(bytes, bf, Some(VKITTI2_FAR), limits, "vkitti2-depth")
 }
 
 /// Encodes disparity as a Virtual KITTI 2 depth PNG: `v = round(100 · B·fx / d)`, clamped to
 /// `1..=65534`; an invalid or non-positive disparity is the far plane (65535).
 pub fn encode_vkitti2(map: &DisparityMap, fx: f64) -> Result<Vec<u8>> {
     let bf = fx * VKITTI2_BASELINE_M;
-    check_bf(bf)?;
-    let raw: Vec<u16> = map
-        .data()
-        .iter()
-        .map(|&d| {
-            if d.is_finite() && d > 0.0 {
-                (VKITTI2_UNITS_PER_M * bf / f64::from(d))
-                    .round()
-                    .clamp(1.0, f64::from(VKITTI2_FAR - 1)) as u16
-            } else {
-                VKITTI2_FAR
-            }
-        })
-        .collect();
-    png_io::encode_grey16(map.width(), map.height(), &raw, "vkitti2-depth")
+    encode_cm(map, bf, VKITTI2_FAR - 1, VKITTI2_FAR, "vkitti2-depth")
 }
 
 /// Reads `K[0,0]` of camera `camera` (its first line) from Virtual KITTI 2's `intrinsic.txt`
