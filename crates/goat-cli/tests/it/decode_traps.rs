@@ -457,3 +457,65 @@ fn irs_exr_disparity_is_not_flipped() {
     // Flipped as PFM rows are, the top pixel would read 20.
     assert_ne!(d.get(0, 0), d.get(0, 1));
 }
+
+/// A float32 `.npy` of shape (h, w) from its values, header written by hand (NumPy format 1.0).
+fn npy_f32(path: &Path, h: usize, w: usize, v: &[f32]) {
+    let dict = format!("{{'descr': '<f4', 'fortran_order': False, 'shape': ({h}, {w}), }}");
+    let mut header = dict.into_bytes();
+    while (10 + header.len() + 1) % 64 != 0 {
+        header.push(b' ');
+    }
+    header.push(b'\n');
+    let mut out = b"\x93NUMPY\x01\x00".to_vec();
+    out.extend((header.len() as u16).to_le_bytes());
+    out.extend(header);
+    for x in v {
+        out.extend(x.to_le_bytes());
+    }
+    std::fs::write(path, out).unwrap();
+}
+
+/// Trap: Booster's `mask_00.png` is an occlusion mask (0 where the left pixel is occluded in
+/// the right view, 255 where it is seen: stereoanywhere's loader, the NTIRE page's "occlusion
+/// mask"), not the validity of `disp_00.npy`, whose own 0 means no ground truth. Taking the mask
+/// for validity drops the ground truth of every occluded pixel.
+#[test]
+fn booster_mask_00_is_occlusion_not_validity() {
+    let t = tempfile::tempdir().unwrap();
+    let scene = t.path().join("train/balanced/Bathroom");
+    for cam in ["camera_00", "camera_02"] {
+        std::fs::create_dir_all(scene.join(cam)).unwrap();
+        image::RgbImage::new(3, 1)
+            .save(scene.join(cam).join("im0.png"))
+            .unwrap();
+    }
+    npy_f32(&scene.join("disp_00.npy"), 1, 3, &[10.0, 20.0, 0.0]);
+    image::GrayImage::from_raw(3, 1, vec![255, 0, 255])
+        .unwrap()
+        .save(scene.join("mask_00.png"))
+        .unwrap();
+    let entries = goat_data::dataset::scan(t.path()).unwrap();
+    assert_eq!(entries.len(), 1, "{entries:?}");
+    let e = &entries[0];
+    assert_eq!(e.dataset, "booster");
+    // The mask is neither validity nor a mask file of the entry's.
+    assert_eq!(e.occ_left, None);
+    assert_eq!(e.nocc_left, None);
+    let (d, _) = read_disparity(
+        &t.path().join(e.disp_left.as_ref().unwrap()),
+        &e.read_options(goat_data::Limits::default()),
+    )
+    .unwrap();
+    assert_eq!(d.valid(0, 0), Some(10.0));
+    assert_eq!(
+        d.valid(1, 0),
+        Some(20.0),
+        "the occluded pixel keeps its ground truth"
+    );
+    assert_eq!(d.valid(2, 0), None, "disp 0: no ground truth");
+    // Read as validity, the mask would leave pixel 1 without its 20 px.
+    let mask = goat_data::formats::read_grey8(&scene.join("mask_00.png"), &Default::default())
+        .unwrap()
+        .2;
+    assert_eq!(mask[1], 0);
+}

@@ -412,7 +412,7 @@ fn drivingstereo_writes_lidar_sparse_left_truth_over_256() {
 }
 
 #[test]
-fn booster_writes_both_views_npy_with_zero_as_invalid_and_a_validity_mask() {
+fn booster_writes_both_views_npy_with_zero_as_invalid_and_an_occlusion_mask() {
     let names = [
         "camera_00/im0.png",
         "camera_02/im0.png",
@@ -432,10 +432,17 @@ fn booster_writes_both_views_npy_with_zero_as_invalid_and_a_validity_mask() {
         // As plain float32 too: no zero (nothing invalid to store), no infinity.
         let plain = read(&root, &p("disp_00.npy"), DisparityFormat::Npy);
         assert_eq!(plain, r.disp_left);
+        // Booster's occlusion mask: 255 where the left pixel is seen in the right view.
         let mask = grey(&root, &p("mask_00.png"));
-        for (k, (&v, &d)) in mask.iter().zip(r.disp_left.data()).enumerate() {
-            assert_eq!(v, if d.is_finite() { 255 } else { 0 }, "mask at pixel {k}");
+        let labels = r.labels_left.data();
+        for (k, (&v, &l)) in mask.iter().zip(labels).enumerate() {
+            assert_eq!(
+                v,
+                if l == Label::Visible { 255 } else { 0 },
+                "mask at pixel {k}"
+            );
         }
+        assert!(mask.contains(&0), "some pixels are occluded");
     }
 }
 

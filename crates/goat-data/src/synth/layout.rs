@@ -73,7 +73,8 @@ pub enum Layout {
     DrivingStereo,
     /// Booster (balanced): `booster/train/balanced/SynthNNNN/camera_{00,02}/im0.png`,
     /// `disp_00.npy` and the right view's `disp_02.npy` (float32, 0 = no ground truth), and
-    /// `mask_00.png` (255 = valid).
+    /// `mask_00.png` (Booster's occlusion mask: 0 where the left pixel is occluded in the right
+    /// view, 255 where it is seen; see `docs/dataset-families.md`, Booster).
     Booster,
     /// UnrealStereo4K: `unrealstereo4k/NNNNN/{Image0,Image1}/NNNNN.png` and
     /// `{Disp0,Disp1}/NNNNN.npy` (float32, both views).
@@ -311,7 +312,7 @@ pub(super) enum Content {
     Nocc(Side),
     /// 255 where the left view's label is this, else 0 (Sintel's masks).
     LeftLabelMask(Label),
-    /// 255 where the left disparity is known, else 0 (Booster's `mask_00.png`).
+    /// 255 where the left disparity is known, else 0 (ApolloScape's `fg_mask`/`bg_mask`).
     LeftValidMask,
     /// Middlebury-style `calib.txt`.
     Calib,
@@ -643,7 +644,7 @@ const SPECS: [Spec; 31] = {
                 ("camera_00/im0.png", Png(Left)),
                 ("camera_02/im0.png", Png(Right)),
                 ("disp_00.npy", Disp(Left, NpyZeroInvalid)),
-                ("mask_00.png", LeftValidMask),
+                ("mask_00.png", LeftLabelMask(Label::Visible)),
                 ("disp_02.npy", Disp(Right, NpyZeroInvalid)),
             ],
         },
