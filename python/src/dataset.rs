@@ -118,7 +118,9 @@ pub(crate) fn entries_of(
         Some(m) => (manifest::read(m).map_err(py_err)?, Vec::new()),
         None => {
             let s = dataset::scan_tree(root).map_err(py_err)?;
-            (s.entries, s.outside)
+            let mut left_out = s.outside;
+            left_out.extend(s.not_utf8);
+            (s.entries, left_out)
         }
     };
     entries.retain(|e| {

@@ -31,7 +31,7 @@ TOLERANCE = {
     "argoverse": 1 / 256, "crestereo": 1 / 32, "instereo2k": 1 / 100, "middlebury2005": 0.5,
     "middlebury2006": 0.5, "sintel": 1e-3, "fsd": 1e-3, "fallingthings": 0.05,
     "vkitti2": 0.05, "tartanair": 1e-3, "tartanair2": 1e-3, "spring": 1e-4, "booster": 1e-4,
-    "synthiasf": 1e-3, "apolloscape": 1 / 200, "stereocarla": 0.01,
+    "synthiasf": 1e-3, "apolloscape": 1 / 200, "stereocarla": 0.01, "dynamicreplica": 0.02,
 }
 
 
@@ -59,11 +59,11 @@ def test_scan_lists_what_goat_manifest_scan_lists(every_layout):
     want = [json.loads(line) for line in
             tool("goat-manifest", "scan", every_layout).stdout.splitlines() if line]
     got = goat_data.scan(every_layout)
-    assert got == want and len(got) == 64
+    assert got == want and len(got) == 66
     kitti = [json.loads(line) for line in
              tool("goat-manifest", "scan", every_layout, "--layout", "kitti").stdout.splitlines()]
     assert goat_data.scan(every_layout, family="kitti") == kitti and len(kitti) == 6
-    assert len(goat_data.scan(every_layout, family="goat-synth")) == 64
+    assert len(goat_data.scan(every_layout, family="goat-synth")) == 66
     assert len(goat_data.scan(every_layout, family="fallingthings")) == 2
     assert len(goat_data.scan(every_layout, family="goat-synth/sintel")) == 4
     with pytest.raises(goat_data.GoatError, match="unknown family"):
@@ -110,7 +110,7 @@ def test_every_family_decodes_to_the_exact_disparity_and_its_golden_hashes(every
         tol = TOLERANCE.get(family, 1e-5)
         assert valid.sum() > 0.05 * d.size and err.max() <= tol, (key, err.max(), tol)
         checked.add(family)
-    assert len(checked) >= 24, sorted(checked)
+    assert len(checked) >= 25, sorted(checked)
     if os.environ.get("GOAT_UPDATE_GOLDEN") == "1":
         GOLDEN.parent.mkdir(exist_ok=True)
         GOLDEN.write_text(json.dumps({"every_layout": hashes}, indent=1, sort_keys=True) + "\n")

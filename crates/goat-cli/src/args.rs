@@ -276,6 +276,7 @@ pub enum ManifestLayoutArg {
     Synthiasf,
     Apolloscape,
     Stereocarla,
+    Dynamicreplica,
     GoatSynth,
 }
 
@@ -304,6 +305,7 @@ impl From<ManifestLayoutArg> for Group {
             ManifestLayoutArg::Synthiasf => Group::Family(Family::SynthiaSf),
             ManifestLayoutArg::Apolloscape => Group::Family(Family::ApolloScape),
             ManifestLayoutArg::Stereocarla => Group::Family(Family::StereoCarla),
+            ManifestLayoutArg::Dynamicreplica => Group::Family(Family::DynamicReplica),
             ManifestLayoutArg::GoatSynth => Group::Synthetic,
         }
     }

@@ -120,7 +120,7 @@ pub fn entries(
         Some(m) => goat_data::manifest::read(m),
         None => {
             let scanned = goat_data::dataset::scan_tree(root)?;
-            report_outside(tool_name(), root, &scanned.outside);
+            report_outside(tool_name(), root, &scanned);
             Ok(scanned.entries)
         }
     }
@@ -130,13 +130,24 @@ pub fn entries(
 /// it (symbolic links out of the tree), and makes the run's status 1 when there are any
 /// ([`found`]): what every tool that scans a root calls, so no frame is dropped without a word.
 pub fn warn_outside(tool: &str, root: &std::path::Path) -> goat_data::Result<()> {
-    report_outside(tool, root, &goat_data::dataset::scan_tree(root)?.outside);
+    report_outside(tool, root, &goat_data::dataset::scan_tree(root)?);
     Ok(())
 }
 
-/// Names each of `outside` (files below `root` that resolve outside it) on stderr and makes
-/// the run's status 1 when there are any.
-fn report_outside(tool: &str, root: &std::path::Path, outside: &[std::path::PathBuf]) {
+/// Names on stderr each file a scan of `root` left out (one that resolves outside it, a sample
+/// naming a file that is not UTF-8) and makes the run's status 1 when there are any.
+pub fn report_outside(tool: &str, root: &std::path::Path, scanned: &goat_data::dataset::Scanned) {
+    let outside = &scanned.outside;
+    for p in &scanned.not_utf8 {
+        print_error(
+            tool,
+            &format_args!(
+                "{}: a file of this sample has a name that is not UTF-8, which a manifest cannot \
+                 hold; the sample is left out (rename it)",
+                root.join(p).display()
+            ),
+        );
+    }
     for p in outside {
         print_error(
             tool,
@@ -147,7 +158,7 @@ fn report_outside(tool: &str, root: &std::path::Path, outside: &[std::path::Path
             ),
         );
     }
-    if !outside.is_empty() {
+    if !outside.is_empty() || !scanned.not_utf8.is_empty() {
         found(EXIT_PROBLEMS);
     }
 }

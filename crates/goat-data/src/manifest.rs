@@ -54,6 +54,8 @@ pub enum DispEncoding {
     DepthRgb24,
     /// 16-bit grey PNG depth in centimetres, `d = fx · baseline / z` (StereoCarla).
     DepthPngCm,
+    /// float16 depth bits in a 16-bit grey PNG, `d = fx · baseline / z` (Dynamic Replica).
+    DepthPngF16,
     /// Float `.npy` disparity where 0 = no ground truth (Booster).
     NpyZeroInvalid,
     /// Spring `.dsp5` (HDF5 at twice the image resolution).
@@ -195,6 +197,9 @@ impl Entry {
             Some(DispEncoding::DepthPngCm) => Some(DisparityFormat::DepthPngCm {
                 bf: self.fx.unwrap_or(nan) * self.baseline.unwrap_or(nan),
             }),
+            Some(DispEncoding::DepthPngF16) => Some(DisparityFormat::DepthPngF16 {
+                bf: self.fx.unwrap_or(nan) * self.baseline.unwrap_or(nan),
+            }),
             Some(DispEncoding::NpyZeroInvalid) => Some(DisparityFormat::NpyZeroInvalid),
             Some(DispEncoding::SpringDsp5) => Some(DisparityFormat::SpringDsp5),
             None => None,
@@ -218,6 +223,7 @@ impl Entry {
             | DispEncoding::DepthPngF32
             | DispEncoding::DepthRgb24
             | DispEncoding::DepthPngCm
+            | DispEncoding::DepthPngF16
                 if self.fx.is_none() || self.baseline.is_none() =>
             {
                 Some("fx and baseline")

@@ -4,7 +4,7 @@ use std::ffi::OsString;
 use std::path::PathBuf;
 
 use crate::outln;
-use crate::{found, pretty_json, print_error, status, stdout_or_exit, ManifestLayoutArg};
+use crate::{found, pretty_json, status, stdout_or_exit, ManifestLayoutArg};
 use clap::{Args as ClapArgs, Parser};
 use goat_data::dataset::Group;
 use goat_data::manifest;
@@ -48,24 +48,15 @@ struct CheckArgs {
 }
 
 fn scan(a: ScanArgs) -> goat_data::Result<u8> {
-    let scanned = goat_data::dataset::scan_tree(&a.root)?;
-    let mut entries = scanned.entries;
+    let mut scanned = goat_data::dataset::scan_tree(&a.root)?;
+    let mut entries = std::mem::take(&mut scanned.entries);
     if let Some(d) = &a.dataset {
         entries.retain(|e| &e.dataset == d);
     }
     if let Some(l) = a.layout.map(Group::from) {
         entries.retain(|e| l.contains(&e.dataset));
     }
-    for p in &scanned.outside {
-        print_error(
-            "goat-manifest",
-            &format_args!(
-                "{}: resolves outside the dataset root {}; not read (what names it is left out)",
-                a.root.join(p).display(),
-                a.root.display()
-            ),
-        );
-    }
+    crate::report_outside("goat-manifest", &a.root, &scanned);
     if entries.is_empty() {
         return Err(goat_data::Error::config(
             "dataset",
@@ -73,7 +64,9 @@ fn scan(a: ScanArgs) -> goat_data::Result<u8> {
         )
         .at(&a.root));
     }
-    let code = found(status(!scanned.outside.is_empty()));
+    let code = found(status(
+        !scanned.outside.is_empty() || !scanned.not_utf8.is_empty(),
+    ));
     match &a.out {
         Some(p) => {
             // Never over a file of the tree it read (a dataset file, goat-synth.json, a

@@ -432,6 +432,32 @@ fn stereocarla_baseline_comes_from_the_right_cameras_folder() {
     assert_eq!(got[1].1, want(300.0), "{got:?}");
     // As metres the same file gives a hundredth.
     assert!((got[0].1 - want(10.0) / 100.0).abs() > 9.0);
+    // A manifest that gives the 300 cm camera the 10 cm baseline: goat-validate says so.
+    let mut wrong = entries.clone();
+    wrong[1].baseline = Some(0.1);
+    let report = goat_data::validate::validate(t.path(), &wrong, &Default::default());
+    // (The 2x1 frame's values warn beyond-width and non-finite either way.)
+    let camera: Vec<&goat_data::validate::Issue> = report
+        .issues
+        .iter()
+        .filter(|i| i.kind == "camera-mismatch")
+        .collect();
+    assert_eq!(camera.len(), 1, "{:?}", report.issues);
+    assert_eq!(
+        camera[0].key.as_deref(),
+        Some("normal/town01/baseline_300/rgb/000000")
+    );
+    assert!(
+        camera[0].message.contains("baseline 3 m"),
+        "{}",
+        camera[0].message
+    );
+    let clean = goat_data::validate::validate(t.path(), &entries, &Default::default());
+    assert!(
+        clean.issues.iter().all(|i| i.kind != "camera-mismatch"),
+        "{:?}",
+        clean.issues
+    );
 }
 
 /// Trap: IRS reads its disparity EXR as stored, top row first (its loader flips PFM and NPY
@@ -518,4 +544,111 @@ fn booster_mask_00_is_occlusion_not_validity() {
         .unwrap()
         .2;
     assert_eq!(mask[1], 0);
+}
+
+/// Writes a Dynamic Replica split `train/` below `root`: one sequence `seq` of one frame pair
+/// (8x4 images, depth PNGs of float16 bits `depth`), its annotation file gzipped JSON with the
+/// cameras: NDC focal length 50 (`intrinsics`), the right camera's T.x `t_right`.
+fn dynamic_replica_tree(root: &Path, depth: &[u16], intrinsics: &str, t_right: f64, img: &str) {
+    use std::io::Write;
+    let split = root.join("train");
+    std::fs::create_dir_all(split.join("seq/images")).unwrap();
+    std::fs::create_dir_all(split.join("seq/depths")).unwrap();
+    let mut frames = Vec::new();
+    for (cam, t) in [("left", 0.0), ("right", t_right)] {
+        image::RgbImage::new(8, 4)
+            .save(split.join(format!("seq/images/seq_{cam}-0000.png")))
+            .unwrap();
+        grey16_png(
+            &split.join(format!("seq/depths/seq_{cam}-0000.geometric.png")),
+            8,
+            4,
+            depth,
+        );
+        frames.push(serde_json::json!({
+            "sequence_name": "seq", "frame_number": 0, "frame_timestamp": 0.0,
+            "camera_name": cam,
+            "image": {"path": img.replace("CAM", cam), "size": [4, 8]},
+            "depth": {"path": format!("seq/depths/seq_{cam}-0000.geometric.png"),
+                      "scale_adjustment": 1.0, "mask_path": null},
+            "viewpoint": {"R": [[1, 0, 0], [0, 1, 0], [0, 0, 1]], "T": [t, 0.0, 0.0],
+                          "focal_length": [50.0, 50.0], "principal_point": [0.0, 0.0],
+                          "intrinsics_format": intrinsics},
+        }));
+    }
+    let f = std::fs::File::create(split.join("frame_annotations_train.jgz")).unwrap();
+    let mut gz = flate2::write::GzEncoder::new(f, flate2::Compression::default());
+    gz.write_all(serde_json::to_string(&frames).unwrap().as_bytes())
+        .unwrap();
+    gz.finish().unwrap();
+}
+
+/// Trap: Dynamic Replica's depth PNG holds the bits of a float16 (its
+/// `_load_16big_png_depth`: `np.frombuffer(uint16 array, float16)`), not a depth in units of the
+/// 16-bit value; the frames are listed in `frame_annotations_SPLIT.jgz`, whose PyTorch3D cameras
+/// give d = fx · (T_right.x - T_left.x) / z with fx the NDC focal length times half the image's
+/// smaller side (`ndc_isotropic`) or half its width (`ndc_norm_image_bounds`). Here fx = 50 · 2
+/// = 100 px, baseline 0.1: bf = 10; float16 0x4000 is 2.0 m, 0x4400 4.0 m.
+#[test]
+fn dynamic_replica_depth_is_float16_bits_with_cameras_from_the_annotations() {
+    let t = tempfile::tempdir().unwrap();
+    let mut depth = vec![0x4000u16; 32];
+    depth[1] = 0x4400;
+    depth[2] = 0;
+    dynamic_replica_tree(
+        t.path(),
+        &depth,
+        "ndc_isotropic",
+        0.1,
+        "seq/images/seq_CAM-0000.png",
+    );
+    let entries = goat_data::dataset::scan(t.path()).unwrap();
+    assert_eq!(entries.len(), 1, "{entries:?}");
+    let e = &entries[0];
+    assert_eq!(e.dataset, "dynamicreplica");
+    assert_eq!(e.split.as_deref(), Some("train"));
+    assert_eq!(e.left, Path::new("train/seq/images/seq_left-0000.png"));
+    assert_eq!(e.right, Path::new("train/seq/images/seq_right-0000.png"));
+    assert_eq!((e.fx, e.baseline), (Some(100.0), Some(0.1)));
+    let root = goat_data::paths::InputRoot::new(t.path(), false).unwrap();
+    let read = |p: &Option<std::path::PathBuf>| {
+        read_disparity(
+            &root.resolve(p.as_ref().unwrap()).unwrap(),
+            &e.read_options(goat_data::Limits::default()),
+        )
+        .unwrap()
+        .0
+    };
+    let d = read(&e.disp_left);
+    assert_eq!(d.get(0, 0), 5.0, "10 / 2 m");
+    assert_eq!(d.get(1, 0), 2.5, "10 / 4 m");
+    assert_eq!(d.valid(2, 0), None, "depth 0: no disparity");
+    assert_eq!(
+        read(&e.disp_right).get(0, 0),
+        5.0,
+        "the left camera's scale for both views"
+    );
+    // The 16-bit value as a depth in some unit: 16384 for 2 m, nothing like 5 px.
+    assert!((10.0 / 16384.0 - 5.0f64).abs() > 4.9);
+    // ndc_norm_image_bounds rescales by half the width (8 / 2): fx 200, d = 10 px.
+    let t2 = tempfile::tempdir().unwrap();
+    dynamic_replica_tree(
+        t2.path(),
+        &depth,
+        "ndc_norm_image_bounds",
+        0.1,
+        "seq/images/seq_CAM-0000.png",
+    );
+    assert_eq!(
+        goat_data::dataset::scan(t2.path()).unwrap()[0].fx,
+        Some(200.0)
+    );
+    // A frame path leaving the split directory is refused with the annotation file's name.
+    let t3 = tempfile::tempdir().unwrap();
+    dynamic_replica_tree(t3.path(), &depth, "ndc_isotropic", 0.1, "../../CAM.png");
+    let err = goat_data::dataset::scan(t3.path()).unwrap_err().to_string();
+    assert!(
+        err.contains("frame_annotations_train.jgz") && err.contains("plain relative"),
+        "{err}"
+    );
 }

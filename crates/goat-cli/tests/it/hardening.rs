@@ -1136,3 +1136,31 @@ fn an_out_spelled_through_a_new_directory_is_still_the_root() {
     assert_eq!(snapshot(&root), before);
     drop(t);
 }
+
+/// A sample naming a file that is not UTF-8 cannot be written into a manifest (JSON): the scan
+/// leaves it out, names it, and exits 1; the other samples are listed (it panicked before).
+#[test]
+fn scan_names_and_leaves_out_samples_whose_file_names_are_not_utf8() {
+    use std::os::unix::ffi::OsStrExt;
+    let (_t, root) = dataset(3, "middlebury2014");
+    let mb = root.join("middlebury2014");
+    let bad = mb.join(OsStr::from_bytes(b"Synth\xff-perfect"));
+    std::fs::rename(mb.join("Synth0001-perfect"), &bad).unwrap();
+    let o = common::run(common::bin("goat-manifest").arg("scan").arg(&root));
+    common::assert_code(&o, 1);
+    assert!(
+        common::stderr(&o).contains("is not UTF-8"),
+        "{}",
+        common::stderr(&o)
+    );
+    let lines = common::stdout(&o).lines().count();
+    assert_eq!(lines, 2, "the two other scenes: {}", common::stdout(&o));
+    // goat-validate reads the same scan: it names the file too and finds the others clean.
+    let o = common::run(common::bin("goat-validate").arg(&root));
+    common::assert_code(&o, 1);
+    assert!(
+        common::stderr(&o).contains("is not UTF-8"),
+        "{}",
+        common::stderr(&o)
+    );
+}

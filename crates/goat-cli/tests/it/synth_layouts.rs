@@ -383,6 +383,7 @@ fn every_layout_scans_with_its_name_and_reruns_write_the_same_bytes() {
         "goat-synth/synthiasf",
         "goat-synth/apolloscape",
         "goat-synth/stereocarla",
+        "goat-synth/dynamicreplica",
     ]
     .into_iter()
     .map(|n| (n, 2))
@@ -407,7 +408,7 @@ fn every_layout_scans_with_its_name_and_reruns_write_the_same_bytes() {
     // goat-validate finds nothing wrong with any of them.
     let o = run_ok(bin("goat-validate").arg(&a).arg("--json"));
     let report = common::stdout_json(&o);
-    assert_eq!(report["samples"].as_u64(), Some(2 * 30 + 4));
+    assert_eq!(report["samples"].as_u64(), Some(2 * 31 + 4));
     assert_eq!(report["errors"].as_u64(), Some(0), "{report}");
     assert_eq!(report["warnings"].as_u64(), Some(0), "{report}");
 

@@ -730,8 +730,51 @@ fn stereocarla_writes_left_centimetre_depth_and_a_54_cm_right_camera() {
     }
 }
 
+#[test]
+fn dynamicreplica_writes_a_split_per_scene_with_annotations_and_float16_depth() {
+    let dir = |i: u64| format!("dynamicreplica/synth{i:04}/train");
+    let f = |i: u64, k: &str, cam: &str| {
+        let ext = if k == "depths" {
+            ".geometric.png"
+        } else {
+            ".png"
+        };
+        format!("{}/synth{i:04}/{k}/synth{i:04}_{cam}-0000{ext}", dir(i))
+    };
+    let (_t, root) = write_exactly(
+        "dynamicreplica",
+        |i| {
+            vec![
+                f(i, "images", "left"),
+                f(i, "images", "right"),
+                f(i, "depths", "left"),
+                f(i, "depths", "right"),
+                format!("{}/frame_annotations_train.jgz", dir(i)),
+            ]
+        },
+        &[],
+    );
+    // The camera the annotations give: fx = the width, baseline 0.1.
+    let bf = f64::from(W) * goat_data::synth::DYNAMIC_REPLICA_BASELINE_M;
+    let format = DisparityFormat::DepthPngF16 { bf };
+    let entries = goat_data::dataset::scan(&root).unwrap();
+    assert_eq!(entries.len(), COUNT as usize);
+    for (i, r) in scenes() {
+        assert_pngs(&root, [f(i, "images", "left"), f(i, "images", "right")], &r);
+        let e = &entries[i as usize];
+        assert_eq!(e.left, PathBuf::from(f(i, "images", "left")));
+        assert_eq!(e.fx.unwrap() * e.baseline.unwrap(), bf);
+        for (cam, want) in [("left", &r.disp_left), ("right", &r.disp_right)] {
+            // float16: 11 significant bits, a relative error below 2^-11.
+            let got = read(&root, &f(i, "depths", cam), format);
+            let max = want.data().iter().fold(0f32, |a, &b| a.max(b));
+            assert_dense_within(&got, want, max / 2048.0 + 1e-5, cam);
+        }
+    }
+}
+
 /// The layouts this file covers, in `Layout::ALL`'s order.
-const NEW: [&str; 21] = [
+const NEW: [&str; 22] = [
     "sintel",
     "crestereo",
     "instereo2k",
@@ -753,6 +796,7 @@ const NEW: [&str; 21] = [
     "synthiasf",
     "apolloscape",
     "stereocarla",
+    "dynamicreplica",
 ];
 
 #[test]

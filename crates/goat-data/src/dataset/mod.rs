@@ -78,6 +78,9 @@ pub enum Family {
     /// StereoCarla (left centimetre depth, one right camera per baseline).
     #[serde(rename = "stereocarla")]
     StereoCarla,
+    /// Dynamic Replica (float16 depth of both views, cameras from its annotation files).
+    #[serde(rename = "dynamicreplica")]
+    DynamicReplica,
 }
 
 /// What goat-data knows about a dataset name as manifests record it.
@@ -101,7 +104,7 @@ const fn ds(name: &'static str, family: Family, dense: bool) -> DatasetInfo {
 
 /// Every dataset name the scanner writes for real data (goat-synth's are in [`info`] too: one
 /// `goat-synth/<layout>` per goat-synth layout).
-pub const DATASETS: [DatasetInfo; 31] = [
+pub const DATASETS: [DatasetInfo; 32] = [
     ds("flyingthings3d", Family::SceneFlow, true),
     ds("driving", Family::SceneFlow, true),
     ds("monkaa", Family::SceneFlow, true),
@@ -133,6 +136,7 @@ pub const DATASETS: [DatasetInfo; 31] = [
     ds("synthia-sf", Family::SynthiaSf, true),
     ds("apolloscape", Family::ApolloScape, false),
     ds("stereocarla", Family::StereoCarla, true),
+    ds("dynamicreplica", Family::DynamicReplica, true),
 ];
 
 /// The 24 scenes of Middlebury 2021 (`vision.middlebury.edu/stereo/data/scenes2021/`): a
@@ -170,7 +174,7 @@ const ETH3D: DatasetInfo = ds("eth3d", Family::Eth3d, false);
 /// disparity: the KITTI layouts are LiDAR-sparse, Middlebury 2005/2006 leave what 8 bits at scale
 /// 2 cannot hold (above 127.5 px) unknown, Falling Things what 16-bit depth cannot (below about
 /// 7 px), and `goat-synth/middlebury` has always been checked as the real Middlebury is.
-const SYNTH: [DatasetInfo; 31] = [
+const SYNTH: [DatasetInfo; 32] = [
     ds("goat-synth/sceneflow", Family::SceneFlow, true),
     ds("goat-synth/kitti", Family::Kitti, false),
     ds("goat-synth/middlebury", Family::Middlebury, false),
@@ -202,6 +206,7 @@ const SYNTH: [DatasetInfo; 31] = [
     ds("goat-synth/synthiasf", Family::SynthiaSf, true),
     ds("goat-synth/apolloscape", Family::ApolloScape, true),
     ds("goat-synth/stereocarla", Family::StereoCarla, true),
+    ds("goat-synth/dynamicreplica", Family::DynamicReplica, true),
 ];
 
 /// What is known about dataset `name` (goat-synth's `goat-synth/<layout>` names included), if
@@ -257,6 +262,7 @@ impl Group {
             "synthiasf" => Group::Family(F::SynthiaSf),
             "apolloscape" => Group::Family(F::ApolloScape),
             "stereocarla" => Group::Family(F::StereoCarla),
+            "dynamicreplica" => Group::Family(F::DynamicReplica),
             "goat-synth" => Group::Synthetic,
             _ => return None,
         })
@@ -295,6 +301,7 @@ pub fn release_encoding(name: &str) -> Option<(crate::manifest::DispEncoding, &'
         "synthia-sf" | "synthiasf" => (E::DepthRgb24, &[]),
         "stereocarla" => (E::DepthPngCm, &[]),
         "apolloscape" => (E::Png16, &[200.0]),
+        "dynamicreplica" => (E::DepthPngF16, &[]),
         _ => return None,
     })
 }
@@ -312,6 +319,29 @@ pub fn release_camera(name: &str) -> Option<(f64, f64)> {
         )),
         _ => None,
     }
+}
+
+/// The camera (focal length px, baseline m) the entry `e` must carry where its release fixes it:
+/// [`release_camera`]'s, or StereoCarla's focal length with the baseline its right camera's
+/// folder names (`baseline_054`: 0.54 m).
+pub fn entry_camera(e: &Entry) -> Option<(f64, f64)> {
+    if let Some(c) = release_camera(&e.dataset) {
+        return Some(c);
+    }
+    if e.dataset.strip_prefix("goat-synth/").unwrap_or(&e.dataset) != "stereocarla" {
+        return None;
+    }
+    let cm = e
+        .right
+        .components()
+        .filter_map(|c| c.as_os_str().to_str()?.strip_prefix("baseline_"))
+        .next_back()
+        .filter(|cm| cm.len() == 3 && cm.bytes().all(|b| b.is_ascii_digit()))?;
+    let cm: u32 = cm.parse().ok()?;
+    Some((
+        crate::formats::depth::STEREOCARLA_FX,
+        f64::from(cm) / crate::formats::depth::CM_PER_M,
+    ))
 }
 
 /// The divisor (`disp_scale`) of a 16-bit disparity file of dataset `name` at `path`, where its
@@ -382,6 +412,9 @@ pub struct Scanned {
     /// Files of the tree (relative to the root, sorted) that resolve outside it, as symbolic
     /// links out of the tree do: never read, and whatever sample they belonged to is left out.
     pub outside: Vec<PathBuf>,
+    /// The left images (relative to the root, sorted) of samples left out because a file they
+    /// name is not valid UTF-8, which a manifest (JSON) cannot hold.
+    pub not_utf8: Vec<PathBuf>,
 }
 
 /// [`scan()`], with the files it left out because they resolve outside the root, so a tool can
@@ -391,6 +424,7 @@ pub fn scan_tree(root: &Path) -> Result<Scanned> {
     Ok(Scanned {
         entries: walk.entries,
         outside: walk.outside,
+        not_utf8: walk.not_utf8,
     })
 }
 
@@ -517,7 +551,15 @@ fn stem_key(p: &Path) -> String {
 fn pair_of(e: &Entry, scale: Option<f32>) -> Option<DisparityPair> {
     let (l, r) = (e.disp_left.clone()?, e.disp_right.clone()?);
     let family = info(&e.dataset).map(|d| d.family);
-    let (out_left, out_right) = out_stems(family, &l, &r);
+    let (mut out_left, mut out_right) = out_stems(family, &l, &r);
+    let mut key = stem_key(&l);
+    // StereoCarla's left depth serves every right camera, each at its own baseline: a sample's
+    // masks are named by its key (the right image), not by the shared depth file.
+    if family == Some(Family::StereoCarla) {
+        key = e.key.clone();
+        out_left = PathBuf::from(&e.key);
+        out_right = PathBuf::from(format!("{}.right", e.key));
+    }
     // 8-bit maps are read with their scale (PNG or PGM alike); other encodings the bytes do
     // not say (Falling Things depth, KITTI PNG) travel as the format.
     let format = e.read_options(crate::Limits::default()).format.filter(|f| {
@@ -527,7 +569,7 @@ fn pair_of(e: &Entry, scale: Option<f32>) -> Option<DisparityPair> {
         )
     });
     Some(DisparityPair {
-        key: stem_key(&l),
+        key,
         left_image: Some(e.left.clone()),
         right_image: Some(e.right.clone()),
         left: l,
@@ -661,16 +703,19 @@ pub struct LeftOnlyFrame {
 
 /// Families whose ground truth is the left view's only (their frames get pseudo occlusion by
 /// flipped inference, and goat-augment previews them with [`left_only_frames`]).
-pub const LEFT_ONLY: [Family; 5] = [
+pub const LEFT_ONLY: [Family; 8] = [
     Family::Kitti,
     Family::Sintel,
     Family::DrivingStereo,
     Family::Argoverse,
     Family::Fsd,
+    Family::Irs,
+    Family::ApolloScape,
+    Family::StereoCarla,
 ];
 
 /// The samples of [`scan()`] of the [`LEFT_ONLY`] families with their ground truth (KITTI,
-/// Sintel, DrivingStereo, Argoverse, FSD), sorted by key.
+/// Sintel, DrivingStereo, Argoverse, FSD, IRS, ApolloScape, StereoCarla), sorted by key.
 pub fn left_only_frames(root: &Path) -> Result<Vec<LeftOnlyFrame>> {
     Ok(scan(root)?
         .into_iter()

@@ -14,6 +14,7 @@
 //! | Falling Things | `NNNNNN.left.jpg` + `.right.jpg` | `.left.depth.png`, `.right.depth.png`, fx from `_camera_settings.json` |
 //! | Middlebury 2021 | a 2014-style scene named as one of its 24 scenes | `disp0.pfm`, `disp1.pfm` |
 //! | the later families (Sintel, CREStereo, ... Holopix50k) | `scan/more.rs` | its table |
+//! | Dynamic Replica | `SPLIT/frame_annotations_SPLIT.jgz` (the frames it lists) | `scan/dynamic_replica.rs` |
 //!
 //! A root holding `goat-synth.json` is goat-synth output: a frame under one of goat-synth's layout
 //! directories ([`Layout::dir`]: `sceneflow/`, `kitti_2015/`, `fat/`, ...) whose layout is of the
@@ -32,6 +33,7 @@ use crate::synth::Layout;
 
 use super::{info, middlebury_scale, DisparityOnly, SCENEFLOW_IMAGE_DIRS};
 
+mod dynamic_replica;
 mod more;
 
 fn has_component(p: &Path, name: &str) -> bool {
@@ -345,6 +347,8 @@ pub(super) struct Walk {
     /// Files of the tree that resolve outside the root (relative to it, sorted): what they
     /// would have been part of is left out.
     pub outside: Vec<PathBuf>,
+    /// The left images of samples left out because a file they name is not valid UTF-8.
+    pub not_utf8: Vec<PathBuf>,
 }
 
 /// Walks `root` once.
@@ -364,6 +368,7 @@ pub(super) fn walk(root: &Path) -> Result<Walk> {
         entries: Vec::new(),
         disparity_only: Vec::new(),
         outside: Vec::new(),
+        not_utf8: Vec::new(),
     };
     for entry in walkdir::WalkDir::new(root).sort_by_file_name() {
         let entry = entry.map_err(|e| {
@@ -388,13 +393,30 @@ pub(super) fn walk(root: &Path) -> Result<Walk> {
         if !entry.file_type().is_file() {
             continue;
         }
-        if let Some(e) = scanner.entry(rel) {
+        let annotations = rel
+            .file_name()
+            .and_then(|n| n.to_str())
+            .and_then(dynamic_replica::split_of_annotations);
+        if let Some(split) = annotations {
+            out.entries.extend(scanner.dynamic_replica(rel, split)?);
+        } else if let Some(e) = scanner.entry(rel) {
             out.entries.push(e);
         } else if let Some(d) = scanner.disparity_only(rel) {
             out.disparity_only.push(d);
         }
     }
     out.outside = scanner.outside.take().into_iter().collect();
+    // A manifest (JSON) can only name UTF-8 paths: a sample naming another file is left out
+    // and its left image listed, never written as a lossy name that opens another file.
+    out.entries.retain(|e| {
+        let named = e.files().iter().all(|(_, p)| p.to_str().is_some());
+        if !named {
+            out.not_utf8.push(e.left.clone());
+        }
+        named
+    });
+    out.not_utf8.sort();
+    out.not_utf8.dedup();
     out.entries.sort_by(|a, b| a.key.cmp(&b.key));
     out.disparity_only.sort_by(|a, b| a.left.cmp(&b.left));
     Ok(out)

@@ -15,10 +15,17 @@
 //!   a 24-bit integer in an 8-bit RGB PNG, CARLA's convention, `z = (R + 256 G + 65536 B) /
 //!   (2^24 - 1) · 1000` metres with R the first channel of an RGB read; `B·f = 0.6 m ×
 //!   847.630211643 px`. A zero depth has no disparity (the third-party reader clamps it to
-//!   0.1 m, a disparity of 5086 px that no training keeps).
+//!   0.1 m, a disparity of 5086 px that no training keeps), nor has the far plane, the largest
+//!   code (1000 m, the sky: 0.51 px if read as a depth; one of the third-party readers drops
+//!   depths from 1000 m, as Virtual KITTI 2's far plane is no depth).
 //! - StereoCarla (`docs/dataset-families.md`, StereoCarla; OpenStereo's reader): a 16-bit grey
 //!   PNG of the left view's depth in centimetres, `d = B_cm · 1385.64 / z_cm`, the baseline
 //!   named by the right camera's folder (`baseline_054` = 54 cm); `v = 0` has no disparity.
+//!
+//! - Dynamic Replica (`docs/dataset-families.md`, Dynamic Replica; its `dynamic_stereo_datasets.py`
+//!   `_load_16big_png_depth`): a 16-bit grey PNG whose values are the bits of a float16 depth;
+//!   `d = fx · baseline / z` with the per-frame camera of the annotation file, and a depth below
+//!   `1e-5` (its `depth_eps`) has no disparity.
 //!
 //! Falling Things' depth PNG (0.1 mm units) has its own module, [`super::falling_things`].
 
@@ -51,6 +58,8 @@ pub const SYNTHIA_SF_BASELINE_M: f64 = 0.6;
 pub const RGB24_FAR_M: f64 = 1000.0;
 /// StereoCarla's focal length in pixels (OpenStereo's `f_pix`).
 pub const STEREOCARLA_FX: f64 = 1385.64;
+/// Dynamic Replica's smallest depth (its `depth_eps`): below it a pixel has no disparity.
+pub const DYNAMIC_REPLICA_DEPTH_EPS: f64 = 1e-5;
 /// Centimetres per metre: StereoCarla's depth PNG unit.
 pub const CM_PER_M: f64 = 100.0;
 
@@ -136,6 +145,38 @@ pub fn encode_png_f32(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
     png_io::encode_rgba8(map.width(), map.height(), &px, "depth-png-f32")
 }
 
+/// Decodes a Dynamic Replica depth PNG (float16 bits in 16-bit grey, [module docs](self)) to
+/// disparity with `bf`; a depth below [`DYNAMIC_REPLICA_DEPTH_EPS`] (or not finite) has none.
+pub fn decode_png_f16(bytes: &[u8], bf: f64, limits: &Limits) -> Result<DisparityMap> {
+    check_bf(bf)?;
+    png_io::decode_map(bytes, limits, "depth-png-f16", |v: u16| {
+        let z = f64::from(half::f16::from_bits(v).to_f32());
+        if z < DYNAMIC_REPLICA_DEPTH_EPS {
+            DisparityMap::INVALID
+        } else {
+            disparity_of(z, bf)
+        }
+    })
+}
+
+/// Encodes disparity as a Dynamic Replica depth PNG: the float16 (nearest) of `z = bf / d` as
+/// 16-bit grey; an invalid or non-positive disparity is depth 0, which reads back as none.
+pub fn encode_png_f16(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
+    check_bf(bf)?;
+    let raw: Vec<u16> = map
+        .data()
+        .iter()
+        .map(|&d| {
+            if d.is_finite() && d > 0.0 {
+                half::f16::from_f64(bf / f64::from(d)).to_bits()
+            } else {
+                0
+            }
+        })
+        .collect();
+    png_io::encode_grey16(map.width(), map.height(), &raw, "depth-png-f16")
+}
+
 /// The depth (metres) of a CARLA 24-bit code `[r, g, b]` (R the first channel of an RGB read).
 #[inline]
 pub fn rgb24_depth([r, g, b]: [u8; 3]) -> f64 {
@@ -148,12 +189,16 @@ pub fn rgb24_depth([r, g, b]: [u8; 3]) -> f64 {
 pub fn decode_rgb24(bytes: &[u8], bf: f64, limits: &Limits) -> Result<DisparityMap> {
     check_bf(bf)?;
     png_io::decode_map(bytes, limits, "depth-rgb24", |p: [u8; 3]| {
-        disparity_of(rgb24_depth(p), bf)
+        if p == [255, 255, 255] {
+            DisparityMap::INVALID
+        } else {
+            disparity_of(rgb24_depth(p), bf)
+        }
     })
 }
 
 /// Encodes disparity as a 24-bit RGB depth PNG, the code of `z = bf / d` rounded and clamped to
-/// `1..=2^24 - 1` (a depth beyond the far plane is the far plane); an invalid or non-positive
+/// `1..=2^24 - 2` (the largest code is the far plane, no depth); an invalid or non-positive
 /// disparity is code 0, which reads back as no disparity.
 pub fn encode_rgb24(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
     check_bf(bf)?;
@@ -165,7 +210,7 @@ pub fn encode_rgb24(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
             let code = if d.is_finite() && d > 0.0 {
                 (bf / f64::from(d) / RGB24_FAR_M * max)
                     .round()
-                    .clamp(1.0, max) as u32
+                    .clamp(1.0, max - 1.0) as u32
             } else {
                 0
             };
@@ -349,6 +394,10 @@ mod tests {
         // Code 0x030201 = 197121 of 16777215 codes of 1000 m.
         assert_eq!(rgb24_depth([1, 2, 3]), 197_121.0 / 16_777_215.0 * 1000.0);
         assert_eq!(rgb24_depth([255, 255, 255]), 1000.0);
+        let sky = png_io::encode_rgb8(1, 1, &[[255, 255, 255]], "t").unwrap();
+        let bf0 = SYNTHIA_SF_FX * SYNTHIA_SF_BASELINE_M;
+        let m = decode_rgb24(&sky, bf0, &Limits::default()).unwrap();
+        assert_eq!(m.valid(0, 0), None, "the far plane (sky) has no disparity");
         let bytes = png_io::encode_rgb8(2, 1, &[[1, 2, 3], [0, 0, 0]], "t").unwrap();
         let bf = SYNTHIA_SF_FX * SYNTHIA_SF_BASELINE_M;
         let m = decode_rgb24(&bytes, bf, &Limits::default()).unwrap();

@@ -176,6 +176,12 @@ pub enum DisparityFormat {
         /// Baseline (m) times focal length (px).
         bf: f64,
     },
+    /// float16 depth bits in a 16-bit grey PNG, `d = bf / z` (Dynamic Replica;
+    /// [`depth::decode_png_f16`]).
+    DepthPngF16 {
+        /// Baseline times focal length (px).
+        bf: f64,
+    },
     /// Virtual KITTI 2 depth PNG in centimetres, `d = 0.532725 · fx / z`.
     Vkitti2Depth {
         /// Focal length in pixels.
@@ -208,6 +214,7 @@ impl DisparityFormat {
             Self::DepthPngF32 { .. } => "depth-png-f32",
             Self::DepthRgb24 { .. } => "depth-rgb24",
             Self::DepthPngCm { .. } => "depth-png-cm",
+            Self::DepthPngF16 { .. } => "depth-png-f16",
             Self::Vkitti2Depth { .. } => "vkitti2-depth",
             Self::Hdf5 => "hdf5",
             Self::SpringDsp5 => "spring-dsp5",
@@ -328,6 +335,7 @@ pub fn decode_disparity(
         DisparityFormat::DepthPngF32 { bf } => depth::decode_png_f32(bytes, bf, l),
         DisparityFormat::DepthRgb24 { bf } => depth::decode_rgb24(bytes, bf, l),
         DisparityFormat::DepthPngCm { bf } => depth::decode_png_cm(bytes, bf, l),
+        DisparityFormat::DepthPngF16 { bf } => depth::decode_png_f16(bytes, bf, l),
         DisparityFormat::Hdf5 => hdf5::decode_disparity(bytes.to_vec(), hdf5::DISPARITY_KEY, l),
         DisparityFormat::SpringDsp5 => hdf5::decode_spring(bytes.to_vec(), l),
     }
@@ -504,6 +512,7 @@ pub fn encode_disparity(
         DisparityFormat::DepthPngF32 { bf } => depth::encode_png_f32(map, bf),
         DisparityFormat::DepthRgb24 { bf } => depth::encode_rgb24(map, bf),
         DisparityFormat::DepthPngCm { bf } => depth::encode_png_cm(map, bf),
+        DisparityFormat::DepthPngF16 { bf } => depth::encode_png_f16(map, bf),
         DisparityFormat::Hdf5 => hdf5::encode_disparity(map),
         DisparityFormat::SpringDsp5 => hdf5::encode_disparity(&hdf5::upsample2(map)),
     }

@@ -120,6 +120,11 @@ pub enum Layout {
     /// StereoCarla: `stereocarla/normal/town01/left/{rgb,depth}/NNNNNN.png` (depth in
     /// centimetres) and one right camera, `baseline_054/rgb/NNNNNN.png` (54 cm).
     StereoCarla,
+    /// Dynamic Replica: a split per scene, `dynamicreplica/synthNNNN/train/`, with its
+    /// `frame_annotations_train.jgz` (one sequence `synthNNNN` of one frame pair, PyTorch3D
+    /// cameras with fx = the image width and [`DYNAMIC_REPLICA_BASELINE_M`]) and
+    /// `synthNNNN/{images,depths}/synthNNNN_{left,right}-0000[.geometric].png` (float16 depth bits).
+    DynamicReplica,
 }
 
 /// The focal length (pixels) of the `fallingthings` layout: the real Falling Things value, which
@@ -142,6 +147,9 @@ pub const ARGOVERSE_STEP_NS: u64 = 100_000_000;
 /// sorted directories, never by name (`docs/dataset-families.md`, Argoverse).
 pub const ARGOVERSE_RIGHT_LAG_NS: u64 = 2_000_000;
 
+/// The baseline of the `dynamicreplica` layout's cameras (scene units, metres).
+pub const DYNAMIC_REPLICA_BASELINE_M: f64 = 0.1;
+
 /// The baseline (cm) of the `stereocarla` layout's one right camera, `baseline_054/`.
 pub const STEREOCARLA_BASELINE_CM: u32 = 54;
 
@@ -163,7 +171,7 @@ impl Layout {
     pub const DEFAULT: [Layout; 3] = [Layout::Sceneflow, Layout::Kitti, Layout::Middlebury];
 
     /// Every layout (`--layout all`).
-    pub const ALL: [Layout; 31] = [
+    pub const ALL: [Layout; 32] = [
         Layout::Sceneflow,
         Layout::Kitti,
         Layout::Middlebury,
@@ -195,6 +203,7 @@ impl Layout {
         Layout::SynthiaSf,
         Layout::ApolloScape,
         Layout::StereoCarla,
+        Layout::DynamicReplica,
     ];
 
     fn spec(self) -> &'static Spec {
@@ -289,6 +298,9 @@ pub(super) enum Encoding {
     Rgb24Depth,
     /// 16-bit centimetre depth at StereoCarla's focal length and [`STEREOCARLA_BASELINE_CM`].
     CmDepth,
+    /// Dynamic Replica's float16 depth bits at the layout's camera (fx = the image width,
+    /// [`DYNAMIC_REPLICA_BASELINE_M`]).
+    F16Depth,
 }
 
 /// What one file of a layout holds.
@@ -324,6 +336,8 @@ pub(super) enum Content {
     FatObjects,
     /// Virtual KITTI 2 `intrinsic.txt`.
     Vkitti2Intrinsics,
+    /// Dynamic Replica's gzipped JSON frame annotations of the scene's one frame pair.
+    DynamicReplicaAnnotations,
 }
 
 /// One layout: its name, description and files.
@@ -368,7 +382,7 @@ fn expand(template: &str, i: u64) -> PathBuf {
 }
 
 /// Every layout, in [`Layout::ALL`]'s order.
-const SPECS: [Spec; 31] = {
+const SPECS: [Spec; 32] = {
     use Content::*;
     use Encoding::*;
     use Side::*;
@@ -835,6 +849,25 @@ const SPECS: [Spec; 31] = {
                 ("left/rgb/{i:06}.png", Png(Left)),
                 ("baseline_054/rgb/{i:06}.png", Png(Right)),
                 ("left/depth/{i:06}.png", Disp(Left, CmDepth)),
+            ],
+        },
+        Spec {
+            layout: Layout::DynamicReplica,
+            name: "dynamicreplica",
+            about: "dynamicreplica/synthNNNN/train/: frame_annotations_train.jgz, float16 depth PNGs",
+            dir: "dynamicreplica/synth{i:04}/train",
+            files: &[
+                ("synth{i:04}/images/synth{i:04}_left-0000.png", Png(Left)),
+                ("synth{i:04}/images/synth{i:04}_right-0000.png", Png(Right)),
+                (
+                    "synth{i:04}/depths/synth{i:04}_left-0000.geometric.png",
+                    Disp(Left, F16Depth),
+                ),
+                (
+                    "synth{i:04}/depths/synth{i:04}_right-0000.geometric.png",
+                    Disp(Right, F16Depth),
+                ),
+                ("frame_annotations_train.jgz", DynamicReplicaAnnotations),
             ],
         },
     ]

@@ -11,8 +11,8 @@ use serde::Serialize;
 
 use super::layout::{Content, Encoding, Side};
 use super::{
-    sparsify_like_lidar, Layout, Rendered, Scene, SynthConfig, FAT_FX, MIDDLEBURY_2005_SCALE,
-    STEREOCARLA_BASELINE_CM, VKITTI2_FX,
+    sparsify_like_lidar, Layout, Rendered, Scene, SynthConfig, DYNAMIC_REPLICA_BASELINE_M, FAT_FX,
+    MIDDLEBURY_2005_SCALE, STEREOCARLA_BASELINE_CM, VKITTI2_FX,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -166,6 +166,46 @@ fn visible_only(map: &DisparityMap, labels: &LabelMap) -> DisparityMap {
 /// focal length 1000 px and the principal point at the centre, no offset, a 100 mm baseline,
 /// `ndisp` the maximum disparity rounded up to a multiple of 16, `vmin`/`vmax` the left view's
 /// range.
+/// The `dynamicreplica` layout's `frame_annotations_train.jgz` of scene `i`: its one frame pair
+/// as Dynamic Replica's annotations list them (Implicitron `FrameAnnotation`s with a
+/// `camera_name`; paths relative to the split), PyTorch3D cameras with identity rotation, the
+/// right one [`DYNAMIC_REPLICA_BASELINE_M`] along x, NDC focal length (`ndc_isotropic`) of
+/// fx = the image width. Gzipped with no name and time stamp 0: the same bytes every time.
+fn dynamic_replica_annotations(cfg: &SynthConfig, i: u64) -> Result<Vec<u8>> {
+    use std::io::Write;
+    let (w, h) = (cfg.width as f64, cfg.height as f64);
+    let focal = w / (w.min(h) / 2.0);
+    let seq = format!("synth{i:04}");
+    let frames: Vec<serde_json::Value> = [("left", 0.0), ("right", DYNAMIC_REPLICA_BASELINE_M)]
+        .into_iter()
+        .map(|(cam, tx)| {
+            serde_json::json!({
+                "sequence_name": seq,
+                "frame_number": 0,
+                "frame_timestamp": 0.0,
+                "camera_name": cam,
+                "image": {"path": format!("{seq}/images/{seq}_{cam}-0000.png"),
+                          "size": [cfg.height, cfg.width]},
+                "depth": {"path": format!("{seq}/depths/{seq}_{cam}-0000.geometric.png"),
+                          "scale_adjustment": 1.0, "mask_path": null},
+                "mask": null,
+                "viewpoint": {"R": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
+                              "T": [tx, 0.0, 0.0], "focal_length": [focal, focal],
+                              "principal_point": [0.0, 0.0],
+                              "intrinsics_format": "ndc_isotropic"},
+                "meta": {},
+            })
+        })
+        .collect();
+    let json = serde_json::to_string(&frames).expect("serialisable");
+    let mut gz = flate2::GzBuilder::new()
+        .mtime(0)
+        .write(Vec::new(), flate2::Compression::default());
+    let err = |e: std::io::Error| crate::Error::encode("synth", format!("gzip: {e}"));
+    gz.write_all(json.as_bytes()).map_err(err)?;
+    gz.finish().map_err(err)
+}
+
 fn calib_txt(cfg: &SynthConfig, summary: &SceneSummary) -> String {
     let focal = 1000.0;
     let cx = cfg.width as f64 / 2.0;
@@ -372,6 +412,9 @@ impl SceneData<'_> {
             Content::Png(side) => rgb_png(self.view(side))?,
             Content::Jpeg(side) => jpeg(self.view(side))?,
             Content::Relit(side, gain) => rgb_png(&relit(self.view(side), gain))?,
+            Content::Disp(side, Encoding::F16Depth) => {
+                depth::encode_png_f16(self.disp(side), w as f64 * DYNAMIC_REPLICA_BASELINE_M)?
+            }
             Content::Disp(side, encoding) => encode_disparity(self.disp(side), encoding)?,
             Content::Lidar(encoding) => encode_disparity(self.lidar(), encoding)?,
             Content::LidarVisible(encoding) => encode_disparity(self.lidar_visible(), encoding)?,
@@ -395,6 +438,9 @@ impl SceneData<'_> {
             Content::FatCameras => fat_camera_settings(self.cfg).into_bytes(),
             Content::FatObjects => FAT_OBJECT_SETTINGS.as_bytes().to_vec(),
             Content::Vkitti2Intrinsics => vkitti2_intrinsics(self.cfg).into_bytes(),
+            Content::DynamicReplicaAnnotations => {
+                dynamic_replica_annotations(self.cfg, self.index)?
+            }
         })
     }
 }
@@ -424,6 +470,7 @@ fn encode_disparity(map: &DisparityMap, encoding: Encoding) -> Result<Vec<u8>> {
         Encoding::Rgb24Depth => {
             depth::encode_rgb24(map, depth::SYNTHIA_SF_FX * depth::SYNTHIA_SF_BASELINE_M)
         }
+        Encoding::F16Depth => unreachable!("encoded with the layout's camera in SceneData::encode"),
         Encoding::CmDepth => depth::encode_png_cm(
             map,
             depth::STEREOCARLA_FX * f64::from(STEREOCARLA_BASELINE_CM) / depth::CM_PER_M,

@@ -314,6 +314,25 @@ fn check_encoding(c: &mut Ctx, root: &Path, e: &Entry, image: Option<(u32, u32)>
         );
         return;
     }
+    // A release that fixes its camera (SYNTHIA-SF, TartanAir; StereoCarla's baseline by the
+    // right camera's folder): depth converted with another fx or baseline is wrong everywhere.
+    if let (Some((fx, b)), Some(efx), Some(eb)) =
+        (crate::dataset::entry_camera(e), e.fx, e.baseline)
+    {
+        let off = |a: f64, b: f64| (a - b).abs() > 1e-9 * b.abs().max(1.0);
+        if off(efx, fx) || off(eb, b) {
+            c.push(
+                Severity::Error,
+                "camera-mismatch",
+                Some(disp),
+                format!(
+                    "{} converts depth with fx {fx} px and baseline {b} m, but the entry says fx \
+                     {efx} px, baseline {eb} m",
+                    e.dataset
+                ),
+            );
+        }
+    }
     let Some((want, divisors)) = crate::dataset::release_encoding(&e.dataset) else {
         return;
     };
@@ -323,6 +342,7 @@ fn check_encoding(c: &mut Ctx, root: &Path, e: &Entry, image: Option<(u32, u32)>
             | E::DepthPngF32
             | E::DepthRgb24
             | E::DepthPngCm
+            | E::DepthPngF16
             | E::Vkitti2Depth
             | E::FallingThingsDepth
     );

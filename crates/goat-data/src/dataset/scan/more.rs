@@ -510,6 +510,10 @@ impl Scanner<'_> {
     /// (centimetres). One sample per right camera, keyed by the right image: a left frame has a
     /// sample per baseline.
     fn stereocarla(&self, rel: &Path, cm: &str) -> Option<Entry> {
+        // The release's folders: three digits, in centimetres (010, 054, 100, 200, 300).
+        if cm.len() != 3 || !cm.bytes().all(|b| b.is_ascii_digit()) {
+            return None;
+        }
         let baseline_cm: u32 = cm.parse().ok().filter(|b| *b > 0)?;
         let town = rel.parent()?.parent()?.parent()?;
         let file = rel.file_name()?;
