@@ -730,6 +730,38 @@ fn stereocarla_writes_left_centimetre_depth_and_a_54_cm_right_camera() {
     }
 }
 
+/// Each StereoCarla right camera is its own sample with its own baseline: `goat-occgen
+/// left-only` writes a mask per sample (named by its right image), never one mask per shared
+/// left depth file (a 300 cm camera occludes more than a 54 cm one).
+#[test]
+fn stereocarla_left_only_masks_one_per_baseline() {
+    let tmp = tempfile::tempdir().unwrap();
+    let root = tmp.path().join("ds");
+    synth(&root, "stereocarla", &[], &[]);
+    let town = root.join("stereocarla/normal/town01");
+    std::fs::create_dir_all(town.join("baseline_300/rgb")).unwrap();
+    for e in std::fs::read_dir(town.join("baseline_054/rgb")).unwrap() {
+        let e = e.unwrap();
+        std::fs::copy(e.path(), town.join("baseline_300/rgb").join(e.file_name())).unwrap();
+    }
+    let out = tmp.path().join("occ");
+    common::run_ok(
+        common::bin("goat-occgen")
+            .args(["left-only"])
+            .arg(&root)
+            .arg("--out")
+            .arg(&out)
+            .arg("--quiet"),
+    );
+    let mask = |b: &str| {
+        std::fs::read(out.join(format!(
+            "stereocarla/normal/town01/baseline_{b}/rgb/000000.npy"
+        )))
+        .unwrap()
+    };
+    assert_ne!(mask("054"), mask("300"), "each baseline its own mask");
+}
+
 #[test]
 fn dynamicreplica_writes_a_split_per_scene_with_annotations_and_float16_depth() {
     let dir = |i: u64| format!("dynamicreplica/synth{i:04}/train");
