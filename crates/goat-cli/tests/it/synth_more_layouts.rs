@@ -781,6 +781,8 @@ fn dynamicreplica_writes_a_split_per_scene_with_annotations_and_float16_depth() 
                 f(i, "images", "right"),
                 f(i, "depths", "left"),
                 f(i, "depths", "right"),
+                f(i, "masks", "left"),
+                f(i, "masks", "right"),
                 format!("{}/frame_annotations_train.jgz", dir(i)),
             ]
         },

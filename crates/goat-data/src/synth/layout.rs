@@ -122,8 +122,10 @@ pub enum Layout {
     StereoCarla,
     /// Dynamic Replica: a split per scene, `dynamicreplica/synthNNNN/train/`, with its
     /// `frame_annotations_train.jgz` (one sequence `synthNNNN` of one frame pair, PyTorch3D
-    /// cameras with fx = the image width and [`DYNAMIC_REPLICA_BASELINE_M`]) and
-    /// `synthNNNN/{images,depths}/synthNNNN_{left,right}-0000[.geometric].png` (float16 depth bits).
+    /// cameras with fx = the image width and [`DYNAMIC_REPLICA_BASELINE_M`]),
+    /// `synthNNNN/{images,depths}/synthNNNN_{left,right}-0000[.geometric].png` (float16 depth
+    /// bits) and `synthNNNN/masks/synthNNNN_{left,right}-0000.png` (the frame's mask file, which
+    /// the official loader requires: 255 where the view's disparity is known).
     DynamicReplica,
 }
 
@@ -326,6 +328,8 @@ pub(super) enum Content {
     LeftLabelMask(Label),
     /// 255 where the left disparity is known, else 0 (ApolloScape's `fg_mask`/`bg_mask`).
     LeftValidMask,
+    /// 255 where the view's disparity is known, else 0 (Dynamic Replica's mask files).
+    ValidMask(Side),
     /// Middlebury-style `calib.txt`.
     Calib,
     /// Middlebury 2005/2006 `dmin.txt`.
@@ -867,6 +871,8 @@ const SPECS: [Spec; 32] = {
                     "synth{i:04}/depths/synth{i:04}_right-0000.geometric.png",
                     Disp(Right, F16Depth),
                 ),
+                ("synth{i:04}/masks/synth{i:04}_left-0000.png", ValidMask(Left)),
+                ("synth{i:04}/masks/synth{i:04}_right-0000.png", ValidMask(Right)),
                 ("frame_annotations_train.jgz", DynamicReplicaAnnotations),
             ],
         },

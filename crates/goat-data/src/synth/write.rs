@@ -188,7 +188,8 @@ fn dynamic_replica_annotations(cfg: &SynthConfig, i: u64) -> Result<Vec<u8>> {
                           "size": [cfg.height, cfg.width]},
                 "depth": {"path": format!("{seq}/depths/{seq}_{cam}-0000.geometric.png"),
                           "scale_adjustment": 1.0, "mask_path": null},
-                "mask": null,
+                "mask": {"path": format!("{seq}/masks/{seq}_{cam}-0000.png"),
+                         "mass": cfg.width * cfg.height},
                 "viewpoint": {"R": [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]],
                               "T": [tx, 0.0, 0.0], "focal_length": [focal, focal],
                               "principal_point": [0.0, 0.0],
@@ -428,6 +429,10 @@ impl SceneData<'_> {
             Content::LeftLabelMask(label) => {
                 let labels = self.r.labels_left.data();
                 mask_png(w, h, |k| labels[k] == label)?
+            }
+            Content::ValidMask(side) => {
+                let d = self.disp(side).data();
+                mask_png(w, h, |k| d[k].is_finite())?
             }
             Content::LeftValidMask => {
                 let d = self.r.disp_left.data();

@@ -81,8 +81,26 @@ pub fn is_junit_report(path: &Path) -> bool {
         })
 }
 
+/// `s` for a terminal: control characters (a file name may carry ESC sequences that would
+/// recolour or rewrite the terminal, or NUL) are written as `\u{..}`.
+fn printable(s: &str) -> std::borrow::Cow<'_, str> {
+    if !s.chars().any(char::is_control) {
+        return s.into();
+    }
+    s.chars()
+        .map(|c| {
+            if c.is_control() {
+                c.escape_unicode().to_string()
+            } else {
+                c.to_string()
+            }
+        })
+        .collect::<String>()
+        .into()
+}
+
 impl Report {
-    /// A human summary.
+    /// A human summary (control characters of names and messages escaped: [`printable`]).
     pub fn render_text(&self) -> String {
         let mut s = String::new();
         for i in &self.issues {
@@ -95,10 +113,15 @@ impl Report {
                 (Some(k), None) => format!("{k}: "),
                 _ => String::new(),
             };
-            s += &format!("{sev}[{}]: {place}{}\n", i.kind, i.message);
+            s += &format!(
+                "{sev}[{}]: {}{}\n",
+                i.kind,
+                printable(&place),
+                printable(&i.message)
+            );
         }
         for (k, n) in &self.counts {
-            s += &format!("  {k}: {n} samples\n");
+            s += &format!("  {}: {n} samples\n", printable(k));
         }
         s += &format!(
             "goat-validate: {} samples, {} files: {} errors, {} warnings\n",
@@ -160,5 +183,32 @@ impl Report {
             "<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n<testsuites>\n  <testsuite name=\"goat-validate\" tests=\"{}\" failures=\"{failures}\">\n{cases}  </testsuite>\n</testsuites>\n",
             entries.len() + 1
         )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_text_report_escapes_terminal_control_characters() {
+        let r = Report {
+            samples: 1,
+            files: 1,
+            errors: 1,
+            warnings: 0,
+            issues: vec![Issue {
+                severity: Severity::Error,
+                kind: "unreadable",
+                key: Some("k".into()),
+                path: Some(PathBuf::from("a\u{1b}[31mred\0.png")),
+                message: "bad \u{1b}]0;title\u{7}".into(),
+            }],
+            counts: BTreeMap::from([("x\u{1b}/-".to_string(), 1)]),
+        };
+        let t = r.render_text();
+        assert!(!t.chars().any(|c| c.is_control() && c != '\n'), "{t:?}");
+        assert!(t.contains("a\\u{1b}[31mred\\u{0}.png"), "{t}");
+        assert!(t.contains("x\\u{1b}/-: 1 samples"), "{t}");
     }
 }
