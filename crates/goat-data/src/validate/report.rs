@@ -100,7 +100,7 @@ fn printable(s: &str) -> std::borrow::Cow<'_, str> {
 }
 
 impl Report {
-    /// A human summary (control characters of names and messages escaped: [`printable`]).
+    /// A human summary (control characters of names and messages escaped as `\u{..}`).
     pub fn render_text(&self) -> String {
         let mut s = String::new();
         for i in &self.issues {
