@@ -162,19 +162,33 @@ pub fn decode_png_f16(bytes: &[u8], bf: f64, limits: &Limits) -> Result<Disparit
 /// Encodes disparity as a Dynamic Replica depth PNG: the float16 (nearest) of `z = bf / d` as
 /// 16-bit grey; an invalid or non-positive disparity is depth 0, which reads back as none.
 pub fn encode_png_f16(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
+    encode_grey16_depth(map, bf, 0, "depth-png-f16", |d| {
+        half::f16::from_f64(bf / d).to_bits()
+    })
+}
+
+/// Encodes disparity as 16-bit grey depth: `code(d)` where the disparity `d` is positive and
+/// finite, `none` elsewhere.
+fn encode_grey16_depth(
+    map: &DisparityMap,
+    bf: f64,
+    none: u16,
+    ctx: &'static str,
+    code: impl Fn(f64) -> u16,
+) -> Result<Vec<u8>> {
     check_bf(bf)?;
     let raw: Vec<u16> = map
         .data()
         .iter()
         .map(|&d| {
             if d.is_finite() && d > 0.0 {
-                half::f16::from_f64(bf / f64::from(d)).to_bits()
+                code(f64::from(d))
             } else {
-                0
+                none
             }
         })
         .collect();
-    png_io::encode_grey16(map.width(), map.height(), &raw, "depth-png-f16")
+    png_io::encode_grey16(map.width(), map.height(), &raw, ctx)
 }
 
 /// The depth (metres) of a CARLA 24-bit code `[r, g, b]` (R the first channel of an RGB read).
@@ -248,21 +262,9 @@ fn encode_cm(
     none: u16,
     ctx: &'static str,
 ) -> Result<Vec<u8>> {
-    check_bf(bf)?;
-    let raw: Vec<u16> = map
-        .data()
-        .iter()
-        .map(|&d| {
-            if d.is_finite() && d > 0.0 {
-                (CM_PER_M * bf / f64::from(d))
-                    .round()
-                    .clamp(1.0, f64::from(max)) as u16
-            } else {
-                none
-            }
-        })
-        .collect();
-    png_io::encode_grey16(map.width(), map.height(), &raw, ctx)
+    encode_grey16_depth(map, bf, none, ctx, |d| {
+        (CM_PER_M * bf / d).round().clamp(1.0, f64::from(max)) as u16
+    })
 }
 
 /// Decodes a 16-bit depth PNG in centimetres (StereoCarla; [module docs](self)) to disparity
