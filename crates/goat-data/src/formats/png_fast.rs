@@ -29,12 +29,8 @@ const SIGNATURE: &[u8; 8] = b"\x89PNG\r\n\x1a\n";
 struct Header {
     width: usize,
     height: usize,
-    /// Bytes per pixel: 1 grey, 2 grey+alpha (or 16-bit grey), 3 RGB, 4 RGBA.
+    /// Bytes (= samples, at 8 bits) per pixel: 1 grey, 2 grey+alpha, 3 RGB, 4 RGBA.
     channels: usize,
-    /// The PNG colour type (0 grey, 2 RGB, 4 grey+alpha, 6 RGBA) and bit depth (8, or 16 for
-    /// grey).
-    color: u8,
-    depth: u8,
 }
 
 /// Walks the chunks after the signature, checking each one's length and CRC, and returns the
@@ -94,16 +90,15 @@ fn ihdr(d: &[u8]) -> Option<Header> {
     }
     let width = u32::from_be_bytes(d[..4].try_into().ok()?);
     let height = u32::from_be_bytes(d[4..8].try_into().ok()?);
-    let (color, depth) = (d[9], d[8]);
-    let channels = match (color, depth) {
-        (0, 8) => 1,
-        (0, 16) | (4, 8) => 2,
-        (2, 8) => 3,
-        (6, 8) => 4,
+    let channels = match d[9] {
+        0 => 1,
+        2 => 3,
+        4 => 2,
+        6 => 4,
         _ => return None,
     };
-    // Compression 0, filter method 0, not interlaced.
-    if d[10..13] != [0, 0, 0] {
+    // 8 bits, compression 0, filter method 0, not interlaced.
+    if d[8] != 8 || d[10..13] != [0, 0, 0] {
         return None;
     }
     if width == 0 || height == 0 || width > 0x7fff_ffff || height > 0x7fff_ffff {
@@ -113,8 +108,6 @@ fn ihdr(d: &[u8]) -> Option<Header> {
         width: width as usize,
         height: height as usize,
         channels,
-        color,
-        depth,
     })
 }
 
@@ -122,15 +115,35 @@ fn ihdr(d: &[u8]) -> Option<Header> {
 /// (grey replicated, alpha dropped: what `DynamicImage::to_rgb8` gives), else in the file's own
 /// colour type. `None`: not such a file, or not a regular one (see the module's documentation).
 pub(crate) fn decode(bytes: &[u8], limits: &Limits, rgb: bool) -> Option<DynamicImage> {
-    let (hd, mut raw) = inflate(bytes, limits, |color, depth| depth == 8 && color != 3)?;
+    let (hd, idat) = chunks(bytes)?;
     let (w, h, ch) = (hd.width, hd.height, hd.channels);
-    let stride = w * ch;
-    // The buffers the reference would make (the decoded image, the RGB conversion) must fit.
+    // The buffers the reference would make (the decoded image, the RGB conversion) must fit,
+    // and so must the inflated rows with their filter bytes, the one buffer this path makes.
     let (w64, h64) = (w as u64, h as u64);
     limits
         .check_buffer("image", "", w64, h64, ch as u64, 1)
         .ok()?;
     limits.check_buffer("image", "", w64, h64, 3, 1).ok()?;
+    let stride = w.checked_mul(ch)?;
+    let raw_len = stride.checked_add(1)?.checked_mul(h)?;
+    limits.check_bytes("image", "", raw_len as u64).ok()?;
+    let mut raw = Vec::new();
+    raw.try_reserve_exact(raw_len).ok()?;
+    raw.resize(raw_len, 0u8);
+    let joined;
+    let stream: &[u8] = match idat.as_slice() {
+        [one] => one,
+        many => {
+            joined = many.concat();
+            &joined
+        }
+    };
+    let got = libdeflater::Decompressor::new()
+        .zlib_decompress(stream, &mut raw)
+        .ok()?;
+    if got != raw_len {
+        return None;
+    }
     let (w32, h32) = (w as u32, h as u32);
     let rgb = rgb && ch != 3;
     Some(match (ch, rgb) {
@@ -154,94 +167,6 @@ pub(crate) fn decode(bytes: &[u8], limits: &Limits, rgb: bool) -> Option<Dynamic
             }
         }
     })
-}
-
-/// The chunks of `bytes` walked, the header accepted by `accept(colour type, bit depth)` (and
-/// by this path), the IDAT stream inflated whole: the header and the inflated rows, each a
-/// filter byte (checked to be 0 to 4, so unfiltering cannot fail) and `width * channels` bytes.
-/// `None` where the file is not of this path's layout or not regular, or the rows would not
-/// fit `limits`.
-fn inflate(
-    bytes: &[u8],
-    limits: &Limits,
-    accept: impl Fn(u8, u8) -> bool,
-) -> Option<(Header, Vec<u8>)> {
-    // Under a smaller allocation limit the reference decides: its own buffers count against
-    // the limit (formats::png_io), this path's would not the same way.
-    if limits.max_alloc < 16 << 20 {
-        return None;
-    }
-    let (hd, idat) = chunks(bytes)?;
-    if !accept(hd.color, hd.depth) {
-        return None;
-    }
-    let stride = hd.width.checked_mul(hd.channels)?;
-    let raw_len = stride.checked_add(1)?.checked_mul(hd.height)?;
-    limits.check_bytes("image", "", raw_len as u64).ok()?;
-    // Deflate cannot expand by more than 1032:1 (a 258-byte match in about two bits); a header
-    // claiming more rows than the stream could hold is the reference's to refuse, before a
-    // buffer of that size is made.
-    let stream_len: usize = idat.iter().map(|d| d.len()).sum();
-    if raw_len / 1032 > stream_len + 64 {
-        return None;
-    }
-    let mut raw = Vec::new();
-    raw.try_reserve_exact(raw_len).ok()?;
-    raw.resize(raw_len, 0u8);
-    let joined;
-    let stream: &[u8] = match idat.as_slice() {
-        [one] => one,
-        many => {
-            joined = many.concat();
-            &joined
-        }
-    };
-    let got = libdeflater::Decompressor::new()
-        .zlib_decompress(stream, &mut raw)
-        .ok()?;
-    if got != raw_len || raw.iter().step_by(stride + 1).any(|&f| f > 4) {
-        return None;
-    }
-    Some((hd, raw))
-}
-
-/// A PNG's rows inflated by this path, not yet unfiltered: see [`rows`].
-pub(crate) struct Rows {
-    /// The image's width and height.
-    pub width: usize,
-    pub height: usize,
-    channels: usize,
-    raw: Vec<u8>,
-}
-
-/// The rows of a PNG of exactly `color`/`depth` (PNG colour type and bit depth: `(0, 16)`,
-/// `(0, 8)`, `(4, 8)`, `(2, 8)` or `(6, 8)`), inflated: `None` where the file is not of this
-/// path's layout, not regular, or not of that colour type and depth. For the map codecs of
-/// `formats::png_io`, which keep the `png` crate for everything else.
-pub(crate) fn rows(bytes: &[u8], limits: &Limits, (color, depth): (u8, u8)) -> Option<Rows> {
-    let (hd, raw) = inflate(bytes, limits, |c, d| (c, d) == (color, depth))?;
-    Some(Rows {
-        width: hd.width,
-        height: hd.height,
-        channels: hd.channels,
-        raw,
-    })
-}
-
-impl Rows {
-    /// Hands each row, unfiltered (its bytes as stored: 16-bit samples big-endian), to `f`,
-    /// top first; stops at `f`'s first error.
-    pub(crate) fn for_each<E>(&self, mut f: impl FnMut(&[u8]) -> Result<(), E>) -> Result<(), E> {
-        let stride = self.width * self.channels;
-        let (mut prev, mut cur) = (vec![0u8; stride], vec![0u8; stride]);
-        for line in self.raw.chunks_exact(stride + 1) {
-            // Cannot fail: `inflate` checked every filter byte.
-            let _ = unfilter_any(self.channels, line[0], &line[1..], &prev, &mut cur);
-            f(&cur)?;
-            std::mem::swap(&mut prev, &mut cur);
-        }
-        Ok(())
-    }
 }
 
 /// Unfilters the inflated rows of `raw` (each a filter byte and `stride` bytes of `ch`-byte

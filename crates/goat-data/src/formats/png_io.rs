@@ -160,11 +160,6 @@ pub(crate) trait Sample: Sized {
     type Rows: Copy;
     /// Refuses a file this layout is not (before the output is allocated), naming what it holds.
     fn accept(r: &png::Reader<Cursor<&[u8]>>, ctx: &'static str) -> Result<Self::Rows>;
-    /// For a file of PNG colour type `color` and bit depth `depth` (from its header), the
-    /// [`Sample::Rows`] that [`Sample::extend_row`] takes when the rows are handed over as
-    /// stored (the fast path of `formats::png_fast`, which does no transformation): `None`
-    /// where this layout needs the `png` crate (a palette, fewer than 8 bits, a refusal).
-    fn fast(color: u8, depth: u8) -> Option<Self::Rows>;
     /// Appends the samples of one row (`row`, the reader's bytes of row `y`; its first `w`
     /// pixels), each mapped through `f`, to `out`. A whole row at a time, so the common layouts
     /// are one tight loop.
@@ -205,11 +200,6 @@ impl<S: Stored> Sample for S {
             bit_depth: depth as u8,
             color_type: color as u8,
         }))
-    }
-
-    fn fast(color: u8, depth: u8) -> Option<()> {
-        let (want_color, want_depth, _) = S::STORED;
-        ((color, depth) == (want_color as u8, want_depth as u8)).then_some(())
     }
 
     fn extend_row<T>(
@@ -286,16 +276,6 @@ impl Sample for u8 {
         Ok(out_color)
     }
 
-    fn fast(color: u8, depth: u8) -> Option<png::ColorType> {
-        match (color, depth) {
-            (0, 8) => Some(png::ColorType::Grayscale),
-            (4, 8) => Some(png::ColorType::GrayscaleAlpha),
-            (2, 8) => Some(png::ColorType::Rgb),
-            (6, 8) => Some(png::ColorType::Rgba),
-            _ => None,
-        }
-    }
-
     fn extend_row<T>(
         color: png::ColorType,
         row: &[u8],
@@ -338,9 +318,6 @@ pub(crate) fn decode_with<S: Sample, T>(
     f: impl Fn(S) -> T,
 ) -> Result<Grey<T>> {
     guarded(ctx, || {
-        if let Some(g) = decode_fast(bytes, limits, (ctx, what), &f) {
-            return g;
-        }
         let mut r = reader(bytes, limits, ctx, S::TRANSFORM)?;
         let rows = S::accept(&r, ctx)?;
         let (w, h) = (r.info().width as usize, r.info().height as usize);
@@ -359,38 +336,6 @@ pub(crate) fn decode_with<S: Sample, T>(
             data,
         })
     })
-}
-
-/// [`decode_with`] through `formats::png_fast` (one libdeflate call for the whole image), where
-/// the file is of its layout and regular: the same checks, in the same order, with the same
-/// messages as the `png` crate's path, then the same rows. `None`: the `png` crate decides.
-fn decode_fast<S: Sample, T>(
-    bytes: &[u8],
-    limits: &Limits,
-    (ctx, what): (&'static str, &str),
-    f: &impl Fn(S) -> T,
-) -> Option<Result<Grey<T>>> {
-    let (_, _, depth, color) = peek(bytes)?;
-    let rows = S::fast(color, depth)?;
-    let inflated = super::png_fast::rows(bytes, limits, (color, depth))?;
-    let (w, h) = (inflated.width, inflated.height);
-    Some((|| {
-        limits.check(ctx, w as u64, h as u64, 1, 1)?;
-        let size = std::mem::size_of::<T>();
-        let n = limits.check_buffer(ctx, what, w as u64, h as u64, 1, size as u64)? / size.max(1);
-        let mut data = try_with_capacity(ctx, n)?;
-        let mut y = 0;
-        inflated.for_each(|row| {
-            S::extend_row(rows, row, (w, y), (&mut data, f), ctx)?;
-            y += 1;
-            Ok(())
-        })?;
-        Ok(Grey {
-            width: w,
-            height: h,
-            data,
-        })
-    })())
 }
 
 /// [`decode_with`] into a disparity map, each sample mapped through `f` to a canonical value
@@ -649,77 +594,6 @@ mod tests {
             e.message(),
             "3x2x1 f32 map at 4 bytes per value needs 24 bytes, above the limit of 23 bytes"
         );
-    }
-
-    #[test]
-    fn the_fast_path_gives_the_png_crates_maps_for_every_layout_and_filter() {
-        use png::{BitDepth::*, ColorType::*, Filter::*};
-        // Below 16 MiB of allocation the fast path declines and the `png` crate decodes.
-        let (fast, reference) = (Limits::default(), Limits::with_max_alloc((16 << 20) - 1));
-        let mut s = 9u64;
-        for (color, depth, bytes) in [(Grayscale, Sixteen, 2), (Rgb, Eight, 3), (Rgba, Eight, 4)] {
-            for f in [Sub, Up, Avg, Paeth] {
-                let (w, h) = (23usize, 7usize);
-                let raw: Vec<u8> = (0..w * h * bytes)
-                    .map(|i| {
-                        s = crate::rng::mix(s);
-                        ((i / 5) as u64 + s % 9) as u8
-                    })
-                    .collect();
-                let png = encode_rows((w, h), (color, depth), &raw, Some(f), "t").unwrap();
-                let taken = super::super::png_fast::rows(&png, &fast, (color as u8, depth as u8));
-                assert!(taken.is_some(), "{color:?} {f:?}: the fast path declined");
-                let (a, b) = match bytes {
-                    2 => (
-                        decode_grey16(&png, &fast, "t").unwrap().data,
-                        decode_grey16(&png, &reference, "t").unwrap().data,
-                    ),
-                    3 => {
-                        let d = |l: &Limits| {
-                            decode_with(&png, l, "t", "x", |p: [u8; 3]| {
-                                u16::from(p[0]) + u16::from(p[2])
-                            })
-                            .unwrap()
-                            .data
-                        };
-                        (d(&fast), d(&reference))
-                    }
-                    _ => {
-                        let d = |l: &Limits| {
-                            decode_with(&png, l, "t", "x", |p: [u8; 4]| {
-                                u16::from(p[1]) * 3 + u16::from(p[3])
-                            })
-                            .unwrap()
-                            .data
-                        };
-                        (d(&fast), d(&reference))
-                    }
-                };
-                assert_eq!(a, b, "{color:?} {f:?}");
-            }
-        }
-        // Grey levels from grey, grey+alpha and grey-valued RGB; a coloured pixel is refused
-        // with the same message either way.
-        for (color, bytes) in [(Grayscale, 1), (GrayscaleAlpha, 2), (Rgb, 3), (Rgba, 4)] {
-            let raw: Vec<u8> = (0..6 * 4)
-                .flat_map(|i| vec![(i * 11) as u8; bytes])
-                .collect();
-            let png = encode_rows((6, 4), (color, Eight), &raw, Some(Paeth), "t").unwrap();
-            assert_eq!(
-                decode_grey8(&png, &fast, "t").unwrap().data,
-                decode_grey8(&png, &reference, "t").unwrap().data,
-                "{color:?}"
-            );
-        }
-        let mut raw = vec![40u8; 6 * 4 * 3];
-        raw[3 * 7 + 1] = 41;
-        let png = encode_rows((6, 4), (Rgb, Eight), &raw, None, "t").unwrap();
-        let (a, b) = (
-            decode_grey8(&png, &fast, "t").unwrap_err(),
-            decode_grey8(&png, &reference, "t").unwrap_err(),
-        );
-        assert_eq!(a.message(), b.message());
-        assert!(a.message().contains("pixel (1, 1)"), "{a}");
     }
 
     #[test]
