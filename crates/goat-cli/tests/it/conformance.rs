@@ -428,32 +428,3 @@ fn sttr_one_bit_occlusion_pngs_decode_to_grey_levels() {
         }
     });
 }
-
-/// Every PNG in the shared data decodes through the library's image decoder (whose 8-bit,
-/// non-interlaced files take the fast path of `formats::png_fast`: libdeflate and unfiltering of
-/// its own) to exactly what the `png` crate, through `image`, decodes: the same colour type and
-/// bytes, also as 8-bit RGB; the real pictures are all of the fast path's layout.
-#[test]
-fn every_real_png_decodes_as_the_png_crate_does() {
-    let Some(root) = shared_data() else { return };
-    let pngs = files_with(&root, &|p| {
-        p.extension().is_some_and(|e| e.eq_ignore_ascii_case("png"))
-    });
-    let pictures = pngs
-        .iter()
-        .filter(|p| !is_ground_truth(p.strip_prefix(&root).unwrap()));
-    assert!(pictures.count() >= 20, "{} PNGs", pngs.len());
-    check_shared_data(pngs.len(), "PNG files", |_, checked| {
-        for p in &pngs {
-            let bytes = std::fs::read(p).unwrap();
-            let want = image::load_from_memory_with_format(&bytes, image::ImageFormat::Png)
-                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-            let got = formats::image::decode(&bytes, &Limits::default())
-                .unwrap_or_else(|e| panic!("{}: {e}", p.display()));
-            assert_eq!(got, want, "{}", p.display());
-            let rgb = formats::image::decode_rgb8(&bytes, &Limits::default()).unwrap();
-            assert_eq!(rgb, want.to_rgb8(), "{}", p.display());
-            *checked += 1;
-        }
-    });
-}

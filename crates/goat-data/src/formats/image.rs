@@ -94,24 +94,9 @@ fn same_size(
 /// dimensions. The `image` crate's own limit (`max_alloc`, for its decoders' internal buffers)
 /// is set from `limits` too; its refusals are reported with the dimensions.
 pub fn decode(bytes: &[u8], limits: &Limits) -> Result<DynamicImage> {
-    decode_as(bytes, limits, false)
-}
-
-/// [`decode`], as 8-bit RGB where `rgb` and the file is one the fast PNG path decodes (which
-/// then makes no second buffer for the conversion).
-fn decode_as(bytes: &[u8], limits: &Limits, rgb: bool) -> Result<DynamicImage> {
     // The decoders are not hardened against every hostile file: a panic inside one must come
     // out as an error, never abort a batch run.
-    std::panic::catch_unwind(|| {
-        // The common layouts (8-bit, not interlaced, no palette) in one libdeflate pass; the
-        // rest, and anything irregular, through the `image` crate's decoders, which decide
-        // what is refused and with which message (formats::png_fast).
-        match super::png_fast::decode(bytes, limits, rgb) {
-            Some(img) => Ok(img),
-            None => decode_unguarded(bytes, limits),
-        }
-    })
-    .unwrap_or_else(|_| {
+    std::panic::catch_unwind(|| decode_unguarded(bytes, limits)).unwrap_or_else(|_| {
         Err(Error::decode(
             CTX,
             "the image decoder panicked on malformed data",
@@ -160,7 +145,7 @@ fn decode_unguarded(bytes: &[u8], limits: &Limits) -> Result<DynamicImage> {
 /// conversion's buffer (3 bytes per pixel) against `limits` before making it; an 8-bit RGB file
 /// is not copied.
 pub fn decode_rgb8(bytes: &[u8], limits: &Limits) -> Result<::image::RgbImage> {
-    let img = decode_as(bytes, limits, true)?;
+    let img = decode(bytes, limits)?;
     if let DynamicImage::ImageRgb8(rgb) = img {
         return Ok(rgb);
     }

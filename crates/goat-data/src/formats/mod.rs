@@ -33,7 +33,6 @@ pub mod middlebury;
 pub mod npy;
 pub mod pfm;
 pub mod png16;
-mod png_fast;
 mod png_io;
 pub mod rgb_disparity;
 pub mod scaled;
