@@ -41,6 +41,16 @@ const EXPECTED: &[(&str, &str)] = &[
     ),
     ("kitti-truncated.png", "invalid PNG"),
     ("kitti-bad-crc.png", "invalid PNG"),
+    // A fixed-Huffman block using length symbol 286, which RFC 1951 says never occurs: zlib and
+    // the png crate refuse the stream; libdeflate reads it as a length of 258 (the reason the
+    // png crate's inflater stays: docs/python.md, "A faster PNG path, tried").
+    (
+        "kitti-deflate-length-symbol-286.png",
+        "invalid PNG: IDAT or fDAT chunk does not have enough data for image",
+    ),
+    // APNG frame controls the png crate checks against the image: out of bounds, and 7 bytes.
+    ("kitti-fctl-out-of-bounds.png", "Sub frame is out-of-bounds"),
+    ("kitti-fctl-7-bytes.png", "invalid PNG"),
     (
         "kitti-rgb16.png",
         "expected a 16-bit grey PNG, got 16-bit Rgb",
@@ -157,7 +167,7 @@ fn every_hostile_file_fails_with_a_clear_error() {
         EXPECTED.len(),
         "every expectation must have its file"
     );
-    assert_eq!(checked, 31);
+    assert_eq!(checked, 34);
     assert_peak_below(256 << 20, "reading the hostile corpus");
 }
 
