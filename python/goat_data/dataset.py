@@ -314,6 +314,29 @@ def _distributed():
     return 0, 1
 
 
+def _deal(rest, rank, world_size, drop_last):
+    """Rank ``rank``'s positions in ``rest`` (a list), dealt as the library's ``order::share``
+    deals an epoch's rest: every ``world_size``-th, padded at the end with the rest's first
+    items so every rank gets as many (or, ``drop_last``, its last ``len % world_size`` items
+    dropped). Returns (rank's items, padding)."""
+    extra = len(rest) % world_size
+    padding = []
+    if extra and drop_last:
+        rest = rest[:len(rest) - extra]
+    elif extra:
+        padding = [rest[i % len(rest)] for i in range(world_size - extra)]
+    return (rest + padding)[rank::world_size], padding
+
+
+def _normalise(start, beyond):
+    """Positions ``0..start`` and the set ``beyond`` (each ``>= start``) consumed, as
+    (prefix length, sorted positions beyond it)."""
+    n = start
+    while n in beyond:
+        n += 1
+    return n, sorted(p for p in beyond if p > n)
+
+
 class StereoSampler:
     """The order of an epoch over a :class:`StereoDataset` (or ``n`` samples), dealt to ranks,
     resumable mid-epoch.
@@ -329,8 +352,10 @@ class StereoSampler:
     Resuming: call :meth:`advance` with the number of samples the training loop has consumed
     (not those the DataLoader's workers prefetched), then :meth:`state_dict`; a sampler given
     that state with :meth:`load_state_dict` (at any world size) yields exactly the rest of
-    the epoch, every sample once over all ranks (plus padding). The state assumes every rank
-    consumed as many samples (DDP's lock step); take it where all ranks stand at one step.
+    the epoch, every sample once over all ranks (plus padding). One rank's state assumes every
+    rank consumed as many samples (DDP's lock step). Where ranks may stand at different steps,
+    give :meth:`load_state_dict` the list of every rank's state: it resumes with exactly the
+    samples none of them consumed.
     """
 
     def __init__(self, data, *, seed=0, shuffle=True, rank=None, world_size=None,
@@ -349,6 +374,7 @@ class StereoSampler:
         self.rank, self.world_size = rank, world_size
         self.epoch = 0
         self._start = 0  # position in the epoch's order where this epoch's iteration starts
+        self._extra = ()  # positions beyond _start consumed before this iteration (sorted)
         self._consumed = 0  # samples this rank consumed since then
         self._resumed = False  # a loaded state's position not yet iterated
         self.padding = []
@@ -360,11 +386,25 @@ class StereoSampler:
         epoch = _int("epoch", epoch)
         if self._resumed and epoch == self.epoch:
             return
-        self.epoch, self._start, self._consumed, self._resumed = epoch, 0, 0, False
+        self.epoch, self._start, self._extra = epoch, 0, ()
+        self._consumed, self._resumed = 0, False
+
+    def _order(self):
+        return _native.epoch_share(self.length, self.seed, self.epoch, self.shuffle, 0, 0, 1,
+                                   False)[0]
+
+    def _rest(self):
+        """The positions of the epoch's order not consumed before this iteration."""
+        skip = set(self._extra)
+        return [p for p in range(self._start, self.length) if p not in skip]
 
     def _share(self):
-        return _native.epoch_share(self.length, self.seed, self.epoch, self.shuffle,
-                                   self._start, self.rank, self.world_size, self.drop_last)
+        if not self._extra:
+            return _native.epoch_share(self.length, self.seed, self.epoch, self.shuffle,
+                                       self._start, self.rank, self.world_size, self.drop_last)
+        order = self._order()
+        mine, padding = _deal(self._rest(), self.rank, self.world_size, self.drop_last)
+        return [order[p] for p in mine], [order[p] for p in padding]
 
     def __iter__(self):
         indices, self.padding = self._share()
@@ -373,7 +413,7 @@ class StereoSampler:
         return ((epoch, i) for i in indices)
 
     def __len__(self):
-        rest = self.length - self._start
+        rest = self.length - self._start - len(self._extra)
         if self.drop_last:
             return rest // self.world_size
         return -(-rest // self.world_size)
@@ -382,10 +422,25 @@ class StereoSampler:
         """Records that the training loop consumed ``n`` more samples on this rank."""
         self._consumed += _int("advance", n, 0, self.length)
 
+    def _consumed_by(self, ranks):
+        """The position reached, as (prefix length, sorted positions beyond it), if rank ``r``
+        consumed ``ranks[r]`` samples of its share: the basis, then each rank's first samples
+        (padding repeats positions already counted)."""
+        done = set(self._extra)
+        rest = self._rest()
+        for r, c in enumerate(ranks):
+            mine, _ = _deal(rest, r, self.world_size, self.drop_last)
+            done.update(mine[:c])
+        return _normalise(self._start, done)
+
     def state_dict(self):
-        """The position reached: every rank's consumed samples counted (ranks advance in step),
-        with the seed, epoch and the dataset's fingerprint."""
-        consumed = min(self._start + self._consumed * self.world_size, self.length)
+        """The position reached: every rank's consumed samples counted as this rank's (ranks
+        advance in step), with the seed, epoch, the dataset's fingerprint, and this rank's own
+        count and basis, which :meth:`load_state_dict` uses when given every rank's state."""
+        if not self._extra:
+            consumed, extra = min(self._start + self._consumed * self.world_size, self.length), []
+        else:
+            consumed, extra = self._consumed_by([self._consumed] * self.world_size)
         return {
             "version": _STATE_VERSION,
             "seed": self.seed,
@@ -393,12 +448,16 @@ class StereoSampler:
             "epoch": self.epoch,
             "length": self.length,
             "consumed": consumed,
+            "extra": extra,
             "fingerprint": self._fingerprint,
+            "rank": self.rank,
+            "world_size": self.world_size,
+            "drop_last": self.drop_last,
+            "rank_consumed": self._consumed,
+            "basis": [self._start, list(self._extra)],
         }
 
-    def load_state_dict(self, state):
-        """Resumes at ``state`` (from :meth:`state_dict`, at any world size). A state of
-        another dataset, seed or format is refused."""
+    def _check_state(self, state):
         if not isinstance(state, dict):
             raise GoatError(f"a sampler state is a dict, not {type(state).__name__}")
         want = {"version": int, "seed": int, "shuffle": bool, "epoch": int, "length": int,
@@ -422,8 +481,71 @@ class StereoSampler:
             raise GoatError(f"sampler state: consumed {state['consumed']} of {self.length}")
         if not 0 <= state["epoch"] < 2**64:
             raise GoatError(f"sampler state: epoch {state['epoch']} is not in 0..2^64")
-        self.epoch, self._start, self._consumed = state["epoch"], state["consumed"], 0
-        self._resumed = True
+        return self._positions("extra", state.get("extra", []), state["consumed"])
+
+    def _positions(self, what, v, start):
+        """``v`` checked as a sorted list of distinct positions in ``start + 1 .. length``."""
+        if not isinstance(v, (list, tuple)) or any(type(p) is not int for p in v):
+            raise GoatError(f"sampler state: {what}={v!r} is not a list of positions")
+        if list(v) != sorted(set(v)) or (v and not start < v[0] <= v[-1] < self.length):
+            raise GoatError(
+                f"sampler state: {what} must be distinct sorted positions in "
+                f"{start + 1}..{self.length - 1}"
+            )
+        return tuple(v)
+
+    def load_state_dict(self, state):
+        """Resumes at ``state`` (from :meth:`state_dict`, at any world size): one rank's state,
+        which counts every rank as having consumed as many samples, or the list of every
+        rank's states of one step, which resumes with exactly the samples none consumed also
+        where the ranks stood at different steps. A state of another dataset, seed or format,
+        or a list that is not one state per rank of one run, is refused."""
+        if isinstance(state, (list, tuple)):
+            return self._load_states(list(state))
+        extra = self._check_state(state)
+        self.epoch, self._start, self._extra = state["epoch"], state["consumed"], extra
+        self._consumed, self._resumed = 0, True
+
+    def _load_states(self, states):
+        if not states:
+            raise GoatError("sampler states: an empty list (give every rank's state)")
+        for st in states:
+            self._check_state(st)
+        first = states[0]
+        for k in ("rank", "world_size", "rank_consumed"):
+            for st in states:
+                if type(st.get(k)) is not int:
+                    raise GoatError(f"sampler state: {k}={st.get(k)!r} is not int (a state "
+                                    f"from before per-rank counts cannot be merged)")
+        world = first["world_size"]
+        if sorted(st["rank"] for st in states) != list(range(world)):
+            got = sorted(st["rank"] for st in states)
+            raise GoatError(f"sampler states of ranks {got}: need one for each rank 0..{world - 1}")
+        same = ("epoch", "world_size", "drop_last", "basis")
+        for st in states:
+            for k in same:
+                if st.get(k) != first.get(k):
+                    raise GoatError(f"sampler states disagree on {k} ({first.get(k)!r} against "
+                                    f"{st.get(k)!r}): not one step of one run")
+        basis = first.get("basis")
+        if not (isinstance(basis, list) and len(basis) == 2 and type(basis[0]) is int
+                and 0 <= basis[0] <= self.length):
+            raise GoatError(f"sampler state: basis={basis!r} is not [start, positions]")
+        if type(first.get("drop_last")) is not bool:
+            raise GoatError(f"sampler state: drop_last={first.get('drop_last')!r} is not bool")
+        extra = self._positions("basis", basis[1], basis[0])
+        # The run's sampler, as it stood: its basis, its world size and dealing.
+        run = StereoSampler(self.length, seed=self.seed, shuffle=self.shuffle, rank=0,
+                            world_size=world, drop_last=first["drop_last"])
+        run.epoch, run._start, run._extra = first["epoch"], basis[0], extra
+        counts = [0] * world
+        for st in states:
+            if not 0 <= st["rank_consumed"] <= self.length:
+                raise GoatError(f"sampler state: rank_consumed {st['rank_consumed']}")
+            counts[st["rank"]] = st["rank_consumed"]
+        consumed, rest = run._consumed_by(counts)
+        self.epoch, self._start, self._extra = first["epoch"], consumed, tuple(rest)
+        self._consumed, self._resumed = 0, True
 
 
 def collate(batch):

@@ -321,6 +321,77 @@ def test_a_resumed_epoch_reads_every_sample_once_at_any_world_size():
     assert a != list(b) and sorted(i for _, i in a) == list(range(n))
 
 
+def test_ranks_at_different_steps_resume_exactly_from_all_their_states():
+    n, seed = 97, 4
+    rng = random.Random(9)
+    for trial in range(12):
+        ws0 = rng.choice([2, 3, 4])
+        drop_last = trial % 4 == 3
+        seen, pads = [], set()
+        states = None
+        for phase, ws in enumerate([ws0, rng.choice([1, 2, 3]), 1]):
+            samplers = [goat_data.StereoSampler(n, seed=seed, rank=r, world_size=ws,
+                                                drop_last=drop_last) for r in range(ws)]
+            for s in samplers:
+                s.set_epoch(1)
+                if states is not None:
+                    s.load_state_dict(states)
+            shares = [list(s) for s in samplers]
+            pads.update(samplers[0].padding)
+            # Each rank stops at its own step (not DDP's lock step); the last phase runs out.
+            for r, share in enumerate(shares):
+                k = len(share) if phase == 2 else rng.randint(0, len(share))
+                seen.extend(i for _, i in share[:k])
+                samplers[r].advance(k)
+            states = pickle.loads(pickle.dumps([s.state_dict() for s in samplers]))
+            rng.shuffle(states)
+        counts = np.bincount(seen, minlength=n)
+        if drop_last:
+            # Samples dropped at a phase's end are never read that epoch; none twice.
+            assert counts.max() == 1, (trial, np.nonzero(counts > 1))
+        else:
+            assert counts.min() >= 1, (trial, np.nonzero(counts == 0))
+            # Beyond once, only padding (the rest's first samples at each phase's end).
+            again = set(np.nonzero(counts > 1)[0].tolist())
+            assert again <= pads, (trial, again - pads)
+    # The dealing in Python (used once ranks stood at different steps) is the library's.
+    for n, start, ws, dl in [(10, 0, 3, False), (10, 7, 4, False), (11, 2, 3, True),
+                             (5, 4, 4, False), (0, 0, 2, False), (9, 9, 2, False)]:
+        t = goat_data.StereoSampler(n, seed=2, rank=0, world_size=ws, drop_last=dl)
+        t.set_epoch(5)
+        order = t._order()
+        for r in range(ws):
+            native = goat_data._native.epoch_share(n, 2, 5, True, start, r, ws, dl)
+            mine, pad = goat_data.dataset._deal(list(range(start, n)), r, ws, dl)
+            assert native == ([order[p] for p in mine], [order[p] for p in pad]), (n, start, ws)
+
+
+def test_hostile_lists_of_rank_states_are_refused():
+    samplers = [goat_data.StereoSampler(20, seed=1, rank=r, world_size=3) for r in range(3)]
+    for r, s in enumerate(samplers):
+        s.advance(r + 1)
+    states = [s.state_dict() for s in samplers]
+    t = goat_data.StereoSampler(20, seed=1, rank=0, world_size=2)
+    t.load_state_dict(states)
+    assert len(t) == (20 - 6 + 1) // 2
+    for bad in [[], states[:2], states + [states[0]], [states[0]] * 3,
+                [*states[:2], {**states[2], "basis": [1, []]}],
+                [*states[:2], {**states[2], "epoch": 3}],
+                [*states[:2], {**states[2], "rank_consumed": 1.0}],
+                [*states[:2], {**states[2], "rank": None}],
+                [*states[:2], {**states[2], "world_size": 4}],
+                [{**st, "basis": [0, [5, 3]]} for st in states],
+                [{**st, "basis": [0, [25]]} for st in states],
+                [{**st, "basis": "x"} for st in states],
+                [{**st, "extra": [0]} for st in states], [None, None, None]]:
+        with pytest.raises(goat_data.GoatError):
+            t.load_state_dict(bad)
+    for bad in [{**states[0], "extra": [1, 1]}, {**states[0], "extra": [99]},
+                {**states[0], "extra": "12"}]:
+        with pytest.raises(goat_data.GoatError):
+            t.load_state_dict(bad)
+
+
 def test_hostile_sampler_states_are_refused(every_layout):
     ds = goat_data.StereoDataset(every_layout / "sceneflow")
     s = goat_data.StereoSampler(ds, seed=1, rank=0, world_size=1)
