@@ -314,18 +314,18 @@ def _distributed():
     return 0, 1
 
 
-def _deal(rest, rank, world_size, drop_last):
-    """Rank ``rank``'s positions in ``rest`` (a list), dealt as the library's ``order::share``
-    deals an epoch's rest: every ``world_size``-th, padded at the end with the rest's first
-    items so every rank gets as many (or, ``drop_last``, its last ``len % world_size`` items
-    dropped). Returns (rank's items, padding)."""
+def _dealt(rest, world_size, drop_last):
+    """The epoch's ``rest`` (positions, an array) as the library's ``order::share`` deals it:
+    padded at the end with the rest's first items to a multiple of ``world_size`` (or, with
+    ``drop_last``, its last ``len % world_size`` items dropped). Rank ``r`` takes items
+    ``r, r + world_size, ...``. Returns (the dealt positions, the padding)."""
     extra = len(rest) % world_size
-    padding = []
     if extra and drop_last:
-        rest = rest[:len(rest) - extra]
-    elif extra:
-        padding = [rest[i % len(rest)] for i in range(world_size - extra)]
-    return (rest + padding)[rank::world_size], padding
+        return rest[:len(rest) - extra], rest[:0]
+    if extra:
+        padding = rest[_np.arange(world_size - extra) % len(rest)]
+        return _np.concatenate([rest, padding]), padding
+    return rest, rest[:0]
 
 
 def _normalise(start, beyond):
@@ -344,7 +344,7 @@ class StereoSampler:
     The order of epoch ``e`` is a permutation that depends only on ``(seed, e)`` and the
     number of samples (``shuffle=False``: ``0..n``). Rank ``r`` of ``world_size`` (default
     ``torch.distributed``'s, when initialised) takes every ``world_size``-th sample of it; the
-    end is padded with the epoch's first samples so that every rank gets as many
+    end is padded with the first samples of what is left so that every rank gets as many
     (:attr:`padding` lists them), unless ``drop_last``. It yields ``(epoch, index)`` pairs,
     which :class:`StereoDataset` reads with that epoch's randomness (also in persistent
     workers, which never see :meth:`set_epoch`).
@@ -352,8 +352,8 @@ class StereoSampler:
     Resuming: call :meth:`advance` with the number of samples the training loop has consumed
     (not those the DataLoader's workers prefetched), then :meth:`state_dict`; a sampler given
     that state with :meth:`load_state_dict` (at any world size) yields exactly the rest of
-    the epoch, every sample once over all ranks (plus padding). One rank's state assumes every
-    rank consumed as many samples (DDP's lock step). Where ranks may stand at different steps,
+    the epoch, every sample once over all ranks (plus padding: the rest's first samples
+    again). One rank's state assumes every rank consumed as many samples (DDP's lock step). Where ranks may stand at different steps,
     give :meth:`load_state_dict` the list of every rank's state: it resumes with exactly the
     samples none of them consumed.
     """
@@ -390,21 +390,23 @@ class StereoSampler:
         self._consumed, self._resumed = 0, False
 
     def _order(self):
-        return _native.epoch_share(self.length, self.seed, self.epoch, self.shuffle, 0, 0, 1,
-                                   False)[0]
+        return _np.asarray(_native.epoch_share(self.length, self.seed, self.epoch, self.shuffle,
+                                               0, 0, 1, False)[0], dtype=_np.int64)
 
     def _rest(self):
-        """The positions of the epoch's order not consumed before this iteration."""
-        skip = set(self._extra)
-        return [p for p in range(self._start, self.length) if p not in skip]
+        """The positions of the epoch's order not consumed before this iteration (an array)."""
+        rest = _np.arange(self._start, self.length, dtype=_np.int64)
+        if self._extra:
+            rest = rest[~_np.isin(rest, _np.asarray(self._extra, dtype=_np.int64))]
+        return rest
 
     def _share(self):
         if not self._extra:
             return _native.epoch_share(self.length, self.seed, self.epoch, self.shuffle,
                                        self._start, self.rank, self.world_size, self.drop_last)
         order = self._order()
-        mine, padding = _deal(self._rest(), self.rank, self.world_size, self.drop_last)
-        return [order[p] for p in mine], [order[p] for p in padding]
+        dealt, padding = _dealt(self._rest(), self.world_size, self.drop_last)
+        return order[dealt[self.rank::self.world_size]].tolist(), order[padding].tolist()
 
     def __iter__(self):
         indices, self.padding = self._share()
@@ -413,10 +415,7 @@ class StereoSampler:
         return ((epoch, i) for i in indices)
 
     def __len__(self):
-        rest = self.length - self._start - len(self._extra)
-        if self.drop_last:
-            return rest // self.world_size
-        return -(-rest // self.world_size)
+        return self._share_len()
 
     def advance(self, n):
         """Records that the training loop consumed ``n`` more samples on this rank."""
@@ -425,13 +424,19 @@ class StereoSampler:
     def _consumed_by(self, ranks):
         """The position reached, as (prefix length, sorted positions beyond it), if rank ``r``
         consumed ``ranks[r]`` samples of its share: the basis, then each rank's first samples
-        (padding repeats positions already counted)."""
-        done = set(self._extra)
-        rest = self._rest()
+        (item ``r + k * world_size`` of the dealt rest is rank ``r``'s ``k``-th; padding
+        repeats positions already counted). One pass over the rest whatever the world size."""
+        dealt, _ = _dealt(self._rest(), self.world_size, self.drop_last)
+        w = self.world_size
+        taken = _np.zeros(len(dealt), dtype=bool)
         for r, c in enumerate(ranks):
-            mine, _ = _deal(rest, r, self.world_size, self.drop_last)
-            done.update(mine[:c])
-        return _normalise(self._start, done)
+            taken[r:r + c * w:w] = True
+        return _normalise(self._start, set(self._extra) | set(dealt[taken].tolist()))
+
+    def _share_len(self):
+        """How many samples each rank's share of this iteration holds."""
+        rest = self.length - self._start - len(self._extra)
+        return rest // self.world_size if self.drop_last else -(-rest // self.world_size)
 
     def state_dict(self):
         """The position reached: every rank's consumed samples counted as this rank's (ranks
@@ -440,9 +445,12 @@ class StereoSampler:
         if not self._extra:
             consumed, extra = min(self._start + self._consumed * self.world_size, self.length), []
         else:
-            consumed, extra = self._consumed_by([self._consumed] * self.world_size)
+            mine = min(self._consumed, self._share_len())
+            consumed, extra = self._consumed_by([mine] * self.world_size)
         return {
-            "version": _STATE_VERSION,
+            # A position with holes is version 2, so that a reader of version 1 (which knows
+            # no `extra`) refuses it rather than reading the holes' samples again.
+            "version": _STATE_VERSION + 1 if extra else _STATE_VERSION,
             "seed": self.seed,
             "shuffle": self.shuffle,
             "epoch": self.epoch,
@@ -466,11 +474,15 @@ class StereoSampler:
             v = state.get(k)
             if type(v) is not t:
                 raise GoatError(f"sampler state: {k}={v!r} is not {t.__name__}")
-        if state["version"] != _STATE_VERSION:
-            raise GoatError(f"sampler state version {state['version']} (this is {_STATE_VERSION})")
+        if state["version"] not in (_STATE_VERSION, _STATE_VERSION + 1):
+            raise GoatError(f"sampler state version {state['version']} (this reads "
+                            f"{_STATE_VERSION} and {_STATE_VERSION + 1})")
         if state["length"] != self.length:
             raise GoatError(f"sampler state of {state['length']} samples, this has {self.length}")
-        if self._fingerprint is not None and state.get("fingerprint") not in (None, self._fingerprint):
+        fingerprint = state.get("fingerprint")
+        if fingerprint is not None and type(fingerprint) is not str:
+            raise GoatError(f"sampler state: fingerprint={fingerprint!r} is not a string")
+        if self._fingerprint is not None and fingerprint not in (None, self._fingerprint):
             raise GoatError("sampler state of another dataset (its keys differ)")
         if (state["seed"], state["shuffle"]) != (self.seed, self.shuffle):
             raise GoatError(
@@ -481,7 +493,11 @@ class StereoSampler:
             raise GoatError(f"sampler state: consumed {state['consumed']} of {self.length}")
         if not 0 <= state["epoch"] < 2**64:
             raise GoatError(f"sampler state: epoch {state['epoch']} is not in 0..2^64")
-        return self._positions("extra", state.get("extra", []), state["consumed"])
+        extra = self._positions("extra", state.get("extra", []), state["consumed"])
+        if extra and state["version"] == _STATE_VERSION:
+            raise GoatError(f"sampler state of version {_STATE_VERSION} with extra positions "
+                            f"(those are version {_STATE_VERSION + 1})")
+        return extra
 
     def _positions(self, what, v, start):
         """``v`` checked as a sorted list of distinct positions in ``start + 1 .. length``."""
@@ -511,37 +527,40 @@ class StereoSampler:
             raise GoatError("sampler states: an empty list (give every rank's state)")
         for st in states:
             self._check_state(st)
+            for k, t in (("rank", int), ("world_size", int), ("rank_consumed", int),
+                         ("drop_last", bool), ("basis", list)):
+                if type(st.get(k)) is not t:
+                    raise GoatError(f"sampler state: {k}={st.get(k)!r} is not {t.__name__} "
+                                    f"(a state from before per-rank counts cannot be merged)")
+            basis = st["basis"]
+            if not (len(basis) == 2 and type(basis[0]) is int and 0 <= basis[0] <= self.length
+                    and st["consumed"] >= basis[0]):
+                raise GoatError(f"sampler state: basis={basis!r} is not [start, positions] "
+                                f"at or before consumed {st['consumed']}")
+            self._positions("basis", basis[1], basis[0])
         first = states[0]
-        for k in ("rank", "world_size", "rank_consumed"):
-            for st in states:
-                if type(st.get(k)) is not int:
-                    raise GoatError(f"sampler state: {k}={st.get(k)!r} is not int (a state "
-                                    f"from before per-rank counts cannot be merged)")
         world = first["world_size"]
+        if world != len(states):
+            raise GoatError(f"{len(states)} sampler states of a run of world size {world}: give "
+                            f"one for each rank")
         if sorted(st["rank"] for st in states) != list(range(world)):
             got = sorted(st["rank"] for st in states)
             raise GoatError(f"sampler states of ranks {got}: need one for each rank 0..{world - 1}")
-        same = ("epoch", "world_size", "drop_last", "basis")
         for st in states:
-            for k in same:
+            for k in ("epoch", "world_size", "drop_last", "basis", "fingerprint"):
                 if st.get(k) != first.get(k):
                     raise GoatError(f"sampler states disagree on {k} ({first.get(k)!r} against "
                                     f"{st.get(k)!r}): not one step of one run")
-        basis = first.get("basis")
-        if not (isinstance(basis, list) and len(basis) == 2 and type(basis[0]) is int
-                and 0 <= basis[0] <= self.length):
-            raise GoatError(f"sampler state: basis={basis!r} is not [start, positions]")
-        if type(first.get("drop_last")) is not bool:
-            raise GoatError(f"sampler state: drop_last={first.get('drop_last')!r} is not bool")
-        extra = self._positions("basis", basis[1], basis[0])
+        basis = first["basis"]
         # The run's sampler, as it stood: its basis, its world size and dealing.
         run = StereoSampler(self.length, seed=self.seed, shuffle=self.shuffle, rank=0,
                             world_size=world, drop_last=first["drop_last"])
-        run.epoch, run._start, run._extra = first["epoch"], basis[0], extra
+        run.epoch, run._start, run._extra = first["epoch"], basis[0], tuple(basis[1])
         counts = [0] * world
         for st in states:
-            if not 0 <= st["rank_consumed"] <= self.length:
-                raise GoatError(f"sampler state: rank_consumed {st['rank_consumed']}")
+            if not 0 <= st["rank_consumed"] <= run._share_len():
+                raise GoatError(f"sampler state of rank {st['rank']}: rank_consumed "
+                                f"{st['rank_consumed']} of a share of {run._share_len()}")
             counts[st["rank"]] = st["rank_consumed"]
         consumed, rest = run._consumed_by(counts)
         self.epoch, self._start, self._extra = first["epoch"], consumed, tuple(rest)

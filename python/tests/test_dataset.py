@@ -362,8 +362,21 @@ def test_ranks_at_different_steps_resume_exactly_from_all_their_states():
         order = t._order()
         for r in range(ws):
             native = goat_data._native.epoch_share(n, 2, 5, True, start, r, ws, dl)
-            mine, pad = goat_data.dataset._deal(list(range(start, n)), r, ws, dl)
-            assert native == ([order[p] for p in mine], [order[p] for p in pad]), (n, start, ws)
+            dealt, pad = goat_data.dataset._dealt(np.arange(start, n), ws, dl)
+            assert native == (order[dealt[r::ws]].tolist(), order[pad].tolist()), (n, start, ws)
+
+
+def test_a_position_with_holes_is_a_version_an_older_reader_refuses():
+    ss = [goat_data.StereoSampler(10, seed=0, rank=r, world_size=2) for r in range(2)]
+    ss[0].advance(3)
+    t = goat_data.StereoSampler(10, seed=0, rank=0, world_size=1)
+    t.load_state_dict([s.state_dict() for s in ss])
+    held = t.state_dict()
+    assert held["version"] == 2 and held["extra"], held
+    assert ss[1].state_dict()["version"] == 1  # lock step, no holes: as before
+    u = goat_data.StereoSampler(10, seed=0, rank=0, world_size=1)
+    u.load_state_dict(held)
+    assert sorted(list(u)) == sorted(list(t)) and len(u) == len(list(u))
 
 
 def test_hostile_lists_of_rank_states_are_refused():
@@ -375,6 +388,11 @@ def test_hostile_lists_of_rank_states_are_refused():
     t.load_state_dict(states)
     assert len(t) == (20 - 6 + 1) // 2
     for bad in [[], states[:2], states + [states[0]], [states[0]] * 3,
+                [{**states[0], "world_size": 10**12}],
+                [{**st, "basis": np.array([0, 0])} for st in states],
+                [*states[:2], {**states[2], "rank_consumed": 19}],
+                [*states[:2], {**states[2], "fingerprint": "a" * 64}],
+                [*states[:2], {**states[2], "drop_last": np.array([False, True])}],
                 [*states[:2], {**states[2], "basis": [1, []]}],
                 [*states[:2], {**states[2], "epoch": 3}],
                 [*states[:2], {**states[2], "rank_consumed": 1.0}],
@@ -387,7 +405,8 @@ def test_hostile_lists_of_rank_states_are_refused():
         with pytest.raises(goat_data.GoatError):
             t.load_state_dict(bad)
     for bad in [{**states[0], "extra": [1, 1]}, {**states[0], "extra": [99]},
-                {**states[0], "extra": "12"}]:
+                {**states[0], "extra": "12"}, {**states[0], "extra": [9]},
+                {**states[0], "fingerprint": np.array([1, 2])}]:
         with pytest.raises(goat_data.GoatError):
             t.load_state_dict(bad)
 

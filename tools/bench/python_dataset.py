@@ -20,6 +20,7 @@ import argparse
 import json
 import os
 import pathlib
+import random
 import statistics
 import subprocess
 import sys
@@ -68,9 +69,16 @@ def trees(binary, tmp, kitti_real, count):
     return t
 
 
-def tv_item(ds, i):
-    out = ds[i]
-    return [np.asarray(x) for x in out if x is not None]
+def tv_item(ds, i, crop=None, rng=None):
+    """torchvision's sample `i` as arrays; with `crop` (height, width), each array sliced to
+    one random window of that size (a view: no copy, counted in torchvision's favour)."""
+    out = [np.asarray(x) for x in ds[i] if x is not None]
+    if crop is None:
+        return out
+    h, w = out[0].shape[:2]
+    y, x = rng.randint(0, h - crop[0]), rng.randint(0, w - crop[1])
+    return [a[..., y:y + crop[0], x:x + crop[1]] if a.ndim == 3 and a.shape[0] == 1
+            else a[y:y + crop[0], x:x + crop[1]] for a in out]
 
 
 def timed(f, n):
@@ -119,6 +127,9 @@ def main():
     p.add_argument("--out", type=pathlib.Path, default=None)
     p.add_argument("--loader-workers", type=int, default=2,
                    help="also the DataLoader rate with this many workers (0: skip)")
+    p.add_argument("--crop", type=int, nargs=2, metavar=("H", "W"), default=None,
+                   help="both sides take a random HxW window of each sample (GOAT trains on "
+                        "320 640); goat_data crops in Rust, torchvision's arrays are sliced")
     p.add_argument("--memory-samples", type=int, default=10000,
                    help="also the RSS growth over this many reads (0: skip)")
     a = p.parse_args()
@@ -129,6 +140,8 @@ def main():
 
     import goat_data
 
+    crop_rng = random.Random(0)
+
     torch.set_num_threads(1)
     results = {"torch": torch.__version__, "torchvision": torchvision.__version__,
                "cpu_affinity": sorted(os.sched_getaffinity(0)), "families": {}}
@@ -136,15 +149,15 @@ def main():
         tmp = pathlib.Path(d)
         for fam, (tv_root, our_root, cls, kw) in trees(a.goat_synth, tmp, a.kitti, a.count).items():
             tv = getattr(torchvision.datasets, cls)(str(tv_root), **kw)
-            ours = goat_data.StereoDataset(our_root)
+            ours = goat_data.StereoDataset(our_root, crop=a.crop)
             n = min(len(tv), len(ours))
             assert n > 0, fam
             # Warm the page cache and both code paths once.
-            timed(lambda i: tv_item(tv, i), n)
+            timed(lambda i: tv_item(tv, i, a.crop, crop_rng), n)
             timed(lambda i: ours[i], n)
             runs = {"torchvision": [], "goat_data": []}
             for _ in range(a.rounds):
-                runs["torchvision"] += timed(lambda i: tv_item(tv, i), n)
+                runs["torchvision"] += timed(lambda i: tv_item(tv, i, a.crop, crop_rng), n)
                 runs["goat_data"] += timed(lambda i: ours[i], n)
             rec = ours.record(0)
             left = pathlib.Path(rec["root"]) / rec["left"]
