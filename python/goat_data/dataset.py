@@ -353,9 +353,9 @@ class StereoSampler:
     (not those the DataLoader's workers prefetched), then :meth:`state_dict`; a sampler given
     that state with :meth:`load_state_dict` (at any world size) yields exactly the rest of
     the epoch, every sample once over all ranks (plus padding: the rest's first samples
-    again). One rank's state assumes every rank consumed as many samples (DDP's lock step). Where ranks may stand at different steps,
-    give :meth:`load_state_dict` the list of every rank's state: it resumes with exactly the
-    samples none of them consumed.
+    again). One rank's state assumes every rank consumed as many samples (DDP's lock step).
+    Where ranks may stand at different steps, give :meth:`load_state_dict` the list of every
+    rank's state: it resumes with exactly the samples none of them consumed.
     """
 
     def __init__(self, data, *, seed=0, shuffle=True, rank=None, world_size=None,
@@ -363,7 +363,7 @@ class StereoSampler:
         if isinstance(data, StereoDataset):
             self.length, self._fingerprint = len(data), data.fingerprint()
         else:
-            self.length, self._fingerprint = int(data), None
+            self.length, self._fingerprint = _int("the number of samples", data, 0, 2**63 - 1), None
         if rank is None and world_size is None:
             rank, world_size = _distributed()
         elif rank is None or world_size is None:
@@ -423,15 +423,21 @@ class StereoSampler:
 
     def _consumed_by(self, ranks):
         """The position reached, as (prefix length, sorted positions beyond it), if rank ``r``
-        consumed ``ranks[r]`` samples of its share: the basis, then each rank's first samples
-        (item ``r + k * world_size`` of the dealt rest is rank ``r``'s ``k``-th; padding
-        repeats positions already counted). One pass over the rest whatever the world size."""
+        consumed ``ranks[r]`` samples of its share (or, ``ranks`` an int, every rank as many):
+        the basis, then each rank's first samples (item ``r + k * world_size`` of the dealt
+        rest is rank ``r``'s ``k``-th; padding repeats positions already counted). One pass
+        over the rest whatever the world size."""
         dealt, _ = _dealt(self._rest(), self.world_size, self.drop_last)
         w = self.world_size
-        taken = _np.zeros(len(dealt), dtype=bool)
-        for r, c in enumerate(ranks):
-            taken[r:r + c * w:w] = True
-        return _normalise(self._start, set(self._extra) | set(dealt[taken].tolist()))
+        if isinstance(ranks, int):
+            # Every rank at one step: the first `ranks * w` items, whatever the world size.
+            taken = dealt[:ranks * w]
+        else:
+            mask = _np.zeros(len(dealt), dtype=bool)
+            for r, c in enumerate(ranks):
+                mask[r:r + c * w:w] = True
+            taken = dealt[mask]
+        return _normalise(self._start, set(self._extra) | set(taken.tolist()))
 
     def _share_len(self):
         """How many samples each rank's share of this iteration holds."""
@@ -445,8 +451,7 @@ class StereoSampler:
         if not self._extra:
             consumed, extra = min(self._start + self._consumed * self.world_size, self.length), []
         else:
-            mine = min(self._consumed, self._share_len())
-            consumed, extra = self._consumed_by([mine] * self.world_size)
+            consumed, extra = self._consumed_by(min(self._consumed, self._share_len()))
         return {
             # A position with holes is version 2, so that a reader of version 1 (which knows
             # no `extra`) refuses it rather than reading the holes' samples again.
@@ -461,7 +466,8 @@ class StereoSampler:
             "rank": self.rank,
             "world_size": self.world_size,
             "drop_last": self.drop_last,
-            "rank_consumed": self._consumed,
+            # At most the share (a loop may advance by a whole batch past a short last one).
+            "rank_consumed": min(self._consumed, self._share_len()),
             "basis": [self._start, list(self._extra)],
         }
 

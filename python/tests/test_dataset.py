@@ -379,6 +379,20 @@ def test_a_position_with_holes_is_a_version_an_older_reader_refuses():
     assert sorted(list(u)) == sorted(list(t)) and len(u) == len(list(u))
 
 
+def test_a_rank_advanced_past_its_share_saves_a_state_that_merges():
+    ss = [goat_data.StereoSampler(4, seed=0, rank=r, world_size=2) for r in range(2)]
+    for s in ss:
+        list(s)
+        s.advance(3)  # a whole batch past a share of 2
+    t = goat_data.StereoSampler(4, seed=0, rank=0, world_size=1)
+    t.load_state_dict([s.state_dict() for s in ss])
+    assert len(t) == 0 == len(list(t))
+    with pytest.raises(goat_data.GoatError):
+        goat_data.StereoSampler(-1)
+    with pytest.raises(goat_data.GoatError):
+        goat_data.StereoSampler(1.5)
+
+
 def test_hostile_lists_of_rank_states_are_refused():
     samplers = [goat_data.StereoSampler(20, seed=1, rank=r, world_size=3) for r in range(3)]
     for r, s in enumerate(samplers):
