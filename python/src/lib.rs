@@ -392,22 +392,19 @@ fn middlebury_evaldisp<'py>(
     let r = py
         .detach(|| metrics::middlebury(&p, &g, m.as_deref(), &opts))
         .map_err(py_err)?;
-    dict_of(
-        py,
-        &[
-            ("bad", r.bad_percent()),
-            ("invalid", r.invalid_percent()),
-            ("total_bad", r.total_bad_percent()),
-            ("avg_err", r.avg_err()),
-            ("rms", r.rms()),
-        ],
-    )
+    let names = ["bad", "invalid", "total_bad", "avg_err", "rms"];
+    let (bad, invalid, total) = (r.bad_percent(), r.invalid_percent(), r.total_bad_percent());
+    dict_of(py, names, [bad, invalid, total, r.avg_err(), r.rms()])
 }
 
-/// A dict of named results (`None` where a metric has no pixels to count).
-fn dict_of<'py>(py: Python<'py>, items: &[(&str, Option<f64>)]) -> PyRes<Bound<'py, PyDict>> {
+/// A dict of the results `values` under `names` (`None` where a metric has no pixels to count).
+fn dict_of<'py, const N: usize>(
+    py: Python<'py>,
+    names: [&str; N],
+    values: [Option<f64>; N],
+) -> PyRes<Bound<'py, PyDict>> {
     let d = PyDict::new(py);
-    for (k, v) in items {
+    for (k, v) in names.into_iter().zip(values) {
         d.set_item(k, v)?;
     }
     Ok(d)
@@ -428,15 +425,18 @@ fn occlusion_scores<'py>(
     let s = py
         .detach(|| metrics::OcclusionScores::of(&p, &t, v.as_ref()))
         .map_err(py_err)?;
+    let names = [
+        "precision",
+        "recall",
+        "iou_occluded",
+        "iou_visible",
+        "mean_iou",
+    ];
+    let (iou_occ, iou_vis) = (s.iou_occluded(), s.iou_visible());
     dict_of(
         py,
-        &[
-            ("precision", s.precision()),
-            ("recall", s.recall()),
-            ("iou_occluded", s.iou_occluded()),
-            ("iou_visible", s.iou_visible()),
-            ("mean_iou", s.mean_iou()),
-        ],
+        names,
+        [s.precision(), s.recall(), iou_occ, iou_vis, s.mean_iou()],
     )
 }
 

@@ -2,9 +2,11 @@
 """Baseline for `cargo bench --bench occgen`: the per-frame job done the way the field does it
 today, in numpy on one thread. A PFM reader of the usual kind (header lines, np.fromfile, flipud),
 the STTR/GOAT left-right rule (truncation, |d| > 1, x - d <= 0 / x + d >= W out of view, d <= 0
-not occluded), and writing each view as .npy (np.save) and a 1-bit PNG (Pillow).
+not occluded) as STTR's `find_occ_mask` computes it (`tools/reference/sttr_rule.py`, the one NumPy
+transcription the tests and benchmarks share), and writing each view as .npy (np.save) and a
+1-bit PNG (Pillow).
 
-Written for this project from the rule's description; not STTR's code. Needs numpy and Pillow.
+The PFM reader is written for this project; the rule is STTR's. Needs numpy and Pillow.
 
     goat-synth --out /tmp/frames --count 40 --width 960 --height 540 --max-disparity 160 \
         --layout sceneflow --seed 3
@@ -17,6 +19,9 @@ import time
 import numpy as np
 from PIL import Image
 
+sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "reference"))
+from sttr_rule import find_occ_mask as occlusion  # noqa: E402
+
 
 def read_pfm(path):
     with open(path, "rb") as f:
@@ -26,29 +31,6 @@ def read_pfm(path):
         scale = float(f.readline().strip())
         data = np.fromfile(f, "<f4" if scale < 0 else ">f4")
     return np.flipud(data.reshape(h, w, channels)[..., 0] if channels == 3 else data.reshape(h, w))
-
-
-def occlusion(dl, dr):
-    w = dl.shape[-1]
-    coord = np.linspace(0, w - 1, w)[None]
-    shifted = coord - dl
-    oob = shifted <= 0
-    shifted[oob] = 0
-    picked = np.take_along_axis(dr, shifted.astype(np.int64), axis=1)
-    bad = np.abs(picked - dl) > 1
-    bad[picked <= 0] = False
-    bad[dl <= 0] = False
-    bad[oob] = True
-    occ_l = bad
-    shifted = coord + dr
-    oob = shifted >= w
-    shifted[oob] = 0
-    picked = np.take_along_axis(dl, shifted.astype(np.int64), axis=1)
-    bad = np.abs(picked - dr) > 1
-    bad[picked <= 0] = False
-    bad[dr <= 0] = False
-    bad[oob] = True
-    return occ_l, bad
 
 
 def main():

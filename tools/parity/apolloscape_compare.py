@@ -29,6 +29,7 @@ import types
 import numpy as np
 
 import goat_data
+from tally import Tally
 
 
 def their_eval(apo, gt_dir):
@@ -47,7 +48,7 @@ def their_eval(apo, gt_dir):
 
 def main(apo, tree):
     ds = goat_data.StereoDataset(tree, occlusion=None, invalid="nan")
-    files, pixels, worst, mismatched = 0, 0, 0.0, 0
+    tally = Tally("devkit/200", 1e-6)
     for i in range(len(ds)):
         s = ds[i]
         if s["meta"]["dataset"].split("/")[-1] != "apolloscape":
@@ -62,21 +63,13 @@ def main(apo, tree):
         ours = s["gt_disp"].astype(np.float64)
         our_valid = np.isfinite(ours) & s["valid"]
         both = our_valid & their_valid
-        rel = np.abs(ours[both] - theirs[both]) / np.maximum(np.abs(theirs[both]), 1e-12)
-        diff = float(rel.max()) if both.any() else 0.0
         disagree = int((our_valid != their_valid).sum())
-        print(f"{path}: {int(both.sum())} pixels valid in both, max |goat-data - devkit/200| "
-              f"{diff:.3g} relative (allowed 1e-6); validity disagrees on {disagree} "
-              f"(ours only {int((our_valid & ~their_valid).sum())}, "
-              f"devkit only {int((their_valid & ~our_valid).sum())}); "
-              f"raw {raw.min():.0f}..{raw.max():.0f}, fg {np.unique(fg)}, bg {np.unique(bg)}")
-        files += 1
-        pixels += int(both.sum())
-        worst = max(worst, diff)
-        mismatched += disagree
-    print(f"{files} files, {pixels} pixels compared, max relative {worst:.3g}, "
-          f"{mismatched} validity pixels differ")
-    return 0 if files and worst <= 1e-6 and not mismatched else 1
+        tally.file(path, ours, theirs, both, disagree,
+                   f"validity disagrees on {disagree} (ours only "
+                   f"{int((our_valid & ~their_valid).sum())}, devkit only "
+                   f"{int((their_valid & ~our_valid).sum())}); raw {raw.min():.0f}..{raw.max():.0f}, "
+                   f"fg {np.unique(fg)}, bg {np.unique(bg)}")
+    return tally.verdict()
 
 
 if __name__ == "__main__":

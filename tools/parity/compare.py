@@ -357,7 +357,7 @@ def compare_config(cfg: dict, dump: str, work: str, goat_data, tv_datasets) -> d
             tvv, rule = tv_rule(z["disparity"], z["valid"] if "valid" in z.files else None)
             ent["tv_valid_rule"] = rule
             ent["disp"] = disp_compare(o["gt_disp"], ov, z["disparity"], tvv, KNOWN_SCALE.get(cls))
-            ent["tv_dtype"] = s.get("disparity_dtype")
+            ent["tv_dtype"] = s.get("disparity_returned_dtype")
             ent["tv_float32_cast_exact"] = s.get("disparity_float32_cast_exact")
         if "disp" in ent and "max_abs" in ent["disp"]:
             ent["extra"] = class_extra(cls, o, z, rec, s, tree_root)
@@ -479,31 +479,30 @@ def summarise(res: dict) -> dict:
     if inf:
         notes.append(f"tv returns +inf at {inf} px where ours has no GT (NaN, valid False)")
     ex = [e.get("extra", {}) for e in m]
-    jd = [x for x in ex if "left_channel_values_differing" in x]
-    if jd:
-        notes.append(
-            f"left JPEG decode: {sum(x['left_channel_values_differing'] for x in jd)} of "
-            f"{sum(x['left_channel_values'] for x in jd)} channel values differ, max "
-            f"{max(x['left_max_level_diff'] for x in jd)} levels (zune-jpeg vs PIL/libjpeg-turbo)")
-    fr = [x for x in ex if "ours_correctly_rounded" in x]
-    if fr:
-        notes.append(
-            f"correctly rounded fx*600/v: ours {min(x['ours_correctly_rounded'] for x in fr):.4f}, "
-            f"tv {min(x['tv_correctly_rounded'] for x in fr):.4f} (tv divides in float32)")
-    si = [x for x in ex if "ours_only_valid_unexplained" in x]
-    if si:
-        notes.append(
-            f"ours-only valid explained by occlusions|outofframe: "
-            f"{sum(x['ours_only_valid_explained_by_occ_or_outofframe'] for x in si)}, unexplained "
-            f"{sum(x['ours_only_valid_unexplained'] for x in si)}")
-    et = [x for x in ex if "mask0nocc_levels" in x]
-    if et:
+
+    def having(key):
+        return [x for x in ex if key in x]
+
+    def tot(xs, key):
+        return sum(x[key] for x in xs)
+
+    if jd := having("left_channel_values_differing"):
+        notes.append(f"left JPEG decode: {tot(jd, 'left_channel_values_differing')} of "
+                     f"{tot(jd, 'left_channel_values')} channel values differ, max "
+                     f"{max(x['left_max_level_diff'] for x in jd)} levels (zune-jpeg vs PIL/libjpeg-turbo)")
+    if fr := having("ours_correctly_rounded"):
+        notes.append(f"correctly rounded fx*600/v: ours {min(x['ours_correctly_rounded'] for x in fr):.4f}, "
+                     f"tv {min(x['tv_correctly_rounded'] for x in fr):.4f} (tv divides in float32)")
+    if si := having("ours_only_valid_unexplained"):
+        notes.append(f"ours-only valid explained by occlusions|outofframe: "
+                     f"{tot(si, 'ours_only_valid_explained_by_occ_or_outofframe')}, unexplained "
+                     f"{tot(si, 'ours_only_valid_unexplained')}")
+    if et := having("mask0nocc_levels"):
         lv = {}
         for x in et:
             for k, c in x["mask0nocc_levels"].items():
                 lv[k] = lv.get(k, 0) + c
-        notes.append(f"mask0nocc levels {lv}; tv valid where mask != 255: "
-                     f"{sum(x['tv_valid_not_255'] for x in et)}")
+        notes.append(f"mask0nocc levels {lv}; tv valid where mask != 255: {tot(et, 'tv_valid_not_255')}")
     oc = [e["occlusion_files"] for e in m if "occlusion_files" in e]
     if oc:
         if any("error" in x for x in oc):
@@ -518,9 +517,8 @@ def summarise(res: dict) -> dict:
             notes.append(f"occlusion='files' ({oc[0]['mask']}, source {oc[0]['source']}): "
                          "occu_left true / pixels per mask level "
                          + ", ".join(f"{k}: {a}/{b}" for k, (a, b) in sorted(lv.items(), key=lambda t: int(t[0]))))
-    ko = [x for x in ex if "in_disp_occ_not_disp_noc" in x]
-    if ko:
-        notes.append(f"pixels in disp_occ not in disp_noc: {sum(x['in_disp_occ_not_disp_noc'] for x in ko)}")
+    if ko := having("in_disp_occ_not_disp_noc"):
+        notes.append(f"pixels in disp_occ not in disp_noc: {tot(ko, 'in_disp_occ_not_disp_noc')}")
     rf = sorted({os.path.relpath(e["tv_right_file"], "/work") for e in m
                  if "tv_right_file" in e and e.get("disp_right", {}).get("ours", 1) is None})
     if rf:

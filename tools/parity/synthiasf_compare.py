@@ -27,6 +27,7 @@ import numpy as np
 from PIL import Image
 
 import goat_data
+from tally import Tally
 
 FX, BASELINE = 847.630211643, 0.6  # third-party values ("coming from the corresponding paper")
 
@@ -40,7 +41,7 @@ def third_party_disp(path):
 
 def main(tree):
     ds = goat_data.StereoDataset(tree, occlusion=None, invalid="nan")
-    files, pixels, worst, missing = 0, 0, 0.0, 0
+    tally = Tally("third-party", 1e-6)
     for i in range(len(ds)):
         s = ds[i]
         if s["meta"]["dataset"].split("/")[-1] not in ("synthia-sf", "synthiasf"):
@@ -52,21 +53,13 @@ def main(tree):
             ours = s[key].astype(np.float64)
             our_valid = np.isfinite(ours) & s[valid_key]
             both = our_valid & np.isfinite(theirs)
-            rel = np.abs(ours[both] - theirs[both]) / theirs[both]
-            diff = float(rel.max()) if both.any() else 0.0
             lost = int((np.isfinite(theirs) & ~our_valid).sum())
             extra = int((our_valid & ~np.isfinite(theirs)).sum())
-            print(f"{path}: {int(both.sum())} pixels, max |goat-data - third-party| "
-                  f"{diff:.3g} relative (allowed 1e-6), abs {float(np.abs(ours[both] - theirs[both]).max()) if both.any() else 0:.3g} px; "
-                  f"depth 0: {int((depth == 0).sum())}; valid in third-party only {lost}, "
-                  f"goat-data only {extra}")
-            files += 1
-            pixels += int(both.sum())
-            worst = max(worst, diff)
-            missing += lost + extra
-    print(f"{files} files, {pixels} pixels compared, max relative {worst:.3g}, "
-          f"{missing} validity pixels differ")
-    return 0 if files and worst <= 1e-6 and not missing else 1
+            px = float(np.abs(ours[both] - theirs[both]).max()) if both.any() else 0.0
+            tally.file(path, ours, theirs, both, lost + extra,
+                       f"abs {px:.3g} px; depth 0: {int((depth == 0).sum())}; valid in third-party "
+                       f"only {lost}, goat-data only {extra}")
+    return tally.verdict()
 
 
 if __name__ == "__main__":

@@ -139,12 +139,8 @@ def dump_config(ds, out_dir: str) -> list[dict]:
             "left_mode": getattr(left, "mode", None),
             "warnings": sorted({f"{w.category.__name__}: {w.message}" for w in caught}),
         }
-        if disp is None:
-            rec["disparity"] = None
-        else:
-            d = np.asarray(disp)
-            rec["disparity_returned_shape"] = list(d.shape)
-            rec["disparity_dtype"] = str(d.dtype)
+        d = returned(rec, "disparity", disp)
+        if d is not None:
             if d.ndim == 3 and d.shape[0] == 1:
                 d = d[0]
             d32 = d.astype(np.float32)
@@ -154,18 +150,27 @@ def dump_config(ds, out_dir: str) -> list[dict]:
             arrays["disparity"] = d32
             arrays["disparity_dtype"] = np.array(str(d.dtype))
             rec["disparity"] = disparity_stats(d32)
-        if valid is None:
-            rec["valid"] = None
-        else:
-            v = np.asarray(valid)
-            rec["valid_returned_dtype"] = str(v.dtype)
-            rec["valid_returned_shape"] = list(v.shape)
+        v = returned(rec, "valid", valid)
+        if v is not None:
             v = v.astype(bool)
             arrays["valid"] = v
             rec["valid"] = {"true": int(v.sum()), "total": int(v.size)}
         save_npz(os.path.join(out_dir, f"{i}.npz"), arrays)
         samples.append(rec)
     return samples
+
+
+def returned(rec: dict, name: str, x):
+    """`x` as an array, its shape and dtype as torchvision returned them recorded in `rec` as
+    `{name}_returned_shape` and `{name}_returned_dtype`; `None` (recorded as `rec[name] = None`)
+    when torchvision returned none."""
+    if x is None:
+        rec[name] = None
+        return None
+    a = np.asarray(x)
+    rec[f"{name}_returned_shape"] = list(a.shape)
+    rec[f"{name}_returned_dtype"] = str(a.dtype)
+    return a
 
 
 def _consume(sample) -> None:

@@ -340,6 +340,27 @@ fn temp_name(path: &Path, tag: &str) -> PathBuf {
     path.with_file_name(format!(".{name}{tag}.{}.{n}.tmp", std::process::id()))
 }
 
+/// Opens the lock file `path` for writing, creating it if needed and never truncating it: a lock
+/// is taken on the handle, and the file's content is never read or written.
+pub(crate) fn open_lock_file(path: &Path) -> Result<fs::File> {
+    fs::OpenOptions::new()
+        .create(true)
+        .truncate(false)
+        .write(true)
+        .open(path)
+        .map_err(|e| Error::io(path, e))
+}
+
+/// Takes `file`'s exclusive lock if it is free: `false` while another process holds it; an
+/// error names `path`.
+pub(crate) fn try_lock(file: &fs::File, path: &Path) -> Result<bool> {
+    match file.try_lock() {
+        Ok(()) => Ok(true),
+        Err(fs::TryLockError::WouldBlock) => Ok(false),
+        Err(fs::TryLockError::Error(e)) => Err(Error::io(path, e)),
+    }
+}
+
 /// Writes `bytes` to `path` atomically: parent directories are created, the data goes to a
 /// temporary file beside it, and the temporary file is renamed over `path`.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<()> {

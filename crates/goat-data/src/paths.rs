@@ -145,28 +145,19 @@ impl OutDir {
             _lock: None,
         };
         let lock_path = probe.own_file(&Path::new(LOCK_DIR).join(format!("{name}.lock")))?;
-        let lock = std::fs::OpenOptions::new()
-            .create(true)
-            .truncate(false)
-            .write(true)
-            .open(&lock_path)
-            .map_err(|e| Error::io(&lock_path, e))?;
-        match lock.try_lock() {
-            Ok(()) => {}
-            Err(std::fs::TryLockError::WouldBlock) => {
-                return Err(Error::config(
-                    "paths",
-                    format!(
-                        "worker {} of {} of {tool} is already running on this output directory \
-                         (lock {} is held); each share runs once at a time",
-                        share.worker,
-                        share.workers,
-                        lock_path.display()
-                    ),
-                )
-                .at(out))
-            }
-            Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&lock_path, e)),
+        let lock = crate::io::open_lock_file(&lock_path)?;
+        if !crate::io::try_lock(&lock, &lock_path)? {
+            return Err(Error::config(
+                "paths",
+                format!(
+                    "worker {} of {} of {tool} is already running on this output directory \
+                     (lock {} is held); each share runs once at a time",
+                    share.worker,
+                    share.workers,
+                    lock_path.display()
+                ),
+            )
+            .at(out));
         }
         let dir = Self {
             abs,

@@ -49,6 +49,20 @@ pub fn mix(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
+/// `n` values `f(s)` of the states `s` that [`mix`] steps through from `seed`: the test data a
+/// proptest case draws from its seed.
+#[cfg(test)]
+pub(crate) fn test_values<T>(seed: u64, n: usize, f: impl FnMut(u64) -> T) -> Vec<T> {
+    let mut s = seed;
+    std::iter::repeat_with(|| {
+        s = mix(s);
+        s
+    })
+    .take(n)
+    .map(f)
+    .collect()
+}
+
 /// A seed for one unit of work, from the run seed and a stable key (e.g. a sample key or index).
 pub fn derive_seed(run_seed: u64, key: &str) -> u64 {
     // FNV-1a over the key, then mixed with the run seed.

@@ -77,6 +77,17 @@ pub fn python_with(modules: &str) -> Option<Command> {
     available(present, &missing, &skip).then(python)
 }
 
+/// A new temporary directory into which the Python `script` (run with [`python_with`]`(modules)`,
+/// the directory its one argument) wrote its files; `None` where the modules cannot be
+/// imported (the caller skips, as [`python_with`] says).
+pub fn python_wrote(modules: &str, script: &str) -> Option<tempfile::TempDir> {
+    let mut python = python_with(modules)?;
+    let t = tempfile::tempdir().unwrap();
+    let o = python.args(["-c", script]).arg(t.path()).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    Some(t)
+}
+
 /// Runs the repository's Python script `script` (relative to the root) on `path` with
 /// [`python`], and returns its output.
 pub fn python_script(script: &str, path: &Path) -> Output {
@@ -223,6 +234,30 @@ pub fn run_ok(cmd: &mut Command) -> Output {
     let out = run(cmd);
     assert_eq!(out.status.code(), Some(0), "{}", stderr(&out));
     out
+}
+
+/// Writes `text` to `dir/name` and returns its path: a list or config a test hands a tool.
+pub fn write_text(dir: &Path, name: &str, text: &str) -> PathBuf {
+    let p = dir.join(name);
+    std::fs::write(&p, text).unwrap();
+    p
+}
+
+/// The sum of the number `field` over the array `v` (of a tool's JSON output).
+pub fn sum_of(v: &serde_json::Value, field: &str) -> f64 {
+    let items = v.as_array().unwrap();
+    items.iter().map(|x| x[field].as_f64().unwrap()).sum()
+}
+
+/// Spawns `cmd` and waits until `file` exists, `seconds` at the most: a run caught part-way,
+/// for tests that kill it or race another against it.
+pub fn spawn_until(cmd: &mut Command, file: &Path, seconds: u64) -> std::process::Child {
+    let child = cmd.spawn().unwrap();
+    let t = std::time::Instant::now();
+    while !file.exists() && t.elapsed() < std::time::Duration::from_secs(seconds) {
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child
 }
 
 /// Runs `goat-manifest scan ROOT --out OUT EXTRA...`, echoing its output.

@@ -645,10 +645,6 @@ fn every_family_scans_validates_shards_previews_and_gets_masks() {
 /// decoder at the stored size and at the image's (`[::2, ::2]`), value for value.
 #[test]
 fn spring_dsp5_written_by_h5py_reads_exactly() {
-    let Some(mut python) = common::python_with("h5py, numpy") else {
-        return;
-    };
-    let t = tempfile::tempdir().unwrap();
     let script = r#"
 import sys, h5py, numpy as np
 h, w = 6, 10
@@ -658,8 +654,9 @@ for dtype in ("float32", "float64"):
     with h5py.File(f"{sys.argv[1]}/disp1_left_0001_{dtype}.dsp5", "w") as f:
         f.create_dataset("disparity", data=d.astype(dtype), compression="gzip", compression_opts=5, chunks=(3, 4))
 "#;
-    let o = python.args(["-c", script]).arg(t.path()).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let Some(t) = common::python_wrote("h5py, numpy", script) else {
+        return;
+    };
     let mut checked = 0;
     for dtype in ["float32", "float64"] {
         let p = t.path().join(format!("disp1_left_0001_{dtype}.dsp5"));

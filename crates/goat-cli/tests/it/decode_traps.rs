@@ -5,7 +5,7 @@
 
 use crate::common;
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use common::{assert_contains, bin, run, shared_data, stdout};
 use goat_data::formats::{DisparityFormat, ReadOptions};
@@ -23,6 +23,33 @@ fn grey16_png(path: &Path, w: u32, h: u32, v: &[u16]) {
     img.save(path).unwrap();
 }
 
+/// A one-row 16-bit grey PNG of `v` named `name` in a new temporary directory.
+fn grey16_row(name: &str, v: &[u16]) -> (tempfile::TempDir, PathBuf) {
+    let (t, p) = temp_file(name);
+    grey16_png(&p, v.len() as u32, 1, v);
+    (t, p)
+}
+
+/// A one-row RGB PNG of `px` named `name` in a new temporary directory.
+fn rgb_row(name: &str, px: &[[u8; 3]]) -> (tempfile::TempDir, PathBuf) {
+    let (t, p) = temp_file(name);
+    rgb_png(&p, px.len() as u32, 1, px);
+    (t, p)
+}
+
+/// A path named `name` in a new temporary directory (kept while the guard lives).
+fn temp_file(name: &str) -> (tempfile::TempDir, PathBuf) {
+    let t = tempfile::tempdir().unwrap();
+    let p = t.path().join(name);
+    (t, p)
+}
+
+/// Asserts that pixel `i` of `d` is `want` within `tol`.
+fn assert_near(d: &DisparityMap, i: usize, want: f64, tol: f64) {
+    let got = f64::from(d.data()[i]);
+    assert!((got - want).abs() < tol, "pixel {i}: {got}, want {want}");
+}
+
 fn read(path: &Path, format: DisparityFormat) -> DisparityMap {
     let opts = ReadOptions {
         format: Some(format),
@@ -37,18 +64,12 @@ fn read(path: &Path, format: DisparityFormat) -> DisparityMap {
 /// `depth_uint8_decoding`), base 255, not the base 256 of a plain 24-bit integer.
 #[test]
 fn fsd_disparity_packs_base_255_not_256() {
-    let t = tempfile::tempdir().unwrap();
-    let p = t.path().join("0000.png");
-    rgb_png(&p, 3, 1, &[[1, 2, 3], [0, 1, 0], [0, 200, 17]]);
+    let (_t, p) = rgb_row("0000.png", &[[1, 2, 3], [0, 1, 0], [0, 200, 17]]);
     let d = read(&p, DisparityFormat::FsdRgb);
     let right = [65.538f32, 0.255, 51.017];
     let wrong_256 = [66.051f32, 0.256, 51.217];
     for i in 0..3 {
-        assert!(
-            (d.data()[i] - right[i]).abs() < 1e-4,
-            "{i}: {}",
-            d.data()[i]
-        );
+        assert_near(&d, i, f64::from(right[i]), 1e-4);
         assert!((d.data()[i] - wrong_256[i]).abs() > 0.09e-2, "{i}");
     }
 }
@@ -58,19 +79,13 @@ fn fsd_disparity_packs_base_255_not_256() {
 /// ten times too small.
 #[test]
 fn falling_things_depth_is_tenth_millimetres_with_a_6_cm_baseline() {
-    let t = tempfile::tempdir().unwrap();
-    let p = t.path().join("000000.left.depth.png");
     // 1 m, 2.5 m and no depth.
-    grey16_png(&p, 3, 1, &[10_000, 25_000, 0]);
+    let (_t, p) = grey16_row("000000.left.depth.png", &[10_000, 25_000, 0]);
     let fx = 768.1605834960938;
     let d = read(&p, DisparityFormat::FallingThingsDepth { fx });
     let want = [fx * 0.06, fx * 0.06 / 2.5];
     for i in 0..2 {
-        assert!(
-            (f64::from(d.data()[i]) - want[i]).abs() < 1e-3,
-            "{i}: {}",
-            d.data()[i]
-        );
+        assert_near(&d, i, want[i], 1e-3);
         let millimetres = fx * 0.06 * 1000.0 / [10_000.0, 25_000.0][i];
         assert!((f64::from(d.data()[i]) - millimetres).abs() > 1.0);
     }
@@ -85,8 +100,7 @@ fn falling_things_depth_is_tenth_millimetres_with_a_6_cm_baseline() {
 /// (full 1, half 2, third 3; 2003's quarter size 4), and 0 means unknown, never "disparity 0".
 #[test]
 fn middlebury_2005_zero_is_unknown_and_scale_follows_the_size() {
-    let t = tempfile::tempdir().unwrap();
-    let p = t.path().join("disp1.png");
+    let (_t, p) = temp_file("disp1.png");
     image::GrayImage::from_raw(3, 1, vec![0, 90, 255])
         .unwrap()
         .save(&p)
@@ -108,18 +122,12 @@ fn middlebury_2005_zero_is_unknown_and_scale_follows_the_size() {
 /// which has no disparity; read as a depth the sky would get a small, wrong, valid disparity.
 #[test]
 fn vkitti2_depth_cap_is_the_sky_not_a_depth() {
-    let t = tempfile::tempdir().unwrap();
-    let p = t.path().join("depth_00000.png");
-    grey16_png(&p, 3, 1, &[100, 2_000, 65_535]);
+    let (_t, p) = grey16_row("depth_00000.png", &[100, 2_000, 65_535]);
     let fx = 725.0087;
     let d = read(&p, DisparityFormat::Vkitti2Depth { fx });
     let bf = 0.532_725 * fx;
-    assert!(
-        (f64::from(d.data()[0]) - bf).abs() < 1e-3,
-        "{}",
-        d.data()[0]
-    );
-    assert!((f64::from(d.data()[1]) - bf / 20.0).abs() < 1e-3);
+    assert_near(&d, 0, bf, 1e-3);
+    assert_near(&d, 1, bf / 20.0, 1e-3);
     assert!(!d.data()[2].is_finite(), "the far plane has no disparity");
     let as_depth = bf / 655.35;
     assert!(
@@ -159,8 +167,7 @@ fn tartanair_left_depth_becomes_80_over_z() {
 /// `[00, 00, 80, 40]`, so R = 0x80, G = 0, B = 0, A = 0x40.
 #[test]
 fn tartanair_v2_depth_is_a_float_in_cv2_byte_order() {
-    let t = tempfile::tempdir().unwrap();
-    let p = t.path().join("000000_lcam_front_depth.png");
+    let (_t, p) = temp_file("000000_lcam_front_depth.png");
     let px = [image::Rgba([0x80u8, 0x00, 0x00, 0x40]); 2];
     image::RgbaImage::from_fn(2, 1, |x, _| px[x as usize])
         .save(&p)
@@ -203,23 +210,22 @@ fn drivingstereo_half_size_maps_are_v_over_256() {
             dir.display()
         )
     };
-    std::fs::write(&m, line(128.0)).unwrap();
-    let o = run(bin("goat-validate")
-        .arg(&dir)
-        .arg("--manifest")
-        .arg(&m)
-        .args(["--no-counts", "--allow-outside-root"]));
+    // goat-validate of the manifest saying `scale`.
+    let validate = |scale: f32| {
+        std::fs::write(&m, line(scale)).unwrap();
+        run(bin("goat-validate")
+            .arg(&dir)
+            .arg("--manifest")
+            .arg(&m)
+            .args(["--no-counts", "--allow-outside-root"]))
+    };
+    let o = validate(128.0);
     assert_eq!(o.status.code(), Some(1));
     assert_contains(
         &stdout(&o),
         "half-size release, whose maps are v / 256, not v / 128",
     );
-    std::fs::write(&m, line(256.0)).unwrap();
-    let o = run(bin("goat-validate")
-        .arg(&dir)
-        .arg("--manifest")
-        .arg(&m)
-        .args(["--no-counts", "--allow-outside-root"]));
+    let o = validate(256.0);
     assert_eq!(o.status.code(), Some(0), "{}", stdout(&o));
 }
 
@@ -292,10 +298,6 @@ fn sintel_occlusion_is_not_invalidity() {
 /// (x/2, y/2) of the scene.
 #[test]
 fn spring_disparity_is_stored_at_twice_the_image_resolution() {
-    let Some(mut python) = common::python_with("h5py, numpy") else {
-        return;
-    };
-    let t = tempfile::tempdir().unwrap();
     // A 4x6 scene: disparity 10 + x + 7y at image pixel (x, y), stored 8x12 the way Spring's
     // tools write it (each stored pixel (2x + i, 2y + j) a sub-pixel of (x, y), here with a
     // small offset so the sub-pixels differ).
@@ -307,8 +309,9 @@ d = 10 + x // 2 + 7 * (y // 2) + 0.25 * (x % 2) + 0.5 * (y % 2)
 with h5py.File(sys.argv[1] + "/disp1_left_0001.dsp5", "w") as f:
     f.create_dataset("disparity", data=d.astype("float32"), compression="gzip")
 "#;
-    let o = python.args(["-c", script]).arg(t.path()).output().unwrap();
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let Some(t) = common::python_wrote("h5py, numpy", script) else {
+        return;
+    };
     let p = t.path().join("disp1_left_0001.dsp5");
     let d = read(&p, DisparityFormat::SpringDsp5);
     assert_eq!((d.width(), d.height()), (6, 4), "the image's size");
@@ -335,9 +338,7 @@ with h5py.File(sys.argv[1] + "/disp1_left_0001.dsp5", "w") as f:
 #[test]
 fn synthia_sf_depth_is_24_bit_rgb_in_r_g_b_order() {
     use goat_data::formats::depth::{SYNTHIA_SF_BASELINE_M, SYNTHIA_SF_FX};
-    let t = tempfile::tempdir().unwrap();
-    let p = t.path().join("0000000.png");
-    rgb_png(&p, 2, 1, &[[0x10, 0x27, 0x00], [0, 0, 0]]);
+    let (_t, p) = rgb_row("0000000.png", &[[0x10, 0x27, 0x00], [0, 0, 0]]);
     let bf = SYNTHIA_SF_FX * SYNTHIA_SF_BASELINE_M;
     let d = read(&p, DisparityFormat::DepthRgb24 { bf });
     let z = 10_000.0 / 16_777_215.0 * 1000.0;
@@ -357,9 +358,7 @@ fn synthia_sf_depth_is_24_bit_rgb_in_r_g_b_order() {
 /// 50 px.
 #[test]
 fn apolloscape_disparity_is_v_over_200_not_256() {
-    let t = tempfile::tempdir().unwrap();
-    let p = t.path().join("171206_034559609_Camera_5.png");
-    grey16_png(&p, 2, 1, &[10_000, 0]);
+    let (t, p) = grey16_row("171206_034559609_Camera_5.png", &[10_000, 0]);
     let d = read(&p, DisparityFormat::Png16 { divisor: 200.0 });
     assert_eq!(d.get(0, 0), 50.0);
     assert_eq!(d.valid(1, 0), None, "0: no ground truth");
@@ -502,8 +501,7 @@ fn stereocarla_baseline_comes_from_the_right_cameras_folder() {
 /// rows, not EXR); flipping it as a PFM is read would put the top row at the bottom.
 #[test]
 fn irs_exr_disparity_is_not_flipped() {
-    let t = tempfile::tempdir().unwrap();
-    let p = t.path().join("d_00001.exr");
+    let (_t, p) = temp_file("d_00001.exr");
     {
         // Written with the exr crate, one channel `G` as IRS's loader reads it.
         use exr::prelude::*;

@@ -3,7 +3,10 @@
 
 use crate::common;
 
-use common::{files, flip, flip_json, lr, manifest_scan, stderr, synth_in_tempdir, ALL_LAYOUTS};
+use common::{
+    files, flip, flip_json, lr, manifest_scan, stderr, sum_of, synth_in_tempdir, write_text,
+    ALL_LAYOUTS,
+};
 use tempfile::TempDir;
 
 use std::collections::BTreeMap;
@@ -267,15 +270,10 @@ fn bundled_model_end_to_end_is_deterministic_and_resumes() {
         .unwrap();
     assert_eq!(o.status.code(), Some(0), "{}", common::stderr(&o));
     let rows: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let pixels = sum_of(&rows["rows"], "pixels");
     let rows = rows["rows"].as_array().unwrap();
     assert!(rows.len() >= 3, "{rows:?}");
-    let pixels: f64 = rows.iter().map(|r| r["pixels"].as_f64().unwrap()).sum();
-    let scored: f64 = report["agreement"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|a| a["pixels"].as_f64().unwrap())
-        .sum();
+    let scored = sum_of(&report["agreement"], "pixels");
     assert_eq!(report["agreement"].as_array().unwrap().len(), 2);
     assert_eq!(pixels, scored, "{rows:?}");
     let first = &rows[0];
@@ -351,8 +349,7 @@ fn a_bad_frame_is_reported_and_the_others_go_on() {
         root.join("image_3/broken.png"),
     )
     .unwrap();
-    let list = tmp.path().join("pairs.txt");
-    std::fs::write(&list, "image_2/broken.png image_3/broken.png\nimage_2/000000_10.png image_3/000000_10.png disp_occ_0/000000_10.png\n").unwrap();
+    let list = write_text(tmp.path(), "pairs.txt", "image_2/broken.png image_3/broken.png\nimage_2/000000_10.png image_3/000000_10.png disp_occ_0/000000_10.png\n");
     let out = tmp.path().join("out");
     let o = flip(&root, &out, &["--pairs", list.to_str().unwrap()], &[]);
     assert_eq!(o.status.code(), Some(1));
@@ -521,12 +518,8 @@ fn flip_bounds_what_it_allocates_and_refuses_contradicting_specs() {
     for side in ["image_2", "image_3"] {
         std::fs::write(root.join(side).join("huge.png"), huge_png(18000, 18000)).unwrap();
     }
-    let list = tmp.path().join("pairs.txt");
-    std::fs::write(
-        &list,
-        "image_2/huge.png image_3/huge.png\nimage_2/000000_10.png image_3/000000_10.png\n",
-    )
-    .unwrap();
+    let pairs = "image_2/huge.png image_3/huge.png\nimage_2/000000_10.png image_3/000000_10.png\n";
+    let list = write_text(tmp.path(), "pairs.txt", pairs);
     let out = tmp.path().join("out");
     let o = flip(&root, &out, &["--pairs", list.to_str().unwrap()], &[]);
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));

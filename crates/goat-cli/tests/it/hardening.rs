@@ -800,32 +800,20 @@ fn validate_augment_and_eval_are_confined_to_the_root() {
     let out = t.path().join("preview");
     let plain = t.path().join("plain.json");
     std::fs::write(&plain, r#"{"ops": []}"#).unwrap();
-    let o = preview(
-        &root,
-        &out,
-        &[
-            "--manifest".as_ref(),
-            manifest.as_os_str(),
-            "--pipeline".as_ref(),
-            plain.as_os_str(),
-        ],
-    );
-    assert_code(&o, 1);
-    assert_contains(&stderr(&o), "outside the dataset root");
-    assert!(!stderr(&o).contains("SECRET"));
+    // A preview with `flags` (flag, path) exits `code`, naming the root and never the secret.
+    let refused = |flags: [(&str, &Path); 2], code| {
+        let args: Vec<&OsStr> = flags
+            .iter()
+            .flat_map(|(f, p)| [f.as_ref(), p.as_os_str()])
+            .collect();
+        let o = preview(&root, &out, &args);
+        assert_code(&o, code);
+        assert_contains(&stderr(&o), "outside the dataset root");
+        assert!(!stderr(&o).contains("SECRET"));
+    };
+    refused([("--manifest", &manifest), ("--pipeline", &plain)], 1);
     let secret = t.path().join("secret.png");
-    let o = preview(
-        &root,
-        &out,
-        &[
-            "--left".as_ref(),
-            secret.as_os_str(),
-            "--right".as_ref(),
-            secret.as_os_str(),
-        ],
-    );
-    assert_code(&o, 2);
-    assert_contains(&stderr(&o), "outside the dataset root");
+    refused([("--left", &secret), ("--right", &secret)], 2);
     // goat-eval disp with the manifest: the outside ground truth is an error item, not read.
     let pred = t.path().join("pred");
     std::fs::create_dir_all(&pred).unwrap();
@@ -1007,20 +995,15 @@ fn outputs_through_missing_directories_and_tree_files_are_inputs_too() {
     assert_eq!(after, before, "a refused run changed the dataset");
     // Their own earlier outputs inside the tree may be replaced: reruns work.
     let m = root.join("manifest.jsonl");
-    run_ok(
-        bin("goat-manifest")
-            .arg("scan")
-            .arg(&root)
-            .arg("--out")
-            .arg(&m),
-    );
-    run_ok(
-        bin("goat-manifest")
-            .arg("scan")
-            .arg(&root)
-            .arg("--out")
-            .arg(&m),
-    );
+    for _ in 0..2 {
+        run_ok(
+            bin("goat-manifest")
+                .arg("scan")
+                .arg(&root)
+                .arg("--out")
+                .arg(&m),
+        );
+    }
     let j = root.join("report.xml");
     for _ in 0..2 {
         let o = run(bin("goat-validate")

@@ -91,12 +91,8 @@ fn goat_occgen_lr_writes_the_sceneflow_masks_bit_for_bit() {
     check_shared_data(4 * 518_400, "pixels in 2 x 2 files", |root, checked| {
         let dir = root.join("sceneflow/A-0032-0006");
         let tmp = tempfile::tempdir().unwrap();
-        let list = tmp.path().join("pairs.txt");
-        std::fs::write(
-            &list,
-            "disparity/left/A-0032-0006.pfm disparity/right/A-0032-0006.pfm\n",
-        )
-        .unwrap();
+        let pair = "disparity/left/A-0032-0006.pfm disparity/right/A-0032-0006.pfm\n";
+        let list = common::write_text(tmp.path(), "pairs.txt", pair);
         let out = tmp.path().join("out");
         let o = common::lr(
             &dir,

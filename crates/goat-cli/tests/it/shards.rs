@@ -7,11 +7,11 @@ use crate::common;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use common::{
-    assert_contains, bin, files, python_with, read_json, run, stderr, stdout, synth_in_tempdir,
-    ALL_LAYOUTS,
+    assert_contains, bin, files, python_with, read_json, run, spawn_until, stderr, stdout,
+    synth_in_tempdir, ALL_LAYOUTS,
 };
 use tempfile::TempDir;
 
@@ -112,17 +112,9 @@ fn a_killed_run_resumes_to_the_same_bytes() {
     assert_eq!(want.len(), 10);
     // Kill while shard 2 is written but not yet renamed.
     let out = tmp.path().join("killed");
-    let mut child = shards(
-        &root,
-        &out,
-        &["--max-samples", "1", "--hold-before-rename-ms", "400"],
-    )
-    .spawn()
-    .unwrap();
-    let t = Instant::now();
-    while !out.join("shard-000002.stats.json").exists() && t.elapsed() < Duration::from_secs(30) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let flags = ["--max-samples", "1", "--hold-before-rename-ms", "400"];
+    let stats = out.join("shard-000002.stats.json");
+    let mut child = spawn_until(&mut shards(&root, &out, &flags), &stats, 30);
     std::thread::sleep(Duration::from_millis(150));
     child.kill().unwrap();
     child.wait().unwrap();

@@ -10,7 +10,9 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Output};
 use std::time::{Duration, Instant};
 
-use common::{assert_code, assert_contains, bin, files, read_json, run, stderr, stdout};
+use common::{
+    assert_code, assert_contains, bin, files, read_json, run, spawn_until, stderr, stdout,
+};
 use goat_data::shard::hash::sample_hash;
 use goat_data::shard::{verify, HashAlgorithm, SampleListing, SampleRecord, ShardProblem};
 
@@ -21,6 +23,9 @@ fn shards(root: &Path, out: &Path, extra: &[&str]) -> Command {
     c.arg("write").arg(root).arg("--out").arg(out).args(extra);
     c
 }
+
+/// The flags of the second of two workers over 2-sample shards.
+const SECOND_OF_TWO: &[&str] = &["--max-samples", "2", "--worker", "1", "--workers", "2"];
 
 fn goat_shards(subcommand: &str, dir: &Path) -> Output {
     run(bin("goat-shards").arg(subcommand).arg(dir))
@@ -119,23 +124,11 @@ fn another_plan_is_refused_before_anything_is_written_and_overwrite_replaces_the
 fn a_second_writer_with_another_plan_is_refused_while_the_first_runs() {
     let (tmp, root) = dataset(2);
     let out = tmp.path().join("o");
-    let mut first = shards(
-        &root,
-        &out,
-        &["--max-samples", "100", "--hold-before-rename-ms", "3000"],
-    )
-    .spawn()
-    .unwrap();
-    let t = Instant::now();
-    while !out.join("shard.plan.json").exists() && t.elapsed() < Duration::from_secs(60) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
+    let flags = ["--max-samples", "100", "--hold-before-rename-ms", "3000"];
+    let plan = out.join("shard.plan.json");
+    let mut first = spawn_until(&mut shards(&root, &out, &flags), &plan, 60);
     // Other shares (the same share is refused by its own lock): the plan is what refuses them.
-    let second = run(&mut shards(
-        &root,
-        &out,
-        &["--max-samples", "2", "--worker", "1", "--workers", "2"],
-    ));
+    let second = run(&mut shards(&root, &out, SECOND_OF_TWO));
     assert_code(&second, 2);
     assert_contains(&stderr(&second), "another plan");
     let third = run(&mut shards(
@@ -238,11 +231,7 @@ fn merge_checks_each_shard_against_its_stats_file() {
     assert_code(&goat_shards("verify", &out), 0);
     // A rerun of its worker writes an edited shard again: its hash is checked, not its size only.
     std::fs::write(&tar, &flipped).unwrap();
-    let o = run(&mut shards(
-        &root,
-        &out,
-        &["--max-samples", "2", "--worker", "1", "--workers", "2"],
-    ));
+    let o = run(&mut shards(&root, &out, SECOND_OF_TWO));
     assert_code(&o, 0);
     assert_contains(&stdout(&o), "1 written");
     assert_eq!(std::fs::read(&tar).unwrap(), good);
@@ -347,13 +336,7 @@ fn rebuild(dir: &Path, name: &str, members: &[(String, Vec<u8>)]) {
             s["samples"] = samples.into();
         }
     }
-    let total: u64 = index["shards"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|s| s["samples"].as_u64().unwrap())
-        .sum();
-    index["samples"] = total.into();
+    index["samples"] = (common::sum_of(&index["shards"], "samples") as u64).into();
     std::fs::write(dir.join("index.json"), index.to_string()).unwrap();
 }
 
@@ -442,44 +425,34 @@ fn verify_rejects_hand_built_shards_holding_what_the_writer_refuses() {
         m[disp_at].1 = goat_data::formats::npy::encode_f32_with(w, h, &data, |v| v);
         m
     };
-    rebuild(&out, s0, &with_disp(w - 1, &|_| {}));
-    assert_eq!(
-        problems(&out),
-        vec![(
-            s0.to_string(),
-            ShardProblem::MemberSize {
-                member: disp_name.clone(),
-                found: (w - 1, h),
-                expected: (w, h),
-            }
-        )]
+    // Shard 0 rebuilt with `members` has exactly `problem`.
+    let only = |members: Vec<(String, Vec<u8>)>, problem: ShardProblem| {
+        rebuild(&out, s0, &members);
+        assert_eq!(problems(&out), vec![(s0.to_string(), problem)]);
+    };
+    let member = disp_name.clone();
+    let (found, expected) = ((w - 1, h), (w, h));
+    only(
+        with_disp(w - 1, &|_| {}),
+        ShardProblem::MemberSize {
+            member,
+            found,
+            expected,
+        },
     );
-    rebuild(&out, s0, &with_disp(w, &|v| v[3] = f32::NAN));
-    assert_eq!(
-        problems(&out),
-        vec![(
-            s0.to_string(),
+    for (i, value, non_finite, negative, least) in [(3, f32::NAN, 1, 0, 0.0), (5, -2.5, 0, 1, -2.5)]
+    {
+        let member = disp_name.clone();
+        only(
+            with_disp(w, &|v| v[i] = value),
             ShardProblem::DisparityValues {
-                member: disp_name.clone(),
-                non_finite: 1,
-                negative: 0,
-                least: 0.0,
-            }
-        )]
-    );
-    rebuild(&out, s0, &with_disp(w, &|v| v[5] = -2.5));
-    assert_eq!(
-        problems(&out),
-        vec![(
-            s0.to_string(),
-            ShardProblem::DisparityValues {
-                member: disp_name.clone(),
-                non_finite: 0,
-                negative: 1,
-                least: -2.5,
-            }
-        )]
-    );
+                member,
+                non_finite,
+                negative,
+                least,
+            },
+        );
+    }
     assert_code(&goat_shards("verify", &out), 1);
 
     // One sample in two shards.

@@ -86,20 +86,12 @@ fn swap_flip_keeps_left_right_consistency() {
     let s = synth_sample(2);
     let mut t = s.clone();
     swap_flip(&mut t);
-    let (ll, _) = Convention::Middlebury
-        .check()
-        .run(
-            t.disp_left.as_ref().unwrap(),
-            t.disp_right.as_ref().unwrap(),
-        )
-        .unwrap();
-    let (_, old_r) = Convention::Middlebury
-        .check()
-        .run(
-            s.disp_left.as_ref().unwrap(),
-            s.disp_right.as_ref().unwrap(),
-        )
-        .unwrap();
+    let labels = |s: &StereoSample| {
+        let (l, r) = (s.disp_left.as_ref(), s.disp_right.as_ref());
+        let check = Convention::Middlebury.check();
+        check.run(l.unwrap(), r.unwrap()).unwrap()
+    };
+    let ((ll, _), (_, old_r)) = (labels(&t), labels(&s));
     let (w, h) = s.size();
     let mut same = 0;
     for y in 0..h {

@@ -142,7 +142,7 @@ pub fn encode_png_f32(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
             [r, g, b, a]
         })
         .collect();
-    png_io::encode_rgba8(map.width(), map.height(), &px, "depth-png-f32")
+    png_io::encode8(map.width(), map.height(), &px, "depth-png-f32")
 }
 
 /// Decodes a Dynamic Replica depth PNG (float16 bits in 16-bit grey, [module docs](self)) to
@@ -231,7 +231,7 @@ pub fn encode_rgb24(map: &DisparityMap, bf: f64) -> Result<Vec<u8>> {
             [code as u8, (code >> 8) as u8, (code >> 16) as u8]
         })
         .collect();
-    png_io::encode_rgb8(map.width(), map.height(), &px, "depth-rgb24")
+    png_io::encode8(map.width(), map.height(), &px, "depth-rgb24")
 }
 
 /// Decodes a 16-bit grey PNG of depth in centimetres to disparity with `bf`; `v = 0`, and `far`
@@ -396,11 +396,11 @@ mod tests {
         // Code 0x030201 = 197121 of 16777215 codes of 1000 m.
         assert_eq!(rgb24_depth([1, 2, 3]), 197_121.0 / 16_777_215.0 * 1000.0);
         assert_eq!(rgb24_depth([255, 255, 255]), 1000.0);
-        let sky = png_io::encode_rgb8(1, 1, &[[255, 255, 255]], "t").unwrap();
+        let sky = png_io::encode8(1, 1, &[[255, 255, 255]], "t").unwrap();
         let bf0 = SYNTHIA_SF_FX * SYNTHIA_SF_BASELINE_M;
         let m = decode_rgb24(&sky, bf0, &Limits::default()).unwrap();
         assert_eq!(m.valid(0, 0), None, "the far plane (sky) has no disparity");
-        let bytes = png_io::encode_rgb8(2, 1, &[[1, 2, 3], [0, 0, 0]], "t").unwrap();
+        let bytes = png_io::encode8(2, 1, &[[1, 2, 3], [0, 0, 0]], "t").unwrap();
         let bf = SYNTHIA_SF_FX * SYNTHIA_SF_BASELINE_M;
         let m = decode_rgb24(&bytes, bf, &Limits::default()).unwrap();
         assert_eq!(m.get(0, 0), (bf / rgb24_depth([1, 2, 3])) as f32);

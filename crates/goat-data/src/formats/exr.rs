@@ -178,11 +178,9 @@ mod tests {
         #![proptest_config(ProptestConfig::with_cases(24))]
         #[test]
         fn round_trip(w in 1usize..24, h in 1usize..24, seed in any::<u64>()) {
-            let mut s = seed;
-            let data: Vec<f32> = (0..w * h).map(|_| {
-                s = crate::rng::mix(s);
+            let data = crate::rng::test_values(seed, w * h, |s| {
                 if s % 11 == 0 { f32::INFINITY } else { (s >> 40) as f32 / 1024.0 - 300.0 }
-            }).collect();
+            });
             let m = DisparityMap::new(w, h, data).unwrap();
             prop_assert_eq!(decode(&encode(&m).unwrap(), &Limits::default()).unwrap(), m);
         }

@@ -68,7 +68,7 @@ mod tests {
 
     #[test]
     fn eight_bit_png_is_refused() {
-        let png8 = png_io::encode_grey8(2, 2, &[0, 1, 2, 3], "t").unwrap();
+        let png8 = png_io::encode8(2, 2, &[0, 1, 2, 3], "t").unwrap();
         let e = decode(&png8, &Limits::default()).unwrap_err();
         assert!(
             e.message()
@@ -100,11 +100,7 @@ mod tests {
         #![proptest_config(ProptestConfig::with_cases(48))]
         #[test]
         fn round_trip_raw_values(w in 1usize..16, h in 1usize..16, seed in any::<u64>()) {
-            let mut s = seed;
-            let raw: Vec<u16> = (0..w * h).map(|_| {
-                s = s.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
-                (s >> 48) as u16
-            }).collect();
+            let raw = crate::rng::test_values(seed, w * h, |s| (s >> 48) as u16);
             let bytes = png_io::encode_grey16(w, h, &raw, "t").unwrap();
             let map = decode(&bytes, &Limits::default()).unwrap();
             prop_assert_eq!(to_raw(&map, Overflow::Error).unwrap(), raw);

@@ -39,7 +39,7 @@ pub fn decode_mask(bytes: &[u8], limits: &Limits) -> Result<LabelMap> {
 
 /// Encodes labels as a Middlebury mask PNG (occluded and out of view both become 128).
 pub fn encode_mask(labels: &LabelMap) -> Result<Vec<u8>> {
-    png_io::encode_grey8(
+    png_io::encode8(
         labels.width(),
         labels.height(),
         &labels.middlebury_levels(),
@@ -191,11 +191,9 @@ mod tests {
         #![proptest_config(ProptestConfig::with_cases(32))]
         #[test]
         fn mask_round_trip(w in 1usize..20, h in 1usize..20, seed in any::<u64>()) {
-            let mut s = seed;
-            let labels: Vec<Label> = (0..w * h).map(|_| {
-                s = crate::rng::mix(s);
+            let labels = crate::rng::test_values(seed, w * h, |s| {
                 [Label::Visible, Label::Occluded, Label::Unknown][(s % 3) as usize]
-            }).collect();
+            });
             let l = LabelMap::new(w, h, labels).unwrap();
             prop_assert_eq!(decode_mask(&encode_mask(&l).unwrap(), &Limits::default()).unwrap(), l);
         }
@@ -232,7 +230,7 @@ mod tests {
             decode_mask(&encode_mask(&l).unwrap(), &Limits::default()).unwrap(),
             l
         );
-        let bad = png_io::encode_grey8(2, 1, &[255, 1], "t").unwrap();
+        let bad = png_io::encode8(2, 1, &[255, 1], "t").unwrap();
         let e = decode_mask(&bad, &Limits::default()).unwrap_err();
         assert!(e.message().contains("pixel (1, 0) has level 1"), "{e}");
     }

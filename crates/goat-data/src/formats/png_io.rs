@@ -393,26 +393,34 @@ fn encode_rows(
     Ok(out)
 }
 
-/// Encodes 8-bit RGB samples (`[r, g, b]` per pixel) as an 8-bit RGB PNG.
-pub(crate) fn encode_rgb8(
-    w: usize,
-    h: usize,
-    data: &[[u8; 3]],
-    ctx: &'static str,
-) -> Result<Vec<u8>> {
-    let rgb8 = (png::ColorType::Rgb, png::BitDepth::Eight);
-    encode_rows((w, h), rgb8, bytemuck::cast_slice(data), None, ctx)
+/// A pixel of 8-bit samples and the PNG colour type that stores it: `u8` grey, `[r, g, b]` RGB,
+/// `[r, g, b, a]` RGBA.
+pub(crate) trait Pixel8: bytemuck::Pod {
+    /// The colour type of an 8-bit PNG of such pixels.
+    const COLOR: png::ColorType;
 }
 
-/// Encodes 8-bit RGBA samples (`[r, g, b, a]` per pixel) as an 8-bit RGBA PNG.
-pub(crate) fn encode_rgba8(
+impl Pixel8 for u8 {
+    const COLOR: png::ColorType = png::ColorType::Grayscale;
+}
+
+impl Pixel8 for [u8; 3] {
+    const COLOR: png::ColorType = png::ColorType::Rgb;
+}
+
+impl Pixel8 for [u8; 4] {
+    const COLOR: png::ColorType = png::ColorType::Rgba;
+}
+
+/// Encodes 8-bit pixels, row-major, as an 8-bit PNG of their colour type ([`Pixel8`]).
+pub(crate) fn encode8<P: Pixel8>(
     w: usize,
     h: usize,
-    data: &[[u8; 4]],
+    data: &[P],
     ctx: &'static str,
 ) -> Result<Vec<u8>> {
-    let rgba8 = (png::ColorType::Rgba, png::BitDepth::Eight);
-    encode_rows((w, h), rgba8, bytemuck::cast_slice(data), None, ctx)
+    let kind = (P::COLOR, png::BitDepth::Eight);
+    encode_rows((w, h), kind, bytemuck::cast_slice(data), None, ctx)
 }
 
 /// Encodes `u16` grey samples as a 16-bit grey PNG.
@@ -425,12 +433,6 @@ pub(crate) fn encode_grey16(
     let raw: Vec<u8> = data.iter().flat_map(|v| v.to_be_bytes()).collect();
     let grey16 = (png::ColorType::Grayscale, png::BitDepth::Sixteen);
     encode_rows((w, h), grey16, &raw, None, ctx)
-}
-
-/// Encodes `u8` grey samples as an 8-bit grey PNG.
-pub(crate) fn encode_grey8(w: usize, h: usize, data: &[u8], ctx: &'static str) -> Result<Vec<u8>> {
-    let grey8 = (png::ColorType::Grayscale, png::BitDepth::Eight);
-    encode_rows((w, h), grey8, data, None, ctx)
 }
 
 /// Encodes a binary mask as a 1-bit grey PNG (true = 1, shown white), the format of STTR's
@@ -598,15 +600,9 @@ mod tests {
 
     #[test]
     fn one_bit_masks_round_trip_at_every_row_padding() {
-        let mut s = 7u64;
         for w in 1..=19 {
             let h = 3;
-            let data: Vec<bool> = (0..w * h)
-                .map(|_| {
-                    s = crate::rng::mix(s);
-                    s.is_multiple_of(3)
-                })
-                .collect();
+            let data = crate::rng::test_values(w as u64, w * h, |s| s.is_multiple_of(3));
             let png = encode_bits(w, h, bytemuck::cast_slice(&data), "test").unwrap();
             let grey = decode_grey8(&png, &Limits::default(), "test").unwrap();
             let back: Vec<bool> = grey.data.iter().map(|&v| v == 255).collect();

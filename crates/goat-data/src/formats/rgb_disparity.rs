@@ -98,7 +98,7 @@ pub fn encode(map: &DisparityMap, packing: Packing) -> Result<Vec<u8>> {
         }
         Ok(packing.channels(d))
     })?;
-    png_io::encode_rgb8(map.width(), map.height(), &px, ctx)
+    png_io::encode8(map.width(), map.height(), &px, ctx)
 }
 
 #[cfg(test)]
@@ -108,7 +108,7 @@ mod tests {
     #[test]
     fn sintel_formula_on_bytes_written_by_hand() {
         // Sintel: [10, 32, 128] = 40 + 0.5 + 128/16384.
-        let bytes = png_io::encode_rgb8(2, 1, &[[10, 32, 128], [0, 0, 0]], "t").unwrap();
+        let bytes = png_io::encode8(2, 1, &[[10, 32, 128], [0, 0, 0]], "t").unwrap();
         let m = decode(&bytes, Packing::Sintel, &Limits::default()).unwrap();
         assert_eq!(m.get(0, 0), (40.5 + 128.0 / 16384.0) as f32);
         assert_eq!(m.valid(1, 0), Some(0.0), "zero is a valid Sintel disparity");
@@ -122,7 +122,7 @@ mod tests {
     #[test]
     fn fsd_formula_uses_base_255() {
         // (1·65025 + 2·255 + 3) / 1000 = 65.538
-        let bytes = png_io::encode_rgb8(1, 1, &[[1, 2, 3]], "t").unwrap();
+        let bytes = png_io::encode8(1, 1, &[[1, 2, 3]], "t").unwrap();
         let m = decode(&bytes, Packing::Fsd, &Limits::default()).unwrap();
         assert_eq!(m.get(0, 0), 65.538_f64 as f32);
         let again = encode(&m, Packing::Fsd).unwrap();

@@ -79,7 +79,7 @@ pub fn to_levels(map: &DisparityMap, scale: f32) -> Result<Vec<u8>> {
 /// Encodes a disparity map as an 8-bit grey PNG with the given scale.
 pub fn encode_png(map: &DisparityMap, scale: f32) -> Result<Vec<u8>> {
     let levels = to_levels(map, scale)?;
-    png_io::encode_grey8(map.width(), map.height(), &levels, CTX)
+    png_io::encode8(map.width(), map.height(), &levels, CTX)
 }
 
 /// Encodes a disparity map as a binary PGM (`P5`, maxval 255) with the given scale.

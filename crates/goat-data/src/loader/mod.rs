@@ -29,6 +29,7 @@ use crate::augment::{Op, Pipeline, StereoSample};
 use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
 use crate::formats;
+use crate::labels::LabelMap;
 use crate::manifest::Entry;
 use crate::occlusion::{Convention, LeftOnly};
 use crate::paths::InputRoot;
@@ -205,6 +206,27 @@ impl Truth {
     }
 }
 
+/// The entry's optional file `p` (`what`, resolved in `root`) decoded by `decode`: refused
+/// when its size (`dims`) is not the images' `size` (a larger one is refused from its header by
+/// the decoder's limits already), then where `check` refuses it; every error names the file.
+fn read_map<T>(
+    (root, what, size): (&InputRoot, &str, (usize, usize)),
+    p: &Option<PathBuf>,
+    decode: impl FnOnce(&Path) -> Result<T>,
+    dims: impl FnOnce(&T) -> (usize, usize),
+    check: impl FnOnce(&T) -> Result<()>,
+) -> Result<Option<T>> {
+    let Some(p) = p else {
+        return Ok(None);
+    };
+    let path = root.resolve(p)?;
+    let map = decode(&path)?;
+    Error::check_sizes("sample", (what, dims(&map)), ("the images", size))
+        .and_then(|()| check(&map))
+        .map_err(|e| e.at(&path))?;
+    Ok(Some(map))
+}
+
 /// Refuses a disparity map with negative values: training data holds disparities >= 0, and a
 /// negative map is what the SceneFlow DispNet/FlowNet2.0 "subset" stores (negated); training on
 /// it silently is worse than an error naming the file.
@@ -244,57 +266,42 @@ pub fn read_truth(
 ) -> Result<Truth> {
     let limits = Limits::default().within(size.0 as u32, size.1 as u32);
     let read = e.read_options(limits);
-    // Every map has the images' size (a larger one is refused from its header by `limits`),
-    // and an error names the map's own file.
-    let same = |what: &str, got: (usize, usize), path: &Path| {
-        Error::check_sizes("sample", (what, got), ("the images", size)).map_err(|e| e.at(path))
+    let place = |what| (root, what, size);
+    let dims = |d: &DisparityMap| (d.width(), d.height());
+    let disp = |p: &Option<PathBuf>, what: &'static str| {
+        let decode = |path: &Path| formats::read_disparity(path, &read).map(|(d, _)| d);
+        read_map(place(what), p, decode, dims, check_not_negative)
     };
-    let disp = |p: &Option<PathBuf>, what: &str| {
-        p.as_ref()
-            .map(|p| {
-                let path = root.resolve(p)?;
-                let (d, _) = formats::read_disparity(&path, &read)?;
-                same(what, (d.width(), d.height()), &path)?;
-                check_not_negative(&d).map_err(|e| e.at(&path))?;
-                Ok(d)
-            })
-            .transpose()
-    };
-    let mask = |p: &Option<PathBuf>, what: &str| {
-        p.as_ref()
-            .map(|p| {
-                let path = root.resolve(p)?;
-                let m = formats::read_occlusion_mask(&path, &limits)?.occluded;
-                same(what, (m.width(), m.height()), &path)?;
-                Ok(m)
-            })
-            .transpose()
+    let mask = |p: &Option<PathBuf>, what: &'static str| {
+        let decode = |path: &Path| Ok(formats::read_occlusion_mask(path, &limits)?.occluded);
+        read_map(
+            place(what),
+            p,
+            decode,
+            |m: &Mask| (m.width(), m.height()),
+            |_| Ok(()),
+        )
     };
     // A confidence map: float32 px, NaN where undefined (decoded as not finite).
-    let confidence = |p: &Option<PathBuf>, what: &str| {
-        p.as_ref()
-            .map(|p| {
-                let path = root.resolve(p)?;
-                let read = crate::ReadOptions {
-                    limits,
-                    ..Default::default()
-                };
-                let d = formats::read_disparity(&path, &read)?.0;
-                same(what, (d.width(), d.height()), &path)?;
-                let (count, least) = negatives(d.data());
-                if count > 0 {
-                    return Err(Error::decode(
-                        "sample",
-                        format!(
-                            "{what}: {count} negative values (the least {least}); a left-right \
-                             disagreement is >= 0 px, or NaN where undefined"
-                        ),
-                    )
-                    .at(&path));
-                }
-                Ok::<_, Error>(d)
-            })
-            .transpose()
+    let confidence_read = crate::ReadOptions {
+        limits,
+        ..Default::default()
+    };
+    let confidence = |p: &Option<PathBuf>, what: &'static str| {
+        let decode = |path: &Path| formats::read_disparity(path, &confidence_read).map(|(d, _)| d);
+        read_map(place(what), p, decode, dims, |d| {
+            let (count, least) = negatives(d.data());
+            if count == 0 {
+                return Ok(());
+            }
+            Err(Error::decode(
+                "sample",
+                format!(
+                    "{what}: {count} negative values (the least {least}); a left-right \
+                     disagreement is >= 0 px, or NaN where undefined"
+                ),
+            ))
+        })
     };
     let mut t = Truth {
         disp_left: disp(&e.disp_left, "left disparity")?,
@@ -345,10 +352,10 @@ pub fn read_truth(
     // occluded), where no check of both views is possible: GOAT's masks of scenes with both
     // views come from the check, whose convention the mask's is not.
     if matches!(rule, OcclusionRule::Auto | OcclusionRule::Files) {
-        if let Some(p) = &e.nocc_left {
-            let path = root.resolve(p)?;
-            let labels = formats::read_middlebury_mask(&path, &limits)?;
-            same("nocc mask", (labels.width(), labels.height()), &path)?;
+        let decode = |path: &Path| formats::read_middlebury_mask(path, &limits);
+        let dims = |l: &LabelMap| (l.width(), l.height());
+        if let Some(labels) = read_map(place("nocc mask"), &e.nocc_left, decode, dims, |_| Ok(()))?
+        {
             t.occ_left = Some(labels.occlusion_mask());
             t.source = Some(OcclusionSource::Files);
             t.convention = Some(Convention::Middlebury);

@@ -1,7 +1,5 @@
 //! MiddEval3's `evaldisp`: the Middlebury benchmark's metrics.
 
-use std::ops::AddAssign;
-
 use serde::Serialize;
 
 use crate::disparity::DisparityMap;
@@ -61,16 +59,14 @@ impl MiddleburyErrors {
     }
 }
 
-impl AddAssign for MiddleburyErrors {
-    fn add_assign(&mut self, o: MiddleburyErrors) {
-        self.n += o.n;
-        self.bad += o.bad;
-        self.invalid += o.invalid;
-        self.sum_abs += o.sum_abs;
-        self.sum_sq += o.sum_sq;
-        self.total += o.total;
-    }
-}
+sums_fields!(MiddleburyErrors {
+    n,
+    bad,
+    invalid,
+    sum_abs,
+    sum_sq,
+    total
+});
 
 /// MiddEval3 `evaldisp` of `est` against `gt`; `mask` holds Middlebury levels (only 255 is
 /// evaluated: `mask0nocc.png` gives the "nonocc" numbers, no mask "all").

@@ -29,12 +29,7 @@ impl Counts {
     }
 }
 
-impl AddAssign for Counts {
-    fn add_assign(&mut self, o: Counts) {
-        self.errors += o.errors;
-        self.pixels += o.pixels;
-    }
-}
+sums_fields!(Counts { errors, pixels });
 
 /// The KITTI devkit's fill of missing predictions, row by row: a gap between two valid pixels
 /// takes the smaller (farther) of its two neighbours; gaps touching the row's ends are
@@ -60,34 +55,31 @@ pub fn interpolate_background(est: &DisparityMap) -> DisparityMap {
                 count += 1;
             }
         }
-        if let Some(first) = (0..w).find(|&u| d.get(u, v).is_finite()) {
-            let val = d.get(first, v);
-            for u in 0..first {
-                d.set(u, v, val);
-            }
-        }
-        if let Some(last) = (0..w).rev().find(|&u| d.get(u, v).is_finite()) {
-            let val = d.get(last, v);
-            for u in last + 1..w {
-                d.set(u, v, val);
-            }
-        }
+        extend_line_ends(&mut d, w, |u| (u, v));
     }
     for u in 0..w {
-        if let Some(first) = (0..h).find(|&v| d.get(u, v).is_finite()) {
-            let val = d.get(u, first);
-            for v in 0..first {
-                d.set(u, v, val);
-            }
-        }
-        if let Some(last) = (0..h).rev().find(|&v| d.get(u, v).is_finite()) {
-            let val = d.get(u, last);
-            for v in last + 1..h {
-                d.set(u, v, val);
-            }
-        }
+        extend_line_ends(&mut d, h, |v| (u, v));
     }
     d
+}
+
+/// Extends a line's first and last values with ground truth to its two ends, as the devkit's
+/// `interpolateBackground` does after filling the gaps: the line's positions `0..n` are the
+/// pixels `at(i)` (a row or a column).
+fn extend_line_ends(d: &mut DisparityMap, n: usize, at: impl Fn(usize) -> (usize, usize)) {
+    let get = |d: &DisparityMap, i: usize| {
+        let (u, v) = at(i);
+        d.get(u, v)
+    };
+    let first = (0..n).find(|&i| get(d, i).is_finite());
+    let last = (0..n).rev().find(|&i| get(d, i).is_finite());
+    if let (Some(first), Some(last)) = (first, last) {
+        let (head, tail) = (get(d, first), get(d, last));
+        for i in (0..first).chain(last + 1..n) {
+            let (u, v) = at(i);
+            d.set(u, v, if i < first { head } else { tail });
+        }
+    }
 }
 
 /// KITTI 2015 D1 outlier counts.
@@ -114,16 +106,14 @@ impl KittiD1 {
     }
 }
 
-impl AddAssign for KittiD1 {
-    fn add_assign(&mut self, o: KittiD1) {
-        self.bg += o.bg;
-        self.fg += o.fg;
-        self.all += o.all;
-        self.bg_result += o.bg_result;
-        self.fg_result += o.fg_result;
-        self.all_result += o.all_result;
-    }
-}
+sums_fields!(KittiD1 {
+    bg,
+    fg,
+    all,
+    bg_result,
+    fg_result,
+    all_result
+});
 
 /// KITTI's outlier rule: error > 3 px and > 5 % of the true disparity (f32, as the devkit).
 #[inline]

@@ -14,6 +14,18 @@
 //! - [`OcclusionScores`]: precision, recall and IoU of the occluded class, IoU of both classes,
 //!   their mean, and STTR's pooled formula; pixels without ground truth are always excluded.
 
+/// `impl AddAssign` for counts that pool over frames as the devkits pool them: every named field
+/// adds up (`sums_fields!(KittiD1 { bg, fg })`).
+macro_rules! sums_fields {
+    ($t:ty { $($f:ident),+ $(,)? }) => {
+        impl std::ops::AddAssign for $t {
+            fn add_assign(&mut self, o: $t) {
+                $(self.$f += o.$f;)+
+            }
+        }
+    };
+}
+
 mod epe;
 mod eth3d;
 mod evaldisp;

@@ -1,7 +1,5 @@
 //! Scores of a binary occlusion prediction against the true mask ([`OcclusionScores`]).
 
-use std::ops::AddAssign;
-
 use serde::Serialize;
 
 use crate::disparity::Mask;
@@ -107,14 +105,7 @@ impl OcclusionScores {
     }
 }
 
-impl AddAssign for OcclusionScores {
-    fn add_assign(&mut self, o: OcclusionScores) {
-        self.tp += o.tp;
-        self.fp += o.fp;
-        self.fn_ += o.fn_;
-        self.tn += o.tn;
-    }
-}
+sums_fields!(OcclusionScores { tp, fp, fn_, tn });
 
 #[cfg(test)]
 mod tests {

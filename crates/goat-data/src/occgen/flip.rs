@@ -22,9 +22,9 @@ use image::RgbImage;
 use serde::{Deserialize, Serialize};
 
 use super::{
-    check_outputs, elapsed_ns, params_hash, run_file_names, run_share, with_suffix, write_summary,
-    write_view, CheckRecord, Dirs, FrameCounts, FrameSource, GoatList, OutputFormats, Planned,
-    Report, Seconds, ViewFractions,
+    elapsed_ns, params_hash, run_file_names, with_suffix, write_view, CheckRecord, Dirs,
+    FrameCounts, FrameSource, GoatList, MirroredRun, OutputFormats, Planned, Report, Seconds,
+    ViewFractions,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -734,21 +734,13 @@ pub fn run_flip(
         .collect();
     let run_files = run_file_names("goat-occgen-flip", share);
     let [list_name, summary_name] = &run_files;
-    check_outputs(&dirs, &planned, &run_files)?;
     let described = model.describe();
     let hash = flip_params_hash(&described, model_digest, opts);
-    let journal = dirs.journal("flip", &hash, share, opts.overwrite)?;
-    let claims = super::claim_out(&dirs, "flip", share, &run_files)?;
     let timers = Timers::default();
-    let mut run = run_share(
-        &dirs,
-        (&journal, Some(&claims)),
-        share,
-        (pairs, &planned),
-        &[],
-        progress,
-        |p| run_frame(model, &dirs, p, opts, &timers),
-    );
+    let job = MirroredRun::new("flip", &hash, share, opts.overwrite, &run_files);
+    let mut run = job.run(&dirs, (pairs, &planned), &[], progress, |p| {
+        run_frame(model, &dirs, p, opts, &timers)
+    })?;
     let (mut fractions, mut agree) = (Vec::new(), Vec::new());
     for (_, f) in run.done() {
         fractions.push([f.occluded.0, f.occluded.1]);
@@ -793,13 +785,7 @@ pub fn run_flip(
         goat_list,
         list_refused: list.refused,
     };
-    write_summary(&dirs, summary_name, &summary)?;
-    Ok(Report {
-        summary,
-        written: run.tally.written,
-        skipped: run.tally.skipped,
-        seconds: timers.seconds(),
-    })
+    run.report(&dirs, summary_name, summary, timers.seconds())
 }
 
 #[cfg(test)]

@@ -9,7 +9,7 @@ use rayon::prelude::*;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 
-use super::report::Tally;
+use super::report::{Report, Tally};
 use super::OutputFormats;
 use crate::batch::{Progress, WorkerShare};
 use crate::error::{Error, Result};
@@ -356,6 +356,25 @@ impl<T, S> ShareRun<'_, T, S> {
         errors.truncate(1000);
         errors
     }
+
+    /// The run's report, once `summary` is written as pretty JSON to `name` under the output
+    /// directory: the summary with this invocation's counts and `seconds`.
+    pub(crate) fn report<Sum: Serialize, Sec>(
+        &self,
+        dirs: &Dirs,
+        name: &Path,
+        summary: Sum,
+        seconds: Sec,
+    ) -> Result<Report<Sum, Sec>> {
+        let json = serde_json::to_vec_pretty(&summary).expect("serialisable");
+        dirs.out.write(name, &json)?;
+        Ok(Report {
+            summary,
+            written: self.tally.written,
+            skipped: self.tally.skipped,
+            seconds,
+        })
+    }
 }
 
 /// Claims the run's own files (lists, summary) that do not exist yet; one that exists is
@@ -388,22 +407,72 @@ fn not_ours(abs: &Path, what_happens: &str) -> Error {
     .at(abs)
 }
 
-/// The claims of a job that writes mirrored outputs into `--out` (lr, flip, left-only), which
-/// may hold a user's files: every goat-occgen claim and journal of the directory counts, and the
-/// run's own files are checked and claimed before any frame runs.
-pub(crate) fn claim_out(
-    dirs: &Dirs,
-    job: &str,
+/// A run of a job that writes mirrored outputs into `--out` (lr, flip, left-only), which may
+/// hold a user's files: the job's journal name, the hash of its parameters, and the run's own
+/// files (list, summary).
+pub(crate) struct MirroredRun<'r> {
+    job: &'r str,
+    hash: &'r str,
     share: WorkerShare,
-    run_files: &[PathBuf],
-) -> Result<Claims> {
-    let family = Family {
-        claims: "",
-        journals: "",
-    };
-    let claims = Claims::open(&dirs.out, JOURNAL_DIR, (family, job), share)?;
-    claim_run_files(dirs, &claims, run_files)?;
-    Ok(claims)
+    overwrite: bool,
+    run_files: &'r [PathBuf],
+}
+
+impl<'r> MirroredRun<'r> {
+    /// The run of `job` with parameters `hash` over `share`; `overwrite` forgets what earlier
+    /// runs finished.
+    pub(crate) fn new(
+        job: &'r str,
+        hash: &'r str,
+        share: WorkerShare,
+        overwrite: bool,
+        run_files: &'r [PathBuf],
+    ) -> Self {
+        Self {
+            job,
+            hash,
+            share,
+            overwrite,
+            run_files,
+        }
+    }
+
+    /// Checks the planned outputs and the run's files ([`check_outputs`]), opens the journal
+    /// and the claims (every goat-occgen claim and journal of the directory counts, and the
+    /// run's own files are claimed before any frame runs), then runs the share
+    /// ([`run_share`]).
+    pub(crate) fn run<'a, T, S, F>(
+        &self,
+        dirs: &Dirs,
+        work: (&'a [T], &'a [Planned<'a>]),
+        discovery: &[Error],
+        progress: &dyn Progress,
+        frame: F,
+    ) -> Result<ShareRun<'a, T, S>>
+    where
+        T: Sync,
+        S: Serialize + DeserializeOwned + Send,
+        F: Fn(&T) -> Result<(S, Vec<PathBuf>)> + Sync,
+    {
+        check_outputs(dirs, work.1, self.run_files)?;
+        let journal = dirs.journal(self.job, self.hash, self.share, self.overwrite)?;
+        let family = Family {
+            claims: "",
+            journals: "",
+        };
+        let claims = Claims::open(&dirs.out, JOURNAL_DIR, (family, self.job), self.share)?;
+        claim_run_files(dirs, &claims, self.run_files)?;
+        let journal_and_claims = (&journal, Some(&claims));
+        Ok(run_share(
+            dirs,
+            journal_and_claims,
+            self.share,
+            work,
+            discovery,
+            progress,
+            frame,
+        ))
+    }
 }
 
 /// Runs `frame` once every output it may write is this directory's to write: an existing one
@@ -468,10 +537,4 @@ where
         outcomes,
         tally,
     }
-}
-
-/// Writes a run's summary as pretty JSON to `name` under the output directory.
-pub(crate) fn write_summary(dirs: &Dirs, name: &Path, summary: &impl Serialize) -> Result<()> {
-    let json = serde_json::to_vec_pretty(summary).expect("serialisable");
-    dirs.out.write(name, &json)
 }

@@ -11,8 +11,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use serde::Serialize;
 
 use super::{
-    check_outputs, run_file_names, run_share, write_summary, write_view, Dirs, FractionStats,
-    FrameCounts, FrameSource, OutputFormats, Planned, Report, JOURNAL_VERSION,
+    run_file_names, write_view, Dirs, FractionStats, FrameCounts, FrameSource, MirroredRun,
+    OutputFormats, Planned, Report, JOURNAL_VERSION,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::error::{Error, Problem, Result};
@@ -233,31 +233,17 @@ pub fn run_left_only(
         })
         .collect();
     let [_, summary_name] = run_file_names("goat-occgen-left-only", share);
-    check_outputs(&dirs, &planned, std::slice::from_ref(&summary_name))?;
     let hash = params_hash(&opts.rule, &opts.outputs);
-    let journal = dirs.journal("left-only", &hash, share, opts.overwrite)?;
-    let claims = super::claim_out(
-        &dirs,
-        "left-only",
-        share,
-        std::slice::from_ref(&summary_name),
-    )?;
     let sparse = AtomicUsize::new(0);
-    let mut run = run_share(
-        &dirs,
-        (&journal, Some(&claims)),
-        share,
-        (&frames, &planned),
-        &[],
-        progress,
-        |f| {
-            process(&dirs.root, &dirs.out, f, opts).inspect_err(|e| {
-                if matches!(e.problem(), Some(Problem::SparseGroundTruth { .. })) {
-                    sparse.fetch_add(1, Ordering::Relaxed);
-                }
-            })
-        },
-    );
+    let run_files = std::slice::from_ref(&summary_name);
+    let job = MirroredRun::new("left-only", &hash, share, opts.overwrite, run_files);
+    let mut run = job.run(&dirs, (&frames, &planned), &[], progress, |f| {
+        process(&dirs.root, &dirs.out, f, opts).inspect_err(|e| {
+            if matches!(e.problem(), Some(Problem::SparseGroundTruth { .. })) {
+                sparse.fetch_add(1, Ordering::Relaxed);
+            }
+        })
+    })?;
     let fractions: Vec<f64> = run.done().map(|(_, f)| *f).collect();
     let summary = LeftOnlySummary {
         counts: FrameCounts::of(frames.len(), run.mine.len(), &run.tally),
@@ -269,11 +255,5 @@ pub fn run_left_only(
         refused_sparse: sparse.into_inner(),
         errors: run.errors(Vec::new()),
     };
-    write_summary(&dirs, &summary_name, &summary)?;
-    Ok(Report {
-        summary,
-        written: run.tally.written,
-        skipped: run.tally.skipped,
-        seconds: (),
-    })
+    run.report(&dirs, &summary_name, summary, ())
 }

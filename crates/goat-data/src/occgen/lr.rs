@@ -8,9 +8,9 @@ use std::time::Instant;
 use serde::Serialize;
 
 use super::{
-    check_outputs, elapsed_ns, params_hash, run_file_names, run_share, with_suffix, write_summary,
-    write_view, CheckRecord, Dirs, FrameCounts, FrameSource, GoatList, OutputFormats, Planned,
-    Report, Seconds, ViewFractions,
+    elapsed_ns, params_hash, run_file_names, with_suffix, write_view, CheckRecord, Dirs,
+    FrameCounts, FrameSource, GoatList, MirroredRun, OutputFormats, Planned, Report, Seconds,
+    ViewFractions,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::disparity::DisparityMap;
@@ -358,23 +358,19 @@ pub fn run_lr(
         .collect();
     let run_files = run_file_names("goat-occgen", share);
     let [list_name, summary_name] = &run_files;
-    check_outputs(&dirs, &planned, &run_files)?;
     let hash = match params_hash(&opts.check, &opts.outputs) {
         h if opts.vertical => crate::io::content_hash(&format!("{h}+vertical")),
         h => h,
     };
-    let journal = dirs.journal("lr", &hash, share, opts.overwrite)?;
-    let claims = super::claim_out(&dirs, "lr", share, &run_files)?;
     let timers = Timers::default();
-    let mut run = run_share(
+    let job = MirroredRun::new("lr", &hash, share, opts.overwrite, &run_files);
+    let mut run = job.run(
         &dirs,
-        (&journal, Some(&claims)),
-        share,
         (&pairs, &planned),
         &discovery_errors,
         progress,
         |p| process(&dirs.root, &dirs.out, p, opts, &timers),
-    );
+    )?;
     let fractions: Vec<[f64; 2]> = run.done().map(|(_, f)| *f).collect();
 
     // GOAT's list: `left.png right.png dispL.pfm dispR.pfm occL.npy occR.npy`, relative to the
@@ -416,15 +412,10 @@ pub fn run_lr(
         list_missing_images,
         list_refused: list.refused,
     };
-    write_summary(&dirs, summary_name, &summary)?;
-    Ok(Report {
-        summary,
-        written: run.tally.written,
-        skipped: run.tally.skipped,
-        seconds: Timings {
-            decode: secs(&timers.decode_ns),
-            check: secs(&timers.check_ns),
-            encode: secs(&timers.encode_ns),
-        },
-    })
+    let seconds = Timings {
+        decode: secs(&timers.decode_ns),
+        check: secs(&timers.check_ns),
+        encode: secs(&timers.encode_ns),
+    };
+    run.report(&dirs, summary_name, summary, seconds)
 }

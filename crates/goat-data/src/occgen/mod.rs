@@ -37,8 +37,8 @@ mod report;
 
 use job::JOURNAL_VERSION;
 pub(crate) use job::{
-    check_outputs, claim_out, claim_run_files, elapsed_ns, run_file_names, run_share, share_suffix,
-    write_summary, Dirs, Planned,
+    check_outputs, claim_run_files, elapsed_ns, run_file_names, run_share, share_suffix, Dirs,
+    MirroredRun, Planned,
 };
 pub use job::{params_hash, FrameSource, JOURNAL_DIR};
 pub(crate) use list::GoatList;

@@ -281,8 +281,10 @@ pub(super) fn merge_checked(
         }
     }
     stats.sort_by_key(|s| s.index);
+    // Why the directory gets no index.
+    let refuse = |why: String| Err(Error::config("shard", why).at(out));
     let Some(first) = stats.first() else {
-        return Err(Error::config("shard", format!("no {prefix}-*{STATS_SUFFIX} file")).at(out));
+        return refuse(format!("no {prefix}-*{STATS_SUFFIX} file"));
     };
     // The plan the directory records, when it records one (sets written before plan records
     // are judged by their first stats file).
@@ -295,14 +297,10 @@ pub(super) fn merge_checked(
         .iter()
         .find(|s| s.params != params || s.plan_shards != plan_shards)
     {
-        return Err(Error::config(
-            "shard",
-            format!(
-                "{} was written with other inputs or options than {against}",
-                s.shard
-            ),
-        )
-        .at(out));
+        return refuse(format!(
+            "{} was written with other inputs or options than {against}",
+            s.shard
+        ));
     }
     let have: std::collections::HashSet<usize> = stats.iter().map(|s| s.index).collect();
     let missing: Vec<String> = (0..plan_shards)
@@ -310,15 +308,11 @@ pub(super) fn merge_checked(
         .map(|i| format!("{prefix}-{i:06}"))
         .collect();
     if !missing.is_empty() {
-        return Err(Error::config(
-            "shard",
-            format!(
-                "{} of {plan_shards} shards are not complete: {}",
-                missing.len(),
-                missing.join(", ")
-            ),
-        )
-        .at(out));
+        let n = missing.len();
+        return refuse(format!(
+            "{n} of {plan_shards} shards are not complete: {}",
+            missing.join(", ")
+        ));
     }
     let algorithm = first.hash_algorithm;
     let problems: Vec<String> = stats
@@ -339,14 +333,10 @@ pub(super) fn merge_checked(
         })
         .collect();
     if !problems.is_empty() {
-        return Err(Error::config(
-            "shard",
-            format!(
-                "index.json not written: shards are not what their stats files record: {}",
-                problems.join("; ")
-            ),
-        )
-        .at(out));
+        return refuse(format!(
+            "index.json not written: shards are not what their stats files record: {}",
+            problems.join("; ")
+        ));
     }
     let index = Index {
         samples: stats

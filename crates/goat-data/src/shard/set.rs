@@ -285,12 +285,7 @@ fn open_lock(dir: &Path, prefix: &str, what: &str) -> Result<(PathBuf, File)> {
     if std::fs::symlink_metadata(&path).is_ok_and(|m| !m.is_file()) {
         return Err(Error::config("shard", "a lock file must be a regular file").at(&path));
     }
-    let file = std::fs::OpenOptions::new()
-        .create(true)
-        .truncate(false)
-        .write(true)
-        .open(&path)
-        .map_err(|e| Error::io(&path, e))?;
+    let file = crate::io::open_lock_file(&path)?;
     Ok((path, file))
 }
 
@@ -351,21 +346,16 @@ pub fn claim(out: &OutDir, prefix: &str, run: &PlanRecord, overwrite: bool) -> R
                 .at(dir))
             }
             Recorded::Other(what) => {
-                match set.try_lock() {
-                    Ok(()) => {}
-                    Err(std::fs::TryLockError::WouldBlock) => {
-                        return Err(Error::config(
-                            "shard",
-                            format!(
-                                "--overwrite cannot replace the shard set of another plan \
-                                 ({what}) while another goat-shards process works on it (lock \
-                                 {} is held)",
-                                set_path.display()
-                            ),
-                        )
-                        .at(dir))
-                    }
-                    Err(std::fs::TryLockError::Error(e)) => return Err(Error::io(&set_path, e)),
+                if !crate::io::try_lock(&set, &set_path)? {
+                    return Err(Error::config(
+                        "shard",
+                        format!(
+                            "--overwrite cannot replace the shard set of another plan ({what}) \
+                             while another goat-shards process works on it (lock {} is held)",
+                            set_path.display()
+                        ),
+                    )
+                    .at(dir));
                 }
                 remove_set(dir, prefix)?;
                 record(out)?;

@@ -42,6 +42,25 @@ struct TartanAirCams {
     depth: (&'static str, DispEncoding),
 }
 
+/// TartanAir: `ENV/{Easy,Hard}/PNNN/image_left/NNNNNN_left.png`.
+const TARTANAIR: TartanAirCams = TartanAirCams {
+    dataset: "tartanair",
+    cams: ("left", "right"),
+    splits: &["Easy", "Hard"],
+    depth: ("npy", DispEncoding::DepthNpy),
+};
+
+/// TartanAir V2: `ENV/Data_{easy,hard}/PNNN/image_lcam_front/NNNNNN_lcam_front.png`. Only the
+/// front cameras are taken as a pair: the two camera sets are side by side along the rig's x
+/// axis, so for the cameras facing left or right the baseline runs along the view
+/// (`docs/dataset-families.md`, TartanAir V2).
+const TARTANAIR_V2: TartanAirCams = TartanAirCams {
+    dataset: "tartanair2",
+    cams: ("lcam_front", "rcam_front"),
+    splits: &["Data_easy", "Data_hard"],
+    depth: ("png", DispEncoding::DepthPngF32),
+};
+
 /// The name of `p`'s directory.
 fn dir_name(p: &Path) -> &str {
     p.parent()
@@ -77,10 +96,10 @@ impl Scanner<'_> {
             return self.sintel(rel, grand);
         }
         if pdir == "image_left" && file.ends_with("_left.png") {
-            return self.tartanair(rel, file);
+            return self.tartanair_pair(rel, file, &TARTANAIR);
         }
         if pdir == "image_lcam_front" && file.ends_with("_lcam_front.png") {
-            return self.tartanair2(rel, file);
+            return self.tartanair_pair(rel, file, &TARTANAIR_V2);
         }
         if pdir == "Camera_0" && file.starts_with("rgb_") {
             return self.vkitti2(rel, file);
@@ -236,31 +255,6 @@ impl Scanner<'_> {
         e.disp_format = Some(DispEncoding::Png16);
         e.disp_scale = Some(100.0);
         Some(e)
-    }
-
-    /// TartanAir: `ENV/{Easy,Hard}/PNNN/image_left/NNNNNN_left.png`.
-    fn tartanair(&self, rel: &Path, file: &str) -> Option<Entry> {
-        let v1 = TartanAirCams {
-            dataset: "tartanair",
-            cams: ("left", "right"),
-            splits: &["Easy", "Hard"],
-            depth: ("npy", DispEncoding::DepthNpy),
-        };
-        self.tartanair_pair(rel, file, &v1)
-    }
-
-    /// TartanAir V2: `ENV/Data_{easy,hard}/PNNN/image_lcam_front/NNNNNN_lcam_front.png`. Only
-    /// the front cameras are taken as a pair: the two camera sets are side by side along the
-    /// rig's x axis, so for the cameras facing left or right the baseline runs along the view
-    /// (`docs/dataset-families.md`, TartanAir V2).
-    fn tartanair2(&self, rel: &Path, file: &str) -> Option<Entry> {
-        let v2 = TartanAirCams {
-            dataset: "tartanair2",
-            cams: ("lcam_front", "rcam_front"),
-            splits: &["Data_easy", "Data_hard"],
-            depth: ("png", DispEncoding::DepthPngF32),
-        };
-        self.tartanair_pair(rel, file, &v2)
     }
 
     /// A TartanAir pair: `image_{L}/NNNNNN_{L}.png` with `image_{R}/NNNNNN_{R}.png`, depth

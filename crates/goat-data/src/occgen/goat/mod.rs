@@ -26,8 +26,8 @@ use serde::{Deserialize, Serialize};
 
 use super::flip::Agreement;
 use super::{
-    check_outputs, params_hash, run_share, share_suffix, write_summary, CheckRecord, Dirs,
-    FractionStats, FrameCounts, GoatList, OutputFormats, Planned, Report,
+    check_outputs, params_hash, run_share, share_suffix, CheckRecord, Dirs, FractionStats,
+    FrameCounts, GoatList, OutputFormats, Planned, Report,
 };
 use crate::batch::{Progress, WorkerShare};
 use crate::error::{Error, Result};
@@ -482,13 +482,7 @@ pub fn run_goat(
         lists: written_lists,
         errors: run.errors(more),
     };
-    write_summary(&dirs, &summary_name, &summary)?;
-    Ok(Report {
-        summary,
-        written: run.tally.written,
-        skipped: run.tally.skipped,
-        seconds: (),
-    })
+    run.report(&dirs, &summary_name, summary, ())
 }
 
 /// `--prefix` (or the dataset's default), refused unless a plain relative directory name
