@@ -191,24 +191,24 @@ impl Dataset {
         let data = s.data;
         d.set_item("img_left", rgb_array(py, data.left)?)?;
         d.set_item("img_right", rgb_array(py, data.right)?)?;
-        if let Some(m) = data.disp_left {
+        if let Some(m) = data.truth.disp_left {
             d.set_item("valid", mask_array(py, &m.validity())?)?;
             d.set_item("gt_disp", map_array(py, m, invalid)?)?;
         }
-        if let Some(m) = data.disp_right {
+        if let Some(m) = data.truth.disp_right {
             d.set_item("valid_right", mask_array(py, &m.validity())?)?;
             d.set_item("disp_right", map_array(py, m, invalid)?)?;
         }
-        if let Some(m) = &data.occ_left {
+        if let Some(m) = &data.truth.occ_left {
             d.set_item("occu_left", mask_array(py, m)?)?;
         }
-        if let Some(m) = &data.occ_right {
+        if let Some(m) = &data.truth.occ_right {
             d.set_item("occu_right", mask_array(py, m)?)?;
         }
         // The pseudo masks' confidences: float32 px, NaN where undefined.
         for (k, m) in [
-            ("lr_error_left", data.lr_error_left),
-            ("lr_error_right", data.lr_error_right),
+            ("lr_error_left", data.truth.lr_error_left),
+            ("lr_error_right", data.truth.lr_error_right),
         ] {
             if let Some(m) = m {
                 d.set_item(k, map_array(py, m, "nan")?)?;

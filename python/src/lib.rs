@@ -554,10 +554,10 @@ impl Augment {
                 .transpose()
         };
         let mut s = StereoSample::new(img("left")?, img("right")?).map_err(py_err)?;
-        s.disp_left = disp("disp")?;
-        s.disp_right = disp("disp_right")?;
-        s.occ_left = mask("occ")?;
-        s.occ_right = mask("occ_right")?;
+        s.truth.disp_left = disp("disp")?;
+        s.truth.disp_right = disp("disp_right")?;
+        s.truth.occ_left = mask("occ")?;
+        s.truth.occ_right = mask("occ_right")?;
         let (pipeline, seed) = (&self.pipeline, self.seed);
         let (out, log) = py
             .detach(|| pipeline.apply_owned(s, seed, key))
@@ -565,16 +565,16 @@ impl Augment {
         let d = PyDict::new(py);
         d.set_item("left", rgb_array(py, out.left)?)?;
         d.set_item("right", rgb_array(py, out.right)?)?;
-        if let Some(m) = out.disp_left {
+        if let Some(m) = out.truth.disp_left {
             d.set_item("disp", map_array(py, m, "nan")?)?;
         }
-        if let Some(m) = out.disp_right {
+        if let Some(m) = out.truth.disp_right {
             d.set_item("disp_right", map_array(py, m, "nan")?)?;
         }
-        if let Some(m) = &out.occ_left {
+        if let Some(m) = &out.truth.occ_left {
             d.set_item("occ", mask_array(py, m)?)?;
         }
-        if let Some(m) = &out.occ_right {
+        if let Some(m) = &out.truth.occ_right {
             d.set_item("occ_right", mask_array(py, m)?)?;
         }
         Ok((d, serde_json::Value::Array(log).to_string()))

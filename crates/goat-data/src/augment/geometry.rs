@@ -11,10 +11,10 @@ impl StereoSample {
     /// op moves as one.
     fn maps_mut(&mut self) -> impl Iterator<Item = &mut DisparityMap> {
         [
-            &mut self.disp_left,
-            &mut self.disp_right,
-            &mut self.lr_error_left,
-            &mut self.lr_error_right,
+            &mut self.truth.disp_left,
+            &mut self.truth.disp_right,
+            &mut self.truth.lr_error_left,
+            &mut self.truth.lr_error_right,
         ]
         .into_iter()
         .flatten()
@@ -81,7 +81,10 @@ pub fn vertical_flip(s: &mut StereoSample) {
     for d in s.maps_mut() {
         *d = map_disp(d, flip_rows);
     }
-    for m in [&mut s.occ_left, &mut s.occ_right].into_iter().flatten() {
+    for m in [&mut s.truth.occ_left, &mut s.truth.occ_right]
+        .into_iter()
+        .flatten()
+    {
         *m = map_mask(m, flip_rows);
     }
 }
@@ -93,7 +96,10 @@ pub fn crop(s: &mut StereoSample, x0: usize, y0: usize, cw: usize, ch: usize) {
     for d in s.maps_mut() {
         *d = map_disp(d, |v, w, _| crop_rows(v, w, x0, y0, cw, ch));
     }
-    for m in [&mut s.occ_left, &mut s.occ_right].into_iter().flatten() {
+    for m in [&mut s.truth.occ_left, &mut s.truth.occ_right]
+        .into_iter()
+        .flatten()
+    {
         *m = map_mask(m, |v, w, _| crop_rows(v, w, x0, y0, cw, ch));
     }
 }
@@ -104,13 +110,16 @@ pub fn swap_flip(s: &mut StereoSample) {
     std::mem::swap(&mut s.left, &mut s.right);
     ::image::imageops::flip_horizontal_in_place(&mut s.left);
     ::image::imageops::flip_horizontal_in_place(&mut s.right);
-    std::mem::swap(&mut s.disp_left, &mut s.disp_right);
-    std::mem::swap(&mut s.occ_left, &mut s.occ_right);
-    std::mem::swap(&mut s.lr_error_left, &mut s.lr_error_right);
+    std::mem::swap(&mut s.truth.disp_left, &mut s.truth.disp_right);
+    std::mem::swap(&mut s.truth.occ_left, &mut s.truth.occ_right);
+    std::mem::swap(&mut s.truth.lr_error_left, &mut s.truth.lr_error_right);
     for d in s.maps_mut() {
         *d = map_disp(d, flip_cols);
     }
-    for m in [&mut s.occ_left, &mut s.occ_right].into_iter().flatten() {
+    for m in [&mut s.truth.occ_left, &mut s.truth.occ_right]
+        .into_iter()
+        .flatten()
+    {
         *m = map_mask(m, flip_cols);
     }
 }

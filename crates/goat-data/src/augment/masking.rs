@@ -48,7 +48,7 @@ pub fn mask_right(s: &mut StereoSample, rects: &[MaskRect], update_occlusion: bo
         }
     }
     let mut newly = 0;
-    if let (true, Some(d), Some(occ)) = (update_occlusion, &s.disp_left, &s.occ_left) {
+    if let (true, Some(d), Some(occ)) = (update_occlusion, &s.truth.disp_left, &s.truth.occ_left) {
         let (w, h) = (d.width(), d.height());
         let mut data = occ.data().to_vec();
         // Only rows a rectangle covers can change.
@@ -66,7 +66,7 @@ pub fn mask_right(s: &mut StereoSample, rects: &[MaskRect], update_occlusion: bo
                 }
             }
         }
-        s.occ_left = Some(crate::Mask::new(w, h, data).expect("same size"));
+        s.truth.occ_left = Some(crate::Mask::new(w, h, data).expect("same size"));
     }
     newly
 }

@@ -32,13 +32,21 @@ use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
 use crate::rng::{derive_seed, Rng};
 
-/// One stereo training sample.
+/// One stereo training sample: the two images and their ground truth.
 #[derive(Debug, Clone, PartialEq)]
 pub struct StereoSample {
     /// Left image.
     pub left: RgbImage,
     /// Right image.
     pub right: RgbImage,
+    /// The maps of the two views, each when known.
+    pub truth: GroundTruth,
+}
+
+/// A sample's ground-truth maps, each when known: what a dataset's files give (or a check
+/// computes) and augmentation moves with the images.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct GroundTruth {
     /// Left-view disparity, when known.
     pub disp_left: Option<DisparityMap>,
     /// Right-view disparity, when known.
@@ -60,12 +68,7 @@ impl StereoSample {
         let s = Self {
             left,
             right,
-            disp_left: None,
-            disp_right: None,
-            occ_left: None,
-            occ_right: None,
-            lr_error_left: None,
-            lr_error_right: None,
+            truth: GroundTruth::default(),
         };
         s.check()?;
         Ok(s)
@@ -84,18 +87,18 @@ impl StereoSample {
             (self.right.width() as usize, self.right.height() as usize),
         )];
         for (n, d) in [
-            ("left disparity", &self.disp_left),
-            ("right disparity", &self.disp_right),
-            ("left lr_error", &self.lr_error_left),
-            ("right lr_error", &self.lr_error_right),
+            ("left disparity", &self.truth.disp_left),
+            ("right disparity", &self.truth.disp_right),
+            ("left lr_error", &self.truth.lr_error_left),
+            ("right lr_error", &self.truth.lr_error_right),
         ] {
             if let Some(d) = d {
                 sizes.push((n, (d.width(), d.height())));
             }
         }
         for (n, m) in [
-            ("left occlusion", &self.occ_left),
-            ("right occlusion", &self.occ_right),
+            ("left occlusion", &self.truth.occ_left),
+            ("right occlusion", &self.truth.occ_right),
         ] {
             if let Some(m) = m {
                 sizes.push((n, (m.width(), m.height())));
@@ -119,15 +122,17 @@ impl StereoSample {
 impl From<crate::synth::Rendered> for StereoSample {
     /// A goat-synth scene as a sample, with its exact disparities and occlusion masks.
     fn from(r: crate::synth::Rendered) -> Self {
-        Self {
+        let truth = GroundTruth {
             occ_left: Some(r.labels_left.occlusion_mask()),
             occ_right: Some(r.labels_right.occlusion_mask()),
-            left: r.left,
-            right: r.right,
             disp_left: Some(r.disp_left),
             disp_right: Some(r.disp_right),
-            lr_error_left: None,
-            lr_error_right: None,
+            ..GroundTruth::default()
+        };
+        Self {
+            left: r.left,
+            right: r.right,
+            truth,
         }
     }
 }
@@ -546,7 +551,7 @@ fn apply_op(op: &Op, s: &mut StereoSample, rng: &mut Rng) -> Result<Value> {
             if !applies(rng, prob) {
                 return Ok(json!({"op": "swap_flip", "applied": false}));
             }
-            if s.disp_left.is_some() && s.disp_right.is_none() {
+            if s.truth.disp_left.is_some() && s.truth.disp_right.is_none() {
                 return Ok(
                     json!({"op": "swap_flip", "applied": false, "reason": "no right-view disparity"}),
                 );

@@ -84,12 +84,12 @@ fn load(
         formats::read_rgb8(&right, &l)?,
     )?;
     let read = |p: &PathBuf| formats::read_disparity(p, opts).map(|(d, _)| d);
-    s.disp_left = disp.as_ref().map(read).transpose()?;
-    s.disp_right = disp_right.as_ref().map(read).transpose()?;
-    if let (Some(dl), Some(dr)) = (&s.disp_left, &s.disp_right) {
+    s.truth.disp_left = disp.as_ref().map(read).transpose()?;
+    s.truth.disp_right = disp_right.as_ref().map(read).transpose()?;
+    if let (Some(dl), Some(dr)) = (&s.truth.disp_left, &s.truth.disp_right) {
         let (ll, lr) = Convention::Middlebury.check().run(dl, dr)?;
-        s.occ_left = Some(ll.occlusion_mask());
-        s.occ_right = Some(lr.occlusion_mask());
+        s.truth.occ_left = Some(ll.occlusion_mask());
+        s.truth.occ_right = Some(lr.occlusion_mask());
     }
     s.check().map_err(|e| e.at(&left))?;
     let sources = [Some(left), Some(right), disp, disp_right]
@@ -382,10 +382,10 @@ pub fn write_preview(
                 };
                 save("left", &s.left)?;
                 save("right", &s.right)?;
-                if let Some(d) = &s.disp_left {
+                if let Some(d) = &s.truth.disp_left {
                     save("disparity", &colorize(d, None))?;
                 }
-                if let Some(o) = &s.occ_left {
+                if let Some(o) = &s.truth.occ_left {
                     save("occlusion", &overlay(&s.left, o))?;
                 }
                 let tw = 240u32;

@@ -57,11 +57,11 @@ fn confidences_move_with_their_views() {
     // Each view's lr_error made equal to its disparity: every geometric op must keep them
     // equal (moved, swapped and mirrored together, never resampled).
     let mut s = synth_sample(2);
-    s.lr_error_left = s.disp_left.clone();
-    s.lr_error_right = s.disp_right.clone();
+    s.truth.lr_error_left = s.truth.disp_left.clone();
+    s.truth.lr_error_right = s.truth.disp_right.clone();
     let check = |t: &StereoSample, what: &str| {
-        assert_eq!(t.lr_error_left, t.disp_left, "{what}: left");
-        assert_eq!(t.lr_error_right, t.disp_right, "{what}: right");
+        assert_eq!(t.truth.lr_error_left, t.truth.disp_left, "{what}: left");
+        assert_eq!(t.truth.lr_error_right, t.truth.disp_right, "{what}: right");
         t.check().unwrap();
     };
     vertical_flip(&mut s);
@@ -73,10 +73,10 @@ fn confidences_move_with_their_views() {
     assert_eq!(s.size(), (20, 16));
     // A different right confidence stays the right view's through the swap.
     let mut t = synth_sample(3);
-    t.lr_error_left = t.disp_left.clone();
-    t.lr_error_right = None;
+    t.truth.lr_error_left = t.truth.disp_left.clone();
+    t.truth.lr_error_right = None;
     swap_flip(&mut t);
-    assert!(t.lr_error_left.is_none() && t.lr_error_right.is_some());
+    assert!(t.truth.lr_error_left.is_none() && t.truth.lr_error_right.is_some());
 }
 
 #[test]
@@ -87,7 +87,7 @@ fn swap_flip_keeps_left_right_consistency() {
     let mut t = s.clone();
     swap_flip(&mut t);
     let labels = |s: &StereoSample| {
-        let (l, r) = (s.disp_left.as_ref(), s.disp_right.as_ref());
+        let (l, r) = (s.truth.disp_left.as_ref(), s.truth.disp_right.as_ref());
         let check = Convention::Middlebury.check();
         check.run(l.unwrap(), r.unwrap()).unwrap()
     };
@@ -199,9 +199,12 @@ fn masking_updates_occlusion_exactly() {
     ];
     let mut t = s.clone();
     let newly = mask_right(&mut t, &rects, true);
-    let d = s.disp_left.as_ref().unwrap();
+    let d = s.truth.disp_left.as_ref().unwrap();
     let (w, h) = s.size();
-    let (before, after) = (s.occ_left.as_ref().unwrap(), t.occ_left.as_ref().unwrap());
+    let (before, after) = (
+        s.truth.occ_left.as_ref().unwrap(),
+        t.truth.occ_left.as_ref().unwrap(),
+    );
     let mut expected_new = 0;
     for y in 0..h {
         for x in 0..w {
@@ -225,7 +228,7 @@ fn masking_updates_occlusion_exactly() {
     assert_eq!(t.left, s.left);
     let mut u = s.clone();
     assert_eq!(mask_right(&mut u, &rects, false), 0);
-    assert_eq!(u.occ_left, s.occ_left);
+    assert_eq!(u.truth.occ_left, s.truth.occ_left);
     let _ = Label::Visible;
 }
 
@@ -250,22 +253,22 @@ fn same_seed_same_bytes_other_key_other_draws() {
 #[test]
 fn sparse_disparity_is_never_interpolated() {
     let mut s = synth_sample(8);
-    let sparse = sparsify_like_lidar(s.disp_left.as_ref().unwrap(), 3);
+    let sparse = sparsify_like_lidar(s.truth.disp_left.as_ref().unwrap(), 3);
     let values: std::collections::HashSet<u32> = sparse
         .data()
         .iter()
         .filter(|v| v.is_finite())
         .map(|v| v.to_bits())
         .collect();
-    s.disp_left = Some(sparse.clone());
-    s.disp_right = None;
-    s.occ_right = None;
+    s.truth.disp_left = Some(sparse.clone());
+    s.truth.disp_right = None;
+    s.truth.occ_right = None;
     let mut p = goat_pipeline();
     p.ops.retain(|o| !matches!(o, Op::RandomCrop { .. }));
     p.ops.push(Op::RandomCrop { size: [100, 160] });
     for k in 0..20 {
         let (out, _) = p.apply(&s, 1, &format!("k{k}")).unwrap();
-        let d = out.disp_left.unwrap();
+        let d = out.truth.disp_left.unwrap();
         assert!(d
             .data()
             .iter()

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::augment::{Op, Pipeline, StereoSample};
+use crate::augment::{GroundTruth, Op, Pipeline, StereoSample};
 use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
 use crate::formats;
@@ -167,19 +167,9 @@ pub struct Sample {
 /// A sample's ground truth as read from its files, or computed.
 #[derive(Debug, Default)]
 pub struct Truth {
-    /// Left-view disparity.
-    pub disp_left: Option<DisparityMap>,
-    /// Right-view disparity.
-    pub disp_right: Option<DisparityMap>,
-    /// Left occlusion mask.
-    pub occ_left: Option<Mask>,
-    /// Right occlusion mask.
-    pub occ_right: Option<Mask>,
-    /// The left mask's confidence (its pseudo labels' left-right disagreement in pixels, not
-    /// finite where undefined), read with masks that came from the entry's files.
-    pub lr_error_left: Option<DisparityMap>,
-    /// The right mask's confidence.
-    pub lr_error_right: Option<DisparityMap>,
+    /// The maps; a mask's confidence (`lr_error_*`) is read only with masks that came from the
+    /// entry's files.
+    pub maps: GroundTruth,
     /// Where the masks came from.
     pub source: Option<OcclusionSource>,
     /// The convention of the masks, where the entry or the check says.
@@ -195,12 +185,7 @@ impl Truth {
         left_path: &Path,
     ) -> Result<StereoSample> {
         let mut s = StereoSample::new(left, right).map_err(|err| err.at(left_path))?;
-        s.disp_left = self.disp_left;
-        s.disp_right = self.disp_right;
-        s.occ_left = self.occ_left;
-        s.occ_right = self.occ_right;
-        s.lr_error_left = self.lr_error_left;
-        s.lr_error_right = self.lr_error_right;
+        s.truth = self.maps;
         s.check().map_err(|err| err.at(left_path))?;
         Ok(s)
     }
@@ -303,28 +288,26 @@ pub fn read_truth(
             ))
         })
     };
-    let mut t = Truth {
-        disp_left: disp(&e.disp_left, "left disparity")?,
-        disp_right: disp(&e.disp_right, "right disparity")?,
-        ..Truth::default()
-    };
+    let mut t = Truth::default();
+    t.maps.disp_left = disp(&e.disp_left, "left disparity")?;
+    t.maps.disp_right = disp(&e.disp_right, "right disparity")?;
     let files = matches!(
         rule,
         OcclusionRule::Auto | OcclusionRule::Files | OcclusionRule::FilesOrCheck(_)
     );
     if files {
-        t.occ_left = mask(&e.occ_left, "left occlusion mask")?;
-        t.occ_right = mask(&e.occ_right, "right occlusion mask")?;
+        t.maps.occ_left = mask(&e.occ_left, "left occlusion mask")?;
+        t.maps.occ_right = mask(&e.occ_right, "right occlusion mask")?;
         // A mask file of either view is the entry's word: never replaced by a computed one.
-        let any = t.occ_left.is_some() || t.occ_right.is_some();
+        let any = t.maps.occ_left.is_some() || t.maps.occ_right.is_some();
         if any || (rule == OcclusionRule::Files && e.nocc_left.is_none()) {
             t.source = Some(if any {
                 // Each view's confidence with that view's mask only.
-                if t.occ_left.is_some() {
-                    t.lr_error_left = confidence(&e.lr_error_left, "left lr_error")?;
+                if t.maps.occ_left.is_some() {
+                    t.maps.lr_error_left = confidence(&e.lr_error_left, "left lr_error")?;
                 }
-                if t.occ_right.is_some() {
-                    t.lr_error_right = confidence(&e.lr_error_right, "right lr_error")?;
+                if t.maps.occ_right.is_some() {
+                    t.maps.lr_error_right = confidence(&e.lr_error_right, "right lr_error")?;
                 }
                 OcclusionSource::Files
             } else {
@@ -340,10 +323,10 @@ pub fn read_truth(
         OcclusionRule::Check(c) | OcclusionRule::FilesOrCheck(c) => Some(c),
         _ => None,
     };
-    if let (Some(c), Some(l), Some(r)) = (check, &t.disp_left, &t.disp_right) {
+    if let (Some(c), Some(l), Some(r)) = (check, &t.maps.disp_left, &t.maps.disp_right) {
         let (ll, lr) = c.check().run(l, r).map_err(|err| err.at(&at()))?;
-        t.occ_left = Some(ll.occlusion_mask());
-        t.occ_right = Some(lr.occlusion_mask());
+        t.maps.occ_left = Some(ll.occlusion_mask());
+        t.maps.occ_right = Some(lr.occlusion_mask());
         t.source = Some(OcclusionSource::Check(c));
         t.convention = Some(c);
         return Ok(t);
@@ -356,7 +339,7 @@ pub fn read_truth(
         let dims = |l: &LabelMap| (l.width(), l.height());
         if let Some(labels) = read_map(place("nocc mask"), &e.nocc_left, decode, dims, |_| Ok(()))?
         {
-            t.occ_left = Some(labels.occlusion_mask());
+            t.maps.occ_left = Some(labels.occlusion_mask());
             t.source = Some(OcclusionSource::Files);
             t.convention = Some(Convention::Middlebury);
             return Ok(t);
@@ -365,20 +348,21 @@ pub fn read_truth(
     let left_only_applies = match rule {
         OcclusionRule::LeftOnly => true,
         OcclusionRule::Auto => t
+            .maps
             .disp_left
             .as_ref()
             .is_some_and(|l| left_only.check_density(l).is_ok()),
         _ => false,
     };
     if left_only_applies {
-        let l = t.disp_left.as_ref().ok_or_else(|| {
+        let l = t.maps.disp_left.as_ref().ok_or_else(|| {
             Error::config(
                 "occlusion",
                 "the left-only rule needs a left disparity; the entry has none",
             )
             .at(&root.path().join(&e.left))
         })?;
-        t.occ_left = Some(
+        t.maps.occ_left = Some(
             left_only
                 .run(l)
                 .map_err(|err| err.at(&at()))?
@@ -554,17 +538,20 @@ mod tests {
             read(e.disp_right.as_ref().unwrap()),
         );
         let (ll, _) = Convention::Sttr.check().run(&l, &r).unwrap();
-        assert_eq!(s.data.occ_left.as_ref().unwrap(), &ll.occlusion_mask());
+        assert_eq!(
+            s.data.truth.occ_left.as_ref().unwrap(),
+            &ll.occlusion_mask()
+        );
         // Without the right view: the left-only rule on the dense left map.
         let mut one = e.clone();
         one.disp_right = None;
         let s1 = read_sample(&root, &one, 0, &SampleOptions::default()).unwrap();
         assert_eq!(s1.occlusion, OcclusionSource::LeftOnly);
         assert_eq!(
-            s1.data.occ_left.unwrap(),
+            s1.data.truth.occ_left.unwrap(),
             LeftOnly::default().run(&l).unwrap().occlusion_mask()
         );
-        assert!(s1.data.occ_right.is_none());
+        assert!(s1.data.truth.occ_right.is_none());
         // Asked for none.
         let none = SampleOptions {
             occlusion: OcclusionRule::None,
@@ -572,7 +559,7 @@ mod tests {
         };
         let s2 = read_sample(&root, e, 0, &none).unwrap();
         assert_eq!(s2.occlusion, OcclusionSource::None);
-        assert!(s2.data.occ_left.is_none());
+        assert!(s2.data.truth.occ_left.is_none());
         // A right mask file alone is taken as it is, not replaced by the check of both views.
         let mask = dir.path().join("right_occ.npy");
         let occ = crate::Mask::new(l.width(), l.height(), vec![true; l.width() * l.height()]);
@@ -581,8 +568,8 @@ mod tests {
         right_only.occ_right = Some("right_occ.npy".into());
         let s3 = read_sample(&root, &right_only, 0, &SampleOptions::default()).unwrap();
         assert_eq!(s3.occlusion, OcclusionSource::Files);
-        assert!(s3.data.occ_right.unwrap().data().iter().all(|&o| o));
-        assert!(s3.data.occ_left.is_none());
+        assert!(s3.data.truth.occ_right.unwrap().data().iter().all(|&o| o));
+        assert!(s3.data.truth.occ_left.is_none());
     }
 
     #[test]
@@ -618,7 +605,7 @@ mod tests {
         let e = &entries[0];
         let auto = read_sample(&root, e, 0, &SampleOptions::default()).unwrap();
         assert_eq!(auto.occlusion, OcclusionSource::None);
-        assert!(auto.data.occ_left.is_none() && auto.data.disp_left.is_some());
+        assert!(auto.data.truth.occ_left.is_none() && auto.data.truth.disp_left.is_some());
         let opts = SampleOptions {
             occlusion: OcclusionRule::LeftOnly,
             ..Default::default()

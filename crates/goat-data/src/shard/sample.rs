@@ -93,12 +93,7 @@ pub(super) fn build_sample(
             let size = s.size();
             let (lp, rp) = (enc(&s.left)?, enc(&s.right)?);
             let truth = Truth {
-                disp_left: s.disp_left,
-                disp_right: s.disp_right,
-                occ_left: s.occ_left,
-                occ_right: s.occ_right,
-                lr_error_left: s.lr_error_left,
-                lr_error_right: s.lr_error_right,
+                maps: s.truth,
                 convention,
                 ..Truth::default()
             };
@@ -126,12 +121,12 @@ pub(super) fn build_sample(
         (
             "lr_error_left",
             &e.lr_error_left,
-            truth.lr_error_left.is_some(),
+            truth.maps.lr_error_left.is_some(),
         ),
         (
             "lr_error_right",
             &e.lr_error_right,
-            truth.lr_error_right.is_some(),
+            truth.maps.lr_error_right.is_some(),
         ),
     ] {
         if let (Some(p), true) = (p, read) {
@@ -154,7 +149,7 @@ fn members(
         (LEFT.name.to_string(), left_png),
         (RIGHT.name.to_string(), right_png),
     ];
-    if let Some(d) = &truth.disp_left {
+    if let Some(d) = &truth.maps.disp_left {
         Error::check_sizes(
             "shard",
             ("disparity", (d.width(), d.height())),
@@ -170,22 +165,22 @@ fn members(
     let same = |what: &str, got: (usize, usize)| {
         Error::check_sizes("shard", (what, got), ("the image", size))
     };
-    if let Some(d) = &truth.disp_right {
+    if let Some(d) = &truth.maps.disp_right {
         same("right disparity", (d.width(), d.height()))?;
         members.push((DISP_RIGHT.name.into(), npy_disp(d)?.0));
     }
-    if let Some(m) = &truth.occ_left {
+    if let Some(m) = &truth.maps.occ_left {
         same("left occlusion mask", (m.width(), m.height()))?;
         members.push((OCC.name.into(), npy::encode_mask(m)?));
     }
-    if let Some(m) = &truth.occ_right {
+    if let Some(m) = &truth.maps.occ_right {
         same("right occlusion mask", (m.width(), m.height()))?;
         members.push((OCC_RIGHT.name.into(), npy::encode_mask(m)?));
     }
     // The masks' confidences: float32, NaN where undefined.
     for (d, member) in [
-        (&truth.lr_error_left, &LR_ERROR),
-        (&truth.lr_error_right, &LR_ERROR_RIGHT),
+        (&truth.maps.lr_error_left, &LR_ERROR),
+        (&truth.maps.lr_error_right, &LR_ERROR_RIGHT),
     ] {
         if let Some(d) = d {
             same("lr_error", (d.width(), d.height()))?;
@@ -200,7 +195,10 @@ fn members(
         JSON.name.into(),
         serde_json::to_vec(meta).expect("serialisable"),
     ));
-    for d in [truth.disp_left, truth.disp_right].into_iter().flatten() {
+    for d in [truth.maps.disp_left, truth.maps.disp_right]
+        .into_iter()
+        .flatten()
+    {
         crate::io::recycle(d.into_data());
     }
     Ok(members)

@@ -253,7 +253,7 @@ fn frame_stats(truth: Option<&crate::loader::Truth>, acc: &mut FamilyAcc) -> Fra
         return FrameStats::default();
     };
     let mut s = FrameStats::default();
-    if let Some(d) = &t.disp_left {
+    if let Some(d) = &t.maps.disp_left {
         let n = d.data().len().max(1);
         let mut valid = 0usize;
         for &v in d.data() {
@@ -266,7 +266,7 @@ fn frame_stats(truth: Option<&crate::loader::Truth>, acc: &mut FamilyAcc) -> Fra
         acc.valid[fraction_bin(f)] += 1;
         s.valid = Some(f);
     }
-    match (&t.occ_left, t.source) {
+    match (&t.maps.occ_left, t.source) {
         (Some(m), Some(src)) => {
             let f = m.count() as f64 / m.data().len().max(1) as f64;
             acc.occluded[fraction_bin(f)] += 1;
@@ -366,7 +366,7 @@ fn pictures(
     let small = thumb(&left, w, FilterType::Triangle);
     drop(left);
     let disp = match truth {
-        Ok(t) => match &t.disp_left {
+        Ok(t) => match &t.maps.disp_left {
             Some(d) => {
                 data_uri(&disparity_thumb(d, w), false).ok_or_else(|| "cannot encode".to_string())
             }
@@ -375,7 +375,7 @@ fn pictures(
         Err(err) => Err(err.message().to_string()),
     };
     let overlay = match truth {
-        Ok(t) => match &t.occ_left {
+        Ok(t) => match &t.maps.occ_left {
             Some(m) => Ok(overlay(&small, m)),
             None => Err("no occlusion mask".into()),
         },
