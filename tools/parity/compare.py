@@ -357,7 +357,7 @@ def compare_config(cfg: dict, dump: str, work: str, goat_data, tv_datasets) -> d
             tvv, rule = tv_rule(z["disparity"], z["valid"] if "valid" in z.files else None)
             ent["tv_valid_rule"] = rule
             ent["disp"] = disp_compare(o["gt_disp"], ov, z["disparity"], tvv, KNOWN_SCALE.get(cls))
-            ent["tv_dtype"] = s.get("disparity_returned_dtype")
+            ent["tv_dtype"] = s.get("disparity_returned_dtype", s.get("disparity_dtype"))  # older dumps
             ent["tv_float32_cast_exact"] = s.get("disparity_float32_cast_exact")
         if "disp" in ent and "max_abs" in ent["disp"]:
             ent["extra"] = class_extra(cls, o, z, rec, s, tree_root)

@@ -14,13 +14,16 @@
 //! - [`OcclusionScores`]: precision, recall and IoU of the occluded class, IoU of both classes,
 //!   their mean, and STTR's pooled formula; pixels without ground truth are always excluded.
 
-/// `impl AddAssign` for counts that pool over frames as the devkits pool them: every named field
-/// adds up (`sums_fields!(KittiD1 { bg, fg })`).
+/// `impl AddAssign` for counts that pool over frames as the devkits pool them: every field adds
+/// up (`sums_fields!(Counts { errors, pixels })`). The fields are destructured without `..`, so
+/// a field added to the struct and not to the list fails to compile instead of being dropped
+/// from the sums.
 macro_rules! sums_fields {
-    ($t:ty { $($f:ident),+ $(,)? }) => {
+    ($t:ident { $($f:ident),+ $(,)? }) => {
         impl std::ops::AddAssign for $t {
             fn add_assign(&mut self, o: $t) {
-                $(self.$f += o.$f;)+
+                let $t { $($f),+ } = o;
+                $(self.$f += $f;)+
             }
         }
     };
