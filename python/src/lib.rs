@@ -263,13 +263,22 @@ fn check_of(
     Ok(check)
 }
 
-/// Labels of both views by the left-right check.
+/// Labels of both views by the left-right check. C-contiguous arrays of one shape are read in
+/// place (no copies into maps: a fifth of the call's time on a 960x540 pair); others are
+/// copied first. The GIL is released during the check, as everywhere here: another thread
+/// must not write to the arrays meanwhile.
 fn check_labels(
     py: Python<'_>,
     dl: &Disp<'_>,
     dr: &Disp<'_>,
     check: &goat_data::LrCheck,
 ) -> PyRes<(goat_data::LabelMap, goat_data::LabelMap)> {
+    if let (Ok(l), Ok(r)) = (dl.as_slice(), dr.as_slice()) {
+        if dl.shape() == dr.shape() {
+            let size = (dl.shape()[1], dl.shape()[0]);
+            return py.detach(|| check.run_rows(l, r, size)).map_err(py_err);
+        }
+    }
     let (l, r) = (to_map(dl)?, to_map(dr)?);
     py.detach(|| check.run(&l, &r)).map_err(py_err)
 }

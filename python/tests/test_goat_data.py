@@ -133,6 +133,25 @@ def test_occlusion_is_bit_exact_with_goat_occgen(synth, tmp_path):
     assert n == 6
 
 
+def test_occlusion_reads_strided_and_fortran_arrays_as_contiguous_ones():
+    # C-contiguous arrays are read in place, others copied first: the labels are the same.
+    rng = np.random.default_rng(5)
+    dl, dr = ((rng.random((12, 30)) * 8).astype(np.float32) for _ in range(2))
+    dl[rng.random(dl.shape) < 0.1] = np.nan
+    dr[rng.random(dr.shape) < 0.1] = -np.inf
+    for convention in ["sttr", "middlebury"]:
+        want = goat_data.labels(dl, dr, convention=convention)
+        wide_l, wide_r = np.zeros((12, 60), np.float32), np.zeros((12, 60), np.float32)
+        wide_l[:, ::2], wide_r[:, ::2] = dl, dr
+        for a, b in [(np.asfortranarray(dl), np.asfortranarray(dr)),
+                     (wide_l[:, ::2], wide_r[:, ::2]),
+                     (dl, np.asfortranarray(dr))]:
+            got = goat_data.labels(a, b, convention=convention)
+            assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    with pytest.raises(goat_data.GoatError, match="right"):
+        goat_data.occlusion(dl, dr[:, :-1])
+
+
 def test_occlusion_sttr_equals_sttrs_rule_on_the_real_sceneflow_pair():
     data = shared() / "sceneflow" / "A-0032-0006"
     dl = read_pfm(data / "disparity" / "left" / "A-0032-0006.pfm")

@@ -171,6 +171,34 @@ impl LrCheck {
         ))
     }
 
+    /// [`Self::run`] on two views of `w`x`h` pixels given as row-major values, top row first,
+    /// any non-finite value meaning "no ground truth" (as in a [`DisparityMap`]), read where
+    /// they are: a caller holding the values elsewhere (a NumPy array) spares the copies into
+    /// maps. Knobs or widths the vectorised kernel does not cover, and values that are not
+    /// `w`x`h`, go through [`Self::run`] on copies (its errors).
+    pub fn run_rows(
+        &self,
+        left: &[f32],
+        right: &[f32],
+        (w, h): (usize, usize),
+    ) -> Result<(LabelMap, LabelMap)> {
+        let n = w.checked_mul(h);
+        if !self.kernel_covers(w) || h == 0 || n != Some(left.len()) || n != Some(right.len()) {
+            let l = DisparityMap::new(w, h, left.to_vec())?;
+            let r = DisparityMap::new(w, h, right.to_vec())?;
+            return self.run(&l, &r);
+        }
+        let view = |s: &[f32], d: &[f32], side| {
+            let mut out = vec![Label::Unknown; s.len()];
+            self.label_kernel(s, d, w, side, false, &mut out);
+            LabelMap::new(w, h, out).expect("same dimensions")
+        };
+        Ok((
+            view(left, right, Side::Left),
+            view(right, left, Side::Right),
+        ))
+    }
+
     /// Labels of the left view only.
     pub fn run_left(&self, left: &DisparityMap, right: &DisparityMap) -> Result<LabelMap> {
         self.run(left, right).map(|(l, _)| l)
@@ -506,6 +534,47 @@ mod tests {
         // Left pixel 2 (d 2) lands on right column 0 (d 1): 1 px apart.
         let [el, _] = Convention::Middlebury.check().disagreement(&l, &r).unwrap();
         assert_eq!(el[2], 1.0);
+    }
+
+    /// Values read in place (NaN, -inf and +inf all "no ground truth") give the labels of the
+    /// maps, for every preset and rounding; values that are not `w`x`h` are refused as a map of
+    /// them is.
+    #[test]
+    fn run_rows_reads_values_in_place_as_maps_read_them() {
+        let (w, h) = (23, 5);
+        let mut s = 11u64;
+        let mut next = || {
+            s = crate::rng::mix(s);
+            s
+        };
+        let mut value = || match next() % 9 {
+            0 => f32::NAN,
+            1 => f32::NEG_INFINITY,
+            2 => f32::INFINITY,
+            3 => -1.5,
+            4 => 0.0,
+            _ => (next() % 4000) as f32 / 100.0,
+        };
+        let left: Vec<f32> = (0..w * h).map(|_| value()).collect();
+        let right: Vec<f32> = (0..w * h).map(|_| value()).collect();
+        let (l, r) = (
+            DisparityMap::new(w, h, left.clone()).unwrap(),
+            DisparityMap::new(w, h, right.clone()).unwrap(),
+        );
+        for rounding in [Rounding::Round, Rounding::Floor, Rounding::Bilinear] {
+            for conv in [Convention::Middlebury, Convention::Sttr] {
+                let check = LrCheck {
+                    rounding,
+                    ..conv.check()
+                };
+                let want = check.run(&l, &r).unwrap();
+                assert_eq!(check.run_rows(&left, &right, (w, h)).unwrap(), want);
+            }
+        }
+        let check = Convention::Sttr.check();
+        assert!(check.run_rows(&left, &right[1..], (w, h)).is_err());
+        assert!(check.run_rows(&left, &right, (w + 1, h)).is_err());
+        assert!(check.run_rows(&[], &[], (0, 0)).is_err());
     }
 
     /// Disparities at every edge of the kernel's arithmetic: missing, signed zeros, integers
