@@ -10,6 +10,14 @@ use std::path::PathBuf;
 
 mod dataset;
 
+/// The extension's Rust allocations come from mimalloc, which keeps freed pages for the next
+/// sample: with the system allocator each sample's megabyte-sized buffers (decoded images,
+/// full-size maps) were mapped, zeroed by the kernel and unmapped again, a sixth of a
+/// `StereoDataset.__getitem__` in page faults (`docs/python.md`, Speed). Arrays handed to
+/// numpy keep their Rust owner, so they are freed by the allocator that made them.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use goat_data::augment::{Pipeline, StereoSample};
 use goat_data::formats::{self, image::ImageEncoding, npy};
 use goat_data::{metrics, Convention, DisparityMap, ErrorKind, Label, Limits, Mask};
