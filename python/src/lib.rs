@@ -10,14 +10,6 @@ use std::path::PathBuf;
 
 mod dataset;
 
-/// The extension's Rust allocations come from mimalloc, which keeps freed pages for the next
-/// sample: with the system allocator each sample's megabyte-sized buffers (decoded images,
-/// full-size maps) were mapped, zeroed by the kernel and unmapped again, a sixth of a
-/// `StereoDataset.__getitem__` in page faults (`docs/python.md`, Speed). Arrays handed to
-/// numpy keep their Rust owner, so they are freed by the allocator that made them.
-#[global_allocator]
-static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
-
 use goat_data::augment::{Pipeline, StereoSample};
 use goat_data::formats::{self, image::ImageEncoding, npy};
 use goat_data::{metrics, Convention, DisparityMap, ErrorKind, Label, Limits, Mask};
@@ -56,14 +48,23 @@ type Disp<'py> = PyReadonlyArray2<'py, f32>;
 /// The two views' arrays of one kind.
 type Views<'py, T> = (Bound<'py, PyArray2<T>>, Bound<'py, PyArray2<T>>);
 
+/// An array's buffer where it holds the elements in row-major order (C-contiguous); `None` for
+/// other layouts. `as_slice` alone also accepts a Fortran-ordered buffer, whose column-major
+/// order would be read as rows.
+fn c_slice<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(
+    a: &'a PyReadonlyArray<'_, T, D>,
+) -> Option<&'a [T]> {
+    a.is_c_contiguous().then(|| a.as_slice().ok()).flatten()
+}
+
 /// An array's elements in row-major order: one copy of numpy's buffer when it is C-contiguous,
 /// else an element-by-element walk (a strided view, Fortran order).
 fn row_major<T: numpy::Element + Copy, D: numpy::ndarray::Dimension>(
     a: &PyReadonlyArray<'_, T, D>,
 ) -> Vec<T> {
-    match a.as_slice() {
-        Ok(s) => s.to_vec(),
-        Err(_) => a.as_array().iter().copied().collect(),
+    match c_slice(a) {
+        Some(s) => s.to_vec(),
+        None => a.as_array().iter().copied().collect(),
     }
 }
 
@@ -272,19 +273,19 @@ fn check_of(
 }
 
 /// Labels of both views by the left-right check. C-contiguous arrays of one shape are read in
-/// place (no copies into maps: a fifth of the call's time on a 960x540 pair); others are
-/// copied first. The GIL is released during the check, as everywhere here: another thread
-/// must not write to the arrays meanwhile.
+/// place (no copies into maps: a fifth of the call's time on a 960x540 pair), with the GIL
+/// held, so that no Python thread writes to them meanwhile (1.4 ms on that pair); others are
+/// copied first and checked with the GIL released, as everywhere here.
 fn check_labels(
     py: Python<'_>,
     dl: &Disp<'_>,
     dr: &Disp<'_>,
     check: &goat_data::LrCheck,
 ) -> PyRes<(goat_data::LabelMap, goat_data::LabelMap)> {
-    if let (Ok(l), Ok(r)) = (dl.as_slice(), dr.as_slice()) {
+    if let (Some(l), Some(r)) = (c_slice(dl), c_slice(dr)) {
         if dl.shape() == dr.shape() {
             let size = (dl.shape()[1], dl.shape()[0]);
-            return py.detach(|| check.run_rows(l, r, size)).map_err(py_err);
+            return check.run_rows(l, r, size).map_err(py_err);
         }
     }
     let (l, r) = (to_map(dl)?, to_map(dr)?);

@@ -134,7 +134,10 @@ def test_occlusion_is_bit_exact_with_goat_occgen(synth, tmp_path):
 
 
 def test_occlusion_reads_strided_and_fortran_arrays_as_contiguous_ones():
-    # C-contiguous arrays are read in place, others copied first: the labels are the same.
+    # The native module reads C-contiguous arrays in place and copies others (a Fortran-ordered
+    # buffer read as rows would give other labels); the public wrapper makes arrays
+    # C-contiguous first, so the native functions are called directly here.
+    from goat_data import _native
     rng = np.random.default_rng(5)
     dl, dr = ((rng.random((12, 30)) * 8).astype(np.float32) for _ in range(2))
     dl[rng.random(dl.shape) < 0.1] = np.nan
@@ -146,8 +149,11 @@ def test_occlusion_reads_strided_and_fortran_arrays_as_contiguous_ones():
         for a, b in [(np.asfortranarray(dl), np.asfortranarray(dr)),
                      (wide_l[:, ::2], wide_r[:, ::2]),
                      (dl, np.asfortranarray(dr))]:
-            got = goat_data.labels(a, b, convention=convention)
-            assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+            for f in (goat_data.labels, _native.labels):
+                got = f(a, b, convention=convention)
+                assert np.array_equal(got[0], want[0]) and np.array_equal(got[1], want[1])
+    # The metrics' inputs too (copied in row-major order whatever their layout).
+    assert _native.epe(np.asfortranarray(dl), np.asfortranarray(dr)) == _native.epe(dl, dr)
     with pytest.raises(goat_data.GoatError, match="right"):
         goat_data.occlusion(dl, dr[:, :-1])
 

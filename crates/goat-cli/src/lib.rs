@@ -23,6 +23,17 @@ use indicatif::{ProgressBar, ProgressStyle};
 pub mod args;
 pub mod tools;
 
+/// The allocator of the tools and of the Python extension that links this crate (feature
+/// `mimalloc`, on by default and in the wheel): it keeps freed pages for the next frame or
+/// sample, where the system allocator mapped, zeroed and unmapped each one's megabyte-sized
+/// buffers again (a sixth of a SceneFlow sample's time in page faults, `docs/python.md`).
+/// Memory handed to numpy keeps its Rust owner, so it is freed by the allocator that made it.
+/// One declaration for both: a second `#[global_allocator]` in the extension would collide with
+/// this one in a workspace build, which unifies this crate's features.
+#[cfg(feature = "mimalloc")]
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 pub use args::*;
 pub use goat_data::batch::{pretty_json, BatchReport, NoProgress, Progress, WorkerShare};
 
