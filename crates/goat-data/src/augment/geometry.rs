@@ -3,21 +3,28 @@
 
 use ::image::RgbImage;
 
-use super::StereoSample;
+use super::{GroundTruth, StereoSample};
 use crate::disparity::{DisparityMap, Mask};
 
-impl StereoSample {
-    /// The float maps of the sample (disparities and their confidences), which every geometric
-    /// op moves as one.
+impl GroundTruth {
+    /// The float maps (disparities and their confidences), which every geometric op moves as
+    /// one.
     fn maps_mut(&mut self) -> impl Iterator<Item = &mut DisparityMap> {
         [
-            &mut self.truth.disp_left,
-            &mut self.truth.disp_right,
-            &mut self.truth.lr_error_left,
-            &mut self.truth.lr_error_right,
+            &mut self.disp_left,
+            &mut self.disp_right,
+            &mut self.lr_error_left,
+            &mut self.lr_error_right,
         ]
         .into_iter()
         .flatten()
+    }
+}
+
+impl StereoSample {
+    /// [`GroundTruth::maps_mut`] of the sample's truth.
+    fn maps_mut(&mut self) -> impl Iterator<Item = &mut DisparityMap> {
+        self.truth.maps_mut()
     }
 }
 
@@ -68,7 +75,8 @@ fn crop_rows<T: Copy>(
     (cw, ch, out)
 }
 
-fn crop_image(img: &RgbImage, x0: usize, y0: usize, cw: usize, ch: usize) -> RgbImage {
+/// `img` cropped to `cw x ch` at `(x0, y0)` (caller checks bounds).
+pub(crate) fn crop_image(img: &RgbImage, x0: usize, y0: usize, cw: usize, ch: usize) -> RgbImage {
     let w = img.width() as usize;
     let (_, _, data) = crop_rows(img.as_raw(), w * 3, x0 * 3, y0, cw * 3, ch);
     RgbImage::from_raw(cw as u32, ch as u32, data).expect("size")
@@ -93,13 +101,15 @@ pub fn vertical_flip(s: &mut StereoSample) {
 pub fn crop(s: &mut StereoSample, x0: usize, y0: usize, cw: usize, ch: usize) {
     s.left = crop_image(&s.left, x0, y0, cw, ch);
     s.right = crop_image(&s.right, x0, y0, cw, ch);
-    for d in s.maps_mut() {
+    crop_truth(&mut s.truth, x0, y0, cw, ch);
+}
+
+/// Crops every map of `t` to `cw x ch` at `(x0, y0)` (caller checks bounds).
+pub fn crop_truth(t: &mut GroundTruth, x0: usize, y0: usize, cw: usize, ch: usize) {
+    for d in t.maps_mut() {
         *d = map_disp(d, |v, w, _| crop_rows(v, w, x0, y0, cw, ch));
     }
-    for m in [&mut s.truth.occ_left, &mut s.truth.occ_right]
-        .into_iter()
-        .flatten()
-    {
+    for m in [&mut t.occ_left, &mut t.occ_right].into_iter().flatten() {
         *m = map_mask(m, |v, w, _| crop_rows(v, w, x0, y0, cw, ch));
     }
 }

@@ -14,7 +14,7 @@
 
 mod chromatic;
 mod color_transfer;
-mod geometry;
+pub(crate) mod geometry;
 mod masking;
 /// The HTML preview of a pipeline.
 pub mod preview;
@@ -25,7 +25,7 @@ use serde_json::{json, Value};
 
 pub use chromatic::{apply_chromatic, ChromaticFactors};
 pub use color_transfer::{lab_stats, lab_to_srgb, srgb_to_lab, transfer_lab, LabStats, LabSums};
-pub use geometry::{crop, swap_flip, vertical_flip, vertical_offset};
+pub use geometry::{crop, crop_truth, swap_flip, vertical_flip, vertical_offset};
 pub use masking::{mask_right, MaskRect};
 
 use crate::disparity::{DisparityMap, Mask};
@@ -396,13 +396,74 @@ impl Pipeline {
         key: &str,
     ) -> Result<(StereoSample, Vec<Value>)> {
         sample.check()?;
-        let mut rng = Rng::new(derive_seed(run_seed, &format!("augment/{key}")));
+        let mut rng = pipeline_rng(run_seed, key);
         let mut s = sample;
         let mut log = Vec::with_capacity(self.ops.len());
         for op in &self.ops {
             log.push(apply_op(op, &mut s, &mut rng)?);
         }
         Ok((s, log))
+    }
+}
+
+/// The generator a pipeline draws from for (`run_seed`, `key`).
+fn pipeline_rng(run_seed: u64, key: &str) -> Rng {
+    Rng::new(derive_seed(run_seed, &format!("augment/{key}")))
+}
+
+/// The window of a [`Op::RandomCrop`]: `width` x `height` pixels from column `x0`, row `y0`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct CropWindow {
+    /// The first column.
+    pub x0: usize,
+    /// The first row.
+    pub y0: usize,
+    /// Columns.
+    pub width: usize,
+    /// Rows.
+    pub height: usize,
+}
+
+impl CropWindow {
+    /// The window a crop of `size` (`[height, width]`) draws from `rng` in a `(w, h)` sample;
+    /// a crop larger than the sample is an error.
+    fn draw(size: [u32; 2], (w, h): (usize, usize), rng: &mut Rng) -> Result<Self> {
+        let (ch, cw) = (size[0] as usize, size[1] as usize);
+        if ch > h || cw > w {
+            return Err(Error::config(
+                "augment",
+                format!("crop {ch}x{cw} (height x width) is larger than the sample {h}x{w}"),
+            ));
+        }
+        let y0 = rng.int(0, (h - ch) as i64) as usize;
+        let x0 = rng.int(0, (w - cw) as i64) as usize;
+        Ok(Self {
+            x0,
+            y0,
+            width: cw,
+            height: ch,
+        })
+    }
+
+    /// The window `pipeline` would crop a `(w, h)` sample to with the generator for
+    /// (`run_seed`, `key`), where its only op is a [`Op::RandomCrop`] (the draw depends on the
+    /// size alone): a reader can then decode only that window ([`crate::loader::read_sample`]).
+    /// `None` for any other pipeline; an error where the crop is larger than the sample.
+    pub fn of_crop_only(
+        pipeline: &Pipeline,
+        (w, h): (usize, usize),
+        run_seed: u64,
+        key: &str,
+    ) -> Option<Result<Self>> {
+        let [Op::RandomCrop { size }] = pipeline.ops[..] else {
+            return None;
+        };
+        Some(Self::draw(size, (w, h), &mut pipeline_rng(run_seed, key)))
+    }
+
+    /// The op's record in a sample's augmentation log.
+    pub fn record(&self) -> Value {
+        json!({"op": "random_crop", "x0": self.x0, "y0": self.y0, "width": self.width, "height": self.height})
     }
 }
 
@@ -534,18 +595,9 @@ fn apply_op(op: &Op, s: &mut StereoSample, rng: &mut Rng) -> Result<Value> {
             json!({"op": "asymmetric_mask", "applied": true, "rects": rects, "newly_occluded": newly})
         }
         Op::RandomCrop { size } => {
-            let (w, h) = s.size();
-            let (ch, cw) = (size[0] as usize, size[1] as usize);
-            if ch > h || cw > w {
-                return Err(Error::config(
-                    "augment",
-                    format!("crop {ch}x{cw} (height x width) is larger than the sample {h}x{w}"),
-                ));
-            }
-            let y0 = rng.int(0, (h - ch) as i64) as usize;
-            let x0 = rng.int(0, (w - cw) as i64) as usize;
-            crop(s, x0, y0, cw, ch);
-            json!({"op": "random_crop", "x0": x0, "y0": y0, "width": cw, "height": ch})
+            let win = CropWindow::draw(size, s.size(), rng)?;
+            crop(s, win.x0, win.y0, win.width, win.height);
+            win.record()
         }
         Op::SwapFlip { prob } => {
             if !applies(rng, prob) {

@@ -161,6 +161,125 @@ pub fn decode_rgb8(bytes: &[u8], limits: &Limits) -> Result<::image::RgbImage> {
     Ok(img.to_rgb8())
 }
 
+/// [`decode_rgb8`] of the window `win` of the image, decoding no more than it needs: of an
+/// 8-bit (after palette and low-depth expansion) non-interlaced PNG, the rows down to the
+/// window's last, converting only the window's pixels; anything else decoded whole and cropped.
+/// The same pixels as the whole image cropped. The rows below the window are not inflated:
+/// their chunks' checksums and the file's chunk structure are checked first (a file with a bad
+/// checksum, a truncated or missing `IDAT`, goes the whole way and gets its error), not their
+/// deflate data.
+pub fn decode_rgb8_window(
+    bytes: &[u8],
+    limits: &Limits,
+    win: crate::augment::CropWindow,
+) -> Result<::image::RgbImage> {
+    let png = std::panic::catch_unwind(|| png_window(bytes, limits, win)).unwrap_or(None);
+    if let Some(img) = png {
+        return Ok(img);
+    }
+    let img = decode_rgb8(bytes, limits)?;
+    let (w, h) = (img.width() as usize, img.height() as usize);
+    if win.x0 + win.width > w || win.y0 + win.height > h {
+        return Err(Error::config(
+            CTX,
+            format!(
+                "crop {}x{} at ({}, {}) is outside the {w}x{h} image",
+                win.height, win.width, win.x0, win.y0
+            ),
+        ));
+    }
+    Ok(crate::augment::geometry::crop_image(
+        &img, win.x0, win.y0, win.width, win.height,
+    ))
+}
+
+/// The window of a PNG [`decode_rgb8_window`] decodes row by row, read as the `image` crate
+/// reads it (the `png` crate with `EXPAND`, the same limits); `None` for anything else, and
+/// on any error (the whole decode reports it).
+fn png_window(
+    bytes: &[u8],
+    limits: &Limits,
+    win: crate::augment::CropWindow,
+) -> Option<::image::RgbImage> {
+    use png::ColorType as C;
+    if !bytes.starts_with(b"\x89PNG\r\n\x1a\n") || !idat_intact(bytes) {
+        return None;
+    }
+    super::png_io::check_chunks(bytes, CTX).ok()?;
+    let budget = usize::try_from(limits.max_alloc).unwrap_or(usize::MAX);
+    let mut dec = png::Decoder::new_with_limits(Cursor::new(bytes), png::Limits { bytes: budget });
+    dec.set_ignore_text_chunk(false);
+    dec.set_transformations(png::Transformations::EXPAND);
+    let mut r = dec.read_info().ok()?;
+    let (color, depth) = r.output_color_type();
+    let (w, h) = (r.info().width, r.info().height);
+    if r.info().interlaced || depth != png::BitDepth::Eight {
+        return None;
+    }
+    let channels = color.samples();
+    // The checks of the whole decode: its buffer, and the RGB conversion's.
+    limits
+        .check_buffer(CTX, "", w.into(), h.into(), channels as u64, 1)
+        .ok()?;
+    limits
+        .check_buffer(CTX, "", w.into(), h.into(), 3, 1)
+        .ok()?;
+    let (x0, cw) = (win.x0, win.width);
+    if x0 + cw > w as usize || win.y0 + win.height > h as usize {
+        return None;
+    }
+    let mut out = Vec::with_capacity(cw * win.height * 3);
+    let mut row = vec![0u8; r.output_line_size(w)?];
+    for y in 0..win.y0 + win.height {
+        r.read_row(&mut row).ok()??;
+        if y < win.y0 {
+            continue;
+        }
+        let px = &row[x0 * channels..(x0 + cw) * channels];
+        match color {
+            C::Rgb => out.extend_from_slice(px),
+            C::Rgba => px
+                .chunks_exact(4)
+                .for_each(|p| out.extend_from_slice(&p[..3])),
+            C::Grayscale => px.iter().for_each(|&g| out.extend_from_slice(&[g; 3])),
+            C::GrayscaleAlpha => px
+                .chunks_exact(2)
+                .for_each(|p| out.extend_from_slice(&[p[0]; 3])),
+            C::Indexed => return None,
+        }
+    }
+    ::image::RgbImage::from_raw(cw as u32, win.height as u32, out)
+}
+
+/// Whether a PNG's chunks, from the signature through its last `IDAT`, are whole and every
+/// `IDAT`'s checksum holds, with a chunk header after the last `IDAT` (what the whole decode
+/// reads to finish): what a decode that stops before the last row still checks.
+fn idat_intact(bytes: &[u8]) -> bool {
+    let mut p = bytes.get(8..).unwrap_or_default();
+    let mut seen = false;
+    while p.len() >= 8 {
+        let len = u32::from_be_bytes([p[0], p[1], p[2], p[3]]) as usize;
+        let kind = &p[4..8];
+        if kind != b"IDAT" && seen {
+            return true;
+        }
+        let Some(chunk) = len.checked_add(12).and_then(|n| p.get(..n)) else {
+            return false;
+        };
+        if kind == b"IDAT" {
+            seen = true;
+            let stored = u32::from_be_bytes(chunk[8 + len..].try_into().expect("4 bytes"));
+            let mut crc = flate2::Crc::new();
+            crc.update(&chunk[4..8 + len]);
+            if crc.sum() != stored {
+                return false;
+            }
+        }
+        p = &p[12 + len..];
+    }
+    false
+}
+
 fn image_err(e: ::image::ImageError, at: Option<(u32, u32, ::image::ColorType)>) -> Error {
     let dims = at.map_or_else(String::new, |(w, h, c)| format!("{w}x{h} {c:?} image: "));
     match e {
@@ -189,6 +308,213 @@ pub fn encode(img: &DynamicImage, encoding: ImageEncoding) -> Result<Vec<u8>> {
 mod tests {
     use super::*;
     use ::image::{ImageBuffer, Luma, Rgb};
+
+    /// A PNG of `w x h` pseudo-random pixels of `color` and `depth` (palette files with a
+    /// 16-entry palette, `trns` adds a transparency chunk), every row filter in turn.
+    fn png_of(
+        (w, h): (u32, u32),
+        color: png::ColorType,
+        depth: png::BitDepth,
+        trns: bool,
+        seed: u64,
+    ) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut enc = png::Encoder::new(&mut out, w, h);
+        enc.set_color(color);
+        enc.set_depth(depth);
+        enc.set_filter(png::Filter::Adaptive);
+        let bits = depth as usize;
+        if color == png::ColorType::Indexed {
+            enc.set_palette(
+                (0..16 * 3)
+                    .map(|i| (i * 37 % 256) as u8)
+                    .collect::<Vec<_>>(),
+            );
+        }
+        if trns {
+            enc.set_trns(match color {
+                png::ColorType::Indexed => vec![0, 128, 255],
+                png::ColorType::Rgb => vec![0, 7, 0, 9, 0, 11],
+                _ => vec![0, 5],
+            });
+        }
+        let mut x = seed;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) as u8
+        };
+        let line = (w as usize * color.samples() * bits).div_ceil(8);
+        // Smooth rows with noise, so every filter type gets picked somewhere.
+        let data: Vec<u8> = (0..line * h as usize)
+            .map(|i| {
+                let v = (i % line) as u8 / 3 + next() % 8;
+                if color == png::ColorType::Indexed && bits == 8 {
+                    v % 16
+                } else {
+                    v
+                }
+            })
+            .collect();
+        let mut wr = enc.write_header().unwrap();
+        wr.write_image_data(&data).unwrap();
+        wr.finish().unwrap();
+        out
+    }
+
+    /// `bytes` with each chunk's data replaced by `f(kind, data)` and its checksum recomputed
+    /// (where `crc` says; otherwise the old one is kept).
+    fn rechunk(bytes: &[u8], crc: bool, mut f: impl FnMut(&[u8], Vec<u8>) -> Vec<u8>) -> Vec<u8> {
+        let mut out = bytes[..8].to_vec();
+        let mut p = &bytes[8..];
+        while p.len() >= 12 {
+            let len = u32::from_be_bytes(p[..4].try_into().unwrap()) as usize;
+            let kind = &p[4..8];
+            let data = f(kind, p[8..8 + len].to_vec());
+            out.extend((data.len() as u32).to_be_bytes());
+            out.extend(kind);
+            out.extend(&data);
+            let mut c = flate2::Crc::new();
+            c.update(kind);
+            c.update(&data);
+            out.extend(if crc {
+                c.sum().to_be_bytes()
+            } else {
+                p[8 + len..12 + len].try_into().unwrap()
+            });
+            p = &p[12 + len..];
+        }
+        out
+    }
+
+    fn window(x0: usize, y0: usize, width: usize, height: usize) -> crate::augment::CropWindow {
+        crate::augment::CropWindow {
+            x0,
+            y0,
+            width,
+            height,
+        }
+    }
+
+    #[test]
+    fn a_window_decodes_to_the_whole_image_cropped_in_every_layout() {
+        use png::{BitDepth as B, ColorType as C};
+        let limits = Limits::default();
+        let (w, h) = (37u32, 23u32);
+        let windows = [
+            window(0, 0, 37, 23),
+            window(0, 0, 1, 1),
+            window(36, 22, 1, 1),
+            window(5, 3, 20, 9),
+            window(11, 0, 26, 23),
+            window(0, 17, 37, 6),
+        ];
+        let layouts = [
+            (C::Grayscale, B::One, false),
+            (C::Grayscale, B::Two, false),
+            (C::Grayscale, B::Four, false),
+            (C::Grayscale, B::Eight, false),
+            (C::Grayscale, B::Eight, true),
+            (C::Grayscale, B::Sixteen, false),
+            (C::GrayscaleAlpha, B::Eight, false),
+            (C::GrayscaleAlpha, B::Sixteen, false),
+            (C::Rgb, B::Eight, false),
+            (C::Rgb, B::Eight, true),
+            (C::Rgb, B::Sixteen, false),
+            (C::Rgba, B::Eight, false),
+            (C::Rgba, B::Sixteen, false),
+            (C::Indexed, B::Four, false),
+            (C::Indexed, B::Eight, false),
+            (C::Indexed, B::Eight, true),
+        ];
+        let mut rowwise = 0;
+        for (i, (color, depth, trns)) in layouts.into_iter().enumerate() {
+            let file = png_of((w, h), color, depth, trns, i as u64);
+            let whole = decode_rgb8(&file, &limits).unwrap();
+            for win in windows {
+                let got = decode_rgb8_window(&file, &limits, win).unwrap();
+                let want = crate::augment::geometry::crop_image(
+                    &whole, win.x0, win.y0, win.width, win.height,
+                );
+                assert_eq!(got, want, "{color:?} {depth:?} trns {trns} {win:?}");
+            }
+            // Every layout but 16-bit goes row by row.
+            let fast = png_window(&file, &limits, windows[3]).is_some();
+            assert_eq!(fast, depth != B::Sixteen, "{color:?} {depth:?}");
+            rowwise += usize::from(fast);
+        }
+        assert_eq!(rowwise, 12);
+        // Interlaced files, PPM and a window outside the image: the whole decode, cropped.
+        let levels: Vec<u8> = (0..35u8).map(|v| v * 7).collect();
+        let interlaced = crate::formats::png_io::tests::interlaced_grey8(7, 5, &levels);
+        assert!(png_window(&interlaced, &limits, window(1, 1, 3, 2)).is_none());
+        let got = decode_rgb8_window(&interlaced, &limits, window(1, 1, 3, 2)).unwrap();
+        assert_eq!(got.get_pixel(0, 0).0, [levels[8]; 3]);
+        let rgb = ImageBuffer::from_fn(5, 3, |x, y| Rgb([x as u8 * 40, y as u8 * 70, 9]));
+        let ppm = encode(&DynamicImage::ImageRgb8(rgb.clone()), ImageEncoding::Pnm).unwrap();
+        let got = decode_rgb8_window(&ppm, &limits, window(2, 1, 3, 2)).unwrap();
+        assert_eq!(got, crate::augment::geometry::crop_image(&rgb, 2, 1, 3, 2));
+        assert!(decode_rgb8_window(&ppm, &limits, window(3, 0, 3, 1)).is_err());
+    }
+
+    #[test]
+    fn a_window_refuses_what_the_whole_decode_refuses_but_bad_deflate_below_it() {
+        let limits = Limits::default();
+        let file = png_of(
+            (40, 30),
+            png::ColorType::Rgb,
+            png::BitDepth::Eight,
+            false,
+            1,
+        );
+        let top = window(0, 0, 40, 2);
+        assert!(png_window(&file, &limits, top).is_some());
+        // A wrong checksum of the image data, anywhere in it: refused as the decoder does.
+        let bad_crc = rechunk(&file, false, |kind, mut data| {
+            if kind == b"IDAT" {
+                *data.last_mut().unwrap() ^= 1;
+            }
+            data
+        });
+        assert!(decode_rgb8(&bad_crc, &limits).is_err());
+        let err = decode_rgb8_window(&bad_crc, &limits, top).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            decode_rgb8(&bad_crc, &limits).unwrap_err().to_string()
+        );
+        // Cut inside the image data, or no chunk after it.
+        let idat_end = file.len() - 12;
+        for cut in [file.len() / 2, idat_end, idat_end + 4] {
+            assert!(
+                decode_rgb8_window(&file[..cut], &limits, top).is_err(),
+                "{cut}"
+            );
+        }
+        // Image data that ends early, with valid checksums: the rows it holds decode in a
+        // window, the whole image does not (the deflate data below a window is not decoded).
+        let short = rechunk(&file, true, |kind, data| {
+            if kind == b"IDAT" {
+                let mut z = flate2::read::ZlibDecoder::new(&data[..]);
+                let mut raw = Vec::new();
+                std::io::Read::read_to_end(&mut z, &mut raw).unwrap();
+                raw.truncate(raw.len() / 2);
+                let mut e =
+                    flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+                std::io::Write::write_all(&mut e, &raw).unwrap();
+                return e.finish().unwrap();
+            }
+            data
+        });
+        assert!(decode_rgb8(&short, &limits).is_err());
+        let whole = decode_rgb8(&file, &limits).unwrap();
+        let got = decode_rgb8_window(&short, &limits, top).unwrap();
+        assert_eq!(
+            got,
+            crate::augment::geometry::crop_image(&whole, 0, 0, 40, 2)
+        );
+        assert!(decode_rgb8_window(&short, &limits, window(0, 20, 40, 10)).is_err());
+    }
 
     #[test]
     fn png_8_and_16_bit_and_ppm_round_trip_exactly() {

@@ -487,7 +487,7 @@ pub(crate) fn peek(bytes: &[u8]) -> Option<(u32, u32, u8, u8)> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
 
     #[test]
@@ -500,7 +500,7 @@ mod tests {
 
     /// A `w x h` 8-bit grey PNG of `levels`, Adam7-interlaced (the encoder does not write
     /// interlaced files): each pass's sub-image, rows unfiltered, in one zlib stream.
-    fn interlaced_grey8(w: usize, h: usize, levels: &[u8]) -> Vec<u8> {
+    pub(crate) fn interlaced_grey8(w: usize, h: usize, levels: &[u8]) -> Vec<u8> {
         const PASSES: [(usize, usize, usize, usize); 7] = [
             (0, 0, 8, 8),
             (4, 0, 8, 8),

@@ -25,7 +25,7 @@ use std::path::{Path, PathBuf};
 use serde::Serialize;
 use serde_json::Value;
 
-use crate::augment::{GroundTruth, Op, Pipeline, StereoSample};
+use crate::augment::{CropWindow, GroundTruth, Op, Pipeline, StereoSample};
 use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
 use crate::formats;
@@ -249,6 +249,37 @@ pub fn read_truth(
     convention: Convention,
     left_only: &LeftOnly,
 ) -> Result<Truth> {
+    read_truth_in(root, e, size, (rule, convention, left_only), None)
+}
+
+/// [`read_truth`], every map cropped to `window` where one is given: the files are read and
+/// checked whole (the same errors), and the left-right check, a check of each row on its own,
+/// labels only the window's rows.
+fn read_truth_in(
+    root: &InputRoot,
+    e: &Entry,
+    size: (usize, usize),
+    (rule, convention, left_only): (OcclusionRule, Convention, &LeftOnly),
+    window: Option<CropWindow>,
+) -> Result<Truth> {
+    let mut t = read_truth_of(root, e, size, (rule, convention, left_only), window)?;
+    if let Some(w) = window {
+        if !matches!(t.source, Some(OcclusionSource::Check(_))) {
+            crate::augment::crop_truth(&mut t.maps, w.x0, w.y0, w.width, w.height);
+        }
+    }
+    Ok(t)
+}
+
+/// [`read_truth_in`] before its crop: with a `window`, masks of the left-right check come
+/// cropped, and the other maps too (every other source comes whole).
+fn read_truth_of(
+    root: &InputRoot,
+    e: &Entry,
+    size: (usize, usize),
+    (rule, convention, left_only): (OcclusionRule, Convention, &LeftOnly),
+    window: Option<CropWindow>,
+) -> Result<Truth> {
     let limits = Limits::default().within(size.0 as u32, size.1 as u32);
     let read = e.read_options(limits);
     let place = |what| (root, what, size);
@@ -324,9 +355,19 @@ pub fn read_truth(
         _ => None,
     };
     if let (Some(c), Some(l), Some(r)) = (check, &t.maps.disp_left, &t.maps.disp_right) {
-        let (ll, lr) = c.check().run(l, r).map_err(|err| err.at(&at()))?;
-        t.maps.occ_left = Some(ll.occlusion_mask());
-        t.maps.occ_right = Some(lr.occlusion_mask());
+        let (occ_left, occ_right) = match window {
+            None => {
+                let (ll, lr) = c.check().run(l, r).map_err(|err| err.at(&at()))?;
+                (ll.occlusion_mask(), lr.occlusion_mask())
+            }
+            Some(win) => {
+                let (ll, lr) = check_window(c, l, r, win).map_err(|err| err.at(&at()))?;
+                crate::augment::crop_truth(&mut t.maps, win.x0, win.y0, win.width, win.height);
+                (ll, lr)
+            }
+        };
+        t.maps.occ_left = Some(occ_left);
+        t.maps.occ_right = Some(occ_right);
         t.source = Some(OcclusionSource::Check(c));
         t.convention = Some(c);
         return Ok(t);
@@ -374,6 +415,35 @@ pub fn read_truth(
     // Mask files would have returned above: nothing gives this sample masks.
     t.source = Some(OcclusionSource::None);
     Ok(t)
+}
+
+/// The occlusion masks of the left-right check by `c` of `l` and `r` inside `win`: the check of
+/// a row needs only that row of both views, so only the window's rows are checked (whole), and
+/// the labels are cropped to its columns. The masks of the whole frame, cropped.
+fn check_window(
+    c: Convention,
+    l: &DisparityMap,
+    r: &DisparityMap,
+    win: CropWindow,
+) -> Result<(Mask, Mask)> {
+    let w = l.width();
+    let band = win.y0 * w..(win.y0 + win.height) * w;
+    let (lb, rb) = (l.data().get(band.clone()), r.data().get(band));
+    let (ll, lr) = c.check().run_rows(
+        lb.unwrap_or_default(),
+        rb.unwrap_or_default(),
+        (w, win.height),
+    )?;
+    let crop = |m: Mask| {
+        let data = m
+            .data()
+            .chunks_exact(w)
+            .flat_map(|row| &row[win.x0..win.x0 + win.width])
+            .copied()
+            .collect();
+        Mask::new(win.width, win.height, data)
+    };
+    Ok((crop(ll.occlusion_mask())?, crop(lr.occlusion_mask())?))
 }
 
 /// A sample's two image files, read but not decoded.
@@ -450,6 +520,13 @@ pub fn read_pair_files(root: &InputRoot, e: &Entry, limits: &Limits) -> Result<P
 }
 
 /// Reads, checks and augments `e` (paths relative to `root`) for `epoch`.
+///
+/// Where the pipeline is a crop alone, only the crop's window is decoded and checked: an
+/// image's rows below it are not inflated, nor its pixels outside it converted, and the
+/// left-right check labels only its rows (`docs/python.md`). The sample is the one the whole
+/// frame would give, cropped; the files are read whole and checked as for the whole frame,
+/// except the compressed pixels of an image's rows below the window (their chunks' checksums
+/// are checked, their deflate data is not decoded).
 pub fn read_sample(
     root: &InputRoot,
     e: &Entry,
@@ -460,16 +537,24 @@ pub fn read_sample(
     let pair = read_pair_files(root, e, limits)?;
     let (left_path, right_path, ls) = (pair.left_path, pair.right_path, pair.size);
     let (left_bytes, right_bytes) = (pair.left, pair.right);
-    let truth = read_truth(
+    // A crop larger than the frame is reported by the pipeline below, after the files' errors.
+    let window = opts.pipeline.as_ref().and_then(|p| {
+        CropWindow::of_crop_only(p, ls, opts.seed, &augment_key(&e.key, epoch)).and_then(Result::ok)
+    });
+    let truth = read_truth_in(
         root,
         e,
         ls,
-        opts.occlusion,
-        opts.convention,
-        &opts.left_only,
+        (opts.occlusion, opts.convention, &opts.left_only),
+        window,
     )?;
-    let decode =
-        |b: &[u8], p: &Path| formats::image::decode_rgb8(b, limits).map_err(|err| err.at(p));
+    let decode = |b: &[u8], p: &Path| {
+        match window {
+            None => formats::image::decode_rgb8(b, limits),
+            Some(w) => formats::image::decode_rgb8_window(b, limits, w),
+        }
+        .map_err(|err| err.at(p))
+    };
     let (l, r) = (
         decode(&left_bytes, &left_path)?,
         decode(&right_bytes, &right_path)?,
@@ -477,6 +562,13 @@ pub fn read_sample(
     drop((left_bytes, right_bytes));
     let occlusion = truth.source.unwrap_or(OcclusionSource::None);
     let mut s = truth.into_sample((l, r), &left_path)?;
+    if let Some(w) = window {
+        return Ok(Sample {
+            data: s,
+            occlusion,
+            augmentation: vec![w.record()],
+        });
+    }
     let mut augmentation = Vec::new();
     if let Some(p) = &opts.pipeline {
         let (out, log) = p
@@ -593,6 +685,86 @@ mod tests {
             .collect();
         assert!(windows.len() > 1, "the crop changes with the epoch");
         assert!(with_crop(None, Some([0, 4])).is_err());
+    }
+
+    /// `read_sample` without the window shortcut: the whole frame read, then the pipeline.
+    fn whole_then_pipeline(
+        root: &InputRoot,
+        e: &Entry,
+        epoch: u64,
+        opts: &SampleOptions,
+    ) -> Result<Sample> {
+        let whole = SampleOptions {
+            pipeline: None,
+            ..opts.clone()
+        };
+        let s = read_sample(root, e, epoch, &whole)?;
+        let p = opts.pipeline.as_ref().unwrap();
+        let (data, augmentation) = p
+            .apply_owned(s.data, opts.seed, &augment_key(&e.key, epoch))
+            .map_err(|err| err.at(&root.resolve(&e.left).unwrap()))?;
+        Ok(Sample {
+            data,
+            augmentation,
+            ..s
+        })
+    }
+
+    #[test]
+    fn a_crop_alone_decodes_its_window_to_the_same_sample_in_every_layout() {
+        let rules = [
+            OcclusionRule::Auto,
+            OcclusionRule::Check(Convention::Middlebury),
+            OcclusionRule::LeftOnly,
+            OcclusionRule::Files,
+            OcclusionRule::None,
+        ];
+        let mut compared = 0;
+        for layout in crate::synth::Layout::ALL {
+            let (dir, entries) = synth_tree(layout);
+            let root = InputRoot::new(dir.path(), false).unwrap();
+            for (i, rule) in rules.into_iter().enumerate() {
+                // A corner, a strip and the whole frame (48x64).
+                for crop in [[16, 24], [1, 64], [48, 1], [48, 64]] {
+                    let opts = SampleOptions {
+                        occlusion: rule,
+                        pipeline: with_crop(None, Some(crop)).unwrap(),
+                        seed: 7 + i as u64,
+                        ..Default::default()
+                    };
+                    for (epoch, e) in entries.iter().enumerate().take(2) {
+                        let epoch = epoch as u64 * 3;
+                        let want = whole_then_pipeline(&root, e, epoch, &opts);
+                        let got = read_sample(&root, e, epoch, &opts);
+                        match (want, got) {
+                            (Ok(want), Ok(got)) => {
+                                assert_eq!(got.data, want.data, "{layout:?} {rule:?} {crop:?}");
+                                assert_eq!(got.augmentation, want.augmentation);
+                                assert_eq!(got.occlusion, want.occlusion);
+                                compared += 1;
+                            }
+                            (Err(want), Err(got)) => {
+                                assert_eq!(got.to_string(), want.to_string(), "{layout:?}")
+                            }
+                            (want, got) => panic!("{layout:?} {rule:?}: {want:?} against {got:?}"),
+                        }
+                    }
+                }
+            }
+        }
+        assert!(compared > 400, "{compared} samples compared");
+        // A crop larger than the frame: the pipeline's error, as without the shortcut.
+        let (dir, entries) = synth_tree(crate::synth::Layout::Sceneflow);
+        let root = InputRoot::new(dir.path(), false).unwrap();
+        let opts = SampleOptions {
+            pipeline: with_crop(None, Some([49, 8])).unwrap(),
+            ..Default::default()
+        };
+        let err = read_sample(&root, &entries[0], 0, &opts).unwrap_err();
+        assert!(
+            err.to_string().contains("larger than the sample 48x64"),
+            "{err}"
+        );
     }
 
     #[test]
