@@ -246,6 +246,39 @@ def test_real_samples_read_with_their_masks():
         assert hashes.get(k) == h, k
 
 
+def test_a_crop_alone_is_the_whole_frame_cropped(every_layout):
+    """A crop without ``augment`` decodes only its window (docs/python.md): every array is the
+    whole frame's, sliced where ``meta`` records the window, with the masks of every rule, on
+    every goat-synth layout and the first samples of each shared real folder."""
+    folders = [p for p in sorted(every_layout.iterdir()) if p.is_dir()]
+    folders += [p for p in sorted(shared().iterdir()) if p.is_dir()]
+    n = 0
+    for folder in folders:
+        for rec in goat_data.scan(folder)[:2]:
+            for occlusion in ("auto", "sttr", "none"):
+                whole = goat_data.read_sample(rec, root=folder, occlusion=occlusion)
+                h, w = whole["img_left"].shape[:2]
+                for seed, crop in enumerate([(h // 2 + 1, w // 3 + 1), (1, w), (h, 1)]):
+                    got = goat_data.read_sample(rec, root=folder, occlusion=occlusion,
+                                                crop=crop, seed=seed, epoch=seed * 5)
+                    (win,) = got["meta"]["augmentation"]
+                    assert (win["height"], win["width"]) == crop
+                    y, x = win["y0"], win["x0"]
+                    assert sorted(got) == sorted(whole), folder
+                    for k in whole:
+                        if k == "meta":
+                            continue
+                        want = whole[k][y:y + crop[0], x:x + crop[1]]
+                        assert got[k].dtype == want.dtype and np.array_equal(
+                            got[k], want, equal_nan=got[k].dtype.kind == "f"), (folder, k)
+                    assert got["meta"]["epoch"] == seed * 5
+                    meta = {k: v for k, v in got["meta"].items() if k not in ("augmentation", "epoch")}
+                    assert meta == {k: v for k, v in whole["meta"].items()
+                                    if k not in ("augmentation", "epoch")}
+                    n += 1
+    assert n >= 300, n
+
+
 def read_items(state, items):
     ds = pickle.loads(state)
     return [sample_digest(s) for s in ds.__getitems__(items)]

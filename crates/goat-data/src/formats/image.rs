@@ -251,23 +251,33 @@ fn png_window(
     ::image::RgbImage::from_raw(cw as u32, win.height as u32, out)
 }
 
-/// Whether a PNG's chunks, from the signature through its last `IDAT`, are whole and every
-/// `IDAT`'s checksum holds, with a chunk header after the last `IDAT` (what the whole decode
-/// reads to finish): what a decode that stops before the last row still checks.
+/// Whether a PNG's image data is one run of whole `IDAT` chunks with their checksums right,
+/// followed by a chunk header (what the whole decode reads to finish), and no `IDAT` comes
+/// after the run (up to `IEND` or where the chunks stop being whole): what a decode that stops
+/// before the last row still checks. The whole decode reads the image data up to the end of
+/// the first run only, so data that a later run holds, or a run that ends before the rows do,
+/// is its to refuse.
 fn idat_intact(bytes: &[u8]) -> bool {
     let mut p = bytes.get(8..).unwrap_or_default();
-    let mut seen = false;
+    // 0: before the run, 1: in it, 2: after it.
+    let mut run = 0u8;
     while p.len() >= 8 {
         let len = u32::from_be_bytes([p[0], p[1], p[2], p[3]]) as usize;
         let kind = &p[4..8];
-        if kind != b"IDAT" && seen {
-            return true;
+        match (kind == b"IDAT", run) {
+            (true, 2) => return false,
+            (true, _) => run = 1,
+            (false, 1) => run = 2,
+            (false, _) => {}
+        }
+        if kind == b"IEND" {
+            break;
         }
         let Some(chunk) = len.checked_add(12).and_then(|n| p.get(..n)) else {
-            return false;
+            // A chunk cut short: inside the run the decode needs it, after it not.
+            return run == 2;
         };
         if kind == b"IDAT" {
-            seen = true;
             let stored = u32::from_be_bytes(chunk[8 + len..].try_into().expect("4 bytes"));
             let mut crc = flate2::Crc::new();
             crc.update(&chunk[4..8 + len]);
@@ -277,7 +287,7 @@ fn idat_intact(bytes: &[u8]) -> bool {
         }
         p = &p[12 + len..];
     }
-    false
+    run == 2
 }
 
 fn image_err(e: ::image::ImageError, at: Option<(u32, u32, ::image::ColorType)>) -> Error {
@@ -385,6 +395,18 @@ mod tests {
             });
             p = &p[12 + len..];
         }
+        out
+    }
+
+    /// One chunk: length, `kind`, `data` and its checksum.
+    fn rechunk_one(kind: &[u8; 4], data: &[u8]) -> Vec<u8> {
+        let mut out = (data.len() as u32).to_be_bytes().to_vec();
+        out.extend(kind);
+        out.extend(data);
+        let mut c = flate2::Crc::new();
+        c.update(kind);
+        c.update(data);
+        out.extend(c.sum().to_be_bytes());
         out
     }
 
@@ -507,6 +529,29 @@ mod tests {
             data
         });
         assert!(decode_rgb8(&short, &limits).is_err());
+        // The image data split by another chunk: the whole decode reads the first run only
+        // and refuses it (too little data), and so does a window, whatever the second run holds.
+        let mut split = Vec::new();
+        let mut first = true;
+        let _ = rechunk(&file, true, |kind, data| {
+            if kind == b"IDAT" && first {
+                first = false;
+                let half = data.len() / 2;
+                split.push((*b"IDAT", data[..half].to_vec()));
+                split.push((*b"tEXt", b"a\0b".to_vec()));
+                split.push((*b"IDAT", data[half..].to_vec()));
+            } else {
+                split.push((kind.try_into().unwrap(), data.clone()));
+            }
+            data
+        });
+        let mut parted = file[..8].to_vec();
+        for (kind, data) in &split {
+            parted.extend(rechunk_one(kind, data));
+        }
+        assert!(decode_rgb8(&parted, &limits).is_err());
+        assert!(!idat_intact(&parted));
+        assert!(decode_rgb8_window(&parted, &limits, top).is_err());
         let whole = decode_rgb8(&file, &limits).unwrap();
         let got = decode_rgb8_window(&short, &limits, top).unwrap();
         assert_eq!(

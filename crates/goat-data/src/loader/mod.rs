@@ -555,10 +555,15 @@ pub fn read_sample(
         }
         .map_err(|err| err.at(p))
     };
-    let (l, r) = (
-        decode(&left_bytes, &left_path)?,
-        decode(&right_bytes, &right_path)?,
-    );
+    let l = decode(&left_bytes, &left_path)?;
+    let r = decode(&right_bytes, &right_path).map_err(|err| {
+        // The whole frame's error first: the left image's, where its rows below the window
+        // hold one (the right image's otherwise).
+        match window.map(|_| formats::image::decode_rgb8(&left_bytes, limits)) {
+            Some(Err(left)) => left.at(&left_path),
+            _ => err,
+        }
+    })?;
     drop((left_bytes, right_bytes));
     let occlusion = truth.source.unwrap_or(OcclusionSource::None);
     let mut s = truth.into_sample((l, r), &left_path)?;
@@ -765,6 +770,78 @@ mod tests {
             err.to_string().contains("larger than the sample 48x64"),
             "{err}"
         );
+    }
+
+    /// A PNG file's chunks rewritten by `f(kind, data)`, each checksum recomputed.
+    fn rewrite_png(bytes: &[u8], mut f: impl FnMut(&[u8], Vec<u8>) -> Vec<u8>) -> Vec<u8> {
+        let mut out = bytes[..8].to_vec();
+        let mut p = &bytes[8..];
+        while p.len() >= 12 {
+            let len = u32::from_be_bytes(p[..4].try_into().unwrap()) as usize;
+            let data = f(&p[4..8], p[8..8 + len].to_vec());
+            out.extend((data.len() as u32).to_be_bytes());
+            out.extend(&p[4..8]);
+            out.extend(&data);
+            let mut crc = flate2::Crc::new();
+            crc.update(&p[4..8]);
+            crc.update(&data);
+            out.extend(crc.sum().to_be_bytes());
+            p = &p[12 + len..];
+        }
+        out
+    }
+
+    #[test]
+    fn a_window_reports_the_left_images_error_first_as_the_whole_frame_does() {
+        let (dir, entries) = synth_tree(crate::synth::Layout::Sceneflow);
+        let root = InputRoot::new(dir.path(), false).unwrap();
+        let e = &entries[0];
+        let (left, right) = (
+            root.resolve(&e.left).unwrap(),
+            root.resolve(&e.right).unwrap(),
+        );
+        // The left image's data ends at half its rows (checksums right); the right image's
+        // data has a wrong checksum.
+        let short = rewrite_png(&std::fs::read(&left).unwrap(), |kind, data| {
+            if kind != b"IDAT" {
+                return data;
+            }
+            let mut raw = Vec::new();
+            std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(&data[..]), &mut raw)
+                .unwrap();
+            raw.truncate(raw.len() / 2);
+            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+            std::io::Write::write_all(&mut z, &raw).unwrap();
+            z.finish().unwrap()
+        });
+        std::fs::write(&left, short).unwrap();
+        let mut bad = std::fs::read(&right).unwrap();
+        let at = bad.windows(4).position(|w| w == b"IDAT").unwrap() + 8;
+        bad[at] ^= 0x55;
+        std::fs::write(&right, bad).unwrap();
+        let short = std::fs::read(&left).unwrap();
+        let mut left_window_decoded = 0;
+        for epoch in 0..40 {
+            let opts = SampleOptions {
+                pipeline: with_crop(None, Some([1, 64])).unwrap(),
+                ..Default::default()
+            };
+            let want = whole_then_pipeline(&root, e, epoch, &opts).unwrap_err();
+            assert!(
+                want.to_string().contains(&left.display().to_string()),
+                "{want}"
+            );
+            let got = read_sample(&root, e, epoch, &opts).unwrap_err();
+            assert_eq!(got.to_string(), want.to_string());
+            // The epochs whose window the short left image holds: there only the right
+            // image's decode fails.
+            let p = opts.pipeline.as_ref().unwrap();
+            let win = CropWindow::of_crop_only(p, (64, 48), 0, &augment_key(&e.key, epoch));
+            let win = win.unwrap().unwrap();
+            left_window_decoded +=
+                usize::from(formats::image::decode_rgb8_window(&short, &opts.limits, win).is_ok());
+        }
+        assert!(left_window_decoded > 5, "{left_window_decoded} of 40");
     }
 
     #[test]
