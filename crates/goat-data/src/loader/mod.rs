@@ -262,24 +262,6 @@ fn read_truth_in(
     (rule, convention, left_only): (OcclusionRule, Convention, &LeftOnly),
     window: Option<CropWindow>,
 ) -> Result<Truth> {
-    let mut t = read_truth_of(root, e, size, (rule, convention, left_only), window)?;
-    if let Some(w) = window {
-        if !matches!(t.source, Some(OcclusionSource::Check(_))) {
-            crate::augment::crop_truth(&mut t.maps, w.x0, w.y0, w.width, w.height);
-        }
-    }
-    Ok(t)
-}
-
-/// [`read_truth_in`] before its crop: with a `window`, masks of the left-right check come
-/// cropped, and the other maps too (every other source comes whole).
-fn read_truth_of(
-    root: &InputRoot,
-    e: &Entry,
-    size: (usize, usize),
-    (rule, convention, left_only): (OcclusionRule, Convention, &LeftOnly),
-    window: Option<CropWindow>,
-) -> Result<Truth> {
     let limits = Limits::default().within(size.0 as u32, size.1 as u32);
     let read = e.read_options(limits);
     let place = |what| (root, what, size);
@@ -320,100 +302,109 @@ fn read_truth_of(
         })
     };
     let mut t = Truth::default();
-    t.maps.disp_left = disp(&e.disp_left, "left disparity")?;
-    t.maps.disp_right = disp(&e.disp_right, "right disparity")?;
-    let files = matches!(
-        rule,
-        OcclusionRule::Auto | OcclusionRule::Files | OcclusionRule::FilesOrCheck(_)
-    );
-    if files {
-        t.maps.occ_left = mask(&e.occ_left, "left occlusion mask")?;
-        t.maps.occ_right = mask(&e.occ_right, "right occlusion mask")?;
-        // A mask file of either view is the entry's word: never replaced by a computed one.
-        let any = t.maps.occ_left.is_some() || t.maps.occ_right.is_some();
-        if any || (rule == OcclusionRule::Files && e.nocc_left.is_none()) {
-            t.source = Some(if any {
-                // Each view's confidence with that view's mask only.
-                if t.maps.occ_left.is_some() {
-                    t.maps.lr_error_left = confidence(&e.lr_error_left, "left lr_error")?;
-                }
-                if t.maps.occ_right.is_some() {
-                    t.maps.lr_error_right = confidence(&e.lr_error_right, "right lr_error")?;
-                }
-                OcclusionSource::Files
-            } else {
-                OcclusionSource::None
-            });
-            t.convention = e.occ_convention;
-            return Ok(t);
-        }
-    }
-    let at = || root.path().join(e.disp_left.as_deref().unwrap_or(&e.left));
-    let check = match rule {
-        OcclusionRule::Auto => Some(convention),
-        OcclusionRule::Check(c) | OcclusionRule::FilesOrCheck(c) => Some(c),
-        _ => None,
-    };
-    if let (Some(c), Some(l), Some(r)) = (check, &t.maps.disp_left, &t.maps.disp_right) {
-        let (occ_left, occ_right) = match window {
-            None => {
-                let (ll, lr) = c.check().run(l, r).map_err(|err| err.at(&at()))?;
-                (ll.occlusion_mask(), lr.occlusion_mask())
-            }
-            Some(win) => {
-                let (ll, lr) = check_window(c, l, r, win).map_err(|err| err.at(&at()))?;
-                crate::augment::crop_truth(&mut t.maps, win.x0, win.y0, win.width, win.height);
-                (ll, lr)
-            }
-        };
-        t.maps.occ_left = Some(occ_left);
-        t.maps.occ_right = Some(occ_right);
-        t.source = Some(OcclusionSource::Check(c));
-        t.convention = Some(c);
-        return Ok(t);
-    }
-    // A Middlebury-style mask the dataset ships (ETH3D's and MiddEval3's `mask0nocc.png`, 128 =
-    // occluded), where no check of both views is possible: GOAT's masks of scenes with both
-    // views come from the check, whose convention the mask's is not.
-    if matches!(rule, OcclusionRule::Auto | OcclusionRule::Files) {
-        let decode = |path: &Path| formats::read_middlebury_mask(path, &limits);
-        let dims = |l: &LabelMap| (l.width(), l.height());
-        if let Some(labels) = read_map(place("nocc mask"), &e.nocc_left, decode, dims, |_| Ok(()))?
-        {
-            t.maps.occ_left = Some(labels.occlusion_mask());
-            t.source = Some(OcclusionSource::Files);
-            t.convention = Some(Convention::Middlebury);
-            return Ok(t);
-        }
-    }
-    let left_only_applies = match rule {
-        OcclusionRule::LeftOnly => true,
-        OcclusionRule::Auto => t
-            .maps
-            .disp_left
-            .as_ref()
-            .is_some_and(|l| left_only.check_density(l).is_ok()),
-        _ => false,
-    };
-    if left_only_applies {
-        let l = t.maps.disp_left.as_ref().ok_or_else(|| {
-            Error::config(
-                "occlusion",
-                "the left-only rule needs a left disparity; the entry has none",
-            )
-            .at(&root.path().join(&e.left))
-        })?;
-        t.maps.occ_left = Some(
-            left_only
-                .run(l)
-                .map_err(|err| err.at(&at()))?
-                .occlusion_mask(),
+    'read: {
+        t.maps.disp_left = disp(&e.disp_left, "left disparity")?;
+        t.maps.disp_right = disp(&e.disp_right, "right disparity")?;
+        let files = matches!(
+            rule,
+            OcclusionRule::Auto | OcclusionRule::Files | OcclusionRule::FilesOrCheck(_)
         );
-        t.source = Some(OcclusionSource::LeftOnly);
-        return Ok(t);
+        if files {
+            t.maps.occ_left = mask(&e.occ_left, "left occlusion mask")?;
+            t.maps.occ_right = mask(&e.occ_right, "right occlusion mask")?;
+            // A mask file of either view is the entry's word: never replaced by a computed one.
+            let any = t.maps.occ_left.is_some() || t.maps.occ_right.is_some();
+            if any || (rule == OcclusionRule::Files && e.nocc_left.is_none()) {
+                t.source = Some(if any {
+                    // Each view's confidence with that view's mask only.
+                    if t.maps.occ_left.is_some() {
+                        t.maps.lr_error_left = confidence(&e.lr_error_left, "left lr_error")?;
+                    }
+                    if t.maps.occ_right.is_some() {
+                        t.maps.lr_error_right = confidence(&e.lr_error_right, "right lr_error")?;
+                    }
+                    OcclusionSource::Files
+                } else {
+                    OcclusionSource::None
+                });
+                t.convention = e.occ_convention;
+                break 'read;
+            }
+        }
+        let at = || root.path().join(e.disp_left.as_deref().unwrap_or(&e.left));
+        let check = match rule {
+            OcclusionRule::Auto => Some(convention),
+            OcclusionRule::Check(c) | OcclusionRule::FilesOrCheck(c) => Some(c),
+            _ => None,
+        };
+        if let (Some(c), Some(l), Some(r)) = (check, &t.maps.disp_left, &t.maps.disp_right) {
+            let (occ_left, occ_right) = match window {
+                None => {
+                    let (ll, lr) = c.check().run(l, r).map_err(|err| err.at(&at()))?;
+                    (ll.occlusion_mask(), lr.occlusion_mask())
+                }
+                Some(win) => {
+                    let (ll, lr) = check_window(c, l, r, win).map_err(|err| err.at(&at()))?;
+                    crate::augment::crop_truth(&mut t.maps, win.x0, win.y0, win.width, win.height);
+                    (ll, lr)
+                }
+            };
+            t.maps.occ_left = Some(occ_left);
+            t.maps.occ_right = Some(occ_right);
+            t.source = Some(OcclusionSource::Check(c));
+            t.convention = Some(c);
+            break 'read;
+        }
+        // A Middlebury-style mask the dataset ships (ETH3D's and MiddEval3's `mask0nocc.png`,
+        // 128 = occluded), where no check of both views is possible: GOAT's masks of scenes
+        // with both views come from the check, whose convention the mask's is not.
+        if matches!(rule, OcclusionRule::Auto | OcclusionRule::Files) {
+            let decode = |path: &Path| formats::read_middlebury_mask(path, &limits);
+            let dims = |l: &LabelMap| (l.width(), l.height());
+            if let Some(labels) =
+                read_map(place("nocc mask"), &e.nocc_left, decode, dims, |_| Ok(()))?
+            {
+                t.maps.occ_left = Some(labels.occlusion_mask());
+                t.source = Some(OcclusionSource::Files);
+                t.convention = Some(Convention::Middlebury);
+                break 'read;
+            }
+        }
+        let left_only_applies = match rule {
+            OcclusionRule::LeftOnly => true,
+            OcclusionRule::Auto => t
+                .maps
+                .disp_left
+                .as_ref()
+                .is_some_and(|l| left_only.check_density(l).is_ok()),
+            _ => false,
+        };
+        if left_only_applies {
+            let l = t.maps.disp_left.as_ref().ok_or_else(|| {
+                Error::config(
+                    "occlusion",
+                    "the left-only rule needs a left disparity; the entry has none",
+                )
+                .at(&root.path().join(&e.left))
+            })?;
+            t.maps.occ_left = Some(
+                left_only
+                    .run(l)
+                    .map_err(|err| err.at(&at()))?
+                    .occlusion_mask(),
+            );
+            t.source = Some(OcclusionSource::LeftOnly);
+            break 'read;
+        }
+        // Mask files would have ended the block above: nothing gives this sample masks.
+        t.source = Some(OcclusionSource::None);
     }
-    // Mask files would have returned above: nothing gives this sample masks.
-    t.source = Some(OcclusionSource::None);
+    if let Some(w) = window {
+        // The check's masks, and the disparities it read, come cropped already.
+        if !matches!(t.source, Some(OcclusionSource::Check(_))) {
+            crate::augment::crop_truth(&mut t.maps, w.x0, w.y0, w.width, w.height);
+        }
+    }
     Ok(t)
 }
 
