@@ -148,11 +148,11 @@ class StereoDataset:
     of both views' disparities by ``convention``, bit for bit ``goat-occgen goat``'s masks; else
     the left-only rule on dense left ground truth; else none, as for KITTI's LiDAR ground
     truth unless ``goat-occgen goat`` put pseudo masks in place), a rule forced by name (``"files"``, ``"sttr"``, ``"middlebury"``, ``"left-only"``),
-    or ``None``. ``crop`` ``(height, width)``: a random crop, the last op after ``augment``
-    (without ``augment``, only the window is decoded, the same arrays as the whole frame
-    cropped: ``docs/python.md``) (an
+    or ``None``. ``crop`` ``(height, width)``: a random crop, the last op after ``augment`` (an
     :class:`goat_data.Augment`, ``"goat"`` for GOAT's chain, a pipeline dict or goat-augment's
-    JSON; an ``Augment``'s own seed is not used: the dataset's ``seed`` is). The randomness of a
+    JSON; an ``Augment``'s own seed is not used: the dataset's ``seed`` is). Without
+    ``augment``, only the crop's window is decoded: the same arrays as the whole frame
+    cropped (``docs/python.md``). The randomness of a
     sample is keyed on ``(seed, epoch, key)``, never on the worker that reads it.
 
     ``invalid``: ``"zero"`` (GOAT's convention) or ``"nan"`` for pixels without ground truth.

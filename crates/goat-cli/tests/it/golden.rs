@@ -4,8 +4,8 @@
 //! output at 5ebd5be, before the workspace move (docs/architecture.md). A change of any output
 //! byte fails here; one that is meant must re-record the file and say why in its commit. The
 //! one exception: the bundled model's occlusion probabilities (`*.model_occ.npy`), whose last
-//! bits depend on the CPU ONNX Runtime runs on, are compared by the sums of their rows
-//! (`tests/golden/model_occ_rows.json`, within 1e-3).
+//! bits depend on the CPU ONNX Runtime runs on, are compared by their `.npy` headers, lengths
+//! and the sums of their rows and columns (`tests/golden/model_occ_prints.json`, within 1e-3).
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -20,14 +20,44 @@ fn listing(text: &str) -> BTreeMap<String, String> {
         .collect()
 }
 
-/// The sum of each row of a float32 `.npy` map, in `f64`.
-fn row_sums(p: &Path) -> Vec<f64> {
+/// What the golden test keeps of a float32 `.npy` map whose last bits may vary: its header
+/// (exactly), its length in bytes, and the sums of its rows and of its columns (in `f64`;
+/// a mirrored or shifted map changes the columns' sums).
+#[derive(serde::Deserialize, serde::Serialize, PartialEq, Debug)]
+struct MapPrint {
+    header: String,
+    len: usize,
+    rows: Vec<f64>,
+    cols: Vec<f64>,
+}
+
+fn map_print(p: &Path) -> MapPrint {
     let bytes = std::fs::read(p).unwrap();
+    assert_eq!(&bytes[..8], b"\x93NUMPY\x01\x00", "{}", p.display());
+    let end = 10 + usize::from(u16::from_le_bytes([bytes[8], bytes[9]]));
     let m = goat_data::formats::npy::decode_disparity(&bytes, &Default::default()).unwrap();
-    m.data()
-        .chunks_exact(m.width())
-        .map(|r| r.iter().map(|&v| f64::from(v)).sum())
-        .collect()
+    let w = m.width();
+    let mut cols = vec![0f64; w];
+    for row in m.data().chunks_exact(w) {
+        for (c, &v) in cols.iter_mut().zip(row) {
+            *c += f64::from(v);
+        }
+    }
+    MapPrint {
+        header: String::from_utf8(bytes[10..end].to_vec()).unwrap(),
+        len: bytes.len(),
+        rows: m
+            .data()
+            .chunks_exact(w)
+            .map(|r| r.iter().map(|&v| f64::from(v)).sum())
+            .collect(),
+        cols,
+    }
+}
+
+/// Whether two lists of sums agree within 1e-3 each.
+fn sums_agree(got: &[f64], want: &[f64]) -> bool {
+    got.len() == want.len() && got.iter().zip(want).all(|(g, w)| (g - w).abs() <= 1e-3)
 }
 
 #[test]
@@ -65,29 +95,43 @@ fn every_tool_writes_the_bytes_recorded_before_the_move() {
     if !have_ort {
         want.retain(|p, _| !p.starts_with("./flip/") && p != "./stdout/flip.txt");
     }
-    // The model's occlusion probabilities are float32 sums of products whose last bits depend
-    // on the CPU's kernels in ONNX Runtime (its AVX-512 and AVX2 ones differ by an ulp; its
-    // disparities, rounded, and every mask do not): they are compared by their rows' sums.
+    // The model's occlusion probabilities are float32 results whose last bits depend on the
+    // CPU kernels ONNX Runtime picks (its AVX-512 and AVX2 ones differ by an ulp): compared by
+    // their headers, lengths and the sums of their rows and columns. The model's disparities
+    // and every mask were byte-identical on the two hosts seen (AVX2, AVX-512), so they stay
+    // in the byte comparison.
     let mut model_maps = 0;
     if have_ort {
-        let sums: BTreeMap<String, Vec<f64>> = serde_json::from_str(
+        let prints: BTreeMap<String, MapPrint> = serde_json::from_str(
             &std::fs::read_to_string(
-                Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/model_occ_rows.json"),
+                Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/golden/model_occ_prints.json"),
             )
             .unwrap(),
         )
         .unwrap();
-        for (p, want_rows) in &sums {
+        for (p, want_print) in &prints {
             assert!(want.remove(p).is_some(), "{p} is not a recorded output");
             assert!(got.remove(p).is_some(), "{p} was not written");
-            let got_rows = row_sums(&work.path().join(p));
-            assert_eq!(got_rows.len(), want_rows.len(), "{p}");
-            for (y, (g, w)) in got_rows.iter().zip(want_rows).enumerate() {
-                assert!((g - w).abs() <= 1e-3, "{p} row {y}: sum {g}, recorded {w}");
+            let got_print = map_print(&work.path().join(p));
+            if std::env::var_os("GOAT_PRINT_MAPS").is_some() {
+                println!("{p} {}", serde_json::to_string(&got_print).unwrap());
             }
+            assert_eq!(
+                (&got_print.header, got_print.len),
+                (&want_print.header, want_print.len),
+                "{p}"
+            );
+            assert!(
+                sums_agree(&got_print.rows, &want_print.rows),
+                "{p}: rows' sums"
+            );
+            assert!(
+                sums_agree(&got_print.cols, &want_print.cols),
+                "{p}: columns' sums"
+            );
             model_maps += 1;
         }
-        assert_eq!(model_maps, 4, "model occlusion maps compared by their rows");
+        assert_eq!(model_maps, 4, "model occlusion maps compared by their sums");
     }
     let differ: Vec<_> = want
         .iter()
@@ -96,7 +140,7 @@ fn every_tool_writes_the_bytes_recorded_before_the_move() {
         .collect();
     let extra: Vec<_> = got.keys().filter(|p| !want.contains_key(*p)).collect();
     println!(
-        "compared {} output files byte for byte, {model_maps} model maps by their rows",
+        "compared {} output files byte for byte, {model_maps} model maps by their sums",
         want.len()
     );
     assert!(want.len() > 500, "{} recorded outputs", want.len());
