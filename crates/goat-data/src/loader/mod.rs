@@ -584,7 +584,9 @@ pub fn read_sample(
 mod tests {
     use super::*;
 
-    fn synth_tree(layout: crate::synth::Layout) -> (tempfile::TempDir, Vec<Entry>) {
+    /// A goat-synth tree of `layout` and what a scan finds in it (nothing where this build
+    /// lacks the feature its files need: EXR, HDF5).
+    fn synth_tree_scanned(layout: crate::synth::Layout) -> (tempfile::TempDir, Vec<Entry>) {
         let dir = tempfile::tempdir().unwrap();
         let cfg = crate::synth::SynthConfig {
             width: 64,
@@ -603,6 +605,11 @@ mod tests {
         )
         .unwrap();
         let entries = crate::dataset::scan(dir.path()).unwrap();
+        (dir, entries)
+    }
+
+    fn synth_tree(layout: crate::synth::Layout) -> (tempfile::TempDir, Vec<Entry>) {
+        let (dir, entries) = synth_tree_scanned(layout);
         assert!(!entries.is_empty(), "{layout:?}");
         (dir, entries)
     }
@@ -715,9 +722,13 @@ mod tests {
             OcclusionRule::Files,
             OcclusionRule::None,
         ];
-        let mut compared = 0;
+        let (mut compared, mut layouts) = (0, 0);
         for layout in crate::synth::Layout::ALL {
-            let (dir, entries) = synth_tree(layout);
+            let (dir, entries) = synth_tree_scanned(layout);
+            if entries.is_empty() {
+                continue;
+            }
+            layouts += 1;
             let root = InputRoot::new(dir.path(), false).unwrap();
             for (i, rule) in rules.into_iter().enumerate() {
                 // A corner, a strip and the whole frame (48x64).
@@ -748,7 +759,14 @@ mod tests {
                 }
             }
         }
-        assert!(compared > 400, "{compared} samples compared");
+        // Every layout where the formats' features are on (the default build).
+        if cfg!(all(feature = "exr", feature = "hdf5")) {
+            assert_eq!(layouts, crate::synth::Layout::ALL.len());
+        }
+        assert!(
+            layouts >= 25 && compared > 300,
+            "{compared} samples of {layouts} layouts"
+        );
         // A crop larger than the frame: the pipeline's error, as without the shortcut.
         let (dir, entries) = synth_tree(crate::synth::Layout::Sceneflow);
         let root = InputRoot::new(dir.path(), false).unwrap();
