@@ -315,7 +315,7 @@ pub fn encode(img: &DynamicImage, encoding: ImageEncoding) -> Result<Vec<u8>> {
 }
 
 #[cfg(test)]
-mod tests {
+pub(crate) mod tests {
     use super::*;
     use ::image::{ImageBuffer, Luma, Rgb};
 
@@ -375,7 +375,11 @@ mod tests {
 
     /// `bytes` with each chunk's data replaced by `f(kind, data)` and its checksum recomputed
     /// (where `crc` says; otherwise the old one is kept).
-    fn rechunk(bytes: &[u8], crc: bool, mut f: impl FnMut(&[u8], Vec<u8>) -> Vec<u8>) -> Vec<u8> {
+    pub(crate) fn rechunk(
+        bytes: &[u8],
+        crc: bool,
+        mut f: impl FnMut(&[u8], Vec<u8>) -> Vec<u8>,
+    ) -> Vec<u8> {
         let mut out = bytes[..8].to_vec();
         let mut p = &bytes[8..];
         while p.len() >= 12 {

@@ -781,25 +781,6 @@ mod tests {
         );
     }
 
-    /// A PNG file's chunks rewritten by `f(kind, data)`, each checksum recomputed.
-    fn rewrite_png(bytes: &[u8], mut f: impl FnMut(&[u8], Vec<u8>) -> Vec<u8>) -> Vec<u8> {
-        let mut out = bytes[..8].to_vec();
-        let mut p = &bytes[8..];
-        while p.len() >= 12 {
-            let len = u32::from_be_bytes(p[..4].try_into().unwrap()) as usize;
-            let data = f(&p[4..8], p[8..8 + len].to_vec());
-            out.extend((data.len() as u32).to_be_bytes());
-            out.extend(&p[4..8]);
-            out.extend(&data);
-            let mut crc = flate2::Crc::new();
-            crc.update(&p[4..8]);
-            crc.update(&data);
-            out.extend(crc.sum().to_be_bytes());
-            p = &p[12 + len..];
-        }
-        out
-    }
-
     #[test]
     fn a_window_reports_the_left_images_error_first_as_the_whole_frame_does() {
         let (dir, entries) = synth_tree(crate::synth::Layout::Sceneflow);
@@ -811,18 +792,23 @@ mod tests {
         );
         // The left image's data ends at half its rows (checksums right); the right image's
         // data has a wrong checksum.
-        let short = rewrite_png(&std::fs::read(&left).unwrap(), |kind, data| {
-            if kind != b"IDAT" {
-                return data;
-            }
-            let mut raw = Vec::new();
-            std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(&data[..]), &mut raw)
+        let short =
+            formats::image::tests::rechunk(&std::fs::read(&left).unwrap(), true, |kind, data| {
+                if kind != b"IDAT" {
+                    return data;
+                }
+                let mut raw = Vec::new();
+                std::io::Read::read_to_end(
+                    &mut flate2::read::ZlibDecoder::new(&data[..]),
+                    &mut raw,
+                )
                 .unwrap();
-            raw.truncate(raw.len() / 2);
-            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
-            std::io::Write::write_all(&mut z, &raw).unwrap();
-            z.finish().unwrap()
-        });
+                raw.truncate(raw.len() / 2);
+                let mut z =
+                    flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
+                std::io::Write::write_all(&mut z, &raw).unwrap();
+                z.finish().unwrap()
+            });
         std::fs::write(&left, short).unwrap();
         let mut bad = std::fs::read(&right).unwrap();
         let at = bad.windows(4).position(|w| w == b"IDAT").unwrap() + 8;
