@@ -228,6 +228,19 @@ fn png_window(
     if x0 + cw > w as usize || win.y0 + win.height > h as usize {
         return None;
     }
+    // 8-bit RGB and RGBA are unfiltered here, several rows at once and only the window's
+    // columns (formats::png_rows); the crate reads anything that path turns down.
+    let bpp = match (r.info().color_type, r.info().bit_depth) {
+        (C::Rgb, png::BitDepth::Eight) => Some(3),
+        (C::Rgba, png::BitDepth::Eight) => Some(4),
+        _ => None,
+    };
+    let rows = bpp.and_then(|bpp| {
+        super::png_rows::rgb_window(bytes, w as usize, bpp, (x0, win.y0), (cw, win.height))
+    });
+    if let Some(px) = rows {
+        return ::image::RgbImage::from_raw(cw as u32, win.height as u32, px);
+    }
     let mut out = Vec::with_capacity(cw * win.height * 3);
     let mut row = vec![0u8; r.output_line_size(w)?];
     for y in 0..win.y0 + win.height {
@@ -322,17 +335,29 @@ pub(crate) mod tests {
     /// A PNG of `w x h` pseudo-random pixels of `color` and `depth` (palette files with a
     /// 16-entry palette, `trns` adds a transparency chunk), every row filter in turn.
     fn png_of(
-        (w, h): (u32, u32),
+        size: (u32, u32),
         color: png::ColorType,
         depth: png::BitDepth,
         trns: bool,
         seed: u64,
     ) -> Vec<u8> {
+        png_filtered(size, color, depth, trns, seed, png::Filter::Adaptive)
+    }
+
+    /// [`png_of`] with every row filtered by `filter`.
+    fn png_filtered(
+        (w, h): (u32, u32),
+        color: png::ColorType,
+        depth: png::BitDepth,
+        trns: bool,
+        seed: u64,
+        filter: png::Filter,
+    ) -> Vec<u8> {
         let mut out = Vec::new();
         let mut enc = png::Encoder::new(&mut out, w, h);
         enc.set_color(color);
         enc.set_depth(depth);
-        enc.set_filter(png::Filter::Adaptive);
+        enc.set_filter(filter);
         let bits = depth as usize;
         if color == png::ColorType::Indexed {
             enc.set_palette(
@@ -421,6 +446,79 @@ pub(crate) mod tests {
             width,
             height,
         }
+    }
+
+    /// The rows formats::png_rows unfilters itself (8-bit RGB and RGBA, with and without
+    /// tRNS): every filter alone and adaptive, sizes from one pixel to wider than a group of
+    /// rows, windows at every edge, image data in one chunk or split into several; each the
+    /// whole decode cropped, and each taken by that path.
+    #[test]
+    fn own_unfiltering_equals_the_whole_decode_for_every_filter() {
+        use png::{BitDepth as B, ColorType as C, Filter as F};
+        let limits = Limits::default();
+        let filters = [F::NoFilter, F::Sub, F::Up, F::Avg, F::Paeth, F::Adaptive];
+        let layouts = [(C::Rgb, false), (C::Rgb, true), (C::Rgba, false)];
+        let mut checked = 0;
+        for (w, h) in [(1u32, 1u32), (2, 9), (37, 23), (130, 11)] {
+            let (w_, h_) = (w as usize, h as usize);
+            let windows = [
+                window(0, 0, w_, h_),
+                window(0, 0, 1, 1),
+                window(w_ - 1, h_ - 1, 1, 1),
+                window(w_ / 3, h_ / 4, w_ - w_ / 3, h_ - h_ / 4),
+                window(0, h_ / 2, w_.div_ceil(2), h_ - h_ / 2),
+            ];
+            for (f, filter) in filters.into_iter().enumerate() {
+                for (l, (color, trns)) in layouts.into_iter().enumerate() {
+                    let seed = (w * 100 + h) as u64 * 100 + f as u64 * 10 + l as u64;
+                    let file = png_filtered((w, h), color, B::Eight, trns, seed, filter);
+                    let split = split_idat(&file, 3);
+                    let whole = decode_rgb8(&file, &limits).unwrap();
+                    for bytes in [&file, &split] {
+                        for win in windows {
+                            let (x, y) = (win.x0, win.y0);
+                            let want = crate::augment::geometry::crop_image(
+                                &whole, x, y, win.width, win.height,
+                            );
+                            let bpp = color.samples();
+                            let own = crate::formats::png_rows::rgb_window(
+                                bytes,
+                                w_,
+                                bpp,
+                                (x, y),
+                                (win.width, win.height),
+                            );
+                            let what = format!("{w}x{h} {filter:?} {color:?} {trns} {win:?}");
+                            assert_eq!(own.as_deref(), Some(want.as_raw().as_slice()), "{what}");
+                            let got = decode_rgb8_window(bytes, &limits, win).unwrap();
+                            assert_eq!(got, want, "{what}");
+                            checked += 1;
+                        }
+                    }
+                }
+            }
+        }
+        assert_eq!(checked, 4 * 6 * 3 * 2 * 5);
+    }
+
+    /// `bytes` with its one `IDAT` chunk split into `parts` chunks.
+    fn split_idat(bytes: &[u8], parts: usize) -> Vec<u8> {
+        let mut out = bytes[..8].to_vec();
+        let mut p = &bytes[8..];
+        while p.len() >= 12 {
+            let len = u32::from_be_bytes(p[..4].try_into().unwrap()) as usize;
+            let kind: [u8; 4] = p[4..8].try_into().unwrap();
+            let data = &p[8..8 + len];
+            if &kind == b"IDAT" {
+                for part in data.chunks(len.div_ceil(parts).max(1)) {
+                    out.extend(rechunk_one(b"IDAT", part));
+                }
+            } else {
+                out.extend(&p[..12 + len]);
+            }
+            p = &p[12 + len..];
+        }
+        out
     }
 
     #[test]

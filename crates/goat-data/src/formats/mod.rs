@@ -34,6 +34,7 @@ pub mod npy;
 pub mod pfm;
 pub mod png16;
 mod png_io;
+mod png_rows;
 pub mod rgb_disparity;
 pub mod scaled;
 
