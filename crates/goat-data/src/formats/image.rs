@@ -202,7 +202,7 @@ fn png_window(
     win: crate::augment::CropWindow,
 ) -> Option<::image::RgbImage> {
     use png::ColorType as C;
-    if !bytes.starts_with(b"\x89PNG\r\n\x1a\n") || !idat_intact(bytes) {
+    if !bytes.starts_with(b"\x89PNG\r\n\x1a\n") || !super::png_rows::idat_intact(bytes) {
         return None;
     }
     super::png_io::check_chunks(bytes, CTX).ok()?;
@@ -236,7 +236,8 @@ fn png_window(
         _ => None,
     };
     let rows = bpp.and_then(|bpp| {
-        super::png_rows::rgb_window(bytes, w as usize, bpp, (x0, win.y0), (cw, win.height))
+        let at = (x0, win.y0);
+        super::png_rows::rgb_window(bytes, (w as usize, bpp), at, (cw, win.height))
     });
     if let Some(px) = rows {
         return ::image::RgbImage::from_raw(cw as u32, win.height as u32, px);
@@ -262,45 +263,6 @@ fn png_window(
         }
     }
     ::image::RgbImage::from_raw(cw as u32, win.height as u32, out)
-}
-
-/// Whether a PNG's image data is one run of whole `IDAT` chunks with their checksums right,
-/// followed by a chunk header (what the whole decode reads to finish), and no `IDAT` comes
-/// after the run (up to `IEND` or where the chunks stop being whole): what a decode that stops
-/// before the last row still checks. The whole decode reads the image data up to the end of
-/// the first run only, so data that a later run holds, or a run that ends before the rows do,
-/// is its to refuse.
-fn idat_intact(bytes: &[u8]) -> bool {
-    let mut p = bytes.get(8..).unwrap_or_default();
-    // 0: before the run, 1: in it, 2: after it.
-    let mut run = 0u8;
-    while p.len() >= 8 {
-        let len = u32::from_be_bytes([p[0], p[1], p[2], p[3]]) as usize;
-        let kind = &p[4..8];
-        match (kind == b"IDAT", run) {
-            (true, 2) => return false,
-            (true, _) => run = 1,
-            (false, 1) => run = 2,
-            (false, _) => {}
-        }
-        if kind == b"IEND" {
-            break;
-        }
-        let Some(chunk) = len.checked_add(12).and_then(|n| p.get(..n)) else {
-            // A chunk cut short: inside the run the decode needs it, after it not.
-            return run == 2;
-        };
-        if kind == b"IDAT" {
-            let stored = u32::from_be_bytes(chunk[8 + len..].try_into().expect("4 bytes"));
-            let mut crc = flate2::Crc::new();
-            crc.update(&chunk[4..8 + len]);
-            if crc.sum() != stored {
-                return false;
-            }
-        }
-        p = &p[12 + len..];
-    }
-    run == 2
 }
 
 fn image_err(e: ::image::ImageError, at: Option<(u32, u32, ::image::ColorType)>) -> Error {
@@ -483,8 +445,7 @@ pub(crate) mod tests {
                             let bpp = color.samples();
                             let own = crate::formats::png_rows::rgb_window(
                                 bytes,
-                                w_,
-                                bpp,
+                                (w_, bpp),
                                 (x, y),
                                 (win.width, win.height),
                             );
@@ -652,7 +613,7 @@ pub(crate) mod tests {
             parted.extend(rechunk_one(kind, data));
         }
         assert!(decode_rgb8(&parted, &limits).is_err());
-        assert!(!idat_intact(&parted));
+        assert!(!super::super::png_rows::idat_intact(&parted));
         assert!(decode_rgb8_window(&parted, &limits, top).is_err());
         let whole = decode_rgb8(&file, &limits).unwrap();
         let got = decode_rgb8_window(&short, &limits, top).unwrap();

@@ -106,12 +106,35 @@ fn reader<'a>(
 }
 
 /// Hands every row of the image (top first, in the reader's output colour type) to `f`.
+///
+/// Where the reader's rows are the stored ones (8-bit grey, grey-alpha, RGB and RGBA, 16-bit
+/// grey; no palette, tRNS or low depth to expand) and the file is not interlaced,
+/// [`super::png_rows`] unfilters them, four at once; the crate reads whatever that path
+/// declines, from the row it stopped at, and reports what it finds.
 fn for_each_row(
+    bytes: &[u8],
     r: &mut png::Reader<Cursor<&[u8]>>,
     limits: &Limits,
     ctx: &'static str,
     mut f: impl FnMut(&[u8]) -> Result<()>,
 ) -> Result<()> {
+    let mut skip = 0;
+    let info = r.info();
+    let stored = (info.color_type, info.bit_depth);
+    if !info.interlaced
+        && r.output_color_type() == stored
+        && stored.0 != png::ColorType::Indexed
+        && stored.1 as usize >= 8
+        && super::png_rows::idat_intact(bytes)
+    {
+        let bpp = stored.0.samples() * stored.1 as usize / 8;
+        let (w, h) = (info.width as usize, info.height as usize);
+        match super::png_rows::for_each_row(bytes, (w, bpp), (w, h), &mut f) {
+            super::png_rows::Rows::Done => return Ok(()),
+            super::png_rows::Rows::Refused(e) => return Err(e),
+            super::png_rows::Rows::Declined { delivered } => skip = delivered,
+        }
+    }
     if r.info().interlaced {
         let (w, h) = r.info().size();
         let (color, depth) = r.output_color_type();
@@ -133,7 +156,9 @@ fn for_each_row(
     let rows = r.info().height;
     let mut got = 0u32;
     while let Some(row) = r.next_row().map_err(|e| png_err(ctx, e))? {
-        f(row.data())?;
+        if got as usize >= skip {
+            f(row.data())?;
+        }
         got += 1;
     }
     if got != rows {
@@ -325,7 +350,7 @@ pub(crate) fn decode_with<S: Sample, T>(
         let n = limits.check_buffer(ctx, what, w as u64, h as u64, 1, size as u64)? / size.max(1);
         let mut data = try_with_capacity(ctx, n)?;
         let mut y = 0;
-        for_each_row(&mut r, limits, ctx, |row| {
+        for_each_row(bytes, &mut r, limits, ctx, |row| {
             S::extend_row(rows, row, (w, y), (&mut data, &f), ctx)?;
             y += 1;
             Ok(())
@@ -596,6 +621,173 @@ pub(crate) mod tests {
             e.message(),
             "3x2x1 f32 map at 4 bytes per value needs 24 bytes, above the limit of 23 bytes"
         );
+    }
+
+    /// Every row as decoded, through `for_each_row`.
+    fn rows_of(bytes: &[u8], transform: png::Transformations) -> Result<Vec<u8>> {
+        let limits = Limits::default();
+        guarded("t", || {
+            let mut r = reader(bytes, &limits, "t", transform)?;
+            let mut got = Vec::new();
+            for_each_row(bytes, &mut r, &limits, "t", |row| {
+                got.extend_from_slice(row);
+                Ok(())
+            })?;
+            Ok(got)
+        })
+    }
+
+    /// A PNG of the stored rows `raw`, every row filtered by `filter`, compressed by zlib (the
+    /// fast compression stores data unfiltered where filtering does not pay).
+    fn filtered(
+        (w, h): (usize, usize),
+        (color, depth): (png::ColorType, png::BitDepth),
+        raw: &[u8],
+        filter: png::Filter,
+    ) -> Vec<u8> {
+        let mut out = Vec::new();
+        let mut enc = png::Encoder::new(&mut out, w as u32, h as u32);
+        enc.set_color(color);
+        enc.set_depth(depth);
+        enc.set_compression(png::Compression::Balanced);
+        enc.set_filter(filter);
+        let mut wr = enc.write_header().unwrap();
+        wr.write_image_data(raw).unwrap();
+        wr.finish().unwrap();
+        out
+    }
+
+    /// The filter type of each row of a PNG of `line`-byte rows (filter byte included).
+    fn filters_of(bytes: &[u8], line: usize) -> Vec<u8> {
+        let mut data = Vec::new();
+        crate::formats::image::tests::rechunk(bytes, true, |kind, d| {
+            if kind == b"IDAT" {
+                data.extend_from_slice(&d);
+            }
+            d
+        });
+        let mut plain = Vec::new();
+        std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(&data[..]), &mut plain)
+            .unwrap();
+        plain.chunks(line).map(|r| r[0]).collect()
+    }
+
+    /// The crate's error for `bytes` (read alone), as this module words it.
+    fn crates_error(bytes: &[u8]) -> String {
+        let mut dec = png::Decoder::new(Cursor::new(bytes));
+        dec.set_transformations(png::Transformations::IDENTITY);
+        let mut r = dec.read_info().unwrap();
+        let mut buf = vec![0; r.output_buffer_size().unwrap()];
+        png_err("t", r.next_frame(&mut buf).unwrap_err())
+            .message()
+            .to_string()
+    }
+
+    /// The layouts png_rows unfilters itself: every filter alone and adaptive, sizes from a
+    /// pixel to wider than a group of rows, each file's rows exactly the rows encoded, each
+    /// taken by that path. Files it declines midway (a filter type 9 in a row, image data
+    /// ending early) get the crate's error, the rows before handed over once.
+    #[test]
+    fn own_rows_are_the_stored_rows_and_refusals_the_crates() {
+        use png::{BitDepth as B, ColorType as C, Filter as F};
+        let layouts = [
+            (C::Grayscale, B::Eight, 1),
+            (C::GrayscaleAlpha, B::Eight, 2),
+            (C::Grayscale, B::Sixteen, 2),
+            (C::Rgb, B::Eight, 3),
+            (C::Rgba, B::Eight, 4),
+        ];
+        let filters = [F::NoFilter, F::Sub, F::Up, F::Avg, F::Paeth, F::Adaptive];
+        let mut checked = 0;
+        let mut used = std::collections::BTreeSet::new();
+        for (color, depth, bpp) in layouts {
+            for (w, h) in [(1usize, 1usize), (3, 5), (37, 23), (130, 9)] {
+                for filter in filters {
+                    let seed = (w * 1000 + h * 10 + bpp) as u64;
+                    let noise = crate::rng::test_values(seed, w * h * bpp, |v| (v % 4) as u8);
+                    // Smooth rows with a little noise: compressible (the encoder stores
+                    // incompressible data unfiltered), and adaptive filtering picks every type.
+                    let raw: Vec<u8> = (0..w * h * bpp)
+                        .map(|i| {
+                            (((i % (w * bpp)) / 2 + i / (w * bpp)) as u8).wrapping_add(noise[i])
+                        })
+                        .collect();
+                    let file = filtered((w, h), (color, depth), &raw, filter);
+                    let what = format!("{color:?} {depth:?} {w}x{h} {filter:?}");
+                    let types = filters_of(&file, w * bpp + 1);
+                    if filter != F::Adaptive {
+                        let by = types.iter().filter(|&&t| t == filter as u8).count();
+                        assert!(by + 1 >= h, "{what}: {types:?}");
+                    }
+                    used.extend(types);
+                    assert!(super::super::png_rows::idat_intact(&file), "{what}");
+                    let own = super::super::png_rows::for_each_row(&file, (w, bpp), (w, h), |_| {
+                        Ok::<(), ()>(())
+                    });
+                    assert!(matches!(own, super::super::png_rows::Rows::Done), "{what}");
+                    let got = rows_of(&file, png::Transformations::IDENTITY).unwrap();
+                    assert_eq!(got, raw, "{what}");
+                    checked += 1;
+                }
+            }
+        }
+        assert_eq!(checked, 5 * 4 * 6);
+        assert_eq!(used.into_iter().collect::<Vec<_>>(), [0, 1, 2, 3, 4]);
+
+        // Declined midway: a 37x23 16-bit grey file, Paeth, its stream re-written.
+        let (w, h) = (37usize, 23usize);
+        let raw: Vec<u8> = (0..w * h * 2).map(|i| (i % 74 + i / 74) as u8).collect();
+        let file = filtered((w, h), (C::Grayscale, B::Sixteen), &raw, F::Paeth);
+        let restream = |edit: &dyn Fn(&mut Vec<u8>)| {
+            crate::formats::image::tests::rechunk(&file, true, |kind, data| {
+                if kind != b"IDAT" {
+                    return data;
+                }
+                let mut plain = Vec::new();
+                std::io::Read::read_to_end(
+                    &mut flate2::read::ZlibDecoder::new(&data[..]),
+                    &mut plain,
+                )
+                .unwrap();
+                edit(&mut plain);
+                let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
+                std::io::Write::write_all(&mut z, &plain).unwrap();
+                z.finish().unwrap()
+            })
+        };
+        let line = w * 2 + 1;
+        let bad_filter = restream(&|plain| plain[6 * line] = 9);
+        let short = restream(&|plain| plain.truncate(10 * line + 5));
+        for (bad, delivered) in [(&bad_filter, 4), (&short, 8)] {
+            let mut seen = 0;
+            let own = super::super::png_rows::for_each_row(bad, (w, 2), (w, h), |_| {
+                seen += 1;
+                Ok::<(), ()>(())
+            });
+            let declined = super::super::png_rows::Rows::<()>::Declined { delivered };
+            assert_eq!(format!("{own:?}"), format!("{declined:?}"));
+            assert_eq!(seen, delivered);
+            let err = rows_of(bad, png::Transformations::IDENTITY).unwrap_err();
+            assert_eq!(err.message(), crates_error(bad));
+        }
+        // A handler's refusal ends the rows with its error.
+        let mut r = reader(
+            &file,
+            &Limits::default(),
+            "t",
+            png::Transformations::IDENTITY,
+        )
+        .unwrap();
+        let mut n = 0;
+        let err = for_each_row(&file, &mut r, &Limits::default(), "t", |_| {
+            n += 1;
+            if n == 6 {
+                return Err(Error::decode("t", "row 6"));
+            }
+            Ok(())
+        })
+        .unwrap_err();
+        assert_eq!((err.message(), n), ("row 6", 6));
     }
 
     #[test]

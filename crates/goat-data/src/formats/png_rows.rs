@@ -34,79 +34,161 @@ const PAETH: u8 = 4;
 /// bytes even when it has three).
 const PAD: usize = 4;
 
+/// How [`for_each_row`] ended.
+#[derive(Debug)]
+pub(super) enum Rows<E> {
+    /// Every row was handed over.
+    Done,
+    /// The handler refused the row: its error.
+    Refused(E),
+    /// Something this path does not take (a deflate error, too few bytes, a filter type above
+    /// 4): the first `delivered` rows were handed over, the rest are the `png` crate's to read
+    /// (and its error to report).
+    Declined {
+        /// Rows handed over before.
+        delivered: usize,
+    },
+}
+
+/// Hands `f` rows `0..rows` of a non-interlaced PNG whose stored pixels are `bpp` bytes (1 to
+/// 4: 8-bit grey, grey-alpha or 16-bit grey, RGB, RGBA), top first, each unfiltered up to its
+/// first `cols` pixels (`cols·bpp` bytes). `bytes` is the whole file; the caller has read its
+/// header with the `png` crate and checked its image data's chunks ([`idat_intact`]). Memory:
+/// the inflated stream's last 32 KiB and a few rows.
+pub(super) fn for_each_row<E>(
+    bytes: &[u8],
+    (width, bpp): (usize, usize),
+    (cols, rows): (usize, usize),
+    mut f: impl FnMut(&[u8]) -> Result<(), E>,
+) -> Rows<E> {
+    let declined = |delivered| Rows::Declined { delivered };
+    let Some(line) = width.checked_mul(bpp).map(|b| b + 1) else {
+        return declined(0);
+    };
+    if !(1..=4).contains(&bpp) || cols > width {
+        return declined(0);
+    }
+    let Some(mut z) = image_data(bytes).and_then(|data| Inflater::new(data, line, rows)) else {
+        return declined(0);
+    };
+    let stride = cols * bpp + PAD;
+    let nb = cols * bpp;
+    // The row above the group first, then the group's (at most four).
+    let mut out = vec![0u8; 5 * stride];
+    let mut y = 0;
+    while y < rows {
+        let n = (rows - y).min(4);
+        if z.ensure(n * line).is_none() {
+            return declined(y);
+        }
+        let filter = |k: usize| z.buf[z.start + k * line];
+        if (0..n).any(|k| filter(k) > PAETH) {
+            return declined(y);
+        }
+        let f4 = [0, 1, 2, 3].map(|k| if k < n { filter(k) } else { NONE });
+        let (prev, group) = out.split_at_mut(stride);
+        let raw = |k: usize| &z.buf[z.start + k * line + 1..];
+        let g = if n == 4 && f4.iter().any(|&t| matches!(t, AVG | PAETH)) {
+            let (o0, rest) = group.split_at_mut(stride);
+            let (o1, rest) = rest.split_at_mut(stride);
+            let (o2, o3) = rest.split_at_mut(stride);
+            let raws = [raw(0), raw(1), raw(2), raw(3)];
+            let outs = [o0, o1, o2, o3];
+            let paeth = f4 == [PAETH; 4];
+            match (bpp, paeth) {
+                (1, true) => wave::<1, false>(raws, outs, prev, f4, cols),
+                (1, false) => wave::<1, true>(raws, outs, prev, f4, cols),
+                (2, true) => wave::<2, false>(raws, outs, prev, f4, cols),
+                (2, false) => wave::<2, true>(raws, outs, prev, f4, cols),
+                (3, true) => wave::<3, false>(raws, outs, prev, f4, cols),
+                (3, false) => wave::<3, true>(raws, outs, prev, f4, cols),
+                (_, true) => wave::<4, false>(raws, outs, prev, f4, cols),
+                (_, false) => wave::<4, true>(raws, outs, prev, f4, cols),
+            }
+            4
+        } else {
+            row(f4[0], &raw(0)[..nb], &prev[..nb], &mut group[..nb], bpp);
+            1
+        };
+        for k in 0..g {
+            if let Err(e) = f(&group[k * stride..][..nb]) {
+                return Rows::Refused(e);
+            }
+        }
+        out.copy_within(g * stride..(g + 1) * stride, 0);
+        z.start += g * line;
+        y += g;
+    }
+    Rows::Done
+}
+
 /// The RGB bytes (row-major, 3 per pixel) of the window `x0..x0+cw`, `y0..y0+ch` of a PNG of
-/// `width` pixels whose raw (unexpanded) colour type is 8-bit RGB (`bpp` 3) or RGBA (`bpp` 4),
-/// not interlaced; `bytes` is the whole file, its image data one run of whole `IDAT` chunks.
-/// `None` on anything else and on any error.
+/// `width` pixels stored as 8-bit RGB (`bpp` 3) or RGBA (`bpp` 4), not interlaced, its image
+/// data checked ([`idat_intact`]); `None` where [`for_each_row`] declines.
 pub(super) fn rgb_window(
     bytes: &[u8],
-    width: usize,
-    bpp: usize,
+    (width, bpp): (usize, usize),
     (x0, y0): (usize, usize),
     (cw, ch): (usize, usize),
 ) -> Option<Vec<u8>> {
-    if !(bpp == 3 || bpp == 4) || cw == 0 || ch == 0 || x0 + cw > width {
+    if !(bpp == 3 || bpp == 4) || x0 + cw > width {
         return None;
-    }
-    let line = width.checked_mul(bpp)? + 1;
-    let rows = y0 + ch;
-    let need = rows.checked_mul(line)?;
-    let data = image_data(bytes)?;
-    let mut raw = vec![0u8; need + PAD];
-    inflate(&data, &mut raw[..need])?;
-
-    // Unfiltered rows, only the columns up to the window's right edge.
-    let cols = x0 + cw;
-    let stride = cols * bpp + PAD;
-    let mut out = vec![0u8; rows * stride];
-    let zero = vec![0u8; stride];
-    let filter = |y: usize| raw[y * line];
-    if (0..rows).any(|y| filter(y) > PAETH) {
-        return None;
-    }
-    let mut y = 0;
-    while y < rows {
-        let group = y + 4 <= rows && (y..y + 4).any(|y| matches!(filter(y), AVG | PAETH));
-        let (done, rest) = out.split_at_mut(y * stride);
-        let prev: &[u8] = if y == 0 {
-            &zero
-        } else {
-            &done[(y - 1) * stride..]
-        };
-        if group {
-            let (o0, rest) = rest.split_at_mut(stride);
-            let (o1, rest) = rest.split_at_mut(stride);
-            let (o2, rest) = rest.split_at_mut(stride);
-            let o3 = &mut rest[..stride];
-            let f = [filter(y), filter(y + 1), filter(y + 2), filter(y + 3)];
-            let r = |k: usize| &raw[(y + k) * line + 1..];
-            let raws = [r(0), r(1), r(2), r(3)];
-            let outs = [o0, o1, o2, o3];
-            match (bpp, f == [PAETH; 4]) {
-                (3, true) => wave::<3, false>(raws, outs, prev, f, cols),
-                (3, false) => wave::<3, true>(raws, outs, prev, f, cols),
-                (_, true) => wave::<4, false>(raws, outs, prev, f, cols),
-                (_, false) => wave::<4, true>(raws, outs, prev, f, cols),
-            }
-            y += 4;
-        } else {
-            let nb = cols * bpp;
-            let cur = &raw[y * line + 1..][..nb];
-            row(filter(y), cur, &prev[..nb], &mut rest[..nb], bpp);
-            y += 1;
-        }
     }
     let mut rgb = Vec::with_capacity(cw * ch * 3);
-    for y in y0..rows {
-        let px = &out[y * stride + x0 * bpp..][..cw * bpp];
-        if bpp == 3 {
-            rgb.extend_from_slice(px);
-        } else {
-            px.chunks_exact(4)
-                .for_each(|p| rgb.extend_from_slice(&p[..3]));
+    let mut y = 0;
+    let rows = for_each_row(bytes, (width, bpp), (x0 + cw, y0 + ch), |row| {
+        if y >= y0 {
+            let px = &row[x0 * bpp..];
+            if bpp == 3 {
+                rgb.extend_from_slice(&px[..cw * 3]);
+            } else {
+                px.chunks_exact(4)
+                    .for_each(|p| rgb.extend_from_slice(&p[..3]));
+            }
         }
+        y += 1;
+        Ok::<(), ()>(())
+    });
+    matches!(rows, Rows::Done).then_some(rgb)
+}
+
+/// Whether a PNG's image data is one run of whole `IDAT` chunks with their checksums right,
+/// followed by a chunk header (what the whole decode reads to finish), and no `IDAT` comes
+/// after the run (up to `IEND` or where the chunks stop being whole): what the `png` crate
+/// checks of the chunks on its way through the rows, and what a decode that stops before the
+/// last row still checks. The crate reads the image data up to the end of the first run only,
+/// so data that a later run holds, or a run that ends before the rows do, is its to refuse.
+pub(super) fn idat_intact(bytes: &[u8]) -> bool {
+    let mut p = bytes.get(8..).unwrap_or_default();
+    // 0: before the run, 1: in it, 2: after it.
+    let mut run = 0u8;
+    while p.len() >= 8 {
+        let len = u32::from_be_bytes([p[0], p[1], p[2], p[3]]) as usize;
+        let kind = &p[4..8];
+        match (kind == b"IDAT", run) {
+            (true, 2) => return false,
+            (true, _) => run = 1,
+            (false, 1) => run = 2,
+            (false, _) => {}
+        }
+        if kind == b"IEND" {
+            break;
+        }
+        let Some(chunk) = len.checked_add(12).and_then(|n| p.get(..n)) else {
+            // A chunk cut short: inside the run the decode needs it, after it not.
+            return run == 2;
+        };
+        if kind == b"IDAT" {
+            let stored = u32::from_be_bytes(chunk[8 + len..].try_into().expect("4 bytes"));
+            let mut crc = flate2::Crc::new();
+            crc.update(&chunk[4..8 + len]);
+            if crc.sum() != stored {
+                return false;
+            }
+        }
+        p = &p[12 + len..];
     }
-    Some(rgb)
+    run == 2
 }
 
 /// The data of the file's first run of `IDAT` chunks, borrowed when the run is one chunk.
@@ -131,21 +213,66 @@ fn image_data(bytes: &[u8]) -> Option<Cow<'_, [u8]>> {
     }
 }
 
-/// Fills `out` from the zlib stream `data` as the `png` crate does (`fdeflate`, the Adler-32
-/// checksum ignored, never told the input ended); `None` if the stream fails or ends first.
-fn inflate(data: &[u8], out: &mut [u8]) -> Option<()> {
-    let mut d = fdeflate::Decompressor::new();
-    d.ignore_adler32();
-    let (mut pos, mut filled) = (0, 0);
-    while filled < out.len() {
-        let (used, made) = d.read(&data[pos..], out, filled, false).ok()?;
-        pos += used;
-        filled += made;
-        if filled < out.len() && (d.is_done() || (used == 0 && made == 0)) {
-            return None;
-        }
+/// How much inflated data `fdeflate` needs before the position it writes at (the deflate
+/// window; the `png` crate keeps as much).
+const LOOKBACK: usize = 32 * 1024;
+
+/// The zlib stream of the image data inflated as the `png` crate does it (`fdeflate`, the
+/// Adler-32 checksum ignored, never told the input ended), into a buffer that keeps the last
+/// [`LOOKBACK`] bytes and the rows not yet taken.
+struct Inflater<'a> {
+    data: Cow<'a, [u8]>,
+    pos: usize,
+    d: fdeflate::Decompressor,
+    /// `buf[start..filled]`: inflated, not taken; `PAD` bytes past the end always there.
+    buf: Vec<u8>,
+    start: usize,
+    filled: usize,
+}
+
+impl<'a> Inflater<'a> {
+    /// Room for the lookback and eight rows of `line` bytes (all `rows` if fewer).
+    fn new(data: Cow<'a, [u8]>, line: usize, rows: usize) -> Option<Self> {
+        let all = line.checked_mul(rows)?;
+        let size = all.min(LOOKBACK.checked_add(line.checked_mul(8)?)?);
+        let mut d = fdeflate::Decompressor::new();
+        d.ignore_adler32();
+        Some(Self {
+            data,
+            pos: 0,
+            d,
+            buf: vec![0; size + PAD],
+            start: 0,
+            filled: 0,
+        })
     }
-    Some(())
+
+    /// Makes `buf[start..start + n]` inflated; `None` if the stream fails or ends first.
+    fn ensure(&mut self, n: usize) -> Option<()> {
+        if self.start + n + PAD > self.buf.len() {
+            let from = self.start.saturating_sub(LOOKBACK);
+            self.buf.copy_within(from..self.filled, 0);
+            self.start -= from;
+            self.filled -= from;
+            if self.start + n + PAD > self.buf.len() {
+                self.buf.resize(self.start + n + PAD, 0);
+            }
+        }
+        let end = self.buf.len() - PAD;
+        while self.filled < self.start + n {
+            let out = &mut self.buf[..end];
+            let (used, made) = self
+                .d
+                .read(&self.data[self.pos..], out, self.filled, false)
+                .ok()?;
+            self.pos += used;
+            self.filled += made;
+            if self.filled < self.start + n && (self.d.is_done() || (used == 0 && made == 0)) {
+                return None;
+            }
+        }
+        Some(())
+    }
 }
 
 /// The PNG specification's Paeth predictor (§9.4): the one of `a` (left), `b` (above), `c`
@@ -367,8 +494,8 @@ mod tests {
         }
     }
 
-    /// The wavefront against the one-row path, on every filter combination of four rows (and
-    /// random ones), both pixel sizes, every width up to 9 and a long one.
+    /// The wavefront against the one-row path, on every filter combination of four rows, every
+    /// pixel size, every width up to 9 and a long one.
     #[test]
     fn four_rows_at_once_equal_one_at_a_time() {
         let mut rnd = lcg(7);
@@ -378,7 +505,7 @@ mod tests {
             combos.push(f);
         }
         let mut checked = 0;
-        for bpp in [3usize, 4] {
+        for bpp in [1usize, 2, 3, 4] {
             for n in (1..10).chain([97]) {
                 for f in &combos {
                     let nb = n * bpp;
@@ -400,6 +527,10 @@ mod tests {
                     let r = [&raws[0][..], &raws[1][..], &raws[2][..], &raws[3][..]];
                     let o = [&mut g0[..], &mut g1[..], &mut g2[..], &mut g3[..]];
                     match (bpp, *f == [PAETH; 4]) {
+                        (1, true) => wave::<1, false>(r, o, &prev, *f, n),
+                        (1, false) => wave::<1, true>(r, o, &prev, *f, n),
+                        (2, true) => wave::<2, false>(r, o, &prev, *f, n),
+                        (2, false) => wave::<2, true>(r, o, &prev, *f, n),
                         (3, true) => wave::<3, false>(r, o, &prev, *f, n),
                         (3, false) => wave::<3, true>(r, o, &prev, *f, n),
                         (_, true) => wave::<4, false>(r, o, &prev, *f, n),
@@ -412,6 +543,6 @@ mod tests {
                 }
             }
         }
-        assert_eq!(checked, 2 * 10 * 625);
+        assert_eq!(checked, 4 * 10 * 625);
     }
 }
