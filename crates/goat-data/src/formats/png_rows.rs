@@ -107,7 +107,14 @@ pub(super) fn for_each_row<E>(
             }
             4
         } else {
-            row(f4[0], &raw(0)[..nb], &prev[..nb], &mut group[..nb], bpp);
+            let (cur, above, to) = (&raw(0)[..nb], &prev[..nb], &mut group[..nb]);
+            match (f4[0], bpp) {
+                (SUB, 1) => sub::<1>(cur, to),
+                (SUB, 2) => sub::<2>(cur, to),
+                (SUB, 3) => sub::<3>(cur, to),
+                (SUB, _) => sub::<4>(cur, to),
+                (f, _) => row(f, cur, above, to, bpp),
+            }
             1
         };
         for k in 0..g {
@@ -324,6 +331,41 @@ fn row(f: u8, cur: &[u8], prev: &[u8], out: &mut [u8], bpp: usize) {
     }
 }
 
+/// [`row`]'s Sub filter, a running sum of the pixels (each byte modulo 256), `16 / BPP`
+/// pixels at a time: within a block the sum is three shifted additions (by 1, 2, 4 pixels;
+/// 8 too for one-byte pixels), and the block's last pixel carries into the next, one addition
+/// on the chain where the plain loop has one per byte.
+#[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "x86_64+sse4.1"))]
+fn sub<const BPP: usize>(cur: &[u8], out: &mut [u8]) {
+    let block = 16 / BPP * BPP;
+    let mut carry = [0u8; 16];
+    let (mut cs, mut os) = (cur.chunks_exact(block), out.chunks_exact_mut(block));
+    for (c, o) in (&mut cs).zip(&mut os) {
+        let mut v = [0u8; 16];
+        v[..block].copy_from_slice(c);
+        let mut shift = BPP;
+        while shift < block {
+            let prev = v;
+            for j in shift..16 {
+                v[j] = v[j].wrapping_add(prev[j - shift]);
+            }
+            shift *= 2;
+        }
+        for j in 0..16 {
+            v[j] = v[j].wrapping_add(carry[j]);
+        }
+        o.copy_from_slice(&v[..block]);
+        carry = std::array::from_fn(|j| v[block - BPP + j % BPP]);
+    }
+    let (c, o) = (cs.remainder(), os.into_remainder());
+    let mut left = [0u8; 4];
+    left[..BPP].copy_from_slice(&carry[..BPP]);
+    for (i, (o, &x)) in o.iter_mut().zip(c).enumerate() {
+        *o = x.wrapping_add(left[i % BPP]);
+        left[i % BPP] = *o;
+    }
+}
+
 /// Four rows' channels side by side, four 16-bit lanes per row (a pixel's bytes, the fourth
 /// unused for RGB): what the wavefront computes in one step.
 type Lanes = [i16; 16];
@@ -476,6 +518,32 @@ mod tests {
                 .wrapping_add(1_442_695_040_888_963_407);
             s >> 33
         }
+    }
+
+    #[test]
+    fn the_blockwise_sub_is_the_bytewise_one() {
+        let mut rnd = lcg(3);
+        let mut checked = 0;
+        for bpp in 1..=4 {
+            for pixels in 0..80 {
+                let n = pixels * bpp;
+                let cur: Vec<u8> = (0..n).map(|_| rnd() as u8).collect();
+                let mut want = vec![0u8; n];
+                if n > 0 {
+                    row(SUB, &cur, &vec![0; n], &mut want, bpp);
+                }
+                let mut got = vec![0u8; n];
+                match bpp {
+                    1 => sub::<1>(&cur, &mut got),
+                    2 => sub::<2>(&cur, &mut got),
+                    3 => sub::<3>(&cur, &mut got),
+                    _ => sub::<4>(&cur, &mut got),
+                }
+                assert_eq!(got, want, "bpp {bpp} pixels {pixels}");
+                checked += 1;
+            }
+        }
+        assert_eq!(checked, 4 * 80);
     }
 
     #[test]
