@@ -790,6 +790,99 @@ pub(crate) mod tests {
         assert_eq!((err.message(), n), ("row 6", 6));
     }
 
+    /// What the crate alone makes of `bytes`: its rows, read as this module read them before
+    /// png_rows (`next_row` to the end), or its error.
+    fn crates_rows(bytes: &[u8]) -> std::result::Result<Vec<u8>, String> {
+        let mut dec = png::Decoder::new(Cursor::new(bytes));
+        dec.set_transformations(png::Transformations::IDENTITY);
+        let mut r = dec
+            .read_info()
+            .map_err(|e| png_err("t", e).message().to_string())?;
+        let mut got = Vec::new();
+        while let Some(row) = r
+            .next_row()
+            .map_err(|e| png_err("t", e).message().to_string())?
+        {
+            got.extend_from_slice(row.data());
+        }
+        Ok(got)
+    }
+
+    /// After the last row the crate reads the rest of the image data's chunks (their checksums)
+    /// but inflates no more: what it judged of the stream past the rows is what its read-ahead
+    /// (up to 8 KiB) reached. These files (a stream that goes on past the rows, ends without its
+    /// last block or checksum, a second stream or garbage after it, corrupt right after the
+    /// rows or after 3000 more bytes) get the crate's verdict on the whole-image path too.
+    #[test]
+    fn what_follows_the_last_row_is_judged_as_the_crate_judges_it() {
+        use png::{BitDepth as B, ColorType as C, Filter as F};
+        let (w, h) = (37usize, 23usize);
+        let raw: Vec<u8> = (0..w * h * 3)
+            .map(|i| (i % 111 / 3 + i / 111) as u8)
+            .collect();
+        let file = filtered((w, h), (C::Rgb, B::Eight), &raw, F::Paeth);
+        let mut plain = Vec::new();
+        crate::formats::image::tests::rechunk(&file, true, |kind, d| {
+            if kind == b"IDAT" {
+                std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(&d[..]), &mut plain)
+                    .unwrap();
+            }
+            d
+        });
+        let with_stream = |z: Vec<u8>| {
+            crate::formats::image::tests::rechunk(&file, true, |kind, d| {
+                if kind == b"IDAT" {
+                    z.clone()
+                } else {
+                    d
+                }
+            })
+        };
+        let deflate = |data: &[u8], finish: bool| {
+            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
+            std::io::Write::write_all(&mut z, data).unwrap();
+            if finish {
+                z.finish().unwrap()
+            } else {
+                std::io::Write::flush(&mut z).unwrap();
+                z.get_ref().clone()
+            }
+        };
+        let mut extra = plain.clone();
+        extra.extend(std::iter::repeat_n(7u8, 3000));
+        let whole = deflate(&plain, true);
+        let cases: Vec<(&str, Vec<u8>)> = vec![
+            ("as written", whole.clone()),
+            ("rows of data past the image", deflate(&extra, true)),
+            ("no last block", deflate(&plain, false)),
+            ("no checksum", whole[..whole.len() - 4].to_vec()),
+            ("a bad checksum", {
+                let mut z = whole.clone();
+                *z.last_mut().unwrap() ^= 1;
+                z
+            }),
+            (
+                "a second stream after it",
+                [whole.clone(), whole.clone()].concat(),
+            ),
+            ("garbage after it", [whole.clone(), vec![0xff; 40]].concat()),
+            (
+                "corrupt after the rows",
+                [deflate(&plain, false), vec![0xff; 40]].concat(),
+            ),
+            (
+                "corrupt after more data",
+                [deflate(&extra, false), vec![0xfe; 9]].concat(),
+            ),
+        ];
+        for (what, z) in cases {
+            let bytes = with_stream(z);
+            let ours = rows_of(&bytes, png::Transformations::IDENTITY)
+                .map_err(|e| e.message().to_string());
+            assert_eq!(ours, crates_rows(&bytes), "{what}");
+        }
+    }
+
     #[test]
     fn one_bit_masks_round_trip_at_every_row_padding() {
         for w in 1..=19 {
