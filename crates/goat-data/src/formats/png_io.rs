@@ -815,8 +815,13 @@ pub(crate) mod tests {
     /// rows or after 3000 more bytes) get the crate's verdict on the whole-image path too.
     #[test]
     fn what_follows_the_last_row_is_judged_as_the_crate_judges_it() {
+        for (w, h) in [(37usize, 23usize), (300, 100), (1000, 61)] {
+            trailing_cases((w, h));
+        }
+    }
+
+    fn trailing_cases((w, h): (usize, usize)) {
         use png::{BitDepth as B, ColorType as C, Filter as F};
-        let (w, h) = (37usize, 23usize);
         let raw: Vec<u8> = (0..w * h * 3)
             .map(|i| (i % 111 / 3 + i / 111) as u8)
             .collect();
@@ -879,7 +884,7 @@ pub(crate) mod tests {
             let bytes = with_stream(z);
             let ours = rows_of(&bytes, png::Transformations::IDENTITY)
                 .map_err(|e| e.message().to_string());
-            assert_eq!(ours, crates_rows(&bytes), "{what}");
+            assert_eq!(ours, crates_rows(&bytes), "{w}x{h}: {what}");
         }
     }
 
