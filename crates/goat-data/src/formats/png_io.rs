@@ -110,7 +110,9 @@ fn reader<'a>(
 /// Where the reader's rows are the stored ones (8-bit grey, grey-alpha, RGB and RGBA, 16-bit
 /// grey; no palette, tRNS or low depth to expand) and the file is not interlaced,
 /// [`super::png_rows`] unfilters them, four at once; the crate reads whatever that path
-/// declines, from the row it stopped at, and reports what it finds.
+/// declines, from the row it stopped at, and reports what it finds. A row `f` refuses is
+/// handed over again by the crate: it holds a row back until it has inflated 32 KiB past it
+/// (or the frame's end), so deflate damage that close below the row is its error, as before.
 fn for_each_row(
     bytes: &[u8],
     r: &mut png::Reader<Cursor<&[u8]>>,
@@ -119,6 +121,7 @@ fn for_each_row(
     mut f: impl FnMut(&[u8]) -> Result<()>,
 ) -> Result<()> {
     let mut skip = 0;
+    let mut refused = None;
     let info = r.info();
     let stored = (info.color_type, info.bit_depth);
     if !info.interlaced
@@ -131,7 +134,7 @@ fn for_each_row(
         let (w, h) = (info.width as usize, info.height as usize);
         match super::png_rows::for_each_row(bytes, (w, bpp), (w, h), &mut f) {
             super::png_rows::Rows::Done => return Ok(()),
-            super::png_rows::Rows::Refused(e) => return Err(e),
+            super::png_rows::Rows::Refused { row, error } => (skip, refused) = (row, Some(error)),
             super::png_rows::Rows::Declined { delivered } => skip = delivered,
         }
     }
@@ -160,6 +163,10 @@ fn for_each_row(
             f(row.data())?;
         }
         got += 1;
+    }
+    if let Some(e) = refused {
+        // The crate read the same bytes, so `f` refuses the row again; kept for certainty.
+        return Err(e);
     }
     if got != rows {
         return Err(Error::decode(
@@ -770,7 +777,8 @@ pub(crate) mod tests {
             let err = rows_of(bad, png::Transformations::IDENTITY).unwrap_err();
             assert_eq!(err.message(), crates_error(bad));
         }
-        // A handler's refusal ends the rows with its error.
+        // A handler's refusal ends the rows with its error, the refused row handed over again
+        // by the crate (which would report deflate damage close below it first).
         let mut r = reader(
             &file,
             &Limits::default(),
@@ -779,15 +787,63 @@ pub(crate) mod tests {
         )
         .unwrap();
         let mut n = 0;
-        let err = for_each_row(&file, &mut r, &Limits::default(), "t", |_| {
+        let sixth = &raw[5 * w * 2..6 * w * 2];
+        let err = for_each_row(&file, &mut r, &Limits::default(), "t", |row| {
             n += 1;
-            if n == 6 {
+            if row == sixth {
                 return Err(Error::decode("t", "row 6"));
             }
             Ok(())
         })
         .unwrap_err();
-        assert_eq!((err.message(), n), ("row 6", 6));
+        assert_eq!((err.message(), n), ("row 6", 7));
+    }
+
+    /// A codec's refusal of a row (a colour where grey levels are expected) yields to deflate
+    /// damage close below it, as the crate reported it before `png_rows` (it holds rows back
+    /// until it has inflated 32 KiB past them): from a review.
+    #[test]
+    fn a_refused_row_yields_to_deflate_damage_just_below_it() {
+        let (w, h) = (100usize, 400usize);
+        let line = 1 + 3 * w;
+        let mut plain = vec![0u8; line * h];
+        plain[60 * line + 1..60 * line + 4].copy_from_slice(&[1, 2, 3]);
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
+        std::io::Write::write_all(&mut z, &plain[..133 * line]).unwrap();
+        std::io::Write::flush(&mut z).unwrap();
+        let mut stream = z.get_ref().clone();
+        stream.extend([0xff; 16]);
+        let file = encode_rows(
+            (w, h),
+            (png::ColorType::Rgb, png::BitDepth::Eight),
+            &[0; 3 * 100 * 400],
+            None,
+            "t",
+        )
+        .unwrap();
+        let bad = crate::formats::image::tests::rechunk(&file, true, |kind, d| {
+            if kind == b"IDAT" {
+                stream.clone()
+            } else {
+                d
+            }
+        });
+        let err = decode_grey8(&bad, &Limits::default(), "t").unwrap_err();
+        assert_eq!(err.message(), crates_error(&bad));
+        assert!(err.message().contains("deflate"), "{}", err.message());
+        // Without the damage, the row's colour is the error.
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
+        std::io::Write::write_all(&mut z, &plain).unwrap();
+        let stream = z.finish().unwrap();
+        let good = crate::formats::image::tests::rechunk(&file, true, |kind, d| {
+            if kind == b"IDAT" {
+                stream.clone()
+            } else {
+                d
+            }
+        });
+        let err = decode_grey8(&good, &Limits::default(), "t").unwrap_err();
+        assert!(err.message().contains("(1, 2, 3)"), "{}", err.message());
     }
 
     /// What the crate alone makes of `bytes`: its rows, read as this module read them before

@@ -39,8 +39,13 @@ const PAD: usize = 4;
 pub(super) enum Rows<E> {
     /// Every row was handed over.
     Done,
-    /// The handler refused the row: its error.
-    Refused(E),
+    /// The handler refused row `row`: its error.
+    Refused {
+        /// The row refused (rows before it were handed over).
+        row: usize,
+        /// The handler's error.
+        error: E,
+    },
     /// Something this path does not take (a deflate error, too few bytes, a filter type above
     /// 4): the first `delivered` rows were handed over, the rest are the `png` crate's to read
     /// (and its error to report).
@@ -118,8 +123,8 @@ pub(super) fn for_each_row<E>(
             1
         };
         for k in 0..g {
-            if let Err(e) = f(&group[k * stride..][..nb]) {
-                return Rows::Refused(e);
+            if let Err(error) = f(&group[k * stride..][..nb]) {
+                return Rows::Refused { row: y + k, error };
             }
         }
         out.copy_within(g * stride..(g + 1) * stride, 0);
