@@ -14,6 +14,13 @@ round, torchvision's `ds[i]` with `np.asarray` of every element against goat-dat
 (images, disparity, validity, and occlusion masks where torchvision has none, counted against
 goat-data: SceneFlow's from the left-right check, Sintel's from its files). Also the stages:
 each image decoded, the disparity decoded. Medians per sample over the rounds.
+
+With ``--openstereo DIR`` (a checkout of github.com/XiandaGuo/OpenStereo; its readers need
+opencv-python-headless besides Pillow and numpy), OpenStereo's own ``KittiDataset``,
+``SceneFlowDataset`` (right disparity on: goat-data's check reads both views) and
+``SintelDataset`` readers are timed in the same interleaved rounds, over lists written for the
+same trees, imported as tools/parity/openstereo_compare.py does (no transform: the sample as
+the reader makes it, sliced to the crop like torchvision's).
 """
 
 import argparse
@@ -81,6 +88,43 @@ def tv_item(ds, i, crop=None, rng=None):
             else a[y:y + crop[0], x:x + crop[1]] for a in out]
 
 
+def os_lists(fam, root):
+    """OpenStereo's list rows (relative to `root`) for the frames of goat-data's tree `root`:
+    left, right, disparity in the order its readers unpack them."""
+    root = pathlib.Path(root)
+    rel = lambda p: str(p.relative_to(root))  # noqa: E731
+    if fam.startswith("kitti2015"):
+        lefts = sorted(root.glob("**/image_2/*_10.png"))
+        return [(rel(p), rel(p.parent.parent / "image_3" / p.name),
+                 rel(p.parent.parent / "disp_occ_0" / p.name)) for p in lefts]
+    if fam == "sceneflow":
+        lefts = sorted(root.glob("frames_cleanpass/**/left/*.png"))
+        return [(rel(p), rel(p.parent.parent / "right" / p.name),
+                 rel(root / "disparity" / p.relative_to(root / "frames_cleanpass").with_suffix(".pfm")))
+                for p in lefts]
+    if fam == "sintel":
+        lefts = sorted(root.glob("training/clean_left/*/*.png"))
+        return [(rel(p), rel(root / "training" / "clean_right" / p.parent.name / p.name),
+                 rel(root / "training" / "disparities" / p.parent.name / p.name)) for p in lefts]
+    return []
+
+
+OS_CLASSES = {"kitti2015": ("kitti_dataset", "KittiDataset", {"RETURN_RIGHT_DISP": False}),
+              "kitti2015-real": ("kitti_dataset", "KittiDataset", {"RETURN_RIGHT_DISP": False}),
+              "sceneflow": ("sceneflow_dataset", "SceneFlowDataset", {"RETURN_RIGHT_DISP": True}),
+              "sintel": ("sintel_dataset", "SintelDataset", {"RETURN_RIGHT_DISP": False})}
+
+
+def os_item(ds, i, crop=None, rng=None):
+    """OpenStereo's sample `i`: its arrays, sliced to one random `crop` window (views)."""
+    out = [np.asarray(v) for v in ds[i].values() if isinstance(v, np.ndarray)]
+    if crop is None:
+        return out
+    h, w = out[0].shape[:2]
+    y, x = rng.randint(0, h - crop[0]), rng.randint(0, w - crop[1])
+    return [a[y:y + crop[0], x:x + crop[1]] for a in out]
+
+
 def timed(f, n):
     """Per-call times of f(i) for i in 0..n, in ms."""
     ts = []
@@ -132,7 +176,15 @@ def main():
                         "320 640); goat_data crops in Rust, torchvision's arrays are sliced")
     p.add_argument("--memory-samples", type=int, default=10000,
                    help="also the RSS growth over this many reads (0: skip)")
+    p.add_argument("--openstereo", type=pathlib.Path, default=None,
+                   help="an OpenStereo checkout: also time its readers of the same trees")
     a = p.parse_args()
+    osd = None
+    if a.openstereo:
+        sys.path.insert(0, str(pathlib.Path(__file__).resolve().parents[1] / "parity"))
+        import openstereo_compare as osd
+
+        osd.load_openstereo(str(a.openstereo))
     os.environ.setdefault("RAYON_NUM_THREADS", "1")
     import torch
     import torchvision
@@ -152,13 +204,26 @@ def main():
             ours = goat_data.StereoDataset(our_root, crop=a.crop)
             n = min(len(tv), len(ours))
             assert n > 0, fam
-            # Warm the page cache and both code paths once.
+            other = None
+            if osd and fam in OS_CLASSES and os_lists(fam, our_root):
+                rows = os_lists(fam, our_root)
+                lst = tmp / f"openstereo-{fam}.txt"
+                osd.write_list(lst, rows)
+                module, cls_name, extra = OS_CLASSES[fam]
+                other = osd.os_dataset(module, cls_name, str(our_root), str(lst), extra)
+                n = min(n, len(other))
+            # Warm the page cache and the code paths once.
             timed(lambda i: tv_item(tv, i, a.crop, crop_rng), n)
             timed(lambda i: ours[i], n)
             runs = {"torchvision": [], "goat_data": []}
+            if other is not None:
+                timed(lambda i: os_item(other, i, a.crop, crop_rng), n)
+                runs["openstereo"] = []
             for _ in range(a.rounds):
                 runs["torchvision"] += timed(lambda i: tv_item(tv, i, a.crop, crop_rng), n)
                 runs["goat_data"] += timed(lambda i: ours[i], n)
+                if other is not None:
+                    runs["openstereo"] += timed(lambda i: os_item(other, i, a.crop, crop_rng), n)
             rec = ours.record(0)
             left = pathlib.Path(rec["root"]) / rec["left"]
             disp = pathlib.Path(rec["root"]) / rec["disp_left"]
@@ -176,12 +241,16 @@ def main():
                 "goat_data_occlusion": s["meta"]["occlusion"],
                 "median_ms": med,
                 "ratio": med["torchvision"] / med["goat_data"],
+                "ratio_openstereo": (med["openstereo"] / med["goat_data"]
+                                     if "openstereo" in med else None),
                 "stages_median_ms": {k: statistics.median(v) for k, v in stages.items()},
             }
             print(f"{fam:16} {n} samples {s['img_left'].shape[1]}x{s['img_left'].shape[0]}: "
                   f"torchvision {med['torchvision']:.1f} ms, goat_data {med['goat_data']:.1f} ms "
                   f"({s['meta']['occlusion']}), {med['torchvision'] / med['goat_data']:.2f}x; "
-                  + ", ".join(f"{k} {statistics.median(v):.1f}" for k, v in stages.items()),
+                  + ", ".join(f"{k} {statistics.median(v):.1f}" for k, v in stages.items())
+                  + (f"; OpenStereo {med['openstereo']:.1f} ms, "
+                     f"{med['openstereo'] / med['goat_data']:.2f}x" if "openstereo" in med else ""),
                   flush=True)
             if a.loader_workers and fam == "kitti2015":
                 rates = {}

@@ -145,6 +145,12 @@ fn decode_unguarded(bytes: &[u8], limits: &Limits) -> Result<DynamicImage> {
 /// conversion's buffer (3 bytes per pixel) against `limits` before making it; an 8-bit RGB file
 /// is not copied.
 pub fn decode_rgb8(bytes: &[u8], limits: &Limits) -> Result<::image::RgbImage> {
+    // An 8-bit RGB or RGBA PNG is unfiltered by formats::png_rows (four rows at once): the
+    // same pixels and, where it declines, the `image` crate's decode and its error.
+    let png = std::panic::catch_unwind(|| png_window(bytes, limits, None)).unwrap_or(None);
+    if let Some(img) = png {
+        return Ok(img);
+    }
     let img = decode(bytes, limits)?;
     if let DynamicImage::ImageRgb8(rgb) = img {
         return Ok(rgb);
@@ -173,7 +179,7 @@ pub fn decode_rgb8_window(
     limits: &Limits,
     win: crate::augment::CropWindow,
 ) -> Result<::image::RgbImage> {
-    let png = std::panic::catch_unwind(|| png_window(bytes, limits, win)).unwrap_or(None);
+    let png = std::panic::catch_unwind(|| png_window(bytes, limits, Some(win))).unwrap_or(None);
     if let Some(img) = png {
         return Ok(img);
     }
@@ -195,11 +201,12 @@ pub fn decode_rgb8_window(
 
 /// The window of a PNG [`decode_rgb8_window`] decodes row by row, read as the `image` crate
 /// reads it (the `png` crate with `EXPAND`, the same limits); `None` for anything else, and
-/// on any error (the whole decode reports it).
+/// on any error (the whole decode reports it). Without a window, the whole image of an 8-bit
+/// RGB or RGBA PNG through formats::png_rows only ([`decode_rgb8`]), `None` for the rest.
 fn png_window(
     bytes: &[u8],
     limits: &Limits,
-    win: crate::augment::CropWindow,
+    win: Option<crate::augment::CropWindow>,
 ) -> Option<::image::RgbImage> {
     use png::ColorType as C;
     if !bytes.starts_with(b"\x89PNG\r\n\x1a\n") || !super::png_rows::idat_intact(bytes) {
@@ -224,6 +231,13 @@ fn png_window(
     limits
         .check_buffer(CTX, "", w.into(), h.into(), 3, 1)
         .ok()?;
+    let whole = crate::augment::CropWindow {
+        x0: 0,
+        y0: 0,
+        width: w as usize,
+        height: h as usize,
+    };
+    let (win, crate_rows) = win.map_or((whole, false), |win| (win, true));
     let (x0, cw) = (win.x0, win.width);
     if x0 + cw > w as usize || win.y0 + win.height > h as usize {
         return None;
@@ -241,6 +255,9 @@ fn png_window(
     });
     if let Some(px) = rows {
         return ::image::RgbImage::from_raw(cw as u32, win.height as u32, px);
+    }
+    if !crate_rows {
+        return None;
     }
     let mut out = Vec::with_capacity(cw * win.height * 3);
     let mut row = vec![0u8; r.output_line_size(w)?];
@@ -360,6 +377,11 @@ pub(crate) mod tests {
         out
     }
 
+    /// The `image` crate's whole decode as RGB: the reference the faster paths are held to.
+    fn crate_rgb8(bytes: &[u8]) -> ::image::RgbImage {
+        decode(bytes, &Limits::default()).unwrap().to_rgb8()
+    }
+
     /// `bytes` with each chunk's data replaced by `f(kind, data)` and its checksum recomputed
     /// (where `crc` says; otherwise the old one is kept).
     pub(crate) fn rechunk(
@@ -435,8 +457,11 @@ pub(crate) mod tests {
                     let seed = (w * 100 + h) as u64 * 100 + f as u64 * 10 + l as u64;
                     let file = png_filtered((w, h), color, B::Eight, trns, seed, filter);
                     let split = split_idat(&file, 3);
-                    let whole = decode_rgb8(&file, &limits).unwrap();
+                    let whole = crate_rgb8(&file);
                     for bytes in [&file, &split] {
+                        // The whole image: formats::png_rows, the crate's pixels.
+                        assert!(png_window(bytes, &limits, None).is_some());
+                        assert_eq!(decode_rgb8(bytes, &limits).unwrap(), whole);
                         for win in windows {
                             let (x, y) = (win.x0, win.y0);
                             let want = crate::augment::geometry::crop_image(
@@ -516,7 +541,7 @@ pub(crate) mod tests {
         let mut rowwise = 0;
         for (i, (color, depth, trns)) in layouts.into_iter().enumerate() {
             let file = png_of((w, h), color, depth, trns, i as u64);
-            let whole = decode_rgb8(&file, &limits).unwrap();
+            let whole = crate_rgb8(&file);
             for win in windows {
                 let got = decode_rgb8_window(&file, &limits, win).unwrap();
                 let want = crate::augment::geometry::crop_image(
@@ -525,7 +550,7 @@ pub(crate) mod tests {
                 assert_eq!(got, want, "{color:?} {depth:?} trns {trns} {win:?}");
             }
             // Every layout but 16-bit goes row by row.
-            let fast = png_window(&file, &limits, windows[3]).is_some();
+            let fast = png_window(&file, &limits, Some(windows[3])).is_some();
             assert_eq!(fast, depth != B::Sixteen, "{color:?} {depth:?}");
             rowwise += usize::from(fast);
         }
@@ -533,7 +558,7 @@ pub(crate) mod tests {
         // Interlaced files, PPM and a window outside the image: the whole decode, cropped.
         let levels: Vec<u8> = (0..35u8).map(|v| v * 7).collect();
         let interlaced = crate::formats::png_io::tests::interlaced_grey8(7, 5, &levels);
-        assert!(png_window(&interlaced, &limits, window(1, 1, 3, 2)).is_none());
+        assert!(png_window(&interlaced, &limits, Some(window(1, 1, 3, 2))).is_none());
         let got = decode_rgb8_window(&interlaced, &limits, window(1, 1, 3, 2)).unwrap();
         assert_eq!(got.get_pixel(0, 0).0, [levels[8]; 3]);
         let rgb = ImageBuffer::from_fn(5, 3, |x, y| Rgb([x as u8 * 40, y as u8 * 70, 9]));
@@ -554,7 +579,7 @@ pub(crate) mod tests {
             1,
         );
         let top = window(0, 0, 40, 2);
-        assert!(png_window(&file, &limits, top).is_some());
+        assert!(png_window(&file, &limits, Some(top)).is_some());
         // A wrong checksum of the image data, anywhere in it: refused as the decoder does.
         let bad_crc = rechunk(&file, false, |kind, mut data| {
             if kind == b"IDAT" {
@@ -615,7 +640,7 @@ pub(crate) mod tests {
         assert!(decode_rgb8(&parted, &limits).is_err());
         assert!(!super::super::png_rows::idat_intact(&parted));
         assert!(decode_rgb8_window(&parted, &limits, top).is_err());
-        let whole = decode_rgb8(&file, &limits).unwrap();
+        let whole = crate_rgb8(&file);
         let got = decode_rgb8_window(&short, &limits, top).unwrap();
         assert_eq!(
             got,

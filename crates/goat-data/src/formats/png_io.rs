@@ -6,9 +6,9 @@
 //!
 //! Decoding goes a row at a time from the PNG straight into the caller's output type (`f32`
 //! disparity, `u8` levels): the only whole-image buffer is the output, checked against
-//! [`Limits`] at its real size before it is allocated; the `png` crate's own buffers are a few
-//! rows. An interlaced file needs its whole frame first (its rows come in seven passes), which
-//! is checked too.
+//! [`Limits`] at its real size before it is allocated; the `png` crate's own buffers, and
+//! `png_rows`' (the deflate window of 32 KiB and a few rows), are small. An interlaced file
+//! needs its whole frame first (its rows come in seven passes), which is checked too.
 
 use std::io::Cursor;
 
@@ -109,10 +109,12 @@ fn reader<'a>(
 ///
 /// Where the reader's rows are the stored ones (8-bit grey, grey-alpha, RGB and RGBA, 16-bit
 /// grey; no palette, tRNS or low depth to expand) and the file is not interlaced,
-/// [`super::png_rows`] unfilters them, four at once; the crate reads whatever that path
-/// declines, from the row it stopped at, and reports what it finds. A row `f` refuses is
-/// handed over again by the crate: it holds a row back until it has inflated 32 KiB past it
-/// (or the frame's end), so deflate damage that close below the row is its error, as before.
+/// [`super::png_rows`] unfilters them (four at once where it can); the crate reads whatever
+/// that path declines, from the row it stopped at, and reports what it finds. A row `f`
+/// refuses is handed over again by the crate (so `f` must take a row it refused once more):
+/// the crate holds a row back until it has inflated 32 KiB past it (or the frame's end), so
+/// deflate damage that close below the row is its error, as before. A refused file is
+/// inflated twice.
 fn for_each_row(
     bytes: &[u8],
     r: &mut png::Reader<Cursor<&[u8]>>,
@@ -133,9 +135,11 @@ fn for_each_row(
         let bpp = stored.0.samples() * stored.1 as usize / 8;
         let (w, h) = (info.width as usize, info.height as usize);
         match super::png_rows::for_each_row(bytes, (w, bpp), (w, h), &mut f) {
-            super::png_rows::Rows::Done => return Ok(()),
-            super::png_rows::Rows::Refused { row, error } => (skip, refused) = (row, Some(error)),
-            super::png_rows::Rows::Declined { delivered } => skip = delivered,
+            super::png_rows::Outcome::Done => return Ok(()),
+            super::png_rows::Outcome::Refused { row, error } => {
+                (skip, refused) = (row, Some(error))
+            }
+            super::png_rows::Outcome::Declined { delivered } => skip = delivered,
         }
     }
     if r.info().interlaced {
@@ -165,7 +169,8 @@ fn for_each_row(
         got += 1;
     }
     if let Some(e) = refused {
-        // The crate read the same bytes, so `f` refuses the row again; kept for certainty.
+        // Reached only if the crate handed `f` other bytes for the refused row than png_rows
+        // did (the same file, so never): the refusal stands.
         return Err(e);
     }
     if got != rows {
@@ -358,6 +363,9 @@ pub(crate) fn decode_with<S: Sample, T>(
         let mut data = try_with_capacity(ctx, n)?;
         let mut y = 0;
         for_each_row(bytes, &mut r, limits, ctx, |row| {
+            // A row refused once comes again (see `for_each_row`): what it pushed goes first,
+            // so the output never outgrows the capacity checked above.
+            data.truncate(y * w);
             S::extend_row(rows, row, (w, y), (&mut data, &f), ctx)?;
             y += 1;
             Ok(())
@@ -731,7 +739,10 @@ pub(crate) mod tests {
                     let own = super::super::png_rows::for_each_row(&file, (w, bpp), (w, h), |_| {
                         Ok::<(), ()>(())
                     });
-                    assert!(matches!(own, super::super::png_rows::Rows::Done), "{what}");
+                    assert!(
+                        matches!(own, super::super::png_rows::Outcome::Done),
+                        "{what}"
+                    );
                     let got = rows_of(&file, png::Transformations::IDENTITY).unwrap();
                     assert_eq!(got, raw, "{what}");
                     checked += 1;
@@ -771,7 +782,7 @@ pub(crate) mod tests {
                 seen += 1;
                 Ok::<(), ()>(())
             });
-            let declined = super::super::png_rows::Rows::<()>::Declined { delivered };
+            let declined = super::super::png_rows::Outcome::<()>::Declined { delivered };
             assert_eq!(format!("{own:?}"), format!("{declined:?}"));
             assert_eq!(seen, delivered);
             let err = rows_of(bad, png::Transformations::IDENTITY).unwrap_err();

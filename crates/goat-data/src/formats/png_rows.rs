@@ -1,23 +1,26 @@
-//! The rows of an 8-bit RGB or RGBA PNG down to a crop window's last, inflated and unfiltered
-//! here rather than by the `png` crate, for [`super::image::decode_rgb8_window`].
+//! The rows of a PNG whose stored pixels are 1 to 4 bytes (8-bit grey, grey-alpha, RGB, RGBA;
+//! 16-bit grey), inflated and unfiltered here rather than by the `png` crate: a crop window's
+//! rows for [`super::image::decode_rgb8_window`], whole images for [`super::image::decode_rgb8`]
+//! and for every map codec's row loop (`png_io`).
 //!
-//! Why not the crate: it unfilters one row at a time, the whole width. A Paeth row is one long
-//! dependency chain (each pixel waits for its left neighbour), so a row at a time runs at the
-//! chain's latency; most PNGs of the field's datasets are Paeth-filtered (docs/python.md, "A
-//! crop alone decodes its window only"). Here four rows are unfiltered at once as a wavefront:
-//! row `k` of a group runs one pixel behind row `k − 1`, so the pixel above and the one above
-//! left are already in a register, and the four chains overlap. Columns right of the window
-//! are not unfiltered at all: every PNG filter (ISO/IEC 15948 §9.2, the W3C PNG specification
-//! §9) predicts a byte from the pixel to its left, the one above and the one above left, never
-//! from a column further right.
+//! Why not the crate: it unfilters one row at a time, the whole width. A Paeth or Average row
+//! is one long dependency chain (each pixel waits for its left neighbour), so a row at a time
+//! runs at the chain's latency; such rows are common (goat-synth's images are all Paeth,
+//! Middlebury's mostly Paeth and Average; KITTI's are Sub). Here a group of four rows with an
+//! Average or Paeth row among them is unfiltered at once as a wavefront: row `k` runs one pixel
+//! behind row `k − 1`, so the pixel above and the one above left are already in a register,
+//! and the four chains overlap. Other rows go one at a time, a Sub row as a running sum a
+//! block of pixels at a time. Columns right of a window are not unfiltered at all: every PNG
+//! filter (ISO/IEC 15948 §9.2, the W3C PNG specification §9) predicts a byte from the pixel to
+//! its left, the one above and the one above left, never from a column further right.
 //!
 //! The bytes are the same as the crate's: the same `fdeflate` decompressor with the crate's
-//! settings (the Adler-32 checksum ignored, as the crate does by default; trailing data after
-//! the rows not read), the filters computed exactly. The caller has already read the header
-//! with the crate and checked the image data's chunks; anything unexpected here (a deflate
-//! error, too few bytes, a filter type above 4) returns `None`, and the crate decodes the file
-//! and reports it. Tests compare this with the crate on every filter mix, both layouts and
-//! windows at the edges.
+//! settings (the Adler-32 checksum ignored, as the crate does by default), the filters computed
+//! exactly. The caller has already read the header with the crate and checked the image data's
+//! chunks ([`idat_intact`]); anything unexpected here (a deflate error, too few bytes, a filter
+//! type above 4) ends in [`Outcome::Declined`], and the crate reads the rest and reports it.
+//! Memory: the inflated stream's last 32 KiB and a few rows. Tests compare this with the crate
+//! on every filter mix, five layouts, damaged streams and windows at the edges.
 
 use std::borrow::Cow;
 
@@ -36,7 +39,7 @@ const PAD: usize = 4;
 
 /// How [`for_each_row`] ended.
 #[derive(Debug)]
-pub(super) enum Rows<E> {
+pub(super) enum Outcome<E> {
     /// Every row was handed over.
     Done,
     /// The handler refused row `row`: its error.
@@ -65,8 +68,8 @@ pub(super) fn for_each_row<E>(
     (width, bpp): (usize, usize),
     (cols, rows): (usize, usize),
     mut f: impl FnMut(&[u8]) -> Result<(), E>,
-) -> Rows<E> {
-    let declined = |delivered| Rows::Declined { delivered };
+) -> Outcome<E> {
+    let declined = |delivered| Outcome::Declined { delivered };
     let Some(line) = width.checked_mul(bpp).map(|b| b + 1) else {
         return declined(0);
     };
@@ -98,18 +101,7 @@ pub(super) fn for_each_row<E>(
             let (o1, rest) = rest.split_at_mut(stride);
             let (o2, o3) = rest.split_at_mut(stride);
             let raws = [raw(0), raw(1), raw(2), raw(3)];
-            let outs = [o0, o1, o2, o3];
-            let paeth = f4 == [PAETH; 4];
-            match (bpp, paeth) {
-                (1, true) => wave::<1, false>(raws, outs, prev, f4, cols),
-                (1, false) => wave::<1, true>(raws, outs, prev, f4, cols),
-                (2, true) => wave::<2, false>(raws, outs, prev, f4, cols),
-                (2, false) => wave::<2, true>(raws, outs, prev, f4, cols),
-                (3, true) => wave::<3, false>(raws, outs, prev, f4, cols),
-                (3, false) => wave::<3, true>(raws, outs, prev, f4, cols),
-                (_, true) => wave::<4, false>(raws, outs, prev, f4, cols),
-                (_, false) => wave::<4, true>(raws, outs, prev, f4, cols),
-            }
+            four_rows(bpp, raws, [o0, o1, o2, o3], prev, f4, cols);
             4
         } else {
             let (cur, above, to) = (&raw(0)[..nb], &prev[..nb], &mut group[..nb]);
@@ -124,14 +116,14 @@ pub(super) fn for_each_row<E>(
         };
         for k in 0..g {
             if let Err(error) = f(&group[k * stride..][..nb]) {
-                return Rows::Refused { row: y + k, error };
+                return Outcome::Refused { row: y + k, error };
             }
         }
         out.copy_within(g * stride..(g + 1) * stride, 0);
         z.start += g * line;
         y += g;
     }
-    Rows::Done
+    Outcome::Done
 }
 
 /// The RGB bytes (row-major, 3 per pixel) of the window `x0..x0+cw`, `y0..y0+ch` of a PNG of
@@ -161,7 +153,7 @@ pub(super) fn rgb_window(
         y += 1;
         Ok::<(), ()>(())
     });
-    matches!(rows, Rows::Done).then_some(rgb)
+    matches!(rows, Outcome::Done).then_some(rgb)
 }
 
 /// Whether a PNG's image data is one run of whole `IDAT` chunks with their checksums right,
@@ -382,6 +374,20 @@ fn pixel<const BPP: usize>(row: &[u8], x: usize) -> [i16; 4] {
     [p[0].into(), p[1].into(), p[2].into(), p[3].into()]
 }
 
+/// [`wave`] of `bpp`-byte pixels, its Paeth-only form where all four rows are Paeth.
+fn four_rows(bpp: usize, raw: [&[u8]; 4], out: [&mut [u8]; 4], prev: &[u8], f: [u8; 4], n: usize) {
+    match (bpp, f == [PAETH; 4]) {
+        (1, true) => wave::<1, false>(raw, out, prev, f, n),
+        (1, false) => wave::<1, true>(raw, out, prev, f, n),
+        (2, true) => wave::<2, false>(raw, out, prev, f, n),
+        (2, false) => wave::<2, true>(raw, out, prev, f, n),
+        (3, true) => wave::<3, false>(raw, out, prev, f, n),
+        (3, false) => wave::<3, true>(raw, out, prev, f, n),
+        (_, true) => wave::<4, false>(raw, out, prev, f, n),
+        (_, false) => wave::<4, true>(raw, out, prev, f, n),
+    }
+}
+
 /// Unfilters four consecutive rows, filter `f[k]` for row `k`, their first `n` pixels:
 /// `raw[k]` the row's filtered bytes (after its filter byte, at least `PAD` bytes past the
 /// last pixel readable), `out[k]` where it goes (as long, the same), `prev` the unfiltered row
@@ -391,7 +397,7 @@ fn pixel<const BPP: usize>(row: &[u8], x: usize) -> [i16; 4] {
 #[multiversion(targets("x86_64+avx512f+avx512bw+avx512vl", "x86_64+avx2+fma", "x86_64+sse4.1"))]
 fn wave<const BPP: usize, const MIXED: bool>(
     raw: [&[u8]; 4],
-    mut out: [&mut [u8]; 4],
+    out: [&mut [u8]; 4],
     prev: &[u8],
     f: [u8; 4],
     n: usize,
@@ -406,109 +412,98 @@ fn wave<const BPP: usize, const MIXED: bool>(
         }
         m
     };
-    let masks = [mask(SUB), mask(UP), mask(AVG), mask(PAETH)];
-    let mut left: Lanes = [0; 16];
-    let mut above_left: Lanes = [0; 16];
+    let mut w = Wave {
+        raw,
+        out,
+        prev,
+        masks: [mask(SUB), mask(UP), mask(AVG), mask(PAETH)],
+        n,
+        left: [0; 16],
+        above_left: [0; 16],
+    };
     let head = n.min(3);
     for t in 0..head {
-        step::<BPP, MIXED, false>(
-            t,
-            n,
-            &raw,
-            &mut out,
-            prev,
-            &masks,
-            &mut left,
-            &mut above_left,
-        );
+        w.step::<BPP, MIXED, false>(t);
     }
     for t in head..n {
-        step::<BPP, MIXED, true>(
-            t,
-            n,
-            &raw,
-            &mut out,
-            prev,
-            &masks,
-            &mut left,
-            &mut above_left,
-        );
+        w.step::<BPP, MIXED, true>(t);
     }
     for t in n.max(head)..n + 3 {
-        step::<BPP, MIXED, false>(
-            t,
-            n,
-            &raw,
-            &mut out,
-            prev,
-            &masks,
-            &mut left,
-            &mut above_left,
-        );
+        w.step::<BPP, MIXED, false>(t);
     }
 }
 
-/// Step `t` of [`wave`]; `FULL`: all four rows have a pixel at this step (`3 ≤ t < n`).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn step<const BPP: usize, const MIXED: bool, const FULL: bool>(
-    t: usize,
+/// The rows and state of one [`wave`].
+struct Wave<'r, 'o> {
+    raw: [&'r [u8]; 4],
+    out: [&'o mut [u8]; 4],
+    prev: &'r [u8],
+    /// Lanes of the rows filtered by Sub, Up, Average, Paeth.
+    masks: [Lanes; 4],
+    /// Pixels per row.
     n: usize,
-    raw: &[&[u8]; 4],
-    out: &mut [&mut [u8]; 4],
-    prev: &[u8],
-    masks: &[Lanes; 4],
-    left: &mut Lanes,
-    above_left: &mut Lanes,
-) {
-    let active = |k: usize| FULL || (t >= k && t - k < n);
-    let mut above: Lanes = [0; 16];
-    if active(0) {
-        above[..4].copy_from_slice(&pixel::<BPP>(prev, t));
-    }
-    above[4..].copy_from_slice(&left[..12]);
-    let mut x: Lanes = [0; 16];
-    for k in 0..4 {
-        if active(k) {
-            x[4 * k..4 * k + 4].copy_from_slice(&pixel::<BPP>(raw[k], t - k));
+    /// The last step's results: each row's left neighbour, and the pixel above the next row's.
+    left: Lanes,
+    /// The last step's pixels above: each row's pixel above left.
+    above_left: Lanes,
+}
+
+impl Wave<'_, '_> {
+    /// Step `t`; `FULL`: all four rows have a pixel at this step (`3 ≤ t < n`).
+    #[inline(always)]
+    fn step<const BPP: usize, const MIXED: bool, const FULL: bool>(&mut self, t: usize) {
+        let n = self.n;
+        let active = |k: usize| FULL || (t >= k && t - k < n);
+        let (left, above_left) = (self.left, self.above_left);
+        let mut above: Lanes = [0; 16];
+        if active(0) {
+            above[..4].copy_from_slice(&pixel::<BPP>(self.prev, t));
         }
-    }
-    let mut o: Lanes = [0; 16];
-    for i in 0..16 {
-        let (a, b, c) = (left[i], above[i], above_left[i]);
-        // Paeth without the three distances (as stb_image does it): with `lo`/`hi` the smaller
-        // and larger of `a` and `b`, the nearest to `a + b − c` is `lo` when `hi ≤ 3c − (a+b)`,
-        // `hi` when `3c − (a+b) ≤ lo`, else `c`; the same choice, ties included.
-        let thresh = c * 3 - (a + b);
-        let (lo, hi) = (a.min(b), a.max(b));
-        let near = if hi <= thresh { lo } else { c };
-        let mut pred = if thresh <= lo { hi } else { near };
-        if MIXED {
-            let [sub, up, avg, pae] = masks;
-            pred = (pred & pae[i]) | (a & sub[i]) | (b & up[i]) | (((a + b) >> 1) & avg[i]);
-        }
-        o[i] = (x[i] + pred) & 0xff;
-    }
-    if !FULL {
-        // Rows not started yet keep a zero left and above-left for their first pixel.
-        for k in 1..4 {
-            if t < k {
-                o[4 * k..4 * k + 4].fill(0);
-                above[4 * k..4 * k + 4].fill(0);
+        above[4..].copy_from_slice(&left[..12]);
+        let mut x: Lanes = [0; 16];
+        for k in 0..4 {
+            if active(k) {
+                x[4 * k..4 * k + 4].copy_from_slice(&pixel::<BPP>(self.raw[k], t - k));
             }
         }
-    }
-    for (k, row) in out.iter_mut().enumerate() {
-        if active(k) {
-            let at = (t - k) * BPP;
-            let d = &mut row[at..at + 4];
-            for j in 0..4 {
-                d[j] = o[4 * k + j] as u8;
+        let mut o: Lanes = [0; 16];
+        for i in 0..16 {
+            let (a, b, c) = (left[i], above[i], above_left[i]);
+            // Paeth without the three distances (as stb_image does it): with `lo`/`hi` the
+            // smaller and larger of `a` and `b`, the nearest to `a + b − c` is `lo` when
+            // `hi ≤ 3c − (a+b)`, `hi` when `3c − (a+b) ≤ lo`, else `c`; the same choice, ties
+            // included.
+            let thresh = c * 3 - (a + b);
+            let (lo, hi) = (a.min(b), a.max(b));
+            let near = if hi <= thresh { lo } else { c };
+            let mut pred = if thresh <= lo { hi } else { near };
+            if MIXED {
+                let [sub, up, avg, pae] = &self.masks;
+                pred = (pred & pae[i]) | (a & sub[i]) | (b & up[i]) | (((a + b) >> 1) & avg[i]);
+            }
+            o[i] = (x[i] + pred) & 0xff;
+        }
+        if !FULL {
+            // Rows not started yet keep a zero left and above-left for their first pixel.
+            for k in 1..4 {
+                if t < k {
+                    o[4 * k..4 * k + 4].fill(0);
+                    above[4 * k..4 * k + 4].fill(0);
+                }
             }
         }
+        for (k, row) in self.out.iter_mut().enumerate() {
+            if active(k) {
+                let at = (t - k) * BPP;
+                let d = &mut row[at..at + 4];
+                for j in 0..4 {
+                    d[j] = o[4 * k + j] as u8;
+                }
+            }
+        }
+        self.left = o;
+        self.above_left = above;
     }
-    *left = o;
-    *above_left = above;
 }
 
 #[cfg(test)]
@@ -599,16 +594,7 @@ mod tests {
                     };
                     let r = [&raws[0][..], &raws[1][..], &raws[2][..], &raws[3][..]];
                     let o = [&mut g0[..], &mut g1[..], &mut g2[..], &mut g3[..]];
-                    match (bpp, *f == [PAETH; 4]) {
-                        (1, true) => wave::<1, false>(r, o, &prev, *f, n),
-                        (1, false) => wave::<1, true>(r, o, &prev, *f, n),
-                        (2, true) => wave::<2, false>(r, o, &prev, *f, n),
-                        (2, false) => wave::<2, true>(r, o, &prev, *f, n),
-                        (3, true) => wave::<3, false>(r, o, &prev, *f, n),
-                        (3, false) => wave::<3, true>(r, o, &prev, *f, n),
-                        (_, true) => wave::<4, false>(r, o, &prev, *f, n),
-                        (_, false) => wave::<4, true>(r, o, &prev, *f, n),
-                    }
+                    four_rows(bpp, r, o, &prev, *f, n);
                     for k in 0..4 {
                         assert_eq!(got[k][..nb], want[k][..nb], "bpp {bpp} n {n} f {f:?}");
                     }
