@@ -209,7 +209,7 @@ fn png_window(
     win: Option<crate::augment::CropWindow>,
 ) -> Option<::image::RgbImage> {
     use png::ColorType as C;
-    if !bytes.starts_with(b"\x89PNG\r\n\x1a\n") || !super::png_rows::idat_intact(bytes) {
+    if !bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
         return None;
     }
     super::png_io::check_chunks(bytes, CTX).ok()?;
@@ -249,6 +249,11 @@ fn png_window(
         (C::Rgba, png::BitDepth::Eight) => Some(4),
         _ => None,
     };
+    // Both paths stop short of what the whole decode checks unless the image data's chunks are
+    // whole: their checksums, walked only for a file one of them takes.
+    if (bpp.is_none() && !crate_rows) || !super::png_rows::idat_intact(bytes) {
+        return None;
+    }
     let rows = bpp.and_then(|bpp| {
         let at = (x0, win.y0);
         super::png_rows::rgb_window(bytes, (w as usize, bpp), at, (cw, win.height))

@@ -126,13 +126,14 @@ fn for_each_row(
     let mut refused = None;
     let info = r.info();
     let stored = (info.color_type, info.bit_depth);
+    let bpp = stored.0.samples() * stored.1 as usize / 8;
     if !info.interlaced
         && r.output_color_type() == stored
         && stored.0 != png::ColorType::Indexed
         && stored.1 as usize >= 8
+        && bpp <= 4
         && super::png_rows::idat_intact(bytes)
     {
-        let bpp = stored.0.samples() * stored.1 as usize / 8;
         let (w, h) = (info.width as usize, info.height as usize);
         match super::png_rows::for_each_row(bytes, (w, bpp), (w, h), &mut f) {
             super::png_rows::Outcome::Done => return Ok(()),
