@@ -416,6 +416,50 @@ pub(crate) mod tests {
         out
     }
 
+    /// The inflated image data of `bytes` (its `IDAT` chunks' data joined, one zlib stream).
+    pub(crate) fn inflated(bytes: &[u8]) -> Vec<u8> {
+        let mut data = Vec::new();
+        rechunk(bytes, true, |kind, d| {
+            if kind == b"IDAT" {
+                data.extend_from_slice(&d);
+            }
+            d
+        });
+        let mut plain = Vec::new();
+        std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(&data[..]), &mut plain)
+            .unwrap();
+        plain
+    }
+
+    /// `data` as a zlib stream; without `finish`, flushed but with no last block or checksum.
+    pub(crate) fn deflated(data: &[u8], finish: bool) -> Vec<u8> {
+        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::default());
+        std::io::Write::write_all(&mut z, data).unwrap();
+        if finish {
+            z.finish().unwrap()
+        } else {
+            std::io::Write::flush(&mut z).unwrap();
+            z.get_ref().clone()
+        }
+    }
+
+    /// `bytes` (with one `IDAT` chunk) with its image data replaced by the stream `z`.
+    pub(crate) fn with_stream(bytes: &[u8], z: &[u8]) -> Vec<u8> {
+        rechunk(
+            bytes,
+            true,
+            |kind, d| if kind == b"IDAT" { z.to_vec() } else { d },
+        )
+    }
+
+    /// `bytes` (with one `IDAT` chunk) with its inflated image data changed by `edit` and
+    /// deflated again.
+    pub(crate) fn restream(bytes: &[u8], edit: impl FnOnce(&mut Vec<u8>)) -> Vec<u8> {
+        let mut plain = inflated(bytes);
+        edit(&mut plain);
+        with_stream(bytes, &deflated(&plain, true))
+    }
+
     /// One chunk: length, `kind`, `data` and its checksum.
     fn rechunk_one(kind: &[u8; 4], data: &[u8]) -> Vec<u8> {
         let mut out = (data.len() as u32).to_be_bytes().to_vec();
@@ -608,19 +652,7 @@ pub(crate) mod tests {
         }
         // Image data that ends early, with valid checksums: the rows it holds decode in a
         // window, the whole image does not (the deflate data below a window is not decoded).
-        let short = rechunk(&file, true, |kind, data| {
-            if kind == b"IDAT" {
-                let mut z = flate2::read::ZlibDecoder::new(&data[..]);
-                let mut raw = Vec::new();
-                std::io::Read::read_to_end(&mut z, &mut raw).unwrap();
-                raw.truncate(raw.len() / 2);
-                let mut e =
-                    flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
-                std::io::Write::write_all(&mut e, &raw).unwrap();
-                return e.finish().unwrap();
-            }
-            data
-        });
+        let short = restream(&file, |raw| raw.truncate(raw.len() / 2));
         assert!(decode_rgb8(&short, &limits).is_err());
         // The image data split by another chunk: the whole decode reads the first run only
         // and refuses it (too little data), and so does a window, whatever the second run holds.

@@ -675,16 +675,7 @@ pub(crate) mod tests {
 
     /// The filter type of each row of a PNG of `line`-byte rows (filter byte included).
     fn filters_of(bytes: &[u8], line: usize) -> Vec<u8> {
-        let mut data = Vec::new();
-        crate::formats::image::tests::rechunk(bytes, true, |kind, d| {
-            if kind == b"IDAT" {
-                data.extend_from_slice(&d);
-            }
-            d
-        });
-        let mut plain = Vec::new();
-        std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(&data[..]), &mut plain)
-            .unwrap();
+        let plain = crate::formats::image::tests::inflated(bytes);
         plain.chunks(line).map(|r| r[0]).collect()
     }
 
@@ -758,21 +749,7 @@ pub(crate) mod tests {
         let raw: Vec<u8> = (0..w * h * 2).map(|i| (i % 74 + i / 74) as u8).collect();
         let file = filtered((w, h), (C::Grayscale, B::Sixteen), &raw, F::Paeth);
         let restream = |edit: &dyn Fn(&mut Vec<u8>)| {
-            crate::formats::image::tests::rechunk(&file, true, |kind, data| {
-                if kind != b"IDAT" {
-                    return data;
-                }
-                let mut plain = Vec::new();
-                std::io::Read::read_to_end(
-                    &mut flate2::read::ZlibDecoder::new(&data[..]),
-                    &mut plain,
-                )
-                .unwrap();
-                edit(&mut plain);
-                let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
-                std::io::Write::write_all(&mut z, &plain).unwrap();
-                z.finish().unwrap()
-            })
+            crate::formats::image::tests::restream(&file, |plain| edit(plain))
         };
         let line = w * 2 + 1;
         let bad_filter = restream(&|plain| plain[6 * line] = 9);
@@ -820,10 +797,8 @@ pub(crate) mod tests {
         let line = 1 + 3 * w;
         let mut plain = vec![0u8; line * h];
         plain[60 * line + 1..60 * line + 4].copy_from_slice(&[1, 2, 3]);
-        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
-        std::io::Write::write_all(&mut z, &plain[..133 * line]).unwrap();
-        std::io::Write::flush(&mut z).unwrap();
-        let mut stream = z.get_ref().clone();
+        use crate::formats::image::tests::{deflated, with_stream};
+        let mut stream = deflated(&plain[..133 * line], false);
         stream.extend([0xff; 16]);
         let file = encode_rows(
             (w, h),
@@ -833,27 +808,12 @@ pub(crate) mod tests {
             "t",
         )
         .unwrap();
-        let bad = crate::formats::image::tests::rechunk(&file, true, |kind, d| {
-            if kind == b"IDAT" {
-                stream.clone()
-            } else {
-                d
-            }
-        });
+        let bad = with_stream(&file, &stream);
         let err = decode_grey8(&bad, &Limits::default(), "t").unwrap_err();
         assert_eq!(err.message(), crates_error(&bad));
         assert!(err.message().contains("deflate"), "{}", err.message());
         // Without the damage, the row's colour is the error.
-        let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
-        std::io::Write::write_all(&mut z, &plain).unwrap();
-        let stream = z.finish().unwrap();
-        let good = crate::formats::image::tests::rechunk(&file, true, |kind, d| {
-            if kind == b"IDAT" {
-                stream.clone()
-            } else {
-                d
-            }
-        });
+        let good = with_stream(&file, &deflated(&plain, true));
         let err = decode_grey8(&good, &Limits::default(), "t").unwrap_err();
         assert!(err.message().contains("(1, 2, 3)"), "{}", err.message());
     }
@@ -894,33 +854,8 @@ pub(crate) mod tests {
             .map(|i| (i % 111 / 3 + i / 111) as u8)
             .collect();
         let file = filtered((w, h), (C::Rgb, B::Eight), &raw, F::Paeth);
-        let mut plain = Vec::new();
-        crate::formats::image::tests::rechunk(&file, true, |kind, d| {
-            if kind == b"IDAT" {
-                std::io::Read::read_to_end(&mut flate2::read::ZlibDecoder::new(&d[..]), &mut plain)
-                    .unwrap();
-            }
-            d
-        });
-        let with_stream = |z: Vec<u8>| {
-            crate::formats::image::tests::rechunk(&file, true, |kind, d| {
-                if kind == b"IDAT" {
-                    z.clone()
-                } else {
-                    d
-                }
-            })
-        };
-        let deflate = |data: &[u8], finish: bool| {
-            let mut z = flate2::write::ZlibEncoder::new(Vec::new(), Default::default());
-            std::io::Write::write_all(&mut z, data).unwrap();
-            if finish {
-                z.finish().unwrap()
-            } else {
-                std::io::Write::flush(&mut z).unwrap();
-                z.get_ref().clone()
-            }
-        };
+        use crate::formats::image::tests::{deflated as deflate, inflated, with_stream};
+        let plain = inflated(&file);
         let mut extra = plain.clone();
         extra.extend(std::iter::repeat_n(7u8, 3000));
         let whole = deflate(&plain, true);
@@ -949,7 +884,7 @@ pub(crate) mod tests {
             ),
         ];
         for (what, z) in cases {
-            let bytes = with_stream(z);
+            let bytes = with_stream(&file, &z);
             let ours = rows_of(&bytes, png::Transformations::IDENTITY)
                 .map_err(|e| e.message().to_string());
             assert_eq!(ours, crates_rows(&bytes), "{w}x{h}: {what}");

@@ -792,23 +792,9 @@ mod tests {
         );
         // The left image's data ends at half its rows (checksums right); the right image's
         // data has a wrong checksum.
-        let short =
-            formats::image::tests::rechunk(&std::fs::read(&left).unwrap(), true, |kind, data| {
-                if kind != b"IDAT" {
-                    return data;
-                }
-                let mut raw = Vec::new();
-                std::io::Read::read_to_end(
-                    &mut flate2::read::ZlibDecoder::new(&data[..]),
-                    &mut raw,
-                )
-                .unwrap();
-                raw.truncate(raw.len() / 2);
-                let mut z =
-                    flate2::write::ZlibEncoder::new(Vec::new(), flate2::Compression::fast());
-                std::io::Write::write_all(&mut z, &raw).unwrap();
-                z.finish().unwrap()
-            });
+        let short = formats::image::tests::restream(&std::fs::read(&left).unwrap(), |raw| {
+            raw.truncate(raw.len() / 2)
+        });
         std::fs::write(&left, short).unwrap();
         let mut bad = std::fs::read(&right).unwrap();
         let at = bad.windows(4).position(|w| w == b"IDAT").unwrap() + 8;
