@@ -76,7 +76,16 @@ def epoch_share(
     rank: int,
     world_size: int,
     drop_last: bool = False,
+    extra: Sequence[int] = (),
 ) -> tuple[list[int], list[int]]: ...
+def epoch_position(
+    n: int,
+    consumed: int,
+    extra: Sequence[int],
+    counts: Sequence[int],
+    world_size: int,
+    drop_last: bool = False,
+) -> tuple[int, list[int]]: ...
 
 class Augment:
     def __init__(self, pipeline: Optional[str] = None, seed: int = 0) -> None: ...

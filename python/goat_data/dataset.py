@@ -316,29 +316,6 @@ def _distributed():
     return 0, 1
 
 
-def _dealt(rest, world_size, drop_last):
-    """The epoch's ``rest`` (positions, an array) as the library's ``order::share`` deals it:
-    padded at the end with the rest's first items to a multiple of ``world_size`` (or, with
-    ``drop_last``, its last ``len % world_size`` items dropped). Rank ``r`` takes items
-    ``r, r + world_size, ...``. Returns (the dealt positions, the padding)."""
-    extra = len(rest) % world_size
-    if extra and drop_last:
-        return rest[:len(rest) - extra], rest[:0]
-    if extra:
-        padding = rest[_np.arange(world_size - extra) % len(rest)]
-        return _np.concatenate([rest, padding]), padding
-    return rest, rest[:0]
-
-
-def _normalise(start, beyond):
-    """Positions ``0..start`` and the set ``beyond`` (each ``>= start``) consumed, as
-    (prefix length, sorted positions beyond it)."""
-    n = start
-    while n in beyond:
-        n += 1
-    return n, sorted(p for p in beyond if p > n)
-
-
 class StereoSampler:
     """The order of an epoch over a :class:`StereoDataset` (or ``n`` samples), dealt to ranks,
     resumable mid-epoch.
@@ -391,24 +368,10 @@ class StereoSampler:
         self.epoch, self._start, self._extra = epoch, 0, ()
         self._consumed, self._resumed = 0, False
 
-    def _order(self):
-        return _np.asarray(_native.epoch_share(self.length, self.seed, self.epoch, self.shuffle,
-                                               0, 0, 1, False)[0], dtype=_np.int64)
-
-    def _rest(self):
-        """The positions of the epoch's order not consumed before this iteration (an array)."""
-        rest = _np.arange(self._start, self.length, dtype=_np.int64)
-        if self._extra:
-            rest = rest[~_np.isin(rest, _np.asarray(self._extra, dtype=_np.int64))]
-        return rest
-
     def _share(self):
-        if not self._extra:
-            return _native.epoch_share(self.length, self.seed, self.epoch, self.shuffle,
-                                       self._start, self.rank, self.world_size, self.drop_last)
-        order = self._order()
-        dealt, padding = _dealt(self._rest(), self.world_size, self.drop_last)
-        return order[dealt[self.rank::self.world_size]].tolist(), order[padding].tolist()
+        return _native.epoch_share(self.length, self.seed, self.epoch, self.shuffle,
+                                   self._start, self.rank, self.world_size, self.drop_last,
+                                   list(self._extra))
 
     def __iter__(self):
         indices, self.padding = self._share()
@@ -426,20 +389,12 @@ class StereoSampler:
     def _consumed_by(self, ranks):
         """The position reached, as (prefix length, sorted positions beyond it), if rank ``r``
         consumed ``ranks[r]`` samples of its share (or, ``ranks`` an int, every rank as many):
-        the basis, then each rank's first samples (item ``r + k * world_size`` of the dealt
-        rest is rank ``r``'s ``k``-th; padding repeats positions already counted). One pass
-        over the rest whatever the world size."""
-        dealt, _ = _dealt(self._rest(), self.world_size, self.drop_last)
-        w = self.world_size
+        the library's ``order::Position::after``."""
         if isinstance(ranks, int):
-            # Every rank at one step: the first `ranks * w` items, whatever the world size.
-            taken = dealt[:ranks * w]
-        else:
-            mask = _np.zeros(len(dealt), dtype=bool)
-            for r, c in enumerate(ranks):
-                mask[r:r + c * w:w] = True
-            taken = dealt[mask]
-        return _normalise(self._start, set(self._extra) | set(taken.tolist()))
+            ranks = [ranks] * self.world_size
+        start, extra = _native.epoch_position(self.length, self._start, list(self._extra),
+                                              list(ranks), self.world_size, self.drop_last)
+        return start, extra
 
     def _share_len(self):
         """How many samples each rank's share of this iteration holds."""

@@ -461,10 +461,11 @@ pub(crate) fn scan(
 }
 
 /// Rank `rank` of `world_size`'s share of epoch `epoch`'s order over `n` samples
-/// ([`order::epoch_order`]) after its first `consumed` positions: (indices, padding). The order
-/// stays in Rust: only the rank's share becomes a Python list.
+/// ([`order::epoch_order`]) after its first `consumed` positions and the positions `extra`
+/// beyond them ([`order::Position`]): (indices, padding). The order stays in Rust: only the
+/// rank's share becomes a Python list.
 #[pyfunction]
-#[pyo3(signature = (n, seed, epoch, shuffle, consumed, rank, world_size, drop_last=false))]
+#[pyo3(signature = (n, seed, epoch, shuffle, consumed, rank, world_size, drop_last=false, extra=Vec::new()))]
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn epoch_share(
     n: usize,
@@ -475,11 +476,42 @@ pub(crate) fn epoch_share(
     rank: usize,
     world_size: usize,
     drop_last: bool,
+    extra: Vec<usize>,
 ) -> PyRes<(Vec<usize>, Vec<usize>)> {
     goat_data::Limits::default()
         .check_flag("dataset", "the epoch's length", n as u64, ("indices", 0, 8))
         .map_err(py_err)?;
     let order = order::epoch_order(n, seed, epoch, shuffle);
-    let s = order::share(&order, consumed, rank, world_size, drop_last).map_err(py_err)?;
+    let at = order::Position {
+        start: consumed,
+        beyond: extra,
+    };
+    let s = order::share_at(&order, &at, rank, world_size, drop_last).map_err(py_err)?;
     Ok((s.indices, s.padding))
+}
+
+/// The position reached in an epoch of `n` from (`consumed`, `extra`) when rank `r` of
+/// `world_size` has consumed `counts[r]` samples of its share ([`order::Position::after`]):
+/// (consumed, extra).
+#[pyfunction]
+#[pyo3(signature = (n, consumed, extra, counts, world_size, drop_last=false))]
+pub(crate) fn epoch_position(
+    n: usize,
+    consumed: usize,
+    extra: Vec<usize>,
+    counts: Vec<usize>,
+    world_size: usize,
+    drop_last: bool,
+) -> PyRes<(usize, Vec<usize>)> {
+    goat_data::Limits::default()
+        .check_flag("dataset", "the epoch's length", n as u64, ("indices", 0, 8))
+        .map_err(py_err)?;
+    let at = order::Position {
+        start: consumed,
+        beyond: extra,
+    };
+    let next = at
+        .after(n, &counts, world_size, drop_last)
+        .map_err(py_err)?;
+    Ok((next.start, next.beyond))
 }

@@ -650,6 +650,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
         wrap_pyfunction!(shard_layout, m)?,
         wrap_pyfunction!(dataset::scan, m)?,
         wrap_pyfunction!(dataset::epoch_share, m)?,
+        wrap_pyfunction!(dataset::epoch_position, m)?,
     ] {
         m.add_function(f)?;
     }

@@ -387,16 +387,33 @@ def test_ranks_at_different_steps_resume_exactly_from_all_their_states():
             # Beyond once, only padding (the rest's first samples at each phase's end).
             again = set(np.nonzero(counts > 1)[0].tolist())
             assert again <= pads, (trial, again - pads)
-    # The dealing in Python (used once ranks stood at different steps) is the library's.
-    for n, start, ws, dl in [(10, 0, 3, False), (10, 7, 4, False), (11, 2, 3, True),
-                             (5, 4, 4, False), (0, 0, 2, False), (9, 9, 2, False)]:
-        t = goat_data.StereoSampler(n, seed=2, rank=0, world_size=ws, drop_last=dl)
-        t.set_epoch(5)
-        order = t._order()
+    # The library's dealing of a rest with holes, against its definition: the positions not
+    # consumed, padded with their own first ones (or cut, drop_last), rank r taking every
+    # world_size-th from r.
+    for n, start, extra, ws, dl in [(10, 0, [], 3, False), (10, 7, [9], 4, False),
+                                    (11, 2, [4, 5, 9], 3, True), (5, 4, [], 4, False),
+                                    (0, 0, [], 2, False), (9, 9, [], 2, False),
+                                    (12, 1, [2, 3, 11], 5, False)]:
+        order = goat_data._native.epoch_share(n, 2, 5, True, 0, 0, 1)[0]
+        rest = [p for p in range(start, n) if p not in extra]
+        cut = len(rest) % ws
+        pad = [] if not cut or dl else [rest[i % len(rest)] for i in range(ws - cut)]
+        dealt = (rest[:len(rest) - cut] if cut and dl else rest) + pad
         for r in range(ws):
-            native = goat_data._native.epoch_share(n, 2, 5, True, start, r, ws, dl)
-            dealt, pad = goat_data.dataset._dealt(np.arange(start, n), ws, dl)
-            assert native == (order[dealt[r::ws]].tolist(), order[pad].tolist()), (n, start, ws)
+            native = goat_data._native.epoch_share(n, 2, 5, True, start, r, ws, dl, extra)
+            assert native == ([order[p] for p in dealt[r::ws]], [order[p] for p in pad]), (n, start)
+        share = len(dealt) // ws
+        counts = [(r * 3 + 1) % (share + 1) for r in range(ws)]
+        taken = set(extra) | {p for r in range(ws) for p in dealt[r::ws][:counts[r]]}
+        at = start
+        while at in taken:
+            at += 1
+        assert goat_data._native.epoch_position(n, start, extra, counts, ws, dl) == (
+            at, sorted(p for p in taken if p > at)), (n, start, extra, ws)
+    with pytest.raises(goat_data.GoatError, match="distinct, sorted"):
+        goat_data._native.epoch_share(10, 2, 5, True, 3, 0, 1, False, [5, 4])
+    with pytest.raises(goat_data.GoatError, match="share of"):
+        goat_data._native.epoch_position(10, 0, [], [6, 0], 2, False)
 
 
 def test_a_position_with_holes_is_a_version_an_older_reader_refuses():
