@@ -14,6 +14,8 @@ _U8 = npt.NDArray[np.uint8]
 
 class GoatError(ValueError): ...
 
+MAX_WORLD_SIZE: int
+
 def read_disparity(
     path: _Path,
     scale: Optional[float] = None,

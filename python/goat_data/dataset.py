@@ -347,7 +347,7 @@ class StereoSampler:
             rank, world_size = _distributed()
         elif rank is None or world_size is None:
             raise GoatError("give both rank and world_size, or neither")
-        world_size = _int("world_size", world_size, 1, 2**31)
+        world_size = _int("world_size", world_size, 1, _native.MAX_WORLD_SIZE)
         rank = _int("rank", rank, 0, world_size - 1)
         self.seed, self.shuffle, self.drop_last = _int("seed", seed), bool(shuffle), bool(drop_last)
         self.rank, self.world_size = rank, world_size

@@ -272,35 +272,36 @@ fn check_of(
     Ok(check)
 }
 
-/// Labels of both views by the left-right check. C-contiguous arrays of one shape are read in
-/// place (no copies into maps: a fifth of the call's time on a 960x540 pair), with the GIL
-/// held, so that no Python thread writes to them meanwhile (1.4 ms on that pair); others are
+/// Both views' labels by the left-right check as `[H, W]` arrays of `code(label)`, written by
+/// the check's own loop (no label maps and no second pass over them). C-contiguous arrays of
+/// one shape are read in place (no copies into maps: a fifth of the call's time on a 960x540
+/// pair), with the GIL held, so that no Python thread writes to them meanwhile; others are
 /// copied first and checked with the GIL released, as everywhere here.
-fn check_labels(
-    py: Python<'_>,
+fn check_arrays<'py, T: numpy::Element + Copy + Send>(
+    py: Python<'py>,
     dl: &Disp<'_>,
     dr: &Disp<'_>,
     check: &goat_data::LrCheck,
-) -> PyRes<(goat_data::LabelMap, goat_data::LabelMap)> {
-    if let (Some(l), Some(r)) = (c_slice(dl), c_slice(dr)) {
-        if dl.shape() == dr.shape() {
-            let size = (dl.shape()[1], dl.shape()[0]);
-            return check.run_rows(l, r, size).map_err(py_err);
-        }
-    }
-    let (l, r) = (to_map(dl)?, to_map(dr)?);
-    py.detach(|| check.run(&l, &r)).map_err(py_err)
-}
-
-/// A view's labels as a `[H, W]` array of `code(label)`: one pass from the labels to the buffer
-/// numpy takes over (no intermediate mask).
-fn label_array<'py, T: numpy::Element>(
-    py: Python<'py>,
-    m: goat_data::LabelMap,
     code: fn(Label) -> T,
-) -> PyRes<Bound<'py, PyArray2<T>>> {
-    let (w, h) = (m.width(), m.height());
-    array2(py, m.into_data().into_iter().map(code).collect(), w, h)
+) -> PyRes<Views<'py, T>> {
+    let codes = Label::ALL.map(code);
+    let ((l, r), (w, h)) = match (c_slice(dl), c_slice(dr)) {
+        (Some(l), Some(r)) if dl.shape() == dr.shape() => {
+            let size = (dl.shape()[1], dl.shape()[0]);
+            (
+                check.run_rows_coded(l, r, size, codes).map_err(py_err)?,
+                size,
+            )
+        }
+        _ => {
+            let (l, r) = (to_map(dl)?, to_map(dr)?);
+            let size = (l.width(), l.height());
+            let (l, r) = py.detach(|| check.run(&l, &r)).map_err(py_err)?;
+            let coded = |m: goat_data::LabelMap| m.into_data().into_iter().map(code).collect();
+            ((coded(l), coded(r)), size)
+        }
+    };
+    Ok((array2(py, l, w, h)?, array2(py, r, w, h)?))
 }
 
 /// `occlusion` and `labels` take the same arguments and run the same check; they differ only in
@@ -320,8 +321,7 @@ macro_rules! lr_function {
             rounding: Option<&str>,
         ) -> PyRes<Views<'py, $t>> {
             let check = check_of(convention, threshold, rounding)?;
-            let (l, r) = check_labels(py, &disp_left, &disp_right, &check)?;
-            Ok((label_array(py, l, $code)?, label_array(py, r, $code)?))
+            check_arrays(py, &disp_left, &disp_right, &check, $code)
         }
     };
 }
@@ -627,6 +627,7 @@ fn tool_names() -> Vec<&'static str> {
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("GoatError", m.py().get_type::<GoatError>())?;
+    m.add("MAX_WORLD_SIZE", goat_data::loader::order::MAX_WORLD_SIZE)?;
     m.add_class::<Augment>()?;
     m.add_class::<dataset::Dataset>()?;
     for f in [

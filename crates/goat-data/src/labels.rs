@@ -25,6 +25,16 @@ pub enum Label {
 }
 
 impl Label {
+    /// Every label, each at the index of its value (`Label::ALL[l as usize] == l`): the codes
+    /// under which [`crate::LrCheck::run_rows_coded`] writes the labels themselves, and with
+    /// `.map(f)` those of any per-label value (`Label::ALL.map(Label::is_occluded)`, a mask).
+    pub const ALL: [Label; 4] = [
+        Label::Unknown,
+        Label::Visible,
+        Label::Occluded,
+        Label::OutOfView,
+    ];
+
     /// Middlebury `mask0nocc.png` grey level: 255 visible, 128 occluded or out of view, 0 unknown.
     pub fn middlebury_level(self) -> u8 {
         match self {

@@ -29,7 +29,7 @@ use crate::augment::{CropWindow, GroundTruth, Op, Pipeline, StereoSample};
 use crate::disparity::{DisparityMap, Mask};
 use crate::error::{Error, Result};
 use crate::formats;
-use crate::labels::LabelMap;
+use crate::labels::{Label, LabelMap};
 use crate::manifest::Entry;
 use crate::occlusion::{Convention, LeftOnly};
 use crate::paths::InputRoot;
@@ -420,21 +420,25 @@ fn check_window(
     let w = l.width();
     let band = win.y0 * w..(win.y0 + win.height) * w;
     let (lb, rb) = (l.data().get(band.clone()), r.data().get(band));
-    let (ll, lr) = c.check().run_rows(
+    // The masks come straight from the check's loop (no label maps in between).
+    let (ll, lr) = c.check().run_rows_coded(
         lb.unwrap_or_default(),
         rb.unwrap_or_default(),
         (w, win.height),
+        Label::ALL.map(Label::is_occluded),
     )?;
-    let crop = |m: Mask| {
-        let data = m
-            .data()
-            .chunks_exact(w)
-            .flat_map(|row| &row[win.x0..win.x0 + win.width])
-            .copied()
-            .collect();
+    let crop = |m: Vec<bool>| {
+        let data = if win.x0 == 0 && win.width == w {
+            m
+        } else {
+            m.chunks_exact(w)
+                .flat_map(|row| &row[win.x0..win.x0 + win.width])
+                .copied()
+                .collect()
+        };
         Mask::new(win.width, win.height, data)
     };
-    Ok((crop(ll.occlusion_mask())?, crop(lr.occlusion_mask())?))
+    Ok((crop(ll)?, crop(lr)?))
 }
 
 /// A sample's two image files, read but not decoded.

@@ -36,6 +36,11 @@ pub struct Share {
     pub padding: Vec<usize>,
 }
 
+/// The most ranks a share is dealt to: the padding of a rest is up to `world_size − 1`
+/// positions, so an absurd world size (from a hostile state) would be an absurd allocation.
+/// The largest training runs have about 10⁵ ranks.
+pub const MAX_WORLD_SIZE: usize = 1 << 20;
+
 /// Where a run stands in an epoch's order: its first `start` positions consumed, and beyond
 /// them the positions `beyond` (sorted, distinct, each above `start`). Holes appear where the
 /// ranks of a run stopped at different steps: each rank consumed a different number of the
@@ -74,7 +79,7 @@ impl Position {
         }
     }
 
-    /// How many positions of an epoch of `len` are consumed.
+    /// How many positions are consumed.
     pub fn consumed(&self) -> usize {
         self.start + self.beyond.len()
     }
@@ -108,24 +113,52 @@ impl Position {
         Ok(())
     }
 
-    /// The positions of an epoch of `len` not yet consumed, in order.
-    pub fn rest(&self, len: usize) -> Vec<usize> {
+    /// The positions of an epoch of `len` not yet consumed, in order (a position that passed
+    /// [`Self::check`]).
+    pub fn rest(&self, len: usize) -> impl Iterator<Item = usize> + '_ {
         let mut holes = self.beyond.iter().peekable();
-        (self.start..len)
-            .filter(|p| {
-                if holes.peek() == Some(&p) {
-                    holes.next();
-                    false
-                } else {
-                    true
-                }
-            })
-            .collect()
+        (self.start..len).filter(move |p| {
+            if holes.peek() == Some(&p) {
+                holes.next();
+                false
+            } else {
+                true
+            }
+        })
+    }
+
+    /// The rest of an epoch of `len` as it is dealt to `world_size` ranks ([`share_at`]):
+    /// each dealt item as (rank, step, position), in order, the padding included.
+    fn dealt(
+        &self,
+        len: usize,
+        world_size: usize,
+        drop_last: bool,
+    ) -> Result<(Dealing, impl Iterator<Item = (usize, usize, usize)> + '_)> {
+        check_rank(0, world_size)?;
+        self.check(len)?;
+        let d = Dealing::new(len - self.consumed(), world_size, drop_last);
+        // The padding repeats the rest's first positions (cyclically, where fewer remain than
+        // ranks): at most `world_size − 1` of them are kept.
+        let firsts: Vec<usize> = self.rest(len).take(d.padding.min(d.rest)).collect();
+        let padding = (0..d.padding).map(move |j| firsts[j % firsts.len()]);
+        let items = self.rest(len).take(d.dealt.min(d.rest)).chain(padding);
+        let (mut rank, mut step) = (0, 0);
+        let items = items.map(move |p| {
+            let item = (rank, step, p);
+            rank += 1;
+            if rank == world_size {
+                (rank, step) = (0, step + 1);
+            }
+            item
+        });
+        Ok((d, items))
     }
 
     /// The position reached when rank `r` of `world_size` has consumed the first `counts[r]`
     /// samples of its share from this position, in an epoch of `len` (padding repeats positions
     /// already counted). `counts` has one entry per rank, each at most the share's length.
+    /// One pass over the rest, one mark per position of the epoch.
     pub fn after(
         &self,
         len: usize,
@@ -133,8 +166,7 @@ impl Position {
         world_size: usize,
         drop_last: bool,
     ) -> Result<Position> {
-        check_rank(0, world_size)?;
-        self.check(len)?;
+        let (d, items) = self.dealt(len, world_size, drop_last)?;
         if counts.len() != world_size {
             return Err(Error::config(
                 "sampler",
@@ -144,64 +176,76 @@ impl Position {
                 ),
             ));
         }
-        let dealt = deal(self.rest(len), world_size, drop_last).0;
-        let share = dealt.len() / world_size;
-        // One mark per position of the epoch rather than a sort of the consumed ones: a
-        // merge stays one pass over the epoch whatever the world size.
+        let share = d.dealt / world_size;
+        if let Some((rank, &count)) = counts.iter().enumerate().find(|&(_, &c)| c > share) {
+            return Err(Error::config(
+                "sampler",
+                format!("rank {rank} consumed {count} samples of a share of {share}"),
+            ));
+        }
+        // One mark per position rather than a sort of the consumed ones.
         let mut taken = vec![false; len - self.start];
         for &p in &self.beyond {
             taken[p - self.start] = true;
         }
-        for (rank, &count) in counts.iter().enumerate() {
-            if count > share {
-                return Err(Error::config(
-                    "sampler",
-                    format!("rank {rank} consumed {count} samples of a share of {share}"),
-                ));
-            }
-            for &p in dealt.iter().skip(rank).step_by(world_size).take(count) {
+        for (rank, step, p) in items {
+            if step < counts[rank] {
                 taken[p - self.start] = true;
             }
         }
         let run = taken.iter().take_while(|&&t| t).count();
-        let start = self.start + run;
         let beyond = (run..taken.len())
             .filter(|&i| taken[i])
             .map(|i| self.start + i)
             .collect();
-        Ok(Position { start, beyond })
+        Ok(Position {
+            start: self.start + run,
+            beyond,
+        })
     }
 }
 
 fn check_rank(rank: usize, world_size: usize) -> Result<()> {
-    if world_size == 0 || rank >= world_size {
+    if world_size == 0 || world_size > MAX_WORLD_SIZE || rank >= world_size {
         return Err(Error::config(
             "sampler",
-            format!("rank {rank} of world size {world_size}: a rank is in 0..world_size"),
+            format!(
+                "rank {rank} of world size {world_size}: a world size is in 1..={MAX_WORLD_SIZE} \
+                 and a rank in 0..world_size"
+            ),
         ));
     }
     Ok(())
 }
 
-/// `rest` as it is dealt to `world_size` ranks: padded at its end with its own first items to
-/// a multiple of `world_size` (or, with `drop_last`, its last `len % world_size` items
-/// dropped); rank `r` takes items `r, r + world_size, ...`. Returns (the dealt items, the
-/// padding).
-fn deal(mut rest: Vec<usize>, world_size: usize, drop_last: bool) -> (Vec<usize>, Vec<usize>) {
-    let extra = rest.len() % world_size;
-    if extra == 0 {
-        return (rest, Vec::new());
+/// How a rest of `rest` positions is dealt to `world_size` ranks: padded at its end with its
+/// own first items to a multiple of `world_size` (or, with `drop_last`, its last
+/// `rest % world_size` items dropped); rank `r` takes items `r, r + world_size, ...`.
+struct Dealing {
+    /// Positions in the rest.
+    rest: usize,
+    /// Items dealt, the padding included: a multiple of the world size.
+    dealt: usize,
+    /// Items of padding.
+    padding: usize,
+}
+
+impl Dealing {
+    fn new(rest: usize, world_size: usize, drop_last: bool) -> Self {
+        let extra = rest % world_size;
+        let (dealt, padding) = if extra == 0 {
+            (rest, 0)
+        } else if drop_last {
+            (rest - extra, 0)
+        } else {
+            (rest + world_size - extra, world_size - extra)
+        };
+        Dealing {
+            rest,
+            dealt,
+            padding,
+        }
     }
-    if drop_last {
-        rest.truncate(rest.len() - extra);
-        return (rest, Vec::new());
-    }
-    // Fewer samples than ranks: the rest repeats as often as needed.
-    let padding: Vec<usize> = (0..world_size - extra)
-        .map(|i| rest[i % rest.len()])
-        .collect();
-    rest.extend_from_slice(&padding);
-    (rest, padding)
 }
 
 /// Rank `rank` of `world_size`'s share of `order` after its first `consumed` positions; the
@@ -218,7 +262,7 @@ pub fn share(
 }
 
 /// Rank `rank` of `world_size`'s share of the positions of `order` that `at` has not consumed,
-/// dealt as [`share`] deals them.
+/// dealt as [`share`] deals them. The rest is walked, never copied: memory is the share's.
 pub fn share_at(
     order: &[usize],
     at: &Position,
@@ -227,15 +271,17 @@ pub fn share_at(
     drop_last: bool,
 ) -> Result<Share> {
     check_rank(rank, world_size)?;
-    at.check(order.len())?;
-    let (dealt, padding) = deal(at.rest(order.len()), world_size, drop_last);
-    let indices = dealt
-        .iter()
-        .skip(rank)
-        .step_by(world_size)
-        .map(|&p| order[p])
-        .collect();
-    let padding = padding.iter().map(|&p| order[p]).collect();
+    let (d, items) = at.dealt(order.len(), world_size, drop_last)?;
+    let mut indices = Vec::with_capacity(d.dealt / world_size);
+    let mut padding = Vec::with_capacity(d.padding);
+    for (i, (r, _, p)) in items.enumerate() {
+        if r == rank {
+            indices.push(order[p]);
+        }
+        if i >= d.rest {
+            padding.push(order[p]);
+        }
+    }
     Ok(Share { indices, padding })
 }
 
@@ -320,7 +366,7 @@ mod tests {
             }
             consumed.sort_unstable();
             consumed.dedup();
-            let rest = next.rest(len);
+            let rest: Vec<usize> = next.rest(len).collect();
             assert_eq!(next.consumed() + rest.len(), len, "ws {ws}");
             assert!(rest.iter().all(|p| consumed.binary_search(p).is_err()));
             assert_eq!(next, Position::new(0, consumed.clone()), "ws {ws}");
@@ -331,6 +377,15 @@ mod tests {
                 rest.iter().map(|&p| order[p]).collect::<Vec<_>>()
             );
         }
+        // A world size past the limit (its padding would be a huge allocation): refused; at the
+        // limit, the padding cycles through the rest (8, 9, 8, ...): the last rank takes padding
+        // item 2^20 - 3, which is 9.
+        assert!(share(&order, 0, 0, MAX_WORLD_SIZE + 1, false).is_err());
+        let most = share(&[7, 8, 9], 1, MAX_WORLD_SIZE - 1, MAX_WORLD_SIZE, false).unwrap();
+        assert_eq!(
+            (most.indices, most.padding.len()),
+            (vec![9], MAX_WORLD_SIZE - 2)
+        );
         // A rank past its share, a wrong number of ranks, unsorted holes: refused.
         assert!(Position::at(0).after(4, &[3, 0], 2, false).is_err());
         assert!(Position::at(0).after(4, &[1], 2, false).is_err());

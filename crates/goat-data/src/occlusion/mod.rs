@@ -150,6 +150,9 @@ impl std::str::FromStr for Convention {
     }
 }
 
+/// The labels as their own codes, for the kernel's callers that keep [`Label`]s.
+const LABELS: [Label; 4] = Label::ALL;
+
 /// Which view is being labelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Side {
@@ -165,10 +168,7 @@ impl LrCheck {
             ("left disparity", (left.width(), left.height())),
             ("right", (right.width(), right.height())),
         )?;
-        Ok((
-            self.label(left, right, Side::Left),
-            self.label(right, left, Side::Right),
-        ))
+        Ok(self.label(left, right))
     }
 
     /// [`Self::run`] on two views of `w`x`h` pixels given as row-major values, top row first,
@@ -182,21 +182,37 @@ impl LrCheck {
         right: &[f32],
         (w, h): (usize, usize),
     ) -> Result<(LabelMap, LabelMap)> {
+        let (l, r) = self.run_rows_coded(left, right, (w, h), LABELS)?;
+        Ok((
+            LabelMap::new(w, h, l).expect("same dimensions"),
+            LabelMap::new(w, h, r).expect("same dimensions"),
+        ))
+    }
+
+    /// [`Self::run_rows`] with each label written as `codes[label as usize]`
+    /// (`Label::ALL.map(Label::is_occluded)` gives the occlusion masks, `[0, 1, 2, 3]` the
+    /// labels as bytes), straight
+    /// from the kernel's loop: no label maps and no second pass over them. Returns both views'
+    /// codes, top row first.
+    pub fn run_rows_coded<T: Copy>(
+        &self,
+        left: &[f32],
+        right: &[f32],
+        (w, h): (usize, usize),
+        codes: [T; 4],
+    ) -> Result<(Vec<T>, Vec<T>)> {
         let n = w.checked_mul(h);
         if !self.kernel_covers(w) || h == 0 || n != Some(left.len()) || n != Some(right.len()) {
             let l = DisparityMap::new(w, h, left.to_vec())?;
             let r = DisparityMap::new(w, h, right.to_vec())?;
-            return self.run(&l, &r);
+            let (l, r) = self.run(&l, &r)?;
+            let coded = |m: LabelMap| m.into_data().into_iter().map(|x| codes[x as usize]);
+            return Ok((coded(l).collect(), coded(r).collect()));
         }
-        let view = |s: &[f32], d: &[f32], side| {
-            let mut out = vec![Label::Unknown; s.len()];
-            self.label_kernel(s, d, w, side, false, &mut out);
-            LabelMap::new(w, h, out).expect("same dimensions")
-        };
-        Ok((
-            view(left, right, Side::Left),
-            view(right, left, Side::Right),
-        ))
+        let unknown = codes[Label::Unknown as usize];
+        let mut out = (vec![unknown; left.len()], vec![unknown; left.len()]);
+        self.label_kernels(left, right, w, false, codes, &mut out.0, &mut out.1);
+        Ok(out)
     }
 
     /// Labels of the left view only.
@@ -219,18 +235,32 @@ impl LrCheck {
         (v.is_finite() && !(self.nonpositive_is_unknown && v <= 0.0)).then_some(v)
     }
 
-    /// Labels the view `src`, matching into `dst`. The integer roundings go to the vectorised
-    /// kernel of [`rows`], with the knobs that shape its control flow as const parameters (one
-    /// loop per combination, no per-pixel tests of the knobs); bilinear sampling and views
-    /// wider than [`rows::MAX_WIDTH`] take the scalar `f64` path.
-    fn label(&self, src: &DisparityMap, dst: &DisparityMap, side: Side) -> LabelMap {
-        let w = src.width();
+    /// Labels both views (of one size). The integer roundings go to the vectorised kernel of
+    /// [`rows`], with the knobs that shape its control flow as const parameters (one loop per
+    /// combination, no per-pixel tests of the knobs); bilinear sampling and views wider than
+    /// [`rows::MAX_WIDTH`] take the scalar `f64` path.
+    fn label(&self, left: &DisparityMap, right: &DisparityMap) -> (LabelMap, LabelMap) {
+        let (w, h) = (left.width(), left.height());
         if !self.kernel_covers(w) {
-            return self.label_scalar_view(src, dst, side);
+            return (
+                self.label_scalar_view(left, right, Side::Left),
+                self.label_scalar_view(right, left, Side::Right),
+            );
         }
-        let mut out = vec![Label::Unknown; w * src.height()];
-        self.label_kernel(src.data(), dst.data(), w, side, false, &mut out);
-        LabelMap::new(w, src.height(), out).expect("same dimensions")
+        let mut out = (vec![Label::Unknown; w * h], vec![Label::Unknown; w * h]);
+        self.label_kernels(
+            left.data(),
+            right.data(),
+            w,
+            false,
+            LABELS,
+            &mut out.0,
+            &mut out.1,
+        );
+        (
+            LabelMap::new(w, h, out.0).expect("same dimensions"),
+            LabelMap::new(w, h, out.1).expect("same dimensions"),
+        )
     }
 
     /// The scalar path on one view, its boundary and side made const parameters.
@@ -248,16 +278,18 @@ impl LrCheck {
         LabelMap::new(w, h, out).expect("same dimensions")
     }
 
-    /// The vectorised kernel on one view or a band of its rows, into `out` (as long as `s`);
-    /// `bottom_up` for maps stored bottom row first.
-    fn label_kernel(
+    /// The vectorised kernel on both views or a band of their rows, into `out_left` and
+    /// `out_right` (each as long as `l`); `bottom_up` for maps stored bottom row first.
+    #[allow(clippy::too_many_arguments)]
+    fn label_kernels<T: Copy>(
         &self,
-        s: &[f32],
-        d: &[f32],
+        l: &[f32],
+        r: &[f32],
         w: usize,
-        side: Side,
         bottom_up: bool,
-        out: &mut [Label],
+        codes: [T; 4],
+        out_left: &mut [T],
+        out_right: &mut [T],
     ) {
         let unknown_target = self.unknown_target.label();
         let knobs = rows::Knobs {
@@ -267,19 +299,17 @@ impl LrCheck {
             unknown_target,
         };
         let round = self.rounding == Rounding::Round;
-        let (sttr, left) = (self.boundary == Boundary::Sttr, side == Side::Left);
+        let sttr = self.boundary == Boundary::Sttr;
         macro_rules! go {
-            ($($r:literal, $st:literal, $l:literal;)*) => {
-                match (round, sttr, left) {
-                    $(($r, $st, $l) =>
-                        rows::label_view::<$r, $st, $l>(s, d, w, bottom_up, knobs, out),)*
+            ($($r:literal, $st:literal;)*) => {
+                match (round, sttr) {
+                    $(($r, $st) => rows::label_views::<T, $r, $st>(
+                        l, r, w, bottom_up, knobs, codes, out_left, out_right,
+                    ),)*
                 }
             };
         }
-        go! {
-            true, true, true; true, true, false; true, false, true; true, false, false;
-            false, true, true; false, true, false; false, false, true; false, false, false;
-        }
+        go! { true, true; true, false; false, true; false, false; }
     }
 
     /// Whether the vectorised kernel covers these knobs for `w`-wide views (bilinear sampling
@@ -341,8 +371,8 @@ impl LrCheck {
             fill(l, r)?;
             // File rows done..done+k are image rows h-done-k..h-done.
             let rows = (h - done - k) * w..(h - done) * w;
-            self.label_kernel(l, r, w, Side::Left, true, &mut out.0[rows.clone()]);
-            self.label_kernel(r, l, w, Side::Right, true, &mut out.1[rows]);
+            let (ol, or) = (&mut out.0[rows.clone()], &mut out.1[rows]);
+            self.label_kernels(l, r, w, true, LABELS, ol, or);
             done += k;
         }
         crate::io::recycle(bufs.0);
@@ -569,6 +599,15 @@ mod tests {
                 };
                 let want = check.run(&l, &r).unwrap();
                 assert_eq!(check.run_rows(&left, &right, (w, h)).unwrap(), want);
+                // Codes written by the kernel's loop: the masks and the label bytes.
+                let masks = Label::ALL.map(Label::is_occluded);
+                let (ml, mr) = check.run_rows_coded(&left, &right, (w, h), masks).unwrap();
+                assert_eq!(ml, want.0.occlusion_mask().data());
+                assert_eq!(mr, want.1.occlusion_mask().data());
+                let bytes = Label::ALL.map(|x| x as u8 + 10);
+                let (bl, _) = check.run_rows_coded(&left, &right, (w, h), bytes).unwrap();
+                let want_bytes: Vec<u8> = want.0.data().iter().map(|&x| x as u8 + 10).collect();
+                assert_eq!(bl, want_bytes);
             }
         }
         let check = Convention::Sttr.check();
@@ -711,8 +750,10 @@ mod tests {
                 unknown_target: [UnknownTarget::Occluded, UnknownTarget::Unknown][(case / 8) % 2],
                 nonpositive_is_unknown: (case / 16) % 2 == 0,
             };
-            for (src, dst, side) in [(&l, &r, Side::Left), (&r, &l, Side::Right)] {
-                let fast = check.label(src, dst, side);
+            let both = check.label(&l, &r);
+            for (src, dst, side, fast) in
+                [(&l, &r, Side::Left, both.0), (&r, &l, Side::Right, both.1)]
+            {
                 let slow = check.label_scalar_view(src, dst, side);
                 for (i, (a, b)) in fast.data().iter().zip(slow.data()).enumerate() {
                     assert_eq!(

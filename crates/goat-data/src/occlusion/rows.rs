@@ -85,44 +85,80 @@ fn ceil(v: f32) -> f32 {
     }
 }
 
-/// Labels one view (`src`, matching into `dst`, both `w` wide, row-major, stored bottom row
-/// first when `bottom_up`; any non-finite value means "no ground truth") into `out`, top row
-/// first.
+/// The codes a row is labelled with, and the knobs the kernel reads.
+#[derive(Clone, Copy)]
+struct Row<T> {
+    wf: f32,
+    threshold: f32,
+    inclusive: bool,
+    nonpositive: bool,
+    unknown: T,
+    visible: T,
+    occluded: T,
+    out_of_view: T,
+    unknown_target: T,
+}
+
+/// Scratch rows reused for every row of a frame.
+struct Scratch {
+    xs: Vec<f32>,
+    absorbed: Vec<f32>,
+    cols: Vec<u32>,
+    flags: Vec<u8>,
+}
+
+/// Labels both views (`left` matching into `right` and back, both `w` wide, row-major, stored
+/// bottom row first when `bottom_up`; any non-finite value means "no ground truth") into
+/// `out_left` and `out_right`, top row first, each label written as `codes[label as usize]`:
+/// a caller that wants a mask or class ids gets them from this loop instead of a second pass
+/// over the labels.
+///
+/// Row `y` of both views is checked before row `y + 1`: the check of a row reads only that row
+/// of both maps, so each map is read from memory once (two views one after the other read both
+/// maps twice, the second time from wherever the first pass left them).
 ///
 /// `ROUND`: halves away from zero (else truncation toward zero); `STTR`: STTR's boundary rule
-/// on the unrounded target; `LEFT`: the target is `x − d` (else `x + d`).
+/// on the unrounded target.
 #[multiversion(targets(
     "x86_64+avx512f+avx512bw+avx512vl+avx512dq",
     "x86_64+avx2+fma",
     "x86_64+sse4.1"
 ))]
-pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
-    src: &[f32],
-    dst: &[f32],
+#[allow(clippy::too_many_arguments)]
+pub(super) fn label_views<T: Copy, const ROUND: bool, const STTR: bool>(
+    left: &[f32],
+    right: &[f32],
     w: usize,
     bottom_up: bool,
     knobs: Knobs,
-    out: &mut [Label],
+    codes: [T; 4],
+    out_left: &mut [T],
+    out_right: &mut [T],
 ) {
-    debug_assert!(w <= MAX_WIDTH && src.len() == dst.len() && src.len() == out.len());
-    let wf = w as f32;
-    let Knobs {
-        threshold,
-        inclusive,
-        nonpositive_is_unknown: nonpositive,
-        unknown_target,
-    } = knobs;
-    // Two passes per row, each of which vectorises (one loop with the column arithmetic and
-    // the gather does not): (1) target column and flags, (2) the gather of the other view's
-    // value and the label. The scratch rows are reused for every row of the view.
-    let xs: Vec<f32> = (0..w).map(|x| x as f32).collect();
-    let absorbed: Vec<f32> = (0..w).map(f64_absorbs).collect();
-    let mut cols = vec![0u32; w];
-    let mut flags = vec![0u8; w];
-    // Maps stored bottom row first (a PFM's order) are read from the last row up, so `out` is
-    // top row first either way; the row iterator is behind a `dyn` so that one loop body serves
-    // both (one virtual call per row).
-    let rows = src.chunks_exact(w).zip(dst.chunks_exact(w));
+    debug_assert!(w <= MAX_WIDTH && left.len() == right.len());
+    debug_assert!(left.len() == out_left.len() && left.len() == out_right.len());
+    let code = |l: Label| codes[l as usize];
+    let row = Row {
+        wf: w as f32,
+        threshold: knobs.threshold,
+        inclusive: knobs.inclusive,
+        nonpositive: knobs.nonpositive_is_unknown,
+        unknown: code(Label::Unknown),
+        visible: code(Label::Visible),
+        occluded: code(Label::Occluded),
+        out_of_view: code(Label::OutOfView),
+        unknown_target: code(knobs.unknown_target),
+    };
+    let mut scratch = Scratch {
+        xs: (0..w).map(|x| x as f32).collect(),
+        absorbed: (0..w).map(f64_absorbs).collect(),
+        cols: vec![0u32; w],
+        flags: vec![0u8; w],
+    };
+    // Maps stored bottom row first (a PFM's order) are read from the last row up, so the
+    // outputs are top row first either way; the row iterator is behind a `dyn` so that one loop
+    // body serves both (one virtual call per row).
+    let rows = left.chunks_exact(w).zip(right.chunks_exact(w));
     let (mut forward, mut backward);
     let rows: &mut dyn Iterator<Item = (&[f32], &[f32])> = if bottom_up {
         backward = rows.rev();
@@ -131,89 +167,120 @@ pub(super) fn label_view<const ROUND: bool, const STTR: bool, const LEFT: bool>(
         forward = rows;
         &mut forward
     };
-    for ((srow, drow), orow) in rows.zip(out.chunks_exact_mut(w)) {
-        // Re-slicing to `w` restores what the `dyn` iterator hides: both rows are `w` long,
-        // which the gather's bounds reasoning below needs.
-        let (srow, drow) = (&srow[..w], &drow[..w]);
-        for (((&raw, &x), &tiny), (c_out, f_out)) in srow
-            .iter()
-            .zip(&xs)
-            .zip(&absorbed)
-            .zip(cols.iter_mut().zip(flags.iter_mut()))
-        {
-            let finite = raw.is_finite();
-            // STTR decides "out of view" from the raw value before looking at validity (a
-            // missing disparity is 0 there, so column 0 of the left view is out of view; a
-            // negative one moves the target right, into view).
-            let d = if finite { raw } else { 0.0 };
-            // A shift toward column 0 too small for f64 to represent next to x counts as 0
-            // for truncation (see `f64_absorbs`): `d ∓ tiny` moves such a `d` to 0 or just past
-            // it and, `tiny` being under half an f32 ulp of any `|d| ≥ 1`, changes no other
-            // `floor`/`ceil`. Rounding to nearest is not affected by such shifts at all.
-            let dc = if ROUND {
-                d
-            } else if LEFT {
-                d - tiny
+    let outs = out_left
+        .chunks_exact_mut(w)
+        .zip(out_right.chunks_exact_mut(w));
+    for ((lrow, rrow), (ol, or)) in rows.zip(outs) {
+        label_row::<T, ROUND, STTR, true>(lrow, rrow, &row, &mut scratch, ol);
+        label_row::<T, ROUND, STTR, false>(rrow, lrow, &row, &mut scratch, or);
+    }
+}
+
+/// One row of one view: `srow` matching into `drow` (`LEFT`: the target is `x − d`, else
+/// `x + d`). Inlined into [`label_views`], so it is compiled for each of its targets.
+///
+/// Two passes, each of which vectorises (one loop with the column arithmetic and the gather
+/// does not): (1) target column and flags, (2) the gather of the other view's value and the
+/// label.
+#[inline(always)]
+fn label_row<T: Copy, const ROUND: bool, const STTR: bool, const LEFT: bool>(
+    srow: &[f32],
+    drow: &[f32],
+    knobs: &Row<T>,
+    scratch: &mut Scratch,
+    orow: &mut [T],
+) {
+    let Row {
+        wf,
+        threshold,
+        inclusive,
+        nonpositive,
+        unknown,
+        visible,
+        occluded,
+        out_of_view,
+        unknown_target,
+    } = *knobs;
+    let w = scratch.xs.len();
+    let Scratch {
+        xs,
+        absorbed,
+        cols,
+        flags,
+    } = scratch;
+    // Re-slicing to `w` restores what the `dyn` iterator hides: both rows are `w` long, which
+    // the gather's bounds reasoning below needs.
+    let (srow, drow, orow) = (&srow[..w], &drow[..w], &mut orow[..w]);
+    for (((&raw, &x), &tiny), (c_out, f_out)) in srow
+        .iter()
+        .zip(xs.iter())
+        .zip(absorbed.iter())
+        .zip(cols.iter_mut().zip(flags.iter_mut()))
+    {
+        let finite = raw.is_finite();
+        // STTR decides "out of view" from the raw value before looking at validity (a
+        // missing disparity is 0 there, so column 0 of the left view is out of view; a
+        // negative one moves the target right, into view).
+        let d = if finite { raw } else { 0.0 };
+        // A shift toward column 0 too small for f64 to represent next to x counts as 0
+        // for truncation (see `f64_absorbs`): `d ∓ tiny` moves such a `d` to 0 or just past
+        // it and, `tiny` being under half an f32 ulp of any `|d| ≥ 1`, changes no other
+        // `floor`/`ceil`. Rounding to nearest is not affected by such shifts at all.
+        let dc = if ROUND {
+            d
+        } else if LEFT {
+            d - tiny
+        } else {
+            d + tiny
+        };
+        // `up` rounds d up, `down` rounds it down; x − up / x + down are the rounded
+        // targets when the target is ≥ 0, x − down / x + up when it is < 0.
+        let (up, down) = if ROUND {
+            let k = ceil(dc);
+            let f = floor(dc);
+            (
+                if k - 0.5 >= dc { k - 1.0 } else { k },
+                if f + 0.5 <= dc { f + 1.0 } else { f },
+            )
+        } else {
+            (ceil(dc), floor(dc))
+        };
+        // A target left of column 0 is out of view under STTR's rule whatever its column.
+        let c = if LEFT {
+            if STTR || dc <= x {
+                x - up
             } else {
-                d + tiny
-            };
-            // `up` rounds d up, `down` rounds it down; x − up / x + down are the rounded
-            // targets when the target is ≥ 0, x − down / x + up when it is < 0.
-            let (up, down) = if ROUND {
-                let k = ceil(dc);
-                let f = floor(dc);
-                (
-                    if k - 0.5 >= dc { k - 1.0 } else { k },
-                    if f + 0.5 <= dc { f + 1.0 } else { f },
-                )
-            } else {
-                (ceil(dc), floor(dc))
-            };
-            // A target left of column 0 is out of view under STTR's rule whatever its column.
-            let c = if LEFT {
-                if STTR || dc <= x {
-                    x - up
-                } else {
-                    x - down
-                }
-            } else if dc >= -x {
-                x + down
-            } else {
-                x + up
-            };
-            let in_cols = c >= 0.0 && c < wf;
-            let index = if in_cols { c } else { 0.0 };
-            *c_out = (index + INDEX_BIAS).to_bits() & 0x7f_ffff;
-            // The unrounded target `x − d ≤ 0` / `x + d ≥ W`, compared exactly.
-            let sttr_out = STTR && (if LEFT { d >= x } else { d >= wf - x });
-            let valid = finite && !(nonpositive && raw <= 0.0);
-            *f_out = (valid as u8) | ((in_cols as u8) << 1) | ((sttr_out as u8) << 2);
-        }
-        // Columns are < w by construction; `min` tells the compiler so, which removes the
-        // bounds check and lets it use vector gathers where the CPU has them.
-        let last = w - 1;
-        for (((o, &raw), &c), &f) in orow.iter_mut().zip(srow).zip(&cols).zip(&flags) {
-            let v = drow[(c as usize).min(last)];
-            let delta = (raw - v).abs();
-            let bad = (inclusive && delta >= threshold) || delta > threshold;
-            let consistent = if bad { Label::Occluded } else { Label::Visible };
-            let known = v.is_finite() && !(nonpositive && v <= 0.0);
-            let matched = if known { consistent } else { unknown_target };
-            let inside = if f & IN_COLS != 0 {
-                matched
-            } else {
-                Label::OutOfView
-            };
-            let own = if f & VALID != 0 {
-                inside
-            } else {
-                Label::Unknown
-            };
-            *o = if f & STTR_OUT != 0 {
-                Label::OutOfView
-            } else {
-                own
-            };
-        }
+                x - down
+            }
+        } else if dc >= -x {
+            x + down
+        } else {
+            x + up
+        };
+        let in_cols = c >= 0.0 && c < wf;
+        let index = if in_cols { c } else { 0.0 };
+        *c_out = (index + INDEX_BIAS).to_bits() & 0x7f_ffff;
+        // The unrounded target `x − d ≤ 0` / `x + d ≥ W`, compared exactly.
+        let sttr_out = STTR && (if LEFT { d >= x } else { d >= wf - x });
+        let valid = finite && !(nonpositive && raw <= 0.0);
+        *f_out = (valid as u8) | ((in_cols as u8) << 1) | ((sttr_out as u8) << 2);
+    }
+    // Columns are < w by construction; `min` tells the compiler so, which removes the
+    // bounds check and lets it use vector gathers where the CPU has them.
+    let last = w - 1;
+    for (((o, &raw), &c), &f) in orow.iter_mut().zip(srow).zip(cols.iter()).zip(flags.iter()) {
+        let v = drow[(c as usize).min(last)];
+        let delta = (raw - v).abs();
+        let bad = (inclusive && delta >= threshold) || delta > threshold;
+        let consistent = if bad { occluded } else { visible };
+        let known = v.is_finite() && !(nonpositive && v <= 0.0);
+        let matched = if known { consistent } else { unknown_target };
+        let inside = if f & IN_COLS != 0 {
+            matched
+        } else {
+            out_of_view
+        };
+        let own = if f & VALID != 0 { inside } else { unknown };
+        *o = if f & STTR_OUT != 0 { out_of_view } else { own };
     }
 }
