@@ -47,6 +47,8 @@ for features in "" onnx parquet hdf5 exr; do
   cargo clippy -p goat-data --no-default-features ${features:+--features "$features"} --all-targets --quiet -- -D warnings
   cargo test -p goat-data --no-default-features ${features:+--features "$features"} --lib --quiet
 done
+echo "-- goat-cli with no default features (clippy: the tools and their tests build without ONNX, Parquet, HDF5, EXR)"
+cargo clippy -p goat-cli --no-default-features --all-targets --quiet -- -D warnings
 echo "== The Python package (python/, PyO3 + maturin): the README's install command, into target/pydeps-goat"
 # The dev profile (dependencies optimised, the glue not) and the workspace's target directory
 # keep CI's build short.

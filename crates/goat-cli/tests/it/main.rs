@@ -18,6 +18,8 @@ mod deploy;
 mod discovery;
 mod eval_cli;
 mod eval_conformance;
+// Loads an ONNX model: without the `onnx` feature there is no session to configure.
+#[cfg(feature = "onnx")]
 mod export_spec;
 mod flip;
 mod goat_ready;
