@@ -58,26 +58,32 @@ fn c_slice<'a, T: numpy::Element, D: numpy::ndarray::Dimension>(
 }
 
 /// An array's elements in row-major order: one copy of numpy's buffer when it is C-contiguous,
-/// else an element-by-element walk (a strided view, Fortran order).
+/// else an element-by-element walk (a strided view, Fortran order). The copy is held to the
+/// library's allocation limit ([`goat_data::Limits`]): a broadcast view (zero strides) can
+/// stand for far more elements than its buffer holds.
 fn row_major<T: numpy::Element + Copy, D: numpy::ndarray::Dimension>(
     a: &PyReadonlyArray<'_, T, D>,
-) -> Vec<T> {
-    match c_slice(a) {
+) -> PyRes<Vec<T>> {
+    let bytes = (a.len() as u64).saturating_mul(std::mem::size_of::<T>() as u64);
+    goat_data::Limits::default()
+        .check_bytes("array", "a copy of the array", bytes)
+        .map_err(py_err)?;
+    Ok(match c_slice(a) {
         Some(s) => s.to_vec(),
         None => a.as_array().iter().copied().collect(),
-    }
+    })
 }
 
 /// A `[H, W]` float32 array as a disparity map (NaN and inf become "no ground truth").
 fn to_map(a: &Disp<'_>) -> PyRes<DisparityMap> {
     let (h, w) = (a.shape()[0], a.shape()[1]);
-    DisparityMap::new(w, h, row_major(a)).map_err(py_err)
+    DisparityMap::new(w, h, row_major(a)?).map_err(py_err)
 }
 
 /// A `[H, W]` bool array as a mask.
 fn to_mask(a: &PyReadonlyArray2<'_, bool>) -> PyRes<Mask> {
     let (h, w) = (a.shape()[0], a.shape()[1]);
-    Mask::new(w, h, row_major(a)).map_err(py_err)
+    Mask::new(w, h, row_major(a)?).map_err(py_err)
 }
 
 /// A `[H, W, 3]` uint8 array as an RGB image.
@@ -89,7 +95,7 @@ fn to_rgb(a: &PyReadonlyArray3<'_, u8>) -> PyRes<RgbImage> {
             s[0], s[1], s[2]
         )));
     }
-    RgbImage::from_raw(s[1] as u32, s[0] as u32, row_major(a))
+    RgbImage::from_raw(s[1] as u32, s[0] as u32, row_major(a)?)
         .ok_or_else(|| GoatError::new_err("image buffer does not match its shape"))
 }
 

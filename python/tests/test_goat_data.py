@@ -156,6 +156,12 @@ def test_occlusion_reads_strided_and_fortran_arrays_as_contiguous_ones():
     assert _native.epe(np.asfortranarray(dl), np.asfortranarray(dr)) == _native.epe(dl, dr)
     with pytest.raises(goat_data.GoatError, match="right"):
         goat_data.occlusion(dl, dr[:, :-1])
+    # A broadcast view stands for more elements than its buffer holds: its copy is held to the
+    # library's allocation limit (2 GiB of float32 asked, 1 GiB allowed) instead of aborting.
+    huge = np.broadcast_to(np.float32(1), (1, 2**29))
+    for f in (lambda: _native.occlusion(huge, huge), lambda: _native.epe(huge, huge)):
+        with pytest.raises(goat_data.GoatError, match="copy of the array needs 2147483648 bytes"):
+            f()
 
 
 def test_occlusion_sttr_equals_sttrs_rule_on_the_real_sceneflow_pair():
