@@ -99,12 +99,27 @@ struct Row<T> {
     unknown_target: T,
 }
 
-/// Scratch rows reused for every row of a frame.
+/// Scratch rows reused for every row of a frame: the columns `0..w` as `f32` and their
+/// [`f64_absorbs`] bounds.
 struct Scratch {
     xs: Vec<f32>,
     absorbed: Vec<f32>,
+}
+
+/// One view's row after [`targets`]: the column each pixel's match falls on (0 where it falls
+/// outside) and the pixel's flags (`VALID`, `IN_COLS`, `STTR_OUT`).
+struct Targets {
     cols: Vec<u32>,
     flags: Vec<u8>,
+}
+
+impl Targets {
+    fn new(w: usize) -> Self {
+        Self {
+            cols: vec![0; w],
+            flags: vec![0; w],
+        }
+    }
 }
 
 /// Labels both views (`left` matching into `right` and back, both `w` wide, row-major, stored
@@ -115,7 +130,11 @@ struct Scratch {
 ///
 /// Row `y` of both views is checked before row `y + 1`: the check of a row reads only that row
 /// of both maps, so each map is read from memory once (two views one after the other read both
-/// maps twice, the second time from wherever the first pass left them).
+/// maps twice, the second time from wherever the first pass left them). Within a row, the
+/// targets of both views are computed before either view's labels: those passes read the two
+/// rows in order, which the hardware prefetcher follows, so the labels' gathers find both rows
+/// in cache (gathering from a row not yet read stalled on memory: 7 % of the check's time on
+/// a SceneFlow frame, `docs/benchmarks.md`).
 ///
 /// `ROUND`: halves away from zero (else truncation toward zero); `STTR`: STTR's boundary rule
 /// on the unrounded target.
@@ -149,12 +168,11 @@ pub(super) fn label_views<T: Copy, const ROUND: bool, const STTR: bool>(
         out_of_view: code(Label::OutOfView),
         unknown_target: code(knobs.unknown_target),
     };
-    let mut scratch = Scratch {
+    let scratch = Scratch {
         xs: (0..w).map(|x| x as f32).collect(),
         absorbed: (0..w).map(f64_absorbs).collect(),
-        cols: vec![0u32; w],
-        flags: vec![0u8; w],
     };
+    let (mut tl, mut tr) = (Targets::new(w), Targets::new(w));
     // Maps stored bottom row first (a PFM's order) are read from the last row up, so the
     // outputs are top row first either way; the row iterator is behind a `dyn` so that one loop
     // body serves both (one virtual call per row).
@@ -171,46 +189,31 @@ pub(super) fn label_views<T: Copy, const ROUND: bool, const STTR: bool>(
         .chunks_exact_mut(w)
         .zip(out_right.chunks_exact_mut(w));
     for ((lrow, rrow), (ol, or)) in rows.zip(outs) {
-        label_row::<T, ROUND, STTR, true>(lrow, rrow, &row, &mut scratch, ol);
-        label_row::<T, ROUND, STTR, false>(rrow, lrow, &row, &mut scratch, or);
+        targets::<ROUND, STTR, true>(lrow, row.wf, row.nonpositive, &scratch, &mut tl);
+        targets::<ROUND, STTR, false>(rrow, row.wf, row.nonpositive, &scratch, &mut tr);
+        labels(lrow, rrow, &row, &tl, ol);
+        labels(rrow, lrow, &row, &tr, or);
     }
 }
 
-/// One row of one view: `srow` matching into `drow` (`LEFT`: the target is `x − d`, else
-/// `x + d`). Inlined into [`label_views`], so it is compiled for each of its targets.
+/// The first pass over one view's row `srow`: each pixel's target column and flags, into `out`
+/// (`LEFT`: the target is `x − d`, else `x + d`). Inlined into [`label_views`], so it is
+/// compiled for each of its targets.
 ///
-/// Two passes, each of which vectorises (one loop with the column arithmetic and the gather
-/// does not): (1) target column and flags, (2) the gather of the other view's value and the
-/// label.
+/// The check takes two passes, each of which vectorises (one loop with the column arithmetic
+/// and the gather does not): this one, then [`labels`] with the gather of the other view's
+/// value.
 #[inline(always)]
-fn label_row<T: Copy, const ROUND: bool, const STTR: bool, const LEFT: bool>(
+fn targets<const ROUND: bool, const STTR: bool, const LEFT: bool>(
     srow: &[f32],
-    drow: &[f32],
-    knobs: &Row<T>,
-    scratch: &mut Scratch,
-    orow: &mut [T],
+    wf: f32,
+    nonpositive: bool,
+    scratch: &Scratch,
+    out: &mut Targets,
 ) {
-    let Row {
-        wf,
-        threshold,
-        inclusive,
-        nonpositive,
-        unknown,
-        visible,
-        occluded,
-        out_of_view,
-        unknown_target,
-    } = *knobs;
-    let w = scratch.xs.len();
-    let Scratch {
-        xs,
-        absorbed,
-        cols,
-        flags,
-    } = scratch;
-    // Re-slicing to `w` restores what the `dyn` iterator hides: both rows are `w` long, which
-    // the gather's bounds reasoning below needs.
-    let (srow, drow, orow) = (&srow[..w], &drow[..w], &mut orow[..w]);
+    let Scratch { xs, absorbed } = scratch;
+    let w = xs.len();
+    let (srow, cols, flags) = (&srow[..w], &mut out.cols[..w], &mut out.flags[..w]);
     for (((&raw, &x), &tiny), (c_out, f_out)) in srow
         .iter()
         .zip(xs.iter())
@@ -265,6 +268,28 @@ fn label_row<T: Copy, const ROUND: bool, const STTR: bool, const LEFT: bool>(
         let valid = finite && !(nonpositive && raw <= 0.0);
         *f_out = (valid as u8) | ((in_cols as u8) << 1) | ((sttr_out as u8) << 2);
     }
+}
+
+/// The second pass over one view's row: `srow`'s labels from its [`Targets`] and the other
+/// view's row `drow`, into `orow` as the caller's codes.
+#[inline(always)]
+fn labels<T: Copy>(srow: &[f32], drow: &[f32], knobs: &Row<T>, targets: &Targets, orow: &mut [T]) {
+    let Row {
+        threshold,
+        inclusive,
+        nonpositive,
+        unknown,
+        visible,
+        occluded,
+        out_of_view,
+        unknown_target,
+        ..
+    } = *knobs;
+    let w = targets.cols.len();
+    // Re-slicing to `w` restores what the `dyn` iterator hides: both rows are `w` long, which
+    // the gather's bounds reasoning below needs.
+    let (srow, drow, orow) = (&srow[..w], &drow[..w], &mut orow[..w]);
+    let (cols, flags) = (&targets.cols[..w], &targets.flags[..w]);
     // Columns are < w by construction; `min` tells the compiler so, which removes the
     // bounds check and lets it use vector gathers where the CPU has them.
     let last = w - 1;
