@@ -231,10 +231,22 @@ pub fn check_not_negative(d: &DisparityMap) -> Result<()> {
 
 /// How many of `values` are negative (`-0.0` is not), and the least of them (0.0 if none).
 pub fn negatives(values: &[f32]) -> (usize, f32) {
-    values
+    // Counted first, in a loop without branches that vectorises: a map without negatives (the
+    // usual case) is read once, and the least value is looked for only when there are some
+    // (one loop doing both was 4 % of a SceneFlow sample in the Python dataset).
+    // 32-bit counts per chunk: twice the lanes of one `usize` count.
+    let n = values
+        .chunks(1 << 20)
+        .map(|c| c.iter().map(|&v| u32::from(v < 0.0)).sum::<u32>() as usize)
+        .sum();
+    if n == 0 {
+        return (0, 0.0);
+    }
+    let least = values
         .iter()
         .filter(|v| **v < 0.0)
-        .fold((0, 0.0f32), |(n, m), &v| (n + 1, m.min(v)))
+        .fold(0.0f32, |m, &v| m.min(v));
+    (n, least)
 }
 
 /// Reads `e`'s disparities and masks, each limited to the images' size `size` (larger ones are
@@ -431,10 +443,13 @@ fn check_window(
         let data = if win.x0 == 0 && win.width == w {
             m
         } else {
-            m.chunks_exact(w)
-                .flat_map(|row| &row[win.x0..win.x0 + win.width])
-                .copied()
-                .collect()
+            // Row by row into a buffer of the window's size (a `flat_map` collected one byte at
+            // a time: 7 % of a SceneFlow sample in the Python dataset).
+            let mut out = Vec::with_capacity(win.width * win.height);
+            for row in m.chunks_exact(w) {
+                out.extend_from_slice(&row[win.x0..win.x0 + win.width]);
+            }
+            out
         };
         Mask::new(win.width, win.height, data)
     };
