@@ -133,8 +133,10 @@ impl Targets {
 /// maps twice, the second time from wherever the first pass left them). Within a row, the
 /// targets of both views are computed before either view's labels: those passes read the two
 /// rows in order, which the hardware prefetcher follows, so the labels' gathers find both rows
-/// in cache (the left view's gathers, the first reads of the right row, had taken 48 % of the
-/// check's time on a SceneFlow frame against 30 % for the right view's: `docs/benchmarks.md`).
+/// in cache (the left view's label pass, whose gathers were the first reads of the right row,
+/// had taken 48 % of the check's time on a SceneFlow frame against 30 % for the right view's:
+/// `docs/benchmarks.md`). That holds where the maps come from memory (arrays read in place);
+/// the bands `goat-occgen` streams through are in cache from being filled either way.
 ///
 /// `ROUND`: halves away from zero (else truncation toward zero); `STTR`: STTR's boundary rule
 /// on the unrounded target.
