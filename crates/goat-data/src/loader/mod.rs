@@ -229,7 +229,8 @@ pub fn check_not_negative(d: &DisparityMap) -> Result<()> {
     Ok(())
 }
 
-/// How many of `values` are negative (`-0.0` is not), and the least of them (0.0 if none).
+/// How many of `values` are negative (`-0.0` and NaN are not), and the least of them (0.0 if
+/// none).
 pub fn negatives(values: &[f32]) -> (usize, f32) {
     // Counted first, in a loop without branches that vectorises: a map without negatives (the
     // usual case) is read once, and the least value is looked for only when there are some
