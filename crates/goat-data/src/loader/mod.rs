@@ -232,10 +232,10 @@ pub fn check_not_negative(d: &DisparityMap) -> Result<()> {
 /// How many of `values` are negative (`-0.0` and NaN are not), and the least of them (0.0 if
 /// none).
 pub fn negatives(values: &[f32]) -> (usize, f32) {
-    // Counted first, in a loop without branches that vectorises: a map without negatives (the
-    // usual case) is read once, and the least value is looked for only when there are some
-    // (one loop doing both was 4 % of a SceneFlow sample in the Python dataset).
-    // 32-bit counts per chunk: twice the lanes of one `usize` count.
+    // Counted first, in a loop without branches that vectorises (32-bit counts per chunk: twice
+    // the lanes of one `usize` count): a map without negatives (the usual case) is read once,
+    // and the least value is looked for only when there are some (one loop doing both was 4 %
+    // of a SceneFlow sample in the Python dataset).
     let n = values
         .chunks(1 << 20)
         .map(|c| c.iter().map(|&v| u32::from(v < 0.0)).sum::<u32>() as usize)

@@ -150,9 +150,6 @@ impl std::str::FromStr for Convention {
     }
 }
 
-/// The labels as their own codes, for the kernel's callers that keep [`Label`]s.
-const LABELS: [Label; 4] = Label::ALL;
-
 /// Which view is being labelled.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Side {
@@ -182,7 +179,7 @@ impl LrCheck {
         right: &[f32],
         (w, h): (usize, usize),
     ) -> Result<(LabelMap, LabelMap)> {
-        let (l, r) = self.run_rows_coded(left, right, (w, h), LABELS)?;
+        let (l, r) = self.run_rows_coded(left, right, (w, h), Label::ALL)?;
         Ok((
             LabelMap::new(w, h, l).expect("same dimensions"),
             LabelMap::new(w, h, r).expect("same dimensions"),
@@ -253,7 +250,7 @@ impl LrCheck {
             right.data(),
             w,
             false,
-            LABELS,
+            Label::ALL,
             &mut out.0,
             &mut out.1,
         );
@@ -372,7 +369,7 @@ impl LrCheck {
             // File rows done..done+k are image rows h-done-k..h-done.
             let rows = (h - done - k) * w..(h - done) * w;
             let (ol, or) = (&mut out.0[rows.clone()], &mut out.1[rows]);
-            self.label_kernels(l, r, w, true, LABELS, ol, or);
+            self.label_kernels(l, r, w, true, Label::ALL, ol, or);
             done += k;
         }
         crate::io::recycle(bufs.0);
