@@ -9,8 +9,11 @@
 //! - `floor(x − d) = x − ceil(d)` and `floor(x + d) = x + floor(d)` for an integer `x`;
 //!   truncation and "halves away from zero" mirror at zero, so a target `< 0` takes the other
 //!   rounding of `d`;
-//! - `floor`/`ceil` of an `f32` come from `(d + M) − M` with `M = 1.5·2²³` (round to nearest),
-//!   exact for `|d| ≤ 2²²`; beyond that the rounding can be off by a few units, which cannot
+//! - `floor`/`ceil` of an `f32` are one instruction where the CPU rounds vectors (SSE4.1's
+//!   `roundps`, AVX-512's `vrndscaleps`; the `(d + 1.5·2²³) − 1.5·2²³` trick with a compare
+//!   and a correction took four, and the check 1.05-1.09x the time; an x86-64 CPU without
+//!   SSE4.1 takes the scalar `floorf`, as exact); the `f32` arithmetic around
+//!   them is exact for `|d| < 2²³`, beyond that a column can be off by one unit, which cannot
 //!   bring a target back into view for widths up to [`MAX_WIDTH`] (so no clamp is needed);
 //! - halves: `ceil(d − ½) = ceil(d) − [ceil(d) − ½ ≥ d]`, `floor(d + ½) = floor(d) +
 //!   [floor(d) + ½ ≤ d]`, whose `± ½` are exact for such integers;
@@ -30,8 +33,6 @@ use crate::labels::Label;
 /// Widest view this kernel handles exactly; wider ones take the scalar `f64` path.
 pub(super) const MAX_WIDTH: usize = 1 << 20;
 
-/// `1.5·2²³`: adding it to an `f32` of magnitude ≤ 2²² rounds it to an integer (ties to even).
-const ROUNDER: f32 = 12_582_912.0;
 /// `2²³`: for `0 ≤ c < 2²³` the low 23 bits of `c + 2²³` are `c`.
 const INDEX_BIAS: f32 = 8_388_608.0;
 
@@ -58,31 +59,6 @@ pub(super) struct Knobs {
     pub inclusive: bool,
     pub nonpositive_is_unknown: bool,
     pub unknown_target: Label,
-}
-
-#[inline(always)]
-fn round_even(v: f32) -> f32 {
-    (v + ROUNDER) - ROUNDER
-}
-
-#[inline(always)]
-fn floor(v: f32) -> f32 {
-    let r = round_even(v);
-    if r > v {
-        r - 1.0
-    } else {
-        r
-    }
-}
-
-#[inline(always)]
-fn ceil(v: f32) -> f32 {
-    let r = round_even(v);
-    if r < v {
-        r + 1.0
-    } else {
-        r
-    }
 }
 
 /// The codes a row is labelled with, and the knobs the kernel reads.
@@ -176,21 +152,16 @@ pub(super) fn label_views<T: Copy, const ROUND: bool, const STTR: bool>(
     };
     let (mut tl, mut tr) = (Targets::new(w), Targets::new(w));
     // Maps stored bottom row first (a PFM's order) are read from the last row up, so the
-    // outputs are top row first either way; the row iterator is behind a `dyn` so that one loop
-    // body serves both (one virtual call per row).
-    let rows = left.chunks_exact(w).zip(right.chunks_exact(w));
-    let (mut forward, mut backward);
-    let rows: &mut dyn Iterator<Item = (&[f32], &[f32])> = if bottom_up {
-        backward = rows.rev();
-        &mut backward
-    } else {
-        forward = rows;
-        &mut forward
-    };
+    // outputs are top row first either way. Rows are sliced by index: the same loop over a
+    // `dyn` row iterator (one body for both orders) took 1.4x the time of this one on a
+    // SceneFlow frame (`docs/benchmarks.md`).
+    let h = left.len() / w;
     let outs = out_left
         .chunks_exact_mut(w)
         .zip(out_right.chunks_exact_mut(w));
-    for ((lrow, rrow), (ol, or)) in rows.zip(outs) {
+    for (y, (ol, or)) in outs.enumerate() {
+        let r = if bottom_up { h - 1 - y } else { y };
+        let (lrow, rrow) = (&left[r * w..(r + 1) * w], &right[r * w..(r + 1) * w]);
         targets::<ROUND, STTR, true>(lrow, row.wf, row.nonpositive, &scratch, &mut tl);
         targets::<ROUND, STTR, false>(rrow, row.wf, row.nonpositive, &scratch, &mut tr);
         labels(lrow, rrow, &row, &tl, ol);
@@ -241,14 +212,14 @@ fn targets<const ROUND: bool, const STTR: bool, const LEFT: bool>(
         // `up` rounds d up, `down` rounds it down; x − up / x + down are the rounded
         // targets when the target is ≥ 0, x − down / x + up when it is < 0.
         let (up, down) = if ROUND {
-            let k = ceil(dc);
-            let f = floor(dc);
+            let k = dc.ceil();
+            let f = dc.floor();
             (
                 if k - 0.5 >= dc { k - 1.0 } else { k },
                 if f + 0.5 <= dc { f + 1.0 } else { f },
             )
         } else {
-            (ceil(dc), floor(dc))
+            (dc.ceil(), dc.floor())
         };
         // A target left of column 0 is out of view under STTR's rule whatever its column.
         let c = if LEFT {
@@ -288,8 +259,8 @@ fn labels<T: Copy>(srow: &[f32], drow: &[f32], knobs: &Row<T>, targets: &Targets
         ..
     } = *knobs;
     let w = targets.cols.len();
-    // Re-slicing to `w` restores what the `dyn` iterator hides: both rows are `w` long, which
-    // the gather's bounds reasoning below needs.
+    // Re-slicing to `w` tells the compiler that all rows are `w` long, which the gather's
+    // bounds reasoning below needs.
     let (srow, drow, orow) = (&srow[..w], &drow[..w], &mut orow[..w]);
     let (cols, flags) = (&targets.cols[..w], &targets.flags[..w]);
     // Columns are < w by construction; `min` tells the compiler so, which removes the
