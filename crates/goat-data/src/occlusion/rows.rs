@@ -9,12 +9,13 @@
 //! - `floor(x − d) = x − ceil(d)` and `floor(x + d) = x + floor(d)` for an integer `x`;
 //!   truncation and "halves away from zero" mirror at zero, so a target `< 0` takes the other
 //!   rounding of `d`;
-//! - `floor`/`ceil` of an `f32` are one instruction where the CPU rounds vectors (SSE4.1's
-//!   `roundps`, AVX-512's `vrndscaleps`; the `(d + 1.5·2²³) − 1.5·2²³` trick with a compare
-//!   and a correction took four, and the check 1.05-1.09x the time; an x86-64 CPU without
-//!   SSE4.1 takes the scalar `floorf`, as exact); the `f32` arithmetic around
-//!   them is exact for `|d| < 2²³`, beyond that a column can be off by one unit, which cannot
-//!   bring a target back into view for widths up to [`MAX_WIDTH`] (so no clamp is needed);
+//! - `floor`/`ceil` of an `f32` are one instruction where the CPU rounds vectors (`roundps`
+//!   on SSE4.1, `vroundps` on AVX2, `vrndscaleps` on AVX-512; the `(d + 1.5·2²³) − 1.5·2²³`
+//!   trick with a compare and a correction took four, and the check 1.05-1.09x the time; an
+//!   x86-64 CPU without SSE4.1 calls `floorf`/`ceilf` per lane, as exact). The `f32`
+//!   arithmetic around them is exact for `|d| < 2²³`; beyond, `x ∓ d`'s rounding is off by up
+//!   to half an `f32` ulp of `d` (24 columns at `d = 2³⁰`), which cannot bring a target back
+//!   into view for widths up to [`MAX_WIDTH`] (so no clamp is needed);
 //! - halves: `ceil(d − ½) = ceil(d) − [ceil(d) − ½ ≥ d]`, `floor(d + ½) = floor(d) +
 //!   [floor(d) + ½ ≤ d]`, whose `± ½` are exact for such integers;
 //! - where `f64` itself rounds: `x − d` is exact in `f64` except for tiny `d`, and the only
