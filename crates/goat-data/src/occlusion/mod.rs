@@ -642,7 +642,22 @@ mod tests {
             8 => f32::from_bits(half.to_bits() - 1),
             9 => f32::from_bits(k.abs().to_bits() + 1),
             10 => [1e-8, -1e-8, 1e-30, 0.499_999_97, 0.500_000_06][(next() % 5) as usize],
-            11 => [1e30, -1e30, 5e6, -5e6, 4_194_305.0, f32::MAX][(next() % 6) as usize],
+            // Past 2^22, 2^23 and 2^24 the kernel's f32 arithmetic stops being exact (its
+            // columns stay out of view); NaN and -inf are "no ground truth" like +inf.
+            11 => [
+                1e30,
+                -1e30,
+                5e6,
+                -5e6,
+                4_194_305.0,
+                f32::MAX,
+                8_388_607.5,
+                -8_388_607.5,
+                8_388_609.0,
+                16_777_218.0,
+                f32::NAN,
+                f32::NEG_INFINITY,
+            ][(next() % 12) as usize],
             12 => -((next() % 4000) as f32 / 97.0),
             _ => (next() % 4000) as f32 / 97.0,
         }
