@@ -119,14 +119,15 @@ fn map_array<'py>(
     let mut v = d.into_data();
     match invalid {
         "inf" => {}
+        // A select and a store for every value, which vectorises: the branch on each value
+        // that a filter takes mispredicts on sparse ground truth (5 % of a cropped KITTI
+        // sample, docs/python.md).
         "nan" => v
             .iter_mut()
-            .filter(|x| x.is_infinite())
-            .for_each(|x| *x = f32::NAN),
+            .for_each(|x| *x = if x.is_infinite() { f32::NAN } else { *x }),
         "zero" => v
             .iter_mut()
-            .filter(|x| x.is_infinite())
-            .for_each(|x| *x = 0.0),
+            .for_each(|x| *x = if x.is_infinite() { 0.0 } else { *x }),
         other => {
             return Err(GoatError::new_err(format!(
                 "invalid={other:?}: choose \"nan\", \"inf\" or \"zero\""
