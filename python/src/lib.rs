@@ -109,7 +109,8 @@ fn array2<'py, T: numpy::Element>(
     PyArray1::from_vec(py, v).reshape([h, w])
 }
 
-/// A disparity map as float32 `[H, W]`, no ground truth as NaN (`invalid="nan"`) or +inf.
+/// A disparity map as float32 `[H, W]`, no ground truth as NaN (`invalid="nan"`), 0
+/// (`invalid="zero"`) or +inf (`invalid="inf"`).
 fn map_array<'py>(
     py: Python<'py>,
     d: DisparityMap,
