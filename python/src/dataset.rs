@@ -17,7 +17,7 @@ use pyo3::types::{PyDict, PyList};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
-use crate::{map_array, mask_array, py_err, rgb_array, GoatError, PyRes};
+use crate::{map_array, mask_array, no_truth_value, py_err, rgb_array, GoatError, PyRes};
 
 /// One source as Python gives it: a root, optionally a manifest of paths relative to it, and
 /// a weight.
@@ -228,10 +228,7 @@ impl Dataset {
         meta.set_item("files", files)?;
         meta.set_item("occlusion", s.occlusion.name())?;
         // What a pixel without ground truth holds in this sample's disparities.
-        meta.set_item(
-            "no_ground_truth_value",
-            if invalid == "nan" { f64::NAN } else { 0.0 },
-        )?;
+        meta.set_item("no_ground_truth_value", f64::from(no_truth_value(invalid)?))?;
         meta.set_item(
             "augmentation",
             if s.augmentation.is_empty() {
@@ -362,6 +359,8 @@ impl Dataset {
         epoch: u64,
         invalid: &str,
     ) -> PyRes<Bound<'py, PyDict>> {
+        // Refused before the read, also for a sample without disparity.
+        no_truth_value(invalid)?;
         let s = py
             .detach(|| self.samples.read(i, epoch, &self.read))
             .map_err(py_err)?;
@@ -377,6 +376,7 @@ impl Dataset {
         items: Vec<(u64, usize)>,
         invalid: &str,
     ) -> PyRes<Vec<Bound<'py, PyAny>>> {
+        no_truth_value(invalid)?;
         let read = |&(epoch, i): &(u64, usize)| self.samples.read(i, epoch, &self.read);
         let results: Vec<_> = if self.options.threads > 1 && items.len() > 1 {
             let pool = self.pool()?;

@@ -109,31 +109,34 @@ fn array2<'py, T: numpy::Element>(
     PyArray1::from_vec(py, v).reshape([h, w])
 }
 
-/// A disparity map as float32 `[H, W]`, no ground truth as NaN (`invalid="nan"`), 0
-/// (`invalid="zero"`) or +inf (`invalid="inf"`).
+/// The value a pixel without ground truth holds in a disparity array for `invalid`: NaN
+/// (`"nan"`), +inf (`"inf"`, the library's own) or 0 (`"zero"`); anything else is an error.
+fn no_truth_value(invalid: &str) -> PyRes<f32> {
+    match invalid {
+        "nan" => Ok(f32::NAN),
+        "inf" => Ok(f32::INFINITY),
+        "zero" => Ok(0.0),
+        other => Err(GoatError::new_err(format!(
+            "invalid={other:?}: choose \"nan\", \"inf\" or \"zero\""
+        ))),
+    }
+}
+
+/// A disparity map as float32 `[H, W]`, no ground truth as [`no_truth_value`]`(invalid)`.
 fn map_array<'py>(
     py: Python<'py>,
     d: DisparityMap,
     invalid: &str,
 ) -> PyRes<Bound<'py, PyArray2<f32>>> {
+    let fill = no_truth_value(invalid)?;
     let (w, h) = (d.width(), d.height());
     let mut v = d.into_data();
-    match invalid {
-        "inf" => {}
+    if fill != f32::INFINITY {
         // A select and a store for every value, which vectorises: the branch on each value
         // that a filter takes mispredicts on sparse ground truth (5 % of a cropped KITTI
         // sample, docs/python.md).
-        "nan" => v
-            .iter_mut()
-            .for_each(|x| *x = if x.is_infinite() { f32::NAN } else { *x }),
-        "zero" => v
-            .iter_mut()
-            .for_each(|x| *x = if x.is_infinite() { 0.0 } else { *x }),
-        other => {
-            return Err(GoatError::new_err(format!(
-                "invalid={other:?}: choose \"nan\", \"inf\" or \"zero\""
-            )))
-        }
+        v.iter_mut()
+            .for_each(|x| *x = if x.is_infinite() { fill } else { *x });
     }
     array2(py, v, w, h)
 }

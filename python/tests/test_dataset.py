@@ -545,6 +545,16 @@ def test_a_mixture_is_goat_shards_mixture(every_layout, tmp_path):
     kit = goat_data.StereoDataset(every_layout, family="goat-synth/kitti2015", invalid="nan")
     batch = goat_data.collate([kit[0], holo[0]])
     assert np.isnan(batch["gt_disp"][1]).all() and batch["has_gt_disp"].tolist() == [True, False]
+    # The native reader's fill value is the one meta names, and a bad one is refused before
+    # the read, also for a sample without disparity (a review found both otherwise).
+    native = kit._native.get(0, 0, "inf")
+    assert native["meta"]["no_ground_truth_value"] == float("inf")
+    assert np.isinf(native["gt_disp"][~native["valid"]]).all() and (~native["valid"]).any()
+    for bad in ("bogus", "Zero"):
+        with pytest.raises(goat_data.GoatError, match="choose"):
+            holo._native.get(0, 0, bad)
+        with pytest.raises(goat_data.GoatError, match="choose"):
+            holo._native.get_many([(0, 0)], bad)
 
 
 def test_bad_samples_raise_naming_the_file_or_are_skipped_and_listed(every_layout, tmp_path):
