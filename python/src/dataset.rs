@@ -184,7 +184,7 @@ impl Dataset {
         i: usize,
         epoch: u64,
         s: Sample,
-        invalid: &str,
+        fill: f32,
     ) -> PyRes<Bound<'py, PyDict>> {
         let (root, e) = self.samples.get(i).expect("read before");
         let d = PyDict::new(py);
@@ -193,11 +193,11 @@ impl Dataset {
         d.set_item("img_right", rgb_array(py, data.right)?)?;
         if let Some(m) = data.truth.disp_left {
             d.set_item("valid", mask_array(py, &m.validity())?)?;
-            d.set_item("gt_disp", map_array(py, m, invalid)?)?;
+            d.set_item("gt_disp", map_array(py, m, fill)?)?;
         }
         if let Some(m) = data.truth.disp_right {
             d.set_item("valid_right", mask_array(py, &m.validity())?)?;
-            d.set_item("disp_right", map_array(py, m, invalid)?)?;
+            d.set_item("disp_right", map_array(py, m, fill)?)?;
         }
         if let Some(m) = &data.truth.occ_left {
             d.set_item("occu_left", mask_array(py, m)?)?;
@@ -211,7 +211,7 @@ impl Dataset {
             ("lr_error_right", data.truth.lr_error_right),
         ] {
             if let Some(m) = m {
-                d.set_item(k, map_array(py, m, "nan")?)?;
+                d.set_item(k, map_array(py, m, f32::NAN)?)?;
             }
         }
         let meta = PyDict::new(py);
@@ -228,7 +228,7 @@ impl Dataset {
         meta.set_item("files", files)?;
         meta.set_item("occlusion", s.occlusion.name())?;
         // What a pixel without ground truth holds in this sample's disparities.
-        meta.set_item("no_ground_truth_value", f64::from(no_truth_value(invalid)?))?;
+        meta.set_item("no_ground_truth_value", f64::from(fill))?;
         meta.set_item(
             "augmentation",
             if s.augmentation.is_empty() {
@@ -359,12 +359,12 @@ impl Dataset {
         epoch: u64,
         invalid: &str,
     ) -> PyRes<Bound<'py, PyDict>> {
-        // Refused before the read, also for a sample without disparity.
-        no_truth_value(invalid)?;
+        // Parsed before the read, so a bad one is refused also for a sample without disparity.
+        let fill = no_truth_value(invalid)?;
         let s = py
             .detach(|| self.samples.read(i, epoch, &self.read))
             .map_err(py_err)?;
-        self.sample_dict(py, i, epoch, s, invalid)
+        self.sample_dict(py, i, epoch, s, fill)
     }
 
     /// Reads samples `(epoch, i)` in parallel on the dataset's threads; returns for each the
@@ -376,7 +376,7 @@ impl Dataset {
         items: Vec<(u64, usize)>,
         invalid: &str,
     ) -> PyRes<Vec<Bound<'py, PyAny>>> {
-        no_truth_value(invalid)?;
+        let fill = no_truth_value(invalid)?;
         let read = |&(epoch, i): &(u64, usize)| self.samples.read(i, epoch, &self.read);
         let results: Vec<_> = if self.options.threads > 1 && items.len() > 1 {
             let pool = self.pool()?;
@@ -388,7 +388,7 @@ impl Dataset {
             .iter()
             .zip(results)
             .map(|(&(epoch, i), r)| match r {
-                Ok(s) => Ok(self.sample_dict(py, i, epoch, s, invalid)?.into_any()),
+                Ok(s) => Ok(self.sample_dict(py, i, epoch, s, fill)?.into_any()),
                 Err(e) => Ok(py_err(e).into_value(py).into_bound(py).into_any()),
             })
             .collect()

@@ -122,13 +122,8 @@ fn no_truth_value(invalid: &str) -> PyRes<f32> {
     }
 }
 
-/// A disparity map as float32 `[H, W]`, no ground truth as [`no_truth_value`]`(invalid)`.
-fn map_array<'py>(
-    py: Python<'py>,
-    d: DisparityMap,
-    invalid: &str,
-) -> PyRes<Bound<'py, PyArray2<f32>>> {
-    let fill = no_truth_value(invalid)?;
+/// A disparity map as float32 `[H, W]`, no ground truth as `fill` (see [`no_truth_value`]).
+fn map_array<'py>(py: Python<'py>, d: DisparityMap, fill: f32) -> PyRes<Bound<'py, PyArray2<f32>>> {
     let (w, h) = (d.width(), d.height());
     let mut v = d.into_data();
     if fill != f32::INFINITY {
@@ -193,7 +188,10 @@ fn read_disparity<'py>(
     let (d, f) = py
         .detach(|| formats::read_disparity(&path, &read))
         .map_err(py_err)?;
-    Ok((map_array(py, d, invalid)?, f.name().to_string()))
+    Ok((
+        map_array(py, d, no_truth_value(invalid)?)?,
+        f.name().to_string(),
+    ))
 }
 
 /// Writes a disparity map in the format its extension names (`.pfm`, `.png` KITTI 16-bit,
@@ -595,10 +593,10 @@ impl Augment {
         d.set_item("left", rgb_array(py, out.left)?)?;
         d.set_item("right", rgb_array(py, out.right)?)?;
         if let Some(m) = out.truth.disp_left {
-            d.set_item("disp", map_array(py, m, "nan")?)?;
+            d.set_item("disp", map_array(py, m, f32::NAN)?)?;
         }
         if let Some(m) = out.truth.disp_right {
-            d.set_item("disp_right", map_array(py, m, "nan")?)?;
+            d.set_item("disp_right", map_array(py, m, f32::NAN)?)?;
         }
         if let Some(m) = &out.truth.occ_left {
             d.set_item("occ", mask_array(py, m)?)?;
