@@ -66,11 +66,13 @@ fn check_fx(fx: f64) -> Result<()> {
 pub fn decode(bytes: &[u8], fx: f64, limits: &Limits) -> Result<DisparityMap> {
     check_fx(fx)?;
     let k = fx * BASELINE_M * UNITS_PER_M;
-    png_io::decode_map(bytes, limits, CTX, |v: u16| {
+    png_io::decode_map(bytes, limits, CTX, move |v: u16| {
+        // The quotient for every value and a select (no branch per pixel; see `png16`).
+        let d = DisparityMap::canonical((k / f64::from(v)) as f32);
         if v == 0 {
             DisparityMap::INVALID
         } else {
-            DisparityMap::canonical((k / f64::from(v)) as f32)
+            d
         }
     })
 }

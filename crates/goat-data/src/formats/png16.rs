@@ -41,11 +41,14 @@ pub(crate) fn decode_in(
     ctx: &'static str,
 ) -> Result<DisparityMap> {
     check_divisor(divisor, ctx)?;
-    png_io::decode_map(bytes, limits, ctx, |v: u16| {
+    png_io::decode_map(bytes, limits, ctx, move |v: u16| {
+        // The quotient for every value and a select: no branch per pixel for KITTI's sparse
+        // ground truth to mispredict, and the row loop vectorises.
+        let d = f32::from(v) / divisor;
         if v == 0 {
             DisparityMap::INVALID
         } else {
-            f32::from(v) / divisor
+            d
         }
     })
 }

@@ -216,8 +216,10 @@ pub(crate) trait Sample: Sized {
 pub(crate) trait Stored: Sized {
     /// The colour type and bit depth the file must have, and how a message names them.
     const STORED: (png::ColorType, png::BitDepth, &'static str);
+    /// One pixel's stored bytes, `[u8; N]` (alignment 1, so a row is a slice of them).
+    type Bytes: bytemuck::Pod;
     /// The sample of one pixel's stored bytes.
-    fn from_stored(b: &[u8]) -> Self;
+    fn from_stored(b: Self::Bytes) -> Self;
 }
 
 impl<S: Stored> Sample for S {
@@ -247,12 +249,12 @@ impl<S: Stored> Sample for S {
         (out, f): (&mut Vec<T>, &impl Fn(S) -> T),
         _: &'static str,
     ) -> Result<()> {
-        let pixel = std::mem::size_of::<S>();
-        out.extend(
-            row.chunks_exact(pixel)
-                .take(w)
-                .map(|p| f(S::from_stored(p))),
-        );
+        // The row as a slice of fixed-size pixels (not `chunks_exact` of a runtime size) so
+        // that the loop, `f` inlined, is one vectorised pass.
+        let pixel = std::mem::size_of::<S::Bytes>();
+        let n = (row.len() / pixel).min(w);
+        let pixels: &[S::Bytes] = bytemuck::cast_slice(&row[..n * pixel]);
+        out.extend(pixels.iter().map(|&p| f(S::from_stored(p))));
         Ok(())
     }
 }
@@ -265,8 +267,10 @@ impl Stored for u16 {
         "a 16-bit grey",
     );
 
-    fn from_stored(b: &[u8]) -> u16 {
-        u16::from_be_bytes([b[0], b[1]])
+    type Bytes = [u8; 2];
+
+    fn from_stored(b: [u8; 2]) -> u16 {
+        u16::from_be_bytes(b)
     }
 }
 
@@ -275,8 +279,10 @@ impl Stored for [u8; 3] {
     const STORED: (png::ColorType, png::BitDepth, &'static str) =
         (png::ColorType::Rgb, png::BitDepth::Eight, "an 8-bit RGB");
 
-    fn from_stored(p: &[u8]) -> [u8; 3] {
-        [p[0], p[1], p[2]]
+    type Bytes = [u8; 3];
+
+    fn from_stored(p: [u8; 3]) -> [u8; 3] {
+        p
     }
 }
 
@@ -286,8 +292,10 @@ impl Stored for [u8; 4] {
     const STORED: (png::ColorType, png::BitDepth, &'static str) =
         (png::ColorType::Rgba, png::BitDepth::Eight, "an 8-bit RGBA");
 
-    fn from_stored(p: &[u8]) -> [u8; 4] {
-        [p[0], p[1], p[2], p[3]]
+    type Bytes = [u8; 4];
+
+    fn from_stored(p: [u8; 4]) -> [u8; 4] {
+        p
     }
 }
 

@@ -7,8 +7,12 @@
 //! - FSD (`FoundationStereo/Utils.py`, `depth_uint8_decoding`): `d = (R·255² +
 //!   G·255 + B) / 1000`; note the base is 255, not 256, exactly as their code reads it.
 //!
-//! Both are decoded in f64 and stored as the nearest f32, the value the reference readers give
-//! once their float64 result is cast to float32.
+//! Both readers compute in float64 and a training loop casts to float32; the value stored is
+//! that nearest f32. It is computed in f32 directly and is the same number for every one of the
+//! 2^24 codes (a test goes through all of them): Sintel's value is an integer below 2^24 over
+//! 2^14, exact in f32; FSD's is an integer below 2^24 over 1000, and a quotient rounded to
+//! float64 and then to float32 is the quotient rounded to float32 (53 ≥ 2·24 + 2 bits, so the
+//! double rounding is innocuous).
 
 use super::png_io;
 use crate::disparity::DisparityMap;
@@ -74,11 +78,32 @@ impl Packing {
     }
 }
 
+/// The packed integer of one pixel's channels and what the value is that integer over:
+/// [`Packing::value`] is `code / denominator` ([module docs](self)).
+fn code_f32([r, g, b]: [u8; 3], base: u32) -> f32 {
+    // Below 2^24 for both bases, so exact in f32.
+    ((u32::from(r) * base + u32::from(g)) * base + u32::from(b)) as f32
+}
+
+/// [`Packing::value`] as the nearest `f32`, computed in `f32` ([module docs](self)).
+fn sintel_f32(p: [u8; 3]) -> f32 {
+    code_f32(p, 256) * (1.0 / 16384.0)
+}
+
+/// [`Packing::value`] as the nearest `f32`, computed in `f32` ([module docs](self)).
+fn fsd_f32(p: [u8; 3]) -> f32 {
+    code_f32(p, 255) / 1000.0
+}
+
 /// Decodes an RGB-packed disparity PNG. A grey, 16-bit or alpha PNG is an error.
 pub fn decode(bytes: &[u8], packing: Packing, limits: &Limits) -> Result<DisparityMap> {
-    png_io::decode_map(bytes, limits, packing.ctx(), |p: [u8; 3]| {
-        packing.value(p) as f32
-    })
+    // The packing chosen once, outside the row loop, so that each arm's loop is vectorised
+    // (a `match` per pixel kept it scalar: 16 % of a Sintel file's decoding).
+    let ctx = packing.ctx();
+    match packing {
+        Packing::Sintel => png_io::decode_map(bytes, limits, ctx, sintel_f32),
+        Packing::Fsd => png_io::decode_map(bytes, limits, ctx, fsd_f32),
+    }
 }
 
 /// Encodes a disparity map in `packing`. The formats have no "no ground truth" value: an invalid
@@ -104,6 +129,21 @@ pub fn encode(map: &DisparityMap, packing: Packing) -> Result<Vec<u8>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn f32_decoding_equals_the_f64_formula_for_every_code() {
+        // The readers' float64 value cast to float32, against the f32 computation the decoder
+        // uses, for all 2^24 channel triples of both packings.
+        for r in 0..=255u8 {
+            for g in 0..=255u8 {
+                for b in 0..=255u8 {
+                    let p = [r, g, b];
+                    assert_eq!(sintel_f32(p), Packing::Sintel.value(p) as f32, "{p:?}");
+                    assert_eq!(fsd_f32(p), Packing::Fsd.value(p) as f32, "{p:?}");
+                }
+            }
+        }
+    }
 
     #[test]
     fn sintel_formula_on_bytes_written_by_hand() {

@@ -46,11 +46,13 @@ pub(crate) fn decode_grey_with<T>(
 /// Decodes an 8-bit disparity PNG or PGM with the given scale factor.
 pub fn decode(bytes: &[u8], scale: f32, limits: &Limits) -> Result<DisparityMap> {
     check_scale(scale)?;
-    let g = decode_grey_with(bytes, limits, CTX, "f32 disparity map", |v| {
+    let g = decode_grey_with(bytes, limits, CTX, "f32 disparity map", move |v| {
+        // The quotient for every value and a select (no branch per pixel; see `png16`).
+        let d = DisparityMap::canonical(f32::from(v) / scale);
         if v == 0 {
             DisparityMap::INVALID
         } else {
-            DisparityMap::canonical(f32::from(v) / scale)
+            d
         }
     })?;
     DisparityMap::from_canonical(g.width, g.height, g.data)
