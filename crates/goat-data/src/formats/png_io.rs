@@ -210,7 +210,7 @@ pub(crate) trait Sample: Sized {
     ) -> Result<()>;
 }
 
-/// A layout read as stored: one fixed-size sample a pixel, `size_of::<Self>()` bytes of it,
+/// A layout read as stored: one fixed-size sample a pixel, its `Bytes` as the file stores them,
 /// from a file of exactly one colour type and bit depth; anything else is an error naming
 /// what the file holds, with it as a [`crate::Problem::PngType`].
 pub(crate) trait Stored: Sized {

@@ -78,8 +78,8 @@ impl Packing {
     }
 }
 
-/// The packed integer of one pixel's channels and what the value is that integer over:
-/// [`Packing::value`] is `code / denominator` ([module docs](self)).
+/// The packed integer of one pixel's channels, digits in `base`: [`Packing::value`] is this
+/// integer over 2^14 for Sintel (base 256) and over 1000 for FSD (base 255).
 fn code_f32([r, g, b]: [u8; 3], base: u32) -> f32 {
     // Below 2^24 for both bases, so exact in f32.
     ((u32::from(r) * base + u32::from(g)) * base + u32::from(b)) as f32
